@@ -1,0 +1,35 @@
+# rpr_singularity_control: set-up, tests and the main run in a local .venv.
+# `make run` and `make test` set up .venv first if needed.
+
+PYTHON ?= python3
+VENV   := .venv
+PY     := .venv/bin/python
+STAMP  := $(VENV)/.installed
+
+# Build tools used inside .venv (the editable install uses these, not an
+# isolated build environment).
+PIP_VERSION        := 26.3
+SETUPTOOLS_VERSION := 84.2.1
+
+.PHONY: install test run clean
+
+install: $(STAMP)
+
+$(PY):
+	$(PYTHON) -m venv $(VENV)
+
+$(STAMP): requirements.txt setup.py setup.cfg package.xml | $(PY)
+	$(PY) -m pip install --upgrade pip==$(PIP_VERSION) setuptools==$(SETUPTOOLS_VERSION)
+	$(PY) -m pip install -r requirements.txt
+	$(PY) -m pip install --no-build-isolation -e .
+	touch $(STAMP)
+
+test: install
+	$(PY) -m pytest -q test
+
+run: install
+	$(VENV)/bin/rpr-sim --scenario all
+
+clean:
+	rm -rf $(VENV) build install log *.egg-info .pytest_cache
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +

@@ -1,0 +1,202 @@
+"""Scenario files (``config/scenarios.yaml``) turned into run definitions.
+
+A scenario is the thesis' Table 1 row (or one of the inconsistent runs)
+merged over the file's ``defaults``.  :func:`load_scenario` validates every
+key and value and reports a problem as one sentence naming the file, the key
+and what is accepted.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from rpr_control.law import ControllerSettings
+from rpr_control.trajectory import TIME_LAWS, DesiredMotion, StraightLinePath, deployment_motion
+from rpr_plant.model import ManipulatorParams, project_onto_loop_closure
+
+CONFIG_DIR_NAME = "config"
+
+
+def config_dir() -> Path:
+    """Directory holding manipulator.yaml and scenarios.yaml.
+
+    The source tree's ``config/`` (editable install) or, on a colcon install,
+    ``share/rpr_singularity_control/config``.
+    """
+    here = Path(__file__).resolve().parents[1] / CONFIG_DIR_NAME
+    if here.is_dir():
+        return here
+    from ament_index_python.packages import get_package_share_directory
+    return Path(get_package_share_directory("rpr_singularity_control")) / CONFIG_DIR_NAME
+
+
+class ConfigError(ValueError):
+    """A configuration file is unreadable or holds an invalid value."""
+
+
+def read_yaml(path: Path) -> dict[str, Any]:
+    """Parse a YAML mapping; ConfigError naming the file on any problem."""
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ConfigError(f"{path}: is not valid YAML{where}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: must hold a mapping of keys to values")
+    return data
+
+
+def load_manipulator(path: Path | None = None) -> ManipulatorParams:
+    """The manipulator parameters of ``config/manipulator.yaml`` (or ``path``)."""
+    path = config_dir() / "manipulator.yaml" if path is None else Path(path)
+    data = read_yaml(path)
+    try:
+        return ManipulatorParams.from_dict(data)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything one run needs; SI units and radians."""
+
+    id: str
+    duration: float
+    dt: float
+    initial_q: tuple[float, ...]
+    path: StraightLinePath
+    trajectory: str
+    t_d: float
+    v_d: float
+    controller: ControllerSettings
+    mass_scale: float
+
+    @property
+    def steps(self) -> int:
+        """Number of control steps (duration / dt, rounded)."""
+        return int(round(self.duration / self.dt))
+
+    def controller_model(self, plant: ManipulatorParams) -> ManipulatorParams:
+        """The controller's own model: the plant's parameters scaled by ``mass_scale``."""
+        return plant.scaled(self.mass_scale)
+
+    def motion(self, model: ManipulatorParams) -> DesiredMotion:
+        """The desired motion, planned with the controller's model."""
+        return deployment_motion(model, self.trajectory, self.path, self.duration,
+                                 self.t_d, self.v_d)
+
+    def initial_state(self, plant: ManipulatorParams) -> tuple[np.ndarray, np.ndarray]:
+        """initial_q projected onto the loop closure, at rest."""
+        return project_onto_loop_closure(plant, np.array(self.initial_q), np.zeros(5))
+
+
+_TOP_KEYS = {"duration", "dt", "initial_q", "path", "trajectory", "t_d", "v_d",
+             "controller", "mass_scale"}
+_PATH_KEYS = {"x0", "y0", "direction_deg", "length", "theta3_deg"}
+_CONTROLLER_KEYS = {"controller_type", "omega0", "c1", "c2", "c3", "eps_deg", "switching",
+                    "saturate", "effort_limits"}
+
+
+def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in over.items():
+        out[key] = _merge(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
+
+
+def _number(where: str, key: str, value: Any, positive: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(f"{where}: {key}={value!r} must be a finite number")
+    if positive and value <= 0:
+        raise ConfigError(f"{where}: {key}={value!r} must be > 0")
+    return float(value)
+
+
+def _check_keys(where: str, section: str, data: Any, allowed: set[str]) -> dict[str, Any]:
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: {section} must be a mapping")
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise ConfigError(f"{where}: unknown key {section + '.' if section else ''}{unknown[0]!r}; "
+                          f"accepted: {', '.join(sorted(allowed))}")
+    missing = sorted(allowed - set(data) - {"c1", "c2", "c3"})
+    if missing:
+        raise ConfigError(f"{where}: missing key {section + '.' if section else ''}{missing[0]!r}")
+    return data
+
+
+def scenario_from_dict(scenario_id: str, data: dict[str, Any], where: str) -> Scenario:
+    """Validate a merged scenario mapping and build the :class:`Scenario`."""
+    where = f"{where} (scenario {scenario_id})"
+    data = _check_keys(where, "", data, _TOP_KEYS)
+    path = _check_keys(where, "path", data["path"], _PATH_KEYS)
+    ctrl = _check_keys(where, "controller", data["controller"], _CONTROLLER_KEYS)
+    q0 = data["initial_q"]
+    if not isinstance(q0, list) or len(q0) != 5:
+        raise ConfigError(f"{where}: initial_q={q0!r} must be a list of 5 numbers [rad, m, rad, m, rad]")
+    q0 = tuple(_number(where, "initial_q", v) for v in q0)
+    if q0[1] <= 0.0 or q0[3] <= 0.0:
+        raise ConfigError(f"{where}: initial_q has zeta1={q0[1]!r}, zeta2={q0[3]!r}; leg lengths must be > 0 m")
+    if data["trajectory"] not in TIME_LAWS:
+        raise ConfigError(f"{where}: trajectory={data['trajectory']!r} is not one of {', '.join(TIME_LAWS)}")
+    try:
+        line = StraightLinePath(x0=_number(where, "path.x0", path["x0"]),
+                                y0=_number(where, "path.y0", path["y0"]),
+                                direction=math.radians(_number(where, "path.direction_deg", path["direction_deg"])),
+                                length=_number(where, "path.length", path["length"], positive=True),
+                                theta3=math.radians(_number(where, "path.theta3_deg", path["theta3_deg"])))
+        limits = ctrl["effort_limits"]
+        settings = ControllerSettings(
+            controller_type=ctrl["controller_type"],
+            omega0=ctrl["omega0"],
+            c1=ctrl.get("c1"), c2=ctrl.get("c2"), c3=ctrl.get("c3"),
+            singularity_eps=math.radians(_number(where, "controller.eps_deg", ctrl["eps_deg"])),
+            switching=ctrl["switching"], saturate=ctrl["saturate"],
+            effort_limits=tuple(limits) if isinstance(limits, list) else limits)
+    except ValueError as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(f"{where}: {exc}") from None
+    duration = _number(where, "duration", data["duration"], positive=True)
+    dt = _number(where, "dt", data["dt"], positive=True)
+    if dt > duration:
+        raise ConfigError(f"{where}: dt={dt!r} s must not exceed duration={duration!r} s")
+    mass_scale = _number(where, "mass_scale", data["mass_scale"], positive=True)
+    return Scenario(id=scenario_id, duration=duration, dt=dt, initial_q=q0, path=line,
+                    trajectory=data["trajectory"], t_d=_number(where, "t_d", data["t_d"], positive=True),
+                    v_d=_number(where, "v_d", data["v_d"]), controller=settings, mass_scale=mass_scale)
+
+
+def load_scenarios(path: Path | None = None) -> dict[str, Scenario]:
+    """All scenarios of ``config/scenarios.yaml`` (or ``path``), in file order."""
+    path = config_dir() / "scenarios.yaml" if path is None else Path(path)
+    data = read_yaml(path)
+    if set(data) != {"defaults", "scenarios"}:
+        raise ConfigError(f"{path}: top-level keys must be exactly 'defaults' and 'scenarios'")
+    if not isinstance(data["defaults"], dict) or not isinstance(data["scenarios"], dict):
+        raise ConfigError(f"{path}: 'defaults' and 'scenarios' must be mappings")
+    out = {}
+    for sid, over in data["scenarios"].items():
+        if not isinstance(over, dict):
+            raise ConfigError(f"{path}: scenario {sid!r} must be a mapping")
+        out[str(sid)] = scenario_from_dict(str(sid), _merge(data["defaults"], over), str(path))
+    return out
+
+
+def load_scenario(scenario_id: str, path: Path | None = None) -> Scenario:
+    """One scenario by id; ConfigError listing the known ids if it does not exist."""
+    scenarios = load_scenarios(path)
+    if scenario_id not in scenarios:
+        raise ConfigError(f"unknown scenario {scenario_id!r}; known: {', '.join(scenarios)}")
+    return scenarios[scenario_id]

@@ -1,0 +1,302 @@
+"""The switching inverse-dynamics control law of Özdemir (2008), Chapters 3-4.
+
+Outside the neighbourhood |theta3 - theta2 - n pi| < eps of the drive
+singularity the conventional computed-torque law (Eq. 4.171) is used; inside
+it the law built on the modified equation (Eq. 4.224), which takes the
+command jerk as well.  Both are computed in their partitioned form: the
+joint accelerations (Eq. 4.163) and jerks (Eq. 4.211) are obtained from the
+command acceleration u and jerk u-dot, the Lagrange multipliers from the
+unactuated rows (Eq. 4.159, resp. Eq. 4.183 with the modified row (4.109)),
+and the efforts from the actuated rows (Eq. 4.157).  Substituting the first
+two steps into the third gives exactly the closed forms (4.171) and (4.224);
+the tests check that equivalence.
+
+Pure numpy; the controller uses its own :class:`ManipulatorParams` (a copy,
+possibly scaled), never the plant's.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from rpr_control.trajectory import DesiredMotion, joint_accelerations
+from rpr_plant.model import (
+    ACTUATED_JOINTS,
+    ManipulatorParams,
+    bias_vector,
+    bias_vector_dot,
+    constraint_jacobian,
+    gamma,
+    gamma_ddot,
+    gamma_dot,
+    mass_matrix,
+    mass_matrix_dot,
+    platform_pose,
+    platform_velocity,
+    singular_row_coefficient,
+    singularity_distance,
+)
+
+CONTROLLER_TYPES: tuple[str, ...] = ("PD", "PID")
+REGULAR, MODIFIED = 0, 1
+MODE_NAMES = {REGULAR: "regular", MODIFIED: "modified"}
+UNACTUATED_JOINTS: tuple[int, ...] = (2, 4)
+
+
+def binomial_gains(omega0: float, controller_type: str) -> tuple[float, float, float]:
+    """Binomial gains (C1, C2, C3) of Section 4.6 [1/s, 1/s^2, 1/s^3].
+
+    PD: C1 = 2 w0, C2 = w0^2, C3 = 0; PID: C1 = 3 w0, C2 = 3 w0^2, C3 = w0^3.
+    """
+    if controller_type == "PD":
+        return 2.0 * omega0, omega0 ** 2, 0.0
+    if controller_type == "PID":
+        return 3.0 * omega0, 3.0 * omega0 ** 2, omega0 ** 3
+    raise ValueError(f"controller_type={controller_type!r} is not one of {', '.join(CONTROLLER_TYPES)}")
+
+
+def _check_number(name: str, value: object, low: float, high: float,
+                  low_open: bool, high_open: bool, unit: str) -> None:
+    """Raise ValueError naming the value and the accepted range unless low <(=) value <(=) high."""
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if ok:
+        ok = (value > low if low_open else value >= low) and (value < high if high_open else value <= high)
+    if not ok:
+        lb = "(" if low_open else "["
+        rb = ")" if high_open else "]"
+        raise ValueError(f"{name}={value!r} is outside the accepted range {lb}{low:g}, {high:g}{rb} {unit}".rstrip())
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """What the controller can be told (and re-told while running).
+
+    ``omega0`` [rad/s] sets binomial gains unless all of ``c1`` [1/s], ``c2``
+    [1/s^2] and ``c3`` [1/s^3] are given (c3 is used by PID only).
+    ``singularity_eps`` [rad] is the half-width of the neighbourhood;
+    ``switching`` False keeps the regular law everywhere; ``saturate`` clips
+    the efforts to +-``effort_limits`` [N.m, N, N].  Invalid values raise
+    ValueError with one sentence naming the value and the accepted range.
+    """
+
+    controller_type: str = "PD"
+    omega0: float = 30.0
+    c1: float | None = None
+    c2: float | None = None
+    c3: float | None = None
+    singularity_eps: float = math.radians(0.5)
+    switching: bool = True
+    saturate: bool = False
+    effort_limits: tuple[float, float, float] = (250.0, 300.0, 300.0)
+
+    def __post_init__(self) -> None:
+        if self.controller_type not in CONTROLLER_TYPES:
+            raise ValueError(f"controller_type={self.controller_type!r} is not one of "
+                             f"{', '.join(CONTROLLER_TYPES)}")
+        _check_number("omega0", self.omega0, 0.0, 1e4, True, False, "rad/s")
+        explicit = [g for g in (self.c1, self.c2, self.c3) if g is not None]
+        if explicit and len(explicit) != 3:
+            raise ValueError("explicit gains need all of c1, c2 and c3 (c3 may be 0 for PD)")
+        for name, unit in (("c1", "1/s"), ("c2", "1/s^2"), ("c3", "1/s^3")):
+            if getattr(self, name) is not None:
+                _check_number(name, getattr(self, name), 0.0, 1e9, False, False, unit)
+        _check_number("singularity_eps", self.singularity_eps, 0.0, math.pi / 2, True, True, "rad")
+        if not isinstance(self.switching, bool) or not isinstance(self.saturate, bool):
+            raise ValueError("switching and saturate must be booleans")
+        limits = tuple(self.effort_limits)
+        if len(limits) != 3:
+            raise ValueError(f"effort_limits={list(limits)!r} must have 3 values [T1 N.m, F1 N, F2 N]")
+        for value in limits:
+            _check_number("effort_limits entry", value, 0.0, 1e9, True, False, "N.m / N")
+        object.__setattr__(self, "effort_limits", tuple(float(v) for v in limits))
+
+    def gains(self) -> tuple[float, float, float]:
+        """(C1, C2, C3) in use: explicit if given, else binomial from omega0."""
+        if self.c1 is not None:
+            return float(self.c1), float(self.c2), float(self.c3) if self.controller_type == "PID" else 0.0
+        return binomial_gains(self.omega0, self.controller_type)
+
+    def with_changes(self, **changes: object) -> "ControllerSettings":
+        """A validated copy with some fields changed (all-or-nothing)."""
+        return replace(self, **changes)
+
+
+def command_acceleration(gains: tuple[float, float, float], xdd_d: np.ndarray,
+                         velocity_error: np.ndarray, error: np.ndarray,
+                         integral_error: np.ndarray) -> np.ndarray:
+    """Eq. (3.17) (PD) / Eq. (4.236) (PID): u = xdd_d + C1 e-dot + C2 e + C3 int e, shape (3,).
+
+    e = x_d - x [m, m, rad]; u in [m/s^2, m/s^2, rad/s^2].
+    """
+    c1, c2, c3 = gains
+    return xdd_d + c1 * velocity_error + c2 * error + c3 * integral_error
+
+
+def command_jerk(gains: tuple[float, float, float], xddd_d: np.ndarray, xdd_d: np.ndarray,
+                 u: np.ndarray, velocity_error: np.ndarray, error: np.ndarray) -> np.ndarray:
+    """Time derivative of Eq. (3.17) / (4.236), shape (3,) [m/s^3, m/s^3, rad/s^3].
+
+    u-dot = xddd_d + C1 (xdd_d - xdd) + C2 e-dot + C3 e, with the unmeasured
+    actual acceleration xdd replaced by the command u (Eq. 3.19 holds up to the switch).
+    """
+    c1, c2, c3 = gains
+    return xddd_d + c1 * (xdd_d - u) + c2 * velocity_error + c3 * error
+
+
+def _efforts_from_multipliers(p: ManipulatorParams, q: np.ndarray, rows: np.ndarray,
+                              lam: np.ndarray) -> np.ndarray:
+    """Eq. (4.157): T = M^a qdd + B^a - Gamma^Ga^T lambda, with rows = M qdd + B (5,)."""
+    gg = constraint_jacobian(p, q)
+    act = list(ACTUATED_JOINTS)
+    return rows[act] - gg[:, act].T @ lam
+
+
+def regular_law_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
+                        u: np.ndarray) -> np.ndarray:
+    """Eq. (4.171): T = M*^P u + B*, the conventional computed-torque efforts, shape (3,).
+
+    Evaluated as Eqs. (4.163), (4.159), (4.157).  Unbounded as
+    theta3 - theta2 approaches a multiple of pi unless the motion is consistent.
+    """
+    qdd = joint_accelerations(p, q, qd, u)
+    rows = mass_matrix(p, q) @ qdd + bias_vector(p, q, qd)
+    unact = list(UNACTUATED_JOINTS)
+    lam = np.linalg.solve(constraint_jacobian(p, q)[:, unact].T, rows[unact])
+    return _efforts_from_multipliers(p, q, rows, lam)
+
+
+def joint_jerks(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                u_dot: np.ndarray) -> np.ndarray:
+    """Eq. (4.211): qddd = Gamma^-1 (-2 Gamma-dot qdd - Gamma-ddot qd + h-ddot), shape (5,)."""
+    hddot = np.concatenate((np.zeros(2), u_dot))
+    rhs = hddot - 2.0 * gamma_dot(p, q, qd) @ qdd - gamma_ddot(p, q, qd, qdd) @ qd
+    return np.linalg.solve(gamma(p, q), rhs)
+
+
+def modified_equation(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                      qddd: np.ndarray) -> tuple[np.ndarray, float]:
+    """Eq. (4.109): coefficients [H1, H2] (Eqs. 4.110-4.111) and Psi (Eq. 4.112).
+
+    The time derivative of row 3 + sigma zeta2/b row 5 of Eq. (4.102) with
+    the lambda-dot terms dropped.  Returns (H (2,), Psi [N.m/s]).
+    """
+    k, kd = singular_row_coefficient(p, q, qd)
+    gg = constraint_jacobian(p, q)
+    ggd = gamma_dot(p, q, qd)[0:2]
+    h = ggd[:, 2] + k * ggd[:, 4] + kd * gg[:, 4]
+    m = mass_matrix(p, q)
+    md = mass_matrix_dot(p, q, qd)
+    b = bias_vector(p, q, qd)
+    bd = bias_vector_dot(p, q, qd, qdd)
+    psi = ((m[2] + k * m[4]) @ qddd + (md[2] + k * md[4] + kd * m[4]) @ qdd
+           + bd[2] + k * bd[4] + kd * b[4])
+    return h, float(psi)
+
+
+def modified_law_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, u: np.ndarray,
+                         u_dot: np.ndarray) -> np.ndarray:
+    """Eq. (4.224): T = N*^P u-dot + M*^P u + B*, efforts near the singularity, shape (3,).
+
+    Evaluated as Eqs. (4.163), (4.211), (4.183) (row 3 of Eq. 4.102 replaced
+    by the modified equation (4.109), sigma = sign cos(theta3 - theta2)) and (4.157).
+    """
+    qdd = joint_accelerations(p, q, qd, u)
+    qddd = joint_jerks(p, q, qd, qdd, u_dot)
+    rows = mass_matrix(p, q) @ qdd + bias_vector(p, q, qd)
+    h, psi = modified_equation(p, q, qd, qdd, qddd)
+    gg = constraint_jacobian(p, q)
+    lam = np.linalg.solve(np.array([h, gg[:, 4]]), np.array([psi, rows[4]]))
+    return _efforts_from_multipliers(p, q, rows, lam)
+
+
+def in_neighbourhood(q: np.ndarray, eps: float) -> bool:
+    """Switching criterion: |theta3 - theta2 - n pi| < eps [rad] selects the modified law."""
+    return singularity_distance(q) < eps
+
+
+def saturate(efforts: np.ndarray, limits: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """Clip efforts (3,) to +-limits; returns (clipped (3,), mask (3,) bool of limited actuators)."""
+    lim = np.asarray(limits, dtype=float)
+    limited = np.abs(efforts) > lim
+    return np.clip(efforts, -lim, lim), limited
+
+
+def wrap_angle(angle: float) -> float:
+    """Angle wrapped to [-pi, pi] [rad]."""
+    return math.remainder(angle, 2.0 * math.pi)
+
+
+@dataclass
+class ControlOutput:
+    """One evaluation of the switching law.
+
+    efforts: applied (saturated if enabled) [T1, F1, F2]; demanded: before
+    saturation; limited: which actuators were clipped; mode: REGULAR or
+    MODIFIED; distance: singularity_distance [rad]; error = x_d - x and
+    velocity_error (3,) each; x_d: desired pose.
+    """
+
+    efforts: np.ndarray
+    demanded: np.ndarray
+    limited: np.ndarray
+    mode: int
+    distance: float
+    error: np.ndarray
+    velocity_error: np.ndarray
+    x_d: np.ndarray
+
+
+def switching_law(settings: ControllerSettings, model: ManipulatorParams, motion: DesiredMotion,
+                  t: float, q: np.ndarray, qd: np.ndarray,
+                  integral_error: np.ndarray) -> ControlOutput:
+    """The switching inverse-dynamics controller (Section 3, Eqs. 4.171 / 4.224).
+
+    Takes the measured joint state q, qd (5,) at time t [s] and the integral
+    of the pose error (3,) [m.s, m.s, rad.s] (used by PID only).
+    """
+    x_d, xd_d, xdd_d, xddd_d = motion.evaluate(t)
+    x = platform_pose(model, q)
+    error = x_d - x
+    error[2] = wrap_angle(error[2])
+    velocity_error = xd_d - platform_velocity(model, q, qd)
+    gains = settings.gains()
+    u = command_acceleration(gains, xdd_d, velocity_error, error, integral_error)
+    distance = singularity_distance(q)
+    if settings.switching and distance < settings.singularity_eps:
+        mode = MODIFIED
+        u_dot = command_jerk(gains, xddd_d, xdd_d, u, velocity_error, error)
+        demanded = modified_law_efforts(model, q, qd, u, u_dot)
+    else:
+        mode = REGULAR
+        demanded = regular_law_efforts(model, q, qd, u)
+    if settings.saturate:
+        efforts, limited = saturate(demanded, settings.effort_limits)
+    else:
+        efforts, limited = demanded.copy(), np.zeros(3, dtype=bool)
+    return ControlOutput(efforts, demanded, limited, mode, distance, error, velocity_error, x_d)
+
+
+@dataclass
+class SampledController:
+    """The switching law run at a fixed sampling period, owning the PID integral.
+
+    Each :meth:`step` evaluates the law at the sample, then advances the
+    integral of the error by the rectangle rule (e_k dt).  This is what the
+    controller node runs and what the offline engine runs with ``zoh``.
+    """
+
+    settings: ControllerSettings
+    model: ManipulatorParams
+    motion: DesiredMotion
+    dt: float = 1e-3
+    integral_error: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def step(self, t: float, q: np.ndarray, qd: np.ndarray) -> ControlOutput:
+        """Evaluate the law for the state (q, qd) measured at t [s]."""
+        out = switching_law(self.settings, self.model, self.motion, t, q, qd, self.integral_error)
+        if self.settings.controller_type == "PID":
+            self.integral_error = self.integral_error + out.error * self.dt
+        return out

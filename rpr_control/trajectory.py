@@ -1,0 +1,216 @@
+"""Desired motion of the platform and the consistent-trajectory planner.
+
+The deployment motion of Section 4.6 moves P along a straight line at a
+constant platform angle; the distance travelled s(t) follows a polynomial
+time law.  Three time laws are provided:
+
+* ``cubic`` -- s = 3 L t^2 / T^2 - 2 L t^3 / T^3, which violates the
+  consistency condition at the singularity (Figures 8-14);
+* ``consistent`` -- the sextic computed here from the model: the singular
+  point on the path is located, the consistency condition (4.107) is solved
+  for the acceleration a_P(T_d) there, and the sextic through s(T_d) = L_d,
+  s'(T_d) = v_P(T_d), s''(T_d) = a_P(T_d) with rest at both ends is solved;
+* ``thesis_sextic`` -- the printed coefficients of Eq. (4.235).
+
+Times in s, lengths in m, angles in rad.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from rpr_plant.model import (
+    ManipulatorParams,
+    consistency_residual,
+    gamma,
+    gamma_dot,
+    inverse_kinematics,
+)
+
+TIME_LAWS: tuple[str, ...] = ("consistent", "thesis_sextic", "cubic")
+
+THESIS_SEXTIC: tuple[float, ...] = (20.7303, -87.8009, 146.5637, -103.6459, 25.6528)
+"""Coefficients c2..c6 of Eq. (4.235) [m/s^k]."""
+
+THESIS_CONSISTENT_ACCELERATION = 10.5922
+"""a_P(T_d) printed in Section 4.6 [m/s^2]."""
+
+
+@dataclass(frozen=True)
+class StraightLinePath:
+    """Eq. (4.227): P moves from (x0, y0) along direction gamma by s, theta3 constant.
+
+    Lengths in m, angles in rad; ``length`` is L (s runs from 0 to L).
+    """
+
+    x0: float = 0.800
+    y0: float = 0.916
+    direction: float = math.radians(200.0)
+    length: float = 1.5
+    theta3: float = math.radians(320.0)
+
+    def __post_init__(self) -> None:
+        if not self.length > 0.0:
+            raise ValueError(f"path length={self.length!r} m must be > 0")
+
+    def unit(self) -> np.ndarray:
+        """Unit direction of the motion in pose space [cos gamma, sin gamma, 0], shape (3,)."""
+        return np.array([math.cos(self.direction), math.sin(self.direction), 0.0])
+
+    def pose(self, s: float) -> np.ndarray:
+        """Platform pose x at distance s along the path, shape (3,) [m, m, rad]."""
+        return np.array([self.x0, self.y0, self.theta3]) + s * self.unit()
+
+
+@dataclass(frozen=True)
+class PolynomialTimeLaw:
+    """s(t) = sum_k coefficients[k] t^k on [0, duration]; at rest at s(duration) after it.
+
+    ``coefficients`` are in ascending powers of t [m/s^k]; ``duration`` in s.
+    """
+
+    coefficients: tuple[float, ...]
+    duration: float
+
+    def evaluate(self, t: float) -> np.ndarray:
+        """[s, s', s'', s'''] at time t [s]: shape (4,) [m, m/s, m/s^2, m/s^3]."""
+        tc = min(max(t, 0.0), self.duration)
+        out = np.zeros(4)
+        for order in range(4):
+            out[order] = sum(math.perm(k, order) * ck * tc ** (k - order)
+                             for k, ck in enumerate(self.coefficients) if k >= order)
+        if t > self.duration:
+            out[1:] = 0.0
+        return out
+
+
+def cubic_time_law(length: float, duration: float) -> PolynomialTimeLaw:
+    """The inconsistent cubic s = 3 L t^2 / T^2 - 2 L t^3 / T^3 of Section 4.6."""
+    return PolynomialTimeLaw((0.0, 0.0, 3.0 * length / duration ** 2,
+                              -2.0 * length / duration ** 3), duration)
+
+
+def sextic_time_law(length: float, duration: float, t_d: float, s_d: float,
+                    v_d: float, a_d: float) -> PolynomialTimeLaw:
+    """The sextic with s(0) = s'(0) = 0, s(T) = L, s'(T) = 0 and s, s', s'' given at T_d.
+
+    Eqs. (4.225)-(4.234): five linear conditions on c2..c6.
+    """
+    rows, rhs = [], []
+    for t, order, value in ((duration, 0, length), (duration, 1, 0.0),
+                            (t_d, 0, s_d), (t_d, 1, v_d), (t_d, 2, a_d)):
+        rows.append([math.perm(k, order) * t ** (k - order) for k in range(2, 7)])
+        rhs.append(value)
+    c = np.linalg.solve(np.array(rows), np.array(rhs))
+    return PolynomialTimeLaw((0.0, 0.0, *(float(v) for v in c)), duration)
+
+
+@dataclass(frozen=True)
+class SingularPoint:
+    """Where the path meets the drive singularity and the consistent state there.
+
+    s [m], t = T_d [s], q (5,), qd (5,), qdd (5,) [SI], a_P [m/s^2],
+    coefficients c2..c6 of the consistent sextic.
+    """
+
+    s: float
+    t: float
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    a_P: float
+    coefficients: tuple[float, ...]
+
+
+def find_singular_distance(p: ManipulatorParams, path: StraightLinePath,
+                           samples: int = 1500) -> float:
+    """First s in [0, L] where sin(theta3 - theta2) changes sign along the path [m].
+
+    The path is sampled, then the crossing is bisected to 1e-14 m.  Raises
+    ValueError if the path never meets a drive singularity.
+    """
+    def measure(s: float) -> float:
+        q, _ = inverse_kinematics(p, path.pose(s))
+        return math.sin(q[4] - q[2])
+
+    grid = np.linspace(0.0, path.length, samples + 1)
+    values = [measure(s) for s in grid]
+    for lo, hi, flo, fhi in zip(grid[:-1], grid[1:], values[:-1], values[1:]):
+        if flo == 0.0:
+            return float(lo)
+        if flo * fhi < 0.0:
+            while hi - lo > 1e-14:
+                mid = 0.5 * (lo + hi)
+                fmid = measure(mid)
+                if fmid * flo > 0.0:
+                    lo, flo = mid, fmid
+                else:
+                    hi = mid
+            return float(0.5 * (lo + hi))
+    raise ValueError("the path does not cross a drive singularity (theta3 - theta2 never reaches a multiple of pi)")
+
+
+def joint_accelerations(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
+                        xdd: np.ndarray) -> np.ndarray:
+    """Eq. (4.163): qdd = Gamma^-1 (-Gamma-dot qd + h-dot), h-dot = [0, 0, xdd]: shape (5,)."""
+    hdot = np.concatenate((np.zeros(2), xdd))
+    return np.linalg.solve(gamma(p, q), hdot - gamma_dot(p, q, qd) @ qd)
+
+
+def plan_consistent(p: ManipulatorParams, path: StraightLinePath, duration: float,
+                    t_d: float, v_d: float) -> SingularPoint:
+    """Consistent-trajectory planner (Section 4.6).
+
+    Finds L_d, the state at T_d with speed v_d [m/s] along the path, solves
+    Eq. (4.12) together with the consistency condition (4.107) for a_P(T_d)
+    (the residual is affine in a_P), and fits the sextic.
+    """
+    if not 0.0 < t_d < duration:
+        raise ValueError(f"t_d={t_d!r} s must lie in (0, {duration}) s")
+    s_d = find_singular_distance(p, path)
+    unit = path.unit()
+    q, qd = inverse_kinematics(p, path.pose(s_d), v_d * unit)
+    r0 = consistency_residual(p, q, qd, joint_accelerations(p, q, qd, 0.0 * unit))
+    r1 = consistency_residual(p, q, qd, joint_accelerations(p, q, qd, unit)) - r0
+    a_p = -r0 / r1
+    law = sextic_time_law(path.length, duration, t_d, s_d, v_d, a_p)
+    return SingularPoint(s=s_d, t=t_d, q=q, qd=qd,
+                         qdd=joint_accelerations(p, q, qd, a_p * unit), a_P=a_p,
+                         coefficients=law.coefficients[2:])
+
+
+@dataclass(frozen=True)
+class DesiredMotion:
+    """A path with a time law: desired pose and its first three derivatives."""
+
+    path: StraightLinePath
+    law: PolynomialTimeLaw
+
+    def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """x_d, x_d', x_d'', x_d''' at time t [s], each shape (3,) (SI units)."""
+        s = self.law.evaluate(t)
+        unit = self.path.unit()
+        return self.path.pose(s[0]), s[1] * unit, s[2] * unit, s[3] * unit
+
+
+def deployment_motion(p: ManipulatorParams, time_law: str, path: StraightLinePath | None = None,
+                      duration: float = 1.0, t_d: float = 0.62,
+                      v_d: float = 1.7) -> DesiredMotion:
+    """The desired motion of Section 4.6 with one of :data:`TIME_LAWS`.
+
+    ``t_d`` [s] and ``v_d`` [m/s] are used by ``consistent`` only.
+    """
+    path = StraightLinePath() if path is None else path
+    if time_law == "cubic":
+        law = cubic_time_law(path.length, duration)
+    elif time_law == "thesis_sextic":
+        law = PolynomialTimeLaw((0.0, 0.0, *THESIS_SEXTIC), duration)
+    elif time_law == "consistent":
+        sp = plan_consistent(p, path, duration, t_d, v_d)
+        law = PolynomialTimeLaw((0.0, 0.0, *sp.coefficients), duration)
+    else:
+        raise ValueError(f"trajectory={time_law!r} is not one of {', '.join(TIME_LAWS)}")
+    return DesiredMotion(path, law)
