@@ -1,0 +1,113 @@
+"""Figures in the layout of the thesis (Figures 8-63), from offline runs or bags.
+
+One figure per run with the thesis' four panels: errors in x_P and y_P,
+error in theta3, motor torque T1, actuator forces F1 and F2.  The
+neighbourhood of the singularity (modified law active) is shaded and the
+saturation limits are drawn where they apply.  The same functions serve
+``rpr-sim`` and ``rpr-report``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from rpr_analysis.metrics import error_report_units  # noqa: E402
+from rpr_analysis.offline import TimeSeries  # noqa: E402
+from rpr_control.trajectory import DesiredMotion  # noqa: E402
+
+
+def _shade_neighbourhood(ax: plt.Axes, series: TimeSeries) -> None:
+    """Shade every time span in which the modified law is active."""
+    active = np.asarray(series.mode) == 1
+    if not active.any():
+        return
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], active.astype(np.int8), [0]))))
+    for start, stop in zip(edges[0::2], edges[1::2]):
+        t0 = series.t[start]
+        t1 = series.t[min(stop, len(series.t) - 1)]
+        ax.axvspan(t0, t1, color="tab:orange", alpha=0.25, lw=0)
+
+
+def _robust_limits(ax: plt.Axes, values: np.ndarray) -> None:
+    """Keep a diverging signal readable: clip the y range if a few samples dwarf the rest."""
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        return
+    lo, hi = np.percentile(finite, [2, 98])
+    peak = np.abs(finite).max()
+    span = max(hi - lo, 1e-9)
+    if peak > 10.0 * max(abs(lo), abs(hi), 1e-9):
+        ax.set_ylim(lo - 2.0 * span, hi + 2.0 * span)
+        ax.text(0.99, 0.02, f"out of range near the singularity (peak {peak:.3g})",
+                transform=ax.transAxes, ha="right", va="bottom", fontsize=7)
+
+
+def scenario_figure(series: TimeSeries, title: str, path: Path,
+                    effort_limits: Sequence[float] | None = None) -> Path:
+    """Write the four-panel figure of one run as PNG; returns the path.
+
+    ``effort_limits`` (T1, F1, F2) draws the saturation limits when given.
+    """
+    err = error_report_units(series.error)
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    panels = [
+        (axes[0, 0], [(err[:, 0], "x_P"), (err[:, 1], "y_P")], "error [mm]", "Errors in x_P and y_P"),
+        (axes[0, 1], [(err[:, 2], "theta3")], "error [deg]", "Error in theta3"),
+        (axes[1, 0], [(series.efforts[:, 0], "T1")], "T1 [N.m]", "Motor torque T1"),
+        (axes[1, 1], [(series.efforts[:, 1], "F1"), (series.efforts[:, 2], "F2")], "force [N]",
+         "Actuator forces F1 and F2"),
+    ]
+    limit_index = {"T1": 0, "F1": 1, "F2": 2}
+    for ax, curves, ylabel, panel_title in panels:
+        _shade_neighbourhood(ax, series)
+        for values, label in curves:
+            ax.plot(series.t, values, lw=1.0, label=label)
+            if effort_limits is not None and label in limit_index:
+                lim = effort_limits[limit_index[label]]
+                ax.axhline(lim, color="k", ls="--", lw=0.7)
+                ax.axhline(-lim, color="k", ls="--", lw=0.7)
+        _robust_limits(ax, np.concatenate([v for v, _ in curves]))
+        ax.set_title(panel_title, fontsize=10)
+        ax.set_ylabel(ylabel)
+        ax.grid(True, lw=0.3)
+        if len(curves) > 1:
+            ax.legend(fontsize=8)
+    for ax in axes[1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle(title + "   (shaded: modified law active)", fontsize=11)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def time_law_figure(motions: dict[str, DesiredMotion], singular: tuple[float, float] | None,
+                    path: Path) -> Path:
+    """s(t) of each time law (Figures 8 and 15), with the singular point (T_d, L_d) marked."""
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for name, motion in motions.items():
+        t = np.linspace(0.0, motion.law.duration, 501)
+        ax.plot(t, [motion.law.evaluate(tt)[0] for tt in t], label=name)
+    if singular is not None:
+        ax.axhline(singular[1], color="k", ls=":", lw=0.8)
+        ax.plot([singular[0]], [singular[1]], "ko", label=f"singular point s = {singular[1]:.4f} m")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("s [m]")
+    ax.set_title("Time laws along the path")
+    ax.grid(True, lw=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

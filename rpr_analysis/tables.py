@@ -1,0 +1,82 @@
+"""Tables 2-9 as text and markdown, ours beside the thesis' printed values."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, Sequence
+
+import yaml
+
+from rpr_analysis.metrics import EFFORT_COLUMNS, EFFORT_UNITS, ERROR_COLUMNS, ERROR_TABLES, ERROR_UNITS, TABLES
+
+THESIS_TABLES_FILE = Path(__file__).resolve().parent / "data" / "thesis_tables.yaml"
+
+
+@lru_cache(maxsize=1)
+def thesis_tables() -> dict[int, dict[str, list[float]]]:
+    """The printed Tables 2-9: table number -> scenario id -> three values."""
+    data = yaml.safe_load(THESIS_TABLES_FILE.read_text())["tables"]
+    return {int(n): {str(k): list(v) for k, v in rows.items()} for n, rows in data.items()}
+
+
+def table_columns(number: int) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(column names, units) of a table."""
+    return (ERROR_COLUMNS, ERROR_UNITS) if number in ERROR_TABLES else (EFFORT_COLUMNS, EFFORT_UNITS)
+
+
+def _fmt(value: float | None, number: int) -> str:
+    if value is None:
+        return "-"
+    return f"{value:.4f}" if number in ERROR_TABLES else f"{value:.2f}"
+
+
+def table_rows(number: int, results: Sequence[dict[str, Any]]) -> list[list[str]]:
+    """Rows [id, ours1, thesis1, ours2, thesis2, ours3, thesis3] of one table."""
+    key = TABLES[number][0]
+    printed = thesis_tables()[number]
+    rows = []
+    for res in results:
+        ours = res.get(key)
+        theirs = printed.get(str(res["id"]))
+        row = [str(res["id"])]
+        for j in range(3):
+            row.append(_fmt(None if ours is None else ours[j], number))
+            row.append(_fmt(None if theirs is None else theirs[j], number))
+        rows.append(row)
+    return rows
+
+
+def _header(number: int) -> list[str]:
+    names, units = table_columns(number)
+    head = ["scenario"]
+    for name, unit in zip(names, units):
+        head += [f"{name} [{unit}]", "thesis"]
+    return head
+
+
+def format_tables(results: Sequence[dict[str, Any]], label: str = "") -> str:
+    """Plain-text Tables 2-9 for a terminal: our value, then the thesis' beside it."""
+    out = []
+    for number, (_, title) in TABLES.items():
+        head = _header(number)
+        rows = table_rows(number, results)
+        widths = [max(len(r[i]) for r in [head] + rows) for i in range(len(head))]
+        out.append(f"Table {number}: {title}{(' - ' + label) if label else ''}")
+        out.append("  ".join(h.rjust(w) for h, w in zip(head, widths)))
+        out.extend("  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in rows)
+        out.append("")
+    return "\n".join(out)
+
+
+def markdown_tables(results: Sequence[dict[str, Any]], label: str = "") -> str:
+    """Tables 2-9 as markdown tables (ours | thesis per column)."""
+    out = []
+    for number, (_, title) in TABLES.items():
+        head = _header(number)
+        out.append(f"### Table {number}: {title}{(' (' + label + ')') if label else ''}\n")
+        out.append("| " + " | ".join(head) + " |")
+        out.append("|" + "---|" * len(head))
+        out.extend("| " + " | ".join(r) + " |" for r in table_rows(number, results))
+        out.append("")
+    return "\n".join(out)
