@@ -39,6 +39,10 @@ setup(
     entry_points={
         'console_scripts': [
             'rpr-sim = rpr_analysis.sim:main',
+            'rpr-plant = rpr_plant.plant_node:main',
+            'rpr-controller = rpr_control.controller_node:main',
+            'rpr-record = rpr_analysis.record:main',
+            'rpr-run = rpr_analysis.run:main',
         ],
     },
 )

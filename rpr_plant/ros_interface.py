@@ -1,0 +1,181 @@
+"""The ROS 2 interface shared by the nodes: topic names, QoS, message <-> array.
+
+Everything the plant, the controller and the recorder must agree on lives
+here, so the nodes stay thin adapters.  Conversions are strict: a message
+that is non-finite, of the wrong length or names the wrong joints raises
+:class:`MessageError` with one sentence saying what is wrong.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Iterable, Mapping
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped, Vector3Stamped
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from rpr_plant.model import ACTUATED_JOINT_NAMES, JOINT_NAMES
+
+PACKAGE = "rpr_singularity_control"
+
+TOPIC_JOINT_STATES = "/joint_states"
+TOPIC_EFFORT_COMMANDS = "/effort_commands"
+TOPIC_CLOCK = "/clock"
+TOPIC_POSE = "/platform/pose"
+TOPIC_DESIRED_POSE = "/platform/desired_pose"
+TOPIC_TRACKING_ERROR = "/controller/tracking_error"
+TOPIC_DIAGNOSTICS = "/diagnostics"
+
+TOPIC_TYPES: dict[str, str] = {
+    TOPIC_JOINT_STATES: "sensor_msgs/msg/JointState",
+    TOPIC_EFFORT_COMMANDS: "sensor_msgs/msg/JointState",
+    TOPIC_CLOCK: "rosgraph_msgs/msg/Clock",
+    TOPIC_POSE: "geometry_msgs/msg/PoseStamped",
+    TOPIC_DESIRED_POSE: "geometry_msgs/msg/PoseStamped",
+    TOPIC_TRACKING_ERROR: "geometry_msgs/msg/Vector3Stamped",
+    TOPIC_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+}
+"""Every topic of the system and its message type (rosbag2 spelling)."""
+
+FRAME_ID = "world"
+
+STEP_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                      depth=1000, durability=DurabilityPolicy.VOLATILE)
+"""QoS of every topic: reliable, deep enough that a lockstep run loses nothing."""
+
+OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN,
+                          DiagnosticStatus.ERROR, DiagnosticStatus.STALE)
+
+
+class MessageError(ValueError):
+    """A received message cannot be used; the text says why."""
+
+
+# ---------------------------------------------------------------------------
+# Time
+# ---------------------------------------------------------------------------
+
+def stamp_from_ns(ns: int) -> Time:
+    """builtin_interfaces/Time from integer nanoseconds."""
+    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+
+
+def stamp_to_ns(stamp: Time) -> int:
+    """Integer nanoseconds of a builtin_interfaces/Time."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def step_time_ns(step: int, dt_ns: int) -> int:
+    """Simulated time of control step k [ns]: k * dt."""
+    return step * dt_ns
+
+
+def seconds_from_ns(ns: int) -> float:
+    """Simulated time [s] of a stamp in ns; the core's float t."""
+    return ns * 1e-9
+
+
+def clock_message(ns: int) -> Clock:
+    """rosgraph_msgs/Clock carrying the simulated time."""
+    return Clock(clock=stamp_from_ns(ns))
+
+
+# ---------------------------------------------------------------------------
+# Joint states and effort commands
+# ---------------------------------------------------------------------------
+
+def _finite_vector(values: Iterable[float], length: int, what: str) -> np.ndarray:
+    arr = np.asarray(list(values), dtype=float)
+    if arr.shape != (length,):
+        raise MessageError(f"{what} has {arr.size} values, expected {length}")
+    if not np.all(np.isfinite(arr)):
+        raise MessageError(f"{what} holds a non-finite value ({arr.tolist()})")
+    return arr
+
+
+def joint_state_message(ns: int, q: np.ndarray, qd: np.ndarray, effort: np.ndarray) -> JointState:
+    """/joint_states: the five joints, position [rad, m], velocity, effort applied (5,)."""
+    msg = JointState()
+    msg.header.stamp = stamp_from_ns(ns)
+    msg.header.frame_id = FRAME_ID
+    msg.name = list(JOINT_NAMES)
+    msg.position = [float(v) for v in q]
+    msg.velocity = [float(v) for v in qd]
+    msg.effort = [float(v) for v in effort]
+    return msg
+
+
+def parse_joint_state(msg: JointState) -> tuple[int, np.ndarray, np.ndarray]:
+    """(stamp [ns], q (5,), qd (5,)) of a /joint_states message; MessageError if unusable."""
+    if list(msg.name) != list(JOINT_NAMES):
+        raise MessageError(f"joint state names {list(msg.name)} are not {list(JOINT_NAMES)}")
+    q = _finite_vector(msg.position, 5, "joint state position")
+    qd = _finite_vector(msg.velocity, 5, "joint state velocity")
+    if q[1] <= 0.0 or q[3] <= 0.0:
+        raise MessageError(f"joint state has leg lengths zeta1={q[1]!r}, zeta2={q[3]!r}; both must be > 0 m")
+    return stamp_to_ns(msg.header.stamp), q, qd
+
+
+def effort_command_message(ns: int, efforts: np.ndarray) -> JointState:
+    """/effort_commands: [T1, F1, F2] on theta1, zeta1, zeta2, stamped with the state answered."""
+    msg = JointState()
+    msg.header.stamp = stamp_from_ns(ns)
+    msg.header.frame_id = FRAME_ID
+    msg.name = list(ACTUATED_JOINT_NAMES)
+    msg.effort = [float(v) for v in efforts]
+    return msg
+
+
+def parse_effort_command(msg: JointState) -> tuple[int, np.ndarray]:
+    """(stamp [ns], efforts (3,)) of an /effort_commands message; MessageError if unusable."""
+    if list(msg.name) != list(ACTUATED_JOINT_NAMES):
+        raise MessageError(f"effort command names {list(msg.name)} are not {list(ACTUATED_JOINT_NAMES)}")
+    return stamp_to_ns(msg.header.stamp), _finite_vector(msg.effort, 3, "effort command")
+
+
+# ---------------------------------------------------------------------------
+# Poses, errors, diagnostics
+# ---------------------------------------------------------------------------
+
+def pose_message(ns: int, x: np.ndarray) -> PoseStamped:
+    """PoseStamped of the platform: P = (x_P, y_P, 0) [m], yaw theta3 [rad] as a quaternion."""
+    msg = PoseStamped()
+    msg.header.stamp = stamp_from_ns(ns)
+    msg.header.frame_id = FRAME_ID
+    msg.pose.position.x = float(x[0])
+    msg.pose.position.y = float(x[1])
+    msg.pose.orientation.z = math.sin(0.5 * float(x[2]))
+    msg.pose.orientation.w = math.cos(0.5 * float(x[2]))
+    return msg
+
+
+def pose_from_message(msg: PoseStamped) -> np.ndarray:
+    """[x_P, y_P, yaw] of a PoseStamped, yaw wrapped to [-pi, pi]: shape (3,)."""
+    o = msg.pose.orientation
+    yaw = math.remainder(2.0 * math.atan2(o.z, o.w), 2.0 * math.pi)
+    return np.array([msg.pose.position.x, msg.pose.position.y, yaw])
+
+
+def vector3_message(ns: int, v: np.ndarray) -> Vector3Stamped:
+    """Vector3Stamped, e.g. the tracking error e = x_d - x [m, m, rad]."""
+    msg = Vector3Stamped()
+    msg.header.stamp = stamp_from_ns(ns)
+    msg.header.frame_id = FRAME_ID
+    msg.vector.x, msg.vector.y, msg.vector.z = (float(c) for c in v)
+    return msg
+
+
+def diagnostics_message(ns: int, name: str, level: bytes, message: str,
+                        values: Mapping[str, object]) -> DiagnosticArray:
+    """A DiagnosticArray with one status; values are stringified."""
+    status = DiagnosticStatus(level=level, name=name, message=message, hardware_id=PACKAGE,
+                              values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+    msg = DiagnosticArray()
+    msg.header.stamp = stamp_from_ns(ns)
+    msg.status = [status]
+    return msg
