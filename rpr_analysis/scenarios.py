@@ -128,11 +128,11 @@ def _check_keys(where: str, section: str, data: Any, allowed: set[str]) -> dict[
         raise ConfigError(f"{where}: {section} must be a mapping")
     unknown = sorted(set(data) - allowed)
     if unknown:
-        raise ConfigError(f"{where}: unknown key {section + '.' if section else ''}{unknown[0]!r}; "
+        raise ConfigError(f"{where}: unknown key '{section + '.' if section else ''}{unknown[0]}'; "
                           f"accepted: {', '.join(sorted(allowed))}")
     missing = sorted(allowed - set(data) - {"c1", "c2", "c3"})
     if missing:
-        raise ConfigError(f"{where}: missing key {section + '.' if section else ''}{missing[0]!r}")
+        raise ConfigError(f"{where}: missing key '{section + '.' if section else ''}{missing[0]}'")
     return data
 
 

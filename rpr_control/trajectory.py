@@ -67,7 +67,7 @@ class StraightLinePath:
 
 @dataclass(frozen=True)
 class PolynomialTimeLaw:
-    """s(t) = sum_k coefficients[k] t^k on [0, duration]; at rest at s(duration) after it.
+    """s(t) = sum_k coefficients[k] t^k on [0, duration]; at rest at s(0) before, s(duration) after.
 
     ``coefficients`` are in ascending powers of t [m/s^k]; ``duration`` in s.
     """
@@ -82,7 +82,7 @@ class PolynomialTimeLaw:
         for order in range(4):
             out[order] = sum(math.perm(k, order) * ck * tc ** (k - order)
                              for k, ck in enumerate(self.coefficients) if k >= order)
-        if t > self.duration:
+        if t < 0.0 or t > self.duration:
             out[1:] = 0.0
         return out
 

@@ -1,0 +1,135 @@
+"""The offline engine against the thesis: Table 1's scenarios, Tables 2-9, Figures 8-14.
+
+Tolerances are those of the issue, and why they are not tighter is in
+../shared/thesis-notes.md item 4: with the model-consistent sextic a
+continuous-time controller reproduces the printed tables to a few per cent;
+the 1 kHz sampled one (what the nodes do) by up to ~10 % under modelling error.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+import pytest
+
+from rpr_analysis.metrics import TABLES, compute_metrics
+from rpr_analysis.offline import SAMPLINGS, simulate
+from rpr_analysis.scenarios import load_manipulator, load_scenarios
+from rpr_analysis.tables import thesis_tables
+from rpr_control.trajectory import deployment_motion
+from rpr_plant.dynamics import rk4_step
+from rpr_plant.model import loop_closure
+
+TABLE_SCENARIOS = [str(i) for i in range(1, 12)]
+
+
+@lru_cache(maxsize=None)
+def run(sid: str, sampling: str):
+    plant = load_manipulator()
+    return simulate(load_scenarios()[sid], plant, sampling)
+
+
+@lru_cache(maxsize=None)
+def metrics(sid: str, sampling: str) -> dict:
+    return compute_metrics(run(sid, sampling))
+
+
+def close(ours: float, printed: float, rel: float, abs_: float) -> bool:
+    return abs(ours - printed) <= max(rel * abs(printed), abs_)
+
+
+@pytest.mark.parametrize("sampling", SAMPLINGS)
+@pytest.mark.parametrize("sid", ["1", "2", "3", "4"])
+def test_no_modelling_error_tracks_tightly(sid: str, sampling: str) -> None:
+    # Continuous: the law is exact up to RK4 error, so 0.01 mm / 0.01 deg;
+    # zoh: holding the efforts for 1 ms leaves a ~0.1 mm residual (measured 0.10 mm).
+    limit = 0.01 if sampling == "continuous" else 0.2
+    m = metrics(sid, sampling)
+    for number in (2, 3, 4, 5):
+        values = m[TABLES[number][0]]
+        assert max(abs(v) for v in values) < limit, (number, values)
+
+
+@pytest.mark.parametrize("sampling", SAMPLINGS)
+@pytest.mark.parametrize("sid", [str(i) for i in range(5, 12)])
+def test_modelling_error_errors_match_tables_2_to_5(sid: str, sampling: str) -> None:
+    rel, abs_ = (0.05, 0.002) if sampling == "continuous" else (0.15, 0.01)
+    m = metrics(sid, sampling)
+    printed = thesis_tables()
+    for number in (2, 3, 4, 5):
+        ours = m[TABLES[number][0]]
+        for j in (0, 1):
+            assert close(ours[j], printed[number][sid][j], rel, abs_), (number, j, ours, printed[number][sid])
+
+
+@pytest.mark.parametrize("sampling", SAMPLINGS)
+@pytest.mark.parametrize("sid", TABLE_SCENARIOS)
+def test_efforts_match_tables_6_to_9(sid: str, sampling: str) -> None:
+    m = metrics(sid, sampling)
+    printed = thesis_tables()
+    for number in (6, 9):
+        ours = m[TABLES[number][0]]
+        for j in (0, 1):  # T1 and F1; F2 at the singularity is a small difference of large terms
+            assert close(ours[j], printed[number][sid][j], 0.15, 0.0), (number, j, ours, printed[number][sid])
+    for number in (7, 8):
+        ours = m[TABLES[number][0]]
+        for j in range(3):
+            assert np.sign(ours[j]) == np.sign(printed[number][sid][j]), (number, j, ours)
+            assert abs(ours[j]) < 20.0, (number, j, ours)
+
+
+@pytest.mark.parametrize("sid", TABLE_SCENARIOS + ["12"])
+def test_efforts_stay_bounded_through_the_singularity(sid: str) -> None:
+    m = metrics(sid, "zoh")
+    assert m["t_onset"] < 0.62 < m["t_exit"]
+    assert max(abs(v) for v in m["effort_at_singularity"]) < 100.0
+    assert m["min_distance_deg"] < 0.05
+
+
+def test_inconsistent_cubic_without_limits_blows_up_at_the_singularity() -> None:
+    series = run("inconsistent", "zoh")
+    peak = np.abs(series.efforts).max(axis=1)
+    near = np.abs(series.t - 0.461) <= 0.005
+    assert peak[near].max() > 2000.0
+    assert peak[series.t < 0.4].max() < 300.0  # bounded away from it: the growth is the singularity's
+    assert not series.mode.any()
+
+
+def test_inconsistent_cubic_with_limits_saturates_and_tracks_poorly() -> None:
+    series = run("inconsistent-saturated", "zoh")
+    m = compute_metrics(series)
+    assert m["saturated_steps"] > 0
+    assert np.all(np.abs(series.efforts) <= np.array([250.0, 300.0, 300.0]) + 1e-12)
+    assert m["max_abs_error_after_0_3s"][0] > 10.0  # mm: the thesis' "very poor tracking"
+
+
+def test_zoh_run_is_the_plant_integrated_with_the_recorded_efforts() -> None:
+    # The time series' efforts are the ones held over the step that starts at t_k.
+    series = run("5", "zoh")
+    plant = load_manipulator()
+    for k in (0, 100, 617, 999):
+        q, qd = rk4_step(plant, series.q[k], series.qd[k], series.efforts[k], 1e-3)
+        np.testing.assert_allclose(q, series.q[k + 1], atol=1e-13)
+        np.testing.assert_allclose(qd, series.qd[k + 1], atol=1e-12)
+    assert max(np.abs(loop_closure(plant, q)).max() for q in series.q) < 1e-9
+
+
+def test_series_layout() -> None:
+    series = run("9", "zoh")
+    assert series.t.shape == (1001,) and series.q.shape == (1001, 5) and series.efforts.shape == (1001, 3)
+    np.testing.assert_allclose(series.t, np.arange(1001) * 1e-3, atol=1e-15)
+    # the initial error of the mispositioned start (thesis-notes item 2): about 50 mm, 16 mm, 2 deg
+    np.testing.assert_allclose(series.error[0] * [1e3, 1e3, 57.29577951308232], [50, 16, 2], atol=1.0)
+
+
+def test_desired_motion_starts_at_the_printed_pose() -> None:
+    motion = deployment_motion(load_manipulator(), "consistent")
+    x, xd, _, _ = motion.evaluate(0.0)
+    np.testing.assert_allclose(x, [0.8, 0.916, np.radians(320.0)])
+    np.testing.assert_allclose(xd, 0.0)
+
+
+def test_unknown_sampling_is_rejected() -> None:
+    with pytest.raises(ValueError, match="sampling='fast'"):
+        simulate(load_scenarios()["1"], load_manipulator(), "fast")
