@@ -19,7 +19,7 @@ from rpr_plant.model import (
     ManipulatorParams,
     bias_vector,
     constraint_jacobian,
-    gamma_dot,
+    loop_closure_bias,
     mass_matrix,
     project_onto_loop_closure,
 )
@@ -54,7 +54,7 @@ def forward_dynamics(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
     kkt[5:7, 0:5] = gg
     rhs = np.empty(7)
     rhs[0:5] = generalised_efforts(efforts) - bias_vector(p, q, qd)
-    rhs[5:7] = -gamma_dot(p, q, qd)[0:2] @ qd
+    rhs[5:7] = -loop_closure_bias(p, q, qd)
     sol = np.linalg.solve(kkt, rhs)
     return sol[0:5], sol[5:7]
 

@@ -10,10 +10,10 @@ zeta1 and zeta2 with efforts T = [T1, F1, F2] [N.m, N, N].  Everything here
 is pure numpy: SI units, radians, arrays of shape (5,) for joint vectors and
 (3,) for the platform pose x = [x_P, y_P, theta3].
 
-The Jacobians are assembled from two building blocks: the Jacobian of a
-prismatic leg tip ``zeta * exp(j theta)`` with respect to (theta, zeta) and
-the derivative of a rigid offset ``r * exp(j theta)`` with respect to theta;
-their first and second time derivatives give Gamma-dot and Gamma-ddot.
+Gamma-dot and Gamma-ddot are assembled from the time derivatives of two
+building blocks: the Jacobian of a prismatic leg tip ``zeta * exp(j theta)``
+with respect to (theta, zeta) and the derivative of a rigid offset
+``r * exp(j theta)`` with respect to theta.
 """
 
 from __future__ import annotations
@@ -107,14 +107,14 @@ class ManipulatorParams:
 # Jacobian building blocks
 # ---------------------------------------------------------------------------
 
-def _leg_jacobian(theta: float, zeta: float) -> np.ndarray:
-    """d(zeta e^{j theta}) / d(theta, zeta): shape (2, 2)."""
+def _polar_rate(r: float, theta: float, r_dot: float, theta_dot: float) -> np.ndarray:
+    """Velocity of the point r e^{j theta}: shape (2,)."""
     s, c = math.sin(theta), math.cos(theta)
-    return np.array([[-zeta * s, c], [zeta * c, s]])
+    return np.array([r_dot * c - r * theta_dot * s, r_dot * s + r * theta_dot * c])
 
 
 def _leg_jacobian_dot(theta: float, zeta: float, thd: float, zd: float) -> np.ndarray:
-    """Time derivative of :func:`_leg_jacobian`: shape (2, 2)."""
+    """Time derivative of d(zeta e^{j theta}) / d(theta, zeta), the leg-tip Jacobian: shape (2, 2)."""
     s, c = math.sin(theta), math.cos(theta)
     return np.array([[-zd * s - zeta * thd * c, -thd * s],
                      [zd * c - zeta * thd * s, thd * c]])
@@ -122,7 +122,7 @@ def _leg_jacobian_dot(theta: float, zeta: float, thd: float, zd: float) -> np.nd
 
 def _leg_jacobian_ddot(theta: float, zeta: float, thd: float, zd: float,
                        thdd: float, zdd: float) -> np.ndarray:
-    """Second time derivative of :func:`_leg_jacobian`: shape (2, 2)."""
+    """Second time derivative of the leg-tip Jacobian: shape (2, 2)."""
     s, c = math.sin(theta), math.cos(theta)
     return np.array([
         [-zdd * s - 2.0 * zd * thd * c - zeta * thdd * c + zeta * thd * thd * s,
@@ -131,32 +131,26 @@ def _leg_jacobian_ddot(theta: float, zeta: float, thd: float, zd: float,
          thdd * c - thd * thd * s]])
 
 
-def _offset_column(r: float, theta: float) -> np.ndarray:
-    """d(r e^{j theta}) / d theta: shape (2,)."""
-    return np.array([-r * math.sin(theta), r * math.cos(theta)])
-
-
 def _offset_column_dot(r: float, theta: float, thd: float) -> np.ndarray:
-    """Time derivative of :func:`_offset_column`: shape (2,)."""
+    """Time derivative of d(r e^{j theta}) / d theta: shape (2,)."""
     return np.array([-r * thd * math.cos(theta), -r * thd * math.sin(theta)])
 
 
 def _offset_column_ddot(r: float, theta: float, thd: float, thdd: float) -> np.ndarray:
-    """Second time derivative of :func:`_offset_column`: shape (2,)."""
+    """Second time derivative of d(r e^{j theta}) / d theta: shape (2,)."""
     s, c = math.sin(theta), math.cos(theta)
     return np.array([r * (-thdd * c + thd * thd * s), r * (-thdd * s - thd * thd * c)])
 
 
-def _assemble_gamma(leg1: np.ndarray, leg2: np.ndarray, col_b: np.ndarray,
-                    col_c: np.ndarray, last: float) -> np.ndarray:
-    """Stack the blocks into the 5x5 layout of Eq. (4.11)."""
+def _assemble_gamma_rate(leg1: np.ndarray, leg2: np.ndarray, col_b: np.ndarray,
+                         col_c: np.ndarray) -> np.ndarray:
+    """Stack derivative blocks into the 5x5 layout of Eqs. (4.13) / (4.124)."""
     g = np.zeros((5, 5))
     g[0:2, 0:2] = leg1
     g[0:2, 2:4] = -leg2
     g[0:2, 4] = col_b
     g[2:4, 0:2] = leg1
     g[2:4, 4] = col_c
-    g[4, 4] = last
     return g
 
 
@@ -181,29 +175,51 @@ def platform_pose(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
 
 def constraint_jacobian(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
     """Gamma^G of Eq. (4.4): d phi / d q, shape (2, 5)."""
-    return gamma(p, q)[0:2]
+    t1, z1, t2, z2, t3 = q
+    s1, c1, s2, c2 = math.sin(t1), math.cos(t1), math.sin(t2), math.cos(t2)
+    return np.array([[-z1 * s1, c1, z2 * s2, -c2, -p.b * math.sin(t3)],
+                     [z1 * c1, s1, -z2 * c2, -s2, p.b * math.cos(t3)]])
 
 
 def task_jacobian(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
     """Gamma^P of Eq. (4.9): d f / d q, shape (3, 5)."""
-    return gamma(p, q)[2:5]
+    t1, z1, _, _, t3 = q
+    s1, c1 = math.sin(t1), math.cos(t1)
+    ta = t3 + p.alpha
+    return np.array([[-z1 * s1, c1, 0.0, 0.0, -p.c * math.sin(ta)],
+                     [z1 * c1, s1, 0.0, 0.0, p.c * math.cos(ta)],
+                     [0.0, 0.0, 0.0, 0.0, 1.0]])
 
 
 def gamma(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
     """Gamma of Eq. (4.11) (Gamma^G stacked over Gamma^P), shape (5, 5)."""
+    return np.vstack((constraint_jacobian(p, q), task_jacobian(p, q)))
+
+
+def loop_closure_bias(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """Gamma-dot^G qd: the velocity-product part of d^2 phi / dt^2 (Eq. 4.12, rows 1-2), shape (2,) [m/s^2].
+
+    For each term r e^{j theta} of the loop it is (2 r-dot theta-dot j - r theta-dot^2) e^{j theta}.
+    """
     t1, z1, t2, z2, t3 = q
-    return _assemble_gamma(_leg_jacobian(t1, z1), _leg_jacobian(t2, z2),
-                           _offset_column(p.b, t3), _offset_column(p.c, t3 + p.alpha), 1.0)
+    t1d, z1d, t2d, z2d, t3d = qd
+    s1, c1, s2, c2 = math.sin(t1), math.cos(t1), math.sin(t2), math.cos(t2)
+    b3 = p.b * t3d * t3d
+    return np.array([
+        -2.0 * z1d * t1d * s1 - z1 * t1d * t1d * c1 - b3 * math.cos(t3)
+        + 2.0 * z2d * t2d * s2 + z2 * t2d * t2d * c2,
+        2.0 * z1d * t1d * c1 - z1 * t1d * t1d * s1 - b3 * math.sin(t3)
+        - 2.0 * z2d * t2d * c2 + z2 * t2d * t2d * s2])
 
 
 def gamma_dot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
     """Gamma-dot of Eqs. (4.13)-(4.29), shape (5, 5) [1/s-scaled entries]."""
     t1, z1, t2, z2, t3 = q
     t1d, z1d, t2d, z2d, t3d = qd
-    return _assemble_gamma(_leg_jacobian_dot(t1, z1, t1d, z1d),
-                           _leg_jacobian_dot(t2, z2, t2d, z2d),
-                           _offset_column_dot(p.b, t3, t3d),
-                           _offset_column_dot(p.c, t3 + p.alpha, t3d), 0.0)
+    return _assemble_gamma_rate(_leg_jacobian_dot(t1, z1, t1d, z1d),
+                                _leg_jacobian_dot(t2, z2, t2d, z2d),
+                                _offset_column_dot(p.b, t3, t3d),
+                                _offset_column_dot(p.c, t3 + p.alpha, t3d))
 
 
 def gamma_ddot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
@@ -212,10 +228,10 @@ def gamma_ddot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
     t1, z1, t2, z2, t3 = q
     t1d, z1d, t2d, z2d, t3d = qd
     t1dd, z1dd, t2dd, z2dd, t3dd = qdd
-    return _assemble_gamma(_leg_jacobian_ddot(t1, z1, t1d, z1d, t1dd, z1dd),
-                           _leg_jacobian_ddot(t2, z2, t2d, z2d, t2dd, z2dd),
-                           _offset_column_ddot(p.b, t3, t3d, t3dd),
-                           _offset_column_ddot(p.c, t3 + p.alpha, t3d, t3dd), 0.0)
+    return _assemble_gamma_rate(_leg_jacobian_ddot(t1, z1, t1d, z1d, t1dd, z1dd),
+                                _leg_jacobian_ddot(t2, z2, t2d, z2d, t2dd, z2dd),
+                                _offset_column_ddot(p.b, t3, t3d, t3dd),
+                                _offset_column_ddot(p.c, t3 + p.alpha, t3d, t3dd))
 
 
 def platform_velocity(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -267,7 +283,7 @@ def _close_loop(p: ManipulatorParams, t1: float, z1: float, t3: float,
     """Solve theta2, zeta2 (and rates) from the loop closure given leg 1 and the platform."""
     dx = z1 * math.cos(t1) + p.b * math.cos(t3) - p.a
     dy = z1 * math.sin(t1) + p.b * math.sin(t3)
-    leg1_rate = _leg_jacobian(t1, z1) @ np.array([t1d, z1d]) + _offset_column(p.b, t3) * t3d
+    leg1_rate = _polar_rate(z1, t1, z1d, t1d) + _polar_rate(p.b, t3, 0.0, t3d)
     t2, z2, t2d, z2d = _leg_to_point(dx, dy, leg1_rate[0], leg1_rate[1], theta2_near)
     return np.array([t1, z1, t2, z2, t3]), np.array([t1d, z1d, t2d, z2d, t3d])
 
@@ -296,7 +312,7 @@ def inverse_kinematics(p: ManipulatorParams, x: np.ndarray,
     xp, yp, t3 = (float(v) for v in x)
     bx = xp - p.c * math.cos(t3 + p.alpha)
     by = yp - p.c * math.sin(t3 + p.alpha)
-    vb = np.asarray(xd[0:2], dtype=float) - _offset_column(p.c, t3 + p.alpha) * xd[2]
+    vb = np.asarray(xd[0:2], dtype=float) - _polar_rate(p.c, t3 + p.alpha, 0.0, float(xd[2]))
     t1, z1, t1d, z1d = _leg_to_point(bx, by, vb[0], vb[1], None)
     return _close_loop(p, t1, z1, t3, t1d, z1d, float(xd[2]), None)
 

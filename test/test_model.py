@@ -460,3 +460,16 @@ def test_params_from_dict_accepts_ints_and_round_trips():
     assert p.a == 2.0 and isinstance(p.a, float)
     assert p.m5 == 3.0 and isinstance(p.m5, float)
     assert ManipulatorParams.from_dict(OTHER.to_dict()) == OTHER
+
+
+def test_loop_closure_bias_is_gamma_dot_times_qd() -> None:
+    """Gamma-dot^G qd in closed form equals the (sympy-checked) Gamma-dot rows times qd."""
+    from rpr_plant.model import gamma_dot, loop_closure_bias
+    rng = np.random.default_rng(7)
+    p = ManipulatorParams()
+    for _ in range(20):
+        q = np.concatenate((rng.uniform(-3, 3, 1), rng.uniform(0.5, 1.5, 1), rng.uniform(-3, 3, 1),
+                            rng.uniform(0.5, 1.5, 1), rng.uniform(-3, 3, 1)))
+        qd = rng.normal(size=5)
+        np.testing.assert_allclose(loop_closure_bias(p, q, qd), gamma_dot(p, q, qd)[0:2] @ qd,
+                                   rtol=0, atol=1e-12)
