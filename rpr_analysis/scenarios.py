@@ -200,3 +200,54 @@ def load_scenario(scenario_id: str, path: Path | None = None) -> Scenario:
     if scenario_id not in scenarios:
         raise ConfigError(f"unknown scenario {scenario_id!r}; known: {', '.join(scenarios)}")
     return scenarios[scenario_id]
+
+
+def node_parameters(scenario: Scenario, plant: ManipulatorParams,
+                    realtime: bool = False) -> dict[str, dict[str, Any]]:
+    """The ROS parameters of the plant and the controller for one scenario.
+
+    Returns ``{"plant": {...}, "controller": {...}}`` with plain YAML-able
+    values (floats, bools, strings, lists), the manipulator parameters
+    flattened as ``manipulator.<name>``.  The plant waits for two
+    /joint_states subscribers (controller and recorder).
+    """
+    manipulator = {f"manipulator.{k}": v for k, v in plant.to_dict().items()}
+    ctrl = scenario.controller
+    explicit = ctrl.c1 is not None
+    plant_params: dict[str, Any] = {
+        "mode": "realtime" if realtime else "lockstep",
+        "dt": scenario.dt,
+        "duration": scenario.duration,
+        "initial_q": [float(v) for v in scenario.initial_q],
+        "required_subscribers": 2,
+        **manipulator,
+    }
+    controller_params: dict[str, Any] = {
+        "controller_type": ctrl.controller_type,
+        "omega0": float(ctrl.omega0),
+        "c1": float(ctrl.c1) if explicit else 0.0,
+        "c2": float(ctrl.c2) if explicit else 0.0,
+        "c3": float(ctrl.c3) if explicit else 0.0,
+        "singularity_eps": float(ctrl.singularity_eps),
+        "switching": ctrl.switching,
+        "saturate": ctrl.saturate,
+        "effort_limits": [float(v) for v in ctrl.effort_limits],
+        "trajectory": scenario.trajectory,
+        "path.x0": scenario.path.x0,
+        "path.y0": scenario.path.y0,
+        "path.direction": scenario.path.direction,
+        "path.length": scenario.path.length,
+        "path.theta3": scenario.path.theta3,
+        "duration": scenario.duration,
+        "t_d": scenario.t_d,
+        "v_d": scenario.v_d,
+        "dt": scenario.dt,
+        "model.mass_scale": scenario.mass_scale,
+        **manipulator,
+    }
+    return {"plant": plant_params, "controller": controller_params}
+
+
+def ros_parameter_file(node: str, parameters: dict[str, Any]) -> str:
+    """YAML text of a ROS 2 parameter file (``node: ros__parameters: ...``)."""
+    return yaml.safe_dump({node: {"ros__parameters": parameters}}, sort_keys=False)

@@ -80,3 +80,34 @@ def markdown_tables(results: Sequence[dict[str, Any]], label: str = "") -> str:
         out.extend("| " + " | ".join(r) + " |" for r in table_rows(number, results))
         out.append("")
     return "\n".join(out)
+
+
+def format_summary(result: dict[str, Any], dt: float) -> str:
+    """One screen for one run: the neighbourhood, then Tables 2-9 as one line each (thesis beside)."""
+    lines = []
+    if result.get("t_onset") is None:
+        lines.append(f"neighbourhood: never entered (nearest {result['min_distance_deg']:.3f} deg "
+                     f"at t = {result['t_singular']:.3f} s)")
+    else:
+        end = f"{result['t_exit']:.3f}" if result.get("t_exit") is not None else "end"
+        lines.append(f"neighbourhood: t = {result['t_onset']:.3f} .. {end} s "
+                     f"({result['modified_steps']} steps, {result['modified_steps'] * dt * 1e3:.0f} ms); "
+                     f"nearest {result['min_distance_deg']:.4f} deg at t = {result['t_singular']:.3f} s")
+    lines.append(f"saturated steps: {result['saturated_steps']}")
+    printed = thesis_tables()
+    for number, (key, title) in TABLES.items():
+        names, units = table_columns(number)
+        ours = result.get(key)
+        if ours is None:
+            continue
+        theirs = printed.get(number, {}).get(str(result["id"]))
+        cells = []
+        for j, (name, unit) in enumerate(zip(names, units)):
+            cell = f"{name} {_fmt(ours[j], number)} {unit}"
+            if theirs is not None:
+                cell += f" ({_fmt(theirs[j], number)})"
+            cells.append(cell)
+        lines.append(f"T{number} {title.lower()}: " + ", ".join(cells))
+    if str(result["id"]) in printed[2]:
+        lines.append("(thesis values in parentheses)")
+    return "\n".join(lines)

@@ -1,0 +1,261 @@
+"""``rpr-run``: one scenario through the ROS 2 nodes, recorded, summarised.
+
+Starts the recorder, the controller and the plant as three processes on a
+private ROS domain with localhost-only discovery, with the scenario's
+parameters written as ROS parameter files; shows the simulated time while
+the run goes on; stops the recorder when the plant has finished; and prints
+where the bag is and a one-screen summary computed from the bag.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Sequence
+
+from rpr_analysis.bagio import BagError, read_bag
+from rpr_analysis.metrics import compute_metrics
+from rpr_analysis.scenarios import (
+    ConfigError,
+    Scenario,
+    load_manipulator,
+    load_scenario,
+    node_parameters,
+    read_yaml,
+    ros_parameter_file,
+)
+from rpr_analysis.tables import format_summary
+
+NODES = ("recorder", "controller", "plant")
+NODE_MODULES = {"plant": "rpr_plant.plant_node", "controller": "rpr_control.controller_node",
+                "recorder": "rpr_analysis.record"}
+STOP_TIMEOUT = 30.0
+"""Wall seconds a node may take to stop after SIGINT before it is killed."""
+
+
+class RunError(RuntimeError):
+    """The run could not be completed; the text says why."""
+
+
+def private_domain_id() -> int:
+    """A ROS domain id for this run, derived from the process id (1..200)."""
+    return 1 + (os.getpid() * 7919) % 200
+
+
+def default_bag_path(scenario_id: str) -> Path:
+    """``bags/<scenario>-<UTC timestamp>``."""
+    return Path("bags") / f"{scenario_id}-{datetime.now(timezone.utc).strftime('%Y%m%dT%H%M%SZ')}"
+
+
+def check_params_file(path: Path) -> None:
+    """A --params file must be a ROS parameter file for our nodes; ConfigError otherwise."""
+    data = read_yaml(path)
+    for node, section in data.items():
+        if node not in (*NODES, "/**"):
+            raise ConfigError(f"{path}: unknown node {node!r}; accepted: {', '.join(NODES)}, /**")
+        if not isinstance(section, dict) or set(section) != {"ros__parameters"} \
+                or not isinstance(section["ros__parameters"], dict):
+            raise ConfigError(f"{path}: {node} must hold exactly one mapping 'ros__parameters'")
+
+
+@dataclass
+class RunPlan:
+    """What rpr-run starts: parameter files, bag path, environment."""
+
+    scenario: Scenario
+    bag: Path
+    workdir: Path
+    env: dict[str, str]
+    extra_params: Path | None
+
+    def command(self, node: str) -> list[str]:
+        files = ["--params-file", str(self.workdir / f"{node}.yaml")]
+        if self.extra_params is not None:
+            files += ["--params-file", str(self.extra_params)]
+        return [sys.executable, "-m", NODE_MODULES[node], "--ros-args", *files]
+
+
+def prepare(scenario: Scenario, bag: Path, realtime: bool, domain: int,
+            extra_params: Path | None) -> RunPlan:
+    """Write the three parameter files into a fresh temporary directory."""
+    plant = load_manipulator()
+    params = node_parameters(scenario, plant, realtime)
+    params["recorder"] = {"bag": str(bag),
+                          "custom_data": [f"scenario={scenario.id}",
+                                          f"mode={'realtime' if realtime else 'lockstep'}"]}
+    workdir = Path(tempfile.mkdtemp(prefix="rpr-run-"))
+    for node in NODES:
+        (workdir / f"{node}.yaml").write_text(ros_parameter_file(node, params[node]))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    return RunPlan(scenario, bag, workdir, env, extra_params)
+
+
+class Progress:
+    """A one-line progress display of the simulated time, fed from /clock."""
+
+    def __init__(self, duration: float, stream=sys.stderr) -> None:
+        self.duration = duration
+        self.stream = stream
+        self.tty = stream.isatty()
+        self.sim_time = 0.0
+        self.started = time.monotonic()
+        self._last_shown = -1.0
+
+    def update(self, sim_time: float) -> None:
+        self.sim_time = sim_time
+        step = 0.0 if self.tty else 0.25 * self.duration
+        if sim_time - self._last_shown >= step or sim_time >= self.duration:
+            self._last_shown = sim_time
+            line = (f"  simulated t = {sim_time:6.3f} / {self.duration:.3f} s   "
+                    f"wall {time.monotonic() - self.started:6.1f} s")
+            self.stream.write(("\r" + line) if self.tty else (line + "\n"))
+            self.stream.flush()
+
+    def close(self) -> None:
+        if self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _stop(proc: subprocess.Popen, timeout: float = STOP_TIMEOUT) -> int:
+    """SIGINT a child, wait, kill if it does not stop; returns its exit code."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
+
+
+def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> float:
+    """Run the three nodes; returns the plant's wall time [s]. RunError on failure."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(plan.env["ROS_DOMAIN_ID"]))
+    watcher = rclpy.create_node("rpr_run_progress", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(watcher)
+    if progress is not None:
+        watcher.create_subscription(Clock, "/clock", lambda m: progress.update(m.clock.sec + m.clock.nanosec * 1e-9),
+                                    QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    procs: dict[str, subprocess.Popen] = {}
+    logs = {node: open(plan.workdir / f"{node}.log", "w+") for node in NODES}
+    try:
+        for node in NODES:
+            procs[node] = subprocess.Popen(plan.command(node), env=plan.env, stdout=logs[node],
+                                           stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        started = time.monotonic()
+        while procs["plant"].poll() is None:
+            executor.spin_once(timeout_sec=0.05)
+            for node in ("recorder", "controller"):
+                if procs[node].poll() is not None:
+                    raise RunError(f"the {node} stopped early (exit code {procs[node].returncode}): "
+                                   + _tail(logs[node]))
+            if time.monotonic() - started > timeout:
+                raise RunError(f"the run did not finish within {timeout:g} s of wall time")
+        wall = time.monotonic() - started
+        if procs["plant"].returncode != 0:
+            raise RunError(f"the plant failed (exit code {procs['plant'].returncode}): " + _tail(logs["plant"]))
+        if _stop(procs["recorder"]) != 0:
+            raise RunError(f"the recorder did not close the bag cleanly: {_tail(logs['recorder'])}")
+        return wall
+    finally:
+        for proc in procs.values():
+            _stop(proc)
+        if progress is not None:
+            progress.close()
+        for fh in logs.values():
+            fh.close()
+        executor.shutdown()
+        watcher.destroy_node()
+        context.try_shutdown()
+
+
+def _tail(fh, lines: int = 3) -> str:
+    """The last lines a node printed, on one line."""
+    fh.flush()
+    fh.seek(0)
+    text = [line.strip() for line in fh.read().splitlines() if line.strip()]
+    return " | ".join(text[-lines:]) if text else "(no output)"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="rpr-run",
+        description="Run one scenario through the ROS 2 plant and controller nodes, record every topic "
+                    "to a rosbag2 (MCAP) bag and print a summary.")
+    parser.add_argument("--scenario", required=True, help="scenario id of config/scenarios.yaml (1..12, "
+                        "inconsistent, inconsistent-saturated)")
+    parser.add_argument("--bag", type=Path, metavar="DIR", help="bag directory to create "
+                        "(default bags/<scenario>-<UTC time>)")
+    parser.add_argument("--params", type=Path, metavar="FILE", help="extra ROS parameter file "
+                        "(plant: / controller: / recorder: ros__parameters) applied after the scenario's")
+    parser.add_argument("--realtime", action="store_true", help="plant steps on a 1 kHz wall clock "
+                        "instead of lockstep")
+    parser.add_argument("--scenarios-file", type=Path, metavar="FILE", help="scenario file instead of "
+                        "config/scenarios.yaml")
+    parser.add_argument("--domain-id", type=int, metavar="N", help="ROS domain id (default: a private one)")
+    parser.add_argument("--timeout", type=float, default=600.0, metavar="S",
+                        help="wall-time limit of the run [s] (default 600)")
+    parser.add_argument("--quiet", action="store_true", help="no progress line")
+    return parser
+
+
+def _fail(message: str, code: int = 2) -> int:
+    print(f"rpr-run: error: {message}", file=sys.stderr)
+    return code
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        scenario = load_scenario(args.scenario, args.scenarios_file)
+        if args.params is not None:
+            check_params_file(args.params)
+    except ConfigError as exc:
+        return _fail(str(exc))
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        return _fail(f"--domain-id={args.domain_id} is outside the accepted range [0, 232]")
+    bag = args.bag if args.bag is not None else default_bag_path(scenario.id)
+    if bag.exists():
+        return _fail(f"bag directory {bag} already exists; choose another --bag")
+    bag.parent.mkdir(parents=True, exist_ok=True)
+    domain = args.domain_id if args.domain_id is not None else private_domain_id()
+    plan = prepare(scenario, bag, args.realtime, domain, args.params)
+    progress = None if args.quiet else Progress(scenario.duration)
+    print(f"rpr-run: scenario {scenario.id}, {'realtime' if args.realtime else 'lockstep'}, "
+          f"ROS domain {domain}, bag {bag}", file=sys.stderr)
+    try:
+        wall = execute(plan, args.timeout, progress)
+        recorded = read_bag(bag)
+    except KeyboardInterrupt:
+        return _fail("interrupted; the bag holds what was recorded up to the interrupt", 130)
+    except (RunError, BagError) as exc:
+        return _fail(f"{exc} (node logs in {plan.workdir})", 1)
+    result = {"id": scenario.id, **compute_metrics(recorded.series)}
+    size = sum(f.stat().st_size for f in bag.iterdir() if f.is_file())
+    print(f"bag: {bag}  ({size / 1e6:.2f} MB; "
+          + ", ".join(f"{topic} {count}" for topic, count in sorted(recorded.counts.items())) + ")")
+    steps = len(recorded.series.t)
+    print(f"run: {steps} control steps, {scenario.duration:g} s simulated in {wall:.2f} s wall "
+          f"(simulated/wall = {scenario.duration / wall:.2f})")
+    print(format_summary(result, scenario.dt))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
