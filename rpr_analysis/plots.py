@@ -23,6 +23,15 @@ from rpr_analysis.offline import TimeSeries  # noqa: E402
 from rpr_control.trajectory import DesiredMotion  # noqa: E402
 
 
+def _save(fig: plt.Figure, path: Path) -> Path:
+    """Write a figure as PNG (creating the directory) and release it."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _shade_neighbourhood(ax: plt.Axes, series: TimeSeries) -> None:
     """Shade every time span in which the modified law is active."""
     active = np.asarray(series.mode) == 1
@@ -83,11 +92,7 @@ def scenario_figure(series: TimeSeries, title: str, path: Path,
         ax.set_xlabel("t [s]")
     fig.suptitle(title + "   (shaded: modified law active)", fontsize=11)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def time_law_figure(motions: dict[str, DesiredMotion], singular: tuple[float, float] | None,
@@ -106,8 +111,34 @@ def time_law_figure(motions: dict[str, DesiredMotion], singular: tuple[float, fl
     ax.grid(True, lw=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
+
+
+def overlay_figure(runs: Sequence[TimeSeries], labels: Sequence[str], path: Path) -> Path:
+    """Several runs in the four panels, one colour per run (e.g. eps 0.5 deg vs 1 deg).
+
+    Solid lines: x_P error, T1, F1; dashed: y_P error, F2.
+    """
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    for index, (series, label) in enumerate(zip(runs, labels)):
+        colour = f"C{index % 10}"
+        err = error_report_units(series.error)
+        axes[0, 0].plot(series.t, err[:, 0], color=colour, lw=1.0, label=f"{label} x_P")
+        axes[0, 0].plot(series.t, err[:, 1], color=colour, lw=1.0, ls="--", label=f"{label} y_P")
+        axes[0, 1].plot(series.t, err[:, 2], color=colour, lw=1.0, label=label)
+        axes[1, 0].plot(series.t, series.efforts[:, 0], color=colour, lw=1.0, label=label)
+        axes[1, 1].plot(series.t, series.efforts[:, 1], color=colour, lw=1.0, label=f"{label} F1")
+        axes[1, 1].plot(series.t, series.efforts[:, 2], color=colour, lw=1.0, ls="--", label=f"{label} F2")
+    for ax, (ylabel, title) in zip(axes.flat, (("error [mm]", "Errors in x_P (solid) and y_P (dashed)"),
+                                               ("error [deg]", "Error in theta3"),
+                                               ("T1 [N.m]", "Motor torque T1"),
+                                               ("force [N]", "Actuator forces F1 (solid) and F2 (dashed)"))):
+        ax.set_title(title, fontsize=10)
+        ax.set_ylabel(ylabel)
+        ax.grid(True, lw=0.3)
+        ax.legend(fontsize=7)
+    for ax in axes[1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle("Comparison of runs", fontsize=11)
+    fig.tight_layout()
+    return _save(fig, path)

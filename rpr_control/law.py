@@ -29,7 +29,6 @@ from rpr_plant.model import (
     bias_vector,
     bias_vector_dot,
     constraint_jacobian,
-    gamma,
     gamma_ddot,
     gamma_dot,
     mass_matrix,
@@ -38,6 +37,7 @@ from rpr_plant.model import (
     platform_velocity,
     singular_row_coefficient,
     singularity_distance,
+    solve_gamma,
 )
 
 CONTROLLER_TYPES: tuple[str, ...] = ("PD", "PID")
@@ -146,10 +146,16 @@ def command_jerk(gains: tuple[float, float, float], xddd_d: np.ndarray, xdd_d: n
     return xddd_d + c1 * (xdd_d - u) + c2 * velocity_error + c3 * error
 
 
-def _efforts_from_multipliers(p: ManipulatorParams, q: np.ndarray, rows: np.ndarray,
-                              lam: np.ndarray) -> np.ndarray:
-    """Eq. (4.157): T = M^a qdd + B^a - Gamma^Ga^T lambda, with rows = M qdd + B (5,)."""
-    gg = constraint_jacobian(p, q)
+def solve_2x2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a^-1 b for a (2, 2) by Cramer's rule; LinAlgError if a is exactly singular."""
+    det = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
+    if det == 0.0:
+        raise np.linalg.LinAlgError("singular 2x2 system (exactly at a drive singularity)")
+    return np.array([(a[1, 1] * b[0] - a[0, 1] * b[1]) / det, (a[0, 0] * b[1] - a[1, 0] * b[0]) / det])
+
+
+def _efforts_from_multipliers(gg: np.ndarray, rows: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    """Eq. (4.157): T = M^a qdd + B^a - Gamma^Ga^T lambda, with rows = M qdd + B (5,), gg = Gamma^G."""
     act = list(ACTUATED_JOINTS)
     return rows[act] - gg[:, act].T @ lam
 
@@ -164,16 +170,17 @@ def regular_law_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
     qdd = joint_accelerations(p, q, qd, u)
     rows = mass_matrix(p, q) @ qdd + bias_vector(p, q, qd)
     unact = list(UNACTUATED_JOINTS)
-    lam = np.linalg.solve(constraint_jacobian(p, q)[:, unact].T, rows[unact])
-    return _efforts_from_multipliers(p, q, rows, lam)
+    gg = constraint_jacobian(p, q)
+    lam = solve_2x2(gg[:, unact].T, rows[unact])
+    return _efforts_from_multipliers(gg, rows, lam)
 
 
 def joint_jerks(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
                 u_dot: np.ndarray) -> np.ndarray:
     """Eq. (4.211): qddd = Gamma^-1 (-2 Gamma-dot qdd - Gamma-ddot qd + h-ddot), shape (5,)."""
-    hddot = np.concatenate((np.zeros(2), u_dot))
-    rhs = hddot - 2.0 * gamma_dot(p, q, qd) @ qdd - gamma_ddot(p, q, qd, qdd) @ qd
-    return np.linalg.solve(gamma(p, q), rhs)
+    rhs = -2.0 * gamma_dot(p, q, qd) @ qdd - gamma_ddot(p, q, qd, qdd) @ qd
+    rhs[2:5] += u_dot
+    return solve_gamma(p, q, rhs)
 
 
 def modified_equation(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
@@ -208,8 +215,8 @@ def modified_law_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, u:
     rows = mass_matrix(p, q) @ qdd + bias_vector(p, q, qd)
     h, psi = modified_equation(p, q, qd, qdd, qddd)
     gg = constraint_jacobian(p, q)
-    lam = np.linalg.solve(np.array([h, gg[:, 4]]), np.array([psi, rows[4]]))
-    return _efforts_from_multipliers(p, q, rows, lam)
+    lam = solve_2x2(np.array([h, gg[:, 4]]), np.array([psi, rows[4]]))
+    return _efforts_from_multipliers(gg, rows, lam)
 
 
 def in_neighbourhood(q: np.ndarray, eps: float) -> bool:

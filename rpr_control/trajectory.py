@@ -25,9 +25,9 @@ import numpy as np
 from rpr_plant.model import (
     ManipulatorParams,
     consistency_residual,
-    gamma,
-    gamma_dot,
+    gamma_rate_product,
     inverse_kinematics,
+    solve_gamma,
 )
 
 TIME_LAWS: tuple[str, ...] = ("consistent", "thesis_sextic", "cubic")
@@ -156,8 +156,9 @@ def find_singular_distance(p: ManipulatorParams, path: StraightLinePath,
 def joint_accelerations(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
                         xdd: np.ndarray) -> np.ndarray:
     """Eq. (4.163): qdd = Gamma^-1 (-Gamma-dot qd + h-dot), h-dot = [0, 0, xdd]: shape (5,)."""
-    hdot = np.concatenate((np.zeros(2), xdd))
-    return np.linalg.solve(gamma(p, q), hdot - gamma_dot(p, q, qd) @ qd)
+    rhs = -gamma_rate_product(p, q, qd)
+    rhs[2:5] += xdd
+    return solve_gamma(p, q, rhs)
 
 
 def plan_consistent(p: ManipulatorParams, path: StraightLinePath, duration: float,

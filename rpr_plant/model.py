@@ -196,20 +196,50 @@ def gamma(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
     return np.vstack((constraint_jacobian(p, q), task_jacobian(p, q)))
 
 
-def loop_closure_bias(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-    """Gamma-dot^G qd: the velocity-product part of d^2 phi / dt^2 (Eq. 4.12, rows 1-2), shape (2,) [m/s^2].
+def _centripetal(r: float, theta: float, r_dot: float, theta_dot: float) -> np.ndarray:
+    """Velocity-product part of d^2/dt^2 (r e^{j theta}): (2 r-dot theta-dot j - r theta-dot^2) e^{j theta}, (2,)."""
+    s, c = math.sin(theta), math.cos(theta)
+    tangential, radial = 2.0 * r_dot * theta_dot, -r * theta_dot * theta_dot
+    return np.array([radial * c - tangential * s, radial * s + tangential * c])
 
-    For each term r e^{j theta} of the loop it is (2 r-dot theta-dot j - r theta-dot^2) e^{j theta}.
-    """
+
+def loop_closure_bias(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """Gamma-dot^G qd: the velocity-product part of d^2 phi / dt^2 (Eq. 4.12, rows 1-2), shape (2,) [m/s^2]."""
     t1, z1, t2, z2, t3 = q
     t1d, z1d, t2d, z2d, t3d = qd
+    return _centripetal(z1, t1, z1d, t1d) + _centripetal(p.b, t3, 0.0, t3d) - _centripetal(z2, t2, z2d, t2d)
+
+
+def gamma_rate_product(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """Gamma-dot qd of Eq. (4.12): loop-closure rows, then the platform point P and theta3, shape (5,)."""
+    t1, z1, _, _, t3 = q
+    t1d, z1d, _, _, t3d = qd
+    out = np.zeros(5)
+    out[0:2] = loop_closure_bias(p, q, qd)
+    out[2:4] = _centripetal(z1, t1, z1d, t1d) + _centripetal(p.c, t3 + p.alpha, 0.0, t3d)
+    return out
+
+
+def solve_gamma(p: ManipulatorParams, q: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Gamma^-1 rhs (Eqs. 4.163, 4.211) by the block-triangular structure of Eq. (4.11), shape (5,).
+
+    Row 5 gives theta3's rate, rows 3-4 leg 1 (a 2x2 block of determinant
+    -zeta1), rows 1-2 leg 2 (determinant zeta2); |Gamma| = zeta1 zeta2.
+    """
+    t1, z1, t2, z2, t3 = q
+    x = np.empty(5)
+    x[4] = rhs[4]
     s1, c1, s2, c2 = math.sin(t1), math.cos(t1), math.sin(t2), math.cos(t2)
-    b3 = p.b * t3d * t3d
-    return np.array([
-        -2.0 * z1d * t1d * s1 - z1 * t1d * t1d * c1 - b3 * math.cos(t3)
-        + 2.0 * z2d * t2d * s2 + z2 * t2d * t2d * c2,
-        2.0 * z1d * t1d * c1 - z1 * t1d * t1d * s1 - b3 * math.sin(t3)
-        - 2.0 * z2d * t2d * c2 + z2 * t2d * t2d * s2])
+    ta = t3 + p.alpha
+    vx = rhs[2] + p.c * math.sin(ta) * x[4]
+    vy = rhs[3] - p.c * math.cos(ta) * x[4]
+    x[0] = (-s1 * vx + c1 * vy) / z1
+    x[1] = c1 * vx + s1 * vy
+    wx = -(rhs[0] - vx + p.b * math.sin(t3) * x[4])
+    wy = -(rhs[1] - vy - p.b * math.cos(t3) * x[4])
+    x[2] = (-s2 * wx + c2 * wy) / z2
+    x[3] = c2 * wx + s2 * wy
+    return x
 
 
 def gamma_dot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:

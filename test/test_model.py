@@ -473,3 +473,18 @@ def test_loop_closure_bias_is_gamma_dot_times_qd() -> None:
         qd = rng.normal(size=5)
         np.testing.assert_allclose(loop_closure_bias(p, q, qd), gamma_dot(p, q, qd)[0:2] @ qd,
                                    rtol=0, atol=1e-12)
+
+
+def test_structured_gamma_solve_and_rate_product_match_the_matrices() -> None:
+    """solve_gamma and gamma_rate_product equal the (sympy-checked) Gamma and Gamma-dot forms."""
+    from rpr_plant.model import gamma, gamma_dot, gamma_rate_product, solve_gamma
+    rng = np.random.default_rng(11)
+    for p in (ManipulatorParams(), ManipulatorParams(alpha=0.3, beta=0.2, c=0.25)):
+        for _ in range(20):
+            q = np.concatenate((rng.uniform(-3, 3, 1), rng.uniform(0.5, 1.5, 1), rng.uniform(-3, 3, 1),
+                                rng.uniform(0.5, 1.5, 1), rng.uniform(-3, 3, 1)))
+            qd, rhs = rng.normal(size=5), rng.normal(size=5)
+            # Gamma is well conditioned for zeta in [0.5, 1.5] (|Gamma| = zeta1 zeta2): 1e-12 is round-off
+            np.testing.assert_allclose(gamma(p, q) @ solve_gamma(p, q, rhs), rhs, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(gamma_rate_product(p, q, qd), gamma_dot(p, q, qd) @ qd,
+                                       rtol=0, atol=1e-12)

@@ -1,0 +1,143 @@
+"""``rpr-report``: Tables 2-9 and the thesis' figures from recorded bags.
+
+Each bag's time series is rebuilt from its topics (:mod:`rpr_analysis.bagio`)
+and goes through the same :mod:`rpr_analysis.metrics` and
+:mod:`rpr_analysis.plots` as the offline engine, so a lockstep bag reports
+exactly what ``rpr-sim --sampling zoh`` computes for the same scenario.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+from rpr_analysis.bagio import BagError, RecordedRun, read_bag
+from rpr_analysis.metrics import compute_metrics
+from rpr_analysis.plots import overlay_figure, scenario_figure
+from rpr_analysis.scenarios import ConfigError, load_manipulator, load_scenarios
+from rpr_analysis.sim import singular_point_summary
+from rpr_analysis.tables import format_summary, markdown_tables
+
+
+def run_label(path: Path, run: RecordedRun) -> str:
+    """How a bag is named in tables and legends: its scenario and directory name."""
+    scenario = run.custom_data.get("scenario")
+    return f"{path.name} (scenario {scenario})" if scenario else path.name
+
+
+def bag_result(path: Path, run: RecordedRun) -> dict[str, Any]:
+    """One entry of the JSON ``scenarios`` list for a bag."""
+    return {"id": run.custom_data.get("scenario", path.name), "sampling": "zoh",
+            "source": str(path), "mode": run.custom_data.get("mode", "unknown"),
+            **compute_metrics(run.series)}
+
+
+def effort_limits(run: RecordedRun) -> tuple[float, ...] | None:
+    """Saturation limits to draw, if the recorded run saturated."""
+    if run.custom_data.get("saturate") != "true" or "effort_limits" not in run.custom_data:
+        return None
+    return tuple(float(v) for v in run.custom_data["effort_limits"].split(","))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="rpr-report",
+        description="Tables 2-9 of Özdemir (2008) and the four-panel figures from recorded rosbag2 bags.")
+    parser.add_argument("bags", nargs="+", type=Path, metavar="BAG", help="bag directory (or .mcap file)")
+    parser.add_argument("--json", type=Path, metavar="FILE", help="write the results as JSON (rpr-sim's schema)")
+    parser.add_argument("--plots", type=Path, metavar="DIR", help="write the figures into DIR")
+    parser.add_argument("--markdown", type=Path, metavar="FILE", help="write a self-contained markdown report")
+    return parser
+
+
+def _fail(message: str) -> int:
+    print(f"rpr-report: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _singular_point(scenario_ids: list[str]) -> dict[str, Any] | None:
+    """The consistent planner's solution for the first known scenario of the bags."""
+    try:
+        scenarios = load_scenarios()
+        known = [scenarios[s] for s in scenario_ids if s in scenarios]
+        return singular_point_summary(load_manipulator(), known[0]) if known else None
+    except (ConfigError, ValueError):
+        return None
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    runs: list[tuple[Path, RecordedRun]] = []
+    t0 = time.perf_counter()
+    for path in args.bags:
+        try:
+            runs.append((path, read_bag(path)))
+        except BagError as exc:
+            return _fail(str(exc))
+    results = [bag_result(path, run) for path, run in runs]
+    figures: list[Path] = []
+    try:
+        if args.plots is not None:
+            for (path, run), res in zip(runs, results):
+                figures.append(scenario_figure(run.series, f"{run_label(path, run)}, recorded",
+                                               args.plots / f"{path.name}.png", effort_limits(run)))
+            if len(runs) > 1:
+                figures.append(overlay_figure([r.series for _, r in runs],
+                                              [run_label(p, r) for p, r in runs],
+                                              args.plots / "overlay.png"))
+        document = {"singular_point": _singular_point([str(r["id"]) for r in results]), "scenarios": results}
+        if args.json is not None:
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(json.dumps(document, indent=1) + "\n")
+        if args.markdown is not None:
+            args.markdown.parent.mkdir(parents=True, exist_ok=True)
+            args.markdown.write_text(markdown_report(runs, results, figures, args.markdown.parent))
+    except OSError as exc:
+        return _fail(f"cannot write {exc.filename}: {exc.strerror}")
+    for (path, run), res in zip(runs, results):
+        print(f"== {run_label(path, run)}: {len(run.series.t)} control steps, "
+              + ", ".join(f"{t} {n}" for t, n in sorted(run.counts.items())))
+        if res["t_onset"] is None:
+            print("   the run never entered the neighbourhood of the singularity: Tables 2-5, 7 and 8 "
+                  "are not defined for it")
+        print(format_summary(res, _step(run)))
+        print()
+    if figures:
+        print(f"wrote {len(figures)} figures to {args.plots}", file=sys.stderr)
+    print(f"reported {len(runs)} bag(s) in {time.perf_counter() - t0:.2f} s", file=sys.stderr)
+    return 0
+
+
+def _step(run: RecordedRun) -> float:
+    """Control period of a recorded run [s]."""
+    t = run.series.t
+    return float(t[1] - t[0]) if len(t) > 1 else 0.0
+
+
+def markdown_report(runs: list[tuple[Path, RecordedRun]], results: list[dict[str, Any]],
+                    figures: list[Path], base: Path) -> str:
+    """A report readable on its own: per bag the counts and tables, then the figures linked."""
+    out = ["# rpr-report", ""]
+    for (path, run), res in zip(runs, results):
+        out.append(f"## {run_label(path, run)}\n")
+        out.append(f"Bag `{path}`: {len(run.series.t)} control steps; messages: "
+                   + ", ".join(f"`{t}` {n}" for t, n in sorted(run.counts.items())) + ".\n")
+        if res["t_onset"] is None:
+            out.append("The run never entered the neighbourhood of the singularity, so the tables "
+                       "that refer to it are empty.\n")
+        out.append(markdown_tables([res]))
+    if figures:
+        out.append("## Figures\n")
+        for fig in figures:
+            rel = Path(fig).resolve().relative_to(base.resolve()) if Path(fig).resolve().is_relative_to(
+                base.resolve()) else Path(fig).resolve()
+            out.append(f"![{fig.name}]({rel})\n")
+    return "\n".join(out)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
