@@ -117,7 +117,8 @@ def parse_joint_state(msg: JointState) -> tuple[int, np.ndarray, np.ndarray]:
     q = _finite_vector(msg.position, 5, "joint state position")
     qd = _finite_vector(msg.velocity, 5, "joint state velocity")
     if q[1] <= 0.0 or q[3] <= 0.0:
-        raise MessageError(f"joint state has leg lengths zeta1={q[1]!r}, zeta2={q[3]!r}; both must be > 0 m")
+        raise MessageError(f"joint state has leg lengths zeta1={float(q[1])!r}, zeta2={float(q[3])!r}; "
+                           "both must be > 0 m")
     return stamp_to_ns(msg.header.stamp), q, qd
 
 
