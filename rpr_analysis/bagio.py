@@ -1,0 +1,376 @@
+"""Reading recorded runs back: a rosbag2 MCAP bag -> :class:`~rpr_analysis.offline.TimeSeries`.
+
+No rclpy here: the bag is read with rosbags (and, for an .mcap without its
+metadata.yaml, with Foxglove's ``mcap`` stream reader), messages are
+deserialised with a rosbags typestore built from the definitions stored in
+the bag.
+
+The time series has one row per /joint_states message k (t = stamp * 1e-9,
+q, qd), joined by header stamp with the controller's answer to it: the
+/effort_commands message (efforts), /controller/tracking_error (error) and
+the "controller" status of /diagnostics (mode, singularity distance,
+demanded efforts, saturated actuators).  States left unanswered at the end
+(a run cut short) are dropped; a state left unanswered before answered ones
+means messages were lost and is an error.
+
+A bag without metadata.yaml (its recorder was killed) is read from its .mcap
+file alone, as far as it is complete: every whole chunk before the point
+where the file ends.
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+from pathlib import Path
+from typing import BinaryIO, Callable, Iterable, Iterator
+
+import numpy as np
+import yaml
+import zstandard
+from mcap.exceptions import InvalidMagic, McapError
+from mcap.reader import make_reader
+from mcap.records import Channel, Chunk, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.highlevel import AnyReader, AnyReaderError
+from rosbags.rosbag2 import ReaderError
+from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
+
+from rpr_analysis.metrics import EFFORT_COLUMNS
+from rpr_analysis.offline import TimeSeries
+from rpr_plant.model import ACTUATED_JOINT_NAMES, JOINT_NAMES
+
+# The topics and types of rpr_plant.ros_interface (which imports rclpy, so it
+# is not imported here; test_bagio checks that the two agree).
+TOPIC_JOINT_STATES = "/joint_states"
+TOPIC_EFFORT_COMMANDS = "/effort_commands"
+TOPIC_TRACKING_ERROR = "/controller/tracking_error"
+TOPIC_DIAGNOSTICS = "/diagnostics"
+
+SERIES_TOPICS: dict[str, str] = {
+    TOPIC_JOINT_STATES: "sensor_msgs/msg/JointState",
+    TOPIC_EFFORT_COMMANDS: "sensor_msgs/msg/JointState",
+    TOPIC_TRACKING_ERROR: "geometry_msgs/msg/Vector3Stamped",
+    TOPIC_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+}
+"""The topics (and their types) the time series is rebuilt from."""
+
+CONTROLLER_STATUS = "controller"
+"""Name of the controller's DiagnosticStatus on /diagnostics."""
+
+_TRUNCATED = (McapError, struct.error, ValueError, zstandard.ZstdError)
+"""What the mcap stream reader raises where a file ends in the middle of a record."""
+
+
+class BagError(ValueError):
+    """A bag cannot be read or lacks what a time series needs; the text says why."""
+
+
+@dataclass
+class RecordedRun:
+    """A run read back from a bag.
+
+    series: the rebuilt time series; counts: messages per topic in the bag;
+    custom_data: metadata.yaml's custom_data (empty if none); topics: topic ->
+    message type of every topic present; complete: False when the bag was
+    read from an .mcap file that ends early (no metadata.yaml, no summary).
+    """
+
+    series: TimeSeries
+    counts: dict[str, int]
+    custom_data: dict[str, str]
+    topics: dict[str, str]
+    complete: bool
+
+
+@dataclass
+class _Contents:
+    """What a storage reader hands over: every topic, counts, the series topics' messages."""
+
+    topics: dict[str, str]
+    counts: dict[str, int]
+    messages: dict[str, list]
+    custom_data: dict[str, str]
+    complete: bool
+
+
+def _collect(path: Path, topics: dict[str, str], stream: Iterator[tuple[str, bytes]],
+             deserialize: Callable[[bytes, str], object]) -> tuple[dict[str, int], dict[str, list]]:
+    """Count every message and deserialise those of :data:`SERIES_TOPICS` (of the right type).
+
+    ``topics`` (topic -> type) may grow while ``stream`` is read.
+    """
+    counts: dict[str, int] = {}
+    messages: dict[str, list] = {topic: [] for topic in SERIES_TOPICS}
+    for topic, data in stream:
+        counts[topic] = counts.get(topic, 0) + 1
+        if topics[topic] == SERIES_TOPICS.get(topic):
+            try:
+                messages[topic].append(deserialize(data, topics[topic]))
+            except (AnyReaderError, TypesysError, ValueError, IndexError, struct.error) as exc:
+                raise BagError(f"{path}: message {counts[topic]} of {topic} cannot be "
+                               f"deserialised ({exc})") from None
+    return {topic: counts.get(topic, 0) for topic in topics}, messages
+
+
+def _custom_data(info: object) -> dict[str, str]:
+    """custom_data of a rosbag2 bagfile-information mapping, as str -> str."""
+    custom = info.get("custom_data") if isinstance(info, dict) else None
+    return {str(k): str(v) for k, v in (custom or {}).items()}
+
+
+def _read_directory(path: Path) -> _Contents:
+    """A bag directory with its metadata.yaml, through rosbags' AnyReader."""
+    try:
+        info = yaml.safe_load((path / "metadata.yaml").read_text())
+        with AnyReader([path]) as reader:
+            topics = {c.topic: c.msgtype for c in reader.connections}
+            counts, messages = _collect(path, topics,
+                                        ((c.topic, data) for c, _, data in reader.messages()),
+                                        reader.deserialize)
+    except (AnyReaderError, ReaderError, OSError, yaml.YAMLError) as exc:
+        raise BagError(f"{path}: the bag is unreadable or truncated ({exc})") from None
+    info = info.get("rosbag2_bagfile_information") if isinstance(info, dict) else None
+    return _Contents(topics, counts, messages, _custom_data(info), complete=True)
+
+
+class _McapScan:
+    """The records of one .mcap file, front to back, as far as the file is complete.
+
+    After :meth:`messages` is exhausted: ``topics`` (topic -> type),
+    ``info`` (the rosbag2 metadata record, if the file has one) and
+    ``whole`` (True if the file ended with its footer).
+    """
+
+    def __init__(self, fh: BinaryIO) -> None:
+        self.typestore = get_typestore(Stores.EMPTY)
+        self.topics: dict[str, str] = {}
+        self.info: object = None
+        self.whole = False
+        self._reader = StreamReader(fh, emit_chunks=True)
+        self._schemas: dict[int, Schema] = {}
+        self._channels: dict[int, Channel] = {}
+
+    def _records(self) -> Iterator[object]:
+        try:
+            for record in self._reader.records:
+                if not isinstance(record, Chunk):
+                    yield record
+                elif record.compression or len(record.data) == record.uncompressed_size:
+                    yield from breakup_chunk(record)
+                else:
+                    return
+        except InvalidMagic:
+            raise
+        except _TRUNCATED:
+            return
+        self.whole = True
+
+    def messages(self) -> Iterator[tuple[str, bytes]]:
+        """(topic, CDR bytes) of every complete message."""
+        for record in self._records():
+            if isinstance(record, Schema):
+                self._schemas[record.id] = record
+                self.typestore.register(get_types_from_msg(record.data.decode(), record.name))
+            elif isinstance(record, Channel):
+                self._channels[record.id] = record
+                self.topics[record.topic] = self._schemas[record.schema_id].name
+            elif isinstance(record, Message):
+                yield self._channels[record.channel_id].topic, record.data
+            elif isinstance(record, Metadata) and record.name == "rosbag2":
+                self.info = yaml.safe_load(record.metadata.get("serialized_metadata", ""))
+
+
+def _read_mcap(mcap: Path) -> _Contents:
+    """One .mcap file alone (no metadata.yaml): every complete record."""
+    try:
+        with open(mcap, "rb") as fh:
+            scan = _McapScan(fh)
+            counts, messages = _collect(mcap, scan.topics, scan.messages(), scan.typestore.deserialize_cdr)
+    except InvalidMagic:
+        raise BagError(f"{mcap}: is not an MCAP file (its magic bytes are wrong)") from None
+    except (OSError, KeyError, TypesysError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        raise BagError(f"{mcap}: the .mcap file is unreadable ({exc})") from None
+    return _Contents(scan.topics, counts, messages, _custom_data(scan.info), complete=scan.whole)
+
+
+def _single_mcap(path: Path) -> Path | None:
+    """The one .mcap file of a bag directory (None if there is none)."""
+    mcaps = sorted(path.glob("*.mcap"))
+    if len(mcaps) > 1:
+        raise BagError(f"{path}: holds {len(mcaps)} .mcap files and no metadata.yaml telling "
+                       "which belong to the bag")
+    return mcaps[0] if mcaps else None
+
+
+def _read_storage(path: Path) -> _Contents:
+    """The contents of a bag directory, or of a bare .mcap file."""
+    if not path.exists():
+        raise BagError(f"{path}: does not exist")
+    if path.is_file():
+        if path.suffix != ".mcap":
+            raise BagError(f"{path}: is neither a rosbag2 bag directory nor an .mcap file")
+        return _read_mcap(path)
+    if (path / "metadata.yaml").is_file():
+        return _read_directory(path)
+    mcap = _single_mcap(path)
+    if mcap is None:
+        raise BagError(f"{path}: is not a rosbag2 bag (no metadata.yaml and no .mcap file)")
+    return _read_mcap(mcap)
+
+
+def _stamp_ns(header: object) -> int:
+    """Integer nanoseconds of a std_msgs/Header's stamp."""
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+
+def _by_stamp(path: Path, topic: str, items: Iterable[tuple[int, object]]) -> dict[int, object]:
+    """Items keyed by stamp [ns]; BagError for two with the same stamp."""
+    table: dict[int, object] = {}
+    for ns, item in items:
+        if ns in table:
+            raise BagError(f"{path}: {topic} holds two messages stamped {ns * 1e-9!r} s")
+        table[ns] = item
+    return table
+
+
+def _stack(path: Path, what: str, rows: list, width: int) -> np.ndarray:
+    """Rows of floats as an (N, width) array; BagError if a row has another length."""
+    try:
+        arr = np.array(rows, dtype=np.float64)
+    except ValueError:
+        arr = np.zeros(0)
+    if arr.shape != (len(rows), width):
+        raise BagError(f"{path}: {what} must hold {width} values in every message")
+    return arr
+
+
+def _check_names(path: Path, topic: str, table: dict[int, object], stamps: list[int],
+                 expected: tuple[str, ...]) -> None:
+    for ns in stamps:
+        if list(table[ns].name) != list(expected):
+            raise BagError(f"{path}: {topic} stamped {ns * 1e-9!r} s names the joints "
+                           f"{list(table[ns].name)}, expected {list(expected)}")
+
+
+def _controller_values(path: Path, ns: int, status: object) -> tuple[int, float, list[float], list[bool]]:
+    """(mode, distance [rad], demanded (3,), limited (3,)) of the controller's status."""
+    values = {kv.key: kv.value for kv in status.values}
+    where = f"{path}: the controller status stamped {ns * 1e-9!r} s"
+    try:
+        saturated = [name for name in values["saturated"].split(",") if name]
+        demanded = [float(v) for v in values["demanded"].split(",")]
+        mode, distance = int(values["mode"]), float(values["singularity_distance"])
+    except KeyError as exc:
+        raise BagError(f"{where} has no value {exc}") from None
+    except ValueError as exc:
+        raise BagError(f"{where} holds a value that is not a number ({exc})") from None
+    if unknown := sorted(set(saturated) - set(EFFORT_COLUMNS)):
+        raise BagError(f"{where} names unknown actuators {unknown} as saturated, "
+                       f"expected some of {', '.join(EFFORT_COLUMNS)}")
+    return mode, distance, demanded, [name in saturated for name in EFFORT_COLUMNS]
+
+
+def _series(path: Path, messages: dict[str, list]) -> TimeSeries:
+    """One row per answered /joint_states message, in stamp order."""
+    states = _by_stamp(path, TOPIC_JOINT_STATES,
+                       ((_stamp_ns(m.header), m) for m in messages[TOPIC_JOINT_STATES]))
+    answers = {
+        TOPIC_EFFORT_COMMANDS: _by_stamp(path, TOPIC_EFFORT_COMMANDS,
+                                         ((_stamp_ns(m.header), m) for m in messages[TOPIC_EFFORT_COMMANDS])),
+        TOPIC_TRACKING_ERROR: _by_stamp(path, TOPIC_TRACKING_ERROR,
+                                        ((_stamp_ns(m.header), m) for m in messages[TOPIC_TRACKING_ERROR])),
+        TOPIC_DIAGNOSTICS: _by_stamp(path, f"{TOPIC_DIAGNOSTICS} ({CONTROLLER_STATUS!r} status)",
+                                     ((_stamp_ns(m.header), s) for m in messages[TOPIC_DIAGNOSTICS]
+                                      for s in m.status if s.name == CONTROLLER_STATUS)),
+    }
+    stamps = sorted(states)
+    answered = [all(ns in table for table in answers.values()) for ns in stamps]
+    rows = answered.index(False) if False in answered else len(stamps)
+    if any(answered[rows:]):
+        missing = [topic for topic, table in answers.items() if stamps[rows] not in table]
+        raise BagError(f"{path}: the state stamped {stamps[rows] * 1e-9!r} s has no "
+                       f"{', '.join(missing)} message although later states have theirs "
+                       "(messages were lost)")
+    if rows == 0:
+        raise BagError(f"{path}: no {TOPIC_JOINT_STATES} message has its answer on "
+                       f"{', '.join(answers)}")
+    stamps = stamps[:rows]
+    efforts, errors, statuses = answers.values()
+    _check_names(path, TOPIC_JOINT_STATES, states, stamps, JOINT_NAMES)
+    _check_names(path, TOPIC_EFFORT_COMMANDS, efforts, stamps, ACTUATED_JOINT_NAMES)
+    controller = [_controller_values(path, ns, statuses[ns]) for ns in stamps]
+    return TimeSeries(
+        t=np.array(stamps, dtype=np.float64) * 1e-9,
+        q=_stack(path, f"{TOPIC_JOINT_STATES} position", [states[ns].position for ns in stamps], 5),
+        qd=_stack(path, f"{TOPIC_JOINT_STATES} velocity", [states[ns].velocity for ns in stamps], 5),
+        efforts=_stack(path, f"{TOPIC_EFFORT_COMMANDS} effort", [efforts[ns].effort for ns in stamps], 3),
+        demanded=_stack(path, "the controller status value 'demanded'", [c[2] for c in controller], 3),
+        limited=np.array([c[3] for c in controller], dtype=bool),
+        error=np.array([[errors[ns].vector.x, errors[ns].vector.y, errors[ns].vector.z]
+                        for ns in stamps], dtype=np.float64),
+        mode=np.array([c[0] for c in controller], dtype=np.int8),
+        distance=np.array([c[1] for c in controller], dtype=np.float64))
+
+
+def read_bag(path: str | Path) -> RecordedRun:
+    """Read a recorded run back from a rosbag2 MCAP bag.
+
+    Parameters
+    ----------
+    path
+        The bag directory (or a bare .mcap file).  Without metadata.yaml the
+        directory's .mcap file is read alone, as far as it is complete.
+
+    Returns
+    -------
+    RecordedRun
+        The rebuilt time series, the message count per topic, custom_data,
+        the topics present and whether the file was complete.
+
+    Raises
+    ------
+    BagError
+        The path does not exist or holds no bag, the bag is unreadable or
+        truncated, or it lacks a topic (or a message) the time series needs.
+    """
+    path = Path(path)
+    contents = _read_storage(path)
+    for topic, msgtype in SERIES_TOPICS.items():
+        if topic not in contents.topics:
+            cut = "" if contents.complete else " in the complete part of its .mcap file"
+            raise BagError(f"{path}: the bag has no {topic} messages{cut}, which the time series "
+                           f"needs (topics present: {', '.join(contents.topics) or 'none'})")
+        if contents.topics[topic] != msgtype:
+            raise BagError(f"{path}: {topic} has type {contents.topics[topic]}, expected {msgtype}")
+    return RecordedRun(series=_series(path, contents.messages), counts=contents.counts,
+                       custom_data=contents.custom_data, topics=contents.topics,
+                       complete=contents.complete)
+
+
+def read_messages_with_mcap(path: str | Path) -> dict[str, int]:
+    """Decode every message of a bag's .mcap with ``mcap`` + ``mcap_ros2``; count per topic.
+
+    An independent reader (Foxglove's), used to cross-check the recorder and
+    :func:`read_bag`.  Topics of the file's summary without messages count 0.
+
+    Raises
+    ------
+    BagError
+        No .mcap file at ``path``, or it cannot be read or decoded.
+    """
+    path = Path(path)
+    mcap = path if path.is_file() else (_single_mcap(path) if path.is_dir() else None)
+    if mcap is None:
+        raise BagError(f"{path}: has no .mcap file")
+    try:
+        with open(mcap, "rb") as fh:
+            reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+            summary = reader.get_summary()
+            counts = {c.topic: 0 for c in summary.channels.values()} if summary else {}
+            for _, channel, _, _ in reader.iter_decoded_messages(log_time_order=False):
+                counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    except (OSError, *_TRUNCATED) as exc:
+        raise BagError(f"{mcap}: cannot be read with mcap ({exc})") from None
+    return counts

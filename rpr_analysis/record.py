@@ -1,0 +1,274 @@
+"""``rpr-record``: the recorder node, a ``ros2 bag record`` for this system.
+
+Subscribes to the system's topics with ``raw=True`` and writes the CDR
+bytes rclpy receives, untouched, into a rosbag2 bag (metadata version 9,
+MCAP storage, optional zstd chunk compression) with the rosbags writer, so
+no rosbag2 install is needed.  The log time of every message is its header
+stamp: the first field of every topic's message is a builtin_interfaces/Time
+(``Header.stamp`` or ``Clock.clock``), read straight from the bytes.  In
+lockstep, where /clock and the stamps advance together, that is what
+``ros2 bag record --use-sim-time`` writes.
+
+SIGINT and SIGTERM stop the spinning; the messages already received are
+written and the bag is closed (metadata.yaml with the message count of each
+topic).  After a hard kill (SIGKILL) the bag has no metadata.yaml and its
+.mcap file no summary; :func:`rpr_analysis.bagio.read_bag` recovers the
+complete chunks from it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import signal
+import struct
+import sys
+import time
+from datetime import datetime, timezone
+from functools import partial
+from pathlib import Path
+from typing import Sequence
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
+from rosbags.interfaces import (Connection, Qos, QosDurability, QosHistory, QosLiveliness,
+                                QosReliability, QosTime)
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer, WriterError
+from rosbags.typesys import Stores, get_typestore
+
+from rpr_plant.ros_interface import STEP_QOS, TOPIC_TYPES
+
+COMPRESSIONS: tuple[str, ...] = ("zstd", "none")
+"""Values of the ``compression`` parameter: zstd MCAP chunks, or none."""
+
+BAG_VERSION = 9
+"""rosbag2 metadata version written (Jazzy's)."""
+
+INFINITE_DURATION = QosTime(9223372036, 854775807)
+"""RMW_DURATION_INFINITE as rosbag2 writes it (sec, nsec)."""
+
+SPIN_PERIOD = 0.1
+"""Longest wait of one spin [s]: how soon a stop request is seen."""
+
+FLUSH_QUIET = 0.1
+"""After a stop request: written once no message came for this long [s] ..."""
+
+FLUSH_LIMIT = 2.0
+"""... or, at the latest, after this long [s]."""
+
+
+class RecorderError(ValueError):
+    """The recorder cannot start with these parameters; the text says why."""
+
+
+def offered_qos(profile: QoSProfile) -> Qos:
+    """The rosbag2 offered-QoS entry of a publisher using ``profile``.
+
+    History, depth, reliability and durability are the profile's; deadline,
+    lifespan and liveliness are what Fast DDS reports for a profile leaving
+    them at their defaults (infinite durations, automatic liveliness).
+    """
+    return Qos(QosHistory[profile.history.name], profile.depth,
+               QosReliability[profile.reliability.name], QosDurability[profile.durability.name],
+               INFINITE_DURATION, INFINITE_DURATION, QosLiveliness.AUTOMATIC, INFINITE_DURATION,
+               profile.avoid_ros_namespace_conventions)
+
+
+def default_bag_path() -> str:
+    """``bags/record-<UTC time>`` below the working directory."""
+    return f"bags/record-{datetime.now(timezone.utc).strftime('%Y%m%dT%H%M%SZ')}"
+
+
+def cdr_stamp_ns(data: bytes) -> int:
+    """Integer nanoseconds of the builtin_interfaces/Time that opens a CDR message.
+
+    ``data`` is a serialized message with its 4-byte encapsulation header
+    (byte 1 odd: little endian); sec (int32) and nanosec (uint32) follow it.
+    """
+    sec, nanosec = struct.unpack_from("<iI" if data[1] & 1 else ">iI", data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+def parse_custom_data(items: Sequence[str]) -> dict[str, str]:
+    """``["key=value", ...]`` as a dict; RecorderError for an item without a key."""
+    pairs = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise RecorderError(f"custom_data item {item!r} is not of the form key=value")
+        pairs[key.strip()] = value
+    return pairs
+
+
+def check_topics(topics: Sequence[str]) -> list[str]:
+    """The topics to record, each once; RecorderError naming an unknown one."""
+    for topic in topics:
+        if topic not in TOPIC_TYPES:
+            raise RecorderError(f"topic {topic!r} is not one of the system's topics: "
+                                f"{', '.join(TOPIC_TYPES)}")
+    if not topics:
+        raise RecorderError(f"topics is empty; give one or more of {', '.join(TOPIC_TYPES)}")
+    return list(dict.fromkeys(topics))
+
+
+def message_class(msgtype: str) -> type:
+    """The rclpy message class of a rosbag2 type name such as ``sensor_msgs/msg/JointState``."""
+    package, _, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{package}.msg"), name)
+
+
+class RecorderNode(Node):
+    """Records the system's topics into a rosbag2 MCAP bag (node name ``recorder``).
+
+    Parameters (all read-only): ``bag`` (directory to create), ``topics``,
+    ``compression`` (zstd | none), ``custom_data`` (key=value items for
+    metadata.yaml).  The bag is open from construction on; :meth:`close`
+    writes its index and metadata.
+
+    Raises
+    ------
+    RecorderError
+        A parameter value is unusable or the bag cannot be created.
+    rclpy.exceptions.ParameterException
+        A parameter override has the wrong type.
+    """
+
+    def __init__(self, *, context: rclpy.Context | None = None,
+                 parameter_overrides: list[Parameter] | None = None) -> None:
+        super().__init__("recorder", context=context, parameter_overrides=parameter_overrides)
+        bag = self.declare_parameter("bag", default_bag_path(), ParameterDescriptor(
+            description="output directory of the rosbag2 bag; must not exist yet",
+            read_only=True)).value
+        topics = self.declare_parameter("topics", list(TOPIC_TYPES), ParameterDescriptor(
+            description="topics to record (absolute names)",
+            additional_constraints=f"each one of {', '.join(TOPIC_TYPES)}",
+            read_only=True)).value or []
+        compression = self.declare_parameter("compression", COMPRESSIONS[0], ParameterDescriptor(
+            description="MCAP chunk compression", additional_constraints=" | ".join(COMPRESSIONS),
+            read_only=True)).value
+        custom = self.declare_parameter("custom_data", Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING_ARRAY,
+            description="key=value items written into metadata.yaml custom_data (default none)",
+            read_only=True)).value or []
+        topics = check_topics(topics)
+        if compression not in COMPRESSIONS:
+            raise RecorderError(f"compression={compression!r} is not one of {', '.join(COMPRESSIONS)}")
+        custom_data = parse_custom_data(custom)
+
+        self.path = Path(bag)
+        self.writer = self._open_writer(compression, custom_data)
+        self.counts: dict[str, int] = dict.fromkeys(topics, 0)
+        typestore = get_typestore(Stores.ROS2_JAZZY)
+        qos = offered_qos(STEP_QOS)
+        for topic in topics:
+            connection = self.writer.add_connection(topic, TOPIC_TYPES[topic], typestore=typestore,
+                                                    serialization_format="cdr",
+                                                    offered_qos_profiles=[qos])
+            self.create_subscription(message_class(TOPIC_TYPES[topic]), topic,
+                                     partial(self._on_message, topic, connection), STEP_QOS, raw=True)
+        self._closed = False
+        self.get_logger().info(f"recording {len(topics)} topics into {self.path}")
+
+    def _open_writer(self, compression: str, custom_data: dict[str, str]) -> Writer:
+        """Create the bag directory and its .mcap file; RecorderError if impossible."""
+        if self.path.exists():
+            raise RecorderError(f"bag directory {str(self.path)!r} exists already; "
+                                "give a new path (rosbag2 bags are never overwritten)")
+        writer = Writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        if compression == "zstd":
+            writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+        for key, value in custom_data.items():
+            writer.set_custom_data(key, value)
+        try:
+            writer.open()
+        except (OSError, WriterError) as exc:
+            raise RecorderError(f"bag directory {str(self.path)!r} cannot be created "
+                                f"({getattr(exc, 'strerror', None) or exc})") from None
+        return writer
+
+    def _on_message(self, topic: str, connection: Connection, data: bytes) -> None:
+        self.writer.write(connection, cdr_stamp_ns(data), data)
+        self.counts[topic] += 1
+
+    @property
+    def message_count(self) -> int:
+        """Messages written so far, all topics."""
+        return sum(self.counts.values())
+
+    def close(self) -> dict[str, int]:
+        """Write the bag's index and metadata.yaml (once); the message count per topic."""
+        if not self._closed:
+            self.writer.close()
+            self._closed = True
+            listing = ", ".join(f"{topic} {count}" for topic, count in self.counts.items())
+            self.get_logger().info(f"bag {self.path} closed: {self.message_count} messages ({listing})")
+        return dict(self.counts)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``rpr-record`` command line (everything else comes as ROS parameters)."""
+    return argparse.ArgumentParser(
+        prog="rpr-record",
+        usage="rpr-record [-h] [--ros-args -p NAME:=VALUE ...]",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Record the 2-RPR system's topics into a rosbag2 bag (MCAP, metadata "
+                    "version 9); the log time of each message is its header stamp (simulated "
+                    "time). Stop with Ctrl-C or SIGTERM: the bag is then closed cleanly.",
+        epilog="ROS parameters (read-only):\n"
+               "  bag          output directory, must not exist (default bags/record-<UTC time>)\n"
+               f"  topics       topics to record (default all: {', '.join(TOPIC_TYPES)})\n"
+               "  compression  MCAP chunk compression: zstd (default) | none\n"
+               "  custom_data  key=value items for metadata.yaml, e.g. \"['scenario=5']\"\n\n"
+               "example:\n"
+               "  rpr-record --ros-args -p bag:=bags/run1 -p compression:=none")
+
+
+def _spin_until_stopped(node: RecorderNode, executor: SingleThreadedExecutor, stop: list[int]) -> None:
+    """Spin until a signal is recorded in ``stop``, then take what has arrived already."""
+    while not stop:
+        executor.spin_once(timeout_sec=SPIN_PERIOD)
+    give_up = time.monotonic() + FLUSH_LIMIT
+    quiet_since = time.monotonic()
+    while time.monotonic() < give_up and time.monotonic() - quiet_since < FLUSH_QUIET:
+        before = node.message_count
+        executor.spin_once(timeout_sec=FLUSH_QUIET / 2)
+        if node.message_count != before:
+            quiet_since = time.monotonic()
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point of ``rpr-record``; ``args`` is a full argv (program name first)."""
+    argv = list(sys.argv if args is None else args)
+    build_parser().parse_args(remove_ros_args(argv)[1:])
+    stop: list[int] = []
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda number, _frame: stop.append(number))
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = RecorderNode()
+    except (RecorderError, ParameterException) as exc:
+        print(f"rpr-record: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        _spin_until_stopped(node, executor, stop)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.close()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

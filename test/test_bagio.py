@@ -1,0 +1,246 @@
+"""rpr_analysis.bagio: a bag written like the nodes write it reads back as the offline run."""
+
+from __future__ import annotations
+
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from rpr_analysis.bagio import (CONTROLLER_STATUS, SERIES_TOPICS, BagError, read_bag,
+                                read_messages_with_mcap)
+from rpr_analysis.metrics import EFFORT_COLUMNS
+from rpr_analysis.offline import TimeSeries, simulate
+from rpr_analysis.record import offered_qos
+from rpr_analysis.scenarios import load_manipulator, load_scenario
+from rpr_plant import ros_interface
+from rpr_plant.model import ACTUATED_JOINT_NAMES, JOINT_NAMES, platform_pose
+
+TS = get_typestore(Stores.ROS2_JAZZY)
+T = TS.types
+DT_NS = 1_000_000
+CUSTOM = {"scenario": "5", "sampling": "zoh"}
+
+
+def _header(ns: int, frame_id: str = "world"):
+    stamp = T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9)
+    return T["std_msgs/msg/Header"](stamp=stamp, frame_id=frame_id)
+
+
+def _joint_state(ns: int, names, position=(), velocity=(), effort=()):
+    return T["sensor_msgs/msg/JointState"](header=_header(ns), name=list(names),
+                                           position=np.array(position, dtype=np.float64),
+                                           velocity=np.array(velocity, dtype=np.float64),
+                                           effort=np.array(effort, dtype=np.float64))
+
+
+def _pose(ns: int, x):
+    return T["geometry_msgs/msg/PoseStamped"](header=_header(ns), pose=T["geometry_msgs/msg/Pose"](
+        position=T["geometry_msgs/msg/Point"](x=float(x[0]), y=float(x[1]), z=0.0),
+        orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(0.5 * x[2]),
+                                                      w=math.cos(0.5 * x[2]))))
+
+
+def _diagnostics(ns: int, name: str, level: int, message: str, values: dict[str, str]):
+    status = T["diagnostic_msgs/msg/DiagnosticStatus"](
+        level=level, name=name, message=message, hardware_id=ros_interface.PACKAGE,
+        values=[T["diagnostic_msgs/msg/KeyValue"](key=k, value=v) for k, v in values.items()])
+    return T["diagnostic_msgs/msg/DiagnosticArray"](header=_header(ns, ""), status=[status])
+
+
+def run_messages(series: TimeSeries, plant):
+    """(topic, stamp, message) of a lockstep run in the order the nodes publish them."""
+    applied = np.zeros(5)
+    for k in range(len(series.t)):
+        ns = k * DT_NS
+        x = platform_pose(plant, series.q[k])
+        yield ros_interface.TOPIC_CLOCK, ns, T["rosgraph_msgs/msg/Clock"](clock=_header(ns).stamp)
+        yield ros_interface.TOPIC_JOINT_STATES, ns, _joint_state(ns, JOINT_NAMES, series.q[k], series.qd[k],
+                                                                 applied)
+        yield ros_interface.TOPIC_POSE, ns, _pose(ns, x)
+        if k % 100 == 0:
+            yield ros_interface.TOPIC_DIAGNOSTICS, ns, _diagnostics(ns, "plant", 0, "lockstep", {
+                "mode": "lockstep", "step": str(k), "sim_time": repr(ns * 1e-9), "rejected_commands": "0",
+                "late_commands": "0", "missing_commands": "0", "timeouts": "0"})
+        yield ros_interface.TOPIC_EFFORT_COMMANDS, ns, _joint_state(ns, ACTUATED_JOINT_NAMES,
+                                                                    effort=series.efforts[k])
+        yield ros_interface.TOPIC_DESIRED_POSE, ns, _pose(ns, x + series.error[k])
+        ex, ey, eth = map(float, series.error[k])
+        yield ros_interface.TOPIC_TRACKING_ERROR, ns, T["geometry_msgs/msg/Vector3Stamped"](
+            header=_header(ns), vector=T["geometry_msgs/msg/Vector3"](x=ex, y=ey, z=eth))
+        saturated = [n for n, hit in zip(EFFORT_COLUMNS, series.limited[k]) if hit]
+        yield ros_interface.TOPIC_DIAGNOSTICS, ns, _diagnostics(
+            ns, CONTROLLER_STATUS, 1 if saturated else 0, "modified" if series.mode[k] else "regular", {
+                "mode": str(int(series.mode[k])), "singularity_distance": repr(float(series.distance[k])),
+                "saturated": ",".join(saturated),
+                "demanded": ",".join(map(repr, series.demanded[k].tolist())),
+                "nonfinite_count": "0"})
+        applied = np.array([series.efforts[k][0], series.efforts[k][1], 0.0, series.efforts[k][2], 0.0])
+
+
+def write_bag(path: Path, messages, topics=tuple(ros_interface.TOPIC_TYPES),
+              compress: bool = True) -> dict[str, int]:
+    """A bag like rpr-record writes (MCAP, zstd chunks, version 9); the count per topic."""
+    writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+    if compress:
+        writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+    for key, value in CUSTOM.items():
+        writer.set_custom_data(key, value)
+    counts = dict.fromkeys(topics, 0)
+    with writer:
+        qos = [offered_qos(ros_interface.STEP_QOS)]
+        connections = {t: writer.add_connection(t, ros_interface.TOPIC_TYPES[t], typestore=TS,
+                                                offered_qos_profiles=qos) for t in topics}
+        for topic, ns, msg in messages:
+            if topic in connections:
+                writer.write(connections[topic], ns, TS.serialize_cdr(msg, ros_interface.TOPIC_TYPES[topic]))
+                counts[topic] += 1
+    return counts
+
+
+@pytest.fixture(scope="module")
+def offline_run():
+    plant = load_manipulator()
+    return simulate(load_scenario("5"), plant, "zoh"), plant
+
+
+@pytest.fixture(scope="module")
+def run_bag(offline_run, tmp_path_factory):
+    series, plant = offline_run
+    path = tmp_path_factory.mktemp("bags") / "run5"
+    return path, write_bag(path, run_messages(series, plant))
+
+
+def assert_series_equal(got: TimeSeries, want: TimeSeries, rows: int | None = None) -> None:
+    rows = len(want.t) if rows is None else rows
+    assert len(got.t) == rows
+    for name in ("t", "q", "qd", "efforts", "demanded", "error", "distance"):
+        np.testing.assert_allclose(getattr(got, name), getattr(want, name)[:rows], rtol=0, atol=1e-12,
+                                   err_msg=name)
+    np.testing.assert_array_equal(got.mode, want.mode[:rows])
+    np.testing.assert_array_equal(got.limited, want.limited[:rows])
+
+
+def test_topics_agree_with_ros_interface():
+    for topic, msgtype in SERIES_TOPICS.items():
+        assert ros_interface.TOPIC_TYPES[topic] == msgtype
+
+
+def test_bagio_imports_no_rclpy():
+    code = "import sys, rpr_analysis.bagio; sys.exit('rclpy' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code], timeout=60).returncode == 0
+
+
+def test_read_bag_rebuilds_the_offline_run(offline_run, run_bag):
+    series, _ = offline_run
+    path, counts = run_bag
+    assert series.mode.any() and series.mode[0] == 0, "scenario 5 should switch to the modified law"
+    run = read_bag(path)
+    assert_series_equal(run.series, series)
+    assert run.counts == counts
+    assert run.counts == read_messages_with_mcap(path)
+    assert run.custom_data == CUSTOM
+    assert run.topics == ros_interface.TOPIC_TYPES
+    assert run.complete
+
+
+def test_saturated_run_keeps_limited_and_demanded(offline_run, tmp_path):
+    series, plant = offline_run
+    limited = np.zeros_like(series.limited)
+    limited[5:9, 0] = limited[7, 2] = True
+    demanded = series.demanded + limited * 100.0
+    sat = TimeSeries(**{**series.__dict__, "limited": limited, "demanded": demanded})
+    write_bag(tmp_path / "bag", run_messages(sat, plant))
+    assert_series_equal(read_bag(tmp_path / "bag").series, sat)
+
+
+def test_missing_path(tmp_path):
+    with pytest.raises(BagError, match="does not exist"):
+        read_bag(tmp_path / "nothing")
+
+
+def test_directory_without_a_bag(tmp_path):
+    (tmp_path / "notes.txt").write_text("no bag here")
+    with pytest.raises(BagError, match="not a rosbag2 bag"):
+        read_bag(tmp_path)
+
+
+def test_file_that_is_not_mcap(tmp_path):
+    (tmp_path / "run.mcap").write_bytes(b"not an mcap file at all")
+    with pytest.raises(BagError, match="is not an MCAP file"):
+        read_bag(tmp_path)
+
+
+def test_bag_lacking_effort_commands(offline_run, tmp_path):
+    series, plant = offline_run
+    topics = [t for t in ros_interface.TOPIC_TYPES if t != ros_interface.TOPIC_EFFORT_COMMANDS]
+    write_bag(tmp_path / "bag", run_messages(series, plant), topics)
+    with pytest.raises(BagError, match="no /effort_commands messages"):
+        read_bag(tmp_path / "bag")
+
+
+def test_truncated_mcap_with_metadata(run_bag, tmp_path):
+    copy = tmp_path / "bag"
+    shutil.copytree(run_bag[0], copy)
+    mcap = copy / "run5.mcap"
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[: len(data) // 2])
+    with pytest.raises(BagError, match="unreadable or truncated") as exc:
+        read_bag(copy)
+    assert "\n" not in str(exc.value)
+
+
+def test_metadata_deleted_reads_the_mcap(offline_run, run_bag, tmp_path):
+    copy = tmp_path / "bag"
+    shutil.copytree(run_bag[0], copy)
+    (copy / "metadata.yaml").unlink()
+    run = read_bag(copy)
+    assert_series_equal(run.series, offline_run[0])
+    assert run.counts == run_bag[1]
+    assert run.custom_data == CUSTOM
+    assert run.complete
+
+
+@pytest.mark.parametrize("compress", [True, False], ids=["zstd", "none"])
+def test_killed_recorder_yields_the_complete_steps(offline_run, tmp_path, compress):
+    """No metadata.yaml, .mcap cut short: the rows of the complete chunks, up to a whole step."""
+    series, plant = offline_run
+    long_run = TimeSeries(**{k: np.concatenate([v, v, v]) for k, v in series.__dict__.items()})
+    long_run.t = np.arange(len(long_run.t)) * DT_NS * 1e-9
+    path = tmp_path / "bag"
+    write_bag(path, run_messages(long_run, plant), compress=compress)
+    (path / "metadata.yaml").unlink()
+    mcap = path / "bag.mcap"
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[: len(data) * 2 // 3])
+    run = read_bag(path)
+    assert not run.complete
+    assert run.custom_data == {}
+    rows = len(run.series.t)
+    assert 0 < rows < len(long_run.t)
+    assert_series_equal(run.series, long_run, rows)
+    assert run.counts[ros_interface.TOPIC_JOINT_STATES] >= rows
+
+
+def test_lost_message_in_the_middle_is_an_error(offline_run, tmp_path):
+    series, plant = offline_run
+    messages = [m for m in run_messages(series, plant)
+                if not (m[0] == ros_interface.TOPIC_TRACKING_ERROR and m[1] == 10 * DT_NS)]
+    write_bag(tmp_path / "bag", messages)
+    with pytest.raises(BagError, match=r"0\.01 s has no /controller/tracking_error"):
+        read_bag(tmp_path / "bag")
+
+
+def test_unanswered_last_state_is_dropped(offline_run, tmp_path):
+    series, plant = offline_run
+    last = (len(series.t) - 1) * DT_NS
+    messages = [m for m in run_messages(series, plant)
+                if not (m[0] == ros_interface.TOPIC_EFFORT_COMMANDS and m[1] == last)]
+    write_bag(tmp_path / "bag", messages)
+    assert_series_equal(read_bag(tmp_path / "bag").series, series, len(series.t) - 1)

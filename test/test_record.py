@@ -1,0 +1,217 @@
+"""rpr-record: what is published is what the bag holds, readable by rosbags and by mcap."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosbags.highlevel import AnyReader
+from mcap.reader import make_reader
+
+from rpr_analysis.bagio import read_messages_with_mcap
+from rpr_analysis.record import RecorderError, RecorderNode, cdr_stamp_ns, message_class
+from rpr_plant import ros_interface as ri
+
+N = 40
+DT_NS = 1_000_000
+CUSTOM = {"scenario": "5", "note": "a=b"}
+RPR_RECORD = Path(sys.prefix) / "bin" / "rpr-record"
+INFINITE = {"sec": 9223372036, "nsec": 854775807}
+OFFERED_QOS = [{"history": "keep_last", "depth": 1000, "reliability": "reliable", "durability": "volatile",
+                "deadline": INFINITE, "lifespan": INFINITE, "liveliness": "automatic",
+                "liveliness_lease_duration": INFINITE, "avoid_ros_namespace_conventions": False}]
+"""Jazzy's rosbag2 (metadata version 9) spelling of STEP_QOS as offered by Fast DDS."""
+
+
+def message(topic: str, k: int):
+    """Message k of a topic, built like the nodes build it, stamped k * 1 ms."""
+    ns = k * DT_NS
+    x = np.array([0.1 * k, 0.2, 0.01 * k])
+    return {
+        ri.TOPIC_JOINT_STATES: lambda: ri.joint_state_message(ns, np.arange(5.0) + k, np.arange(5.0) - k,
+                                                              np.zeros(5)),
+        ri.TOPIC_EFFORT_COMMANDS: lambda: ri.effort_command_message(ns, np.array([k, 2.0 * k, 3.0 * k])),
+        ri.TOPIC_CLOCK: lambda: ri.clock_message(ns),
+        ri.TOPIC_POSE: lambda: ri.pose_message(ns, x),
+        ri.TOPIC_DESIRED_POSE: lambda: ri.pose_message(ns, x + 0.001),
+        ri.TOPIC_TRACKING_ERROR: lambda: ri.vector3_message(ns, np.array([1e-3, -2e-3, 3e-3 * k])),
+        ri.TOPIC_DIAGNOSTICS: lambda: ri.diagnostics_message(
+            ns, "controller", ri.OK, "regular",
+            {"mode": 0, "singularity_distance": repr(0.5), "saturated": "", "demanded": "1.0,2.0,3.0",
+             "nonfinite_count": 0}),
+    }[topic]()
+
+
+class Publisher(Node):
+    """One publisher per topic of the system."""
+
+    def __init__(self, context) -> None:
+        super().__init__("test_publisher", context=context)
+        self.pubs = {topic: self.create_publisher(message_class(msgtype), topic, ri.STEP_QOS)
+                     for topic, msgtype in ri.TOPIC_TYPES.items()}
+
+    def matched(self) -> bool:
+        return all(p.get_subscription_count() >= 1 for p in self.pubs.values())
+
+    def publish_all(self) -> None:
+        for k in range(N):
+            for topic, pub in self.pubs.items():
+                pub.publish(message(topic, k))
+
+
+def spin_until(executor, condition, timeout: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, "timed out"
+        executor.spin_once(timeout_sec=0.05)
+
+
+def installed_type_hash(msgtype: str) -> str:
+    package, _, name = msgtype.split("/")
+    data = json.loads((Path(sys.prefix) / "share" / package / "msg" / f"{name}.json").read_text())
+    return next(h["hash_string"] for h in data["type_hashes"] if h["type_name"] == msgtype)
+
+
+def check_bag(path: Path) -> None:
+    """Everything published is in the bag, for metadata.yaml, rosbags and mcap alike."""
+    info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["version"] == 9 and info["storage_identifier"] == "mcap"
+    assert info["custom_data"] == CUSTOM
+    assert info["message_count"] == N * len(ri.TOPIC_TYPES)
+    listed = {e["topic_metadata"]["name"]: e for e in info["topics_with_message_count"]}
+    assert set(listed) == set(ri.TOPIC_TYPES)
+    for topic, entry in listed.items():
+        meta = entry["topic_metadata"]
+        assert entry["message_count"] == N
+        assert meta["type"] == ri.TOPIC_TYPES[topic]
+        assert meta["serialization_format"] == "cdr"
+        assert meta["offered_qos_profiles"] == OFFERED_QOS
+        assert meta["type_description_hash"] == installed_type_hash(meta["type"])
+
+    counts = dict.fromkeys(ri.TOPIC_TYPES, 0)
+    with AnyReader([path]) as reader:
+        for connection, log_time, data in reader.messages():
+            msg = reader.deserialize(data, connection.msgtype)
+            # the bytes rosbags would write, plus the DDS payload's zero padding to 4 bytes, if any
+            cdr = bytes(reader.typestore.serialize_cdr(msg, connection.msgtype))
+            assert data in (cdr, cdr + bytes(-len(cdr) % 4))
+            stamp = msg.clock if connection.topic == ri.TOPIC_CLOCK else msg.header.stamp
+            assert log_time == stamp.sec * 10**9 + stamp.nanosec == counts[connection.topic] * DT_NS
+            if connection.topic == ri.TOPIC_EFFORT_COMMANDS:
+                k = counts[connection.topic]
+                np.testing.assert_array_equal(msg.effort, [k, 2.0 * k, 3.0 * k])
+                assert len(msg.position) == len(msg.velocity) == 0
+            counts[connection.topic] += 1
+    assert counts == dict.fromkeys(ri.TOPIC_TYPES, N)
+    assert read_messages_with_mcap(path) == counts
+
+    with open(next(path.glob("*.mcap")), "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    for channel in summary.channels.values():
+        assert channel.message_encoding == "cdr"
+        assert yaml.safe_load(channel.metadata["offered_qos_profiles"]) == OFFERED_QOS
+    assert {s.name for s in summary.schemas.values()} == set(ri.TOPIC_TYPES.values())
+
+
+def custom_overrides() -> list[Parameter]:
+    return [Parameter("custom_data", Parameter.Type.STRING_ARRAY, [f"{k}={v}" for k, v in CUSTOM.items()])]
+
+
+def test_cdr_stamp_ns_reads_both_byte_orders():
+    for header, order in ((b"\x00\x01\x00\x00", "little"), (b"\x00\x00\x00\x00", "big")):
+        assert cdr_stamp_ns(header + (3).to_bytes(4, order) + (7).to_bytes(4, order)) == 3_000_000_007
+
+
+@pytest.mark.timeout(60)
+def test_records_every_message_in_process(ros_context, tmp_path):
+    bag = tmp_path / "bag"
+    recorder = RecorderNode(context=ros_context, parameter_overrides=[
+        Parameter("bag", Parameter.Type.STRING, str(bag)), *custom_overrides()])
+    publisher = Publisher(ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(recorder)
+    executor.add_node(publisher)
+    try:
+        spin_until(executor, publisher.matched)
+        publisher.publish_all()
+        spin_until(executor, lambda: all(n == N for n in recorder.counts.values()))
+        assert recorder.close() == dict.fromkeys(ri.TOPIC_TYPES, N)
+    finally:
+        executor.shutdown()
+        publisher.destroy_node()
+        recorder.destroy_node()
+    check_bag(bag)
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_subprocess_closes_the_bag_on_signal(ros_context, tmp_path, signum):
+    bag = tmp_path / "bag"
+    items = ", ".join(f"{k}={v}" for k, v in CUSTOM.items())
+    with open(tmp_path / "out.txt", "w") as out:
+        proc = subprocess.Popen([str(RPR_RECORD), "--ros-args", "-p", f"bag:={bag}",
+                                 "-p", f"custom_data:=[{items}]"], stdout=out, stderr=subprocess.STDOUT)
+    publisher = Publisher(ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(publisher)
+    try:
+        spin_until(executor, publisher.matched)
+        publisher.publish_all()
+        for pub in publisher.pubs.values():
+            assert pub.wait_for_all_acked(Duration(seconds=20))
+        proc.send_signal(signum)
+        assert proc.wait(timeout=30) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        executor.shutdown()
+        publisher.destroy_node()
+    output = (tmp_path / "out.txt").read_text()
+    assert "Traceback" not in output and f"bag {bag} closed: {N * len(ri.TOPIC_TYPES)} messages" in output
+    check_bag(bag)
+
+
+def test_help_exits_0():
+    done = subprocess.run([str(RPR_RECORD), "--help"], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0
+    assert "custom_data" in done.stdout and "compression" in done.stdout
+
+
+def test_unknown_topic_exits_2_naming_it(ros_domain, tmp_path):
+    bag = tmp_path / "bag"
+    done = subprocess.run([str(RPR_RECORD), "--ros-args", "-p", f"bag:={bag}",
+                           "-p", "topics:=[/joint_states, /nope]"], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert done.stderr.count("\n") == 1
+    assert "'/nope'" in done.stderr and "/joint_states" in done.stderr and "/diagnostics" in done.stderr
+    assert not bag.exists()
+
+
+@pytest.mark.parametrize(("bad", "match"), [
+    (Parameter("compression", value="lz4"), "compression='lz4' is not one of zstd, none"),
+    (Parameter("custom_data", value=["scenario"]), "not of the form key=value"),
+    (Parameter("topics", value=None), "topics is empty"),  # what `-p topics:=[]` gives
+    (Parameter("topics", value=["/joint_states", "/nope"]), "'/nope' is not one of the system's topics"),
+], ids=["compression", "custom_data", "no topics", "unknown topic"])
+def test_bad_parameters_raise(ros_context, tmp_path, bad, match):
+    bag = tmp_path / "bag"
+    with pytest.raises(RecorderError, match=match):
+        RecorderNode(context=ros_context, parameter_overrides=[Parameter("bag", value=str(bag)), bad])
+    assert not bag.exists()
+
+
+def test_existing_bag_directory_is_refused(ros_context, tmp_path):
+    with pytest.raises(RecorderError, match="exists already"):
+        RecorderNode(context=ros_context, parameter_overrides=[Parameter("bag", value=str(tmp_path))])
