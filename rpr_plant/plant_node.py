@@ -1,0 +1,533 @@
+"""rclpy node of the simulated 2-RPR manipulator: integrates, publishes state and /clock.
+
+The node is a thin adapter around :func:`rpr_plant.dynamics.rk4_step`: ROS
+parameters become a :class:`~rpr_plant.model.ManipulatorParams` and the run
+settings, /effort_commands messages become effort vectors, and the state is
+published on /joint_states, /platform/pose, /clock and /diagnostics with the
+builders of :mod:`rpr_plant.ros_interface`.
+
+Two modes:
+
+* ``lockstep`` (default) -- publish the state at t_k, wait for the command
+  stamped t_k, integrate one step, repeat; event driven (the step runs in the
+  command callback), so a run is deterministic and as fast as the machine
+  allows.  The command for the last state (k = N) ends the run without a
+  further step: N + 1 states, N + 1 commands.
+* ``realtime`` -- :meth:`PlantNode.run` steps on an absolute-deadline
+  schedule of period dt of wall time (spinning the executor between the
+  deadlines) with a zero-order hold on the latest valid command, and counts
+  late and missing commands.
+
+Stepping starts once enough subscribers are matched on /joint_states and a
+controller publishes on /effort_commands.  Exit codes of :func:`main`: 0 run
+complete, 2 invalid parameter, 3 start-up or command timeout, 130 stopped by
+Ctrl-C / SIGTERM.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import dataclass, fields
+from typing import Optional, Sequence
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.context import Context
+from rclpy.duration import Duration
+from rclpy.exceptions import (
+    InvalidParameterTypeException, InvalidParameterValueException, ParameterException)
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.task import Future
+from rclpy.utilities import remove_ros_args
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+
+from rpr_plant.dynamics import generalised_efforts, rk4_step
+from rpr_plant.model import ManipulatorParams, platform_pose, project_onto_loop_closure
+from rpr_plant.ros_interface import (
+    ERROR, OK, STEP_QOS, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS,
+    TOPIC_JOINT_STATES, TOPIC_POSE, WARN, MessageError, clock_message, diagnostics_message,
+    joint_state_message, parse_effort_command, pose_message, seconds_from_ns, stamp_to_ns,
+    step_time_ns)
+
+MODES: tuple[str, ...] = ("lockstep", "realtime")
+DEFAULT_INITIAL_Q: tuple[float, ...] = (1.0439, 1.1960, 1.7023, 0.7729, 5.5501)
+"""The thesis' initial pose [rad, m, rad, m, rad] (before projection onto the loop closure)."""
+
+SETTLE_TIME = 0.3
+"""Wall time [s] between the endpoints being matched and the first state."""
+
+STARTUP_POLL = 0.02
+"""Period [s] of the start-up check of the ROS graph."""
+
+DIAGNOSTICS_EVERY = 100
+"""Steps between two periodic plant diagnostics (and between two late-command reports)."""
+
+FLUSH_TIMEOUT = 3.5
+"""Bound [s] on the wait for acknowledgements at the end; Fast DDS readers acknowledge on the
+writer's periodic heartbeat (every 3 s by default), so a complete flush takes up to ~3 s."""
+
+EXIT_OK, EXIT_PARAMETER, EXIT_TIMEOUT, EXIT_INTERRUPTED = 0, 2, 3, 130
+
+_UNITS = {"a": "m", "b": "m", "c": "m", "alpha": "rad", "beta": "rad", "gravity": "m/s^2"}
+
+
+class ParameterError(ValueError):
+    """A start-up parameter of the plant is invalid; the text names it and the accepted values."""
+
+
+@dataclass(frozen=True)
+class _Spec:
+    """One ROS parameter of the plant: name, default, description (with units), range."""
+
+    name: str
+    default: object
+    description: str
+    low: Optional[float] = None
+    high: Optional[float] = None
+
+    def descriptor(self) -> ParameterDescriptor:
+        """The read-only ParameterDescriptor, with its range if it has one."""
+        d = ParameterDescriptor(description=self.description, read_only=True)
+        if isinstance(self.default, bool) or self.low is None:
+            return d
+        if isinstance(self.default, int):
+            d.integer_range = [IntegerRange(from_value=int(self.low), to_value=int(self.high))]
+        else:
+            d.floating_point_range = [FloatingPointRange(from_value=self.low, to_value=self.high)]
+        return d
+
+    def accepted(self) -> str:
+        """The description with the accepted range, for --help."""
+        if self.low is None:
+            return self.description
+        return f"{self.description}; accepted [{self.low:g}, {self.high:g}]"
+
+    def error(self, exc: ParameterException, given: Optional[Parameter]) -> "ParameterError":
+        """One sentence for a value that declare_parameter refused (range or type)."""
+        shown = repr(given.value) if given is not None else "(given)"
+        if isinstance(exc, InvalidParameterTypeException):
+            kind = {bool: "true or false", int: "an integer", float: "a double (e.g. 1.0)",
+                    str: "a string", list: "a list of doubles (e.g. [1.0, 2.0])"}
+            return ParameterError(f"parameter {self.name}={shown} must be "
+                                  f"{kind[type(self.default)]}: {self.description}")
+        return ParameterError(f"parameter {self.name}={shown} is outside the accepted range "
+                              f"[{self.low:g}, {self.high:g}]: {self.description}")
+
+
+def _manipulator_unit(name: str) -> str:
+    if name in _UNITS:
+        return _UNITS[name]
+    return {"m": "kg", "I": "kg.m^2", "g": "m"}[name[0]]
+
+
+def parameter_specs() -> list[_Spec]:
+    """Every parameter of the plant node, in declaration order."""
+    specs = [
+        _Spec("mode", "lockstep", "stepping mode: lockstep (wait for each command) or realtime "
+              "(wall-clock schedule, zero-order hold)"),
+        _Spec("dt", 1e-3, "integration and control step [s]", 1e-5, 0.1),
+        _Spec("duration", 1.0, "simulated duration of the run [s]", 1e-5, 1e6),
+        _Spec("initial_q", list(DEFAULT_INITIAL_Q), "initial joint positions theta1 zeta1 theta2 "
+              "zeta2 theta3 [rad, m, rad, m, rad], projected onto the loop closure, at rest"),
+        _Spec("command_timeout", 1.0, "wall time without the awaited command before lockstep "
+              "stops with exit code 3 (realtime: counted, run goes on) [s]", 1e-3, 3600.0),
+        _Spec("publish_clock", True, "publish the simulated time on /clock"),
+        _Spec("required_subscribers", 1, "subscriptions on /joint_states to wait for before "
+              "stepping", 1, 1000),
+        _Spec("startup_timeout", 30.0, "wall time to wait for subscribers and a controller "
+              "before exit code 3 [s]", 0.1, 3600.0),
+    ]
+    defaults = ManipulatorParams()
+    specs += [_Spec(f"manipulator.{f.name}", float(getattr(defaults, f.name)),
+                    f"plant model: {f.name} [{_manipulator_unit(f.name)}]")
+              for f in fields(ManipulatorParams)]
+    return specs
+
+
+@dataclass
+class PlantCounters:
+    """Incidents of a run, as reported in the plant diagnostics.
+
+    rejected: unusable commands (held the last good one); stale: commands
+    stamped with a step that was not awaited (ignored); late: realtime
+    commands that arrived after their step was integrated; missing: steps
+    whose command never arrived; timeouts: command timeouts; overruns:
+    realtime steps that started after their deadline.
+    """
+
+    rejected: int = 0
+    stale: int = 0
+    late: int = 0
+    missing: int = 0
+    timeouts: int = 0
+    overruns: int = 0
+
+
+class PlantNode(Node):
+    """The simulated manipulator (node ``plant``); see the module docstring.
+
+    Drive it with :meth:`run` on an executor that holds it (and, in tests,
+    the fake controller).  ``finished`` is a Future whose result is the exit
+    code once the run has ended; ``counters`` holds the incidents, ``step``
+    the last published step and ``wall_time`` the wall time of the run [s].
+    """
+
+    def __init__(self, *, context: Optional[Context] = None,
+                 parameter_overrides: Optional[list[Parameter]] = None) -> None:
+        super().__init__("plant", context=context, parameter_overrides=parameter_overrides)
+        try:
+            self._read_parameters()
+        except ParameterError:
+            self.destroy_node()
+            raise
+        self.counters = PlantCounters()
+        self.finished = Future()
+        self.step = 0
+        self.wall_time = 0.0
+        self._q, self._qd = self.initial_state
+        self._held = np.zeros(3)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._started = False
+        self._t_start = 0.0
+        self._awaited_since = 0.0
+        self._matched_at: Optional[float] = None
+        self._answered = np.zeros(self.steps + 1, dtype=bool)
+        self._consumed = -1
+        self._last_answer = 0.0
+        self._in_timeout = False
+        self._late_reported = 0
+        self._next_late_report = 0
+        self._held_step = -1
+        self._watchdog = None
+
+        self._clock_pub = (self.create_publisher(ClockMsg, TOPIC_CLOCK, STEP_QOS)
+                           if self.publish_clock else None)
+        self._state_pub = self.create_publisher(JointState, TOPIC_JOINT_STATES, STEP_QOS)
+        self._pose_pub = self.create_publisher(PoseStamped, TOPIC_POSE, STEP_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, STEP_QOS)
+        self._command_sub = self.create_subscription(JointState, TOPIC_EFFORT_COMMANDS,
+                                                     self._on_command, STEP_QOS)
+        self._t_created = time.monotonic()
+        self._startup_timer = self.create_timer(STARTUP_POLL, self._check_startup,
+                                                clock=self._steady)
+        self.get_logger().info(
+            f"{self.mode} plant, dt = {self.dt:g} s, {self.steps} steps: waiting for "
+            f"{self.required_subscribers} subscriber(s) on {TOPIC_JOINT_STATES} and a publisher "
+            f"on {TOPIC_EFFORT_COMMANDS}")
+
+    # ------------------------------------------------------------------
+    # Parameters
+    # ------------------------------------------------------------------
+
+    def _declare(self, spec: _Spec) -> object:
+        try:
+            return self.declare_parameter(spec.name, spec.default, spec.descriptor()).value
+        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
+            # rclpy has no public accessor for the override that was refused.
+            given = getattr(self, "_parameter_overrides", {}).get(spec.name)
+            raise spec.error(exc, given) from None
+
+    def _read_parameters(self) -> None:
+        values = {spec.name: self._declare(spec) for spec in parameter_specs()}
+        if values["mode"] not in MODES:
+            raise ParameterError(f"parameter mode={values['mode']!r} must be one of "
+                                 f"{', '.join(MODES)}")
+        self.mode: str = values["mode"]
+        self.dt: float = values["dt"]
+        self.dt_ns = int(round(self.dt * 1e9))
+        self.steps = int(round(values["duration"] / self.dt))
+        if self.steps < 1:
+            raise ParameterError(f"parameter duration={values['duration']!r} s is shorter than "
+                                 f"one step dt={self.dt!r} s")
+        self.command_timeout: float = values["command_timeout"]
+        self.publish_clock: bool = values["publish_clock"]
+        self.required_subscribers: int = values["required_subscribers"]
+        self.startup_timeout: float = values["startup_timeout"]
+        try:
+            self.params = ManipulatorParams(**{
+                f.name: values[f"manipulator.{f.name}"] for f in fields(ManipulatorParams)})
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from None
+        q0 = np.asarray(values["initial_q"], dtype=float)
+        if q0.shape != (5,) or not np.all(np.isfinite(q0)) or q0[1] <= 0.0 or q0[3] <= 0.0:
+            raise ParameterError(
+                f"parameter initial_q={q0.tolist()!r} must be 5 finite values "
+                f"[rad, m, rad, m, rad] with leg lengths zeta1, zeta2 > 0 m")
+        try:
+            self.initial_state = project_onto_loop_closure(self.params, q0, np.zeros(5))
+        except ValueError as exc:
+            raise ParameterError(f"parameter initial_q={q0.tolist()!r}: {exc}") from None
+
+    # ------------------------------------------------------------------
+    # Publishing
+    # ------------------------------------------------------------------
+
+    def _publish_state(self, k: int, applied: np.ndarray) -> None:
+        """Publish step k: /clock, /joint_states, /platform/pose (and the periodic diagnostics)."""
+        ns = step_time_ns(k, self.dt_ns)
+        if self._clock_pub is not None:
+            self._clock_pub.publish(clock_message(ns))
+        self._state_pub.publish(joint_state_message(ns, self._q, self._qd, applied))
+        self._pose_pub.publish(pose_message(ns, platform_pose(self.params, self._q)))
+        if k % DIAGNOSTICS_EVERY == 0:
+            self._publish_diagnostics(OK, "running")
+
+    def _publish_diagnostics(self, level: bytes, message: str) -> None:
+        c = self.counters
+        ns = step_time_ns(self.step, self.dt_ns)
+        self._diag_pub.publish(diagnostics_message(ns, "plant", level, message, {
+            "mode": self.mode, "step": self.step, "sim_time": repr(seconds_from_ns(ns)),
+            "rejected_commands": c.rejected, "late_commands": c.late,
+            "missing_commands": c.missing, "timeouts": c.timeouts}))
+
+    def flush(self, timeout: float = FLUSH_TIMEOUT) -> bool:
+        """Wait up to ``timeout`` [s] in all until every published message is acknowledged.
+
+        Returns whether every subscriber acknowledged everything in time.
+        """
+        end = time.monotonic() + timeout
+        acked = True
+        for pub in (self._clock_pub, self._state_pub, self._pose_pub, self._diag_pub):
+            if pub is not None:
+                left = max(end - time.monotonic(), 0.0)
+                acked = pub.wait_for_all_acked(Duration(seconds=left)) and acked
+        return acked
+
+    # ------------------------------------------------------------------
+    # Start-up and end
+    # ------------------------------------------------------------------
+
+    def _check_startup(self) -> None:
+        now = time.monotonic()
+        subscribers = self._state_pub.get_subscription_count()
+        controllers = self._command_sub.get_publisher_count()
+        if subscribers >= self.required_subscribers and controllers >= 1:
+            if self._matched_at is None:
+                self._matched_at = now
+            if now - self._matched_at >= SETTLE_TIME:
+                self._startup_timer.cancel()
+                self._start()
+        elif now - self._t_created > self.startup_timeout:
+            self._startup_timer.cancel()
+            self._fail(f"start-up timeout: after startup_timeout = {self.startup_timeout:g} s "
+                       f"{TOPIC_JOINT_STATES} has {subscribers} of {self.required_subscribers} "
+                       f"required subscriber(s) and {TOPIC_EFFORT_COMMANDS} has {controllers} "
+                       f"publisher(s)")
+        else:
+            self._matched_at = None
+
+    def _start(self) -> None:
+        self.get_logger().info(f"starting {self.mode} run: {self.steps} steps of {self.dt:g} s")
+        self._t_start = self._last_answer = time.monotonic()
+        self._started = True
+        if self.mode == "lockstep":
+            self._awaited_since = self._t_start
+            self._watchdog = self.create_timer(min(0.1, self.command_timeout / 10.0),
+                                               self._check_lockstep_timeout, clock=self._steady)
+            self._publish_state(0, np.zeros(5))
+
+    def _fail(self, reason: str) -> None:
+        """End the run with exit code 3: ERROR diagnostic and log naming the cause."""
+        self.counters.timeouts += 1
+        self.get_logger().error(reason)
+        self._finish(EXIT_TIMEOUT, ERROR, reason)
+
+    def _finish(self, code: int, level: bytes, message: str) -> None:
+        if self.finished.done():
+            return
+        if self._watchdog is not None:
+            self._watchdog.cancel()
+        self.wall_time = time.monotonic() - self._t_start if self._started else 0.0
+        c = self.counters
+        sim = self.step * self.dt
+        per_step = self.wall_time / max(self.step, 1)
+        ratio = sim / self.wall_time if self.wall_time > 0.0 else 0.0
+        late_share = c.late / (self.steps + 1)
+        self.get_logger().info(
+            f"finished ({message}): {self.step} steps, {self.wall_time:.3f} s wall "
+            f"({per_step * 1e3:.3f} ms/step), sim/wall {ratio:.3f}; rejected {c.rejected}, "
+            f"stale {c.stale}, late {c.late} ({late_share:.1%}), missing {c.missing}, "
+            f"timeouts {c.timeouts}, overruns {c.overruns}")
+        if level != ERROR and (c.rejected or c.stale or c.late or c.missing or c.timeouts):
+            level = WARN
+        self._publish_diagnostics(level, message)
+        self.finished.set_result(code)
+
+    # ------------------------------------------------------------------
+    # Commands
+    # ------------------------------------------------------------------
+
+    def _on_command(self, msg: JointState) -> None:
+        stamp = stamp_to_ns(msg.header.stamp)
+        try:
+            efforts: Optional[np.ndarray] = parse_effort_command(msg)[1]
+        except MessageError as exc:
+            efforts = None
+            self._reject(stamp, str(exc))
+        if self.mode == "lockstep":
+            self._answer_lockstep(stamp, efforts)
+        else:
+            self._answer_realtime(stamp, efforts)
+
+    def _reject(self, stamp: int, reason: str) -> None:
+        self.counters.rejected += 1
+        self.get_logger().warning(
+            f"rejected effort command stamped {seconds_from_ns(stamp)!r} s "
+            f"({self.counters.rejected} so far), holding the last good one: {reason}",
+            throttle_duration_sec=1.0)
+        self._publish_diagnostics(WARN, f"rejected command: {reason}")
+
+    def _answer_lockstep(self, stamp: int, efforts: Optional[np.ndarray]) -> None:
+        awaited = step_time_ns(self.step, self.dt_ns)
+        if not self._started or self.finished.done() or stamp != awaited:
+            self.counters.stale += 1
+            return
+        if efforts is not None:
+            self._held = efforts
+        if self.step == self.steps:
+            self._finish(EXIT_OK, OK, "run complete")
+            return
+        self._q, self._qd = rk4_step(self.params, self._q, self._qd, self._held, self.dt)
+        self.step += 1
+        self._awaited_since = time.monotonic()
+        self._publish_state(self.step, generalised_efforts(self._held))
+
+    def _check_lockstep_timeout(self) -> None:
+        waited = time.monotonic() - self._awaited_since
+        if not self.finished.done() and waited > self.command_timeout:
+            self._fail(f"command timeout: no command for step {self.step} (t = "
+                       f"{self.step * self.dt:.6g} s) within command_timeout = "
+                       f"{self.command_timeout:g} s")
+
+    def _answer_realtime(self, stamp: int, efforts: Optional[np.ndarray]) -> None:
+        k, rest = divmod(stamp, self.dt_ns)
+        if not self._started or rest != 0 or not 0 <= k <= self.step or self._answered[k]:
+            self.counters.stale += 1
+            return
+        self._answered[k] = True
+        self._last_answer = time.monotonic()
+        self._in_timeout = False
+        if k <= self._consumed:
+            self.counters.late += 1
+        if efforts is not None and k > self._held_step:
+            self._held, self._held_step = efforts, k
+
+    # ------------------------------------------------------------------
+    # Running
+    # ------------------------------------------------------------------
+
+    def run(self, executor: Executor) -> int:
+        """Spin ``executor`` (which holds this node) until the run has ended; the exit code.
+
+        Lockstep runs are event driven, so this only spins; a realtime run
+        keeps its schedule here, spinning the executor between deadlines.
+        """
+        while not (self._started or self.finished.done()):
+            executor.spin_once(timeout_sec=STARTUP_POLL)
+        if self.mode == "realtime" and not self.finished.done():
+            self._run_realtime(executor)
+        executor.spin_until_future_complete(self.finished)
+        return self.finished.result() if self.finished.done() else EXIT_INTERRUPTED
+
+    def _spin_until(self, executor: Executor, deadline_ns: int) -> None:
+        """Handle callbacks until the monotonic clock reaches ``deadline_ns``; count an overrun."""
+        if time.monotonic_ns() >= deadline_ns:
+            self.counters.overruns += 1
+        while (remaining := deadline_ns - time.monotonic_ns()) > 0:
+            executor.spin_once(timeout_sec=remaining * 1e-9)
+
+    def _run_realtime(self, executor: Executor) -> None:
+        """Absolute-deadline schedule of period dt; then wait for the last command and finish."""
+        start = time.monotonic_ns()
+        self._publish_state(0, np.zeros(5))
+        for k in range(1, self.steps + 1):
+            self._spin_until(executor, start + k * self.dt_ns)
+            self._consumed = k - 1
+            self._report_realtime_incidents(k)
+            efforts = self._held
+            self._q, self._qd = rk4_step(self.params, self._q, self._qd, efforts, self.dt)
+            self.step = k
+            self._publish_state(k, generalised_efforts(efforts))
+        give_up = time.monotonic() + self.command_timeout
+        while not self._answered[-1] and (left := give_up - time.monotonic()) > 0:
+            executor.spin_once(timeout_sec=left)
+        self._consumed = self.steps
+        self.counters.missing = int(self.steps + 1 - np.count_nonzero(self._answered))
+        self._finish(EXIT_OK, OK, "run complete")
+
+    def _report_realtime_incidents(self, k: int) -> None:
+        """Command timeout and late commands in realtime: WARN diagnostic, log, run goes on."""
+        if not self._in_timeout and time.monotonic() - self._last_answer > self.command_timeout:
+            self._in_timeout = True
+            self.counters.timeouts += 1
+            reason = (f"no command for command_timeout = {self.command_timeout:g} s at step {k}: "
+                      f"holding the last good command")
+            self.get_logger().warning(reason)
+            self._publish_diagnostics(WARN, reason)
+        if self.counters.late > self._late_reported and k >= self._next_late_report:
+            self._late_reported = self.counters.late
+            self._next_late_report = k + DIAGNOSTICS_EVERY
+            self._publish_diagnostics(WARN, f"{self.counters.late} late command(s)")
+
+
+def _help_epilog() -> str:
+    lines = ["ROS parameters (--ros-args -p NAME:=VALUE; all read-only):"]
+    for spec in parameter_specs():
+        lines.append(f"  {spec.name} (default {spec.default!r}): {spec.accepted()}")
+    lines.append("Exit codes: 0 run complete, 2 invalid parameter, 3 start-up or command "
+                 "timeout, 130 stopped by Ctrl-C / SIGTERM.")
+    return "\n".join(lines)
+
+
+def main(args: Optional[Sequence[str]] = None) -> int:
+    """Console script ``rpr-plant``: run one plant until the run is complete.
+
+    ``args`` is a full argument vector (program name first), default sys.argv.
+    """
+    argv = list(sys.argv if args is None else args)
+    parser = argparse.ArgumentParser(
+        prog="rpr-plant", formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Simulated 2-RPR manipulator: integrates the dynamics (RK4) and publishes "
+                    "/joint_states, /platform/pose, /clock and /diagnostics; takes efforts on "
+                    "/effort_commands.",
+        epilog=_help_epilog())
+    parser.parse_args(remove_ros_args(argv)[1:])
+    rclpy.init(args=argv)
+    try:
+        node = PlantNode()
+    except ParameterError as exc:
+        print(f"rpr-plant: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return EXIT_PARAMETER
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        code = node.run(executor)
+        if not node.flush():
+            node.get_logger().warning(
+                f"not every message was acknowledged within {FLUSH_TIMEOUT:g} s")
+        return code
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return EXIT_INTERRUPTED
+    except _rclpy.RCLError:
+        if node.context.ok():
+            raise
+        return EXIT_INTERRUPTED  # Ctrl-C / SIGTERM shut the context down while publishing
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

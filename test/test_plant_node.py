@@ -1,0 +1,344 @@
+"""Tests of the plant node (rpr_plant.plant_node).
+
+In-process tests put the plant and a small fake controller on one executor
+(explicit context from the ``ros_context`` fixture) and compare what arrives
+on the topics with :func:`rpr_plant.dynamics.rk4_step` run offline with the
+same efforts: the lockstep plant must reproduce it bit for bit.  Subprocess
+tests run the ``rpr-plant`` console script against the same fake controller
+and check exit codes, start-up parameter errors and ``--help``.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from rpr_plant.dynamics import generalised_efforts, rk4_step
+from rpr_plant.model import ManipulatorParams, platform_pose, project_onto_loop_closure
+from rpr_plant.plant_node import DEFAULT_INITIAL_Q, ParameterError, PlantNode
+from rpr_plant.ros_interface import (
+    ERROR, OK, STEP_QOS, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS,
+    TOPIC_JOINT_STATES, TOPIC_POSE, WARN, effort_command_message, pose_message, stamp_from_ns,
+    stamp_to_ns)
+
+PLANT = Path(sys.executable).with_name("rpr-plant")
+DT = 1e-3
+DT_NS = 1_000_000
+DIAGNOSTIC_KEYS = {"mode", "step", "sim_time", "rejected_commands", "late_commands",
+                   "missing_commands", "timeouts"}
+
+Script = Callable[[int], list[JointState]]
+
+
+def scripted_efforts(k: int) -> np.ndarray:
+    """Efforts [T1, F1, F2] the fake controller answers state k with (varied per step)."""
+    return np.array([20.0 * np.sin(0.3 * k), 15.0 - 0.5 * k, -8.0 + 0.25 * k])
+
+
+def answer_all(k: int) -> list[JointState]:
+    return [effort_command_message(k * DT_NS, scripted_efforts(k))]
+
+
+class FakeController(Node):
+    """Answers each /joint_states message with the commands ``script(k)``; records every topic."""
+
+    def __init__(self, context, script: Script = answer_all) -> None:
+        super().__init__("fake_controller", context=context)
+        self.script = script
+        self.states: list[JointState] = []
+        self.poses: list[PoseStamped] = []
+        self.clocks: list[Clock] = []
+        self.diagnostics: list[DiagnosticArray] = []
+        self._pub = self.create_publisher(JointState, TOPIC_EFFORT_COMMANDS, STEP_QOS)
+        self.create_subscription(JointState, TOPIC_JOINT_STATES, self._on_state, STEP_QOS)
+        self.create_subscription(PoseStamped, TOPIC_POSE, self.poses.append, STEP_QOS)
+        self.create_subscription(Clock, TOPIC_CLOCK, self.clocks.append, STEP_QOS)
+        self.create_subscription(DiagnosticArray, TOPIC_DIAGNOSTICS, self.diagnostics.append,
+                                 STEP_QOS)
+
+    def _on_state(self, msg: JointState) -> None:
+        self.states.append(msg)
+        for command in self.script(stamp_to_ns(msg.header.stamp) // DT_NS):
+            self._pub.publish(command)
+
+    def plant_statuses(self):
+        return [s for d in self.diagnostics for s in d.status if s.name == "plant"]
+
+
+def run_in_process(context, overrides: list[Parameter],
+                   script: Script = answer_all) -> tuple[PlantNode, FakeController]:
+    """Run a plant and a fake controller on one executor until the plant finishes.
+
+    PlantNode.run is bounded by the plant's own start-up and command timeouts.
+    """
+    plant = PlantNode(context=context, parameter_overrides=overrides)
+    fake = FakeController(context, script)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(plant)
+    executor.add_node(fake)
+    try:
+        plant.run(executor)
+        assert plant.finished.done(), "plant did not finish"
+        assert plant.flush()
+        end = time.monotonic() + 2.0
+        while (not any(s.message == "run complete" for s in fake.plant_statuses())
+               and time.monotonic() < end):
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        executor.shutdown()
+        plant.destroy_node()
+        fake.destroy_node()
+    return plant, fake
+
+
+def offline_states(p: ManipulatorParams, q0, efforts: list[np.ndarray]):
+    """States 0..len(efforts) of rk4_step from the projected initial pose at rest."""
+    q, qd = project_onto_loop_closure(p, np.asarray(q0, dtype=float), np.zeros(5))
+    states = [(q, qd)]
+    for e in efforts:
+        q, qd = rk4_step(p, q, qd, e, DT)
+        states.append((q, qd))
+    return states
+
+
+def assert_states_equal(received: list[JointState], expected, applied: list[np.ndarray]) -> None:
+    """Bit-identical positions, velocities; stamps k dt; effort = what ended at the state."""
+    assert len(received) == len(expected)
+    for k, (msg, (q, qd)) in enumerate(zip(received, expected)):
+        assert stamp_to_ns(msg.header.stamp) == k * DT_NS
+        assert list(msg.name) == ["theta1", "zeta1", "theta2", "zeta2", "theta3"]
+        np.testing.assert_array_equal(np.array(msg.position), q, err_msg=f"q at step {k}")
+        np.testing.assert_array_equal(np.array(msg.velocity), qd, err_msg=f"qd at step {k}")
+        effort = np.zeros(5) if k == 0 else generalised_efforts(applied[k - 1])
+        np.testing.assert_array_equal(np.array(msg.effort), effort, err_msg=f"effort at step {k}")
+
+
+# ---------------------------------------------------------------------------
+# In-process
+# ---------------------------------------------------------------------------
+
+@pytest.mark.timeout(60)
+def test_lockstep_matches_offline_rk4_bit_for_bit(ros_context):
+    q0 = [1.0, 1.2, 1.7, 0.78, 5.5]
+    params = ManipulatorParams(m5=1.25, gravity=9.0)
+    plant, fake = run_in_process(ros_context, [
+        Parameter("duration", value=0.05), Parameter("initial_q", value=q0),
+        Parameter("manipulator.m5", value=1.25), Parameter("manipulator.gravity", value=9.0)])
+    assert plant.finished.result() == 0
+    steps = 50
+    efforts = [scripted_efforts(k) for k in range(steps)]
+    expected = offline_states(params, q0, efforts)
+    assert_states_equal(fake.states, expected, efforts)
+    assert plant.step == steps
+    assert [stamp_to_ns(c.clock) for c in fake.clocks] == [k * DT_NS for k in range(steps + 1)]
+    assert len(fake.poses) == steps + 1
+    for pose, (q, _) in zip(fake.poses, expected):
+        want = pose_message(0, platform_pose(params, q)).pose
+        assert pose.pose.position == want.position
+        assert pose.pose.orientation == want.orientation
+    final = fake.plant_statuses()[-1]
+    assert final.level == OK and {kv.key for kv in final.values} == DIAGNOSTIC_KEYS
+    assert plant.counters.rejected == plant.counters.stale == 0
+
+
+def _command(names: list[str], effort: list[float], k: int) -> JointState:
+    msg = JointState(name=names, effort=effort)
+    msg.header.stamp = stamp_from_ns(k * DT_NS)
+    return msg
+
+
+ACTUATED = ["theta1", "zeta1", "zeta2"]
+BAD_COMMANDS = {
+    "nan": (ACTUATED, [1.0, float("nan"), 2.0], "non-finite"),
+    "inf": (ACTUATED, [float("inf"), 0.0, 2.0], "non-finite"),
+    "-inf": (ACTUATED, [1.0, 0.0, float("-inf")], "non-finite"),
+    "short": (ACTUATED, [1.0, 2.0], "has 2 values, expected 3"),
+    "empty": (ACTUATED, [], "has 0 values, expected 3"),
+    "extra joint": (ACTUATED + ["theta2"], [1.0, 2.0, 3.0, 4.0], "names"),
+    "permuted names": (["zeta1", "theta1", "zeta2"], [1.0, 2.0, 3.0], "names"),
+    "wrong names": (["a", "b", "c"], [1.0, 2.0, 3.0], "names"),
+}
+BAD_STEP = 2
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("variant", sorted(BAD_COMMANDS))
+def test_bad_command_is_rejected_and_last_good_held(ros_context, variant):
+    names, effort, reason = BAD_COMMANDS[variant]
+
+    def script(k: int) -> list[JointState]:
+        return [_command(names, effort, k)] if k == BAD_STEP else answer_all(k)
+
+    plant, fake = run_in_process(ros_context, [Parameter("duration", value=0.005)], script)
+    assert plant.finished.result() == 0
+    assert plant.counters.rejected == 1
+    applied = [scripted_efforts(k) for k in range(5)]
+    applied[BAD_STEP] = applied[BAD_STEP - 1]
+    assert_states_equal(fake.states, offline_states(ManipulatorParams(), DEFAULT_INITIAL_Q,
+                                                    applied), applied)
+    warnings = [s for s in fake.plant_statuses() if s.level == WARN and "rejected" in s.message]
+    assert len(warnings) == 1 and reason in warnings[0].message
+    final = {kv.key: kv.value for kv in fake.plant_statuses()[-1].values}
+    assert final["rejected_commands"] == "1"
+
+
+@pytest.mark.timeout(60)
+def test_first_command_rejected_holds_zeros_and_stale_ones_are_ignored(ros_context):
+    def script(k: int) -> list[JointState]:
+        if k == 0:
+            return [_command(ACTUATED, [float("nan")] * 3, 0)]
+        stale = effort_command_message((k + 7) * DT_NS, np.full(3, 1e3))
+        return [stale] + answer_all(k)
+
+    plant, fake = run_in_process(ros_context, [Parameter("duration", value=0.004)], script)
+    assert plant.finished.result() == 0
+    assert plant.counters.rejected == 1 and plant.counters.stale == 4
+    applied = [np.zeros(3)] + [scripted_efforts(k) for k in range(1, 4)]
+    assert_states_equal(fake.states, offline_states(ManipulatorParams(), DEFAULT_INITIAL_Q,
+                                                    applied), applied)
+    assert fake.plant_statuses()[-1].level == WARN
+
+
+@pytest.mark.timeout(60)
+def test_realtime_counts_missing_commands_and_timeouts(ros_context):
+    def script(k: int) -> list[JointState]:
+        return answer_all(k) if k < 20 or 30 <= k < 40 else []
+
+    plant, fake = run_in_process(ros_context, [
+        Parameter("mode", value="realtime"), Parameter("duration", value=0.2),
+        Parameter("command_timeout", value=0.05), Parameter("startup_timeout", value=10.0)],
+        script)
+    assert plant.finished.result() == 0
+    assert len(fake.states) == 201 and plant.step == 200
+    assert [stamp_to_ns(m.header.stamp) for m in fake.states] == [k * DT_NS for k in range(201)]
+    c = plant.counters
+    assert c.missing == 201 - 20 - 10 and c.rejected == 0
+    assert c.timeouts >= 1
+    final = {kv.key: kv.value for kv in fake.plant_statuses()[-1].values}
+    assert final["missing_commands"] == str(c.missing) and final["mode"] == "realtime"
+    assert final["late_commands"] == str(c.late)
+
+
+@pytest.mark.timeout(30)
+@pytest.mark.parametrize("name, value, fragment", [
+    ("initial_q", [1.0, 1.2, 1.7, 0.78], "initial_q"),
+    ("initial_q", [1.0, -1.2, 1.7, 0.78, 5.5], "zeta1, zeta2 > 0"),
+    ("mode", "fast", "lockstep, realtime"),
+    ("dt", 0.5, "dt"),
+    ("duration", 1e-4, "shorter than one step"),
+    ("manipulator.a", -1.0, "a=-1.0 must be > 0"),
+    ("required_subscribers", 0, "required_subscribers"),
+])
+def test_invalid_parameter_raises_one_clear_error(ros_context, name, value, fragment):
+    with pytest.raises(ParameterError, match=fragment) as info:
+        PlantNode(context=ros_context, parameter_overrides=[Parameter(name, value=value)])
+    assert "\n" not in str(info.value)
+
+
+# ---------------------------------------------------------------------------
+# Subprocess: the rpr-plant console script
+# ---------------------------------------------------------------------------
+
+def run_plant_process(context, ros_args: list[str], script: Optional[Script] = answer_all,
+                      timeout: float = 30.0) -> tuple[int, str, Optional[FakeController]]:
+    """Start rpr-plant and serve it with a fake controller (if ``script``): (code, output, fake)."""
+    proc = subprocess.Popen([str(PLANT), "--ros-args", *ros_args], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    fake = FakeController(context, script) if script is not None else None
+    executor = SingleThreadedExecutor(context=context)
+    if fake is not None:
+        executor.add_node(fake)
+    try:
+        end = time.monotonic() + timeout
+        while proc.poll() is None and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.01)
+        if proc.poll() is None:
+            proc.kill()
+        output = proc.communicate(timeout=10)[0]
+    finally:
+        executor.shutdown()
+        if fake is not None:
+            fake.destroy_node()
+    return proc.returncode, output, fake
+
+
+@pytest.mark.timeout(60)
+def test_console_script_lockstep_run_exits_0(ros_context):
+    code, output, fake = run_plant_process(ros_context, ["-p", "duration:=0.02"])
+    assert code == 0, output
+    assert len(fake.states) == 21
+    assert "finished (run complete): 20 steps" in output
+    assert "Traceback" not in output
+
+
+@pytest.mark.timeout(60)
+def test_console_script_command_timeout_exits_3(ros_context):
+    def script(k: int) -> list[JointState]:
+        return answer_all(k) if k < 3 else []
+
+    code, output, fake = run_plant_process(
+        ros_context, ["-p", "duration:=0.02", "-p", "command_timeout:=0.5"], script,
+        timeout=20.0)
+    assert code == 3, output
+    assert "command timeout: no command for step 3" in output
+    assert len(fake.states) == 4
+    errors = [s for s in fake.plant_statuses() if s.level == ERROR]
+    assert errors and "command timeout" in errors[-1].message
+    assert "Traceback" not in output
+
+
+@pytest.mark.timeout(60)
+def test_console_script_startup_timeout_exits_3(ros_context):
+    code, output, _ = run_plant_process(ros_context, ["-p", "startup_timeout:=0.5"], None,
+                                        timeout=20.0)
+    assert code == 3, output
+    assert "start-up timeout" in output and "Traceback" not in output
+
+
+@pytest.mark.timeout(60)
+def test_console_script_realtime_run_reports_counts(ros_context):
+    code, output, fake = run_plant_process(ros_context, ["-p", "mode:=realtime",
+                                                         "-p", "duration:=0.2"])
+    assert code == 0, output
+    assert len(fake.states) == 201
+    summary = [line for line in output.splitlines() if "finished (run complete)" in line]
+    assert len(summary) == 1 and "late" in summary[0] and "missing" in summary[0]
+    final = {kv.key: kv.value for kv in fake.plant_statuses()[-1].values}
+    assert final["mode"] == "realtime" and final["step"] == "200"
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("ros_args, fragment", [
+    (["-p", "dt:=-1.0"], "dt"),
+    (["-p", "initial_q:=[1.0, 1.2, 1.7, 0.78]"], "initial_q"),
+    (["-p", "mode:=fast"], "mode"),
+])
+def test_console_script_bad_parameter_exits_2_with_one_line(ros_domain, ros_args, fragment):
+    proc = subprocess.run([str(PLANT), "--ros-args", *ros_args], capture_output=True, text=True,
+                          timeout=30)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and fragment in lines[0], proc.stderr
+    assert "Traceback" not in proc.stderr + proc.stdout
+
+
+@pytest.mark.timeout(30)
+def test_console_script_help(ros_domain):
+    proc = subprocess.run([str(PLANT), "--help"], capture_output=True, text=True, timeout=30)
+    assert proc.returncode == 0
+    for name in ("mode", "dt", "duration", "initial_q", "command_timeout", "publish_clock",
+                 "required_subscribers", "startup_timeout", "manipulator.gravity"):
+        assert name in proc.stdout
