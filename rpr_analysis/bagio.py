@@ -10,8 +10,10 @@ q, qd), joined by header stamp with the controller's answer to it: the
 /effort_commands message (efforts), /controller/tracking_error (error) and
 the "controller" status of /diagnostics (mode, singularity distance,
 demanded efforts, saturated actuators).  States left unanswered at the end
-(a run cut short) are dropped; a state left unanswered before answered ones
-means messages were lost and is an error.
+(a run cut short) are dropped; in a lockstep run a state left unanswered
+before answered ones means messages were lost and is an error, while a
+realtime run (custom_data ``mode=realtime``) legitimately skips states the
+controller had no time for: those rows are dropped and counted.
 
 A bag without metadata.yaml (its recorder was killed) is read from its .mcap
 file alone, as far as it is complete: every whole chunk before the point
@@ -74,7 +76,8 @@ class RecordedRun:
     series: the rebuilt time series; counts: messages per topic in the bag;
     custom_data: metadata.yaml's custom_data (empty if none); topics: topic ->
     message type of every topic present; complete: False when the bag was
-    read from an .mcap file that ends early (no metadata.yaml, no summary).
+    read from an .mcap file that ends early (no metadata.yaml, no summary);
+    unanswered: states of a realtime run that the controller skipped.
     """
 
     series: TimeSeries
@@ -82,6 +85,7 @@ class RecordedRun:
     custom_data: dict[str, str]
     topics: dict[str, str]
     complete: bool
+    unanswered: int = 0
 
 
 @dataclass
@@ -272,8 +276,8 @@ def _controller_values(path: Path, ns: int, status: object) -> tuple[int, float,
     return mode, distance, demanded, [name in saturated for name in EFFORT_COLUMNS]
 
 
-def _series(path: Path, messages: dict[str, list]) -> TimeSeries:
-    """One row per answered /joint_states message, in stamp order."""
+def _series(path: Path, messages: dict[str, list], skips_allowed: bool) -> tuple[TimeSeries, int]:
+    """One row per answered /joint_states message, in stamp order; and how many were skipped."""
     states = _by_stamp(path, TOPIC_JOINT_STATES,
                        ((_stamp_ns(m.header), m) for m in messages[TOPIC_JOINT_STATES]))
     answers = {
@@ -287,8 +291,14 @@ def _series(path: Path, messages: dict[str, list]) -> TimeSeries:
     }
     stamps = sorted(states)
     answered = [all(ns in table for table in answers.values()) for ns in stamps]
-    rows = answered.index(False) if False in answered else len(stamps)
-    if any(answered[rows:]):
+    last = len(answered) - answered[::-1].index(True) if True in answered else 0
+    skipped = [ns for ns, ok in zip(stamps[:last], answered) if not ok]
+    if skips_allowed:
+        stamps = [ns for ns, ok in zip(stamps, answered) if ok]
+        rows = len(stamps)
+    else:
+        rows = answered.index(False) if False in answered else len(stamps)
+    if not skips_allowed and any(answered[rows:]):
         missing = [topic for topic, table in answers.items() if stamps[rows] not in table]
         raise BagError(f"{path}: the state stamped {stamps[rows] * 1e-9!r} s has no "
                        f"{', '.join(missing)} message although later states have theirs "
@@ -311,7 +321,7 @@ def _series(path: Path, messages: dict[str, list]) -> TimeSeries:
         error=np.array([[errors[ns].vector.x, errors[ns].vector.y, errors[ns].vector.z]
                         for ns in stamps], dtype=np.float64),
         mode=np.array([c[0] for c in controller], dtype=np.int8),
-        distance=np.array([c[1] for c in controller], dtype=np.float64))
+        distance=np.array([c[1] for c in controller], dtype=np.float64)), len(skipped)
 
 
 def read_bag(path: str | Path) -> RecordedRun:
@@ -344,9 +354,10 @@ def read_bag(path: str | Path) -> RecordedRun:
                            f"needs (topics present: {', '.join(contents.topics) or 'none'})")
         if contents.topics[topic] != msgtype:
             raise BagError(f"{path}: {topic} has type {contents.topics[topic]}, expected {msgtype}")
-    return RecordedRun(series=_series(path, contents.messages), counts=contents.counts,
-                       custom_data=contents.custom_data, topics=contents.topics,
-                       complete=contents.complete)
+    series, unanswered = _series(path, contents.messages,
+                                 skips_allowed=contents.custom_data.get("mode") == "realtime")
+    return RecordedRun(series=series, counts=contents.counts, custom_data=contents.custom_data,
+                       topics=contents.topics, complete=contents.complete, unanswered=unanswered)
 
 
 def read_messages_with_mcap(path: str | Path) -> dict[str, int]:

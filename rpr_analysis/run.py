@@ -137,8 +137,11 @@ def _stop(proc: subprocess.Popen, timeout: float = STOP_TIMEOUT) -> int:
     return proc.returncode
 
 
-def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> float:
-    """Run the three nodes; returns the plant's wall time [s]. RunError on failure."""
+def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[float, str]:
+    """Run the three nodes; returns the run's wall time [s] and the plant's last log line.
+
+    RunError on failure.
+    """
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -172,7 +175,7 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> float:
             raise RunError(f"the plant failed (exit code {procs['plant'].returncode}): " + _tail(logs["plant"]))
         if _stop(procs["recorder"]) != 0:
             raise RunError(f"the recorder did not close the bag cleanly: {_tail(logs['recorder'])}")
-        return wall
+        return wall, _tail(logs["plant"], 1)
     finally:
         for proc in procs.values():
             _stop(proc)
@@ -240,7 +243,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"rpr-run: scenario {scenario.id}, {'realtime' if args.realtime else 'lockstep'}, "
           f"ROS domain {domain}, bag {bag}", file=sys.stderr)
     try:
-        wall = execute(plan, args.timeout, progress)
+        wall, plant_summary = execute(plan, args.timeout, progress)
         recorded = read_bag(bag)
     except KeyboardInterrupt:
         return _fail("interrupted; the bag holds what was recorded up to the interrupt", 130)
@@ -252,7 +255,10 @@ def main(argv: Sequence[str] | None = None) -> int:
           + ", ".join(f"{topic} {count}" for topic, count in sorted(recorded.counts.items())) + ")")
     steps = len(recorded.series.t)
     print(f"run: {steps} control steps, {scenario.duration:g} s simulated in {wall:.2f} s wall "
-          f"(simulated/wall = {scenario.duration / wall:.2f})")
+          f"(simulated/wall = {scenario.duration / wall:.2f}, start-up and shut-down included)")
+    print(f"plant: {plant_summary.split('[plant]: ')[-1]}")
+    if recorded.unanswered:
+        print(f"controller: {recorded.unanswered} states left unanswered (realtime: it answers the newest)")
     print(format_summary(result, scenario.dt))
     return 0
 

@@ -47,6 +47,7 @@ from rpr_plant.model import ManipulatorParams, singularity_distance
 from rpr_plant.ros_interface import (
     ERROR,
     OK,
+    LATEST_QOS,
     STEP_QOS,
     TOPIC_DESIRED_POSE,
     TOPIC_DIAGNOSTICS,
@@ -233,7 +234,9 @@ class ControllerNode(Node):
         self._desired_pub = self.create_publisher(PoseStamped, TOPIC_DESIRED_POSE, STEP_QOS)
         self._error_pub = self.create_publisher(Vector3Stamped, TOPIC_TRACKING_ERROR, STEP_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, STEP_QOS)
-        self.create_subscription(JointState, TOPIC_JOINT_STATES, self._on_joint_state, STEP_QOS)
+        # Only the newest state is worth answering: in lockstep there is one in flight,
+        # in realtime an older one would only add delay.
+        self.create_subscription(JointState, TOPIC_JOINT_STATES, self._on_joint_state, LATEST_QOS)
 
     def _value(self, name: str) -> Any:
         return self.get_parameter(name).value

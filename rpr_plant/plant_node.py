@@ -54,7 +54,7 @@ from sensor_msgs.msg import JointState
 from rpr_plant.dynamics import generalised_efforts, rk4_step
 from rpr_plant.model import ManipulatorParams, platform_pose, project_onto_loop_closure
 from rpr_plant.ros_interface import (
-    ERROR, OK, STEP_QOS, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS,
+    ERROR, LATEST_QOS, OK, STEP_QOS, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS,
     TOPIC_JOINT_STATES, TOPIC_POSE, WARN, MessageError, clock_message, diagnostics_message,
     joint_state_message, parse_effort_command, pose_message, seconds_from_ns, stamp_to_ns,
     step_time_ns)
@@ -215,8 +215,10 @@ class PlantNode(Node):
         self._state_pub = self.create_publisher(JointState, TOPIC_JOINT_STATES, STEP_QOS)
         self._pose_pub = self.create_publisher(PoseStamped, TOPIC_POSE, STEP_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, STEP_QOS)
+        # Only the newest command matters: in lockstep there is one in flight, and in
+        # realtime a one-deep reader never makes the loop work through stale commands.
         self._command_sub = self.create_subscription(JointState, TOPIC_EFFORT_COMMANDS,
-                                                     self._on_command, STEP_QOS)
+                                                     self._on_command, LATEST_QOS)
         self._t_created = time.monotonic()
         self._startup_timer = self.create_timer(STARTUP_POLL, self._check_startup,
                                                 clock=self._steady)
@@ -443,6 +445,7 @@ class PlantNode(Node):
         """Handle callbacks until the monotonic clock reaches ``deadline_ns``; count an overrun."""
         if time.monotonic_ns() >= deadline_ns:
             self.counters.overruns += 1
+            executor.spin_once(timeout_sec=0.0)
         while (remaining := deadline_ns - time.monotonic_ns()) > 0:
             executor.spin_once(timeout_sec=remaining * 1e-9)
 

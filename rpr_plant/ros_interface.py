@@ -48,6 +48,10 @@ STEP_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPol
                       depth=1000, durability=DurabilityPolicy.VOLATILE)
 """QoS of every topic: reliable, deep enough that a lockstep run loses nothing."""
 
+LATEST_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                        depth=1, durability=DurabilityPolicy.VOLATILE)
+"""Reader QoS of the realtime plant's commands: only the newest one matters."""
+
 OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN,
                           DiagnosticStatus.ERROR, DiagnosticStatus.STALE)
 
