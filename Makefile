@@ -28,7 +28,7 @@ test: install
 	$(PY) -m pytest -q test
 
 run: install
-	$(VENV)/bin/rpr-sim --scenario all
+	$(VENV)/bin/rpr-run --scenario 5
 
 clean:
 	rm -rf $(VENV) build install log *.egg-info .pytest_cache
