@@ -43,6 +43,8 @@ setup(
             'rpr-controller = rpr_control.controller_node:main',
             'rpr-record = rpr_analysis.record:main',
             'rpr-run = rpr_analysis.run:main',
+            'rpr-report = rpr_analysis.report:main',
+            'rpr-replay = rpr_analysis.replay:main',
         ],
     },
 )

@@ -88,9 +88,12 @@ def prepare(scenario: Scenario, bag: Path, realtime: bool, domain: int,
     """Write the three parameter files into a fresh temporary directory."""
     plant = load_manipulator()
     params = node_parameters(scenario, plant, realtime)
+    limits = ",".join(repr(v) for v in scenario.controller.effort_limits)
     params["recorder"] = {"bag": str(bag),
                           "custom_data": [f"scenario={scenario.id}",
-                                          f"mode={'realtime' if realtime else 'lockstep'}"]}
+                                          f"mode={'realtime' if realtime else 'lockstep'}",
+                                          f"saturate={'true' if scenario.controller.saturate else 'false'}",
+                                          f"effort_limits={limits}"]}
     workdir = Path(tempfile.mkdtemp(prefix="rpr-run-"))
     for node in NODES:
         (workdir / f"{node}.yaml").write_text(ros_parameter_file(node, params[node]))
