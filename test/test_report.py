@@ -1,0 +1,110 @@
+"""rpr-report: the reference bag against the offline engine, figures, markdown, bad input."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rpr_analysis import plots, report, sim
+from rpr_analysis.metrics import TABLES, compute_metrics
+from rpr_analysis.offline import simulate
+from rpr_analysis.scenarios import load_manipulator, load_scenario
+from test_bagio import run_messages, write_bag
+
+ROOT = Path(__file__).resolve().parents[1]
+REFERENCE = ROOT / "bags" / "reference" / "scenario-5"
+RPR_REPORT = str(Path(sys.executable).with_name("rpr-report"))
+
+
+def test_reference_bag_is_small_and_complete() -> None:
+    size = sum(f.stat().st_size for f in REFERENCE.iterdir())
+    assert size < 2_000_000
+    assert {f.name for f in REFERENCE.iterdir()} == {"metadata.yaml", "scenario-5.mcap"}
+
+
+def test_report_of_the_reference_bag_equals_a_fresh_offline_run(tmp_path: Path, capsys) -> None:
+    """A change in the physics or the law shows up here: the bag was recorded by rpr-run."""
+    out = tmp_path / "report.json"
+    assert report.main([str(REFERENCE), "--json", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "T2 steady-state errors before the neighbourhood" in printed and "(-0.4538)" in printed
+    doc = json.loads(out.read_text())
+    (entry,) = doc["scenarios"]
+    assert entry["id"] == "5" and entry["mode"] == "lockstep"
+    fresh = compute_metrics(simulate(load_scenario("5"), load_manipulator(), "zoh"))
+    for key, _title in TABLES.values():  # Tables 2-9
+        np.testing.assert_allclose(entry[key], fresh[key], rtol=0, atol=1e-9, err_msg=key)
+    for key in ("t_onset", "t_exit", "t_singular", "saturated_steps"):
+        assert entry[key] == fresh[key], key
+    assert doc["singular_point"]["a_P"] == pytest.approx(10.7488, abs=1e-4)
+
+
+def test_figures_and_markdown_for_several_bags(tmp_path: Path) -> None:
+    other = tmp_path / "scenario-7"
+    series = simulate(load_scenario("7"), load_manipulator(), "zoh")
+    write_bag(other, run_messages(series, load_manipulator()))
+    plot_dir, md = tmp_path / "plots", tmp_path / "out" / "report.md"
+    done = subprocess.run([RPR_REPORT, str(REFERENCE), str(other), "--plots", str(plot_dir),
+                           "--markdown", str(md)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    names = sorted(p.name for p in plot_dir.iterdir())
+    assert names == ["overlay.png", "scenario-5.png", "scenario-7.png"]
+    for name in names:
+        data = (plot_dir / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000, name
+    text = md.read_text()
+    assert text.count("### Table 2") == 2 and "overlay.png" in text
+    for line in text.splitlines():
+        if line.startswith("!["):
+            target = line[line.index("(") + 1:line.rindex(")")]
+            assert (md.parent / target).is_file(), target
+
+
+def test_bags_and_offline_runs_share_the_figure_function() -> None:
+    assert report.scenario_figure is plots.scenario_figure is sim.scenario_figure
+
+
+def test_run_that_never_reaches_the_neighbourhood_says_so(tmp_path: Path) -> None:
+    bag = tmp_path / "inconsistent"
+    series = simulate(load_scenario("inconsistent"), load_manipulator(), "zoh")
+    write_bag(bag, run_messages(series, load_manipulator()))
+    done = subprocess.run([RPR_REPORT, str(bag)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "never entered the neighbourhood of the singularity" in done.stdout
+    assert "T2 " not in done.stdout and "T6 maximum control torque and forces" in done.stdout
+
+
+def _truncated(tmp_path: Path) -> Path:
+    bag = tmp_path / "truncated"
+    shutil.copytree(REFERENCE, bag)
+    mcap = bag / "scenario-5.mcap"
+    mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
+    return bag
+
+
+def _without_commands(tmp_path: Path) -> Path:
+    bag = tmp_path / "no-commands"
+    series = simulate(load_scenario("1"), load_manipulator(), "zoh")
+    write_bag(bag, run_messages(series, load_manipulator()),
+              topics=("/joint_states", "/clock", "/controller/tracking_error", "/diagnostics"))
+    return bag
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda tmp: tmp / "missing", "does not exist"),
+    (lambda tmp: (tmp / "plain").mkdir() or tmp / "plain", "not a rosbag2"),
+    (_without_commands, "/effort_commands"),
+    (_truncated, "truncated"),
+])
+def test_bad_bags_give_one_sentence_and_exit_2(tmp_path: Path, make, message) -> None:
+    bag = make(tmp_path)
+    done = subprocess.run([RPR_REPORT, str(bag)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2, done.stdout
+    err = done.stderr.strip()
+    assert message in err and "Traceback" not in err and len(err.splitlines()) == 1, err
