@@ -19,11 +19,13 @@ from __future__ import annotations
 import csv
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 
 from rpr_analysis.scenarios import Scenario
-from rpr_control.law import ControlOutput, SampledController, switching_law
+from rpr_control.law import ControlOutput, LawTerms, SampledController, switching_law
+from rpr_control.trajectory import DesiredMotion
 from rpr_plant.dynamics import forward_dynamics, rk4, rk4_step
 from rpr_plant.model import ManipulatorParams, project_onto_loop_closure
 
@@ -66,54 +68,94 @@ class TimeSeries:
 
 
 class _Recorder:
-    """Collects one row per step into preallocated arrays."""
+    """Collects one row per step into preallocated arrays of shape (steps, *batch, ...)."""
 
-    def __init__(self, rows: int) -> None:
-        self.series = TimeSeries(t=np.zeros(rows), q=np.zeros((rows, 5)), qd=np.zeros((rows, 5)),
-                                 efforts=np.zeros((rows, 3)), demanded=np.zeros((rows, 3)),
-                                 limited=np.zeros((rows, 3), dtype=bool), error=np.zeros((rows, 3)),
-                                 mode=np.zeros(rows, dtype=np.int8), distance=np.zeros(rows))
+    def __init__(self, rows: int, batch: tuple[int, ...]) -> None:
+        self.t = np.zeros(rows)
+        self.q, self.qd = np.zeros((rows, *batch, 5)), np.zeros((rows, *batch, 5))
+        self.efforts, self.demanded = np.zeros((rows, *batch, 3)), np.zeros((rows, *batch, 3))
+        self.limited = np.zeros((rows, *batch, 3), dtype=bool)
+        self.error = np.zeros((rows, *batch, 3))
+        self.mode = np.zeros((rows, *batch), dtype=np.int8)
+        self.distance = np.zeros((rows, *batch))
 
     def add(self, k: int, t: float, q: np.ndarray, qd: np.ndarray, out: ControlOutput) -> None:
-        s = self.series
-        s.t[k], s.q[k], s.qd[k] = t, q, qd
-        s.efforts[k], s.demanded[k], s.limited[k] = out.efforts, out.demanded, out.limited
-        s.error[k], s.mode[k], s.distance[k] = out.error, out.mode, out.distance
+        self.t[k], self.q[k], self.qd[k] = t, q, qd
+        self.efforts[k], self.demanded[k], self.limited[k] = out.efforts, out.demanded, out.limited
+        self.error[k], self.mode[k], self.distance[k] = out.error, out.mode, out.distance
+
+    def series(self, *run: int) -> TimeSeries:
+        """The time series of one run (no index: the unbatched run)."""
+        return TimeSeries(t=self.t.copy(), q=self.q[:, *run], qd=self.qd[:, *run],
+                          efforts=self.efforts[:, *run], demanded=self.demanded[:, *run],
+                          limited=self.limited[:, *run], error=self.error[:, *run],
+                          mode=self.mode[:, *run], distance=self.distance[:, *run])
 
 
-def simulate(scenario: Scenario, plant: ManipulatorParams, sampling: str = "zoh") -> TimeSeries:
-    """Run one scenario closed loop; see the module docstring for the samplings."""
-    if sampling not in SAMPLINGS:
-        raise ValueError(f"sampling={sampling!r} is not one of {', '.join(SAMPLINGS)}")
-    model = scenario.controller_model(plant)
-    motion = scenario.motion(model)
-    dt, steps = scenario.dt, scenario.steps
-    q, qd = scenario.initial_state(plant)
-    rec = _Recorder(steps + 1)
+def _closed_loop(terms: LawTerms, model: ManipulatorParams, motion: DesiredMotion,
+                 plant: ManipulatorParams, q: np.ndarray, qd: np.ndarray, dt: float, steps: int,
+                 sampling: str) -> _Recorder:
+    """The closed loop for one run (q (5,)) or N runs at once (q (N, 5), stacked inputs)."""
+    rec = _Recorder(steps + 1, q.shape[:-1])
     if sampling == "zoh":
-        controller = SampledController(scenario.controller, model, motion, dt)
+        controller = SampledController(terms, model, motion, dt, np.zeros(q.shape[:-1] + (3,)))
         for k in range(steps + 1):
             t = k * dt
             out = controller.step(t, q, qd)
             rec.add(k, t, q, qd, out)
             if k < steps:
                 q, qd = rk4_step(plant, q, qd, out.efforts, dt)
-        return rec.series
+        return rec
 
-    settings = scenario.controller
-    pid = settings.controller_type == "PID"
+    integrating = np.asarray(terms.integrating)[..., None]
 
     def closed_loop(t: float, y: np.ndarray) -> np.ndarray:
-        out = switching_law(settings, model, motion, t, y[0:5], y[5:10], y[10:13])
-        qdd, _ = forward_dynamics(plant, y[0:5], y[5:10], out.efforts)
-        return np.concatenate((y[5:10], qdd, out.error if pid else np.zeros(3)))
+        out = switching_law(terms, model, motion, t, y[..., 0:5], y[..., 5:10], y[..., 10:13])
+        qdd, _ = forward_dynamics(plant, y[..., 0:5], y[..., 5:10], out.efforts)
+        return np.concatenate((y[..., 5:10], qdd, np.where(integrating, out.error, 0.0)), axis=-1)
 
-    integral = np.zeros(3)
+    integral = np.zeros(q.shape[:-1] + (3,))
     for k in range(steps + 1):
         t = k * dt
-        rec.add(k, t, q, qd, switching_law(settings, model, motion, t, q, qd, integral))
+        rec.add(k, t, q, qd, switching_law(terms, model, motion, t, q, qd, integral))
         if k < steps:
-            y = rk4(closed_loop, t, np.concatenate((q, qd, integral)), dt)
-            q, qd = project_onto_loop_closure(plant, y[0:5], y[5:10])
-            integral = y[10:13]
-    return rec.series
+            y = rk4(closed_loop, t, np.concatenate((q, qd, integral), axis=-1), dt)
+            q, qd = project_onto_loop_closure(plant, y[..., 0:5], y[..., 5:10])
+            integral = y[..., 10:13]
+    return rec
+
+
+def _check_sampling(sampling: str) -> None:
+    if sampling not in SAMPLINGS:
+        raise ValueError(f"sampling={sampling!r} is not one of {', '.join(SAMPLINGS)}")
+
+
+def simulate(scenario: Scenario, plant: ManipulatorParams, sampling: str = "zoh") -> TimeSeries:
+    """Run one scenario closed loop; see the module docstring for the samplings."""
+    _check_sampling(sampling)
+    model = scenario.controller_model(plant)
+    q, qd = scenario.initial_state(plant)
+    return _closed_loop(scenario.controller.law_terms(), model, scenario.motion(model), plant, q, qd,
+                        scenario.dt, scenario.steps, sampling).series()
+
+
+def simulate_batch(scenarios: Sequence[Scenario], plant: ManipulatorParams,
+                   sampling: str = "zoh") -> list[TimeSeries]:
+    """Run N scenarios at once, as arrays with a leading batch axis; one series per scenario.
+
+    The same code as :func:`simulate`, evaluated on stacked states, settings,
+    controller models and desired motions; the scenarios must share dt and
+    duration.  Equals N calls of :func:`simulate` to round-off.
+    """
+    _check_sampling(sampling)
+    timing = {(s.dt, s.steps) for s in scenarios}
+    if len(timing) != 1:
+        raise ValueError(f"scenarios with different dt / duration cannot run in one batch: {sorted(timing)}")
+    (dt, steps), = timing
+    models = [s.controller_model(plant) for s in scenarios]
+    states = [s.initial_state(plant) for s in scenarios]
+    rec = _closed_loop(LawTerms.stack([s.controller for s in scenarios]), ManipulatorParams.stack(models),
+                       DesiredMotion.stack([s.motion(m) for s, m in zip(scenarios, models)]), plant,
+                       np.array([q for q, _ in states]), np.array([qd for _, qd in states]), dt, steps,
+                       sampling)
+    return [rec.series(i) for i in range(len(scenarios))]

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import Sequence
 
 import numpy as np
 
@@ -33,6 +34,8 @@ from rpr_plant.model import (
     gamma_dot,
     mass_matrix,
     mass_matrix_dot,
+    matvec,
+    open_tree_efforts,
     platform_pose,
     platform_velocity,
     singular_row_coefficient,
@@ -123,99 +126,145 @@ class ControllerSettings:
         """A validated copy with some fields changed (all-or-nothing)."""
         return replace(self, **changes)
 
+    def law_terms(self) -> "LawTerms":
+        """What :func:`switching_law` needs, as plain numbers."""
+        return LawTerms(self.gains(), self.singularity_eps, self.switching, self.saturate,
+                        np.asarray(self.effort_limits), self.controller_type == "PID")
+
+
+@dataclass(frozen=True)
+class LawTerms:
+    """The settings in the form the law uses: numbers for one run, arrays (N,) / (N, 3) for N.
+
+    gains (C1, C2, C3); singularity_eps [rad]; switching, saturate, integrating
+    (PID) flags; effort_limits [N.m, N, N].
+    """
+
+    gains: tuple
+    singularity_eps: object
+    switching: object
+    saturate: object
+    effort_limits: np.ndarray
+    integrating: object
+
+    @classmethod
+    def stack(cls, settings: Sequence[ControllerSettings]) -> "LawTerms":
+        """The settings of N runs side by side."""
+        terms = [s.law_terms() for s in settings]
+        return cls(tuple(np.array([t.gains[i] for t in terms]) for i in range(3)),
+                   np.array([t.singularity_eps for t in terms]),
+                   np.array([t.switching for t in terms]), np.array([t.saturate for t in terms]),
+                   np.array([t.effort_limits for t in terms]),
+                   np.array([t.integrating for t in terms]))
+
+    def take(self, rows: np.ndarray) -> "LawTerms":
+        """The runs ``rows`` (index or mask) of stacked terms."""
+        return LawTerms(tuple(g[rows] for g in self.gains), self.singularity_eps[rows],
+                        self.switching[rows], self.saturate[rows], self.effort_limits[rows],
+                        self.integrating[rows])
+
+
+def _per_run(gains: tuple) -> tuple:
+    """Gains of N runs (N,) as (N, 1) so they scale pose vectors (N, 3); numbers unchanged."""
+    return tuple(np.asarray(g)[..., None] if np.ndim(g) else g for g in gains)
+
 
 def command_acceleration(gains: tuple[float, float, float], xdd_d: np.ndarray,
                          velocity_error: np.ndarray, error: np.ndarray,
                          integral_error: np.ndarray) -> np.ndarray:
-    """Eq. (3.17) (PD) / Eq. (4.236) (PID): u = xdd_d + C1 e-dot + C2 e + C3 int e, shape (3,).
+    """Eq. (3.17) (PD) / Eq. (4.236) (PID): u = xdd_d + C1 e-dot + C2 e + C3 int e, shape (..., 3).
 
     e = x_d - x [m, m, rad]; u in [m/s^2, m/s^2, rad/s^2].
     """
-    c1, c2, c3 = gains
+    c1, c2, c3 = _per_run(gains)
     return xdd_d + c1 * velocity_error + c2 * error + c3 * integral_error
 
 
 def command_jerk(gains: tuple[float, float, float], xddd_d: np.ndarray, xdd_d: np.ndarray,
                  u: np.ndarray, velocity_error: np.ndarray, error: np.ndarray) -> np.ndarray:
-    """Time derivative of Eq. (3.17) / (4.236), shape (3,) [m/s^3, m/s^3, rad/s^3].
+    """Time derivative of Eq. (3.17) / (4.236), shape (..., 3) [m/s^3, m/s^3, rad/s^3].
 
     u-dot = xddd_d + C1 (xdd_d - xdd) + C2 e-dot + C3 e, with the unmeasured
     actual acceleration xdd replaced by the command u (Eq. 3.19 holds up to the switch).
     """
-    c1, c2, c3 = gains
+    c1, c2, c3 = _per_run(gains)
     return xddd_d + c1 * (xdd_d - u) + c2 * velocity_error + c3 * error
 
 
 def solve_2x2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a^-1 b for a (2, 2) by Cramer's rule; LinAlgError if a is exactly singular."""
-    det = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
-    if det == 0.0:
+    """a^-1 b for a (..., 2, 2) and b (..., 2) by Cramer's rule; LinAlgError if a is exactly singular."""
+    det = a[..., 0, 0] * a[..., 1, 1] - a[..., 0, 1] * a[..., 1, 0]
+    if np.any(det == 0.0):
         raise np.linalg.LinAlgError("singular 2x2 system (exactly at a drive singularity)")
-    return np.array([(a[1, 1] * b[0] - a[0, 1] * b[1]) / det, (a[0, 0] * b[1] - a[1, 0] * b[0]) / det])
+    x0 = (a[..., 1, 1] * b[..., 0] - a[..., 0, 1] * b[..., 1]) / det
+    x1 = (a[..., 0, 0] * b[..., 1] - a[..., 1, 0] * b[..., 0]) / det
+    return np.stack((x0, x1), axis=-1)
 
 
 def _efforts_from_multipliers(gg: np.ndarray, rows: np.ndarray, lam: np.ndarray) -> np.ndarray:
-    """Eq. (4.157): T = M^a qdd + B^a - Gamma^Ga^T lambda, with rows = M qdd + B (5,), gg = Gamma^G."""
+    """Eq. (4.157): T = M^a qdd + B^a - Gamma^Ga^T lambda, with rows = M qdd + B (..., 5), gg = Gamma^G."""
     act = list(ACTUATED_JOINTS)
-    return rows[act] - gg[:, act].T @ lam
+    return rows[..., act] - matvec(np.swapaxes(gg[..., :, act], -1, -2), lam)
 
 
 def regular_law_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
                         u: np.ndarray) -> np.ndarray:
-    """Eq. (4.171): T = M*^P u + B*, the conventional computed-torque efforts, shape (3,).
+    """Eq. (4.171): T = M*^P u + B*, the conventional computed-torque efforts, shape (..., 3).
 
     Evaluated as Eqs. (4.163), (4.159), (4.157).  Unbounded as
     theta3 - theta2 approaches a multiple of pi unless the motion is consistent.
     """
     qdd = joint_accelerations(p, q, qd, u)
-    rows = mass_matrix(p, q) @ qdd + bias_vector(p, q, qd)
-    unact = list(UNACTUATED_JOINTS)
+    rows = open_tree_efforts(p, q, qd, qdd)
     gg = constraint_jacobian(p, q)
-    lam = solve_2x2(gg[:, unact].T, rows[unact])
+    unact = list(UNACTUATED_JOINTS)
+    lam = solve_2x2(np.swapaxes(gg[..., :, unact], -1, -2), rows[..., unact])
     return _efforts_from_multipliers(gg, rows, lam)
 
 
 def joint_jerks(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
                 u_dot: np.ndarray) -> np.ndarray:
-    """Eq. (4.211): qddd = Gamma^-1 (-2 Gamma-dot qdd - Gamma-ddot qd + h-ddot), shape (5,)."""
-    rhs = -2.0 * gamma_dot(p, q, qd) @ qdd - gamma_ddot(p, q, qd, qdd) @ qd
-    rhs[2:5] += u_dot
+    """Eq. (4.211): qddd = Gamma^-1 (-2 Gamma-dot qdd - Gamma-ddot qd + h-ddot), shape (..., 5)."""
+    rhs = -2.0 * matvec(gamma_dot(p, q, qd), qdd) - matvec(gamma_ddot(p, q, qd, qdd), qd)
+    rhs[..., 2:5] += u_dot
     return solve_gamma(p, q, rhs)
 
 
 def modified_equation(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
-                      qddd: np.ndarray) -> tuple[np.ndarray, float]:
+                      qddd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Eq. (4.109): coefficients [H1, H2] (Eqs. 4.110-4.111) and Psi (Eq. 4.112).
 
     The time derivative of row 3 + sigma zeta2/b row 5 of Eq. (4.102) with
-    the lambda-dot terms dropped.  Returns (H (2,), Psi [N.m/s]).
+    the lambda-dot terms dropped.  Returns (H (..., 2), Psi (...) [N.m/s]).
     """
     k, kd = singular_row_coefficient(p, q, qd)
+    kv, kdv = np.asarray(k)[..., None], np.asarray(kd)[..., None]
     gg = constraint_jacobian(p, q)
-    ggd = gamma_dot(p, q, qd)[0:2]
-    h = ggd[:, 2] + k * ggd[:, 4] + kd * gg[:, 4]
+    ggd = gamma_dot(p, q, qd)[..., 0:2, :]
+    h = ggd[..., :, 2] + kv * ggd[..., :, 4] + kdv * gg[..., :, 4]
     m = mass_matrix(p, q)
     md = mass_matrix_dot(p, q, qd)
     b = bias_vector(p, q, qd)
     bd = bias_vector_dot(p, q, qd, qdd)
-    psi = ((m[2] + k * m[4]) @ qddd + (md[2] + k * md[4] + kd * m[4]) @ qdd
-           + bd[2] + k * bd[4] + kd * b[4])
-    return h, float(psi)
+    psi = (np.vecdot(m[..., 2, :] + kv * m[..., 4, :], qddd)
+           + np.vecdot(md[..., 2, :] + kv * md[..., 4, :] + kdv * m[..., 4, :], qdd)
+           + bd[..., 2] + k * bd[..., 4] + kd * b[..., 4])
+    return h, psi
 
 
 def modified_law_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, u: np.ndarray,
                          u_dot: np.ndarray) -> np.ndarray:
-    """Eq. (4.224): T = N*^P u-dot + M*^P u + B*, efforts near the singularity, shape (3,).
+    """Eq. (4.224): T = N*^P u-dot + M*^P u + B*, efforts near the singularity, shape (..., 3).
 
     Evaluated as Eqs. (4.163), (4.211), (4.183) (row 3 of Eq. 4.102 replaced
     by the modified equation (4.109), sigma = sign cos(theta3 - theta2)) and (4.157).
     """
     qdd = joint_accelerations(p, q, qd, u)
     qddd = joint_jerks(p, q, qd, qdd, u_dot)
-    rows = mass_matrix(p, q) @ qdd + bias_vector(p, q, qd)
+    rows = open_tree_efforts(p, q, qd, qdd)
     h, psi = modified_equation(p, q, qd, qdd, qddd)
     gg = constraint_jacobian(p, q)
-    lam = solve_2x2(np.array([h, gg[:, 4]]), np.array([psi, rows[4]]))
+    lam = solve_2x2(np.stack((h, gg[..., :, 4]), axis=-2), np.stack((psi, rows[..., 4]), axis=-1))
     return _efforts_from_multipliers(gg, rows, lam)
 
 
@@ -224,21 +273,23 @@ def in_neighbourhood(q: np.ndarray, eps: float) -> bool:
     return singularity_distance(q) < eps
 
 
-def saturate(efforts: np.ndarray, limits: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
-    """Clip efforts (3,) to +-limits; returns (clipped (3,), mask (3,) bool of limited actuators)."""
+def saturate(efforts: np.ndarray, limits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Clip efforts (..., 3) to +-limits; returns (clipped, mask of limited actuators), shape (..., 3)."""
     lim = np.asarray(limits, dtype=float)
     limited = np.abs(efforts) > lim
     return np.clip(efforts, -lim, lim), limited
 
 
-def wrap_angle(angle: float) -> float:
-    """Angle wrapped to [-pi, pi] [rad]."""
-    return math.remainder(angle, 2.0 * math.pi)
+def wrap_angle(angle: object) -> object:
+    """Angle wrapped to [-pi, pi] [rad] (a number or an array)."""
+    if isinstance(angle, float):
+        return math.remainder(angle, 2.0 * math.pi)
+    return np.remainder(np.asarray(angle) + math.pi, 2.0 * math.pi) - math.pi
 
 
 @dataclass
 class ControlOutput:
-    """One evaluation of the switching law.
+    """One evaluation of the switching law (for N runs: arrays with a leading axis N).
 
     efforts: applied (saturated if enabled) [T1, F1, F2]; demanded: before
     saturation; limited: which actuators were clipped; mode: REGULAR or
@@ -249,40 +300,65 @@ class ControlOutput:
     efforts: np.ndarray
     demanded: np.ndarray
     limited: np.ndarray
-    mode: int
-    distance: float
+    mode: object
+    distance: object
     error: np.ndarray
     velocity_error: np.ndarray
     x_d: np.ndarray
 
 
-def switching_law(settings: ControllerSettings, model: ManipulatorParams, motion: DesiredMotion,
-                  t: float, q: np.ndarray, qd: np.ndarray,
+def _take(value: object, rows: np.ndarray) -> object:
+    """value[rows] for per-run arrays; shared numbers unchanged."""
+    return value[rows] if np.ndim(value) else value
+
+
+def _switched_efforts(model: ManipulatorParams, q: np.ndarray, qd: np.ndarray, u: np.ndarray,
+                      modified: object, gains: tuple, xddd_d: np.ndarray, xdd_d: np.ndarray,
+                      velocity_error: np.ndarray, error: np.ndarray) -> np.ndarray:
+    """Eq. (4.224) for the runs in the neighbourhood, Eq. (4.171) for the others: shape (..., 3)."""
+    def modified_efforts(rows: object) -> np.ndarray:
+        g = tuple(_take(c, rows) for c in gains)
+        u_dot = command_jerk(g, xddd_d[rows], xdd_d[rows], u[rows], velocity_error[rows], error[rows])
+        return modified_law_efforts(model.take(rows), q[rows], qd[rows], u[rows], u_dot)
+
+    if np.ndim(modified) == 0:
+        return modified_efforts(...) if modified else regular_law_efforts(model, q, qd, u)
+    demanded = np.empty(u.shape)
+    regular = ~modified
+    if regular.any():
+        demanded[regular] = regular_law_efforts(model.take(regular), q[regular], qd[regular], u[regular])
+    if modified.any():
+        demanded[modified] = modified_efforts(modified)
+    return demanded
+
+
+def switching_law(settings: ControllerSettings | LawTerms, model: ManipulatorParams,
+                  motion: DesiredMotion, t: float, q: np.ndarray, qd: np.ndarray,
                   integral_error: np.ndarray) -> ControlOutput:
     """The switching inverse-dynamics controller (Section 3, Eqs. 4.171 / 4.224).
 
     Takes the measured joint state q, qd (5,) at time t [s] and the integral
-    of the pose error (3,) [m.s, m.s, rad.s] (used by PID only).
+    of the pose error (3,) [m.s, m.s, rad.s] (used by PID only) -- or, for N
+    runs at once, q, qd (N, 5), integral (N, 3), stacked settings
+    (:meth:`LawTerms.stack`), model and motion.
     """
+    terms = settings if isinstance(settings, LawTerms) else settings.law_terms()
     x_d, xd_d, xdd_d, xddd_d = motion.evaluate(t)
-    x = platform_pose(model, q)
-    error = x_d - x
-    error[2] = wrap_angle(error[2])
+    error = x_d - platform_pose(model, q)
+    error[..., 2] = wrap_angle(error[..., 2])
     velocity_error = xd_d - platform_velocity(model, q, qd)
-    gains = settings.gains()
-    u = command_acceleration(gains, xdd_d, velocity_error, error, integral_error)
+    u = command_acceleration(terms.gains, xdd_d, velocity_error, error, integral_error)
     distance = singularity_distance(q)
-    if settings.switching and distance < settings.singularity_eps:
-        mode = MODIFIED
-        u_dot = command_jerk(gains, xddd_d, xdd_d, u, velocity_error, error)
-        demanded = modified_law_efforts(model, q, qd, u, u_dot)
-    else:
-        mode = REGULAR
-        demanded = regular_law_efforts(model, q, qd, u)
-    if settings.saturate:
-        efforts, limited = saturate(demanded, settings.effort_limits)
-    else:
-        efforts, limited = demanded.copy(), np.zeros(3, dtype=bool)
+    modified = np.logical_and(terms.switching, distance < terms.singularity_eps)
+    demanded = _switched_efforts(model, q, qd, u, modified, terms.gains, xddd_d, xdd_d,
+                                 velocity_error, error)
+    clipped, limited = saturate(demanded, terms.effort_limits)
+    saturating = np.asarray(terms.saturate)[..., None]
+    efforts = np.where(saturating, clipped, demanded)
+    limited = np.logical_and(saturating, limited)
+    mode = np.where(modified, MODIFIED, REGULAR)
+    if np.ndim(mode) == 0:
+        mode, distance = int(mode), float(distance)
     return ControlOutput(efforts, demanded, limited, mode, distance, error, velocity_error, x_d)
 
 
@@ -292,10 +368,12 @@ class SampledController:
 
     Each :meth:`step` evaluates the law at the sample, then advances the
     integral of the error by the rectangle rule (e_k dt).  This is what the
-    controller node runs and what the offline engine runs with ``zoh``.
+    controller node runs and what the offline engine runs with ``zoh``; for
+    N runs at once give stacked settings (:class:`LawTerms`), model and
+    motion and states (N, 5).
     """
 
-    settings: ControllerSettings
+    settings: ControllerSettings | LawTerms
     model: ManipulatorParams
     motion: DesiredMotion
     dt: float = 1e-3
@@ -303,7 +381,8 @@ class SampledController:
 
     def step(self, t: float, q: np.ndarray, qd: np.ndarray) -> ControlOutput:
         """Evaluate the law for the state (q, qd) measured at t [s]."""
-        out = switching_law(self.settings, self.model, self.motion, t, q, qd, self.integral_error)
-        if self.settings.controller_type == "PID":
-            self.integral_error = self.integral_error + out.error * self.dt
+        terms = self.settings if isinstance(self.settings, LawTerms) else self.settings.law_terms()
+        out = switching_law(terms, self.model, self.motion, t, q, qd, self.integral_error)
+        integrating = np.asarray(terms.integrating)[..., None]
+        self.integral_error = self.integral_error + np.where(integrating, out.error * self.dt, 0.0)
         return out

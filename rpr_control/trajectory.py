@@ -18,7 +18,9 @@ Times in s, lengths in m, angles in rad.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from functools import lru_cache
+from typing import Sequence
 
 import numpy as np
 
@@ -57,33 +59,36 @@ class StraightLinePath:
             raise ValueError(f"path length={self.length!r} m must be > 0")
 
     def unit(self) -> np.ndarray:
-        """Unit direction of the motion in pose space [cos gamma, sin gamma, 0], shape (3,)."""
-        return np.array([math.cos(self.direction), math.sin(self.direction), 0.0])
+        """Unit direction of the motion in pose space [cos gamma, sin gamma, 0], shape (..., 3)."""
+        d = np.asarray(self.direction, dtype=float)
+        return np.stack((np.cos(d), np.sin(d), np.zeros_like(d)), axis=-1)
 
-    def pose(self, s: float) -> np.ndarray:
-        """Platform pose x at distance s along the path, shape (3,) [m, m, rad]."""
-        return np.array([self.x0, self.y0, self.theta3]) + s * self.unit()
+    def pose(self, s: object) -> np.ndarray:
+        """Platform pose x at distance s along the path, shape (..., 3) [m, m, rad]."""
+        start = np.stack(np.broadcast_arrays(self.x0, self.y0, self.theta3), axis=-1)
+        return start + np.asarray(s)[..., None] * self.unit()
 
 
 @dataclass(frozen=True)
 class PolynomialTimeLaw:
     """s(t) = sum_k coefficients[k] t^k on [0, duration]; at rest at s(0) before, s(duration) after.
 
-    ``coefficients`` are in ascending powers of t [m/s^k]; ``duration`` in s.
+    ``coefficients`` are in ascending powers of t [m/s^k] (K,), or (N, K) for
+    N runs at once; ``duration`` in s.
     """
 
     coefficients: tuple[float, ...]
     duration: float
 
     def evaluate(self, t: float) -> np.ndarray:
-        """[s, s', s'', s'''] at time t [s]: shape (4,) [m, m/s, m/s^2, m/s^3]."""
+        """s and its first three time derivatives at t [s]: shape (..., 4) [m, m/s, m/s^2, m/s^3]."""
+        c = np.asarray(self.coefficients, dtype=float)
         tc = min(max(t, 0.0), self.duration)
-        out = np.zeros(4)
-        for order in range(4):
-            out[order] = sum(math.perm(k, order) * ck * tc ** (k - order)
-                             for k, ck in enumerate(self.coefficients) if k >= order)
+        weights = np.array([[math.perm(k, order) * tc ** (k - order) if k >= order else 0.0
+                             for order in range(4)] for k in range(c.shape[-1])])
+        out = c @ weights
         if t < 0.0 or t > self.duration:
-            out[1:] = 0.0
+            out[..., 1:] = 0.0
         return out
 
 
@@ -132,35 +137,36 @@ def find_singular_distance(p: ManipulatorParams, path: StraightLinePath,
     The path is sampled, then the crossing is bisected to 1e-14 m.  Raises
     ValueError if the path never meets a drive singularity.
     """
-    def measure(s: float) -> float:
+    def measure(s: object) -> object:
         q, _ = inverse_kinematics(p, path.pose(s))
-        return math.sin(q[4] - q[2])
+        return np.sin(q[..., 4] - q[..., 2])
 
     grid = np.linspace(0.0, path.length, samples + 1)
-    values = [measure(s) for s in grid]
-    for lo, hi, flo, fhi in zip(grid[:-1], grid[1:], values[:-1], values[1:]):
+    values = measure(grid)
+    for i in np.flatnonzero(values[:-1] * values[1:] <= 0.0):
+        lo, hi, flo = float(grid[i]), float(grid[i + 1]), float(values[i])
         if flo == 0.0:
-            return float(lo)
-        if flo * fhi < 0.0:
-            while hi - lo > 1e-14:
-                mid = 0.5 * (lo + hi)
-                fmid = measure(mid)
-                if fmid * flo > 0.0:
-                    lo, flo = mid, fmid
-                else:
-                    hi = mid
-            return float(0.5 * (lo + hi))
+            return lo
+        while hi - lo > 1e-14:
+            mid = 0.5 * (lo + hi)
+            fmid = float(measure(mid))
+            if fmid * flo > 0.0:
+                lo, flo = mid, fmid
+            else:
+                hi = mid
+        return 0.5 * (lo + hi)
     raise ValueError("the path does not cross a drive singularity (theta3 - theta2 never reaches a multiple of pi)")
 
 
 def joint_accelerations(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
                         xdd: np.ndarray) -> np.ndarray:
-    """Eq. (4.163): qdd = Gamma^-1 (-Gamma-dot qd + h-dot), h-dot = [0, 0, xdd]: shape (5,)."""
+    """Eq. (4.163): qdd = Gamma^-1 (-Gamma-dot qd + h-dot), h-dot = [0, 0, xdd]: shape (..., 5)."""
     rhs = -gamma_rate_product(p, q, qd)
-    rhs[2:5] += xdd
+    rhs[..., 2:5] += xdd
     return solve_gamma(p, q, rhs)
 
 
+@lru_cache(maxsize=64)
 def plan_consistent(p: ManipulatorParams, path: StraightLinePath, duration: float,
                     t_d: float, v_d: float) -> SingularPoint:
     """Consistent-trajectory planner (Section 4.6).
@@ -191,10 +197,28 @@ class DesiredMotion:
     law: PolynomialTimeLaw
 
     def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """x_d, x_d', x_d'', x_d''' at time t [s], each shape (3,) (SI units)."""
+        """x_d, x_d', x_d'', x_d''' at time t [s], each shape (..., 3) (SI units)."""
         s = self.law.evaluate(t)
         unit = self.path.unit()
-        return self.path.pose(s[0]), s[1] * unit, s[2] * unit, s[3] * unit
+        return (self.path.pose(s[..., 0]), s[..., 1:2] * unit, s[..., 2:3] * unit,
+                s[..., 3:4] * unit)
+
+    @classmethod
+    def stack(cls, motions: Sequence["DesiredMotion"]) -> "DesiredMotion":
+        """N motions side by side: evaluate() then gives arrays (N, 3).
+
+        The time laws must share their duration; shorter polynomials are padded with zeros.
+        """
+        durations = {m.law.duration for m in motions}
+        if len(durations) != 1:
+            raise ValueError(f"motions of different durations {sorted(durations)} cannot be stacked")
+        order = max(len(m.law.coefficients) for m in motions)
+        coefficients = np.array([list(m.law.coefficients) + [0.0] * (order - len(m.law.coefficients))
+                                 for m in motions])
+        path = object.__new__(StraightLinePath)
+        for f in fields(StraightLinePath):
+            object.__setattr__(path, f.name, np.array([getattr(m.path, f.name) for m in motions]))
+        return cls(path, PolynomialTimeLaw(coefficients, durations.pop()))
 
 
 def deployment_motion(p: ManipulatorParams, time_law: str, path: StraightLinePath | None = None,

@@ -29,9 +29,10 @@ DEFAULT_STEP = 1e-3
 
 
 def generalised_efforts(efforts: np.ndarray) -> np.ndarray:
-    """Z^T T of Eq. (4.83): actuator efforts (3,) placed on their joints, shape (5,)."""
-    zt = np.zeros(5)
-    zt[list(ACTUATED_JOINTS)] = efforts
+    """Z^T T of Eq. (4.83): actuator efforts (..., 3) placed on their joints, shape (..., 5)."""
+    efforts = np.asarray(efforts, dtype=float)
+    zt = np.zeros(efforts.shape[:-1] + (5,))
+    zt[..., list(ACTUATED_JOINTS)] = efforts
     return zt
 
 
@@ -44,19 +45,18 @@ def forward_dynamics(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
         [ M        -Gamma^G^T ] [ qdd    ]   [ Z^T T - B            ]
         [ Gamma^G   0         ] [ lambda ] = [ -Gamma-dot^G qd       ]
 
-    for the joint accelerations qdd (5,) [rad/s^2, m/s^2] and the Lagrange
-    multipliers lambda (2,) [N] given efforts T = [T1, F1, F2] (3,).
+    for the joint accelerations qdd (..., 5) [rad/s^2, m/s^2] and the Lagrange
+    multipliers lambda (..., 2) [N] given efforts T = [T1, F1, F2] (..., 3).
     """
-    kkt = np.zeros((7, 7))
     gg = constraint_jacobian(p, q)
-    kkt[0:5, 0:5] = mass_matrix(p, q)
-    kkt[0:5, 5:7] = -gg.T
-    kkt[5:7, 0:5] = gg
-    rhs = np.empty(7)
-    rhs[0:5] = generalised_efforts(efforts) - bias_vector(p, q, qd)
-    rhs[5:7] = -loop_closure_bias(p, q, qd)
-    sol = np.linalg.solve(kkt, rhs)
-    return sol[0:5], sol[5:7]
+    kkt = np.zeros(gg.shape[:-2] + (7, 7))
+    kkt[..., 0:5, 0:5] = mass_matrix(p, q)
+    kkt[..., 0:5, 5:7] = -np.swapaxes(gg, -1, -2)
+    kkt[..., 5:7, 0:5] = gg
+    rhs = np.concatenate((generalised_efforts(efforts) - bias_vector(p, q, qd),
+                          -loop_closure_bias(p, q, qd)), axis=-1)
+    sol = np.linalg.solve(kkt, rhs[..., None])[..., 0]
+    return sol[..., 0:5], sol[..., 5:7]
 
 
 def rk4(f: Callable[[float, np.ndarray], np.ndarray], t: float, y: np.ndarray,
@@ -70,18 +70,18 @@ def rk4(f: Callable[[float, np.ndarray], np.ndarray], t: float, y: np.ndarray,
 
 
 def state_derivative(p: ManipulatorParams, y: np.ndarray, efforts: np.ndarray) -> np.ndarray:
-    """d/dt [q, qd] under efforts T (3,): shape (10,)."""
-    qdd, _ = forward_dynamics(p, y[0:5], y[5:10], efforts)
-    return np.concatenate((y[5:10], qdd))
+    """d/dt [q, qd] under efforts T (..., 3): shape (..., 10)."""
+    qdd, _ = forward_dynamics(p, y[..., 0:5], y[..., 5:10], efforts)
+    return np.concatenate((y[..., 5:10], qdd), axis=-1)
 
 
 def rk4_step(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, efforts: np.ndarray,
              dt: float = DEFAULT_STEP) -> tuple[np.ndarray, np.ndarray]:
-    """Advance (q, qd) by one RK4 step of ``dt`` [s] with the efforts T (3,) held.
+    """Advance (q, qd) by one RK4 step of ``dt`` [s] with the efforts T (..., 3) held.
 
-    The result is projected onto the loop closure.  Returns (q, qd), shape (5,) each.
+    The result is projected onto the loop closure.  Returns (q, qd), shape (..., 5) each.
     """
     efforts = np.asarray(efforts, dtype=float)
     y = rk4(lambda _t, yy: state_derivative(p, yy, efforts), 0.0,
-            np.concatenate((q, qd)), dt)
-    return project_onto_loop_closure(p, y[0:5], y[5:10])
+            np.concatenate((q, qd), axis=-1), dt)
+    return project_onto_loop_closure(p, y[..., 0:5], y[..., 5:10])
