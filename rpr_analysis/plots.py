@@ -142,3 +142,59 @@ def overlay_figure(runs: Sequence[TimeSeries], labels: Sequence[str], path: Path
     fig.suptitle("Comparison of runs", fontsize=11)
     fig.tight_layout()
     return _save(fig, path)
+
+
+def _tradeoff_figure(results: Sequence[dict], x_key: str, x_label: str,
+                     rows: Sequence[tuple[str, str, Sequence[str]]], title: str, path: Path) -> Path:
+    """Metrics of a sweep against one swept key, one line per combination of the other keys.
+
+    ``rows``: (metrics key, y label, column names); |value| is plotted (a
+    jump or a peak of either sign is judged by its size).
+    """
+    others = sorted({k for r in results for k in ("eps_deg", "omega0", "mass_scale") if k in r} - {x_key})
+    groups: dict[tuple, list[dict]] = {}
+    for r in results:
+        groups.setdefault(tuple(r[k] for k in others), []).append(r)
+    fig, axes = plt.subplots(len(rows), 3, figsize=(12, 3.4 * len(rows)), squeeze=False)
+    for (key, ylabel, names), row_axes in zip(rows, axes):
+        for j, (ax, name) in enumerate(zip(row_axes, names)):
+            for label, members in groups.items():
+                members = sorted(members, key=lambda r: r[x_key])
+                xs = [r[x_key] for r in members if r.get(key) is not None]
+                ys = [abs(r[key][j]) for r in members if r.get(key) is not None]
+                text = ", ".join(f"{k} = {v:g}" for k, v in zip(others, label)) or "base"
+                ax.plot(xs, ys, marker="o", ms=3, lw=1.0, label=text)
+            ax.set_title(name, fontsize=10)
+            ax.set_xlabel(x_label)
+            ax.set_ylabel(ylabel)
+            ax.grid(True, lw=0.3)
+    if len(groups) <= 12:
+        axes[0, 0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def sweep_figures(results: Sequence[dict], directory: Path) -> list[Path]:
+    """The thesis' trade-offs from a sweep: jumps against eps, peaks and final errors against omega0."""
+    directory = Path(directory)
+    written = []
+    swept = {k for k in ("eps_deg", "omega0", "mass_scale") if len({r.get(k) for r in results}) > 1}
+    if "eps_deg" in swept:
+        written.append(_tradeoff_figure(
+            results, "eps_deg", "eps [deg]",
+            [("jump_onset", "|jump at onset| [N.m, N]", ("T1", "F1", "F2")),
+             ("jump_exit", "|jump at exit| [N.m, N]", ("T1", "F1", "F2"))],
+            "Effort jumps at the neighbourhood boundary against its size", directory / "sweep-jumps-vs-eps.png"))
+    if "omega0" in swept:
+        written.append(_tradeoff_figure(
+            results, "omega0", "omega0 [rad/s]",
+            [("max_effort", "|peak effort| [N.m, N]", ("T1", "F1", "F2")),
+             ("ss_error_after", "|final error| [mm, deg]", ("x_P", "y_P", "theta3"))],
+            "Peak efforts and final errors against the gain", directory / "sweep-vs-omega0.png"))
+    if "mass_scale" in swept:
+        written.append(_tradeoff_figure(
+            results, "mass_scale", "controller mass scale",
+            [("ss_error_after", "|final error| [mm, deg]", ("x_P", "y_P", "theta3"))],
+            "Final errors against the modelling error", directory / "sweep-vs-mass-scale.png"))
+    return written

@@ -15,9 +15,10 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from rpr_analysis.metrics import compute_metrics
-from rpr_analysis.offline import SAMPLINGS, TimeSeries, simulate
-from rpr_analysis.plots import scenario_figure, time_law_figure
+from rpr_analysis.offline import SAMPLINGS, TimeSeries, simulate_batch
+from rpr_analysis.plots import scenario_figure, sweep_figures, time_law_figure
 from rpr_analysis.scenarios import ConfigError, Scenario, load_manipulator, load_scenarios
+from rpr_analysis.sweep import SWEEP_KEYS, SweepError, parse_grid, run_sweep
 from rpr_analysis.tables import format_tables, markdown_tables
 from rpr_control.trajectory import deployment_motion, plan_consistent
 from rpr_plant.model import ManipulatorParams
@@ -56,14 +57,73 @@ def write_figures(plant: ManipulatorParams, scenarios: dict[str, Scenario],
     return written
 
 
+def run_batches(scenarios: dict[str, Scenario], plant: ManipulatorParams, sampling: str,
+                quiet: bool) -> dict[str, TimeSeries]:
+    """Every scenario, those sharing dt and duration in one batch."""
+    groups: dict[tuple[float, int], list[str]] = {}
+    for sid, sc in scenarios.items():
+        groups.setdefault((sc.dt, sc.steps), []).append(sid)
+    runs: dict[str, TimeSeries] = {}
+    for ids in groups.values():
+        t0 = time.perf_counter()
+        runs.update(zip(ids, simulate_batch([scenarios[i] for i in ids], plant, sampling)))
+        if not quiet:
+            print(f"ran {len(ids)} scenario(s) as one batch ({sampling}): {time.perf_counter() - t0:.2f} s",
+                  file=sys.stderr)
+    return runs
+
+
+def sweep_main(args: argparse.Namespace, plant: ManipulatorParams, scenarios: dict[str, Scenario]) -> int:
+    """``--sweep``: the grid around the base scenario, JSON, trade-off figures, a table."""
+    base_id = args.scenario or "5"
+    if base_id not in scenarios:
+        return _fail(f"unknown base scenario {base_id!r} for the sweep; known: {', '.join(scenarios)}")
+    if args.timeseries is not None or args.markdown is not None:
+        return _fail("--timeseries and --markdown do not apply to a sweep")
+    try:
+        grid = parse_grid(args.sweep)
+    except SweepError as exc:
+        return _fail(str(exc))
+    t0 = time.perf_counter()
+    try:
+        results = run_sweep(scenarios[base_id], grid, plant, args.sampling)
+    except (ValueError, ArithmeticError) as exc:
+        return _fail(f"the sweep could not be completed: {exc}")
+    elapsed = time.perf_counter() - t0
+    try:
+        if args.json is not None:
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(json.dumps({"sweep": {"base": base_id, "axes": list(args.sweep),
+                                                       "sampling": args.sampling, "runs": len(results)},
+                                             "runs": results}, indent=1) + "\n")
+        written = sweep_figures(results, args.plots) if args.plots is not None else []
+    except OSError as exc:
+        return _fail(f"cannot write {exc.filename}: {exc.strerror}")
+    if not args.quiet:
+        print(f"{len(results)} runs around scenario {base_id} in {elapsed:.2f} s ({args.sampling})")
+        keys = list(grid[0])
+        print("  ".join(f"{k:>10}" for k in keys) + "  jump onset T1  jump exit T1  peak T1   final x_P [mm]")
+        for r in results:
+            onset = r["jump_onset"][0] if r["jump_onset"] else float("nan")
+            exit_ = r["jump_exit"][0] if r["jump_exit"] else float("nan")
+            print("  ".join(f"{r[k]:>10g}" for k in keys)
+                  + f"  {onset:13.2f}  {exit_:12.2f}  {r['max_effort'][0]:7.1f}  {r['ss_error_after'][0]:14.4f}")
+        if written:
+            print(f"wrote {len(written)} figures to {args.plots}", file=sys.stderr)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="rpr-sim",
         description="Offline closed-loop runs of the 2-RPR switching inverse-dynamics controller "
                     "(no ROS): Tables 2-9 of Özdemir (2008) beside the printed values.")
-    parser.add_argument("--scenario", required=True,
+    parser.add_argument("--scenario",
                         help="scenario id of config/scenarios.yaml (1..12, inconsistent, "
-                             "inconsistent-saturated) or 'all'")
+                             "inconsistent-saturated) or 'all'; with --sweep the base scenario (default 5)")
+    parser.add_argument("--sweep", nargs="+", metavar="KEY=RANGE",
+                        help="run a grid around the scenario, e.g. eps_deg=0.25:2.0:0.25 omega0=20:60:10 "
+                             "[mass_scale=0.9,0.95,1.0]; keys: " + ", ".join(SWEEP_KEYS))
     parser.add_argument("--sampling", choices=SAMPLINGS, default="zoh",
                         help="zoh: efforts held over each step, as the ROS nodes do (default); "
                              "continuous: law re-evaluated at every RK4 stage, as the thesis' Simulink model")
@@ -92,6 +152,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         scenarios = load_scenarios(args.scenarios_file)
     except ConfigError as exc:
         return _fail(str(exc))
+    if args.sweep:
+        return sweep_main(args, plant, scenarios)
+    if args.scenario is None:
+        return _fail("give --scenario ID|all (or --sweep)")
     if args.scenario == "all":
         chosen = list(scenarios)
     elif args.scenario in scenarios:
@@ -102,18 +166,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _fail("--timeseries needs a single --scenario, not 'all'")
 
     runs: dict[str, TimeSeries] = {}
-    results = []
     started = time.perf_counter()
-    for i, sid in enumerate(chosen, 1):
-        t0 = time.perf_counter()
-        try:
-            runs[sid] = simulate(scenarios[sid], plant, args.sampling)
-        except (ValueError, ArithmeticError) as exc:
-            return _fail(f"scenario {sid} could not be run: {exc}")
-        results.append(scenario_result(scenarios[sid], args.sampling, runs[sid]))
-        if not args.quiet:
-            print(f"[{i}/{len(chosen)}] scenario {sid} ({args.sampling}): "
-                  f"{time.perf_counter() - t0:.2f} s", file=sys.stderr)
+    try:
+        runs = run_batches({sid: scenarios[sid] for sid in chosen}, plant, args.sampling, args.quiet)
+    except (ValueError, ArithmeticError) as exc:
+        return _fail(f"the runs could not be completed: {exc}")
+    results = [scenario_result(scenarios[sid], args.sampling, runs[sid]) for sid in chosen]
     elapsed = time.perf_counter() - started
     consistent = next((scenarios[s] for s in chosen if scenarios[s].trajectory == "consistent"),
                       next(iter(scenarios.values())))

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from rpr_analysis.metrics import TABLES, compute_metrics
-from rpr_analysis.offline import SAMPLINGS, simulate
+from rpr_analysis.offline import SAMPLINGS, simulate, simulate_batch
 from rpr_analysis.scenarios import load_manipulator, load_scenarios
 from rpr_analysis.tables import thesis_tables
 from rpr_control.trajectory import deployment_motion
@@ -25,9 +25,14 @@ TABLE_SCENARIOS = [str(i) for i in range(1, 12)]
 
 
 @lru_cache(maxsize=None)
+def all_runs(sampling: str) -> dict:
+    """Every scenario of the file, run as one batch (test_batch checks batch == single)."""
+    scenarios = load_scenarios()
+    return dict(zip(scenarios, simulate_batch(list(scenarios.values()), load_manipulator(), sampling)))
+
+
 def run(sid: str, sampling: str):
-    plant = load_manipulator()
-    return simulate(load_scenarios()[sid], plant, sampling)
+    return all_runs(sampling)[sid]
 
 
 @lru_cache(maxsize=None)

@@ -1,0 +1,105 @@
+"""Parameter sweeps: a grid of controller settings around one scenario, run as one batch.
+
+Grammar of one axis (``rpr-sim --sweep AXIS [AXIS ...]``):
+
+    key=start:stop:step    start, start + step, ... up to stop (inclusive)
+    key=v1,v2,...          the listed values
+
+with key one of :data:`SWEEP_KEYS`.  The grid is the Cartesian product of
+the axes; every point is the base scenario with those settings, and all of
+them run at once through :func:`rpr_analysis.offline.simulate_batch`.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import replace
+from typing import Any, Sequence
+
+from rpr_analysis.metrics import compute_metrics
+from rpr_analysis.offline import simulate_batch
+from rpr_analysis.scenarios import Scenario
+from rpr_plant.model import ManipulatorParams
+
+SWEEP_KEYS: dict[str, tuple[str, float, float]] = {
+    "eps_deg": ("neighbourhood half-width [deg]", 0.0, 90.0),
+    "omega0": ("binomial gain parameter [rad/s]", 0.0, 1e4),
+    "mass_scale": ("controller model masses / true masses", 0.0, 10.0),
+}
+"""key -> (meaning, lower bound, upper bound), both bounds excluded."""
+
+MAX_RUNS = 5000
+
+
+class SweepError(ValueError):
+    """A sweep axis that cannot be parsed; the text says why."""
+
+
+def _number(text: str, axis: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise SweepError(f"sweep axis {axis!r}: {text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise SweepError(f"sweep axis {axis!r}: {text!r} is not a finite number")
+    return value
+
+
+def parse_axis(axis: str) -> tuple[str, list[float]]:
+    """``key=start:stop:step`` or ``key=v1,v2,...`` -> (key, values)."""
+    key, sep, spec = axis.partition("=")
+    if not sep or not spec:
+        raise SweepError(f"sweep axis {axis!r} must look like key=start:stop:step or key=v1,v2,...")
+    if key not in SWEEP_KEYS:
+        raise SweepError(f"sweep axis {axis!r}: unknown key {key!r}; accepted: {', '.join(SWEEP_KEYS)}")
+    if ":" in spec:
+        parts = spec.split(":")
+        if len(parts) != 3:
+            raise SweepError(f"sweep axis {axis!r}: a range is start:stop:step")
+        start, stop, step = (_number(p, axis) for p in parts)
+        if step <= 0.0:
+            raise SweepError(f"sweep axis {axis!r}: step={step:g} must be > 0")
+        if stop < start:
+            raise SweepError(f"sweep axis {axis!r}: the range {start:g}:{stop:g} is empty (stop < start)")
+        count = int(math.floor((stop - start) / step + 1e-9)) + 1
+        values = [start + i * step for i in range(count)]
+    else:
+        values = [_number(v, axis) for v in spec.split(",")]
+    meaning, low, high = SWEEP_KEYS[key]
+    for value in values:
+        if not low < value < high:
+            raise SweepError(f"sweep axis {axis!r}: {key}={value:g} is outside the accepted range "
+                             f"({low:g}, {high:g}) ({meaning})")
+    return key, values
+
+
+def parse_grid(axes: Sequence[str]) -> list[dict[str, float]]:
+    """The Cartesian product of the axes: one {key: value} per run."""
+    parsed = [parse_axis(a) for a in axes]
+    keys = [k for k, _ in parsed]
+    if len(set(keys)) != len(keys):
+        raise SweepError(f"sweep keys {keys} name an axis twice")
+    grid = [dict(zip(keys, combo)) for combo in itertools.product(*(v for _, v in parsed))]
+    if len(grid) > MAX_RUNS:
+        raise SweepError(f"the sweep has {len(grid)} runs; at most {MAX_RUNS} are accepted")
+    return grid
+
+
+def sweep_scenario(base: Scenario, point: dict[str, float]) -> Scenario:
+    """The base scenario with one grid point's settings."""
+    controller = base.controller
+    if "eps_deg" in point:
+        controller = controller.with_changes(singularity_eps=math.radians(point["eps_deg"]))
+    if "omega0" in point:
+        controller = controller.with_changes(omega0=point["omega0"], c1=None, c2=None, c3=None)
+    return replace(base, id=f"{base.id}:" + ",".join(f"{k}={v:g}" for k, v in point.items()),
+                   controller=controller, mass_scale=point.get("mass_scale", base.mass_scale))
+
+
+def run_sweep(base: Scenario, grid: list[dict[str, float]], plant: ManipulatorParams,
+              sampling: str = "zoh") -> list[dict[str, Any]]:
+    """Every grid point's settings and Tables 2-9 figures, in grid order."""
+    scenarios = [sweep_scenario(base, point) for point in grid]
+    series = simulate_batch(scenarios, plant, sampling)
+    return [{**point, "id": sc.id, **compute_metrics(s)} for point, sc, s in zip(grid, scenarios, series)]
