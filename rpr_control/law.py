@@ -204,7 +204,7 @@ def solve_2x2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _efforts_from_multipliers(gg: np.ndarray, rows: np.ndarray, lam: np.ndarray) -> np.ndarray:
     """Eq. (4.157): T = M^a qdd + B^a - Gamma^Ga^T lambda, with rows = M qdd + B (..., 5), gg = Gamma^G."""
     act = list(ACTUATED_JOINTS)
-    return rows[..., act] - matvec(np.swapaxes(gg[..., :, act], -1, -2), lam)
+    return rows[..., act] - matvec(gg[..., :, act].mT, lam)
 
 
 def regular_law_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
@@ -218,7 +218,7 @@ def regular_law_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
     rows = open_tree_efforts(p, q, qd, qdd)
     gg = constraint_jacobian(p, q)
     unact = list(UNACTUATED_JOINTS)
-    lam = solve_2x2(np.swapaxes(gg[..., :, unact], -1, -2), rows[..., unact])
+    lam = solve_2x2(gg[..., :, unact].mT, rows[..., unact])
     return _efforts_from_multipliers(gg, rows, lam)
 
 

@@ -51,11 +51,11 @@ def forward_dynamics(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
     gg = constraint_jacobian(p, q)
     kkt = np.zeros(gg.shape[:-2] + (7, 7))
     kkt[..., 0:5, 0:5] = mass_matrix(p, q)
-    kkt[..., 0:5, 5:7] = -np.swapaxes(gg, -1, -2)
+    kkt[..., 0:5, 5:7] = -gg.mT
     kkt[..., 5:7, 0:5] = gg
     rhs = np.concatenate((generalised_efforts(efforts) - bias_vector(p, q, qd),
                           -loop_closure_bias(p, q, qd)), axis=-1)
-    sol = np.linalg.solve(kkt, rhs[..., None])[..., 0]
+    sol = np.linalg.solve(kkt, rhs) if rhs.ndim == 1 else np.linalg.solve(kkt, rhs[..., None])[..., 0]
     return sol[..., 0:5], sol[..., 5:7]
 
 

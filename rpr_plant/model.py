@@ -505,7 +505,7 @@ def actuation_matrix_transpose(p: ManipulatorParams, q: np.ndarray) -> np.ndarra
     """A^T = [Gamma^G^T  Z^T] of Eq. (4.104): shape (..., 5, 5), mu = [lambda1, lambda2, T1, F1, F2]."""
     gg = constraint_jacobian(p, q)
     at = np.zeros(gg.shape[:-2] + (5, 5))
-    at[..., :, 0:2] = np.swapaxes(gg, -1, -2)
+    at[..., :, 0:2] = gg.mT
     for k, joint in enumerate(ACTUATED_JOINTS):
         at[..., joint, 2 + k] = 1.0
     return at
