@@ -45,8 +45,10 @@ TOPIC_TYPES: dict[str, str] = {
 FRAME_ID = "world"
 
 STEP_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
-                      depth=1000, durability=DurabilityPolicy.VOLATILE)
-"""QoS of every topic: reliable, deep enough that a lockstep run loses nothing."""
+                      depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""QoS of every topic: reliable, deep enough that a lockstep run loses nothing, and
+transient-local, so a reader matched a moment after a writer's first message (the
+recorder, when the controller answers the first state) still receives it."""
 
 LATEST_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                         depth=1, durability=DurabilityPolicy.VOLATILE)
