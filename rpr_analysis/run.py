@@ -5,12 +5,19 @@ private ROS domain with localhost-only discovery, with the scenario's
 parameters written as ROS parameter files; shows the simulated time while
 the run goes on; stops the recorder when the plant has finished; and prints
 where the bag is and a one-screen summary computed from the bag.
+
+Concurrent runs on one machine never share a domain: a run holds an
+exclusive ``flock`` on ``/tmp/rpr-run-domain-<N>.lock`` for as long as it
+(or any of its nodes, which inherit the lock) lives, and picks its domain
+among the free ones in a random order.
 """
 
 from __future__ import annotations
 
 import argparse
+import fcntl
 import os
+import random
 import signal
 import subprocess
 import sys
@@ -19,7 +26,7 @@ import time
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Sequence
+from typing import Iterable, Sequence
 
 from rpr_analysis.bagio import BagError, read_bag
 from rpr_analysis.metrics import compute_metrics
@@ -45,9 +52,88 @@ class RunError(RuntimeError):
     """The run could not be completed; the text says why."""
 
 
-def private_domain_id() -> int:
-    """A ROS domain id for this run, derived from the process id (1..200)."""
-    return 1 + (os.getpid() * 7919) % 200
+DOMAIN_IDS = range(1, 102)
+"""Domain ids a run picks from: 0 is the default of every other ROS program, and above 101
+the DDS ports of a domain reach into the Linux ephemeral port range."""
+LOCK_DIR = Path("/tmp")
+"""Where the lock files live: one place for every user and TMPDIR of the machine."""
+
+
+class DomainError(RuntimeError):
+    """No ROS domain could be locked for this run; the text says why."""
+
+
+def domain_lock_path(domain: int) -> Path:
+    """The lock file of a ROS domain id."""
+    return LOCK_DIR / f"rpr-run-domain-{domain}.lock"
+
+
+def _lock(domain: int) -> int | None:
+    """An open descriptor holding the exclusive flock of ``domain``; None if it is taken."""
+    path = domain_lock_path(domain)
+    try:
+        try:
+            fd = os.open(path, os.O_RDONLY)
+        except FileNotFoundError:
+            fd = os.open(path, os.O_RDONLY | os.O_CREAT, 0o644)
+    except OSError:
+        return None  # e.g. another user's lock file that this user may not open
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        return None
+    return fd
+
+
+class DomainLease:
+    """A ROS domain id held for a run: the exclusive flock of its lock file.
+
+    A context manager; leaving it releases the lock.  The kernel releases it
+    too when the process ends, however it ends, unless a node process that
+    was handed ``fd`` (``pass_fds``) still runs on the domain.
+    """
+
+    def __init__(self, domain: int, fd: int) -> None:
+        self.domain = domain
+        self.fd = fd
+
+    def release(self) -> None:
+        """Unlock and close (idempotent)."""
+        if self.fd >= 0:
+            fcntl.flock(self.fd, fcntl.LOCK_UN)
+            os.close(self.fd)
+            self.fd = -1
+
+    def __enter__(self) -> "DomainLease":
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.release()
+
+
+def allocate_domain(requested: int | None = None,
+                    candidates: Iterable[int] | None = None) -> DomainLease:
+    """Lock a ROS domain id for one run: ``requested``, or the first free one of ``candidates``.
+
+    ``candidates`` defaults to :data:`DOMAIN_IDS` in a random order, so that
+    runs starting together rarely try the same ids.  DomainError if
+    ``requested`` is held by another run, or if every candidate is.
+    """
+    if requested is not None:
+        fd = _lock(requested)
+        if fd is None:
+            raise DomainError(f"ROS domain {requested} is in use by another rpr-run "
+                              f"({domain_lock_path(requested)} is locked); choose another "
+                              f"--domain-id or leave it out")
+        return DomainLease(requested, fd)
+    order = random.sample(DOMAIN_IDS, len(DOMAIN_IDS)) if candidates is None else candidates
+    for domain in order:
+        fd = _lock(domain)
+        if fd is not None:
+            return DomainLease(domain, fd)
+    raise DomainError(f"every ROS domain id {DOMAIN_IDS[0]}..{DOMAIN_IDS[-1]} is in use by "
+                      f"another rpr-run (lock files {LOCK_DIR}/rpr-run-domain-*.lock)")
 
 
 def default_bag_path(scenario_id: str) -> Path:
@@ -75,6 +161,8 @@ class RunPlan:
     workdir: Path
     env: dict[str, str]
     extra_params: Path | None
+    inherited_fds: tuple[int, ...] = ()
+    """Descriptors the nodes inherit: the domain lock, held until the last of them ends."""
 
     def command(self, node: str) -> list[str]:
         files = ["--params-file", str(self.workdir / f"{node}.yaml")]
@@ -84,7 +172,7 @@ class RunPlan:
 
 
 def prepare(scenario: Scenario, bag: Path, realtime: bool, domain: int,
-            extra_params: Path | None) -> RunPlan:
+            extra_params: Path | None, inherited_fds: tuple[int, ...] = ()) -> RunPlan:
     """Write the three parameter files into a fresh temporary directory."""
     plant = load_manipulator()
     params = node_parameters(scenario, plant, realtime)
@@ -98,7 +186,7 @@ def prepare(scenario: Scenario, bag: Path, realtime: bool, domain: int,
     for node in NODES:
         (workdir / f"{node}.yaml").write_text(ros_parameter_file(node, params[node]))
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    return RunPlan(scenario, bag, workdir, env, extra_params)
+    return RunPlan(scenario, bag, workdir, env, extra_params, inherited_fds)
 
 
 class Progress:
@@ -163,7 +251,8 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
     try:
         for node in NODES:
             procs[node] = subprocess.Popen(plan.command(node), env=plan.env, stdout=logs[node],
-                                           stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+                                           stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                           pass_fds=plan.inherited_fds)
         started = time.monotonic()
         while procs["plant"].poll() is None:
             executor.spin_once(timeout_sec=0.05)
@@ -214,7 +303,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "instead of lockstep")
     parser.add_argument("--scenarios-file", type=Path, metavar="FILE", help="scenario file instead of "
                         "config/scenarios.yaml")
-    parser.add_argument("--domain-id", type=int, metavar="N", help="ROS domain id (default: a private one)")
+    parser.add_argument("--domain-id", type=int, metavar="N", help="ROS domain id (default: a free one "
+                        f"of {DOMAIN_IDS[0]}..{DOMAIN_IDS[-1]}, locked for the run so that concurrent "
+                        "runs never share it)")
     parser.add_argument("--timeout", type=float, default=600.0, metavar="S",
                         help="wall-time limit of the run [s] (default 600)")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
@@ -240,25 +331,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     if bag.exists():
         return _fail(f"bag directory {bag} already exists; choose another --bag")
     bag.parent.mkdir(parents=True, exist_ok=True)
-    domain = args.domain_id if args.domain_id is not None else private_domain_id()
-    plan = prepare(scenario, bag, args.realtime, domain, args.params)
-    progress = None if args.quiet else Progress(scenario.duration)
-    print(f"rpr-run: scenario {scenario.id}, {'realtime' if args.realtime else 'lockstep'}, "
-          f"ROS domain {domain}, bag {bag}", file=sys.stderr)
     try:
-        wall, plant_summary = execute(plan, args.timeout, progress)
-        recorded = read_bag(bag)
-    except KeyboardInterrupt:
-        return _fail("interrupted; the bag holds what was recorded up to the interrupt", 130)
-    except (RunError, BagError) as exc:
-        return _fail(f"{exc} (node logs in {plan.workdir})", 1)
+        lease = allocate_domain(args.domain_id)
+    except DomainError as exc:
+        return _fail(str(exc), 2 if args.domain_id is not None else 1)
+    with lease:
+        plan = prepare(scenario, bag, args.realtime, lease.domain, args.params, (lease.fd,))
+        progress = None if args.quiet else Progress(scenario.duration)
+        print(f"rpr-run: scenario {scenario.id}, {'realtime' if args.realtime else 'lockstep'}, "
+              f"ROS domain {lease.domain}, bag {bag}", file=sys.stderr)
+        try:
+            wall, plant_summary = execute(plan, args.timeout, progress)
+            recorded = read_bag(bag)
+        except KeyboardInterrupt:
+            return _fail("interrupted; the bag holds what was recorded up to the interrupt", 130)
+        except (RunError, BagError) as exc:
+            return _fail(f"{exc} (node logs in {plan.workdir})", 1)
     result = {"id": scenario.id, **compute_metrics(recorded.series)}
     size = sum(f.stat().st_size for f in bag.iterdir() if f.is_file())
     print(f"bag: {bag}  ({size / 1e6:.2f} MB; "
           + ", ".join(f"{topic} {count}" for topic, count in sorted(recorded.counts.items())) + ")")
     steps = len(recorded.series.t)
-    print(f"run: {steps} control steps, {scenario.duration:g} s simulated in {wall:.2f} s wall "
-          f"(simulated/wall = {scenario.duration / wall:.2f}, start-up and shut-down included)")
+    simulated = float(recorded.series.t[-1]) if steps else 0.0
+    print(f"run: {steps} control steps, {simulated:g} s simulated in {wall:.2f} s wall "
+          f"(simulated/wall = {simulated / wall:.2f}, start-up and shut-down included)")
     print(f"plant: {plant_summary.split('[plant]: ')[-1]}")
     if recorded.unanswered:
         print(f"controller: {recorded.unanswered} states left unanswered (realtime: it answers the newest)")

@@ -18,6 +18,18 @@ Two modes:
   deadlines) with a zero-order hold on the latest valid command, and counts
   late and missing commands.
 
+Command watchdog: when no valid command arrives within ``command_timeout``
+of wall time (default 1 s in lockstep, 20 ms in realtime), the plant applies
+``timeout_policy`` (``zero_effort``: all efforts 0; ``hold_last``: the last
+valid command) and publishes an ERROR diagnostic naming the step, the time
+since the last valid command and the policy.  Lockstep then stops with exit
+code 3; realtime goes on applying the policy at every step (ERROR in the
+periodic diagnostics) until commands return, then holds the newest one
+again and reports the resumption -- a restarted controller takes over.  The
+detection latency (last valid command to detection, wall time) is in
+``counters.last_timeout_latency`` and the "last_timeout_latency" diagnostic
+value.
+
 Stepping starts once enough subscribers are matched on /joint_states and a
 controller publishes on /effort_commands.  Exit codes of :func:`main`: 0 run
 complete, 2 invalid parameter, 3 start-up or command timeout, 130 stopped by
@@ -27,6 +39,7 @@ Ctrl-C / SIGTERM.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from dataclasses import dataclass, fields
@@ -60,6 +73,9 @@ from rpr_plant.ros_interface import (
     step_time_ns)
 
 MODES: tuple[str, ...] = ("lockstep", "realtime")
+TIMEOUT_POLICIES: tuple[str, ...] = ("zero_effort", "hold_last")
+COMMAND_TIMEOUT_DEFAULTS: dict[str, float] = {"lockstep": 1.0, "realtime": 0.020}
+"""Default command_timeout [s of wall time] per mode: realtime reacts within 20 control steps."""
 DEFAULT_INITIAL_Q: tuple[float, ...] = (1.0439, 1.1960, 1.7023, 0.7729, 5.5501)
 """The thesis' initial pose [rad, m, rad, m, rad] (before projection onto the loop closure)."""
 
@@ -94,6 +110,8 @@ class _Spec:
     description: str
     low: Optional[float] = None
     high: Optional[float] = None
+    shown_default: Optional[str] = None
+    """The default as --help shows it, where it depends on another parameter."""
 
     def descriptor(self) -> ParameterDescriptor:
         """The read-only ParameterDescriptor, with its range if it has one."""
@@ -111,6 +129,11 @@ class _Spec:
         if self.low is None:
             return self.description
         return f"{self.description}; accepted [{self.low:g}, {self.high:g}]"
+
+    def help_line(self) -> str:
+        """One --help line: name, default, description and range."""
+        default = self.shown_default if self.shown_default is not None else repr(self.default)
+        return f"  {self.name} (default {default}): {self.accepted()}"
 
     def error(self, exc: ParameterException, given: Optional[Parameter]) -> "ParameterError":
         """One sentence for a value that declare_parameter refused (range or type)."""
@@ -130,17 +153,24 @@ def _manipulator_unit(name: str) -> str:
     return {"m": "kg", "I": "kg.m^2", "g": "m"}[name[0]]
 
 
-def parameter_specs() -> list[_Spec]:
-    """Every parameter of the plant node, in declaration order."""
+MODE_SPEC = _Spec("mode", "lockstep", "stepping mode: lockstep (wait for each command) or "
+                  "realtime (wall-clock schedule, zero-order hold)")
+"""Declared first: the default of command_timeout depends on it."""
+
+
+def parameter_specs(mode: str = "lockstep") -> list[_Spec]:
+    """Every parameter of the plant after ``mode``, in declaration order, for that mode."""
+    shown = ", ".join(f"{v:g} in {m}" for m, v in COMMAND_TIMEOUT_DEFAULTS.items())
     specs = [
-        _Spec("mode", "lockstep", "stepping mode: lockstep (wait for each command) or realtime "
-              "(wall-clock schedule, zero-order hold)"),
         _Spec("dt", 1e-3, "integration and control step [s]", 1e-5, 0.1),
         _Spec("duration", 1.0, "simulated duration of the run [s]", 1e-5, 1e6),
         _Spec("initial_q", list(DEFAULT_INITIAL_Q), "initial joint positions theta1 zeta1 theta2 "
               "zeta2 theta3 [rad, m, rad, m, rad], projected onto the loop closure, at rest"),
-        _Spec("command_timeout", 1.0, "wall time without the awaited command before lockstep "
-              "stops with exit code 3 (realtime: counted, run goes on) [s]", 1e-3, 3600.0),
+        _Spec("command_timeout", COMMAND_TIMEOUT_DEFAULTS[mode], "wall time without a valid "
+              "command before the watchdog applies timeout_policy; lockstep then stops with exit "
+              "code 3, realtime goes on until commands resume [s]", 1e-3, 3600.0, shown),
+        _Spec("timeout_policy", TIMEOUT_POLICIES[0], "efforts applied after a command timeout: "
+              "zero_effort (all 0) or hold_last (the last valid command)"),
         _Spec("publish_clock", True, "publish the simulated time on /clock"),
         _Spec("required_subscribers", 1, "subscriptions on /joint_states to wait for before "
               "stepping", 1, 1000),
@@ -161,8 +191,10 @@ class PlantCounters:
     rejected: unusable commands (held the last good one); stale: commands
     stamped with a step that was not awaited (ignored); late: realtime
     commands that arrived after their step was integrated; missing: steps
-    whose command never arrived; timeouts: command timeouts; overruns:
-    realtime steps that started after their deadline.
+    whose command never arrived; timeouts: start-up and command timeouts;
+    overruns: realtime steps that started after their deadline;
+    last_timeout_latency: wall time [s] from the last valid command to the
+    detection of the last command timeout (nan before any).
     """
 
     rejected: int = 0
@@ -171,6 +203,7 @@ class PlantCounters:
     missing: int = 0
     timeouts: int = 0
     overruns: int = 0
+    last_timeout_latency: float = math.nan
 
 
 class PlantNode(Node):
@@ -203,8 +236,9 @@ class PlantNode(Node):
         self._matched_at: Optional[float] = None
         self._answered = np.zeros(self.steps + 1, dtype=bool)
         self._consumed = -1
-        self._last_answer = 0.0
+        self._last_valid = 0.0
         self._in_timeout = False
+        self._timeout_text = ""
         self._late_reported = 0
         self._next_late_report = 0
         self._held_step = -1
@@ -240,11 +274,15 @@ class PlantNode(Node):
             raise spec.error(exc, given) from None
 
     def _read_parameters(self) -> None:
-        values = {spec.name: self._declare(spec) for spec in parameter_specs()}
-        if values["mode"] not in MODES:
-            raise ParameterError(f"parameter mode={values['mode']!r} must be one of "
-                                 f"{', '.join(MODES)}")
-        self.mode: str = values["mode"]
+        mode = self._declare(MODE_SPEC)
+        if mode not in MODES:
+            raise ParameterError(f"parameter mode={mode!r} must be one of {', '.join(MODES)}")
+        self.mode: str = mode
+        values = {spec.name: self._declare(spec) for spec in parameter_specs(mode)}
+        if values["timeout_policy"] not in TIMEOUT_POLICIES:
+            raise ParameterError(f"parameter timeout_policy={values['timeout_policy']!r} must be "
+                                 f"one of {', '.join(TIMEOUT_POLICIES)}")
+        self.timeout_policy: str = values["timeout_policy"]
         self.dt: float = values["dt"]
         self.dt_ns = int(round(self.dt * 1e9))
         self.steps = int(round(values["duration"] / self.dt))
@@ -282,7 +320,10 @@ class PlantNode(Node):
         self._state_pub.publish(joint_state_message(ns, self._q, self._qd, applied))
         self._pose_pub.publish(pose_message(ns, platform_pose(self.params, self._q)))
         if k % DIAGNOSTICS_EVERY == 0:
-            self._publish_diagnostics(OK, "running")
+            if self._in_timeout:
+                self._publish_diagnostics(ERROR, self._timeout_text)
+            else:
+                self._publish_diagnostics(OK, "running")
 
     def _publish_diagnostics(self, level: bytes, message: str) -> None:
         c = self.counters
@@ -290,7 +331,9 @@ class PlantNode(Node):
         self._diag_pub.publish(diagnostics_message(ns, "plant", level, message, {
             "mode": self.mode, "step": self.step, "sim_time": repr(seconds_from_ns(ns)),
             "rejected_commands": c.rejected, "late_commands": c.late,
-            "missing_commands": c.missing, "timeouts": c.timeouts}))
+            "missing_commands": c.missing, "timeouts": c.timeouts,
+            "timeout_policy": self.timeout_policy,
+            "last_timeout_latency": repr(c.last_timeout_latency)}))
 
     def flush(self, timeout: float = FLUSH_TIMEOUT) -> bool:
         """Wait up to ``timeout`` [s] in all until every published message is acknowledged.
@@ -321,6 +364,7 @@ class PlantNode(Node):
                 self._start()
         elif now - self._t_created > self.startup_timeout:
             self._startup_timer.cancel()
+            self.counters.timeouts += 1
             self._fail(f"start-up timeout: after startup_timeout = {self.startup_timeout:g} s "
                        f"{TOPIC_JOINT_STATES} has {subscribers} of {self.required_subscribers} "
                        f"required subscriber(s) and {TOPIC_EFFORT_COMMANDS} has {controllers} "
@@ -330,7 +374,7 @@ class PlantNode(Node):
 
     def _start(self) -> None:
         self.get_logger().info(f"starting {self.mode} run: {self.steps} steps of {self.dt:g} s")
-        self._t_start = self._last_answer = time.monotonic()
+        self._t_start = self._last_valid = time.monotonic()
         self._started = True
         if self.mode == "lockstep":
             self._awaited_since = self._t_start
@@ -339,8 +383,7 @@ class PlantNode(Node):
             self._publish_state(0, np.zeros(5))
 
     def _fail(self, reason: str) -> None:
-        """End the run with exit code 3: ERROR diagnostic and log naming the cause."""
-        self.counters.timeouts += 1
+        """End the run with exit code 3: ERROR diagnostic and log line naming the cause."""
         self.get_logger().error(reason)
         self._finish(EXIT_TIMEOUT, ERROR, reason)
 
@@ -355,11 +398,14 @@ class PlantNode(Node):
         per_step = self.wall_time / max(self.step, 1)
         ratio = sim / self.wall_time if self.wall_time > 0.0 else 0.0
         late_share = c.late / (self.steps + 1)
+        detected = ("" if math.isnan(c.last_timeout_latency) else
+                    f" (last detected {c.last_timeout_latency * 1e3:.1f} ms after the last valid "
+                    f"command, {self.timeout_policy})")
         self.get_logger().info(
             f"finished ({message}): {self.step} steps, {self.wall_time:.3f} s wall "
             f"({per_step * 1e3:.3f} ms/step), sim/wall {ratio:.3f}; rejected {c.rejected}, "
             f"stale {c.stale}, late {c.late} ({late_share:.1%}), missing {c.missing}, "
-            f"timeouts {c.timeouts}, overruns {c.overruns}")
+            f"timeouts {c.timeouts}{detected}, overruns {c.overruns}")
         if level != ERROR and (c.rejected or c.stale or c.late or c.missing or c.timeouts):
             level = WARN
         self._publish_diagnostics(level, message)
@@ -396,6 +442,7 @@ class PlantNode(Node):
             return
         if efforts is not None:
             self._held = efforts
+            self._last_valid = time.monotonic()
         if self.step == self.steps:
             self._finish(EXIT_OK, OK, "run complete")
             return
@@ -404,12 +451,55 @@ class PlantNode(Node):
         self._awaited_since = time.monotonic()
         self._publish_state(self.step, generalised_efforts(self._held))
 
+    # ------------------------------------------------------------------
+    # Watchdog
+    # ------------------------------------------------------------------
+
+    def _policy_efforts(self) -> np.ndarray:
+        """Efforts [T1, F1, F2] the timeout policy applies: zeros or the last valid command."""
+        return self._held if self.timeout_policy == "hold_last" else np.zeros(3)
+
+    def _count_timeout(self, now: float) -> float:
+        """Count a command timeout detected at ``now``; its latency [s] since the last valid one."""
+        latency = now - self._last_valid
+        self.counters.timeouts += 1
+        self.counters.last_timeout_latency = latency
+        return latency
+
+    def _timeout_reason(self, latency: float) -> str:
+        """What the ERROR diagnostic and the log say about a command timeout at the current step."""
+        return (f"command timeout: no command for step {self.step} (t = "
+                f"{self.step * self.dt:.6g} s) within command_timeout = "
+                f"{self.command_timeout:g} s, {latency:.4f} s since the last valid one; "
+                f"{self.timeout_policy} applied {self._policy_efforts().tolist()}")
+
     def _check_lockstep_timeout(self) -> None:
-        waited = time.monotonic() - self._awaited_since
-        if not self.finished.done() and waited > self.command_timeout:
-            self._fail(f"command timeout: no command for step {self.step} (t = "
-                       f"{self.step * self.dt:.6g} s) within command_timeout = "
-                       f"{self.command_timeout:g} s")
+        """Lockstep watchdog (timer): apply the policy, then stop with exit code 3."""
+        now = time.monotonic()
+        if self.finished.done() or now - self._awaited_since <= self.command_timeout:
+            return
+        latency = self._count_timeout(now)
+        self._held = self._policy_efforts()
+        self._fail(f"{self._timeout_reason(latency)}, run stopped")
+
+    def _check_realtime_timeout(self) -> None:
+        """Realtime watchdog (every step): enter the timeout, ERROR diagnostic, run goes on."""
+        now = time.monotonic()
+        if self._in_timeout or now - self._last_valid <= self.command_timeout:
+            return
+        latency = self._count_timeout(now)
+        self._in_timeout = True
+        self._timeout_text = f"{self._timeout_reason(latency)} until commands resume"
+        self.get_logger().error(self._timeout_text)
+        self._publish_diagnostics(ERROR, self._timeout_text)
+
+    def _resume(self, now: float, k: int) -> None:
+        """A valid command after a realtime timeout: hold it again, report the outage."""
+        self._in_timeout = False
+        message = (f"commands resumed after {now - self._last_valid:.3f} s: the command for step "
+                   f"{k} (t = {k * self.dt:.6g} s) is held")
+        self.get_logger().info(message)
+        self._publish_diagnostics(WARN, message)
 
     def _answer_realtime(self, stamp: int, efforts: Optional[np.ndarray]) -> None:
         k, rest = divmod(stamp, self.dt_ns)
@@ -417,12 +507,16 @@ class PlantNode(Node):
             self.counters.stale += 1
             return
         self._answered[k] = True
-        self._last_answer = time.monotonic()
-        self._in_timeout = False
         if k <= self._consumed:
             self.counters.late += 1
-        if efforts is not None and k > self._held_step:
+        if efforts is None:
+            return
+        if k > self._held_step:
             self._held, self._held_step = efforts, k
+        now = time.monotonic()
+        if self._in_timeout:
+            self._resume(now, k)
+        self._last_valid = now
 
     # ------------------------------------------------------------------
     # Running
@@ -456,8 +550,9 @@ class PlantNode(Node):
         for k in range(1, self.steps + 1):
             self._spin_until(executor, start + k * self.dt_ns)
             self._consumed = k - 1
-            self._report_realtime_incidents(k)
-            efforts = self._held
+            self._check_realtime_timeout()
+            self._report_late_commands(k)
+            efforts = self._policy_efforts() if self._in_timeout else self._held
             self._q, self._qd = rk4_step(self.params, self._q, self._qd, efforts, self.dt)
             self.step = k
             self._publish_state(k, generalised_efforts(efforts))
@@ -468,15 +563,8 @@ class PlantNode(Node):
         self.counters.missing = int(self.steps + 1 - np.count_nonzero(self._answered))
         self._finish(EXIT_OK, OK, "run complete")
 
-    def _report_realtime_incidents(self, k: int) -> None:
-        """Command timeout and late commands in realtime: WARN diagnostic, log, run goes on."""
-        if not self._in_timeout and time.monotonic() - self._last_answer > self.command_timeout:
-            self._in_timeout = True
-            self.counters.timeouts += 1
-            reason = (f"no command for command_timeout = {self.command_timeout:g} s at step {k}: "
-                      f"holding the last good command")
-            self.get_logger().warning(reason)
-            self._publish_diagnostics(WARN, reason)
+    def _report_late_commands(self, k: int) -> None:
+        """Late commands in realtime: a WARN diagnostic at most every DIAGNOSTICS_EVERY steps."""
         if self.counters.late > self._late_reported and k >= self._next_late_report:
             self._late_reported = self.counters.late
             self._next_late_report = k + DIAGNOSTICS_EVERY
@@ -485,8 +573,7 @@ class PlantNode(Node):
 
 def _help_epilog() -> str:
     lines = ["ROS parameters (--ros-args -p NAME:=VALUE; all read-only):"]
-    for spec in parameter_specs():
-        lines.append(f"  {spec.name} (default {spec.default!r}): {spec.accepted()}")
+    lines += [spec.help_line() for spec in (MODE_SPEC, *parameter_specs())]
     lines.append("Exit codes: 0 run complete, 2 invalid parameter, 3 start-up or command "
                  "timeout, 130 stopped by Ctrl-C / SIGTERM.")
     return "\n".join(lines)

@@ -1,27 +1,34 @@
-"""Shared fixtures: every ROS test runs on its own domain, localhost only."""
+"""Shared fixtures: every ROS test runs on its own domain, localhost only.
+
+Domain ids come from the same lock files as ``rpr-run``'s (one flock per id in
+/tmp), so tests, concurrent test sessions and rpr-run invocations on this
+machine never share a domain.
+"""
 
 from __future__ import annotations
 
-import itertools
-import os
-
 import pytest
 
-_DOMAINS = itertools.count()
+from rpr_analysis.run import allocate_domain
 
 
 def next_domain_id() -> int:
-    """A ROS_DOMAIN_ID (1..200) unique within this test session and unlikely to clash with others."""
-    return 1 + (os.getpid() * 37 + next(_DOMAINS)) % 200
+    """A domain id that no rpr-run or test holds right now, for ``rpr-run --domain-id``.
+
+    Not held: rpr-run locks it itself (a concurrent allocation could take it in between,
+    in which case rpr-run refuses with one clear line rather than sharing it).
+    """
+    with allocate_domain() as lease:
+        return lease.domain
 
 
 @pytest.fixture
-def ros_domain(monkeypatch: pytest.MonkeyPatch) -> int:
-    """A private ROS domain for this test; also exported for subprocesses it starts."""
-    domain = next_domain_id()
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    return domain
+def ros_domain(monkeypatch: pytest.MonkeyPatch):
+    """A private, locked ROS domain for this test; also exported for subprocesses it starts."""
+    with allocate_domain() as lease:
+        monkeypatch.setenv("ROS_DOMAIN_ID", str(lease.domain))
+        monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        yield lease.domain
 
 
 @pytest.fixture

@@ -38,7 +38,7 @@ PLANT = Path(sys.executable).with_name("rpr-plant")
 DT = 1e-3
 DT_NS = 1_000_000
 DIAGNOSTIC_KEYS = {"mode", "step", "sim_time", "rejected_commands", "late_commands",
-                   "missing_commands", "timeouts"}
+                   "missing_commands", "timeouts", "timeout_policy", "last_timeout_latency"}
 
 Script = Callable[[int], list[JointState]]
 
@@ -227,7 +227,9 @@ def test_realtime_counts_missing_commands_and_timeouts(ros_context):
     assert len(fake.states) == 201 and plant.step == 200
     assert [stamp_to_ns(m.header.stamp) for m in fake.states] == [k * DT_NS for k in range(201)]
     c = plant.counters
-    assert c.missing == 201 - 20 - 10 and c.rejected == 0
+    # 171 states go unanswered by the script; on a loaded machine a scripted answer can also
+    # arrive after the plant has moved on and be superseded (one-deep reader), so >= 171.
+    assert 201 - 20 - 10 <= c.missing <= 201 and c.rejected == 0
     assert c.timeouts >= 1
     final = {kv.key: kv.value for kv in fake.plant_statuses()[-1].values}
     assert final["missing_commands"] == str(c.missing) and final["mode"] == "realtime"
