@@ -30,6 +30,11 @@ test: install
 run: install
 	$(VENV)/bin/rpr-run --scenario 5
 
+# `bench/` is a directory, so the target must be phony.
+.PHONY: bench
+bench: install
+	$(PY) bench/run_all.py
+
 clean:
 	rm -rf $(VENV) build install log *.egg-info .pytest_cache
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +

@@ -1,0 +1,259 @@
+"""Round trip of a bare rclpy ping-pong between two processes against one lockstep control step.
+
+Prints one JSON object: the median and p99 round trip [us] of a JointState
+(5 joints, position, velocity and effort filled like /joint_states) sent by
+this process and echoed by a second one on the nodes' QoS (publishers
+``STEP_QOS``, readers ``LATEST_QOS``), the wall time of one control step of
+``rpr-run --scenario 1`` in lockstep with the recorder on (the plant's own
+"ms/step" of its final log line, median of three runs), and their ratio.
+Everything runs on one private ROS domain (``ROS_DOMAIN_ID`` of the
+environment if set) with localhost-only discovery.  ``--quick`` runs 200
+round trips and one 0.2 s run (for the test suite).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import rclpy
+import yaml
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from sensor_msgs.msg import JointState
+
+from rpr_plant.ros_interface import LATEST_QOS, STEP_QOS, joint_state_message, stamp_from_ns, stamp_to_ns
+
+PING_TOPIC = "/bench/ping"
+PONG_TOPIC = "/bench/pong"
+RPR_RUN = str(Path(sys.executable).with_name("rpr-run"))
+SCENARIO = "1"
+LOCKSTEP_RUNS = 3
+MATCH_TIMEOUT = 30.0
+"""Wall seconds allowed for the two ping-pong processes to discover each other."""
+REPLY_TIMEOUT = 5.0
+"""Wall seconds a timed ping may wait for its pong."""
+RETRY_PERIOD = 0.2
+"""Wall seconds after which an unanswered warm-up ping is sent again (discovery may lag)."""
+
+_SUMMARY = re.compile(r"finished \((?P<message>[^)]*)\): (?P<steps>\d+) steps, (?P<wall>[\d.]+) s wall "
+                      r"\((?P<ms_per_step>[\d.]+) ms/step\)")
+_COUNTER = re.compile(r"\b(rejected|stale|late|missing|timeouts|overruns) (\d+)")
+
+
+class BenchError(RuntimeError):
+    """A measurement could not be taken; the text says why."""
+
+
+# ---------------------------------------------------------------------------
+# Shared with bench/realtime.py: domain, rpr-run, the plant's summary
+# ---------------------------------------------------------------------------
+
+def bench_domain() -> int:
+    """The ROS domain of this bench: ROS_DOMAIN_ID if set (the tests' fixture), else one from the pid.
+
+    Also exports it with localhost-only discovery, for this process and its children.
+    """
+    domain = int(os.environ.get("ROS_DOMAIN_ID") or 1 + (os.getpid() * 7919 + 101) % 200)
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    return domain
+
+
+def start_run(workdir: Path, domain: int, plant_params: dict[str, object],
+              realtime: bool = False, timeout: float = 600.0) -> subprocess.Popen:
+    """Start ``rpr-run --scenario 1`` with its bag, logs and node parameter files all below ``workdir``.
+
+    ``plant_params`` (may be empty) go to the plant through ``--params``.
+    rpr-run's node logs land in ``workdir/rpr-run-*`` (its TMPDIR).
+    """
+    command = [RPR_RUN, "--scenario", SCENARIO, "--bag", str(workdir / "bag"), "--quiet",
+               "--domain-id", str(domain), "--timeout", f"{timeout:g}"]
+    if realtime:
+        command.append("--realtime")
+    if plant_params:
+        params = workdir / "params.yaml"
+        params.write_text(yaml.safe_dump({"plant": {"ros__parameters": plant_params}}))
+        command += ["--params", str(params)]
+    out = open(workdir / "rpr-run.out", "w")
+    try:
+        return subprocess.Popen(command, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                env=dict(os.environ, TMPDIR=str(workdir)))
+    finally:
+        out.close()
+
+
+def stop(proc: subprocess.Popen, timeout: float = 30.0) -> None:
+    """SIGINT a child process, wait up to ``timeout`` [s], kill it if it is still there."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def finish_run(proc: subprocess.Popen, workdir: Path, timeout: float) -> tuple[dict[str, float], str]:
+    """Wait for a run of :func:`start_run`; the plant's summary and what rpr-run printed.
+
+    The summary holds steps, wall [s], ms_per_step and the plant's counters
+    (rejected, stale, late, missing, timeouts, overruns).  BenchError if
+    rpr-run fails or the plant printed no summary.
+    """
+    try:
+        proc.wait(timeout)
+    except subprocess.TimeoutExpired:
+        stop(proc)
+        raise BenchError(f"rpr-run did not finish within {timeout:g} s") from None
+    output = (workdir / "rpr-run.out").read_text()
+    if proc.returncode != 0:
+        raise BenchError(f"rpr-run exited with {proc.returncode}: {output.strip()[-2000:]}")
+    logs = sorted(workdir.glob("rpr-run-*/plant.log"))
+    if len(logs) != 1:
+        raise BenchError(f"expected one plant log below {workdir}, found {len(logs)}")
+    return plant_summary(logs[0].read_text()), output
+
+
+def plant_summary(log: str) -> dict[str, float]:
+    """The figures of the plant's final "finished (...): N steps, W s wall (X ms/step) ..." line."""
+    lines = [line for line in log.splitlines() if _SUMMARY.search(line)]
+    if not lines:
+        raise BenchError(f"the plant log has no summary line: {log.strip()[-500:]}")
+    match = _SUMMARY.search(lines[-1])
+    summary: dict[str, float] = {"steps": int(match["steps"]), "wall": float(match["wall"]),
+                                 "ms_per_step": float(match["ms_per_step"])}
+    summary.update({name: int(value) for name, value in _COUNTER.findall(lines[-1])})
+    return summary
+
+
+# ---------------------------------------------------------------------------
+# Ping-pong
+# ---------------------------------------------------------------------------
+
+def pong() -> int:
+    """The echo process: republish every ping on the pong topic until SIGINT."""
+    rclpy.init()
+    node = rclpy.create_node("bench_pong")
+    publisher = node.create_publisher(JointState, PONG_TOPIC, STEP_QOS)
+    node.create_subscription(JointState, PING_TOPIC, publisher.publish, LATEST_QOS)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def _wait(executor: Executor, done: Callable[[], bool], timeout: float, slice_s: float | None = None) -> bool:
+    """Spin ``executor`` until done() or ``timeout`` [s], waking at least every ``slice_s``; whether done()."""
+    end = time.monotonic() + timeout
+    while not done():
+        left = end - time.monotonic()
+        if left <= 0.0:
+            return False
+        executor.spin_once(timeout_sec=left if slice_s is None else min(left, slice_s))
+    return True
+
+
+def pingpong_rtt(count: int, warmup: int, domain: int) -> np.ndarray:
+    """Round-trip times [ns] of ``count`` pings after ``warmup`` ones, against a pong subprocess."""
+    child = subprocess.Popen([sys.executable, __file__, "--pong"], stdin=subprocess.DEVNULL)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    node = rclpy.create_node("bench_ping", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    last = [-1]
+    subscription = node.create_subscription(
+        JointState, PONG_TOPIC, lambda m: last.__setitem__(0, stamp_to_ns(m.header.stamp)), LATEST_QOS)
+    publisher = node.create_publisher(JointState, PING_TOPIC, STEP_QOS)
+    rng = np.random.default_rng(0)
+    msg = joint_state_message(0, *rng.normal(size=(3, 5)))
+    samples = np.empty(count, dtype=np.int64)
+    try:
+        if not _wait(executor, lambda: child.poll() is not None or (
+                publisher.get_subscription_count() >= 1 and subscription.get_publisher_count() >= 1),
+                MATCH_TIMEOUT, RETRY_PERIOD) or child.poll() is not None:
+            raise BenchError(f"the pong process was not discovered within {MATCH_TIMEOUT:g} s"
+                             f" (exit code {child.poll()})")
+        for i in range(warmup + count):
+            msg.header.stamp = stamp_from_ns(i)
+            t0 = time.perf_counter_ns()
+            publisher.publish(msg)
+            if i < warmup:
+                while not _wait(executor, lambda: last[0] == i, RETRY_PERIOD):
+                    if time.perf_counter_ns() - t0 > MATCH_TIMEOUT * 1e9:
+                        raise BenchError(f"warm-up ping {i} got no pong within {MATCH_TIMEOUT:g} s")
+                    publisher.publish(msg)
+                continue
+            if not _wait(executor, lambda: last[0] == i, REPLY_TIMEOUT):
+                raise BenchError(f"ping {i} got no pong within {REPLY_TIMEOUT:g} s")
+            samples[i - warmup] = time.perf_counter_ns() - t0
+    finally:
+        stop(child)
+        executor.shutdown()
+        node.destroy_node()
+        context.try_shutdown()
+    return samples
+
+
+# ---------------------------------------------------------------------------
+# Lockstep
+# ---------------------------------------------------------------------------
+
+def lockstep_step_us(runs: int, domain: int, duration: float | None) -> float:
+    """Median over ``runs`` lockstep runs of scenario 1 of the plant's wall time per step [us].
+
+    ``duration`` [s] overrides the plant's only (the controller's ``duration``
+    is the length of its motion: shortening it would change the trajectory).
+    """
+    per_step = []
+    for _ in range(runs):
+        with tempfile.TemporaryDirectory(prefix="rpr-bench-") as tmp:
+            workdir = Path(tmp)
+            proc = start_run(workdir, domain, {} if duration is None else {"duration": duration})
+            per_step.append(finish_run(proc, workdir, 600.0)[0]["ms_per_step"] * 1e3)
+    return float(np.median(per_step))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="200 round trips, one short run (smoke test)")
+    parser.add_argument("--count", type=int, default=2000, help="timed round trips")
+    parser.add_argument("--pong", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.pong:
+        return pong()
+    count, warmup, runs, duration = (200, 50, 1, 0.2) if args.quick else (args.count, 500, LOCKSTEP_RUNS, None)
+    domain = bench_domain()
+    try:
+        rtt = pingpong_rtt(count, warmup, domain) / 1e3
+        step = lockstep_step_us(runs, domain, duration)
+    except BenchError as exc:
+        print(f"ros_loop: error: {exc}", file=sys.stderr)
+        return 1
+    median = float(np.median(rtt))
+    json.dump({"pingpong_rtt_us": round(median, 1),
+               "pingpong_rtt_p99_us": round(float(np.percentile(rtt, 99)), 1),
+               "pingpong_round_trips": count,
+               "lockstep_step_us": round(step, 1),
+               "lockstep_runs": runs,
+               "lockstep_ratio": round(step / median, 2)}, sys.stdout)
+    print()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,75 @@
+"""The benchmark scripts of bench/ run in quick mode and print one JSON object with their keys.
+
+No test looks at a figure: timings depend on the machine.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parents[1] / "bench"
+LAW_KEYS = {f"{name}{suffix}" for name in ("law_regular", "law_modified", "forward_dynamics", "rk4_step")
+            for suffix in ("_us", "_p99_us")}
+OFFLINE_KEYS = {"offline_runs", "offline_14_runs_s"}
+ROS_LOOP_KEYS = {"pingpong_rtt_us", "pingpong_rtt_p99_us", "pingpong_round_trips", "lockstep_step_us",
+                 "lockstep_runs", "lockstep_ratio"}
+REALTIME_KEYS = {"realtime_late_share", "realtime_late_commands", "realtime_missing_commands",
+                 "realtime_latency_p50_us", "realtime_latency_p99_us", "realtime_jitter_p99_us", "peak_rss_mb"}
+NODES = {"plant", "controller", "recorder"}
+
+
+def run_quick(script: str, *extra: str, timeout: float = 120.0) -> dict:
+    """Run bench/<script> --quick; the JSON object it prints (all of its output)."""
+    done = subprocess.run([sys.executable, str(BENCH / script), "--quick", *extra], capture_output=True,
+                          text=True, timeout=timeout, stdin=subprocess.DEVNULL)
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout)
+    assert isinstance(result, dict)
+    return result
+
+
+def assert_figures(result: dict, keys: set[str]) -> None:
+    """Every key is there and every figure (outside peak_rss_mb) is a finite number."""
+    assert keys <= set(result), keys - set(result)
+    for key, value in result.items():
+        if key != "peak_rss_mb":
+            assert isinstance(value, (int, float)) and math.isfinite(value), (key, value)
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("script, keys", [("law.py", LAW_KEYS), ("offline.py", OFFLINE_KEYS)])
+def test_offline_benches_print_their_figures(script: str, keys: set[str]) -> None:
+    assert_figures(run_quick(script), keys)
+
+
+@pytest.mark.timeout(150)
+def test_ros_loop_prints_the_floor_and_the_lockstep_step(ros_domain: int) -> None:
+    result = run_quick("ros_loop.py")
+    assert_figures(result, ROS_LOOP_KEYS)
+    assert result["pingpong_round_trips"] == 200 and result["lockstep_runs"] == 1
+
+
+@pytest.mark.timeout(150)
+def test_realtime_prints_late_commands_latency_jitter_and_memory(ros_domain: int) -> None:
+    result = run_quick("realtime.py")
+    assert_figures(result, REALTIME_KEYS)
+    assert result["realtime_steps"] == 1000  # --quick: 1 s of 1 ms steps
+    assert 0.0 <= result["realtime_late_share"] <= 1.0
+    peak = result["peak_rss_mb"]
+    assert set(peak) == NODES and all(isinstance(v, float) and v > 0.0 for v in peak.values())
+
+
+@pytest.mark.timeout(60)
+def test_run_all_merges_the_scripts_and_adds_the_machine(tmp_path: Path) -> None:
+    output = tmp_path / "results.json"
+    printed = run_quick("run_all.py", "--scripts", "law.py", "offline.py", "--output", str(output))
+    assert json.loads(output.read_text()) == printed
+    assert_figures({k: v for k, v in printed.items() if k not in ("machine", "quick")}, LAW_KEYS | OFFLINE_KEYS)
+    assert printed["quick"] is True
+    assert {"nproc", "cpu_model", "python", "date"} <= set(printed["machine"])
