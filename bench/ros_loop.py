@@ -31,6 +31,7 @@ import yaml
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from sensor_msgs.msg import JointState
 
+from rpr_analysis.run import allocate_domain
 from rpr_plant.ros_interface import LATEST_QOS, STEP_QOS, joint_state_message, stamp_from_ns, stamp_to_ns
 
 PING_TOPIC = "/bench/ping"
@@ -59,11 +60,13 @@ class BenchError(RuntimeError):
 # ---------------------------------------------------------------------------
 
 def bench_domain() -> int:
-    """The ROS domain of this bench: ROS_DOMAIN_ID if set (the tests' fixture), else one from the pid.
+    """A ROS domain that no rpr-run or test holds right now (rpr-run's lock files).
 
-    Also exports it with localhost-only discovery, for this process and its children.
+    Not held: rpr-run locks it itself.  Also exports it with localhost-only
+    discovery, for this process and its children.
     """
-    domain = int(os.environ.get("ROS_DOMAIN_ID") or 1 + (os.getpid() * 7919 + 101) % 200)
+    with allocate_domain() as lease:
+        domain = lease.domain
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     return domain
