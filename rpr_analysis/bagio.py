@@ -18,6 +18,9 @@ controller had no time for: those rows are dropped and counted.
 A bag without metadata.yaml (its recorder was killed) is read from its .mcap
 file alone, as far as it is complete: every whole chunk before the point
 where the file ends.
+
+:func:`read_raw_messages` hands over every message undecoded instead (CDR
+bytes, log time, type and offered QoS of its topic), for ``rpr-replay``.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass
 from pathlib import Path
-from typing import BinaryIO, Callable, Iterable, Iterator
+from typing import BinaryIO, Callable, Iterable, Iterator, NamedTuple
 
 import numpy as np
 import yaml
@@ -36,7 +39,9 @@ from mcap.records import Channel, Chunk, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader, AnyReaderError
-from rosbags.rosbag2 import ReaderError
+from rosbags.interfaces import Qos
+from rosbags.rosbag2 import Reader, ReaderError
+from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
 
 from rpr_analysis.metrics import EFFORT_COLUMNS
@@ -208,20 +213,26 @@ def _single_mcap(path: Path) -> Path | None:
     return mcaps[0] if mcaps else None
 
 
-def _read_storage(path: Path) -> _Contents:
-    """The contents of a bag directory, or of a bare .mcap file."""
+def _locate(path: Path) -> tuple[Path | None, Path | None]:
+    """(bag directory with metadata.yaml, None) or (None, the .mcap file to read alone)."""
     if not path.exists():
         raise BagError(f"{path}: does not exist")
     if path.is_file():
         if path.suffix != ".mcap":
             raise BagError(f"{path}: is neither a rosbag2 bag directory nor an .mcap file")
-        return _read_mcap(path)
+        return None, path
     if (path / "metadata.yaml").is_file():
-        return _read_directory(path)
+        return path, None
     mcap = _single_mcap(path)
     if mcap is None:
         raise BagError(f"{path}: is not a rosbag2 bag (no metadata.yaml and no .mcap file)")
-    return _read_mcap(mcap)
+    return None, mcap
+
+
+def _read_storage(path: Path) -> _Contents:
+    """The contents of a bag directory, or of a bare .mcap file."""
+    directory, mcap = _locate(path)
+    return _read_directory(directory) if directory is not None else _read_mcap(mcap)
 
 
 def _stamp_ns(header: object) -> int:
@@ -385,3 +396,92 @@ def read_messages_with_mcap(path: str | Path) -> dict[str, int]:
     except (OSError, *_TRUNCATED) as exc:
         raise BagError(f"{mcap}: cannot be read with mcap ({exc})") from None
     return counts
+
+
+class RawMessage(NamedTuple):
+    """One message of a bag as stored: undecoded CDR bytes and what its topic was recorded with.
+
+    offered_qos: the offered QoS profiles recorded for the topic (one per
+    publisher), empty when the bag records none or they cannot be parsed.
+    """
+
+    topic: str
+    msgtype: str
+    log_time_ns: int
+    data: bytes
+    offered_qos: tuple[Qos, ...]
+
+
+@dataclass
+class RawBag:
+    """Every message of a bag, undecoded, in log-time order (storage order among equal times).
+
+    complete: False when the bag was read from an .mcap file that ends early.
+    """
+
+    messages: list[RawMessage]
+    complete: bool
+
+
+def _raw_directory(path: Path) -> RawBag:
+    """A bag directory with its metadata.yaml, through rosbags' rosbag2 reader."""
+    try:
+        with Reader(path) as reader:
+            messages = [RawMessage(c.topic, c.msgtype, ns, bytes(data), tuple(c.ext.offered_qos_profiles))
+                        for c, ns, data in reader.messages()]
+    except (ReaderError, OSError) as exc:
+        raise BagError(f"{path}: the bag is unreadable or truncated ({exc})") from None
+    except (KeyError, TypeError, AttributeError) as exc:
+        raise BagError(f"{path}: metadata.yaml is malformed (bad or missing entry {exc})") from None
+    return RawBag(messages, complete=True)
+
+
+def _channel_qos(channel: Channel) -> tuple[Qos, ...]:
+    """The offered QoS profiles of an MCAP channel's metadata; empty if absent or unparseable."""
+    try:
+        return tuple(parse_qos(channel.metadata.get("offered_qos_profiles", "")))
+    except (ReaderError, KeyError, TypeError, AttributeError):
+        return ()
+
+
+def _raw_mcap(mcap: Path) -> RawBag:
+    """One .mcap file alone (no metadata.yaml): every complete message."""
+    types: dict[int, str] = {}
+    channels: dict[int, tuple[str, str, tuple[Qos, ...]]] = {}
+    messages: list[RawMessage] = []
+    try:
+        with open(mcap, "rb") as fh:
+            scan = _McapScan(fh)
+            for record in scan._records():
+                if isinstance(record, Schema):
+                    types[record.id] = record.name
+                elif isinstance(record, Channel):
+                    channels[record.id] = (record.topic, types[record.schema_id], _channel_qos(record))
+                elif isinstance(record, Message):
+                    topic, msgtype, qos = channels[record.channel_id]
+                    messages.append(RawMessage(topic, msgtype, record.log_time, record.data, qos))
+    except InvalidMagic:
+        raise BagError(f"{mcap}: is not an MCAP file (its magic bytes are wrong)") from None
+    except (OSError, KeyError) as exc:
+        raise BagError(f"{mcap}: the .mcap file is unreadable ({exc})") from None
+    return RawBag(messages, complete=scan.whole)
+
+
+def read_raw_messages(path: str | Path) -> RawBag:
+    """Every message of a bag as stored (CDR bytes), with its topic, type, log time and offered QoS.
+
+    Parameters
+    ----------
+    path
+        The bag directory (or a bare .mcap file).  Without metadata.yaml the
+        directory's .mcap file is read alone, as far as it is complete.
+
+    Raises
+    ------
+    BagError
+        The path does not exist or holds no bag, or the bag is unreadable or truncated.
+    """
+    directory, mcap = _locate(Path(path))
+    bag = _raw_directory(directory) if directory is not None else _raw_mcap(mcap)
+    bag.messages.sort(key=lambda m: m.log_time_ns)
+    return bag

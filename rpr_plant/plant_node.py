@@ -313,11 +313,15 @@ class PlantNode(Node):
     # ------------------------------------------------------------------
 
     def _publish_state(self, k: int, applied: np.ndarray) -> None:
-        """Publish step k: /clock, /joint_states, /platform/pose (and the periodic diagnostics)."""
+        """Publish step k: /joint_states, /clock, /platform/pose (and the periodic diagnostics).
+
+        The state goes first: the controller can compute its answer on the other
+        core while the plant publishes the rest.
+        """
         ns = step_time_ns(k, self.dt_ns)
+        self._state_pub.publish(joint_state_message(ns, self._q, self._qd, applied))
         if self._clock_pub is not None:
             self._clock_pub.publish(clock_message(ns))
-        self._state_pub.publish(joint_state_message(ns, self._q, self._qd, applied))
         self._pose_pub.publish(pose_message(ns, platform_pose(self.params, self._q)))
         if k % DIAGNOSTICS_EVERY == 0:
             if self._in_timeout:

@@ -1,0 +1,344 @@
+"""``rpr-replay``: republishes a recorded bag with its timing, like ``ros2 bag play``.
+
+Every message is published as the CDR bytes the bag holds, on its topic,
+with the QoS its publishers offered when it was recorded (read from the
+bag; reliable, keep-last 1000 where the bag records none that can be used).
+The schedule is absolute: the message logged at t is published at
+``t_start + (t - t_first) / rate`` of wall time, messages with the same log
+time back to back.  All messages are read before the first is published;
+after the last one, the replay waits (a few seconds at most) until reliable
+subscribers have acknowledged everything, so that nothing is lost at the end.
+
+``--clock`` publishes rosgraph_msgs/Clock on /clock, one message carrying
+each distinct log time just before the messages logged at that time.  The
+rule applies to the topics being replayed: when they include the bag's own
+/clock, that one is replayed and ``--clock`` adds nothing; when /clock is
+left out by ``--topics`` (or the bag has none), ``--clock`` publishes it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import rclpy
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
+                       ReliabilityPolicy)
+from rclpy.serialization import serialize_message
+from rclpy.signals import SignalHandlerOptions
+from rosbags.interfaces import Qos, QosTime
+
+from rpr_analysis.bagio import BagError, RawBag, read_raw_messages
+from rpr_analysis.record import message_class
+from rpr_plant.ros_interface import STEP_QOS, TOPIC_CLOCK, TOPIC_TYPES, clock_message
+
+SUBSCRIBER_WAIT = 10.0
+"""Longest wait for ``--wait-for-subscribers`` [s]."""
+
+ACK_WAIT = 5.0
+"""Longest wait, after the last message, for reliable subscribers to acknowledge all [s]."""
+
+PROGRESS_PERIOD_TTY = 0.25
+"""Wall seconds between updates of the progress line on a terminal ..."""
+
+PROGRESS_PERIOD_LOG = 1.0
+"""... and between progress lines written to a file or pipe."""
+
+
+class ReplayError(ValueError):
+    """The bag cannot be replayed as asked; the text says why."""
+
+
+def _duration(value: QosTime) -> Duration:
+    return Duration(seconds=value.sec, nanoseconds=value.nsec)
+
+
+def _profile(qos: Qos) -> QoSProfile | None:
+    """The rclpy profile of one recorded offered QoS; None if one of its policies is unknown."""
+    policies = (qos.history, qos.reliability, qos.durability, qos.liveliness)
+    if any(policy.name == "UNKNOWN" for policy in policies):
+        return None
+    try:
+        return QoSProfile(history=HistoryPolicy[qos.history.name], depth=qos.depth,
+                          reliability=ReliabilityPolicy[qos.reliability.name],
+                          durability=DurabilityPolicy[qos.durability.name],
+                          deadline=_duration(qos.deadline), lifespan=_duration(qos.lifespan),
+                          liveliness=LivelinessPolicy[qos.liveliness.name],
+                          liveliness_lease_duration=_duration(qos.liveliness_lease_duration),
+                          avoid_ros_namespace_conventions=qos.avoid_ros_namespace_conventions)
+    except (KeyError, ValueError, TypeError):
+        return None
+
+
+def replay_qos(offered: Sequence[Qos]) -> QoSProfile | None:
+    """The QoS to republish a topic with, from the profiles its publishers offered.
+
+    One profile (or several equal ones): that profile.  Different ones: like
+    rosbag2's player, a profile every recorded subscriber could have matched
+    (reliable only if all were, transient-local only if all were, keep-last
+    with the deepest depth).  None if there is none or one cannot be used.
+    """
+    profiles = [_profile(qos) for qos in offered]
+    if not profiles or None in profiles:
+        return None
+    if all(p == profiles[0] for p in profiles):
+        return profiles[0]
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=max(p.depth for p in profiles),
+        reliability=(ReliabilityPolicy.RELIABLE if all(p.reliability == ReliabilityPolicy.RELIABLE
+                                                       for p in profiles) else ReliabilityPolicy.BEST_EFFORT),
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                                            for p in profiles) else DurabilityPolicy.VOLATILE))
+
+
+@dataclass
+class ReplayPlan:
+    """What one pass publishes.
+
+    topics: topic -> (message type, QoS); events: (log time - first log time
+    [ns], topic, CDR bytes) in publishing order; duration_ns: last - first log
+    time; notices: what the user should be told once before it starts.
+    """
+
+    topics: dict[str, tuple[str, QoSProfile]]
+    events: list[tuple[int, str, bytes]]
+    duration_ns: int
+    notices: list[str] = field(default_factory=list)
+
+
+def make_plan(bag: RawBag, name: str, topics: Sequence[str] | None, clock: bool) -> ReplayPlan:
+    """The replay of ``bag`` (called ``name`` in messages): its topics, or only ``topics``.
+
+    Raises
+    ------
+    ReplayError
+        The bag has no complete message, or a requested topic has no messages in it.
+    """
+    if not bag.messages:
+        raise ReplayError(f"{name}: holds no complete message to replay")
+    available = {m.topic: (m.msgtype, m.offered_qos) for m in bag.messages}
+    for topic in topics or ():
+        if topic not in available:
+            raise ReplayError(f"topic {topic!r} has no messages in {name}; its topics are "
+                              f"{', '.join(sorted(available))}")
+    chosen = set(topics) if topics else set(available)
+    messages = [m for m in bag.messages if m.topic in chosen]
+    plan = ReplayPlan({}, [], messages[-1].log_time_ns - messages[0].log_time_ns)
+    fallback = []
+    for topic in sorted(chosen):
+        msgtype, offered = available[topic]
+        qos = replay_qos(offered)
+        if qos is None:
+            fallback.append(topic)
+        plan.topics[topic] = (msgtype, qos or STEP_QOS)
+    if fallback:
+        plan.notices.append(f"no usable recorded QoS for {', '.join(fallback)}; "
+                            "publishing reliable, keep-last 1000")
+    if not bag.complete:
+        plan.notices.append(f"{name}: its .mcap file ends early; only the "
+                            f"{len(bag.messages)} messages of its complete chunks are there to replay")
+    if clock and TOPIC_CLOCK in chosen:
+        plan.notices.append(f"the bag's {TOPIC_CLOCK} is replayed; --clock publishes no other")
+    generate_clock = clock and TOPIC_CLOCK not in chosen
+    if generate_clock:
+        plan.topics[TOPIC_CLOCK] = (TOPIC_TYPES[TOPIC_CLOCK], STEP_QOS)
+    first, previous = messages[0].log_time_ns, None
+    for m in messages:
+        if generate_clock and m.log_time_ns != previous:
+            plan.events.append((m.log_time_ns - first, TOPIC_CLOCK,
+                                serialize_message(clock_message(m.log_time_ns))))
+        previous = m.log_time_ns
+        plan.events.append((m.log_time_ns - first, m.topic, m.data))
+    return plan
+
+
+def resolve_types(plan: ReplayPlan) -> dict[str, tuple[type, QoSProfile]]:
+    """topic -> (message class, QoS); ReplayError for a type that is not installed."""
+    resolved = {}
+    for topic, (msgtype, qos) in plan.topics.items():
+        try:
+            resolved[topic] = (message_class(msgtype), qos)
+        except (ImportError, AttributeError, ValueError):
+            raise ReplayError(f"message type {msgtype!r} of {topic} is not installed here") from None
+    return resolved
+
+
+class ReplayNode(Node):
+    """One publisher per replayed topic (node name ``rpr_replay``); no parameters of its own.
+
+    ``topics``: topic -> (message class, QoS).
+    """
+
+    def __init__(self, topics: dict[str, tuple[type, QoSProfile]], *,
+                 context: rclpy.Context | None = None,
+                 parameter_overrides: list[Parameter] | None = None) -> None:
+        super().__init__("rpr_replay", context=context, parameter_overrides=parameter_overrides)
+        self.pubs = {topic: self.create_publisher(cls, topic, qos) for topic, (cls, qos) in topics.items()}
+
+    def unmatched(self, count: int) -> list[str]:
+        """The topics with fewer than ``count`` matched subscriptions."""
+        return [topic for topic, pub in self.pubs.items() if pub.get_subscription_count() < count]
+
+    def wait_for_subscribers(self, count: int, timeout: float = SUBSCRIBER_WAIT) -> list[str]:
+        """Wait (at most ``timeout`` s) until every topic has ``count`` subscriptions; those still short."""
+        deadline = time.monotonic() + timeout
+        while (short := self.unmatched(count)) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        return short
+
+    def wait_for_acks(self, timeout: float = ACK_WAIT) -> bool:
+        """Wait (at most ``timeout`` s in all) until reliable subscribers acknowledged everything."""
+        deadline = time.monotonic() + timeout
+        return all(pub.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))
+                   for pub in self.pubs.values())
+
+    def schedule(self, plan: ReplayPlan, rate: float) -> list[tuple[float, Callable[[bytes], None], bytes]]:
+        """(wall seconds after the start of a pass, publish function, bytes) of every event."""
+        return [(ns * 1e-9 / rate, self.pubs[topic].publish, data) for ns, topic, data in plan.events]
+
+
+class Progress:
+    """The progress line on stderr: simulated time of the bag played so far, and the pass."""
+
+    def __init__(self, duration: float, loop: bool, stream=sys.stderr) -> None:
+        self.duration = duration
+        self.loop = loop
+        self.stream = stream
+        self.tty = stream.isatty()
+        self.period = PROGRESS_PERIOD_TTY if self.tty else PROGRESS_PERIOD_LOG
+        self.next_at = 0.0
+
+    def show(self, now: float, sim_time: float, pass_number: int) -> None:
+        """Write the line (and schedule the next one from ``now``, a perf_counter time)."""
+        self.next_at = now + self.period
+        line = f"  replay t = {sim_time:7.3f} / {self.duration:.3f} s"
+        if self.loop:
+            line += f"   pass {pass_number}"
+        self.stream.write(("\r" + line) if self.tty else (line + "\n"))
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def play(schedule: list[tuple[float, Callable[[bytes], None], bytes]], rate: float,
+         progress: Progress, pass_number: int) -> None:
+    """One pass: sleep to each event's absolute target time and publish; equal times back to back."""
+    perf_counter, sleep = time.perf_counter, time.sleep
+    start = perf_counter()
+    current = -1.0
+    for offset, publish, data in schedule:
+        if offset != current:
+            current = offset
+            now = perf_counter()
+            if now >= progress.next_at:
+                progress.show(now, offset * rate, pass_number)
+            delay = start + offset - now
+            if delay > 0:
+                sleep(delay)
+        publish(data)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="rpr-replay",
+        description="Republish a recorded rosbag2 (MCAP) bag on its topics with its recorded timing "
+                    "and QoS, like ros2 bag play. Stop with Ctrl-C or SIGTERM. The ROS domain is "
+                    "the environment's ROS_DOMAIN_ID.")
+    parser.add_argument("bag", metavar="BAG", help="bag directory (or .mcap file)")
+    parser.add_argument("--rate", type=float, default=1.0, metavar="R",
+                        help="playback speed: recorded time / wall time (> 0, default 1)")
+    parser.add_argument("--loop", action="store_true", help="replay again and again until stopped")
+    parser.add_argument("--topics", nargs="+", metavar="T", help="replay only these topics")
+    parser.add_argument("--clock", action="store_true",
+                        help="publish /clock (rosgraph_msgs/Clock) from the log times, one per distinct "
+                             "log time, unless the replayed topics include the bag's own /clock")
+    parser.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
+                        help=f"before starting, wait (at most {SUBSCRIBER_WAIT:g} s) until every replayed "
+                             "topic has N subscribers (default 0: start at once)")
+    return parser
+
+
+def _fail(message: str) -> int:
+    print(f"rpr-replay: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _note(message: str) -> None:
+    print(f"rpr-replay: {message}", file=sys.stderr)
+
+
+def _play_passes(node: ReplayNode, plan: ReplayPlan, rate: float, loop: bool) -> None:
+    """Publish the plan once, or again and again with ``loop``; say how it went at the end."""
+    schedule = node.schedule(plan, rate)
+    progress = Progress(plan.duration_ns * 1e-9, loop)
+    passes, finished, started = 0, False, time.perf_counter()
+    try:
+        while passes == 0 or loop:
+            passes += 1
+            play(schedule, rate, progress, passes)
+        progress.show(time.perf_counter(), progress.duration, passes)
+        finished = True
+    finally:
+        progress.close()
+        wall = time.perf_counter() - started
+        topics = f"{len(plan.topics)} topic{'s' if len(plan.topics) != 1 else ''}"
+        _note(f"replayed {len(plan.events)} messages on {topics} in {wall:.2f} s wall"
+              if finished else f"stopped in pass {passes} after {wall:.2f} s wall")
+
+
+def _replay(plan: ReplayPlan, types: dict[str, tuple[type, QoSProfile]], args: argparse.Namespace) -> None:
+    """Publish the plan on a ROS context of its own; Ctrl-C or SIGTERM ends it quietly."""
+    context = rclpy.Context()
+    rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    try:
+        node = ReplayNode(types, context=context)
+        if args.wait_for_subscribers > 0 and (short := node.wait_for_subscribers(args.wait_for_subscribers)):
+            _note(f"fewer than {args.wait_for_subscribers} subscribers on {', '.join(short)} after "
+                  f"{SUBSCRIBER_WAIT:g} s; starting anyway")
+        _play_passes(node, plan, args.rate, args.loop)
+        if not node.wait_for_acks():
+            _note(f"not every message was acknowledged by the reliable subscribers within {ACK_WAIT:g} s")
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        context.try_shutdown()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``rpr-replay``; ``argv`` without the program name."""
+    args = build_parser().parse_args(argv)
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, signal.default_int_handler)
+    if not (math.isfinite(args.rate) and args.rate > 0):
+        return _fail(f"--rate={args.rate!r} must be a finite number > 0")
+    if args.wait_for_subscribers < 0:
+        return _fail(f"--wait-for-subscribers={args.wait_for_subscribers} must be >= 0")
+    try:
+        plan = make_plan(read_raw_messages(args.bag), args.bag, args.topics, args.clock)
+        types = resolve_types(plan)
+    except (BagError, ReplayError) as exc:
+        return _fail(str(exc))
+    except KeyboardInterrupt:
+        return 0
+    for notice in plan.notices:
+        _note(notice)
+    _replay(plan, types, args)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,341 @@
+"""rpr-replay: a recorded run comes back on its topics, complete, in order, with its timing."""
+
+from __future__ import annotations
+
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import IO, Callable
+
+import numpy as np
+import pytest
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.interfaces import QosReliability
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from conftest import next_domain_id
+from rpr_analysis.bagio import RawBag, read_bag, read_messages_with_mcap, read_raw_messages
+from rpr_analysis.record import cdr_stamp_ns, message_class, offered_qos
+from rpr_analysis.replay import ReplayError, make_plan, replay_qos
+from rpr_plant import ros_interface as ri
+
+BIN = Path(sys.prefix) / "bin"
+TOLERANCE = 0.2
+"""Allowed relative error of the median inter-arrival time and of the span."""
+
+LISTEN_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10_000)
+"""The listener's QoS: deep enough that it loses nothing while Python lags behind a fast replay."""
+
+ATTEMPTS = 3
+"""Replays a timing test may take before the timing counts as wrong (see assert_replays_in_time)."""
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory) -> Path:
+    """A real lockstep run of scenario 5 (1 s, 1 kHz) recorded by rpr-run."""
+    path = tmp_path_factory.mktemp("replay") / "run5"
+    subprocess.run([BIN / "rpr-run", "--scenario", "5", "--bag", path, "--quiet",
+                    "--domain-id", str(next_domain_id())], check=True, timeout=120,
+                   stdout=subprocess.DEVNULL)
+    return path
+
+
+@pytest.fixture(scope="module")
+def recorded(bag) -> dict[str, list[tuple[int, bytes]]]:
+    """topic -> [(log time [ns], CDR bytes)] of the bag, in log-time order."""
+    topics: dict[str, list[tuple[int, bytes]]] = {}
+    for m in read_raw_messages(bag).messages:
+        topics.setdefault(m.topic, []).append((m.log_time_ns, m.data))
+    return topics
+
+
+class Listener(Node):
+    """Subscribes to every topic of the system; keeps (received timestamp [ns], bytes) per topic."""
+
+    def __init__(self, context) -> None:
+        super().__init__("replay_listener", context=context)
+        self.got: dict[str, list[tuple[int, bytes]]] = {topic: [] for topic in ri.TOPIC_TYPES}
+        for topic, msgtype in ri.TOPIC_TYPES.items():
+            self.create_subscription(message_class(msgtype), topic,
+                                     lambda data, info, topic=topic: self.got[topic].append(
+                                         (info["received_timestamp"], data)),
+                                     LISTEN_QOS, raw=True)
+
+    def counts(self) -> dict[str, int]:
+        return {topic: len(items) for topic, items in self.got.items()}
+
+
+@pytest.fixture
+def listener(ros_context):
+    node = Listener(ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    try:
+        yield node, executor
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+
+
+def start_replay(bag: Path, *options: str, log: IO[str]) -> subprocess.Popen:
+    """rpr-replay waiting for the listener, its stderr into ``log``."""
+    return subprocess.Popen([BIN / "rpr-replay", bag, "--wait-for-subscribers", "1", *options],
+                            stdout=subprocess.DEVNULL, stderr=log, stdin=subprocess.DEVNULL)
+
+
+def spin_until(executor, condition, timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, "timed out"
+        executor.spin_once(timeout_sec=0.01)
+
+
+def replay(listener, bag: Path, *options: str, expected: dict[str, int], log: Path) -> str:
+    """Run rpr-replay to its end while listening; its stderr once ``expected`` counts arrived."""
+    node, executor = listener
+    with open(log, "w") as fh:
+        proc = start_replay(bag, *options, log=fh)
+        try:
+            spin_until(executor, lambda: proc.poll() is not None, timeout=40)
+            spin_until(executor, lambda: all(node.counts()[t] >= n for t, n in expected.items()), timeout=10)
+        finally:
+            proc.kill()
+            proc.wait()
+    text = log.read_text()
+    assert proc.returncode == 0, text
+    return text
+
+
+def timing(arrivals: list[tuple[int, bytes]], recorded: list[tuple[int, bytes]], rate: float) -> tuple[bool, str]:
+    """Are the median gap and the first-to-last span of the arrivals within TOLERANCE of recorded / rate?"""
+    got = np.diff([ns for ns, _ in arrivals]) * 1e-9
+    want = np.diff([ns for ns, _ in recorded]) * 1e-9 / rate
+    median, span = np.median(got) / np.median(want) - 1, got.sum() / want.sum() - 1
+    return (abs(median) <= TOLERANCE and abs(span) <= TOLERANCE,
+            f"median gap {np.median(got) * 1e3:.4f} ms ({median:+.1%}), span {got.sum():.4f} s ({span:+.1%})")
+
+
+def assert_replays_in_time(listener, bag: Path, recorded, rate: float, topics: list[str] | None,
+                           check: Callable[[], None], log: Path) -> None:
+    """Replay ``topics`` (None: all); ``check`` what arrived; /joint_states must keep the timing / rate.
+
+    Other processes hogging the CPU of a busy machine can hold the replay up
+    for milliseconds (it then catches up), which squeezes many gaps to
+    nothing; such a replay is repeated, ATTEMPTS in all, before the timing
+    counts as wrong.
+    """
+    node, _ = listener
+    topic = ri.TOPIC_JOINT_STATES
+    expected = {t: len(recorded[t]) for t in topics or recorded}
+    options = ["--rate", str(rate), *(["--topics", *topics] if topics else [])]
+    summaries = []
+    for _ in range(ATTEMPTS):
+        for items in node.got.values():
+            items.clear()
+        replay(listener, bag, *options, expected=expected, log=log)
+        check()
+        ok, summary = timing(node.got[topic], recorded[topic], rate)
+        summaries.append(summary)
+        print(f"{topic} at rate {rate:g}: {summary}")
+        if ok:
+            return
+    pytest.fail(f"{topic} at rate {rate:g} kept the recorded timing in none of {ATTEMPTS} replays: "
+                + "; ".join(summaries))
+
+
+@pytest.mark.timeout(90)
+def test_every_message_arrives_in_order_with_its_timing(bag, recorded, listener, tmp_path):
+    node, _ = listener
+
+    def check() -> None:
+        assert node.counts() == {topic: len(items) for topic, items in recorded.items()}
+        for topic, items in recorded.items():
+            assert [data for _, data in node.got[topic]] == [data for _, data in items], topic
+            stamps = np.array([cdr_stamp_ns(data) for _, data in node.got[topic]])
+            assert np.all(np.diff(stamps) >= 0), topic
+            if topic != ri.TOPIC_DIAGNOSTICS:  # plant and controller statuses may share a stamp
+                assert np.all(np.diff(stamps) > 0), topic
+
+    assert_replays_in_time(listener, bag, recorded, 1.0, None, check, tmp_path / "replay.log")
+
+
+@pytest.mark.timeout(90)
+def test_rate_scales_the_timing(bag, recorded, listener, tmp_path):
+    node, _ = listener
+    topic = ri.TOPIC_JOINT_STATES
+
+    def check() -> None:
+        assert {t: n for t, n in node.counts().items() if n} == {topic: len(recorded[topic])}
+        assert [data for _, data in node.got[topic]] == [data for _, data in recorded[topic]]
+
+    assert_replays_in_time(listener, bag, recorded, 5.0, [topic], check, tmp_path / "replay.log")
+
+
+@pytest.mark.timeout(60)
+def test_topics_filter_and_clock_from_the_log_times(bag, recorded, listener, tmp_path):
+    """/clock is left out by --topics, so --clock publishes one per distinct log time."""
+    node, _ = listener
+    topics = [ri.TOPIC_EFFORT_COMMANDS, ri.TOPIC_POSE]
+    log_times = sorted({ns for topic in topics for ns, _ in recorded[topic]})
+    expected = {**{topic: len(recorded[topic]) for topic in topics}, ri.TOPIC_CLOCK: len(log_times)}
+    replay(listener, bag, "--rate", "10", "--clock", "--topics", *topics, expected=expected,
+           log=tmp_path / "replay.log")
+    assert {t: n for t, n in node.counts().items() if n} == expected
+    for topic in topics:
+        assert [data for _, data in node.got[topic]] == [data for _, data in recorded[topic]]
+    assert [cdr_stamp_ns(data) for _, data in node.got[ri.TOPIC_CLOCK]] == log_times
+
+
+@pytest.mark.timeout(60)
+def test_loop_repeats_until_interrupted(bag, recorded, listener, tmp_path):
+    node, executor = listener
+    topic = ri.TOPIC_JOINT_STATES
+    per_pass = len(recorded[topic])
+    log = tmp_path / "replay.log"
+    with open(log, "w") as fh:
+        proc = start_replay(bag, "--rate", "5", "--loop", "--topics", topic, log=fh)
+        try:
+            spin_until(executor, lambda: node.counts()[topic] > 2 * per_pass, timeout=40)
+            proc.send_signal(signal.SIGINT)
+            assert proc.wait(timeout=20) == 0
+        finally:
+            proc.kill()
+            proc.wait()
+    stamps = np.array([cdr_stamp_ns(data) for _, data in node.got[topic]])
+    restarts = np.flatnonzero(np.diff(stamps) < 0) + 1
+    assert restarts[:2].tolist() == [per_pass, 2 * per_pass]
+    text = log.read_text()
+    assert "stopped in pass" in text and "Traceback" not in text
+
+
+@pytest.mark.timeout(60)
+def test_truncated_mcap_replays_its_complete_part(bag, listener, tmp_path):
+    """No metadata.yaml and an .mcap cut short (a killed recorder): the complete chunks are replayed."""
+    node, _ = listener
+    source = read_raw_messages(bag).messages
+    path = tmp_path / "long"
+    writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    with writer:
+        topics = {m.topic: m for m in source}
+        connections = {topic: writer.add_connection(topic, m.msgtype, typestore=typestore,
+                                                    offered_qos_profiles=list(m.offered_qos))
+                       for topic, m in topics.items()}
+        for k in range(3):
+            for m in source:
+                writer.write(connections[m.topic], m.log_time_ns + k * 2_000_000_000, m.data)
+    (path / "metadata.yaml").unlink()
+    mcap = path / "long.mcap"
+    mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size * 2 // 3])
+    complete = read_raw_messages(path)
+    kept = sum(m.topic == ri.TOPIC_JOINT_STATES for m in complete.messages)
+    assert not complete.complete and 0 < kept < 3 * len(source)
+    text = replay(listener, path, "--rate", "4", "--topics", ri.TOPIC_JOINT_STATES,
+                  expected={ri.TOPIC_JOINT_STATES: kept}, log=tmp_path / "replay.log")
+    assert node.counts()[ri.TOPIC_JOINT_STATES] == kept
+    assert "ends early" in text
+
+
+def bad_inputs(bag: Path, tmp_path: Path) -> dict[str, tuple[list, str]]:
+    """case -> (rpr-replay arguments, expected part of the error line)."""
+    (tmp_path / "plain").mkdir()
+    (tmp_path / "notes.txt").write_text("no bag")
+    (tmp_path / "garbage.mcap").write_bytes(b"not an mcap file at all")
+    cut = tmp_path / "cut"
+    shutil.copytree(bag, cut)
+    mcap = next(cut.glob("*.mcap"))
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[: len(data) // 2])
+    headless = tmp_path / "headless"
+    shutil.copytree(cut, headless)
+    (headless / "metadata.yaml").unlink()
+    (headless / mcap.name).write_bytes(data[:400])
+    return {
+        "missing": ([tmp_path / "nothing"], "does not exist"),
+        "plain directory": ([tmp_path / "plain"], "is not a rosbag2 bag"),
+        "text file": ([tmp_path / "notes.txt"], "neither a rosbag2 bag directory nor an .mcap"),
+        "not mcap": ([tmp_path / "garbage.mcap"], "is not an MCAP file"),
+        "truncated": ([cut], "unreadable or truncated"),
+        "truncated, no metadata, no whole chunk": ([headless], "holds no complete message"),
+        "rate 0": ([bag, "--rate", "0"], "--rate=0.0 must be a finite number > 0"),
+        "rate negative": ([bag, "--rate=-2"], "--rate=-2.0 must be"),
+        "rate infinite": ([bag, "--rate", "inf"], "--rate=inf must be"),
+        "unknown topic": ([bag, "--topics", ri.TOPIC_JOINT_STATES, "/nope"],
+                          "topic '/nope' has no messages in"),
+    }
+
+
+@pytest.mark.timeout(60)
+def test_bad_inputs_give_one_line_and_exit_2(bag, tmp_path):
+    cases = bad_inputs(bag, tmp_path)
+    procs = {case: subprocess.Popen([BIN / "rpr-replay", *args], stdout=subprocess.PIPE,
+                                    stderr=subprocess.PIPE, text=True)
+             for case, (args, _) in cases.items()}
+    for case, proc in procs.items():
+        out, err = proc.communicate(timeout=30)
+        assert proc.returncode == 2, (case, err)
+        assert err.count("\n") == 1 and err.startswith("rpr-replay: error: "), (case, err)
+        assert cases[case][1] in err, (case, err)
+        assert out == ""
+
+
+def test_raw_messages_agree_with_the_other_readers(bag, recorded):
+    counts = {topic: len(items) for topic, items in recorded.items()}
+    assert counts == read_bag(bag).counts == read_messages_with_mcap(bag)
+    alone = read_raw_messages(next(bag.glob("*.mcap")))
+    assert alone.complete and alone.messages == read_raw_messages(bag).messages
+
+
+def test_unknown_topic_lists_the_bags_topics(bag):
+    with pytest.raises(ReplayError, match="its topics are " + ", ".join(sorted(ri.TOPIC_TYPES))):
+        make_plan(read_raw_messages(bag), str(bag), ["/nope"], clock=False)
+
+
+def test_help():
+    done = subprocess.run([BIN / "rpr-replay", "--help"], capture_output=True, text=True, timeout=30)
+    assert done.returncode == 0
+    assert done.stdout.startswith("usage: rpr-replay") and "--wait-for-subscribers" in done.stdout
+
+
+def test_clock_of_the_bag_is_replayed_instead(bag, recorded):
+    plan = make_plan(read_raw_messages(bag), str(bag), None, clock=True)
+    assert sum(topic == ri.TOPIC_CLOCK for _, topic, _ in plan.events) == len(recorded[ri.TOPIC_CLOCK])
+    assert any("the bag's /clock is replayed" in notice for notice in plan.notices)
+
+
+def test_plan_keeps_log_time_order_and_equal_times_together(bag, recorded):
+    plan = make_plan(read_raw_messages(bag), str(bag), None, clock=False)
+    offsets = [ns for ns, _, _ in plan.events]
+    assert offsets[0] == 0 and offsets == sorted(offsets) and plan.duration_ns == offsets[-1]
+    assert len(set(offsets)) == len(recorded[ri.TOPIC_JOINT_STATES])
+    assert plan.notices == []  # a complete bag, every topic with its recorded QoS
+
+
+def test_recorded_qos_is_used():
+    qos = replay_qos([offered_qos(ri.STEP_QOS)])
+    assert (qos.reliability, qos.history, qos.depth, qos.durability) == \
+        (ri.STEP_QOS.reliability, ri.STEP_QOS.history, 1000, ri.STEP_QOS.durability)
+
+
+def test_mixed_offers_give_a_profile_every_subscriber_matches():
+    reliable = offered_qos(ri.STEP_QOS)
+    best_effort = reliable._replace(reliability=QosReliability.BEST_EFFORT, depth=10)
+    qos = replay_qos([reliable, best_effort])
+    assert qos.reliability.name == "BEST_EFFORT" and qos.depth == 1000
+
+
+def test_missing_or_unknown_qos_falls_back_with_one_notice(bag):
+    assert replay_qos([]) is None
+    assert replay_qos([offered_qos(ri.STEP_QOS)._replace(reliability=QosReliability.UNKNOWN)]) is None
+    raw = read_raw_messages(bag)
+    stripped = RawBag([m._replace(offered_qos=()) for m in raw.messages], complete=True)
+    plan = make_plan(stripped, "bag", None, clock=False)
+    assert all(qos == ri.STEP_QOS for _, qos in plan.topics.values())
+    assert [n for n in plan.notices if "no usable recorded QoS" in n] == \
+        [f"no usable recorded QoS for {', '.join(sorted(ri.TOPIC_TYPES))}; publishing reliable, keep-last 1000"]
