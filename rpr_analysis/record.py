@@ -11,9 +11,12 @@ lockstep, where /clock and the stamps advance together, that is what
 
 SIGINT and SIGTERM stop the spinning; the messages already received are
 written and the bag is closed (metadata.yaml with the message count of each
-topic).  After a hard kill (SIGKILL) the bag has no metadata.yaml and its
+topic); stop signals that come after that are ignored.  After a hard kill (SIGKILL) the bag has no metadata.yaml and its
 .mcap file no summary; :func:`rpr_analysis.bagio.read_bag` recovers the
-complete chunks from it.
+complete chunks from it.  So that a hard kill loses little, chunks are small
+and reach the file as soon as they close: at :data:`CHUNK_BYTES` or after
+:data:`CHUNK_PERIOD` of wall time, whichever comes first (rosbags alone keeps
+up to 1 MiB, a whole run, in memory).
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ from typing import Sequence
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -41,6 +45,7 @@ from rclpy.utilities import remove_ros_args
 from rosbags.interfaces import (Connection, Qos, QosDurability, QosHistory, QosLiveliness,
                                 QosReliability, QosTime)
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer, WriterError
+from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.typesys import Stores, get_typestore
 
 from rpr_plant.ros_interface import STEP_QOS, TOPIC_TYPES
@@ -60,8 +65,14 @@ SPIN_PERIOD = 0.1
 FLUSH_QUIET = 0.1
 """After a stop request: written once no message came for this long [s] ..."""
 
-FLUSH_LIMIT = 2.0
+FLUSH_LIMIT = 10.0
 """... or, at the latest, after this long [s]."""
+
+CHUNK_BYTES = 64 * 1024
+"""An MCAP chunk is closed and written once it holds this many bytes (uncompressed) ..."""
+
+CHUNK_PERIOD = 0.2
+"""... or, if it holds messages, every this many seconds of wall time: what a SIGKILL can lose."""
 
 
 class RecorderError(ValueError):
@@ -124,13 +135,60 @@ def message_class(msgtype: str) -> type:
     return getattr(importlib.import_module(f"{package}.msg"), name)
 
 
+class ChunkedMcapStorage(McapWriter):
+    """rosbags' MCAP storage writer with small chunks that reach the file when they close.
+
+    rosbags 0.11.9 has no chunk-size option: ``McapWriter.write`` closes its
+    pending chunk (``self.chunk``, whose ``bio`` buffers the chunk's records)
+    once it exceeds 1 MiB, and writes into a buffered file (``self.bio``).
+    This subclass closes the chunk at :data:`CHUNK_BYTES`, on :meth:`flush`,
+    and flushes the file after the header and after every chunk, so a killed
+    process leaves every closed chunk on disk.  Compression and the summary
+    are rosbags' own.  test_durability checks these internals, so a rosbags
+    release that changes them fails the tests instead of silently going back
+    to 1 MiB chunks.
+    """
+
+    def __init__(self, path: Path, compression: CompressionMode) -> None:
+        super().__init__(path, compression)
+        self.bio.flush()
+
+    def write(self, connection: Connection, timestamp: int, data: bytes | memoryview) -> None:
+        """Add one message to the open chunk; close the chunk once it reaches CHUNK_BYTES."""
+        super().write(connection, timestamp, data)
+        if self.chunk.bio.tell() >= CHUNK_BYTES:
+            self.close_chunk()
+
+    def close_chunk(self) -> None:
+        """Compress and write the open chunk and its message indexes, then flush the file."""
+        super().close_chunk()
+        self.bio.flush()
+
+    def flush(self) -> None:
+        """Close the open chunk now if it holds a message."""
+        if self.chunk.msgs:
+            self.close_chunk()
+
+
+class ChunkedWriter(Writer):
+    """The rosbags rosbag2 writer with :class:`ChunkedMcapStorage` as its MCAP storage."""
+
+    STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: ChunkedMcapStorage}
+
+    def flush(self) -> None:
+        """Write the open MCAP chunk to the file (nothing if the bag is not open)."""
+        if isinstance(self.storage, ChunkedMcapStorage):
+            self.storage.flush()
+
+
 class RecorderNode(Node):
     """Records the system's topics into a rosbag2 MCAP bag (node name ``recorder``).
 
     Parameters (all read-only): ``bag`` (directory to create), ``topics``,
     ``compression`` (zstd | none), ``custom_data`` (key=value items for
-    metadata.yaml).  The bag is open from construction on; :meth:`close`
-    writes its index and metadata.
+    metadata.yaml).  The bag is open from construction on; the open chunk
+    is written every :data:`CHUNK_PERIOD` of wall time; :meth:`close` writes
+    its index and metadata.
 
     Raises
     ------
@@ -173,15 +231,17 @@ class RecorderNode(Node):
                                                     offered_qos_profiles=[qos])
             self.create_subscription(message_class(TOPIC_TYPES[topic]), topic,
                                      partial(self._on_message, topic, connection), STEP_QOS, raw=True)
+        self._flush_timer = self.create_timer(CHUNK_PERIOD, self.writer.flush,
+                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._closed = False
         self.get_logger().info(f"recording {len(topics)} topics into {self.path}")
 
-    def _open_writer(self, compression: str, custom_data: dict[str, str]) -> Writer:
+    def _open_writer(self, compression: str, custom_data: dict[str, str]) -> ChunkedWriter:
         """Create the bag directory and its .mcap file; RecorderError if impossible."""
         if self.path.exists():
             raise RecorderError(f"bag directory {str(self.path)!r} exists already; "
                                 "give a new path (rosbag2 bags are never overwritten)")
-        writer = Writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        writer = ChunkedWriter(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
         if compression == "zstd":
             writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         for key, value in custom_data.items():
@@ -205,6 +265,7 @@ class RecorderNode(Node):
     def close(self) -> dict[str, int]:
         """Write the bag's index and metadata.yaml (once); the message count per topic."""
         if not self._closed:
+            self.destroy_timer(self._flush_timer)
             self.writer.close()
             self._closed = True
             listing = ", ".join(f"{topic} {count}" for topic, count in self.counts.items())
@@ -231,16 +292,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _spin_until_stopped(node: RecorderNode, executor: SingleThreadedExecutor, stop: list[int]) -> None:
-    """Spin until a signal is recorded in ``stop``, then take what has arrived already."""
+    """Spin until a signal is recorded in ``stop``, then take what has arrived already.
+
+    After the signal, quiet time is only the time spent waiting in spins that
+    brought no message, so a recorder that is descheduled while messages are
+    queued still takes them all.
+    """
     while not stop:
         executor.spin_once(timeout_sec=SPIN_PERIOD)
     give_up = time.monotonic() + FLUSH_LIMIT
-    quiet_since = time.monotonic()
-    while time.monotonic() < give_up and time.monotonic() - quiet_since < FLUSH_QUIET:
-        before = node.message_count
+    quiet = 0.0
+    while quiet < FLUSH_QUIET and time.monotonic() < give_up:
+        before, started = node.message_count, time.monotonic()
         executor.spin_once(timeout_sec=FLUSH_QUIET / 2)
-        if node.message_count != before:
-            quiet_since = time.monotonic()
+        quiet = 0.0 if node.message_count != before else quiet + time.monotonic() - started
 
 
 def main(args: list[str] | None = None) -> None:
@@ -265,6 +330,10 @@ def main(args: list[str] | None = None) -> None:
         pass
     finally:
         node.close()
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            # the bag is closed: a late stop request (rpr-run's, after the plant has finished)
+            # must not turn the clean exit into a death by signal once Python's handlers are gone
+            signal.signal(signum, signal.SIG_IGN)
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()

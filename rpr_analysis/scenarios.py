@@ -2,12 +2,14 @@
 
 A scenario is the thesis' Table 1 row (or one of the inconsistent runs)
 merged over the file's ``defaults``.  :func:`load_scenario` validates every
-key and value and reports a problem as one sentence naming the file, the key
-and what is accepted.
+key and value, and the geometry against the manipulator
+(:func:`check_geometry`), and reports a problem as one sentence naming the
+file, the key and what is accepted.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,10 +19,19 @@ import numpy as np
 import yaml
 
 from rpr_control.law import ControllerSettings
-from rpr_control.trajectory import TIME_LAWS, DesiredMotion, StraightLinePath, deployment_motion
-from rpr_plant.model import ManipulatorParams, project_onto_loop_closure
+from rpr_control.trajectory import (TIME_LAWS, DesiredMotion, StraightLinePath, deployment_motion,
+                                    find_singular_distance)
+from rpr_plant.model import ManipulatorParams, inverse_kinematics, project_onto_loop_closure
 
 CONFIG_DIR_NAME = "config"
+
+LOOP_CLOSURE_TOLERANCE = 0.05
+"""Largest change of theta2 [rad] and of zeta2 [m] that projecting initial_q
+onto the loop closure may make: beyond it initial_q is not a pose of the
+manipulator (a typo, or another manipulator's pose), not a rounded one."""
+
+PATH_SAMPLES = 100
+"""The path is checked at PATH_SAMPLES + 1 evenly spaced points."""
 
 
 def config_dir() -> Path:
@@ -172,15 +183,92 @@ def scenario_from_dict(scenario_id: str, data: dict[str, Any], where: str) -> Sc
     dt = _number(where, "dt", data["dt"], positive=True)
     if dt > duration:
         raise ConfigError(f"{where}: dt={dt!r} s must not exceed duration={duration!r} s")
+    t_d = _number(where, "t_d", data["t_d"])
+    if not 0.0 < t_d < duration:
+        raise ConfigError(f"{where}: t_d={t_d!r} s must lie in (0, duration={duration!r}) s")
     mass_scale = _number(where, "mass_scale", data["mass_scale"], positive=True)
     return Scenario(id=scenario_id, duration=duration, dt=dt, initial_q=q0, path=line,
-                    trajectory=data["trajectory"], t_d=_number(where, "t_d", data["t_d"], positive=True),
+                    trajectory=data["trajectory"], t_d=t_d,
                     v_d=_number(where, "v_d", data["v_d"]), controller=settings, mass_scale=mass_scale)
 
 
-def load_scenarios(path: Path | None = None) -> dict[str, Scenario]:
-    """All scenarios of ``config/scenarios.yaml`` (or ``path``), in file order."""
+def _check_initial_pose(scenario: Scenario, plant: ManipulatorParams, where: str) -> None:
+    """initial_q must close the loop to within LOOP_CLOSURE_TOLERANCE."""
+    given = scenario.initial_q
+    try:
+        closed, _ = scenario.initial_state(plant)
+    except ValueError:
+        raise ConfigError(f"{where}: initial_q puts the platform joint D on the base joint C "
+                          "(zeta2 would be 0 m; leg lengths must be > 0 m)") from None
+    if max(abs(closed[2] - given[2]), abs(closed[3] - given[3])) > LOOP_CLOSURE_TOLERANCE:
+        raise ConfigError(
+            f"{where}: initial_q does not close the loop of the manipulator: it needs theta2 = "
+            f"{closed[2]:.4f} rad and zeta2 = {closed[3]:.4f} m, not {given[2]!r} rad and {given[3]!r} m "
+            f"(accepted: within {LOOP_CLOSURE_TOLERANCE} rad and {LOOP_CLOSURE_TOLERANCE} m)")
+
+
+@functools.lru_cache(maxsize=64)
+def _path_problem(plant: ManipulatorParams, path: StraightLinePath, consistent: bool) -> str | None:
+    """What makes ``path`` unusable for ``plant`` (None if nothing); cached, scenarios share paths.
+
+    Both leg lengths must stay above h/2 at PATH_SAMPLES + 1 points spaced h
+    along the path: theta3 is constant along a straight-line path, so the leg
+    tips B and D move exactly as far as P does, a leg length changes by at
+    most h/2 between a sample and the middle of its interval, and cannot
+    reach zero there.  A consistent time law also needs the path to meet a
+    drive singularity (the planner's own search).
+    """
+    step = path.length / PATH_SAMPLES
+    for s in np.linspace(0.0, path.length, PATH_SAMPLES + 1):
+        try:
+            q, _ = inverse_kinematics(plant, path.pose(float(s)))
+        except ValueError:
+            q = np.zeros(5)
+        for index, name in ((1, "zeta1"), (3, "zeta2")):
+            if q[index] <= step / 2:
+                return (f"the path leaves the workspace: {name} falls to {q[index]:.4f} m at "
+                        f"s = {s:.4f} m of path.length = {path.length!r} m (leg lengths must stay above "
+                        f"{step / 2:.4g} m, half the {step:.4g} m sampling step, all along the path)")
+    if consistent:
+        try:
+            find_singular_distance(plant, path)
+        except ValueError:
+            return ("trajectory='consistent' needs a path that meets the drive singularity, but "
+                    "theta3 - theta2 never reaches a multiple of pi along this path; change path "
+                    "or use trajectory cubic")
+    return None
+
+
+def check_geometry(scenario: Scenario, plant: ManipulatorParams, where: str) -> None:
+    """Reject a scenario the manipulator ``plant`` cannot run, with one sentence naming the key.
+
+    Checks that initial_q closes the loop (projecting it changes theta2 and
+    zeta2 by at most :data:`LOOP_CLOSURE_TOLERANCE`), that the path keeps
+    both leg lengths above zero (sampled with inverse kinematics at
+    :data:`PATH_SAMPLES` + 1 points) and, for the consistent time law, that
+    the path meets a drive singularity.
+
+    Raises
+    ------
+    ConfigError
+        The first problem found.
+    """
+    where = f"{where} (scenario {scenario.id})"
+    _check_initial_pose(scenario, plant, where)
+    problem = _path_problem(plant, scenario.path, scenario.trajectory == "consistent")
+    if problem is not None:
+        raise ConfigError(f"{where}: {problem}")
+
+
+def load_scenarios(path: Path | None = None,
+                   plant: ManipulatorParams | None = None) -> dict[str, Scenario]:
+    """All scenarios of ``config/scenarios.yaml`` (or ``path``), in file order.
+
+    Each is checked against the geometry of ``plant`` (default: the
+    parameters of ``config/manipulator.yaml``) by :func:`check_geometry`.
+    """
     path = config_dir() / "scenarios.yaml" if path is None else Path(path)
+    plant = load_manipulator() if plant is None else plant
     data = read_yaml(path)
     if set(data) != {"defaults", "scenarios"}:
         raise ConfigError(f"{path}: top-level keys must be exactly 'defaults' and 'scenarios'")
@@ -191,12 +279,14 @@ def load_scenarios(path: Path | None = None) -> dict[str, Scenario]:
         if not isinstance(over, dict):
             raise ConfigError(f"{path}: scenario {sid!r} must be a mapping")
         out[str(sid)] = scenario_from_dict(str(sid), _merge(data["defaults"], over), str(path))
+        check_geometry(out[str(sid)], plant, str(path))
     return out
 
 
-def load_scenario(scenario_id: str, path: Path | None = None) -> Scenario:
+def load_scenario(scenario_id: str, path: Path | None = None,
+                  plant: ManipulatorParams | None = None) -> Scenario:
     """One scenario by id; ConfigError listing the known ids if it does not exist."""
-    scenarios = load_scenarios(path)
+    scenarios = load_scenarios(path, plant)
     if scenario_id not in scenarios:
         raise ConfigError(f"unknown scenario {scenario_id!r}; known: {', '.join(scenarios)}")
     return scenarios[scenario_id]

@@ -28,7 +28,7 @@ DT_NS = 1_000_000
 CUSTOM = {"scenario": "5", "note": "a=b"}
 RPR_RECORD = Path(sys.prefix) / "bin" / "rpr-record"
 INFINITE = {"sec": 9223372036, "nsec": 854775807}
-OFFERED_QOS = [{"history": "keep_last", "depth": 1000, "reliability": "reliable", "durability": "volatile",
+OFFERED_QOS = [{"history": "keep_last", "depth": 1000, "reliability": "reliable", "durability": "transient_local",
                 "deadline": INFINITE, "lifespan": INFINITE, "liveliness": "automatic",
                 "liveliness_lease_duration": INFINITE, "avoid_ros_namespace_conventions": False}]
 """Jazzy's rosbag2 (metadata version 9) spelling of STEP_QOS as offered by Fast DDS."""
