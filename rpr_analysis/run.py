@@ -18,6 +18,7 @@ import argparse
 import fcntl
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -28,7 +29,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Iterable, Sequence
 
-from rpr_analysis.bagio import BagError, read_bag
+from rpr_analysis.bagio import BagError, RecordedRun, read_bag
 from rpr_analysis.metrics import compute_metrics
 from rpr_analysis.scenarios import (
     ConfigError,
@@ -141,8 +142,25 @@ def default_bag_path(scenario_id: str) -> Path:
     return Path("bags") / f"{scenario_id}-{datetime.now(timezone.utc).strftime('%Y%m%dT%H%M%SZ')}"
 
 
-def check_params_file(path: Path) -> None:
-    """A --params file must be a ROS parameter file for our nodes; ConfigError otherwise."""
+def _ros_type(value: object) -> str:
+    """The ROS parameter type a YAML value gets."""
+    if isinstance(value, bool):
+        return "bool"
+    if isinstance(value, int):
+        return "integer"
+    if isinstance(value, float):
+        return "double"
+    if isinstance(value, list):
+        return (_ros_type(value[0]) if value else "empty") + " array"
+    return "string"
+
+
+def check_params_file(path: Path, expected: dict[str, dict[str, object]]) -> None:
+    """A --params file must be a ROS parameter file for our nodes; ConfigError otherwise.
+
+    A value whose type differs from the one the scenario gives the same
+    parameter is refused too: ROS would keep the first file's value silently.
+    """
     data = read_yaml(path)
     for node, section in data.items():
         if node not in (*NODES, "/**"):
@@ -150,6 +168,12 @@ def check_params_file(path: Path) -> None:
         if not isinstance(section, dict) or set(section) != {"ros__parameters"} \
                 or not isinstance(section["ros__parameters"], dict):
             raise ConfigError(f"{path}: {node} must hold exactly one mapping 'ros__parameters'")
+        for key, value in section["ros__parameters"].items():
+            for target in (NODES if node == "/**" else (node,)):
+                known = expected.get(target, {})
+                if key in known and _ros_type(value) != _ros_type(known[key]):
+                    raise ConfigError(f"{path}: {node}.{key}={value!r} is a {_ros_type(value)}, but the "
+                                      f"{target}'s {key} is a {_ros_type(known[key])} (e.g. {known[key]!r})")
 
 
 @dataclass
@@ -263,14 +287,18 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
             if time.monotonic() - started > timeout:
                 raise RunError(f"the run did not finish within {timeout:g} s of wall time")
         wall = time.monotonic() - started
+        if procs["recorder"].poll() is not None:
+            raise RunError(f"the recorder stopped early (exit code {procs['recorder'].returncode}): "
+                           + _tail(logs["recorder"]))
         if procs["plant"].returncode != 0:
             raise RunError(f"the plant failed (exit code {procs['plant'].returncode}): " + _tail(logs["plant"]))
         if _stop(procs["recorder"]) != 0:
             raise RunError(f"the recorder did not close the bag cleanly: {_tail(logs['recorder'])}")
         return wall, _tail(logs["plant"], 1)
     finally:
-        for proc in procs.values():
-            _stop(proc)
+        for node in ("plant", "controller", "recorder"):  # the recorder last: it keeps what the others sent
+            if node in procs:
+                _stop(procs[node])
         if progress is not None:
             progress.close()
         for fh in logs.values():
@@ -278,6 +306,17 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
         executor.shutdown()
         watcher.destroy_node()
         context.try_shutdown()
+
+
+def check_complete(recorded: RecordedRun, plant_summary: str, realtime: bool) -> None:
+    """In lockstep the bag must hold every state the plant published, each answered; RunError if not."""
+    match = re.search(r"(\d+) steps", plant_summary)
+    if realtime or match is None:
+        return
+    published = int(match.group(1)) + 1
+    if len(recorded.series.t) != published:
+        raise RunError(f"the bag holds {len(recorded.series.t)} complete control steps, but the plant "
+                       f"published {published} states: messages were lost")
 
 
 def _tail(fh, lines: int = 3) -> str:
@@ -322,7 +361,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         scenario = load_scenario(args.scenario, args.scenarios_file)
         if args.params is not None:
-            check_params_file(args.params)
+            check_params_file(args.params, node_parameters(scenario, load_manipulator(), args.realtime))
     except ConfigError as exc:
         return _fail(str(exc))
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
@@ -340,9 +379,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         progress = None if args.quiet else Progress(scenario.duration)
         print(f"rpr-run: scenario {scenario.id}, {'realtime' if args.realtime else 'lockstep'}, "
               f"ROS domain {lease.domain}, bag {bag}", file=sys.stderr)
+        signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops the nodes like Ctrl-C
         try:
             wall, plant_summary = execute(plan, args.timeout, progress)
             recorded = read_bag(bag)
+            check_complete(recorded, plant_summary, args.realtime)
         except KeyboardInterrupt:
             return _fail("interrupted; the bag holds what was recorded up to the interrupt", 130)
         except (RunError, BagError) as exc:

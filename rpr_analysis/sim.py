@@ -149,7 +149,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         plant = load_manipulator(args.manipulator_file)
-        scenarios = load_scenarios(args.scenarios_file)
+        scenarios = load_scenarios(args.scenarios_file, plant)
     except ConfigError as exc:
         return _fail(str(exc))
     if args.sweep:

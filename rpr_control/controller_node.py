@@ -49,6 +49,7 @@ from rpr_plant.ros_interface import (
     OK,
     LATEST_QOS,
     STEP_QOS,
+    RCLError,
     TOPIC_DESIRED_POSE,
     TOPIC_DIAGNOSTICS,
     TOPIC_EFFORT_COMMANDS,
@@ -382,6 +383,9 @@ def main(args: list[str] | None = None) -> None:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        if node.context.ok():
+            raise  # a real failure, not Ctrl-C / SIGTERM shutting ROS down mid-publish
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -192,13 +192,20 @@ def command_jerk(gains: tuple[float, float, float], xddd_d: np.ndarray, xdd_d: n
 
 
 def solve_2x2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a^-1 b for a (..., 2, 2) and b (..., 2) by Cramer's rule; LinAlgError if a is exactly singular."""
+    """a^-1 b for a (..., 2, 2) and b (..., 2) by Cramer's rule; LinAlgError if a is singular.
+
+    Singular means a zero determinant or a solution that overflows (a
+    determinant of ~1e-308 exactly at a drive singularity).
+    """
     det = a[..., 0, 0] * a[..., 1, 1] - a[..., 0, 1] * a[..., 1, 0]
     if np.any(det == 0.0):
         raise np.linalg.LinAlgError("singular 2x2 system (exactly at a drive singularity)")
     x0 = (a[..., 1, 1] * b[..., 0] - a[..., 0, 1] * b[..., 1]) / det
     x1 = (a[..., 0, 0] * b[..., 1] - a[..., 1, 0] * b[..., 0]) / det
-    return np.stack((x0, x1), axis=-1)
+    x = np.stack((x0, x1), axis=-1)
+    if not np.all(np.isfinite(x)):
+        raise np.linalg.LinAlgError("2x2 system too close to singular: the solution is not finite")
+    return x
 
 
 def _efforts_from_multipliers(gg: np.ndarray, rows: np.ndarray, lam: np.ndarray) -> np.ndarray:

@@ -54,7 +54,6 @@ from rclpy.duration import Duration
 from rclpy.exceptions import (
     InvalidParameterTypeException, InvalidParameterValueException, ParameterException)
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
@@ -67,7 +66,7 @@ from sensor_msgs.msg import JointState
 from rpr_plant.dynamics import generalised_efforts, rk4_step
 from rpr_plant.model import ManipulatorParams, platform_pose, project_onto_loop_closure
 from rpr_plant.ros_interface import (
-    ERROR, LATEST_QOS, OK, STEP_QOS, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS,
+    ERROR, LATEST_QOS, OK, STEP_QOS, RCLError, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS,
     TOPIC_JOINT_STATES, TOPIC_POSE, WARN, MessageError, clock_message, diagnostics_message,
     joint_state_message, parse_effort_command, pose_message, seconds_from_ns, stamp_to_ns,
     step_time_ns)
@@ -613,7 +612,7 @@ def main(args: Optional[Sequence[str]] = None) -> int:
         return code
     except (KeyboardInterrupt, ExternalShutdownException):
         return EXIT_INTERRUPTED
-    except _rclpy.RCLError:
+    except RCLError:
         if node.context.ok():
             raise
         return EXIT_INTERRUPTED  # Ctrl-C / SIGTERM shut the context down while publishing

@@ -15,6 +15,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -56,6 +57,10 @@ LATEST_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryP
 
 OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN,
                           DiagnosticStatus.ERROR, DiagnosticStatus.STALE)
+
+
+RCLError = rclpy_implementation.RCLError
+"""What a publish raises when Ctrl-C / SIGTERM shut the context down in the middle of a callback."""
 
 
 class MessageError(ValueError):

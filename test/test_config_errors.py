@@ -169,10 +169,6 @@ def test_bad_params_file_exits_2_before_starting_anything(tmp_path: Path, capsys
     assert message.startswith(f"rpr-run: error: {params}: ") and expected in message, message
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="run.check_params_file does not check value types; rcl then silently keeps "
-                          "the scenario's value for a parameter that a later --params-file gives another "
-                          "type (measured: plant dt: fast runs with dt 0.001)")
 def test_params_value_of_the_wrong_type_exits_2(tmp_path: Path, capsys, no_nodes) -> None:
     params = tmp_path / "params.yaml"
     params.write_text("plant:\n  ros__parameters: {dt: fast}\n")

@@ -373,8 +373,6 @@ def test_sigint_to_rpr_run_stops_its_nodes_and_closes_the_bag(rpr_run: RprRun, g
 
 
 @pytest.mark.timeout(120)
-@pytest.mark.xfail(strict=True, reason="rpr-run keeps Python's default SIGTERM action: it dies at once and "
-                                       "leaves its nodes running, the bag unclosed (run.py's to fix)")
 def test_sigterm_to_rpr_run_stops_its_nodes_and_closes_the_bag(rpr_run: RprRun) -> None:
     rpr_run.proc.send_signal(signal.SIGTERM)
     assert rpr_run.proc.wait(timeout=60) != -signal.SIGTERM

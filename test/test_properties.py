@@ -123,9 +123,6 @@ def test_rk4_step_keeps_the_loop_closed(near, data, efforts, dt) -> None:
     assert np.abs(constraint_jacobian(P, q1) @ qd1).max() < 1e-9 * (1.0 + np.abs(qd1).max())
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="law.solve_2x2 raises only for det == 0.0; here det = 5.6e-309 (rounding of "
-                          "1e-292-sized entries) and Cramer's quotient overflows to inf silently")
 def test_exactly_singular_state_with_tiny_angles_raises() -> None:
     """Hypothesis' counterexample: theta3 - theta2 = 0 exactly, every angle about 1e-292 rad."""
     q = np.array([3.3240883515837363e-293, 1.35, 1.2821483641822982e-292, 0.75, 1.2821483641822982e-292])
