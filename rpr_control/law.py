@@ -34,6 +34,7 @@ from rpr_plant.model import (
     gamma_dot,
     mass_matrix,
     mass_matrix_dot,
+    _pack,
     matvec,
     open_tree_efforts,
     platform_pose,
@@ -197,13 +198,17 @@ def solve_2x2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     Singular means a zero determinant or a solution that overflows (a
     determinant of ~1e-308 exactly at a drive singularity).
     """
-    det = a[..., 0, 0] * a[..., 1, 1] - a[..., 0, 1] * a[..., 1, 0]
+    if a.ndim == 2:  # one system: plain floats are several times faster than 0-d arrays
+        (a00, a01), (a10, a11) = a.tolist()
+        b0, b1 = b.tolist()
+    else:
+        a00, a01, a10, a11 = a[..., 0, 0], a[..., 0, 1], a[..., 1, 0], a[..., 1, 1]
+        b0, b1 = b[..., 0], b[..., 1]
+    det = a00 * a11 - a01 * a10
     if np.any(det == 0.0):
         raise np.linalg.LinAlgError("singular 2x2 system (exactly at a drive singularity)")
-    x0 = (a[..., 1, 1] * b[..., 0] - a[..., 0, 1] * b[..., 1]) / det
-    x1 = (a[..., 0, 0] * b[..., 1] - a[..., 1, 0] * b[..., 0]) / det
-    x = np.stack((x0, x1), axis=-1)
-    if not np.all(np.isfinite(x)):
+    x = _pack((a11 * b0 - a01 * b1) / det, (a00 * b1 - a10 * b0) / det)
+    if not np.isfinite(x).all():
         raise np.linalg.LinAlgError("2x2 system too close to singular: the solution is not finite")
     return x
 
@@ -229,29 +234,45 @@ def regular_law_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
     return _efforts_from_multipliers(gg, rows, lam)
 
 
+@dataclass(frozen=True)
+class _StateTerms:
+    """The model terms of one state that the modified law needs more than once."""
+
+    gamma_dot: np.ndarray
+    constraint_jacobian: np.ndarray
+    mass_matrix: np.ndarray
+    bias_vector: np.ndarray
+
+    @classmethod
+    def of(cls, p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> "_StateTerms":
+        return cls(gamma_dot(p, q, qd), constraint_jacobian(p, q), mass_matrix(p, q), bias_vector(p, q, qd))
+
+
 def joint_jerks(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
-                u_dot: np.ndarray) -> np.ndarray:
-    """Eq. (4.211): qddd = Gamma^-1 (-2 Gamma-dot qdd - Gamma-ddot qd + h-ddot), shape (..., 5)."""
-    rhs = -2.0 * matvec(gamma_dot(p, q, qd), qdd) - matvec(gamma_ddot(p, q, qd, qdd), qd)
+                u_dot: np.ndarray, gd: np.ndarray | None = None) -> np.ndarray:
+    """Eq. (4.211): qddd = Gamma^-1 (-2 Gamma-dot qdd - Gamma-ddot qd + h-ddot), shape (..., 5).
+
+    ``gd``: Gamma-dot at (q, qd), if the caller has it already.
+    """
+    gd = gamma_dot(p, q, qd) if gd is None else gd
+    rhs = -2.0 * matvec(gd, qdd) - matvec(gamma_ddot(p, q, qd, qdd), qd)
     rhs[..., 2:5] += u_dot
     return solve_gamma(p, q, rhs)
 
 
 def modified_equation(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
-                      qddd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                      qddd: np.ndarray, terms: _StateTerms | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Eq. (4.109): coefficients [H1, H2] (Eqs. 4.110-4.111) and Psi (Eq. 4.112).
 
     The time derivative of row 3 + sigma zeta2/b row 5 of Eq. (4.102) with
     the lambda-dot terms dropped.  Returns (H (..., 2), Psi (...) [N.m/s]).
     """
+    terms = _StateTerms.of(p, q, qd) if terms is None else terms
     k, kd = singular_row_coefficient(p, q, qd)
     kv, kdv = np.asarray(k)[..., None], np.asarray(kd)[..., None]
-    gg = constraint_jacobian(p, q)
-    ggd = gamma_dot(p, q, qd)[..., 0:2, :]
+    gg, ggd, m, b = terms.constraint_jacobian, terms.gamma_dot[..., 0:2, :], terms.mass_matrix, terms.bias_vector
     h = ggd[..., :, 2] + kv * ggd[..., :, 4] + kdv * gg[..., :, 4]
-    m = mass_matrix(p, q)
     md = mass_matrix_dot(p, q, qd)
-    b = bias_vector(p, q, qd)
     bd = bias_vector_dot(p, q, qd, qdd)
     psi = (np.vecdot(m[..., 2, :] + kv * m[..., 4, :], qddd)
            + np.vecdot(md[..., 2, :] + kv * md[..., 4, :] + kdv * m[..., 4, :], qdd)
@@ -266,12 +287,13 @@ def modified_law_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, u:
     Evaluated as Eqs. (4.163), (4.211), (4.183) (row 3 of Eq. 4.102 replaced
     by the modified equation (4.109), sigma = sign cos(theta3 - theta2)) and (4.157).
     """
+    terms = _StateTerms.of(p, q, qd)
     qdd = joint_accelerations(p, q, qd, u)
-    qddd = joint_jerks(p, q, qd, qdd, u_dot)
-    rows = open_tree_efforts(p, q, qd, qdd)
-    h, psi = modified_equation(p, q, qd, qdd, qddd)
-    gg = constraint_jacobian(p, q)
-    lam = solve_2x2(np.stack((h, gg[..., :, 4]), axis=-2), np.stack((psi, rows[..., 4]), axis=-1))
+    qddd = joint_jerks(p, q, qd, qdd, u_dot, terms.gamma_dot)
+    rows = matvec(terms.mass_matrix, qdd) + terms.bias_vector
+    h, psi = modified_equation(p, q, qd, qdd, qddd, terms)
+    gg = terms.constraint_jacobian
+    lam = solve_2x2(np.stack((h, gg[..., :, 4]), axis=-2), _pack(psi, rows[..., 4]))
     return _efforts_from_multipliers(gg, rows, lam)
 
 

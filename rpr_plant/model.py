@@ -170,6 +170,11 @@ def _pack(*columns: object) -> np.ndarray:
 def _matrix(shape: tuple[int, ...], rows: int, cols: int,
             entries: dict[tuple[int, int], object]) -> np.ndarray:
     """A (..., rows, cols) matrix of zeros with the given entries."""
+    if not shape:
+        grid = [[0.0] * cols for _ in range(rows)]
+        for (i, j), value in entries.items():
+            grid[i][j] = value
+        return np.array(grid)
     out = np.zeros(shape + (rows, cols))
     for (i, j), value in entries.items():
         out[..., i, j] = value
@@ -349,15 +354,20 @@ def singularity_distance(q: np.ndarray) -> np.ndarray:
     Zero exactly at a drive singularity, where |A| = b zeta2 sin(theta3 - theta2)
     vanishes (Eq. 4.104); always in [0, pi/2].
     """
-    q = np.asarray(q, dtype=float)
-    r = np.abs(np.fmod(q[..., 4] - q[..., 2], math.pi))
+    _, _, t2, _, t3 = _parts(q)
+    if isinstance(t2, float):
+        r = abs(math.fmod(t3 - t2, math.pi))
+        return min(r, math.pi - r)
+    r = np.abs(np.fmod(t3 - t2, math.pi))
     return np.minimum(r, math.pi - r)
 
 
 def singularity_sign(q: np.ndarray) -> np.ndarray:
     """sigma of Eq. (4.105): +1 near theta3 = theta2, -1 near theta3 - theta2 = pi; shape (...)."""
-    q = np.asarray(q, dtype=float)
-    return np.where(cos(q[..., 4] - q[..., 2]) >= 0.0, 1.0, -1.0)
+    _, _, t2, _, t3 = _parts(q)
+    if isinstance(t2, float):
+        return 1.0 if math.cos(t3 - t2) >= 0.0 else -1.0
+    return np.where(np.cos(t3 - t2) >= 0.0, 1.0, -1.0)
 
 
 def drive_determinant(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
@@ -534,7 +544,7 @@ def singular_row_coefficient(p: ManipulatorParams, q: np.ndarray,
     Eq. (4.102) with this coefficient.
     """
     sigma = singularity_sign(q)
-    return sigma * np.asarray(q)[..., 3] / p.b, sigma * np.asarray(qd)[..., 3] / p.b
+    return sigma * _parts(q)[3] / p.b, sigma * _parts(qd)[3] / p.b
 
 
 def open_tree_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
