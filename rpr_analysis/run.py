@@ -41,6 +41,7 @@ from rpr_analysis.scenarios import (
     ros_parameter_file,
 )
 from rpr_analysis.tables import format_summary
+from rpr_plant.plant_node import PROGRESS_PREFIX
 
 NODES = ("recorder", "controller", "plant")
 NODE_MODULES = {"plant": "rpr_plant.plant_node", "controller": "rpr_control.controller_node",
@@ -214,7 +215,11 @@ def prepare(scenario: Scenario, bag: Path, realtime: bool, domain: int,
 
 
 class Progress:
-    """A one-line progress display of the simulated time, fed from /clock."""
+    """A one-line progress display of the simulated time, fed from the plant's log.
+
+    (Not from /clock: a subscriber woken 1000 times per simulated second slowed
+    every step of the plant by 0.2-0.5 ms here.)
+    """
 
     def __init__(self, duration: float, stream=sys.stderr) -> None:
         self.duration = duration
@@ -223,6 +228,7 @@ class Progress:
         self.sim_time = 0.0
         self.started = time.monotonic()
         self._last_shown = -1.0
+        self._log_offset = 0
 
     def update(self, sim_time: float) -> None:
         self.sim_time = sim_time
@@ -233,6 +239,17 @@ class Progress:
                     f"wall {time.monotonic() - self.started:6.1f} s")
             self.stream.write(("\r" + line) if self.tty else (line + "\n"))
             self.stream.flush()
+
+    def follow(self, log) -> None:
+        """Show the newest progress line the plant has logged (it logs one every 5 %)."""
+        log.flush()
+        log.seek(self._log_offset)
+        text = log.read()
+        self._log_offset += len(text)
+        times = re.findall(re.escape(PROGRESS_PREFIX) + r"([0-9.]+) s", text)
+        if times:
+            self.update(float(times[-1]))
+        log.seek(0, 2)
 
     def close(self) -> None:
         if self.tty:
@@ -257,19 +274,6 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
 
     RunError on failure.
     """
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from rosgraph_msgs.msg import Clock
-
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=int(plan.env["ROS_DOMAIN_ID"]))
-    watcher = rclpy.create_node("rpr_run_progress", context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(watcher)
-    if progress is not None:
-        watcher.create_subscription(Clock, "/clock", lambda m: progress.update(m.clock.sec + m.clock.nanosec * 1e-9),
-                                    QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
     procs: dict[str, subprocess.Popen] = {}
     logs = {node: open(plan.workdir / f"{node}.log", "w+") for node in NODES}
     try:
@@ -279,7 +283,9 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
                                            pass_fds=plan.inherited_fds)
         started = time.monotonic()
         while procs["plant"].poll() is None:
-            executor.spin_once(timeout_sec=0.05)
+            time.sleep(0.05)
+            if progress is not None:
+                progress.follow(logs["plant"])
             for node in ("recorder", "controller"):
                 if procs[node].poll() is not None:
                     raise RunError(f"the {node} stopped early (exit code {procs[node].returncode}): "
@@ -303,9 +309,6 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
             progress.close()
         for fh in logs.values():
             fh.close()
-        executor.shutdown()
-        watcher.destroy_node()
-        context.try_shutdown()
 
 
 def check_complete(recorded: RecordedRun, plant_summary: str, realtime: bool) -> None:

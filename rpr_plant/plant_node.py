@@ -72,6 +72,10 @@ from rpr_plant.ros_interface import (
     step_time_ns)
 
 MODES: tuple[str, ...] = ("lockstep", "realtime")
+PROGRESS_LINES = 20
+"""How many progress lines a run logs (every 5 % of the run)."""
+PROGRESS_PREFIX = "simulated t = "
+"""Start of a progress line; rpr-run follows them instead of subscribing to /clock."""
 TIMEOUT_POLICIES: tuple[str, ...] = ("zero_effort", "hold_last")
 COMMAND_TIMEOUT_DEFAULTS: dict[str, float] = {"lockstep": 1.0, "realtime": 0.020}
 """Default command_timeout [s of wall time] per mode: realtime reacts within 20 control steps."""
@@ -327,6 +331,9 @@ class PlantNode(Node):
                 self._publish_diagnostics(ERROR, self._timeout_text)
             else:
                 self._publish_diagnostics(OK, "running")
+        if k % max(1, self.steps // PROGRESS_LINES) == 0:
+            self.get_logger().info(f"{PROGRESS_PREFIX}{seconds_from_ns(ns):.3f} s of "
+                                   f"{self.steps * self.dt:.3f} s")
 
     def _publish_diagnostics(self, level: bytes, message: str) -> None:
         c = self.counters
