@@ -32,7 +32,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
           sec: 9223372036
         depth: 1000
-        durability: volatile
+        durability: transient_local
         history: keep_last
         lifespan:
           nsec: 854775807
@@ -55,7 +55,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
           sec: 9223372036
         depth: 1000
-        durability: volatile
+        durability: transient_local
         history: keep_last
         lifespan:
           nsec: 854775807
@@ -78,7 +78,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
           sec: 9223372036
         depth: 1000
-        durability: volatile
+        durability: transient_local
         history: keep_last
         lifespan:
           nsec: 854775807
@@ -101,7 +101,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
           sec: 9223372036
         depth: 1000
-        durability: volatile
+        durability: transient_local
         history: keep_last
         lifespan:
           nsec: 854775807
@@ -124,7 +124,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
           sec: 9223372036
         depth: 1000
-        durability: volatile
+        durability: transient_local
         history: keep_last
         lifespan:
           nsec: 854775807
@@ -147,7 +147,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
           sec: 9223372036
         depth: 1000
-        durability: volatile
+        durability: transient_local
         history: keep_last
         lifespan:
           nsec: 854775807
@@ -170,7 +170,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
           sec: 9223372036
         depth: 1000
-        durability: volatile
+        durability: transient_local
         history: keep_last
         lifespan:
           nsec: 854775807
