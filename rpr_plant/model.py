@@ -151,8 +151,10 @@ def _shape(*values: object) -> tuple[int, ...]:
     """The batch shape of some scalars or arrays (the arrays of one call share theirs)."""
     shape: tuple[int, ...] = ()
     for v in values:
-        if not isinstance(v, float) and np.ndim(v) > len(shape):
-            shape = np.shape(v)
+        if not isinstance(v, float):
+            vs = getattr(v, "shape", ())
+            if len(vs) > len(shape):
+                shape = vs
     return shape
 
 
