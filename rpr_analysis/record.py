@@ -36,7 +36,8 @@ import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
@@ -291,7 +292,7 @@ def build_parser() -> argparse.ArgumentParser:
                "  rpr-record --ros-args -p bag:=bags/run1 -p compression:=none")
 
 
-def _spin_until_stopped(node: RecorderNode, executor: SingleThreadedExecutor, stop: list[int]) -> None:
+def _spin_until_stopped(node: RecorderNode, executor: EventsExecutor, stop: list[int]) -> None:
     """Spin until a signal is recorded in ``stop``, then take what has arrived already.
 
     After the signal, quiet time is only the time spent waiting in spins that
@@ -322,7 +323,10 @@ def main(args: list[str] | None = None) -> None:
         print(f"rpr-record: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(2)
-    executor = SingleThreadedExecutor()
+    # rclpy's events executor takes the 7 messages of a control step without rebuilding a
+    # wait set for each: lockstep runs went from 1.85 to 1.3 ms per step with it (the
+    # controller does not gain: with it, its answers were held back about 1 s each).
+    executor = EventsExecutor()
     executor.add_node(node)
     try:
         _spin_until_stopped(node, executor, stop)
