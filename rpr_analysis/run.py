@@ -33,6 +33,7 @@ from rpr_analysis.bagio import BagError, RecordedRun, read_bag
 from rpr_analysis.metrics import compute_metrics
 from rpr_analysis.scenarios import (
     ConfigError,
+    config_dir,
     Scenario,
     load_manipulator,
     load_scenario,
@@ -46,6 +47,9 @@ from rpr_plant.plant_node import PROGRESS_PREFIX
 NODES = ("recorder", "controller", "plant")
 NODE_MODULES = {"plant": "rpr_plant.plant_node", "controller": "rpr_control.controller_node",
                 "recorder": "rpr_analysis.record"}
+FASTDDS_PROFILES_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"
+FASTDDS_PROFILES_FILE = "fastdds.xml"
+"""config/fastdds.xml: 0.1 s heartbeats, so the nodes' exit-time acknowledgement waits are short."""
 STOP_TIMEOUT = 30.0
 """Wall seconds a node may take to stop after SIGINT before it is killed."""
 
@@ -211,6 +215,7 @@ def prepare(scenario: Scenario, bag: Path, realtime: bool, domain: int,
     for node in NODES:
         (workdir / f"{node}.yaml").write_text(ros_parameter_file(node, params[node]))
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env.setdefault(FASTDDS_PROFILES_VARIABLE, str(config_dir() / FASTDDS_PROFILES_FILE))
     return RunPlan(scenario, bag, workdir, env, extra_params, inherited_fds)
 
 

@@ -7,9 +7,15 @@ machine never share a domain.
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
-from rpr_analysis.run import allocate_domain
+from rpr_analysis.run import FASTDDS_PROFILES_FILE, FASTDDS_PROFILES_VARIABLE, allocate_domain
+from rpr_analysis.scenarios import config_dir
+
+# The nodes the tests start get rpr-run's Fast DDS defaults (short heartbeats).
+os.environ.setdefault(FASTDDS_PROFILES_VARIABLE, str(config_dir() / FASTDDS_PROFILES_FILE))
 
 
 def next_domain_id() -> int:
