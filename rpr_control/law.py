@@ -269,7 +269,7 @@ def modified_equation(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: 
     """
     terms = _StateTerms.of(p, q, qd) if terms is None else terms
     k, kd = singular_row_coefficient(p, q, qd)
-    kv, kdv = np.asarray(k)[..., None], np.asarray(kd)[..., None]
+    kv, kdv = (k[..., None], kd[..., None]) if np.ndim(k) else (k, kd)
     gg, ggd, m, b = terms.constraint_jacobian, terms.gamma_dot[..., 0:2, :], terms.mass_matrix, terms.bias_vector
     h = ggd[..., :, 2] + kv * ggd[..., :, 4] + kdv * gg[..., :, 4]
     md = mass_matrix_dot(p, q, qd)

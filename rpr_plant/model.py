@@ -281,27 +281,34 @@ def gamma(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
     return np.concatenate((constraint_jacobian(p, q), task_jacobian(p, q)), axis=-2)
 
 
-def _centripetal(r: object, theta: object, r_dot: object, theta_dot: object) -> np.ndarray:
-    """Velocity-product part of d^2/dt^2 (r e^{j theta}): (2 r-dot theta-dot j - r theta-dot^2) e^{j theta}, (..., 2)."""
+def _centripetal(r: object, theta: object, r_dot: object, theta_dot: object) -> tuple:
+    """Velocity-product part of d^2/dt^2 (r e^{j theta}): (2 r-dot theta-dot j - r theta-dot^2) e^{j theta}, as (x, y)."""
     s, c = sin(theta), cos(theta)
     tangential, radial = 2.0 * r_dot * theta_dot, -r * theta_dot * theta_dot
-    return _pack(radial * c - tangential * s, radial * s + tangential * c)
+    return radial * c - tangential * s, radial * s + tangential * c
+
+
+def _loop_terms(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> tuple:
+    """(x, y) of Gamma-dot^G qd and of the platform point's velocity-product acceleration."""
+    t1, z1, t2, z2, t3 = _parts(q)
+    t1d, z1d, t2d, z2d, t3d = _parts(qd)
+    leg1x, leg1y = _centripetal(z1, t1, z1d, t1d)
+    bx, by = _centripetal(p.b, t3, 0.0, t3d)
+    leg2x, leg2y = _centripetal(z2, t2, z2d, t2d)
+    cx, cy = _centripetal(p.c, t3 + p.alpha, 0.0, t3d)
+    return leg1x + bx - leg2x, leg1y + by - leg2y, leg1x + cx, leg1y + cy
 
 
 def loop_closure_bias(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
     """Gamma-dot^G qd: the velocity-product part of d^2 phi / dt^2 (Eq. 4.12, rows 1-2), shape (..., 2) [m/s^2]."""
-    t1, z1, t2, z2, t3 = _parts(q)
-    t1d, z1d, t2d, z2d, t3d = _parts(qd)
-    return _centripetal(z1, t1, z1d, t1d) + _centripetal(p.b, t3, 0.0, t3d) - _centripetal(z2, t2, z2d, t2d)
+    closure_x, closure_y, _, _ = _loop_terms(p, q, qd)
+    return _pack(closure_x, closure_y)
 
 
 def gamma_rate_product(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
     """Gamma-dot qd of Eq. (4.12): loop-closure rows, then the platform point P and theta3, shape (..., 5)."""
-    t1, z1, _, _, t3 = _parts(q)
-    t1d, z1d, _, _, t3d = _parts(qd)
-    closure = loop_closure_bias(p, q, qd)
-    point = _centripetal(z1, t1, z1d, t1d) + _centripetal(p.c, t3 + p.alpha, 0.0, t3d)
-    return np.concatenate((closure, point, np.zeros(closure.shape[:-1] + (1,))), axis=-1)
+    closure_x, closure_y, point_x, point_y = _loop_terms(p, q, qd)
+    return _pack(closure_x, closure_y, point_x, point_y, 0.0)
 
 
 def solve_gamma(p: ManipulatorParams, q: np.ndarray, rhs: np.ndarray) -> np.ndarray:
