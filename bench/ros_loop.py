@@ -31,7 +31,7 @@ import yaml
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from sensor_msgs.msg import JointState
 
-from rpr_analysis.run import allocate_domain
+from rpr_analysis.run import allocate_domain, stop_process
 from rpr_plant.ros_interface import LATEST_QOS, STEP_QOS, joint_state_message, stamp_from_ns, stamp_to_ns
 
 PING_TOPIC = "/bench/ping"
@@ -95,17 +95,6 @@ def start_run(workdir: Path, domain: int, plant_params: dict[str, object],
         out.close()
 
 
-def stop(proc: subprocess.Popen, timeout: float = 30.0) -> None:
-    """SIGINT a child process, wait up to ``timeout`` [s], kill it if it is still there."""
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-
-
 def finish_run(proc: subprocess.Popen, workdir: Path, timeout: float) -> tuple[dict[str, float], str]:
     """Wait for a run of :func:`start_run`; the plant's summary and what rpr-run printed.
 
@@ -116,7 +105,7 @@ def finish_run(proc: subprocess.Popen, workdir: Path, timeout: float) -> tuple[d
     try:
         proc.wait(timeout)
     except subprocess.TimeoutExpired:
-        stop(proc)
+        stop_process(proc)
         raise BenchError(f"rpr-run did not finish within {timeout:g} s") from None
     output = (workdir / "rpr-run.out").read_text()
     if proc.returncode != 0:
@@ -205,7 +194,7 @@ def pingpong_rtt(count: int, warmup: int, domain: int) -> np.ndarray:
                 raise BenchError(f"ping {i} got no pong within {REPLY_TIMEOUT:g} s")
             samples[i - warmup] = time.perf_counter_ns() - t0
     finally:
-        stop(child)
+        stop_process(child)
         executor.shutdown()
         node.destroy_node()
         context.try_shutdown()

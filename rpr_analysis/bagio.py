@@ -47,20 +47,11 @@ from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typest
 from rpr_analysis.metrics import EFFORT_COLUMNS
 from rpr_analysis.offline import TimeSeries
 from rpr_plant.model import ACTUATED_JOINT_NAMES, JOINT_NAMES
+from rpr_plant.topics import (TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS, TOPIC_JOINT_STATES,
+                               TOPIC_TRACKING_ERROR, TOPIC_TYPES)
 
-# The topics and types of rpr_plant.ros_interface (which imports rclpy, so it
-# is not imported here; test_bagio checks that the two agree).
-TOPIC_JOINT_STATES = "/joint_states"
-TOPIC_EFFORT_COMMANDS = "/effort_commands"
-TOPIC_TRACKING_ERROR = "/controller/tracking_error"
-TOPIC_DIAGNOSTICS = "/diagnostics"
-
-SERIES_TOPICS: dict[str, str] = {
-    TOPIC_JOINT_STATES: "sensor_msgs/msg/JointState",
-    TOPIC_EFFORT_COMMANDS: "sensor_msgs/msg/JointState",
-    TOPIC_TRACKING_ERROR: "geometry_msgs/msg/Vector3Stamped",
-    TOPIC_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
-}
+SERIES_TOPICS: dict[str, str] = {topic: TOPIC_TYPES[topic] for topic in (
+    TOPIC_JOINT_STATES, TOPIC_EFFORT_COMMANDS, TOPIC_TRACKING_ERROR, TOPIC_DIAGNOSTICS)}
 """The topics (and their types) the time series is rebuilt from."""
 
 CONTROLLER_STATUS = "controller"

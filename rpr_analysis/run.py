@@ -262,7 +262,7 @@ class Progress:
             self.stream.flush()
 
 
-def _stop(proc: subprocess.Popen, timeout: float = STOP_TIMEOUT) -> int:
+def stop_process(proc: subprocess.Popen, timeout: float = STOP_TIMEOUT) -> int:
     """SIGINT a child, wait, kill if it does not stop; returns its exit code."""
     if proc.poll() is None:
         proc.send_signal(signal.SIGINT)
@@ -303,13 +303,13 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
                            + _tail(logs["recorder"]))
         if procs["plant"].returncode != 0:
             raise RunError(f"the plant failed (exit code {procs['plant'].returncode}): " + _tail(logs["plant"]))
-        if _stop(procs["recorder"]) != 0:
+        if stop_process(procs["recorder"]) != 0:
             raise RunError(f"the recorder did not close the bag cleanly: {_tail(logs['recorder'])}")
         return wall, _tail(logs["plant"], 1)
     finally:
         for node in ("plant", "controller", "recorder"):  # the recorder last: it keeps what the others sent
             if node in procs:
-                _stop(procs[node])
+                stop_process(procs[node])
         if progress is not None:
             progress.close()
         for fh in logs.values():

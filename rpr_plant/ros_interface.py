@@ -21,27 +21,18 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from rpr_plant.model import ACTUATED_JOINT_NAMES, JOINT_NAMES
+from rpr_plant.topics import (  # re-exported: the nodes take them from here
+    TOPIC_CLOCK,
+    TOPIC_DESIRED_POSE,
+    TOPIC_DIAGNOSTICS,
+    TOPIC_EFFORT_COMMANDS,
+    TOPIC_JOINT_STATES,
+    TOPIC_POSE,
+    TOPIC_TRACKING_ERROR,
+    TOPIC_TYPES,
+)
 
 PACKAGE = "rpr_singularity_control"
-
-TOPIC_JOINT_STATES = "/joint_states"
-TOPIC_EFFORT_COMMANDS = "/effort_commands"
-TOPIC_CLOCK = "/clock"
-TOPIC_POSE = "/platform/pose"
-TOPIC_DESIRED_POSE = "/platform/desired_pose"
-TOPIC_TRACKING_ERROR = "/controller/tracking_error"
-TOPIC_DIAGNOSTICS = "/diagnostics"
-
-TOPIC_TYPES: dict[str, str] = {
-    TOPIC_JOINT_STATES: "sensor_msgs/msg/JointState",
-    TOPIC_EFFORT_COMMANDS: "sensor_msgs/msg/JointState",
-    TOPIC_CLOCK: "rosgraph_msgs/msg/Clock",
-    TOPIC_POSE: "geometry_msgs/msg/PoseStamped",
-    TOPIC_DESIRED_POSE: "geometry_msgs/msg/PoseStamped",
-    TOPIC_TRACKING_ERROR: "geometry_msgs/msg/Vector3Stamped",
-    TOPIC_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
-}
-"""Every topic of the system and its message type (rosbag2 spelling)."""
 
 FRAME_ID = "world"
 

@@ -127,11 +127,6 @@ def assert_series_equal(got: TimeSeries, want: TimeSeries, rows: int | None = No
     np.testing.assert_array_equal(got.limited, want.limited[:rows])
 
 
-def test_topics_agree_with_ros_interface():
-    for topic, msgtype in SERIES_TOPICS.items():
-        assert ros_interface.TOPIC_TYPES[topic] == msgtype
-
-
 def test_bagio_imports_no_rclpy():
     code = "import sys, rpr_analysis.bagio; sys.exit('rclpy' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], timeout=60).returncode == 0
