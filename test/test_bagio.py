@@ -13,7 +13,7 @@ import pytest
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from rpr_analysis.bagio import (CONTROLLER_STATUS, SERIES_TOPICS, BagError, read_bag,
+from rpr_analysis.bagio import (CONTROLLER_STATUS, BagError, read_bag,
                                 read_messages_with_mcap)
 from rpr_analysis.metrics import EFFORT_COLUMNS
 from rpr_analysis.offline import TimeSeries, simulate
