@@ -30,33 +30,15 @@ from rpr_plant.model import (
     project_onto_loop_closure,
     total_energy,
 )
+from support import DEFAULT, PARAM_SETS, consistent_states
 
 ACTUATED = [0, 1, 3]  # theta1, zeta1, zeta2 (Eq. 4.86), written out independently
 TOL = 1e-10  # round-off on O(1..100) terms, as in test_model.py
 
-DEFAULT = ManipulatorParams()
-OTHER = ManipulatorParams(a=1.3, b=0.45, c=0.25, alpha=0.3,
-                          m1=2.5, m2=1.2, m3=1.7, m4=1.1, m5=0.8,
-                          I1=0.06, I2=0.025, I3=0.045, I4=0.035, I5=0.015,
-                          g1=0.12, g2=0.18, g3=0.16, g4=0.11, g5=0.21,
-                          beta=0.2, gravity=9.5)
-PARAM_SETS = [pytest.param(DEFAULT, id="default"), pytest.param(OTHER, id="other")]
 
 # Thesis initial pose (Section 4.6); the platform pose depends on theta1,
 # zeta1, theta3 only, and the projection makes theta2, zeta2 exact.
 Q_THESIS = np.array([1.0439, 1.1960, 1.7023, 0.7729, 5.5501])
-
-
-def _consistent_states(p, n, seed):
-    rng = np.random.default_rng(seed)
-    out = []
-    while len(out) < n:
-        q = rng.uniform(-3.0 * math.pi, 3.0 * math.pi, 5)
-        q[[1, 3]] = rng.uniform(0.5, 1.5, 2)
-        qc, qdc = project_onto_loop_closure(p, q, rng.normal(size=5))
-        if qc[3] > 0.3:
-            out.append((qc, qdc, 5.0 * rng.normal(size=3)))
-    return out
 
 
 def _kinetic(p, q, qd):
@@ -74,7 +56,8 @@ def test_generalised_efforts_is_z_transpose():
 
 @pytest.mark.parametrize("p", PARAM_SETS)
 def test_forward_dynamics_satisfies_constrained_equations(p):
-    for q, qd, T in _consistent_states(p, 20, 11):
+    efforts = 5.0 * np.random.default_rng(12).normal(size=(20, 3))
+    for (q, qd), T in zip(consistent_states(p, 20, 11), efforts):
         qdd, lam = forward_dynamics(p, q, qd, T)
         assert qdd.shape == (5,) and lam.shape == (2,)
         gg = constraint_jacobian(p, q)

@@ -43,6 +43,7 @@ from rpr_plant.model import (
     task_jacobian,
     total_energy,
 )
+from support import DEFAULT, OTHER, PARAM_SETS, consistent_states
 
 # Absolute tolerance of the symbolic-vs-numeric comparisons.  The compared
 # quantities are O(1..100) (masses ~1 kg, lengths ~1 m, rates ~N(0, 1),
@@ -55,15 +56,6 @@ TOL = 1e-10
 
 PARAM_NAMES = tuple(f.name for f in dataclasses.fields(ManipulatorParams))
 
-DEFAULT = ManipulatorParams()
-# Everything different from the defaults, in particular alpha and beta != 0,
-# unequal g_i and masses, so that swapped or missing parameters show up.
-OTHER = ManipulatorParams(a=1.3, b=0.45, c=0.25, alpha=0.3,
-                          m1=2.5, m2=1.2, m3=1.7, m4=1.1, m5=0.8,
-                          I1=0.06, I2=0.025, I3=0.045, I4=0.035, I5=0.015,
-                          g1=0.12, g2=0.18, g3=0.16, g4=0.11, g5=0.21,
-                          beta=0.2, gravity=9.5)
-PARAM_SETS = [pytest.param(DEFAULT, id="default"), pytest.param(OTHER, id="other")]
 
 N_STATES = 20
 SEED = 20080601
@@ -299,22 +291,9 @@ def _wrap(angle):
     return -((-np.asarray(angle) + math.pi) % (2.0 * math.pi) - math.pi)
 
 
-def _consistent_states(p, n, seed):
-    """n random (q, qd) on the loop closure with both legs longer than 0.3 m."""
-    rng = np.random.default_rng(seed)
-    out = []
-    while len(out) < n:
-        q = rng.uniform(-3.0 * math.pi, 3.0 * math.pi, 5)
-        q[[1, 3]] = rng.uniform(0.5, 1.5, 2)
-        qc, qdc = project_onto_loop_closure(p, q, rng.normal(size=5))
-        if qc[3] > 0.3:
-            out.append((qc, qdc))
-    return out
-
-
 @pytest.mark.parametrize("p", PARAM_SETS)
 def test_inverse_kinematics_round_trip_from_joints(p):
-    for q, qd in _consistent_states(p, N_STATES, SEED + 1):
+    for q, qd in consistent_states(p, N_STATES, SEED + 1):
         x, xd = platform_pose(p, q), platform_velocity(p, q, qd)
         q_ik, qd_ik = inverse_kinematics(p, x, xd)
         np.testing.assert_allclose(_wrap(q_ik[[0, 2, 4]] - q[[0, 2, 4]]), 0.0, atol=1e-12,
