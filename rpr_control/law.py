@@ -213,6 +213,11 @@ def solve_2x2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return x
 
 
+def _two_rows(first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """The (..., 2, 2) matrix with rows ``first`` and ``second`` (each (..., 2))."""
+    return np.array((first, second)) if first.ndim == 1 else np.stack((first, second), axis=-2)
+
+
 def _efforts_from_multipliers(gg: np.ndarray, rows: np.ndarray, lam: np.ndarray) -> np.ndarray:
     """Eq. (4.157): T = M^a qdd + B^a - Gamma^Ga^T lambda, with rows = M qdd + B (..., 5), gg = Gamma^G."""
     act = list(ACTUATED_JOINTS)
@@ -293,7 +298,7 @@ def modified_law_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, u:
     rows = matvec(terms.mass_matrix, qdd) + terms.bias_vector
     h, psi = modified_equation(p, q, qd, qdd, qddd, terms)
     gg = terms.constraint_jacobian
-    lam = solve_2x2(np.stack((h, gg[..., :, 4]), axis=-2), _pack(psi, rows[..., 4]))
+    lam = solve_2x2(_two_rows(h, gg[..., :, 4]), _pack(psi, rows[..., 4]))
     return _efforts_from_multipliers(gg, rows, lam)
 
 
