@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -133,9 +134,7 @@ def markdown_report(runs: list[tuple[Path, RecordedRun]], results: list[dict[str
     if figures:
         out.append("## Figures\n")
         for fig in figures:
-            rel = Path(fig).resolve().relative_to(base.resolve()) if Path(fig).resolve().is_relative_to(
-                base.resolve()) else Path(fig).resolve()
-            out.append(f"![{fig.name}]({rel})\n")
+            out.append(f"![{fig.name}]({os.path.relpath(fig, base)})\n")
     return "\n".join(out)
 
 

@@ -326,8 +326,8 @@ class ControllerNode(Node):
         if out is not None:
             mode, distance, demanded, x_d, error = out.mode, out.distance, out.demanded, out.x_d, out.error
         else:
-            mode = MODIFIED if settings.switching and in_neighbourhood(q, settings.singularity_eps) else REGULAR
             distance = singularity_distance(q)
+            mode = MODIFIED if settings.switching and in_neighbourhood(distance, settings.singularity_eps) else REGULAR
             demanded = x_d = error = np.full(3, math.nan)
         self._effort_pub.publish(effort_command_message(ns, efforts))
         self._desired_pub.publish(pose_message(ns, x_d))

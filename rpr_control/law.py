@@ -158,12 +158,6 @@ class LawTerms:
                    np.array([t.effort_limits for t in terms]),
                    np.array([t.integrating for t in terms]))
 
-    def take(self, rows: np.ndarray) -> "LawTerms":
-        """The runs ``rows`` (index or mask) of stacked terms."""
-        return LawTerms(tuple(g[rows] for g in self.gains), self.singularity_eps[rows],
-                        self.switching[rows], self.saturate[rows], self.effort_limits[rows],
-                        self.integrating[rows])
-
 
 def _per_run(gains: tuple) -> tuple:
     """Gains of N runs (N,) as (N, 1) so they scale pose vectors (N, 3); numbers unchanged."""
@@ -302,9 +296,12 @@ def modified_law_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, u:
     return _efforts_from_multipliers(gg, rows, lam)
 
 
-def in_neighbourhood(q: np.ndarray, eps: float) -> bool:
-    """Switching criterion: |theta3 - theta2 - n pi| < eps [rad] selects the modified law."""
-    return singularity_distance(q) < eps
+def in_neighbourhood(distance: object, eps: object) -> object:
+    """Switching criterion: singularity_distance below eps [rad] selects the modified law.
+
+    distance is |theta3 - theta2 - n pi| (a number, or an array for N runs).
+    """
+    return distance < eps
 
 
 def saturate(efforts: np.ndarray, limits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -383,7 +380,7 @@ def switching_law(settings: ControllerSettings | LawTerms, model: ManipulatorPar
     velocity_error = xd_d - platform_velocity(model, q, qd)
     u = command_acceleration(terms.gains, xdd_d, velocity_error, error, integral_error)
     distance = singularity_distance(q)
-    modified = np.logical_and(terms.switching, distance < terms.singularity_eps)
+    modified = np.logical_and(terms.switching, in_neighbourhood(distance, terms.singularity_eps))
     demanded = _switched_efforts(model, q, qd, u, modified, terms.gains, xddd_d, xdd_d,
                                  velocity_error, error)
     clipped, limited = saturate(demanded, terms.effort_limits)

@@ -157,13 +157,6 @@ def pose_message(ns: int, x: np.ndarray) -> PoseStamped:
     return msg
 
 
-def pose_from_message(msg: PoseStamped) -> np.ndarray:
-    """[x_P, y_P, yaw] of a PoseStamped, yaw wrapped to [-pi, pi]: shape (3,)."""
-    o = msg.pose.orientation
-    yaw = math.remainder(2.0 * math.atan2(o.z, o.w), 2.0 * math.pi)
-    return np.array([msg.pose.position.x, msg.pose.position.y, yaw])
-
-
 def vector3_message(ns: int, v: np.ndarray) -> Vector3Stamped:
     """Vector3Stamped, e.g. the tracking error e = x_d - x [m, m, rad]."""
     msg = Vector3Stamped()
