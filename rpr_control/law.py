@@ -30,13 +30,15 @@ from rpr_plant.model import (
     bias_vector,
     bias_vector_dot,
     constraint_jacobian,
+    constraint_jacobian_rows,
     gamma_ddot,
     gamma_dot,
     mass_matrix,
     mass_matrix_dot,
     _pack,
+    _parts,
     matvec,
-    open_tree_efforts,
+    open_tree_terms,
     platform_pose,
     platform_velocity,
     singular_row_coefficient,
@@ -186,36 +188,29 @@ def command_jerk(gains: tuple[float, float, float], xddd_d: np.ndarray, xdd_d: n
     return xddd_d + c1 * (xdd_d - u) + c2 * velocity_error + c3 * error
 
 
-def solve_2x2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a^-1 b for a (..., 2, 2) and b (..., 2) by Cramer's rule; LinAlgError if a is singular.
+def solve_2x2(a00: object, a01: object, a10: object, a11: object, b0: object,
+              b1: object) -> tuple[object, object]:
+    """(x0, x1) = a^-1 b of the 2x2 system [[a00, a01], [a10, a11]] x = [b0, b1] by Cramer's rule.
 
-    Singular means a zero determinant or a solution that overflows (a
-    determinant of ~1e-308 exactly at a drive singularity).
+    Entries are floats or arrays (...).  LinAlgError if a is singular: a zero
+    determinant or a solution that overflows (a determinant of ~1e-308
+    exactly at a drive singularity).
     """
-    if a.ndim == 2:  # one system: plain floats are several times faster than 0-d arrays
-        (a00, a01), (a10, a11) = a.tolist()
-        b0, b1 = b.tolist()
-    else:
-        a00, a01, a10, a11 = a[..., 0, 0], a[..., 0, 1], a[..., 1, 0], a[..., 1, 1]
-        b0, b1 = b[..., 0], b[..., 1]
     det = a00 * a11 - a01 * a10
     if np.any(det == 0.0):
         raise np.linalg.LinAlgError("singular 2x2 system (exactly at a drive singularity)")
-    x = _pack((a11 * b0 - a01 * b1) / det, (a00 * b1 - a10 * b0) / det)
-    if not np.isfinite(x).all():
+    x0, x1 = (a11 * b0 - a01 * b1) / det, (a00 * b1 - a10 * b0) / det
+    if not np.all(np.isfinite(x0 + x1)):  # the sum is finite only if both are
         raise np.linalg.LinAlgError("2x2 system too close to singular: the solution is not finite")
-    return x
+    return x0, x1
 
 
-def _two_rows(first: np.ndarray, second: np.ndarray) -> np.ndarray:
-    """The (..., 2, 2) matrix with rows ``first`` and ``second`` (each (..., 2))."""
-    return np.array((first, second)) if first.ndim == 1 else np.stack((first, second), axis=-2)
+def _actuator_efforts(gg: Sequence[list], rows: list, lam: tuple[object, object]) -> np.ndarray:
+    """Eq. (4.157): T = M^a qdd + B^a - Gamma^Ga^T lambda, shape (..., 3).
 
-
-def _efforts_from_multipliers(gg: np.ndarray, rows: np.ndarray, lam: np.ndarray) -> np.ndarray:
-    """Eq. (4.157): T = M^a qdd + B^a - Gamma^Ga^T lambda, with rows = M qdd + B (..., 5), gg = Gamma^G."""
-    act = list(ACTUATED_JOINTS)
-    return rows[..., act] - matvec(gg[..., :, act].mT, lam)
+    rows: the five components of M qdd + B; gg: the two rows of Gamma^G (five components each).
+    """
+    return _pack(*(rows[j] - gg[0][j] * lam[0] - gg[1][j] * lam[1] for j in ACTUATED_JOINTS))
 
 
 def regular_law_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
@@ -226,11 +221,10 @@ def regular_law_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
     theta3 - theta2 approaches a multiple of pi unless the motion is consistent.
     """
     qdd = joint_accelerations(p, q, qd, u)
-    rows = open_tree_efforts(p, q, qd, qdd)
-    gg = constraint_jacobian(p, q)
-    unact = list(UNACTUATED_JOINTS)
-    lam = solve_2x2(gg[..., :, unact].mT, rows[..., unact])
-    return _efforts_from_multipliers(gg, rows, lam)
+    rows = open_tree_terms(p, q, qd, qdd)
+    gg = constraint_jacobian_rows(p, q)
+    j, k = UNACTUATED_JOINTS
+    return _actuator_efforts(gg, rows, solve_2x2(gg[0][j], gg[1][j], gg[0][k], gg[1][k], rows[j], rows[k]))
 
 
 @dataclass(frozen=True)
@@ -291,9 +285,10 @@ def modified_law_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, u:
     qddd = joint_jerks(p, q, qd, qdd, u_dot, terms.gamma_dot)
     rows = matvec(terms.mass_matrix, qdd) + terms.bias_vector
     h, psi = modified_equation(p, q, qd, qdd, qddd, terms)
-    gg = terms.constraint_jacobian
-    lam = solve_2x2(_two_rows(h, gg[..., :, 4]), _pack(psi, rows[..., 4]))
-    return _efforts_from_multipliers(gg, rows, lam)
+    gg = _parts(terms.constraint_jacobian[..., 0, :]), _parts(terms.constraint_jacobian[..., 1, :])
+    rows = _parts(rows)
+    lam = solve_2x2(*_parts(h), gg[0][4], gg[1][4], psi, rows[4])
+    return _actuator_efforts(gg, rows, lam)
 
 
 def in_neighbourhood(distance: object, eps: object) -> object:

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from typing import Sequence
 
 import numpy as np
@@ -58,15 +58,22 @@ class StraightLinePath:
         if not self.length > 0.0:
             raise ValueError(f"path length={self.length!r} m must be > 0")
 
-    def unit(self) -> np.ndarray:
-        """Unit direction of the motion in pose space [cos gamma, sin gamma, 0], shape (..., 3)."""
+    @cached_property
+    def _unit(self) -> np.ndarray:
         d = np.asarray(self.direction, dtype=float)
         return np.stack((np.cos(d), np.sin(d), np.zeros_like(d)), axis=-1)
 
+    @cached_property
+    def _start(self) -> np.ndarray:
+        return np.stack(np.broadcast_arrays(self.x0, self.y0, self.theta3), axis=-1)
+
+    def unit(self) -> np.ndarray:
+        """Unit direction of the motion in pose space [cos gamma, sin gamma, 0], shape (..., 3); read only."""
+        return self._unit
+
     def pose(self, s: object) -> np.ndarray:
         """Platform pose x at distance s along the path, shape (..., 3) [m, m, rad]."""
-        start = np.stack(np.broadcast_arrays(self.x0, self.y0, self.theta3), axis=-1)
-        return start + np.asarray(s)[..., None] * self.unit()
+        return self._start + np.asarray(s)[..., None] * self._unit
 
 
 @dataclass(frozen=True)
@@ -80,13 +87,19 @@ class PolynomialTimeLaw:
     coefficients: tuple[float, ...]
     duration: float
 
+    @cached_property
+    def _derivatives(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(c, factors, powers): d^j/dt^j t^k = factors[k, j] t^powers[k, j], shape (K, 4) each."""
+        c = np.asarray(self.coefficients, dtype=float)
+        k, order = np.meshgrid(np.arange(c.shape[-1]), np.arange(4), indexing="ij")
+        factors = np.array([[float(math.perm(i, j)) for j in range(4)] for i in range(c.shape[-1])])
+        return c, factors, np.maximum(k - order, 0).astype(float)
+
     def evaluate(self, t: float) -> np.ndarray:
         """s and its first three time derivatives at t [s]: shape (..., 4) [m, m/s, m/s^2, m/s^3]."""
-        c = np.asarray(self.coefficients, dtype=float)
+        c, factors, powers = self._derivatives
         tc = min(max(t, 0.0), self.duration)
-        weights = np.array([[math.perm(k, order) * tc ** (k - order) if k >= order else 0.0
-                             for order in range(4)] for k in range(c.shape[-1])])
-        out = c @ weights
+        out = c @ (factors * tc ** powers)
         if t < 0.0 or t > self.duration:
             out[..., 1:] = 0.0
         return out
@@ -200,8 +213,7 @@ class DesiredMotion:
         """x_d, x_d', x_d'', x_d''' at time t [s], each shape (..., 3) (SI units)."""
         s = self.law.evaluate(t)
         unit = self.path.unit()
-        return (self.path.pose(s[..., 0]), s[..., 1:2] * unit, s[..., 2:3] * unit,
-                s[..., 3:4] * unit)
+        return self.path.pose(s[..., 0]), s[..., 1:2] * unit, s[..., 2:3] * unit, s[..., 3:4] * unit
 
     @classmethod
     def stack(cls, motions: Sequence["DesiredMotion"]) -> "DesiredMotion":

@@ -17,11 +17,14 @@ import numpy as np
 from rpr_plant.model import (
     ACTUATED_JOINTS,
     ManipulatorParams,
-    bias_vector,
-    constraint_jacobian,
-    loop_closure_bias,
-    mass_matrix,
+    _pack,
+    _parts,
+    bias_terms,
+    constraint_jacobian_rows,
+    loop_closure_bias_terms,
+    mass_matrix_entries,
     project_onto_loop_closure,
+    solve_mass_matrix,
 )
 
 DEFAULT_STEP = 1e-3
@@ -46,17 +49,31 @@ def forward_dynamics(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
         [ Gamma^G   0         ] [ lambda ] = [ -Gamma-dot^G qd       ]
 
     for the joint accelerations qdd (..., 5) [rad/s^2, m/s^2] and the Lagrange
-    multipliers lambda (..., 2) [N] given efforts T = [T1, F1, F2] (..., 3).
+    multipliers lambda (..., 2) [N] given efforts T = [T1, F1, F2] (..., 3),
+    by its structure rather than as a dense 7x7 system: with a = M^-1 (Z^T T - B)
+    and W = M^-1 Gamma^G^T (both from :func:`solve_mass_matrix`), the loop
+    closure gives the 2x2 system (Gamma^G W) lambda = -Gamma-dot^G qd - Gamma^G a
+    (the Schur complement, positive definite away from constraint
+    singularities), and qdd = a + W lambda.
     """
-    gg = constraint_jacobian(p, q)
-    kkt = np.zeros(gg.shape[:-2] + (7, 7))
-    kkt[..., 0:5, 0:5] = mass_matrix(p, q)
-    kkt[..., 0:5, 5:7] = -gg.mT
-    kkt[..., 5:7, 0:5] = gg
-    rhs = np.concatenate((generalised_efforts(efforts) - bias_vector(p, q, qd),
-                          -loop_closure_bias(p, q, qd)), axis=-1)
-    sol = np.linalg.solve(kkt, rhs) if rhs.ndim == 1 else np.linalg.solve(kkt, rhs[..., None])[..., 0]
-    return sol[..., 0:5], sol[..., 5:7]
+    solve = solve_mass_matrix(mass_matrix_entries(p, q))
+    g1, g2 = constraint_jacobian_rows(p, q)
+    bias = bias_terms(p, q, qd)
+    closure_x, closure_y = loop_closure_bias_terms(p, q, qd)
+    t1, f1, f2 = _parts(efforts)
+    a = solve([t1 - bias[0], f1 - bias[1], -bias[2], f2 - bias[3], -bias[4]])
+    w1, w2 = solve(g1), solve(g2)
+    s11, s12, s22 = _dot(g1, w1), _dot(g1, w2), _dot(g2, w2)
+    r1, r2 = -closure_x - _dot(g1, a), -closure_y - _dot(g2, a)
+    det = s11 * s22 - s12 * s12
+    lam1, lam2 = (r1 * s22 - r2 * s12) / det, (s11 * r2 - s12 * r1) / det
+    return (_pack(*(ai + wi1 * lam1 + wi2 * lam2 for ai, wi1, wi2 in zip(a, w1, w2))),
+            _pack(lam1, lam2))
+
+
+def _dot(u: list, v: list) -> object:
+    """sum_i u_i v_i of two lists of components (floats or arrays)."""
+    return u[0] * v[0] + u[1] * v[1] + u[2] * v[2] + u[3] * v[3] + u[4] * v[4]
 
 
 def rk4(f: Callable[[float, np.ndarray], np.ndarray], t: float, y: np.ndarray,

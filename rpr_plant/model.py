@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields, replace
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -257,13 +257,19 @@ def platform_pose(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
     return _pack(z1 * cos(t1) + p.c * cos(t3 + p.alpha), z1 * sin(t1) + p.c * sin(t3 + p.alpha), t3)
 
 
-def constraint_jacobian(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
-    """Gamma^G of Eq. (4.4): d phi / d q, shape (..., 2, 5)."""
+def constraint_jacobian_rows(p: ManipulatorParams, q: np.ndarray) -> tuple[list, list]:
+    """The two rows of Gamma^G, Eq. (4.4), as five components each (floats or arrays (...))."""
     t1, z1, t2, z2, t3 = _parts(q)
     s1, c1, s2, c2 = sin(t1), cos(t1), sin(t2), cos(t2)
-    return _matrix(_shape(t1, p.b), 2, 5, {
-        (0, 0): -z1 * s1, (0, 1): c1, (0, 2): z2 * s2, (0, 3): -c2, (0, 4): -p.b * sin(t3),
-        (1, 0): z1 * c1, (1, 1): s1, (1, 2): -z2 * c2, (1, 3): -s2, (1, 4): p.b * cos(t3)})
+    return ([-z1 * s1, c1, z2 * s2, -c2, -p.b * sin(t3)],
+            [z1 * c1, s1, -z2 * c2, -s2, p.b * cos(t3)])
+
+
+def constraint_jacobian(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
+    """Gamma^G of Eq. (4.4): d phi / d q, shape (..., 2, 5)."""
+    (a0, a1, a2, a3, a4), (b0, b1, b2, b3, b4) = constraint_jacobian_rows(p, q)
+    return _matrix(_shape(a0, a4), 2, 5, {(0, 0): a0, (0, 1): a1, (0, 2): a2, (0, 3): a3, (0, 4): a4,
+                                          (1, 0): b0, (1, 1): b1, (1, 2): b2, (1, 3): b3, (1, 4): b4})
 
 
 def task_jacobian(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
@@ -299,10 +305,14 @@ def _loop_terms(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> tuple:
     return leg1x + bx - leg2x, leg1y + by - leg2y, leg1x + cx, leg1y + cy
 
 
+def loop_closure_bias_terms(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> tuple:
+    """The two components of Gamma-dot^G qd (Eq. 4.12, rows 1-2) [m/s^2]: floats or arrays (...)."""
+    return _loop_terms(p, q, qd)[0:2]
+
+
 def loop_closure_bias(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
     """Gamma-dot^G qd: the velocity-product part of d^2 phi / dt^2 (Eq. 4.12, rows 1-2), shape (..., 2) [m/s^2]."""
-    closure_x, closure_y, _, _ = _loop_terms(p, q, qd)
-    return _pack(closure_x, closure_y)
+    return _pack(*loop_closure_bias_terms(p, q, qd))
 
 
 def gamma_rate_product(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -446,17 +456,46 @@ def inverse_kinematics(p: ManipulatorParams, x: np.ndarray,
 # Dynamics terms
 # ---------------------------------------------------------------------------
 
-def mass_matrix(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
-    """Generalised inertia matrix M of Eqs. (4.84), (4.87)-(4.95): shape (..., 5, 5) [kg, kg.m, kg.m^2]."""
+def mass_matrix_entries(p: ManipulatorParams, q: np.ndarray) -> dict[tuple[int, int], object]:
+    """The nonzero entries of M, Eqs. (4.84), (4.87)-(4.95), keyed (row, column): floats or arrays (...).
+
+    theta2 and zeta2 (rows 3, 4) are decoupled; theta1 and zeta1 couple only
+    with theta3 (entries (1, 5) and (2, 5)), since M_12 = 0.
+    """
     t1, z1, _, z2, t3 = _parts(q)
     d = t1 - t3 - p.beta
     m15 = p.m5 * z1 * p.g5 * cos(d)
     m25 = p.m5 * p.g5 * sin(d)
-    return _matrix(_shape(t1, p.m5), 5, 5, {
-        (0, 0): p.m1 * p.g1 ** 2 + p.I1 + p.I2 + p.m2 * (z1 - p.g2) ** 2 + p.m5 * z1 ** 2,
-        (0, 4): m15, (4, 0): m15, (1, 1): p.m2 + p.m5, (1, 4): m25, (4, 1): m25,
-        (2, 2): p.m3 * p.g3 ** 2 + p.I3 + p.I4 + p.m4 * (z2 - p.g4) ** 2,
-        (3, 3): p.m4, (4, 4): p.m5 * p.g5 ** 2 + p.I5})
+    return {(0, 0): p.m1 * p.g1 ** 2 + p.I1 + p.I2 + p.m2 * (z1 - p.g2) ** 2 + p.m5 * z1 ** 2,
+            (0, 4): m15, (4, 0): m15, (1, 1): p.m2 + p.m5, (1, 4): m25, (4, 1): m25,
+            (2, 2): p.m3 * p.g3 ** 2 + p.I3 + p.I4 + p.m4 * (z2 - p.g4) ** 2,
+            (3, 3): p.m4, (4, 4): p.m5 * p.g5 ** 2 + p.I5}
+
+
+def mass_matrix(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
+    """Generalised inertia matrix M of Eqs. (4.84), (4.87)-(4.95): shape (..., 5, 5) [kg, kg.m, kg.m^2]."""
+    entries = mass_matrix_entries(p, q)
+    return _matrix(_shape(*entries.values()), 5, 5, entries)
+
+
+def solve_mass_matrix(entries: dict[tuple[int, int], object]) -> Callable[[Sequence[object]], list]:
+    """M^-1 r by the structure of M (see :func:`mass_matrix_entries`); returns the solver r -> M^-1 r.
+
+    Rows 3 and 4 are diagonal.  Rows 1, 2 and 5 form [[M11, 0, M15], [0, M22,
+    M25], [M15, M25, M55]]: eliminating theta1 and zeta1 leaves theta3 with the
+    Schur complement M55 - M15^2 / M11 - M25^2 / M22 (positive, since M is).
+    r and the result are the five components (floats or arrays (...)).
+    """
+    m11, m15, m22, m25 = entries[0, 0], entries[0, 4], entries[1, 1], entries[1, 4]
+    c1, c2 = m15 / m11, m25 / m22
+    schur = entries[4, 4] - c1 * m15 - c2 * m25
+    m33, m44 = entries[2, 2], entries[3, 3]
+
+    def solve(r: Sequence[object]) -> list:
+        x5 = (r[4] - c1 * r[0] - c2 * r[1]) / schur
+        return [(r[0] - m15 * x5) / m11, (r[1] - m25 * x5) / m22, r[2] / m33, r[3] / m44, x5]
+
+    return solve
 
 
 def mass_matrix_dot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -473,8 +512,8 @@ def mass_matrix_dot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.n
         (0, 4): m15, (4, 0): m15, (1, 4): m25, (4, 1): m25})
 
 
-def bias_vector(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-    """Coriolis, centrifugal and gravity terms B of Eqs. (4.96)-(4.100): shape (..., 5) [N.m, N]."""
+def bias_terms(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> tuple:
+    """The five components of B, Eqs. (4.96)-(4.100) [N.m, N]: floats or arrays (...)."""
     t1, z1, t2, z2, t3 = _parts(q)
     t1d, z1d, t2d, z2d, t3d = _parts(qd)
     g = p.gravity
@@ -483,12 +522,17 @@ def bias_vector(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarr
     k1 = p.m2 * (z1 - p.g2) + p.m5 * z1
     k2 = p.m3 * p.g3 + p.m4 * (z2 - p.g4)
     mg5 = p.m5 * p.g5
-    return _pack(
+    return (
         2.0 * k1 * t1d * z1d + mg5 * z1 * t3d ** 2 * sd + (p.m1 * p.g1 + k1) * g * cos(t1),
         -k1 * t1d ** 2 - mg5 * t3d ** 2 * cd + (p.m2 + p.m5) * g * sin(t1),
         2.0 * p.m4 * (z2 - p.g4) * t2d * z2d + k2 * g * cos(t2),
         -p.m4 * ((z2 - p.g4) * t2d ** 2 - g * sin(t2)),
         mg5 * (-z1 * t1d ** 2 * sd + 2.0 * z1d * t1d * cd + g * cos(t3 + p.beta)))
+
+
+def bias_vector(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """Coriolis, centrifugal and gravity terms B of Eqs. (4.96)-(4.100): shape (..., 5) [N.m, N]."""
+    return _pack(*bias_terms(p, q, qd))
 
 
 def bias_vector_dot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
@@ -556,10 +600,19 @@ def singular_row_coefficient(p: ManipulatorParams, q: np.ndarray,
     return sigma * _parts(q)[3] / p.b, sigma * _parts(qd)[3] / p.b
 
 
+def open_tree_terms(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> list:
+    """The five components of M qdd + B, the right side of Eq. (4.102) [N.m, N]: floats or arrays (...)."""
+    rows = list(bias_terms(p, q, qd))
+    qdd = _parts(qdd)
+    for (i, j), m in mass_matrix_entries(p, q).items():
+        rows[i] = rows[i] + m * qdd[j]
+    return rows
+
+
 def open_tree_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
                       qdd: np.ndarray) -> np.ndarray:
     """M qdd + B, the right side of Eq. (4.102): shape (..., 5) [N.m, N]."""
-    return matvec(mass_matrix(p, q), np.asarray(qdd, dtype=float)) + bias_vector(p, q, qd)
+    return _pack(*open_tree_terms(p, q, qd, qdd))
 
 
 def consistency_residual(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
@@ -570,5 +623,5 @@ def consistency_residual(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
     drive singularity for the inverse dynamics to stay bounded.
     """
     k, _ = singular_row_coefficient(p, q, qd)
-    rows = open_tree_efforts(p, q, qd, qdd)
-    return rows[..., 2] + k * rows[..., 4]
+    rows = open_tree_terms(p, q, qd, qdd)
+    return rows[2] + k * rows[4]
