@@ -192,10 +192,10 @@ def matvec(a: np.ndarray, x: np.ndarray) -> np.ndarray:
 # Jacobian building blocks
 # ---------------------------------------------------------------------------
 
-def _polar_rate(r: object, theta: object, r_dot: object, theta_dot: object) -> np.ndarray:
-    """Velocity of the point r e^{j theta}: shape (..., 2)."""
+def _polar_rate(r: object, theta: object, r_dot: object, theta_dot: object) -> tuple:
+    """Velocity of the point r e^{j theta}, as (x, y)."""
     s, c = sin(theta), cos(theta)
-    return _pack(r_dot * c - r * theta_dot * s, r_dot * s + r * theta_dot * c)
+    return r_dot * c - r * theta_dot * s, r_dot * s + r * theta_dot * c
 
 
 def _leg_jacobian_dot(theta: object, zeta: object, thd: object, zd: object) -> dict:
@@ -402,12 +402,14 @@ def _leg_to_point(px: object, py: object, vx: object, vy: object,
     Returns (theta, zeta, theta_dot, zeta_dot).  ``theta_near`` picks the
     2*pi branch of theta closest to a previous value (None: atan2's branch).
     """
-    zeta = np.hypot(px, py)
+    single = isinstance(px, float) and isinstance(py, float)
+    zeta = math.hypot(px, py) if single else np.hypot(px, py)
     if np.any(zeta <= 0.0):
         raise ValueError("leg length would be zero: the pose is a kinematic singularity")
-    theta = np.arctan2(py, px)
+    theta = math.atan2(py, px) if single else np.arctan2(py, px)
     if theta_near is not None:
-        theta = theta + 2.0 * math.pi * np.round((theta_near - theta) / (2.0 * math.pi))
+        turns = (theta_near - theta) / (2.0 * math.pi)
+        theta = theta + 2.0 * math.pi * (round(turns) if single else np.round(turns))
     s, c = py / zeta, px / zeta
     return theta, zeta, (-s * vx + c * vy) / zeta, c * vx + s * vy
 
@@ -417,8 +419,9 @@ def _close_loop(p: ManipulatorParams, t1: object, z1: object, t3: object, t1d: o
     """Solve theta2, zeta2 (and rates) from the loop closure given leg 1 and the platform."""
     dx = z1 * cos(t1) + p.b * cos(t3) - p.a
     dy = z1 * sin(t1) + p.b * sin(t3)
-    leg1_rate = _polar_rate(z1, t1, z1d, t1d) + _polar_rate(p.b, t3, 0.0, t3d)
-    t2, z2, t2d, z2d = _leg_to_point(dx, dy, leg1_rate[..., 0], leg1_rate[..., 1], theta2_near)
+    leg1_x, leg1_y = _polar_rate(z1, t1, z1d, t1d)
+    tip_x, tip_y = _polar_rate(p.b, t3, 0.0, t3d)
+    t2, z2, t2d, z2d = _leg_to_point(dx, dy, leg1_x + tip_x, leg1_y + tip_y, theta2_near)
     return _pack(t1, z1, t2, z2, t3), _pack(t1d, z1d, t2d, z2d, t3d)
 
 
@@ -447,8 +450,8 @@ def inverse_kinematics(p: ManipulatorParams, x: np.ndarray,
     xp, yp, t3 = _parts(x)
     xdp, ydp, t3d = _parts(np.zeros(np.shape(x)) if xd is None else xd)
     ta = t3 + p.alpha
-    vb = _pack(xdp, ydp) - _polar_rate(p.c, ta, 0.0, t3d)
-    t1, z1, t1d, z1d = _leg_to_point(xp - p.c * cos(ta), yp - p.c * sin(ta), vb[..., 0], vb[..., 1], None)
+    offset_x, offset_y = _polar_rate(p.c, ta, 0.0, t3d)
+    t1, z1, t1d, z1d = _leg_to_point(xp - p.c * cos(ta), yp - p.c * sin(ta), xdp - offset_x, ydp - offset_y, None)
     return _close_loop(p, t1, z1, t3, t1d, z1d, t3d, None)
 
 
