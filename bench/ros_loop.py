@@ -48,6 +48,7 @@ RETRY_PERIOD = 0.2
 _SUMMARY = re.compile(r"finished \((?P<message>[^)]*)\): (?P<steps>\d+) steps, (?P<wall>[\d.]+) s wall "
                       r"\((?P<ms_per_step>[\d.]+) ms/step\)")
 _COUNTER = re.compile(r"\b(rejected|stale|late|missing|timeouts|overruns) (\d+)")
+_LOOP_FIGURE = re.compile(r"\b(latency p50|latency p99|jitter p99) ([\d.]+) us")
 
 
 class BenchError(RuntimeError):
@@ -97,8 +98,9 @@ def start_run(workdir: Path, domain: int, plant_params: dict[str, object],
 def finish_run(proc: subprocess.Popen, workdir: Path, timeout: float) -> tuple[dict[str, float], str]:
     """Wait for a run of :func:`start_run`; the plant's summary and what rpr-run printed.
 
-    The summary holds steps, wall [s], ms_per_step and the plant's counters
-    (rejected, stale, late, missing, timeouts, overruns).  BenchError if
+    The summary holds steps, wall [s], ms_per_step, the plant's counters
+    (rejected, stale, late, missing, timeouts, overruns) and, in realtime, its
+    loop figures latency_p50_us, latency_p99_us and jitter_p99_us.  BenchError if
     rpr-run fails or the plant printed no summary.
     """
     try:
@@ -124,6 +126,7 @@ def plant_summary(log: str) -> dict[str, float]:
     summary: dict[str, float] = {"steps": int(match["steps"]), "wall": float(match["wall"]),
                                  "ms_per_step": float(match["ms_per_step"])}
     summary.update({name: int(value) for name, value in _COUNTER.findall(lines[-1])})
+    summary.update({name.replace(" ", "_") + "_us": float(value) for name, value in _LOOP_FIGURE.findall(lines[-1])})
     return summary
 
 

@@ -22,6 +22,7 @@ from typing import Any, Mapping, NoReturn, Sequence
 
 import numpy as np
 import rclpy
+from rclpy.experimental import EventsExecutor
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
@@ -75,6 +76,8 @@ keyed on answered states' stamps never sees two statuses for one stamp."""
 EFFORT_NAMES: tuple[str, ...] = ("T1", "F1", "F2")
 LOG_THROTTLE_S = 2.0
 """Minimum wall-clock interval between two repeated warnings [s]."""
+SPIN_PERIOD = 1.0
+"""Longest wait of one spin [s]: how soon a shutdown is seen if no message arrives."""
 
 
 class StartupError(ValueError):
@@ -379,8 +382,14 @@ def main(args: list[str] | None = None) -> None:
         hint = " (a double needs a decimal point, e.g. 40.0 or [250.0, 300.0, 300.0])" \
             if isinstance(exc, InvalidParameterTypeException) else ""
         _fail(f"{exc}{hint}")
+    # rclpy's C++ EventsExecutor answers a state about 60 us sooner than the
+    # SingleThreadedExecutor; its spin() stalls after a few dozen messages with
+    # this rclpy (measured: answers then lag by about 1 s), spin_once() does not.
+    executor = EventsExecutor()
+    executor.add_node(node)
     try:
-        rclpy.spin(node)
+        while node.context.ok():
+            executor.spin_once(timeout_sec=SPIN_PERIOD)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RCLError:

@@ -56,6 +56,7 @@ def forward_dynamics(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
     (the Schur complement, positive definite away from constraint
     singularities), and qdd = a + W lambda.
     """
+    q, qd = _parts(q), _parts(qd)  # split once for the four model terms
     solve = solve_mass_matrix(mass_matrix_entries(p, q))
     g1, g2 = constraint_jacobian_rows(p, q)
     bias = bias_terms(p, q, qd)

@@ -139,8 +139,14 @@ def cos(x: object) -> object:
     return math.cos(x) if isinstance(x, float) else np.cos(x)
 
 
-def _parts(x: np.ndarray) -> list:
-    """The components of x (..., n) along its last axis: floats for a single vector, else arrays."""
+def _parts(x: np.ndarray | list) -> list:
+    """The components of x (..., n) along its last axis: floats for a single vector, else arrays.
+
+    A list of components is returned as it is, so a caller that needs the
+    components several times splits once and passes the list on.
+    """
+    if isinstance(x, list):
+        return x
     x = np.asarray(x, dtype=float)
     if x.ndim == 1:
         return x.tolist()

@@ -47,13 +47,14 @@ from typing import Optional, Sequence
 
 import numpy as np
 import rclpy
+from rclpy.experimental import EventsExecutor
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.duration import Duration
 from rclpy.exceptions import (
     InvalidParameterTypeException, InvalidParameterValueException, ParameterException)
-from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
@@ -238,6 +239,8 @@ class PlantNode(Node):
         self._awaited_since = 0.0
         self._matched_at: Optional[float] = None
         self._answered = np.zeros(self.steps + 1, dtype=bool)
+        self._state_sent_ns = np.zeros(self.steps + 1, dtype=np.int64)
+        self._command_latency_ns = np.full(self.steps + 1, -1, dtype=np.int64)
         self._consumed = -1
         self._last_valid = 0.0
         self._in_timeout = False
@@ -415,11 +418,34 @@ class PlantNode(Node):
             f"finished ({message}): {self.step} steps, {self.wall_time:.3f} s wall "
             f"({per_step * 1e3:.3f} ms/step), sim/wall {ratio:.3f}; rejected {c.rejected}, "
             f"stale {c.stale}, late {c.late} ({late_share:.1%}), missing {c.missing}, "
-            f"timeouts {c.timeouts}{detected}, overruns {c.overruns}")
+            f"timeouts {c.timeouts}{detected}, overruns {c.overruns}{self._loop_figures()}")
         if level != ERROR and (c.rejected or c.stale or c.late or c.missing or c.timeouts):
             level = WARN
         self._publish_diagnostics(level, message)
         self.finished.set_result(code)
+
+    def loop_statistics(self) -> dict[str, float]:
+        """Realtime loop quality [us]: latency_p50/p99 and jitter_p99 (empty in lockstep or without data).
+
+        latency: from sending the state of step k to receiving the command
+        stamped k (answered steps only); jitter: |interval between sending
+        states k - 1 and k - dt|, the deviation of the step period.
+        """
+        if self.mode != "realtime" or self.step < 1:
+            return {}
+        latency = self._command_latency_ns[self._command_latency_ns >= 0]
+        jitter = np.abs(np.diff(self._state_sent_ns[:self.step + 1]) - self.dt_ns)
+        figures = {}
+        if latency.size:
+            figures.update(latency_p50=float(np.percentile(latency, 50)) / 1e3,
+                           latency_p99=float(np.percentile(latency, 99)) / 1e3)
+        figures["jitter_p99"] = float(np.percentile(jitter, 99)) / 1e3
+        return figures
+
+    def _loop_figures(self) -> str:
+        """The summary line's part for :meth:`loop_statistics`."""
+        return "".join(f", {name.replace('_', ' ')} {value:.0f} us"
+                       for name, value in self.loop_statistics().items())
 
     # ------------------------------------------------------------------
     # Commands
@@ -513,10 +539,12 @@ class PlantNode(Node):
 
     def _answer_realtime(self, stamp: int, efforts: Optional[np.ndarray]) -> None:
         k, rest = divmod(stamp, self.dt_ns)
-        if not self._started or rest != 0 or not 0 <= k <= self.step or self._answered[k]:
+        if (not self._started or self.finished.done() or rest != 0 or not 0 <= k <= self.step
+                or self._answered[k]):
             self.counters.stale += 1
             return
         self._answered[k] = True
+        self._command_latency_ns[k] = time.monotonic_ns() - self._state_sent_ns[k]
         if k <= self._consumed:
             self.counters.late += 1
         if efforts is None:
@@ -542,7 +570,8 @@ class PlantNode(Node):
             executor.spin_once(timeout_sec=STARTUP_POLL)
         if self.mode == "realtime" and not self.finished.done():
             self._run_realtime(executor)
-        executor.spin_until_future_complete(self.finished)
+        while not self.finished.done() and self.context.ok():
+            executor.spin_once(timeout_sec=STARTUP_POLL)
         return self.finished.result() if self.finished.done() else EXIT_INTERRUPTED
 
     def _spin_until(self, executor: Executor, deadline_ns: int) -> None:
@@ -556,6 +585,7 @@ class PlantNode(Node):
     def _run_realtime(self, executor: Executor) -> None:
         """Absolute-deadline schedule of period dt; then wait for the last command and finish."""
         start = time.monotonic_ns()
+        self._state_sent_ns[0] = start
         self._publish_state(0, np.zeros(5))
         for k in range(1, self.steps + 1):
             self._spin_until(executor, start + k * self.dt_ns)
@@ -565,6 +595,7 @@ class PlantNode(Node):
             efforts = self._policy_efforts() if self._in_timeout else self._held
             self._q, self._qd = rk4_step(self.params, self._q, self._qd, efforts, self.dt)
             self.step = k
+            self._state_sent_ns[k] = time.monotonic_ns()
             self._publish_state(k, generalised_efforts(efforts))
         give_up = time.monotonic() + self.command_timeout
         while not self._answered[-1] and (left := give_up - time.monotonic()) > 0:
@@ -609,7 +640,7 @@ def main(args: Optional[Sequence[str]] = None) -> int:
         print(f"rpr-plant: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return EXIT_PARAMETER
-    executor = SingleThreadedExecutor()
+    executor = EventsExecutor()  # spun with spin_once only: see rpr_control.controller_node.main
     executor.add_node(node)
     try:
         code = node.run(executor)

@@ -10,6 +10,7 @@ and check exit codes, start-up parameter errors and ``--help``.
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 import time
@@ -142,7 +143,7 @@ def test_lockstep_matches_offline_rk4_bit_for_bit(ros_context):
     efforts = [scripted_efforts(k) for k in range(steps)]
     expected = offline_states(params, q0, efforts)
     assert_states_equal(fake.states, expected, efforts)
-    assert plant.step == steps
+    assert plant.step == steps and plant.loop_statistics() == {}  # loop figures are realtime only
     assert [stamp_to_ns(c.clock) for c in fake.clocks] == [k * DT_NS for k in range(steps + 1)]
     assert len(fake.poses) == steps + 1
     for pose, (q, _) in zip(fake.poses, expected):
@@ -234,6 +235,10 @@ def test_realtime_counts_missing_commands_and_timeouts(ros_context):
     final = {kv.key: kv.value for kv in fake.plant_statuses()[-1].values}
     assert final["missing_commands"] == str(c.missing) and final["mode"] == "realtime"
     assert final["late_commands"] == str(c.late)
+    # The plant's own loop figures [us]: measured on the 30 answered steps and 200 step periods.
+    stats = plant.loop_statistics()
+    assert set(stats) == {"latency_p50", "latency_p99", "jitter_p99"}
+    assert 0.0 < stats["latency_p50"] <= stats["latency_p99"] and stats["jitter_p99"] >= 0.0
 
 
 @pytest.mark.timeout(30)
@@ -320,6 +325,7 @@ def test_console_script_realtime_run_reports_counts(ros_context):
     assert len(fake.states) == 201
     summary = [line for line in output.splitlines() if "finished (run complete)" in line]
     assert len(summary) == 1 and "late" in summary[0] and "missing" in summary[0]
+    assert re.search(r"latency p50 \d+ us, latency p99 \d+ us, jitter p99 \d+ us$", summary[0]), summary[0]
     final = {kv.key: kv.value for kv in fake.plant_statuses()[-1].values}
     assert final["mode"] == "realtime" and final["step"] == "200"
 
