@@ -13,12 +13,14 @@ from launch_ros.actions import Node
 
 PACKAGE = 'rpr_singularity_control'
 NODES = (('plant', 'rpr-plant'), ('controller', 'rpr-controller'), ('recorder', 'rpr-record'))
+PREFIXES = {'recorder': 'nice -n 19'}
+"""The recorder runs at the lowest priority, as under rpr-run (RECORDER_NICENESS)."""
 
 
 def generate_launch_description():
     config = os.path.join(get_package_share_directory(PACKAGE), 'config')
     return LaunchDescription([
         Node(package=PACKAGE, executable=executable, name=name, output='screen',
-             parameters=[os.path.join(config, name + '.yaml')])
+             parameters=[os.path.join(config, name + '.yaml')], prefix=PREFIXES.get(name))
         for name, executable in NODES
     ])

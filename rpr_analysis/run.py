@@ -52,6 +52,14 @@ FASTDDS_PROFILES_FILE = "fastdds.xml"
 """config/fastdds.xml: 0.1 s heartbeats, so the nodes' exit-time acknowledgement waits are short."""
 STOP_TIMEOUT = 30.0
 """Wall seconds a node may take to stop after SIGINT before it is killed."""
+RECORDER_NICENESS = 19
+"""Scheduling niceness of the recorder: the plant and the controller take the CPU first.
+
+On 2 cores the three nodes need about 1.9 of them in realtime; at equal
+priority the recorder delays the control loop (late commands 64-77 %, median
+state-to-command latency 1.3-1.5 ms), at niceness 19 it records in the
+loop's idle time (32-47 %, 0.86-0.98 ms) and still loses nothing: its
+readers and the writers keep 1000 messages (bench/realtime.py)."""
 
 
 class RunError(RuntimeError):
@@ -262,6 +270,11 @@ class Progress:
             self.stream.flush()
 
 
+def _lower_priority() -> None:
+    """In the recorder's child process before exec: niceness RECORDER_NICENESS."""
+    os.nice(RECORDER_NICENESS)
+
+
 def stop_process(proc: subprocess.Popen, timeout: float = STOP_TIMEOUT) -> int:
     """SIGINT a child, wait, kill if it does not stop; returns its exit code."""
     if proc.poll() is None:
@@ -285,7 +298,8 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
         for node in NODES:
             procs[node] = subprocess.Popen(plan.command(node), env=plan.env, stdout=logs[node],
                                            stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                           pass_fds=plan.inherited_fds)
+                                           pass_fds=plan.inherited_fds,
+                                           preexec_fn=_lower_priority if node == "recorder" else None)
         started = time.monotonic()
         while procs["plant"].poll() is None:
             time.sleep(0.05)
