@@ -349,6 +349,8 @@ def _switched_efforts(model: ManipulatorParams, q: np.ndarray, qd: np.ndarray, u
 
     if np.ndim(modified) == 0:
         return modified_efforts(...) if modified else regular_law_efforts(model, q, qd, u)
+    if not modified.any():  # a batch's usual step: every run away from the singularity
+        return regular_law_efforts(model, q, qd, u)
     demanded = np.empty(u.shape)
     regular = ~modified
     if regular.any():
