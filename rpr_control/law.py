@@ -27,16 +27,16 @@ from rpr_control.trajectory import DesiredMotion, joint_accelerations
 from rpr_plant.model import (
     ACTUATED_JOINTS,
     ManipulatorParams,
-    bias_vector,
-    bias_vector_dot,
-    constraint_jacobian,
-    constraint_jacobian_rows,
-    gamma_ddot,
-    gamma_dot,
-    mass_matrix,
-    mass_matrix_dot,
     _pack,
     _parts,
+    bias_dot_terms,
+    bias_terms,
+    constraint_jacobian_rows,
+    entries_times,
+    gamma_ddot,
+    gamma_dot,
+    mass_matrix_dot_entries,
+    mass_matrix_entries,
     matvec,
     open_tree_terms,
     platform_pose,
@@ -197,10 +197,11 @@ def solve_2x2(a00: object, a01: object, a10: object, a11: object, b0: object,
     exactly at a drive singularity).
     """
     det = a00 * a11 - a01 * a10
-    if np.any(det == 0.0):
+    single = isinstance(det, float)  # one system: math is several times faster than numpy
+    if (det == 0.0) if single else np.any(det == 0.0):
         raise np.linalg.LinAlgError("singular 2x2 system (exactly at a drive singularity)")
     x0, x1 = (a11 * b0 - a01 * b1) / det, (a00 * b1 - a10 * b0) / det
-    if not np.all(np.isfinite(x0 + x1)):  # the sum is finite only if both are
+    if not (math.isfinite(x0 + x1) if single else np.all(np.isfinite(x0 + x1))):  # finite only if both are
         raise np.linalg.LinAlgError("2x2 system too close to singular: the solution is not finite")
     return x0, x1
 
@@ -229,16 +230,21 @@ def regular_law_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
 
 @dataclass(frozen=True)
 class _StateTerms:
-    """The model terms of one state that the modified law needs more than once."""
+    """The model terms of one state that the modified law needs more than once.
+
+    gamma_dot is the (..., 5, 5) matrix; the others are components (floats
+    or arrays): the two rows of Gamma^G, the nonzero entries of M and B.
+    """
 
     gamma_dot: np.ndarray
-    constraint_jacobian: np.ndarray
-    mass_matrix: np.ndarray
-    bias_vector: np.ndarray
+    constraint_rows: tuple[list, list]
+    mass_entries: dict[tuple[int, int], object]
+    bias: tuple
 
     @classmethod
     def of(cls, p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> "_StateTerms":
-        return cls(gamma_dot(p, q, qd), constraint_jacobian(p, q), mass_matrix(p, q), bias_vector(p, q, qd))
+        return cls(gamma_dot(p, q, qd), constraint_jacobian_rows(p, q), mass_matrix_entries(p, q),
+                   bias_terms(p, q, qd))
 
 
 def joint_jerks(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
@@ -262,15 +268,14 @@ def modified_equation(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: 
     """
     terms = _StateTerms.of(p, q, qd) if terms is None else terms
     k, kd = singular_row_coefficient(p, q, qd)
-    kv, kdv = (k[..., None], kd[..., None]) if np.ndim(k) else (k, kd)
-    gg, ggd, m, b = terms.constraint_jacobian, terms.gamma_dot[..., 0:2, :], terms.mass_matrix, terms.bias_vector
-    h = ggd[..., :, 2] + kv * ggd[..., :, 4] + kdv * gg[..., :, 4]
-    md = mass_matrix_dot(p, q, qd)
-    bd = bias_vector_dot(p, q, qd, qdd)
-    psi = (np.vecdot(m[..., 2, :] + kv * m[..., 4, :], qddd)
-           + np.vecdot(md[..., 2, :] + kv * md[..., 4, :] + kdv * m[..., 4, :], qdd)
-           + bd[..., 2] + k * bd[..., 4] + kd * b[..., 4])
-    return h, psi
+    (g1, g2), m = terms.constraint_rows, terms.mass_entries
+    gd1, gd2 = _parts(terms.gamma_dot[..., 0, :]), _parts(terms.gamma_dot[..., 1, :])
+    h = _pack(gd1[2] + k * gd1[4] + kd * g1[4], gd2[2] + k * gd2[4] + kd * g2[4])
+    # d/dt (M qdd + B) = M qddd + M-dot qdd + B-dot, rows 3 and 5 with the rate of k.
+    rates = entries_times(m, qddd, entries_times(mass_matrix_dot_entries(p, q, qd), qdd,
+                                                 bias_dot_terms(p, q, qd, qdd)))
+    rows = entries_times(m, qdd, terms.bias)
+    return h, rates[2] + k * rates[4] + kd * rows[4]
 
 
 def modified_law_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, u: np.ndarray,
@@ -283,10 +288,9 @@ def modified_law_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, u:
     terms = _StateTerms.of(p, q, qd)
     qdd = joint_accelerations(p, q, qd, u)
     qddd = joint_jerks(p, q, qd, qdd, u_dot, terms.gamma_dot)
-    rows = matvec(terms.mass_matrix, qdd) + terms.bias_vector
+    rows = entries_times(terms.mass_entries, qdd, terms.bias)
     h, psi = modified_equation(p, q, qd, qdd, qddd, terms)
-    gg = _parts(terms.constraint_jacobian[..., 0, :]), _parts(terms.constraint_jacobian[..., 1, :])
-    rows = _parts(rows)
+    gg = terms.constraint_rows
     lam = solve_2x2(*_parts(h), gg[0][4], gg[1][4], psi, rows[4])
     return _actuator_efforts(gg, rows, lam)
 

@@ -507,18 +507,24 @@ def solve_mass_matrix(entries: dict[tuple[int, int], object]) -> Callable[[Seque
     return solve
 
 
-def mass_matrix_dot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-    """Time derivative of M (Eqs. 4.117-4.120 and the leg-1 terms): shape (..., 5, 5)."""
+def mass_matrix_dot_entries(p: ManipulatorParams, q: np.ndarray,
+                            qd: np.ndarray) -> dict[tuple[int, int], object]:
+    """The nonzero entries of M-dot (Eqs. 4.117-4.120 and the leg-1 terms), keyed (row, column)."""
     t1, z1, _, z2, t3 = _parts(q)
     t1d, z1d, _, z2d, t3d = _parts(qd)
     d = t1 - t3 - p.beta
     dd = t1d - t3d
     m15 = p.m5 * p.g5 * (z1d * cos(d) - z1 * dd * sin(d))
     m25 = p.m5 * p.g5 * dd * cos(d)
-    return _matrix(_shape(t1, t1d, p.m5), 5, 5, {
-        (0, 0): 2.0 * (p.m2 * (z1 - p.g2) + p.m5 * z1) * z1d,
-        (2, 2): 2.0 * p.m4 * (z2 - p.g4) * z2d,
-        (0, 4): m15, (4, 0): m15, (1, 4): m25, (4, 1): m25})
+    return {(0, 0): 2.0 * (p.m2 * (z1 - p.g2) + p.m5 * z1) * z1d,
+            (2, 2): 2.0 * p.m4 * (z2 - p.g4) * z2d,
+            (0, 4): m15, (4, 0): m15, (1, 4): m25, (4, 1): m25}
+
+
+def mass_matrix_dot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """Time derivative of M (Eqs. 4.117-4.120 and the leg-1 terms): shape (..., 5, 5)."""
+    entries = mass_matrix_dot_entries(p, q, qd)
+    return _matrix(_shape(*entries.values(), p.m5), 5, 5, entries)
 
 
 def bias_terms(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> tuple:
@@ -544,9 +550,8 @@ def bias_vector(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarr
     return _pack(*bias_terms(p, q, qd))
 
 
-def bias_vector_dot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
-                    qdd: np.ndarray) -> np.ndarray:
-    """Time derivative of B along a motion (Eqs. 4.121-4.122 and rows 1, 2, 4): shape (..., 5)."""
+def bias_dot_terms(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> tuple:
+    """The five components of B-dot along a motion (Eqs. 4.121-4.122 and rows 1, 2, 4): floats or arrays."""
     t1, z1, t2, z2, t3 = _parts(q)
     t1d, z1d, t2d, z2d, t3d = _parts(qd)
     t1dd, z1dd, t2dd, z2dd, t3dd = _parts(qdd)
@@ -558,7 +563,7 @@ def bias_vector_dot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
     k1d = (p.m2 + p.m5) * z1d
     k2 = p.m3 * p.g3 + p.m4 * (z2 - p.g4)
     mg5 = p.m5 * p.g5
-    return _pack(
+    return (
         2.0 * k1d * t1d * z1d + 2.0 * k1 * (t1dd * z1d + t1d * z1dd)
         + mg5 * (z1d * t3d ** 2 * sd + 2.0 * z1 * t3d * t3dd * sd + z1 * t3d ** 2 * cd * dd)
         + k1d * g * cos(t1) - (p.m1 * p.g1 + k1) * g * sin(t1) * t1d,
@@ -571,6 +576,12 @@ def bias_vector_dot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
         mg5 * ((-2.0 * z1 * t1d * sd + 2.0 * z1d * cd) * t1dd + 2.0 * t1d * z1dd * cd
                - z1d * t1d ** 2 * sd - z1 * t1d ** 2 * dd * cd - 2.0 * z1d * t1d * dd * sd
                - g * t3d * sin(t3 + p.beta)))
+
+
+def bias_vector_dot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
+                    qdd: np.ndarray) -> np.ndarray:
+    """Time derivative of B along a motion (Eqs. 4.121-4.122 and rows 1, 2, 4): shape (..., 5)."""
+    return _pack(*bias_dot_terms(p, q, qd, qdd))
 
 
 def actuation_matrix_transpose(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
@@ -609,13 +620,19 @@ def singular_row_coefficient(p: ManipulatorParams, q: np.ndarray,
     return sigma * _parts(q)[3] / p.b, sigma * _parts(qd)[3] / p.b
 
 
+def entries_times(entries: dict[tuple[int, int], object], x: np.ndarray | list,
+                  base: Sequence[object]) -> list:
+    """The components of base + A x, for a matrix A given by its nonzero entries (floats or arrays)."""
+    rows = list(base)
+    x = _parts(x)
+    for (i, j), a in entries.items():
+        rows[i] = rows[i] + a * x[j]
+    return rows
+
+
 def open_tree_terms(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> list:
     """The five components of M qdd + B, the right side of Eq. (4.102) [N.m, N]: floats or arrays (...)."""
-    rows = list(bias_terms(p, q, qd))
-    qdd = _parts(qdd)
-    for (i, j), m in mass_matrix_entries(p, q).items():
-        rows[i] = rows[i] + m * qdd[j]
-    return rows
+    return entries_times(mass_matrix_entries(p, q), qdd, bias_terms(p, q, qd))
 
 
 def open_tree_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
