@@ -369,8 +369,15 @@ def gamma_ddot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
 
 
 def platform_velocity(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-    """Eq. (4.8): x-dot = Gamma^P q-dot, shape (..., 3) [m/s, m/s, rad/s]."""
-    return matvec(task_jacobian(p, q), np.asarray(qd, dtype=float))
+    """Eq. (4.8): x-dot = Gamma^P q-dot, shape (..., 3) [m/s, m/s, rad/s].
+
+    Evaluated as the velocity of leg 1's tip plus that of the offset c from it to P.
+    """
+    t1, z1, _, _, t3 = _parts(q)
+    t1d, z1d, _, _, t3d = _parts(qd)
+    leg_x, leg_y = _polar_rate(z1, t1, z1d, t1d)
+    offset_x, offset_y = _polar_rate(p.c, t3 + p.alpha, 0.0, t3d)
+    return _pack(leg_x + offset_x, leg_y + offset_y, t3d)
 
 
 def singularity_distance(q: np.ndarray) -> np.ndarray:
