@@ -14,6 +14,9 @@ afterwards) and prints one JSON object:
   receipt of the command stamped k - sending of the state of step k;
   jitter = |interval between sending states k - 1 and k - dt|.  No extra
   observer process: the run is the three nodes alone;
+* the floor beside them: the round trip of a bare rclpy ping-pong (as in
+  bench/ros_loop.py) paced at one ping per millisecond, p50 and p99 -- the
+  latency of two processes that sleep between messages, as the nodes do;
 * the plant's achieved wall time per step and its overrun count;
 * peak resident memory (VmHWM) [MiB] of the plant, controller and recorder,
   polled from /proc while the run goes on.
@@ -31,13 +34,18 @@ import tempfile
 import time
 from pathlib import Path
 
-from ros_loop import BenchError, bench_domain, finish_run, start_run
+import numpy as np
+
+from ros_loop import BenchError, bench_domain, finish_run, pingpong_rtt, start_run
 from rpr_analysis.run import NODE_MODULES
 
 DURATION = 10.0
 QUICK_DURATION = 1.0
 RSS_POLL = 0.25
 """Wall seconds between two reads of the nodes' VmHWM."""
+FLOOR_PINGS = 2000
+"""Timed pings of the floor measurement (after FLOOR_WARMUP), one per millisecond; 200 with --quick."""
+FLOOR_WARMUP = 200
 LOOP_FIGURES = ("latency_p50_us", "latency_p99_us", "jitter_p99_us")
 """The plant's realtime loop figures taken from its summary line."""
 
@@ -81,8 +89,8 @@ class PeakMemory:
         return {node: round(kib / 1024, 1) for node, kib in sorted(self.peak_kib.items())}
 
 
-def measure_run(duration: float, domain: int) -> dict[str, object]:
-    """One realtime run of ``duration`` [s]; the JSON figures."""
+def measure_run(duration: float, floor_pings: int, domain: int) -> dict[str, object]:
+    """One realtime run of ``duration`` [s] and ``floor_pings`` paced pings; the JSON figures."""
     with tempfile.TemporaryDirectory(prefix="rpr-bench-") as tmp:
         workdir = Path(tmp)
         timeout = 60.0 + 10.0 * duration
@@ -98,6 +106,7 @@ def measure_run(duration: float, domain: int) -> dict[str, object]:
     missing = [key for key in LOOP_FIGURES if key not in summary]
     if missing:
         raise BenchError(f"the plant's summary has no {', '.join(missing)} (no command was answered)")
+    floor = pingpong_rtt(floor_pings, FLOOR_WARMUP, domain, period_ns=1_000_000) / 1e3
     expected = summary["steps"] + 1
     return {
         "realtime_steps": summary["steps"],
@@ -108,6 +117,8 @@ def measure_run(duration: float, domain: int) -> dict[str, object]:
         "realtime_late_share": round((summary["late"] + summary["missing"]) / expected, 4),
         "realtime_commands_recorded": int(recorded[1]),
         **{f"realtime_{key}": summary[key] for key in LOOP_FIGURES},
+        "realtime_floor_latency_p50_us": round(float(np.percentile(floor, 50)), 1),
+        "realtime_floor_latency_p99_us": round(float(np.percentile(floor, 99)), 1),
         "peak_rss_mb": memory.peak_mib(),
     }
 
@@ -117,7 +128,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help=f"{QUICK_DURATION:g} s run (smoke test)")
     args = parser.parse_args(argv)
     try:
-        results = measure_run(QUICK_DURATION if args.quick else DURATION, bench_domain())
+        results = measure_run(*((QUICK_DURATION, FLOOR_PINGS // 10) if args.quick else (DURATION, FLOOR_PINGS)),
+                              bench_domain())
     except BenchError as exc:
         print(f"realtime: error: {exc}", file=sys.stderr)
         return 1

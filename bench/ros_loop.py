@@ -161,8 +161,12 @@ def _wait(executor: Executor, done: Callable[[], bool], timeout: float, slice_s:
     return True
 
 
-def pingpong_rtt(count: int, warmup: int, domain: int) -> np.ndarray:
-    """Round-trip times [ns] of ``count`` pings after ``warmup`` ones, against a pong subprocess."""
+def pingpong_rtt(count: int, warmup: int, domain: int, period_ns: int | None = None) -> np.ndarray:
+    """Round-trip times [ns] of ``count`` pings after ``warmup`` ones, against a pong subprocess.
+
+    Back to back, or with ``period_ns`` one ping at each multiple of the
+    period (an absolute schedule, sleeping in between, like the realtime plant).
+    """
     child = subprocess.Popen([sys.executable, __file__, "--pong"], stdin=subprocess.DEVNULL)
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain)
@@ -182,7 +186,10 @@ def pingpong_rtt(count: int, warmup: int, domain: int) -> np.ndarray:
                 MATCH_TIMEOUT, RETRY_PERIOD) or child.poll() is not None:
             raise BenchError(f"the pong process was not discovered within {MATCH_TIMEOUT:g} s"
                              f" (exit code {child.poll()})")
+        start = time.monotonic_ns()
         for i in range(warmup + count):
+            if period_ns is not None:
+                time.sleep(max(0, start + i * period_ns - time.monotonic_ns()) * 1e-9)
             msg.header.stamp = stamp_from_ns(i)
             t0 = time.perf_counter_ns()
             publisher.publish(msg)
