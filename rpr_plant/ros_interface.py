@@ -8,6 +8,7 @@ that is non-finite, of the wrong length or names the wrong joints raises
 
 from __future__ import annotations
 
+import array
 import math
 from typing import Iterable, Mapping
 
@@ -92,12 +93,17 @@ def clock_message(ns: int) -> Clock:
 # ---------------------------------------------------------------------------
 
 def _finite_vector(values: Iterable[float], length: int, what: str) -> np.ndarray:
-    arr = np.asarray(list(values), dtype=float)
+    arr = np.array(values, dtype=float)  # a message's array.array('d') is copied as one buffer
     if arr.shape != (length,):
         raise MessageError(f"{what} has {arr.size} values, expected {length}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise MessageError(f"{what} holds a non-finite value ({arr.tolist()})")
     return arr
+
+
+def _doubles(values: np.ndarray) -> array.array:
+    """A float64[] message field: array.array('d') is taken as it is, a list is checked value by value."""
+    return array.array("d", np.asarray(values, dtype=float).tobytes())
 
 
 def joint_state_message(ns: int, q: np.ndarray, qd: np.ndarray, effort: np.ndarray) -> JointState:
@@ -106,9 +112,9 @@ def joint_state_message(ns: int, q: np.ndarray, qd: np.ndarray, effort: np.ndarr
     msg.header.stamp = stamp_from_ns(ns)
     msg.header.frame_id = FRAME_ID
     msg.name = list(JOINT_NAMES)
-    msg.position = [float(v) for v in q]
-    msg.velocity = [float(v) for v in qd]
-    msg.effort = [float(v) for v in effort]
+    msg.position = _doubles(q)
+    msg.velocity = _doubles(qd)
+    msg.effort = _doubles(effort)
     return msg
 
 
@@ -130,7 +136,7 @@ def effort_command_message(ns: int, efforts: np.ndarray) -> JointState:
     msg.header.stamp = stamp_from_ns(ns)
     msg.header.frame_id = FRAME_ID
     msg.name = list(ACTUATED_JOINT_NAMES)
-    msg.effort = [float(v) for v in efforts]
+    msg.effort = _doubles(efforts)
     return msg
 
 
