@@ -642,12 +642,6 @@ def open_tree_terms(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np
     return entries_times(mass_matrix_entries(p, q), qdd, bias_terms(p, q, qd))
 
 
-def open_tree_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
-                      qdd: np.ndarray) -> np.ndarray:
-    """M qdd + B, the right side of Eq. (4.102): shape (..., 5) [N.m, N]."""
-    return _pack(*open_tree_terms(p, q, qd, qdd))
-
-
 def consistency_residual(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
                          qdd: np.ndarray) -> np.ndarray:
     """Left side of the consistency condition, Eq. (4.107) [N.m], shape (...).

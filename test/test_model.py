@@ -34,12 +34,14 @@ from rpr_plant.model import (
     loop_closure,
     mass_matrix,
     mass_matrix_dot,
+    mass_matrix_entries,
     platform_pose,
     platform_velocity,
     potential_energy,
     project_onto_loop_closure,
     singularity_distance,
     singularity_sign,
+    solve_mass_matrix,
     task_jacobian,
     total_energy,
 )
@@ -182,6 +184,23 @@ def _close(got, want, what):
 def test_mass_matrix(ref, states, p):
     for q, _, _ in states:
         _close(mass_matrix(p, q), ref.evaluate("M", p, q), f"M at q={q}")
+
+
+@pytest.mark.parametrize("p", PARAM_SETS)
+def test_structured_mass_solve_inverts_the_mass_matrix(states, p):
+    """solve_mass_matrix (used by the forward dynamics) against the matrix it inverts.
+
+    M x = r to 1e-10 for the symbolic-vs-numeric tolerance's reasons (M is
+    O(1) and well conditioned here), for one state and for all at once.
+    """
+    rng = np.random.default_rng(11)
+    qs = np.array([q for q, _, _ in states])
+    rs = rng.normal(size=qs.shape)
+    for q, r in zip(qs, rs):
+        x = solve_mass_matrix(mass_matrix_entries(p, q))(r.tolist())
+        _close(mass_matrix(p, q) @ np.array(x), r, f"M M^-1 r at q={q}")
+    batch = solve_mass_matrix(mass_matrix_entries(p, qs))([rs[:, i] for i in range(5)])
+    _close(np.einsum("nij,jn->ni", mass_matrix(p, qs), np.array(batch)), rs, "batched M M^-1 r")
 
 
 @pytest.mark.parametrize("p", PARAM_SETS)
