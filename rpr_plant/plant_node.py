@@ -16,7 +16,9 @@ Two modes:
 * ``realtime`` -- :meth:`PlantNode.run` steps on an absolute-deadline
   schedule of period dt of wall time (spinning the executor between the
   deadlines) with a zero-order hold on the latest valid command, and counts
-  late and missing commands.
+  late and missing commands; :meth:`PlantNode.loop_statistics` (and the
+  final log line) give the state-to-command latency and the step-period
+  jitter it measured.
 
 Command watchdog: when no valid command arrives within ``command_timeout``
 of wall time (default 1 s in lockstep, 20 ms in realtime), the plant applies
