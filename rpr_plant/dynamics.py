@@ -61,8 +61,10 @@ def forward_dynamics(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
     g1, g2 = constraint_jacobian_rows(p, q)
     bias = bias_terms(p, q, qd)
     closure_x, closure_y = loop_closure_bias_terms(p, q, qd)
-    t1, f1, f2 = _parts(efforts)
-    a = solve([t1 - bias[0], f1 - bias[1], -bias[2], f2 - bias[3], -bias[4]])
+    applied: list[object] = [0.0] * 5  # Z^T T, Eq. (4.83)
+    for joint, effort in zip(ACTUATED_JOINTS, _parts(efforts)):
+        applied[joint] = effort
+    a = solve([zt - b for zt, b in zip(applied, bias)])
     w1, w2 = solve(g1), solve(g2)
     s11, s12, s22 = _dot(g1, w1), _dot(g1, w2), _dot(g2, w2)
     r1, r2 = -closure_x - _dot(g1, a), -closure_y - _dot(g2, a)
