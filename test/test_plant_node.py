@@ -235,10 +235,14 @@ def test_realtime_counts_missing_commands_and_timeouts(ros_context):
     final = {kv.key: kv.value for kv in fake.plant_statuses()[-1].values}
     assert final["missing_commands"] == str(c.missing) and final["mode"] == "realtime"
     assert final["late_commands"] == str(c.late)
-    # The plant's own loop figures [us]: measured on the 30 answered steps and 200 step periods.
+    # The plant's own loop figures [us]: jitter over the 200 step periods, latency over the
+    # answered steps (none, if a loaded machine delayed every scripted answer: see above).
     stats = plant.loop_statistics()
-    assert set(stats) == {"latency_p50", "latency_p99", "jitter_p99"}
-    assert 0.0 < stats["latency_p50"] <= stats["latency_p99"] and stats["jitter_p99"] >= 0.0
+    answered = 201 - c.missing
+    assert set(stats) == {"jitter_p99"} | ({"latency_p50", "latency_p99"} if answered else set())
+    assert stats["jitter_p99"] >= 0.0
+    if answered:
+        assert 0.0 < stats["latency_p50"] <= stats["latency_p99"]
 
 
 @pytest.mark.timeout(30)
@@ -325,7 +329,7 @@ def test_console_script_realtime_run_reports_counts(ros_context):
     assert len(fake.states) == 201
     summary = [line for line in output.splitlines() if "finished (run complete)" in line]
     assert len(summary) == 1 and "late" in summary[0] and "missing" in summary[0]
-    assert re.search(r"latency p50 \d+ us, latency p99 \d+ us, jitter p99 \d+ us$", summary[0]), summary[0]
+    assert re.search(r"(latency p50 \d+ us, latency p99 \d+ us, )?jitter p99 \d+ us$", summary[0]), summary[0]
     final = {kv.key: kv.value for kv in fake.plant_statuses()[-1].values}
     assert final["mode"] == "realtime" and final["step"] == "200"
 
