@@ -10,11 +10,12 @@ import os
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch_ros.actions import Node
+from rpr_analysis.run import RECORDER_NICENESS
 
 PACKAGE = 'rpr_singularity_control'
 NODES = (('plant', 'rpr-plant'), ('controller', 'rpr-controller'), ('recorder', 'rpr-record'))
-PREFIXES = {'recorder': 'nice -n 19'}
-"""The recorder runs at the lowest priority, as under rpr-run (RECORDER_NICENESS)."""
+PREFIXES = {'recorder': f'nice -n {RECORDER_NICENESS}'}
+"""The recorder runs at the lowest priority, as under rpr-run."""
 
 
 def generate_launch_description():

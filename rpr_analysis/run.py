@@ -55,11 +55,11 @@ STOP_TIMEOUT = 30.0
 RECORDER_NICENESS = 19
 """Scheduling niceness of the recorder: the plant and the controller take the CPU first.
 
-On 2 cores the three nodes need about 1.9 of them in realtime; at equal
-priority the recorder delays the control loop (late commands 64-77 %, median
-state-to-command latency 1.3-1.5 ms), at niceness 19 it records in the
-loop's idle time (32-47 %, 0.86-0.98 ms) and still loses nothing: its
-readers and the writers keep 1000 messages (bench/realtime.py)."""
+On 2 cores the three nodes needed about 1.9 of them in realtime when this was
+measured; at equal priority the recorder delayed the control loop (late
+commands 64-77 %, median state-to-command latency 1.3-1.5 ms), at niceness 19
+it records in the loop's idle time (32-47 %, 0.86-0.98 ms) and still loses
+nothing: its readers and the writers keep 1000 messages (bench/realtime.py)."""
 
 
 class RunError(RuntimeError):

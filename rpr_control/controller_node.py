@@ -382,9 +382,9 @@ def main(args: list[str] | None = None) -> None:
         hint = " (a double needs a decimal point, e.g. 40.0 or [250.0, 300.0, 300.0])" \
             if isinstance(exc, InvalidParameterTypeException) else ""
         _fail(f"{exc}{hint}")
-    # rclpy's C++ EventsExecutor answers a state about 60 us sooner than the
-    # SingleThreadedExecutor; its spin() stalls after a few dozen messages with
-    # this rclpy (measured: answers then lag by about 1 s), spin_once() does not.
+    # rclpy's C++ EventsExecutor: in a bare ping-pong its round trip is about 60 us
+    # shorter than the SingleThreadedExecutor's.  Its spin() stalls after a few dozen
+    # messages with this rclpy (measured: answers then lag by about 1 s), spin_once() does not.
     executor = EventsExecutor()
     executor.add_node(node)
     try:

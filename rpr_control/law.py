@@ -260,11 +260,13 @@ def joint_jerks(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.nda
 
 
 def modified_equation(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
-                      qddd: np.ndarray, terms: _StateTerms | None = None) -> tuple[np.ndarray, np.ndarray]:
+                      qddd: np.ndarray, terms: _StateTerms | None = None,
+                      rows: list | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Eq. (4.109): coefficients [H1, H2] (Eqs. 4.110-4.111) and Psi (Eq. 4.112).
 
     The time derivative of row 3 + sigma zeta2/b row 5 of Eq. (4.102) with
     the lambda-dot terms dropped.  Returns (H (..., 2), Psi (...) [N.m/s]).
+    ``terms`` and ``rows`` (the components of M qdd + B), if the caller has them already.
     """
     terms = _StateTerms.of(p, q, qd) if terms is None else terms
     k, kd = singular_row_coefficient(p, q, qd)
@@ -274,7 +276,7 @@ def modified_equation(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: 
     # d/dt (M qdd + B) = M qddd + M-dot qdd + B-dot, rows 3 and 5 with the rate of k.
     rates = entries_times(m, qddd, entries_times(mass_matrix_dot_entries(p, q, qd), qdd,
                                                  bias_dot_terms(p, q, qd, qdd)))
-    rows = entries_times(m, qdd, terms.bias)
+    rows = entries_times(m, qdd, terms.bias) if rows is None else rows
     return h, rates[2] + k * rates[4] + kd * rows[4]
 
 
@@ -289,7 +291,7 @@ def modified_law_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, u:
     qdd = joint_accelerations(p, q, qd, u)
     qddd = joint_jerks(p, q, qd, qdd, u_dot, terms.gamma_dot)
     rows = entries_times(terms.mass_entries, qdd, terms.bias)
-    h, psi = modified_equation(p, q, qd, qdd, qddd, terms)
+    h, psi = modified_equation(p, q, qd, qdd, qddd, terms, rows)
     gg = terms.constraint_rows
     lam = solve_2x2(*_parts(h), gg[0][4], gg[1][4], psi, rows[4])
     return _actuator_efforts(gg, rows, lam)

@@ -300,20 +300,19 @@ def _centripetal(r: object, theta: object, r_dot: object, theta_dot: object) -> 
     return radial * c - tangential * s, radial * s + tangential * c
 
 
-def _loop_terms(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> tuple:
-    """(x, y) of Gamma-dot^G qd and of the platform point's velocity-product acceleration."""
+def _loop_terms(p: ManipulatorParams, q: np.ndarray | list, qd: np.ndarray | list) -> tuple:
+    """(x, y) of leg 1's tip velocity-product acceleration, then (x, y) of Gamma-dot^G qd."""
     t1, z1, t2, z2, t3 = _parts(q)
     t1d, z1d, t2d, z2d, t3d = _parts(qd)
     leg1x, leg1y = _centripetal(z1, t1, z1d, t1d)
     bx, by = _centripetal(p.b, t3, 0.0, t3d)
     leg2x, leg2y = _centripetal(z2, t2, z2d, t2d)
-    cx, cy = _centripetal(p.c, t3 + p.alpha, 0.0, t3d)
-    return leg1x + bx - leg2x, leg1y + by - leg2y, leg1x + cx, leg1y + cy
+    return leg1x, leg1y, leg1x + bx - leg2x, leg1y + by - leg2y
 
 
 def loop_closure_bias_terms(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> tuple:
     """The two components of Gamma-dot^G qd (Eq. 4.12, rows 1-2) [m/s^2]: floats or arrays (...)."""
-    return _loop_terms(p, q, qd)[0:2]
+    return _loop_terms(p, q, qd)[2:4]
 
 
 def loop_closure_bias(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -323,8 +322,10 @@ def loop_closure_bias(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np
 
 def gamma_rate_product(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
     """Gamma-dot qd of Eq. (4.12): loop-closure rows, then the platform point P and theta3, shape (..., 5)."""
-    closure_x, closure_y, point_x, point_y = _loop_terms(p, q, qd)
-    return _pack(closure_x, closure_y, point_x, point_y, 0.0)
+    q, qd = _parts(q), _parts(qd)
+    leg1x, leg1y, closure_x, closure_y = _loop_terms(p, q, qd)
+    cx, cy = _centripetal(p.c, q[4] + p.alpha, 0.0, qd[4])
+    return _pack(closure_x, closure_y, leg1x + cx, leg1y + cy, 0.0)
 
 
 def solve_gamma(p: ManipulatorParams, q: np.ndarray, rhs: np.ndarray) -> np.ndarray:
@@ -531,7 +532,7 @@ def mass_matrix_dot_entries(p: ManipulatorParams, q: np.ndarray,
 def mass_matrix_dot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
     """Time derivative of M (Eqs. 4.117-4.120 and the leg-1 terms): shape (..., 5, 5)."""
     entries = mass_matrix_dot_entries(p, q, qd)
-    return _matrix(_shape(*entries.values(), p.m5), 5, 5, entries)
+    return _matrix(_shape(*entries.values()), 5, 5, entries)
 
 
 def bias_terms(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> tuple:

@@ -102,7 +102,7 @@ def _finite_vector(values: Iterable[float], length: int, what: str) -> np.ndarra
 
 
 def _doubles(values: np.ndarray) -> array.array:
-    """A float64[] message field: array.array('d') is taken as it is, a list is checked value by value."""
+    """values as array.array('d'): a message setter takes that as it is, where a list is checked value by value."""
     return array.array("d", np.asarray(values, dtype=float).tobytes())
 
 

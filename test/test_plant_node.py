@@ -329,7 +329,9 @@ def test_console_script_realtime_run_reports_counts(ros_context):
     assert len(fake.states) == 201
     summary = [line for line in output.splitlines() if "finished (run complete)" in line]
     assert len(summary) == 1 and "late" in summary[0] and "missing" in summary[0]
-    assert re.search(r"(latency p50 \d+ us, latency p99 \d+ us, )?jitter p99 \d+ us$", summary[0]), summary[0]
+    # The latency figures need an answered step; a loaded machine may delay every answer.
+    loop = r"latency p50 \d+ us, latency p99 \d+ us, jitter p99 \d+ us$"
+    assert re.search(loop if "missing 201," not in summary[0] else r"jitter p99 \d+ us$", summary[0]), summary[0]
     final = {kv.key: kv.value for kv in fake.plant_statuses()[-1].values}
     assert final["mode"] == "realtime" and final["step"] == "200"
 
