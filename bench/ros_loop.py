@@ -31,6 +31,8 @@ from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedE
 from sensor_msgs.msg import JointState
 
 from rpr_analysis.run import allocate_domain, stop_process
+from rpr_plant.cpu_latency import CpuLatencyRequest
+from rpr_plant.plant_node import DEFAULT_CPU_WAKEUP_LATENCY_US
 from rpr_plant.ros_interface import LATEST_QOS, STEP_QOS, joint_state_message, stamp_from_ns, stamp_to_ns
 
 PING_TOPIC = "/bench/ping"
@@ -166,7 +168,14 @@ def pingpong_rtt(count: int, warmup: int, domain: int, period_ns: int | None = N
 
     Back to back, or with ``period_ns`` one ping at each multiple of the
     period (an absolute schedule, sleeping in between, like the realtime plant).
+    The pings hold the plant's default CPU wake-up latency request, so the
+    floor is measured in the machine state the nodes run in.
     """
+    with CpuLatencyRequest(DEFAULT_CPU_WAKEUP_LATENCY_US):
+        return _pingpong_rtt(count, warmup, domain, period_ns)
+
+
+def _pingpong_rtt(count: int, warmup: int, domain: int, period_ns: int | None) -> np.ndarray:
     child = subprocess.Popen([sys.executable, __file__, "--pong"], stdin=subprocess.DEVNULL)
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain)

@@ -4,7 +4,8 @@ Each script (law.py, offline.py, ros_loop.py, realtime.py) runs as a
 subprocess and prints one JSON object; their keys are merged into one flat
 object (``peak_rss_mb`` stays the per-process object realtime.py prints),
 with ``machine`` (nproc, CPU model, kernel, Python, ROS middleware, 1-minute
-load average before the first script, UTC date) and ``quick`` added.  The
+load average before the first script, whether the plant's CPU wake-up
+latency request can be held, UTC date) and ``quick`` added.  The
 result is written pretty-printed with sorted keys and printed.  ``--quick``
 passes --quick to every script.
 """
@@ -45,9 +46,14 @@ def machine_info() -> dict[str, object]:
     """What the figures were measured on."""
     import rclpy
 
+    from rpr_plant.cpu_latency import CpuLatencyRequest
+    from rpr_plant.plant_node import DEFAULT_CPU_WAKEUP_LATENCY_US
+
+    with CpuLatencyRequest(DEFAULT_CPU_WAKEUP_LATENCY_US) as request:
+        cpu_wakeup_latency = "the nodes' request can be held" if request.held else request.outcome
     return {"nproc": os.cpu_count(), "cpu_model": cpu_model(), "kernel": platform.release(),
             "python": platform.python_version(), "rmw": rclpy.get_rmw_implementation_identifier(),
-            "loadavg_1min": round(os.getloadavg()[0], 2),
+            "loadavg_1min": round(os.getloadavg()[0], 2), "cpu_wakeup_latency": cpu_wakeup_latency,
             "date": datetime.now(timezone.utc).isoformat(timespec="seconds")}
 
 

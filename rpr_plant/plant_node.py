@@ -66,6 +66,7 @@ from geometry_msgs.msg import PoseStamped
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
+from rpr_plant.cpu_latency import MAX_LATENCY_US, NO_REQUEST, CpuLatencyRequest
 from rpr_plant.dynamics import generalised_efforts, rk4_step
 from rpr_plant.model import ManipulatorParams, platform_pose, project_onto_loop_closure
 from rpr_plant.ros_interface import (
@@ -84,6 +85,9 @@ COMMAND_TIMEOUT_DEFAULTS: dict[str, float] = {"lockstep": 1.0, "realtime": 0.020
 """Default command_timeout [s of wall time] per mode: realtime reacts within 20 control steps."""
 DEFAULT_INITIAL_Q: tuple[float, ...] = (1.0439, 1.1960, 1.7023, 0.7729, 5.5501)
 """The thesis' initial pose [rad, m, rad, m, rad] (before projection onto the loop closure)."""
+
+DEFAULT_CPU_WAKEUP_LATENCY_US = 0
+"""Default CPU wake-up latency request [us] (see :mod:`rpr_plant.cpu_latency`): idle CPUs poll."""
 
 SETTLE_TIME = 0.3
 """Wall time [s] between the endpoints being matched and the first state."""
@@ -182,6 +186,10 @@ def parameter_specs(mode: str = "lockstep") -> list[_Spec]:
               "stepping", 1, 1000),
         _Spec("startup_timeout", 30.0, "wall time to wait for subscribers and a controller "
               "before exit code 3 [s]", 0.1, 3600.0),
+        _Spec("cpu_wakeup_latency_us", DEFAULT_CPU_WAKEUP_LATENCY_US, "CPU wake-up latency requested from the kernel "
+              f"(/dev/cpu_dma_latency) while the run goes on, {NO_REQUEST} for no request; 0 keeps "
+              "idle CPUs polling, so messages and deadlines are served without a wake-up delay [us]",
+              NO_REQUEST, MAX_LATENCY_US),
     ]
     defaults = ManipulatorParams()
     specs += [_Spec(f"manipulator.{f.name}", float(getattr(defaults, f.name)),
@@ -301,6 +309,7 @@ class PlantNode(Node):
         self.publish_clock: bool = values["publish_clock"]
         self.required_subscribers: int = values["required_subscribers"]
         self.startup_timeout: float = values["startup_timeout"]
+        self.cpu_wakeup_latency_us: int = values["cpu_wakeup_latency_us"]
         try:
             self.params = ManipulatorParams(**{
                 f.name: values[f"manipulator.{f.name}"] for f in fields(ManipulatorParams)})
@@ -566,14 +575,18 @@ class PlantNode(Node):
         """Spin ``executor`` (which holds this node) until the run has ended; the exit code.
 
         Lockstep runs are event driven, so this only spins; a realtime run
-        keeps its schedule here, spinning the executor between deadlines.
+        keeps its schedule here, spinning the executor between deadlines.  The
+        CPU wake-up latency request (``cpu_wakeup_latency_us``) is held
+        throughout.
         """
-        while not (self._started or self.finished.done()):
-            executor.spin_once(timeout_sec=STARTUP_POLL)
-        if self.mode == "realtime" and not self.finished.done():
-            self._run_realtime(executor)
-        while not self.finished.done() and self.context.ok():
-            executor.spin_once(timeout_sec=STARTUP_POLL)
+        with CpuLatencyRequest(self.cpu_wakeup_latency_us) as request:
+            self.get_logger().info(request.outcome)
+            while not (self._started or self.finished.done()):
+                executor.spin_once(timeout_sec=STARTUP_POLL)
+            if self.mode == "realtime" and not self.finished.done():
+                self._run_realtime(executor)
+            while not self.finished.done() and self.context.ok():
+                executor.spin_once(timeout_sec=STARTUP_POLL)
         return self.finished.result() if self.finished.done() else EXIT_INTERRUPTED
 
     def _spin_until(self, executor: Executor, deadline_ns: int) -> None:

@@ -254,6 +254,7 @@ def test_realtime_counts_missing_commands_and_timeouts(ros_context):
     ("duration", 1e-4, "shorter than one step"),
     ("manipulator.a", -1.0, "a=-1.0 must be > 0"),
     ("required_subscribers", 0, "required_subscribers"),
+    ("cpu_wakeup_latency_us", -2, r"cpu_wakeup_latency_us=-2 is outside the accepted range \[-1, 2e\+09\]"),
 ])
 def test_invalid_parameter_raises_one_clear_error(ros_context, name, value, fragment):
     with pytest.raises(ParameterError, match=fragment) as info:
@@ -329,6 +330,9 @@ def test_console_script_realtime_run_reports_counts(ros_context):
     assert len(fake.states) == 201
     summary = [line for line in output.splitlines() if "finished (run complete)" in line]
     assert len(summary) == 1 and "late" in summary[0] and "missing" in summary[0]
+    # Held or refused (this depends on the machine), the request's outcome is logged once.
+    outcome = r"(holding a CPU wake-up latency request|could not request a CPU wake-up latency) of 0 us"
+    assert len(re.findall(outcome, output)) == 1, output
     # The latency figures need an answered step; a loaded machine may delay every answer.
     loop = r"latency p50 \d+ us, latency p99 \d+ us, jitter p99 \d+ us$"
     assert re.search(loop if "missing 201," not in summary[0] else r"jitter p99 \d+ us$", summary[0]), summary[0]
@@ -356,5 +360,5 @@ def test_console_script_help(ros_domain):
     proc = subprocess.run([str(PLANT), "--help"], capture_output=True, text=True, timeout=30)
     assert proc.returncode == 0
     for name in ("mode", "dt", "duration", "initial_q", "command_timeout", "publish_clock",
-                 "required_subscribers", "startup_timeout", "manipulator.gravity"):
+                 "required_subscribers", "startup_timeout", "cpu_wakeup_latency_us", "manipulator.gravity"):
         assert name in proc.stdout
