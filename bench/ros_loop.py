@@ -6,6 +6,8 @@ this process and echoed by a second one on the nodes' QoS (publishers
 ``STEP_QOS``, readers ``LATEST_QOS``), the wall time of one control step of
 ``rpr-run --scenario 1`` in lockstep with the recorder on (the plant's own
 "ms/step" of its final log line, median of three runs), and their ratio.
+The ping-pong runs in the machine state rpr-run gives the nodes (see
+:func:`pingpong_rtt`).
 Everything runs on one private ROS domain (``ROS_DOMAIN_ID`` of the
 environment if set) with localhost-only discovery.  ``--quick`` runs 200
 round trips and one 0.2 s run (for the test suite).
@@ -30,7 +32,7 @@ import yaml
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from sensor_msgs.msg import JointState
 
-from rpr_analysis.run import allocate_domain, stop_process
+from rpr_analysis.run import allocate_domain, node_cpus, pin_to_cpu, stop_process
 from rpr_plant.cpu_latency import CpuLatencyRequest
 from rpr_plant.plant_node import DEFAULT_CPU_WAKEUP_LATENCY_US
 from rpr_plant.ros_interface import LATEST_QOS, STEP_QOS, joint_state_message, stamp_from_ns, stamp_to_ns
@@ -136,8 +138,10 @@ def plant_summary(log: str) -> dict[str, float]:
 # Ping-pong
 # ---------------------------------------------------------------------------
 
-def pong() -> int:
-    """The echo process: republish every ping on the pong topic until SIGINT."""
+def pong(cpu: int | None) -> int:
+    """The echo process (on CPU ``cpu`` if given): republish every ping on the pong topic until SIGINT."""
+    if cpu is not None:
+        pin_to_cpu(cpu)
     rclpy.init()
     node = rclpy.create_node("bench_pong")
     publisher = node.create_publisher(JointState, PONG_TOPIC, STEP_QOS)
@@ -168,15 +172,27 @@ def pingpong_rtt(count: int, warmup: int, domain: int, period_ns: int | None = N
 
     Back to back, or with ``period_ns`` one ping at each multiple of the
     period (an absolute schedule, sleeping in between, like the realtime plant).
-    The pings hold the plant's default CPU wake-up latency request, so the
-    floor is measured in the machine state the nodes run in.
+    The floor is measured in the machine state rpr-run gives the nodes: the
+    pings hold the plant's default CPU wake-up latency request, and the ping
+    and the pong processes run on the CPUs of the plant and the controller
+    (:func:`rpr_analysis.run.node_cpus`).
     """
-    with CpuLatencyRequest(DEFAULT_CPU_WAKEUP_LATENCY_US):
-        return _pingpong_rtt(count, warmup, domain, period_ns)
+    cpus = node_cpus()
+    affinity = os.sched_getaffinity(0)
+    pong_cpu = ["--pong-cpu", str(cpus["controller"])] if cpus else []
+    child = subprocess.Popen([sys.executable, __file__, "--pong", *pong_cpu], stdin=subprocess.DEVNULL)
+    try:
+        if cpus:
+            pin_to_cpu(cpus["plant"])
+        with CpuLatencyRequest(DEFAULT_CPU_WAKEUP_LATENCY_US):
+            return _pingpong_rtt(child, count, warmup, domain, period_ns)
+    finally:
+        stop_process(child)
+        os.sched_setaffinity(0, affinity)  # the rpr-run started next must see every CPU
 
 
-def _pingpong_rtt(count: int, warmup: int, domain: int, period_ns: int | None) -> np.ndarray:
-    child = subprocess.Popen([sys.executable, __file__, "--pong"], stdin=subprocess.DEVNULL)
+def _pingpong_rtt(child: subprocess.Popen, count: int, warmup: int, domain: int,
+                  period_ns: int | None) -> np.ndarray:
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain)
     node = rclpy.create_node("bench_ping", context=context)
@@ -212,7 +228,6 @@ def _pingpong_rtt(count: int, warmup: int, domain: int, period_ns: int | None) -
                 raise BenchError(f"ping {i} got no pong within {REPLY_TIMEOUT:g} s")
             samples[i - warmup] = time.perf_counter_ns() - t0
     finally:
-        stop_process(child)
         executor.shutdown()
         node.destroy_node()
         context.try_shutdown()
@@ -243,9 +258,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="200 round trips, one short run (smoke test)")
     parser.add_argument("--count", type=int, default=2000, help="timed round trips")
     parser.add_argument("--pong", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--pong-cpu", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.pong:
-        return pong()
+        return pong(args.pong_cpu)
     count, warmup, runs, duration = (200, 50, 1, 0.2) if args.quick else (args.count, 500, LOCKSTEP_RUNS, None)
     domain = bench_domain()
     try:

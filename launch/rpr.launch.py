@@ -10,12 +10,13 @@ import os
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch_ros.actions import Node
-from rpr_analysis.run import RECORDER_NICENESS
+from rpr_analysis.run import RECORDER_NICENESS, node_cpus
 
 PACKAGE = 'rpr_singularity_control'
 NODES = (('plant', 'rpr-plant'), ('controller', 'rpr-controller'), ('recorder', 'rpr-record'))
-PREFIXES = {'recorder': f'nice -n {RECORDER_NICENESS}'}
-"""The recorder runs at the lowest priority, as under rpr-run."""
+PREFIXES = {'recorder': f'nice -n {RECORDER_NICENESS}',
+            **{name: f'taskset -c {cpu}' for name, cpu in node_cpus().items()}}
+"""As under rpr-run: the recorder at the lowest priority, the plant and the controller on a CPU each."""
 
 
 def generate_launch_description():

@@ -2,7 +2,9 @@
 
 Starts the recorder, the controller and the plant as three processes on a
 private ROS domain with localhost-only discovery, with the scenario's
-parameters written as ROS parameter files; shows the simulated time while
+parameters written as ROS parameter files (the plant and the controller
+pinned to a CPU each, the recorder at the lowest priority: see
+:func:`node_cpus`, RECORDER_NICENESS); shows the simulated time while
 the run goes on; stops the recorder when the plant has finished; and prints
 where the bag is and a one-screen summary computed from the bag.
 
@@ -24,10 +26,10 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Callable, Collection, Iterable, Mapping, Sequence
 
 from rpr_analysis.bagio import BagError, RecordedRun, read_bag
 from rpr_analysis.metrics import compute_metrics
@@ -60,6 +62,29 @@ measured; at equal priority the recorder delayed the control loop (late
 commands 64-77 %, median state-to-command latency 1.3-1.5 ms), at niceness 19
 it records in the loop's idle time (32-47 %, 0.86-0.98 ms) and still loses
 nothing: its readers and the writers keep 1000 messages (bench/realtime.py)."""
+
+
+PINNED_NODES = ("plant", "controller")
+"""The nodes of the control loop, pinned to a CPU each (in this order) by :func:`node_cpus`."""
+
+
+def node_cpus(allowed: Collection[int] | None = None) -> dict[str, int]:
+    """The CPU each control-loop node is pinned to: the first two CPUs this process may use.
+
+    ``allowed`` defaults to this process's affinity; with fewer than two CPUs
+    nothing is pinned (empty).  The recorder stays free: at niceness
+    RECORDER_NICENESS it takes whichever CPU is idle.  Measured on 2 cores
+    (2026-12-15): pinned, realtime late commands 2.6-4.3 % -> 1.2-2.6 % and
+    median state-to-command latency 0.59-0.63 -> 0.50-0.52 ms
+    (bench/realtime.py); lockstep about 10 % faster per step.
+    """
+    cpus = sorted(os.sched_getaffinity(0) if allowed is None else allowed)
+    return dict(zip(PINNED_NODES, cpus)) if len(cpus) >= len(PINNED_NODES) else {}
+
+
+def pin_to_cpu(cpu: int) -> None:
+    """Restrict the calling process (and the children it starts later) to one CPU."""
+    os.sched_setaffinity(0, {cpu})
 
 
 class RunError(RuntimeError):
@@ -200,6 +225,8 @@ class RunPlan:
     extra_params: Path | None
     inherited_fds: tuple[int, ...] = ()
     """Descriptors the nodes inherit: the domain lock, held until the last of them ends."""
+    cpus: dict[str, int] = field(default_factory=dict)
+    """The CPU of each pinned node (:func:`node_cpus`); empty: none is pinned."""
 
     def command(self, node: str) -> list[str]:
         files = ["--params-file", str(self.workdir / f"{node}.yaml")]
@@ -209,8 +236,8 @@ class RunPlan:
 
 
 def prepare(scenario: Scenario, bag: Path, realtime: bool, domain: int,
-            extra_params: Path | None, inherited_fds: tuple[int, ...] = ()) -> RunPlan:
-    """Write the three parameter files into a fresh temporary directory."""
+            extra_params: Path | None, inherited_fds: tuple[int, ...] = (), pin: bool = True) -> RunPlan:
+    """Write the three parameter files into a fresh temporary directory; ``pin``: pin the loop's nodes."""
     plant = load_manipulator()
     params = node_parameters(scenario, plant, realtime)
     limits = ",".join(repr(v) for v in scenario.controller.effort_limits)
@@ -224,7 +251,7 @@ def prepare(scenario: Scenario, bag: Path, realtime: bool, domain: int,
         (workdir / f"{node}.yaml").write_text(ros_parameter_file(node, params[node]))
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     env.setdefault(FASTDDS_PROFILES_VARIABLE, str(config_dir() / FASTDDS_PROFILES_FILE))
-    return RunPlan(scenario, bag, workdir, env, extra_params, inherited_fds)
+    return RunPlan(scenario, bag, workdir, env, extra_params, inherited_fds, node_cpus() if pin else {})
 
 
 class Progress:
@@ -270,9 +297,14 @@ class Progress:
             self.stream.flush()
 
 
-def _lower_priority() -> None:
-    """In the recorder's child process before exec: niceness RECORDER_NICENESS."""
-    os.nice(RECORDER_NICENESS)
+def node_setup(node: str, cpus: Mapping[str, int]) -> Callable[[], None]:
+    """What runs in a node's child process before exec: the recorder's niceness, a pinned node's CPU."""
+    def place() -> None:
+        if node == "recorder":
+            os.nice(RECORDER_NICENESS)
+        if node in cpus:
+            pin_to_cpu(cpus[node])
+    return place
 
 
 def stop_process(proc: subprocess.Popen, timeout: float = STOP_TIMEOUT) -> int:
@@ -299,7 +331,7 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
             procs[node] = subprocess.Popen(plan.command(node), env=plan.env, stdout=logs[node],
                                            stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                            pass_fds=plan.inherited_fds,
-                                           preexec_fn=_lower_priority if node == "recorder" else None)
+                                           preexec_fn=node_setup(node, plan.cpus))
         started = time.monotonic()
         while procs["plant"].poll() is None:
             time.sleep(0.05)
@@ -369,6 +401,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "runs never share it)")
     parser.add_argument("--timeout", type=float, default=600.0, metavar="S",
                         help="wall-time limit of the run [s] (default 600)")
+    parser.add_argument("--no-pinning", action="store_true", help="let the plant and the controller run "
+                        "on any CPU (default: each pinned to one of the first two CPUs, if there are two)")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     return parser
 
@@ -397,7 +431,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except DomainError as exc:
         return _fail(str(exc), 2 if args.domain_id is not None else 1)
     with lease:
-        plan = prepare(scenario, bag, args.realtime, lease.domain, args.params, (lease.fd,))
+        plan = prepare(scenario, bag, args.realtime, lease.domain, args.params, (lease.fd,),
+                       pin=not args.no_pinning)
         progress = None if args.quiet else Progress(scenario.duration)
         print(f"rpr-run: scenario {scenario.id}, {'realtime' if args.realtime else 'lockstep'}, "
               f"ROS domain {lease.domain}, bag {bag}", file=sys.stderr)

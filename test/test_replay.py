@@ -38,9 +38,9 @@ ATTEMPTS = 3
 
 @pytest.fixture(scope="module")
 def bag(tmp_path_factory) -> Path:
-    """A real lockstep run of scenario 5 (1 s, 1 kHz) recorded by rpr-run."""
+    """A real lockstep run of scenario 5 (1 s, 1 kHz) recorded by rpr-run (unpinned: the other runs pin)."""
     path = tmp_path_factory.mktemp("replay") / "run5"
-    subprocess.run([BIN / "rpr-run", "--scenario", "5", "--bag", path, "--quiet",
+    subprocess.run([BIN / "rpr-run", "--scenario", "5", "--bag", path, "--quiet", "--no-pinning",
                     "--domain-id", str(next_domain_id())], check=True, timeout=120,
                    stdout=subprocess.DEVNULL)
     return path

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -13,6 +14,7 @@ import yaml
 from rpr_analysis.bagio import read_bag, read_messages_with_mcap
 from rpr_analysis.metrics import TABLES, compute_metrics
 from rpr_analysis.offline import simulate
+from rpr_analysis.run import RECORDER_NICENESS, node_cpus, node_setup
 from rpr_analysis.scenarios import load_manipulator, load_scenario
 from rpr_plant.ros_interface import TOPIC_TYPES
 
@@ -91,3 +93,26 @@ def test_user_errors_exit_2_with_one_line(tmp_path: Path) -> None:
         assert message in err and "Traceback" not in err and len(err.splitlines()) == 1, err
     done = subprocess.run([RPR_RUN, "--help"], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0 and "--scenario" in done.stdout
+
+
+@pytest.mark.parametrize("allowed, expected", [
+    ({0, 1}, {"plant": 0, "controller": 1}),
+    ({3, 1, 7}, {"plant": 1, "controller": 3}),
+    ({2}, {}),  # one CPU: nothing to separate
+])
+def test_node_cpus_pins_the_loop_to_the_first_two_allowed_cpus(allowed, expected) -> None:
+    assert node_cpus(allowed) == expected
+
+
+@pytest.mark.parametrize("node", ["plant", "controller", "recorder"])
+def test_node_setup_places_a_child_process(node: str) -> None:
+    """In a real child: the plant and the controller on their CPU, the recorder free at niceness 19."""
+    allowed = sorted(os.sched_getaffinity(0))
+    cpus = {"plant": allowed[-1], "controller": allowed[0]}
+    probe = "import os; print(sorted(os.sched_getaffinity(0)), os.getpriority(os.PRIO_PROCESS, 0))"
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=30,
+                          preexec_fn=node_setup(node, cpus))
+    affinity, niceness = done.stdout.rsplit(" ", 1)
+    assert affinity == str([cpus[node]] if node in cpus else allowed)
+    base = os.getpriority(os.PRIO_PROCESS, 0)
+    assert int(niceness) == (min(19, base + RECORDER_NICENESS) if node == "recorder" else base)
