@@ -29,7 +29,8 @@ from typing import Callable
 import numpy as np
 import rclpy
 import yaml
-from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from sensor_msgs.msg import JointState
 
 from rpr_analysis.run import allocate_domain, node_cpus, pin_to_cpu, stop_process
@@ -146,11 +147,15 @@ def pong(cpu: int | None) -> int:
     node = rclpy.create_node("bench_pong")
     publisher = node.create_publisher(JointState, PONG_TOPIC, STEP_QOS)
     node.create_subscription(JointState, PING_TOPIC, publisher.publish, LATEST_QOS)
+    executor = EventsExecutor()
+    executor.add_node(node)
     try:
-        rclpy.spin(node)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=RETRY_PERIOD)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
@@ -172,9 +177,10 @@ def pingpong_rtt(count: int, warmup: int, domain: int, period_ns: int | None = N
 
     Back to back, or with ``period_ns`` one ping at each multiple of the
     period (an absolute schedule, sleeping in between, like the realtime plant).
-    The floor is measured in the machine state rpr-run gives the nodes: the
-    pings hold the plant's default CPU wake-up latency request, and the ping
-    and the pong processes run on the CPUs of the plant and the controller
+    The floor is measured the way rpr-run runs the nodes: both processes spin
+    the nodes' executor (rclpy's EventsExecutor, with spin_once), the pings
+    hold the plant's default CPU wake-up latency request, and the ping and
+    the pong processes run on the CPUs of the plant and the controller
     (:func:`rpr_analysis.run.node_cpus`).
     """
     cpus = node_cpus()
@@ -196,7 +202,7 @@ def _pingpong_rtt(child: subprocess.Popen, count: int, warmup: int, domain: int,
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain)
     node = rclpy.create_node("bench_ping", context=context)
-    executor = SingleThreadedExecutor(context=context)
+    executor = EventsExecutor(context=context)
     executor.add_node(node)
     last = [-1]
     subscription = node.create_subscription(
