@@ -1,8 +1,8 @@
 """Round trip of a bare rclpy ping-pong between two processes against one lockstep control step.
 
 Prints one JSON object: the median and p99 round trip [us] of a JointState
-(5 joints, position, velocity and effort filled like /joint_states) sent by
-this process and echoed by a second one on the nodes' QoS (publishers
+(5 joints, position, velocity and effort filled like /joint_states, as CDR
+bytes) sent by this process and echoed by a second one on the nodes' QoS (publishers
 ``STEP_QOS``, readers ``LATEST_QOS``), the wall time of one control step of
 ``rpr-run --scenario 1`` in lockstep with the recorder on (the plant's own
 "ms/step" of its final log line, median of three runs), and their ratio.
@@ -36,7 +36,8 @@ from sensor_msgs.msg import JointState
 from rpr_analysis.run import allocate_domain, node_cpus, pin_to_cpu, stop_process
 from rpr_plant.cpu_latency import CpuLatencyRequest
 from rpr_plant.plant_node import DEFAULT_CPU_WAKEUP_LATENCY_US
-from rpr_plant.ros_interface import LATEST_QOS, STEP_QOS, joint_state_message, stamp_from_ns, stamp_to_ns
+from rpr_plant.joint_state_cdr import stamp_from_cdr
+from rpr_plant.ros_interface import LATEST_QOS, STEP_QOS, joint_state_cdr
 
 PING_TOPIC = "/bench/ping"
 PONG_TOPIC = "/bench/pong"
@@ -146,7 +147,7 @@ def pong(cpu: int | None) -> int:
     rclpy.init()
     node = rclpy.create_node("bench_pong")
     publisher = node.create_publisher(JointState, PONG_TOPIC, STEP_QOS)
-    node.create_subscription(JointState, PING_TOPIC, publisher.publish, LATEST_QOS)
+    node.create_subscription(JointState, PING_TOPIC, publisher.publish, LATEST_QOS, raw=True)
     executor = EventsExecutor()
     executor.add_node(node)
     try:
@@ -177,8 +178,10 @@ def pingpong_rtt(count: int, warmup: int, domain: int, period_ns: int | None = N
 
     Back to back, or with ``period_ns`` one ping at each multiple of the
     period (an absolute schedule, sleeping in between, like the realtime plant).
-    The floor is measured the way rpr-run runs the nodes: both processes spin
-    the nodes' executor (rclpy's EventsExecutor, with spin_once), the pings
+    The floor is measured the way rpr-run runs the nodes: the messages travel
+    as CDR bytes like the loop's critical topics (the pong returns the bytes
+    it received), both processes spin the nodes' executor (rclpy's
+    EventsExecutor, with spin_once), the pings
     hold the plant's default CPU wake-up latency request, and the ping and
     the pong processes run on the CPUs of the plant and the controller
     (:func:`rpr_analysis.run.node_cpus`).
@@ -206,10 +209,9 @@ def _pingpong_rtt(child: subprocess.Popen, count: int, warmup: int, domain: int,
     executor.add_node(node)
     last = [-1]
     subscription = node.create_subscription(
-        JointState, PONG_TOPIC, lambda m: last.__setitem__(0, stamp_to_ns(m.header.stamp)), LATEST_QOS)
+        JointState, PONG_TOPIC, lambda data: last.__setitem__(0, stamp_from_cdr(data)), LATEST_QOS, raw=True)
     publisher = node.create_publisher(JointState, PING_TOPIC, STEP_QOS)
-    rng = np.random.default_rng(0)
-    msg = joint_state_message(0, *rng.normal(size=(3, 5)))
+    vectors = np.random.default_rng(0).normal(size=(3, 5))
     samples = np.empty(count, dtype=np.int64)
     try:
         if not _wait(executor, lambda: child.poll() is not None or (
@@ -221,7 +223,7 @@ def _pingpong_rtt(child: subprocess.Popen, count: int, warmup: int, domain: int,
         for i in range(warmup + count):
             if period_ns is not None:
                 time.sleep(max(0, start + i * period_ns - time.monotonic_ns()) * 1e-9)
-            msg.header.stamp = stamp_from_ns(i)
+            msg = joint_state_cdr(i, *vectors)
             t0 = time.perf_counter_ns()
             publisher.publish(msg)
             if i < warmup:

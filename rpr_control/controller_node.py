@@ -59,11 +59,11 @@ from rpr_plant.ros_interface import (
     WARN,
     MessageError,
     diagnostics_message,
-    effort_command_message,
+    effort_command_cdr,
+    message_stamp,
     parse_joint_state,
     pose_message,
     seconds_from_ns,
-    stamp_to_ns,
     vector3_message,
 )
 
@@ -240,7 +240,9 @@ class ControllerNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, STEP_QOS)
         # Only the newest state is worth answering: in lockstep there is one in flight,
         # in realtime an older one would only add delay.
-        self.create_subscription(JointState, TOPIC_JOINT_STATES, self._on_joint_state, LATEST_QOS)
+        # Raw CDR bytes in and out on the loop's critical topics: no message conversion (see
+        # rpr_plant.joint_state_cdr).
+        self.create_subscription(JointState, TOPIC_JOINT_STATES, self._on_joint_state, LATEST_QOS, raw=True)
 
     def _value(self, name: str) -> Any:
         return self.get_parameter(name).value
@@ -300,12 +302,13 @@ class ControllerNode(Node):
             return saturate(self._last_effort, settings.effort_limits)
         return self._last_effort, np.zeros(3, dtype=bool)
 
-    def _on_joint_state(self, msg: JointState) -> None:
-        """Answer one /joint_states message (or reject it with a diagnostic)."""
+    def _on_joint_state(self, msg: bytes) -> None:
+        """Answer one /joint_states message, received as CDR bytes (or reject it with a diagnostic)."""
         try:
             ns, q, qd = parse_joint_state(msg)
         except MessageError as exc:
-            self._reject_state(stamp_to_ns(msg.header.stamp), ERROR, str(exc))
+            stamp = message_stamp(msg)
+            self._reject_state(stamp if stamp is not None else self._last_ns or 0, ERROR, str(exc))
             return
         if self._last_ns is not None and ns <= self._last_ns:
             self._reject_state(ns, WARN, f"joint state stamp {ns} ns is not newer than the last answered "
@@ -332,7 +335,7 @@ class ControllerNode(Node):
             distance = singularity_distance(q)
             mode = MODIFIED if settings.switching and in_neighbourhood(distance, settings.singularity_eps) else REGULAR
             demanded = x_d = error = np.full(3, math.nan)
-        self._effort_pub.publish(effort_command_message(ns, efforts))
+        self._effort_pub.publish(effort_command_cdr(ns, efforts))
         self._desired_pub.publish(pose_message(ns, x_d))
         self._error_pub.publish(vector3_message(ns, error))
         self._diag_pub.publish(diagnostics_message(ns, STATUS_NAME, level, MODE_NAMES[mode], {

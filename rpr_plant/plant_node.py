@@ -72,7 +72,7 @@ from rpr_plant.model import ManipulatorParams, platform_pose, project_onto_loop_
 from rpr_plant.ros_interface import (
     ERROR, LATEST_QOS, OK, STEP_QOS, RCLError, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS,
     TOPIC_JOINT_STATES, TOPIC_POSE, WARN, MessageError, clock_message, diagnostics_message,
-    joint_state_message, parse_effort_command, pose_message, seconds_from_ns, stamp_to_ns,
+    joint_state_cdr, message_stamp, parse_effort_command, pose_message, seconds_from_ns,
     step_time_ns)
 
 MODES: tuple[str, ...] = ("lockstep", "realtime")
@@ -267,8 +267,9 @@ class PlantNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, STEP_QOS)
         # Only the newest command matters: in lockstep there is one in flight, and in
         # realtime a one-deep reader never makes the loop work through stale commands.
+        # The critical topics travel as raw CDR bytes (see rpr_plant.joint_state_cdr).
         self._command_sub = self.create_subscription(JointState, TOPIC_EFFORT_COMMANDS,
-                                                     self._on_command, LATEST_QOS)
+                                                     self._on_command, LATEST_QOS, raw=True)
         self._t_created = time.monotonic()
         self._startup_timer = self.create_timer(STARTUP_POLL, self._check_startup,
                                                 clock=self._steady)
@@ -336,7 +337,7 @@ class PlantNode(Node):
         core while the plant publishes the rest.
         """
         ns = step_time_ns(k, self.dt_ns)
-        self._state_pub.publish(joint_state_message(ns, self._q, self._qd, applied))
+        self._state_pub.publish(joint_state_cdr(ns, self._q, self._qd, applied))
         if self._clock_pub is not None:
             self._clock_pub.publish(clock_message(ns))
         self._pose_pub.publish(pose_message(ns, platform_pose(self.params, self._q)))
@@ -462,22 +463,26 @@ class PlantNode(Node):
     # Commands
     # ------------------------------------------------------------------
 
-    def _on_command(self, msg: JointState) -> None:
-        stamp = stamp_to_ns(msg.header.stamp)
+    def _on_command(self, msg: bytes) -> None:
+        """One /effort_commands message, received as CDR bytes."""
+        stamp = message_stamp(msg)
         try:
             efforts: Optional[np.ndarray] = parse_effort_command(msg)[1]
         except MessageError as exc:
             efforts = None
             self._reject(stamp, str(exc))
-        if self.mode == "lockstep":
+        if stamp is None:  # unreadable: it answers no step
+            self.counters.stale += 1
+        elif self.mode == "lockstep":
             self._answer_lockstep(stamp, efforts)
         else:
             self._answer_realtime(stamp, efforts)
 
-    def _reject(self, stamp: int, reason: str) -> None:
+    def _reject(self, stamp: Optional[int], reason: str) -> None:
         self.counters.rejected += 1
+        stamped = f"stamped {seconds_from_ns(stamp)!r} s" if stamp is not None else "without a readable stamp"
         self.get_logger().warning(
-            f"rejected effort command stamped {seconds_from_ns(stamp)!r} s "
+            f"rejected effort command {stamped} "
             f"({self.counters.rejected} so far), holding the last good one: {reason}",
             throttle_duration_sec=1.0)
         self._publish_diagnostics(WARN, f"rejected command: {reason}")

@@ -8,19 +8,21 @@ that is non-finite, of the wrong length or names the wrong joints raises
 
 from __future__ import annotations
 
-import array
 import math
-from typing import Iterable, Mapping
+from typing import Mapping
 
 import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from rclpy.impl.implementation_singleton import rclpy_implementation
+from rclpy.serialization import deserialize_message
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from rpr_plant.joint_state_cdr import (
+    CdrError, JointStateFields, decode_joint_state, encode_joint_state, stamp_from_cdr)
 from rpr_plant.model import ACTUATED_JOINT_NAMES, JOINT_NAMES
 from rpr_plant.topics import (  # re-exported: the nodes take them from here
     TOPIC_CLOCK,
@@ -36,6 +38,7 @@ from rpr_plant.topics import (  # re-exported: the nodes take them from here
 PACKAGE = "rpr_singularity_control"
 
 FRAME_ID = "world"
+_NO_VALUES = np.empty(0)
 
 STEP_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                       depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -92,59 +95,77 @@ def clock_message(ns: int) -> Clock:
 # Joint states and effort commands
 # ---------------------------------------------------------------------------
 
-def _finite_vector(values: Iterable[float], length: int, what: str) -> np.ndarray:
-    arr = np.array(values, dtype=float)  # a message's array.array('d') is copied as one buffer
-    if arr.shape != (length,):
-        raise MessageError(f"{what} has {arr.size} values, expected {length}")
-    if not np.isfinite(arr).all():
-        raise MessageError(f"{what} holds a non-finite value ({arr.tolist()})")
-    return arr
+def _finite_vector(values: np.ndarray, length: int, what: str) -> np.ndarray:
+    if values.shape != (length,):
+        raise MessageError(f"{what} has {values.size} values, expected {length}")
+    if not np.isfinite(values).all():
+        raise MessageError(f"{what} holds a non-finite value ({values.tolist()})")
+    return values
 
 
-def _doubles(values: np.ndarray) -> array.array:
-    """values as array.array('d'): a message setter takes that as it is, where a list is checked value by value."""
-    return array.array("d", np.asarray(values, dtype=float).tobytes())
+def _joint_state_fields(msg: JointState | bytes) -> JointStateFields:
+    """The fields of a JointState received as an object or as CDR bytes (a ``raw=True`` subscription)."""
+    if isinstance(msg, bytes):
+        try:
+            return decode_joint_state(msg)
+        except CdrError as exc:
+            raise MessageError(f"unreadable JointState: {exc}") from None
+    return JointStateFields(stamp_to_ns(msg.header.stamp), msg.header.frame_id, tuple(msg.name),
+                            np.array(msg.position, dtype=float), np.array(msg.velocity, dtype=float),
+                            np.array(msg.effort, dtype=float))
+
+
+def message_stamp(msg: JointState | bytes) -> int | None:
+    """The stamp [ns] of a JointState object or CDR bytes; None if the bytes hold none."""
+    if not isinstance(msg, bytes):
+        return stamp_to_ns(msg.header.stamp)
+    try:
+        return stamp_from_cdr(msg)
+    except CdrError:
+        return None
+
+
+def joint_state_cdr(ns: int, q: np.ndarray, qd: np.ndarray, effort: np.ndarray) -> bytes:
+    """/joint_states as the plant publishes it (CDR bytes): the five joints' position [rad, m],
+    velocity [rad/s, m/s] and the effort applied [N.m, N] (5,) each."""
+    return encode_joint_state(ns, FRAME_ID, JOINT_NAMES, q, qd, effort)
 
 
 def joint_state_message(ns: int, q: np.ndarray, qd: np.ndarray, effort: np.ndarray) -> JointState:
-    """/joint_states: the five joints, position [rad, m], velocity, effort applied (5,)."""
-    msg = JointState()
-    msg.header.stamp = stamp_from_ns(ns)
-    msg.header.frame_id = FRAME_ID
-    msg.name = list(JOINT_NAMES)
-    msg.position = _doubles(q)
-    msg.velocity = _doubles(qd)
-    msg.effort = _doubles(effort)
-    return msg
+    """:func:`joint_state_cdr` as a message object."""
+    return deserialize_message(joint_state_cdr(ns, q, qd, effort), JointState)
 
 
-def parse_joint_state(msg: JointState) -> tuple[int, np.ndarray, np.ndarray]:
-    """(stamp [ns], q (5,), qd (5,)) of a /joint_states message; MessageError if unusable."""
-    if list(msg.name) != list(JOINT_NAMES):
-        raise MessageError(f"joint state names {list(msg.name)} are not {list(JOINT_NAMES)}")
-    q = _finite_vector(msg.position, 5, "joint state position")
-    qd = _finite_vector(msg.velocity, 5, "joint state velocity")
+def parse_joint_state(msg: JointState | bytes) -> tuple[int, np.ndarray, np.ndarray]:
+    """(stamp [ns], q (5,), qd (5,)) of a /joint_states message (object or CDR bytes); MessageError if unusable."""
+    fields = _joint_state_fields(msg)
+    if fields.names != JOINT_NAMES:
+        raise MessageError(f"joint state names {list(fields.names)} are not {list(JOINT_NAMES)}")
+    q = _finite_vector(fields.position, 5, "joint state position")
+    qd = _finite_vector(fields.velocity, 5, "joint state velocity")
     if q[1] <= 0.0 or q[3] <= 0.0:
         raise MessageError(f"joint state has leg lengths zeta1={float(q[1])!r}, zeta2={float(q[3])!r}; "
                            "both must be > 0 m")
-    return stamp_to_ns(msg.header.stamp), q, qd
+    return fields.ns, q, qd
+
+
+def effort_command_cdr(ns: int, efforts: np.ndarray) -> bytes:
+    """/effort_commands as the controller publishes it (CDR bytes): [T1, F1, F2] [N.m, N, N] on
+    theta1, zeta1, zeta2, stamped with the state answered."""
+    return encode_joint_state(ns, FRAME_ID, ACTUATED_JOINT_NAMES, _NO_VALUES, _NO_VALUES, efforts)
 
 
 def effort_command_message(ns: int, efforts: np.ndarray) -> JointState:
-    """/effort_commands: [T1, F1, F2] on theta1, zeta1, zeta2, stamped with the state answered."""
-    msg = JointState()
-    msg.header.stamp = stamp_from_ns(ns)
-    msg.header.frame_id = FRAME_ID
-    msg.name = list(ACTUATED_JOINT_NAMES)
-    msg.effort = _doubles(efforts)
-    return msg
+    """:func:`effort_command_cdr` as a message object."""
+    return deserialize_message(effort_command_cdr(ns, efforts), JointState)
 
 
-def parse_effort_command(msg: JointState) -> tuple[int, np.ndarray]:
-    """(stamp [ns], efforts (3,)) of an /effort_commands message; MessageError if unusable."""
-    if list(msg.name) != list(ACTUATED_JOINT_NAMES):
-        raise MessageError(f"effort command names {list(msg.name)} are not {list(ACTUATED_JOINT_NAMES)}")
-    return stamp_to_ns(msg.header.stamp), _finite_vector(msg.effort, 3, "effort command")
+def parse_effort_command(msg: JointState | bytes) -> tuple[int, np.ndarray]:
+    """(stamp [ns], efforts (3,)) of an /effort_commands message (object or CDR bytes); MessageError if unusable."""
+    fields = _joint_state_fields(msg)
+    if fields.names != ACTUATED_JOINT_NAMES:
+        raise MessageError(f"effort command names {list(fields.names)} are not {list(ACTUATED_JOINT_NAMES)}")
+    return fields.ns, _finite_vector(fields.effort, 3, "effort command")
 
 
 # ---------------------------------------------------------------------------

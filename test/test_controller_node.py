@@ -43,6 +43,7 @@ from rpr_plant.ros_interface import (
     TOPIC_JOINT_STATES,
     TOPIC_TRACKING_ERROR,
     WARN,
+    joint_state_cdr,
     joint_state_message,
     parse_effort_command,
     seconds_from_ns,
@@ -373,6 +374,9 @@ def test_malformed_and_stale_states_get_no_command(harness: Harness) -> None:
         ("no velocity", state(ns, q, qd, velocity=[]), "0 values"),
         ("zeta1 = 0", state(ns, bad_q, qd), "zeta1=0.0"),
         ("zeta2 < 0", state(ns, neg_q, qd), "zeta2=-0.5"),
+        # The controller reads /joint_states as CDR bytes: bytes that are not a JointState.
+        ("truncated bytes", joint_state_cdr(ns, q, qd, np.zeros(5))[:100], "unreadable JointState: truncated"),
+        ("big-endian bytes", b"\x00\x00\x00\x00" + bytes(60), "not little-endian CDR"),
     ]
     for what, msg, words in malformed:
         status = harness.reject(msg)

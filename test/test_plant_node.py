@@ -32,8 +32,8 @@ from rpr_plant.model import ManipulatorParams, platform_pose, project_onto_loop_
 from rpr_plant.plant_node import DEFAULT_INITIAL_Q, ParameterError, PlantNode
 from rpr_plant.ros_interface import (
     ERROR, OK, STEP_QOS, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS,
-    TOPIC_JOINT_STATES, TOPIC_POSE, WARN, effort_command_message, pose_message, stamp_from_ns,
-    stamp_to_ns)
+    TOPIC_JOINT_STATES, TOPIC_POSE, WARN, effort_command_cdr, effort_command_message, pose_message,
+    stamp_from_ns, stamp_to_ns)
 
 PLANT = Path(sys.executable).with_name("rpr-plant")
 DT = 1e-3
@@ -194,6 +194,21 @@ def test_bad_command_is_rejected_and_last_good_held(ros_context, variant):
     assert len(warnings) == 1 and reason in warnings[0].message
     final = {kv.key: kv.value for kv in fake.plant_statuses()[-1].values}
     assert final["rejected_commands"] == "1"
+
+
+@pytest.mark.timeout(30)
+def test_unreadable_command_bytes_are_rejected_and_answer_no_step(ros_context):
+    """The plant reads /effort_commands as CDR bytes: truncated ones are rejected, and without a
+    readable stamp they answer no step (counted stale), whatever the mode."""
+    plant = PlantNode(context=ros_context, parameter_overrides=[Parameter("duration", value=0.005)])
+    try:
+        good = effort_command_cdr(0, np.ones(3))
+        plant._on_command(good[:30])  # the stamp is readable, the names are cut
+        plant._on_command(b"\x00\x01\x00\x00\x01")  # not even a stamp
+        assert (plant.counters.rejected, plant.counters.stale) == (2, 2)  # not started: both stale
+        np.testing.assert_array_equal(plant._held, np.zeros(3))
+    finally:
+        plant.destroy_node()
 
 
 @pytest.mark.timeout(60)
