@@ -36,7 +36,7 @@ from sensor_msgs.msg import JointState
 from rpr_analysis.run import allocate_domain, node_cpus, pin_to_cpu, stop_process
 from rpr_plant.cpu_latency import CpuLatencyRequest
 from rpr_plant.plant_node import DEFAULT_CPU_WAKEUP_LATENCY_US
-from rpr_plant.joint_state_cdr import stamp_from_cdr
+from rpr_plant.cdr import stamp_from_cdr
 from rpr_plant.ros_interface import LATEST_QOS, STEP_QOS, joint_state_cdr
 
 PING_TOPIC = "/bench/ping"

@@ -32,13 +32,12 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
-from rclpy.serialization import serialize_message
 from rclpy.signals import SignalHandlerOptions
 from rosbags.interfaces import Qos, QosTime
 
 from rpr_analysis.bagio import BagError, RawBag, read_raw_messages
 from rpr_analysis.record import message_class
-from rpr_plant.ros_interface import STEP_QOS, TOPIC_CLOCK, TOPIC_TYPES, clock_message
+from rpr_plant.ros_interface import STEP_QOS, TOPIC_CLOCK, TOPIC_TYPES, clock_cdr
 
 SUBSCRIBER_WAIT = 10.0
 """Longest wait for ``--wait-for-subscribers`` [s]."""
@@ -154,7 +153,7 @@ def make_plan(bag: RawBag, name: str, topics: Sequence[str] | None, clock: bool)
     for m in messages:
         if generate_clock and m.log_time_ns != previous:
             plan.events.append((m.log_time_ns - first, TOPIC_CLOCK,
-                                serialize_message(clock_message(m.log_time_ns))))
+                                clock_cdr(m.log_time_ns)))
         previous = m.log_time_ns
         plan.events.append((m.log_time_ns - first, m.topic, m.data))
     return plan

@@ -62,9 +62,9 @@ from rpr_plant.ros_interface import (
     effort_command_cdr,
     message_stamp,
     parse_joint_state,
-    pose_message,
+    pose_cdr,
     seconds_from_ns,
-    vector3_message,
+    vector3_cdr,
 )
 
 NODE_NAME = "controller"
@@ -241,7 +241,7 @@ class ControllerNode(Node):
         # Only the newest state is worth answering: in lockstep there is one in flight,
         # in realtime an older one would only add delay.
         # Raw CDR bytes in and out on the loop's critical topics: no message conversion (see
-        # rpr_plant.joint_state_cdr).
+        # rpr_plant.cdr).
         self.create_subscription(JointState, TOPIC_JOINT_STATES, self._on_joint_state, LATEST_QOS, raw=True)
 
     def _value(self, name: str) -> Any:
@@ -336,8 +336,8 @@ class ControllerNode(Node):
             mode = MODIFIED if settings.switching and in_neighbourhood(distance, settings.singularity_eps) else REGULAR
             demanded = x_d = error = np.full(3, math.nan)
         self._effort_pub.publish(effort_command_cdr(ns, efforts))
-        self._desired_pub.publish(pose_message(ns, x_d))
-        self._error_pub.publish(vector3_message(ns, error))
+        self._desired_pub.publish(pose_cdr(ns, x_d))
+        self._error_pub.publish(vector3_cdr(ns, error))
         self._diag_pub.publish(diagnostics_message(ns, STATUS_NAME, level, MODE_NAMES[mode], {
             "mode": mode,
             "singularity_distance": repr(float(distance)),

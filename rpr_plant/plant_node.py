@@ -71,8 +71,8 @@ from rpr_plant.dynamics import generalised_efforts, rk4_step
 from rpr_plant.model import ManipulatorParams, platform_pose, project_onto_loop_closure
 from rpr_plant.ros_interface import (
     ERROR, LATEST_QOS, OK, STEP_QOS, RCLError, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS,
-    TOPIC_JOINT_STATES, TOPIC_POSE, WARN, MessageError, clock_message, diagnostics_message,
-    joint_state_cdr, message_stamp, parse_effort_command, pose_message, seconds_from_ns,
+    TOPIC_JOINT_STATES, TOPIC_POSE, WARN, MessageError, clock_cdr, diagnostics_message,
+    joint_state_cdr, message_stamp, parse_effort_command, pose_cdr, seconds_from_ns,
     step_time_ns)
 
 MODES: tuple[str, ...] = ("lockstep", "realtime")
@@ -267,7 +267,7 @@ class PlantNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, STEP_QOS)
         # Only the newest command matters: in lockstep there is one in flight, and in
         # realtime a one-deep reader never makes the loop work through stale commands.
-        # The critical topics travel as raw CDR bytes (see rpr_plant.joint_state_cdr).
+        # The critical topics travel as raw CDR bytes (see rpr_plant.cdr).
         self._command_sub = self.create_subscription(JointState, TOPIC_EFFORT_COMMANDS,
                                                      self._on_command, LATEST_QOS, raw=True)
         self._t_created = time.monotonic()
@@ -339,8 +339,8 @@ class PlantNode(Node):
         ns = step_time_ns(k, self.dt_ns)
         self._state_pub.publish(joint_state_cdr(ns, self._q, self._qd, applied))
         if self._clock_pub is not None:
-            self._clock_pub.publish(clock_message(ns))
-        self._pose_pub.publish(pose_message(ns, platform_pose(self.params, self._q)))
+            self._clock_pub.publish(clock_cdr(ns))
+        self._pose_pub.publish(pose_cdr(ns, platform_pose(self.params, self._q)))
         if k % DIAGNOSTICS_EVERY == 0:
             if self._in_timeout:
                 self._publish_diagnostics(ERROR, self._timeout_text)

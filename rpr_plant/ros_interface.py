@@ -21,8 +21,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from rpr_plant.joint_state_cdr import (
-    CdrError, JointStateFields, decode_joint_state, encode_joint_state, stamp_from_cdr)
+from rpr_plant.cdr import (
+    CdrError, JointStateFields, decode_joint_state, encode_joint_state, encode_stamped_doubles, encode_time,
+    stamp_from_cdr)
 from rpr_plant.model import ACTUATED_JOINT_NAMES, JOINT_NAMES
 from rpr_plant.topics import (  # re-exported: the nodes take them from here
     TOPIC_CLOCK,
@@ -86,9 +87,14 @@ def seconds_from_ns(ns: int) -> float:
     return ns * 1e-9
 
 
+def clock_cdr(ns: int) -> bytes:
+    """rosgraph_msgs/Clock carrying the simulated time [ns], as published (CDR bytes)."""
+    return encode_time(ns)
+
+
 def clock_message(ns: int) -> Clock:
-    """rosgraph_msgs/Clock carrying the simulated time."""
-    return Clock(clock=stamp_from_ns(ns))
+    """:func:`clock_cdr` as a message object."""
+    return deserialize_message(clock_cdr(ns), Clock)
 
 
 # ---------------------------------------------------------------------------
@@ -172,25 +178,27 @@ def parse_effort_command(msg: JointState | bytes) -> tuple[int, np.ndarray]:
 # Poses, errors, diagnostics
 # ---------------------------------------------------------------------------
 
+def pose_cdr(ns: int, x: np.ndarray) -> bytes:
+    """PoseStamped of the platform as published (CDR bytes): P = (x_P, y_P, 0) [m], yaw theta3 [rad]
+    as a quaternion."""
+    half_yaw = 0.5 * float(x[2])
+    return encode_stamped_doubles(ns, FRAME_ID, (float(x[0]), float(x[1]), 0.0,
+                                                 0.0, 0.0, math.sin(half_yaw), math.cos(half_yaw)))
+
+
 def pose_message(ns: int, x: np.ndarray) -> PoseStamped:
-    """PoseStamped of the platform: P = (x_P, y_P, 0) [m], yaw theta3 [rad] as a quaternion."""
-    msg = PoseStamped()
-    msg.header.stamp = stamp_from_ns(ns)
-    msg.header.frame_id = FRAME_ID
-    msg.pose.position.x = float(x[0])
-    msg.pose.position.y = float(x[1])
-    msg.pose.orientation.z = math.sin(0.5 * float(x[2]))
-    msg.pose.orientation.w = math.cos(0.5 * float(x[2]))
-    return msg
+    """:func:`pose_cdr` as a message object."""
+    return deserialize_message(pose_cdr(ns, x), PoseStamped)
+
+
+def vector3_cdr(ns: int, v: np.ndarray) -> bytes:
+    """Vector3Stamped as published (CDR bytes), e.g. the tracking error e = x_d - x [m, m, rad]."""
+    return encode_stamped_doubles(ns, FRAME_ID, [float(c) for c in v])
 
 
 def vector3_message(ns: int, v: np.ndarray) -> Vector3Stamped:
-    """Vector3Stamped, e.g. the tracking error e = x_d - x [m, m, rad]."""
-    msg = Vector3Stamped()
-    msg.header.stamp = stamp_from_ns(ns)
-    msg.header.frame_id = FRAME_ID
-    msg.vector.x, msg.vector.y, msg.vector.z = (float(c) for c in v)
-    return msg
+    """:func:`vector3_cdr` as a message object."""
+    return deserialize_message(vector3_cdr(ns, v), Vector3Stamped)
 
 
 def diagnostics_message(ns: int, name: str, level: bytes, message: str,

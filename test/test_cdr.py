@@ -1,4 +1,4 @@
-"""JointState as CDR bytes (rpr_plant.joint_state_cdr) against two independent CDR implementations.
+"""Messages as CDR bytes (rpr_plant.cdr) against two independent CDR implementations.
 
 References: rclpy's serialize_message / deserialize_message (the C
 typesupport of rmw_fastrtps, what the nodes' peers use) and rosbags'
@@ -17,10 +17,14 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 
-from rpr_plant.joint_state_cdr import CdrError, decode_joint_state, encode_joint_state, stamp_from_cdr
+from geometry_msgs.msg import PoseStamped, Vector3Stamped
+from rosgraph_msgs.msg import Clock
+
+from rpr_plant.cdr import (
+    CdrError, decode_joint_state, encode_joint_state, encode_stamped_doubles, encode_time, stamp_from_cdr)
 from rpr_plant.ros_interface import (
     MessageError, effort_command_cdr, joint_state_cdr, message_stamp, parse_effort_command,
-    parse_joint_state, stamp_from_ns)
+    parse_joint_state, pose_message, stamp_from_ns)
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 RNG = np.random.default_rng(7)
@@ -135,3 +139,33 @@ def test_loop_messages_parse_alike_as_bytes_and_objects() -> None:
     with pytest.raises(MessageError, match=r"effort command names \['theta1', 'zeta1', 'theta2', 'zeta2', "
                                            r"'theta3'\] are not"):
         parse_effort_command(state)
+
+
+@pytest.mark.parametrize("frame_id", ["world", "", "abc", "map_frame"])  # every padding before the doubles
+def test_stamped_doubles_read_back_as_poses_and_vectors(frame_id: str) -> None:
+    ns = 2_000_000_017
+    values = RNG.normal(size=7)
+    pose = deserialize_message(encode_stamped_doubles(ns, frame_id, values), PoseStamped)
+    assert (pose.header.stamp.sec, pose.header.stamp.nanosec, pose.header.frame_id) == (2, 17, frame_id)
+    p, o = pose.pose.position, pose.pose.orientation
+    assert [p.x, p.y, p.z, o.x, o.y, o.z, o.w] == values.tolist()
+    data = encode_stamped_doubles(ns, frame_id, values[:3])
+    vector = TYPESTORE.deserialize_cdr(data, "geometry_msgs/msg/Vector3Stamped")  # exact size
+    assert vector.header.frame_id == frame_id
+    assert [vector.vector.x, vector.vector.y, vector.vector.z] == values[:3].tolist()
+    assert deserialize_message(data, Vector3Stamped).vector.z == values[2]
+
+
+def test_time_reads_back_as_a_clock() -> None:
+    data = encode_time(3_999_999_999)
+    clock = deserialize_message(data, Clock).clock
+    assert (clock.sec, clock.nanosec) == (3, 999_999_999)
+    assert TYPESTORE.deserialize_cdr(data, "rosgraph_msgs/msg/Clock").clock.nanosec == 999_999_999
+
+
+def test_platform_pose_is_the_yaw_quaternion() -> None:
+    pose = pose_message(5_000_000, np.array([0.25, -0.5, 2.0])).pose
+    assert (pose.position.x, pose.position.y, pose.position.z) == (0.25, -0.5, 0.0)
+    assert (pose.orientation.x, pose.orientation.y) == (0.0, 0.0)
+    assert pose.orientation.z == pytest.approx(np.sin(1.0), abs=1e-15)
+    assert pose.orientation.w == pytest.approx(np.cos(1.0), abs=1e-15)

@@ -1,19 +1,22 @@
-"""sensor_msgs/JointState as CDR bytes: written and read without rclpy's message conversion.
+"""ROS messages as CDR bytes, written (and JointState read) without rclpy's message conversion.
 
-The control loop's two critical topics (/joint_states and /effort_commands)
-are JointState messages.  rclpy converts a message object to C and back on
-every publish and receipt; publishing the serialized bytes instead
-(``Publisher.publish(bytes)``) and subscribing with ``raw=True`` skips both
-conversions.  Measured here (2026-12-15, bench-style ping-pong pinned to two
-CPUs, EventsExecutor): a round trip with a JointState parsed and rebuilt at
-the far end took 120-150 us as message objects and 60-87 us as bytes.
+rclpy converts a message object to C and back on every publish and receipt;
+publishing the serialized bytes instead (``Publisher.publish(bytes)``) and
+subscribing with ``raw=True`` skips both conversions.  Measured here
+(2026-12-15, bench-style ping-pong pinned to two CPUs, EventsExecutor): a
+round trip with a JointState parsed and rebuilt at the far end took
+120-150 us as message objects and 60-87 us as bytes.  The nodes publish
+their per-step messages this way: the JointStates of the control loop
+(:func:`encode_joint_state`, read back by :func:`decode_joint_state`), and
+/clock, the poses and the tracking error (:func:`encode_time`,
+:func:`encode_stamped_doubles`).
 
 Encoding: OMG CDR, little endian (encapsulation 0x0001, what rmw_fastrtps
 writes), fields in message order with each primitive aligned to its size
 relative to the start of the payload; a double sequence is its uint32 count,
-then (when not empty) the doubles aligned to 8.  :func:`encode_joint_state`
-writes zero padding and no trailing bytes; :func:`decode_joint_state` reads
-any valid encoding, whatever its padding bytes hold.
+then (when not empty) the doubles aligned to 8.  The encoders write zero
+padding and no trailing bytes; :func:`decode_joint_state` reads any valid
+encoding, whatever its padding bytes hold.
 """
 
 from __future__ import annotations
@@ -67,6 +70,21 @@ def _frame_and_names(frame_id: str, names: tuple[str, ...]) -> bytes:
     for name in names:
         out += _string(name, 8 + len(out))
     return out
+
+
+def encode_time(ns: int) -> bytes:
+    """The CDR bytes of a message that is one builtin_interfaces/Time (rosgraph_msgs/Clock): ``ns`` >= 0."""
+    return CDR_LE + _STAMP.pack(*divmod(ns, 1_000_000_000))
+
+
+def encode_stamped_doubles(ns: int, frame_id: str, values: Sequence[float]) -> bytes:
+    """The CDR bytes of a message that is a std_msgs/Header then float64 fields only, in order.
+
+    E.g. geometry_msgs/PoseStamped (position x, y, z, orientation x, y, z, w)
+    or Vector3Stamped (x, y, z); stamped ``ns`` [ns since the epoch, >= 0].
+    """
+    head = _STAMP.pack(*divmod(ns, 1_000_000_000)) + _string(frame_id, 8)
+    return CDR_LE + head + bytes(_pad(len(head), 8)) + struct.pack(f"<{len(values)}d", *values)
 
 
 def encode_joint_state(ns: int, frame_id: str, names: Sequence[str], position: np.ndarray,
