@@ -58,7 +58,7 @@ from rpr_plant.ros_interface import (
     TOPIC_TRACKING_ERROR,
     WARN,
     MessageError,
-    diagnostics_message,
+    diagnostics_cdr,
     effort_command_cdr,
     message_stamp,
     parse_joint_state,
@@ -286,7 +286,7 @@ class ControllerNode(Node):
         self._rejected_count += 1
         self.get_logger().warning(f"joint state rejected, no command sent: {reason}",
                                   throttle_duration_sec=LOG_THROTTLE_S)
-        self._diag_pub.publish(diagnostics_message(ns, INPUT_STATUS_NAME, level, f"rejected state: {reason}",
+        self._diag_pub.publish(diagnostics_cdr(ns, INPUT_STATUS_NAME, level, f"rejected state: {reason}",
                                                    {"rejected_states": self._rejected_count}))
 
     def _guard(self, ns: int, settings: ControllerSettings, failure: str) -> tuple[np.ndarray, np.ndarray]:
@@ -338,7 +338,7 @@ class ControllerNode(Node):
         self._effort_pub.publish(effort_command_cdr(ns, efforts))
         self._desired_pub.publish(pose_cdr(ns, x_d))
         self._error_pub.publish(vector3_cdr(ns, error))
-        self._diag_pub.publish(diagnostics_message(ns, STATUS_NAME, level, MODE_NAMES[mode], {
+        self._diag_pub.publish(diagnostics_cdr(ns, STATUS_NAME, level, MODE_NAMES[mode], {
             "mode": mode,
             "singularity_distance": repr(float(distance)),
             "saturated": ",".join(n for n, lim in zip(EFFORT_NAMES, limited) if lim),

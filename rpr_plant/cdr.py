@@ -8,8 +8,8 @@ round trip with a JointState parsed and rebuilt at the far end took
 120-150 us as message objects and 60-87 us as bytes.  The nodes publish
 their per-step messages this way: the JointStates of the control loop
 (:func:`encode_joint_state`, read back by :func:`decode_joint_state`), and
-/clock, the poses and the tracking error (:func:`encode_time`,
-:func:`encode_stamped_doubles`).
+/clock, the poses, the tracking error and the diagnostics (:func:`encode_time`,
+:func:`encode_stamped_doubles`, :func:`encode_diagnostic_status`).
 
 Encoding: OMG CDR, little endian (encapsulation 0x0001, what rmw_fastrtps
 writes), fields in message order with each primitive aligned to its size
@@ -24,7 +24,7 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -85,6 +85,32 @@ def encode_stamped_doubles(ns: int, frame_id: str, values: Sequence[float]) -> b
     """
     head = _STAMP.pack(*divmod(ns, 1_000_000_000)) + _string(frame_id, 8)
     return CDR_LE + head + bytes(_pad(len(head), 8)) + struct.pack(f"<{len(values)}d", *values)
+
+
+def encode_diagnostic_status(ns: int, frame_id: str, level: bytes, name: str, message: str, hardware_id: str,
+                             values: Mapping[str, str]) -> bytes:
+    """The CDR bytes of a diagnostic_msgs/DiagnosticArray holding one status, stamped ``ns`` (>= 0).
+
+    ``level`` is the one-byte DiagnosticStatus level; ``values`` the status's key-value pairs.
+    """
+    out = bytearray(CDR_LE) + _STAMP.pack(*divmod(ns, 1_000_000_000))
+
+    def string(text: str) -> None:
+        out.extend(_string(text, len(out) - _HEADER))
+
+    def count(n: int) -> None:
+        out.extend(bytes(_pad(len(out) - _HEADER, 4)) + _U32.pack(n))
+
+    string(frame_id)
+    count(1)
+    out.extend(level)
+    for text in (name, message, hardware_id):
+        string(text)
+    count(len(values))
+    for key, value in values.items():
+        string(key)
+        string(value)
+    return bytes(out)
 
 
 def encode_joint_state(ns: int, frame_id: str, names: Sequence[str], position: np.ndarray,

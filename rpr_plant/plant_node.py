@@ -71,7 +71,7 @@ from rpr_plant.dynamics import generalised_efforts, rk4_step
 from rpr_plant.model import ManipulatorParams, platform_pose, project_onto_loop_closure
 from rpr_plant.ros_interface import (
     ERROR, LATEST_QOS, OK, STEP_QOS, RCLError, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS,
-    TOPIC_JOINT_STATES, TOPIC_POSE, WARN, MessageError, clock_cdr, diagnostics_message,
+    TOPIC_JOINT_STATES, TOPIC_POSE, WARN, MessageError, clock_cdr, diagnostics_cdr,
     joint_state_cdr, message_stamp, parse_effort_command, pose_cdr, seconds_from_ns,
     step_time_ns)
 
@@ -353,7 +353,7 @@ class PlantNode(Node):
     def _publish_diagnostics(self, level: bytes, message: str) -> None:
         c = self.counters
         ns = step_time_ns(self.step, self.dt_ns)
-        self._diag_pub.publish(diagnostics_message(ns, "plant", level, message, {
+        self._diag_pub.publish(diagnostics_cdr(ns, "plant", level, message, {
             "mode": self.mode, "step": self.step, "sim_time": repr(seconds_from_ns(ns)),
             "rejected_commands": c.rejected, "late_commands": c.late,
             "missing_commands": c.missing, "timeouts": c.timeouts,

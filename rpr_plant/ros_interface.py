@@ -13,7 +13,7 @@ from typing import Mapping
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.serialization import deserialize_message
@@ -22,8 +22,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from rpr_plant.cdr import (
-    CdrError, JointStateFields, decode_joint_state, encode_joint_state, encode_stamped_doubles, encode_time,
-    stamp_from_cdr)
+    CdrError, JointStateFields, decode_joint_state, encode_diagnostic_status, encode_joint_state,
+    encode_stamped_doubles, encode_time, stamp_from_cdr)
 from rpr_plant.model import ACTUATED_JOINT_NAMES, JOINT_NAMES
 from rpr_plant.topics import (  # re-exported: the nodes take them from here
     TOPIC_CLOCK,
@@ -201,12 +201,13 @@ def vector3_message(ns: int, v: np.ndarray) -> Vector3Stamped:
     return deserialize_message(vector3_cdr(ns, v), Vector3Stamped)
 
 
+def diagnostics_cdr(ns: int, name: str, level: bytes, message: str, values: Mapping[str, object]) -> bytes:
+    """A DiagnosticArray with one status as published (CDR bytes); values are stringified."""
+    return encode_diagnostic_status(ns, "", level, name, message, PACKAGE,
+                                    {key: str(value) for key, value in values.items()})
+
+
 def diagnostics_message(ns: int, name: str, level: bytes, message: str,
                         values: Mapping[str, object]) -> DiagnosticArray:
-    """A DiagnosticArray with one status; values are stringified."""
-    status = DiagnosticStatus(level=level, name=name, message=message, hardware_id=PACKAGE,
-                              values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
-    msg = DiagnosticArray()
-    msg.header.stamp = stamp_from_ns(ns)
-    msg.status = [status]
-    return msg
+    """:func:`diagnostics_cdr` as a message object."""
+    return deserialize_message(diagnostics_cdr(ns, name, level, message, values), DiagnosticArray)

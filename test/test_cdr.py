@@ -17,11 +17,13 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from rosgraph_msgs.msg import Clock
 
 from rpr_plant.cdr import (
-    CdrError, decode_joint_state, encode_joint_state, encode_stamped_doubles, encode_time, stamp_from_cdr)
+    CdrError, decode_joint_state, encode_diagnostic_status, encode_joint_state, encode_stamped_doubles,
+    encode_time, stamp_from_cdr)
 from rpr_plant.ros_interface import (
     MessageError, effort_command_cdr, joint_state_cdr, message_stamp, parse_effort_command,
     parse_joint_state, pose_message, stamp_from_ns)
@@ -169,3 +171,16 @@ def test_platform_pose_is_the_yaw_quaternion() -> None:
     assert (pose.orientation.x, pose.orientation.y) == (0.0, 0.0)
     assert pose.orientation.z == pytest.approx(np.sin(1.0), abs=1e-15)
     assert pose.orientation.w == pytest.approx(np.cos(1.0), abs=1e-15)
+
+
+@pytest.mark.parametrize("values", [{}, {"mode": "1", "demanded": "1.5,-2.25,3.0", "saturated": ""},
+                                    {"k\u00e9y": "v" * 13}])
+def test_diagnostic_status_reads_back_with_rclpy_and_rosbags(values: dict) -> None:
+    data = encode_diagnostic_status(7_000_000_001, "f", b"\x02", "controller", "modified law", "hw", values)
+    for array in (deserialize_message(data, DiagnosticArray),
+                  TYPESTORE.deserialize_cdr(data, "diagnostic_msgs/msg/DiagnosticArray")):  # exact size
+        assert (array.header.stamp.sec, array.header.stamp.nanosec, array.header.frame_id) == (7, 1, "f")
+        (status,) = array.status
+        assert status.level in (b"\x02", 2)
+        assert (status.name, status.message, status.hardware_id) == ("controller", "modified law", "hw")
+        assert {kv.key: kv.value for kv in status.values} == values
