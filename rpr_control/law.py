@@ -97,6 +97,7 @@ class ControllerSettings:
     switching: bool = True
     saturate: bool = False
     effort_limits: tuple[float, float, float] = (250.0, 300.0, 300.0)
+    _law_terms: "LawTerms" = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.controller_type not in CONTROLLER_TYPES:
@@ -118,6 +119,11 @@ class ControllerSettings:
         for value in limits:
             _check_number("effort_limits entry", value, 0.0, 1e9, True, False, "N.m / N")
         object.__setattr__(self, "effort_limits", tuple(float(v) for v in limits))
+        limits_array = np.array(self.effort_limits)
+        limits_array.flags.writeable = False  # shared by every law_terms() call
+        object.__setattr__(self, "_law_terms", LawTerms(
+            self.gains(), self.singularity_eps, self.switching, self.saturate, limits_array,
+            self.controller_type == "PID"))
 
     def gains(self) -> tuple[float, float, float]:
         """(C1, C2, C3) in use: explicit if given, else binomial from omega0."""
@@ -130,9 +136,8 @@ class ControllerSettings:
         return replace(self, **changes)
 
     def law_terms(self) -> "LawTerms":
-        """What :func:`switching_law` needs, as plain numbers."""
-        return LawTerms(self.gains(), self.singularity_eps, self.switching, self.saturate,
-                        np.asarray(self.effort_limits), self.controller_type == "PID")
+        """What :func:`switching_law` needs, as plain numbers (built once, with the settings)."""
+        return self._law_terms
 
 
 @dataclass(frozen=True)
@@ -163,7 +168,7 @@ class LawTerms:
 
 def _per_run(gains: tuple) -> tuple:
     """Gains of N runs (N,) as (N, 1) so they scale pose vectors (N, 3); numbers unchanged."""
-    return tuple(np.asarray(g)[..., None] if np.ndim(g) else g for g in gains)
+    return tuple(g[..., None] if getattr(g, "ndim", 0) else g for g in gains)
 
 
 def command_acceleration(gains: tuple[float, float, float], xdd_d: np.ndarray,
@@ -221,6 +226,7 @@ def regular_law_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
     Evaluated as Eqs. (4.163), (4.159), (4.157).  Unbounded as
     theta3 - theta2 approaches a multiple of pi unless the motion is consistent.
     """
+    q, qd = _parts(q), _parts(qd)  # split once for the model terms below
     qdd = joint_accelerations(p, q, qd, u)
     rows = open_tree_terms(p, q, qd, qdd)
     gg = constraint_jacobian_rows(p, q)
@@ -287,11 +293,13 @@ def modified_law_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, u:
     Evaluated as Eqs. (4.163), (4.211), (4.183) (row 3 of Eq. 4.102 replaced
     by the modified equation (4.109), sigma = sign cos(theta3 - theta2)) and (4.157).
     """
-    terms = _StateTerms.of(p, q, qd)
-    qdd = joint_accelerations(p, q, qd, u)
+    joints, rates = _parts(q), _parts(qd)  # split once for the model terms below
+    terms = _StateTerms.of(p, joints, rates)
+    qdd = joint_accelerations(p, joints, rates, u)
     qddd = joint_jerks(p, q, qd, qdd, u_dot, terms.gamma_dot)
-    rows = entries_times(terms.mass_entries, qdd, terms.bias)
-    h, psi = modified_equation(p, q, qd, qdd, qddd, terms, rows)
+    accelerations = _parts(qdd)
+    rows = entries_times(terms.mass_entries, accelerations, terms.bias)
+    h, psi = modified_equation(p, joints, rates, accelerations, qddd, terms, rows)
     gg = terms.constraint_rows
     lam = solve_2x2(*_parts(h), gg[0][4], gg[1][4], psi, rows[4])
     return _actuator_efforts(gg, rows, lam)
@@ -309,14 +317,17 @@ def saturate(efforts: np.ndarray, limits: np.ndarray) -> tuple[np.ndarray, np.nd
     """Clip efforts (..., 3) to +-limits; returns (clipped, mask of limited actuators), shape (..., 3)."""
     lim = np.asarray(limits, dtype=float)
     limited = np.abs(efforts) > lim
-    return np.clip(efforts, -lim, lim), limited
+    return np.minimum(np.maximum(efforts, -lim), lim), limited
 
 
 def wrap_angle(angle: object) -> object:
-    """Angle wrapped to [-pi, pi] [rad] (a number or an array)."""
-    if isinstance(angle, float):
-        return math.remainder(angle, 2.0 * math.pi)
-    return np.remainder(np.asarray(angle) + math.pi, 2.0 * math.pi) - math.pi
+    """Angle wrapped to [-pi, pi] [rad] (a number or an array).
+
+    (angle + pi) mod 2 pi - pi: ``%`` is Python's remainder for a float, np.remainder for an array.
+    """
+    if not isinstance(angle, float):
+        angle = np.asarray(angle)
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @dataclass
@@ -341,7 +352,7 @@ class ControlOutput:
 
 def _take(value: object, rows: np.ndarray) -> object:
     """value[rows] for per-run arrays; shared numbers unchanged."""
-    return value[rows] if np.ndim(value) else value
+    return value[rows] if getattr(value, "ndim", 0) else value
 
 
 def _switched_efforts(model: ManipulatorParams, q: np.ndarray, qd: np.ndarray, u: np.ndarray,
@@ -349,11 +360,14 @@ def _switched_efforts(model: ManipulatorParams, q: np.ndarray, qd: np.ndarray, u
                       velocity_error: np.ndarray, error: np.ndarray) -> np.ndarray:
     """Eq. (4.224) for the runs in the neighbourhood, Eq. (4.171) for the others: shape (..., 3)."""
     def modified_efforts(rows: object) -> np.ndarray:
-        g = tuple(_take(c, rows) for c in gains)
+        """Eq. (4.224) for the runs ``rows`` (a mask; ``...``: all of them)."""
+        p, g = model, gains
+        if rows is not ...:
+            p, g = model.take(rows), tuple(_take(c, rows) for c in gains)
         u_dot = command_jerk(g, xddd_d[rows], xdd_d[rows], u[rows], velocity_error[rows], error[rows])
-        return modified_law_efforts(model.take(rows), q[rows], qd[rows], u[rows], u_dot)
+        return modified_law_efforts(p, q[rows], qd[rows], u[rows], u_dot)
 
-    if np.ndim(modified) == 0:
+    if not isinstance(modified, np.ndarray):  # one run
         return modified_efforts(...) if modified else regular_law_efforts(model, q, qd, u)
     if not modified.any():  # a batch's usual step: every run away from the singularity
         return regular_law_efforts(model, q, qd, u)
@@ -364,6 +378,22 @@ def _switched_efforts(model: ManipulatorParams, q: np.ndarray, qd: np.ndarray, u
     if modified.any():
         demanded[modified] = modified_efforts(modified)
     return demanded
+
+
+def _applied_efforts(demanded: np.ndarray, saturating: object,
+                     limits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(efforts, limited), shape (..., 3) each: :func:`saturate` for the runs with saturation on.
+
+    The runs with saturation off apply the demanded efforts and report no
+    actuator as limited.  ``saturating``: a bool for one run (or shared), an array (N,) for N.
+    """
+    if not isinstance(saturating, np.ndarray):  # one flag for all: clip only if it is on
+        if saturating:
+            return saturate(demanded, limits)
+        return demanded.copy(), np.zeros(demanded.shape, dtype=bool)
+    clipped, limited = saturate(demanded, limits)
+    on = saturating[..., None]
+    return np.where(on, clipped, demanded), np.logical_and(on, limited)
 
 
 def switching_law(settings: ControllerSettings | LawTerms, model: ManipulatorParams,
@@ -378,21 +408,22 @@ def switching_law(settings: ControllerSettings | LawTerms, model: ManipulatorPar
     """
     terms = settings if isinstance(settings, LawTerms) else settings.law_terms()
     x_d, xd_d, xdd_d, xddd_d = motion.evaluate(t)
-    error = x_d - platform_pose(model, q)
-    error[..., 2] = wrap_angle(error[..., 2])
-    velocity_error = xd_d - platform_velocity(model, q, qd)
+    joints, rates = _parts(q), _parts(qd)  # split once for the kinematics below
+    error = x_d - platform_pose(model, joints)
+    error[..., 2] = wrap_angle(_parts(error)[2])  # a float for one run
+    velocity_error = xd_d - platform_velocity(model, joints, rates)
     u = command_acceleration(terms.gains, xdd_d, velocity_error, error, integral_error)
-    distance = singularity_distance(q)
-    modified = np.logical_and(terms.switching, in_neighbourhood(distance, terms.singularity_eps))
+    distance = singularity_distance(joints)
+    near = in_neighbourhood(distance, terms.singularity_eps)
+    if isinstance(distance, float):  # one run: plain flags and numbers, no numpy calls on scalars
+        modified = bool(terms.switching and near)
+        mode = MODIFIED if modified else REGULAR
+    else:
+        modified = np.logical_and(terms.switching, near)
+        mode = np.where(modified, MODIFIED, REGULAR)
     demanded = _switched_efforts(model, q, qd, u, modified, terms.gains, xddd_d, xdd_d,
                                  velocity_error, error)
-    clipped, limited = saturate(demanded, terms.effort_limits)
-    saturating = np.asarray(terms.saturate)[..., None]
-    efforts = np.where(saturating, clipped, demanded)
-    limited = np.logical_and(saturating, limited)
-    mode = np.where(modified, MODIFIED, REGULAR)
-    if np.ndim(mode) == 0:
-        mode, distance = int(mode), float(distance)
+    efforts, limited = _applied_efforts(demanded, terms.saturate, terms.effort_limits)
     return ControlOutput(efforts, demanded, limited, mode, distance, error, velocity_error, x_d)
 
 
@@ -417,6 +448,9 @@ class SampledController:
         """Evaluate the law for the state (q, qd) measured at t [s]."""
         terms = self.settings if isinstance(self.settings, LawTerms) else self.settings.law_terms()
         out = switching_law(terms, self.model, self.motion, t, q, qd, self.integral_error)
-        integrating = np.asarray(terms.integrating)[..., None]
-        self.integral_error = self.integral_error + np.where(integrating, out.error * self.dt, 0.0)
+        if isinstance(terms.integrating, np.ndarray):  # N runs: the PD ones add nothing
+            self.integral_error = self.integral_error + np.where(terms.integrating[..., None],
+                                                                 out.error * self.dt, 0.0)
+        elif terms.integrating:  # one PID run
+            self.integral_error = self.integral_error + out.error * self.dt
         return out

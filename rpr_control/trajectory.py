@@ -26,6 +26,7 @@ import numpy as np
 
 from rpr_plant.model import (
     ManipulatorParams,
+    _parts,
     consistency_residual,
     gamma_rate_product,
     inverse_kinematics,
@@ -174,9 +175,9 @@ def find_singular_distance(p: ManipulatorParams, path: StraightLinePath,
 def joint_accelerations(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
                         xdd: np.ndarray) -> np.ndarray:
     """Eq. (4.163): qdd = Gamma^-1 (-Gamma-dot qd + h-dot), h-dot = [0, 0, xdd]: shape (..., 5)."""
-    rhs = -gamma_rate_product(p, q, qd)
-    rhs[..., 2:5] += xdd
-    return solve_gamma(p, q, rhs)
+    g0, g1, g2, g3, g4 = _parts(gamma_rate_product(p, q, qd))
+    a0, a1, a2 = _parts(xdd)
+    return solve_gamma(p, q, [-g0, -g1, a0 - g2, a1 - g3, a2 - g4])
 
 
 @lru_cache(maxsize=64)
@@ -212,8 +213,8 @@ class DesiredMotion:
     def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """x_d, x_d', x_d'', x_d''' at time t [s], each shape (..., 3) (SI units)."""
         s = self.law.evaluate(t)
-        unit = self.path.unit()
-        return self.path.pose(s[..., 0]), s[..., 1:2] * unit, s[..., 2:3] * unit, s[..., 3:4] * unit
+        rates = s[..., 1:, None] * self.path.unit()[..., None, :]  # (..., 3, 3): s', s'', s''' times the unit
+        return self.path.pose(s[..., 0]), rates[..., 0, :], rates[..., 1, :], rates[..., 2, :]
 
     @classmethod
     def stack(cls, motions: Sequence["DesiredMotion"]) -> "DesiredMotion":

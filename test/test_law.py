@@ -30,6 +30,7 @@ from rpr_control.law import (
     regular_law_efforts,
     saturate,
     switching_law,
+    wrap_angle,
 )
 from rpr_control.trajectory import (
     deployment_motion,
@@ -614,6 +615,24 @@ def test_saturate_clips_and_reports():
     clipped, limited = saturate(np.array([250.0, -300.0, 0.0]), (250.0, 300.0, 300.0))
     np.testing.assert_array_equal(clipped, [250.0, -300.0, 0.0])  # at the limit: not limited
     assert not limited.any()
+
+
+def test_wrap_angle_number_and_array_agree():
+    # switching_law wraps one run's angle error as a float, N runs' as an array: the same numbers.
+    angles = np.concatenate((np.linspace(-20.0, 20.0, 4001), [0.0, math.pi, -math.pi, 3 * math.pi]))
+    wrapped = wrap_angle(angles)
+    assert np.all(np.abs(wrapped) <= math.pi)
+    np.testing.assert_allclose(np.exp(1j * wrapped), np.exp(1j * angles), rtol=0, atol=1e-13)
+    np.testing.assert_array_equal([wrap_angle(float(a)) for a in angles], wrapped)
+
+
+def test_law_terms_are_built_once():
+    settings = ControllerSettings(controller_type="PID", saturate=True)
+    terms = settings.law_terms()
+    assert settings.law_terms() is terms
+    assert (terms.gains, terms.integrating, terms.saturate) == (settings.gains(), True, True)
+    assert not terms.effort_limits.flags.writeable  # shared, so read only
+    assert settings.with_changes(saturate=False).law_terms().saturate is False
 
 
 def _time_at_distance(p, motion, distance, lo, hi):
