@@ -16,7 +16,10 @@ Two modes:
 * ``realtime`` -- :meth:`PlantNode.run` steps on an absolute-deadline
   schedule of period dt of wall time (spinning the executor between the
   deadlines) with a zero-order hold on the latest valid command, and counts
-  late and missing commands; :meth:`PlantNode.loop_statistics` (and the
+  late and missing commands.  The command that answers the newest state is
+  integrated as soon as it arrives, so the next state goes out at its
+  deadline (a command that arrives later than that is integrated at the
+  deadline, as is the policy after a timeout); :meth:`PlantNode.loop_statistics` (and the
   final log line) give the state-to-command latency and the step-period
   jitter it measured.
 
@@ -258,6 +261,8 @@ class PlantNode(Node):
         self._late_reported = 0
         self._next_late_report = 0
         self._held_step = -1
+        self._ahead: Optional[tuple[np.ndarray, np.ndarray, np.ndarray]] = None
+        """Realtime: (q, qd, efforts) of the next step, integrated when its command arrived."""
         self._watchdog = None
 
         self._clock_pub = (self.create_publisher(ClockMsg, TOPIC_CLOCK, STEP_QOS)
@@ -571,6 +576,10 @@ class PlantNode(Node):
         if self._in_timeout:
             self._resume(now, k)
         self._last_valid = now
+        if k == self.step < self.steps and self._ahead is None:
+            # The answer to the newest state: nothing newer can arrive before the next
+            # deadline, so integrate now and publish the next state at the deadline itself.
+            self._ahead = (*rk4_step(self.params, self._q, self._qd, self._held, self.dt), self._held)
 
     # ------------------------------------------------------------------
     # Running
@@ -612,8 +621,12 @@ class PlantNode(Node):
             self._consumed = k - 1
             self._check_realtime_timeout()
             self._report_late_commands(k)
-            efforts = self._policy_efforts() if self._in_timeout else self._held
-            self._q, self._qd = rk4_step(self.params, self._q, self._qd, efforts, self.dt)
+            if self._ahead is not None and not self._in_timeout:
+                self._q, self._qd, efforts = self._ahead
+            else:
+                efforts = self._policy_efforts() if self._in_timeout else self._held
+                self._q, self._qd = rk4_step(self.params, self._q, self._qd, efforts, self.dt)
+            self._ahead = None
             self.step = k
             self._state_sent_ns[k] = time.monotonic_ns()
             self._publish_state(k, generalised_efforts(efforts))

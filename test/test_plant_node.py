@@ -28,7 +28,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from rpr_plant.dynamics import generalised_efforts, rk4_step
-from rpr_plant.model import ManipulatorParams, platform_pose, project_onto_loop_closure
+from rpr_plant.model import ACTUATED_JOINTS, ManipulatorParams, platform_pose, project_onto_loop_closure
 from rpr_plant.plant_node import DEFAULT_INITIAL_Q, ParameterError, PlantNode
 from rpr_plant.ros_interface import (
     ERROR, OK, STEP_QOS, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS,
@@ -250,6 +250,14 @@ def test_realtime_counts_missing_commands_and_timeouts(ros_context):
     final = {kv.key: kv.value for kv in fake.plant_statuses()[-1].values}
     assert final["missing_commands"] == str(c.missing) and final["mode"] == "realtime"
     assert final["late_commands"] == str(c.late)
+    # Each step integrates the efforts it reports as applied (the command held, or the policy's
+    # zeros), whether it was integrated when its command arrived or at its deadline.
+    for k in range(1, 201):
+        before, after = fake.states[k - 1], fake.states[k]
+        applied = np.array(after.effort)[list(ACTUATED_JOINTS)]
+        q, qd = rk4_step(ManipulatorParams(), np.array(before.position), np.array(before.velocity), applied, DT)
+        np.testing.assert_array_equal(np.array(after.position), q, err_msg=f"q at step {k}")
+        np.testing.assert_array_equal(np.array(after.velocity), qd, err_msg=f"qd at step {k}")
     # The plant's own loop figures [us]: jitter over the 200 step periods, latency over the
     # answered steps (none, if a loaded machine delayed every scripted answer: see above).
     stats = plant.loop_statistics()
