@@ -10,13 +10,14 @@ import os
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch_ros.actions import Node
-from rpr_analysis.run import RECORDER_NICENESS, node_cpus
+from rpr_analysis.run import node_cpus
 
 PACKAGE = 'rpr_singularity_control'
 NODES = (('plant', 'rpr-plant'), ('controller', 'rpr-controller'), ('recorder', 'rpr-record'))
-PREFIXES = {'recorder': f'nice -n {RECORDER_NICENESS}',
+PREFIXES = {'recorder': 'chrt --idle 0',
             **{name: f'taskset -c {cpu}' for name, cpu in node_cpus().items()}}
-"""As under rpr-run: the recorder at the lowest priority, the plant and the controller on a CPU each."""
+"""As under rpr-run: the recorder under SCHED_IDLE (rpr_analysis.run.RECORDER_POLICY), the plant and
+the controller on a CPU each."""
 
 
 def generate_launch_description():

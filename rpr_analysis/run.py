@@ -4,7 +4,7 @@ Starts the recorder, the controller and the plant as three processes on a
 private ROS domain with localhost-only discovery, with the scenario's
 parameters written as ROS parameter files (the plant and the controller
 pinned to a CPU each, the recorder at the lowest priority: see
-:func:`node_cpus`, RECORDER_NICENESS); shows the simulated time while
+:func:`node_cpus`, RECORDER_POLICY); shows the simulated time while
 the run goes on; stops the recorder when the plant has finished; and prints
 where the bag is and a one-screen summary computed from the bag.
 
@@ -54,14 +54,18 @@ FASTDDS_PROFILES_FILE = "fastdds.xml"
 """config/fastdds.xml: 0.1 s heartbeats, so the nodes' exit-time acknowledgement waits are short."""
 STOP_TIMEOUT = 30.0
 """Wall seconds a node may take to stop after SIGINT before it is killed."""
-RECORDER_NICENESS = 19
-"""Scheduling niceness of the recorder: the plant and the controller take the CPU first.
+RECORDER_POLICY = "SCHED_IDLE"
+"""Linux scheduling policy of the recorder: it runs only on a CPU that has nothing else to do.
 
-On 2 cores the three nodes needed about 1.9 of them in realtime when this was
-measured; at equal priority the recorder delayed the control loop (late
-commands 64-77 %, median state-to-command latency 1.3-1.5 ms), at niceness 19
-it records in the loop's idle time (32-47 %, 0.86-0.98 ms) and still loses
-nothing: its readers and the writers keep 1000 messages (bench/realtime.py)."""
+On 2 cores the three nodes need about 1.7 of them in realtime.  At equal
+priority the recorder delayed the control loop (late commands 64-77 %,
+median state-to-command latency 1.3-1.5 ms, 2026-12-14); at niceness 19 it
+still held a CPU for a while when the plant woke for its deadline (step
+jitter p99 0.30-0.35 ms); under SCHED_IDLE a waking node takes the CPU at
+once (jitter p99 0.13-0.16 ms, late commands 0.64 -> 0.56 %;
+bench/realtime.py, 2026-12-15).  It still loses nothing: its readers and the
+writers keep 1000 messages, and the CPUs are idle for about a third of each
+step."""
 
 
 PINNED_NODES = ("plant", "controller")
@@ -72,8 +76,8 @@ def node_cpus(allowed: Collection[int] | None = None) -> dict[str, int]:
     """The CPU each control-loop node is pinned to: the first two CPUs this process may use.
 
     ``allowed`` defaults to this process's affinity; with fewer than two CPUs
-    nothing is pinned (empty).  The recorder stays free: at niceness
-    RECORDER_NICENESS it takes whichever CPU is idle.  Measured on 2 cores
+    nothing is pinned (empty).  The recorder stays free: under
+    RECORDER_POLICY it takes whichever CPU is idle.  Measured on 2 cores
     (2026-12-15): pinned, realtime late commands 2.6-4.3 % -> 1.2-2.6 % and
     median state-to-command latency 0.59-0.63 -> 0.50-0.52 ms
     (bench/realtime.py); lockstep about 10 % faster per step.
@@ -298,10 +302,10 @@ class Progress:
 
 
 def node_setup(node: str, cpus: Mapping[str, int]) -> Callable[[], None]:
-    """What runs in a node's child process before exec: the recorder's niceness, a pinned node's CPU."""
+    """What runs in a node's child process before exec: the recorder's policy, a pinned node's CPU."""
     def place() -> None:
         if node == "recorder":
-            os.nice(RECORDER_NICENESS)
+            os.sched_setscheduler(0, getattr(os, RECORDER_POLICY), os.sched_param(0))
         if node in cpus:
             pin_to_cpu(cpus[node])
     return place

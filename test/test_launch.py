@@ -67,3 +67,15 @@ def test_colcon_layout() -> None:
     assert pkg.find("export/build_type").text == "ament_python"
     deps = {e.text for e in pkg.findall("exec_depend")}
     assert {"rclpy", "sensor_msgs", "geometry_msgs", "rosgraph_msgs", "diagnostic_msgs"} <= deps
+
+
+def test_launch_places_the_nodes_as_rpr_run_does() -> None:
+    """Without ROS' launch the file cannot run here: its prefixes are read from the syntax tree."""
+    from rpr_analysis.run import PINNED_NODES, RECORDER_POLICY
+
+    tree = ast.parse((ROOT / "launch" / "rpr.launch.py").read_text())
+    (prefixes,) = [n.value for n in tree.body if isinstance(n, ast.Assign) and n.targets[0].id == "PREFIXES"]
+    static = {ast.literal_eval(k): ast.literal_eval(v) for k, v in zip(prefixes.keys, prefixes.values) if k}
+    assert RECORDER_POLICY == "SCHED_IDLE" and static == {"recorder": "chrt --idle 0"}
+    pinned = ast.unparse(prefixes)
+    assert "node_cpus()" in pinned and "taskset -c {cpu}" in pinned and set(PINNED_NODES) == {"plant", "controller"}

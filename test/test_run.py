@@ -14,7 +14,7 @@ import yaml
 from rpr_analysis.bagio import read_bag, read_messages_with_mcap
 from rpr_analysis.metrics import TABLES, compute_metrics
 from rpr_analysis.offline import simulate
-from rpr_analysis.run import RECORDER_NICENESS, node_cpus, node_setup
+from rpr_analysis.run import RECORDER_POLICY, node_cpus, node_setup
 from rpr_analysis.scenarios import load_manipulator, load_scenario
 from rpr_plant.ros_interface import TOPIC_TYPES
 
@@ -106,13 +106,12 @@ def test_node_cpus_pins_the_loop_to_the_first_two_allowed_cpus(allowed, expected
 
 @pytest.mark.parametrize("node", ["plant", "controller", "recorder"])
 def test_node_setup_places_a_child_process(node: str) -> None:
-    """In a real child: the plant and the controller on their CPU, the recorder free at niceness 19."""
+    """In a real child: the plant and the controller on their CPU, the recorder free under SCHED_IDLE."""
     allowed = sorted(os.sched_getaffinity(0))
     cpus = {"plant": allowed[-1], "controller": allowed[0]}
-    probe = "import os; print(sorted(os.sched_getaffinity(0)), os.getpriority(os.PRIO_PROCESS, 0))"
+    probe = "import os; print(sorted(os.sched_getaffinity(0)), os.sched_getscheduler(0))"
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=30,
                           preexec_fn=node_setup(node, cpus))
-    affinity, niceness = done.stdout.rsplit(" ", 1)
+    affinity, policy = done.stdout.rsplit(" ", 1)
     assert affinity == str([cpus[node]] if node in cpus else allowed)
-    base = os.getpriority(os.PRIO_PROCESS, 0)
-    assert int(niceness) == (min(19, base + RECORDER_NICENESS) if node == "recorder" else base)
+    assert int(policy) == (getattr(os, RECORDER_POLICY) if node == "recorder" else os.sched_getscheduler(0))
