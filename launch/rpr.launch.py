@@ -10,20 +10,18 @@ import os
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch_ros.actions import Node
-from rpr_analysis.run import node_cpus
+from rpr_analysis.run import launch_prefix, node_cpus
 
 PACKAGE = 'rpr_singularity_control'
 NODES = (('plant', 'rpr-plant'), ('controller', 'rpr-controller'), ('recorder', 'rpr-record'))
-PREFIXES = {'recorder': 'chrt --idle 0',
-            **{name: f'taskset -c {cpu}' for name, cpu in node_cpus().items()}}
-"""As under rpr-run: the recorder under SCHED_IDLE (rpr_analysis.run.RECORDER_POLICY), the plant and
-the controller on a CPU each."""
+CPUS = node_cpus()
+"""Placed as under rpr-run: rpr_analysis.run.node_cpus, RECORDER_POLICY (launch_prefix)."""
 
 
 def generate_launch_description():
     config = os.path.join(get_package_share_directory(PACKAGE), 'config')
     return LaunchDescription([
         Node(package=PACKAGE, executable=executable, name=name, output='screen',
-             parameters=[os.path.join(config, name + '.yaml')], prefix=PREFIXES.get(name))
+             parameters=[os.path.join(config, name + '.yaml')], prefix=launch_prefix(name, CPUS))
         for name, executable in NODES
     ])

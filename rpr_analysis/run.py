@@ -68,22 +68,35 @@ writers keep 1000 messages, and the CPUs are idle for about a third of each
 step."""
 
 
-PINNED_NODES = ("plant", "controller")
-"""The nodes of the control loop, pinned to a CPU each (in this order) by :func:`node_cpus`."""
-
-
 def node_cpus(allowed: Collection[int] | None = None) -> dict[str, int]:
-    """The CPU each control-loop node is pinned to: the first two CPUs this process may use.
+    """The CPU each node is pinned to: the plant and the recorder on the first CPU this process
+    may use, the controller alone on the second.
 
     ``allowed`` defaults to this process's affinity; with fewer than two CPUs
-    nothing is pinned (empty).  The recorder stays free: under
-    RECORDER_POLICY it takes whichever CPU is idle.  Measured on 2 cores
-    (2026-12-15): pinned, realtime late commands 2.6-4.3 % -> 1.2-2.6 % and
-    median state-to-command latency 0.59-0.63 -> 0.50-0.52 ms
-    (bench/realtime.py); lockstep about 10 % faster per step.
+    nothing is pinned (empty).  Measured on 2 cores (bench/realtime.py,
+    2026-12-15):
+
+    * the plant and the controller pinned, the recorder free: late commands
+      2.6-4.3 % -> 1.2-2.6 %, median state-to-command latency 0.59-0.63 ->
+      0.50-0.52 ms; lockstep about 10 % faster per step;
+    * later, with the realtime plant integrating ahead, the recorder on the
+      plant's CPU instead of free: late 0.7-0.9 % -> 0.4-0.7 %, latency p50
+      0.45-0.47 -> 0.38-0.40 ms.  The controller's answer is the critical
+      path, and a CPU the recorder never visits keeps the controller's caches
+      warm; the plant's work per step is mostly off that path.
     """
     cpus = sorted(os.sched_getaffinity(0) if allowed is None else allowed)
-    return dict(zip(PINNED_NODES, cpus)) if len(cpus) >= len(PINNED_NODES) else {}
+    if len(cpus) < 2:
+        return {}
+    return {"plant": cpus[0], "controller": cpus[1], "recorder": cpus[0]}
+
+
+def launch_prefix(node: str, cpus: Mapping[str, int]) -> str | None:
+    """The command prefix that places ``node`` as :func:`node_setup` does (for a launch file); None: none."""
+    parts = [f"taskset -c {cpus[node]}"] if node in cpus else []
+    if node == "recorder":
+        parts.append("chrt --idle 0")  # RECORDER_POLICY
+    return " ".join(parts) or None
 
 
 def pin_to_cpu(cpu: int) -> None:
@@ -405,8 +418,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "runs never share it)")
     parser.add_argument("--timeout", type=float, default=600.0, metavar="S",
                         help="wall-time limit of the run [s] (default 600)")
-    parser.add_argument("--no-pinning", action="store_true", help="let the plant and the controller run "
-                        "on any CPU (default: each pinned to one of the first two CPUs, if there are two)")
+    parser.add_argument("--no-pinning", action="store_true", help="let the nodes run on any CPU (default: the "
+                        "controller alone on the second CPU, the plant and the recorder on the first)")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     return parser
 

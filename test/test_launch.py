@@ -70,12 +70,11 @@ def test_colcon_layout() -> None:
 
 
 def test_launch_places_the_nodes_as_rpr_run_does() -> None:
-    """Without ROS' launch the file cannot run here: its prefixes are read from the syntax tree."""
-    from rpr_analysis.run import PINNED_NODES, RECORDER_POLICY
-
-    tree = ast.parse((ROOT / "launch" / "rpr.launch.py").read_text())
-    (prefixes,) = [n.value for n in tree.body if isinstance(n, ast.Assign) and n.targets[0].id == "PREFIXES"]
-    static = {ast.literal_eval(k): ast.literal_eval(v) for k, v in zip(prefixes.keys, prefixes.values) if k}
-    assert RECORDER_POLICY == "SCHED_IDLE" and static == {"recorder": "chrt --idle 0"}
-    pinned = ast.unparse(prefixes)
-    assert "node_cpus()" in pinned and "taskset -c {cpu}" in pinned and set(PINNED_NODES) == {"plant", "controller"}
+    """Without ROS' launch the file cannot run here: its use of rpr-run's placement is read from the syntax tree."""
+    source = (ROOT / "launch" / "rpr.launch.py").read_text()
+    tree = ast.parse(source)
+    (cpus,) = [n.value for n in tree.body if isinstance(n, ast.Assign) and n.targets[0].id == "CPUS"]
+    assert ast.unparse(cpus) == "node_cpus()"
+    (node,) = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and ast.unparse(n.func) == "Node"]
+    prefix = {k.arg: ast.unparse(k.value) for k in node.keywords}["prefix"]
+    assert prefix == "launch_prefix(name, CPUS)"

@@ -14,7 +14,7 @@ import yaml
 from rpr_analysis.bagio import read_bag, read_messages_with_mcap
 from rpr_analysis.metrics import TABLES, compute_metrics
 from rpr_analysis.offline import simulate
-from rpr_analysis.run import RECORDER_POLICY, node_cpus, node_setup
+from rpr_analysis.run import RECORDER_POLICY, launch_prefix, node_cpus, node_setup
 from rpr_analysis.scenarios import load_manipulator, load_scenario
 from rpr_plant.ros_interface import TOPIC_TYPES
 
@@ -96,22 +96,33 @@ def test_user_errors_exit_2_with_one_line(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("allowed, expected", [
-    ({0, 1}, {"plant": 0, "controller": 1}),
-    ({3, 1, 7}, {"plant": 1, "controller": 3}),
+    ({0, 1}, {"plant": 0, "controller": 1, "recorder": 0}),
+    ({3, 1, 7}, {"plant": 1, "controller": 3, "recorder": 1}),
     ({2}, {}),  # one CPU: nothing to separate
 ])
-def test_node_cpus_pins_the_loop_to_the_first_two_allowed_cpus(allowed, expected) -> None:
+def test_node_cpus_give_the_controller_a_cpu_of_its_own(allowed, expected) -> None:
     assert node_cpus(allowed) == expected
 
 
 @pytest.mark.parametrize("node", ["plant", "controller", "recorder"])
 def test_node_setup_places_a_child_process(node: str) -> None:
-    """In a real child: the plant and the controller on their CPU, the recorder free under SCHED_IDLE."""
+    """In a real child: each node on its CPU, the recorder under SCHED_IDLE, the others unchanged."""
     allowed = sorted(os.sched_getaffinity(0))
-    cpus = {"plant": allowed[-1], "controller": allowed[0]}
+    cpus = {"plant": allowed[-1], "controller": allowed[0], "recorder": allowed[-1]}
     probe = "import os; print(sorted(os.sched_getaffinity(0)), os.sched_getscheduler(0))"
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=30,
                           preexec_fn=node_setup(node, cpus))
     affinity, policy = done.stdout.rsplit(" ", 1)
-    assert affinity == str([cpus[node]] if node in cpus else allowed)
+    assert affinity == str([cpus[node]])
     assert int(policy) == (getattr(os, RECORDER_POLICY) if node == "recorder" else os.sched_getscheduler(0))
+    unpinned = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=30,
+                              preexec_fn=node_setup(node, {}))
+    assert unpinned.stdout.rsplit(" ", 1)[0] == str(allowed)
+
+
+def test_launch_prefix_places_like_node_setup() -> None:
+    cpus = {"plant": 0, "controller": 1, "recorder": 0}
+    assert RECORDER_POLICY == "SCHED_IDLE"  # chrt --idle
+    assert [launch_prefix(n, cpus) for n in ("plant", "controller", "recorder")] == [
+        "taskset -c 0", "taskset -c 1", "taskset -c 0 chrt --idle 0"]
+    assert (launch_prefix("plant", {}), launch_prefix("recorder", {})) == (None, "chrt --idle 0")
