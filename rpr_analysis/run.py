@@ -4,7 +4,7 @@ Starts the recorder, the controller and the plant as three processes on a
 private ROS domain with localhost-only discovery, with the scenario's
 parameters written as ROS parameter files (the plant and the controller
 pinned to a CPU each, the recorder at the lowest priority: see
-:func:`node_cpus`, RECORDER_POLICY); shows the simulated time while
+:func:`node_cpus`, RECORDER_NICENESS); shows the simulated time while
 the run goes on; stops the recorder when the plant has finished; and prints
 where the bag is and a one-screen summary computed from the bag.
 
@@ -54,18 +54,17 @@ FASTDDS_PROFILES_FILE = "fastdds.xml"
 """config/fastdds.xml: 0.1 s heartbeats, so the nodes' exit-time acknowledgement waits are short."""
 STOP_TIMEOUT = 30.0
 """Wall seconds a node may take to stop after SIGINT before it is killed."""
-RECORDER_POLICY = "SCHED_IDLE"
-"""Linux scheduling policy of the recorder: it runs only on a CPU that has nothing else to do.
+RECORDER_NICENESS = 19
+"""Scheduling niceness of the recorder: the plant and the controller take the CPU first.
 
 On 2 cores the three nodes need about 1.7 of them in realtime.  At equal
 priority the recorder delayed the control loop (late commands 64-77 %,
 median state-to-command latency 1.3-1.5 ms, 2026-12-14); at niceness 19 it
-still held a CPU for a while when the plant woke for its deadline (step
-jitter p99 0.30-0.35 ms); under SCHED_IDLE a waking node takes the CPU at
-once (jitter p99 0.13-0.16 ms, late commands 0.64 -> 0.56 %;
-bench/realtime.py, 2026-12-15).  It still loses nothing: its readers and the
-writers keep 1000 messages, and the CPUs are idle for about a third of each
-step."""
+records in the loop's idle time and still loses nothing: its readers and the
+writers keep 1000 messages.  (SCHED_IDLE, tried 2026-12-15, cut the realtime
+step jitter further, but under the test suite's load a recorder that only
+ran on an otherwise idle CPU once failed to discover the controller before
+a 1 s lockstep run ended, and the bag lacked its topics.)"""
 
 
 def node_cpus(allowed: Collection[int] | None = None) -> dict[str, int]:
@@ -95,7 +94,7 @@ def launch_prefix(node: str, cpus: Mapping[str, int]) -> str | None:
     """The command prefix that places ``node`` as :func:`node_setup` does (for a launch file); None: none."""
     parts = [f"taskset -c {cpus[node]}"] if node in cpus else []
     if node == "recorder":
-        parts.append("chrt --idle 0")  # RECORDER_POLICY
+        parts.append(f"nice -n {RECORDER_NICENESS}")
     return " ".join(parts) or None
 
 
@@ -315,10 +314,10 @@ class Progress:
 
 
 def node_setup(node: str, cpus: Mapping[str, int]) -> Callable[[], None]:
-    """What runs in a node's child process before exec: the recorder's policy, a pinned node's CPU."""
+    """What runs in a node's child process before exec: the recorder's niceness, a pinned node's CPU."""
     def place() -> None:
         if node == "recorder":
-            os.sched_setscheduler(0, getattr(os, RECORDER_POLICY), os.sched_param(0))
+            os.nice(RECORDER_NICENESS)
         if node in cpus:
             pin_to_cpu(cpus[node])
     return place

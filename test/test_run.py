@@ -14,7 +14,7 @@ import yaml
 from rpr_analysis.bagio import read_bag, read_messages_with_mcap
 from rpr_analysis.metrics import TABLES, compute_metrics
 from rpr_analysis.offline import simulate
-from rpr_analysis.run import RECORDER_POLICY, launch_prefix, node_cpus, node_setup
+from rpr_analysis.run import RECORDER_NICENESS, launch_prefix, node_cpus, node_setup
 from rpr_analysis.scenarios import load_manipulator, load_scenario
 from rpr_plant.ros_interface import TOPIC_TYPES
 
@@ -106,15 +106,16 @@ def test_node_cpus_give_the_controller_a_cpu_of_its_own(allowed, expected) -> No
 
 @pytest.mark.parametrize("node", ["plant", "controller", "recorder"])
 def test_node_setup_places_a_child_process(node: str) -> None:
-    """In a real child: each node on its CPU, the recorder under SCHED_IDLE, the others unchanged."""
+    """In a real child: each node on its CPU, the recorder at niceness 19, the others unchanged."""
     allowed = sorted(os.sched_getaffinity(0))
     cpus = {"plant": allowed[-1], "controller": allowed[0], "recorder": allowed[-1]}
-    probe = "import os; print(sorted(os.sched_getaffinity(0)), os.sched_getscheduler(0))"
+    probe = "import os; print(sorted(os.sched_getaffinity(0)), os.getpriority(os.PRIO_PROCESS, 0))"
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=30,
                           preexec_fn=node_setup(node, cpus))
-    affinity, policy = done.stdout.rsplit(" ", 1)
+    affinity, niceness = done.stdout.rsplit(" ", 1)
     assert affinity == str([cpus[node]])
-    assert int(policy) == (getattr(os, RECORDER_POLICY) if node == "recorder" else os.sched_getscheduler(0))
+    base = os.getpriority(os.PRIO_PROCESS, 0)
+    assert int(niceness) == (min(19, base + RECORDER_NICENESS) if node == "recorder" else base)
     unpinned = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=30,
                               preexec_fn=node_setup(node, {}))
     assert unpinned.stdout.rsplit(" ", 1)[0] == str(allowed)
@@ -122,7 +123,6 @@ def test_node_setup_places_a_child_process(node: str) -> None:
 
 def test_launch_prefix_places_like_node_setup() -> None:
     cpus = {"plant": 0, "controller": 1, "recorder": 0}
-    assert RECORDER_POLICY == "SCHED_IDLE"  # chrt --idle
     assert [launch_prefix(n, cpus) for n in ("plant", "controller", "recorder")] == [
-        "taskset -c 0", "taskset -c 1", "taskset -c 0 chrt --idle 0"]
-    assert (launch_prefix("plant", {}), launch_prefix("recorder", {})) == (None, "chrt --idle 0")
+        "taskset -c 0", "taskset -c 1", f"taskset -c 0 nice -n {RECORDER_NICENESS}"]
+    assert (launch_prefix("plant", {}), launch_prefix("recorder", {})) == (None, "nice -n 19")
