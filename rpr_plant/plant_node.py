@@ -71,6 +71,7 @@ from sensor_msgs.msg import JointState
 
 from rpr_plant.cpu_latency import MAX_LATENCY_US, NO_REQUEST, CpuLatencyRequest
 from rpr_plant.dynamics import generalised_efforts, rk4_step
+from rpr_plant.realtime_scheduling import MAX_PRIORITY, FifoScheduling
 from rpr_plant.model import ManipulatorParams, platform_pose, project_onto_loop_closure
 from rpr_plant.ros_interface import (
     ERROR, LATEST_QOS, OK, STEP_QOS, RCLError, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS,
@@ -88,6 +89,9 @@ COMMAND_TIMEOUT_DEFAULTS: dict[str, float] = {"lockstep": 1.0, "realtime": 0.020
 """Default command_timeout [s of wall time] per mode: realtime reacts within 20 control steps."""
 DEFAULT_INITIAL_Q: tuple[float, ...] = (1.0439, 1.1960, 1.7023, 0.7729, 5.5501)
 """The thesis' initial pose [rad, m, rad, m, rad] (before projection onto the loop closure)."""
+
+DEFAULT_REALTIME_PRIORITY = 50
+"""Default SCHED_FIFO priority of the realtime plant (see :mod:`rpr_plant.realtime_scheduling`)."""
 
 DEFAULT_CPU_WAKEUP_LATENCY_US = 0
 """Default CPU wake-up latency request [us] (see :mod:`rpr_plant.cpu_latency`): idle CPUs poll."""
@@ -189,6 +193,9 @@ def parameter_specs(mode: str = "lockstep") -> list[_Spec]:
               "stepping", 1, 1000),
         _Spec("startup_timeout", 30.0, "wall time to wait for subscribers and a controller "
               "before exit code 3 [s]", 0.1, 3600.0),
+        _Spec("realtime_priority", DEFAULT_REALTIME_PRIORITY, "realtime mode: SCHED_FIFO priority of the "
+              "plant's threads while it keeps its deadlines, 0 for the normal scheduler (needs CAP_SYS_NICE; "
+              "without, the plant logs so and runs normally)", 0, MAX_PRIORITY),
         _Spec("cpu_wakeup_latency_us", DEFAULT_CPU_WAKEUP_LATENCY_US, "CPU wake-up latency requested from the kernel "
               f"(/dev/cpu_dma_latency) while the run goes on, {NO_REQUEST} for no request; 0 keeps "
               "idle CPUs polling, so messages and deadlines are served without a wake-up delay [us]",
@@ -316,6 +323,7 @@ class PlantNode(Node):
         self.required_subscribers: int = values["required_subscribers"]
         self.startup_timeout: float = values["startup_timeout"]
         self.cpu_wakeup_latency_us: int = values["cpu_wakeup_latency_us"]
+        self.realtime_priority: int = values["realtime_priority"]
         try:
             self.params = ManipulatorParams(**{
                 f.name: values[f"manipulator.{f.name}"] for f in fields(ManipulatorParams)})
@@ -589,16 +597,18 @@ class PlantNode(Node):
         """Spin ``executor`` (which holds this node) until the run has ended; the exit code.
 
         Lockstep runs are event driven, so this only spins; a realtime run
-        keeps its schedule here, spinning the executor between deadlines.  The
-        CPU wake-up latency request (``cpu_wakeup_latency_us``) is held
-        throughout.
+        keeps its schedule here, spinning the executor between deadlines, with
+        the plant's threads under SCHED_FIFO (``realtime_priority``).  The CPU
+        wake-up latency request (``cpu_wakeup_latency_us``) is held throughout.
         """
         with CpuLatencyRequest(self.cpu_wakeup_latency_us) as request:
             self.get_logger().info(request.outcome)
             while not (self._started or self.finished.done()):
                 executor.spin_once(timeout_sec=STARTUP_POLL)
             if self.mode == "realtime" and not self.finished.done():
-                self._run_realtime(executor)
+                with FifoScheduling(self.realtime_priority) as scheduling:
+                    self.get_logger().info(scheduling.outcome)
+                    self._run_realtime(executor)
             while not self.finished.done() and self.context.ok():
                 executor.spin_once(timeout_sec=STARTUP_POLL)
         return self.finished.result() if self.finished.done() else EXIT_INTERRUPTED

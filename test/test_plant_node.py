@@ -278,6 +278,7 @@ def test_realtime_counts_missing_commands_and_timeouts(ros_context):
     ("manipulator.a", -1.0, "a=-1.0 must be > 0"),
     ("required_subscribers", 0, "required_subscribers"),
     ("cpu_wakeup_latency_us", -2, r"cpu_wakeup_latency_us=-2 is outside the accepted range \[-1, 2e\+09\]"),
+    ("realtime_priority", 100, r"realtime_priority=100 is outside the accepted range \[0, 99\]"),
 ])
 def test_invalid_parameter_raises_one_clear_error(ros_context, name, value, fragment):
     with pytest.raises(ParameterError, match=fragment) as info:
@@ -356,6 +357,8 @@ def test_console_script_realtime_run_reports_counts(ros_context):
     # Held or refused (this depends on the machine), the request's outcome is logged once.
     outcome = r"(holding a CPU wake-up latency request|could not request a CPU wake-up latency) of 0 us"
     assert len(re.findall(outcome, output)) == 1, output
+    fifo = r"(SCHED_FIFO priority 50 for all threads|could not use SCHED_FIFO priority 50)"
+    assert len(re.findall(fifo, output)) == 1, output
     # The latency figures need an answered step; a loaded machine may delay every answer.
     loop = r"latency p50 \d+ us, latency p99 \d+ us, jitter p99 \d+ us$"
     assert re.search(loop if "missing 201," not in summary[0] else r"jitter p99 \d+ us$", summary[0]), summary[0]
@@ -383,5 +386,6 @@ def test_console_script_help(ros_domain):
     proc = subprocess.run([str(PLANT), "--help"], capture_output=True, text=True, timeout=30)
     assert proc.returncode == 0
     for name in ("mode", "dt", "duration", "initial_q", "command_timeout", "publish_clock",
-                 "required_subscribers", "startup_timeout", "cpu_wakeup_latency_us", "manipulator.gravity"):
+                 "required_subscribers", "startup_timeout", "cpu_wakeup_latency_us", "realtime_priority",
+                 "manipulator.gravity"):
         assert name in proc.stdout
