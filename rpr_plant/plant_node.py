@@ -19,9 +19,10 @@ Two modes:
   late and missing commands.  The command that answers the newest state is
   integrated as soon as it arrives, so the next state goes out at its
   deadline (a command that arrives later than that is integrated at the
-  deadline, as is the policy after a timeout); :meth:`PlantNode.loop_statistics` (and the
-  final log line) give the state-to-command latency and the step-period
-  jitter it measured.
+  deadline, as is the policy after a timeout).  The plant's threads run
+  under SCHED_FIFO meanwhile (``realtime_priority``).
+  :meth:`PlantNode.loop_statistics` (and the final log line) give the
+  state-to-command latency and the step-period jitter it measured.
 
 Command watchdog: when no valid command arrives within ``command_timeout``
 of wall time (default 1 s in lockstep, 20 ms in realtime), the plant applies
@@ -71,8 +72,8 @@ from sensor_msgs.msg import JointState
 
 from rpr_plant.cpu_latency import MAX_LATENCY_US, NO_REQUEST, CpuLatencyRequest
 from rpr_plant.dynamics import generalised_efforts, rk4_step
-from rpr_plant.realtime_scheduling import MAX_PRIORITY, FifoScheduling
 from rpr_plant.model import ManipulatorParams, platform_pose, project_onto_loop_closure
+from rpr_plant.realtime_scheduling import MAX_PRIORITY, FifoScheduling
 from rpr_plant.ros_interface import (
     ERROR, LATEST_QOS, OK, STEP_QOS, RCLError, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS,
     TOPIC_JOINT_STATES, TOPIC_POSE, WARN, MessageError, clock_cdr, diagnostics_cdr,

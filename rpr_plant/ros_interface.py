@@ -1,9 +1,12 @@
 """The ROS 2 interface shared by the nodes: topic names, QoS, message <-> array.
 
 Everything the plant, the controller and the recorder must agree on lives
-here, so the nodes stay thin adapters.  Conversions are strict: a message
-that is non-finite, of the wrong length or names the wrong joints raises
-:class:`MessageError` with one sentence saying what is wrong.
+here, so the nodes stay thin adapters.  The nodes publish every per-step
+message as CDR bytes (``*_cdr``, see :mod:`rpr_plant.cdr`); the
+``*_message`` functions give the same messages as objects, for tests and
+tools.  Conversions are strict: a message that is unreadable, non-finite, of
+the wrong length or names the wrong joints raises :class:`MessageError` with
+one sentence saying what is wrong.
 """
 
 from __future__ import annotations
@@ -16,8 +19,8 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from rclpy.impl.implementation_singleton import rclpy_implementation
-from rclpy.serialization import deserialize_message
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
