@@ -74,6 +74,10 @@ CHUNK_BYTES = 64 * 1024
 
 CHUNK_PERIOD = 0.2
 """... or, if it holds messages, every this many seconds of wall time: what a SIGKILL can lose."""
+MATCH_POLL = 0.02
+"""Period [s] of the check for topics whose first publisher has been matched."""
+MATCHED_PREFIX = "publisher matched on "
+"""Start of the log line for a topic's first matched publisher (rpr-run waits for the controller's)."""
 
 
 class RecorderError(ValueError):
@@ -226,16 +230,28 @@ class RecorderNode(Node):
         self.counts: dict[str, int] = dict.fromkeys(topics, 0)
         typestore = get_typestore(Stores.ROS2_JAZZY)
         qos = offered_qos(STEP_QOS)
+        self._unmatched = {}
         for topic in topics:
             connection = self.writer.add_connection(topic, TOPIC_TYPES[topic], typestore=typestore,
                                                     serialization_format="cdr",
                                                     offered_qos_profiles=[qos])
-            self.create_subscription(message_class(TOPIC_TYPES[topic]), topic,
-                                     partial(self._on_message, topic, connection), STEP_QOS, raw=True)
-        self._flush_timer = self.create_timer(CHUNK_PERIOD, self.writer.flush,
-                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self._unmatched[topic] = self.create_subscription(
+                message_class(TOPIC_TYPES[topic]), topic, partial(self._on_message, topic, connection),
+                STEP_QOS, raw=True)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._flush_timer = self.create_timer(CHUNK_PERIOD, self.writer.flush, clock=steady)
+        self._match_timer = self.create_timer(MATCH_POLL, self._log_matches, clock=steady)
         self._closed = False
         self.get_logger().info(f"recording {len(topics)} topics into {self.path}")
+
+    def _log_matches(self) -> None:
+        """Log each topic once, when its first publisher is matched (rpr-run waits for these lines)."""
+        for topic, subscription in list(self._unmatched.items()):
+            if subscription.get_publisher_count() > 0:
+                self.get_logger().info(f"{MATCHED_PREFIX}{topic}")
+                del self._unmatched[topic]
+        if not self._unmatched:
+            self._match_timer.cancel()
 
     def _open_writer(self, compression: str, custom_data: dict[str, str]) -> ChunkedWriter:
         """Create the bag directory and its .mcap file; RecorderError if impossible."""

@@ -29,10 +29,11 @@ import time
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Callable, Collection, Iterable, Mapping, Sequence
+from typing import Callable, Collection, Iterable, Mapping, Sequence, TextIO
 
 from rpr_analysis.bagio import BagError, RecordedRun, read_bag
 from rpr_analysis.metrics import compute_metrics
+from rpr_analysis.record import MATCH_POLL, MATCHED_PREFIX
 from rpr_analysis.scenarios import (
     ConfigError,
     config_dir,
@@ -45,8 +46,11 @@ from rpr_analysis.scenarios import (
 )
 from rpr_analysis.tables import format_summary
 from rpr_plant.plant_node import PROGRESS_PREFIX
+from rpr_plant.topics import TOPIC_DESIRED_POSE, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS, TOPIC_TRACKING_ERROR
 
 NODES = ("recorder", "controller", "plant")
+"""Started in this order; the plant once the recorder has matched the controller's topics."""
+CONTROLLER_TOPICS = (TOPIC_EFFORT_COMMANDS, TOPIC_DESIRED_POSE, TOPIC_TRACKING_ERROR, TOPIC_DIAGNOSTICS)
 NODE_MODULES = {"plant": "rpr_plant.plant_node", "controller": "rpr_control.controller_node",
                 "recorder": "rpr_analysis.record"}
 FASTDDS_PROFILES_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"
@@ -344,6 +348,8 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
     logs = {node: open(plan.workdir / f"{node}.log", "w+") for node in NODES}
     try:
         for node in NODES:
+            if node == "plant":  # the run starts once the recorder records what the controller sends
+                _wait_for_recorder(procs, logs, plan.workdir / "recorder.log", timeout)
             procs[node] = subprocess.Popen(plan.command(node), env=plan.env, stdout=logs[node],
                                            stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                            pass_fds=plan.inherited_fds,
@@ -376,6 +382,29 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
             progress.close()
         for fh in logs.values():
             fh.close()
+
+
+def _wait_for_recorder(procs: Mapping[str, subprocess.Popen], logs: Mapping[str, TextIO], recorder_log: Path,
+                       timeout: float) -> None:
+    """Wait until the recorder has matched a publisher on each of CONTROLLER_TOPICS; RunError if not.
+
+    The plant waits for the recorder's reader of /joint_states, but nothing
+    waited for the recorder to discover the controller: on a loaded machine
+    (the recorder runs at niceness 19) a 1 s lockstep run once ended first,
+    and the bag lacked the controller's topics.
+    """
+    waiting = set(CONTROLLER_TOPICS)
+    end = time.monotonic() + timeout
+    while waiting:
+        lines = recorder_log.read_text().splitlines()  # its own file offset: the recorder's is not moved
+        waiting -= {line.split(MATCHED_PREFIX, 1)[1].strip() for line in lines if MATCHED_PREFIX in line}
+        for node, proc in procs.items():
+            if proc.poll() is not None:
+                raise RunError(f"the {node} stopped early (exit code {proc.returncode}): " + _tail(logs[node]))
+        if waiting and time.monotonic() > end:
+            raise RunError(f"the recorder matched no publisher on {', '.join(sorted(waiting))} "
+                           f"within {timeout:g} s")
+        time.sleep(MATCH_POLL)
 
 
 def check_complete(recorded: RecordedRun, plant_summary: str, realtime: bool) -> None:

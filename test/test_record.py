@@ -144,6 +144,10 @@ def test_records_every_message_in_process(ros_context, tmp_path):
     executor.add_node(publisher)
     try:
         spin_until(executor, publisher.matched)
+        # Every topic's first publisher is logged once (rpr-run starts the plant after the
+        # controller's); then the check stops.
+        spin_until(executor, lambda: not recorder._unmatched)
+        assert recorder._match_timer.is_canceled()
         publisher.publish_all()
         spin_until(executor, lambda: all(n == N for n in recorder.counts.values()))
         assert recorder.close() == dict.fromkeys(ri.TOPIC_TYPES, N)
