@@ -371,7 +371,13 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
                            + _tail(logs["recorder"]))
         if procs["plant"].returncode != 0:
             raise RunError(f"the plant failed (exit code {procs['plant'].returncode}): " + _tail(logs["plant"]))
-        if stop_process(procs["recorder"]) != 0:
+        stopping = time.monotonic()
+        code = stop_process(procs["recorder"])
+        if code < 0 and time.monotonic() - stopping < STOP_TIMEOUT:
+            # It closes the bag on SIGINT, so a signal exit that stop_process did not cause means
+            # something else killed it -- possibly just before the plant finished.
+            raise RunError(f"the recorder stopped early (exit code {code}): " + _tail(logs["recorder"]))
+        if code != 0:
             raise RunError(f"the recorder did not close the bag cleanly: {_tail(logs['recorder'])}")
         return wall, _tail(logs["plant"], 1)
     finally:
