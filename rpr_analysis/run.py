@@ -66,9 +66,10 @@ priority the recorder delayed the control loop (late commands 64-77 %,
 median state-to-command latency 1.3-1.5 ms, 2026-12-14); at niceness 19 it
 records in the loop's idle time and still loses nothing: its readers and the
 writers keep 1000 messages.  (SCHED_IDLE, tried 2026-12-15, cut the realtime
-step jitter further, but under the test suite's load a recorder that only
-ran on an otherwise idle CPU once failed to discover the controller before
-a 1 s lockstep run ended, and the bag lacked its topics.)"""
+step jitter further; a test-suite run with it once lost the controller's
+topics, which later also happened at niceness 19: rpr-run did not wait for
+the recorder to discover the controller, see _wait_for_recorder.  With the
+realtime plant under SCHED_FIFO, niceness 19 is enough.)"""
 
 
 def node_cpus(allowed: Collection[int] | None = None) -> dict[str, int]:
