@@ -34,9 +34,9 @@ from rclpy.experimental import EventsExecutor
 from sensor_msgs.msg import JointState
 
 from rpr_analysis.run import allocate_domain, node_cpus, pin_to_cpu, stop_process
+from rpr_plant.cdr import stamp_from_cdr
 from rpr_plant.cpu_latency import CpuLatencyRequest
 from rpr_plant.plant_node import DEFAULT_CPU_WAKEUP_LATENCY_US
-from rpr_plant.cdr import stamp_from_cdr
 from rpr_plant.ros_interface import LATEST_QOS, STEP_QOS, joint_state_cdr
 
 PING_TOPIC = "/bench/ping"
@@ -181,10 +181,9 @@ def pingpong_rtt(count: int, warmup: int, domain: int, period_ns: int | None = N
     The floor is measured the way rpr-run runs the nodes: the messages travel
     as CDR bytes like the loop's critical topics (the pong returns the bytes
     it received), both processes spin the nodes' executor (rclpy's
-    EventsExecutor, with spin_once), the pings
-    hold the plant's default CPU wake-up latency request, and the ping and
-    the pong processes run on the CPUs of the plant and the controller
-    (:func:`rpr_analysis.run.node_cpus`).
+    EventsExecutor, with spin_once), the pings hold the plant's default CPU
+    wake-up latency request, and the ping and the pong processes run on the
+    CPUs of the plant and the controller (:func:`rpr_analysis.run.node_cpus`).
     """
     cpus = node_cpus()
     affinity = os.sched_getaffinity(0)

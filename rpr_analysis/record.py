@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import importlib
 import signal
-import struct
 import sys
 import time
 from datetime import datetime, timezone
@@ -42,6 +41,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
+from rclpy.subscription import Subscription
 from rclpy.utilities import remove_ros_args
 from rosbags.interfaces import (Connection, Qos, QosDurability, QosHistory, QosLiveliness,
                                 QosReliability, QosTime)
@@ -49,6 +49,7 @@ from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, W
 from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.typesys import Stores, get_typestore
 
+from rpr_plant.cdr import stamp_from_cdr
 from rpr_plant.ros_interface import STEP_QOS, TOPIC_TYPES
 
 COMPRESSIONS: tuple[str, ...] = ("zstd", "none")
@@ -100,16 +101,6 @@ def offered_qos(profile: QoSProfile) -> Qos:
 def default_bag_path() -> str:
     """``bags/record-<UTC time>`` below the working directory."""
     return f"bags/record-{datetime.now(timezone.utc).strftime('%Y%m%dT%H%M%SZ')}"
-
-
-def cdr_stamp_ns(data: bytes) -> int:
-    """Integer nanoseconds of the builtin_interfaces/Time that opens a CDR message.
-
-    ``data`` is a serialized message with its 4-byte encapsulation header
-    (byte 1 odd: little endian); sec (int32) and nanosec (uint32) follow it.
-    """
-    sec, nanosec = struct.unpack_from("<iI" if data[1] & 1 else ">iI", data, 4)
-    return sec * 1_000_000_000 + nanosec
 
 
 def parse_custom_data(items: Sequence[str]) -> dict[str, str]:
@@ -230,7 +221,7 @@ class RecorderNode(Node):
         self.counts: dict[str, int] = dict.fromkeys(topics, 0)
         typestore = get_typestore(Stores.ROS2_JAZZY)
         qos = offered_qos(STEP_QOS)
-        self._unmatched = {}
+        self._unmatched: dict[str, Subscription] = {}
         for topic in topics:
             connection = self.writer.add_connection(topic, TOPIC_TYPES[topic], typestore=typestore,
                                                     serialization_format="cdr",
@@ -271,7 +262,7 @@ class RecorderNode(Node):
         return writer
 
     def _on_message(self, topic: str, connection: Connection, data: bytes) -> None:
-        self.writer.write(connection, cdr_stamp_ns(data), data)
+        self.writer.write(connection, stamp_from_cdr(data), data)
         self.counts[topic] += 1
 
     @property

@@ -2,9 +2,10 @@
 
 Starts the recorder, the controller and the plant as three processes on a
 private ROS domain with localhost-only discovery, with the scenario's
-parameters written as ROS parameter files (the plant and the controller
-pinned to a CPU each, the recorder at the lowest priority: see
-:func:`node_cpus`, RECORDER_NICENESS); shows the simulated time while
+parameters written as ROS parameter files (the controller on a CPU of its
+own, the plant and the recorder, at the lowest priority, on another: see
+:func:`node_cpus`, RECORDER_NICENESS), the plant once the recorder has
+matched the controller's topics; shows the simulated time while
 the run goes on; stops the recorder when the plant has finished; and prints
 where the bag is and a one-screen summary computed from the bag.
 
@@ -400,15 +401,17 @@ def _wait_for_recorder(procs: Mapping[str, subprocess.Popen], logs: Mapping[str,
     (the recorder runs at niceness 19) a 1 s lockstep run once ended first,
     and the bag lacked the controller's topics.
     """
-    waiting = set(CONTROLLER_TOPICS)
     end = time.monotonic() + timeout
-    while waiting:
+    while True:
         lines = recorder_log.read_text().splitlines()  # its own file offset: the recorder's is not moved
-        waiting -= {line.split(MATCHED_PREFIX, 1)[1].strip() for line in lines if MATCHED_PREFIX in line}
+        waiting = set(CONTROLLER_TOPICS) - {line.split(MATCHED_PREFIX, 1)[1].strip()
+                                             for line in lines if MATCHED_PREFIX in line}
+        if not waiting:
+            return
         for node, proc in procs.items():
             if proc.poll() is not None:
                 raise RunError(f"the {node} stopped early (exit code {proc.returncode}): " + _tail(logs[node]))
-        if waiting and time.monotonic() > end:
+        if time.monotonic() > end:
             raise RunError(f"the recorder matched no publisher on {', '.join(sorted(waiting))} "
                            f"within {timeout:g} s")
         time.sleep(MATCH_POLL)

@@ -385,8 +385,8 @@ def main(args: list[str] | None = None) -> None:
         hint = " (a double needs a decimal point, e.g. 40.0 or [250.0, 300.0, 300.0])" \
             if isinstance(exc, InvalidParameterTypeException) else ""
         _fail(f"{exc}{hint}")
-    # rclpy's C++ EventsExecutor: in a bare ping-pong its round trip is about 60 us
-    # shorter than the SingleThreadedExecutor's.  Its spin() stalls after a few dozen
+    # rclpy's C++ EventsExecutor: in a bare ping-pong its round trip is about 170 us
+    # shorter than the SingleThreadedExecutor's (pinned, 2026-12-15).  Its spin() stalls after a few dozen
     # messages with this rclpy (measured: answers then lag by about 1 s), spin_once() does not.
     executor = EventsExecutor()
     executor.add_node(node)

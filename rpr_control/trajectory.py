@@ -42,6 +42,12 @@ THESIS_CONSISTENT_ACCELERATION = 10.5922
 """a_P(T_d) printed in Section 4.6 [m/s^2]."""
 
 
+def _read_only(a: np.ndarray) -> np.ndarray:
+    """``a``, made read only: a cached value that callers share."""
+    a.flags.writeable = False
+    return a
+
+
 @dataclass(frozen=True)
 class StraightLinePath:
     """Eq. (4.227): P moves from (x0, y0) along direction gamma by s, theta3 constant.
@@ -62,11 +68,11 @@ class StraightLinePath:
     @cached_property
     def _unit(self) -> np.ndarray:
         d = np.asarray(self.direction, dtype=float)
-        return np.stack((np.cos(d), np.sin(d), np.zeros_like(d)), axis=-1)
+        return _read_only(np.stack((np.cos(d), np.sin(d), np.zeros_like(d)), axis=-1))
 
     @cached_property
     def _start(self) -> np.ndarray:
-        return np.stack(np.broadcast_arrays(self.x0, self.y0, self.theta3), axis=-1)
+        return _read_only(np.stack(np.broadcast_arrays(self.x0, self.y0, self.theta3), axis=-1))
 
     def unit(self) -> np.ndarray:
         """Unit direction of the motion in pose space [cos gamma, sin gamma, 0], shape (..., 3); read only."""

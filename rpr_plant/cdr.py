@@ -33,6 +33,7 @@ CDR_LE = b"\x00\x01\x00\x00"
 _HEADER = 4
 _U32 = struct.Struct("<I")
 _STAMP = struct.Struct("<iI")
+_STAMP_BE = struct.Struct(">iI")
 
 
 class CdrError(ValueError):
@@ -72,9 +73,14 @@ def _frame_and_names(frame_id: str, names: tuple[str, ...]) -> bytes:
     return out
 
 
+def _time(ns: int) -> bytes:
+    """builtin_interfaces/Time (int32 sec, uint32 nanosec) of ``ns`` >= 0, at payload offset 0."""
+    return _STAMP.pack(*divmod(ns, 1_000_000_000))
+
+
 def encode_time(ns: int) -> bytes:
     """The CDR bytes of a message that is one builtin_interfaces/Time (rosgraph_msgs/Clock): ``ns`` >= 0."""
-    return CDR_LE + _STAMP.pack(*divmod(ns, 1_000_000_000))
+    return CDR_LE + _time(ns)
 
 
 def encode_stamped_doubles(ns: int, frame_id: str, values: Sequence[float]) -> bytes:
@@ -83,7 +89,7 @@ def encode_stamped_doubles(ns: int, frame_id: str, values: Sequence[float]) -> b
     E.g. geometry_msgs/PoseStamped (position x, y, z, orientation x, y, z, w)
     or Vector3Stamped (x, y, z); stamped ``ns`` [ns since the epoch, >= 0].
     """
-    head = _STAMP.pack(*divmod(ns, 1_000_000_000)) + _string(frame_id, 8)
+    head = _time(ns) + _string(frame_id, 8)
     return CDR_LE + head + bytes(_pad(len(head), 8)) + struct.pack(f"<{len(values)}d", *values)
 
 
@@ -93,7 +99,7 @@ def encode_diagnostic_status(ns: int, frame_id: str, level: bytes, name: str, me
 
     ``level`` is the one-byte DiagnosticStatus level; ``values`` the status's key-value pairs.
     """
-    out = bytearray(CDR_LE) + _STAMP.pack(*divmod(ns, 1_000_000_000))
+    out = bytearray(CDR_LE) + _time(ns)
 
     def string(text: str) -> None:
         out.extend(_string(text, len(out) - _HEADER))
@@ -116,10 +122,7 @@ def encode_diagnostic_status(ns: int, frame_id: str, level: bytes, name: str, me
 def encode_joint_state(ns: int, frame_id: str, names: Sequence[str], position: np.ndarray,
                        velocity: np.ndarray, effort: np.ndarray) -> bytes:
     """The CDR bytes of a JointState stamped ``ns`` [ns since the epoch, >= 0]; vectors of float64."""
-    sec, nanosec = divmod(ns, 1_000_000_000)
-    out = bytearray(CDR_LE)
-    out += _STAMP.pack(sec, nanosec)
-    out += _frame_and_names(frame_id, tuple(names))
+    out = bytearray(CDR_LE) + _time(ns) + _frame_and_names(frame_id, tuple(names))
     for values in (position, velocity, effort):
         data = np.ascontiguousarray(values, dtype="<f8")
         out += bytes(_pad(len(out) - _HEADER, 4)) + _U32.pack(data.size)
@@ -147,8 +150,8 @@ class _Reader:
         return _HEADER + start
 
     def stamp(self) -> int:
-        sec, nanosec = _STAMP.unpack_from(self.data, self._take(8, 4, "the stamp"))
-        return sec * 1_000_000_000 + nanosec
+        self._take(8, 4, "the stamp")
+        return stamp_from_cdr(self.data)
 
     def u32(self, what: str) -> int:
         return _U32.unpack_from(self.data, self._take(4, 4, what))[0]
@@ -199,6 +202,14 @@ def decode_joint_state(data: bytes) -> JointStateFields:
                             reader.doubles("effort"))
 
 
-def stamp_from_cdr(data: bytes) -> int:
-    """The header stamp [ns] of CDR bytes of a message that starts with a std_msgs/Header; CdrError if none."""
-    return _Reader(data).stamp()
+def stamp_from_cdr(data: bytes | memoryview) -> int:
+    """Integer nanoseconds of the builtin_interfaces/Time that opens a CDR message; CdrError if too short.
+
+    ``data`` is a serialized message with its 4-byte encapsulation header
+    (byte 1 odd: little endian, else big endian); sec (int32) and nanosec
+    (uint32) follow it -- a std_msgs/Header's stamp, or a rosgraph_msgs/Clock.
+    """
+    if len(data) < _HEADER + 8:
+        raise CdrError(f"truncated at the stamp: {len(data)} bytes, {_HEADER + 8} needed")
+    sec, nanosec = (_STAMP if data[1] & 1 else _STAMP_BE).unpack_from(data, _HEADER)
+    return sec * 1_000_000_000 + nanosec

@@ -121,8 +121,12 @@ def test_malformed_bytes_say_what_is_wrong(data: bytes, fragment: str) -> None:
         decode_joint_state(data)
 
 
-def test_stamp_reads_only_the_header() -> None:
+def test_stamp_reads_only_the_header_in_either_byte_order() -> None:
     assert stamp_from_cdr(effort_command_cdr(42_000_000, np.ones(3))[:12]) == 42_000_000
+    for header, order in ((b"\x00\x01\x00\x00", "little"), (b"\x00\x00\x00\x00", "big")):
+        assert stamp_from_cdr(header + (3).to_bytes(4, order) + (7).to_bytes(4, order)) == 3_000_000_007
+    with pytest.raises(CdrError, match=r"^truncated at the stamp: 11 bytes, 12 needed$"):
+        stamp_from_cdr(bytes(11))
 
 
 def test_loop_messages_parse_alike_as_bytes_and_objects() -> None:

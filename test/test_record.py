@@ -20,7 +20,7 @@ from rosbags.highlevel import AnyReader
 from mcap.reader import make_reader
 
 from rpr_analysis.bagio import read_messages_with_mcap
-from rpr_analysis.record import RecorderError, RecorderNode, cdr_stamp_ns, message_class
+from rpr_analysis.record import RecorderError, RecorderNode, message_class
 from rpr_plant import ros_interface as ri
 
 N = 40
@@ -126,11 +126,6 @@ def check_bag(path: Path) -> None:
 
 def custom_overrides() -> list[Parameter]:
     return [Parameter("custom_data", Parameter.Type.STRING_ARRAY, [f"{k}={v}" for k, v in CUSTOM.items()])]
-
-
-def test_cdr_stamp_ns_reads_both_byte_orders():
-    for header, order in ((b"\x00\x01\x00\x00", "little"), (b"\x00\x00\x00\x00", "big")):
-        assert cdr_stamp_ns(header + (3).to_bytes(4, order) + (7).to_bytes(4, order)) == 3_000_000_007
 
 
 @pytest.mark.timeout(60)

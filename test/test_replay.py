@@ -21,9 +21,10 @@ from rosbags.typesys import Stores, get_typestore
 
 from conftest import next_domain_id
 from rpr_analysis.bagio import RawBag, read_bag, read_messages_with_mcap, read_raw_messages
-from rpr_analysis.record import cdr_stamp_ns, message_class, offered_qos
+from rpr_analysis.record import message_class, offered_qos
 from rpr_analysis.replay import ReplayError, make_plan, replay_qos
 from rpr_plant import ros_interface as ri
+from rpr_plant.cdr import stamp_from_cdr
 
 BIN = Path(sys.prefix) / "bin"
 TOLERANCE = 0.2
@@ -157,7 +158,7 @@ def test_every_message_arrives_in_order_with_its_timing(bag, recorded, listener,
         assert node.counts() == {topic: len(items) for topic, items in recorded.items()}
         for topic, items in recorded.items():
             assert [data for _, data in node.got[topic]] == [data for _, data in items], topic
-            stamps = np.array([cdr_stamp_ns(data) for _, data in node.got[topic]])
+            stamps = np.array([stamp_from_cdr(data) for _, data in node.got[topic]])
             assert np.all(np.diff(stamps) >= 0), topic
             if topic != ri.TOPIC_DIAGNOSTICS:  # plant and controller statuses may share a stamp
                 assert np.all(np.diff(stamps) > 0), topic
@@ -189,7 +190,7 @@ def test_topics_filter_and_clock_from_the_log_times(bag, recorded, listener, tmp
     assert {t: n for t, n in node.counts().items() if n} == expected
     for topic in topics:
         assert [data for _, data in node.got[topic]] == [data for _, data in recorded[topic]]
-    assert [cdr_stamp_ns(data) for _, data in node.got[ri.TOPIC_CLOCK]] == log_times
+    assert [stamp_from_cdr(data) for _, data in node.got[ri.TOPIC_CLOCK]] == log_times
 
 
 @pytest.mark.timeout(60)
@@ -207,7 +208,7 @@ def test_loop_repeats_until_interrupted(bag, recorded, listener, tmp_path):
         finally:
             proc.kill()
             proc.wait()
-    stamps = np.array([cdr_stamp_ns(data) for _, data in node.got[topic]])
+    stamps = np.array([stamp_from_cdr(data) for _, data in node.got[topic]])
     restarts = np.flatnonzero(np.diff(stamps) < 0) + 1
     assert restarts[:2].tolist() == [per_pass, 2 * per_pass]
     text = log.read_text()
