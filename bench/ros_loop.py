@@ -6,11 +6,16 @@ bytes) sent by this process and echoed by a second one on the nodes' QoS (publis
 ``STEP_QOS``, readers ``LATEST_QOS``), the wall time of one control step of
 ``rpr-run --scenario 1`` in lockstep with the recorder on (the plant's own
 "ms/step" of its final log line, median of three runs), and their ratio.
-The ping-pong runs in the machine state rpr-run gives the nodes (see
-:func:`pingpong_rtt`).
+Between the two it measures the loop's messages alone (``lockstep_transport_us``):
+a lockstep in which this process publishes what the plant publishes per step
+and a second one answers with what the controller publishes, with the
+recorder recording all of it, but nobody integrates or evaluates a law.
+The ping-pong and that loop run in the machine state rpr-run gives the nodes
+(see :func:`pingpong_rtt`).
 Everything runs on one private ROS domain (``ROS_DOMAIN_ID`` of the
-environment if set) with localhost-only discovery.  ``--quick`` runs 200
-round trips and one 0.2 s run (for the test suite).
+environment if set) with localhost-only discovery and rpr-run's Fast DDS
+profile.  ``--quick`` runs 200 round trips and steps and one 0.2 s run (for
+the test suite).
 """
 
 from __future__ import annotations
@@ -23,21 +28,40 @@ import subprocess
 import sys
 import tempfile
 import time
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterator, Sequence
 
 import numpy as np
 import rclpy
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from rpr_analysis.run import allocate_domain, node_cpus, pin_to_cpu, stop_process
+from rpr_analysis.run import (FASTDDS_PROFILES_FILE, FASTDDS_PROFILES_VARIABLE, allocate_domain,
+                              node_cpus, node_setup, pin_to_cpu, recorder_matched_topics, stop_process)
+from rpr_analysis.scenarios import config_dir
 from rpr_plant.cdr import stamp_from_cdr
 from rpr_plant.cpu_latency import CpuLatencyRequest
-from rpr_plant.plant_node import DEFAULT_CPU_WAKEUP_LATENCY_US
-from rpr_plant.ros_interface import LATEST_QOS, STEP_QOS, joint_state_cdr
+from rpr_plant.plant_node import DEFAULT_CPU_WAKEUP_LATENCY_US, DIAGNOSTICS_EVERY
+from rpr_plant.ros_interface import (
+    LATEST_QOS,
+    OK,
+    STEP_QOS,
+    TOPIC_TYPES,
+    clock_cdr,
+    diagnostics_cdr,
+    effort_command_cdr,
+    joint_state_cdr,
+    pose_cdr,
+    vector3_cdr,
+)
+from rpr_plant import topics
 
 PING_TOPIC = "/bench/ping"
 PONG_TOPIC = "/bench/pong"
@@ -69,12 +93,14 @@ def bench_domain() -> int:
     """A ROS domain that no rpr-run or test holds right now (rpr-run's lock files).
 
     Not held: rpr-run locks it itself.  Also exports it with localhost-only
-    discovery, for this process and its children.
+    discovery and, unless one is set, rpr-run's Fast DDS profile, for this
+    process and its children.
     """
     with allocate_domain() as lease:
         domain = lease.domain
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ.setdefault(FASTDDS_PROFILES_VARIABLE, str(config_dir() / FASTDDS_PROFILES_FILE))
     return domain
 
 
@@ -137,17 +163,16 @@ def plant_summary(log: str) -> dict[str, float]:
 
 
 # ---------------------------------------------------------------------------
-# Ping-pong
+# Echo processes
 # ---------------------------------------------------------------------------
 
-def pong(cpu: int | None) -> int:
-    """The echo process (on CPU ``cpu`` if given): republish every ping on the pong topic until SIGINT."""
+def serve(name: str, cpu: int | None, setup: Callable[[Node], None]) -> int:
+    """Run an echo process (on CPU ``cpu`` if given) until SIGINT: a node ``name`` that setup(node) equips."""
     if cpu is not None:
         pin_to_cpu(cpu)
     rclpy.init()
-    node = rclpy.create_node("bench_pong")
-    publisher = node.create_publisher(JointState, PONG_TOPIC, STEP_QOS)
-    node.create_subscription(JointState, PING_TOPIC, publisher.publish, LATEST_QOS, raw=True)
+    node = rclpy.create_node(name)
+    setup(node)
     executor = EventsExecutor()
     executor.add_node(node)
     try:
@@ -162,6 +187,63 @@ def pong(cpu: int | None) -> int:
     return 0
 
 
+def pong(node: Node) -> None:
+    """The ping-pong's echo: republish every ping, as it came, on the pong topic."""
+    publisher = node.create_publisher(JointState, PONG_TOPIC, STEP_QOS)
+    node.create_subscription(JointState, PING_TOPIC, publisher.publish, LATEST_QOS, raw=True)
+
+
+def controller_messages(node: Node) -> None:
+    """The controller's messages without its law: what it publishes for each /joint_states, in its order.
+
+    /effort_commands with the state's stamp first, then /platform/desired_pose,
+    /controller/tracking_error and /diagnostics, encoded like
+    rpr_control.controller_node does (fixed values of the same sizes).
+    """
+    command = node.create_publisher(JointState, topics.TOPIC_EFFORT_COMMANDS, STEP_QOS)
+    desired = node.create_publisher(PoseStamped, topics.TOPIC_DESIRED_POSE, STEP_QOS)
+    error = node.create_publisher(Vector3Stamped, topics.TOPIC_TRACKING_ERROR, STEP_QOS)
+    diagnostics = node.create_publisher(DiagnosticArray, topics.TOPIC_DIAGNOSTICS, STEP_QOS)
+    values = np.array([0.1, 0.2, 0.3])
+
+    def answer(state: bytes) -> None:
+        ns = stamp_from_cdr(state)
+        command.publish(effort_command_cdr(ns, values))
+        desired.publish(pose_cdr(ns, values))
+        error.publish(vector3_cdr(ns, values))
+        diagnostics.publish(diagnostics_cdr(ns, "controller", OK, "regular", {
+            "mode": 0, "singularity_distance": repr(0.1), "saturated": "",
+            "demanded": ",".join(repr(v) for v in values), "nonfinite_count": 0}))
+
+    node.create_subscription(JointState, topics.TOPIC_JOINT_STATES, answer, LATEST_QOS, raw=True)
+
+
+ECHOES: dict[str, Callable[[Node], None]] = {"pong": pong, "controller": controller_messages}
+"""The echo processes this script starts as ``--echo NAME`` (node ``bench_NAME``)."""
+
+
+@contextmanager
+def loop_machine_state(echo: str) -> Iterator[subprocess.Popen]:
+    """The echo process ``echo`` started, and this process placed, as rpr-run places the plant and the controller.
+
+    Inside: this process on the plant's CPU holding the plant's CPU wake-up
+    latency request, the echo on the controller's CPU
+    (:func:`rpr_analysis.run.node_cpus`); yields the echo's process.
+    """
+    cpus = node_cpus()
+    affinity = os.sched_getaffinity(0)
+    echo_cpu = ["--echo-cpu", str(cpus["controller"])] if cpus else []
+    child = subprocess.Popen([sys.executable, __file__, "--echo", echo, *echo_cpu], stdin=subprocess.DEVNULL)
+    try:
+        if cpus:
+            pin_to_cpu(cpus["plant"])
+        with CpuLatencyRequest(DEFAULT_CPU_WAKEUP_LATENCY_US):
+            yield child
+    finally:
+        stop_process(child)
+        os.sched_setaffinity(0, affinity)  # the rpr-run started next must see every CPU
+
+
 def _wait(executor: Executor, done: Callable[[], bool], timeout: float, slice_s: float | None = None) -> bool:
     """Spin ``executor`` until done() or ``timeout`` [s], waking at least every ``slice_s``; whether done()."""
     end = time.monotonic() + timeout
@@ -173,72 +255,136 @@ def _wait(executor: Executor, done: Callable[[], bool], timeout: float, slice_s:
     return True
 
 
-def pingpong_rtt(count: int, warmup: int, domain: int, period_ns: int | None = None) -> np.ndarray:
-    """Round-trip times [ns] of ``count`` pings after ``warmup`` ones, against a pong subprocess.
+def timed_exchanges(children: Sequence[subprocess.Popen], domain: int, what: str,
+                    build: Callable[[Node], tuple[Callable[[int], None], Callable[[], int], Callable[[], bool]]],
+                    count: int, warmup: int, period_ns: int | None = None) -> np.ndarray:
+    """Wall times [ns] of ``count`` exchanges with the processes ``children`` after ``warmup`` ones.
 
-    Back to back, or with ``period_ns`` one ping at each multiple of the
-    period (an absolute schedule, sleeping in between, like the realtime plant).
-    The floor is measured the way rpr-run runs the nodes: the messages travel
-    as CDR bytes like the loop's critical topics (the pong returns the bytes
-    it received), both processes spin the nodes' executor (rclpy's
-    EventsExecutor, with spin_once), the pings hold the plant's default CPU
-    wake-up latency request, and the ping and the pong processes run on the
-    CPUs of the plant and the controller (:func:`rpr_analysis.run.node_cpus`).
+    build(node) creates this side's publishers and readers and returns
+    (send, answered, matched): send(i) publishes exchange i (stamp i), answered()
+    is the stamp of the newest answer and matched() whether everyone has
+    discovered everyone.  Back to back, or with ``period_ns`` one exchange at
+    each multiple of the period (an absolute schedule, sleeping in between,
+    like the realtime plant).  An unanswered warm-up exchange is sent again
+    (discovery may lag); ``what`` names the exchange in errors.
     """
-    cpus = node_cpus()
-    affinity = os.sched_getaffinity(0)
-    pong_cpu = ["--pong-cpu", str(cpus["controller"])] if cpus else []
-    child = subprocess.Popen([sys.executable, __file__, "--pong", *pong_cpu], stdin=subprocess.DEVNULL)
-    try:
-        if cpus:
-            pin_to_cpu(cpus["plant"])
-        with CpuLatencyRequest(DEFAULT_CPU_WAKEUP_LATENCY_US):
-            return _pingpong_rtt(child, count, warmup, domain, period_ns)
-    finally:
-        stop_process(child)
-        os.sched_setaffinity(0, affinity)  # the rpr-run started next must see every CPU
-
-
-def _pingpong_rtt(child: subprocess.Popen, count: int, warmup: int, domain: int,
-                  period_ns: int | None) -> np.ndarray:
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain)
-    node = rclpy.create_node("bench_ping", context=context)
+    node = rclpy.create_node("bench_plant_side", context=context)
     executor = EventsExecutor(context=context)
     executor.add_node(node)
-    last = [-1]
-    subscription = node.create_subscription(
-        JointState, PONG_TOPIC, lambda data: last.__setitem__(0, stamp_from_cdr(data)), LATEST_QOS, raw=True)
-    publisher = node.create_publisher(JointState, PING_TOPIC, STEP_QOS)
-    vectors = np.random.default_rng(0).normal(size=(3, 5))
+    send, answered, matched = build(node)
     samples = np.empty(count, dtype=np.int64)
     try:
-        if not _wait(executor, lambda: child.poll() is not None or (
-                publisher.get_subscription_count() >= 1 and subscription.get_publisher_count() >= 1),
-                MATCH_TIMEOUT, RETRY_PERIOD) or child.poll() is not None:
-            raise BenchError(f"the pong process was not discovered within {MATCH_TIMEOUT:g} s"
-                             f" (exit code {child.poll()})")
+        def exited() -> bool:
+            return any(child.poll() is not None for child in children)
+
+        if not _wait(executor, lambda: exited() or matched(), MATCH_TIMEOUT, RETRY_PERIOD) or exited():
+            raise BenchError(f"the processes of the {what} exchange did not discover each other within "
+                             f"{MATCH_TIMEOUT:g} s (exit codes {[child.poll() for child in children]})")
         start = time.monotonic_ns()
         for i in range(warmup + count):
             if period_ns is not None:
                 time.sleep(max(0, start + i * period_ns - time.monotonic_ns()) * 1e-9)
-            msg = joint_state_cdr(i, *vectors)
             t0 = time.perf_counter_ns()
-            publisher.publish(msg)
+            send(i)
             if i < warmup:
-                while not _wait(executor, lambda: last[0] == i, RETRY_PERIOD):
+                while not _wait(executor, lambda: answered() == i, RETRY_PERIOD):
                     if time.perf_counter_ns() - t0 > MATCH_TIMEOUT * 1e9:
-                        raise BenchError(f"warm-up ping {i} got no pong within {MATCH_TIMEOUT:g} s")
-                    publisher.publish(msg)
+                        raise BenchError(f"warm-up {what} {i} got no answer within {MATCH_TIMEOUT:g} s")
+                    send(i)
                 continue
-            if not _wait(executor, lambda: last[0] == i, REPLY_TIMEOUT):
-                raise BenchError(f"ping {i} got no pong within {REPLY_TIMEOUT:g} s")
+            if not _wait(executor, lambda: answered() == i, REPLY_TIMEOUT):
+                raise BenchError(f"{what} {i} got no answer within {REPLY_TIMEOUT:g} s")
             samples[i - warmup] = time.perf_counter_ns() - t0
     finally:
         executor.shutdown()
         node.destroy_node()
         context.try_shutdown()
     return samples
+
+
+def _newest_stamp(node: Node, topic: str) -> tuple[object, Callable[[], int]]:
+    """A raw reader of ``topic`` (the nodes' reader QoS) and a getter of the newest stamp it received (-1: none)."""
+    last = [-1]
+    reader = node.create_subscription(JointState, topic, lambda data: last.__setitem__(0, stamp_from_cdr(data)),
+                                      LATEST_QOS, raw=True)
+    return reader, lambda: last[0]
+
+
+# ---------------------------------------------------------------------------
+# Ping-pong
+# ---------------------------------------------------------------------------
+
+def pingpong_rtt(count: int, warmup: int, domain: int, period_ns: int | None = None) -> np.ndarray:
+    """Round-trip times [ns] of ``count`` pings after ``warmup`` ones, against a pong subprocess.
+
+    The floor is measured the way rpr-run runs the nodes: the messages travel
+    as CDR bytes like the loop's critical topics (the pong returns the bytes
+    it received), both processes spin the nodes' executor (rclpy's
+    EventsExecutor, with spin_once), and they run in
+    :func:`loop_machine_state`.  ``period_ns``: see :func:`timed_exchanges`.
+    """
+    vectors = np.random.default_rng(0).normal(size=(3, 5))
+
+    def build(node: Node) -> tuple[Callable[[int], None], Callable[[], int], Callable[[], bool]]:
+        reader, answered = _newest_stamp(node, PONG_TOPIC)
+        publisher = node.create_publisher(JointState, PING_TOPIC, STEP_QOS)
+        return (lambda i: publisher.publish(joint_state_cdr(i, *vectors)), answered,
+                lambda: publisher.get_subscription_count() >= 1 and reader.get_publisher_count() >= 1)
+
+    with loop_machine_state("pong") as child:
+        return timed_exchanges([child], domain, "ping", build, count, warmup, period_ns)
+
+
+# ---------------------------------------------------------------------------
+# The loop's messages alone
+# ---------------------------------------------------------------------------
+
+def lockstep_transport_steps(count: int, warmup: int, domain: int) -> np.ndarray:
+    """Wall times [ns] of ``count`` lockstep steps without computation, after ``warmup`` ones.
+
+    Each step this process publishes what the plant publishes (/joint_states,
+    /clock, /platform/pose, and /diagnostics every DIAGNOSTICS_EVERY steps,
+    encoded like rpr_plant.plant_node does) and waits for the command that
+    :func:`controller_messages` answers with; the recorder (rpr-record, placed
+    as rpr-run places it) records every topic into a bag that is thrown away.
+    Same topics, QoS, encodings and placement as ``rpr-run --scenario 1``,
+    without RK4 and without the law.
+    """
+    vectors = np.random.default_rng(0).normal(size=(3, 5))
+
+    def build(node: Node) -> tuple[Callable[[int], None], Callable[[], int], Callable[[], bool]]:
+        reader, answered = _newest_stamp(node, topics.TOPIC_EFFORT_COMMANDS)
+        state = node.create_publisher(JointState, topics.TOPIC_JOINT_STATES, STEP_QOS)
+        clock = node.create_publisher(Clock, topics.TOPIC_CLOCK, STEP_QOS)
+        pose = node.create_publisher(PoseStamped, topics.TOPIC_POSE, STEP_QOS)
+        diagnostics = node.create_publisher(DiagnosticArray, topics.TOPIC_DIAGNOSTICS, STEP_QOS)
+
+        def send(i: int) -> None:
+            state.publish(joint_state_cdr(i, *vectors))
+            clock.publish(clock_cdr(i))
+            pose.publish(pose_cdr(i, vectors[0, :3]))
+            if i % DIAGNOSTICS_EVERY == 0:
+                diagnostics.publish(diagnostics_cdr(i, "plant", OK, "running", {
+                    "mode": "lockstep", "step": i, "sim_time": repr(i * 1e-3), "rejected_commands": 0,
+                    "late_commands": 0, "missing_commands": 0, "timeouts": 0, "timeout_policy": "hold",
+                    "last_timeout_latency": repr(0.0)}))
+
+        return (send, answered, lambda: state.get_subscription_count() >= 2 and reader.get_publisher_count() >= 1
+                and set(TOPIC_TYPES) <= recorder_matched_topics(log))
+
+    with tempfile.TemporaryDirectory(prefix="rpr-bench-") as tmp:
+        log = Path(tmp) / "recorder.log"
+        with open(log, "w") as out:
+            recorder = subprocess.Popen([sys.executable, "-m", "rpr_analysis.record", "--ros-args", "-p",
+                                         f"bag:={Path(tmp) / 'bag'}"], stdin=subprocess.DEVNULL, stdout=out,
+                                        stderr=subprocess.STDOUT, preexec_fn=node_setup("recorder", node_cpus()))
+        try:
+            with loop_machine_state("controller") as child:
+                return timed_exchanges([child, recorder], domain, "step", build, count, warmup)
+        finally:
+            stop_process(recorder)
 
 
 # ---------------------------------------------------------------------------
@@ -262,31 +408,35 @@ def lockstep_step_us(runs: int, domain: int, duration: float | None) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="200 round trips, one short run (smoke test)")
-    parser.add_argument("--count", type=int, default=2000, help="timed round trips")
-    parser.add_argument("--pong", action="store_true", help=argparse.SUPPRESS)
-    parser.add_argument("--pong-cpu", type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--quick", action="store_true",
+                        help="200 round trips and steps, one short run (smoke test)")
+    parser.add_argument("--count", type=int, default=2000, help="timed round trips and message-only steps")
+    parser.add_argument("--echo", choices=sorted(ECHOES), help=argparse.SUPPRESS)
+    parser.add_argument("--echo-cpu", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
-    if args.pong:
-        return pong(args.pong_cpu)
+    if args.echo:
+        return serve(f"bench_{args.echo}", args.echo_cpu, ECHOES[args.echo])
     count, warmup, runs, duration = (200, 50, 1, 0.2) if args.quick else (args.count, 500, LOCKSTEP_RUNS, None)
     domain = bench_domain()
     try:
         rtt = pingpong_rtt(count, warmup, domain) / 1e3
+        transport = lockstep_transport_steps(count, warmup, domain) / 1e3
         step = lockstep_step_us(runs, domain, duration)
     except BenchError as exc:
         print(f"ros_loop: error: {exc}", file=sys.stderr)
         return 1
-    median = float(np.median(rtt))
+    median, transport_median = float(np.median(rtt)), float(np.median(transport))
     json.dump({"pingpong_rtt_us": round(median, 1),
                "pingpong_rtt_p99_us": round(float(np.percentile(rtt, 99)), 1),
                "pingpong_round_trips": count,
+               "lockstep_transport_us": round(transport_median, 1),
+               "lockstep_transport_p99_us": round(float(np.percentile(transport, 99)), 1),
+               "lockstep_transport_ratio": round(transport_median / median, 2),
                "lockstep_step_us": round(step, 1),
                "lockstep_runs": runs,
                "lockstep_ratio": round(step / median, 2)}, sys.stdout)
     print()
     return 0
-
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -392,6 +392,12 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
             fh.close()
 
 
+def recorder_matched_topics(recorder_log: Path) -> set[str]:
+    """The topics on which the recorder logging to ``recorder_log`` has matched a publisher so far."""
+    lines = recorder_log.read_text().splitlines()  # its own file offset: the recorder's is not moved
+    return {line.split(MATCHED_PREFIX, 1)[1].strip() for line in lines if MATCHED_PREFIX in line}
+
+
 def _wait_for_recorder(procs: Mapping[str, subprocess.Popen], logs: Mapping[str, TextIO], recorder_log: Path,
                        timeout: float) -> None:
     """Wait until the recorder has matched a publisher on each of CONTROLLER_TOPICS; RunError if not.
@@ -403,9 +409,7 @@ def _wait_for_recorder(procs: Mapping[str, subprocess.Popen], logs: Mapping[str,
     """
     end = time.monotonic() + timeout
     while True:
-        lines = recorder_log.read_text().splitlines()  # its own file offset: the recorder's is not moved
-        waiting = set(CONTROLLER_TOPICS) - {line.split(MATCHED_PREFIX, 1)[1].strip()
-                                             for line in lines if MATCHED_PREFIX in line}
+        waiting = set(CONTROLLER_TOPICS) - recorder_matched_topics(recorder_log)
         if not waiting:
             return
         for node, proc in procs.items():

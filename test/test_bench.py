@@ -17,8 +17,9 @@ BENCH = Path(__file__).resolve().parents[1] / "bench"
 LAW_KEYS = {f"{name}{suffix}" for name in ("law_regular", "law_modified", "forward_dynamics", "rk4_step")
             for suffix in ("_us", "_p99_us")}
 OFFLINE_KEYS = {"offline_runs", "offline_14_runs_s"}
-ROS_LOOP_KEYS = {"pingpong_rtt_us", "pingpong_rtt_p99_us", "pingpong_round_trips", "lockstep_step_us",
-                 "lockstep_runs", "lockstep_ratio"}
+ROS_LOOP_KEYS = {"pingpong_rtt_us", "pingpong_rtt_p99_us", "pingpong_round_trips", "lockstep_transport_us",
+                 "lockstep_transport_p99_us", "lockstep_transport_ratio", "lockstep_step_us", "lockstep_runs",
+                 "lockstep_ratio"}
 REALTIME_KEYS = {"realtime_late_share", "realtime_late_commands", "realtime_missing_commands",
                  "realtime_latency_p50_us", "realtime_latency_p99_us", "realtime_jitter_p99_us",
                  "realtime_floor_latency_p50_us", "realtime_floor_latency_p99_us", "peak_rss_mb"}
