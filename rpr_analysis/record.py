@@ -77,6 +77,15 @@ CHUNK_PERIOD = 0.2
 """... or, if it holds messages, every this many seconds of wall time: what a SIGKILL can lose."""
 MATCH_POLL = 0.02
 """Period [s] of the check for topics whose first publisher has been matched."""
+READER_QOS = QoSProfile(reliability=STEP_QOS.reliability, history=STEP_QOS.history, depth=60_000,
+                        durability=STEP_QOS.durability)
+"""QoS of the recorder's readers: the writers' STEP_QOS with a history of a minute of 1 kHz steps.
+
+A reader acknowledges what it receives, then keeps it until its callback
+takes it; a recorder slower than a lockstep loop (8 s runs, 2026-12-15)
+fell 1500-2300 messages behind, and its readers, 1000 deep like the
+writers, dropped the oldest ones.  The history grows only while the recorder is behind (about
+2 kB per message held)."""
 MATCHED_PREFIX = "publisher matched on "
 """Start of the log line for a topic's first matched publisher (rpr-run waits for the controller's)."""
 
@@ -228,7 +237,7 @@ class RecorderNode(Node):
                                                     offered_qos_profiles=[qos])
             self._unmatched[topic] = self.create_subscription(
                 message_class(TOPIC_TYPES[topic]), topic, partial(self._on_message, topic, connection),
-                STEP_QOS, raw=True)
+                READER_QOS, raw=True)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._flush_timer = self.create_timer(CHUNK_PERIOD, self.writer.flush, clock=steady)
         self._match_timer = self.create_timer(MATCH_POLL, self._log_matches, clock=steady)

@@ -3,8 +3,8 @@
 Starts the recorder, the controller and the plant as three processes on a
 private ROS domain with localhost-only discovery, with the scenario's
 parameters written as ROS parameter files (the controller on a CPU of its
-own, the plant and the recorder, at the lowest priority, on another: see
-:func:`node_cpus`, RECORDER_NICENESS), the plant once the recorder has
+own, the plant and the recorder on another, the recorder at the lowest
+priority in realtime: see :func:`node_cpus`, RECORDER_NICENESS), the plant once the recorder has
 matched the controller's topics; shows the simulated time while
 the run goes on; stops the recorder when the plant has finished; and prints
 where the bag is and a one-screen summary computed from the bag.
@@ -59,18 +59,25 @@ FASTDDS_PROFILES_FILE = "fastdds.xml"
 """config/fastdds.xml: 0.1 s heartbeats, so the nodes' exit-time acknowledgement waits are short."""
 STOP_TIMEOUT = 30.0
 """Wall seconds a node may take to stop after SIGINT before it is killed."""
-RECORDER_NICENESS = 19
-"""Scheduling niceness of the recorder: the plant and the controller take the CPU first.
+RECORDER_NICENESS: dict[str, int] = {"lockstep": 0, "realtime": 19}
+"""Scheduling niceness of the recorder, by the plant's mode.
 
-On 2 cores the three nodes need about 1.7 of them in realtime.  At equal
-priority the recorder delayed the control loop (late commands 64-77 %,
-median state-to-command latency 1.3-1.5 ms, 2026-12-14); at niceness 19 it
-records in the loop's idle time and still loses nothing: its readers and the
-writers keep 1000 messages.  (SCHED_IDLE, tried 2026-12-15, cut the realtime
+Realtime, 19: the plant and the controller take the CPU first.  On 2 cores
+the three nodes need about 1.7 of them in realtime.  At equal priority the
+recorder delayed the control loop (late commands 64-77 %, median
+state-to-command latency 1.3-1.5 ms, 2026-12-14); at niceness 19 it records
+in the loop's idle time.  (SCHED_IDLE, tried 2026-12-15, cut the realtime
 step jitter further; a test-suite run with it once lost the controller's
 topics, which later also happened at niceness 19: rpr-run did not wait for
 the recorder to discover the controller, see _wait_for_recorder.  With the
-realtime plant under SCHED_FIFO, niceness 19 is enough.)"""
+realtime plant under SCHED_FIFO, niceness 19 is enough.)
+
+Lockstep, 0: a lockstep loop has no idle time to record in, and no deadline.
+At niceness 19 the recorder fell 20-30 % behind the loop, and 8 s runs
+lost 7-17 % of their messages (before the recorder's readers kept more than
+the writers' 1000, see rpr_analysis.record.READER_QOS); at equal priority it
+keeps pace (2 runs of 8 s: all 56089 messages, 0.54-0.67 ms per step
+against 0.48-0.65, 2026-12-15)."""
 
 
 def node_cpus(allowed: Collection[int] | None = None) -> dict[str, int]:
@@ -96,11 +103,11 @@ def node_cpus(allowed: Collection[int] | None = None) -> dict[str, int]:
     return {"plant": cpus[0], "controller": cpus[1], "recorder": cpus[0]}
 
 
-def launch_prefix(node: str, cpus: Mapping[str, int]) -> str | None:
+def launch_prefix(node: str, cpus: Mapping[str, int], mode: str = "lockstep") -> str | None:
     """The command prefix that places ``node`` as :func:`node_setup` does (for a launch file); None: none."""
     parts = [f"taskset -c {cpus[node]}"] if node in cpus else []
-    if node == "recorder":
-        parts.append(f"nice -n {RECORDER_NICENESS}")
+    if node == "recorder" and RECORDER_NICENESS[mode]:
+        parts.append(f"nice -n {RECORDER_NICENESS[mode]}")
     return " ".join(parts) or None
 
 
@@ -249,6 +256,8 @@ class RunPlan:
     """Descriptors the nodes inherit: the domain lock, held until the last of them ends."""
     cpus: dict[str, int] = field(default_factory=dict)
     """The CPU of each pinned node (:func:`node_cpus`); empty: none is pinned."""
+    mode: str = "lockstep"
+    """The plant's mode, lockstep or realtime: it sets the recorder's niceness (RECORDER_NICENESS)."""
 
     def command(self, node: str) -> list[str]:
         files = ["--params-file", str(self.workdir / f"{node}.yaml")]
@@ -273,7 +282,8 @@ def prepare(scenario: Scenario, bag: Path, realtime: bool, domain: int,
         (workdir / f"{node}.yaml").write_text(ros_parameter_file(node, params[node]))
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     env.setdefault(FASTDDS_PROFILES_VARIABLE, str(config_dir() / FASTDDS_PROFILES_FILE))
-    return RunPlan(scenario, bag, workdir, env, extra_params, inherited_fds, node_cpus() if pin else {})
+    return RunPlan(scenario, bag, workdir, env, extra_params, inherited_fds, node_cpus() if pin else {},
+                   "realtime" if realtime else "lockstep")
 
 
 class Progress:
@@ -319,11 +329,11 @@ class Progress:
             self.stream.flush()
 
 
-def node_setup(node: str, cpus: Mapping[str, int]) -> Callable[[], None]:
-    """What runs in a node's child process before exec: the recorder's niceness, a pinned node's CPU."""
+def node_setup(node: str, cpus: Mapping[str, int], mode: str) -> Callable[[], None]:
+    """What runs in a node's child process before exec: the recorder's niceness in ``mode``, a pinned node's CPU."""
     def place() -> None:
         if node == "recorder":
-            os.nice(RECORDER_NICENESS)
+            os.nice(RECORDER_NICENESS[mode])
         if node in cpus:
             pin_to_cpu(cpus[node])
     return place
@@ -355,7 +365,7 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
             procs[node] = subprocess.Popen(plan.command(node), env=plan.env, stdout=logs[node],
                                            stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                            pass_fds=plan.inherited_fds,
-                                           preexec_fn=node_setup(node, plan.cpus))
+                                           preexec_fn=node_setup(node, plan.cpus, plan.mode))
         started = time.monotonic()
         while procs["plant"].poll() is None:
             time.sleep(0.05)

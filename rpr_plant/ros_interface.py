@@ -46,9 +46,11 @@ _NO_VALUES = np.empty(0)
 
 STEP_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                       depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-"""QoS of every topic: reliable, deep enough that a lockstep run loses nothing, and
-transient-local, so a reader matched a moment after a writer's first message (the
-recorder, when the controller answers the first state) still receives it."""
+"""QoS of every topic: reliable, 1000 messages deep for acknowledgements to catch up (a
+reader that takes messages slower than they come needs a deeper history of its own: the
+recorder's, rpr_analysis.record.READER_QOS), and transient-local, so a reader matched a
+moment after a writer's first message (the recorder, when the controller answers the
+first state) still receives it."""
 
 LATEST_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                         depth=1, durability=DurabilityPolicy.VOLATILE)

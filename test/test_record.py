@@ -154,6 +154,38 @@ def test_records_every_message_in_process(ros_context, tmp_path):
 
 
 @pytest.mark.timeout(60)
+def test_a_recorder_far_behind_the_loop_loses_nothing(ros_context, tmp_path):
+    """Three times the writers' depth of states arrive while the recorder takes none; all are recorded.
+
+    What a long lockstep run does to a recorder that is slower than the loop:
+    its DDS reader receives (and acknowledges) every message while its
+    callbacks lag behind, so the reader's history must hold the backlog.
+    """
+    behind = 3 * ri.STEP_QOS.depth
+    bag = tmp_path / "bag"
+    recorder = RecorderNode(context=ros_context, parameter_overrides=[
+        Parameter("bag", Parameter.Type.STRING, str(bag)),
+        Parameter("topics", Parameter.Type.STRING_ARRAY, [ri.TOPIC_JOINT_STATES])])
+    publisher = Publisher(ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(recorder)
+    state = publisher.pubs[ri.TOPIC_JOINT_STATES]
+    try:
+        spin_until(executor, lambda: state.get_subscription_count() >= 1 and not recorder._unmatched)
+        for k in range(behind):  # the recorder's callbacks do not run meanwhile
+            state.publish(message(ri.TOPIC_JOINT_STATES, k))
+        assert state.wait_for_all_acked(Duration(seconds=20))
+        spin_until(executor, lambda: recorder.counts[ri.TOPIC_JOINT_STATES] == behind)
+        recorder.close()
+    finally:
+        executor.shutdown()
+        publisher.destroy_node()
+        recorder.destroy_node()
+    with AnyReader([bag]) as reader:
+        assert [t for _, t, _ in reader.messages()] == [k * DT_NS for k in range(behind)]
+
+
+@pytest.mark.timeout(60)
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_subprocess_closes_the_bag_on_signal(ros_context, tmp_path, signum):
     bag = tmp_path / "bag"

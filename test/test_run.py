@@ -104,25 +104,29 @@ def test_node_cpus_give_the_controller_a_cpu_of_its_own(allowed, expected) -> No
     assert node_cpus(allowed) == expected
 
 
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
 @pytest.mark.parametrize("node", ["plant", "controller", "recorder"])
-def test_node_setup_places_a_child_process(node: str) -> None:
-    """In a real child: each node on its CPU, the recorder at niceness 19, the others unchanged."""
+def test_node_setup_places_a_child_process(node: str, mode: str) -> None:
+    """In a real child: each node on its CPU, the recorder at its niceness of the mode, the others unchanged."""
     allowed = sorted(os.sched_getaffinity(0))
     cpus = {"plant": allowed[-1], "controller": allowed[0], "recorder": allowed[-1]}
     probe = "import os; print(sorted(os.sched_getaffinity(0)), os.getpriority(os.PRIO_PROCESS, 0))"
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=30,
-                          preexec_fn=node_setup(node, cpus))
+                          preexec_fn=node_setup(node, cpus, mode))
     affinity, niceness = done.stdout.rsplit(" ", 1)
     assert affinity == str([cpus[node]])
     base = os.getpriority(os.PRIO_PROCESS, 0)
-    assert int(niceness) == (min(19, base + RECORDER_NICENESS) if node == "recorder" else base)
+    assert int(niceness) == (min(19, base + RECORDER_NICENESS[mode]) if node == "recorder" else base)
     unpinned = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=30,
-                              preexec_fn=node_setup(node, {}))
+                              preexec_fn=node_setup(node, {}, mode))
     assert unpinned.stdout.rsplit(" ", 1)[0] == str(allowed)
 
 
 def test_launch_prefix_places_like_node_setup() -> None:
     cpus = {"plant": 0, "controller": 1, "recorder": 0}
     assert [launch_prefix(n, cpus) for n in ("plant", "controller", "recorder")] == [
-        "taskset -c 0", "taskset -c 1", f"taskset -c 0 nice -n {RECORDER_NICENESS}"]
-    assert (launch_prefix("plant", {}), launch_prefix("recorder", {})) == (None, "nice -n 19")
+        "taskset -c 0", "taskset -c 1", "taskset -c 0"]  # lockstep: the recorder at normal priority
+    assert launch_prefix("recorder", cpus, "realtime") == "taskset -c 0 nice -n 19"
+    assert (launch_prefix("plant", {}), launch_prefix("recorder", {}), launch_prefix("recorder", {}, "realtime")) == (
+        None, None, "nice -n 19")
+    assert RECORDER_NICENESS == {"lockstep": 0, "realtime": 19}
