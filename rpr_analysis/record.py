@@ -77,15 +77,17 @@ CHUNK_PERIOD = 0.2
 """... or, if it holds messages, every this many seconds of wall time: what a SIGKILL can lose."""
 MATCH_POLL = 0.02
 """Period [s] of the check for topics whose first publisher has been matched."""
-READER_QOS = QoSProfile(reliability=STEP_QOS.reliability, history=STEP_QOS.history, depth=60_000,
+READER_QOS = QoSProfile(reliability=STEP_QOS.reliability, history=STEP_QOS.history, depth=10_000,
                         durability=STEP_QOS.durability)
-"""QoS of the recorder's readers: the writers' STEP_QOS with a history of a minute of 1 kHz steps.
+"""QoS of the recorder's readers: the writers' STEP_QOS with a history of 10 s of 1 kHz steps.
 
 A reader acknowledges what it receives, then keeps it until its callback
 takes it; a recorder slower than a lockstep loop (8 s runs, 2026-12-15)
 fell 1500-2300 messages behind, and its readers, 1000 deep like the
-writers, dropped the oldest ones.  The history grows only while the recorder is behind (about
-2 kB per message held)."""
+writers, dropped the oldest ones.  The history grows only while the recorder
+is behind (about 2 kB per message held).  Realtime runs, alternating 4 and 4:
+late commands 0.40-0.76 % with 10000, 0.42-0.65 % with 1000 (60000 looked
+slightly worse, 0.46-0.68 % against 0.37-0.50 %)."""
 MATCHED_PREFIX = "publisher matched on "
 """Start of the log line for a topic's first matched publisher (rpr-run waits for the controller's)."""
 
