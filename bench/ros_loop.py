@@ -376,10 +376,10 @@ def lockstep_transport_steps(count: int, warmup: int, domain: int) -> np.ndarray
 
     with tempfile.TemporaryDirectory(prefix="rpr-bench-") as tmp:
         log = Path(tmp) / "recorder.log"
+        command = [sys.executable, "-m", "rpr_analysis.record", "--ros-args", "-p", f"bag:={Path(tmp) / 'bag'}"]
         with open(log, "w") as out:
-            recorder = subprocess.Popen([sys.executable, "-m", "rpr_analysis.record", "--ros-args", "-p",
-                                         f"bag:={Path(tmp) / 'bag'}"], stdin=subprocess.DEVNULL, stdout=out,
-                                        stderr=subprocess.STDOUT, preexec_fn=node_setup("recorder", node_cpus(), "lockstep"))
+            recorder = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
+                                        preexec_fn=node_setup("recorder", node_cpus(), "lockstep"))
         try:
             with loop_machine_state("controller") as child:
                 return timed_exchanges([child, recorder], domain, "step", build, count, warmup)

@@ -4,8 +4,8 @@ Starts the recorder, the controller and the plant as three processes on a
 private ROS domain with localhost-only discovery, with the scenario's
 parameters written as ROS parameter files (the controller on a CPU of its
 own, the plant and the recorder on another, the recorder at the lowest
-priority in realtime: see :func:`node_cpus`, RECORDER_NICENESS), the plant once the recorder has
-matched the controller's topics; shows the simulated time while
+priority in realtime: see :func:`node_cpus`, RECORDER_NICENESS), the plant
+once the recorder has matched the controller's topics; shows the simulated time while
 the run goes on; stops the recorder when the plant has finished; and prints
 where the bag is and a one-screen summary computed from the bag.
 
@@ -330,7 +330,10 @@ class Progress:
 
 
 def node_setup(node: str, cpus: Mapping[str, int], mode: str) -> Callable[[], None]:
-    """What runs in a node's child process before exec: the recorder's niceness in ``mode``, a pinned node's CPU."""
+    """What runs in a node's child process before exec: the recorder's niceness in ``mode``, a pinned node's CPU.
+
+    ``mode``: the plant's, lockstep or realtime (see RECORDER_NICENESS).
+    """
     def place() -> None:
         if node == "recorder":
             os.nice(RECORDER_NICENESS[mode])
