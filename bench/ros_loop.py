@@ -326,11 +326,12 @@ def pingpong_rtt(count: int, warmup: int, domain: int, period_ns: int | None = N
     :func:`loop_machine_state`.  ``period_ns``: see :func:`timed_exchanges`.
     """
     vectors = np.random.default_rng(0).normal(size=(3, 5))
+    pings = [joint_state_cdr(i, *vectors) for i in range(warmup + count)]  # encoded before, not timed
 
     def build(node: Node) -> tuple[Callable[[int], None], Callable[[], int], Callable[[], bool]]:
         reader, answered = _newest_stamp(node, PONG_TOPIC)
         publisher = node.create_publisher(JointState, PING_TOPIC, STEP_QOS)
-        return (lambda i: publisher.publish(joint_state_cdr(i, *vectors)), answered,
+        return (lambda i: publisher.publish(pings[i]), answered,
                 lambda: publisher.get_subscription_count() >= 1 and reader.get_publisher_count() >= 1)
 
     with loop_machine_state("pong") as child:
@@ -350,7 +351,8 @@ def lockstep_transport_steps(count: int, warmup: int, domain: int) -> np.ndarray
     :func:`controller_messages` answers with; the recorder (rpr-record, placed
     as rpr-run places it) records every topic into a bag that is thrown away.
     Same topics, QoS, encodings and placement as ``rpr-run --scenario 1``,
-    without RK4 and without the law.
+    without RK4 and without the law; the encoding of each step's messages is
+    timed, as it is part of the nodes' step.
     """
     vectors = np.random.default_rng(0).normal(size=(3, 5))
 
