@@ -5,9 +5,9 @@ private ROS domain with localhost-only discovery, with the scenario's
 parameters written as ROS parameter files (the controller on a CPU of its
 own, the plant and the recorder on another, the recorder at the lowest
 priority in realtime: see :func:`node_cpus`, RECORDER_NICENESS), the plant
-once the recorder has matched the controller's topics; shows the simulated time while
-the run goes on; stops the recorder when the plant has finished; and prints
-where the bag is and a one-screen summary computed from the bag.
+once the recorder has matched the controller's topics; shows the simulated
+time while the run goes on; stops the recorder when the plant has finished;
+and prints where the bag is and a one-screen summary computed from the bag.
 
 Concurrent runs on one machine never share a domain: a run holds an
 exclusive ``flock`` on ``/tmp/rpr-run-domain-<N>.lock`` for as long as it

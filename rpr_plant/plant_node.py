@@ -479,11 +479,11 @@ class PlantNode(Node):
 
     def _on_command(self, msg: bytes) -> None:
         """One /effort_commands message, received as CDR bytes."""
-        stamp = message_stamp(msg)
+        efforts: Optional[np.ndarray]
         try:
-            efforts: Optional[np.ndarray] = parse_effort_command(msg)[1]
-        except MessageError as exc:
-            efforts = None
+            stamp, efforts = parse_effort_command(msg)
+        except MessageError as exc:  # the stamp may still be readable: the step it answers is then known
+            stamp, efforts = message_stamp(msg), None
             self._reject(stamp, str(exc))
         if stamp is None:  # unreadable: it answers no step
             self.counters.stale += 1
