@@ -6,7 +6,8 @@
   <description>
     Switching inverse-dynamics controller that drives a 2-RPR planar parallel
     manipulator through a drive (Type-II) singularity, after Özdemir (2008):
-    plant node, controller node, recorder and an offline engine.
+    plant node, controller node, recorder and an offline engine. Python packages:
+    rpr_interfaces (the wire contract and node kit), rpr_plant, rpr_control, rpr_analysis.
   </description>
   <maintainer email="maintainers@example.org">rpr_singularity_control maintainers</maintainer>
   <license>Apache-2.0</license>

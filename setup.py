@@ -22,7 +22,7 @@ setup(
     maintainer='rpr_singularity_control maintainers',
     maintainer_email='maintainers@example.org',
     python_requires='>=3.10',
-    packages=['rpr_plant', 'rpr_control', 'rpr_analysis'],
+    packages=['rpr_interfaces', 'rpr_plant', 'rpr_control', 'rpr_analysis'],
     package_data={'rpr_analysis': ['data/*.yaml']},
     include_package_data=False,
     data_files=[

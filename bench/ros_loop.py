@@ -46,22 +46,13 @@ from sensor_msgs.msg import JointState
 from rpr_analysis.run import (FASTDDS_PROFILES_FILE, FASTDDS_PROFILES_VARIABLE, allocate_domain,
                               node_cpus, node_setup, pin_to_cpu, recorder_matched_topics, stop_process)
 from rpr_analysis.scenarios import config_dir
-from rpr_plant.cdr import stamp_from_cdr
-from rpr_plant.cpu_latency import CpuLatencyRequest
 from rpr_plant.plant_node import DEFAULT_CPU_WAKEUP_LATENCY_US, DIAGNOSTICS_EVERY
-from rpr_plant.ros_interface import (
-    LATEST_QOS,
-    OK,
-    STEP_QOS,
-    TOPIC_TYPES,
-    clock_cdr,
-    diagnostics_cdr,
-    effort_command_cdr,
-    joint_state_cdr,
-    pose_cdr,
-    vector3_cdr,
-)
-from rpr_plant import topics
+from rpr_interfaces import topics
+from rpr_interfaces.cdr import (clock_cdr, diagnostics_cdr, effort_command_cdr, joint_state_cdr, pose_cdr, stamp_from_cdr, vector3_cdr)
+from rpr_interfaces.contract import OK
+from rpr_interfaces.qos import LATEST_QOS, STEP_QOS
+from rpr_interfaces.realtime import CpuLatencyRequest
+from rpr_interfaces.topics import TOPIC_TYPES
 
 PING_TOPIC = "/bench/ping"
 PONG_TOPIC = "/bench/pong"

@@ -46,7 +46,7 @@ def machine_info() -> dict[str, object]:
     """What the figures were measured on."""
     import rclpy
 
-    from rpr_plant.cpu_latency import CpuLatencyRequest
+    from rpr_interfaces.realtime import CpuLatencyRequest
     from rpr_plant.plant_node import DEFAULT_CPU_WAKEUP_LATENCY_US
 
     with CpuLatencyRequest(DEFAULT_CPU_WAKEUP_LATENCY_US) as request:

@@ -44,18 +44,14 @@ from rosbags.rosbag2 import Reader, ReaderError
 from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
 
-from rpr_analysis.metrics import EFFORT_COLUMNS
 from rpr_analysis.offline import TimeSeries
-from rpr_plant.model import ACTUATED_JOINT_NAMES, JOINT_NAMES
-from rpr_plant.topics import (TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS, TOPIC_JOINT_STATES,
-                               TOPIC_TRACKING_ERROR, TOPIC_TYPES)
+from rpr_interfaces.contract import (ACTUATED_JOINT_NAMES, CONTROLLER_STATUS, JOINT_NAMES,
+                                     ContractError, ControllerStatus)
+from rpr_interfaces.topics import (TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS, TOPIC_JOINT_STATES, TOPIC_TRACKING_ERROR, TOPIC_TYPES)
 
 SERIES_TOPICS: dict[str, str] = {topic: TOPIC_TYPES[topic] for topic in (
     TOPIC_JOINT_STATES, TOPIC_EFFORT_COMMANDS, TOPIC_TRACKING_ERROR, TOPIC_DIAGNOSTICS)}
 """The topics (and their types) the time series is rebuilt from."""
-
-CONTROLLER_STATUS = "controller"
-"""Name of the controller's DiagnosticStatus on /diagnostics."""
 
 _TRUNCATED = (McapError, struct.error, ValueError, zstandard.ZstdError)
 """What the mcap stream reader raises where a file ends in the middle of a record."""
@@ -260,22 +256,12 @@ def _check_names(path: Path, topic: str, table: dict[int, object], stamps: list[
                            f"{list(table[ns].name)}, expected {list(expected)}")
 
 
-def _controller_values(path: Path, ns: int, status: object) -> tuple[int, float, list[float], list[bool]]:
-    """(mode, distance [rad], demanded (3,), limited (3,)) of the controller's status."""
-    values = {kv.key: kv.value for kv in status.values}
-    where = f"{path}: the controller status stamped {ns * 1e-9!r} s"
+def _controller_status(path: Path, ns: int, status: object) -> ControllerStatus:
+    """The controller's status values of the state stamped ``ns``; BagError if unreadable."""
     try:
-        saturated = [name for name in values["saturated"].split(",") if name]
-        demanded = [float(v) for v in values["demanded"].split(",")]
-        mode, distance = int(values["mode"]), float(values["singularity_distance"])
-    except KeyError as exc:
-        raise BagError(f"{where} has no value {exc}") from None
-    except ValueError as exc:
-        raise BagError(f"{where} holds a value that is not a number ({exc})") from None
-    if unknown := sorted(set(saturated) - set(EFFORT_COLUMNS)):
-        raise BagError(f"{where} names unknown actuators {unknown} as saturated, "
-                       f"expected some of {', '.join(EFFORT_COLUMNS)}")
-    return mode, distance, demanded, [name in saturated for name in EFFORT_COLUMNS]
+        return ControllerStatus.from_values({kv.key: kv.value for kv in status.values})
+    except ContractError as exc:
+        raise BagError(f"{path}: the controller status stamped {ns * 1e-9!r} s {exc}") from None
 
 
 def _series(path: Path, messages: dict[str, list], skips_allowed: bool) -> tuple[TimeSeries, int]:
@@ -312,18 +298,18 @@ def _series(path: Path, messages: dict[str, list], skips_allowed: bool) -> tuple
     efforts, errors, statuses = answers.values()
     _check_names(path, TOPIC_JOINT_STATES, states, stamps, JOINT_NAMES)
     _check_names(path, TOPIC_EFFORT_COMMANDS, efforts, stamps, ACTUATED_JOINT_NAMES)
-    controller = [_controller_values(path, ns, statuses[ns]) for ns in stamps]
+    controller = [_controller_status(path, ns, statuses[ns]) for ns in stamps]
     return TimeSeries(
         t=np.array(stamps, dtype=np.float64) * 1e-9,
         q=_stack(path, f"{TOPIC_JOINT_STATES} position", [states[ns].position for ns in stamps], 5),
         qd=_stack(path, f"{TOPIC_JOINT_STATES} velocity", [states[ns].velocity for ns in stamps], 5),
         efforts=_stack(path, f"{TOPIC_EFFORT_COMMANDS} effort", [efforts[ns].effort for ns in stamps], 3),
-        demanded=_stack(path, "the controller status value 'demanded'", [c[2] for c in controller], 3),
-        limited=np.array([c[3] for c in controller], dtype=bool),
+        demanded=np.array([c.demanded for c in controller], dtype=np.float64).reshape(-1, 3),
+        limited=np.array([c.saturated for c in controller], dtype=bool).reshape(-1, 3),
         error=np.array([[errors[ns].vector.x, errors[ns].vector.y, errors[ns].vector.z]
                         for ns in stamps], dtype=np.float64),
-        mode=np.array([c[0] for c in controller], dtype=np.int8),
-        distance=np.array([c[1] for c in controller], dtype=np.float64)), len(skipped)
+        mode=np.array([c.mode for c in controller], dtype=np.int8),
+        distance=np.array([c.singularity_distance for c in controller], dtype=np.float64)), len(skipped)
 
 
 def read_bag(path: str | Path) -> RecordedRun:

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from rpr_analysis.offline import TimeSeries
+from rpr_interfaces.contract import EFFORT_NAMES
 
 TABLES: dict[int, tuple[str, str]] = {
     2: ("ss_error_before", "Steady-state errors before the neighbourhood"),
@@ -45,7 +46,7 @@ ERROR_TABLES = (2, 3, 4, 5)
 ERROR_UNITS = ("mm", "mm", "deg")
 EFFORT_UNITS = ("N.m", "N", "N")
 ERROR_COLUMNS = ("x_P", "y_P", "theta3")
-EFFORT_COLUMNS = ("T1", "F1", "F2")
+EFFORT_COLUMNS = EFFORT_NAMES
 
 
 def error_report_units(error: np.ndarray) -> np.ndarray:

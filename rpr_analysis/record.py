@@ -48,9 +48,10 @@ from rosbags.interfaces import (Connection, Qos, QosDurability, QosHistory, QosL
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer, WriterError
 from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.typesys import Stores, get_typestore
+from rpr_interfaces.cdr import stamp_from_cdr
+from rpr_interfaces.qos import STEP_QOS
+from rpr_interfaces.topics import TOPIC_TYPES
 
-from rpr_plant.cdr import stamp_from_cdr
-from rpr_plant.ros_interface import STEP_QOS, TOPIC_TYPES
 
 COMPRESSIONS: tuple[str, ...] = ("zstd", "none")
 """Values of the ``compression`` parameter: zstd MCAP chunks, or none."""

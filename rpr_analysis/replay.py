@@ -37,7 +37,9 @@ from rosbags.interfaces import Qos, QosTime
 
 from rpr_analysis.bagio import BagError, RawBag, read_raw_messages
 from rpr_analysis.record import message_class
-from rpr_plant.ros_interface import STEP_QOS, TOPIC_CLOCK, TOPIC_TYPES, clock_cdr
+from rpr_interfaces.cdr import clock_cdr
+from rpr_interfaces.qos import STEP_QOS
+from rpr_interfaces.topics import TOPIC_CLOCK, TOPIC_TYPES
 
 SUBSCRIBER_WAIT = 10.0
 """Longest wait for ``--wait-for-subscribers`` [s]."""

@@ -47,7 +47,7 @@ from rpr_analysis.scenarios import (
 )
 from rpr_analysis.tables import format_summary
 from rpr_plant.plant_node import PROGRESS_PREFIX
-from rpr_plant.topics import TOPIC_DESIRED_POSE, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS, TOPIC_TRACKING_ERROR
+from rpr_interfaces.topics import (TOPIC_DESIRED_POSE, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS, TOPIC_TRACKING_ERROR)
 
 NODES = ("recorder", "controller", "plant")
 """Started in this order; the plant once the recorder has matched the controller's topics."""

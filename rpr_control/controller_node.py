@@ -35,7 +35,6 @@ from sensor_msgs.msg import JointState
 
 from rpr_control.law import (
     CONTROLLER_TYPES,
-    MODE_NAMES,
     MODIFIED,
     REGULAR,
     ControllerSettings,
@@ -45,35 +44,16 @@ from rpr_control.law import (
 )
 from rpr_control.trajectory import TIME_LAWS, StraightLinePath, deployment_motion
 from rpr_plant.model import ManipulatorParams, singularity_distance
-from rpr_plant.ros_interface import (
-    ERROR,
-    OK,
-    LATEST_QOS,
-    STEP_QOS,
-    RCLError,
-    TOPIC_DESIRED_POSE,
-    TOPIC_DIAGNOSTICS,
-    TOPIC_EFFORT_COMMANDS,
-    TOPIC_JOINT_STATES,
-    TOPIC_TRACKING_ERROR,
-    WARN,
-    MessageError,
-    diagnostics_cdr,
-    effort_command_cdr,
-    message_stamp,
-    parse_joint_state,
-    pose_cdr,
-    seconds_from_ns,
-    vector3_cdr,
-)
+from rpr_interfaces.cdr import (MessageError, diagnostics_cdr, effort_command_cdr, message_stamp,
+                                parse_joint_state, pose_cdr, seconds_from_ns, vector3_cdr)
+from rpr_interfaces.contract import (CONTROLLER_INPUT_STATUS, CONTROLLER_STATUS, ERROR, MODE_NAMES, OK,
+                                     WARN, ControllerStatus)
+from rpr_interfaces.node_kit import RCLError
+from rpr_interfaces.qos import LATEST_QOS, STEP_QOS
+from rpr_interfaces.topics import (TOPIC_DESIRED_POSE, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS,
+                                   TOPIC_JOINT_STATES, TOPIC_TRACKING_ERROR)
 
 NODE_NAME = "controller"
-STATUS_NAME = "controller"
-"""Diagnostic status of every answered state (the keys of the shared contract)."""
-INPUT_STATUS_NAME = "controller/input"
-"""Diagnostic status of a rejected state; apart from STATUS_NAME so that a reader
-keyed on answered states' stamps never sees two statuses for one stamp."""
-EFFORT_NAMES: tuple[str, ...] = ("T1", "F1", "F2")
 LOG_THROTTLE_S = 2.0
 """Minimum wall-clock interval between two repeated warnings [s]."""
 SPIN_PERIOD = 1.0
@@ -241,7 +221,7 @@ class ControllerNode(Node):
         # Only the newest state is worth answering: in lockstep there is one in flight,
         # in realtime an older one would only add delay.
         # Raw CDR bytes in and out on the loop's critical topics: no message conversion (see
-        # rpr_plant.cdr).
+        # rpr_interfaces.cdr).
         self.create_subscription(JointState, TOPIC_JOINT_STATES, self._on_joint_state, LATEST_QOS, raw=True)
 
     def _value(self, name: str) -> Any:
@@ -286,7 +266,7 @@ class ControllerNode(Node):
         self._rejected_count += 1
         self.get_logger().warning(f"joint state rejected, no command sent: {reason}",
                                   throttle_duration_sec=LOG_THROTTLE_S)
-        self._diag_pub.publish(diagnostics_cdr(ns, INPUT_STATUS_NAME, level, f"rejected state: {reason}",
+        self._diag_pub.publish(diagnostics_cdr(ns, CONTROLLER_INPUT_STATUS, level, f"rejected state: {reason}",
                                                    {"rejected_states": self._rejected_count}))
 
     def _guard(self, ns: int, settings: ControllerSettings, failure: str) -> tuple[np.ndarray, np.ndarray]:
@@ -338,13 +318,10 @@ class ControllerNode(Node):
         self._effort_pub.publish(effort_command_cdr(ns, efforts))
         self._desired_pub.publish(pose_cdr(ns, x_d))
         self._error_pub.publish(vector3_cdr(ns, error))
-        self._diag_pub.publish(diagnostics_cdr(ns, STATUS_NAME, level, MODE_NAMES[mode], {
-            "mode": mode,
-            "singularity_distance": repr(float(distance)),
-            "saturated": ",".join(n for n, lim in zip(EFFORT_NAMES, limited) if lim),
-            "demanded": ",".join(repr(float(v)) for v in demanded),
-            "nonfinite_count": self._nonfinite_count,
-        }))
+        status = ControllerStatus(int(mode), float(distance), tuple(bool(v) for v in limited),
+                                  tuple(float(v) for v in demanded), self._nonfinite_count)
+        self._diag_pub.publish(diagnostics_cdr(ns, CONTROLLER_STATUS, level, MODE_NAMES[mode],
+                                               status.values()))
 
 
 def _help_epilog() -> str:

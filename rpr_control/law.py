@@ -48,7 +48,6 @@ from rpr_plant.model import (
 
 CONTROLLER_TYPES: tuple[str, ...] = ("PD", "PID")
 REGULAR, MODIFIED = 0, 1
-MODE_NAMES = {REGULAR: "regular", MODIFIED: "modified"}
 UNACTUATED_JOINTS: tuple[int, ...] = (2, 4)
 
 

@@ -29,13 +29,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-JOINT_NAMES: tuple[str, ...] = ("theta1", "zeta1", "theta2", "zeta2", "theta3")
-"""Joint order of every joint vector (REP 103 units: rad and m)."""
-
 ACTUATED_JOINTS: tuple[int, ...] = (0, 1, 3)
 """Indices of theta1, zeta1 and zeta2 in ``q``: the rows of Z (Eq. 4.86)."""
-
-ACTUATED_JOINT_NAMES: tuple[str, ...] = tuple(JOINT_NAMES[i] for i in ACTUATED_JOINTS)
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ The node is a thin adapter around :func:`rpr_plant.dynamics.rk4_step`: ROS
 parameters become a :class:`~rpr_plant.model.ManipulatorParams` and the run
 settings, /effort_commands messages become effort vectors, and the state is
 published on /joint_states, /platform/pose, /clock and /diagnostics with the
-builders of :mod:`rpr_plant.ros_interface`.
+builders of :mod:`rpr_interfaces.cdr`.
 
 Two modes:
 
@@ -70,15 +70,18 @@ from geometry_msgs.msg import PoseStamped
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from rpr_plant.cpu_latency import MAX_LATENCY_US, NO_REQUEST, CpuLatencyRequest
+from rpr_interfaces.cdr import (MessageError, clock_cdr, diagnostics_cdr, joint_state_cdr,
+                                message_stamp, parse_effort_command, pose_cdr, seconds_from_ns,
+                                step_time_ns)
+from rpr_interfaces.contract import ERROR, OK, PLANT_STATUS, WARN, PlantStatus
+from rpr_interfaces.node_kit import RCLError
+from rpr_interfaces.qos import LATEST_QOS, STEP_QOS
+from rpr_interfaces.realtime import (MAX_LATENCY_US, MAX_PRIORITY, NO_REQUEST, CpuLatencyRequest,
+                                     FifoScheduling)
+from rpr_interfaces.topics import (TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS,
+                                   TOPIC_JOINT_STATES, TOPIC_POSE)
 from rpr_plant.dynamics import generalised_efforts, rk4_step
 from rpr_plant.model import ManipulatorParams, platform_pose, project_onto_loop_closure
-from rpr_plant.realtime_scheduling import MAX_PRIORITY, FifoScheduling
-from rpr_plant.ros_interface import (
-    ERROR, LATEST_QOS, OK, STEP_QOS, RCLError, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS,
-    TOPIC_JOINT_STATES, TOPIC_POSE, WARN, MessageError, clock_cdr, diagnostics_cdr,
-    joint_state_cdr, message_stamp, parse_effort_command, pose_cdr, seconds_from_ns,
-    step_time_ns)
 
 MODES: tuple[str, ...] = ("lockstep", "realtime")
 PROGRESS_LINES = 20
@@ -92,10 +95,10 @@ DEFAULT_INITIAL_Q: tuple[float, ...] = (1.0439, 1.1960, 1.7023, 0.7729, 5.5501)
 """The thesis' initial pose [rad, m, rad, m, rad] (before projection onto the loop closure)."""
 
 DEFAULT_REALTIME_PRIORITY = 50
-"""Default SCHED_FIFO priority of the realtime plant (see :mod:`rpr_plant.realtime_scheduling`)."""
+"""Default SCHED_FIFO priority of the realtime plant (see :mod:`rpr_interfaces.realtime`)."""
 
 DEFAULT_CPU_WAKEUP_LATENCY_US = 0
-"""Default CPU wake-up latency request [us] (see :mod:`rpr_plant.cpu_latency`): idle CPUs poll."""
+"""Default CPU wake-up latency request [us] (see :mod:`rpr_interfaces.realtime`): idle CPUs poll."""
 
 SETTLE_TIME = 0.3
 """Wall time [s] between the endpoints being matched and the first state."""
@@ -280,7 +283,7 @@ class PlantNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, STEP_QOS)
         # Only the newest command matters: in lockstep there is one in flight, and in
         # realtime a one-deep reader never makes the loop work through stale commands.
-        # The critical topics travel as raw CDR bytes (see rpr_plant.cdr).
+        # The critical topics travel as raw CDR bytes (see rpr_interfaces.cdr).
         self._command_sub = self.create_subscription(JointState, TOPIC_EFFORT_COMMANDS,
                                                      self._on_command, LATEST_QOS, raw=True)
         self._t_created = time.monotonic()
@@ -367,12 +370,9 @@ class PlantNode(Node):
     def _publish_diagnostics(self, level: bytes, message: str) -> None:
         c = self.counters
         ns = step_time_ns(self.step, self.dt_ns)
-        self._diag_pub.publish(diagnostics_cdr(ns, "plant", level, message, {
-            "mode": self.mode, "step": self.step, "sim_time": repr(seconds_from_ns(ns)),
-            "rejected_commands": c.rejected, "late_commands": c.late,
-            "missing_commands": c.missing, "timeouts": c.timeouts,
-            "timeout_policy": self.timeout_policy,
-            "last_timeout_latency": repr(c.last_timeout_latency)}))
+        status = PlantStatus(self.mode, self.step, seconds_from_ns(ns), c.rejected, c.late, c.missing,
+                             c.timeouts, self.timeout_policy, c.last_timeout_latency)
+        self._diag_pub.publish(diagnostics_cdr(ns, PLANT_STATUS, level, message, status.values()))
 
     def flush(self, timeout: float = FLUSH_TIMEOUT) -> bool:
         """Wait up to ``timeout`` [s] in all until every published message is acknowledged.

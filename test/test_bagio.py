@@ -19,8 +19,10 @@ from rpr_analysis.metrics import EFFORT_COLUMNS
 from rpr_analysis.offline import TimeSeries, simulate
 from rpr_analysis.record import offered_qos
 from rpr_analysis.scenarios import load_manipulator, load_scenario
-from rpr_plant import ros_interface
-from rpr_plant.model import ACTUATED_JOINT_NAMES, JOINT_NAMES, platform_pose
+from rpr_interfaces.contract import ACTUATED_JOINT_NAMES, JOINT_NAMES
+from rpr_plant.model import platform_pose
+from rpr_interfaces.qos import STEP_QOS
+from rpr_interfaces.topics import (PACKAGE, TOPIC_CLOCK, TOPIC_DESIRED_POSE, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS, TOPIC_JOINT_STATES, TOPIC_POSE, TOPIC_TRACKING_ERROR, TOPIC_TYPES)
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 T = TS.types
@@ -49,7 +51,7 @@ def _pose(ns: int, x):
 
 def _diagnostics(ns: int, name: str, level: int, message: str, values: dict[str, str]):
     status = T["diagnostic_msgs/msg/DiagnosticStatus"](
-        level=level, name=name, message=message, hardware_id=ros_interface.PACKAGE,
+        level=level, name=name, message=message, hardware_id=PACKAGE,
         values=[T["diagnostic_msgs/msg/KeyValue"](key=k, value=v) for k, v in values.items()])
     return T["diagnostic_msgs/msg/DiagnosticArray"](header=_header(ns, ""), status=[status])
 
@@ -60,22 +62,22 @@ def run_messages(series: TimeSeries, plant):
     for k in range(len(series.t)):
         ns = k * DT_NS
         x = platform_pose(plant, series.q[k])
-        yield ros_interface.TOPIC_CLOCK, ns, T["rosgraph_msgs/msg/Clock"](clock=_header(ns).stamp)
-        yield ros_interface.TOPIC_JOINT_STATES, ns, _joint_state(ns, JOINT_NAMES, series.q[k], series.qd[k],
+        yield TOPIC_CLOCK, ns, T["rosgraph_msgs/msg/Clock"](clock=_header(ns).stamp)
+        yield TOPIC_JOINT_STATES, ns, _joint_state(ns, JOINT_NAMES, series.q[k], series.qd[k],
                                                                  applied)
-        yield ros_interface.TOPIC_POSE, ns, _pose(ns, x)
+        yield TOPIC_POSE, ns, _pose(ns, x)
         if k % 100 == 0:
-            yield ros_interface.TOPIC_DIAGNOSTICS, ns, _diagnostics(ns, "plant", 0, "lockstep", {
+            yield TOPIC_DIAGNOSTICS, ns, _diagnostics(ns, "plant", 0, "lockstep", {
                 "mode": "lockstep", "step": str(k), "sim_time": repr(ns * 1e-9), "rejected_commands": "0",
                 "late_commands": "0", "missing_commands": "0", "timeouts": "0"})
-        yield ros_interface.TOPIC_EFFORT_COMMANDS, ns, _joint_state(ns, ACTUATED_JOINT_NAMES,
+        yield TOPIC_EFFORT_COMMANDS, ns, _joint_state(ns, ACTUATED_JOINT_NAMES,
                                                                     effort=series.efforts[k])
-        yield ros_interface.TOPIC_DESIRED_POSE, ns, _pose(ns, x + series.error[k])
+        yield TOPIC_DESIRED_POSE, ns, _pose(ns, x + series.error[k])
         ex, ey, eth = map(float, series.error[k])
-        yield ros_interface.TOPIC_TRACKING_ERROR, ns, T["geometry_msgs/msg/Vector3Stamped"](
+        yield TOPIC_TRACKING_ERROR, ns, T["geometry_msgs/msg/Vector3Stamped"](
             header=_header(ns), vector=T["geometry_msgs/msg/Vector3"](x=ex, y=ey, z=eth))
         saturated = [n for n, hit in zip(EFFORT_COLUMNS, series.limited[k]) if hit]
-        yield ros_interface.TOPIC_DIAGNOSTICS, ns, _diagnostics(
+        yield TOPIC_DIAGNOSTICS, ns, _diagnostics(
             ns, CONTROLLER_STATUS, 1 if saturated else 0, "modified" if series.mode[k] else "regular", {
                 "mode": str(int(series.mode[k])), "singularity_distance": repr(float(series.distance[k])),
                 "saturated": ",".join(saturated),
@@ -84,7 +86,7 @@ def run_messages(series: TimeSeries, plant):
         applied = np.array([series.efforts[k][0], series.efforts[k][1], 0.0, series.efforts[k][2], 0.0])
 
 
-def write_bag(path: Path, messages, topics=tuple(ros_interface.TOPIC_TYPES),
+def write_bag(path: Path, messages, topics=tuple(TOPIC_TYPES),
               compress: bool = True) -> dict[str, int]:
     """A bag like rpr-record writes (MCAP, zstd chunks, version 9); the count per topic."""
     writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
@@ -94,12 +96,12 @@ def write_bag(path: Path, messages, topics=tuple(ros_interface.TOPIC_TYPES),
         writer.set_custom_data(key, value)
     counts = dict.fromkeys(topics, 0)
     with writer:
-        qos = [offered_qos(ros_interface.STEP_QOS)]
-        connections = {t: writer.add_connection(t, ros_interface.TOPIC_TYPES[t], typestore=TS,
+        qos = [offered_qos(STEP_QOS)]
+        connections = {t: writer.add_connection(t, TOPIC_TYPES[t], typestore=TS,
                                                 offered_qos_profiles=qos) for t in topics}
         for topic, ns, msg in messages:
             if topic in connections:
-                writer.write(connections[topic], ns, TS.serialize_cdr(msg, ros_interface.TOPIC_TYPES[topic]))
+                writer.write(connections[topic], ns, TS.serialize_cdr(msg, TOPIC_TYPES[topic]))
                 counts[topic] += 1
     return counts
 
@@ -141,7 +143,7 @@ def test_read_bag_rebuilds_the_offline_run(offline_run, run_bag):
     assert run.counts == counts
     assert run.counts == read_messages_with_mcap(path)
     assert run.custom_data == CUSTOM
-    assert run.topics == ros_interface.TOPIC_TYPES
+    assert run.topics == TOPIC_TYPES
     assert run.complete
 
 
@@ -174,7 +176,7 @@ def test_file_that_is_not_mcap(tmp_path):
 
 def test_bag_lacking_effort_commands(offline_run, tmp_path):
     series, plant = offline_run
-    topics = [t for t in ros_interface.TOPIC_TYPES if t != ros_interface.TOPIC_EFFORT_COMMANDS]
+    topics = [t for t in TOPIC_TYPES if t != TOPIC_EFFORT_COMMANDS]
     write_bag(tmp_path / "bag", run_messages(series, plant), topics)
     with pytest.raises(BagError, match="no /effort_commands messages"):
         read_bag(tmp_path / "bag")
@@ -220,13 +222,13 @@ def test_killed_recorder_yields_the_complete_steps(offline_run, tmp_path, compre
     rows = len(run.series.t)
     assert 0 < rows < len(long_run.t)
     assert_series_equal(run.series, long_run, rows)
-    assert run.counts[ros_interface.TOPIC_JOINT_STATES] >= rows
+    assert run.counts[TOPIC_JOINT_STATES] >= rows
 
 
 def test_lost_message_in_the_middle_is_an_error(offline_run, tmp_path):
     series, plant = offline_run
     messages = [m for m in run_messages(series, plant)
-                if not (m[0] == ros_interface.TOPIC_TRACKING_ERROR and m[1] == 10 * DT_NS)]
+                if not (m[0] == TOPIC_TRACKING_ERROR and m[1] == 10 * DT_NS)]
     write_bag(tmp_path / "bag", messages)
     with pytest.raises(BagError, match=r"0\.01 s has no /controller/tracking_error"):
         read_bag(tmp_path / "bag")
@@ -236,6 +238,6 @@ def test_unanswered_last_state_is_dropped(offline_run, tmp_path):
     series, plant = offline_run
     last = (len(series.t) - 1) * DT_NS
     messages = [m for m in run_messages(series, plant)
-                if not (m[0] == ros_interface.TOPIC_EFFORT_COMMANDS and m[1] == last)]
+                if not (m[0] == TOPIC_EFFORT_COMMANDS and m[1] == last)]
     write_bag(tmp_path / "bag", messages)
     assert_series_equal(read_bag(tmp_path / "bag").series, series, len(series.t) - 1)

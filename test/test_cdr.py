@@ -1,4 +1,4 @@
-"""Messages as CDR bytes (rpr_plant.cdr) against two independent CDR implementations.
+"""Messages as CDR bytes (rpr_interfaces.cdr) against two independent CDR implementations.
 
 References: rclpy's serialize_message / deserialize_message (the C
 typesupport of rmw_fastrtps, what the nodes' peers use) and rosbags'
@@ -20,13 +20,9 @@ from sensor_msgs.msg import JointState
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from rosgraph_msgs.msg import Clock
+from ros_messages import pose_message, stamp_from_ns
+from rpr_interfaces.cdr import (CdrError, MessageError, decode_joint_state, effort_command_cdr, encode_diagnostic_status, encode_joint_state, encode_stamped_doubles, encode_time, joint_state_cdr, message_stamp, parse_effort_command, parse_joint_state, stamp_from_cdr)
 
-from rpr_plant.cdr import (
-    CdrError, decode_joint_state, encode_diagnostic_status, encode_joint_state, encode_stamped_doubles,
-    encode_time, stamp_from_cdr)
-from rpr_plant.ros_interface import (
-    MessageError, effort_command_cdr, joint_state_cdr, message_stamp, parse_effort_command,
-    parse_joint_state, pose_message, stamp_from_ns)
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 RNG = np.random.default_rng(7)

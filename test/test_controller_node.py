@@ -34,22 +34,11 @@ from rpr_analysis.scenarios import Scenario, load_manipulator, load_scenario
 from rpr_control.controller_node import TUNABLE_NAMES, ControllerNode, StartupError
 from rpr_control.law import MODIFIED, REGULAR, ControllerSettings, switching_law
 from rpr_plant.model import ManipulatorParams
-from rpr_plant.ros_interface import (
-    ERROR,
-    OK,
-    STEP_QOS,
-    TOPIC_DIAGNOSTICS,
-    TOPIC_EFFORT_COMMANDS,
-    TOPIC_JOINT_STATES,
-    TOPIC_TRACKING_ERROR,
-    WARN,
-    joint_state_cdr,
-    joint_state_message,
-    parse_effort_command,
-    seconds_from_ns,
-    stamp_to_ns,
-    step_time_ns,
-)
+from ros_messages import joint_state_message, stamp_to_ns
+from rpr_interfaces.cdr import joint_state_cdr, parse_effort_command, seconds_from_ns, step_time_ns
+from rpr_interfaces.contract import ERROR, OK, WARN
+from rpr_interfaces.qos import STEP_QOS
+from rpr_interfaces.topics import (TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS, TOPIC_JOINT_STATES, TOPIC_TRACKING_ERROR)
 
 DT_NS = 1_000_000
 WAIT_S = 15.0

@@ -37,10 +37,11 @@ from conftest import next_domain_id
 from test_record import Publisher, message, spin_until
 from rpr_analysis.bagio import BagError, read_bag, read_messages_with_mcap
 from rpr_analysis.record import CHUNK_BYTES, ChunkedMcapStorage, ChunkedWriter
-from rpr_plant import ros_interface as ri
+from rpr_interfaces.contract import JOINT_NAMES
+from rpr_interfaces.topics import TOPIC_TYPES
 
 BIN = Path(sys.prefix) / "bin"
-TOPICS = tuple(ri.TOPIC_TYPES)
+TOPICS = tuple(TOPIC_TYPES)
 DT_NS = 1_000_000
 
 
@@ -126,7 +127,7 @@ def test_chunked_writer_writes_small_compressed_chunks_to_the_file(tmp_path: Pat
     data = typestore.serialize_cdr(typestore.types["sensor_msgs/msg/JointState"](
         header=typestore.types["std_msgs/msg/Header"](
             stamp=typestore.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id="world"),
-        name=list(ri.JOINT_NAMES), position=np.linspace(0.0, 1.0, 5), velocity=np.zeros(5),
+        name=list(JOINT_NAMES), position=np.linspace(0.0, 1.0, 5), velocity=np.zeros(5),
         effort=np.zeros(5)), "sensor_msgs/msg/JointState")
     record = 1 + 8 + 2 + 4 + 8 + 8 + len(data)  # opcode, length, channel, sequence, two times, data
     per_chunk = -(-CHUNK_BYTES // record)

@@ -30,10 +30,11 @@ from sensor_msgs.msg import JointState
 from rpr_plant.dynamics import generalised_efforts, rk4_step
 from rpr_plant.model import ACTUATED_JOINTS, ManipulatorParams, platform_pose, project_onto_loop_closure
 from rpr_plant.plant_node import DEFAULT_INITIAL_Q, ParameterError, PlantNode
-from rpr_plant.ros_interface import (
-    ERROR, OK, STEP_QOS, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS,
-    TOPIC_JOINT_STATES, TOPIC_POSE, WARN, effort_command_cdr, effort_command_message, pose_message,
-    stamp_from_ns, stamp_to_ns)
+from ros_messages import effort_command_message, pose_message, stamp_from_ns, stamp_to_ns
+from rpr_interfaces.cdr import effort_command_cdr
+from rpr_interfaces.contract import ERROR, OK, WARN
+from rpr_interfaces.qos import STEP_QOS
+from rpr_interfaces.topics import (TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS, TOPIC_JOINT_STATES, TOPIC_POSE)
 
 PLANT = Path(sys.executable).with_name("rpr-plant")
 DT = 1e-3

@@ -1,4 +1,4 @@
-"""SCHED_FIFO for a realtime loop (rpr_plant.realtime_scheduling), in a real child process.
+"""SCHED_FIFO for a realtime loop (rpr_interfaces.realtime), in a real child process.
 
 The child runs the context manager and prints each thread's policy before,
 inside and after the block.  Whether the request is granted depends on the
@@ -14,11 +14,11 @@ import sys
 
 import pytest
 
-from rpr_plant.realtime_scheduling import MAX_PRIORITY, FifoScheduling
+from rpr_interfaces.realtime import MAX_PRIORITY, FifoScheduling
 
 PROBE = """
 import json, os, sys, threading
-from rpr_plant.realtime_scheduling import FifoScheduling
+from rpr_interfaces.realtime import FifoScheduling
 stop = threading.Event()
 helper = threading.Thread(target=stop.wait)  # a second thread, like the DDS ones
 helper.start()

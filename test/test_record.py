@@ -21,7 +21,10 @@ from mcap.reader import make_reader
 
 from rpr_analysis.bagio import read_messages_with_mcap
 from rpr_analysis.record import RecorderError, RecorderNode, message_class
-from rpr_plant import ros_interface as ri
+from ros_messages import (clock_message, diagnostics_message, effort_command_message, joint_state_message, pose_message, vector3_message)
+from rpr_interfaces.contract import OK
+from rpr_interfaces.qos import STEP_QOS
+from rpr_interfaces.topics import (TOPIC_CLOCK, TOPIC_DESIRED_POSE, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS, TOPIC_JOINT_STATES, TOPIC_POSE, TOPIC_TRACKING_ERROR, TOPIC_TYPES)
 
 N = 40
 DT_NS = 1_000_000
@@ -39,15 +42,15 @@ def message(topic: str, k: int):
     ns = k * DT_NS
     x = np.array([0.1 * k, 0.2, 0.01 * k])
     return {
-        ri.TOPIC_JOINT_STATES: lambda: ri.joint_state_message(ns, np.arange(5.0) + k, np.arange(5.0) - k,
+        TOPIC_JOINT_STATES: lambda: joint_state_message(ns, np.arange(5.0) + k, np.arange(5.0) - k,
                                                               np.zeros(5)),
-        ri.TOPIC_EFFORT_COMMANDS: lambda: ri.effort_command_message(ns, np.array([k, 2.0 * k, 3.0 * k])),
-        ri.TOPIC_CLOCK: lambda: ri.clock_message(ns),
-        ri.TOPIC_POSE: lambda: ri.pose_message(ns, x),
-        ri.TOPIC_DESIRED_POSE: lambda: ri.pose_message(ns, x + 0.001),
-        ri.TOPIC_TRACKING_ERROR: lambda: ri.vector3_message(ns, np.array([1e-3, -2e-3, 3e-3 * k])),
-        ri.TOPIC_DIAGNOSTICS: lambda: ri.diagnostics_message(
-            ns, "controller", ri.OK, "regular",
+        TOPIC_EFFORT_COMMANDS: lambda: effort_command_message(ns, np.array([k, 2.0 * k, 3.0 * k])),
+        TOPIC_CLOCK: lambda: clock_message(ns),
+        TOPIC_POSE: lambda: pose_message(ns, x),
+        TOPIC_DESIRED_POSE: lambda: pose_message(ns, x + 0.001),
+        TOPIC_TRACKING_ERROR: lambda: vector3_message(ns, np.array([1e-3, -2e-3, 3e-3 * k])),
+        TOPIC_DIAGNOSTICS: lambda: diagnostics_message(
+            ns, "controller", OK, "regular",
             {"mode": 0, "singularity_distance": repr(0.5), "saturated": "", "demanded": "1.0,2.0,3.0",
              "nonfinite_count": 0}),
     }[topic]()
@@ -58,8 +61,8 @@ class Publisher(Node):
 
     def __init__(self, context) -> None:
         super().__init__("test_publisher", context=context)
-        self.pubs = {topic: self.create_publisher(message_class(msgtype), topic, ri.STEP_QOS)
-                     for topic, msgtype in ri.TOPIC_TYPES.items()}
+        self.pubs = {topic: self.create_publisher(message_class(msgtype), topic, STEP_QOS)
+                     for topic, msgtype in TOPIC_TYPES.items()}
 
     def matched(self) -> bool:
         return all(p.get_subscription_count() >= 1 for p in self.pubs.values())
@@ -88,32 +91,32 @@ def check_bag(path: Path) -> None:
     info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert info["version"] == 9 and info["storage_identifier"] == "mcap"
     assert info["custom_data"] == CUSTOM
-    assert info["message_count"] == N * len(ri.TOPIC_TYPES)
+    assert info["message_count"] == N * len(TOPIC_TYPES)
     listed = {e["topic_metadata"]["name"]: e for e in info["topics_with_message_count"]}
-    assert set(listed) == set(ri.TOPIC_TYPES)
+    assert set(listed) == set(TOPIC_TYPES)
     for topic, entry in listed.items():
         meta = entry["topic_metadata"]
         assert entry["message_count"] == N
-        assert meta["type"] == ri.TOPIC_TYPES[topic]
+        assert meta["type"] == TOPIC_TYPES[topic]
         assert meta["serialization_format"] == "cdr"
         assert meta["offered_qos_profiles"] == OFFERED_QOS
         assert meta["type_description_hash"] == installed_type_hash(meta["type"])
 
-    counts = dict.fromkeys(ri.TOPIC_TYPES, 0)
+    counts = dict.fromkeys(TOPIC_TYPES, 0)
     with AnyReader([path]) as reader:
         for connection, log_time, data in reader.messages():
             msg = reader.deserialize(data, connection.msgtype)
             # the bytes rosbags would write, plus the DDS payload's zero padding to 4 bytes, if any
             cdr = bytes(reader.typestore.serialize_cdr(msg, connection.msgtype))
             assert data in (cdr, cdr + bytes(-len(cdr) % 4))
-            stamp = msg.clock if connection.topic == ri.TOPIC_CLOCK else msg.header.stamp
+            stamp = msg.clock if connection.topic == TOPIC_CLOCK else msg.header.stamp
             assert log_time == stamp.sec * 10**9 + stamp.nanosec == counts[connection.topic] * DT_NS
-            if connection.topic == ri.TOPIC_EFFORT_COMMANDS:
+            if connection.topic == TOPIC_EFFORT_COMMANDS:
                 k = counts[connection.topic]
                 np.testing.assert_array_equal(msg.effort, [k, 2.0 * k, 3.0 * k])
                 assert len(msg.position) == len(msg.velocity) == 0
             counts[connection.topic] += 1
-    assert counts == dict.fromkeys(ri.TOPIC_TYPES, N)
+    assert counts == dict.fromkeys(TOPIC_TYPES, N)
     assert read_messages_with_mcap(path) == counts
 
     with open(next(path.glob("*.mcap")), "rb") as fh:
@@ -121,7 +124,7 @@ def check_bag(path: Path) -> None:
     for channel in summary.channels.values():
         assert channel.message_encoding == "cdr"
         assert yaml.safe_load(channel.metadata["offered_qos_profiles"]) == OFFERED_QOS
-    assert {s.name for s in summary.schemas.values()} == set(ri.TOPIC_TYPES.values())
+    assert {s.name for s in summary.schemas.values()} == set(TOPIC_TYPES.values())
 
 
 def custom_overrides() -> list[Parameter]:
@@ -145,7 +148,7 @@ def test_records_every_message_in_process(ros_context, tmp_path):
         assert recorder._match_timer.is_canceled()
         publisher.publish_all()
         spin_until(executor, lambda: all(n == N for n in recorder.counts.values()))
-        assert recorder.close() == dict.fromkeys(ri.TOPIC_TYPES, N)
+        assert recorder.close() == dict.fromkeys(TOPIC_TYPES, N)
     finally:
         executor.shutdown()
         publisher.destroy_node()
@@ -161,21 +164,21 @@ def test_a_recorder_far_behind_the_loop_loses_nothing(ros_context, tmp_path):
     its DDS reader receives (and acknowledges) every message while its
     callbacks lag behind, so the reader's history must hold the backlog.
     """
-    behind = 3 * ri.STEP_QOS.depth
+    behind = 3 * STEP_QOS.depth
     bag = tmp_path / "bag"
     recorder = RecorderNode(context=ros_context, parameter_overrides=[
         Parameter("bag", Parameter.Type.STRING, str(bag)),
-        Parameter("topics", Parameter.Type.STRING_ARRAY, [ri.TOPIC_JOINT_STATES])])
+        Parameter("topics", Parameter.Type.STRING_ARRAY, [TOPIC_JOINT_STATES])])
     publisher = Publisher(ros_context)
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(recorder)
-    state = publisher.pubs[ri.TOPIC_JOINT_STATES]
+    state = publisher.pubs[TOPIC_JOINT_STATES]
     try:
         spin_until(executor, lambda: state.get_subscription_count() >= 1 and not recorder._unmatched)
         for k in range(behind):  # the recorder's callbacks do not run meanwhile
-            state.publish(message(ri.TOPIC_JOINT_STATES, k))
+            state.publish(message(TOPIC_JOINT_STATES, k))
         assert state.wait_for_all_acked(Duration(seconds=20))
-        spin_until(executor, lambda: recorder.counts[ri.TOPIC_JOINT_STATES] == behind)
+        spin_until(executor, lambda: recorder.counts[TOPIC_JOINT_STATES] == behind)
         recorder.close()
     finally:
         executor.shutdown()
@@ -210,7 +213,7 @@ def test_subprocess_closes_the_bag_on_signal(ros_context, tmp_path, signum):
         executor.shutdown()
         publisher.destroy_node()
     output = (tmp_path / "out.txt").read_text()
-    assert "Traceback" not in output and f"bag {bag} closed: {N * len(ri.TOPIC_TYPES)} messages" in output
+    assert "Traceback" not in output and f"bag {bag} closed: {N * len(TOPIC_TYPES)} messages" in output
     check_bag(bag)
 
 

@@ -23,8 +23,9 @@ from conftest import next_domain_id
 from rpr_analysis.bagio import RawBag, read_bag, read_messages_with_mcap, read_raw_messages
 from rpr_analysis.record import message_class, offered_qos
 from rpr_analysis.replay import ReplayError, make_plan, replay_qos
-from rpr_plant import ros_interface as ri
-from rpr_plant.cdr import stamp_from_cdr
+from rpr_interfaces.cdr import stamp_from_cdr
+from rpr_interfaces.qos import STEP_QOS
+from rpr_interfaces.topics import (TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS, TOPIC_JOINT_STATES, TOPIC_POSE, TOPIC_TYPES)
 
 BIN = Path(sys.prefix) / "bin"
 TOLERANCE = 0.2
@@ -61,8 +62,8 @@ class Listener(Node):
 
     def __init__(self, context) -> None:
         super().__init__("replay_listener", context=context)
-        self.got: dict[str, list[tuple[int, bytes]]] = {topic: [] for topic in ri.TOPIC_TYPES}
-        for topic, msgtype in ri.TOPIC_TYPES.items():
+        self.got: dict[str, list[tuple[int, bytes]]] = {topic: [] for topic in TOPIC_TYPES}
+        for topic, msgtype in TOPIC_TYPES.items():
             self.create_subscription(message_class(msgtype), topic,
                                      lambda data, info, topic=topic: self.got[topic].append(
                                          (info["received_timestamp"], data)),
@@ -132,7 +133,7 @@ def assert_replays_in_time(listener, bag: Path, recorded, rate: float, topics: l
     counts as wrong.
     """
     node, _ = listener
-    topic = ri.TOPIC_JOINT_STATES
+    topic = TOPIC_JOINT_STATES
     expected = {t: len(recorded[t]) for t in topics or recorded}
     options = ["--rate", str(rate), *(["--topics", *topics] if topics else [])]
     summaries = []
@@ -160,7 +161,7 @@ def test_every_message_arrives_in_order_with_its_timing(bag, recorded, listener,
             assert [data for _, data in node.got[topic]] == [data for _, data in items], topic
             stamps = np.array([stamp_from_cdr(data) for _, data in node.got[topic]])
             assert np.all(np.diff(stamps) >= 0), topic
-            if topic != ri.TOPIC_DIAGNOSTICS:  # plant and controller statuses may share a stamp
+            if topic != TOPIC_DIAGNOSTICS:  # plant and controller statuses may share a stamp
                 assert np.all(np.diff(stamps) > 0), topic
 
     assert_replays_in_time(listener, bag, recorded, 1.0, None, check, tmp_path / "replay.log")
@@ -169,7 +170,7 @@ def test_every_message_arrives_in_order_with_its_timing(bag, recorded, listener,
 @pytest.mark.timeout(90)
 def test_rate_scales_the_timing(bag, recorded, listener, tmp_path):
     node, _ = listener
-    topic = ri.TOPIC_JOINT_STATES
+    topic = TOPIC_JOINT_STATES
 
     def check() -> None:
         assert {t: n for t, n in node.counts().items() if n} == {topic: len(recorded[topic])}
@@ -182,21 +183,21 @@ def test_rate_scales_the_timing(bag, recorded, listener, tmp_path):
 def test_topics_filter_and_clock_from_the_log_times(bag, recorded, listener, tmp_path):
     """/clock is left out by --topics, so --clock publishes one per distinct log time."""
     node, _ = listener
-    topics = [ri.TOPIC_EFFORT_COMMANDS, ri.TOPIC_POSE]
+    topics = [TOPIC_EFFORT_COMMANDS, TOPIC_POSE]
     log_times = sorted({ns for topic in topics for ns, _ in recorded[topic]})
-    expected = {**{topic: len(recorded[topic]) for topic in topics}, ri.TOPIC_CLOCK: len(log_times)}
+    expected = {**{topic: len(recorded[topic]) for topic in topics}, TOPIC_CLOCK: len(log_times)}
     replay(listener, bag, "--rate", "10", "--clock", "--topics", *topics, expected=expected,
            log=tmp_path / "replay.log")
     assert {t: n for t, n in node.counts().items() if n} == expected
     for topic in topics:
         assert [data for _, data in node.got[topic]] == [data for _, data in recorded[topic]]
-    assert [stamp_from_cdr(data) for _, data in node.got[ri.TOPIC_CLOCK]] == log_times
+    assert [stamp_from_cdr(data) for _, data in node.got[TOPIC_CLOCK]] == log_times
 
 
 @pytest.mark.timeout(60)
 def test_loop_repeats_until_interrupted(bag, recorded, listener, tmp_path):
     node, executor = listener
-    topic = ri.TOPIC_JOINT_STATES
+    topic = TOPIC_JOINT_STATES
     per_pass = len(recorded[topic])
     log = tmp_path / "replay.log"
     with open(log, "w") as fh:
@@ -235,11 +236,11 @@ def test_truncated_mcap_replays_its_complete_part(bag, listener, tmp_path):
     mcap = path / "long.mcap"
     mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size * 2 // 3])
     complete = read_raw_messages(path)
-    kept = sum(m.topic == ri.TOPIC_JOINT_STATES for m in complete.messages)
+    kept = sum(m.topic == TOPIC_JOINT_STATES for m in complete.messages)
     assert not complete.complete and 0 < kept < 3 * len(source)
-    text = replay(listener, path, "--rate", "4", "--topics", ri.TOPIC_JOINT_STATES,
-                  expected={ri.TOPIC_JOINT_STATES: kept}, log=tmp_path / "replay.log")
-    assert node.counts()[ri.TOPIC_JOINT_STATES] == kept
+    text = replay(listener, path, "--rate", "4", "--topics", TOPIC_JOINT_STATES,
+                  expected={TOPIC_JOINT_STATES: kept}, log=tmp_path / "replay.log")
+    assert node.counts()[TOPIC_JOINT_STATES] == kept
     assert "ends early" in text
 
 
@@ -267,7 +268,7 @@ def bad_inputs(bag: Path, tmp_path: Path) -> dict[str, tuple[list, str]]:
         "rate 0": ([bag, "--rate", "0"], "--rate=0.0 must be a finite number > 0"),
         "rate negative": ([bag, "--rate=-2"], "--rate=-2.0 must be"),
         "rate infinite": ([bag, "--rate", "inf"], "--rate=inf must be"),
-        "unknown topic": ([bag, "--topics", ri.TOPIC_JOINT_STATES, "/nope"],
+        "unknown topic": ([bag, "--topics", TOPIC_JOINT_STATES, "/nope"],
                           "topic '/nope' has no messages in"),
     }
 
@@ -294,7 +295,7 @@ def test_raw_messages_agree_with_the_other_readers(bag, recorded):
 
 
 def test_unknown_topic_lists_the_bags_topics(bag):
-    with pytest.raises(ReplayError, match="its topics are " + ", ".join(sorted(ri.TOPIC_TYPES))):
+    with pytest.raises(ReplayError, match="its topics are " + ", ".join(sorted(TOPIC_TYPES))):
         make_plan(read_raw_messages(bag), str(bag), ["/nope"], clock=False)
 
 
@@ -306,7 +307,7 @@ def test_help():
 
 def test_clock_of_the_bag_is_replayed_instead(bag, recorded):
     plan = make_plan(read_raw_messages(bag), str(bag), None, clock=True)
-    assert sum(topic == ri.TOPIC_CLOCK for _, topic, _ in plan.events) == len(recorded[ri.TOPIC_CLOCK])
+    assert sum(topic == TOPIC_CLOCK for _, topic, _ in plan.events) == len(recorded[TOPIC_CLOCK])
     assert any("the bag's /clock is replayed" in notice for notice in plan.notices)
 
 
@@ -314,18 +315,18 @@ def test_plan_keeps_log_time_order_and_equal_times_together(bag, recorded):
     plan = make_plan(read_raw_messages(bag), str(bag), None, clock=False)
     offsets = [ns for ns, _, _ in plan.events]
     assert offsets[0] == 0 and offsets == sorted(offsets) and plan.duration_ns == offsets[-1]
-    assert len(set(offsets)) == len(recorded[ri.TOPIC_JOINT_STATES])
+    assert len(set(offsets)) == len(recorded[TOPIC_JOINT_STATES])
     assert plan.notices == []  # a complete bag, every topic with its recorded QoS
 
 
 def test_recorded_qos_is_used():
-    qos = replay_qos([offered_qos(ri.STEP_QOS)])
+    qos = replay_qos([offered_qos(STEP_QOS)])
     assert (qos.reliability, qos.history, qos.depth, qos.durability) == \
-        (ri.STEP_QOS.reliability, ri.STEP_QOS.history, 1000, ri.STEP_QOS.durability)
+        (STEP_QOS.reliability, STEP_QOS.history, 1000, STEP_QOS.durability)
 
 
 def test_mixed_offers_give_a_profile_every_subscriber_matches():
-    reliable = offered_qos(ri.STEP_QOS)
+    reliable = offered_qos(STEP_QOS)
     best_effort = reliable._replace(reliability=QosReliability.BEST_EFFORT, depth=10)
     qos = replay_qos([reliable, best_effort])
     assert qos.reliability.name == "BEST_EFFORT" and qos.depth == 1000
@@ -333,10 +334,10 @@ def test_mixed_offers_give_a_profile_every_subscriber_matches():
 
 def test_missing_or_unknown_qos_falls_back_with_one_notice(bag):
     assert replay_qos([]) is None
-    assert replay_qos([offered_qos(ri.STEP_QOS)._replace(reliability=QosReliability.UNKNOWN)]) is None
+    assert replay_qos([offered_qos(STEP_QOS)._replace(reliability=QosReliability.UNKNOWN)]) is None
     raw = read_raw_messages(bag)
     stripped = RawBag([m._replace(offered_qos=()) for m in raw.messages], complete=True)
     plan = make_plan(stripped, "bag", None, clock=False)
-    assert all(qos == ri.STEP_QOS for _, qos in plan.topics.values())
+    assert all(qos == STEP_QOS for _, qos in plan.topics.values())
     assert [n for n in plan.notices if "no usable recorded QoS" in n] == \
-        [f"no usable recorded QoS for {', '.join(sorted(ri.TOPIC_TYPES))}; publishing reliable, keep-last 1000"]
+        [f"no usable recorded QoS for {', '.join(sorted(TOPIC_TYPES))}; publishing reliable, keep-last 1000"]

@@ -16,7 +16,7 @@ from rpr_analysis.metrics import TABLES, compute_metrics
 from rpr_analysis.offline import simulate
 from rpr_analysis.run import RECORDER_NICENESS, launch_prefix, node_cpus, node_setup
 from rpr_analysis.scenarios import load_manipulator, load_scenario
-from rpr_plant.ros_interface import TOPIC_TYPES
+from rpr_interfaces.topics import TOPIC_TYPES
 
 RPR_RUN = str(Path(sys.executable).with_name("rpr-run"))
 PER_STEP_TOPICS = ["/joint_states", "/effort_commands", "/clock", "/platform/pose",

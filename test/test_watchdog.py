@@ -47,8 +47,10 @@ from sensor_msgs.msg import JointState
 from rpr_analysis.scenarios import (
     load_manipulator, load_scenario, node_parameters, ros_parameter_file)
 from rpr_plant.plant_node import ParameterError, PlantNode
-from rpr_plant.ros_interface import (
-    ERROR, STEP_QOS, TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES, WARN, stamp_to_ns)
+from ros_messages import stamp_to_ns
+from rpr_interfaces.contract import ERROR, WARN
+from rpr_interfaces.qos import STEP_QOS
+from rpr_interfaces.topics import TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES
 
 BIN = Path(sys.executable).parent
 DT_NS = 1_000_000

@@ -2,31 +2,44 @@
 
 rclpy converts a message object to C and back on every publish and receipt;
 publishing the serialized bytes instead (``Publisher.publish(bytes)``) and
-subscribing with ``raw=True`` skips both conversions.  Measured here
-(2026-12-15, bench-style ping-pong pinned to two CPUs, EventsExecutor): a
-round trip with a JointState parsed and rebuilt at the far end took
-120-150 us as message objects and 60-87 us as bytes.  The nodes publish
-their per-step messages this way: the JointStates of the control loop
-(:func:`encode_joint_state`, read back by :func:`decode_joint_state`), and
-/clock, the poses, the tracking error and the diagnostics (:func:`encode_time`,
-:func:`encode_stamped_doubles`, :func:`encode_diagnostic_status`).
+subscribing with ``raw=True`` skips both conversions (the gain is in
+docs/performance.md).  The nodes publish their per-step messages this way:
+the JointStates of the control loop (:func:`joint_state_cdr`,
+:func:`effort_command_cdr`, read back by :func:`parse_joint_state` and
+:func:`parse_effort_command`), /clock, the poses, the tracking error and the
+diagnostics.
 
 Encoding: OMG CDR, little endian (encapsulation 0x0001, what rmw_fastrtps
 writes), fields in message order with each primitive aligned to its size
 relative to the start of the payload; a double sequence is its uint32 count,
 then (when not empty) the doubles aligned to 8.  The encoders write zero
 padding and no trailing bytes; :func:`decode_joint_state` reads any valid
-encoding, whatever its padding bytes hold.
+encoding, whatever its padding bytes hold.  Conversions are strict: a
+message that is unreadable, non-finite, of the wrong length or names the
+wrong joints raises :class:`MessageError` with one sentence saying what is
+wrong.  No rclpy here: the tools read the same bytes.
 """
 
 from __future__ import annotations
 
+import math
 import struct
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Mapping, Sequence
 
 import numpy as np
+
+from rpr_interfaces.contract import ACTUATED_JOINT_NAMES, JOINT_NAMES
+from rpr_interfaces.topics import FRAME_ID, PACKAGE
+
+__all__ = [
+    "CDR_LE", "CdrError", "JointStateFields", "MessageError", "clock_cdr", "decode_joint_state",
+    "diagnostics_cdr", "effort_command_cdr", "encode_diagnostic_status", "encode_joint_state",
+    "encode_stamped_doubles", "encode_time", "joint_state_cdr", "message_stamp",
+    "parse_effort_command", "parse_joint_state", "pose_cdr", "seconds_from_ns", "stamp_from_cdr",
+    "step_time_ns", "vector3_cdr",
+]
 
 CDR_LE = b"\x00\x01\x00\x00"
 """Encapsulation header of little-endian plain CDR."""
@@ -213,3 +226,129 @@ def stamp_from_cdr(data: bytes | memoryview) -> int:
         raise CdrError(f"truncated at the stamp: {len(data)} bytes, {_HEADER + 8} needed")
     sec, nanosec = (_STAMP if data[1] & 1 else _STAMP_BE).unpack_from(data, _HEADER)
     return sec * 1_000_000_000 + nanosec
+
+
+# ---------------------------------------------------------------------------
+# The system's messages
+# ---------------------------------------------------------------------------
+
+_NO_VALUES = np.empty(0)
+
+
+class MessageError(ValueError):
+    """A received message cannot be used; the text says why."""
+
+
+def step_time_ns(step: int, dt_ns: int) -> int:
+    """Simulated time of control step k [ns]: k * dt."""
+    return step * dt_ns
+
+
+def seconds_from_ns(ns: int) -> float:
+    """Simulated time [s] of a stamp in ns; the core's float t."""
+    return ns * 1e-9
+
+
+def clock_cdr(ns: int) -> bytes:
+    """rosgraph_msgs/Clock carrying the simulated time [ns], as published (CDR bytes)."""
+    return encode_time(ns)
+
+
+def _finite_vector(values: np.ndarray, length: int, what: str) -> np.ndarray:
+    if values.shape != (length,):
+        raise MessageError(f"{what} has {values.size} values, expected {length}")
+    if not np.isfinite(values).all():
+        raise MessageError(f"{what} holds a non-finite value ({values.tolist()})")
+    return values
+
+
+def _joint_state_fields(msg: object) -> JointStateFields:
+    """The fields of a JointState received as CDR bytes (a ``raw=True`` subscription) or as an object."""
+    if isinstance(msg, bytes):
+        try:
+            return decode_joint_state(msg)
+        except CdrError as exc:
+            raise MessageError(f"unreadable JointState: {exc}") from None
+    stamp = msg.header.stamp
+    return JointStateFields(int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec), msg.header.frame_id,
+                            tuple(msg.name), np.array(msg.position, dtype=float),
+                            np.array(msg.velocity, dtype=float), np.array(msg.effort, dtype=float))
+
+
+def message_stamp(msg: bytes) -> int | None:
+    """The stamp [ns] of a message's CDR bytes; None if the bytes hold none."""
+    try:
+        return stamp_from_cdr(msg)
+    except CdrError:
+        return None
+
+
+def joint_state_cdr(ns: int, q: np.ndarray, qd: np.ndarray, effort: np.ndarray) -> bytes:
+    """/joint_states as the plant publishes it (CDR bytes).
+
+    The five joints' position [rad, m], velocity [rad/s, m/s] and the effort
+    applied [N.m, N], (5,) each.
+    """
+    return encode_joint_state(ns, FRAME_ID, JOINT_NAMES, q, qd, effort)
+
+
+def parse_joint_state(msg: object) -> tuple[int, np.ndarray, np.ndarray]:
+    """(stamp [ns], q (5,), qd (5,)) of a /joint_states message (CDR bytes or object).
+
+    MessageError if it is unusable: unreadable, other joints, non-finite, or
+    a leg length <= 0.
+    """
+    fields = _joint_state_fields(msg)
+    if fields.names != JOINT_NAMES:
+        raise MessageError(f"joint state names {list(fields.names)} are not {list(JOINT_NAMES)}")
+    q = _finite_vector(fields.position, 5, "joint state position")
+    qd = _finite_vector(fields.velocity, 5, "joint state velocity")
+    if q[1] <= 0.0 or q[3] <= 0.0:
+        raise MessageError(f"joint state has leg lengths zeta1={float(q[1])!r}, "
+                           f"zeta2={float(q[3])!r}; both must be > 0 m")
+    return fields.ns, q, qd
+
+
+def effort_command_cdr(ns: int, efforts: np.ndarray) -> bytes:
+    """/effort_commands as the controller publishes it (CDR bytes).
+
+    [T1, F1, F2] [N.m, N, N] on theta1, zeta1, zeta2, stamped with the state answered.
+    """
+    return encode_joint_state(ns, FRAME_ID, ACTUATED_JOINT_NAMES, _NO_VALUES, _NO_VALUES, efforts)
+
+
+def parse_effort_command(msg: object) -> tuple[int, np.ndarray]:
+    """(stamp [ns], efforts (3,)) of an /effort_commands message (CDR bytes or object).
+
+    MessageError if it is unusable.
+    """
+    fields = _joint_state_fields(msg)
+    if fields.names != ACTUATED_JOINT_NAMES:
+        raise MessageError(f"effort command names {list(fields.names)} are not "
+                           f"{list(ACTUATED_JOINT_NAMES)}")
+    return fields.ns, _finite_vector(fields.effort, 3, "effort command")
+
+
+def pose_cdr(ns: int, x: np.ndarray) -> bytes:
+    """PoseStamped of the platform as published (CDR bytes).
+
+    P = (x_P, y_P, 0) [m] and the yaw theta3 [rad] as a quaternion.
+    """
+    half_yaw = 0.5 * float(x[2])
+    return encode_stamped_doubles(ns, FRAME_ID, (float(x[0]), float(x[1]), 0.0,
+                                                 0.0, 0.0, math.sin(half_yaw), math.cos(half_yaw)))
+
+
+def vector3_cdr(ns: int, v: np.ndarray) -> bytes:
+    """Vector3Stamped as published (CDR bytes), e.g. the tracking error e = x_d - x [m, m, rad]."""
+    return encode_stamped_doubles(ns, FRAME_ID, [float(c) for c in v])
+
+
+def diagnostics_cdr(ns: int, name: str, level: bytes, message: str,
+                    values: Mapping[str, object]) -> bytes:
+    """A DiagnosticArray with one status as published (CDR bytes); values are stringified.
+
+    hardware_id is the package.
+    """
+    return encode_diagnostic_status(ns, "", level, name, message, PACKAGE,
+                                    {key: str(value) for key, value in values.items()})

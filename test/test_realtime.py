@@ -1,4 +1,4 @@
-"""The CPU wake-up latency request (rpr_plant.cpu_latency), against a stand-in device file.
+"""The CPU wake-up latency request (rpr_interfaces.realtime), against a stand-in device file.
 
 The real /dev/cpu_dma_latency is a character device whose request lasts as
 long as it is open; a regular file in tmp_path shows what was written and
@@ -12,8 +12,8 @@ import struct
 from pathlib import Path
 
 import pytest
+from rpr_interfaces.realtime import CpuLatencyRequest, MAX_LATENCY_US, NO_REQUEST
 
-from rpr_plant.cpu_latency import MAX_LATENCY_US, NO_REQUEST, CpuLatencyRequest
 
 
 def open_fds() -> set[str]:

@@ -1,4 +1,16 @@
-"""Topic names and message types of the system (no ROS import: the bag reader uses them too)."""
+"""Topic names, message types and frame of the system (no ROS import: the bag reader uses them too)."""
+
+from __future__ import annotations
+
+__all__ = ["FRAME_ID", "PACKAGE", "TOPIC_CLOCK", "TOPIC_DESIRED_POSE", "TOPIC_DIAGNOSTICS",
+           "TOPIC_EFFORT_COMMANDS", "TOPIC_JOINT_STATES", "TOPIC_POSE", "TOPIC_TRACKING_ERROR",
+           "TOPIC_TYPES"]
+
+PACKAGE = "rpr_singularity_control"
+"""The ROS 2 package; also the hardware_id of every diagnostic status."""
+
+FRAME_ID = "world"
+"""header.frame_id of every stamped message."""
 
 TOPIC_JOINT_STATES = "/joint_states"
 TOPIC_EFFORT_COMMANDS = "/effort_commands"

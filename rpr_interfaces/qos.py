@@ -1,0 +1,29 @@
+"""The QoS profiles of the system's topics."""
+
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+__all__ = ["LATEST_QOS", "READER_QOS", "STEP_QOS"]
+
+STEP_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                      depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""QoS of every topic's writer: reliable, 1000 messages deep for acknowledgements to catch up,
+and transient-local, so a reader matched a moment after a writer's first message (the
+recorder, when the controller answers the first state) still receives it.  A reader that
+takes messages slower than they come needs a deeper history of its own: :data:`READER_QOS`."""
+
+LATEST_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                        depth=1, durability=DurabilityPolicy.VOLATILE)
+"""Reader QoS of the control loop's inputs (the plant's commands, the controller's states):
+only the newest message matters."""
+
+READER_QOS = QoSProfile(reliability=STEP_QOS.reliability, history=STEP_QOS.history, depth=10_000,
+                        durability=STEP_QOS.durability)
+"""QoS of the recorder's readers: :data:`STEP_QOS` with a history of 10 s of 1 kHz steps.
+
+A reader acknowledges what it receives, then keeps it until its callback
+takes it; a recorder slower than a lockstep loop falls behind, and a reader
+as deep as the writers would drop the oldest messages.  The history grows
+only while the recorder is behind (about 2 kB per message held); see
+docs/performance.md for the measurements behind the depth."""
