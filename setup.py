@@ -9,42 +9,41 @@ from glob import glob
 
 from setuptools import setup
 
-package_name = 'rpr_singularity_control'
+package_name = "rpr_singularity_control"
 
 setup(
     name=package_name,
-    version='0.1.0',
+    version="0.1.0",
     description=(
-        'Switching inverse-dynamics controller that drives a 2-RPR planar '
-        'parallel manipulator through a drive singularity (after Özdemir, 2008).'
+        "Switching inverse-dynamics controller that drives a 2-RPR planar "
+        "parallel manipulator through a drive singularity (after Özdemir, 2008)."
     ),
-    license='Apache-2.0',
-    maintainer='rpr_singularity_control maintainers',
-    maintainer_email='maintainers@example.org',
-    python_requires='>=3.10',
-    packages=['rpr_interfaces', 'rpr_plant', 'rpr_control', 'rpr_analysis'],
-    package_data={'rpr_analysis': ['data/*.yaml']},
+    license="Apache-2.0",
+    maintainer="rpr_singularity_control maintainers",
+    maintainer_email="maintainers@example.org",
+    python_requires=">=3.10",
+    packages=["rpr_interfaces", "rpr_plant", "rpr_control", "rpr_analysis"],
+    package_data={"rpr_analysis": ["data/*.yaml"]},
     include_package_data=False,
     data_files=[
-        ('share/ament_index/resource_index/packages',
-            ['resource/' + package_name]),
-        ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', sorted(glob('config/*.yaml') + glob('config/*.xml'))),
-        ('share/' + package_name + '/launch', sorted(glob('launch/*.launch.py'))),
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", sorted(glob("config/*.yaml") + glob("config/*.xml"))),
+        ("share/" + package_name + "/launch", sorted(glob("launch/*.launch.py"))),
     ],
     # Runtime dependencies are pinned in requirements.txt (ROS 2 from PyPI
     # wheels) or come from the ROS distribution (package.xml, colcon).
     install_requires=[],
     zip_safe=False,
     entry_points={
-        'console_scripts': [
-            'rpr-sim = rpr_analysis.sim:main',
-            'rpr-plant = rpr_plant.plant_node:main',
-            'rpr-controller = rpr_control.controller_node:main',
-            'rpr-record = rpr_analysis.record:main',
-            'rpr-run = rpr_analysis.run:main',
-            'rpr-report = rpr_analysis.report:main',
-            'rpr-replay = rpr_analysis.replay:main',
+        "console_scripts": [
+            "rpr-sim = rpr_analysis.sim:main",
+            "rpr-plant = rpr_plant.plant_node:main",
+            "rpr-controller = rpr_control.controller_node:main",
+            "rpr-record = rpr_analysis.record:main",
+            "rpr-run = rpr_analysis.run:main",
+            "rpr-report = rpr_analysis.report:main",
+            "rpr-replay = rpr_analysis.replay:main",
         ],
     },
 )

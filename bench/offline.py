@@ -21,7 +21,9 @@ SWEEP_QUICK = ["eps_deg=0.5,1.0", "omega0=30,50"]
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="two scenarios, a 4-run sweep (smoke test)")
+    parser.add_argument(
+        "--quick", action="store_true", help="two scenarios, a 4-run sweep (smoke test)"
+    )
     args = parser.parse_args(argv)
     plant = load_manipulator()
     scenarios = list(load_scenarios().values())
@@ -38,9 +40,16 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     run_sweep(load_scenario("5"), grid, plant, "zoh")
     sweep = time.perf_counter() - t0
-    json.dump({"offline_runs": len(scenarios), "offline_14_runs_s": round(single, 3),
-               "offline_14_batched_s": round(batched, 3), "sweep_runs": len(grid),
-               "sweep_200_runs_s": round(sweep, 3)}, sys.stdout)
+    json.dump(
+        {
+            "offline_runs": len(scenarios),
+            "offline_14_runs_s": round(single, 3),
+            "offline_14_batched_s": round(batched, 3),
+            "sweep_runs": len(grid),
+            "sweep_200_runs_s": round(sweep, 3),
+        },
+        sys.stdout,
+    )
     print()
     return 0
 

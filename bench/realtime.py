@@ -35,8 +35,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-
 from ros_loop import BenchError, bench_domain, finish_run, pingpong_rtt, start_run
+
 from rpr_analysis.run import NODE_MODULES
 
 DURATION = 10.0
@@ -62,7 +62,11 @@ class PeakMemory:
         for stat in Path("/proc").glob("[0-9]*/stat"):
             try:
                 ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
-                argv = (stat.parent / "cmdline").read_bytes().split(b"\0") if ppid == self.parent else []
+                argv = (
+                    (stat.parent / "cmdline").read_bytes().split(b"\0")
+                    if ppid == self.parent
+                    else []
+                )
             except (OSError, ValueError, IndexError):
                 continue  # the process ended while it was read
             for node, module in NODE_MODULES.items():
@@ -85,7 +89,9 @@ class PeakMemory:
     def peak_mib(self) -> dict[str, float]:
         """{plant, controller, recorder}: peak resident memory [MiB]; BenchError if one was never read."""
         if set(self.peak_kib) != set(NODE_MODULES):
-            raise BenchError(f"peak memory was read for {sorted(self.peak_kib)} only, not for every node")
+            raise BenchError(
+                f"peak memory was read for {sorted(self.peak_kib)} only, not for every node"
+            )
         return {node: round(kib / 1024, 1) for node, kib in sorted(self.peak_kib.items())}
 
 
@@ -105,7 +111,9 @@ def measure_run(duration: float, floor_pings: int, domain: int) -> dict[str, obj
         raise BenchError(f"rpr-run printed no /effort_commands count: {output.strip()[-500:]}")
     missing = [key for key in LOOP_FIGURES if key not in summary]
     if missing:
-        raise BenchError(f"the plant's summary has no {', '.join(missing)} (no command was answered)")
+        raise BenchError(
+            f"the plant's summary has no {', '.join(missing)} (no command was answered)"
+        )
     floor = pingpong_rtt(floor_pings, FLOOR_WARMUP, domain, period_ns=1_000_000) / 1e3
     expected = summary["steps"] + 1
     return {
@@ -125,11 +133,15 @@ def measure_run(duration: float, floor_pings: int, domain: int) -> dict[str, obj
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help=f"{QUICK_DURATION:g} s run (smoke test)")
+    parser.add_argument(
+        "--quick", action="store_true", help=f"{QUICK_DURATION:g} s run (smoke test)"
+    )
     args = parser.parse_args(argv)
     try:
-        results = measure_run(*((QUICK_DURATION, FLOOR_PINGS // 10) if args.quick else (DURATION, FLOOR_PINGS)),
-                              bench_domain())
+        results = measure_run(
+            *((QUICK_DURATION, FLOOR_PINGS // 10) if args.quick else (DURATION, FLOOR_PINGS)),
+            bench_domain(),
+        )
     except BenchError as exc:
         print(f"realtime: error: {exc}", file=sys.stderr)
         return 1

@@ -28,9 +28,9 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Callable, Iterator, Sequence
 
 import numpy as np
 import rclpy
@@ -43,16 +43,32 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from rpr_analysis.run import (FASTDDS_PROFILES_FILE, FASTDDS_PROFILES_VARIABLE, allocate_domain,
-                              node_cpus, node_setup, pin_to_cpu, recorder_matched_topics, stop_process)
+from rpr_analysis.run import (
+    FASTDDS_PROFILES_FILE,
+    FASTDDS_PROFILES_VARIABLE,
+    allocate_domain,
+    node_cpus,
+    node_setup,
+    pin_to_cpu,
+    recorder_matched_topics,
+    stop_process,
+)
 from rpr_analysis.scenarios import config_dir
-from rpr_plant.plant_node import DEFAULT_CPU_WAKEUP_LATENCY_US, DIAGNOSTICS_EVERY
 from rpr_interfaces import topics
-from rpr_interfaces.cdr import (clock_cdr, diagnostics_cdr, effort_command_cdr, joint_state_cdr, pose_cdr, stamp_from_cdr, vector3_cdr)
+from rpr_interfaces.cdr import (
+    clock_cdr,
+    diagnostics_cdr,
+    effort_command_cdr,
+    joint_state_cdr,
+    pose_cdr,
+    stamp_from_cdr,
+    vector3_cdr,
+)
 from rpr_interfaces.contract import OK
 from rpr_interfaces.qos import LATEST_QOS, STEP_QOS
 from rpr_interfaces.realtime import CpuLatencyRequest
 from rpr_interfaces.topics import TOPIC_TYPES
+from rpr_plant.plant_node import DEFAULT_CPU_WAKEUP_LATENCY_US, DIAGNOSTICS_EVERY
 
 PING_TOPIC = "/bench/ping"
 PONG_TOPIC = "/bench/pong"
@@ -66,8 +82,10 @@ REPLY_TIMEOUT = 5.0
 RETRY_PERIOD = 0.2
 """Wall seconds after which an unanswered warm-up ping is sent again (discovery may lag)."""
 
-_SUMMARY = re.compile(r"finished \((?P<message>[^)]*)\): (?P<steps>\d+) steps, (?P<wall>[\d.]+) s wall "
-                      r"\((?P<ms_per_step>[\d.]+) ms/step\)")
+_SUMMARY = re.compile(
+    r"finished \((?P<message>[^)]*)\): (?P<steps>\d+) steps, (?P<wall>[\d.]+) s wall "
+    r"\((?P<ms_per_step>[\d.]+) ms/step\)"
+)
 _COUNTER = re.compile(r"\b(rejected|stale|late|missing|timeouts|overruns) (\d+)")
 _LOOP_FIGURE = re.compile(r"\b(latency p50|latency p99|jitter p99) ([\d.]+) us")
 
@@ -79,6 +97,7 @@ class BenchError(RuntimeError):
 # ---------------------------------------------------------------------------
 # Shared with bench/realtime.py: domain, rpr-run, the plant's summary
 # ---------------------------------------------------------------------------
+
 
 def bench_domain() -> int:
     """A ROS domain that no rpr-run or test holds right now (rpr-run's lock files).
@@ -95,15 +114,30 @@ def bench_domain() -> int:
     return domain
 
 
-def start_run(workdir: Path, domain: int, plant_params: dict[str, object],
-              realtime: bool = False, timeout: float = 600.0) -> subprocess.Popen:
+def start_run(
+    workdir: Path,
+    domain: int,
+    plant_params: dict[str, object],
+    realtime: bool = False,
+    timeout: float = 600.0,
+) -> subprocess.Popen:
     """Start ``rpr-run --scenario 1`` with its bag, logs and node parameter files all below ``workdir``.
 
     ``plant_params`` (may be empty) go to the plant through ``--params``.
     rpr-run's node logs land in ``workdir/rpr-run-*`` (its TMPDIR).
     """
-    command = [RPR_RUN, "--scenario", SCENARIO, "--bag", str(workdir / "bag"), "--quiet",
-               "--domain-id", str(domain), "--timeout", f"{timeout:g}"]
+    command = [
+        RPR_RUN,
+        "--scenario",
+        SCENARIO,
+        "--bag",
+        str(workdir / "bag"),
+        "--quiet",
+        "--domain-id",
+        str(domain),
+        "--timeout",
+        f"{timeout:g}",
+    ]
     if realtime:
         command.append("--realtime")
     if plant_params:
@@ -112,13 +146,20 @@ def start_run(workdir: Path, domain: int, plant_params: dict[str, object],
         command += ["--params", str(params)]
     out = open(workdir / "rpr-run.out", "w")
     try:
-        return subprocess.Popen(command, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                env=dict(os.environ, TMPDIR=str(workdir)))
+        return subprocess.Popen(
+            command,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            env=dict(os.environ, TMPDIR=str(workdir)),
+        )
     finally:
         out.close()
 
 
-def finish_run(proc: subprocess.Popen, workdir: Path, timeout: float) -> tuple[dict[str, float], str]:
+def finish_run(
+    proc: subprocess.Popen, workdir: Path, timeout: float
+) -> tuple[dict[str, float], str]:
     """Wait for a run of :func:`start_run`; the plant's summary and what rpr-run printed.
 
     The summary holds steps, wall [s], ms_per_step, the plant's counters
@@ -146,16 +187,25 @@ def plant_summary(log: str) -> dict[str, float]:
     if not lines:
         raise BenchError(f"the plant log has no summary line: {log.strip()[-500:]}")
     match = _SUMMARY.search(lines[-1])
-    summary: dict[str, float] = {"steps": int(match["steps"]), "wall": float(match["wall"]),
-                                 "ms_per_step": float(match["ms_per_step"])}
+    summary: dict[str, float] = {
+        "steps": int(match["steps"]),
+        "wall": float(match["wall"]),
+        "ms_per_step": float(match["ms_per_step"]),
+    }
     summary.update({name: int(value) for name, value in _COUNTER.findall(lines[-1])})
-    summary.update({name.replace(" ", "_") + "_us": float(value) for name, value in _LOOP_FIGURE.findall(lines[-1])})
+    summary.update(
+        {
+            name.replace(" ", "_") + "_us": float(value)
+            for name, value in _LOOP_FIGURE.findall(lines[-1])
+        }
+    )
     return summary
 
 
 # ---------------------------------------------------------------------------
 # Echo processes
 # ---------------------------------------------------------------------------
+
 
 def serve(name: str, cpu: int | None, setup: Callable[[Node], None]) -> int:
     """Run an echo process (on CPU ``cpu`` if given) until SIGINT: a node ``name`` that setup(node) equips."""
@@ -202,9 +252,21 @@ def controller_messages(node: Node) -> None:
         command.publish(effort_command_cdr(ns, values))
         desired.publish(pose_cdr(ns, values))
         error.publish(vector3_cdr(ns, values))
-        diagnostics.publish(diagnostics_cdr(ns, "controller", OK, "regular", {
-            "mode": 0, "singularity_distance": repr(0.1), "saturated": "",
-            "demanded": ",".join(repr(v) for v in values), "nonfinite_count": 0}))
+        diagnostics.publish(
+            diagnostics_cdr(
+                ns,
+                "controller",
+                OK,
+                "regular",
+                {
+                    "mode": 0,
+                    "singularity_distance": repr(0.1),
+                    "saturated": "",
+                    "demanded": ",".join(repr(v) for v in values),
+                    "nonfinite_count": 0,
+                },
+            )
+        )
 
     node.create_subscription(JointState, topics.TOPIC_JOINT_STATES, answer, LATEST_QOS, raw=True)
 
@@ -224,7 +286,9 @@ def loop_machine_state(echo: str) -> Iterator[subprocess.Popen]:
     cpus = node_cpus()
     affinity = os.sched_getaffinity(0)
     echo_cpu = ["--echo-cpu", str(cpus["controller"])] if cpus else []
-    child = subprocess.Popen([sys.executable, __file__, "--echo", echo, *echo_cpu], stdin=subprocess.DEVNULL)
+    child = subprocess.Popen(
+        [sys.executable, __file__, "--echo", echo, *echo_cpu], stdin=subprocess.DEVNULL
+    )
     try:
         if cpus:
             pin_to_cpu(cpus["plant"])
@@ -235,7 +299,9 @@ def loop_machine_state(echo: str) -> Iterator[subprocess.Popen]:
         os.sched_setaffinity(0, affinity)  # the rpr-run started next must see every CPU
 
 
-def _wait(executor: Executor, done: Callable[[], bool], timeout: float, slice_s: float | None = None) -> bool:
+def _wait(
+    executor: Executor, done: Callable[[], bool], timeout: float, slice_s: float | None = None
+) -> bool:
     """Spin ``executor`` until done() or ``timeout`` [s], waking at least every ``slice_s``; whether done()."""
     end = time.monotonic() + timeout
     while not done():
@@ -246,9 +312,15 @@ def _wait(executor: Executor, done: Callable[[], bool], timeout: float, slice_s:
     return True
 
 
-def timed_exchanges(children: Sequence[subprocess.Popen], domain: int, what: str,
-                    build: Callable[[Node], tuple[Callable[[int], None], Callable[[], int], Callable[[], bool]]],
-                    count: int, warmup: int, period_ns: int | None = None) -> np.ndarray:
+def timed_exchanges(
+    children: Sequence[subprocess.Popen],
+    domain: int,
+    what: str,
+    build: Callable[[Node], tuple[Callable[[int], None], Callable[[], int], Callable[[], bool]]],
+    count: int,
+    warmup: int,
+    period_ns: int | None = None,
+) -> np.ndarray:
     """Wall times [ns] of ``count`` exchanges with the processes ``children`` after ``warmup`` ones.
 
     build(node) creates this side's publishers and readers and returns
@@ -267,12 +339,18 @@ def timed_exchanges(children: Sequence[subprocess.Popen], domain: int, what: str
     send, answered, matched = build(node)
     samples = np.empty(count, dtype=np.int64)
     try:
+
         def exited() -> bool:
             return any(child.poll() is not None for child in children)
 
-        if not _wait(executor, lambda: exited() or matched(), MATCH_TIMEOUT, RETRY_PERIOD) or exited():
-            raise BenchError(f"the processes of the {what} exchange did not discover each other within "
-                             f"{MATCH_TIMEOUT:g} s (exit codes {[child.poll() for child in children]})")
+        if (
+            not _wait(executor, lambda: exited() or matched(), MATCH_TIMEOUT, RETRY_PERIOD)
+            or exited()
+        ):
+            raise BenchError(
+                f"the processes of the {what} exchange did not discover each other within "
+                f"{MATCH_TIMEOUT:g} s (exit codes {[child.poll() for child in children]})"
+            )
         start = time.monotonic_ns()
         for i in range(warmup + count):
             if period_ns is not None:
@@ -282,7 +360,9 @@ def timed_exchanges(children: Sequence[subprocess.Popen], domain: int, what: str
             if i < warmup:
                 while not _wait(executor, lambda: answered() == i, RETRY_PERIOD):
                     if time.perf_counter_ns() - t0 > MATCH_TIMEOUT * 1e9:
-                        raise BenchError(f"warm-up {what} {i} got no answer within {MATCH_TIMEOUT:g} s")
+                        raise BenchError(
+                            f"warm-up {what} {i} got no answer within {MATCH_TIMEOUT:g} s"
+                        )
                     send(i)
                 continue
             if not _wait(executor, lambda: answered() == i, REPLY_TIMEOUT):
@@ -298,14 +378,20 @@ def timed_exchanges(children: Sequence[subprocess.Popen], domain: int, what: str
 def _newest_stamp(node: Node, topic: str) -> tuple[object, Callable[[], int]]:
     """A raw reader of ``topic`` (the nodes' reader QoS) and a getter of the newest stamp it received (-1: none)."""
     last = [-1]
-    reader = node.create_subscription(JointState, topic, lambda data: last.__setitem__(0, stamp_from_cdr(data)),
-                                      LATEST_QOS, raw=True)
+    reader = node.create_subscription(
+        JointState,
+        topic,
+        lambda data: last.__setitem__(0, stamp_from_cdr(data)),
+        LATEST_QOS,
+        raw=True,
+    )
     return reader, lambda: last[0]
 
 
 # ---------------------------------------------------------------------------
 # Ping-pong
 # ---------------------------------------------------------------------------
+
 
 def pingpong_rtt(count: int, warmup: int, domain: int, period_ns: int | None = None) -> np.ndarray:
     """Round-trip times [ns] of ``count`` pings after ``warmup`` ones, against a pong subprocess.
@@ -317,13 +403,18 @@ def pingpong_rtt(count: int, warmup: int, domain: int, period_ns: int | None = N
     :func:`loop_machine_state`.  ``period_ns``: see :func:`timed_exchanges`.
     """
     vectors = np.random.default_rng(0).normal(size=(3, 5))
-    pings = [joint_state_cdr(i, *vectors) for i in range(warmup + count)]  # encoded before, not timed
+    pings = [
+        joint_state_cdr(i, *vectors) for i in range(warmup + count)
+    ]  # encoded before, not timed
 
     def build(node: Node) -> tuple[Callable[[int], None], Callable[[], int], Callable[[], bool]]:
         reader, answered = _newest_stamp(node, PONG_TOPIC)
         publisher = node.create_publisher(JointState, PING_TOPIC, STEP_QOS)
-        return (lambda i: publisher.publish(pings[i]), answered,
-                lambda: publisher.get_subscription_count() >= 1 and reader.get_publisher_count() >= 1)
+        return (
+            lambda i: publisher.publish(pings[i]),
+            answered,
+            lambda: publisher.get_subscription_count() >= 1 and reader.get_publisher_count() >= 1,
+        )
 
     with loop_machine_state("pong") as child:
         return timed_exchanges([child], domain, "ping", build, count, warmup, period_ns)
@@ -332,6 +423,7 @@ def pingpong_rtt(count: int, warmup: int, domain: int, period_ns: int | None = N
 # ---------------------------------------------------------------------------
 # The loop's messages alone
 # ---------------------------------------------------------------------------
+
 
 def lockstep_transport_steps(count: int, warmup: int, domain: int) -> np.ndarray:
     """Wall times [ns] of ``count`` lockstep steps without computation, after ``warmup`` ones.
@@ -359,20 +451,54 @@ def lockstep_transport_steps(count: int, warmup: int, domain: int) -> np.ndarray
             clock.publish(clock_cdr(i))
             pose.publish(pose_cdr(i, vectors[0, :3]))
             if i % DIAGNOSTICS_EVERY == 0:
-                diagnostics.publish(diagnostics_cdr(i, "plant", OK, "running", {
-                    "mode": "lockstep", "step": i, "sim_time": repr(i * 1e-3), "rejected_commands": 0,
-                    "late_commands": 0, "missing_commands": 0, "timeouts": 0, "timeout_policy": "hold",
-                    "last_timeout_latency": repr(0.0)}))
+                diagnostics.publish(
+                    diagnostics_cdr(
+                        i,
+                        "plant",
+                        OK,
+                        "running",
+                        {
+                            "mode": "lockstep",
+                            "step": i,
+                            "sim_time": repr(i * 1e-3),
+                            "rejected_commands": 0,
+                            "late_commands": 0,
+                            "missing_commands": 0,
+                            "timeouts": 0,
+                            "timeout_policy": "hold",
+                            "last_timeout_latency": repr(0.0),
+                        },
+                    )
+                )
 
-        return (send, answered, lambda: state.get_subscription_count() >= 2 and reader.get_publisher_count() >= 1
-                and set(TOPIC_TYPES) <= recorder_matched_topics(log))
+        return (
+            send,
+            answered,
+            lambda: (
+                state.get_subscription_count() >= 2
+                and reader.get_publisher_count() >= 1
+                and set(TOPIC_TYPES) <= recorder_matched_topics(log)
+            ),
+        )
 
     with tempfile.TemporaryDirectory(prefix="rpr-bench-") as tmp:
         log = Path(tmp) / "recorder.log"
-        command = [sys.executable, "-m", "rpr_analysis.record", "--ros-args", "-p", f"bag:={Path(tmp) / 'bag'}"]
+        command = [
+            sys.executable,
+            "-m",
+            "rpr_analysis.record",
+            "--ros-args",
+            "-p",
+            f"bag:={Path(tmp) / 'bag'}",
+        ]
         with open(log, "w") as out:
-            recorder = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
-                                        preexec_fn=node_setup("recorder", node_cpus(), "lockstep"))
+            recorder = subprocess.Popen(
+                command,
+                stdin=subprocess.DEVNULL,
+                stdout=out,
+                stderr=subprocess.STDOUT,
+                preexec_fn=node_setup("recorder", node_cpus(), "lockstep"),
+            )
         try:
             with loop_machine_state("controller") as child:
                 return timed_exchanges([child, recorder], domain, "step", build, count, warmup)
@@ -383,6 +509,7 @@ def lockstep_transport_steps(count: int, warmup: int, domain: int) -> np.ndarray
 # ---------------------------------------------------------------------------
 # Lockstep
 # ---------------------------------------------------------------------------
+
 
 def lockstep_step_us(runs: int, domain: int, duration: float | None) -> float:
     """Median over ``runs`` lockstep runs of scenario 1 of the plant's wall time per step [us].
@@ -401,15 +528,20 @@ def lockstep_step_us(runs: int, domain: int, duration: float | None) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true",
-                        help="200 round trips and steps, one short run (smoke test)")
-    parser.add_argument("--count", type=int, default=2000, help="timed round trips and message-only steps")
+    parser.add_argument(
+        "--quick", action="store_true", help="200 round trips and steps, one short run (smoke test)"
+    )
+    parser.add_argument(
+        "--count", type=int, default=2000, help="timed round trips and message-only steps"
+    )
     parser.add_argument("--echo", choices=sorted(ECHOES), help=argparse.SUPPRESS)
     parser.add_argument("--echo-cpu", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.echo:
         return serve(f"bench_{args.echo}", args.echo_cpu, ECHOES[args.echo])
-    count, warmup, runs, duration = (200, 50, 1, 0.2) if args.quick else (args.count, 500, LOCKSTEP_RUNS, None)
+    count, warmup, runs, duration = (
+        (200, 50, 1, 0.2) if args.quick else (args.count, 500, LOCKSTEP_RUNS, None)
+    )
     domain = bench_domain()
     try:
         rtt = pingpong_rtt(count, warmup, domain) / 1e3
@@ -419,17 +551,23 @@ def main(argv: list[str] | None = None) -> int:
         print(f"ros_loop: error: {exc}", file=sys.stderr)
         return 1
     median, transport_median = float(np.median(rtt)), float(np.median(transport))
-    json.dump({"pingpong_rtt_us": round(median, 1),
-               "pingpong_rtt_p99_us": round(float(np.percentile(rtt, 99)), 1),
-               "pingpong_round_trips": count,
-               "lockstep_transport_us": round(transport_median, 1),
-               "lockstep_transport_p99_us": round(float(np.percentile(transport, 99)), 1),
-               "lockstep_transport_ratio": round(transport_median / median, 2),
-               "lockstep_step_us": round(step, 1),
-               "lockstep_runs": runs,
-               "lockstep_ratio": round(step / median, 2)}, sys.stdout)
+    json.dump(
+        {
+            "pingpong_rtt_us": round(median, 1),
+            "pingpong_rtt_p99_us": round(float(np.percentile(rtt, 99)), 1),
+            "pingpong_round_trips": count,
+            "lockstep_transport_us": round(transport_median, 1),
+            "lockstep_transport_p99_us": round(float(np.percentile(transport, 99)), 1),
+            "lockstep_transport_ratio": round(transport_median / median, 2),
+            "lockstep_step_us": round(step, 1),
+            "lockstep_runs": runs,
+            "lockstep_ratio": round(step / median, 2),
+        },
+        sys.stdout,
+    )
     print()
     return 0
+
 
 if __name__ == "__main__":
     sys.exit(main())

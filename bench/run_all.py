@@ -18,7 +18,7 @@ import os
 import platform
 import subprocess
 import sys
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 BENCH = Path(__file__).resolve().parent
@@ -51,10 +51,16 @@ def machine_info() -> dict[str, object]:
 
     with CpuLatencyRequest(DEFAULT_CPU_WAKEUP_LATENCY_US) as request:
         cpu_wakeup_latency = "the nodes' request can be held" if request.held else request.outcome
-    return {"nproc": os.cpu_count(), "cpu_model": cpu_model(), "kernel": platform.release(),
-            "python": platform.python_version(), "rmw": rclpy.get_rmw_implementation_identifier(),
-            "loadavg_1min": round(os.getloadavg()[0], 2), "cpu_wakeup_latency": cpu_wakeup_latency,
-            "date": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+    return {
+        "nproc": os.cpu_count(),
+        "cpu_model": cpu_model(),
+        "kernel": platform.release(),
+        "python": platform.python_version(),
+        "rmw": rclpy.get_rmw_implementation_identifier(),
+        "loadavg_1min": round(os.getloadavg()[0], 2),
+        "cpu_wakeup_latency": cpu_wakeup_latency,
+        "date": datetime.now(UTC).isoformat(timespec="seconds"),
+    }
 
 
 def run_script(name: str, quick: bool) -> dict[str, object]:
@@ -62,8 +68,13 @@ def run_script(name: str, quick: bool) -> dict[str, object]:
     command = [sys.executable, str(BENCH / name), *(["--quick"] if quick else [])]
     print(f"run_all: {name}{' --quick' if quick else ''}", file=sys.stderr, flush=True)
     try:
-        done = subprocess.run(command, capture_output=True, text=True, timeout=SCRIPT_TIMEOUT,
-                              stdin=subprocess.DEVNULL)
+        done = subprocess.run(
+            command,
+            capture_output=True,
+            text=True,
+            timeout=SCRIPT_TIMEOUT,
+            stdin=subprocess.DEVNULL,
+        )
     except subprocess.TimeoutExpired:
         raise BenchError(f"{name} did not finish within {SCRIPT_TIMEOUT:g} s") from None
     lines = done.stdout.strip().splitlines()
@@ -92,11 +103,24 @@ def merge(parts: dict[str, dict[str, object]]) -> dict[str, object]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="pass --quick to every script (smoke test)")
-    parser.add_argument("--output", type=Path, default=BENCH / "results.json", metavar="FILE",
-                        help="where to write the merged figures (default bench/results.json)")
-    parser.add_argument("--scripts", nargs="+", choices=SCRIPTS, default=list(SCRIPTS), metavar="NAME",
-                        help=f"scripts to run, among {', '.join(SCRIPTS)} (default all)")
+    parser.add_argument(
+        "--quick", action="store_true", help="pass --quick to every script (smoke test)"
+    )
+    parser.add_argument(
+        "--output",
+        type=Path,
+        default=BENCH / "results.json",
+        metavar="FILE",
+        help="where to write the merged figures (default bench/results.json)",
+    )
+    parser.add_argument(
+        "--scripts",
+        nargs="+",
+        choices=SCRIPTS,
+        default=list(SCRIPTS),
+        metavar="NAME",
+        help=f"scripts to run, among {', '.join(SCRIPTS)} (default all)",
+    )
     args = parser.parse_args(argv)
     machine = machine_info()
     try:

@@ -26,9 +26,10 @@ bytes, log time, type and offered QoS of its topic), for ``rpr-replay``.
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import BinaryIO, Callable, Iterable, Iterator, NamedTuple
+from typing import BinaryIO, NamedTuple
 
 import numpy as np
 import yaml
@@ -45,12 +46,30 @@ from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
 
 from rpr_analysis.offline import TimeSeries
-from rpr_interfaces.contract import (ACTUATED_JOINT_NAMES, CONTROLLER_STATUS, JOINT_NAMES,
-                                     ContractError, ControllerStatus)
-from rpr_interfaces.topics import (TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS, TOPIC_JOINT_STATES, TOPIC_TRACKING_ERROR, TOPIC_TYPES)
+from rpr_interfaces.contract import (
+    ACTUATED_JOINT_NAMES,
+    CONTROLLER_STATUS,
+    JOINT_NAMES,
+    ContractError,
+    ControllerStatus,
+)
+from rpr_interfaces.topics import (
+    TOPIC_DIAGNOSTICS,
+    TOPIC_EFFORT_COMMANDS,
+    TOPIC_JOINT_STATES,
+    TOPIC_TRACKING_ERROR,
+    TOPIC_TYPES,
+)
 
-SERIES_TOPICS: dict[str, str] = {topic: TOPIC_TYPES[topic] for topic in (
-    TOPIC_JOINT_STATES, TOPIC_EFFORT_COMMANDS, TOPIC_TRACKING_ERROR, TOPIC_DIAGNOSTICS)}
+SERIES_TOPICS: dict[str, str] = {
+    topic: TOPIC_TYPES[topic]
+    for topic in (
+        TOPIC_JOINT_STATES,
+        TOPIC_EFFORT_COMMANDS,
+        TOPIC_TRACKING_ERROR,
+        TOPIC_DIAGNOSTICS,
+    )
+}
 """The topics (and their types) the time series is rebuilt from."""
 
 _TRUNCATED = (McapError, struct.error, ValueError, zstandard.ZstdError)
@@ -91,8 +110,12 @@ class _Contents:
     complete: bool
 
 
-def _collect(path: Path, topics: dict[str, str], stream: Iterator[tuple[str, bytes]],
-             deserialize: Callable[[bytes, str], object]) -> tuple[dict[str, int], dict[str, list]]:
+def _collect(
+    path: Path,
+    topics: dict[str, str],
+    stream: Iterator[tuple[str, bytes]],
+    deserialize: Callable[[bytes, str], object],
+) -> tuple[dict[str, int], dict[str, list]]:
     """Count every message and deserialise those of :data:`SERIES_TOPICS` (of the right type).
 
     ``topics`` (topic -> type) may grow while ``stream`` is read.
@@ -105,8 +128,9 @@ def _collect(path: Path, topics: dict[str, str], stream: Iterator[tuple[str, byt
             try:
                 messages[topic].append(deserialize(data, topics[topic]))
             except (AnyReaderError, TypesysError, ValueError, IndexError, struct.error) as exc:
-                raise BagError(f"{path}: message {counts[topic]} of {topic} cannot be "
-                               f"deserialised ({exc})") from None
+                raise BagError(
+                    f"{path}: message {counts[topic]} of {topic} cannot be deserialised ({exc})"
+                ) from None
     return {topic: counts.get(topic, 0) for topic in topics}, messages
 
 
@@ -122,9 +146,12 @@ def _read_directory(path: Path) -> _Contents:
         info = yaml.safe_load((path / "metadata.yaml").read_text())
         with AnyReader([path]) as reader:
             topics = {c.topic: c.msgtype for c in reader.connections}
-            counts, messages = _collect(path, topics,
-                                        ((c.topic, data) for c, _, data in reader.messages()),
-                                        reader.deserialize)
+            counts, messages = _collect(
+                path,
+                topics,
+                ((c.topic, data) for c, _, data in reader.messages()),
+                reader.deserialize,
+            )
     except (AnyReaderError, ReaderError, OSError, yaml.YAMLError) as exc:
         raise BagError(f"{path}: the bag is unreadable or truncated ({exc})") from None
     info = info.get("rosbag2_bagfile_information") if isinstance(info, dict) else None
@@ -183,7 +210,9 @@ def _read_mcap(mcap: Path) -> _Contents:
     try:
         with open(mcap, "rb") as fh:
             scan = _McapScan(fh)
-            counts, messages = _collect(mcap, scan.topics, scan.messages(), scan.typestore.deserialize_cdr)
+            counts, messages = _collect(
+                mcap, scan.topics, scan.messages(), scan.typestore.deserialize_cdr
+            )
     except InvalidMagic:
         raise BagError(f"{mcap}: is not an MCAP file (its magic bytes are wrong)") from None
     except (OSError, KeyError, TypesysError, UnicodeDecodeError, yaml.YAMLError) as exc:
@@ -195,8 +224,10 @@ def _single_mcap(path: Path) -> Path | None:
     """The one .mcap file of a bag directory (None if there is none)."""
     mcaps = sorted(path.glob("*.mcap"))
     if len(mcaps) > 1:
-        raise BagError(f"{path}: holds {len(mcaps)} .mcap files and no metadata.yaml telling "
-                       "which belong to the bag")
+        raise BagError(
+            f"{path}: holds {len(mcaps)} .mcap files and no metadata.yaml telling "
+            "which belong to the bag"
+        )
     return mcaps[0] if mcaps else None
 
 
@@ -248,12 +279,15 @@ def _stack(path: Path, what: str, rows: list, width: int) -> np.ndarray:
     return arr
 
 
-def _check_names(path: Path, topic: str, table: dict[int, object], stamps: list[int],
-                 expected: tuple[str, ...]) -> None:
+def _check_names(
+    path: Path, topic: str, table: dict[int, object], stamps: list[int], expected: tuple[str, ...]
+) -> None:
     for ns in stamps:
         if list(table[ns].name) != list(expected):
-            raise BagError(f"{path}: {topic} stamped {ns * 1e-9!r} s names the joints "
-                           f"{list(table[ns].name)}, expected {list(expected)}")
+            raise BagError(
+                f"{path}: {topic} stamped {ns * 1e-9!r} s names the joints "
+                f"{list(table[ns].name)}, expected {list(expected)}"
+            )
 
 
 def _controller_status(path: Path, ns: int, status: object) -> ControllerStatus:
@@ -266,16 +300,30 @@ def _controller_status(path: Path, ns: int, status: object) -> ControllerStatus:
 
 def _series(path: Path, messages: dict[str, list], skips_allowed: bool) -> tuple[TimeSeries, int]:
     """One row per answered /joint_states message, in stamp order; and how many were skipped."""
-    states = _by_stamp(path, TOPIC_JOINT_STATES,
-                       ((_stamp_ns(m.header), m) for m in messages[TOPIC_JOINT_STATES]))
+    states = _by_stamp(
+        path, TOPIC_JOINT_STATES, ((_stamp_ns(m.header), m) for m in messages[TOPIC_JOINT_STATES])
+    )
     answers = {
-        TOPIC_EFFORT_COMMANDS: _by_stamp(path, TOPIC_EFFORT_COMMANDS,
-                                         ((_stamp_ns(m.header), m) for m in messages[TOPIC_EFFORT_COMMANDS])),
-        TOPIC_TRACKING_ERROR: _by_stamp(path, TOPIC_TRACKING_ERROR,
-                                        ((_stamp_ns(m.header), m) for m in messages[TOPIC_TRACKING_ERROR])),
-        TOPIC_DIAGNOSTICS: _by_stamp(path, f"{TOPIC_DIAGNOSTICS} ({CONTROLLER_STATUS!r} status)",
-                                     ((_stamp_ns(m.header), s) for m in messages[TOPIC_DIAGNOSTICS]
-                                      for s in m.status if s.name == CONTROLLER_STATUS)),
+        TOPIC_EFFORT_COMMANDS: _by_stamp(
+            path,
+            TOPIC_EFFORT_COMMANDS,
+            ((_stamp_ns(m.header), m) for m in messages[TOPIC_EFFORT_COMMANDS]),
+        ),
+        TOPIC_TRACKING_ERROR: _by_stamp(
+            path,
+            TOPIC_TRACKING_ERROR,
+            ((_stamp_ns(m.header), m) for m in messages[TOPIC_TRACKING_ERROR]),
+        ),
+        TOPIC_DIAGNOSTICS: _by_stamp(
+            path,
+            f"{TOPIC_DIAGNOSTICS} ({CONTROLLER_STATUS!r} status)",
+            (
+                (_stamp_ns(m.header), s)
+                for m in messages[TOPIC_DIAGNOSTICS]
+                for s in m.status
+                if s.name == CONTROLLER_STATUS
+            ),
+        ),
     }
     stamps = sorted(states)
     answered = [all(ns in table for table in answers.values()) for ns in stamps]
@@ -288,12 +336,15 @@ def _series(path: Path, messages: dict[str, list], skips_allowed: bool) -> tuple
         rows = answered.index(False) if False in answered else len(stamps)
     if not skips_allowed and any(answered[rows:]):
         missing = [topic for topic, table in answers.items() if stamps[rows] not in table]
-        raise BagError(f"{path}: the state stamped {stamps[rows] * 1e-9!r} s has no "
-                       f"{', '.join(missing)} message although later states have theirs "
-                       "(messages were lost)")
+        raise BagError(
+            f"{path}: the state stamped {stamps[rows] * 1e-9!r} s has no "
+            f"{', '.join(missing)} message although later states have theirs "
+            "(messages were lost)"
+        )
     if rows == 0:
-        raise BagError(f"{path}: no {TOPIC_JOINT_STATES} message has its answer on "
-                       f"{', '.join(answers)}")
+        raise BagError(
+            f"{path}: no {TOPIC_JOINT_STATES} message has its answer on {', '.join(answers)}"
+        )
     stamps = stamps[:rows]
     efforts, errors, statuses = answers.values()
     _check_names(path, TOPIC_JOINT_STATES, states, stamps, JOINT_NAMES)
@@ -302,14 +353,21 @@ def _series(path: Path, messages: dict[str, list], skips_allowed: bool) -> tuple
     return TimeSeries(
         t=np.array(stamps, dtype=np.float64) * 1e-9,
         q=_stack(path, f"{TOPIC_JOINT_STATES} position", [states[ns].position for ns in stamps], 5),
-        qd=_stack(path, f"{TOPIC_JOINT_STATES} velocity", [states[ns].velocity for ns in stamps], 5),
-        efforts=_stack(path, f"{TOPIC_EFFORT_COMMANDS} effort", [efforts[ns].effort for ns in stamps], 3),
+        qd=_stack(
+            path, f"{TOPIC_JOINT_STATES} velocity", [states[ns].velocity for ns in stamps], 5
+        ),
+        efforts=_stack(
+            path, f"{TOPIC_EFFORT_COMMANDS} effort", [efforts[ns].effort for ns in stamps], 3
+        ),
         demanded=np.array([c.demanded for c in controller], dtype=np.float64).reshape(-1, 3),
         limited=np.array([c.saturated for c in controller], dtype=bool).reshape(-1, 3),
-        error=np.array([[errors[ns].vector.x, errors[ns].vector.y, errors[ns].vector.z]
-                        for ns in stamps], dtype=np.float64),
+        error=np.array(
+            [[errors[ns].vector.x, errors[ns].vector.y, errors[ns].vector.z] for ns in stamps],
+            dtype=np.float64,
+        ),
         mode=np.array([c.mode for c in controller], dtype=np.int8),
-        distance=np.array([c.singularity_distance for c in controller], dtype=np.float64)), len(skipped)
+        distance=np.array([c.singularity_distance for c in controller], dtype=np.float64),
+    ), len(skipped)
 
 
 def read_bag(path: str | Path) -> RecordedRun:
@@ -338,14 +396,23 @@ def read_bag(path: str | Path) -> RecordedRun:
     for topic, msgtype in SERIES_TOPICS.items():
         if topic not in contents.topics:
             cut = "" if contents.complete else " in the complete part of its .mcap file"
-            raise BagError(f"{path}: the bag has no {topic} messages{cut}, which the time series "
-                           f"needs (topics present: {', '.join(contents.topics) or 'none'})")
+            raise BagError(
+                f"{path}: the bag has no {topic} messages{cut}, which the time series "
+                f"needs (topics present: {', '.join(contents.topics) or 'none'})"
+            )
         if contents.topics[topic] != msgtype:
             raise BagError(f"{path}: {topic} has type {contents.topics[topic]}, expected {msgtype}")
-    series, unanswered = _series(path, contents.messages,
-                                 skips_allowed=contents.custom_data.get("mode") == "realtime")
-    return RecordedRun(series=series, counts=contents.counts, custom_data=contents.custom_data,
-                       topics=contents.topics, complete=contents.complete, unanswered=unanswered)
+    series, unanswered = _series(
+        path, contents.messages, skips_allowed=contents.custom_data.get("mode") == "realtime"
+    )
+    return RecordedRun(
+        series=series,
+        counts=contents.counts,
+        custom_data=contents.custom_data,
+        topics=contents.topics,
+        complete=contents.complete,
+        unanswered=unanswered,
+    )
 
 
 def read_messages_with_mcap(path: str | Path) -> dict[str, int]:
@@ -404,8 +471,10 @@ def _raw_directory(path: Path) -> RawBag:
     """A bag directory with its metadata.yaml, through rosbags' rosbag2 reader."""
     try:
         with Reader(path) as reader:
-            messages = [RawMessage(c.topic, c.msgtype, ns, bytes(data), tuple(c.ext.offered_qos_profiles))
-                        for c, ns, data in reader.messages()]
+            messages = [
+                RawMessage(c.topic, c.msgtype, ns, bytes(data), tuple(c.ext.offered_qos_profiles))
+                for c, ns, data in reader.messages()
+            ]
     except (ReaderError, OSError) as exc:
         raise BagError(f"{path}: the bag is unreadable or truncated ({exc})") from None
     except (KeyError, TypeError, AttributeError) as exc:
@@ -433,7 +502,11 @@ def _raw_mcap(mcap: Path) -> RawBag:
                 if isinstance(record, Schema):
                     types[record.id] = record.name
                 elif isinstance(record, Channel):
-                    channels[record.id] = (record.topic, types[record.schema_id], _channel_qos(record))
+                    channels[record.id] = (
+                        record.topic,
+                        types[record.schema_id],
+                        _channel_qos(record),
+                    )
                 elif isinstance(record, Message):
                     topic, msgtype, qos = channels[record.channel_id]
                     messages.append(RawMessage(topic, msgtype, record.log_time, record.data, qos))

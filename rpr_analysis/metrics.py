@@ -96,7 +96,9 @@ def compute_metrics(series: TimeSeries) -> dict[str, Any]:
         "jump_exit": None if exit_ is None else _vector(eff[exit_] - eff[exit_ - 1]),
         "effort_at_singularity": _vector(eff[nearest]),
         "saturated_steps": int(np.count_nonzero(series.limited.any(axis=1))),
-        "max_abs_error_after_0_3s": (_vector(np.abs(err[late]).max(axis=0)) if late.any() else None),
+        "max_abs_error_after_0_3s": (
+            _vector(np.abs(err[late]).max(axis=0)) if late.any() else None
+        ),
         "modified_steps": int(np.count_nonzero(series.mode == 1)),
     }
     return out

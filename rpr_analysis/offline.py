@@ -17,9 +17,9 @@ starts at t_k (at the last row: what the law asks for there).
 from __future__ import annotations
 
 import csv
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -32,8 +32,25 @@ from rpr_plant.model import ManipulatorParams, project_onto_loop_closure
 SAMPLINGS: tuple[str, ...] = ("zoh", "continuous")
 
 CSV_COLUMNS: tuple[str, ...] = (
-    "t", "q1", "q2", "q3", "q4", "q5", "qd1", "qd2", "qd3", "qd4", "qd5",
-    "T1", "F1", "F2", "ex", "ey", "eth", "mode")
+    "t",
+    "q1",
+    "q2",
+    "q3",
+    "q4",
+    "q5",
+    "qd1",
+    "qd2",
+    "qd3",
+    "qd4",
+    "qd5",
+    "T1",
+    "F1",
+    "F2",
+    "ex",
+    "ey",
+    "eth",
+    "mode",
+)
 
 
 @dataclass
@@ -62,9 +79,16 @@ class TimeSeries:
             writer = csv.writer(fh)
             writer.writerow(CSV_COLUMNS)
             for k in range(len(self.t)):
-                writer.writerow([repr(float(self.t[k])), *map(repr, self.q[k].tolist()),
-                                 *map(repr, self.qd[k].tolist()), *map(repr, self.efforts[k].tolist()),
-                                 *map(repr, self.error[k].tolist()), int(self.mode[k])])
+                writer.writerow(
+                    [
+                        repr(float(self.t[k])),
+                        *map(repr, self.q[k].tolist()),
+                        *map(repr, self.qd[k].tolist()),
+                        *map(repr, self.efforts[k].tolist()),
+                        *map(repr, self.error[k].tolist()),
+                        int(self.mode[k]),
+                    ]
+                )
 
 
 class _Recorder:
@@ -86,15 +110,30 @@ class _Recorder:
 
     def series(self, *run: int) -> TimeSeries:
         """The time series of one run (no index: the unbatched run)."""
-        return TimeSeries(t=self.t.copy(), q=self.q[:, *run], qd=self.qd[:, *run],
-                          efforts=self.efforts[:, *run], demanded=self.demanded[:, *run],
-                          limited=self.limited[:, *run], error=self.error[:, *run],
-                          mode=self.mode[:, *run], distance=self.distance[:, *run])
+        return TimeSeries(
+            t=self.t.copy(),
+            q=self.q[:, *run],
+            qd=self.qd[:, *run],
+            efforts=self.efforts[:, *run],
+            demanded=self.demanded[:, *run],
+            limited=self.limited[:, *run],
+            error=self.error[:, *run],
+            mode=self.mode[:, *run],
+            distance=self.distance[:, *run],
+        )
 
 
-def _closed_loop(terms: LawTerms, model: ManipulatorParams, motion: DesiredMotion,
-                 plant: ManipulatorParams, q: np.ndarray, qd: np.ndarray, dt: float, steps: int,
-                 sampling: str) -> _Recorder:
+def _closed_loop(
+    terms: LawTerms,
+    model: ManipulatorParams,
+    motion: DesiredMotion,
+    plant: ManipulatorParams,
+    q: np.ndarray,
+    qd: np.ndarray,
+    dt: float,
+    steps: int,
+    sampling: str,
+) -> _Recorder:
     """The closed loop for one run (q (5,)) or N runs at once (q (N, 5), stacked inputs)."""
     rec = _Recorder(steps + 1, q.shape[:-1])
     if sampling == "zoh":
@@ -135,12 +174,22 @@ def simulate(scenario: Scenario, plant: ManipulatorParams, sampling: str = "zoh"
     _check_sampling(sampling)
     model = scenario.controller_model(plant)
     q, qd = scenario.initial_state(plant)
-    return _closed_loop(scenario.controller.law_terms(), model, scenario.motion(model), plant, q, qd,
-                        scenario.dt, scenario.steps, sampling).series()
+    return _closed_loop(
+        scenario.controller.law_terms(),
+        model,
+        scenario.motion(model),
+        plant,
+        q,
+        qd,
+        scenario.dt,
+        scenario.steps,
+        sampling,
+    ).series()
 
 
-def simulate_batch(scenarios: Sequence[Scenario], plant: ManipulatorParams,
-                   sampling: str = "zoh") -> list[TimeSeries]:
+def simulate_batch(
+    scenarios: Sequence[Scenario], plant: ManipulatorParams, sampling: str = "zoh"
+) -> list[TimeSeries]:
     """Run N scenarios at once, as arrays with a leading batch axis; one series per scenario.
 
     The same code as :func:`simulate`, evaluated on stacked states, settings,
@@ -150,12 +199,21 @@ def simulate_batch(scenarios: Sequence[Scenario], plant: ManipulatorParams,
     _check_sampling(sampling)
     timing = {(s.dt, s.steps) for s in scenarios}
     if len(timing) != 1:
-        raise ValueError(f"scenarios with different dt / duration cannot run in one batch: {sorted(timing)}")
-    (dt, steps), = timing
+        raise ValueError(
+            f"scenarios with different dt / duration cannot run in one batch: {sorted(timing)}"
+        )
+    ((dt, steps),) = timing
     models = [s.controller_model(plant) for s in scenarios]
     states = [s.initial_state(plant) for s in scenarios]
-    rec = _closed_loop(LawTerms.stack([s.controller for s in scenarios]), ManipulatorParams.stack(models),
-                       DesiredMotion.stack([s.motion(m) for s, m in zip(scenarios, models)]), plant,
-                       np.array([q for q, _ in states]), np.array([qd for _, qd in states]), dt, steps,
-                       sampling)
+    rec = _closed_loop(
+        LawTerms.stack([s.controller for s in scenarios]),
+        ManipulatorParams.stack(models),
+        DesiredMotion.stack([s.motion(m) for s, m in zip(scenarios, models)]),
+        plant,
+        np.array([q for q, _ in states]),
+        np.array([qd for _, qd in states]),
+        dt,
+        steps,
+        sampling,
+    )
     return [rec.series(i) for i in range(len(scenarios))]

@@ -9,8 +9,8 @@ saturation limits are drawn where they apply.  The same functions serve
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import matplotlib
 
@@ -54,12 +54,20 @@ def _robust_limits(ax: plt.Axes, values: np.ndarray) -> None:
     span = max(hi - lo, 1e-9)
     if peak > 10.0 * max(abs(lo), abs(hi), 1e-9):
         ax.set_ylim(lo - 2.0 * span, hi + 2.0 * span)
-        ax.text(0.99, 0.02, f"out of range near the singularity (peak {peak:.3g})",
-                transform=ax.transAxes, ha="right", va="bottom", fontsize=7)
+        ax.text(
+            0.99,
+            0.02,
+            f"out of range near the singularity (peak {peak:.3g})",
+            transform=ax.transAxes,
+            ha="right",
+            va="bottom",
+            fontsize=7,
+        )
 
 
-def scenario_figure(series: TimeSeries, title: str, path: Path,
-                    effort_limits: Sequence[float] | None = None) -> Path:
+def scenario_figure(
+    series: TimeSeries, title: str, path: Path, effort_limits: Sequence[float] | None = None
+) -> Path:
     """Write the four-panel figure of one run as PNG; returns the path.
 
     ``effort_limits`` (T1, F1, F2) draws the saturation limits when given.
@@ -67,11 +75,20 @@ def scenario_figure(series: TimeSeries, title: str, path: Path,
     err = error_report_units(series.error)
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
     panels = [
-        (axes[0, 0], [(err[:, 0], "x_P"), (err[:, 1], "y_P")], "error [mm]", "Errors in x_P and y_P"),
+        (
+            axes[0, 0],
+            [(err[:, 0], "x_P"), (err[:, 1], "y_P")],
+            "error [mm]",
+            "Errors in x_P and y_P",
+        ),
         (axes[0, 1], [(err[:, 2], "theta3")], "error [deg]", "Error in theta3"),
         (axes[1, 0], [(series.efforts[:, 0], "T1")], "T1 [N.m]", "Motor torque T1"),
-        (axes[1, 1], [(series.efforts[:, 1], "F1"), (series.efforts[:, 2], "F2")], "force [N]",
-         "Actuator forces F1 and F2"),
+        (
+            axes[1, 1],
+            [(series.efforts[:, 1], "F1"), (series.efforts[:, 2], "F2")],
+            "force [N]",
+            "Actuator forces F1 and F2",
+        ),
     ]
     limit_index = {"T1": 0, "F1": 1, "F2": 2}
     for ax, curves, ylabel, panel_title in panels:
@@ -95,8 +112,9 @@ def scenario_figure(series: TimeSeries, title: str, path: Path,
     return _save(fig, path)
 
 
-def time_law_figure(motions: dict[str, DesiredMotion], singular: tuple[float, float] | None,
-                    path: Path) -> Path:
+def time_law_figure(
+    motions: dict[str, DesiredMotion], singular: tuple[float, float] | None, path: Path
+) -> Path:
     """s(t) of each time law (Figures 8 and 15), with the singular point (T_d, L_d) marked."""
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for name, motion in motions.items():
@@ -128,11 +146,18 @@ def overlay_figure(runs: Sequence[TimeSeries], labels: Sequence[str], path: Path
         axes[0, 1].plot(series.t, err[:, 2], color=colour, lw=1.0, label=label)
         axes[1, 0].plot(series.t, series.efforts[:, 0], color=colour, lw=1.0, label=label)
         axes[1, 1].plot(series.t, series.efforts[:, 1], color=colour, lw=1.0, label=f"{label} F1")
-        axes[1, 1].plot(series.t, series.efforts[:, 2], color=colour, lw=1.0, ls="--", label=f"{label} F2")
-    for ax, (ylabel, title) in zip(axes.flat, (("error [mm]", "Errors in x_P (solid) and y_P (dashed)"),
-                                               ("error [deg]", "Error in theta3"),
-                                               ("T1 [N.m]", "Motor torque T1"),
-                                               ("force [N]", "Actuator forces F1 (solid) and F2 (dashed)"))):
+        axes[1, 1].plot(
+            series.t, series.efforts[:, 2], color=colour, lw=1.0, ls="--", label=f"{label} F2"
+        )
+    for ax, (ylabel, title) in zip(
+        axes.flat,
+        (
+            ("error [mm]", "Errors in x_P (solid) and y_P (dashed)"),
+            ("error [deg]", "Error in theta3"),
+            ("T1 [N.m]", "Motor torque T1"),
+            ("force [N]", "Actuator forces F1 (solid) and F2 (dashed)"),
+        ),
+    ):
         ax.set_title(title, fontsize=10)
         ax.set_ylabel(ylabel)
         ax.grid(True, lw=0.3)
@@ -144,14 +169,22 @@ def overlay_figure(runs: Sequence[TimeSeries], labels: Sequence[str], path: Path
     return _save(fig, path)
 
 
-def _tradeoff_figure(results: Sequence[dict], x_key: str, x_label: str,
-                     rows: Sequence[tuple[str, str, Sequence[str]]], title: str, path: Path) -> Path:
+def _tradeoff_figure(
+    results: Sequence[dict],
+    x_key: str,
+    x_label: str,
+    rows: Sequence[tuple[str, str, Sequence[str]]],
+    title: str,
+    path: Path,
+) -> Path:
     """Metrics of a sweep against one swept key, one line per combination of the other keys.
 
     ``rows``: (metrics key, y label, column names); |value| is plotted (a
     jump or a peak of either sign is judged by its size).
     """
-    others = sorted({k for r in results for k in ("eps_deg", "omega0", "mass_scale") if k in r} - {x_key})
+    others = sorted(
+        {k for r in results for k in ("eps_deg", "omega0", "mass_scale") if k in r} - {x_key}
+    )
     groups: dict[tuple, list[dict]] = {}
     for r in results:
         groups.setdefault(tuple(r[k] for k in others), []).append(r)
@@ -181,20 +214,42 @@ def sweep_figures(results: Sequence[dict], directory: Path) -> list[Path]:
     written = []
     swept = {k for k in ("eps_deg", "omega0", "mass_scale") if len({r.get(k) for r in results}) > 1}
     if "eps_deg" in swept:
-        written.append(_tradeoff_figure(
-            results, "eps_deg", "eps [deg]",
-            [("jump_onset", "|jump at onset| [N.m, N]", ("T1", "F1", "F2")),
-             ("jump_exit", "|jump at exit| [N.m, N]", ("T1", "F1", "F2"))],
-            "Effort jumps at the neighbourhood boundary against its size", directory / "sweep-jumps-vs-eps.png"))
+        written.append(
+            _tradeoff_figure(
+                results,
+                "eps_deg",
+                "eps [deg]",
+                [
+                    ("jump_onset", "|jump at onset| [N.m, N]", ("T1", "F1", "F2")),
+                    ("jump_exit", "|jump at exit| [N.m, N]", ("T1", "F1", "F2")),
+                ],
+                "Effort jumps at the neighbourhood boundary against its size",
+                directory / "sweep-jumps-vs-eps.png",
+            )
+        )
     if "omega0" in swept:
-        written.append(_tradeoff_figure(
-            results, "omega0", "omega0 [rad/s]",
-            [("max_effort", "|peak effort| [N.m, N]", ("T1", "F1", "F2")),
-             ("ss_error_after", "|final error| [mm, deg]", ("x_P", "y_P", "theta3"))],
-            "Peak efforts and final errors against the gain", directory / "sweep-vs-omega0.png"))
+        written.append(
+            _tradeoff_figure(
+                results,
+                "omega0",
+                "omega0 [rad/s]",
+                [
+                    ("max_effort", "|peak effort| [N.m, N]", ("T1", "F1", "F2")),
+                    ("ss_error_after", "|final error| [mm, deg]", ("x_P", "y_P", "theta3")),
+                ],
+                "Peak efforts and final errors against the gain",
+                directory / "sweep-vs-omega0.png",
+            )
+        )
     if "mass_scale" in swept:
-        written.append(_tradeoff_figure(
-            results, "mass_scale", "controller mass scale",
-            [("ss_error_after", "|final error| [mm, deg]", ("x_P", "y_P", "theta3"))],
-            "Final errors against the modelling error", directory / "sweep-vs-mass-scale.png"))
+        written.append(
+            _tradeoff_figure(
+                results,
+                "mass_scale",
+                "controller mass scale",
+                [("ss_error_after", "|final error| [mm, deg]", ("x_P", "y_P", "theta3"))],
+                "Final errors against the modelling error",
+                directory / "sweep-vs-mass-scale.png",
+            )
+        )
     return written

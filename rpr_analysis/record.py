@@ -26,10 +26,10 @@ import importlib
 import signal
 import sys
 import time
-from datetime import datetime, timezone
+from collections.abc import Sequence
+from datetime import UTC, datetime
 from functools import partial
 from pathlib import Path
-from typing import Sequence
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
@@ -43,15 +43,22 @@ from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
 from rclpy.utilities import remove_ros_args
-from rosbags.interfaces import (Connection, Qos, QosDurability, QosHistory, QosLiveliness,
-                                QosReliability, QosTime)
+from rosbags.interfaces import (
+    Connection,
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer, WriterError
 from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.typesys import Stores, get_typestore
+
 from rpr_interfaces.cdr import stamp_from_cdr
 from rpr_interfaces.qos import STEP_QOS
 from rpr_interfaces.topics import TOPIC_TYPES
-
 
 COMPRESSIONS: tuple[str, ...] = ("zstd", "none")
 """Values of the ``compression`` parameter: zstd MCAP chunks, or none."""
@@ -78,8 +85,12 @@ CHUNK_PERIOD = 0.2
 """... or, if it holds messages, every this many seconds of wall time: what a SIGKILL can lose."""
 MATCH_POLL = 0.02
 """Period [s] of the check for topics whose first publisher has been matched."""
-READER_QOS = QoSProfile(reliability=STEP_QOS.reliability, history=STEP_QOS.history, depth=10_000,
-                        durability=STEP_QOS.durability)
+READER_QOS = QoSProfile(
+    reliability=STEP_QOS.reliability,
+    history=STEP_QOS.history,
+    depth=10_000,
+    durability=STEP_QOS.durability,
+)
 """QoS of the recorder's readers: the writers' STEP_QOS with a history of 10 s of 1 kHz steps.
 
 A reader acknowledges what it receives, then keeps it until its callback
@@ -104,15 +115,22 @@ def offered_qos(profile: QoSProfile) -> Qos:
     lifespan and liveliness are what Fast DDS reports for a profile leaving
     them at their defaults (infinite durations, automatic liveliness).
     """
-    return Qos(QosHistory[profile.history.name], profile.depth,
-               QosReliability[profile.reliability.name], QosDurability[profile.durability.name],
-               INFINITE_DURATION, INFINITE_DURATION, QosLiveliness.AUTOMATIC, INFINITE_DURATION,
-               profile.avoid_ros_namespace_conventions)
+    return Qos(
+        QosHistory[profile.history.name],
+        profile.depth,
+        QosReliability[profile.reliability.name],
+        QosDurability[profile.durability.name],
+        INFINITE_DURATION,
+        INFINITE_DURATION,
+        QosLiveliness.AUTOMATIC,
+        INFINITE_DURATION,
+        profile.avoid_ros_namespace_conventions,
+    )
 
 
 def default_bag_path() -> str:
     """``bags/record-<UTC time>`` below the working directory."""
-    return f"bags/record-{datetime.now(timezone.utc).strftime('%Y%m%dT%H%M%SZ')}"
+    return f"bags/record-{datetime.now(UTC).strftime('%Y%m%dT%H%M%SZ')}"
 
 
 def parse_custom_data(items: Sequence[str]) -> dict[str, str]:
@@ -130,8 +148,9 @@ def check_topics(topics: Sequence[str]) -> list[str]:
     """The topics to record, each once; RecorderError naming an unknown one."""
     for topic in topics:
         if topic not in TOPIC_TYPES:
-            raise RecorderError(f"topic {topic!r} is not one of the system's topics: "
-                                f"{', '.join(TOPIC_TYPES)}")
+            raise RecorderError(
+                f"topic {topic!r} is not one of the system's topics: {', '.join(TOPIC_TYPES)}"
+            )
     if not topics:
         raise RecorderError(f"topics is empty; give one or more of {', '.join(TOPIC_TYPES)}")
     return list(dict.fromkeys(topics))
@@ -206,26 +225,59 @@ class RecorderNode(Node):
         A parameter override has the wrong type.
     """
 
-    def __init__(self, *, context: rclpy.Context | None = None,
-                 parameter_overrides: list[Parameter] | None = None) -> None:
+    def __init__(
+        self,
+        *,
+        context: rclpy.Context | None = None,
+        parameter_overrides: list[Parameter] | None = None,
+    ) -> None:
         super().__init__("recorder", context=context, parameter_overrides=parameter_overrides)
-        bag = self.declare_parameter("bag", default_bag_path(), ParameterDescriptor(
-            description="output directory of the rosbag2 bag; must not exist yet",
-            read_only=True)).value
-        topics = self.declare_parameter("topics", list(TOPIC_TYPES), ParameterDescriptor(
-            description="topics to record (absolute names)",
-            additional_constraints=f"each one of {', '.join(TOPIC_TYPES)}",
-            read_only=True)).value or []
-        compression = self.declare_parameter("compression", COMPRESSIONS[0], ParameterDescriptor(
-            description="MCAP chunk compression", additional_constraints=" | ".join(COMPRESSIONS),
-            read_only=True)).value
-        custom = self.declare_parameter("custom_data", Parameter.Type.STRING_ARRAY, ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING_ARRAY,
-            description="key=value items written into metadata.yaml custom_data (default none)",
-            read_only=True)).value or []
+        bag = self.declare_parameter(
+            "bag",
+            default_bag_path(),
+            ParameterDescriptor(
+                description="output directory of the rosbag2 bag; must not exist yet",
+                read_only=True,
+            ),
+        ).value
+        topics = (
+            self.declare_parameter(
+                "topics",
+                list(TOPIC_TYPES),
+                ParameterDescriptor(
+                    description="topics to record (absolute names)",
+                    additional_constraints=f"each one of {', '.join(TOPIC_TYPES)}",
+                    read_only=True,
+                ),
+            ).value
+            or []
+        )
+        compression = self.declare_parameter(
+            "compression",
+            COMPRESSIONS[0],
+            ParameterDescriptor(
+                description="MCAP chunk compression",
+                additional_constraints=" | ".join(COMPRESSIONS),
+                read_only=True,
+            ),
+        ).value
+        custom = (
+            self.declare_parameter(
+                "custom_data",
+                Parameter.Type.STRING_ARRAY,
+                ParameterDescriptor(
+                    type=ParameterType.PARAMETER_STRING_ARRAY,
+                    description="key=value items written into metadata.yaml custom_data (default none)",
+                    read_only=True,
+                ),
+            ).value
+            or []
+        )
         topics = check_topics(topics)
         if compression not in COMPRESSIONS:
-            raise RecorderError(f"compression={compression!r} is not one of {', '.join(COMPRESSIONS)}")
+            raise RecorderError(
+                f"compression={compression!r} is not one of {', '.join(COMPRESSIONS)}"
+            )
         custom_data = parse_custom_data(custom)
 
         self.path = Path(bag)
@@ -235,12 +287,20 @@ class RecorderNode(Node):
         qos = offered_qos(STEP_QOS)
         self._unmatched: dict[str, Subscription] = {}
         for topic in topics:
-            connection = self.writer.add_connection(topic, TOPIC_TYPES[topic], typestore=typestore,
-                                                    serialization_format="cdr",
-                                                    offered_qos_profiles=[qos])
+            connection = self.writer.add_connection(
+                topic,
+                TOPIC_TYPES[topic],
+                typestore=typestore,
+                serialization_format="cdr",
+                offered_qos_profiles=[qos],
+            )
             self._unmatched[topic] = self.create_subscription(
-                message_class(TOPIC_TYPES[topic]), topic, partial(self._on_message, topic, connection),
-                READER_QOS, raw=True)
+                message_class(TOPIC_TYPES[topic]),
+                topic,
+                partial(self._on_message, topic, connection),
+                READER_QOS,
+                raw=True,
+            )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._flush_timer = self.create_timer(CHUNK_PERIOD, self.writer.flush, clock=steady)
         self._match_timer = self.create_timer(MATCH_POLL, self._log_matches, clock=steady)
@@ -259,8 +319,10 @@ class RecorderNode(Node):
     def _open_writer(self, compression: str, custom_data: dict[str, str]) -> ChunkedWriter:
         """Create the bag directory and its .mcap file; RecorderError if impossible."""
         if self.path.exists():
-            raise RecorderError(f"bag directory {str(self.path)!r} exists already; "
-                                "give a new path (rosbag2 bags are never overwritten)")
+            raise RecorderError(
+                f"bag directory {str(self.path)!r} exists already; "
+                "give a new path (rosbag2 bags are never overwritten)"
+            )
         writer = ChunkedWriter(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
         if compression == "zstd":
             writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
@@ -269,8 +331,10 @@ class RecorderNode(Node):
         try:
             writer.open()
         except (OSError, WriterError) as exc:
-            raise RecorderError(f"bag directory {str(self.path)!r} cannot be created "
-                                f"({getattr(exc, 'strerror', None) or exc})") from None
+            raise RecorderError(
+                f"bag directory {str(self.path)!r} cannot be created "
+                f"({getattr(exc, 'strerror', None) or exc})"
+            ) from None
         return writer
 
     def _on_message(self, topic: str, connection: Connection, data: bytes) -> None:
@@ -289,7 +353,9 @@ class RecorderNode(Node):
             self.writer.close()
             self._closed = True
             listing = ", ".join(f"{topic} {count}" for topic, count in self.counts.items())
-            self.get_logger().info(f"bag {self.path} closed: {self.message_count} messages ({listing})")
+            self.get_logger().info(
+                f"bag {self.path} closed: {self.message_count} messages ({listing})"
+            )
         return dict(self.counts)
 
 
@@ -300,15 +366,16 @@ def build_parser() -> argparse.ArgumentParser:
         usage="rpr-record [-h] [--ros-args -p NAME:=VALUE ...]",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Record the 2-RPR system's topics into a rosbag2 bag (MCAP, metadata "
-                    "version 9); the log time of each message is its header stamp (simulated "
-                    "time). Stop with Ctrl-C or SIGTERM: the bag is then closed cleanly.",
+        "version 9); the log time of each message is its header stamp (simulated "
+        "time). Stop with Ctrl-C or SIGTERM: the bag is then closed cleanly.",
         epilog="ROS parameters (read-only):\n"
-               "  bag          output directory, must not exist (default bags/record-<UTC time>)\n"
-               f"  topics       topics to record (default all: {', '.join(TOPIC_TYPES)})\n"
-               "  compression  MCAP chunk compression: zstd (default) | none\n"
-               "  custom_data  key=value items for metadata.yaml, e.g. \"['scenario=5']\"\n\n"
-               "example:\n"
-               "  rpr-record --ros-args -p bag:=bags/run1 -p compression:=none")
+        "  bag          output directory, must not exist (default bags/record-<UTC time>)\n"
+        f"  topics       topics to record (default all: {', '.join(TOPIC_TYPES)})\n"
+        "  compression  MCAP chunk compression: zstd (default) | none\n"
+        "  custom_data  key=value items for metadata.yaml, e.g. \"['scenario=5']\"\n\n"
+        "example:\n"
+        "  rpr-record --ros-args -p bag:=bags/run1 -p compression:=none",
+    )
 
 
 def _spin_until_stopped(node: RecorderNode, executor: EventsExecutor, stop: list[int]) -> None:

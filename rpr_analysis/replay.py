@@ -23,15 +23,20 @@ import math
 import signal
 import sys
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
 
 import rclpy
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                       ReliabilityPolicy)
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
 from rclpy.signals import SignalHandlerOptions
 from rosbags.interfaces import Qos, QosTime
 
@@ -68,13 +73,17 @@ def _profile(qos: Qos) -> QoSProfile | None:
     if any(policy.name == "UNKNOWN" for policy in policies):
         return None
     try:
-        return QoSProfile(history=HistoryPolicy[qos.history.name], depth=qos.depth,
-                          reliability=ReliabilityPolicy[qos.reliability.name],
-                          durability=DurabilityPolicy[qos.durability.name],
-                          deadline=_duration(qos.deadline), lifespan=_duration(qos.lifespan),
-                          liveliness=LivelinessPolicy[qos.liveliness.name],
-                          liveliness_lease_duration=_duration(qos.liveliness_lease_duration),
-                          avoid_ros_namespace_conventions=qos.avoid_ros_namespace_conventions)
+        return QoSProfile(
+            history=HistoryPolicy[qos.history.name],
+            depth=qos.depth,
+            reliability=ReliabilityPolicy[qos.reliability.name],
+            durability=DurabilityPolicy[qos.durability.name],
+            deadline=_duration(qos.deadline),
+            lifespan=_duration(qos.lifespan),
+            liveliness=LivelinessPolicy[qos.liveliness.name],
+            liveliness_lease_duration=_duration(qos.liveliness_lease_duration),
+            avoid_ros_namespace_conventions=qos.avoid_ros_namespace_conventions,
+        )
     except (KeyError, ValueError, TypeError):
         return None
 
@@ -93,11 +102,19 @@ def replay_qos(offered: Sequence[Qos]) -> QoSProfile | None:
     if all(p == profiles[0] for p in profiles):
         return profiles[0]
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=max(p.depth for p in profiles),
-        reliability=(ReliabilityPolicy.RELIABLE if all(p.reliability == ReliabilityPolicy.RELIABLE
-                                                       for p in profiles) else ReliabilityPolicy.BEST_EFFORT),
-        durability=(DurabilityPolicy.TRANSIENT_LOCAL if all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL
-                                                            for p in profiles) else DurabilityPolicy.VOLATILE))
+        history=HistoryPolicy.KEEP_LAST,
+        depth=max(p.depth for p in profiles),
+        reliability=(
+            ReliabilityPolicy.RELIABLE
+            if all(p.reliability == ReliabilityPolicy.RELIABLE for p in profiles)
+            else ReliabilityPolicy.BEST_EFFORT
+        ),
+        durability=(
+            DurabilityPolicy.TRANSIENT_LOCAL
+            if all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles)
+            else DurabilityPolicy.VOLATILE
+        ),
+    )
 
 
 @dataclass
@@ -128,8 +145,10 @@ def make_plan(bag: RawBag, name: str, topics: Sequence[str] | None, clock: bool)
     available = {m.topic: (m.msgtype, m.offered_qos) for m in bag.messages}
     for topic in topics or ():
         if topic not in available:
-            raise ReplayError(f"topic {topic!r} has no messages in {name}; its topics are "
-                              f"{', '.join(sorted(available))}")
+            raise ReplayError(
+                f"topic {topic!r} has no messages in {name}; its topics are "
+                f"{', '.join(sorted(available))}"
+            )
     chosen = set(topics) if topics else set(available)
     messages = [m for m in bag.messages if m.topic in chosen]
     plan = ReplayPlan({}, [], messages[-1].log_time_ns - messages[0].log_time_ns)
@@ -141,11 +160,14 @@ def make_plan(bag: RawBag, name: str, topics: Sequence[str] | None, clock: bool)
             fallback.append(topic)
         plan.topics[topic] = (msgtype, qos or STEP_QOS)
     if fallback:
-        plan.notices.append(f"no usable recorded QoS for {', '.join(fallback)}; "
-                            "publishing reliable, keep-last 1000")
+        plan.notices.append(
+            f"no usable recorded QoS for {', '.join(fallback)}; publishing reliable, keep-last 1000"
+        )
     if not bag.complete:
-        plan.notices.append(f"{name}: its .mcap file ends early; only the "
-                            f"{len(bag.messages)} messages of its complete chunks are there to replay")
+        plan.notices.append(
+            f"{name}: its .mcap file ends early; only the "
+            f"{len(bag.messages)} messages of its complete chunks are there to replay"
+        )
     if clock and TOPIC_CLOCK in chosen:
         plan.notices.append(f"the bag's {TOPIC_CLOCK} is replayed; --clock publishes no other")
     generate_clock = clock and TOPIC_CLOCK not in chosen
@@ -154,21 +176,22 @@ def make_plan(bag: RawBag, name: str, topics: Sequence[str] | None, clock: bool)
     first, previous = messages[0].log_time_ns, None
     for m in messages:
         if generate_clock and m.log_time_ns != previous:
-            plan.events.append((m.log_time_ns - first, TOPIC_CLOCK,
-                                clock_cdr(m.log_time_ns)))
+            plan.events.append((m.log_time_ns - first, TOPIC_CLOCK, clock_cdr(m.log_time_ns)))
         previous = m.log_time_ns
         plan.events.append((m.log_time_ns - first, m.topic, m.data))
     return plan
 
 
 def resolve_types(plan: ReplayPlan) -> dict[str, tuple[type, QoSProfile]]:
-    """topic -> (message class, QoS); ReplayError for a type that is not installed."""
+    """Topic -> (message class, QoS); ReplayError for a type that is not installed."""
     resolved = {}
     for topic, (msgtype, qos) in plan.topics.items():
         try:
             resolved[topic] = (message_class(msgtype), qos)
         except (ImportError, AttributeError, ValueError):
-            raise ReplayError(f"message type {msgtype!r} of {topic} is not installed here") from None
+            raise ReplayError(
+                f"message type {msgtype!r} of {topic} is not installed here"
+            ) from None
     return resolved
 
 
@@ -178,11 +201,17 @@ class ReplayNode(Node):
     ``topics``: topic -> (message class, QoS).
     """
 
-    def __init__(self, topics: dict[str, tuple[type, QoSProfile]], *,
-                 context: rclpy.Context | None = None,
-                 parameter_overrides: list[Parameter] | None = None) -> None:
+    def __init__(
+        self,
+        topics: dict[str, tuple[type, QoSProfile]],
+        *,
+        context: rclpy.Context | None = None,
+        parameter_overrides: list[Parameter] | None = None,
+    ) -> None:
         super().__init__("rpr_replay", context=context, parameter_overrides=parameter_overrides)
-        self.pubs = {topic: self.create_publisher(cls, topic, qos) for topic, (cls, qos) in topics.items()}
+        self.pubs = {
+            topic: self.create_publisher(cls, topic, qos) for topic, (cls, qos) in topics.items()
+        }
 
     def unmatched(self, count: int) -> list[str]:
         """The topics with fewer than ``count`` matched subscriptions."""
@@ -198,12 +227,18 @@ class ReplayNode(Node):
     def wait_for_acks(self, timeout: float = ACK_WAIT) -> bool:
         """Wait (at most ``timeout`` s in all) until reliable subscribers acknowledged everything."""
         deadline = time.monotonic() + timeout
-        return all(pub.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))
-                   for pub in self.pubs.values())
+        return all(
+            pub.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))
+            for pub in self.pubs.values()
+        )
 
-    def schedule(self, plan: ReplayPlan, rate: float) -> list[tuple[float, Callable[[bytes], None], bytes]]:
+    def schedule(
+        self, plan: ReplayPlan, rate: float
+    ) -> list[tuple[float, Callable[[bytes], None], bytes]]:
         """(wall seconds after the start of a pass, publish function, bytes) of every event."""
-        return [(ns * 1e-9 / rate, self.pubs[topic].publish, data) for ns, topic, data in plan.events]
+        return [
+            (ns * 1e-9 / rate, self.pubs[topic].publish, data) for ns, topic, data in plan.events
+        ]
 
 
 class Progress:
@@ -232,8 +267,12 @@ class Progress:
             self.stream.flush()
 
 
-def play(schedule: list[tuple[float, Callable[[bytes], None], bytes]], rate: float,
-         progress: Progress, pass_number: int) -> None:
+def play(
+    schedule: list[tuple[float, Callable[[bytes], None], bytes]],
+    rate: float,
+    progress: Progress,
+    pass_number: int,
+) -> None:
     """One pass: sleep to each event's absolute target time and publish; equal times back to back."""
     perf_counter, sleep = time.perf_counter, time.sleep
     start = perf_counter()
@@ -254,19 +293,33 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="rpr-replay",
         description="Republish a recorded rosbag2 (MCAP) bag on its topics with its recorded timing "
-                    "and QoS, like ros2 bag play. Stop with Ctrl-C or SIGTERM. The ROS domain is "
-                    "the environment's ROS_DOMAIN_ID.")
+        "and QoS, like ros2 bag play. Stop with Ctrl-C or SIGTERM. The ROS domain is "
+        "the environment's ROS_DOMAIN_ID.",
+    )
     parser.add_argument("bag", metavar="BAG", help="bag directory (or .mcap file)")
-    parser.add_argument("--rate", type=float, default=1.0, metavar="R",
-                        help="playback speed: recorded time / wall time (> 0, default 1)")
+    parser.add_argument(
+        "--rate",
+        type=float,
+        default=1.0,
+        metavar="R",
+        help="playback speed: recorded time / wall time (> 0, default 1)",
+    )
     parser.add_argument("--loop", action="store_true", help="replay again and again until stopped")
     parser.add_argument("--topics", nargs="+", metavar="T", help="replay only these topics")
-    parser.add_argument("--clock", action="store_true",
-                        help="publish /clock (rosgraph_msgs/Clock) from the log times, one per distinct "
-                             "log time, unless the replayed topics include the bag's own /clock")
-    parser.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
-                        help=f"before starting, wait (at most {SUBSCRIBER_WAIT:g} s) until every replayed "
-                             "topic has N subscribers (default 0: start at once)")
+    parser.add_argument(
+        "--clock",
+        action="store_true",
+        help="publish /clock (rosgraph_msgs/Clock) from the log times, one per distinct "
+        "log time, unless the replayed topics include the bag's own /clock",
+    )
+    parser.add_argument(
+        "--wait-for-subscribers",
+        type=int,
+        default=0,
+        metavar="N",
+        help=f"before starting, wait (at most {SUBSCRIBER_WAIT:g} s) until every replayed "
+        "topic has N subscribers (default 0: start at once)",
+    )
     return parser
 
 
@@ -294,23 +347,34 @@ def _play_passes(node: ReplayNode, plan: ReplayPlan, rate: float, loop: bool) ->
         progress.close()
         wall = time.perf_counter() - started
         topics = f"{len(plan.topics)} topic{'s' if len(plan.topics) != 1 else ''}"
-        _note(f"replayed {len(plan.events)} messages on {topics} in {wall:.2f} s wall"
-              if finished else f"stopped in pass {passes} after {wall:.2f} s wall")
+        _note(
+            f"replayed {len(plan.events)} messages on {topics} in {wall:.2f} s wall"
+            if finished
+            else f"stopped in pass {passes} after {wall:.2f} s wall"
+        )
 
 
-def _replay(plan: ReplayPlan, types: dict[str, tuple[type, QoSProfile]], args: argparse.Namespace) -> None:
+def _replay(
+    plan: ReplayPlan, types: dict[str, tuple[type, QoSProfile]], args: argparse.Namespace
+) -> None:
     """Publish the plan on a ROS context of its own; Ctrl-C or SIGTERM ends it quietly."""
     context = rclpy.Context()
     rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
         node = ReplayNode(types, context=context)
-        if args.wait_for_subscribers > 0 and (short := node.wait_for_subscribers(args.wait_for_subscribers)):
-            _note(f"fewer than {args.wait_for_subscribers} subscribers on {', '.join(short)} after "
-                  f"{SUBSCRIBER_WAIT:g} s; starting anyway")
+        if args.wait_for_subscribers > 0 and (
+            short := node.wait_for_subscribers(args.wait_for_subscribers)
+        ):
+            _note(
+                f"fewer than {args.wait_for_subscribers} subscribers on {', '.join(short)} after "
+                f"{SUBSCRIBER_WAIT:g} s; starting anyway"
+            )
         _play_passes(node, plan, args.rate, args.loop)
         if not node.wait_for_acks():
-            _note(f"not every message was acknowledged by the reliable subscribers within {ACK_WAIT:g} s")
+            _note(
+                f"not every message was acknowledged by the reliable subscribers within {ACK_WAIT:g} s"
+            )
     except KeyboardInterrupt:
         pass
     finally:

@@ -13,8 +13,9 @@ import json
 import os
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 from rpr_analysis.bagio import BagError, RecordedRun, read_bag
 from rpr_analysis.metrics import compute_metrics
@@ -32,9 +33,13 @@ def run_label(path: Path, run: RecordedRun) -> str:
 
 def bag_result(path: Path, run: RecordedRun) -> dict[str, Any]:
     """One entry of the JSON ``scenarios`` list for a bag."""
-    return {"id": run.custom_data.get("scenario", path.name), "sampling": "zoh",
-            "source": str(path), "mode": run.custom_data.get("mode", "unknown"),
-            **compute_metrics(run.series)}
+    return {
+        "id": run.custom_data.get("scenario", path.name),
+        "sampling": "zoh",
+        "source": str(path),
+        "mode": run.custom_data.get("mode", "unknown"),
+        **compute_metrics(run.series),
+    }
 
 
 def effort_limits(run: RecordedRun) -> tuple[float, ...] | None:
@@ -47,11 +52,18 @@ def effort_limits(run: RecordedRun) -> tuple[float, ...] | None:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="rpr-report",
-        description="Tables 2-9 of Özdemir (2008) and the four-panel figures from recorded rosbag2 bags.")
-    parser.add_argument("bags", nargs="+", type=Path, metavar="BAG", help="bag directory (or .mcap file)")
-    parser.add_argument("--json", type=Path, metavar="FILE", help="write the results as JSON (rpr-sim's schema)")
+        description="Tables 2-9 of Özdemir (2008) and the four-panel figures from recorded rosbag2 bags.",
+    )
+    parser.add_argument(
+        "bags", nargs="+", type=Path, metavar="BAG", help="bag directory (or .mcap file)"
+    )
+    parser.add_argument(
+        "--json", type=Path, metavar="FILE", help="write the results as JSON (rpr-sim's schema)"
+    )
     parser.add_argument("--plots", type=Path, metavar="DIR", help="write the figures into DIR")
-    parser.add_argument("--markdown", type=Path, metavar="FILE", help="write a self-contained markdown report")
+    parser.add_argument(
+        "--markdown", type=Path, metavar="FILE", help="write a self-contained markdown report"
+    )
     return parser
 
 
@@ -84,13 +96,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.plots is not None:
             for (path, run), res in zip(runs, results):
-                figures.append(scenario_figure(run.series, f"{run_label(path, run)}, recorded",
-                                               args.plots / f"{path.name}.png", effort_limits(run)))
+                figures.append(
+                    scenario_figure(
+                        run.series,
+                        f"{run_label(path, run)}, recorded",
+                        args.plots / f"{path.name}.png",
+                        effort_limits(run),
+                    )
+                )
             if len(runs) > 1:
-                figures.append(overlay_figure([r.series for _, r in runs],
-                                              [run_label(p, r) for p, r in runs],
-                                              args.plots / "overlay.png"))
-        document = {"singular_point": _singular_point([str(r["id"]) for r in results]), "scenarios": results}
+                figures.append(
+                    overlay_figure(
+                        [r.series for _, r in runs],
+                        [run_label(p, r) for p, r in runs],
+                        args.plots / "overlay.png",
+                    )
+                )
+        document = {
+            "singular_point": _singular_point([str(r["id"]) for r in results]),
+            "scenarios": results,
+        }
         if args.json is not None:
             args.json.parent.mkdir(parents=True, exist_ok=True)
             args.json.write_text(json.dumps(document, indent=1) + "\n")
@@ -100,11 +125,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:
         return _fail(f"cannot write {exc.filename}: {exc.strerror}")
     for (path, run), res in zip(runs, results):
-        print(f"== {run_label(path, run)}: {len(run.series.t)} control steps, "
-              + ", ".join(f"{t} {n}" for t, n in sorted(run.counts.items())))
+        print(
+            f"== {run_label(path, run)}: {len(run.series.t)} control steps, "
+            + ", ".join(f"{t} {n}" for t, n in sorted(run.counts.items()))
+        )
         if res["t_onset"] is None:
-            print("   the run never entered the neighbourhood of the singularity: Tables 2-5, 7 and 8 "
-                  "are not defined for it")
+            print(
+                "   the run never entered the neighbourhood of the singularity: Tables 2-5, 7 and 8 "
+                "are not defined for it"
+            )
         print(format_summary(res, _step(run)))
         print()
     if figures:
@@ -119,17 +148,26 @@ def _step(run: RecordedRun) -> float:
     return float(t[1] - t[0]) if len(t) > 1 else 0.0
 
 
-def markdown_report(runs: list[tuple[Path, RecordedRun]], results: list[dict[str, Any]],
-                    figures: list[Path], base: Path) -> str:
+def markdown_report(
+    runs: list[tuple[Path, RecordedRun]],
+    results: list[dict[str, Any]],
+    figures: list[Path],
+    base: Path,
+) -> str:
     """A report readable on its own: per bag the counts and tables, then the figures linked."""
     out = ["# rpr-report", ""]
     for (path, run), res in zip(runs, results):
         out.append(f"## {run_label(path, run)}\n")
-        out.append(f"Bag `{path}`: {len(run.series.t)} control steps; messages: "
-                   + ", ".join(f"`{t}` {n}" for t, n in sorted(run.counts.items())) + ".\n")
+        out.append(
+            f"Bag `{path}`: {len(run.series.t)} control steps; messages: "
+            + ", ".join(f"`{t}` {n}" for t, n in sorted(run.counts.items()))
+            + ".\n"
+        )
         if res["t_onset"] is None:
-            out.append("The run never entered the neighbourhood of the singularity, so the tables "
-                       "that refer to it are empty.\n")
+            out.append(
+                "The run never entered the neighbourhood of the singularity, so the tables "
+                "that refer to it are empty.\n"
+            )
         out.append(markdown_tables([res]))
     if figures:
         out.append("## Figures\n")

@@ -27,18 +27,19 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import Callable, Collection, Iterable, Mapping, Sequence, TextIO
+from typing import TextIO
 
 from rpr_analysis.bagio import BagError, RecordedRun, read_bag
 from rpr_analysis.metrics import compute_metrics
 from rpr_analysis.record import MATCH_POLL, MATCHED_PREFIX
 from rpr_analysis.scenarios import (
     ConfigError,
-    config_dir,
     Scenario,
+    config_dir,
     load_manipulator,
     load_scenario,
     node_parameters,
@@ -46,14 +47,27 @@ from rpr_analysis.scenarios import (
     ros_parameter_file,
 )
 from rpr_analysis.tables import format_summary
+from rpr_interfaces.topics import (
+    TOPIC_DESIRED_POSE,
+    TOPIC_DIAGNOSTICS,
+    TOPIC_EFFORT_COMMANDS,
+    TOPIC_TRACKING_ERROR,
+)
 from rpr_plant.plant_node import PROGRESS_PREFIX
-from rpr_interfaces.topics import (TOPIC_DESIRED_POSE, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS, TOPIC_TRACKING_ERROR)
 
 NODES = ("recorder", "controller", "plant")
 """Started in this order; the plant once the recorder has matched the controller's topics."""
-CONTROLLER_TOPICS = (TOPIC_EFFORT_COMMANDS, TOPIC_DESIRED_POSE, TOPIC_TRACKING_ERROR, TOPIC_DIAGNOSTICS)
-NODE_MODULES = {"plant": "rpr_plant.plant_node", "controller": "rpr_control.controller_node",
-                "recorder": "rpr_analysis.record"}
+CONTROLLER_TOPICS = (
+    TOPIC_EFFORT_COMMANDS,
+    TOPIC_DESIRED_POSE,
+    TOPIC_TRACKING_ERROR,
+    TOPIC_DIAGNOSTICS,
+)
+NODE_MODULES = {
+    "plant": "rpr_plant.plant_node",
+    "controller": "rpr_control.controller_node",
+    "recorder": "rpr_analysis.record",
+}
 FASTDDS_PROFILES_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"
 FASTDDS_PROFILES_FILE = "fastdds.xml"
 """config/fastdds.xml: 0.1 s heartbeats, so the nodes' exit-time acknowledgement waits are short."""
@@ -173,15 +187,16 @@ class DomainLease:
             os.close(self.fd)
             self.fd = -1
 
-    def __enter__(self) -> "DomainLease":
+    def __enter__(self) -> DomainLease:
         return self
 
     def __exit__(self, *exc_info: object) -> None:
         self.release()
 
 
-def allocate_domain(requested: int | None = None,
-                    candidates: Iterable[int] | None = None) -> DomainLease:
+def allocate_domain(
+    requested: int | None = None, candidates: Iterable[int] | None = None
+) -> DomainLease:
     """Lock a ROS domain id for one run: ``requested``, or the first free one of ``candidates``.
 
     ``candidates`` defaults to :data:`DOMAIN_IDS` in a random order, so that
@@ -191,22 +206,26 @@ def allocate_domain(requested: int | None = None,
     if requested is not None:
         fd = _lock(requested)
         if fd is None:
-            raise DomainError(f"ROS domain {requested} is in use by another rpr-run "
-                              f"({domain_lock_path(requested)} is locked); choose another "
-                              f"--domain-id or leave it out")
+            raise DomainError(
+                f"ROS domain {requested} is in use by another rpr-run "
+                f"({domain_lock_path(requested)} is locked); choose another "
+                f"--domain-id or leave it out"
+            )
         return DomainLease(requested, fd)
     order = random.sample(DOMAIN_IDS, len(DOMAIN_IDS)) if candidates is None else candidates
     for domain in order:
         fd = _lock(domain)
         if fd is not None:
             return DomainLease(domain, fd)
-    raise DomainError(f"every ROS domain id {DOMAIN_IDS[0]}..{DOMAIN_IDS[-1]} is in use by "
-                      f"another rpr-run (lock files {LOCK_DIR}/rpr-run-domain-*.lock)")
+    raise DomainError(
+        f"every ROS domain id {DOMAIN_IDS[0]}..{DOMAIN_IDS[-1]} is in use by "
+        f"another rpr-run (lock files {LOCK_DIR}/rpr-run-domain-*.lock)"
+    )
 
 
 def default_bag_path(scenario_id: str) -> Path:
     """``bags/<scenario>-<UTC timestamp>``."""
-    return Path("bags") / f"{scenario_id}-{datetime.now(timezone.utc).strftime('%Y%m%dT%H%M%SZ')}"
+    return Path("bags") / f"{scenario_id}-{datetime.now(UTC).strftime('%Y%m%dT%H%M%SZ')}"
 
 
 def _ros_type(value: object) -> str:
@@ -232,15 +251,20 @@ def check_params_file(path: Path, expected: dict[str, dict[str, object]]) -> Non
     for node, section in data.items():
         if node not in (*NODES, "/**"):
             raise ConfigError(f"{path}: unknown node {node!r}; accepted: {', '.join(NODES)}, /**")
-        if not isinstance(section, dict) or set(section) != {"ros__parameters"} \
-                or not isinstance(section["ros__parameters"], dict):
+        if (
+            not isinstance(section, dict)
+            or set(section) != {"ros__parameters"}
+            or not isinstance(section["ros__parameters"], dict)
+        ):
             raise ConfigError(f"{path}: {node} must hold exactly one mapping 'ros__parameters'")
         for key, value in section["ros__parameters"].items():
-            for target in (NODES if node == "/**" else (node,)):
+            for target in NODES if node == "/**" else (node,):
                 known = expected.get(target, {})
                 if key in known and _ros_type(value) != _ros_type(known[key]):
-                    raise ConfigError(f"{path}: {node}.{key}={value!r} is a {_ros_type(value)}, but the "
-                                      f"{target}'s {key} is a {_ros_type(known[key])} (e.g. {known[key]!r})")
+                    raise ConfigError(
+                        f"{path}: {node}.{key}={value!r} is a {_ros_type(value)}, but the "
+                        f"{target}'s {key} is a {_ros_type(known[key])} (e.g. {known[key]!r})"
+                    )
 
 
 @dataclass
@@ -266,24 +290,43 @@ class RunPlan:
         return [sys.executable, "-m", NODE_MODULES[node], "--ros-args", *files]
 
 
-def prepare(scenario: Scenario, bag: Path, realtime: bool, domain: int,
-            extra_params: Path | None, inherited_fds: tuple[int, ...] = (), pin: bool = True) -> RunPlan:
+def prepare(
+    scenario: Scenario,
+    bag: Path,
+    realtime: bool,
+    domain: int,
+    extra_params: Path | None,
+    inherited_fds: tuple[int, ...] = (),
+    pin: bool = True,
+) -> RunPlan:
     """Write the three parameter files into a fresh temporary directory; ``pin``: pin the loop's nodes."""
     plant = load_manipulator()
     params = node_parameters(scenario, plant, realtime)
     limits = ",".join(repr(v) for v in scenario.controller.effort_limits)
-    params["recorder"] = {"bag": str(bag),
-                          "custom_data": [f"scenario={scenario.id}",
-                                          f"mode={'realtime' if realtime else 'lockstep'}",
-                                          f"saturate={'true' if scenario.controller.saturate else 'false'}",
-                                          f"effort_limits={limits}"]}
+    params["recorder"] = {
+        "bag": str(bag),
+        "custom_data": [
+            f"scenario={scenario.id}",
+            f"mode={'realtime' if realtime else 'lockstep'}",
+            f"saturate={'true' if scenario.controller.saturate else 'false'}",
+            f"effort_limits={limits}",
+        ],
+    }
     workdir = Path(tempfile.mkdtemp(prefix="rpr-run-"))
     for node in NODES:
         (workdir / f"{node}.yaml").write_text(ros_parameter_file(node, params[node]))
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     env.setdefault(FASTDDS_PROFILES_VARIABLE, str(config_dir() / FASTDDS_PROFILES_FILE))
-    return RunPlan(scenario, bag, workdir, env, extra_params, inherited_fds, node_cpus() if pin else {},
-                   "realtime" if realtime else "lockstep")
+    return RunPlan(
+        scenario,
+        bag,
+        workdir,
+        env,
+        extra_params,
+        inherited_fds,
+        node_cpus() if pin else {},
+        "realtime" if realtime else "lockstep",
+    )
 
 
 class Progress:
@@ -307,8 +350,10 @@ class Progress:
         step = 0.0 if self.tty else 0.25 * self.duration
         if sim_time - self._last_shown >= step or sim_time >= self.duration:
             self._last_shown = sim_time
-            line = (f"  simulated t = {sim_time:6.3f} / {self.duration:.3f} s   "
-                    f"wall {time.monotonic() - self.started:6.1f} s")
+            line = (
+                f"  simulated t = {sim_time:6.3f} / {self.duration:.3f} s   "
+                f"wall {time.monotonic() - self.started:6.1f} s"
+            )
             self.stream.write(("\r" + line) if self.tty else (line + "\n"))
             self.stream.flush()
 
@@ -334,11 +379,13 @@ def node_setup(node: str, cpus: Mapping[str, int], mode: str) -> Callable[[], No
 
     ``mode``: the plant's, lockstep or realtime (see RECORDER_NICENESS).
     """
+
     def place() -> None:
         if node == "recorder":
             os.nice(RECORDER_NICENESS[mode])
         if node in cpus:
             pin_to_cpu(cpus[node])
+
     return place
 
 
@@ -363,12 +410,19 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
     logs = {node: open(plan.workdir / f"{node}.log", "w+") for node in NODES}
     try:
         for node in NODES:
-            if node == "plant":  # the run starts once the recorder records what the controller sends
+            if (
+                node == "plant"
+            ):  # the run starts once the recorder records what the controller sends
                 _wait_for_recorder(procs, logs, plan.workdir / "recorder.log", timeout)
-            procs[node] = subprocess.Popen(plan.command(node), env=plan.env, stdout=logs[node],
-                                           stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                           pass_fds=plan.inherited_fds,
-                                           preexec_fn=node_setup(node, plan.cpus, plan.mode))
+            procs[node] = subprocess.Popen(
+                plan.command(node),
+                env=plan.env,
+                stdout=logs[node],
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                pass_fds=plan.inherited_fds,
+                preexec_fn=node_setup(node, plan.cpus, plan.mode),
+            )
         started = time.monotonic()
         while procs["plant"].poll() is None:
             time.sleep(0.05)
@@ -376,27 +430,39 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
                 progress.follow(logs["plant"])
             for node in ("recorder", "controller"):
                 if procs[node].poll() is not None:
-                    raise RunError(f"the {node} stopped early (exit code {procs[node].returncode}): "
-                                   + _tail(logs[node]))
+                    raise RunError(
+                        f"the {node} stopped early (exit code {procs[node].returncode}): "
+                        + _tail(logs[node])
+                    )
             if time.monotonic() - started > timeout:
                 raise RunError(f"the run did not finish within {timeout:g} s of wall time")
         wall = time.monotonic() - started
         if procs["recorder"].poll() is not None:
-            raise RunError(f"the recorder stopped early (exit code {procs['recorder'].returncode}): "
-                           + _tail(logs["recorder"]))
+            raise RunError(
+                f"the recorder stopped early (exit code {procs['recorder'].returncode}): "
+                + _tail(logs["recorder"])
+            )
         if procs["plant"].returncode != 0:
-            raise RunError(f"the plant failed (exit code {procs['plant'].returncode}): " + _tail(logs["plant"]))
+            raise RunError(
+                f"the plant failed (exit code {procs['plant'].returncode}): " + _tail(logs["plant"])
+            )
         stopping = time.monotonic()
         code = stop_process(procs["recorder"])
         if code < 0 and time.monotonic() - stopping < STOP_TIMEOUT:
             # It closes the bag on SIGINT, so a signal exit that stop_process did not cause means
             # something else killed it -- possibly just before the plant finished.
-            raise RunError(f"the recorder stopped early (exit code {code}): " + _tail(logs["recorder"]))
+            raise RunError(
+                f"the recorder stopped early (exit code {code}): " + _tail(logs["recorder"])
+            )
         if code != 0:
             raise RunError(f"the recorder did not close the bag cleanly: {_tail(logs['recorder'])}")
         return wall, _tail(logs["plant"], 1)
     finally:
-        for node in ("plant", "controller", "recorder"):  # the recorder last: it keeps what the others sent
+        for node in (
+            "plant",
+            "controller",
+            "recorder",
+        ):  # the recorder last: it keeps what the others sent
             if node in procs:
                 stop_process(procs[node])
         if progress is not None:
@@ -407,12 +473,18 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
 
 def recorder_matched_topics(recorder_log: Path) -> set[str]:
     """The topics on which the recorder logging to ``recorder_log`` has matched a publisher so far."""
-    lines = recorder_log.read_text().splitlines()  # its own file offset: the recorder's is not moved
+    lines = (
+        recorder_log.read_text().splitlines()
+    )  # its own file offset: the recorder's is not moved
     return {line.split(MATCHED_PREFIX, 1)[1].strip() for line in lines if MATCHED_PREFIX in line}
 
 
-def _wait_for_recorder(procs: Mapping[str, subprocess.Popen], logs: Mapping[str, TextIO], recorder_log: Path,
-                       timeout: float) -> None:
+def _wait_for_recorder(
+    procs: Mapping[str, subprocess.Popen],
+    logs: Mapping[str, TextIO],
+    recorder_log: Path,
+    timeout: float,
+) -> None:
     """Wait until the recorder has matched a publisher on each of CONTROLLER_TOPICS; RunError if not.
 
     The plant waits for the recorder's reader of /joint_states, but nothing
@@ -427,10 +499,14 @@ def _wait_for_recorder(procs: Mapping[str, subprocess.Popen], logs: Mapping[str,
             return
         for node, proc in procs.items():
             if proc.poll() is not None:
-                raise RunError(f"the {node} stopped early (exit code {proc.returncode}): " + _tail(logs[node]))
+                raise RunError(
+                    f"the {node} stopped early (exit code {proc.returncode}): " + _tail(logs[node])
+                )
         if time.monotonic() > end:
-            raise RunError(f"the recorder matched no publisher on {', '.join(sorted(waiting))} "
-                           f"within {timeout:g} s")
+            raise RunError(
+                f"the recorder matched no publisher on {', '.join(sorted(waiting))} "
+                f"within {timeout:g} s"
+            )
         time.sleep(MATCH_POLL)
 
 
@@ -441,8 +517,10 @@ def check_complete(recorded: RecordedRun, plant_summary: str, realtime: bool) ->
         return
     published = int(match.group(1)) + 1
     if len(recorded.series.t) != published:
-        raise RunError(f"the bag holds {len(recorded.series.t)} complete control steps, but the plant "
-                       f"published {published} states: messages were lost")
+        raise RunError(
+            f"the bag holds {len(recorded.series.t)} complete control steps, but the plant "
+            f"published {published} states: messages were lost"
+        )
 
 
 def _tail(fh, lines: int = 3) -> str:
@@ -457,24 +535,58 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="rpr-run",
         description="Run one scenario through the ROS 2 plant and controller nodes, record every topic "
-                    "to a rosbag2 (MCAP) bag and print a summary.")
-    parser.add_argument("--scenario", required=True, help="scenario id of config/scenarios.yaml (1..12, "
-                        "inconsistent, inconsistent-saturated)")
-    parser.add_argument("--bag", type=Path, metavar="DIR", help="bag directory to create "
-                        "(default bags/<scenario>-<UTC time>)")
-    parser.add_argument("--params", type=Path, metavar="FILE", help="extra ROS parameter file "
-                        "(plant: / controller: / recorder: ros__parameters) applied after the scenario's")
-    parser.add_argument("--realtime", action="store_true", help="plant steps on a 1 kHz wall clock "
-                        "instead of lockstep")
-    parser.add_argument("--scenarios-file", type=Path, metavar="FILE", help="scenario file instead of "
-                        "config/scenarios.yaml")
-    parser.add_argument("--domain-id", type=int, metavar="N", help="ROS domain id (default: a free one "
-                        f"of {DOMAIN_IDS[0]}..{DOMAIN_IDS[-1]}, locked for the run so that concurrent "
-                        "runs never share it)")
-    parser.add_argument("--timeout", type=float, default=600.0, metavar="S",
-                        help="wall-time limit of the run [s] (default 600)")
-    parser.add_argument("--no-pinning", action="store_true", help="let the nodes run on any CPU (default: the "
-                        "controller alone on the second CPU, the plant and the recorder on the first)")
+        "to a rosbag2 (MCAP) bag and print a summary.",
+    )
+    parser.add_argument(
+        "--scenario",
+        required=True,
+        help="scenario id of config/scenarios.yaml (1..12, inconsistent, inconsistent-saturated)",
+    )
+    parser.add_argument(
+        "--bag",
+        type=Path,
+        metavar="DIR",
+        help="bag directory to create (default bags/<scenario>-<UTC time>)",
+    )
+    parser.add_argument(
+        "--params",
+        type=Path,
+        metavar="FILE",
+        help="extra ROS parameter file "
+        "(plant: / controller: / recorder: ros__parameters) applied after the scenario's",
+    )
+    parser.add_argument(
+        "--realtime",
+        action="store_true",
+        help="plant steps on a 1 kHz wall clock instead of lockstep",
+    )
+    parser.add_argument(
+        "--scenarios-file",
+        type=Path,
+        metavar="FILE",
+        help="scenario file instead of config/scenarios.yaml",
+    )
+    parser.add_argument(
+        "--domain-id",
+        type=int,
+        metavar="N",
+        help="ROS domain id (default: a free one "
+        f"of {DOMAIN_IDS[0]}..{DOMAIN_IDS[-1]}, locked for the run so that concurrent "
+        "runs never share it)",
+    )
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=600.0,
+        metavar="S",
+        help="wall-time limit of the run [s] (default 600)",
+    )
+    parser.add_argument(
+        "--no-pinning",
+        action="store_true",
+        help="let the nodes run on any CPU (default: the "
+        "controller alone on the second CPU, the plant and the recorder on the first)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     return parser
 
@@ -489,7 +601,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         scenario = load_scenario(args.scenario, args.scenarios_file)
         if args.params is not None:
-            check_params_file(args.params, node_parameters(scenario, load_manipulator(), args.realtime))
+            check_params_file(
+                args.params, node_parameters(scenario, load_manipulator(), args.realtime)
+            )
     except ConfigError as exc:
         return _fail(str(exc))
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
@@ -503,12 +617,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     except DomainError as exc:
         return _fail(str(exc), 2 if args.domain_id is not None else 1)
     with lease:
-        plan = prepare(scenario, bag, args.realtime, lease.domain, args.params, (lease.fd,),
-                       pin=not args.no_pinning)
+        plan = prepare(
+            scenario,
+            bag,
+            args.realtime,
+            lease.domain,
+            args.params,
+            (lease.fd,),
+            pin=not args.no_pinning,
+        )
         progress = None if args.quiet else Progress(scenario.duration)
-        print(f"rpr-run: scenario {scenario.id}, {'realtime' if args.realtime else 'lockstep'}, "
-              f"ROS domain {lease.domain}, bag {bag}", file=sys.stderr)
-        signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops the nodes like Ctrl-C
+        print(
+            f"rpr-run: scenario {scenario.id}, {'realtime' if args.realtime else 'lockstep'}, "
+            f"ROS domain {lease.domain}, bag {bag}",
+            file=sys.stderr,
+        )
+        signal.signal(
+            signal.SIGTERM, signal.default_int_handler
+        )  # SIGTERM stops the nodes like Ctrl-C
         try:
             wall, plant_summary = execute(plan, args.timeout, progress)
             recorded = read_bag(bag)
@@ -519,15 +645,22 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _fail(f"{exc} (node logs in {plan.workdir})", 1)
     result = {"id": scenario.id, **compute_metrics(recorded.series)}
     size = sum(f.stat().st_size for f in bag.iterdir() if f.is_file())
-    print(f"bag: {bag}  ({size / 1e6:.2f} MB; "
-          + ", ".join(f"{topic} {count}" for topic, count in sorted(recorded.counts.items())) + ")")
+    print(
+        f"bag: {bag}  ({size / 1e6:.2f} MB; "
+        + ", ".join(f"{topic} {count}" for topic, count in sorted(recorded.counts.items()))
+        + ")"
+    )
     steps = len(recorded.series.t)
     simulated = float(recorded.series.t[-1]) if steps else 0.0
-    print(f"run: {steps} control steps, {simulated:g} s simulated in {wall:.2f} s wall "
-          f"(simulated/wall = {simulated / wall:.2f}, start-up and shut-down included)")
+    print(
+        f"run: {steps} control steps, {simulated:g} s simulated in {wall:.2f} s wall "
+        f"(simulated/wall = {simulated / wall:.2f}, start-up and shut-down included)"
+    )
     print(f"plant: {plant_summary.split('[plant]: ')[-1]}")
     if recorded.unanswered:
-        print(f"controller: {recorded.unanswered} states left unanswered (realtime: it answers the newest)")
+        print(
+            f"controller: {recorded.unanswered} states left unanswered (realtime: it answers the newest)"
+        )
     print(format_summary(result, scenario.dt))
     return 0
 

@@ -19,8 +19,13 @@ import numpy as np
 import yaml
 
 from rpr_control.law import ControllerSettings
-from rpr_control.trajectory import (TIME_LAWS, DesiredMotion, StraightLinePath, deployment_motion,
-                                    find_singular_distance)
+from rpr_control.trajectory import (
+    TIME_LAWS,
+    DesiredMotion,
+    StraightLinePath,
+    deployment_motion,
+    find_singular_distance,
+)
 from rpr_plant.model import ManipulatorParams, inverse_kinematics, project_onto_loop_closure
 
 CONFIG_DIR_NAME = "config"
@@ -44,6 +49,7 @@ def config_dir() -> Path:
     if here.is_dir():
         return here
     from ament_index_python.packages import get_package_share_directory
+
     return Path(get_package_share_directory("rpr_singularity_control")) / CONFIG_DIR_NAME
 
 
@@ -104,25 +110,48 @@ class Scenario:
 
     def motion(self, model: ManipulatorParams) -> DesiredMotion:
         """The desired motion, planned with the controller's model."""
-        return deployment_motion(model, self.trajectory, self.path, self.duration,
-                                 self.t_d, self.v_d)
+        return deployment_motion(
+            model, self.trajectory, self.path, self.duration, self.t_d, self.v_d
+        )
 
     def initial_state(self, plant: ManipulatorParams) -> tuple[np.ndarray, np.ndarray]:
         """initial_q projected onto the loop closure, at rest."""
         return project_onto_loop_closure(plant, np.array(self.initial_q), np.zeros(5))
 
 
-_TOP_KEYS = {"duration", "dt", "initial_q", "path", "trajectory", "t_d", "v_d",
-             "controller", "mass_scale"}
+_TOP_KEYS = {
+    "duration",
+    "dt",
+    "initial_q",
+    "path",
+    "trajectory",
+    "t_d",
+    "v_d",
+    "controller",
+    "mass_scale",
+}
 _PATH_KEYS = {"x0", "y0", "direction_deg", "length", "theta3_deg"}
-_CONTROLLER_KEYS = {"controller_type", "omega0", "c1", "c2", "c3", "eps_deg", "switching",
-                    "saturate", "effort_limits"}
+_CONTROLLER_KEYS = {
+    "controller_type",
+    "omega0",
+    "c1",
+    "c2",
+    "c3",
+    "eps_deg",
+    "switching",
+    "saturate",
+    "effort_limits",
+}
 
 
 def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
     out = dict(base)
     for key, value in over.items():
-        out[key] = _merge(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+        out[key] = (
+            _merge(out[key], value)
+            if isinstance(value, dict) and isinstance(out.get(key), dict)
+            else value
+        )
     return out
 
 
@@ -139,8 +168,10 @@ def _check_keys(where: str, section: str, data: Any, allowed: set[str]) -> dict[
         raise ConfigError(f"{where}: {section} must be a mapping")
     unknown = sorted(set(data) - allowed)
     if unknown:
-        raise ConfigError(f"{where}: unknown key '{section + '.' if section else ''}{unknown[0]}'; "
-                          f"accepted: {', '.join(sorted(allowed))}")
+        raise ConfigError(
+            f"{where}: unknown key '{section + '.' if section else ''}{unknown[0]}'; "
+            f"accepted: {', '.join(sorted(allowed))}"
+        )
     missing = sorted(allowed - set(data) - {"c1", "c2", "c3"})
     if missing:
         raise ConfigError(f"{where}: missing key '{section + '.' if section else ''}{missing[0]}'")
@@ -155,26 +186,38 @@ def scenario_from_dict(scenario_id: str, data: dict[str, Any], where: str) -> Sc
     ctrl = _check_keys(where, "controller", data["controller"], _CONTROLLER_KEYS)
     q0 = data["initial_q"]
     if not isinstance(q0, list) or len(q0) != 5:
-        raise ConfigError(f"{where}: initial_q={q0!r} must be a list of 5 numbers [rad, m, rad, m, rad]")
+        raise ConfigError(
+            f"{where}: initial_q={q0!r} must be a list of 5 numbers [rad, m, rad, m, rad]"
+        )
     q0 = tuple(_number(where, "initial_q", v) for v in q0)
     if q0[1] <= 0.0 or q0[3] <= 0.0:
-        raise ConfigError(f"{where}: initial_q has zeta1={q0[1]!r}, zeta2={q0[3]!r}; leg lengths must be > 0 m")
+        raise ConfigError(
+            f"{where}: initial_q has zeta1={q0[1]!r}, zeta2={q0[3]!r}; leg lengths must be > 0 m"
+        )
     if data["trajectory"] not in TIME_LAWS:
-        raise ConfigError(f"{where}: trajectory={data['trajectory']!r} is not one of {', '.join(TIME_LAWS)}")
+        raise ConfigError(
+            f"{where}: trajectory={data['trajectory']!r} is not one of {', '.join(TIME_LAWS)}"
+        )
     try:
-        line = StraightLinePath(x0=_number(where, "path.x0", path["x0"]),
-                                y0=_number(where, "path.y0", path["y0"]),
-                                direction=math.radians(_number(where, "path.direction_deg", path["direction_deg"])),
-                                length=_number(where, "path.length", path["length"], positive=True),
-                                theta3=math.radians(_number(where, "path.theta3_deg", path["theta3_deg"])))
+        line = StraightLinePath(
+            x0=_number(where, "path.x0", path["x0"]),
+            y0=_number(where, "path.y0", path["y0"]),
+            direction=math.radians(_number(where, "path.direction_deg", path["direction_deg"])),
+            length=_number(where, "path.length", path["length"], positive=True),
+            theta3=math.radians(_number(where, "path.theta3_deg", path["theta3_deg"])),
+        )
         limits = ctrl["effort_limits"]
         settings = ControllerSettings(
             controller_type=ctrl["controller_type"],
             omega0=ctrl["omega0"],
-            c1=ctrl.get("c1"), c2=ctrl.get("c2"), c3=ctrl.get("c3"),
+            c1=ctrl.get("c1"),
+            c2=ctrl.get("c2"),
+            c3=ctrl.get("c3"),
             singularity_eps=math.radians(_number(where, "controller.eps_deg", ctrl["eps_deg"])),
-            switching=ctrl["switching"], saturate=ctrl["saturate"],
-            effort_limits=tuple(limits) if isinstance(limits, list) else limits)
+            switching=ctrl["switching"],
+            saturate=ctrl["saturate"],
+            effort_limits=tuple(limits) if isinstance(limits, list) else limits,
+        )
     except ValueError as exc:
         if isinstance(exc, ConfigError):
             raise
@@ -187,9 +230,18 @@ def scenario_from_dict(scenario_id: str, data: dict[str, Any], where: str) -> Sc
     if not 0.0 < t_d < duration:
         raise ConfigError(f"{where}: t_d={t_d!r} s must lie in (0, duration={duration!r}) s")
     mass_scale = _number(where, "mass_scale", data["mass_scale"], positive=True)
-    return Scenario(id=scenario_id, duration=duration, dt=dt, initial_q=q0, path=line,
-                    trajectory=data["trajectory"], t_d=t_d,
-                    v_d=_number(where, "v_d", data["v_d"]), controller=settings, mass_scale=mass_scale)
+    return Scenario(
+        id=scenario_id,
+        duration=duration,
+        dt=dt,
+        initial_q=q0,
+        path=line,
+        trajectory=data["trajectory"],
+        t_d=t_d,
+        v_d=_number(where, "v_d", data["v_d"]),
+        controller=settings,
+        mass_scale=mass_scale,
+    )
 
 
 def _check_initial_pose(scenario: Scenario, plant: ManipulatorParams, where: str) -> None:
@@ -198,13 +250,16 @@ def _check_initial_pose(scenario: Scenario, plant: ManipulatorParams, where: str
     try:
         closed, _ = scenario.initial_state(plant)
     except ValueError:
-        raise ConfigError(f"{where}: initial_q puts the platform joint D on the base joint C "
-                          "(zeta2 would be 0 m; leg lengths must be > 0 m)") from None
+        raise ConfigError(
+            f"{where}: initial_q puts the platform joint D on the base joint C "
+            "(zeta2 would be 0 m; leg lengths must be > 0 m)"
+        ) from None
     if max(abs(closed[2] - given[2]), abs(closed[3] - given[3])) > LOOP_CLOSURE_TOLERANCE:
         raise ConfigError(
             f"{where}: initial_q does not close the loop of the manipulator: it needs theta2 = "
             f"{closed[2]:.4f} rad and zeta2 = {closed[3]:.4f} m, not {given[2]!r} rad and {given[3]!r} m "
-            f"(accepted: within {LOOP_CLOSURE_TOLERANCE} rad and {LOOP_CLOSURE_TOLERANCE} m)")
+            f"(accepted: within {LOOP_CLOSURE_TOLERANCE} rad and {LOOP_CLOSURE_TOLERANCE} m)"
+        )
 
 
 @functools.lru_cache(maxsize=64)
@@ -226,16 +281,20 @@ def _path_problem(plant: ManipulatorParams, path: StraightLinePath, consistent: 
             q = np.zeros(5)
         for index, name in ((1, "zeta1"), (3, "zeta2")):
             if q[index] <= step / 2:
-                return (f"the path leaves the workspace: {name} falls to {q[index]:.4f} m at "
-                        f"s = {s:.4f} m of path.length = {path.length!r} m (leg lengths must stay above "
-                        f"{step / 2:.4g} m, half the {step:.4g} m sampling step, all along the path)")
+                return (
+                    f"the path leaves the workspace: {name} falls to {q[index]:.4f} m at "
+                    f"s = {s:.4f} m of path.length = {path.length!r} m (leg lengths must stay above "
+                    f"{step / 2:.4g} m, half the {step:.4g} m sampling step, all along the path)"
+                )
     if consistent:
         try:
             find_singular_distance(plant, path)
         except ValueError:
-            return ("trajectory='consistent' needs a path that meets the drive singularity, but "
-                    "theta3 - theta2 never reaches a multiple of pi along this path; change path "
-                    "or use trajectory cubic")
+            return (
+                "trajectory='consistent' needs a path that meets the drive singularity, but "
+                "theta3 - theta2 never reaches a multiple of pi along this path; change path "
+                "or use trajectory cubic"
+            )
     return None
 
 
@@ -260,8 +319,9 @@ def check_geometry(scenario: Scenario, plant: ManipulatorParams, where: str) -> 
         raise ConfigError(f"{where}: {problem}")
 
 
-def load_scenarios(path: Path | None = None,
-                   plant: ManipulatorParams | None = None) -> dict[str, Scenario]:
+def load_scenarios(
+    path: Path | None = None, plant: ManipulatorParams | None = None
+) -> dict[str, Scenario]:
     """All scenarios of ``config/scenarios.yaml`` (or ``path``), in file order.
 
     Each is checked against the geometry of ``plant`` (default: the
@@ -283,8 +343,9 @@ def load_scenarios(path: Path | None = None,
     return out
 
 
-def load_scenario(scenario_id: str, path: Path | None = None,
-                  plant: ManipulatorParams | None = None) -> Scenario:
+def load_scenario(
+    scenario_id: str, path: Path | None = None, plant: ManipulatorParams | None = None
+) -> Scenario:
     """One scenario by id; ConfigError listing the known ids if it does not exist."""
     scenarios = load_scenarios(path, plant)
     if scenario_id not in scenarios:
@@ -292,8 +353,9 @@ def load_scenario(scenario_id: str, path: Path | None = None,
     return scenarios[scenario_id]
 
 
-def node_parameters(scenario: Scenario, plant: ManipulatorParams,
-                    realtime: bool = False) -> dict[str, dict[str, Any]]:
+def node_parameters(
+    scenario: Scenario, plant: ManipulatorParams, realtime: bool = False
+) -> dict[str, dict[str, Any]]:
     """The ROS parameters of the plant and the controller for one scenario.
 
     Returns ``{"plant": {...}, "controller": {...}}`` with plain YAML-able

@@ -11,8 +11,9 @@ import argparse
 import json
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 from rpr_analysis.metrics import compute_metrics
 from rpr_analysis.offline import SAMPLINGS, TimeSeries, simulate_batch
@@ -27,38 +28,60 @@ from rpr_plant.model import ManipulatorParams
 def singular_point_summary(plant: ManipulatorParams, scenario: Scenario) -> dict[str, Any]:
     """The ``singular_point`` object of the JSON: the consistent planner's solution."""
     sp = plan_consistent(plant, scenario.path, scenario.duration, scenario.t_d, scenario.v_d)
-    return {"s": sp.s, "t": sp.t, "q": sp.q.tolist(), "qd": sp.qd.tolist(), "qdd": sp.qdd.tolist(),
-            "a_P": sp.a_P, "coefficients": list(sp.coefficients)}
+    return {
+        "s": sp.s,
+        "t": sp.t,
+        "q": sp.q.tolist(),
+        "qd": sp.qd.tolist(),
+        "qdd": sp.qdd.tolist(),
+        "a_P": sp.a_P,
+        "coefficients": list(sp.coefficients),
+    }
 
 
 def scenario_result(scenario: Scenario, sampling: str, series: TimeSeries) -> dict[str, Any]:
     """One entry of the JSON ``scenarios`` list."""
-    return {"id": scenario.id, "sampling": sampling, "trajectory": scenario.trajectory,
-            **compute_metrics(series)}
+    return {
+        "id": scenario.id,
+        "sampling": sampling,
+        "trajectory": scenario.trajectory,
+        **compute_metrics(series),
+    }
 
 
-def write_figures(plant: ManipulatorParams, scenarios: dict[str, Scenario],
-                  runs: dict[str, TimeSeries], sampling: str, directory: Path) -> list[Path]:
+def write_figures(
+    plant: ManipulatorParams,
+    scenarios: dict[str, Scenario],
+    runs: dict[str, TimeSeries],
+    sampling: str,
+    directory: Path,
+) -> list[Path]:
     """One four-panel PNG per run plus the time-law figure (Figures 8 and 15)."""
     written = []
     for sid, series in runs.items():
         sc = scenarios[sid]
         limits = sc.controller.effort_limits if sc.controller.saturate else None
-        title = f"Scenario {sid} ({sc.trajectory}, {sc.controller.controller_type}, " \
-                f"w0 = {sc.controller.omega0:g} rad/s, eps = {sc.controller.singularity_eps * 57.29577951308232:g} deg, " \
-                f"mass scale {sc.mass_scale:g}, {sampling})"
+        title = (
+            f"Scenario {sid} ({sc.trajectory}, {sc.controller.controller_type}, "
+            f"w0 = {sc.controller.omega0:g} rad/s, eps = {sc.controller.singularity_eps * 57.29577951308232:g} deg, "
+            f"mass scale {sc.mass_scale:g}, {sampling})"
+        )
         written.append(scenario_figure(series, title, directory / f"scenario-{sid}.png", limits))
     reference = next(iter(scenarios.values()))
-    motions = {law: deployment_motion(plant, law, reference.path, reference.duration,
-                                      reference.t_d, reference.v_d)
-               for law in ("cubic", "consistent", "thesis_sextic")}
+    motions = {
+        law: deployment_motion(
+            plant, law, reference.path, reference.duration, reference.t_d, reference.v_d
+        )
+        for law in ("cubic", "consistent", "thesis_sextic")
+    }
     sp = plan_consistent(plant, reference.path, reference.duration, reference.t_d, reference.v_d)
     written.append(time_law_figure(motions, (sp.t, sp.s), directory / "time-laws.png"))
     return written
 
 
-def run_batches(scenarios: dict[str, Scenario], plant: ManipulatorParams, sampling: str,
-                quiet: bool) -> dict[str, TimeSeries]:
+def run_batches(
+    scenarios: dict[str, Scenario], plant: ManipulatorParams, sampling: str, quiet: bool
+) -> dict[str, TimeSeries]:
     """Every scenario, those sharing dt and duration in one batch."""
     groups: dict[tuple[float, int], list[str]] = {}
     for sid, sc in scenarios.items():
@@ -68,16 +91,22 @@ def run_batches(scenarios: dict[str, Scenario], plant: ManipulatorParams, sampli
         t0 = time.perf_counter()
         runs.update(zip(ids, simulate_batch([scenarios[i] for i in ids], plant, sampling)))
         if not quiet:
-            print(f"ran {len(ids)} scenario(s) as one batch ({sampling}): {time.perf_counter() - t0:.2f} s",
-                  file=sys.stderr)
+            print(
+                f"ran {len(ids)} scenario(s) as one batch ({sampling}): {time.perf_counter() - t0:.2f} s",
+                file=sys.stderr,
+            )
     return runs
 
 
-def sweep_main(args: argparse.Namespace, plant: ManipulatorParams, scenarios: dict[str, Scenario]) -> int:
+def sweep_main(
+    args: argparse.Namespace, plant: ManipulatorParams, scenarios: dict[str, Scenario]
+) -> int:
     """``--sweep``: the grid around the base scenario, JSON, trade-off figures, a table."""
     base_id = args.scenario or "5"
     if base_id not in scenarios:
-        return _fail(f"unknown base scenario {base_id!r} for the sweep; known: {', '.join(scenarios)}")
+        return _fail(
+            f"unknown base scenario {base_id!r} for the sweep; known: {', '.join(scenarios)}"
+        )
     if args.timeseries is not None or args.markdown is not None:
         return _fail("--timeseries and --markdown do not apply to a sweep")
     try:
@@ -93,21 +122,38 @@ def sweep_main(args: argparse.Namespace, plant: ManipulatorParams, scenarios: di
     try:
         if args.json is not None:
             args.json.parent.mkdir(parents=True, exist_ok=True)
-            args.json.write_text(json.dumps({"sweep": {"base": base_id, "axes": list(args.sweep),
-                                                       "sampling": args.sampling, "runs": len(results)},
-                                             "runs": results}, indent=1) + "\n")
+            args.json.write_text(
+                json.dumps(
+                    {
+                        "sweep": {
+                            "base": base_id,
+                            "axes": list(args.sweep),
+                            "sampling": args.sampling,
+                            "runs": len(results),
+                        },
+                        "runs": results,
+                    },
+                    indent=1,
+                )
+                + "\n"
+            )
         written = sweep_figures(results, args.plots) if args.plots is not None else []
     except OSError as exc:
         return _fail(f"cannot write {exc.filename}: {exc.strerror}")
     if not args.quiet:
         print(f"{len(results)} runs around scenario {base_id} in {elapsed:.2f} s ({args.sampling})")
         keys = list(grid[0])
-        print("  ".join(f"{k:>10}" for k in keys) + "  jump onset T1  jump exit T1  peak T1   final x_P [mm]")
+        print(
+            "  ".join(f"{k:>10}" for k in keys)
+            + "  jump onset T1  jump exit T1  peak T1   final x_P [mm]"
+        )
         for r in results:
             onset = r["jump_onset"][0] if r["jump_onset"] else float("nan")
             exit_ = r["jump_exit"][0] if r["jump_exit"] else float("nan")
-            print("  ".join(f"{r[k]:>10g}" for k in keys)
-                  + f"  {onset:13.2f}  {exit_:12.2f}  {r['max_effort'][0]:7.1f}  {r['ss_error_after'][0]:14.4f}")
+            print(
+                "  ".join(f"{r[k]:>10g}" for k in keys)
+                + f"  {onset:13.2f}  {exit_:12.2f}  {r['max_effort'][0]:7.1f}  {r['ss_error_after'][0]:14.4f}"
+            )
         if written:
             print(f"wrote {len(written)} figures to {args.plots}", file=sys.stderr)
     return 0
@@ -117,25 +163,52 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="rpr-sim",
         description="Offline closed-loop runs of the 2-RPR switching inverse-dynamics controller "
-                    "(no ROS): Tables 2-9 of Özdemir (2008) beside the printed values.")
-    parser.add_argument("--scenario",
-                        help="scenario id of config/scenarios.yaml (1..12, inconsistent, "
-                             "inconsistent-saturated) or 'all'; with --sweep the base scenario (default 5)")
-    parser.add_argument("--sweep", nargs="+", metavar="KEY=RANGE",
-                        help="run a grid around the scenario, e.g. eps_deg=0.25:2.0:0.25 omega0=20:60:10 "
-                             "[mass_scale=0.9,0.95,1.0]; keys: " + ", ".join(SWEEP_KEYS))
-    parser.add_argument("--sampling", choices=SAMPLINGS, default="zoh",
-                        help="zoh: efforts held over each step, as the ROS nodes do (default); "
-                             "continuous: law re-evaluated at every RK4 stage, as the thesis' Simulink model")
+        "(no ROS): Tables 2-9 of Özdemir (2008) beside the printed values.",
+    )
+    parser.add_argument(
+        "--scenario",
+        help="scenario id of config/scenarios.yaml (1..12, inconsistent, "
+        "inconsistent-saturated) or 'all'; with --sweep the base scenario (default 5)",
+    )
+    parser.add_argument(
+        "--sweep",
+        nargs="+",
+        metavar="KEY=RANGE",
+        help="run a grid around the scenario, e.g. eps_deg=0.25:2.0:0.25 omega0=20:60:10 "
+        "[mass_scale=0.9,0.95,1.0]; keys: " + ", ".join(SWEEP_KEYS),
+    )
+    parser.add_argument(
+        "--sampling",
+        choices=SAMPLINGS,
+        default="zoh",
+        help="zoh: efforts held over each step, as the ROS nodes do (default); "
+        "continuous: law re-evaluated at every RK4 stage, as the thesis' Simulink model",
+    )
     parser.add_argument("--json", type=Path, metavar="FILE", help="write the results as JSON")
-    parser.add_argument("--markdown", type=Path, metavar="FILE", help="write Tables 2-9 as markdown")
-    parser.add_argument("--plots", type=Path, metavar="DIR", help="write one PNG per scenario into DIR")
-    parser.add_argument("--timeseries", type=Path, metavar="FILE.csv",
-                        help="write the time series of the (single) scenario as CSV")
-    parser.add_argument("--scenarios-file", type=Path, metavar="FILE",
-                        help="scenario file to use instead of config/scenarios.yaml")
-    parser.add_argument("--manipulator-file", type=Path, metavar="FILE",
-                        help="manipulator parameters instead of config/manipulator.yaml")
+    parser.add_argument(
+        "--markdown", type=Path, metavar="FILE", help="write Tables 2-9 as markdown"
+    )
+    parser.add_argument(
+        "--plots", type=Path, metavar="DIR", help="write one PNG per scenario into DIR"
+    )
+    parser.add_argument(
+        "--timeseries",
+        type=Path,
+        metavar="FILE.csv",
+        help="write the time series of the (single) scenario as CSV",
+    )
+    parser.add_argument(
+        "--scenarios-file",
+        type=Path,
+        metavar="FILE",
+        help="scenario file to use instead of config/scenarios.yaml",
+    )
+    parser.add_argument(
+        "--manipulator-file",
+        type=Path,
+        metavar="FILE",
+        help="manipulator parameters instead of config/manipulator.yaml",
+    )
     parser.add_argument("--quiet", action="store_true", help="print no tables, only errors")
     return parser
 
@@ -168,13 +241,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     runs: dict[str, TimeSeries] = {}
     started = time.perf_counter()
     try:
-        runs = run_batches({sid: scenarios[sid] for sid in chosen}, plant, args.sampling, args.quiet)
+        runs = run_batches(
+            {sid: scenarios[sid] for sid in chosen}, plant, args.sampling, args.quiet
+        )
     except (ValueError, ArithmeticError) as exc:
         return _fail(f"the runs could not be completed: {exc}")
     results = [scenario_result(scenarios[sid], args.sampling, runs[sid]) for sid in chosen]
     elapsed = time.perf_counter() - started
-    consistent = next((scenarios[s] for s in chosen if scenarios[s].trajectory == "consistent"),
-                      next(iter(scenarios.values())))
+    consistent = next(
+        (scenarios[s] for s in chosen if scenarios[s].trajectory == "consistent"),
+        next(iter(scenarios.values())),
+    )
     try:
         singular = singular_point_summary(plant, consistent)
     except ValueError as exc:
@@ -187,22 +264,28 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.json.write_text(json.dumps(document, indent=1) + "\n")
         if args.markdown is not None:
             args.markdown.parent.mkdir(parents=True, exist_ok=True)
-            args.markdown.write_text(f"# Tables 2-9, `rpr-sim --sampling {args.sampling}` vs the thesis\n\n"
-                                     + markdown_tables(results, args.sampling))
+            args.markdown.write_text(
+                f"# Tables 2-9, `rpr-sim --sampling {args.sampling}` vs the thesis\n\n"
+                + markdown_tables(results, args.sampling)
+            )
         if args.timeseries is not None:
             args.timeseries.parent.mkdir(parents=True, exist_ok=True)
             runs[chosen[0]].write_csv(args.timeseries)
         if args.plots is not None:
-            written = write_figures(plant, {s: scenarios[s] for s in chosen}, runs, args.sampling, args.plots)
+            written = write_figures(
+                plant, {s: scenarios[s] for s in chosen}, runs, args.sampling, args.plots
+            )
             if not args.quiet:
                 print(f"wrote {len(written)} figures to {args.plots}", file=sys.stderr)
     except OSError as exc:
         return _fail(f"cannot write {exc.filename}: {exc.strerror}")
 
     if not args.quiet:
-        print(f"Singular point: s = {singular['s']:.4f} m at T_d = {singular['t']:.3f} s, "
-              f"a_P = {singular['a_P']:.4f} m/s^2 (thesis: 10.5922), sextic c2..c6 = "
-              + ", ".join(f"{c:.4f}" for c in singular["coefficients"]))
+        print(
+            f"Singular point: s = {singular['s']:.4f} m at T_d = {singular['t']:.3f} s, "
+            f"a_P = {singular['a_P']:.4f} m/s^2 (thesis: 10.5922), sextic c2..c6 = "
+            + ", ".join(f"{c:.4f}" for c in singular["coefficients"])
+        )
         print(f"{len(chosen)} run(s) in {elapsed:.2f} s wall time\n")
         print(format_tables(results, args.sampling))
     return 0

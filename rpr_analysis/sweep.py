@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import replace
-from typing import Any, Sequence
+from typing import Any
 
 from rpr_analysis.metrics import compute_metrics
 from rpr_analysis.offline import simulate_batch
@@ -52,7 +53,9 @@ def parse_axis(axis: str) -> tuple[str, list[float]]:
     if not sep or not spec:
         raise SweepError(f"sweep axis {axis!r} must look like key=start:stop:step or key=v1,v2,...")
     if key not in SWEEP_KEYS:
-        raise SweepError(f"sweep axis {axis!r}: unknown key {key!r}; accepted: {', '.join(SWEEP_KEYS)}")
+        raise SweepError(
+            f"sweep axis {axis!r}: unknown key {key!r}; accepted: {', '.join(SWEEP_KEYS)}"
+        )
     if ":" in spec:
         parts = spec.split(":")
         if len(parts) != 3:
@@ -61,7 +64,9 @@ def parse_axis(axis: str) -> tuple[str, list[float]]:
         if step <= 0.0:
             raise SweepError(f"sweep axis {axis!r}: step={step:g} must be > 0")
         if stop < start:
-            raise SweepError(f"sweep axis {axis!r}: the range {start:g}:{stop:g} is empty (stop < start)")
+            raise SweepError(
+                f"sweep axis {axis!r}: the range {start:g}:{stop:g} is empty (stop < start)"
+            )
         count = int(math.floor((stop - start) / step + 1e-9)) + 1
         values = [start + i * step for i in range(count)]
     else:
@@ -69,8 +74,10 @@ def parse_axis(axis: str) -> tuple[str, list[float]]:
     meaning, low, high = SWEEP_KEYS[key]
     for value in values:
         if not low < value < high:
-            raise SweepError(f"sweep axis {axis!r}: {key}={value:g} is outside the accepted range "
-                             f"({low:g}, {high:g}) ({meaning})")
+            raise SweepError(
+                f"sweep axis {axis!r}: {key}={value:g} is outside the accepted range "
+                f"({low:g}, {high:g}) ({meaning})"
+            )
     return key, values
 
 
@@ -93,13 +100,21 @@ def sweep_scenario(base: Scenario, point: dict[str, float]) -> Scenario:
         controller = controller.with_changes(singularity_eps=math.radians(point["eps_deg"]))
     if "omega0" in point:
         controller = controller.with_changes(omega0=point["omega0"], c1=None, c2=None, c3=None)
-    return replace(base, id=f"{base.id}:" + ",".join(f"{k}={v:g}" for k, v in point.items()),
-                   controller=controller, mass_scale=point.get("mass_scale", base.mass_scale))
+    return replace(
+        base,
+        id=f"{base.id}:" + ",".join(f"{k}={v:g}" for k, v in point.items()),
+        controller=controller,
+        mass_scale=point.get("mass_scale", base.mass_scale),
+    )
 
 
-def run_sweep(base: Scenario, grid: list[dict[str, float]], plant: ManipulatorParams,
-              sampling: str = "zoh") -> list[dict[str, Any]]:
+def run_sweep(
+    base: Scenario, grid: list[dict[str, float]], plant: ManipulatorParams, sampling: str = "zoh"
+) -> list[dict[str, Any]]:
     """Every grid point's settings and Tables 2-9 figures, in grid order."""
     scenarios = [sweep_scenario(base, point) for point in grid]
     series = simulate_batch(scenarios, plant, sampling)
-    return [{**point, "id": sc.id, **compute_metrics(s)} for point, sc, s in zip(grid, scenarios, series)]
+    return [
+        {**point, "id": sc.id, **compute_metrics(s)}
+        for point, sc, s in zip(grid, scenarios, series)
+    ]

@@ -2,13 +2,21 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import yaml
 
-from rpr_analysis.metrics import EFFORT_COLUMNS, EFFORT_UNITS, ERROR_COLUMNS, ERROR_TABLES, ERROR_UNITS, TABLES
+from rpr_analysis.metrics import (
+    EFFORT_COLUMNS,
+    EFFORT_UNITS,
+    ERROR_COLUMNS,
+    ERROR_TABLES,
+    ERROR_UNITS,
+    TABLES,
+)
 
 THESIS_TABLES_FILE = Path(__file__).resolve().parent / "data" / "thesis_tables.yaml"
 
@@ -22,7 +30,9 @@ def thesis_tables() -> dict[int, dict[str, list[float]]]:
 
 def table_columns(number: int) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """(column names, units) of a table."""
-    return (ERROR_COLUMNS, ERROR_UNITS) if number in ERROR_TABLES else (EFFORT_COLUMNS, EFFORT_UNITS)
+    return (
+        (ERROR_COLUMNS, ERROR_UNITS) if number in ERROR_TABLES else (EFFORT_COLUMNS, EFFORT_UNITS)
+    )
 
 
 def _fmt(value: float | None, number: int) -> str:
@@ -86,13 +96,17 @@ def format_summary(result: dict[str, Any], dt: float) -> str:
     """One screen for one run: the neighbourhood, then Tables 2-9 as one line each (thesis beside)."""
     lines = []
     if result.get("t_onset") is None:
-        lines.append(f"neighbourhood: never entered (nearest {result['min_distance_deg']:.3f} deg "
-                     f"at t = {result['t_singular']:.3f} s)")
+        lines.append(
+            f"neighbourhood: never entered (nearest {result['min_distance_deg']:.3f} deg "
+            f"at t = {result['t_singular']:.3f} s)"
+        )
     else:
         end = f"{result['t_exit']:.3f}" if result.get("t_exit") is not None else "end"
-        lines.append(f"neighbourhood: t = {result['t_onset']:.3f} .. {end} s "
-                     f"({result['modified_steps']} steps, {result['modified_steps'] * dt * 1e3:.0f} ms); "
-                     f"nearest {result['min_distance_deg']:.4f} deg at t = {result['t_singular']:.3f} s")
+        lines.append(
+            f"neighbourhood: t = {result['t_onset']:.3f} .. {end} s "
+            f"({result['modified_steps']} steps, {result['modified_steps'] * dt * 1e3:.0f} ms); "
+            f"nearest {result['min_distance_deg']:.4f} deg at t = {result['t_singular']:.3f} s"
+        )
     lines.append(f"saturated steps: {result['saturated_steps']}")
     printed = thesis_tables()
     for number, (key, title) in TABLES.items():

@@ -18,8 +18,8 @@ possibly scaled), never the plant's.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import Sequence
 
 import numpy as np
 
@@ -57,22 +57,29 @@ def binomial_gains(omega0: float, controller_type: str) -> tuple[float, float, f
     PD: C1 = 2 w0, C2 = w0^2, C3 = 0; PID: C1 = 3 w0, C2 = 3 w0^2, C3 = w0^3.
     """
     if controller_type == "PD":
-        return 2.0 * omega0, omega0 ** 2, 0.0
+        return 2.0 * omega0, omega0**2, 0.0
     if controller_type == "PID":
-        return 3.0 * omega0, 3.0 * omega0 ** 2, omega0 ** 3
-    raise ValueError(f"controller_type={controller_type!r} is not one of {', '.join(CONTROLLER_TYPES)}")
+        return 3.0 * omega0, 3.0 * omega0**2, omega0**3
+    raise ValueError(
+        f"controller_type={controller_type!r} is not one of {', '.join(CONTROLLER_TYPES)}"
+    )
 
 
-def _check_number(name: str, value: object, low: float, high: float,
-                  low_open: bool, high_open: bool, unit: str) -> None:
+def _check_number(
+    name: str, value: object, low: float, high: float, low_open: bool, high_open: bool, unit: str
+) -> None:
     """Raise ValueError naming the value and the accepted range unless low <(=) value <(=) high."""
     ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
     if ok:
-        ok = (value > low if low_open else value >= low) and (value < high if high_open else value <= high)
+        ok = (value > low if low_open else value >= low) and (
+            value < high if high_open else value <= high
+        )
     if not ok:
         lb = "(" if low_open else "["
         rb = ")" if high_open else "]"
-        raise ValueError(f"{name}={value!r} is outside the accepted range {lb}{low:g}, {high:g}{rb} {unit}".rstrip())
+        raise ValueError(
+            f"{name}={value!r} is outside the accepted range {lb}{low:g}, {high:g}{rb} {unit}".rstrip()
+        )
 
 
 @dataclass(frozen=True)
@@ -96,12 +103,14 @@ class ControllerSettings:
     switching: bool = True
     saturate: bool = False
     effort_limits: tuple[float, float, float] = (250.0, 300.0, 300.0)
-    _law_terms: "LawTerms" = field(init=False, repr=False, compare=False)
+    _law_terms: LawTerms = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.controller_type not in CONTROLLER_TYPES:
-            raise ValueError(f"controller_type={self.controller_type!r} is not one of "
-                             f"{', '.join(CONTROLLER_TYPES)}")
+            raise ValueError(
+                f"controller_type={self.controller_type!r} is not one of "
+                f"{', '.join(CONTROLLER_TYPES)}"
+            )
         _check_number("omega0", self.omega0, 0.0, 1e4, True, False, "rad/s")
         explicit = [g for g in (self.c1, self.c2, self.c3) if g is not None]
         if explicit and len(explicit) != 3:
@@ -114,27 +123,42 @@ class ControllerSettings:
             raise ValueError("switching and saturate must be booleans")
         limits = tuple(self.effort_limits)
         if len(limits) != 3:
-            raise ValueError(f"effort_limits={list(limits)!r} must have 3 values [T1 N.m, F1 N, F2 N]")
+            raise ValueError(
+                f"effort_limits={list(limits)!r} must have 3 values [T1 N.m, F1 N, F2 N]"
+            )
         for value in limits:
             _check_number("effort_limits entry", value, 0.0, 1e9, True, False, "N.m / N")
         object.__setattr__(self, "effort_limits", tuple(float(v) for v in limits))
         limits_array = np.array(self.effort_limits)
         limits_array.flags.writeable = False  # shared by every law_terms() call
-        object.__setattr__(self, "_law_terms", LawTerms(
-            self.gains(), self.singularity_eps, self.switching, self.saturate, limits_array,
-            self.controller_type == "PID"))
+        object.__setattr__(
+            self,
+            "_law_terms",
+            LawTerms(
+                self.gains(),
+                self.singularity_eps,
+                self.switching,
+                self.saturate,
+                limits_array,
+                self.controller_type == "PID",
+            ),
+        )
 
     def gains(self) -> tuple[float, float, float]:
         """(C1, C2, C3) in use: explicit if given, else binomial from omega0."""
         if self.c1 is not None:
-            return float(self.c1), float(self.c2), float(self.c3) if self.controller_type == "PID" else 0.0
+            return (
+                float(self.c1),
+                float(self.c2),
+                float(self.c3) if self.controller_type == "PID" else 0.0,
+            )
         return binomial_gains(self.omega0, self.controller_type)
 
-    def with_changes(self, **changes: object) -> "ControllerSettings":
+    def with_changes(self, **changes: object) -> ControllerSettings:
         """A validated copy with some fields changed (all-or-nothing)."""
         return replace(self, **changes)
 
-    def law_terms(self) -> "LawTerms":
+    def law_terms(self) -> LawTerms:
         """What :func:`switching_law` needs, as plain numbers (built once, with the settings)."""
         return self._law_terms
 
@@ -155,14 +179,17 @@ class LawTerms:
     integrating: object
 
     @classmethod
-    def stack(cls, settings: Sequence[ControllerSettings]) -> "LawTerms":
+    def stack(cls, settings: Sequence[ControllerSettings]) -> LawTerms:
         """The settings of N runs side by side."""
         terms = [s.law_terms() for s in settings]
-        return cls(tuple(np.array([t.gains[i] for t in terms]) for i in range(3)),
-                   np.array([t.singularity_eps for t in terms]),
-                   np.array([t.switching for t in terms]), np.array([t.saturate for t in terms]),
-                   np.array([t.effort_limits for t in terms]),
-                   np.array([t.integrating for t in terms]))
+        return cls(
+            tuple(np.array([t.gains[i] for t in terms]) for i in range(3)),
+            np.array([t.singularity_eps for t in terms]),
+            np.array([t.switching for t in terms]),
+            np.array([t.saturate for t in terms]),
+            np.array([t.effort_limits for t in terms]),
+            np.array([t.integrating for t in terms]),
+        )
 
 
 def _per_run(gains: tuple) -> tuple:
@@ -170,9 +197,13 @@ def _per_run(gains: tuple) -> tuple:
     return tuple(g[..., None] if getattr(g, "ndim", 0) else g for g in gains)
 
 
-def command_acceleration(gains: tuple[float, float, float], xdd_d: np.ndarray,
-                         velocity_error: np.ndarray, error: np.ndarray,
-                         integral_error: np.ndarray) -> np.ndarray:
+def command_acceleration(
+    gains: tuple[float, float, float],
+    xdd_d: np.ndarray,
+    velocity_error: np.ndarray,
+    error: np.ndarray,
+    integral_error: np.ndarray,
+) -> np.ndarray:
     """Eq. (3.17) (PD) / Eq. (4.236) (PID): u = xdd_d + C1 e-dot + C2 e + C3 int e, shape (..., 3).
 
     e = x_d - x [m, m, rad]; u in [m/s^2, m/s^2, rad/s^2].
@@ -181,8 +212,14 @@ def command_acceleration(gains: tuple[float, float, float], xdd_d: np.ndarray,
     return xdd_d + c1 * velocity_error + c2 * error + c3 * integral_error
 
 
-def command_jerk(gains: tuple[float, float, float], xddd_d: np.ndarray, xdd_d: np.ndarray,
-                 u: np.ndarray, velocity_error: np.ndarray, error: np.ndarray) -> np.ndarray:
+def command_jerk(
+    gains: tuple[float, float, float],
+    xddd_d: np.ndarray,
+    xdd_d: np.ndarray,
+    u: np.ndarray,
+    velocity_error: np.ndarray,
+    error: np.ndarray,
+) -> np.ndarray:
     """Time derivative of Eq. (3.17) / (4.236), shape (..., 3) [m/s^3, m/s^3, rad/s^3].
 
     u-dot = xddd_d + C1 (xdd_d - xdd) + C2 e-dot + C3 e, with the unmeasured
@@ -192,8 +229,9 @@ def command_jerk(gains: tuple[float, float, float], xddd_d: np.ndarray, xdd_d: n
     return xddd_d + c1 * (xdd_d - u) + c2 * velocity_error + c3 * error
 
 
-def solve_2x2(a00: object, a01: object, a10: object, a11: object, b0: object,
-              b1: object) -> tuple[object, object]:
+def solve_2x2(
+    a00: object, a01: object, a10: object, a11: object, b0: object, b1: object
+) -> tuple[object, object]:
     """(x0, x1) = a^-1 b of the 2x2 system [[a00, a01], [a10, a11]] x = [b0, b1] by Cramer's rule.
 
     Entries are floats or arrays (...).  LinAlgError if a is singular: a zero
@@ -205,7 +243,9 @@ def solve_2x2(a00: object, a01: object, a10: object, a11: object, b0: object,
     if (det == 0.0) if single else np.any(det == 0.0):
         raise np.linalg.LinAlgError("singular 2x2 system (exactly at a drive singularity)")
     x0, x1 = (a11 * b0 - a01 * b1) / det, (a00 * b1 - a10 * b0) / det
-    if not (math.isfinite(x0 + x1) if single else np.all(np.isfinite(x0 + x1))):  # finite only if both are
+    if not (
+        math.isfinite(x0 + x1) if single else np.all(np.isfinite(x0 + x1))
+    ):  # finite only if both are
         raise np.linalg.LinAlgError("2x2 system too close to singular: the solution is not finite")
     return x0, x1
 
@@ -218,8 +258,9 @@ def _actuator_efforts(gg: Sequence[list], rows: list, lam: tuple[object, object]
     return _pack(*(rows[j] - gg[0][j] * lam[0] - gg[1][j] * lam[1] for j in ACTUATED_JOINTS))
 
 
-def regular_law_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
-                        u: np.ndarray) -> np.ndarray:
+def regular_law_efforts(
+    p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, u: np.ndarray
+) -> np.ndarray:
     """Eq. (4.171): T = M*^P u + B*, the conventional computed-torque efforts, shape (..., 3).
 
     Evaluated as Eqs. (4.163), (4.159), (4.157).  Unbounded as
@@ -230,7 +271,9 @@ def regular_law_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
     rows = open_tree_terms(p, q, qd, qdd)
     gg = constraint_jacobian_rows(p, q)
     j, k = UNACTUATED_JOINTS
-    return _actuator_efforts(gg, rows, solve_2x2(gg[0][j], gg[1][j], gg[0][k], gg[1][k], rows[j], rows[k]))
+    return _actuator_efforts(
+        gg, rows, solve_2x2(gg[0][j], gg[1][j], gg[0][k], gg[1][k], rows[j], rows[k])
+    )
 
 
 @dataclass(frozen=True)
@@ -247,13 +290,23 @@ class _StateTerms:
     bias: tuple
 
     @classmethod
-    def of(cls, p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> "_StateTerms":
-        return cls(gamma_dot(p, q, qd), constraint_jacobian_rows(p, q), mass_matrix_entries(p, q),
-                   bias_terms(p, q, qd))
+    def of(cls, p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> _StateTerms:
+        return cls(
+            gamma_dot(p, q, qd),
+            constraint_jacobian_rows(p, q),
+            mass_matrix_entries(p, q),
+            bias_terms(p, q, qd),
+        )
 
 
-def joint_jerks(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
-                u_dot: np.ndarray, gd: np.ndarray | None = None) -> np.ndarray:
+def joint_jerks(
+    p: ManipulatorParams,
+    q: np.ndarray,
+    qd: np.ndarray,
+    qdd: np.ndarray,
+    u_dot: np.ndarray,
+    gd: np.ndarray | None = None,
+) -> np.ndarray:
     """Eq. (4.211): qddd = Gamma^-1 (-2 Gamma-dot qdd - Gamma-ddot qd + h-ddot), shape (..., 5).
 
     ``gd``: Gamma-dot at (q, qd), if the caller has it already.
@@ -264,9 +317,15 @@ def joint_jerks(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.nda
     return solve_gamma(p, q, rhs)
 
 
-def modified_equation(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
-                      qddd: np.ndarray, terms: _StateTerms | None = None,
-                      rows: list | None = None) -> tuple[np.ndarray, np.ndarray]:
+def modified_equation(
+    p: ManipulatorParams,
+    q: np.ndarray,
+    qd: np.ndarray,
+    qdd: np.ndarray,
+    qddd: np.ndarray,
+    terms: _StateTerms | None = None,
+    rows: list | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Eq. (4.109): coefficients [H1, H2] (Eqs. 4.110-4.111) and Psi (Eq. 4.112).
 
     The time derivative of row 3 + sigma zeta2/b row 5 of Eq. (4.102) with
@@ -279,14 +338,18 @@ def modified_equation(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: 
     gd1, gd2 = _parts(terms.gamma_dot[..., 0, :]), _parts(terms.gamma_dot[..., 1, :])
     h = _pack(gd1[2] + k * gd1[4] + kd * g1[4], gd2[2] + k * gd2[4] + kd * g2[4])
     # d/dt (M qdd + B) = M qddd + M-dot qdd + B-dot, rows 3 and 5 with the rate of k.
-    rates = entries_times(m, qddd, entries_times(mass_matrix_dot_entries(p, q, qd), qdd,
-                                                 bias_dot_terms(p, q, qd, qdd)))
+    rates = entries_times(
+        m,
+        qddd,
+        entries_times(mass_matrix_dot_entries(p, q, qd), qdd, bias_dot_terms(p, q, qd, qdd)),
+    )
     rows = entries_times(m, qdd, terms.bias) if rows is None else rows
     return h, rates[2] + k * rates[4] + kd * rows[4]
 
 
-def modified_law_efforts(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, u: np.ndarray,
-                         u_dot: np.ndarray) -> np.ndarray:
+def modified_law_efforts(
+    p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, u: np.ndarray, u_dot: np.ndarray
+) -> np.ndarray:
     """Eq. (4.224): T = N*^P u-dot + M*^P u + B*, efforts near the singularity, shape (..., 3).
 
     Evaluated as Eqs. (4.163), (4.211), (4.183) (row 3 of Eq. 4.102 replaced
@@ -354,16 +417,28 @@ def _take(value: object, rows: np.ndarray) -> object:
     return value[rows] if getattr(value, "ndim", 0) else value
 
 
-def _switched_efforts(model: ManipulatorParams, q: np.ndarray, qd: np.ndarray, u: np.ndarray,
-                      modified: object, gains: tuple, xddd_d: np.ndarray, xdd_d: np.ndarray,
-                      velocity_error: np.ndarray, error: np.ndarray) -> np.ndarray:
+def _switched_efforts(
+    model: ManipulatorParams,
+    q: np.ndarray,
+    qd: np.ndarray,
+    u: np.ndarray,
+    modified: object,
+    gains: tuple,
+    xddd_d: np.ndarray,
+    xdd_d: np.ndarray,
+    velocity_error: np.ndarray,
+    error: np.ndarray,
+) -> np.ndarray:
     """Eq. (4.224) for the runs in the neighbourhood, Eq. (4.171) for the others: shape (..., 3)."""
+
     def modified_efforts(rows: object) -> np.ndarray:
         """Eq. (4.224) for the runs ``rows`` (a mask; ``...``: all of them)."""
         p, g = model, gains
         if rows is not ...:
             p, g = model.take(rows), tuple(_take(c, rows) for c in gains)
-        u_dot = command_jerk(g, xddd_d[rows], xdd_d[rows], u[rows], velocity_error[rows], error[rows])
+        u_dot = command_jerk(
+            g, xddd_d[rows], xdd_d[rows], u[rows], velocity_error[rows], error[rows]
+        )
         return modified_law_efforts(p, q[rows], qd[rows], u[rows], u_dot)
 
     if not isinstance(modified, np.ndarray):  # one run
@@ -373,14 +448,17 @@ def _switched_efforts(model: ManipulatorParams, q: np.ndarray, qd: np.ndarray, u
     demanded = np.empty(u.shape)
     regular = ~modified
     if regular.any():
-        demanded[regular] = regular_law_efforts(model.take(regular), q[regular], qd[regular], u[regular])
+        demanded[regular] = regular_law_efforts(
+            model.take(regular), q[regular], qd[regular], u[regular]
+        )
     if modified.any():
         demanded[modified] = modified_efforts(modified)
     return demanded
 
 
-def _applied_efforts(demanded: np.ndarray, saturating: object,
-                     limits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _applied_efforts(
+    demanded: np.ndarray, saturating: object, limits: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """(efforts, limited), shape (..., 3) each: :func:`saturate` for the runs with saturation on.
 
     The runs with saturation off apply the demanded efforts and report no
@@ -395,9 +473,15 @@ def _applied_efforts(demanded: np.ndarray, saturating: object,
     return np.where(on, clipped, demanded), np.logical_and(on, limited)
 
 
-def switching_law(settings: ControllerSettings | LawTerms, model: ManipulatorParams,
-                  motion: DesiredMotion, t: float, q: np.ndarray, qd: np.ndarray,
-                  integral_error: np.ndarray) -> ControlOutput:
+def switching_law(
+    settings: ControllerSettings | LawTerms,
+    model: ManipulatorParams,
+    motion: DesiredMotion,
+    t: float,
+    q: np.ndarray,
+    qd: np.ndarray,
+    integral_error: np.ndarray,
+) -> ControlOutput:
     """The switching inverse-dynamics controller (Section 3, Eqs. 4.171 / 4.224).
 
     Takes the measured joint state q, qd (5,) at time t [s] and the integral
@@ -420,8 +504,9 @@ def switching_law(settings: ControllerSettings | LawTerms, model: ManipulatorPar
     else:
         modified = np.logical_and(terms.switching, near)
         mode = np.where(modified, MODIFIED, REGULAR)
-    demanded = _switched_efforts(model, q, qd, u, modified, terms.gains, xddd_d, xdd_d,
-                                 velocity_error, error)
+    demanded = _switched_efforts(
+        model, q, qd, u, modified, terms.gains, xddd_d, xdd_d, velocity_error, error
+    )
     efforts, limited = _applied_efforts(demanded, terms.saturate, terms.effort_limits)
     return ControlOutput(efforts, demanded, limited, mode, distance, error, velocity_error, x_d)
 
@@ -448,8 +533,9 @@ class SampledController:
         terms = self.settings if isinstance(self.settings, LawTerms) else self.settings.law_terms()
         out = switching_law(terms, self.model, self.motion, t, q, qd, self.integral_error)
         if isinstance(terms.integrating, np.ndarray):  # N runs: the PD ones add nothing
-            self.integral_error = self.integral_error + np.where(terms.integrating[..., None],
-                                                                 out.error * self.dt, 0.0)
+            self.integral_error = self.integral_error + np.where(
+                terms.integrating[..., None], out.error * self.dt, 0.0
+            )
         elif terms.integrating:  # one PID run
             self.integral_error = self.integral_error + out.error * self.dt
         return out

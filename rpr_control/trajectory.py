@@ -18,9 +18,9 @@ Times in s, lengths in m, angles in rad.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from functools import cached_property, lru_cache
-from typing import Sequence
 
 import numpy as np
 
@@ -103,10 +103,10 @@ class PolynomialTimeLaw:
         return c, factors, np.maximum(k - order, 0).astype(float)
 
     def evaluate(self, t: float) -> np.ndarray:
-        """s and its first three time derivatives at t [s]: shape (..., 4) [m, m/s, m/s^2, m/s^3]."""
+        """S and its first three time derivatives at t [s]: shape (..., 4) [m, m/s, m/s^2, m/s^3]."""
         c, factors, powers = self._derivatives
         tc = min(max(t, 0.0), self.duration)
-        out = c @ (factors * tc ** powers)
+        out = c @ (factors * tc**powers)
         if t < 0.0 or t > self.duration:
             out[..., 1:] = 0.0
         return out
@@ -114,19 +114,26 @@ class PolynomialTimeLaw:
 
 def cubic_time_law(length: float, duration: float) -> PolynomialTimeLaw:
     """The inconsistent cubic s = 3 L t^2 / T^2 - 2 L t^3 / T^3 of Section 4.6."""
-    return PolynomialTimeLaw((0.0, 0.0, 3.0 * length / duration ** 2,
-                              -2.0 * length / duration ** 3), duration)
+    return PolynomialTimeLaw(
+        (0.0, 0.0, 3.0 * length / duration**2, -2.0 * length / duration**3), duration
+    )
 
 
-def sextic_time_law(length: float, duration: float, t_d: float, s_d: float,
-                    v_d: float, a_d: float) -> PolynomialTimeLaw:
+def sextic_time_law(
+    length: float, duration: float, t_d: float, s_d: float, v_d: float, a_d: float
+) -> PolynomialTimeLaw:
     """The sextic with s(0) = s'(0) = 0, s(T) = L, s'(T) = 0 and s, s', s'' given at T_d.
 
     Eqs. (4.225)-(4.234): five linear conditions on c2..c6.
     """
     rows, rhs = [], []
-    for t, order, value in ((duration, 0, length), (duration, 1, 0.0),
-                            (t_d, 0, s_d), (t_d, 1, v_d), (t_d, 2, a_d)):
+    for t, order, value in (
+        (duration, 0, length),
+        (duration, 1, 0.0),
+        (t_d, 0, s_d),
+        (t_d, 1, v_d),
+        (t_d, 2, a_d),
+    ):
         rows.append([math.perm(k, order) * t ** (k - order) for k in range(2, 7)])
         rhs.append(value)
     c = np.linalg.solve(np.array(rows), np.array(rhs))
@@ -150,13 +157,15 @@ class SingularPoint:
     coefficients: tuple[float, ...]
 
 
-def find_singular_distance(p: ManipulatorParams, path: StraightLinePath,
-                           samples: int = 1500) -> float:
+def find_singular_distance(
+    p: ManipulatorParams, path: StraightLinePath, samples: int = 1500
+) -> float:
     """First s in [0, L] where sin(theta3 - theta2) changes sign along the path [m].
 
     The path is sampled, then the crossing is bisected to 1e-14 m.  Raises
     ValueError if the path never meets a drive singularity.
     """
+
     def measure(s: object) -> object:
         q, _ = inverse_kinematics(p, path.pose(s))
         return np.sin(q[..., 4] - q[..., 2])
@@ -175,11 +184,14 @@ def find_singular_distance(p: ManipulatorParams, path: StraightLinePath,
             else:
                 hi = mid
         return 0.5 * (lo + hi)
-    raise ValueError("the path does not cross a drive singularity (theta3 - theta2 never reaches a multiple of pi)")
+    raise ValueError(
+        "the path does not cross a drive singularity (theta3 - theta2 never reaches a multiple of pi)"
+    )
 
 
-def joint_accelerations(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
-                        xdd: np.ndarray) -> np.ndarray:
+def joint_accelerations(
+    p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, xdd: np.ndarray
+) -> np.ndarray:
     """Eq. (4.163): qdd = Gamma^-1 (-Gamma-dot qd + h-dot), h-dot = [0, 0, xdd]: shape (..., 5)."""
     g0, g1, g2, g3, g4 = _parts(gamma_rate_product(p, q, qd))
     a0, a1, a2 = _parts(xdd)
@@ -187,8 +199,9 @@ def joint_accelerations(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
 
 
 @lru_cache(maxsize=64)
-def plan_consistent(p: ManipulatorParams, path: StraightLinePath, duration: float,
-                    t_d: float, v_d: float) -> SingularPoint:
+def plan_consistent(
+    p: ManipulatorParams, path: StraightLinePath, duration: float, t_d: float, v_d: float
+) -> SingularPoint:
     """Consistent-trajectory planner (Section 4.6).
 
     Finds L_d, the state at T_d with speed v_d [m/s] along the path, solves
@@ -204,9 +217,15 @@ def plan_consistent(p: ManipulatorParams, path: StraightLinePath, duration: floa
     r1 = consistency_residual(p, q, qd, joint_accelerations(p, q, qd, unit)) - r0
     a_p = -r0 / r1
     law = sextic_time_law(path.length, duration, t_d, s_d, v_d, a_p)
-    return SingularPoint(s=s_d, t=t_d, q=q, qd=qd,
-                         qdd=joint_accelerations(p, q, qd, a_p * unit), a_P=a_p,
-                         coefficients=law.coefficients[2:])
+    return SingularPoint(
+        s=s_d,
+        t=t_d,
+        q=q,
+        qd=qd,
+        qdd=joint_accelerations(p, q, qd, a_p * unit),
+        a_P=a_p,
+        coefficients=law.coefficients[2:],
+    )
 
 
 @dataclass(frozen=True)
@@ -219,30 +238,40 @@ class DesiredMotion:
     def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """x_d, x_d', x_d'', x_d''' at time t [s], each shape (..., 3) (SI units)."""
         s = self.law.evaluate(t)
-        rates = s[..., 1:, None] * self.path.unit()[..., None, :]  # (..., 3, 3): s', s'', s''' times the unit
+        rates = (
+            s[..., 1:, None] * self.path.unit()[..., None, :]
+        )  # (..., 3, 3): s', s'', s''' times the unit
         return self.path.pose(s[..., 0]), rates[..., 0, :], rates[..., 1, :], rates[..., 2, :]
 
     @classmethod
-    def stack(cls, motions: Sequence["DesiredMotion"]) -> "DesiredMotion":
+    def stack(cls, motions: Sequence[DesiredMotion]) -> DesiredMotion:
         """N motions side by side: evaluate() then gives arrays (N, 3).
 
         The time laws must share their duration; shorter polynomials are padded with zeros.
         """
         durations = {m.law.duration for m in motions}
         if len(durations) != 1:
-            raise ValueError(f"motions of different durations {sorted(durations)} cannot be stacked")
+            raise ValueError(
+                f"motions of different durations {sorted(durations)} cannot be stacked"
+            )
         order = max(len(m.law.coefficients) for m in motions)
-        coefficients = np.array([list(m.law.coefficients) + [0.0] * (order - len(m.law.coefficients))
-                                 for m in motions])
+        coefficients = np.array(
+            [list(m.law.coefficients) + [0.0] * (order - len(m.law.coefficients)) for m in motions]
+        )
         path = object.__new__(StraightLinePath)
         for f in fields(StraightLinePath):
             object.__setattr__(path, f.name, np.array([getattr(m.path, f.name) for m in motions]))
         return cls(path, PolynomialTimeLaw(coefficients, durations.pop()))
 
 
-def deployment_motion(p: ManipulatorParams, time_law: str, path: StraightLinePath | None = None,
-                      duration: float = 1.0, t_d: float = 0.62,
-                      v_d: float = 1.7) -> DesiredMotion:
+def deployment_motion(
+    p: ManipulatorParams,
+    time_law: str,
+    path: StraightLinePath | None = None,
+    duration: float = 1.0,
+    t_d: float = 0.62,
+    v_d: float = 1.7,
+) -> DesiredMotion:
     """The desired motion of Section 4.6 with one of :data:`TIME_LAWS`.
 
     ``t_d`` [s] and ``v_d`` [m/s] are used by ``consistent`` only.

@@ -24,9 +24,9 @@ from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -34,11 +34,27 @@ from rpr_interfaces.contract import ACTUATED_JOINT_NAMES, JOINT_NAMES
 from rpr_interfaces.topics import FRAME_ID, PACKAGE
 
 __all__ = [
-    "CDR_LE", "CdrError", "JointStateFields", "MessageError", "clock_cdr", "decode_joint_state",
-    "diagnostics_cdr", "effort_command_cdr", "encode_diagnostic_status", "encode_joint_state",
-    "encode_stamped_doubles", "encode_time", "joint_state_cdr", "message_stamp",
-    "parse_effort_command", "parse_joint_state", "pose_cdr", "seconds_from_ns", "stamp_from_cdr",
-    "step_time_ns", "vector3_cdr",
+    "CDR_LE",
+    "CdrError",
+    "JointStateFields",
+    "MessageError",
+    "clock_cdr",
+    "decode_joint_state",
+    "diagnostics_cdr",
+    "effort_command_cdr",
+    "encode_diagnostic_status",
+    "encode_joint_state",
+    "encode_stamped_doubles",
+    "encode_time",
+    "joint_state_cdr",
+    "message_stamp",
+    "parse_effort_command",
+    "parse_joint_state",
+    "pose_cdr",
+    "seconds_from_ns",
+    "stamp_from_cdr",
+    "step_time_ns",
+    "vector3_cdr",
 ]
 
 CDR_LE = b"\x00\x01\x00\x00"
@@ -106,8 +122,15 @@ def encode_stamped_doubles(ns: int, frame_id: str, values: Sequence[float]) -> b
     return CDR_LE + head + bytes(_pad(len(head), 8)) + struct.pack(f"<{len(values)}d", *values)
 
 
-def encode_diagnostic_status(ns: int, frame_id: str, level: bytes, name: str, message: str, hardware_id: str,
-                             values: Mapping[str, str]) -> bytes:
+def encode_diagnostic_status(
+    ns: int,
+    frame_id: str,
+    level: bytes,
+    name: str,
+    message: str,
+    hardware_id: str,
+    values: Mapping[str, str],
+) -> bytes:
     """The CDR bytes of a diagnostic_msgs/DiagnosticArray holding one status, stamped ``ns`` (>= 0).
 
     ``level`` is the one-byte DiagnosticStatus level; ``values`` the status's key-value pairs.
@@ -132,8 +155,14 @@ def encode_diagnostic_status(ns: int, frame_id: str, level: bytes, name: str, me
     return bytes(out)
 
 
-def encode_joint_state(ns: int, frame_id: str, names: Sequence[str], position: np.ndarray,
-                       velocity: np.ndarray, effort: np.ndarray) -> bytes:
+def encode_joint_state(
+    ns: int,
+    frame_id: str,
+    names: Sequence[str],
+    position: np.ndarray,
+    velocity: np.ndarray,
+    effort: np.ndarray,
+) -> bytes:
     """The CDR bytes of a JointState stamped ``ns`` [ns since the epoch, >= 0]; vectors of float64."""
     out = bytearray(CDR_LE) + _time(ns) + _frame_and_names(frame_id, tuple(names))
     for values in (position, velocity, effort):
@@ -149,8 +178,10 @@ class _Reader:
 
     def __init__(self, data: bytes) -> None:
         if len(data) < _HEADER or data[:2] != CDR_LE[:2]:
-            raise CdrError(f"not little-endian CDR (encapsulation {bytes(data[:2]).hex() or 'missing'}, "
-                           f"expected {CDR_LE[:2].hex()})")
+            raise CdrError(
+                f"not little-endian CDR (encapsulation {bytes(data[:2]).hex() or 'missing'}, "
+                f"expected {CDR_LE[:2].hex()})"
+            )
         self.data = memoryview(data)
         self.offset = 0
 
@@ -172,7 +203,7 @@ class _Reader:
     def string(self, what: str) -> str:
         length = self.u32(what)
         start = self._take(length, 1, what)
-        raw = bytes(self.data[start:start + length])
+        raw = bytes(self.data[start : start + length])
         if length == 0 or raw[-1] != 0:
             raise CdrError(f"{what} is not a NUL-terminated string")
         try:
@@ -185,7 +216,9 @@ class _Reader:
         if count == 0:
             return np.empty(0)
         start = self._take(8 * count, 8, what)
-        return np.frombuffer(self.data, dtype="<f8", count=count, offset=start).astype(float)  # a copy
+        return np.frombuffer(self.data, dtype="<f8", count=count, offset=start).astype(
+            float
+        )  # a copy
 
 
 _KNOWN_HEADS: dict[bytes, tuple[str, tuple[str, ...]]] = {}
@@ -203,7 +236,7 @@ def decode_joint_state(data: bytes) -> JointStateFields:
     reader = _Reader(data)
     ns = reader.stamp()
     for head, (frame_id, names) in _KNOWN_HEADS.items():
-        if reader.data[_HEADER + 8:_HEADER + 8 + len(head)] == head:
+        if reader.data[_HEADER + 8 : _HEADER + 8 + len(head)] == head:
             reader.offset += len(head)
             break
     else:
@@ -211,8 +244,14 @@ def decode_joint_state(data: bytes) -> JointStateFields:
         names = tuple(reader.string(f"name {i}") for i in range(reader.u32("the name count")))
         if len(_KNOWN_HEADS) < _MAX_KNOWN_HEADS:
             _KNOWN_HEADS[_frame_and_names(frame_id, names)] = (frame_id, names)
-    return JointStateFields(ns, frame_id, names, reader.doubles("position"), reader.doubles("velocity"),
-                            reader.doubles("effort"))
+    return JointStateFields(
+        ns,
+        frame_id,
+        names,
+        reader.doubles("position"),
+        reader.doubles("velocity"),
+        reader.doubles("effort"),
+    )
 
 
 def stamp_from_cdr(data: bytes | memoryview) -> int:
@@ -270,9 +309,14 @@ def _joint_state_fields(msg: object) -> JointStateFields:
         except CdrError as exc:
             raise MessageError(f"unreadable JointState: {exc}") from None
     stamp = msg.header.stamp
-    return JointStateFields(int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec), msg.header.frame_id,
-                            tuple(msg.name), np.array(msg.position, dtype=float),
-                            np.array(msg.velocity, dtype=float), np.array(msg.effort, dtype=float))
+    return JointStateFields(
+        int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec),
+        msg.header.frame_id,
+        tuple(msg.name),
+        np.array(msg.position, dtype=float),
+        np.array(msg.velocity, dtype=float),
+        np.array(msg.effort, dtype=float),
+    )
 
 
 def message_stamp(msg: bytes) -> int | None:
@@ -304,8 +348,10 @@ def parse_joint_state(msg: object) -> tuple[int, np.ndarray, np.ndarray]:
     q = _finite_vector(fields.position, 5, "joint state position")
     qd = _finite_vector(fields.velocity, 5, "joint state velocity")
     if q[1] <= 0.0 or q[3] <= 0.0:
-        raise MessageError(f"joint state has leg lengths zeta1={float(q[1])!r}, "
-                           f"zeta2={float(q[3])!r}; both must be > 0 m")
+        raise MessageError(
+            f"joint state has leg lengths zeta1={float(q[1])!r}, "
+            f"zeta2={float(q[3])!r}; both must be > 0 m"
+        )
     return fields.ns, q, qd
 
 
@@ -324,8 +370,9 @@ def parse_effort_command(msg: object) -> tuple[int, np.ndarray]:
     """
     fields = _joint_state_fields(msg)
     if fields.names != ACTUATED_JOINT_NAMES:
-        raise MessageError(f"effort command names {list(fields.names)} are not "
-                           f"{list(ACTUATED_JOINT_NAMES)}")
+        raise MessageError(
+            f"effort command names {list(fields.names)} are not {list(ACTUATED_JOINT_NAMES)}"
+        )
     return fields.ns, _finite_vector(fields.effort, 3, "effort command")
 
 
@@ -335,8 +382,11 @@ def pose_cdr(ns: int, x: np.ndarray) -> bytes:
     P = (x_P, y_P, 0) [m] and the yaw theta3 [rad] as a quaternion.
     """
     half_yaw = 0.5 * float(x[2])
-    return encode_stamped_doubles(ns, FRAME_ID, (float(x[0]), float(x[1]), 0.0,
-                                                 0.0, 0.0, math.sin(half_yaw), math.cos(half_yaw)))
+    return encode_stamped_doubles(
+        ns,
+        FRAME_ID,
+        (float(x[0]), float(x[1]), 0.0, 0.0, 0.0, math.sin(half_yaw), math.cos(half_yaw)),
+    )
 
 
 def vector3_cdr(ns: int, v: np.ndarray) -> bytes:
@@ -344,11 +394,13 @@ def vector3_cdr(ns: int, v: np.ndarray) -> bytes:
     return encode_stamped_doubles(ns, FRAME_ID, [float(c) for c in v])
 
 
-def diagnostics_cdr(ns: int, name: str, level: bytes, message: str,
-                    values: Mapping[str, object]) -> bytes:
+def diagnostics_cdr(
+    ns: int, name: str, level: bytes, message: str, values: Mapping[str, object]
+) -> bytes:
     """A DiagnosticArray with one status as published (CDR bytes); values are stringified.
 
     hardware_id is the package.
     """
-    return encode_diagnostic_status(ns, "", level, name, message, PACKAGE,
-                                    {key: str(value) for key, value in values.items()})
+    return encode_diagnostic_status(
+        ns, "", level, name, message, PACKAGE, {key: str(value) for key, value in values.items()}
+    )

@@ -25,15 +25,38 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 __all__ = [
-    "ACTUATED_JOINT_NAMES", "CONTROLLER_INPUT_STATUS", "CONTROLLER_STATUS", "EFFORT_NAMES",
-    "ERROR", "EVENT_ERROR", "EVENT_FIELDS", "EVENT_FINISHED", "EVENT_MATCHED", "EVENT_PROGRESS",
-    "EVENT_STARTED", "EXIT_FAILURE", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_USAGE", "JOINT_NAMES",
-    "MODE_NAMES", "OK", "PLANT_STATUS", "STALE", "WARN", "ContractError", "ControllerStatus",
-    "Event", "PlantStatus", "format_event", "parse_event",
+    "ACTUATED_JOINT_NAMES",
+    "CONTROLLER_INPUT_STATUS",
+    "CONTROLLER_STATUS",
+    "EFFORT_NAMES",
+    "ERROR",
+    "EVENT_ERROR",
+    "EVENT_FIELDS",
+    "EVENT_FINISHED",
+    "EVENT_MATCHED",
+    "EVENT_PROGRESS",
+    "EVENT_STARTED",
+    "EXIT_FAILURE",
+    "EXIT_INTERRUPTED",
+    "EXIT_OK",
+    "EXIT_USAGE",
+    "JOINT_NAMES",
+    "MODE_NAMES",
+    "OK",
+    "PLANT_STATUS",
+    "STALE",
+    "WARN",
+    "ContractError",
+    "ControllerStatus",
+    "Event",
+    "PlantStatus",
+    "format_event",
+    "parse_event",
 ]
 
 JOINT_NAMES: tuple[str, ...] = ("theta1", "zeta1", "theta2", "zeta2", "theta3")
@@ -111,10 +134,14 @@ class ControllerStatus:
         except ValueError as exc:
             raise ContractError(f"holds a value that is not a number ({exc})") from None
         if unknown := sorted(set(saturated) - set(EFFORT_NAMES)):
-            raise ContractError(f"names unknown actuators {unknown} as saturated, expected some of "
-                                f"{', '.join(EFFORT_NAMES)}")
+            raise ContractError(
+                f"names unknown actuators {unknown} as saturated, expected some of "
+                f"{', '.join(EFFORT_NAMES)}"
+            )
         if len(demanded) != len(EFFORT_NAMES):
-            raise ContractError(f"has {len(demanded)} demanded efforts, expected {len(EFFORT_NAMES)}")
+            raise ContractError(
+                f"has {len(demanded)} demanded efforts, expected {len(EFFORT_NAMES)}"
+            )
         if mode not in MODE_NAMES:
             raise ContractError(f"has mode {mode}, expected one of {sorted(MODE_NAMES)}")
         return cls(mode, distance, tuple(n in saturated for n in EFFORT_NAMES), demanded, nonfinite)
@@ -139,16 +166,26 @@ class PlantStatus:
 
     def values(self) -> dict[str, str]:
         """The key-value pairs of the DiagnosticStatus."""
-        return {"mode": self.mode, "step": str(self.step), "sim_time": repr(self.sim_time),
-                "rejected_commands": str(self.rejected_commands),
-                "late_commands": str(self.late_commands),
-                "missing_commands": str(self.missing_commands), "timeouts": str(self.timeouts),
-                "timeout_policy": self.timeout_policy,
-                "last_timeout_latency": repr(self.last_timeout_latency)}
+        return {
+            "mode": self.mode,
+            "step": str(self.step),
+            "sim_time": repr(self.sim_time),
+            "rejected_commands": str(self.rejected_commands),
+            "late_commands": str(self.late_commands),
+            "missing_commands": str(self.missing_commands),
+            "timeouts": str(self.timeouts),
+            "timeout_policy": self.timeout_policy,
+            "last_timeout_latency": repr(self.last_timeout_latency),
+        }
 
 
 EVENT_STARTED, EVENT_PROGRESS, EVENT_MATCHED, EVENT_FINISHED, EVENT_ERROR = (
-    "started", "progress", "matched", "finished", "error")
+    "started",
+    "progress",
+    "matched",
+    "finished",
+    "error",
+)
 
 EVENT_FIELDS: dict[str, tuple[str, ...]] = {
     EVENT_STARTED: (),
@@ -194,8 +231,9 @@ def format_event(kind: str, node: str, **fields: Any) -> str:
         raise ContractError(f"event kind {kind!r} is not one of {', '.join(EVENT_FIELDS)}")
     if missing := [f for f in EVENT_FIELDS[kind] if f not in fields]:
         raise ContractError(f"a {kind} event needs the fields {', '.join(missing)}")
-    return json.dumps({"event": kind, "node": node, "wall_time": time.time(), **_plain(fields)},
-                      allow_nan=False)
+    return json.dumps(
+        {"event": kind, "node": node, "wall_time": time.time(), **_plain(fields)}, allow_nan=False
+    )
 
 
 def parse_event(line: str) -> Event | None:
@@ -214,7 +252,11 @@ def parse_event(line: str) -> Event | None:
         return None
     kind, node = data.pop("event"), data.pop("node", None)
     wall_time = data.pop("wall_time", None)
-    if kind not in EVENT_FIELDS or not isinstance(node, str) or not isinstance(wall_time, (int, float)):
+    if (
+        kind not in EVENT_FIELDS
+        or not isinstance(node, str)
+        or not isinstance(wall_time, (int, float))
+    ):
         raise ContractError(f"malformed event line {text[:120]!r}")
     if missing := [f for f in EVENT_FIELDS[kind] if f not in data]:
         raise ContractError(f"the {kind} event of {node} lacks {', '.join(missing)}")

@@ -28,8 +28,11 @@ from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
-                              ParameterException)
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    ParameterException,
+)
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation
@@ -37,21 +40,41 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
-from rpr_interfaces.contract import (EVENT_ERROR, EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK,
-                                     EXIT_USAGE, format_event)
+from rpr_interfaces.contract import (
+    EVENT_ERROR,
+    EXIT_FAILURE,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_USAGE,
+    format_event,
+)
 
-__all__ = ["EXIT_CODES_HELP", "ParameterError", "ParameterSpec", "RCLError", "emit_event",
-           "help_epilog", "node_main"]
+__all__ = [
+    "EXIT_CODES_HELP",
+    "ParameterError",
+    "ParameterSpec",
+    "RCLError",
+    "emit_event",
+    "help_epilog",
+    "node_main",
+]
 
 RCLError = rclpy_implementation.RCLError
 """What a publish raises when Ctrl-C / SIGTERM shut the context down in the middle of a callback."""
 
-EXIT_CODES_HELP = (f"Exit codes: {EXIT_OK} done, {EXIT_USAGE} invalid argument or parameter "
-                   f"(nothing started), {EXIT_FAILURE} started but failed, {EXIT_INTERRUPTED} "
-                   "stopped by Ctrl-C / SIGTERM before the work was done.")
+EXIT_CODES_HELP = (
+    f"Exit codes: {EXIT_OK} done, {EXIT_USAGE} invalid argument or parameter "
+    f"(nothing started), {EXIT_FAILURE} started but failed, {EXIT_INTERRUPTED} "
+    "stopped by Ctrl-C / SIGTERM before the work was done."
+)
 
-_TYPE_NAMES = {bool: "true or false", int: "an integer", float: "a double (e.g. 1.0)",
-               str: "a string", list: "a list"}
+_TYPE_NAMES = {
+    bool: "true or false",
+    int: "an integer",
+    float: "a double (e.g. 1.0)",
+    str: "a string",
+    list: "a list",
+}
 
 
 class ParameterError(ValueError):
@@ -94,15 +117,22 @@ class ParameterSpec:
 
     def descriptor(self) -> ParameterDescriptor:
         """The ParameterDescriptor declared with this parameter (static typing, its range)."""
-        d = ParameterDescriptor(description=self.description, read_only=self.read_only,
-                                additional_constraints=self.accepted(), dynamic_typing=False)
+        d = ParameterDescriptor(
+            description=self.description,
+            read_only=self.read_only,
+            additional_constraints=self.accepted(),
+            dynamic_typing=False,
+        )
         if self.low is None or isinstance(self.default, bool):
             return d
         if isinstance(self.default, int):
-            d.integer_range = [IntegerRange(from_value=int(self.low), to_value=int(self.high), step=0)]
+            d.integer_range = [
+                IntegerRange(from_value=int(self.low), to_value=int(self.high), step=0)
+            ]
         else:
-            d.floating_point_range = [FloatingPointRange(from_value=float(self.low),
-                                                         to_value=float(self.high), step=0.0)]
+            d.floating_point_range = [
+                FloatingPointRange(from_value=float(self.low), to_value=float(self.high), step=0.0)
+            ]
         return d
 
     def accepted(self) -> str:
@@ -126,13 +156,17 @@ class ParameterSpec:
     def check(self, value: Any) -> Any:
         """``value`` if this parameter accepts it, else ParameterError in one sentence."""
         if self.choices and value not in self.choices:
-            raise ParameterError(f"parameter {self.name}={value!r} is not one of "
-                                 f"{', '.join(self.choices)}: {self.description}")
+            raise ParameterError(
+                f"parameter {self.name}={value!r} is not one of "
+                f"{', '.join(self.choices)}: {self.description}"
+            )
         if self.low is not None and not isinstance(value, bool):
             number = isinstance(value, (int, float)) and math.isfinite(value)
             if not number or not self.low <= value <= self.high:
-                raise ParameterError(f"parameter {self.name}={value!r} is outside the accepted "
-                                     f"range [{self.low:g}, {self.high:g}]: {self.description}")
+                raise ParameterError(
+                    f"parameter {self.name}={value!r} is outside the accepted "
+                    f"range [{self.low:g}, {self.high:g}]: {self.description}"
+                )
         return value
 
     def declare(self, node: Node) -> Any:
@@ -140,12 +174,16 @@ class ParameterSpec:
         try:
             value = node.declare_parameter(self.name, self.default, self.descriptor()).value
         except InvalidParameterTypeException as exc:
-            raise ParameterError(f"parameter {self.name}{_given(exc, _TYPE_ERROR_VALUE)} must be "
-                                 f"{_TYPE_NAMES[type(self.default)]}: {self.description}") from None
+            raise ParameterError(
+                f"parameter {self.name}{_given(exc, _TYPE_ERROR_VALUE)} must be "
+                f"{_TYPE_NAMES[type(self.default)]}: {self.description}"
+            ) from None
         except InvalidParameterValueException as exc:
-            raise ParameterError(f"parameter {self.name}{_given(exc, _RANGE_ERROR_VALUE)} is outside "
-                                 f"the accepted range [{self.low:g}, {self.high:g}]: "
-                                 f"{self.description}") from None
+            raise ParameterError(
+                f"parameter {self.name}{_given(exc, _RANGE_ERROR_VALUE)} is outside "
+                f"the accepted range [{self.low:g}, {self.high:g}]: "
+                f"{self.description}"
+            ) from None
         return self.check(value)
 
 
@@ -182,9 +220,17 @@ def _fail(prog: str, node: str, message: str, code: int) -> int:
     return code
 
 
-def node_main(args: Sequence[str] | None, *, prog: str, node_name: str, description: str,
-              epilog: str, make_node: Callable[[], Node], run: Callable[[Node, Executor], int],
-              handle_signals: bool = True) -> int:
+def node_main(
+    args: Sequence[str] | None,
+    *,
+    prog: str,
+    node_name: str,
+    description: str,
+    epilog: str,
+    make_node: Callable[[], Node],
+    run: Callable[[Node, Executor], int],
+    handle_signals: bool = True,
+) -> int:
     """The command line, start-up, run and shutdown of one node; returns its exit code.
 
     Parameters
@@ -203,14 +249,23 @@ def node_main(args: Sequence[str] | None, *, prog: str, node_name: str, descript
         False: rclpy installs no SIGINT / SIGTERM handlers (the node handles them itself).
     """
     argv = list(sys.argv if args is None else args)
-    parser = argparse.ArgumentParser(prog=prog, description=description, epilog=epilog,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog=prog,
+        description=description,
+        epilog=epilog,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     try:
         try:
             user_args = remove_ros_args(argv)[1:]
         except RuntimeError as exc:  # UnknownROSArgsError
-            return _fail(prog, node_name, f"unknown ROS argument(s) {exc}; after --ros-args give "
-                         "-p NAME:=VALUE or --params-file FILE", EXIT_USAGE)
+            return _fail(
+                prog,
+                node_name,
+                f"unknown ROS argument(s) {exc}; after --ros-args give "
+                "-p NAME:=VALUE or --params-file FILE",
+                EXIT_USAGE,
+            )
         parser.parse_args(user_args)
         options = SignalHandlerOptions.ALL if handle_signals else SignalHandlerOptions.NO
         rclpy.init(args=argv, signal_handler_options=options)

@@ -6,20 +6,32 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 __all__ = ["LATEST_QOS", "READER_QOS", "STEP_QOS"]
 
-STEP_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
-                      depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+STEP_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE,
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 """QoS of every topic's writer: reliable, 1000 messages deep for acknowledgements to catch up,
 and transient-local, so a reader matched a moment after a writer's first message (the
 recorder, when the controller answers the first state) still receives it.  A reader that
 takes messages slower than they come needs a deeper history of its own: :data:`READER_QOS`."""
 
-LATEST_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
-                        depth=1, durability=DurabilityPolicy.VOLATILE)
+LATEST_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE,
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    durability=DurabilityPolicy.VOLATILE,
+)
 """Reader QoS of the control loop's inputs (the plant's commands, the controller's states):
 only the newest message matters."""
 
-READER_QOS = QoSProfile(reliability=STEP_QOS.reliability, history=STEP_QOS.history, depth=10_000,
-                        durability=STEP_QOS.durability)
+READER_QOS = QoSProfile(
+    reliability=STEP_QOS.reliability,
+    history=STEP_QOS.history,
+    depth=10_000,
+    durability=STEP_QOS.durability,
+)
 """QoS of the recorder's readers: :data:`STEP_QOS` with a history of 10 s of 1 kHz steps.
 
 A reader acknowledges what it receives, then keeps it until its callback

@@ -29,8 +29,14 @@ import struct
 from pathlib import Path
 from types import TracebackType
 
-__all__ = ["CPU_LATENCY_DEVICE", "MAX_LATENCY_US", "MAX_PRIORITY", "NO_REQUEST", "CpuLatencyRequest",
-           "FifoScheduling"]
+__all__ = [
+    "CPU_LATENCY_DEVICE",
+    "MAX_LATENCY_US",
+    "MAX_PRIORITY",
+    "NO_REQUEST",
+    "CpuLatencyRequest",
+    "FifoScheduling",
+]
 
 CPU_LATENCY_DEVICE = Path("/dev/cpu_dma_latency")
 NO_REQUEST = -1
@@ -50,15 +56,17 @@ class CpuLatencyRequest:
 
     def __init__(self, latency_us: int, device: Path = CPU_LATENCY_DEVICE) -> None:
         if not (latency_us == NO_REQUEST or 0 <= latency_us <= MAX_LATENCY_US):
-            raise ValueError(f"CPU wake-up latency {latency_us!r} us must be {NO_REQUEST} (no request) "
-                             f"or in [0, {MAX_LATENCY_US}] us")
+            raise ValueError(
+                f"CPU wake-up latency {latency_us!r} us must be {NO_REQUEST} (no request) "
+                f"or in [0, {MAX_LATENCY_US}] us"
+            )
         self.latency_us = latency_us
         self.device = device
         self.held = False
         self.outcome = "no CPU wake-up latency request (the machine's idle states apply)"
         self._fd: int | None = None
 
-    def __enter__(self) -> "CpuLatencyRequest":
+    def __enter__(self) -> CpuLatencyRequest:
         if self.latency_us == NO_REQUEST:
             return self
         try:
@@ -66,15 +74,23 @@ class CpuLatencyRequest:
             os.write(self._fd, struct.pack("=i", self.latency_us))
         except OSError as exc:
             self._close()
-            self.outcome = (f"could not request a CPU wake-up latency of {self.latency_us} us on "
-                            f"{self.device} ({exc.strerror or exc}); the machine's idle states apply")
+            self.outcome = (
+                f"could not request a CPU wake-up latency of {self.latency_us} us on "
+                f"{self.device} ({exc.strerror or exc}); the machine's idle states apply"
+            )
             return self
         self.held = True
-        self.outcome = f"holding a CPU wake-up latency request of {self.latency_us} us on {self.device}"
+        self.outcome = (
+            f"holding a CPU wake-up latency request of {self.latency_us} us on {self.device}"
+        )
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 traceback: TracebackType | None) -> None:
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        traceback: TracebackType | None,
+    ) -> None:
         self._close()
 
     def _close(self) -> None:
@@ -99,12 +115,14 @@ class FifoScheduling:
 
     def __init__(self, priority: int) -> None:
         if not 0 <= priority <= MAX_PRIORITY:
-            raise ValueError(f"realtime priority {priority!r} must be in [0, {MAX_PRIORITY}] (0: normal scheduling)")
+            raise ValueError(
+                f"realtime priority {priority!r} must be in [0, {MAX_PRIORITY}] (0: normal scheduling)"
+            )
         self.priority = priority
         self.outcome = "normal scheduling (no realtime priority requested)"
         self._previous: dict[int, tuple[int, int]] = {}
 
-    def __enter__(self) -> "FifoScheduling":
+    def __enter__(self) -> FifoScheduling:
         if self.priority == 0:
             return self
         try:
@@ -117,8 +135,10 @@ class FifoScheduling:
                 self._previous[tid] = previous
         except PermissionError as exc:
             self._restore()
-            self.outcome = (f"could not use SCHED_FIFO priority {self.priority} ({exc.strerror}: needs "
-                            f"CAP_SYS_NICE or an rtprio limit); normal scheduling")
+            self.outcome = (
+                f"could not use SCHED_FIFO priority {self.priority} ({exc.strerror}: needs "
+                f"CAP_SYS_NICE or an rtprio limit); normal scheduling"
+            )
             return self
         self.outcome = f"SCHED_FIFO priority {self.priority} for all threads"
         return self

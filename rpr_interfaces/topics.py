@@ -2,9 +2,18 @@
 
 from __future__ import annotations
 
-__all__ = ["FRAME_ID", "PACKAGE", "TOPIC_CLOCK", "TOPIC_DESIRED_POSE", "TOPIC_DIAGNOSTICS",
-           "TOPIC_EFFORT_COMMANDS", "TOPIC_JOINT_STATES", "TOPIC_POSE", "TOPIC_TRACKING_ERROR",
-           "TOPIC_TYPES"]
+__all__ = [
+    "FRAME_ID",
+    "PACKAGE",
+    "TOPIC_CLOCK",
+    "TOPIC_DESIRED_POSE",
+    "TOPIC_DIAGNOSTICS",
+    "TOPIC_EFFORT_COMMANDS",
+    "TOPIC_JOINT_STATES",
+    "TOPIC_POSE",
+    "TOPIC_TRACKING_ERROR",
+    "TOPIC_TYPES",
+]
 
 PACKAGE = "rpr_singularity_control"
 """The ROS 2 package; also the hardware_id of every diagnostic status."""

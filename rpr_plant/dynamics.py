@@ -10,7 +10,7 @@ stabilisation, so phi(q) stays at round-off level (about 1e-15 m).
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -39,8 +39,9 @@ def generalised_efforts(efforts: np.ndarray) -> np.ndarray:
     return zt
 
 
-def forward_dynamics(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
-                     efforts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def forward_dynamics(
+    p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, efforts: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Eq. (4.101) with the acceleration-level loop closure.
 
     Solves
@@ -70,8 +71,10 @@ def forward_dynamics(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
     r1, r2 = -closure_x - _dot(g1, a), -closure_y - _dot(g2, a)
     det = s11 * s22 - s12 * s12
     lam1, lam2 = (r1 * s22 - r2 * s12) / det, (s11 * r2 - s12 * r1) / det
-    return (_pack(*(ai + wi1 * lam1 + wi2 * lam2 for ai, wi1, wi2 in zip(a, w1, w2))),
-            _pack(lam1, lam2))
+    return (
+        _pack(*(ai + wi1 * lam1 + wi2 * lam2 for ai, wi1, wi2 in zip(a, w1, w2))),
+        _pack(lam1, lam2),
+    )
 
 
 def _dot(u: list, v: list) -> object:
@@ -79,8 +82,9 @@ def _dot(u: list, v: list) -> object:
     return u[0] * v[0] + u[1] * v[1] + u[2] * v[2] + u[3] * v[3] + u[4] * v[4]
 
 
-def rk4(f: Callable[[float, np.ndarray], np.ndarray], t: float, y: np.ndarray,
-        dt: float) -> np.ndarray:
+def rk4(
+    f: Callable[[float, np.ndarray], np.ndarray], t: float, y: np.ndarray, dt: float
+) -> np.ndarray:
     """One classical fourth-order Runge-Kutta step of y' = f(t, y) from t to t + dt."""
     k1 = f(t, y)
     k2 = f(t + 0.5 * dt, y + 0.5 * dt * k1)
@@ -95,13 +99,19 @@ def state_derivative(p: ManipulatorParams, y: np.ndarray, efforts: np.ndarray) -
     return np.concatenate((y[..., 5:10], qdd), axis=-1)
 
 
-def rk4_step(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, efforts: np.ndarray,
-             dt: float = DEFAULT_STEP) -> tuple[np.ndarray, np.ndarray]:
+def rk4_step(
+    p: ManipulatorParams,
+    q: np.ndarray,
+    qd: np.ndarray,
+    efforts: np.ndarray,
+    dt: float = DEFAULT_STEP,
+) -> tuple[np.ndarray, np.ndarray]:
     """Advance (q, qd) by one RK4 step of ``dt`` [s] with the efforts T (..., 3) held.
 
     The result is projected onto the loop closure.  Returns (q, qd), shape (..., 5) each.
     """
     efforts = np.asarray(efforts, dtype=float)
-    y = rk4(lambda _t, yy: state_derivative(p, yy, efforts), 0.0,
-            np.concatenate((q, qd), axis=-1), dt)
+    y = rk4(
+        lambda _t, yy: state_derivative(p, yy, efforts), 0.0, np.concatenate((q, qd), axis=-1), dt
+    )
     return project_onto_loop_closure(p, y[..., 0:5], y[..., 5:10])

@@ -24,8 +24,8 @@ with respect to (theta, zeta) and the derivative of a rigid offset
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, fields, replace
-from typing import Callable, Sequence
 
 import numpy as np
 
@@ -68,17 +68,21 @@ class ManipulatorParams:
         for f in fields(self):
             value = getattr(self, f.name)
             if not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ValueError(f"manipulator parameter {f.name}={value!r} must be a finite number")
+                raise ValueError(
+                    f"manipulator parameter {f.name}={value!r} must be a finite number"
+                )
         for name in ("a", "b", "c", "m1", "m2", "m3", "m4", "m5"):
             if getattr(self, name) <= 0.0:
                 raise ValueError(
-                    f"manipulator parameter {name}={getattr(self, name)!r} must be > 0")
+                    f"manipulator parameter {name}={getattr(self, name)!r} must be > 0"
+                )
         for name in ("I1", "I2", "I3", "I4", "I5", "g1", "g2", "g3", "g4", "g5", "gravity"):
             if getattr(self, name) < 0.0:
                 raise ValueError(
-                    f"manipulator parameter {name}={getattr(self, name)!r} must be >= 0")
+                    f"manipulator parameter {name}={getattr(self, name)!r} must be >= 0"
+                )
 
-    def scaled(self, mass_scale: float) -> "ManipulatorParams":
+    def scaled(self, mass_scale: float) -> ManipulatorParams:
         """Copy with every mass and inertia multiplied by ``mass_scale``.
 
         ``scaled(0.95)`` is the controller model of the modelling-error
@@ -94,14 +98,14 @@ class ManipulatorParams:
         return {k: float(v) for k, v in asdict(self).items()}
 
     @classmethod
-    def stack(cls, params: Sequence["ManipulatorParams"]) -> "ManipulatorParams":
+    def stack(cls, params: Sequence[ManipulatorParams]) -> ManipulatorParams:
         """One parameter set whose fields are arrays (N,): N validated sets side by side."""
         batch = object.__new__(cls)
         for f in fields(cls):
             object.__setattr__(batch, f.name, np.array([getattr(p, f.name) for p in params]))
         return batch
 
-    def take(self, rows: np.ndarray) -> "ManipulatorParams":
+    def take(self, rows: np.ndarray) -> ManipulatorParams:
         """The runs ``rows`` (index or mask) of a stacked set; scalar fields are shared."""
         batch = object.__new__(type(self))
         for f in fields(self):
@@ -110,13 +114,14 @@ class ManipulatorParams:
         return batch
 
     @classmethod
-    def from_dict(cls, values: dict[str, float]) -> "ManipulatorParams":
+    def from_dict(cls, values: dict[str, float]) -> ManipulatorParams:
         """Build from a dictionary; unknown keys are an error naming the key."""
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(values) - known)
         if unknown:
             raise ValueError(
-                f"unknown manipulator parameter {unknown[0]!r}; accepted: {', '.join(sorted(known))}")
+                f"unknown manipulator parameter {unknown[0]!r}; accepted: {', '.join(sorted(known))}"
+            )
         return cls(**{k: float(v) if isinstance(v, int) else v for k, v in values.items()})
 
 
@@ -124,13 +129,14 @@ class ManipulatorParams:
 # Array helpers (a leading batch axis is optional everywhere)
 # ---------------------------------------------------------------------------
 
+
 def sin(x: object) -> object:
-    """sin of a float (math, fast for single runs) or of an array (numpy)."""
+    """Sin of a float (math, fast for single runs) or of an array (numpy)."""
     return math.sin(x) if isinstance(x, float) else np.sin(x)
 
 
 def cos(x: object) -> object:
-    """cos of a float (math, fast for single runs) or of an array (numpy)."""
+    """Cos of a float (math, fast for single runs) or of an array (numpy)."""
     return math.cos(x) if isinstance(x, float) else np.cos(x)
 
 
@@ -170,8 +176,9 @@ def _pack(*columns: object) -> np.ndarray:
     return out
 
 
-def _matrix(shape: tuple[int, ...], rows: int, cols: int,
-            entries: dict[tuple[int, int], object]) -> np.ndarray:
+def _matrix(
+    shape: tuple[int, ...], rows: int, cols: int, entries: dict[tuple[int, int], object]
+) -> np.ndarray:
     """A (..., rows, cols) matrix of zeros with the given entries."""
     if not shape:
         grid = [[0.0] * cols for _ in range(rows)]
@@ -185,13 +192,14 @@ def _matrix(shape: tuple[int, ...], rows: int, cols: int,
 
 
 def matvec(a: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """a x for a (..., m, n) and x (..., n): shape (..., m)."""
+    """A x for a (..., m, n) and x (..., n): shape (..., m)."""
     return np.matvec(a, x)
 
 
 # ---------------------------------------------------------------------------
 # Jacobian building blocks
 # ---------------------------------------------------------------------------
+
 
 def _polar_rate(r: object, theta: object, r_dot: object, theta_dot: object) -> tuple:
     """Velocity of the point r e^{j theta}, as (x, y)."""
@@ -202,18 +210,25 @@ def _polar_rate(r: object, theta: object, r_dot: object, theta_dot: object) -> t
 def _leg_jacobian_dot(theta: object, zeta: object, thd: object, zd: object) -> dict:
     """Entries of the time derivative of d(zeta e^{j theta}) / d(theta, zeta), the leg-tip Jacobian."""
     s, c = sin(theta), cos(theta)
-    return {(0, 0): -zd * s - zeta * thd * c, (0, 1): -thd * s,
-            (1, 0): zd * c - zeta * thd * s, (1, 1): thd * c}
+    return {
+        (0, 0): -zd * s - zeta * thd * c,
+        (0, 1): -thd * s,
+        (1, 0): zd * c - zeta * thd * s,
+        (1, 1): thd * c,
+    }
 
 
-def _leg_jacobian_ddot(theta: object, zeta: object, thd: object, zd: object,
-                       thdd: object, zdd: object) -> dict:
+def _leg_jacobian_ddot(
+    theta: object, zeta: object, thd: object, zd: object, thdd: object, zdd: object
+) -> dict:
     """Entries of the second time derivative of the leg-tip Jacobian."""
     s, c = sin(theta), cos(theta)
-    return {(0, 0): -zdd * s - 2.0 * zd * thd * c - zeta * thdd * c + zeta * thd * thd * s,
-            (0, 1): -thdd * s - thd * thd * c,
-            (1, 0): zdd * c - 2.0 * zd * thd * s - zeta * thdd * s - zeta * thd * thd * c,
-            (1, 1): thdd * c - thd * thd * s}
+    return {
+        (0, 0): -zdd * s - 2.0 * zd * thd * c - zeta * thdd * c + zeta * thd * thd * s,
+        (0, 1): -thdd * s - thd * thd * c,
+        (1, 0): zdd * c - 2.0 * zd * thd * s - zeta * thdd * s - zeta * thd * thd * c,
+        (1, 1): thdd * c - thd * thd * s,
+    }
 
 
 def _offset_column_dot(r: object, theta: object, thd: object) -> tuple:
@@ -227,8 +242,9 @@ def _offset_column_ddot(r: object, theta: object, thd: object, thdd: object) -> 
     return r * (-thdd * c + thd * thd * s), r * (-thdd * s - thd * thd * c)
 
 
-def _assemble_gamma_rate(shape: tuple[int, ...], leg1: dict, leg2: dict, col_b: tuple,
-                         col_c: tuple) -> np.ndarray:
+def _assemble_gamma_rate(
+    shape: tuple[int, ...], leg1: dict, leg2: dict, col_b: tuple, col_c: tuple
+) -> np.ndarray:
     """Place derivative blocks into the 5x5 layout of Eqs. (4.13) / (4.124): (..., 5, 5)."""
     entries: dict[tuple[int, int], object] = {}
     for (i, j), v in leg1.items():
@@ -245,11 +261,14 @@ def _assemble_gamma_rate(shape: tuple[int, ...], leg1: dict, leg2: dict, col_b: 
 # Kinematics
 # ---------------------------------------------------------------------------
 
+
 def loop_closure(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
     """Eqs. (4.1)-(4.2), with (4.1) corrected to ``b cos(theta3)``: phi, shape (..., 2) [m]."""
     t1, z1, t2, z2, t3 = _parts(q)
-    return _pack(z1 * cos(t1) + p.b * cos(t3) - p.a - z2 * cos(t2),
-                 z1 * sin(t1) + p.b * sin(t3) - z2 * sin(t2))
+    return _pack(
+        z1 * cos(t1) + p.b * cos(t3) - p.a - z2 * cos(t2),
+        z1 * sin(t1) + p.b * sin(t3) - z2 * sin(t2),
+    )
 
 
 def platform_pose(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
@@ -262,15 +281,32 @@ def constraint_jacobian_rows(p: ManipulatorParams, q: np.ndarray) -> tuple[list,
     """The two rows of Gamma^G, Eq. (4.4), as five components each (floats or arrays (...))."""
     t1, z1, t2, z2, t3 = _parts(q)
     s1, c1, s2, c2 = sin(t1), cos(t1), sin(t2), cos(t2)
-    return ([-z1 * s1, c1, z2 * s2, -c2, -p.b * sin(t3)],
-            [z1 * c1, s1, -z2 * c2, -s2, p.b * cos(t3)])
+    return (
+        [-z1 * s1, c1, z2 * s2, -c2, -p.b * sin(t3)],
+        [z1 * c1, s1, -z2 * c2, -s2, p.b * cos(t3)],
+    )
 
 
 def constraint_jacobian(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
     """Gamma^G of Eq. (4.4): d phi / d q, shape (..., 2, 5)."""
     (a0, a1, a2, a3, a4), (b0, b1, b2, b3, b4) = constraint_jacobian_rows(p, q)
-    return _matrix(_shape(a0, a4), 2, 5, {(0, 0): a0, (0, 1): a1, (0, 2): a2, (0, 3): a3, (0, 4): a4,
-                                          (1, 0): b0, (1, 1): b1, (1, 2): b2, (1, 3): b3, (1, 4): b4})
+    return _matrix(
+        _shape(a0, a4),
+        2,
+        5,
+        {
+            (0, 0): a0,
+            (0, 1): a1,
+            (0, 2): a2,
+            (0, 3): a3,
+            (0, 4): a4,
+            (1, 0): b0,
+            (1, 1): b1,
+            (1, 2): b2,
+            (1, 3): b3,
+            (1, 4): b4,
+        },
+    )
 
 
 def task_jacobian(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
@@ -278,9 +314,20 @@ def task_jacobian(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
     t1, z1, _, _, t3 = _parts(q)
     s1, c1 = sin(t1), cos(t1)
     ta = t3 + p.alpha
-    return _matrix(_shape(t1, p.c), 3, 5, {
-        (0, 0): -z1 * s1, (0, 1): c1, (0, 4): -p.c * sin(ta),
-        (1, 0): z1 * c1, (1, 1): s1, (1, 4): p.c * cos(ta), (2, 4): 1.0})
+    return _matrix(
+        _shape(t1, p.c),
+        3,
+        5,
+        {
+            (0, 0): -z1 * s1,
+            (0, 1): c1,
+            (0, 4): -p.c * sin(ta),
+            (1, 0): z1 * c1,
+            (1, 1): s1,
+            (1, 4): p.c * cos(ta),
+            (2, 4): 1.0,
+        },
+    )
 
 
 def gamma(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
@@ -337,31 +384,40 @@ def solve_gamma(p: ManipulatorParams, q: np.ndarray, rhs: np.ndarray) -> np.ndar
     vy = r3 - p.c * cos(ta) * r4
     wx = -(r0 - vx + p.b * sin(t3) * r4)
     wy = -(r1 - vy - p.b * cos(t3) * r4)
-    return _pack((-s1 * vx + c1 * vy) / z1, c1 * vx + s1 * vy,
-                 (-s2 * wx + c2 * wy) / z2, c2 * wx + s2 * wy, r4)
+    return _pack(
+        (-s1 * vx + c1 * vy) / z1,
+        c1 * vx + s1 * vy,
+        (-s2 * wx + c2 * wy) / z2,
+        c2 * wx + s2 * wy,
+        r4,
+    )
 
 
 def gamma_dot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
     """Gamma-dot of Eqs. (4.13)-(4.29), shape (..., 5, 5) [1/s-scaled entries]."""
     t1, z1, t2, z2, t3 = _parts(q)
     t1d, z1d, t2d, z2d, t3d = _parts(qd)
-    return _assemble_gamma_rate(_shape(t1, t1d, p.b), _leg_jacobian_dot(t1, z1, t1d, z1d),
-                                _leg_jacobian_dot(t2, z2, t2d, z2d),
-                                _offset_column_dot(p.b, t3, t3d),
-                                _offset_column_dot(p.c, t3 + p.alpha, t3d))
+    return _assemble_gamma_rate(
+        _shape(t1, t1d, p.b),
+        _leg_jacobian_dot(t1, z1, t1d, z1d),
+        _leg_jacobian_dot(t2, z2, t2d, z2d),
+        _offset_column_dot(p.b, t3, t3d),
+        _offset_column_dot(p.c, t3 + p.alpha, t3d),
+    )
 
 
-def gamma_ddot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
-               qdd: np.ndarray) -> np.ndarray:
+def gamma_ddot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
     """Gamma-ddot of Eqs. (4.124)-(4.140), shape (..., 5, 5)."""
     t1, z1, t2, z2, t3 = _parts(q)
     t1d, z1d, t2d, z2d, t3d = _parts(qd)
     t1dd, z1dd, t2dd, z2dd, t3dd = _parts(qdd)
-    return _assemble_gamma_rate(_shape(t1, t1d, t1dd, p.b),
-                                _leg_jacobian_ddot(t1, z1, t1d, z1d, t1dd, z1dd),
-                                _leg_jacobian_ddot(t2, z2, t2d, z2d, t2dd, z2dd),
-                                _offset_column_ddot(p.b, t3, t3d, t3dd),
-                                _offset_column_ddot(p.c, t3 + p.alpha, t3d, t3dd))
+    return _assemble_gamma_rate(
+        _shape(t1, t1d, t1dd, p.b),
+        _leg_jacobian_ddot(t1, z1, t1d, z1d, t1dd, z1dd),
+        _leg_jacobian_ddot(t2, z2, t2d, z2d, t2dd, z2dd),
+        _offset_column_ddot(p.b, t3, t3d, t3dd),
+        _offset_column_ddot(p.c, t3 + p.alpha, t3d, t3dd),
+    )
 
 
 def platform_velocity(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -391,7 +447,7 @@ def singularity_distance(q: np.ndarray) -> np.ndarray:
 
 
 def singularity_sign(q: np.ndarray) -> np.ndarray:
-    """sigma of Eq. (4.105): +1 near theta3 = theta2, -1 near theta3 - theta2 = pi; shape (...)."""
+    """Sigma of Eq. (4.105): +1 near theta3 = theta2, -1 near theta3 - theta2 = pi; shape (...)."""
     _, _, t2, _, t3 = _parts(q)
     if isinstance(t2, float):
         return 1.0 if math.cos(t3 - t2) >= 0.0 else -1.0
@@ -404,8 +460,9 @@ def drive_determinant(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
     return p.b * q[..., 3] * sin(q[..., 4] - q[..., 2])
 
 
-def _leg_to_point(px: object, py: object, vx: object, vy: object,
-                  theta_near: object | None) -> tuple:
+def _leg_to_point(
+    px: object, py: object, vx: object, vy: object, theta_near: object | None
+) -> tuple:
     """Leg angle and length reaching the point (px, py) from its base, and their rates.
 
     Returns (theta, zeta, theta_dot, zeta_dot).  ``theta_near`` picks the
@@ -423,8 +480,16 @@ def _leg_to_point(px: object, py: object, vx: object, vy: object,
     return theta, zeta, (-s * vx + c * vy) / zeta, c * vx + s * vy
 
 
-def _close_loop(p: ManipulatorParams, t1: object, z1: object, t3: object, t1d: object, z1d: object,
-                t3d: object, theta2_near: object | None) -> tuple[np.ndarray, np.ndarray]:
+def _close_loop(
+    p: ManipulatorParams,
+    t1: object,
+    z1: object,
+    t3: object,
+    t1d: object,
+    z1d: object,
+    t3d: object,
+    theta2_near: object | None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Solve theta2, zeta2 (and rates) from the loop closure given leg 1 and the platform."""
     dx = z1 * cos(t1) + p.b * cos(t3) - p.a
     dy = z1 * sin(t1) + p.b * sin(t3)
@@ -434,8 +499,9 @@ def _close_loop(p: ManipulatorParams, t1: object, z1: object, t3: object, t1d: o
     return _pack(t1, z1, t2, z2, t3), _pack(t1d, z1d, t2d, z2d, t3d)
 
 
-def project_onto_loop_closure(p: ManipulatorParams, q: np.ndarray,
-                              qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def project_onto_loop_closure(
+    p: ManipulatorParams, q: np.ndarray, qd: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Make (q, qd) satisfy phi = 0 and Gamma^G qd = 0 exactly.
 
     Keeps theta1, zeta1, theta3 and their rates (the platform pose and
@@ -448,8 +514,9 @@ def project_onto_loop_closure(p: ManipulatorParams, q: np.ndarray,
     return _close_loop(p, t1, z1, t3, t1d, z1d, t3d, t2)
 
 
-def inverse_kinematics(p: ManipulatorParams, x: np.ndarray,
-                       xd: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def inverse_kinematics(
+    p: ManipulatorParams, x: np.ndarray, xd: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Closed-form inverse kinematics: pose x (..., 3) [m, m, rad] and rate xd (..., 3) to (q, qd).
 
     Inverts Eqs. (4.5)-(4.7) for leg 1, then closes the loop (4.1)-(4.2) for
@@ -460,13 +527,16 @@ def inverse_kinematics(p: ManipulatorParams, x: np.ndarray,
     xdp, ydp, t3d = _parts(np.zeros(np.shape(x)) if xd is None else xd)
     ta = t3 + p.alpha
     offset_x, offset_y = _polar_rate(p.c, ta, 0.0, t3d)
-    t1, z1, t1d, z1d = _leg_to_point(xp - p.c * cos(ta), yp - p.c * sin(ta), xdp - offset_x, ydp - offset_y, None)
+    t1, z1, t1d, z1d = _leg_to_point(
+        xp - p.c * cos(ta), yp - p.c * sin(ta), xdp - offset_x, ydp - offset_y, None
+    )
     return _close_loop(p, t1, z1, t3, t1d, z1d, t3d, None)
 
 
 # ---------------------------------------------------------------------------
 # Dynamics terms
 # ---------------------------------------------------------------------------
+
 
 def mass_matrix_entries(p: ManipulatorParams, q: np.ndarray) -> dict[tuple[int, int], object]:
     """The nonzero entries of M, Eqs. (4.84), (4.87)-(4.95), keyed (row, column): floats or arrays (...).
@@ -478,10 +548,17 @@ def mass_matrix_entries(p: ManipulatorParams, q: np.ndarray) -> dict[tuple[int, 
     d = t1 - t3 - p.beta
     m15 = p.m5 * z1 * p.g5 * cos(d)
     m25 = p.m5 * p.g5 * sin(d)
-    return {(0, 0): p.m1 * p.g1 ** 2 + p.I1 + p.I2 + p.m2 * (z1 - p.g2) ** 2 + p.m5 * z1 ** 2,
-            (0, 4): m15, (4, 0): m15, (1, 1): p.m2 + p.m5, (1, 4): m25, (4, 1): m25,
-            (2, 2): p.m3 * p.g3 ** 2 + p.I3 + p.I4 + p.m4 * (z2 - p.g4) ** 2,
-            (3, 3): p.m4, (4, 4): p.m5 * p.g5 ** 2 + p.I5}
+    return {
+        (0, 0): p.m1 * p.g1**2 + p.I1 + p.I2 + p.m2 * (z1 - p.g2) ** 2 + p.m5 * z1**2,
+        (0, 4): m15,
+        (4, 0): m15,
+        (1, 1): p.m2 + p.m5,
+        (1, 4): m25,
+        (4, 1): m25,
+        (2, 2): p.m3 * p.g3**2 + p.I3 + p.I4 + p.m4 * (z2 - p.g4) ** 2,
+        (3, 3): p.m4,
+        (4, 4): p.m5 * p.g5**2 + p.I5,
+    }
 
 
 def mass_matrix(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
@@ -510,8 +587,9 @@ def solve_mass_matrix(entries: dict[tuple[int, int], object]) -> Callable[[Seque
     return solve
 
 
-def mass_matrix_dot_entries(p: ManipulatorParams, q: np.ndarray,
-                            qd: np.ndarray) -> dict[tuple[int, int], object]:
+def mass_matrix_dot_entries(
+    p: ManipulatorParams, q: np.ndarray, qd: np.ndarray
+) -> dict[tuple[int, int], object]:
     """The nonzero entries of M-dot (Eqs. 4.117-4.120 and the leg-1 terms), keyed (row, column)."""
     t1, z1, _, z2, t3 = _parts(q)
     t1d, z1d, _, z2d, t3d = _parts(qd)
@@ -519,9 +597,14 @@ def mass_matrix_dot_entries(p: ManipulatorParams, q: np.ndarray,
     dd = t1d - t3d
     m15 = p.m5 * p.g5 * (z1d * cos(d) - z1 * dd * sin(d))
     m25 = p.m5 * p.g5 * dd * cos(d)
-    return {(0, 0): 2.0 * (p.m2 * (z1 - p.g2) + p.m5 * z1) * z1d,
-            (2, 2): 2.0 * p.m4 * (z2 - p.g4) * z2d,
-            (0, 4): m15, (4, 0): m15, (1, 4): m25, (4, 1): m25}
+    return {
+        (0, 0): 2.0 * (p.m2 * (z1 - p.g2) + p.m5 * z1) * z1d,
+        (2, 2): 2.0 * p.m4 * (z2 - p.g4) * z2d,
+        (0, 4): m15,
+        (4, 0): m15,
+        (1, 4): m25,
+        (4, 1): m25,
+    }
 
 
 def mass_matrix_dot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -541,11 +624,12 @@ def bias_terms(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> tuple:
     k2 = p.m3 * p.g3 + p.m4 * (z2 - p.g4)
     mg5 = p.m5 * p.g5
     return (
-        2.0 * k1 * t1d * z1d + mg5 * z1 * t3d ** 2 * sd + (p.m1 * p.g1 + k1) * g * cos(t1),
-        -k1 * t1d ** 2 - mg5 * t3d ** 2 * cd + (p.m2 + p.m5) * g * sin(t1),
+        2.0 * k1 * t1d * z1d + mg5 * z1 * t3d**2 * sd + (p.m1 * p.g1 + k1) * g * cos(t1),
+        -k1 * t1d**2 - mg5 * t3d**2 * cd + (p.m2 + p.m5) * g * sin(t1),
         2.0 * p.m4 * (z2 - p.g4) * t2d * z2d + k2 * g * cos(t2),
-        -p.m4 * ((z2 - p.g4) * t2d ** 2 - g * sin(t2)),
-        mg5 * (-z1 * t1d ** 2 * sd + 2.0 * z1d * t1d * cd + g * cos(t3 + p.beta)))
+        -p.m4 * ((z2 - p.g4) * t2d**2 - g * sin(t2)),
+        mg5 * (-z1 * t1d**2 * sd + 2.0 * z1d * t1d * cd + g * cos(t3 + p.beta)),
+    )
 
 
 def bias_vector(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -567,22 +651,35 @@ def bias_dot_terms(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.
     k2 = p.m3 * p.g3 + p.m4 * (z2 - p.g4)
     mg5 = p.m5 * p.g5
     return (
-        2.0 * k1d * t1d * z1d + 2.0 * k1 * (t1dd * z1d + t1d * z1dd)
-        + mg5 * (z1d * t3d ** 2 * sd + 2.0 * z1 * t3d * t3dd * sd + z1 * t3d ** 2 * cd * dd)
-        + k1d * g * cos(t1) - (p.m1 * p.g1 + k1) * g * sin(t1) * t1d,
-        -k1d * t1d ** 2 - 2.0 * k1 * t1d * t1dd
-        - mg5 * (2.0 * t3d * t3dd * cd - t3d ** 2 * sd * dd)
+        2.0 * k1d * t1d * z1d
+        + 2.0 * k1 * (t1dd * z1d + t1d * z1dd)
+        + mg5 * (z1d * t3d**2 * sd + 2.0 * z1 * t3d * t3dd * sd + z1 * t3d**2 * cd * dd)
+        + k1d * g * cos(t1)
+        - (p.m1 * p.g1 + k1) * g * sin(t1) * t1d,
+        -k1d * t1d**2
+        - 2.0 * k1 * t1d * t1dd
+        - mg5 * (2.0 * t3d * t3dd * cd - t3d**2 * sd * dd)
         + (p.m2 + p.m5) * g * cos(t1) * t1d,
-        2.0 * p.m4 * z2d ** 2 * t2d + 2.0 * p.m4 * (z2 - p.g4) * (t2dd * z2d + t2d * z2dd)
-        + p.m4 * g * z2d * cos(t2) - k2 * g * sin(t2) * t2d,
-        -p.m4 * (z2d * t2d ** 2 + 2.0 * (z2 - p.g4) * t2d * t2dd - g * cos(t2) * t2d),
-        mg5 * ((-2.0 * z1 * t1d * sd + 2.0 * z1d * cd) * t1dd + 2.0 * t1d * z1dd * cd
-               - z1d * t1d ** 2 * sd - z1 * t1d ** 2 * dd * cd - 2.0 * z1d * t1d * dd * sd
-               - g * t3d * sin(t3 + p.beta)))
+        2.0 * p.m4 * z2d**2 * t2d
+        + 2.0 * p.m4 * (z2 - p.g4) * (t2dd * z2d + t2d * z2dd)
+        + p.m4 * g * z2d * cos(t2)
+        - k2 * g * sin(t2) * t2d,
+        -p.m4 * (z2d * t2d**2 + 2.0 * (z2 - p.g4) * t2d * t2dd - g * cos(t2) * t2d),
+        mg5
+        * (
+            (-2.0 * z1 * t1d * sd + 2.0 * z1d * cd) * t1dd
+            + 2.0 * t1d * z1dd * cd
+            - z1d * t1d**2 * sd
+            - z1 * t1d**2 * dd * cd
+            - 2.0 * z1d * t1d * dd * sd
+            - g * t3d * sin(t3 + p.beta)
+        ),
+    )
 
 
-def bias_vector_dot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
-                    qdd: np.ndarray) -> np.ndarray:
+def bias_vector_dot(
+    p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray
+) -> np.ndarray:
     """Time derivative of B along a motion (Eqs. 4.121-4.122 and rows 1, 2, 4): shape (..., 5)."""
     return _pack(*bias_dot_terms(p, q, qd, qdd))
 
@@ -600,9 +697,13 @@ def actuation_matrix_transpose(p: ManipulatorParams, q: np.ndarray) -> np.ndarra
 def potential_energy(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
     """U of Eq. (4.61), datum at joint A [J], shape (...)."""
     t1, z1, t2, z2, t3 = _parts(q)
-    return p.gravity * (p.m1 * p.g1 * sin(t1) + p.m2 * (z1 - p.g2) * sin(t1)
-                        + p.m3 * p.g3 * sin(t2) + p.m4 * (z2 - p.g4) * sin(t2)
-                        + p.m5 * (z1 * sin(t1) + p.g5 * sin(t3 + p.beta)))
+    return p.gravity * (
+        p.m1 * p.g1 * sin(t1)
+        + p.m2 * (z1 - p.g2) * sin(t1)
+        + p.m3 * p.g3 * sin(t2)
+        + p.m4 * (z2 - p.g4) * sin(t2)
+        + p.m5 * (z1 * sin(t1) + p.g5 * sin(t3 + p.beta))
+    )
 
 
 def total_energy(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -611,9 +712,10 @@ def total_energy(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndar
     return 0.5 * np.vecdot(qd, matvec(mass_matrix(p, q), qd)) + potential_energy(p, q)
 
 
-def singular_row_coefficient(p: ManipulatorParams, q: np.ndarray,
-                             qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """k = sigma zeta2 / b of Eq. (4.105) and its rate k-dot = sigma zeta2-dot / b, shape (...) each.
+def singular_row_coefficient(
+    p: ManipulatorParams, q: np.ndarray, qd: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """K = sigma zeta2 / b of Eq. (4.105) and its rate k-dot = sigma zeta2-dot / b, shape (...) each.
 
     At a drive singularity row 3 of A^T equals -k times row 5; the
     consistency condition and the modified equation combine rows 3 and 5 of
@@ -623,8 +725,9 @@ def singular_row_coefficient(p: ManipulatorParams, q: np.ndarray,
     return sigma * _parts(q)[3] / p.b, sigma * _parts(qd)[3] / p.b
 
 
-def entries_times(entries: dict[tuple[int, int], object], x: np.ndarray | list,
-                  base: Sequence[object]) -> list:
+def entries_times(
+    entries: dict[tuple[int, int], object], x: np.ndarray | list, base: Sequence[object]
+) -> list:
     """The components of base + A x, for a matrix A given by its nonzero entries (floats or arrays)."""
     rows = list(base)
     x = _parts(x)
@@ -638,8 +741,9 @@ def open_tree_terms(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np
     return entries_times(mass_matrix_entries(p, q), qdd, bias_terms(p, q, qd))
 
 
-def consistency_residual(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray,
-                         qdd: np.ndarray) -> np.ndarray:
+def consistency_residual(
+    p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray
+) -> np.ndarray:
     """Left side of the consistency condition, Eq. (4.107) [N.m], shape (...).
 
     (M qdd + B)_3 + sigma zeta2 / b (M qdd + B)_5, which must vanish at a

@@ -48,38 +48,59 @@ import argparse
 import math
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
-from typing import Optional, Sequence
 
 import numpy as np
 import rclpy
-from rclpy.experimental import EventsExecutor
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.duration import Duration
 from rclpy.exceptions import (
-    InvalidParameterTypeException, InvalidParameterValueException, ParameterException)
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    ParameterException,
+)
 from rclpy.executors import Executor, ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from rpr_interfaces.cdr import (MessageError, clock_cdr, diagnostics_cdr, joint_state_cdr,
-                                message_stamp, parse_effort_command, pose_cdr, seconds_from_ns,
-                                step_time_ns)
+from rpr_interfaces.cdr import (
+    MessageError,
+    clock_cdr,
+    diagnostics_cdr,
+    joint_state_cdr,
+    message_stamp,
+    parse_effort_command,
+    pose_cdr,
+    seconds_from_ns,
+    step_time_ns,
+)
 from rpr_interfaces.contract import ERROR, OK, PLANT_STATUS, WARN, PlantStatus
 from rpr_interfaces.node_kit import RCLError
 from rpr_interfaces.qos import LATEST_QOS, STEP_QOS
-from rpr_interfaces.realtime import (MAX_LATENCY_US, MAX_PRIORITY, NO_REQUEST, CpuLatencyRequest,
-                                     FifoScheduling)
-from rpr_interfaces.topics import (TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS,
-                                   TOPIC_JOINT_STATES, TOPIC_POSE)
+from rpr_interfaces.realtime import (
+    MAX_LATENCY_US,
+    MAX_PRIORITY,
+    NO_REQUEST,
+    CpuLatencyRequest,
+    FifoScheduling,
+)
+from rpr_interfaces.topics import (
+    TOPIC_CLOCK,
+    TOPIC_DIAGNOSTICS,
+    TOPIC_EFFORT_COMMANDS,
+    TOPIC_JOINT_STATES,
+    TOPIC_POSE,
+)
 from rpr_plant.dynamics import generalised_efforts, rk4_step
 from rpr_plant.model import ManipulatorParams, platform_pose, project_onto_loop_closure
 
@@ -129,9 +150,9 @@ class _Spec:
     name: str
     default: object
     description: str
-    low: Optional[float] = None
-    high: Optional[float] = None
-    shown_default: Optional[str] = None
+    low: float | None = None
+    high: float | None = None
+    shown_default: str | None = None
     """The default as --help shows it, where it depends on another parameter."""
 
     def descriptor(self) -> ParameterDescriptor:
@@ -156,16 +177,25 @@ class _Spec:
         default = self.shown_default if self.shown_default is not None else repr(self.default)
         return f"  {self.name} (default {default}): {self.accepted()}"
 
-    def error(self, exc: ParameterException, given: Optional[Parameter]) -> "ParameterError":
+    def error(self, exc: ParameterException, given: Parameter | None) -> ParameterError:
         """One sentence for a value that declare_parameter refused (range or type)."""
         shown = repr(given.value) if given is not None else "(given)"
         if isinstance(exc, InvalidParameterTypeException):
-            kind = {bool: "true or false", int: "an integer", float: "a double (e.g. 1.0)",
-                    str: "a string", list: "a list of doubles (e.g. [1.0, 2.0])"}
-            return ParameterError(f"parameter {self.name}={shown} must be "
-                                  f"{kind[type(self.default)]}: {self.description}")
-        return ParameterError(f"parameter {self.name}={shown} is outside the accepted range "
-                              f"[{self.low:g}, {self.high:g}]: {self.description}")
+            kind = {
+                bool: "true or false",
+                int: "an integer",
+                float: "a double (e.g. 1.0)",
+                str: "a string",
+                list: "a list of doubles (e.g. [1.0, 2.0])",
+            }
+            return ParameterError(
+                f"parameter {self.name}={shown} must be "
+                f"{kind[type(self.default)]}: {self.description}"
+            )
+        return ParameterError(
+            f"parameter {self.name}={shown} is outside the accepted range "
+            f"[{self.low:g}, {self.high:g}]: {self.description}"
+        )
 
 
 def _manipulator_unit(name: str) -> str:
@@ -174,8 +204,12 @@ def _manipulator_unit(name: str) -> str:
     return {"m": "kg", "I": "kg.m^2", "g": "m"}[name[0]]
 
 
-MODE_SPEC = _Spec("mode", "lockstep", "stepping mode: lockstep (wait for each command) or "
-                  "realtime (wall-clock schedule, zero-order hold)")
+MODE_SPEC = _Spec(
+    "mode",
+    "lockstep",
+    "stepping mode: lockstep (wait for each command) or "
+    "realtime (wall-clock schedule, zero-order hold)",
+)
 """Declared first: the default of command_timeout depends on it."""
 
 
@@ -185,30 +219,71 @@ def parameter_specs(mode: str = "lockstep") -> list[_Spec]:
     specs = [
         _Spec("dt", 1e-3, "integration and control step [s]", 1e-5, 0.1),
         _Spec("duration", 1.0, "simulated duration of the run [s]", 1e-5, 1e6),
-        _Spec("initial_q", list(DEFAULT_INITIAL_Q), "initial joint positions theta1 zeta1 theta2 "
-              "zeta2 theta3 [rad, m, rad, m, rad], projected onto the loop closure, at rest"),
-        _Spec("command_timeout", COMMAND_TIMEOUT_DEFAULTS[mode], "wall time without a valid "
-              "command before the watchdog applies timeout_policy; lockstep then stops with exit "
-              "code 3, realtime goes on until commands resume [s]", 1e-3, 3600.0, shown),
-        _Spec("timeout_policy", TIMEOUT_POLICIES[0], "efforts applied after a command timeout: "
-              "zero_effort (all 0) or hold_last (the last valid command)"),
+        _Spec(
+            "initial_q",
+            list(DEFAULT_INITIAL_Q),
+            "initial joint positions theta1 zeta1 theta2 "
+            "zeta2 theta3 [rad, m, rad, m, rad], projected onto the loop closure, at rest",
+        ),
+        _Spec(
+            "command_timeout",
+            COMMAND_TIMEOUT_DEFAULTS[mode],
+            "wall time without a valid "
+            "command before the watchdog applies timeout_policy; lockstep then stops with exit "
+            "code 3, realtime goes on until commands resume [s]",
+            1e-3,
+            3600.0,
+            shown,
+        ),
+        _Spec(
+            "timeout_policy",
+            TIMEOUT_POLICIES[0],
+            "efforts applied after a command timeout: "
+            "zero_effort (all 0) or hold_last (the last valid command)",
+        ),
         _Spec("publish_clock", True, "publish the simulated time on /clock"),
-        _Spec("required_subscribers", 1, "subscriptions on /joint_states to wait for before "
-              "stepping", 1, 1000),
-        _Spec("startup_timeout", 30.0, "wall time to wait for subscribers and a controller "
-              "before exit code 3 [s]", 0.1, 3600.0),
-        _Spec("realtime_priority", DEFAULT_REALTIME_PRIORITY, "realtime mode: SCHED_FIFO priority of the "
-              "plant's threads while it keeps its deadlines, 0 for the normal scheduler (needs CAP_SYS_NICE; "
-              "without, the plant logs so and runs normally)", 0, MAX_PRIORITY),
-        _Spec("cpu_wakeup_latency_us", DEFAULT_CPU_WAKEUP_LATENCY_US, "CPU wake-up latency requested from the kernel "
-              f"(/dev/cpu_dma_latency) while the run goes on, {NO_REQUEST} for no request; 0 keeps "
-              "idle CPUs polling, so messages and deadlines are served without a wake-up delay [us]",
-              NO_REQUEST, MAX_LATENCY_US),
+        _Spec(
+            "required_subscribers",
+            1,
+            "subscriptions on /joint_states to wait for before stepping",
+            1,
+            1000,
+        ),
+        _Spec(
+            "startup_timeout",
+            30.0,
+            "wall time to wait for subscribers and a controller before exit code 3 [s]",
+            0.1,
+            3600.0,
+        ),
+        _Spec(
+            "realtime_priority",
+            DEFAULT_REALTIME_PRIORITY,
+            "realtime mode: SCHED_FIFO priority of the "
+            "plant's threads while it keeps its deadlines, 0 for the normal scheduler (needs CAP_SYS_NICE; "
+            "without, the plant logs so and runs normally)",
+            0,
+            MAX_PRIORITY,
+        ),
+        _Spec(
+            "cpu_wakeup_latency_us",
+            DEFAULT_CPU_WAKEUP_LATENCY_US,
+            "CPU wake-up latency requested from the kernel "
+            f"(/dev/cpu_dma_latency) while the run goes on, {NO_REQUEST} for no request; 0 keeps "
+            "idle CPUs polling, so messages and deadlines are served without a wake-up delay [us]",
+            NO_REQUEST,
+            MAX_LATENCY_US,
+        ),
     ]
     defaults = ManipulatorParams()
-    specs += [_Spec(f"manipulator.{f.name}", float(getattr(defaults, f.name)),
-                    f"plant model: {f.name} [{_manipulator_unit(f.name)}]")
-              for f in fields(ManipulatorParams)]
+    specs += [
+        _Spec(
+            f"manipulator.{f.name}",
+            float(getattr(defaults, f.name)),
+            f"plant model: {f.name} [{_manipulator_unit(f.name)}]",
+        )
+        for f in fields(ManipulatorParams)
+    ]
     return specs
 
 
@@ -243,8 +318,9 @@ class PlantNode(Node):
     the last published step and ``wall_time`` the wall time of the run [s].
     """
 
-    def __init__(self, *, context: Optional[Context] = None,
-                 parameter_overrides: Optional[list[Parameter]] = None) -> None:
+    def __init__(
+        self, *, context: Context | None = None, parameter_overrides: list[Parameter] | None = None
+    ) -> None:
         super().__init__("plant", context=context, parameter_overrides=parameter_overrides)
         try:
             self._read_parameters()
@@ -261,7 +337,7 @@ class PlantNode(Node):
         self._started = False
         self._t_start = 0.0
         self._awaited_since = 0.0
-        self._matched_at: Optional[float] = None
+        self._matched_at: float | None = None
         self._answered = np.zeros(self.steps + 1, dtype=bool)
         self._state_sent_ns = np.zeros(self.steps + 1, dtype=np.int64)
         self._command_latency_ns = np.full(self.steps + 1, -1, dtype=np.int64)
@@ -272,27 +348,31 @@ class PlantNode(Node):
         self._late_reported = 0
         self._next_late_report = 0
         self._held_step = -1
-        self._ahead: Optional[tuple[np.ndarray, np.ndarray, np.ndarray]] = None
+        self._ahead: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         """Realtime: (q, qd, efforts) of the next step, integrated when its command arrived."""
         self._watchdog = None
 
-        self._clock_pub = (self.create_publisher(ClockMsg, TOPIC_CLOCK, STEP_QOS)
-                           if self.publish_clock else None)
+        self._clock_pub = (
+            self.create_publisher(ClockMsg, TOPIC_CLOCK, STEP_QOS) if self.publish_clock else None
+        )
         self._state_pub = self.create_publisher(JointState, TOPIC_JOINT_STATES, STEP_QOS)
         self._pose_pub = self.create_publisher(PoseStamped, TOPIC_POSE, STEP_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, STEP_QOS)
         # Only the newest command matters: in lockstep there is one in flight, and in
         # realtime a one-deep reader never makes the loop work through stale commands.
         # The critical topics travel as raw CDR bytes (see rpr_interfaces.cdr).
-        self._command_sub = self.create_subscription(JointState, TOPIC_EFFORT_COMMANDS,
-                                                     self._on_command, LATEST_QOS, raw=True)
+        self._command_sub = self.create_subscription(
+            JointState, TOPIC_EFFORT_COMMANDS, self._on_command, LATEST_QOS, raw=True
+        )
         self._t_created = time.monotonic()
-        self._startup_timer = self.create_timer(STARTUP_POLL, self._check_startup,
-                                                clock=self._steady)
+        self._startup_timer = self.create_timer(
+            STARTUP_POLL, self._check_startup, clock=self._steady
+        )
         self.get_logger().info(
             f"{self.mode} plant, dt = {self.dt:g} s, {self.steps} steps: waiting for "
             f"{self.required_subscribers} subscriber(s) on {TOPIC_JOINT_STATES} and a publisher "
-            f"on {TOPIC_EFFORT_COMMANDS}")
+            f"on {TOPIC_EFFORT_COMMANDS}"
+        )
 
     # ------------------------------------------------------------------
     # Parameters
@@ -313,15 +393,19 @@ class PlantNode(Node):
         self.mode: str = mode
         values = {spec.name: self._declare(spec) for spec in parameter_specs(mode)}
         if values["timeout_policy"] not in TIMEOUT_POLICIES:
-            raise ParameterError(f"parameter timeout_policy={values['timeout_policy']!r} must be "
-                                 f"one of {', '.join(TIMEOUT_POLICIES)}")
+            raise ParameterError(
+                f"parameter timeout_policy={values['timeout_policy']!r} must be "
+                f"one of {', '.join(TIMEOUT_POLICIES)}"
+            )
         self.timeout_policy: str = values["timeout_policy"]
         self.dt: float = values["dt"]
         self.dt_ns = int(round(self.dt * 1e9))
         self.steps = int(round(values["duration"] / self.dt))
         if self.steps < 1:
-            raise ParameterError(f"parameter duration={values['duration']!r} s is shorter than "
-                                 f"one step dt={self.dt!r} s")
+            raise ParameterError(
+                f"parameter duration={values['duration']!r} s is shorter than "
+                f"one step dt={self.dt!r} s"
+            )
         self.command_timeout: float = values["command_timeout"]
         self.publish_clock: bool = values["publish_clock"]
         self.required_subscribers: int = values["required_subscribers"]
@@ -329,15 +413,17 @@ class PlantNode(Node):
         self.cpu_wakeup_latency_us: int = values["cpu_wakeup_latency_us"]
         self.realtime_priority: int = values["realtime_priority"]
         try:
-            self.params = ManipulatorParams(**{
-                f.name: values[f"manipulator.{f.name}"] for f in fields(ManipulatorParams)})
+            self.params = ManipulatorParams(
+                **{f.name: values[f"manipulator.{f.name}"] for f in fields(ManipulatorParams)}
+            )
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
         q0 = np.asarray(values["initial_q"], dtype=float)
         if q0.shape != (5,) or not np.all(np.isfinite(q0)) or q0[1] <= 0.0 or q0[3] <= 0.0:
             raise ParameterError(
                 f"parameter initial_q={q0.tolist()!r} must be 5 finite values "
-                f"[rad, m, rad, m, rad] with leg lengths zeta1, zeta2 > 0 m")
+                f"[rad, m, rad, m, rad] with leg lengths zeta1, zeta2 > 0 m"
+            )
         try:
             self.initial_state = project_onto_loop_closure(self.params, q0, np.zeros(5))
         except ValueError as exc:
@@ -364,14 +450,24 @@ class PlantNode(Node):
             else:
                 self._publish_diagnostics(OK, "running")
         if k % max(1, self.steps // PROGRESS_LINES) == 0:
-            self.get_logger().info(f"{PROGRESS_PREFIX}{seconds_from_ns(ns):.3f} s of "
-                                   f"{self.steps * self.dt:.3f} s")
+            self.get_logger().info(
+                f"{PROGRESS_PREFIX}{seconds_from_ns(ns):.3f} s of {self.steps * self.dt:.3f} s"
+            )
 
     def _publish_diagnostics(self, level: bytes, message: str) -> None:
         c = self.counters
         ns = step_time_ns(self.step, self.dt_ns)
-        status = PlantStatus(self.mode, self.step, seconds_from_ns(ns), c.rejected, c.late, c.missing,
-                             c.timeouts, self.timeout_policy, c.last_timeout_latency)
+        status = PlantStatus(
+            self.mode,
+            self.step,
+            seconds_from_ns(ns),
+            c.rejected,
+            c.late,
+            c.missing,
+            c.timeouts,
+            self.timeout_policy,
+            c.last_timeout_latency,
+        )
         self._diag_pub.publish(diagnostics_cdr(ns, PLANT_STATUS, level, message, status.values()))
 
     def flush(self, timeout: float = FLUSH_TIMEOUT) -> bool:
@@ -404,10 +500,12 @@ class PlantNode(Node):
         elif now - self._t_created > self.startup_timeout:
             self._startup_timer.cancel()
             self.counters.timeouts += 1
-            self._fail(f"start-up timeout: after startup_timeout = {self.startup_timeout:g} s "
-                       f"{TOPIC_JOINT_STATES} has {subscribers} of {self.required_subscribers} "
-                       f"required subscriber(s) and {TOPIC_EFFORT_COMMANDS} has {controllers} "
-                       f"publisher(s)")
+            self._fail(
+                f"start-up timeout: after startup_timeout = {self.startup_timeout:g} s "
+                f"{TOPIC_JOINT_STATES} has {subscribers} of {self.required_subscribers} "
+                f"required subscriber(s) and {TOPIC_EFFORT_COMMANDS} has {controllers} "
+                f"publisher(s)"
+            )
         else:
             self._matched_at = None
 
@@ -417,8 +515,11 @@ class PlantNode(Node):
         self._started = True
         if self.mode == "lockstep":
             self._awaited_since = self._t_start
-            self._watchdog = self.create_timer(min(0.1, self.command_timeout / 10.0),
-                                               self._check_lockstep_timeout, clock=self._steady)
+            self._watchdog = self.create_timer(
+                min(0.1, self.command_timeout / 10.0),
+                self._check_lockstep_timeout,
+                clock=self._steady,
+            )
             self._publish_state(0, np.zeros(5))
 
     def _fail(self, reason: str) -> None:
@@ -437,14 +538,18 @@ class PlantNode(Node):
         per_step = self.wall_time / max(self.step, 1)
         ratio = sim / self.wall_time if self.wall_time > 0.0 else 0.0
         late_share = c.late / (self.steps + 1)
-        detected = ("" if math.isnan(c.last_timeout_latency) else
-                    f" (last detected {c.last_timeout_latency * 1e3:.1f} ms after the last valid "
-                    f"command, {self.timeout_policy})")
+        detected = (
+            ""
+            if math.isnan(c.last_timeout_latency)
+            else f" (last detected {c.last_timeout_latency * 1e3:.1f} ms after the last valid "
+            f"command, {self.timeout_policy})"
+        )
         self.get_logger().info(
             f"finished ({message}): {self.step} steps, {self.wall_time:.3f} s wall "
             f"({per_step * 1e3:.3f} ms/step), sim/wall {ratio:.3f}; rejected {c.rejected}, "
             f"stale {c.stale}, late {c.late} ({late_share:.1%}), missing {c.missing}, "
-            f"timeouts {c.timeouts}{detected}, overruns {c.overruns}{self._loop_figures()}")
+            f"timeouts {c.timeouts}{detected}, overruns {c.overruns}{self._loop_figures()}"
+        )
         if level != ERROR and (c.rejected or c.stale or c.late or c.missing or c.timeouts):
             level = WARN
         self._publish_diagnostics(level, message)
@@ -460,18 +565,22 @@ class PlantNode(Node):
         if self.mode != "realtime" or self.step < 1:
             return {}
         latency = self._command_latency_ns[self._command_latency_ns >= 0]
-        jitter = np.abs(np.diff(self._state_sent_ns[:self.step + 1]) - self.dt_ns)
+        jitter = np.abs(np.diff(self._state_sent_ns[: self.step + 1]) - self.dt_ns)
         figures = {}
         if latency.size:
-            figures.update(latency_p50=float(np.percentile(latency, 50)) / 1e3,
-                           latency_p99=float(np.percentile(latency, 99)) / 1e3)
+            figures.update(
+                latency_p50=float(np.percentile(latency, 50)) / 1e3,
+                latency_p99=float(np.percentile(latency, 99)) / 1e3,
+            )
         figures["jitter_p99"] = float(np.percentile(jitter, 99)) / 1e3
         return figures
 
     def _loop_figures(self) -> str:
         """The summary line's part for :meth:`loop_statistics`."""
-        return "".join(f", {name.replace('_', ' ')} {value:.0f} us"
-                       for name, value in self.loop_statistics().items())
+        return "".join(
+            f", {name.replace('_', ' ')} {value:.0f} us"
+            for name, value in self.loop_statistics().items()
+        )
 
     # ------------------------------------------------------------------
     # Commands
@@ -479,10 +588,12 @@ class PlantNode(Node):
 
     def _on_command(self, msg: bytes) -> None:
         """One /effort_commands message, received as CDR bytes."""
-        efforts: Optional[np.ndarray]
+        efforts: np.ndarray | None
         try:
             stamp, efforts = parse_effort_command(msg)
-        except MessageError as exc:  # the stamp may still be readable: the step it answers is then known
+        except (
+            MessageError
+        ) as exc:  # the stamp may still be readable: the step it answers is then known
             stamp, efforts = message_stamp(msg), None
             self._reject(stamp, str(exc))
         if stamp is None:  # unreadable: it answers no step
@@ -492,16 +603,21 @@ class PlantNode(Node):
         else:
             self._answer_realtime(stamp, efforts)
 
-    def _reject(self, stamp: Optional[int], reason: str) -> None:
+    def _reject(self, stamp: int | None, reason: str) -> None:
         self.counters.rejected += 1
-        stamped = f"stamped {seconds_from_ns(stamp)!r} s" if stamp is not None else "without a readable stamp"
+        stamped = (
+            f"stamped {seconds_from_ns(stamp)!r} s"
+            if stamp is not None
+            else "without a readable stamp"
+        )
         self.get_logger().warning(
             f"rejected effort command {stamped} "
             f"({self.counters.rejected} so far), holding the last good one: {reason}",
-            throttle_duration_sec=1.0)
+            throttle_duration_sec=1.0,
+        )
         self._publish_diagnostics(WARN, f"rejected command: {reason}")
 
-    def _answer_lockstep(self, stamp: int, efforts: Optional[np.ndarray]) -> None:
+    def _answer_lockstep(self, stamp: int, efforts: np.ndarray | None) -> None:
         awaited = step_time_ns(self.step, self.dt_ns)
         if not self._started or self.finished.done() or stamp != awaited:
             self.counters.stale += 1
@@ -534,10 +650,12 @@ class PlantNode(Node):
 
     def _timeout_reason(self, latency: float) -> str:
         """What the ERROR diagnostic and the log say about a command timeout at the current step."""
-        return (f"command timeout: no command for step {self.step} (t = "
-                f"{self.step * self.dt:.6g} s) within command_timeout = "
-                f"{self.command_timeout:g} s, {latency:.4f} s since the last valid one; "
-                f"{self.timeout_policy} applied {self._policy_efforts().tolist()}")
+        return (
+            f"command timeout: no command for step {self.step} (t = "
+            f"{self.step * self.dt:.6g} s) within command_timeout = "
+            f"{self.command_timeout:g} s, {latency:.4f} s since the last valid one; "
+            f"{self.timeout_policy} applied {self._policy_efforts().tolist()}"
+        )
 
     def _check_lockstep_timeout(self) -> None:
         """Lockstep watchdog (timer): apply the policy, then stop with exit code 3."""
@@ -562,15 +680,22 @@ class PlantNode(Node):
     def _resume(self, now: float, k: int) -> None:
         """A valid command after a realtime timeout: hold it again, report the outage."""
         self._in_timeout = False
-        message = (f"commands resumed after {now - self._last_valid:.3f} s: the command for step "
-                   f"{k} (t = {k * self.dt:.6g} s) is held")
+        message = (
+            f"commands resumed after {now - self._last_valid:.3f} s: the command for step "
+            f"{k} (t = {k * self.dt:.6g} s) is held"
+        )
         self.get_logger().info(message)
         self._publish_diagnostics(WARN, message)
 
-    def _answer_realtime(self, stamp: int, efforts: Optional[np.ndarray]) -> None:
+    def _answer_realtime(self, stamp: int, efforts: np.ndarray | None) -> None:
         k, rest = divmod(stamp, self.dt_ns)
-        if (not self._started or self.finished.done() or rest != 0 or not 0 <= k <= self.step
-                or self._answered[k]):
+        if (
+            not self._started
+            or self.finished.done()
+            or rest != 0
+            or not 0 <= k <= self.step
+            or self._answered[k]
+        ):
             self.counters.stale += 1
             return
         self._answered[k] = True
@@ -588,7 +713,10 @@ class PlantNode(Node):
         if k == self.step < self.steps and self._ahead is None:
             # The answer to the newest state: nothing newer can arrive before the next
             # deadline, so integrate now and publish the next state at the deadline itself.
-            self._ahead = (*rk4_step(self.params, self._q, self._qd, self._held, self.dt), self._held)
+            self._ahead = (
+                *rk4_step(self.params, self._q, self._qd, self._held, self.dt),
+                self._held,
+            )
 
     # ------------------------------------------------------------------
     # Running
@@ -659,23 +787,27 @@ class PlantNode(Node):
 def _help_epilog() -> str:
     lines = ["ROS parameters (--ros-args -p NAME:=VALUE; all read-only):"]
     lines += [spec.help_line() for spec in (MODE_SPEC, *parameter_specs())]
-    lines.append("Exit codes: 0 run complete, 2 invalid parameter, 3 start-up or command "
-                 "timeout, 130 stopped by Ctrl-C / SIGTERM.")
+    lines.append(
+        "Exit codes: 0 run complete, 2 invalid parameter, 3 start-up or command "
+        "timeout, 130 stopped by Ctrl-C / SIGTERM."
+    )
     return "\n".join(lines)
 
 
-def main(args: Optional[Sequence[str]] = None) -> int:
+def main(args: Sequence[str] | None = None) -> int:
     """Console script ``rpr-plant``: run one plant until the run is complete.
 
     ``args`` is a full argument vector (program name first), default sys.argv.
     """
     argv = list(sys.argv if args is None else args)
     parser = argparse.ArgumentParser(
-        prog="rpr-plant", formatter_class=argparse.RawDescriptionHelpFormatter,
+        prog="rpr-plant",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Simulated 2-RPR manipulator: integrates the dynamics (RK4) and publishes "
-                    "/joint_states, /platform/pose, /clock and /diagnostics; takes efforts on "
-                    "/effort_commands.",
-        epilog=_help_epilog())
+        "/joint_states, /platform/pose, /clock and /diagnostics; takes efforts on "
+        "/effort_commands.",
+        epilog=_help_epilog(),
+    )
     parser.parse_args(remove_ros_args(argv)[1:])
     rclpy.init(args=argv)
     try:
@@ -690,7 +822,8 @@ def main(args: Optional[Sequence[str]] = None) -> int:
         code = node.run(executor)
         if not node.flush():
             node.get_logger().warning(
-                f"not every message was acknowledged within {FLUSH_TIMEOUT:g} s")
+                f"not every message was acknowledged within {FLUSH_TIMEOUT:g} s"
+            )
         return code
     except (KeyboardInterrupt, ExternalShutdownException):
         return EXIT_INTERRUPTED

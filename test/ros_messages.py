@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -12,8 +12,14 @@ from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from rpr_interfaces.cdr import (clock_cdr, diagnostics_cdr, effort_command_cdr, joint_state_cdr,
-                                pose_cdr, vector3_cdr)
+from rpr_interfaces.cdr import (
+    clock_cdr,
+    diagnostics_cdr,
+    effort_command_cdr,
+    joint_state_cdr,
+    pose_cdr,
+    vector3_cdr,
+)
 
 
 def stamp_from_ns(ns: int) -> Time:
@@ -51,7 +57,8 @@ def vector3_message(ns: int, v: np.ndarray) -> Vector3Stamped:
     return deserialize_message(vector3_cdr(ns, v), Vector3Stamped)
 
 
-def diagnostics_message(ns: int, name: str, level: bytes, message: str,
-                        values: Mapping[str, object]) -> DiagnosticArray:
+def diagnostics_message(
+    ns: int, name: str, level: bytes, message: str, values: Mapping[str, object]
+) -> DiagnosticArray:
     """:func:`rpr_interfaces.cdr.diagnostics_cdr` as a message object."""
     return deserialize_message(diagnostics_cdr(ns, name, level, message, values), DiagnosticArray)

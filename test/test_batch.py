@@ -14,7 +14,13 @@ from rpr_analysis.scenarios import load_manipulator, load_scenarios
 from rpr_analysis.sim import main
 from rpr_analysis.sweep import SweepError, parse_axis, parse_grid, sweep_scenario
 
-MIXED = ["1", "9", "12", "3", "inconsistent-saturated"]  # PD/PID, both eps, both models, cubic, saturation
+MIXED = [
+    "1",
+    "9",
+    "12",
+    "3",
+    "inconsistent-saturated",
+]  # PD/PID, both eps, both models, cubic, saturation
 
 
 @pytest.mark.parametrize("sampling", ["zoh", "continuous"])
@@ -36,33 +42,44 @@ def test_batch_equals_single_runs(sampling: str) -> None:
 def test_batch_needs_a_common_time_base() -> None:
     scenarios = load_scenarios()
     from dataclasses import replace
+
     shorter = replace(scenarios["2"], duration=0.5)
     with pytest.raises(ValueError, match="different dt / duration"):
         simulate_batch([scenarios["1"], shorter], load_manipulator())
 
 
 def test_good_grids() -> None:
-    assert parse_axis("eps_deg=0.25:2.0:0.25") == ("eps_deg", pytest.approx([0.25 * i for i in range(1, 9)]))
+    assert parse_axis("eps_deg=0.25:2.0:0.25") == (
+        "eps_deg",
+        pytest.approx([0.25 * i for i in range(1, 9)]),
+    )
     assert parse_axis("omega0=20:60:10")[1] == [20, 30, 40, 50, 60]
     assert parse_axis("mass_scale=0.9,0.95,1")[1] == [0.9, 0.95, 1.0]
     grid = parse_grid(["eps_deg=0.5:1.0:0.5", "omega0=30,50"])
-    assert grid == [{"eps_deg": 0.5, "omega0": 30}, {"eps_deg": 0.5, "omega0": 50},
-                    {"eps_deg": 1.0, "omega0": 30}, {"eps_deg": 1.0, "omega0": 50}]
+    assert grid == [
+        {"eps_deg": 0.5, "omega0": 30},
+        {"eps_deg": 0.5, "omega0": 50},
+        {"eps_deg": 1.0, "omega0": 30},
+        {"eps_deg": 1.0, "omega0": 50},
+    ]
     sc = sweep_scenario(load_scenarios()["5"], {"eps_deg": 1.0, "omega0": 50, "mass_scale": 0.9})
     assert sc.controller.singularity_eps == pytest.approx(math.radians(1.0))
     assert sc.controller.gains() == (100.0, 2500.0, 0.0) and sc.mass_scale == 0.9
 
 
-@pytest.mark.parametrize("axis, message", [
-    ("eps_deg=2.0:1.0:0.25", "is empty (stop < start)"),
-    ("omega0=20:60:0", "step=0 must be > 0"),
-    ("omega0=20:60:-5", "step=-5 must be > 0"),
-    ("gain=1:2:1", "unknown key 'gain'"),
-    ("omega0=abc", "'abc' is not a number"),
-    ("omega0", "must look like key=start:stop:step"),
-    ("eps_deg=0:1:0.5", "outside the accepted range"),
-    ("omega0=1:2", "a range is start:stop:step"),
-])
+@pytest.mark.parametrize(
+    "axis, message",
+    [
+        ("eps_deg=2.0:1.0:0.25", "is empty (stop < start)"),
+        ("omega0=20:60:0", "step=0 must be > 0"),
+        ("omega0=20:60:-5", "step=-5 must be > 0"),
+        ("gain=1:2:1", "unknown key 'gain'"),
+        ("omega0=abc", "'abc' is not a number"),
+        ("omega0", "must look like key=start:stop:step"),
+        ("eps_deg=0:1:0.5", "outside the accepted range"),
+        ("omega0=1:2", "a range is start:stop:step"),
+    ],
+)
 def test_bad_grids_give_one_sentence_and_exit_2(axis: str, message: str, capsys) -> None:
     with pytest.raises(SweepError, match=message.replace("(", r"\(").replace(")", r"\)")):
         parse_axis(axis)
@@ -73,7 +90,20 @@ def test_bad_grids_give_one_sentence_and_exit_2(axis: str, message: str, capsys)
 
 def test_sweep_cli_writes_json_and_tradeoff_figures(tmp_path: Path, capsys) -> None:
     out, plots = tmp_path / "sweep.json", tmp_path / "plots"
-    assert main(["--sweep", "eps_deg=0.5,1.0", "omega0=30,50", "--json", str(out), "--plots", str(plots)]) == 0
+    assert (
+        main(
+            [
+                "--sweep",
+                "eps_deg=0.5,1.0",
+                "omega0=30,50",
+                "--json",
+                str(out),
+                "--plots",
+                str(plots),
+            ]
+        )
+        == 0
+    )
     doc = json.loads(out.read_text())
     assert doc["sweep"]["runs"] == 4 and len(doc["runs"]) == 4
     by_point = {(r["eps_deg"], r["omega0"]): r for r in doc["runs"]}

@@ -14,22 +14,46 @@ from pathlib import Path
 import pytest
 
 BENCH = Path(__file__).resolve().parents[1] / "bench"
-LAW_KEYS = {f"{name}{suffix}" for name in ("law_regular", "law_modified", "forward_dynamics", "rk4_step")
-            for suffix in ("_us", "_p99_us")}
+LAW_KEYS = {
+    f"{name}{suffix}"
+    for name in ("law_regular", "law_modified", "forward_dynamics", "rk4_step")
+    for suffix in ("_us", "_p99_us")
+}
 OFFLINE_KEYS = {"offline_runs", "offline_14_runs_s"}
-ROS_LOOP_KEYS = {"pingpong_rtt_us", "pingpong_rtt_p99_us", "pingpong_round_trips", "lockstep_transport_us",
-                 "lockstep_transport_p99_us", "lockstep_transport_ratio", "lockstep_step_us", "lockstep_runs",
-                 "lockstep_ratio"}
-REALTIME_KEYS = {"realtime_late_share", "realtime_late_commands", "realtime_missing_commands",
-                 "realtime_latency_p50_us", "realtime_latency_p99_us", "realtime_jitter_p99_us",
-                 "realtime_floor_latency_p50_us", "realtime_floor_latency_p99_us", "peak_rss_mb"}
+ROS_LOOP_KEYS = {
+    "pingpong_rtt_us",
+    "pingpong_rtt_p99_us",
+    "pingpong_round_trips",
+    "lockstep_transport_us",
+    "lockstep_transport_p99_us",
+    "lockstep_transport_ratio",
+    "lockstep_step_us",
+    "lockstep_runs",
+    "lockstep_ratio",
+}
+REALTIME_KEYS = {
+    "realtime_late_share",
+    "realtime_late_commands",
+    "realtime_missing_commands",
+    "realtime_latency_p50_us",
+    "realtime_latency_p99_us",
+    "realtime_jitter_p99_us",
+    "realtime_floor_latency_p50_us",
+    "realtime_floor_latency_p99_us",
+    "peak_rss_mb",
+}
 NODES = {"plant", "controller", "recorder"}
 
 
 def run_quick(script: str, *extra: str, timeout: float = 120.0) -> dict:
     """Run bench/<script> --quick; the JSON object it prints (all of its output)."""
-    done = subprocess.run([sys.executable, str(BENCH / script), "--quick", *extra], capture_output=True,
-                          text=True, timeout=timeout, stdin=subprocess.DEVNULL)
+    done = subprocess.run(
+        [sys.executable, str(BENCH / script), "--quick", *extra],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        stdin=subprocess.DEVNULL,
+    )
     assert done.returncode == 0, done.stderr
     result = json.loads(done.stdout)
     assert isinstance(result, dict)
@@ -72,6 +96,8 @@ def test_run_all_merges_the_scripts_and_adds_the_machine(tmp_path: Path) -> None
     output = tmp_path / "results.json"
     printed = run_quick("run_all.py", "--scripts", "law.py", "offline.py", "--output", str(output))
     assert json.loads(output.read_text()) == printed
-    assert_figures({k: v for k, v in printed.items() if k not in ("machine", "quick")}, LAW_KEYS | OFFLINE_KEYS)
+    assert_figures(
+        {k: v for k, v in printed.items() if k not in ("machine", "quick")}, LAW_KEYS | OFFLINE_KEYS
+    )
     assert printed["quick"] is True
     assert {"nproc", "cpu_model", "python", "date"} <= set(printed["machine"])

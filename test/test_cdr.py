@@ -13,16 +13,29 @@ import re
 
 import numpy as np
 import pytest
-from rclpy.serialization import deserialize_message, serialize_message
-from rosbags.typesys import Stores, get_typestore
-from sensor_msgs.msg import JointState
-
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
-from rosgraph_msgs.msg import Clock
+from rclpy.serialization import deserialize_message, serialize_message
 from ros_messages import pose_message, stamp_from_ns
-from rpr_interfaces.cdr import (CdrError, MessageError, decode_joint_state, effort_command_cdr, encode_diagnostic_status, encode_joint_state, encode_stamped_doubles, encode_time, joint_state_cdr, message_stamp, parse_effort_command, parse_joint_state, stamp_from_cdr)
+from rosbags.typesys import Stores, get_typestore
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 
+from rpr_interfaces.cdr import (
+    CdrError,
+    MessageError,
+    decode_joint_state,
+    effort_command_cdr,
+    encode_diagnostic_status,
+    encode_joint_state,
+    encode_stamped_doubles,
+    encode_time,
+    joint_state_cdr,
+    message_stamp,
+    parse_effort_command,
+    parse_joint_state,
+    stamp_from_cdr,
+)
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 RNG = np.random.default_rng(7)
@@ -31,11 +44,17 @@ LAYOUTS = {
     "joint state": ("world", ("theta1", "zeta1", "theta2", "zeta2", "theta3"), (5, 5, 5)),
     "effort command": ("world", ("theta1", "zeta1", "zeta2"), (0, 0, 3)),
     "no names, odd lengths": ("", (), (1, 0, 2)),
-    "long, unaligned and non-ASCII names": ("base_link_frame", ("a", "bb", "ccc", "dddd", "zeta\u2081"), (3, 2, 7)),
+    "long, unaligned and non-ASCII names": (
+        "base_link_frame",
+        ("a", "bb", "ccc", "dddd", "zeta\u2081"),
+        (3, 2, 7),
+    ),
 }
 
 
-def reference_message(ns: int, frame_id: str, names: tuple[str, ...], vectors: list[np.ndarray]) -> JointState:
+def reference_message(
+    ns: int, frame_id: str, names: tuple[str, ...], vectors: list[np.ndarray]
+) -> JointState:
     msg = JointState()
     msg.header.stamp = stamp_from_ns(ns)
     msg.header.frame_id = frame_id
@@ -79,8 +98,9 @@ def test_decoding_reads_rclpy_and_rosbags_encodings(layout: str) -> None:
     ros = TYPESTORE.types["sensor_msgs/msg/JointState"]
     header = TYPESTORE.types["std_msgs/msg/Header"]
     stamp = TYPESTORE.types["builtin_interfaces/msg/Time"](*divmod(ns, 1_000_000_000))
-    rosbags_bytes = TYPESTORE.serialize_cdr(ros(header(stamp, frame_id), list(names), *vectors),
-                                            "sensor_msgs/msg/JointState")
+    rosbags_bytes = TYPESTORE.serialize_cdr(
+        ros(header(stamp, frame_id), list(names), *vectors), "sensor_msgs/msg/JointState"
+    )
     assert_fields(decode_joint_state(bytes(rosbags_bytes)), ns, frame_id, names, vectors)
 
 
@@ -90,8 +110,13 @@ def test_a_repeated_head_decodes_as_the_first_one() -> None:
     first = encode_joint_state(ns, frame_id, names, *vectors)
     assert_fields(decode_joint_state(first), ns, frame_id, names, vectors)
     vectors = [v + 1.0 for v in vectors]
-    assert_fields(decode_joint_state(encode_joint_state(ns + 1, frame_id, names, *vectors)),
-                  ns + 1, frame_id, names, vectors)
+    assert_fields(
+        decode_joint_state(encode_joint_state(ns + 1, frame_id, names, *vectors)),
+        ns + 1,
+        frame_id,
+        names,
+        vectors,
+    )
     garbage = bytearray(encode_joint_state(ns, frame_id, names, *vectors))
     garbage[4 + 8 + 4 + len(frame_id) + 1] = 0xAB  # a padding byte after "world"'s NUL
     assert_fields(decode_joint_state(bytes(garbage)), ns, frame_id, names, vectors)
@@ -106,12 +131,21 @@ def test_every_truncation_is_a_cdr_error() -> None:
     assert [message_stamp(data[:cut]) for cut in (0, 11, 12)] == [None, None, ns]
 
 
-@pytest.mark.parametrize("data, fragment", [
-    (b"\x00\x00\x00\x00" + bytes(40), "not little-endian CDR (encapsulation 0000, expected 0001)"),
-    (b"", "encapsulation missing"),
-    (b"\x00\x01\x00\x00" + bytes(8) + b"\x05\x00\x00\x00world", "frame_id is not a NUL-terminated string"),
-    (b"\x00\x01\x00\x00" + bytes(8) + b"\x02\x00\x00\x00\xff\x00", "frame_id is not UTF-8"),
-])
+@pytest.mark.parametrize(
+    "data, fragment",
+    [
+        (
+            b"\x00\x00\x00\x00" + bytes(40),
+            "not little-endian CDR (encapsulation 0000, expected 0001)",
+        ),
+        (b"", "encapsulation missing"),
+        (
+            b"\x00\x01\x00\x00" + bytes(8) + b"\x05\x00\x00\x00world",
+            "frame_id is not a NUL-terminated string",
+        ),
+        (b"\x00\x01\x00\x00" + bytes(8) + b"\x02\x00\x00\x00\xff\x00", "frame_id is not UTF-8"),
+    ],
+)
 def test_malformed_bytes_say_what_is_wrong(data: bytes, fragment: str) -> None:
     with pytest.raises(CdrError, match=re.escape(fragment)):
         decode_joint_state(data)
@@ -120,7 +154,10 @@ def test_malformed_bytes_say_what_is_wrong(data: bytes, fragment: str) -> None:
 def test_stamp_reads_only_the_header_in_either_byte_order() -> None:
     assert stamp_from_cdr(effort_command_cdr(42_000_000, np.ones(3))[:12]) == 42_000_000
     for header, order in ((b"\x00\x01\x00\x00", "little"), (b"\x00\x00\x00\x00", "big")):
-        assert stamp_from_cdr(header + (3).to_bytes(4, order) + (7).to_bytes(4, order)) == 3_000_000_007
+        assert (
+            stamp_from_cdr(header + (3).to_bytes(4, order) + (7).to_bytes(4, order))
+            == 3_000_000_007
+        )
     with pytest.raises(CdrError, match=r"^truncated at the stamp: 11 bytes, 12 needed$"):
         stamp_from_cdr(bytes(11))
 
@@ -128,7 +165,10 @@ def test_stamp_reads_only_the_header_in_either_byte_order() -> None:
 def test_loop_messages_parse_alike_as_bytes_and_objects() -> None:
     q, qd = np.array([1.0, 1.2, 1.7, 0.78, 5.5]), RNG.normal(size=5)
     state = joint_state_cdr(3_000_000, q, qd, np.zeros(5))
-    from_bytes, from_object = parse_joint_state(state), parse_joint_state(deserialize_message(state, JointState))
+    from_bytes, from_object = (
+        parse_joint_state(state),
+        parse_joint_state(deserialize_message(state, JointState)),
+    )
     assert from_bytes[0] == from_object[0] == 3_000_000
     for a, b, want in zip(from_bytes[1:], from_object[1:], (q, qd)):
         np.testing.assert_array_equal(a, want)
@@ -138,17 +178,26 @@ def test_loop_messages_parse_alike_as_bytes_and_objects() -> None:
     np.testing.assert_array_equal(parse_effort_command(command)[1], [1.0, -2.0, 3.0])
     with pytest.raises(MessageError, match="^unreadable JointState: truncated at effort: "):
         parse_effort_command(command[:-8])
-    with pytest.raises(MessageError, match=r"effort command names \['theta1', 'zeta1', 'theta2', 'zeta2', "
-                                           r"'theta3'\] are not"):
+    with pytest.raises(
+        MessageError,
+        match=r"effort command names \['theta1', 'zeta1', 'theta2', 'zeta2', "
+        r"'theta3'\] are not",
+    ):
         parse_effort_command(state)
 
 
-@pytest.mark.parametrize("frame_id", ["world", "", "abc", "map_frame"])  # every padding before the doubles
+@pytest.mark.parametrize(
+    "frame_id", ["world", "", "abc", "map_frame"]
+)  # every padding before the doubles
 def test_stamped_doubles_read_back_as_poses_and_vectors(frame_id: str) -> None:
     ns = 2_000_000_017
     values = RNG.normal(size=7)
     pose = deserialize_message(encode_stamped_doubles(ns, frame_id, values), PoseStamped)
-    assert (pose.header.stamp.sec, pose.header.stamp.nanosec, pose.header.frame_id) == (2, 17, frame_id)
+    assert (pose.header.stamp.sec, pose.header.stamp.nanosec, pose.header.frame_id) == (
+        2,
+        17,
+        frame_id,
+    )
     p, o = pose.pose.position, pose.pose.orientation
     assert [p.x, p.y, p.z, o.x, o.y, o.z, o.w] == values.tolist()
     data = encode_stamped_doubles(ns, frame_id, values[:3])
@@ -173,14 +222,28 @@ def test_platform_pose_is_the_yaw_quaternion() -> None:
     assert pose.orientation.w == pytest.approx(np.cos(1.0), abs=1e-15)
 
 
-@pytest.mark.parametrize("values", [{}, {"mode": "1", "demanded": "1.5,-2.25,3.0", "saturated": ""},
-                                    {"k\u00e9y": "v" * 13}])
+@pytest.mark.parametrize(
+    "values",
+    [{}, {"mode": "1", "demanded": "1.5,-2.25,3.0", "saturated": ""}, {"k\u00e9y": "v" * 13}],
+)
 def test_diagnostic_status_reads_back_with_rclpy_and_rosbags(values: dict) -> None:
-    data = encode_diagnostic_status(7_000_000_001, "f", b"\x02", "controller", "modified law", "hw", values)
-    for array in (deserialize_message(data, DiagnosticArray),
-                  TYPESTORE.deserialize_cdr(data, "diagnostic_msgs/msg/DiagnosticArray")):  # exact size
-        assert (array.header.stamp.sec, array.header.stamp.nanosec, array.header.frame_id) == (7, 1, "f")
+    data = encode_diagnostic_status(
+        7_000_000_001, "f", b"\x02", "controller", "modified law", "hw", values
+    )
+    for array in (
+        deserialize_message(data, DiagnosticArray),
+        TYPESTORE.deserialize_cdr(data, "diagnostic_msgs/msg/DiagnosticArray"),
+    ):  # exact size
+        assert (array.header.stamp.sec, array.header.stamp.nanosec, array.header.frame_id) == (
+            7,
+            1,
+            "f",
+        )
         (status,) = array.status
         assert status.level in (b"\x02", 2)
-        assert (status.name, status.message, status.hardware_id) == ("controller", "modified law", "hw")
+        assert (status.name, status.message, status.hardware_id) == (
+            "controller",
+            "modified law",
+            "hw",
+        )
         assert {kv.key: kv.value for kv in status.values} == values

@@ -19,8 +19,9 @@ import copy
 import math
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import pytest
 import yaml
@@ -35,7 +36,13 @@ OFFSET = (0.2 * math.cos(THETA3), 0.2 * math.sin(THETA3))
 
 
 def _path(x0: float, y0: float, direction_deg: float, length: float) -> dict[str, float]:
-    return {"x0": x0, "y0": y0, "direction_deg": direction_deg, "length": length, "theta3_deg": 320.0}
+    return {
+        "x0": x0,
+        "y0": y0,
+        "direction_deg": direction_deg,
+        "length": length,
+        "theta3_deg": 320.0,
+    }
 
 
 def _set(section: str, **values: Any) -> Callable[[dict], None]:
@@ -44,39 +51,67 @@ def _set(section: str, **values: Any) -> Callable[[dict], None]:
 
 
 BAD_SCENARIO_FILES: dict[str, tuple[Callable[[dict], None], str]] = {
-    "t_d after the end": (_set("", t_d=1.5), "(scenario 1): t_d=1.5 s must lie in (0, duration=1.0) s"),
-    "t_d at zero in one scenario": (lambda d: d["scenarios"]["2"].update(t_d=0),
-                                    "(scenario 2): t_d=0.0 s must lie in (0, duration=1.0) s"),
-    "theta2 off the loop": (_set("", initial_q=[1.0439, 1.1960, 2.2, 0.7729, 5.5501]),
-                            "initial_q does not close the loop of the manipulator: it needs theta2 = 1.7023 rad"),
-    "zeta2 off the loop": (_set("", initial_q=[1.0439, 1.1960, 1.7023, 1.5, 5.5501]),
-                           "not 1.7023 rad and 1.5 m (accepted: within 0.05 rad and 0.05 m)"),
+    "t_d after the end": (
+        _set("", t_d=1.5),
+        "(scenario 1): t_d=1.5 s must lie in (0, duration=1.0) s",
+    ),
+    "t_d at zero in one scenario": (
+        lambda d: d["scenarios"]["2"].update(t_d=0),
+        "(scenario 2): t_d=0.0 s must lie in (0, duration=1.0) s",
+    ),
+    "theta2 off the loop": (
+        _set("", initial_q=[1.0439, 1.1960, 2.2, 0.7729, 5.5501]),
+        "initial_q does not close the loop of the manipulator: it needs theta2 = 1.7023 rad",
+    ),
+    "zeta2 off the loop": (
+        _set("", initial_q=[1.0439, 1.1960, 1.7023, 1.5, 5.5501]),
+        "not 1.7023 rad and 1.5 m (accepted: within 0.05 rad and 0.05 m)",
+    ),
     "path through the base of leg 1": (  # B passes through A between two samples
         _set("", path=_path(OFFSET[0] + 0.503, OFFSET[1], 180.0, 1.0)),
-        "the path leaves the workspace: zeta1 falls to 0.0030 m at s = 0.5000 m of path.length = 1.0 m"),
+        "the path leaves the workspace: zeta1 falls to 0.0030 m at s = 0.5000 m of path.length = 1.0 m",
+    ),
     "path through the base of leg 2": (  # D passes through C
         _set("", path=_path(1.0 - OFFSET[0], -OFFSET[1] + 0.4, -90.0, 0.8)),
-        "the path leaves the workspace: zeta2 falls to 0.0000 m at s = 0.4000 m"),
+        "the path leaves the workspace: zeta2 falls to 0.0000 m at s = 0.4000 m",
+    ),
     "consistent law, path misses the singularity": (
         lambda d: d["defaults"]["path"].update(length=0.3),
-        "trajectory='consistent' needs a path that meets the drive singularity"),
+        "trajectory='consistent' needs a path that meets the drive singularity",
+    ),
     "section of the wrong type": (_set("", path=5), "path must be a mapping"),
     "duration as text": (_set("", duration="1 s"), "duration='1 s' must be a finite number"),
     "dt not a number": (_set("", dt=float("nan")), "dt=nan must be a finite number"),
     "boolean as a number": (_set("", mass_scale=True), "mass_scale=True must be a finite number"),
-    "switching as text": (_set("controller", switching="yes"), "switching and saturate must be booleans"),
-    "missing nested key": (lambda d: d["defaults"]["path"].pop("length"), "missing key 'path.length'"),
-    "scenario not a mapping": (lambda d: d["scenarios"].update({"1": 5}), "scenario '1' must be a mapping"),
-    "misspelt top-level key": (lambda d: d.update(default=d.pop("defaults")),
-                               "top-level keys must be exactly 'defaults' and 'scenarios'"),
+    "switching as text": (
+        _set("controller", switching="yes"),
+        "switching and saturate must be booleans",
+    ),
+    "missing nested key": (
+        lambda d: d["defaults"]["path"].pop("length"),
+        "missing key 'path.length'",
+    ),
+    "scenario not a mapping": (
+        lambda d: d["scenarios"].update({"1": 5}),
+        "scenario '1' must be a mapping",
+    ),
+    "misspelt top-level key": (
+        lambda d: d.update(default=d.pop("defaults")),
+        "top-level keys must be exactly 'defaults' and 'scenarios'",
+    ),
 }
 
 ACCEPTED_NEAR_MISSES: dict[str, Callable[[dict], None]] = {
-    "initial_q rounded (theta2 0.02 rad off)": _set("", initial_q=[1.0439, 1.1960, 1.72, 0.7729, 5.5501]),
-    "path passing 0.05 m beside the base of leg 1": _set("", trajectory="cubic", path=_path(
-        OFFSET[0] + 0.5, OFFSET[1] + 0.05, 180.0, 1.0)),
-    "cubic law on a path that misses the singularity": lambda d: (d["defaults"]["path"].update(length=0.3),
-                                                                  d["defaults"].update(trajectory="cubic")),
+    "initial_q rounded (theta2 0.02 rad off)": _set(
+        "", initial_q=[1.0439, 1.1960, 1.72, 0.7729, 5.5501]
+    ),
+    "path passing 0.05 m beside the base of leg 1": _set(
+        "", trajectory="cubic", path=_path(OFFSET[0] + 0.5, OFFSET[1] + 0.05, 180.0, 1.0)
+    ),
+    "cubic law on a path that misses the singularity": lambda d: (
+        d["defaults"]["path"].update(length=0.3),
+        d["defaults"].update(trajectory="cubic"),
+    ),
 }
 
 
@@ -91,8 +126,10 @@ def scenario_file(tmp_path: Path, mutate: Callable[[dict], None]) -> Path:
 @pytest.fixture
 def no_nodes(monkeypatch: pytest.MonkeyPatch) -> None:
     """rpr-run in process, failing the test if it gets as far as starting the nodes."""
+
     def execute(*_args, **_kwargs):
         raise AssertionError("rpr-run started the nodes")
+
     monkeypatch.setattr(run, "execute", execute)
 
 
@@ -113,8 +150,9 @@ def test_load_scenarios_names_the_file_the_scenario_and_the_key(tmp_path: Path, 
 
 
 @pytest.mark.parametrize("case", list(BAD_SCENARIO_FILES))
-def test_rpr_run_and_rpr_sim_exit_2_before_starting_anything(tmp_path: Path, capsys, no_nodes,
-                                                             case: str) -> None:
+def test_rpr_run_and_rpr_sim_exit_2_before_starting_anything(
+    tmp_path: Path, capsys, no_nodes, case: str
+) -> None:
     mutate, expected = BAD_SCENARIO_FILES[case]
     path = scenario_file(tmp_path, mutate)
     bag = tmp_path / "bag"
@@ -140,31 +178,49 @@ def test_console_scripts_print_one_line_and_exit_2(tmp_path: Path, script: str) 
     broken = tmp_path / "broken.yaml"
     broken.write_text("defaults: {dt: 0.001\nscenarios: [\n")
     for path, expected in ((geometry, "zeta2 falls to"), (broken, "is not valid YAML at line")):
-        done = subprocess.run([str(BIN / script), "--scenario", "1", "--scenarios-file", str(path)],
-                              capture_output=True, text=True, timeout=60, cwd=tmp_path)
+        done = subprocess.run(
+            [str(BIN / script), "--scenario", "1", "--scenarios-file", str(path)],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            cwd=tmp_path,
+        )
         assert done.returncode == 2 and done.stdout == ""
         assert expected in one_line(done.stderr) and str(path) in done.stderr
     assert not (tmp_path / "bags").exists()
 
 
 BAD_PARAMS_FILES = {  # text of an rpr-run --params file: the one-line error
-    "malformed YAML": ("controller:\n  ros__parameters: {omega0: 30.0\n", "is not valid YAML at line 3"),
+    "malformed YAML": (
+        "controller:\n  ros__parameters: {omega0: 30.0\n",
+        "is not valid YAML at line 3",
+    ),
     "a list, not a mapping": ("- controller\n- plant\n", "must hold a mapping of keys to values"),
-    "no ros__parameters": ("controller:\n  omega0: 30.0\n", "controller must hold exactly one mapping "
-                                                            "'ros__parameters'"),
-    "ros__parameters not a mapping": ("plant:\n  ros__parameters: [dt, 0.001]\n",
-                                      "plant must hold exactly one mapping 'ros__parameters'"),
-    "a second section beside ros__parameters": ("recorder:\n  ros__parameters: {compression: none}\n"
-                                                "  remap: {}\n", "recorder must hold exactly one mapping"),
+    "no ros__parameters": (
+        "controller:\n  omega0: 30.0\n",
+        "controller must hold exactly one mapping 'ros__parameters'",
+    ),
+    "ros__parameters not a mapping": (
+        "plant:\n  ros__parameters: [dt, 0.001]\n",
+        "plant must hold exactly one mapping 'ros__parameters'",
+    ),
+    "a second section beside ros__parameters": (
+        "recorder:\n  ros__parameters: {compression: none}\n  remap: {}\n",
+        "recorder must hold exactly one mapping",
+    ),
 }
 
 
 @pytest.mark.parametrize("case", list(BAD_PARAMS_FILES))
-def test_bad_params_file_exits_2_before_starting_anything(tmp_path: Path, capsys, no_nodes, case: str) -> None:
+def test_bad_params_file_exits_2_before_starting_anything(
+    tmp_path: Path, capsys, no_nodes, case: str
+) -> None:
     text, expected = BAD_PARAMS_FILES[case]
     params = tmp_path / "params.yaml"
     params.write_text(text)
-    assert run.main(["--scenario", "1", "--params", str(params), "--bag", str(tmp_path / "bag")]) == 2
+    assert (
+        run.main(["--scenario", "1", "--params", str(params), "--bag", str(tmp_path / "bag")]) == 2
+    )
     message = one_line(capsys.readouterr().err)
     assert message.startswith(f"rpr-run: error: {params}: ") and expected in message, message
 
@@ -172,4 +228,6 @@ def test_bad_params_file_exits_2_before_starting_anything(tmp_path: Path, capsys
 def test_params_value_of_the_wrong_type_exits_2(tmp_path: Path, capsys, no_nodes) -> None:
     params = tmp_path / "params.yaml"
     params.write_text("plant:\n  ros__parameters: {dt: fast}\n")
-    assert run.main(["--scenario", "1", "--params", str(params), "--bag", str(tmp_path / "bag")]) == 2
+    assert (
+        run.main(["--scenario", "1", "--params", str(params), "--bag", str(tmp_path / "bag")]) == 2
+    )

@@ -14,9 +14,10 @@ import signal
 import subprocess
 import sys
 import time
-from functools import lru_cache
+from collections.abc import Callable
+from functools import cache
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import pytest
@@ -27,25 +28,30 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
+from ros_messages import joint_state_message, stamp_to_ns
 from sensor_msgs.msg import JointState
 
 from rpr_analysis.offline import TimeSeries, simulate
 from rpr_analysis.scenarios import Scenario, load_manipulator, load_scenario
 from rpr_control.controller_node import TUNABLE_NAMES, ControllerNode, StartupError
 from rpr_control.law import MODIFIED, REGULAR, ControllerSettings, switching_law
-from rpr_plant.model import ManipulatorParams
-from ros_messages import joint_state_message, stamp_to_ns
 from rpr_interfaces.cdr import joint_state_cdr, parse_effort_command, seconds_from_ns, step_time_ns
 from rpr_interfaces.contract import ERROR, OK, WARN
 from rpr_interfaces.qos import STEP_QOS
-from rpr_interfaces.topics import (TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS, TOPIC_JOINT_STATES, TOPIC_TRACKING_ERROR)
+from rpr_interfaces.topics import (
+    TOPIC_DIAGNOSTICS,
+    TOPIC_EFFORT_COMMANDS,
+    TOPIC_JOINT_STATES,
+    TOPIC_TRACKING_ERROR,
+)
+from rpr_plant.model import ManipulatorParams
 
 DT_NS = 1_000_000
 WAIT_S = 15.0
 CONTROLLER_EXE = Path(sys.executable).with_name("rpr-controller")
 
 
-@lru_cache(maxsize=None)
+@cache
 def offline(sid: str) -> tuple[Scenario, ManipulatorParams, TimeSeries]:
     """Scenario, plant parameters and the offline zoh run of a scenario."""
     scenario = load_scenario(sid)
@@ -58,14 +64,27 @@ def scenario_parameters(scenario: Scenario, plant: ManipulatorParams) -> dict[st
     s = scenario.controller
     gains = (0.0, 0.0, 0.0) if s.c1 is None else (s.c1, s.c2, s.c3)
     values: dict[str, Any] = {
-        "controller_type": s.controller_type, "omega0": float(s.omega0),
-        "c1": gains[0], "c2": gains[1], "c3": gains[2],
-        "singularity_eps": s.singularity_eps, "switching": s.switching, "saturate": s.saturate,
-        "effort_limits": list(s.effort_limits), "trajectory": scenario.trajectory,
-        "path.x0": scenario.path.x0, "path.y0": scenario.path.y0,
-        "path.direction": scenario.path.direction, "path.length": scenario.path.length,
-        "path.theta3": scenario.path.theta3, "duration": scenario.duration, "t_d": scenario.t_d,
-        "v_d": scenario.v_d, "dt": scenario.dt, "model.mass_scale": scenario.mass_scale}
+        "controller_type": s.controller_type,
+        "omega0": float(s.omega0),
+        "c1": gains[0],
+        "c2": gains[1],
+        "c3": gains[2],
+        "singularity_eps": s.singularity_eps,
+        "switching": s.switching,
+        "saturate": s.saturate,
+        "effort_limits": list(s.effort_limits),
+        "trajectory": scenario.trajectory,
+        "path.x0": scenario.path.x0,
+        "path.y0": scenario.path.y0,
+        "path.direction": scenario.path.direction,
+        "path.length": scenario.path.length,
+        "path.theta3": scenario.path.theta3,
+        "duration": scenario.duration,
+        "t_d": scenario.t_d,
+        "v_d": scenario.v_d,
+        "dt": scenario.dt,
+        "model.mass_scale": scenario.mass_scale,
+    }
     values.update({f"manipulator.{k}": v for k, v in plant.to_dict().items()})
     return values
 
@@ -76,12 +95,14 @@ def as_overrides(values: dict[str, Any]) -> list[Parameter]:
 
 def as_cli(values: dict[str, Any]) -> list[str]:
     """-p NAME:=VALUE arguments (YAML spelling) for the console script."""
+
     def spell(v: Any) -> str:
         if isinstance(v, bool):
             return "true" if v else "false"
         if isinstance(v, list):
             return "[" + ",".join(repr(float(x)) for x in v) + "]"
         return repr(v) if isinstance(v, float) else str(v)
+
     out = []
     for k, v in values.items():
         out += ["-p", f"{k}:={spell(v)}"]
@@ -104,12 +125,23 @@ class Harness:
         self.rejected: list[Any] = []
         self.pub = self.node.create_publisher(JointState, TOPIC_JOINT_STATES, STEP_QOS)
         self.subs = [
-            self.node.create_subscription(JointState, TOPIC_EFFORT_COMMANDS, self._on_command, STEP_QOS),
-            self.node.create_subscription(Vector3Stamped, TOPIC_TRACKING_ERROR, self._on_error, STEP_QOS),
-            self.node.create_subscription(DiagnosticArray, TOPIC_DIAGNOSTICS, self._on_diag, STEP_QOS)]
+            self.node.create_subscription(
+                JointState, TOPIC_EFFORT_COMMANDS, self._on_command, STEP_QOS
+            ),
+            self.node.create_subscription(
+                Vector3Stamped, TOPIC_TRACKING_ERROR, self._on_error, STEP_QOS
+            ),
+            self.node.create_subscription(
+                DiagnosticArray, TOPIC_DIAGNOSTICS, self._on_diag, STEP_QOS
+            ),
+        ]
         self.client = AsyncParameterClient(self.node, "controller")
-        self.spin_until(lambda: self.pub.get_subscription_count() > 0
-                        and all(s.get_publisher_count() > 0 for s in self.subs))
+        self.spin_until(
+            lambda: (
+                self.pub.get_subscription_count() > 0
+                and all(s.get_publisher_count() > 0 for s in self.subs)
+            )
+        )
 
     def _on_command(self, msg: JointState) -> None:
         ns, efforts = parse_effort_command(msg)
@@ -161,7 +193,10 @@ class Harness:
 
     def get(self, names: list[str]) -> list[Any]:
         assert self.client.wait_for_services(timeout_sec=WAIT_S)
-        return [parameter_value_to_python(v) for v in self.call(self.client.get_parameters(names)).values]
+        return [
+            parameter_value_to_python(v)
+            for v in self.call(self.client.get_parameters(names)).values
+        ]
 
     def close(self) -> None:
         self.executor.shutdown()
@@ -172,8 +207,9 @@ class Harness:
 def harness(ros_context: rclpy.Context):
     """A controller with scenario 5's parameters, and the harness beside it."""
     scenario, plant, _ = offline("5")
-    controller = ControllerNode(context=ros_context,
-                                parameter_overrides=as_overrides(scenario_parameters(scenario, plant)))
+    controller = ControllerNode(
+        context=ros_context, parameter_overrides=as_overrides(scenario_parameters(scenario, plant))
+    )
     h = Harness(ros_context, controller)
     try:
         yield h
@@ -186,8 +222,15 @@ def expected_output(settings: ControllerSettings, sid: str, k: int):
     """What the law gives at offline state k with other settings (PD: no memory)."""
     scenario, plant, ts = offline(sid)
     model = scenario.controller_model(plant)
-    return switching_law(settings, model, scenario.motion(model), seconds_from_ns(step_time_ns(k, DT_NS)),
-                         ts.q[k], ts.qd[k], np.zeros(3))
+    return switching_law(
+        settings,
+        model,
+        scenario.motion(model),
+        seconds_from_ns(step_time_ns(k, DT_NS)),
+        ts.q[k],
+        ts.qd[k],
+        np.zeros(3),
+    )
 
 
 def check_answer(h: Harness, ts: TimeSeries, k: int) -> None:
@@ -197,7 +240,13 @@ def check_answer(h: Harness, ts: TimeSeries, k: int) -> None:
     np.testing.assert_allclose(efforts, ts.efforts[k], rtol=0.0, atol=1e-9, err_msg=f"k={k}")
     np.testing.assert_allclose(h.errors[ns], ts.error[k], rtol=0.0, atol=1e-12, err_msg=f"k={k}")
     values = {kv.key: kv.value for kv in status.values}
-    assert set(values) == {"mode", "singularity_distance", "saturated", "demanded", "nonfinite_count"}
+    assert set(values) == {
+        "mode",
+        "singularity_distance",
+        "saturated",
+        "demanded",
+        "nonfinite_count",
+    }
     assert values["mode"] == str(int(ts.mode[k])), k
     assert status.message == ("modified" if ts.mode[k] == MODIFIED else "regular")
     assert float(values["singularity_distance"]) == ts.distance[k]
@@ -216,8 +265,9 @@ def test_efforts_equal_offline_zoh(ros_context: rclpy.Context, sid: str, last: i
     # goes through the modified-law interval (k = 615..624), the saturated one
     # runs into the limits near the singularity with the regular law.
     scenario, plant, ts = offline(sid)
-    controller = ControllerNode(context=ros_context,
-                                parameter_overrides=as_overrides(scenario_parameters(scenario, plant)))
+    controller = ControllerNode(
+        context=ros_context, parameter_overrides=as_overrides(scenario_parameters(scenario, plant))
+    )
     h = Harness(ros_context, controller)
     try:
         for k in range(last + 1):
@@ -243,20 +293,30 @@ def test_runtime_tuning_takes_effect_at_next_state(harness: Harness) -> None:
     faster = base.with_changes(omega0=40.0)
     for k in (3, 4):
         efforts, _ = harness.step(step_time_ns(k, DT_NS), ts.q[k], ts.qd[k])
-        np.testing.assert_allclose(efforts, expected_output(faster, "5", k).efforts, rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(
+            efforts, expected_output(faster, "5", k).efforts, rtol=0.0, atol=1e-12
+        )
         assert np.abs(efforts - ts.efforts[k]).max() > 1e-3
 
     # Explicit gains equal to the binomial ones of omega0 = 30 give the offline efforts again.
-    assert all(r.successful for r in harness.set(
-        [Parameter("c1", value=60.0), Parameter("c2", value=900.0)], atomic=True))
+    assert all(
+        r.successful
+        for r in harness.set(
+            [Parameter("c1", value=60.0), Parameter("c2", value=900.0)], atomic=True
+        )
+    )
     check_answer(harness, ts, 5)
-    assert all(r.successful for r in harness.set(
-        [Parameter("c1", value=0.0), Parameter("c2", value=0.0)], atomic=True))
+    assert all(
+        r.successful
+        for r in harness.set([Parameter("c1", value=0.0), Parameter("c2", value=0.0)], atomic=True)
+    )
 
     # eps widened to 2 deg: a state 1.9 deg from the singularity gets the modified law.
     k = 599
     assert ts.mode[k] == REGULAR and 1.5 < math.degrees(ts.distance[k]) < 2.0
-    assert all(r.successful for r in harness.set([Parameter("singularity_eps", value=math.radians(2.0))]))
+    assert all(
+        r.successful for r in harness.set([Parameter("singularity_eps", value=math.radians(2.0))])
+    )
     efforts, status = harness.step(step_time_ns(k, DT_NS), ts.q[k], ts.qd[k])
     wide = faster.with_changes(singularity_eps=math.radians(2.0))
     expected = expected_output(wide, "5", k)
@@ -264,13 +324,20 @@ def test_runtime_tuning_takes_effect_at_next_state(harness: Harness) -> None:
     np.testing.assert_allclose(efforts, expected.efforts, rtol=0.0, atol=1e-12)
 
     # Saturation switched on with tiny limits, both in one update.
-    assert all(r.successful for r in harness.set(
-        [Parameter("saturate", value=True), Parameter("effort_limits", value=[1.0, 2.0, 3.0])], atomic=True))
+    assert all(
+        r.successful
+        for r in harness.set(
+            [Parameter("saturate", value=True), Parameter("effort_limits", value=[1.0, 2.0, 3.0])],
+            atomic=True,
+        )
+    )
     efforts, status = harness.step(step_time_ns(k + 1, DT_NS), ts.q[k + 1], ts.qd[k + 1])
     values = {kv.key: kv.value for kv in status.values}
     assert status.level == WARN and values["saturated"] == "T1,F1,F2"
     np.testing.assert_array_equal(np.abs(efforts), [1.0, 2.0, 3.0])
-    assert harness.controller.settings == wide.with_changes(saturate=True, effort_limits=(1.0, 2.0, 3.0))
+    assert harness.controller.settings == wide.with_changes(
+        saturate=True, effort_limits=(1.0, 2.0, 3.0)
+    )
 
 
 INVALID_UPDATES = [
@@ -308,11 +375,24 @@ def test_invalid_settings_are_rejected_and_change_nothing(harness: Harness) -> N
         assert not result.successful, what
         assert result.reason.strip(), what
     for what, update in [
-            ("one bad value among good ones", [Parameter("omega0", value=40.0), Parameter("switching", value=False),
-                                               Parameter("singularity_eps", value=2.0)]),
-            ("bad limits with good gains", [Parameter("c1", value=60.0), Parameter("c2", value=900.0),
-                                            Parameter("effort_limits", value=[1.0, 2.0])]),
-            ("bad gain combination", [Parameter("c1", value=60.0), Parameter("c3", value=5.0)])]:
+        (
+            "one bad value among good ones",
+            [
+                Parameter("omega0", value=40.0),
+                Parameter("switching", value=False),
+                Parameter("singularity_eps", value=2.0),
+            ],
+        ),
+        (
+            "bad limits with good gains",
+            [
+                Parameter("c1", value=60.0),
+                Parameter("c2", value=900.0),
+                Parameter("effort_limits", value=[1.0, 2.0]),
+            ],
+        ),
+        ("bad gain combination", [Parameter("c1", value=60.0), Parameter("c3", value=5.0)]),
+    ]:
         (result,) = harness.set(update, atomic=True)
         assert not result.successful and result.reason.strip(), what
     assert harness.get(list(TUNABLE_NAMES)) == before
@@ -364,7 +444,11 @@ def test_malformed_and_stale_states_get_no_command(harness: Harness) -> None:
         ("zeta1 = 0", state(ns, bad_q, qd), "zeta1=0.0"),
         ("zeta2 < 0", state(ns, neg_q, qd), "zeta2=-0.5"),
         # The controller reads /joint_states as CDR bytes: bytes that are not a JointState.
-        ("truncated bytes", joint_state_cdr(ns, q, qd, np.zeros(5))[:100], "unreadable JointState: truncated"),
+        (
+            "truncated bytes",
+            joint_state_cdr(ns, q, qd, np.zeros(5))[:100],
+            "unreadable JointState: truncated",
+        ),
         ("big-endian bytes", b"\x00\x00\x00\x00" + bytes(60), "not little-endian CDR"),
     ]
     for what, msg, words in malformed:
@@ -392,8 +476,13 @@ def test_guard_rail_holds_last_finite_effort(harness: Harness) -> None:
     values = {kv.key: kv.value for kv in status.values}
     assert status.level == ERROR and values["nonfinite_count"] == "1"
     # With saturation on, the held effort is clipped to the limits in force.
-    assert all(r.successful for r in harness.set(
-        [Parameter("saturate", value=True), Parameter("effort_limits", value=[1.0, 1.0, 1.0])], atomic=True))
+    assert all(
+        r.successful
+        for r in harness.set(
+            [Parameter("saturate", value=True), Parameter("effort_limits", value=[1.0, 1.0, 1.0])],
+            atomic=True,
+        )
+    )
     efforts, status = harness.step(step_time_ns(4, DT_NS), ts.q[4], huge)
     np.testing.assert_array_equal(efforts, np.clip(ts.efforts[2], -1.0, 1.0))
     values = {kv.key: kv.value for kv in status.values}
@@ -429,41 +518,58 @@ def test_guard_rail_when_the_law_raises(harness: Harness, monkeypatch: pytest.Mo
 
 
 @pytest.mark.timeout(30)
-@pytest.mark.parametrize("override, error", [
-    (Parameter("singularity_eps", value=2.0), ParameterException),
-    (Parameter("omega0", value=40), ParameterException),
-    (Parameter("trajectory", value="foo"), StartupError),
-    (Parameter("effort_limits", value=[250.0, 300.0]), StartupError),
-    (Parameter("model.mass_scale", value=20.0), StartupError),
-    (Parameter("manipulator.m1", value=-1.0), StartupError),
-    (Parameter("t_d", value=1.5), StartupError),
-    (Parameter("dt", value=0.0), StartupError),
-])
-def test_bad_startup_parameter_raises(ros_context: rclpy.Context, override: Parameter, error: type) -> None:
+@pytest.mark.parametrize(
+    "override, error",
+    [
+        (Parameter("singularity_eps", value=2.0), ParameterException),
+        (Parameter("omega0", value=40), ParameterException),
+        (Parameter("trajectory", value="foo"), StartupError),
+        (Parameter("effort_limits", value=[250.0, 300.0]), StartupError),
+        (Parameter("model.mass_scale", value=20.0), StartupError),
+        (Parameter("manipulator.m1", value=-1.0), StartupError),
+        (Parameter("t_d", value=1.5), StartupError),
+        (Parameter("dt", value=0.0), StartupError),
+    ],
+)
+def test_bad_startup_parameter_raises(
+    ros_context: rclpy.Context, override: Parameter, error: type
+) -> None:
     with pytest.raises(error):
         ControllerNode(context=ros_context, parameter_overrides=[override])
 
 
 def run_exe(*args: str, timeout: float = 30.0) -> subprocess.CompletedProcess:
-    return subprocess.run([str(CONTROLLER_EXE), *args], capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(
+        [str(CONTROLLER_EXE), *args], capture_output=True, text=True, timeout=timeout
+    )
 
 
 @pytest.mark.timeout(30)
 def test_help_lists_parameters() -> None:
     result = run_exe("--help")
     assert result.returncode == 0, result.stderr
-    for name in ("omega0", "singularity_eps", "effort_limits", "model.mass_scale", "manipulator.I5", "read-only"):
+    for name in (
+        "omega0",
+        "singularity_eps",
+        "effort_limits",
+        "model.mass_scale",
+        "manipulator.I5",
+        "read-only",
+    ):
         assert name in result.stdout
 
 
 @pytest.mark.timeout(60)
-@pytest.mark.parametrize("args, words", [
-    (["-p", "singularity_eps:=2.0"], "singularity_eps"),
-    (["-p", "trajectory:=foo"], "trajectory='foo'"),
-    (["-p", "effort_limits:=[250.0,300.0]"], "effort_limits"),
-    (["-p", "omega0:=40"], "omega0"),
-    (["-p", "foo"], "ROS arguments"),
-])
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["-p", "singularity_eps:=2.0"], "singularity_eps"),
+        (["-p", "trajectory:=foo"], "trajectory='foo'"),
+        (["-p", "effort_limits:=[250.0,300.0]"], "effort_limits"),
+        (["-p", "omega0:=40"], "omega0"),
+        (["-p", "foo"], "ROS arguments"),
+    ],
+)
 def test_bad_startup_parameter_exits_2(ros_domain: int, args: list[str], words: str) -> None:
     result = run_exe("--ros-args", *args)
     assert result.returncode == 2, result.stderr

@@ -16,12 +16,13 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import pytest
 import yaml
+from conftest import next_domain_id
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Message
@@ -32,9 +33,8 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin
 from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.typesys import Stores, get_typestore
-
-from conftest import next_domain_id
 from test_record import Publisher, message, spin_until
+
 from rpr_analysis.bagio import BagError, read_bag, read_messages_with_mcap
 from rpr_analysis.record import CHUNK_BYTES, ChunkedMcapStorage, ChunkedWriter
 from rpr_interfaces.contract import JOINT_NAMES
@@ -79,7 +79,9 @@ def closed_bag_counts(bag: Path, one_per_step: bool = True) -> dict[str, int]:
     holds the steps 0, 1, ... n-1 in order: nothing lost in the middle.
     """
     info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    listed = {e["topic_metadata"]["name"]: e["message_count"] for e in info["topics_with_message_count"]}
+    listed = {
+        e["topic_metadata"]["name"]: e["message_count"] for e in info["topics_with_message_count"]
+    }
     counts = dict.fromkeys(listed, 0)
     with AnyReader([bag]) as reader:
         for connection, log_time, _ in reader.messages():
@@ -93,8 +95,11 @@ def closed_bag_counts(bag: Path, one_per_step: bool = True) -> dict[str, int]:
 
 def start_recorder(bag: Path, log: Path) -> subprocess.Popen:
     with open(log, "w") as out:
-        return subprocess.Popen([str(BIN / "rpr-record"), "--ros-args", "-p", f"bag:={bag}"],
-                                stdout=out, stderr=subprocess.STDOUT)
+        return subprocess.Popen(
+            [str(BIN / "rpr-record"), "--ros-args", "-p", f"bag:={bag}"],
+            stdout=out,
+            stderr=subprocess.STDOUT,
+        )
 
 
 def publish_steps(executor: SingleThreadedExecutor, publisher: Publisher, steps: range) -> None:
@@ -124,11 +129,19 @@ def test_chunked_writer_writes_small_compressed_chunks_to_the_file(tmp_path: Pat
     keeping 1 MiB (a whole run) in memory again.
     """
     typestore = get_typestore(Stores.ROS2_JAZZY)
-    data = typestore.serialize_cdr(typestore.types["sensor_msgs/msg/JointState"](
-        header=typestore.types["std_msgs/msg/Header"](
-            stamp=typestore.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id="world"),
-        name=list(JOINT_NAMES), position=np.linspace(0.0, 1.0, 5), velocity=np.zeros(5),
-        effort=np.zeros(5)), "sensor_msgs/msg/JointState")
+    data = typestore.serialize_cdr(
+        typestore.types["sensor_msgs/msg/JointState"](
+            header=typestore.types["std_msgs/msg/Header"](
+                stamp=typestore.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0),
+                frame_id="world",
+            ),
+            name=list(JOINT_NAMES),
+            position=np.linspace(0.0, 1.0, 5),
+            velocity=np.zeros(5),
+            effort=np.zeros(5),
+        ),
+        "sensor_msgs/msg/JointState",
+    )
     record = 1 + 8 + 2 + 4 + 8 + 8 + len(data)  # opcode, length, channel, sequence, two times, data
     per_chunk = -(-CHUNK_BYTES // record)
     writer = ChunkedWriter(tmp_path / "bag", version=9, storage_plugin=StoragePlugin.MCAP)
@@ -136,7 +149,9 @@ def test_chunked_writer_writes_small_compressed_chunks_to_the_file(tmp_path: Pat
     writer.open()
     assert type(writer.storage) is ChunkedMcapStorage and isinstance(writer.storage, McapWriter)
     mcap = writer.storage.path
-    connection = writer.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=typestore)
+    connection = writer.add_connection(
+        "/joint_states", "sensor_msgs/msg/JointState", typestore=typestore
+    )
     assert messages_on_disk(mcap) == 0 and mcap.stat().st_size > 0  # the header is on disk already
     written = 3 * per_chunk + per_chunk // 2
     for k in range(written):
@@ -160,10 +175,14 @@ def test_chunked_writer_writes_small_compressed_chunks_to_the_file(tmp_path: Pat
 
 
 @pytest.mark.timeout(90)
-@pytest.mark.parametrize(("signum", "seed"), [(signal.SIGTERM, 1), (signal.SIGTERM, 2), (signal.SIGINT, 3)],
-                         ids=["SIGTERM-1", "SIGTERM-2", "SIGINT-3"])
-def test_stop_signal_in_a_stream_keeps_every_message_received(ros_context, tmp_path: Path,
-                                                              signum: int, seed: int) -> None:
+@pytest.mark.parametrize(
+    ("signum", "seed"),
+    [(signal.SIGTERM, 1), (signal.SIGTERM, 2), (signal.SIGINT, 3)],
+    ids=["SIGTERM-1", "SIGTERM-2", "SIGINT-3"],
+)
+def test_stop_signal_in_a_stream_keeps_every_message_received(
+    ros_context, tmp_path: Path, signum: int, seed: int
+) -> None:
     """Signal at a random step of a stream that goes on: the bag holds every step received before.
 
     "Received" is what the recorder's readers acknowledged (they may not have taken it out of
@@ -196,10 +215,16 @@ def test_stop_signal_in_a_stream_keeps_every_message_received(ros_context, tmp_p
 
 
 @pytest.mark.timeout(60)
-def test_a_stop_signal_after_the_bag_is_closed_does_not_kill_the_recorder(ros_domain, tmp_path: Path) -> None:
+def test_a_stop_signal_after_the_bag_is_closed_does_not_kill_the_recorder(
+    ros_domain, tmp_path: Path
+) -> None:
     """rpr-run SIGINTs a recorder that may already be closing: its exit must stay a clean 0."""
-    proc = subprocess.Popen([str(BIN / "rpr-record"), "--ros-args", "-p", f"bag:={tmp_path / 'bag'}"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        [str(BIN / "rpr-record"), "--ros-args", "-p", f"bag:={tmp_path / 'bag'}"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     try:
         lines = iter(proc.stdout)
         assert any("recording" in line for line in lines)
@@ -216,7 +241,9 @@ def test_a_stop_signal_after_the_bag_is_closed_does_not_kill_the_recorder(ros_do
 
 
 @pytest.mark.timeout(90)
-def test_sigkill_keeps_the_written_chunks_readable_without_metadata(ros_context, tmp_path: Path) -> None:
+def test_sigkill_keeps_the_written_chunks_readable_without_metadata(
+    ros_context, tmp_path: Path
+) -> None:
     rng = random.Random(4)
     flushed, more = rng.randrange(150, 400), rng.randrange(100, 300)
     bag = tmp_path / "bag"
@@ -247,12 +274,15 @@ def test_sigkill_keeps_the_written_chunks_readable_without_metadata(ros_context,
     np.testing.assert_array_equal(run.series.efforts[:, 1], 2.0 * np.arange(rows))
     for topic in TOPICS:
         assert rows <= run.counts[topic] <= flushed + more
-    done = subprocess.run([str(BIN / "rpr-report"), str(bag)], capture_output=True, text=True, timeout=60)
+    done = subprocess.run(
+        [str(BIN / "rpr-report"), str(bag)], capture_output=True, text=True, timeout=60
+    )
     assert done.returncode == 0, done.stderr
     assert f"{rows} control steps" in done.stdout
 
 
 # --- a real rpr-run ------------------------------------------------------------------------------
+
 
 def node_pids(run_pid: int) -> dict[str, int]:
     """PIDs of rpr-run's children by node module (rpr_analysis.record, ...)."""
@@ -275,7 +305,8 @@ def alive(pid: int) -> bool:
 
 def _default_sigint() -> None:
     """In the child before exec: SIGINT as in a terminal's foreground job, even if this test runs
-    in the background (where it is inherited as ignored, and Python then keeps ignoring it)."""
+    in the background (where it is inherited as ignored, and Python then keeps ignoring it).
+    """
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
@@ -286,10 +317,22 @@ class RprRun:
         self.bag = tmp_path / "bag"
         self.stderr = tmp_path / "stderr.txt"
         with open(self.stderr, "w") as err:
-            self.proc = subprocess.Popen([str(BIN / "rpr-run"), "--scenario", "5", "--bag", str(self.bag),
-                                          "--quiet", "--domain-id", str(next_domain_id())],
-                                         stdout=subprocess.DEVNULL, stderr=err, start_new_session=True,
-                                         preexec_fn=_default_sigint)
+            self.proc = subprocess.Popen(
+                [
+                    str(BIN / "rpr-run"),
+                    "--scenario",
+                    "5",
+                    "--bag",
+                    str(self.bag),
+                    "--quiet",
+                    "--domain-id",
+                    str(next_domain_id()),
+                ],
+                stdout=subprocess.DEVNULL,
+                stderr=err,
+                start_new_session=True,
+                preexec_fn=_default_sigint,
+            )
         wait_for(lambda: self.running() and len(node_pids(self.proc.pid)) == 3, "the three nodes")
         self.nodes = node_pids(self.proc.pid)
         # the run is under way: its first chunk is on disk
@@ -303,7 +346,9 @@ class RprRun:
     def finish(self) -> tuple[int, str]:
         """rpr-run's exit code and its last stderr line, once it and its nodes have stopped."""
         code = self.proc.wait(timeout=60)
-        wait_for(lambda: not any(alive(pid) for pid in self.nodes.values()), "the nodes to stop", 30)
+        wait_for(
+            lambda: not any(alive(pid) for pid in self.nodes.values()), "the nodes to stop", 30
+        )
         lines = self.stderr.read_text().strip().splitlines()
         print(f"rpr-run exit code {code}; stderr:", *lines, sep="\n  ")
         return code, lines[-1] if lines else ""
@@ -370,7 +415,9 @@ def test_sigint_to_rpr_run_stops_its_nodes_and_closes_the_bag(rpr_run: RprRun, g
     if code == 0:  # the run had finished before the signal came
         assert len(run.series.t) == 1001
     else:
-        assert (code == 130 and "interrupted" in last) or (group and code == 1 and "stopped early" in last)
+        assert (code == 130 and "interrupted" in last) or (
+            group and code == 1 and "stopped early" in last
+        )
 
 
 @pytest.mark.timeout(120)

@@ -1,6 +1,7 @@
 """Invariants of rpr_plant.dynamics: the constrained equations of motion,
 energy conservation and the work-energy balance under RK4 with projection,
-and the order of the Runge-Kutta scheme."""
+and the order of the Runge-Kutta scheme.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import math
 
 import numpy as np
 import pytest
+from support import DEFAULT, PARAM_SETS, consistent_states
 
 from rpr_plant.dynamics import (
     DEFAULT_STEP,
@@ -30,7 +32,6 @@ from rpr_plant.model import (
     project_onto_loop_closure,
     total_energy,
 )
-from support import DEFAULT, PARAM_SETS, consistent_states
 
 ACTUATED = [0, 1, 3]  # theta1, zeta1, zeta2 (Eq. 4.86), written out independently
 TOL = 1e-10  # round-off on O(1..100) terms, as in test_model.py
@@ -49,9 +50,11 @@ def _kinetic(p, q, qd):
 # Equations of motion
 # ---------------------------------------------------------------------------
 
+
 def test_generalised_efforts_is_z_transpose():
-    np.testing.assert_array_equal(generalised_efforts(np.array([1.5, -2.0, 3.25])),
-                                  [1.5, -2.0, 0.0, 3.25, 0.0])
+    np.testing.assert_array_equal(
+        generalised_efforts(np.array([1.5, -2.0, 3.25])), [1.5, -2.0, 0.0, 3.25, 0.0]
+    )
 
 
 @pytest.mark.parametrize("p", PARAM_SETS)
@@ -70,13 +73,15 @@ def test_forward_dynamics_satisfies_constrained_equations(p):
         res2 = gg @ qdd + gamma_dot(p, q, qd)[0:2] @ qd
         assert np.max(np.abs(res2)) < TOL, res2
         # Inverse dynamics (4.102): A^T mu = M qdd + B gives back mu = [lambda, T].
-        mu = np.linalg.solve(actuation_matrix_transpose(p, q),
-                             mass_matrix(p, q) @ qdd + bias_vector(p, q, qd))
+        mu = np.linalg.solve(
+            actuation_matrix_transpose(p, q), mass_matrix(p, q) @ qdd + bias_vector(p, q, qd)
+        )
         np.testing.assert_allclose(mu, np.concatenate((lam, T)), rtol=0, atol=1e-8)
         # state_derivative packs [qd, qdd].
         y = np.concatenate((q, qd))
-        np.testing.assert_allclose(state_derivative(p, y, T), np.concatenate((qd, qdd)),
-                                   rtol=0, atol=1e-13)
+        np.testing.assert_allclose(
+            state_derivative(p, y, T), np.concatenate((qd, qdd)), rtol=0, atol=1e-13
+        )
 
 
 def test_forward_dynamics_is_linear_in_efforts():
@@ -95,6 +100,7 @@ def test_forward_dynamics_is_linear_in_efforts():
 # Energy under RK4 + projection
 # ---------------------------------------------------------------------------
 
+
 def _simulate(p, q, qd, efforts, steps, dt=DEFAULT_STEP):
     """Run rk4_step; return arrays of E, K, actuated joints, min zeta, max |phi|, max |Gamma^G qd|."""
     energies, kinetic, actuated = [], [], []
@@ -110,17 +116,28 @@ def _simulate(p, q, qd, efforts, steps, dt=DEFAULT_STEP):
         zeta_min = min(zeta_min, q[1], q[3])
         phi_max = max(phi_max, float(np.max(np.abs(loop_closure(p, q)))))
         vel_max = max(vel_max, float(np.max(np.abs(constraint_jacobian(p, q) @ qd))))
-    return (np.array(energies), np.array(kinetic), np.array(actuated),
-            zeta_min, phi_max, vel_max, q, qd)
+    return (
+        np.array(energies),
+        np.array(kinetic),
+        np.array(actuated),
+        zeta_min,
+        phi_max,
+        vel_max,
+        q,
+        qd,
+    )
 
 
 # Zero gravity, zero efforts: the motion is free; the first one passes
 # through a drive singularity (theta3 - theta2 -> pi), which the forward
 # dynamics does not care about.  Both keep zeta >= 0.58 m for 2 s.
-@pytest.mark.parametrize("qd_leg1_platform", [
-    pytest.param((1.0, 0.3, -1.0), id="through-drive-singularity"),
-    pytest.param((-0.8, -0.2, 0.5), id="away-from-singularity"),
-])
+@pytest.mark.parametrize(
+    "qd_leg1_platform",
+    [
+        pytest.param((1.0, 0.3, -1.0), id="through-drive-singularity"),
+        pytest.param((-0.8, -0.2, 0.5), id="away-from-singularity"),
+    ],
+)
 def test_energy_conserved_without_gravity(qd_leg1_platform):
     p = ManipulatorParams(gravity=0.0)
     t1d, z1d, t3d = qd_leg1_platform
@@ -183,6 +200,7 @@ def test_potential_energy_only_changes_with_gravity():
 # Runge-Kutta scheme
 # ---------------------------------------------------------------------------
 
+
 def _integrate(f, y0, t_end, n):
     dt, t, y = t_end / n, 0.0, np.asarray(y0, dtype=float)
     for _ in range(n):
@@ -199,8 +217,7 @@ def test_rk4_exponential_decay_fourth_order():
         # On y' = -y one RK4 step multiplies y by the degree-4 Taylor
         # polynomial of e^{-h}, so the discrete solution is known exactly.
         h = 1.0 / n
-        assert y[0] == pytest.approx((1.0 - h + h ** 2 / 2 - h ** 3 / 6 + h ** 4 / 24) ** n,
-                                     rel=1e-14)
+        assert y[0] == pytest.approx((1.0 - h + h**2 / 2 - h**3 / 6 + h**4 / 24) ** n, rel=1e-14)
         errors.append(abs(y[0] - math.exp(-1.0)))
     # Global error ~ t e^{-t} dt^4 / 120 (leading term): 3.3e-7 at dt = 0.1.
     assert 2.5e-7 < errors[0] < 4e-7
@@ -211,8 +228,8 @@ def test_rk4_exponential_decay_fourth_order():
 def test_rk4_time_argument_exact_for_cubic_rate():
     # y' = 4 t^3: RK4 reduces to Simpson's rule, exact for cubic integrands,
     # which needs the stage times t, t + dt/2, t + dt/2, t + dt.
-    y = rk4(lambda t, _y: np.array([4.0 * t ** 3]), 0.7, np.array([0.7 ** 4]), 0.5)
-    assert y[0] == pytest.approx(1.2 ** 4, rel=1e-14)
+    y = rk4(lambda t, _y: np.array([4.0 * t**3]), 0.7, np.array([0.7**4]), 0.5)
+    assert y[0] == pytest.approx(1.2**4, rel=1e-14)
 
 
 def test_rk4_step_fourth_order_on_the_manipulator():

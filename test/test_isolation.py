@@ -48,8 +48,12 @@ def test_a_held_domain_is_skipped_and_refused_when_requested():
             allocate_domain(held.domain)
         with pytest.raises(DomainError, match="every ROS domain id"):
             allocate_domain(candidates=[held.domain])
-        done = subprocess.run([RPR_RUN, "--scenario", "1", "--domain-id", str(held.domain)],
-                              capture_output=True, text=True, timeout=60)
+        done = subprocess.run(
+            [RPR_RUN, "--scenario", "1", "--domain-id", str(held.domain)],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
         assert done.returncode == 2
         err = done.stderr.strip()
         assert len(err.splitlines()) == 1 and f"ROS domain {held.domain} is in use" in err, err
@@ -58,8 +62,12 @@ def test_a_held_domain_is_skipped_and_refused_when_requested():
 
 
 def _start(scenario: str, bag: Path) -> subprocess.Popen:
-    return subprocess.Popen([RPR_RUN, "--scenario", scenario, "--bag", str(bag), "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [RPR_RUN, "--scenario", scenario, "--bag", str(bag), "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def _finish(proc: subprocess.Popen) -> int:
@@ -76,8 +84,13 @@ def _finish(proc: subprocess.Popen) -> int:
 def _assert_same(ours: RecordedRun, theirs: RecordedRun, what: str) -> None:
     assert ours.counts == theirs.counts, what
     for name in SERIES_FIELDS:
-        np.testing.assert_allclose(getattr(ours.series, name), getattr(theirs.series, name),
-                                   rtol=0, atol=1e-9, err_msg=f"{what}: {name}")
+        np.testing.assert_allclose(
+            getattr(ours.series, name),
+            getattr(theirs.series, name),
+            rtol=0,
+            atol=1e-9,
+            err_msg=f"{what}: {name}",
+        )
     np.testing.assert_array_equal(ours.series.mode, theirs.series.mode, err_msg=what)
 
 
@@ -97,7 +110,12 @@ def test_concurrent_runs_do_not_see_each_other(ros_domain, tmp_path):
         offline = simulate(load_scenario(s), plant, "zoh")
         assert len(run.series.t) == len(offline.t)
         for name in ("q", "qd", "efforts"):
-            np.testing.assert_allclose(getattr(run.series, name), getattr(offline, name),
-                                       rtol=0, atol=1e-9, err_msg=f"scenario {s}: {name}")
+            np.testing.assert_allclose(
+                getattr(run.series, name),
+                getattr(offline, name),
+                rtol=0,
+                atol=1e-9,
+                err_msg=f"scenario {s}: {name}",
+            )
         np.testing.assert_array_equal(run.series.mode, offline.mode)
         assert run.counts["/joint_states"] == run.counts["/effort_commands"] == len(offline.t)

@@ -27,7 +27,10 @@ def console_scripts() -> dict[str, str]:
 
 def launch_nodes() -> tuple:
     tree = ast.parse((ROOT / "launch" / "rpr.launch.py").read_text())
-    assert any(isinstance(n, ast.FunctionDef) and n.name == "generate_launch_description" for n in tree.body)
+    assert any(
+        isinstance(n, ast.FunctionDef) and n.name == "generate_launch_description"
+        for n in tree.body
+    )
     for node in tree.body:
         if isinstance(node, ast.Assign) and node.targets[0].id == "NODES":
             return ast.literal_eval(node.value)
@@ -48,7 +51,9 @@ def test_launch_file_names_existing_executables_and_parameter_files() -> None:
 def test_launch_parameter_files_are_scenario_5() -> None:
     expected = node_parameters(load_scenario("5"), load_manipulator())
     for node in ("plant", "controller"):
-        params = yaml.safe_load((ROOT / "config" / f"{node}.yaml").read_text())[node]["ros__parameters"]
+        params = yaml.safe_load((ROOT / "config" / f"{node}.yaml").read_text())[node][
+            "ros__parameters"
+        ]
         assert params == expected[node], node
 
 
@@ -59,9 +64,16 @@ def test_colcon_layout() -> None:
     assert cfg["install"]["install_scripts"] == "$base/lib/rpr_singularity_control"
     assert (ROOT / "resource" / "rpr_singularity_control").is_file()
     setup = (ROOT / "setup.py").read_text()
-    for needle in ("share/ament_index/resource_index/packages", "glob('config/*.yaml')",
-                   "glob('launch/*.launch.py')"):
+    for needle in (
+        "share/ament_index/resource_index/packages",
+        'glob("config/*.yaml")',
+        'glob("launch/*.launch.py")',
+    ):
         assert needle in setup
+    packages = sorted(p.parent.name for p in ROOT.glob("*/__init__.py"))
+    assert packages == ["rpr_analysis", "rpr_control", "rpr_interfaces", "rpr_plant"]
+    for package in packages:  # colcon and pip both install every package
+        assert f'"{package}"' in setup, package
     pkg = ET.parse(ROOT / "package.xml").getroot()
     assert pkg.get("format") == "3" and pkg.findtext("name") == "rpr_singularity_control"
     assert pkg.find("export/build_type").text == "ament_python"
@@ -73,8 +85,12 @@ def test_launch_places_the_nodes_as_rpr_run_does() -> None:
     """Without ROS' launch the file cannot run here: its use of rpr-run's placement is read from the syntax tree."""
     source = (ROOT / "launch" / "rpr.launch.py").read_text()
     tree = ast.parse(source)
-    (cpus,) = [n.value for n in tree.body if isinstance(n, ast.Assign) and n.targets[0].id == "CPUS"]
+    (cpus,) = [
+        n.value for n in tree.body if isinstance(n, ast.Assign) and n.targets[0].id == "CPUS"
+    ]
     assert ast.unparse(cpus) == "node_cpus()"
-    (node,) = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and ast.unparse(n.func) == "Node"]
+    (node,) = [
+        n for n in ast.walk(tree) if isinstance(n, ast.Call) and ast.unparse(n.func) == "Node"
+    ]
     prefix = {k.arg: ast.unparse(k.value) for k in node.keywords}["prefix"]
     assert prefix == "launch_prefix(name, CPUS)"

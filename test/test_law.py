@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 import pytest
+from support import DEFAULT, PARAM_SETS
 
 from rpr_control.law import (
     MODIFIED,
@@ -51,8 +52,6 @@ from rpr_plant.model import (
     project_onto_loop_closure,
     singularity_distance,
 )
-from support import DEFAULT, PARAM_SETS
-
 
 SEED = 20080602
 N_STATES = 25
@@ -63,8 +62,9 @@ DEG = math.pi / 180.0
 # Random consistent states
 # ---------------------------------------------------------------------------
 
+
 def regular_states(p, n, seed, min_distance=5.0 * DEG):
-    """n random (q, qd) on the loop closure with |theta3 - theta2 mod pi| > min_distance."""
+    """N random (q, qd) on the loop closure with |theta3 - theta2 mod pi| > min_distance."""
     rng = np.random.default_rng(seed)
     out = []
     while len(out) < n:
@@ -77,7 +77,7 @@ def regular_states(p, n, seed, min_distance=5.0 * DEG):
 
 
 def near_singular_states(p, n, seed, base, half_width=2.0 * DEG):
-    """n random (q, qd) on the loop closure with theta3 - theta2 within half_width of base.
+    """N random (q, qd) on the loop closure with theta3 - theta2 within half_width of base.
 
     Built from the leg CD side: theta2, zeta2 and theta3 = theta2 + base + delta
     give D and B, hence theta1, zeta1; project_onto_loop_closure then makes the
@@ -105,7 +105,7 @@ def near_singular_states(p, n, seed, base, half_width=2.0 * DEG):
 
 
 def _rel_err(got, want):
-    """max |got - want| / max |want| (norm-wise: entries near zero do not blow it up)."""
+    """Max |got - want| / max |want| (norm-wise: entries near zero do not blow it up)."""
     want = np.asarray(want, dtype=float)
     return float(np.max(np.abs(np.asarray(got) - want)) / max(np.max(np.abs(want)), 1e-300))
 
@@ -127,13 +127,20 @@ def thesis_partitions(p, q):
     m = mass_matrix(p, q)
     mbar = m[PERM]
     # Structural zeros of (4.145).
-    assert mbar[2, [0, 1, 2, 4]].tolist() == [0.0] * 4 and mbar[3, [0, 1, 3, 4]].tolist() == [0.0] * 4
+    assert (
+        mbar[2, [0, 1, 2, 4]].tolist() == [0.0] * 4 and mbar[3, [0, 1, 3, 4]].tolist() == [0.0] * 4
+    )
     gbar = actuation_matrix_transpose(p, q)[:, 0:2][PERM]  # Gamma-bar^G^T, (4.147)
-    ga_printed = np.array([[-z1 * math.sin(t1), z1 * math.cos(t1)],
-                           [math.cos(t1), math.sin(t1)],
-                           [-math.cos(t2), -math.sin(t2)]])                      # (4.155)
-    gu_printed = np.array([[z2 * math.sin(t2), -z2 * math.cos(t2)],
-                           [-p.b * math.sin(t3), p.b * math.cos(t3)]])            # (4.156)
+    ga_printed = np.array(
+        [
+            [-z1 * math.sin(t1), z1 * math.cos(t1)],
+            [math.cos(t1), math.sin(t1)],
+            [-math.cos(t2), -math.sin(t2)],
+        ]
+    )  # (4.155)
+    gu_printed = np.array(
+        [[z2 * math.sin(t2), -z2 * math.cos(t2)], [-p.b * math.sin(t3), p.b * math.cos(t3)]]
+    )  # (4.156)
     np.testing.assert_allclose(gbar[:3], ga_printed, rtol=0, atol=1e-14)
     np.testing.assert_allclose(gbar[3:], gu_printed, rtol=0, atol=1e-14)
     return mbar[:3], mbar[3:], gbar[:3], gbar[3:]
@@ -142,16 +149,16 @@ def thesis_partitions(p, q):
 def thesis_regular_efforts(p, q, qd, u):
     """Eq. (4.171): T = M-bar*^P u + B-bar*, assembled through (4.161)-(4.169)."""
     ma, mu, ga, gu = thesis_partitions(p, q)
-    bbar = bias_vector(p, q, qd)[PERM]                       # (4.146)
-    ba, bu = bbar[:3], bbar[3:]                              # (4.153), (4.154)
+    bbar = bias_vector(p, q, qd)[PERM]  # (4.146)
+    ba, bu = bbar[:3], bbar[3:]  # (4.153), (4.154)
     gu_inv = np.linalg.inv(gu)
-    m_prime = ma - ga @ gu_inv @ mu                          # (4.161)
-    b_prime = ba - ga @ gu_inv @ bu                          # (4.162)
+    m_prime = ma - ga @ gu_inv @ mu  # (4.161)
+    b_prime = ba - ga @ gu_inv @ bu  # (4.162)
     g_inv = np.linalg.inv(gamma(p, q))
-    m_star = m_prime @ g_inv                                 # (4.165)
-    b_star = b_prime - m_prime @ g_inv @ gamma_dot(p, q, qd) @ qd   # (4.166)
-    m_star_p = m_star[:, 2:5]                                # (4.169)
-    return m_star_p @ u + b_star                             # (4.171)
+    m_star = m_prime @ g_inv  # (4.165)
+    b_star = b_prime - m_prime @ g_inv @ gamma_dot(p, q, qd) @ qd  # (4.166)
+    m_star_p = m_star[:, 2:5]  # (4.169)
+    return m_star_p @ u + b_star  # (4.171)
 
 
 def thesis_p_r(p, q, qd):
@@ -159,23 +166,48 @@ def thesis_p_r(p, q, qd):
     t1, z1, t2, z2, t3 = q
     t1d, z1d, t2d, z2d, t3d = qd
     b, c, al = p.b, p.c, p.alpha
-    s1, c1, s2, c2, s3, c3 = (math.sin(t1), math.cos(t1), math.sin(t2), math.cos(t2),
-                              math.sin(t3), math.cos(t3))
+    s1, c1, s2, c2, s3, c3 = (
+        math.sin(t1),
+        math.cos(t1),
+        math.sin(t2),
+        math.cos(t2),
+        math.sin(t3),
+        math.cos(t3),
+    )
     P = np.zeros((5, 5))
-    P[0] = [3 * (z1d * s1 + z1 * t1d * c1), 3 * t1d * s1,
-            -3 * (z2d * s2 + z2 * t2d * c2), -3 * t2d * s2, 3 * b * t3d * c3]
-    P[1] = [3 * (z1 * t1d * s1 - z1d * c1), -3 * t1d * c1,
-            3 * (z2d * c2 - z2 * t2d * s2), 3 * t2d * c2, 3 * b * t3d * s3]
+    P[0] = [
+        3 * (z1d * s1 + z1 * t1d * c1),
+        3 * t1d * s1,
+        -3 * (z2d * s2 + z2 * t2d * c2),
+        -3 * t2d * s2,
+        3 * b * t3d * c3,
+    ]
+    P[1] = [
+        3 * (z1 * t1d * s1 - z1d * c1),
+        -3 * t1d * c1,
+        3 * (z2d * c2 - z2 * t2d * s2),
+        3 * t2d * c2,
+        3 * b * t3d * s3,
+    ]
     P[2] = [3 * (z1d * s1 + z1 * t1d * c1), 3 * t1d * s1, 0, 0, 3 * c * t3d * math.cos(t3 + al)]
     P[3] = [3 * (z1 * t1d * s1 - z1d * c1), -3 * t1d * c1, 0, 0, 3 * c * t3d * math.sin(t3 + al)]
-    R = np.array([
-        3 * t1d ** 2 * z1d * c1 - z1 * t1d ** 3 * s1 - 3 * z2d * t2d ** 2 * c2
-        + z2 * t2d ** 3 * s2 - b * t3d ** 3 * s3,
-        3 * t1d ** 2 * z1d * s1 + z1 * t1d ** 3 * c1 - 3 * t2d ** 2 * z2d * s2
-        - z2 * t2d ** 3 * c2 + b * t3d ** 3 * c3,
-        3 * t1d ** 2 * z1d * c1 - z1 * t1d ** 3 * s1 - c * t3d ** 3 * math.sin(t3 + al),
-        3 * t1d ** 2 * z1d * s1 + z1 * t1d ** 3 * c1 + c * t3d ** 3 * math.cos(t3 + al),
-        0.0])
+    R = np.array(
+        [
+            3 * t1d**2 * z1d * c1
+            - z1 * t1d**3 * s1
+            - 3 * z2d * t2d**2 * c2
+            + z2 * t2d**3 * s2
+            - b * t3d**3 * s3,
+            3 * t1d**2 * z1d * s1
+            + z1 * t1d**3 * c1
+            - 3 * t2d**2 * z2d * s2
+            - z2 * t2d**3 * c2
+            + b * t3d**3 * c3,
+            3 * t1d**2 * z1d * c1 - z1 * t1d**3 * s1 - c * t3d**3 * math.sin(t3 + al),
+            3 * t1d**2 * z1d * s1 + z1 * t1d**3 * c1 + c * t3d**3 * math.cos(t3 + al),
+            0.0,
+        ]
+    )
     return P, R
 
 
@@ -202,27 +234,36 @@ def thesis_modified_blocks(p, q, qd):
     a51d = -b * t3d * math.cos(t3)
     a52d = -b * t3d * math.sin(t3)
     a51, a52 = -b * math.sin(t3), b * math.cos(t3)
-    h1 = a31d + k * a51d + kd * a51                           # (4.110)
-    h2 = a32d + k * a52d + kd * a52                           # (4.111)
+    h1 = a31d + k * a51d + kd * a51  # (4.110)
+    h2 = a32d + k * a52d + kd * a52  # (4.111)
     # (4.117)-(4.120)
     m33d = 2 * p.m4 * z2d * (z2 - p.g4)
     m51d = p.m5 * z1d * p.g5 * cd - p.m5 * z1 * p.g5 * (t1d - t3d) * sd
     m52d = mg5 * (t1d - t3d) * cd
     m55d = 0.0
-    n_hat = np.array([[k * m51, k * m52, m33, 0.0, k * m55], [0.0] * 5])      # (4.173)
+    n_hat = np.array([[k * m51, k * m52, m33, 0.0, k * m55], [0.0] * 5])  # (4.173)
     mh31 = k * m51d + kd * m51 + k * mg5 * (-2 * z1 * t1d * sd + 2 * z1d * cd)  # (4.177)
-    mh32 = k * m52d + kd * m52 + 2 * k * mg5 * t1d * cd                        # (4.178)
-    mh33 = m33d + 2 * p.m4 * (z2 - p.g4) * z2d                                 # (4.179)
-    mh34 = 2 * p.m4 * (z2 - p.g4) * t2d                                        # (4.180)
-    mh35 = k * m55d + kd * m55                                                 # (4.181)
+    mh32 = k * m52d + kd * m52 + 2 * k * mg5 * t1d * cd  # (4.178)
+    mh33 = m33d + 2 * p.m4 * (z2 - p.g4) * z2d  # (4.179)
+    mh34 = 2 * p.m4 * (z2 - p.g4) * t2d  # (4.180)
+    mh35 = k * m55d + kd * m55  # (4.181)
     m_hat = np.array([[mh31, mh32, mh33, mh34, mh35], [m51, m52, 0.0, 0.0, m55]])  # (4.174)
-    bh3 = (2 * p.m4 * t2d * z2d ** 2 + p.m4 * g * z2d * math.cos(t2)
-           - (p.m3 * p.g3 + p.m4 * (z2 - p.g4)) * g * t2d * math.sin(t2)
-           + k * mg5 * (-z1d * t1d ** 2 * sd - z1 * t1d ** 2 * (t1d - t3d) * cd
-                        - 2 * z1d * t1d * (t1d - t3d) * sd - g * t3d * math.sin(t3 + p.beta))
-           + kd * bias[4])                                                     # (4.182)
-    b_hat = np.array([bh3, bias[4]])                                           # (4.175)
-    g_hat = np.array([[h1, h2], [-b * math.sin(t3), b * math.cos(t3)]])        # (4.176)
+    bh3 = (
+        2 * p.m4 * t2d * z2d**2
+        + p.m4 * g * z2d * math.cos(t2)
+        - (p.m3 * p.g3 + p.m4 * (z2 - p.g4)) * g * t2d * math.sin(t2)
+        + k
+        * mg5
+        * (
+            -z1d * t1d**2 * sd
+            - z1 * t1d**2 * (t1d - t3d) * cd
+            - 2 * z1d * t1d * (t1d - t3d) * sd
+            - g * t3d * math.sin(t3 + p.beta)
+        )
+        + kd * bias[4]
+    )  # (4.182)
+    b_hat = np.array([bh3, bias[4]])  # (4.175)
+    g_hat = np.array([[h1, h2], [-b * math.sin(t3), b * math.cos(t3)]])  # (4.176)
     return n_hat, m_hat, b_hat, g_hat
 
 
@@ -232,21 +273,22 @@ def thesis_modified_efforts(p, q, qd, u, u_dot):
     ba = bias_vector(p, q, qd)[PERM][:3]
     n_hat, m_hat, b_hat, g_hat = thesis_modified_blocks(p, q, qd)
     gh_inv = np.linalg.inv(g_hat)
-    n_prime = -ga @ gh_inv @ n_hat                           # (4.185)
-    m_prime = ma - ga @ gh_inv @ m_hat                       # (4.186)
-    b_prime = ba - ga @ gh_inv @ b_hat                       # (4.187)
+    n_prime = -ga @ gh_inv @ n_hat  # (4.185)
+    m_prime = ma - ga @ gh_inv @ m_hat  # (4.186)
+    b_prime = ba - ga @ gh_inv @ b_hat  # (4.187)
     P, R = thesis_p_r(p, q, qd)
     g_inv = np.linalg.inv(gamma(p, q))
     gdq = gamma_dot(p, q, qd) @ qd
-    n_star = n_prime @ g_inv                                 # (4.214)
-    m_star = (n_prime @ g_inv @ P + m_prime) @ g_inv         # (4.215)
+    n_star = n_prime @ g_inv  # (4.214)
+    m_star = (n_prime @ g_inv @ P + m_prime) @ g_inv  # (4.215)
     b_star = b_prime + n_prime @ g_inv @ (R - P @ g_inv @ gdq) - m_prime @ g_inv @ gdq  # (4.216)
-    return n_star[:, 2:5] @ u_dot + m_star[:, 2:5] @ u + b_star                         # (4.224)
+    return n_star[:, 2:5] @ u_dot + m_star[:, 2:5] @ u + b_star  # (4.224)
 
 
 # ---------------------------------------------------------------------------
 # 1. Closed-form equivalence
 # ---------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("p", PARAM_SETS)
 def test_regular_law_equals_closed_form_4_171(p):
@@ -321,6 +363,7 @@ def test_thesis_modified_blocks_reproduce_modified_equation(p):
 # 2. Eq. (3.19): the regular law linearises the plant
 # ---------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("p", PARAM_SETS)
 def test_regular_law_gives_commanded_platform_acceleration_3_19(p):
     rng = np.random.default_rng(SEED + 8)
@@ -339,6 +382,7 @@ def test_regular_law_gives_commanded_platform_acceleration_3_19(p):
 # ---------------------------------------------------------------------------
 # 3. The modified efforts satisfy rows 1, 2, 4, 5 of (4.102) and (4.109)
 # ---------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("p", PARAM_SETS)
 @pytest.mark.parametrize("base", [math.pi, 0.0], ids=["theta3-theta2~pi", "theta3-theta2~0"])
@@ -373,6 +417,7 @@ def test_modified_efforts_satisfy_rows_and_modified_equation(p, base):
 # 4. Blow-up on the inconsistent cubic, boundedness on the consistent sextic
 # ---------------------------------------------------------------------------
 
+
 def _ideal_state(p, motion, t):
     x_d, xd_d, xdd_d, xddd_d = motion.evaluate(t)
     q, qd = inverse_kinematics(p, x_d, xd_d)
@@ -406,6 +451,7 @@ def _singular_time(p, motion, lo, hi):
     def s(t):
         q, *_ = _ideal_state(p, motion, t)
         return math.sin(q[4] - q[2])
+
     return _bisect(s, lo, hi)
 
 
@@ -415,8 +461,9 @@ def test_regular_law_blows_up_on_inconsistent_cubic(cubic):
     assert abs(t_s - 0.461) < 5e-4  # Section 4.6: "reached when t = 0.461 s"
 
     def time_at(distance):
-        return _bisect(lambda t: singularity_distance(_ideal_state(p, cubic, t)[0]) - distance,
-                       0.0, t_s)
+        return _bisect(
+            lambda t: singularity_distance(_ideal_state(p, cubic, t)[0]) - distance, 0.0, t_s
+        )
 
     peaks = []
     for distance in (5.0 * DEG, 0.05 * DEG):
@@ -424,8 +471,10 @@ def test_regular_law_blows_up_on_inconsistent_cubic(cubic):
         q, qd, xdd_d, _ = _ideal_state(p, cubic, t)
         assert abs(singularity_distance(q) - distance) < 1e-9
         peaks.append(float(np.max(np.abs(regular_law_efforts(p, q, qd, xdd_d)))))
-    print(f"cubic: t_s={t_s:.6f} s, max|T| at 5 deg {peaks[0]:.1f}, at 0.05 deg {peaks[1]:.1f}, "
-          f"ratio {peaks[1] / peaks[0]:.1f}")
+    print(
+        f"cubic: t_s={t_s:.6f} s, max|T| at 5 deg {peaks[0]:.1f}, at 0.05 deg {peaks[1]:.1f}, "
+        f"ratio {peaks[1] / peaks[0]:.1f}"
+    )
     assert peaks[1] >= 10.0 * peaks[0]
 
 
@@ -440,8 +489,10 @@ def test_modified_law_bounded_through_singularity_on_consistent_sextic(consisten
         assert np.all(np.isfinite(efforts))
         worst = max(worst, float(np.max(np.abs(efforts))))
         inside += singularity_distance(q) < 0.5 * DEG
-    print(f"sextic: max|T| over +-10 ms around T_d = {worst:.2f} ({inside} of 201 samples "
-          f"inside the 0.5 deg neighbourhood)")
+    print(
+        f"sextic: max|T| over +-10 ms around T_d = {worst:.2f} ({inside} of 201 samples "
+        f"inside the 0.5 deg neighbourhood)"
+    )
     assert inside >= 50  # the grid does cover the neighbourhood (about +-5 ms of it)
     assert worst < 100.0
 
@@ -450,22 +501,34 @@ def test_modified_law_bounded_through_singularity_on_consistent_sextic(consisten
 # 5. Command acceleration and command jerk
 # ---------------------------------------------------------------------------
 
+
 def test_command_acceleration_pd_and_pid_analytic():
     xdd_d = np.array([1.0, -2.0, 0.5])
     ed = np.array([0.1, 0.2, -0.3])
     e = np.array([0.01, -0.02, 0.03])
     ie = np.array([0.001, 0.002, -0.004])
-    pd = binomial_gains(10.0, "PD")       # (20, 100, 0)
-    np.testing.assert_allclose(command_acceleration(pd, xdd_d, ed, e, ie),
-                               xdd_d + 20.0 * ed + 100.0 * e, rtol=1e-15, atol=1e-15)
-    pid = binomial_gains(10.0, "PID")     # (30, 300, 1000)
-    np.testing.assert_allclose(command_acceleration(pid, xdd_d, ed, e, ie),
-                               xdd_d + 30.0 * ed + 300.0 * e + 1000.0 * ie, rtol=1e-15, atol=1e-14)
+    pd = binomial_gains(10.0, "PD")  # (20, 100, 0)
+    np.testing.assert_allclose(
+        command_acceleration(pd, xdd_d, ed, e, ie),
+        xdd_d + 20.0 * ed + 100.0 * e,
+        rtol=1e-15,
+        atol=1e-15,
+    )
+    pid = binomial_gains(10.0, "PID")  # (30, 300, 1000)
+    np.testing.assert_allclose(
+        command_acceleration(pid, xdd_d, ed, e, ie),
+        xdd_d + 30.0 * ed + 300.0 * e + 1000.0 * ie,
+        rtol=1e-15,
+        atol=1e-14,
+    )
     u = command_acceleration(pid, xdd_d, ed, e, ie)
     xddd_d = np.array([3.0, 0.0, -1.0])
-    np.testing.assert_allclose(command_jerk(pid, xddd_d, xdd_d, u, ed, e),
-                               xddd_d + 30.0 * (xdd_d - u) + 300.0 * ed + 1000.0 * e,
-                               rtol=1e-15, atol=1e-12)
+    np.testing.assert_allclose(
+        command_jerk(pid, xddd_d, xdd_d, u, ed, e),
+        xddd_d + 30.0 * (xdd_d - u) + 300.0 * ed + 1000.0 * e,
+        rtol=1e-15,
+        atol=1e-12,
+    )
     # With zero errors, u = xdd_d and u-dot = xddd_d.
     z = np.zeros(3)
     np.testing.assert_array_equal(command_acceleration(pid, xdd_d, z, z, z), xdd_d)
@@ -484,8 +547,8 @@ def _poly_exp_derivs(coeffs, w, t, n):
 
 def _desired(t):
     """A smooth synthetic x_d(t) and its derivatives 0..3 (pose units)."""
-    x = np.array([0.3 * math.sin(2 * t), 0.2 * math.cos(3 * t), 0.1 * t ** 3])
-    xd = np.array([0.6 * math.cos(2 * t), -0.6 * math.sin(3 * t), 0.3 * t ** 2])
+    x = np.array([0.3 * math.sin(2 * t), 0.2 * math.cos(3 * t), 0.1 * t**3])
+    xd = np.array([0.6 * math.cos(2 * t), -0.6 * math.sin(3 * t), 0.3 * t**2])
     xdd = np.array([-1.2 * math.sin(2 * t), -1.8 * math.cos(3 * t), 0.6 * t])
     xddd = np.array([-2.4 * math.cos(2 * t), 5.4 * math.sin(3 * t), 0.6])
     return x, xd, xdd, xddd
@@ -507,7 +570,7 @@ def test_command_jerk_is_time_derivative_of_command_acceleration(controller_type
     def signals(t):
         x_d, xd_d, xdd_d, xddd_d = _desired(t)
         if controller_type == "PID":
-            d = [_poly_exp_derivs(c, w0, t, 3) for c in coeffs]   # I, e, e', e''
+            d = [_poly_exp_derivs(c, w0, t, 3) for c in coeffs]  # I, e, e', e''
             ie, e, ed, edd = (np.array([di[k] for di in d]) for k in range(4))
         else:
             d = [_poly_exp_derivs(c[:2], w0, t, 2) for c in coeffs]  # e, e', e''
@@ -526,13 +589,15 @@ def test_command_jerk_is_time_derivative_of_command_acceleration(controller_type
         du_num = (-up2 + 8 * up1 - 8 * um1 + um2) / (12 * h)  # 4th-order central difference
         # 1e-7 absolute: the truncation error of the stencil is h^4 |u^(5)| / 30
         # ~ 1e-12 * O(1e3) here, and the round-off ~ 1e-16 / h ~ 1e-13.
-        np.testing.assert_allclose(command_jerk(gains, xddd_d, xdd_d, u, ed, e), du_num,
-                                   rtol=0, atol=1e-7)
+        np.testing.assert_allclose(
+            command_jerk(gains, xddd_d, xdd_d, u, ed, e), du_num, rtol=0, atol=1e-7
+        )
 
 
 # ---------------------------------------------------------------------------
 # 6. Gains and settings
 # ---------------------------------------------------------------------------
+
 
 def test_binomial_gains_values():
     assert binomial_gains(30.0, "PD") == (60.0, 900.0, 0.0)
@@ -547,32 +612,39 @@ def test_settings_defaults_and_gains():
     assert s.controller_type == "PD" and s.omega0 == 30.0
     assert s.singularity_eps == pytest.approx(math.radians(0.5))
     assert s.gains() == (60.0, 900.0, 0.0)
-    assert ControllerSettings(controller_type="PID", omega0=50.0).gains() == (150.0, 7500.0, 125000.0)
+    assert ControllerSettings(controller_type="PID", omega0=50.0).gains() == (
+        150.0,
+        7500.0,
+        125000.0,
+    )
     assert s.effort_limits == (250.0, 300.0, 300.0)
 
 
-@pytest.mark.parametrize("kwargs, names", [
-    (dict(singularity_eps=0.0), ["singularity_eps", "0.0"]),
-    (dict(singularity_eps=-0.01), ["singularity_eps", "-0.01"]),
-    (dict(singularity_eps=math.pi / 2), ["singularity_eps", repr(math.pi / 2)]),
-    (dict(singularity_eps=2.0), ["singularity_eps", "2.0"]),
-    (dict(omega0=-5.0), ["omega0", "-5.0"]),
-    (dict(omega0=0.0), ["omega0", "0.0"]),
-    (dict(omega0="abc"), ["omega0", "'abc'"]),
-    (dict(omega0=float("nan")), ["omega0", "nan"]),
-    (dict(c1=float("nan"), c2=1.0, c3=0.0), ["c1", "nan"]),
-    (dict(c1=1.0, c2=float("nan"), c3=0.0), ["c2", "nan"]),
-    (dict(c1=1.0, c2=2.0, c3=-3.0), ["c3", "-3.0"]),
-    (dict(effort_limits=(250.0, 300.0)), ["effort_limits", "250.0", "300.0"]),
-    (dict(effort_limits=(250.0, 300.0, 300.0, 1.0)), ["effort_limits"]),
-    (dict(effort_limits=(250.0, -300.0, 300.0)), ["effort_limits", "-300.0"]),
-    (dict(effort_limits=(250.0, 300.0, 0.0)), ["effort_limits", "0.0"]),
-    (dict(controller_type="PIDD"), ["controller_type", "'PIDD'"]),
-    (dict(controller_type="pd"), ["controller_type", "'pd'"]),
-    (dict(c1=10.0), ["c1", "c2", "c3"]),
-    (dict(c1=10.0, c2=20.0), ["c1", "c2", "c3"]),
-    (dict(c3=1.0), ["c1", "c2", "c3"]),
-])
+@pytest.mark.parametrize(
+    "kwargs, names",
+    [
+        (dict(singularity_eps=0.0), ["singularity_eps", "0.0"]),
+        (dict(singularity_eps=-0.01), ["singularity_eps", "-0.01"]),
+        (dict(singularity_eps=math.pi / 2), ["singularity_eps", repr(math.pi / 2)]),
+        (dict(singularity_eps=2.0), ["singularity_eps", "2.0"]),
+        (dict(omega0=-5.0), ["omega0", "-5.0"]),
+        (dict(omega0=0.0), ["omega0", "0.0"]),
+        (dict(omega0="abc"), ["omega0", "'abc'"]),
+        (dict(omega0=float("nan")), ["omega0", "nan"]),
+        (dict(c1=float("nan"), c2=1.0, c3=0.0), ["c1", "nan"]),
+        (dict(c1=1.0, c2=float("nan"), c3=0.0), ["c2", "nan"]),
+        (dict(c1=1.0, c2=2.0, c3=-3.0), ["c3", "-3.0"]),
+        (dict(effort_limits=(250.0, 300.0)), ["effort_limits", "250.0", "300.0"]),
+        (dict(effort_limits=(250.0, 300.0, 300.0, 1.0)), ["effort_limits"]),
+        (dict(effort_limits=(250.0, -300.0, 300.0)), ["effort_limits", "-300.0"]),
+        (dict(effort_limits=(250.0, 300.0, 0.0)), ["effort_limits", "0.0"]),
+        (dict(controller_type="PIDD"), ["controller_type", "'PIDD'"]),
+        (dict(controller_type="pd"), ["controller_type", "'pd'"]),
+        (dict(c1=10.0), ["c1", "c2", "c3"]),
+        (dict(c1=10.0, c2=20.0), ["c1", "c2", "c3"]),
+        (dict(c3=1.0), ["c1", "c2", "c3"]),
+    ],
+)
 def test_settings_invalid_values_raise_naming_them(kwargs, names):
     with pytest.raises(ValueError) as info:
         ControllerSettings(**kwargs)
@@ -606,6 +678,7 @@ def test_settings_with_changes_validates_and_copies():
 # ---------------------------------------------------------------------------
 # 7. Saturation, switching and the sampled controller
 # ---------------------------------------------------------------------------
+
 
 def test_saturate_clips_and_reports():
     clipped, limited = saturate(np.array([300.0, -10.0, -400.0]), (250.0, 300.0, 300.0))
@@ -651,7 +724,9 @@ def test_switching_law_chooses_mode(consistent):
         assert out.distance == pytest.approx(distance, abs=1e-9)
         # ideal state: errors vanish, so u = xdd_d and u-dot = xddd_d
         assert np.max(np.abs(out.error)) < 1e-9 and np.max(np.abs(out.velocity_error)) < 1e-9
-        u = command_acceleration(settings.gains(), xdd_d, out.velocity_error, out.error, np.zeros(3))
+        u = command_acceleration(
+            settings.gains(), xdd_d, out.velocity_error, out.error, np.zeros(3)
+        )
         if expected == MODIFIED:
             u_dot = command_jerk(settings.gains(), xddd_d, xdd_d, u, out.velocity_error, out.error)
             want = modified_law_efforts(p, q, qd, u, u_dot)
@@ -661,11 +736,13 @@ def test_switching_law_chooses_mode(consistent):
         np.testing.assert_array_equal(out.demanded, out.efforts)
         assert not out.limited.any()
         # switching disabled: regular everywhere
-        off = switching_law(settings.with_changes(switching=False), p, consistent, t, q, qd,
-                            np.zeros(3))
+        off = switching_law(
+            settings.with_changes(switching=False), p, consistent, t, q, qd, np.zeros(3)
+        )
         assert off.mode == REGULAR
-        np.testing.assert_allclose(off.efforts, regular_law_efforts(p, q, qd, u),
-                                   rtol=1e-12, atol=1e-10)
+        np.testing.assert_allclose(
+            off.efforts, regular_law_efforts(p, q, qd, u), rtol=1e-12, atol=1e-10
+        )
     # The same state (0.3 deg) with a narrower neighbourhood is outside it.
     t = _time_at_distance(p, consistent, 0.3 * DEG, 0.5, 0.62)
     q, qd, *_ = _ideal_state(p, consistent, t)
@@ -688,9 +765,12 @@ def test_switching_law_saturates_when_enabled(consistent):
 def test_sampled_controller_integral(consistent, controller_type):
     p = DEFAULT
     dt = 1e-3
-    ctrl = SampledController(ControllerSettings(controller_type=controller_type), p, consistent, dt=dt)
+    ctrl = SampledController(
+        ControllerSettings(controller_type=controller_type), p, consistent, dt=dt
+    )
     q0, qd0 = project_onto_loop_closure(
-        p, np.array([1.0439, 1.1960, 1.7023, 0.7729, 5.5501]), np.zeros(5))  # thesis initial pose
+        p, np.array([1.0439, 1.1960, 1.7023, 0.7729, 5.5501]), np.zeros(5)
+    )  # thesis initial pose
     expected = np.zeros(3)
     gains = ctrl.settings.gains()
     for k in range(5):
@@ -705,8 +785,9 @@ def test_sampled_controller_integral(consistent, controller_type):
         ed = xd_d - platform_velocity(p, q0, qd0)
         # the law used the integral accumulated over the previous samples
         u = command_acceleration(gains, xdd_d, ed, e, integral_before)
-        np.testing.assert_allclose(out.efforts, regular_law_efforts(p, q0, qd0, u),
-                                   rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(
+            out.efforts, regular_law_efforts(p, q0, qd0, u), rtol=1e-12, atol=1e-9
+        )
         if controller_type == "PID":
             expected = expected + e * dt  # rectangle rule
     if controller_type == "PID":

@@ -15,16 +15,25 @@ def synthetic_series() -> TimeSeries:
     t = np.arange(n) * 0.1
     mode = np.array([0, 0, 0, 1, 1, 1, 0, 0, 0, 0, 0], dtype=np.int8)
     error = np.zeros((n, 3))
-    error[:, 0] = np.arange(n) * 1e-3            # x: k mm
-    error[:, 1] = -np.arange(n) * 2e-3           # y: -2k mm
+    error[:, 0] = np.arange(n) * 1e-3  # x: k mm
+    error[:, 1] = -np.arange(n) * 2e-3  # y: -2k mm
     error[:, 2] = math.radians(1.0) * (np.arange(n) % 3 - 1)
     efforts = np.column_stack([np.arange(n) * 10.0, -np.arange(n) * 1.0, np.full(n, 5.0)])
     efforts[7, 2] = -50.0
     distance = np.abs(t - 0.42) + 0.001
     limited = np.zeros((n, 3), dtype=bool)
     limited[7, 2] = True
-    return TimeSeries(t=t, q=np.zeros((n, 5)), qd=np.zeros((n, 5)), efforts=efforts, demanded=efforts.copy(),
-                      limited=limited, error=error, mode=mode, distance=distance)
+    return TimeSeries(
+        t=t,
+        q=np.zeros((n, 5)),
+        qd=np.zeros((n, 5)),
+        efforts=efforts,
+        demanded=efforts.copy(),
+        limited=limited,
+        error=error,
+        mode=mode,
+        distance=distance,
+    )
 
 
 def test_signed_extreme_keeps_the_sign_of_the_largest_magnitude() -> None:
@@ -36,14 +45,14 @@ def test_interval_and_every_table_figure() -> None:
     assert neighbourhood_interval(s) == (3, 6)
     m = compute_metrics(s)
     assert m["t_onset"] == s.t[3] and m["t_exit"] == s.t[6]
-    assert m["t_singular"] == s.t[4]                      # distance smallest at t = 0.4
-    np.testing.assert_allclose(m["ss_error_before"], [2.0, -4.0, 1.0])       # sample 2 (mm, mm, deg)
-    np.testing.assert_allclose(m["max_error_inside"], [5.0, -10.0, -1.0])    # samples 3..5
-    np.testing.assert_allclose(m["max_error_after"], [10.0, -20.0, -1.0])    # samples 6..10
+    assert m["t_singular"] == s.t[4]  # distance smallest at t = 0.4
+    np.testing.assert_allclose(m["ss_error_before"], [2.0, -4.0, 1.0])  # sample 2 (mm, mm, deg)
+    np.testing.assert_allclose(m["max_error_inside"], [5.0, -10.0, -1.0])  # samples 3..5
+    np.testing.assert_allclose(m["max_error_after"], [10.0, -20.0, -1.0])  # samples 6..10
     np.testing.assert_allclose(m["ss_error_after"], [10.0, -20.0, 0.0])
     np.testing.assert_allclose(m["max_effort"], [100.0, -10.0, -50.0])
-    np.testing.assert_allclose(m["jump_onset"], [10.0, -1.0, 0.0])           # sample 3 - sample 2
-    np.testing.assert_allclose(m["jump_exit"], [10.0, -1.0, 0.0])            # sample 6 - sample 5
+    np.testing.assert_allclose(m["jump_onset"], [10.0, -1.0, 0.0])  # sample 3 - sample 2
+    np.testing.assert_allclose(m["jump_exit"], [10.0, -1.0, 0.0])  # sample 6 - sample 5
     np.testing.assert_allclose(m["effort_at_singularity"], [40.0, -4.0, 5.0])
     assert m["saturated_steps"] == 1
     np.testing.assert_allclose(m["max_abs_error_after_0_3s"], [10.0, 20.0, 1.0])
@@ -54,7 +63,14 @@ def test_run_that_never_switches_reports_none_for_what_needs_the_neighbourhood()
     s = synthetic_series()
     s.mode[:] = 0
     m = compute_metrics(s)
-    for key in ("t_onset", "t_exit", "ss_error_before", "max_error_inside", "max_error_after",
-                "jump_onset", "jump_exit"):
+    for key in (
+        "t_onset",
+        "t_exit",
+        "ss_error_before",
+        "max_error_inside",
+        "max_error_after",
+        "jump_onset",
+        "jump_exit",
+    ):
         assert m[key] is None
     assert m["ss_error_after"] is not None and m["max_effort"] is not None

@@ -19,6 +19,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 import sympy as sp
+from support import DEFAULT, OTHER, PARAM_SETS, consistent_states
 
 from rpr_plant.model import (
     ManipulatorParams,
@@ -45,7 +46,6 @@ from rpr_plant.model import (
     task_jacobian,
     total_energy,
 )
-from support import DEFAULT, OTHER, PARAM_SETS, consistent_states
 
 # Absolute tolerance of the symbolic-vs-numeric comparisons.  The compared
 # quantities are O(1..100) (masses ~1 kg, lengths ~1 m, rates ~N(0, 1),
@@ -66,6 +66,7 @@ SEED = 20080601
 # ---------------------------------------------------------------------------
 # Independent symbolic derivation
 # ---------------------------------------------------------------------------
+
 
 def _derive() -> SimpleNamespace:
     """Derive every reference quantity symbolically and lambdify it.
@@ -96,18 +97,25 @@ def _derive() -> SimpleNamespace:
         return sp.Matrix([sp.cos(angle), sp.sin(angle)])
 
     # Mass-centre positions, Eqs. (4.34)-(4.38).
-    r = [P.g1 * unit(t1),
-         (z1 - P.g2) * unit(t1),
-         P.g3 * unit(t2),
-         (z2 - P.g4) * unit(t2),
-         z1 * unit(t1) + P.g5 * unit(t3 + P.beta)]
+    r = [
+        P.g1 * unit(t1),
+        (z1 - P.g2) * unit(t1),
+        P.g3 * unit(t2),
+        (z2 - P.g4) * unit(t2),
+        z1 * unit(t1) + P.g5 * unit(t3 + P.beta),
+    ]
     masses = [P.m1, P.m2, P.m3, P.m4, P.m5]
     inertias = [P.I1, P.I2, P.I3, P.I4, P.I5]
     omegas = [t1d, t1d, t2d, t2d, t3d]
     v = [ddt_mat(ri) for ri in r]
 
-    K = sum((half * m * vi.dot(vi) + half * inertia * w ** 2
-             for m, vi, inertia, w in zip(masses, v, inertias, omegas)), sp.S.Zero)
+    K = sum(
+        (
+            half * m * vi.dot(vi) + half * inertia * w**2
+            for m, vi, inertia, w in zip(masses, v, inertias, omegas)
+        ),
+        sp.S.Zero,
+    )
     U = P.gravity * sum((m * ri[1] for m, ri in zip(masses, r)), sp.S.Zero)
     L = K - U
 
@@ -121,11 +129,19 @@ def _derive() -> SimpleNamespace:
     Bdot = ddt_mat(B)
 
     # Loop closure (4.1 corrected, 4.2) and task equations (4.5)-(4.7).
-    phi = sp.Matrix([z1 * sp.cos(t1) + P.b * sp.cos(t3) - P.a - z2 * sp.cos(t2),
-                     z1 * sp.sin(t1) + P.b * sp.sin(t3) - z2 * sp.sin(t2)])
-    f = sp.Matrix([z1 * sp.cos(t1) + P.c * sp.cos(t3 + P.alpha),
-                   z1 * sp.sin(t1) + P.c * sp.sin(t3 + P.alpha),
-                   t3])
+    phi = sp.Matrix(
+        [
+            z1 * sp.cos(t1) + P.b * sp.cos(t3) - P.a - z2 * sp.cos(t2),
+            z1 * sp.sin(t1) + P.b * sp.sin(t3) - z2 * sp.sin(t2),
+        ]
+    )
+    f = sp.Matrix(
+        [
+            z1 * sp.cos(t1) + P.c * sp.cos(t3 + P.alpha),
+            z1 * sp.sin(t1) + P.c * sp.sin(t3 + P.alpha),
+            t3,
+        ]
+    )
     G = sp.Matrix.vstack(phi, f).jacobian(sp.Matrix(q))
     Gd = ddt_mat(G)
     Gdd = ddt_mat(Gd)
@@ -136,8 +152,22 @@ def _derive() -> SimpleNamespace:
     AT = sp.Matrix.hstack(G[0:2, :].T, ZT)
 
     args = (q, qd, qdd, par)
-    exprs = dict(M=M, B=B, Mdot=Mdot, Bdot=Bdot, G=G, Gd=Gd, Gdd=Gdd,
-                 phi=phi, f=f, U=U, E=K + U, K=K, AT=AT, detAT=AT.det())
+    exprs = dict(
+        M=M,
+        B=B,
+        Mdot=Mdot,
+        Bdot=Bdot,
+        G=G,
+        Gd=Gd,
+        Gdd=Gdd,
+        phi=phi,
+        f=f,
+        U=U,
+        E=K + U,
+        K=K,
+        AT=AT,
+        detAT=AT.det(),
+    )
     funcs = {}
     for name, expr in exprs.items():
         fn = sp.lambdify(args, expr, modules="numpy", cse=True)
@@ -146,8 +176,7 @@ def _derive() -> SimpleNamespace:
     def evaluate(name, p, qv, qdv=None, qddv=None):
         zeros = np.zeros(5)
         pv = [getattr(p, n) for n in PARAM_NAMES]
-        out = funcs[name](qv, zeros if qdv is None else qdv,
-                          zeros if qddv is None else qddv, pv)
+        out = funcs[name](qv, zeros if qdv is None else qdv, zeros if qddv is None else qddv, pv)
         return np.array(out, dtype=float).squeeze()
 
     return SimpleNamespace(evaluate=evaluate)
@@ -172,13 +201,13 @@ def states() -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
 
 
 def _close(got, want, what):
-    np.testing.assert_allclose(np.asarray(got, dtype=float), want, rtol=0.0, atol=TOL,
-                               err_msg=what)
+    np.testing.assert_allclose(np.asarray(got, dtype=float), want, rtol=0.0, atol=TOL, err_msg=what)
 
 
 # ---------------------------------------------------------------------------
 # Symbolic vs numeric
 # ---------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("p", PARAM_SETS)
 def test_mass_matrix(ref, states, p):
@@ -212,15 +241,19 @@ def test_bias_vector(ref, states, p):
 @pytest.mark.parametrize("p", PARAM_SETS)
 def test_mass_matrix_dot(ref, states, p):
     for q, qd, _ in states:
-        _close(mass_matrix_dot(p, q, qd), ref.evaluate("Mdot", p, q, qd),
-               f"M-dot at q={q}, qd={qd}")
+        _close(
+            mass_matrix_dot(p, q, qd), ref.evaluate("Mdot", p, q, qd), f"M-dot at q={q}, qd={qd}"
+        )
 
 
 @pytest.mark.parametrize("p", PARAM_SETS)
 def test_bias_vector_dot(ref, states, p):
     for q, qd, qdd in states:
-        _close(bias_vector_dot(p, q, qd, qdd), ref.evaluate("Bdot", p, q, qd, qdd),
-               f"B-dot at q={q}, qd={qd}, qdd={qdd}")
+        _close(
+            bias_vector_dot(p, q, qd, qdd),
+            ref.evaluate("Bdot", p, q, qd, qdd),
+            f"B-dot at q={q}, qd={qd}, qdd={qdd}",
+        )
 
 
 @pytest.mark.parametrize("p", PARAM_SETS)
@@ -241,8 +274,11 @@ def test_gamma_dot(ref, states, p):
 @pytest.mark.parametrize("p", PARAM_SETS)
 def test_gamma_ddot(ref, states, p):
     for q, qd, qdd in states:
-        _close(gamma_ddot(p, q, qd, qdd), ref.evaluate("Gdd", p, q, qd, qdd),
-               f"Gamma-ddot at q={q}, qd={qd}, qdd={qdd}")
+        _close(
+            gamma_ddot(p, q, qd, qdd),
+            ref.evaluate("Gdd", p, q, qd, qdd),
+            f"Gamma-ddot at q={q}, qd={qd}, qdd={qdd}",
+        )
 
 
 @pytest.mark.parametrize("p", PARAM_SETS)
@@ -250,8 +286,11 @@ def test_loop_closure_and_platform_pose(ref, states, p):
     for q, qd, _ in states:
         _close(loop_closure(p, q), ref.evaluate("phi", p, q), f"phi at q={q}")
         _close(platform_pose(p, q), ref.evaluate("f", p, q), f"x at q={q}")
-        _close(platform_velocity(p, q, qd), ref.evaluate("G", p, q)[2:5] @ qd,
-               f"x-dot at q={q}, qd={qd}")
+        _close(
+            platform_velocity(p, q, qd),
+            ref.evaluate("G", p, q)[2:5] @ qd,
+            f"x-dot at q={q}, qd={qd}",
+        )
 
 
 @pytest.mark.parametrize("p", PARAM_SETS)
@@ -275,17 +314,21 @@ def test_actuation_matrix_and_drive_determinant(ref, states, p):
 # Singularity measures
 # ---------------------------------------------------------------------------
 
-@pytest.mark.parametrize("delta, distance, sign", [
-    (math.pi + 0.01, 0.01, -1.0),
-    (0.02, 0.02, 1.0),
-    (2.0 * math.pi - 0.03, 0.03, 1.0),
-    (-math.pi + 0.04, 0.04, -1.0),
-    (-0.05, 0.05, 1.0),
-    (3.0 * math.pi - 0.06, 0.06, -1.0),
-    (math.pi / 2.0, math.pi / 2.0, None),  # midway: sign is round-off, not tested
-    (math.pi / 2.0 - 0.01, math.pi / 2.0 - 0.01, 1.0),
-    (math.pi / 2.0 + 0.01, math.pi / 2.0 - 0.01, -1.0),
-])
+
+@pytest.mark.parametrize(
+    "delta, distance, sign",
+    [
+        (math.pi + 0.01, 0.01, -1.0),
+        (0.02, 0.02, 1.0),
+        (2.0 * math.pi - 0.03, 0.03, 1.0),
+        (-math.pi + 0.04, 0.04, -1.0),
+        (-0.05, 0.05, 1.0),
+        (3.0 * math.pi - 0.06, 0.06, -1.0),
+        (math.pi / 2.0, math.pi / 2.0, None),  # midway: sign is round-off, not tested
+        (math.pi / 2.0 - 0.01, math.pi / 2.0 - 0.01, 1.0),
+        (math.pi / 2.0 + 0.01, math.pi / 2.0 - 0.01, -1.0),
+    ],
+)
 @pytest.mark.parametrize("theta2", [0.0, 1.7, -4.0])
 def test_singularity_distance_and_sign(delta, distance, sign, theta2):
     q = np.array([1.0, 1.2, theta2, 0.8, theta2 + delta])
@@ -305,6 +348,7 @@ def test_drive_determinant_vanishes_at_collinearity():
 # Inverse kinematics and projection
 # ---------------------------------------------------------------------------
 
+
 def _wrap(angle):
     """Angle difference mapped to (-pi, pi]."""
     return -((-np.asarray(angle) + math.pi) % (2.0 * math.pi) - math.pi)
@@ -315,10 +359,12 @@ def test_inverse_kinematics_round_trip_from_joints(p):
     for q, qd in consistent_states(p, N_STATES, SEED + 1):
         x, xd = platform_pose(p, q), platform_velocity(p, q, qd)
         q_ik, qd_ik = inverse_kinematics(p, x, xd)
-        np.testing.assert_allclose(_wrap(q_ik[[0, 2, 4]] - q[[0, 2, 4]]), 0.0, atol=1e-12,
-                                   err_msg=f"angles, q={q}")
-        np.testing.assert_allclose(q_ik[[1, 3]], q[[1, 3]], rtol=0, atol=1e-12,
-                                   err_msg=f"lengths, q={q}")
+        np.testing.assert_allclose(
+            _wrap(q_ik[[0, 2, 4]] - q[[0, 2, 4]]), 0.0, atol=1e-12, err_msg=f"angles, q={q}"
+        )
+        np.testing.assert_allclose(
+            q_ik[[1, 3]], q[[1, 3]], rtol=0, atol=1e-12, err_msg=f"lengths, q={q}"
+        )
         np.testing.assert_allclose(qd_ik, qd, rtol=0, atol=1e-12, err_msg=f"rates, q={q}")
         assert -math.pi < q_ik[0] <= math.pi and -math.pi < q_ik[2] <= math.pi
         assert q_ik[4] == x[2]
@@ -329,8 +375,13 @@ def test_inverse_kinematics_then_forward(p):
     rng = np.random.default_rng(SEED + 2)
     checked = 0
     while checked < N_STATES:
-        x = np.array([rng.uniform(-0.5, 1.5), rng.uniform(0.2, 1.5),
-                      rng.uniform(-2.0 * math.pi, 2.0 * math.pi)])
+        x = np.array(
+            [
+                rng.uniform(-0.5, 1.5),
+                rng.uniform(0.2, 1.5),
+                rng.uniform(-2.0 * math.pi, 2.0 * math.pi),
+            ]
+        )
         xd = rng.normal(size=3)
         q, qd = inverse_kinematics(p, x, xd)
         if min(q[1], q[3]) < 0.3:
@@ -404,10 +455,29 @@ def test_thesis_initial_pose():
 # ManipulatorParams
 # ---------------------------------------------------------------------------
 
-SECTION_4_6 = dict(a=1.0, b=0.4, c=0.2, alpha=0.0,
-                   m1=2.0, m2=1.5, m3=2.0, m4=1.5, m5=1.0,
-                   I1=0.05, I2=0.03, I3=0.05, I4=0.03, I5=0.02,
-                   g1=0.15, g2=0.15, g3=0.15, g4=0.15, g5=0.15, beta=0.0, gravity=9.81)
+SECTION_4_6 = dict(
+    a=1.0,
+    b=0.4,
+    c=0.2,
+    alpha=0.0,
+    m1=2.0,
+    m2=1.5,
+    m3=2.0,
+    m4=1.5,
+    m5=1.0,
+    I1=0.05,
+    I2=0.03,
+    I3=0.05,
+    I4=0.03,
+    I5=0.02,
+    g1=0.15,
+    g2=0.15,
+    g3=0.15,
+    g4=0.15,
+    g5=0.15,
+    beta=0.0,
+    gravity=9.81,
+)
 
 
 def test_params_defaults_are_section_4_6():
@@ -431,11 +501,22 @@ def test_params_scaled_changes_masses_and_inertias_only():
         DEFAULT.scaled(-1.0)
 
 
-@pytest.mark.parametrize("name, value", [
-    ("m1", -1.0), ("m5", 0.0), ("a", -0.1), ("b", 0.0), ("I3", -0.01),
-    ("g2", -0.15), ("gravity", -9.81),
-    ("m2", float("nan")), ("alpha", float("nan")), ("c", float("inf")), ("beta", float("-inf")),
-])
+@pytest.mark.parametrize(
+    "name, value",
+    [
+        ("m1", -1.0),
+        ("m5", 0.0),
+        ("a", -0.1),
+        ("b", 0.0),
+        ("I3", -0.01),
+        ("g2", -0.15),
+        ("gravity", -9.81),
+        ("m2", float("nan")),
+        ("alpha", float("nan")),
+        ("c", float("inf")),
+        ("beta", float("-inf")),
+    ],
+)
 def test_params_invalid_values_raise_naming_the_parameter(name, value):
     with pytest.raises(ValueError, match=name):
         ManipulatorParams(**{name: value})
@@ -463,26 +544,46 @@ def test_params_from_dict_accepts_ints_and_round_trips():
 def test_loop_closure_bias_is_gamma_dot_times_qd() -> None:
     """Gamma-dot^G qd in closed form equals the (sympy-checked) Gamma-dot rows times qd."""
     from rpr_plant.model import gamma_dot, loop_closure_bias
+
     rng = np.random.default_rng(7)
     p = ManipulatorParams()
     for _ in range(20):
-        q = np.concatenate((rng.uniform(-3, 3, 1), rng.uniform(0.5, 1.5, 1), rng.uniform(-3, 3, 1),
-                            rng.uniform(0.5, 1.5, 1), rng.uniform(-3, 3, 1)))
+        q = np.concatenate(
+            (
+                rng.uniform(-3, 3, 1),
+                rng.uniform(0.5, 1.5, 1),
+                rng.uniform(-3, 3, 1),
+                rng.uniform(0.5, 1.5, 1),
+                rng.uniform(-3, 3, 1),
+            )
+        )
         qd = rng.normal(size=5)
-        np.testing.assert_allclose(loop_closure_bias(p, q, qd), gamma_dot(p, q, qd)[0:2] @ qd,
-                                   rtol=0, atol=1e-12)
+        np.testing.assert_allclose(
+            loop_closure_bias(p, q, qd), gamma_dot(p, q, qd)[0:2] @ qd, rtol=0, atol=1e-12
+        )
 
 
 def test_structured_gamma_solve_and_rate_product_match_the_matrices() -> None:
     """solve_gamma and gamma_rate_product equal the (sympy-checked) Gamma and Gamma-dot forms."""
     from rpr_plant.model import gamma, gamma_dot, gamma_rate_product, solve_gamma
+
     rng = np.random.default_rng(11)
     for p in (ManipulatorParams(), ManipulatorParams(alpha=0.3, beta=0.2, c=0.25)):
         for _ in range(20):
-            q = np.concatenate((rng.uniform(-3, 3, 1), rng.uniform(0.5, 1.5, 1), rng.uniform(-3, 3, 1),
-                                rng.uniform(0.5, 1.5, 1), rng.uniform(-3, 3, 1)))
+            q = np.concatenate(
+                (
+                    rng.uniform(-3, 3, 1),
+                    rng.uniform(0.5, 1.5, 1),
+                    rng.uniform(-3, 3, 1),
+                    rng.uniform(0.5, 1.5, 1),
+                    rng.uniform(-3, 3, 1),
+                )
+            )
             qd, rhs = rng.normal(size=5), rng.normal(size=5)
             # Gamma is well conditioned for zeta in [0.5, 1.5] (|Gamma| = zeta1 zeta2): 1e-12 is round-off
-            np.testing.assert_allclose(gamma(p, q) @ solve_gamma(p, q, rhs), rhs, rtol=0, atol=1e-12)
-            np.testing.assert_allclose(gamma_rate_product(p, q, qd), gamma_dot(p, q, qd) @ qd,
-                                       rtol=0, atol=1e-12)
+            np.testing.assert_allclose(
+                gamma(p, q) @ solve_gamma(p, q, rhs), rhs, rtol=0, atol=1e-12
+            )
+            np.testing.assert_allclose(
+                gamma_rate_product(p, q, qd), gamma_dot(p, q, qd) @ qd, rtol=0, atol=1e-12
+            )

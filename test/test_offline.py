@@ -8,7 +8,7 @@ the 1 kHz sampled one (what the nodes do) by up to ~10 % under modelling error.
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 import pytest
@@ -24,18 +24,20 @@ from rpr_plant.model import loop_closure
 TABLE_SCENARIOS = [str(i) for i in range(1, 12)]
 
 
-@lru_cache(maxsize=None)
+@cache
 def all_runs(sampling: str) -> dict:
     """Every scenario of the file, run as one batch (test_batch checks batch == single)."""
     scenarios = load_scenarios()
-    return dict(zip(scenarios, simulate_batch(list(scenarios.values()), load_manipulator(), sampling)))
+    return dict(
+        zip(scenarios, simulate_batch(list(scenarios.values()), load_manipulator(), sampling))
+    )
 
 
 def run(sid: str, sampling: str):
     return all_runs(sampling)[sid]
 
 
-@lru_cache(maxsize=None)
+@cache
 def metrics(sid: str, sampling: str) -> dict:
     return compute_metrics(run(sid, sampling))
 
@@ -65,7 +67,12 @@ def test_modelling_error_errors_match_tables_2_to_5(sid: str, sampling: str) -> 
     for number in (2, 3, 4, 5):
         ours = m[TABLES[number][0]]
         for j in (0, 1):
-            assert close(ours[j], printed[number][sid][j], rel, abs_), (number, j, ours, printed[number][sid])
+            assert close(ours[j], printed[number][sid][j], rel, abs_), (
+                number,
+                j,
+                ours,
+                printed[number][sid],
+            )
 
 
 @pytest.mark.parametrize("sampling", SAMPLINGS)
@@ -76,7 +83,12 @@ def test_efforts_match_tables_6_to_9(sid: str, sampling: str) -> None:
     for number in (6, 9):
         ours = m[TABLES[number][0]]
         for j in (0, 1):  # T1 and F1; F2 at the singularity is a small difference of large terms
-            assert close(ours[j], printed[number][sid][j], 0.15, 0.0), (number, j, ours, printed[number][sid])
+            assert close(ours[j], printed[number][sid][j], 0.15, 0.0), (
+                number,
+                j,
+                ours,
+                printed[number][sid],
+            )
     for number in (7, 8):
         ours = m[TABLES[number][0]]
         for j in range(3):
@@ -97,7 +109,9 @@ def test_inconsistent_cubic_without_limits_blows_up_at_the_singularity() -> None
     peak = np.abs(series.efforts).max(axis=1)
     near = np.abs(series.t - 0.461) <= 0.005
     assert peak[near].max() > 2000.0
-    assert peak[series.t < 0.4].max() < 300.0  # bounded away from it: the growth is the singularity's
+    assert (
+        peak[series.t < 0.4].max() < 300.0
+    )  # bounded away from it: the growth is the singularity's
     assert not series.mode.any()
 
 
@@ -122,10 +136,16 @@ def test_zoh_run_is_the_plant_integrated_with_the_recorded_efforts() -> None:
 
 def test_series_layout() -> None:
     series = run("9", "zoh")
-    assert series.t.shape == (1001,) and series.q.shape == (1001, 5) and series.efforts.shape == (1001, 3)
+    assert (
+        series.t.shape == (1001,)
+        and series.q.shape == (1001, 5)
+        and series.efforts.shape == (1001, 3)
+    )
     np.testing.assert_allclose(series.t, np.arange(1001) * 1e-3, atol=1e-15)
     # the initial error of the mispositioned start (thesis-notes item 2): about 50 mm, 16 mm, 2 deg
-    np.testing.assert_allclose(series.error[0] * [1e3, 1e3, 57.29577951308232], [50, 16, 2], atol=1.0)
+    np.testing.assert_allclose(
+        series.error[0] * [1e3, 1e3, 57.29577951308232], [50, 16, 2], atol=1.0
+    )
 
 
 def test_desired_motion_starts_at_the_printed_pose() -> None:

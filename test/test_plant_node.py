@@ -14,8 +14,8 @@ import re
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable, Optional
 
 import numpy as np
 import pytest
@@ -24,23 +24,43 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from ros_messages import effort_command_message, pose_message, stamp_from_ns, stamp_to_ns
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from rpr_plant.dynamics import generalised_efforts, rk4_step
-from rpr_plant.model import ACTUATED_JOINTS, ManipulatorParams, platform_pose, project_onto_loop_closure
-from rpr_plant.plant_node import DEFAULT_INITIAL_Q, ParameterError, PlantNode
-from ros_messages import effort_command_message, pose_message, stamp_from_ns, stamp_to_ns
 from rpr_interfaces.cdr import effort_command_cdr
 from rpr_interfaces.contract import ERROR, OK, WARN
 from rpr_interfaces.qos import STEP_QOS
-from rpr_interfaces.topics import (TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS, TOPIC_JOINT_STATES, TOPIC_POSE)
+from rpr_interfaces.topics import (
+    TOPIC_CLOCK,
+    TOPIC_DIAGNOSTICS,
+    TOPIC_EFFORT_COMMANDS,
+    TOPIC_JOINT_STATES,
+    TOPIC_POSE,
+)
+from rpr_plant.dynamics import generalised_efforts, rk4_step
+from rpr_plant.model import (
+    ACTUATED_JOINTS,
+    ManipulatorParams,
+    platform_pose,
+    project_onto_loop_closure,
+)
+from rpr_plant.plant_node import DEFAULT_INITIAL_Q, ParameterError, PlantNode
 
 PLANT = Path(sys.executable).with_name("rpr-plant")
 DT = 1e-3
 DT_NS = 1_000_000
-DIAGNOSTIC_KEYS = {"mode", "step", "sim_time", "rejected_commands", "late_commands",
-                   "missing_commands", "timeouts", "timeout_policy", "last_timeout_latency"}
+DIAGNOSTIC_KEYS = {
+    "mode",
+    "step",
+    "sim_time",
+    "rejected_commands",
+    "late_commands",
+    "missing_commands",
+    "timeouts",
+    "timeout_policy",
+    "last_timeout_latency",
+}
 
 Script = Callable[[int], list[JointState]]
 
@@ -68,8 +88,9 @@ class FakeController(Node):
         self.create_subscription(JointState, TOPIC_JOINT_STATES, self._on_state, STEP_QOS)
         self.create_subscription(PoseStamped, TOPIC_POSE, self.poses.append, STEP_QOS)
         self.create_subscription(Clock, TOPIC_CLOCK, self.clocks.append, STEP_QOS)
-        self.create_subscription(DiagnosticArray, TOPIC_DIAGNOSTICS, self.diagnostics.append,
-                                 STEP_QOS)
+        self.create_subscription(
+            DiagnosticArray, TOPIC_DIAGNOSTICS, self.diagnostics.append, STEP_QOS
+        )
 
     def _on_state(self, msg: JointState) -> None:
         self.states.append(msg)
@@ -80,8 +101,9 @@ class FakeController(Node):
         return [s for d in self.diagnostics for s in d.status if s.name == "plant"]
 
 
-def run_in_process(context, overrides: list[Parameter],
-                   script: Script = answer_all) -> tuple[PlantNode, FakeController]:
+def run_in_process(
+    context, overrides: list[Parameter], script: Script = answer_all
+) -> tuple[PlantNode, FakeController]:
     """Run a plant and a fake controller on one executor until the plant finishes.
 
     PlantNode.run is bounded by the plant's own start-up and command timeouts.
@@ -96,8 +118,10 @@ def run_in_process(context, overrides: list[Parameter],
         assert plant.finished.done(), "plant did not finish"
         assert plant.flush()
         end = time.monotonic() + 2.0
-        while (not any(s.message == "run complete" for s in fake.plant_statuses())
-               and time.monotonic() < end):
+        while (
+            not any(s.message == "run complete" for s in fake.plant_statuses())
+            and time.monotonic() < end
+        ):
             executor.spin_once(timeout_sec=0.05)
     finally:
         executor.shutdown()
@@ -132,13 +156,20 @@ def assert_states_equal(received: list[JointState], expected, applied: list[np.n
 # In-process
 # ---------------------------------------------------------------------------
 
+
 @pytest.mark.timeout(60)
 def test_lockstep_matches_offline_rk4_bit_for_bit(ros_context):
     q0 = [1.0, 1.2, 1.7, 0.78, 5.5]
     params = ManipulatorParams(m5=1.25, gravity=9.0)
-    plant, fake = run_in_process(ros_context, [
-        Parameter("duration", value=0.05), Parameter("initial_q", value=q0),
-        Parameter("manipulator.m5", value=1.25), Parameter("manipulator.gravity", value=9.0)])
+    plant, fake = run_in_process(
+        ros_context,
+        [
+            Parameter("duration", value=0.05),
+            Parameter("initial_q", value=q0),
+            Parameter("manipulator.m5", value=1.25),
+            Parameter("manipulator.gravity", value=9.0),
+        ],
+    )
     assert plant.finished.result() == 0
     steps = 50
     efforts = [scripted_efforts(k) for k in range(steps)]
@@ -189,8 +220,9 @@ def test_bad_command_is_rejected_and_last_good_held(ros_context, variant):
     assert plant.counters.rejected == 1
     applied = [scripted_efforts(k) for k in range(5)]
     applied[BAD_STEP] = applied[BAD_STEP - 1]
-    assert_states_equal(fake.states, offline_states(ManipulatorParams(), DEFAULT_INITIAL_Q,
-                                                    applied), applied)
+    assert_states_equal(
+        fake.states, offline_states(ManipulatorParams(), DEFAULT_INITIAL_Q, applied), applied
+    )
     warnings = [s for s in fake.plant_statuses() if s.level == WARN and "rejected" in s.message]
     assert len(warnings) == 1 and reason in warnings[0].message
     final = {kv.key: kv.value for kv in fake.plant_statuses()[-1].values}
@@ -200,7 +232,8 @@ def test_bad_command_is_rejected_and_last_good_held(ros_context, variant):
 @pytest.mark.timeout(30)
 def test_unreadable_command_bytes_are_rejected_and_answer_no_step(ros_context):
     """The plant reads /effort_commands as CDR bytes: truncated ones are rejected, and without a
-    readable stamp they answer no step (counted stale), whatever the mode."""
+    readable stamp they answer no step (counted stale), whatever the mode.
+    """
     plant = PlantNode(context=ros_context, parameter_overrides=[Parameter("duration", value=0.005)])
     try:
         good = effort_command_cdr(0, np.ones(3))
@@ -226,8 +259,9 @@ def test_first_command_rejected_holds_zeros_and_stale_ones_are_ignored(ros_conte
     # superseded before the callback runs is dropped by DDS instead of being counted.
     assert plant.counters.rejected == 1 and plant.counters.stale <= 4
     applied = [np.zeros(3)] + [scripted_efforts(k) for k in range(1, 4)]
-    assert_states_equal(fake.states, offline_states(ManipulatorParams(), DEFAULT_INITIAL_Q,
-                                                    applied), applied)
+    assert_states_equal(
+        fake.states, offline_states(ManipulatorParams(), DEFAULT_INITIAL_Q, applied), applied
+    )
     assert fake.plant_statuses()[-1].level == WARN
 
 
@@ -236,10 +270,16 @@ def test_realtime_counts_missing_commands_and_timeouts(ros_context):
     def script(k: int) -> list[JointState]:
         return answer_all(k) if k < 20 or 30 <= k < 40 else []
 
-    plant, fake = run_in_process(ros_context, [
-        Parameter("mode", value="realtime"), Parameter("duration", value=0.2),
-        Parameter("command_timeout", value=0.05), Parameter("startup_timeout", value=10.0)],
-        script)
+    plant, fake = run_in_process(
+        ros_context,
+        [
+            Parameter("mode", value="realtime"),
+            Parameter("duration", value=0.2),
+            Parameter("command_timeout", value=0.05),
+            Parameter("startup_timeout", value=10.0),
+        ],
+        script,
+    )
     assert plant.finished.result() == 0
     assert len(fake.states) == 201 and plant.step == 200
     assert [stamp_to_ns(m.header.stamp) for m in fake.states] == [k * DT_NS for k in range(201)]
@@ -256,7 +296,9 @@ def test_realtime_counts_missing_commands_and_timeouts(ros_context):
     for k in range(1, 201):
         before, after = fake.states[k - 1], fake.states[k]
         applied = np.array(after.effort)[list(ACTUATED_JOINTS)]
-        q, qd = rk4_step(ManipulatorParams(), np.array(before.position), np.array(before.velocity), applied, DT)
+        q, qd = rk4_step(
+            ManipulatorParams(), np.array(before.position), np.array(before.velocity), applied, DT
+        )
         np.testing.assert_array_equal(np.array(after.position), q, err_msg=f"q at step {k}")
         np.testing.assert_array_equal(np.array(after.velocity), qd, err_msg=f"qd at step {k}")
     # The plant's own loop figures [us]: jitter over the 200 step periods, latency over the
@@ -270,17 +312,28 @@ def test_realtime_counts_missing_commands_and_timeouts(ros_context):
 
 
 @pytest.mark.timeout(30)
-@pytest.mark.parametrize("name, value, fragment", [
-    ("initial_q", [1.0, 1.2, 1.7, 0.78], "initial_q"),
-    ("initial_q", [1.0, -1.2, 1.7, 0.78, 5.5], "zeta1, zeta2 > 0"),
-    ("mode", "fast", "lockstep, realtime"),
-    ("dt", 0.5, "dt"),
-    ("duration", 1e-4, "shorter than one step"),
-    ("manipulator.a", -1.0, "a=-1.0 must be > 0"),
-    ("required_subscribers", 0, "required_subscribers"),
-    ("cpu_wakeup_latency_us", -2, r"cpu_wakeup_latency_us=-2 is outside the accepted range \[-1, 2e\+09\]"),
-    ("realtime_priority", 100, r"realtime_priority=100 is outside the accepted range \[0, 99\]"),
-])
+@pytest.mark.parametrize(
+    "name, value, fragment",
+    [
+        ("initial_q", [1.0, 1.2, 1.7, 0.78], "initial_q"),
+        ("initial_q", [1.0, -1.2, 1.7, 0.78, 5.5], "zeta1, zeta2 > 0"),
+        ("mode", "fast", "lockstep, realtime"),
+        ("dt", 0.5, "dt"),
+        ("duration", 1e-4, "shorter than one step"),
+        ("manipulator.a", -1.0, "a=-1.0 must be > 0"),
+        ("required_subscribers", 0, "required_subscribers"),
+        (
+            "cpu_wakeup_latency_us",
+            -2,
+            r"cpu_wakeup_latency_us=-2 is outside the accepted range \[-1, 2e\+09\]",
+        ),
+        (
+            "realtime_priority",
+            100,
+            r"realtime_priority=100 is outside the accepted range \[0, 99\]",
+        ),
+    ],
+)
 def test_invalid_parameter_raises_one_clear_error(ros_context, name, value, fragment):
     with pytest.raises(ParameterError, match=fragment) as info:
         PlantNode(context=ros_context, parameter_overrides=[Parameter(name, value=value)])
@@ -291,11 +344,17 @@ def test_invalid_parameter_raises_one_clear_error(ros_context, name, value, frag
 # Subprocess: the rpr-plant console script
 # ---------------------------------------------------------------------------
 
-def run_plant_process(context, ros_args: list[str], script: Optional[Script] = answer_all,
-                      timeout: float = 30.0) -> tuple[int, str, Optional[FakeController]]:
+
+def run_plant_process(
+    context, ros_args: list[str], script: Script | None = answer_all, timeout: float = 30.0
+) -> tuple[int, str, FakeController | None]:
     """Start rpr-plant and serve it with a fake controller (if ``script``): (code, output, fake)."""
-    proc = subprocess.Popen([str(PLANT), "--ros-args", *ros_args], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        [str(PLANT), "--ros-args", *ros_args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     fake = FakeController(context, script) if script is not None else None
     executor = SingleThreadedExecutor(context=context)
     if fake is not None:
@@ -329,8 +388,8 @@ def test_console_script_command_timeout_exits_3(ros_context):
         return answer_all(k) if k < 3 else []
 
     code, output, fake = run_plant_process(
-        ros_context, ["-p", "duration:=0.02", "-p", "command_timeout:=0.5"], script,
-        timeout=20.0)
+        ros_context, ["-p", "duration:=0.02", "-p", "command_timeout:=0.5"], script, timeout=20.0
+    )
     assert code == 3, output
     assert "command timeout: no command for step 3" in output
     assert len(fake.states) == 4
@@ -341,41 +400,51 @@ def test_console_script_command_timeout_exits_3(ros_context):
 
 @pytest.mark.timeout(60)
 def test_console_script_startup_timeout_exits_3(ros_context):
-    code, output, _ = run_plant_process(ros_context, ["-p", "startup_timeout:=0.5"], None,
-                                        timeout=20.0)
+    code, output, _ = run_plant_process(
+        ros_context, ["-p", "startup_timeout:=0.5"], None, timeout=20.0
+    )
     assert code == 3, output
     assert "start-up timeout" in output and "Traceback" not in output
 
 
 @pytest.mark.timeout(60)
 def test_console_script_realtime_run_reports_counts(ros_context):
-    code, output, fake = run_plant_process(ros_context, ["-p", "mode:=realtime",
-                                                         "-p", "duration:=0.2"])
+    code, output, fake = run_plant_process(
+        ros_context, ["-p", "mode:=realtime", "-p", "duration:=0.2"]
+    )
     assert code == 0, output
     assert len(fake.states) == 201
     summary = [line for line in output.splitlines() if "finished (run complete)" in line]
     assert len(summary) == 1 and "late" in summary[0] and "missing" in summary[0]
     # Held or refused (this depends on the machine), the request's outcome is logged once.
-    outcome = r"(holding a CPU wake-up latency request|could not request a CPU wake-up latency) of 0 us"
+    outcome = (
+        r"(holding a CPU wake-up latency request|could not request a CPU wake-up latency) of 0 us"
+    )
     assert len(re.findall(outcome, output)) == 1, output
     fifo = r"(SCHED_FIFO priority 50 for all threads|could not use SCHED_FIFO priority 50)"
     assert len(re.findall(fifo, output)) == 1, output
     # The latency figures need an answered step; a loaded machine may delay every answer.
     loop = r"latency p50 \d+ us, latency p99 \d+ us, jitter p99 \d+ us$"
-    assert re.search(loop if "missing 201," not in summary[0] else r"jitter p99 \d+ us$", summary[0]), summary[0]
+    assert re.search(
+        loop if "missing 201," not in summary[0] else r"jitter p99 \d+ us$", summary[0]
+    ), summary[0]
     final = {kv.key: kv.value for kv in fake.plant_statuses()[-1].values}
     assert final["mode"] == "realtime" and final["step"] == "200"
 
 
 @pytest.mark.timeout(60)
-@pytest.mark.parametrize("ros_args, fragment", [
-    (["-p", "dt:=-1.0"], "dt"),
-    (["-p", "initial_q:=[1.0, 1.2, 1.7, 0.78]"], "initial_q"),
-    (["-p", "mode:=fast"], "mode"),
-])
+@pytest.mark.parametrize(
+    "ros_args, fragment",
+    [
+        (["-p", "dt:=-1.0"], "dt"),
+        (["-p", "initial_q:=[1.0, 1.2, 1.7, 0.78]"], "initial_q"),
+        (["-p", "mode:=fast"], "mode"),
+    ],
+)
 def test_console_script_bad_parameter_exits_2_with_one_line(ros_domain, ros_args, fragment):
-    proc = subprocess.run([str(PLANT), "--ros-args", *ros_args], capture_output=True, text=True,
-                          timeout=30)
+    proc = subprocess.run(
+        [str(PLANT), "--ros-args", *ros_args], capture_output=True, text=True, timeout=30
+    )
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and fragment in lines[0], proc.stderr
@@ -386,7 +455,17 @@ def test_console_script_bad_parameter_exits_2_with_one_line(ros_domain, ros_args
 def test_console_script_help(ros_domain):
     proc = subprocess.run([str(PLANT), "--help"], capture_output=True, text=True, timeout=30)
     assert proc.returncode == 0
-    for name in ("mode", "dt", "duration", "initial_q", "command_timeout", "publish_clock",
-                 "required_subscribers", "startup_timeout", "cpu_wakeup_latency_us", "realtime_priority",
-                 "manipulator.gravity"):
+    for name in (
+        "mode",
+        "dt",
+        "duration",
+        "initial_q",
+        "command_timeout",
+        "publish_clock",
+        "required_subscribers",
+        "startup_timeout",
+        "cpu_wakeup_latency_us",
+        "realtime_priority",
+        "manipulator.gravity",
+    ):
         assert name in proc.stdout

@@ -18,17 +18,34 @@ import numpy as np
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from rpr_control.law import ControllerSettings, modified_law_efforts, regular_law_efforts, switching_law
+from rpr_control.law import (
+    ControllerSettings,
+    modified_law_efforts,
+    regular_law_efforts,
+    switching_law,
+)
 from rpr_control.trajectory import deployment_motion
 from rpr_plant.dynamics import forward_dynamics, generalised_efforts, rk4_step
-from rpr_plant.model import (ManipulatorParams, bias_vector, constraint_jacobian, loop_closure,
-                             loop_closure_bias, mass_matrix, project_onto_loop_closure,
-                             singularity_distance)
+from rpr_plant.model import (
+    ManipulatorParams,
+    bias_vector,
+    constraint_jacobian,
+    loop_closure,
+    loop_closure_bias,
+    mass_matrix,
+    project_onto_loop_closure,
+    singularity_distance,
+)
 
 P = ManipulatorParams()
 MOTION = deployment_motion(P, "consistent")
-SETTINGS = settings(max_examples=400, deadline=None, derandomize=True, database=None,
-                    suppress_health_check=[HealthCheck.filter_too_much])
+SETTINGS = settings(
+    max_examples=400,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.filter_too_much],
+)
 NEAR = math.radians(5.0)
 TINY = 1e-200
 """Angles in (0, TINY) rad are not drawn: see test_exactly_singular_state_with_tiny_angles_raises."""
@@ -47,7 +64,9 @@ def states(draw, near: bool) -> tuple[np.ndarray, np.ndarray]:
     """(q, qd) on the loop closure, theta3 - theta2 within [0, 5 deg] of n pi (near) or beyond (far)."""
     theta3 = draw(finite(-math.pi, math.pi).filter(lambda v: v == 0.0 or abs(v) > TINY))
     delta = draw(finite(0.0, NEAR) if near else finite(NEAR, math.radians(85.0)))
-    theta2 = theta3 - draw(st.sampled_from([0.0, math.pi])) + draw(st.sampled_from([-1.0, 1.0])) * delta
+    theta2 = (
+        theta3 - draw(st.sampled_from([0.0, math.pi])) + draw(st.sampled_from([-1.0, 1.0])) * delta
+    )
     zeta2 = draw(finite(0.3, 1.6))
     bx = P.a + zeta2 * math.cos(theta2) - P.b * math.cos(theta3)
     by = zeta2 * math.sin(theta2) - P.b * math.sin(theta3)
@@ -79,14 +98,29 @@ def test_regular_and_modified_laws_are_finite_or_raise(near, data, u, u_dot) -> 
 
 
 @SETTINGS
-@given(near=st.booleans(), data=st.data(), t=finite(0.0, 1.0), integral=vectors(3, 0.1),
-       switching=st.booleans(), saturate=st.booleans(), kind=st.sampled_from(["PD", "PID"]),
-       omega0=finite(1.0, 100.0), eps_deg=finite(0.1, 5.0))
-def test_switching_law_is_finite_or_raises(near, data, t, integral, switching, saturate, kind,
-                                           omega0, eps_deg) -> None:
+@given(
+    near=st.booleans(),
+    data=st.data(),
+    t=finite(0.0, 1.0),
+    integral=vectors(3, 0.1),
+    switching=st.booleans(),
+    saturate=st.booleans(),
+    kind=st.sampled_from(["PD", "PID"]),
+    omega0=finite(1.0, 100.0),
+    eps_deg=finite(0.1, 5.0),
+)
+def test_switching_law_is_finite_or_raises(
+    near, data, t, integral, switching, saturate, kind, omega0, eps_deg
+) -> None:
     q, qd = data.draw(states(near))
-    law = ControllerSettings(controller_type=kind, omega0=omega0, singularity_eps=math.radians(eps_deg),
-                             switching=switching, saturate=saturate)
+    law = ControllerSettings(
+        controller_type=kind,
+        omega0=omega0,
+        singularity_eps=math.radians(eps_deg),
+        switching=switching,
+        saturate=saturate,
+    )
+
     def evaluate() -> np.ndarray:
         out = switching_law(law, P, MOTION, t, q, qd, integral)
         assert out.mode == int(switching and singularity_distance(q) < law.singularity_eps)
@@ -106,7 +140,9 @@ def test_forward_dynamics_satisfies_its_equations(near, data, efforts) -> None:
     m = mass_matrix(P, q)
     forces = generalised_efforts(efforts) - bias_vector(P, q, qd)
     scale = 1.0 + np.abs(m @ qdd).max() + np.abs(gg.T @ lam).max() + np.abs(forces).max()
-    np.testing.assert_allclose(m @ qdd - gg.T @ lam, forces, rtol=0, atol=1e-10 * scale)  # Eq. (4.101)
+    np.testing.assert_allclose(
+        m @ qdd - gg.T @ lam, forces, rtol=0, atol=1e-10 * scale
+    )  # Eq. (4.101)
     bias = loop_closure_bias(P, q, qd)
     scale = 1.0 + np.abs(gg @ qdd).max() + np.abs(bias).max()
     np.testing.assert_allclose(gg @ qdd, -bias, rtol=0, atol=1e-10 * scale)  # d^2 phi / dt^2 = 0
@@ -124,5 +160,7 @@ def test_rk4_step_keeps_the_loop_closed(near, data, efforts, dt) -> None:
 
 def test_exactly_singular_state_with_tiny_angles_raises() -> None:
     """Hypothesis' counterexample: theta3 - theta2 = 0 exactly, every angle about 1e-292 rad."""
-    q = np.array([3.3240883515837363e-293, 1.35, 1.2821483641822982e-292, 0.75, 1.2821483641822982e-292])
+    q = np.array(
+        [3.3240883515837363e-293, 1.35, 1.2821483641822982e-292, 0.75, 1.2821483641822982e-292]
+    )
     check_finite_or_singular(lambda: regular_law_efforts(P, q, np.zeros(5), np.zeros(3)))

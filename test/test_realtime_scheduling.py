@@ -35,8 +35,13 @@ print(json.dumps({"before": before, "inside": inside, "after": after, "outcome":
 
 
 def probe(priority: int) -> dict:
-    done = subprocess.run([sys.executable, "-c", PROBE, str(priority)], capture_output=True, text=True,
-                          timeout=30, check=True)
+    done = subprocess.run(
+        [sys.executable, "-c", PROBE, str(priority)],
+        capture_output=True,
+        text=True,
+        timeout=30,
+        check=True,
+    )
     return json.loads(done.stdout)
 
 
@@ -58,5 +63,8 @@ def test_priority_zero_changes_nothing() -> None:
 
 @pytest.mark.parametrize("priority", [-1, MAX_PRIORITY + 1])
 def test_an_out_of_range_priority_is_one_clear_error(priority: int) -> None:
-    with pytest.raises(ValueError, match=rf"realtime priority {priority} must be in \[0, 99\] \(0: normal scheduling\)"):
+    with pytest.raises(
+        ValueError,
+        match=rf"realtime priority {priority} must be in \[0, 99\] \(0: normal scheduling\)",
+    ):
         FifoScheduling(priority)

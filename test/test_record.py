@@ -12,28 +12,54 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from mcap.reader import make_reader
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from ros_messages import (
+    clock_message,
+    diagnostics_message,
+    effort_command_message,
+    joint_state_message,
+    pose_message,
+    vector3_message,
+)
 from rosbags.highlevel import AnyReader
-from mcap.reader import make_reader
 
 from rpr_analysis.bagio import read_messages_with_mcap
 from rpr_analysis.record import RecorderError, RecorderNode, message_class
-from ros_messages import (clock_message, diagnostics_message, effort_command_message, joint_state_message, pose_message, vector3_message)
 from rpr_interfaces.contract import OK
 from rpr_interfaces.qos import STEP_QOS
-from rpr_interfaces.topics import (TOPIC_CLOCK, TOPIC_DESIRED_POSE, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS, TOPIC_JOINT_STATES, TOPIC_POSE, TOPIC_TRACKING_ERROR, TOPIC_TYPES)
+from rpr_interfaces.topics import (
+    TOPIC_CLOCK,
+    TOPIC_DESIRED_POSE,
+    TOPIC_DIAGNOSTICS,
+    TOPIC_EFFORT_COMMANDS,
+    TOPIC_JOINT_STATES,
+    TOPIC_POSE,
+    TOPIC_TRACKING_ERROR,
+    TOPIC_TYPES,
+)
 
 N = 40
 DT_NS = 1_000_000
 CUSTOM = {"scenario": "5", "note": "a=b"}
 RPR_RECORD = Path(sys.prefix) / "bin" / "rpr-record"
 INFINITE = {"sec": 9223372036, "nsec": 854775807}
-OFFERED_QOS = [{"history": "keep_last", "depth": 1000, "reliability": "reliable", "durability": "transient_local",
-                "deadline": INFINITE, "lifespan": INFINITE, "liveliness": "automatic",
-                "liveliness_lease_duration": INFINITE, "avoid_ros_namespace_conventions": False}]
+OFFERED_QOS = [
+    {
+        "history": "keep_last",
+        "depth": 1000,
+        "reliability": "reliable",
+        "durability": "transient_local",
+        "deadline": INFINITE,
+        "lifespan": INFINITE,
+        "liveliness": "automatic",
+        "liveliness_lease_duration": INFINITE,
+        "avoid_ros_namespace_conventions": False,
+    }
+]
 """Jazzy's rosbag2 (metadata version 9) spelling of STEP_QOS as offered by Fast DDS."""
 
 
@@ -42,17 +68,27 @@ def message(topic: str, k: int):
     ns = k * DT_NS
     x = np.array([0.1 * k, 0.2, 0.01 * k])
     return {
-        TOPIC_JOINT_STATES: lambda: joint_state_message(ns, np.arange(5.0) + k, np.arange(5.0) - k,
-                                                              np.zeros(5)),
+        TOPIC_JOINT_STATES: lambda: joint_state_message(
+            ns, np.arange(5.0) + k, np.arange(5.0) - k, np.zeros(5)
+        ),
         TOPIC_EFFORT_COMMANDS: lambda: effort_command_message(ns, np.array([k, 2.0 * k, 3.0 * k])),
         TOPIC_CLOCK: lambda: clock_message(ns),
         TOPIC_POSE: lambda: pose_message(ns, x),
         TOPIC_DESIRED_POSE: lambda: pose_message(ns, x + 0.001),
         TOPIC_TRACKING_ERROR: lambda: vector3_message(ns, np.array([1e-3, -2e-3, 3e-3 * k])),
         TOPIC_DIAGNOSTICS: lambda: diagnostics_message(
-            ns, "controller", OK, "regular",
-            {"mode": 0, "singularity_distance": repr(0.5), "saturated": "", "demanded": "1.0,2.0,3.0",
-             "nonfinite_count": 0}),
+            ns,
+            "controller",
+            OK,
+            "regular",
+            {
+                "mode": 0,
+                "singularity_distance": repr(0.5),
+                "saturated": "",
+                "demanded": "1.0,2.0,3.0",
+                "nonfinite_count": 0,
+            },
+        ),
     }[topic]()
 
 
@@ -61,8 +97,10 @@ class Publisher(Node):
 
     def __init__(self, context) -> None:
         super().__init__("test_publisher", context=context)
-        self.pubs = {topic: self.create_publisher(message_class(msgtype), topic, STEP_QOS)
-                     for topic, msgtype in TOPIC_TYPES.items()}
+        self.pubs = {
+            topic: self.create_publisher(message_class(msgtype), topic, STEP_QOS)
+            for topic, msgtype in TOPIC_TYPES.items()
+        }
 
     def matched(self) -> bool:
         return all(p.get_subscription_count() >= 1 for p in self.pubs.values())
@@ -128,14 +166,23 @@ def check_bag(path: Path) -> None:
 
 
 def custom_overrides() -> list[Parameter]:
-    return [Parameter("custom_data", Parameter.Type.STRING_ARRAY, [f"{k}={v}" for k, v in CUSTOM.items()])]
+    return [
+        Parameter(
+            "custom_data", Parameter.Type.STRING_ARRAY, [f"{k}={v}" for k, v in CUSTOM.items()]
+        )
+    ]
 
 
 @pytest.mark.timeout(60)
 def test_records_every_message_in_process(ros_context, tmp_path):
     bag = tmp_path / "bag"
-    recorder = RecorderNode(context=ros_context, parameter_overrides=[
-        Parameter("bag", Parameter.Type.STRING, str(bag)), *custom_overrides()])
+    recorder = RecorderNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("bag", Parameter.Type.STRING, str(bag)),
+            *custom_overrides(),
+        ],
+    )
     publisher = Publisher(ros_context)
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(recorder)
@@ -166,15 +213,21 @@ def test_a_recorder_far_behind_the_loop_loses_nothing(ros_context, tmp_path):
     """
     behind = 3 * STEP_QOS.depth
     bag = tmp_path / "bag"
-    recorder = RecorderNode(context=ros_context, parameter_overrides=[
-        Parameter("bag", Parameter.Type.STRING, str(bag)),
-        Parameter("topics", Parameter.Type.STRING_ARRAY, [TOPIC_JOINT_STATES])])
+    recorder = RecorderNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("bag", Parameter.Type.STRING, str(bag)),
+            Parameter("topics", Parameter.Type.STRING_ARRAY, [TOPIC_JOINT_STATES]),
+        ],
+    )
     publisher = Publisher(ros_context)
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(recorder)
     state = publisher.pubs[TOPIC_JOINT_STATES]
     try:
-        spin_until(executor, lambda: state.get_subscription_count() >= 1 and not recorder._unmatched)
+        spin_until(
+            executor, lambda: state.get_subscription_count() >= 1 and not recorder._unmatched
+        )
         for k in range(behind):  # the recorder's callbacks do not run meanwhile
             state.publish(message(TOPIC_JOINT_STATES, k))
         assert state.wait_for_all_acked(Duration(seconds=20))
@@ -194,8 +247,11 @@ def test_subprocess_closes_the_bag_on_signal(ros_context, tmp_path, signum):
     bag = tmp_path / "bag"
     items = ", ".join(f"{k}={v}" for k, v in CUSTOM.items())
     with open(tmp_path / "out.txt", "w") as out:
-        proc = subprocess.Popen([str(RPR_RECORD), "--ros-args", "-p", f"bag:={bag}",
-                                 "-p", f"custom_data:=[{items}]"], stdout=out, stderr=subprocess.STDOUT)
+        proc = subprocess.Popen(
+            [str(RPR_RECORD), "--ros-args", "-p", f"bag:={bag}", "-p", f"custom_data:=[{items}]"],
+            stdout=out,
+            stderr=subprocess.STDOUT,
+        )
     publisher = Publisher(ros_context)
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(publisher)
@@ -213,7 +269,9 @@ def test_subprocess_closes_the_bag_on_signal(ros_context, tmp_path, signum):
         executor.shutdown()
         publisher.destroy_node()
     output = (tmp_path / "out.txt").read_text()
-    assert "Traceback" not in output and f"bag {bag} closed: {N * len(TOPIC_TYPES)} messages" in output
+    assert (
+        "Traceback" not in output and f"bag {bag} closed: {N * len(TOPIC_TYPES)} messages" in output
+    )
     check_bag(bag)
 
 
@@ -225,27 +283,53 @@ def test_help_exits_0():
 
 def test_unknown_topic_exits_2_naming_it(ros_domain, tmp_path):
     bag = tmp_path / "bag"
-    done = subprocess.run([str(RPR_RECORD), "--ros-args", "-p", f"bag:={bag}",
-                           "-p", "topics:=[/joint_states, /nope]"], capture_output=True, text=True, timeout=60)
+    done = subprocess.run(
+        [
+            str(RPR_RECORD),
+            "--ros-args",
+            "-p",
+            f"bag:={bag}",
+            "-p",
+            "topics:=[/joint_states, /nope]",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert done.returncode == 2
     assert done.stderr.count("\n") == 1
-    assert "'/nope'" in done.stderr and "/joint_states" in done.stderr and "/diagnostics" in done.stderr
+    assert (
+        "'/nope'" in done.stderr
+        and "/joint_states" in done.stderr
+        and "/diagnostics" in done.stderr
+    )
     assert not bag.exists()
 
 
-@pytest.mark.parametrize(("bad", "match"), [
-    (Parameter("compression", value="lz4"), "compression='lz4' is not one of zstd, none"),
-    (Parameter("custom_data", value=["scenario"]), "not of the form key=value"),
-    (Parameter("topics", value=None), "topics is empty"),  # what `-p topics:=[]` gives
-    (Parameter("topics", value=["/joint_states", "/nope"]), "'/nope' is not one of the system's topics"),
-], ids=["compression", "custom_data", "no topics", "unknown topic"])
+@pytest.mark.parametrize(
+    ("bad", "match"),
+    [
+        (Parameter("compression", value="lz4"), "compression='lz4' is not one of zstd, none"),
+        (Parameter("custom_data", value=["scenario"]), "not of the form key=value"),
+        (Parameter("topics", value=None), "topics is empty"),  # what `-p topics:=[]` gives
+        (
+            Parameter("topics", value=["/joint_states", "/nope"]),
+            "'/nope' is not one of the system's topics",
+        ),
+    ],
+    ids=["compression", "custom_data", "no topics", "unknown topic"],
+)
 def test_bad_parameters_raise(ros_context, tmp_path, bad, match):
     bag = tmp_path / "bag"
     with pytest.raises(RecorderError, match=match):
-        RecorderNode(context=ros_context, parameter_overrides=[Parameter("bag", value=str(bag)), bad])
+        RecorderNode(
+            context=ros_context, parameter_overrides=[Parameter("bag", value=str(bag)), bad]
+        )
     assert not bag.exists()
 
 
 def test_existing_bag_directory_is_refused(ros_context, tmp_path):
     with pytest.raises(RecorderError, match="exists already"):
-        RecorderNode(context=ros_context, parameter_overrides=[Parameter("bag", value=str(tmp_path))])
+        RecorderNode(
+            context=ros_context, parameter_overrides=[Parameter("bag", value=str(tmp_path))]
+        )

@@ -7,11 +7,13 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import IO, Callable
+from typing import IO
 
 import numpy as np
 import pytest
+from conftest import next_domain_id
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -19,19 +21,27 @@ from rosbags.interfaces import QosReliability
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from conftest import next_domain_id
 from rpr_analysis.bagio import RawBag, read_bag, read_messages_with_mcap, read_raw_messages
 from rpr_analysis.record import message_class, offered_qos
 from rpr_analysis.replay import ReplayError, make_plan, replay_qos
 from rpr_interfaces.cdr import stamp_from_cdr
 from rpr_interfaces.qos import STEP_QOS
-from rpr_interfaces.topics import (TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS, TOPIC_JOINT_STATES, TOPIC_POSE, TOPIC_TYPES)
+from rpr_interfaces.topics import (
+    TOPIC_CLOCK,
+    TOPIC_DIAGNOSTICS,
+    TOPIC_EFFORT_COMMANDS,
+    TOPIC_JOINT_STATES,
+    TOPIC_POSE,
+    TOPIC_TYPES,
+)
 
 BIN = Path(sys.prefix) / "bin"
 TOLERANCE = 0.2
 """Allowed relative error of the median inter-arrival time and of the span."""
 
-LISTEN_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10_000)
+LISTEN_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10_000
+)
 """The listener's QoS: deep enough that it loses nothing while Python lags behind a fast replay."""
 
 ATTEMPTS = 3
@@ -42,15 +52,28 @@ ATTEMPTS = 3
 def bag(tmp_path_factory) -> Path:
     """A real lockstep run of scenario 5 (1 s, 1 kHz) recorded by rpr-run (unpinned: the other runs pin)."""
     path = tmp_path_factory.mktemp("replay") / "run5"
-    subprocess.run([BIN / "rpr-run", "--scenario", "5", "--bag", path, "--quiet", "--no-pinning",
-                    "--domain-id", str(next_domain_id())], check=True, timeout=120,
-                   stdout=subprocess.DEVNULL)
+    subprocess.run(
+        [
+            BIN / "rpr-run",
+            "--scenario",
+            "5",
+            "--bag",
+            path,
+            "--quiet",
+            "--no-pinning",
+            "--domain-id",
+            str(next_domain_id()),
+        ],
+        check=True,
+        timeout=120,
+        stdout=subprocess.DEVNULL,
+    )
     return path
 
 
 @pytest.fixture(scope="module")
 def recorded(bag) -> dict[str, list[tuple[int, bytes]]]:
-    """topic -> [(log time [ns], CDR bytes)] of the bag, in log-time order."""
+    """Topic -> [(log time [ns], CDR bytes)] of the bag, in log-time order."""
     topics: dict[str, list[tuple[int, bytes]]] = {}
     for m in read_raw_messages(bag).messages:
         topics.setdefault(m.topic, []).append((m.log_time_ns, m.data))
@@ -64,10 +87,15 @@ class Listener(Node):
         super().__init__("replay_listener", context=context)
         self.got: dict[str, list[tuple[int, bytes]]] = {topic: [] for topic in TOPIC_TYPES}
         for topic, msgtype in TOPIC_TYPES.items():
-            self.create_subscription(message_class(msgtype), topic,
-                                     lambda data, info, topic=topic: self.got[topic].append(
-                                         (info["received_timestamp"], data)),
-                                     LISTEN_QOS, raw=True)
+            self.create_subscription(
+                message_class(msgtype),
+                topic,
+                lambda data, info, topic=topic: self.got[topic].append(
+                    (info["received_timestamp"], data)
+                ),
+                LISTEN_QOS,
+                raw=True,
+            )
 
     def counts(self) -> dict[str, int]:
         return {topic: len(items) for topic, items in self.got.items()}
@@ -87,8 +115,12 @@ def listener(ros_context):
 
 def start_replay(bag: Path, *options: str, log: IO[str]) -> subprocess.Popen:
     """rpr-replay waiting for the listener, its stderr into ``log``."""
-    return subprocess.Popen([BIN / "rpr-replay", bag, "--wait-for-subscribers", "1", *options],
-                            stdout=subprocess.DEVNULL, stderr=log, stdin=subprocess.DEVNULL)
+    return subprocess.Popen(
+        [BIN / "rpr-replay", bag, "--wait-for-subscribers", "1", *options],
+        stdout=subprocess.DEVNULL,
+        stderr=log,
+        stdin=subprocess.DEVNULL,
+    )
 
 
 def spin_until(executor, condition, timeout: float) -> None:
@@ -105,7 +137,11 @@ def replay(listener, bag: Path, *options: str, expected: dict[str, int], log: Pa
         proc = start_replay(bag, *options, log=fh)
         try:
             spin_until(executor, lambda: proc.poll() is not None, timeout=40)
-            spin_until(executor, lambda: all(node.counts()[t] >= n for t, n in expected.items()), timeout=10)
+            spin_until(
+                executor,
+                lambda: all(node.counts()[t] >= n for t, n in expected.items()),
+                timeout=10,
+            )
         finally:
             proc.kill()
             proc.wait()
@@ -114,17 +150,28 @@ def replay(listener, bag: Path, *options: str, expected: dict[str, int], log: Pa
     return text
 
 
-def timing(arrivals: list[tuple[int, bytes]], recorded: list[tuple[int, bytes]], rate: float) -> tuple[bool, str]:
+def timing(
+    arrivals: list[tuple[int, bytes]], recorded: list[tuple[int, bytes]], rate: float
+) -> tuple[bool, str]:
     """Are the median gap and the first-to-last span of the arrivals within TOLERANCE of recorded / rate?"""
     got = np.diff([ns for ns, _ in arrivals]) * 1e-9
     want = np.diff([ns for ns, _ in recorded]) * 1e-9 / rate
     median, span = np.median(got) / np.median(want) - 1, got.sum() / want.sum() - 1
-    return (abs(median) <= TOLERANCE and abs(span) <= TOLERANCE,
-            f"median gap {np.median(got) * 1e3:.4f} ms ({median:+.1%}), span {got.sum():.4f} s ({span:+.1%})")
+    return (
+        abs(median) <= TOLERANCE and abs(span) <= TOLERANCE,
+        f"median gap {np.median(got) * 1e3:.4f} ms ({median:+.1%}), span {got.sum():.4f} s ({span:+.1%})",
+    )
 
 
-def assert_replays_in_time(listener, bag: Path, recorded, rate: float, topics: list[str] | None,
-                           check: Callable[[], None], log: Path) -> None:
+def assert_replays_in_time(
+    listener,
+    bag: Path,
+    recorded,
+    rate: float,
+    topics: list[str] | None,
+    check: Callable[[], None],
+    log: Path,
+) -> None:
     """Replay ``topics`` (None: all); ``check`` what arrived; /joint_states must keep the timing / rate.
 
     Other processes hogging the CPU of a busy machine can hold the replay up
@@ -147,8 +194,10 @@ def assert_replays_in_time(listener, bag: Path, recorded, rate: float, topics: l
         print(f"{topic} at rate {rate:g}: {summary}")
         if ok:
             return
-    pytest.fail(f"{topic} at rate {rate:g} kept the recorded timing in none of {ATTEMPTS} replays: "
-                + "; ".join(summaries))
+    pytest.fail(
+        f"{topic} at rate {rate:g} kept the recorded timing in none of {ATTEMPTS} replays: "
+        + "; ".join(summaries)
+    )
 
 
 @pytest.mark.timeout(90)
@@ -186,8 +235,17 @@ def test_topics_filter_and_clock_from_the_log_times(bag, recorded, listener, tmp
     topics = [TOPIC_EFFORT_COMMANDS, TOPIC_POSE]
     log_times = sorted({ns for topic in topics for ns, _ in recorded[topic]})
     expected = {**{topic: len(recorded[topic]) for topic in topics}, TOPIC_CLOCK: len(log_times)}
-    replay(listener, bag, "--rate", "10", "--clock", "--topics", *topics, expected=expected,
-           log=tmp_path / "replay.log")
+    replay(
+        listener,
+        bag,
+        "--rate",
+        "10",
+        "--clock",
+        "--topics",
+        *topics,
+        expected=expected,
+        log=tmp_path / "replay.log",
+    )
     assert {t: n for t, n in node.counts().items() if n} == expected
     for topic in topics:
         assert [data for _, data in node.got[topic]] == [data for _, data in recorded[topic]]
@@ -226,9 +284,12 @@ def test_truncated_mcap_replays_its_complete_part(bag, listener, tmp_path):
     typestore = get_typestore(Stores.ROS2_JAZZY)
     with writer:
         topics = {m.topic: m for m in source}
-        connections = {topic: writer.add_connection(topic, m.msgtype, typestore=typestore,
-                                                    offered_qos_profiles=list(m.offered_qos))
-                       for topic, m in topics.items()}
+        connections = {
+            topic: writer.add_connection(
+                topic, m.msgtype, typestore=typestore, offered_qos_profiles=list(m.offered_qos)
+            )
+            for topic, m in topics.items()
+        }
         for k in range(3):
             for m in source:
                 writer.write(connections[m.topic], m.log_time_ns + k * 2_000_000_000, m.data)
@@ -238,14 +299,22 @@ def test_truncated_mcap_replays_its_complete_part(bag, listener, tmp_path):
     complete = read_raw_messages(path)
     kept = sum(m.topic == TOPIC_JOINT_STATES for m in complete.messages)
     assert not complete.complete and 0 < kept < 3 * len(source)
-    text = replay(listener, path, "--rate", "4", "--topics", TOPIC_JOINT_STATES,
-                  expected={TOPIC_JOINT_STATES: kept}, log=tmp_path / "replay.log")
+    text = replay(
+        listener,
+        path,
+        "--rate",
+        "4",
+        "--topics",
+        TOPIC_JOINT_STATES,
+        expected={TOPIC_JOINT_STATES: kept},
+        log=tmp_path / "replay.log",
+    )
     assert node.counts()[TOPIC_JOINT_STATES] == kept
     assert "ends early" in text
 
 
 def bad_inputs(bag: Path, tmp_path: Path) -> dict[str, tuple[list, str]]:
-    """case -> (rpr-replay arguments, expected part of the error line)."""
+    """Case -> (rpr-replay arguments, expected part of the error line)."""
     (tmp_path / "plain").mkdir()
     (tmp_path / "notes.txt").write_text("no bag")
     (tmp_path / "garbage.mcap").write_bytes(b"not an mcap file at all")
@@ -268,17 +337,22 @@ def bad_inputs(bag: Path, tmp_path: Path) -> dict[str, tuple[list, str]]:
         "rate 0": ([bag, "--rate", "0"], "--rate=0.0 must be a finite number > 0"),
         "rate negative": ([bag, "--rate=-2"], "--rate=-2.0 must be"),
         "rate infinite": ([bag, "--rate", "inf"], "--rate=inf must be"),
-        "unknown topic": ([bag, "--topics", TOPIC_JOINT_STATES, "/nope"],
-                          "topic '/nope' has no messages in"),
+        "unknown topic": (
+            [bag, "--topics", TOPIC_JOINT_STATES, "/nope"],
+            "topic '/nope' has no messages in",
+        ),
     }
 
 
 @pytest.mark.timeout(60)
 def test_bad_inputs_give_one_line_and_exit_2(bag, tmp_path):
     cases = bad_inputs(bag, tmp_path)
-    procs = {case: subprocess.Popen([BIN / "rpr-replay", *args], stdout=subprocess.PIPE,
-                                    stderr=subprocess.PIPE, text=True)
-             for case, (args, _) in cases.items()}
+    procs = {
+        case: subprocess.Popen(
+            [BIN / "rpr-replay", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
+        for case, (args, _) in cases.items()
+    }
     for case, proc in procs.items():
         out, err = proc.communicate(timeout=30)
         assert proc.returncode == 2, (case, err)
@@ -300,7 +374,9 @@ def test_unknown_topic_lists_the_bags_topics(bag):
 
 
 def test_help():
-    done = subprocess.run([BIN / "rpr-replay", "--help"], capture_output=True, text=True, timeout=30)
+    done = subprocess.run(
+        [BIN / "rpr-replay", "--help"], capture_output=True, text=True, timeout=30
+    )
     assert done.returncode == 0
     assert done.stdout.startswith("usage: rpr-replay") and "--wait-for-subscribers" in done.stdout
 
@@ -321,8 +397,12 @@ def test_plan_keeps_log_time_order_and_equal_times_together(bag, recorded):
 
 def test_recorded_qos_is_used():
     qos = replay_qos([offered_qos(STEP_QOS)])
-    assert (qos.reliability, qos.history, qos.depth, qos.durability) == \
-        (STEP_QOS.reliability, STEP_QOS.history, 1000, STEP_QOS.durability)
+    assert (qos.reliability, qos.history, qos.depth, qos.durability) == (
+        STEP_QOS.reliability,
+        STEP_QOS.history,
+        1000,
+        STEP_QOS.durability,
+    )
 
 
 def test_mixed_offers_give_a_profile_every_subscriber_matches():
@@ -339,5 +419,6 @@ def test_missing_or_unknown_qos_falls_back_with_one_notice(bag):
     stripped = RawBag([m._replace(offered_qos=()) for m in raw.messages], complete=True)
     plan = make_plan(stripped, "bag", None, clock=False)
     assert all(qos == STEP_QOS for _, qos in plan.topics.values())
-    assert [n for n in plan.notices if "no usable recorded QoS" in n] == \
-        [f"no usable recorded QoS for {', '.join(sorted(TOPIC_TYPES))}; publishing reliable, keep-last 1000"]
+    assert [n for n in plan.notices if "no usable recorded QoS" in n] == [
+        f"no usable recorded QoS for {', '.join(sorted(TOPIC_TYPES))}; publishing reliable, keep-last 1000"
+    ]

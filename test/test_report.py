@@ -10,12 +10,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_bagio import run_messages, write_bag
 
 from rpr_analysis import plots, report, sim
 from rpr_analysis.metrics import TABLES, compute_metrics
 from rpr_analysis.offline import simulate
 from rpr_analysis.scenarios import load_manipulator, load_scenario
-from test_bagio import run_messages, write_bag
 
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = ROOT / "bags" / "reference" / "scenario-5"
@@ -50,8 +50,12 @@ def test_figures_and_markdown_for_several_bags(tmp_path: Path) -> None:
     series = simulate(load_scenario("7"), load_manipulator(), "zoh")
     write_bag(other, run_messages(series, load_manipulator()))
     plot_dir, md = tmp_path / "plots", tmp_path / "out" / "report.md"
-    done = subprocess.run([RPR_REPORT, str(REFERENCE), str(other), "--plots", str(plot_dir),
-                           "--markdown", str(md)], capture_output=True, text=True, timeout=120)
+    done = subprocess.run(
+        [RPR_REPORT, str(REFERENCE), str(other), "--plots", str(plot_dir), "--markdown", str(md)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode == 0, done.stderr
     names = sorted(p.name for p in plot_dir.iterdir())
     assert names == ["overlay.png", "scenario-5.png", "scenario-7.png"]
@@ -62,7 +66,7 @@ def test_figures_and_markdown_for_several_bags(tmp_path: Path) -> None:
     assert text.count("### Table 2") == 2 and "overlay.png" in text
     for line in text.splitlines():
         if line.startswith("!["):
-            target = line[line.index("(") + 1:line.rindex(")")]
+            target = line[line.index("(") + 1 : line.rindex(")")]
             assert (md.parent / target).is_file(), target
 
 
@@ -91,17 +95,23 @@ def _truncated(tmp_path: Path) -> Path:
 def _without_commands(tmp_path: Path) -> Path:
     bag = tmp_path / "no-commands"
     series = simulate(load_scenario("1"), load_manipulator(), "zoh")
-    write_bag(bag, run_messages(series, load_manipulator()),
-              topics=("/joint_states", "/clock", "/controller/tracking_error", "/diagnostics"))
+    write_bag(
+        bag,
+        run_messages(series, load_manipulator()),
+        topics=("/joint_states", "/clock", "/controller/tracking_error", "/diagnostics"),
+    )
     return bag
 
 
-@pytest.mark.parametrize("make, message", [
-    (lambda tmp: tmp / "missing", "does not exist"),
-    (lambda tmp: (tmp / "plain").mkdir() or tmp / "plain", "not a rosbag2"),
-    (_without_commands, "/effort_commands"),
-    (_truncated, "truncated"),
-])
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda tmp: tmp / "missing", "does not exist"),
+        (lambda tmp: (tmp / "plain").mkdir() or tmp / "plain", "not a rosbag2"),
+        (_without_commands, "/effort_commands"),
+        (_truncated, "truncated"),
+    ],
+)
 def test_bad_bags_give_one_sentence_and_exit_2(tmp_path: Path, make, message) -> None:
     bag = make(tmp_path)
     done = subprocess.run([RPR_REPORT, str(bag)], capture_output=True, text=True, timeout=120)

@@ -19,8 +19,14 @@ from rpr_analysis.scenarios import load_manipulator, load_scenario
 from rpr_interfaces.topics import TOPIC_TYPES
 
 RPR_RUN = str(Path(sys.executable).with_name("rpr-run"))
-PER_STEP_TOPICS = ["/joint_states", "/effort_commands", "/clock", "/platform/pose",
-                   "/platform/desired_pose", "/controller/tracking_error"]
+PER_STEP_TOPICS = [
+    "/joint_states",
+    "/effort_commands",
+    "/clock",
+    "/platform/pose",
+    "/platform/desired_pose",
+    "/controller/tracking_error",
+]
 
 
 @pytest.fixture(scope="module")
@@ -29,9 +35,21 @@ def lockstep_bag(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
     from conftest import next_domain_id
 
     bag = tmp_path_factory.mktemp("run") / "scenario-5"
-    done = subprocess.run([RPR_RUN, "--scenario", "5", "--bag", str(bag), "--quiet",
-                           "--domain-id", str(next_domain_id())],
-                          capture_output=True, text=True, timeout=240)
+    done = subprocess.run(
+        [
+            RPR_RUN,
+            "--scenario",
+            "5",
+            "--bag",
+            str(bag),
+            "--quiet",
+            "--domain-id",
+            str(next_domain_id()),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
     assert done.returncode == 0, done.stderr
     return bag, done.stdout
 
@@ -95,11 +113,14 @@ def test_user_errors_exit_2_with_one_line(tmp_path: Path) -> None:
     assert done.returncode == 0 and "--scenario" in done.stdout
 
 
-@pytest.mark.parametrize("allowed, expected", [
-    ({0, 1}, {"plant": 0, "controller": 1, "recorder": 0}),
-    ({3, 1, 7}, {"plant": 1, "controller": 3, "recorder": 1}),
-    ({2}, {}),  # one CPU: nothing to separate
-])
+@pytest.mark.parametrize(
+    "allowed, expected",
+    [
+        ({0, 1}, {"plant": 0, "controller": 1, "recorder": 0}),
+        ({3, 1, 7}, {"plant": 1, "controller": 3, "recorder": 1}),
+        ({2}, {}),  # one CPU: nothing to separate
+    ],
+)
 def test_node_cpus_give_the_controller_a_cpu_of_its_own(allowed, expected) -> None:
     assert node_cpus(allowed) == expected
 
@@ -111,22 +132,40 @@ def test_node_setup_places_a_child_process(node: str, mode: str) -> None:
     allowed = sorted(os.sched_getaffinity(0))
     cpus = {"plant": allowed[-1], "controller": allowed[0], "recorder": allowed[-1]}
     probe = "import os; print(sorted(os.sched_getaffinity(0)), os.getpriority(os.PRIO_PROCESS, 0))"
-    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=30,
-                          preexec_fn=node_setup(node, cpus, mode))
+    done = subprocess.run(
+        [sys.executable, "-c", probe],
+        capture_output=True,
+        text=True,
+        timeout=30,
+        preexec_fn=node_setup(node, cpus, mode),
+    )
     affinity, niceness = done.stdout.rsplit(" ", 1)
     assert affinity == str([cpus[node]])
     base = os.getpriority(os.PRIO_PROCESS, 0)
-    assert int(niceness) == (min(19, base + RECORDER_NICENESS[mode]) if node == "recorder" else base)
-    unpinned = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=30,
-                              preexec_fn=node_setup(node, {}, mode))
+    assert int(niceness) == (
+        min(19, base + RECORDER_NICENESS[mode]) if node == "recorder" else base
+    )
+    unpinned = subprocess.run(
+        [sys.executable, "-c", probe],
+        capture_output=True,
+        text=True,
+        timeout=30,
+        preexec_fn=node_setup(node, {}, mode),
+    )
     assert unpinned.stdout.rsplit(" ", 1)[0] == str(allowed)
 
 
 def test_launch_prefix_places_like_node_setup() -> None:
     cpus = {"plant": 0, "controller": 1, "recorder": 0}
     assert [launch_prefix(n, cpus) for n in ("plant", "controller", "recorder")] == [
-        "taskset -c 0", "taskset -c 1", "taskset -c 0"]  # lockstep: the recorder at normal priority
+        "taskset -c 0",
+        "taskset -c 1",
+        "taskset -c 0",
+    ]  # lockstep: the recorder at normal priority
     assert launch_prefix("recorder", cpus, "realtime") == "taskset -c 0 nice -n 19"
-    assert (launch_prefix("plant", {}), launch_prefix("recorder", {}), launch_prefix("recorder", {}, "realtime")) == (
-        None, None, "nice -n 19")
+    assert (
+        launch_prefix("plant", {}),
+        launch_prefix("recorder", {}),
+        launch_prefix("recorder", {}, "realtime"),
+    ) == (None, None, "nice -n 19")
     assert RECORDER_NICENESS == {"lockstep": 0, "realtime": 19}

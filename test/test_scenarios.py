@@ -8,14 +8,28 @@ from pathlib import Path
 import pytest
 import yaml
 
-from rpr_analysis.scenarios import ConfigError, config_dir, load_manipulator, load_scenario, load_scenarios
+from rpr_analysis.scenarios import (
+    ConfigError,
+    config_dir,
+    load_manipulator,
+    load_scenario,
+    load_scenarios,
+)
 from rpr_plant.model import ManipulatorParams
 
 TABLE_1 = {  # id: (modelling error, controller type, omega0, eps_deg)
-    "1": (False, "PD", 30, 0.5), "2": (False, "PD", 50, 0.5), "3": (False, "PD", 30, 1.0),
-    "4": (False, "PD", 50, 1.0), "5": (True, "PD", 30, 0.5), "6": (True, "PD", 50, 0.5),
-    "7": (True, "PD", 30, 1.0), "8": (True, "PD", 50, 1.0), "9": (True, "PID", 30, 0.5),
-    "10": (True, "PID", 50, 0.5), "11": (True, "PID", 30, 1.0), "12": (True, "PID", 50, 1.0),
+    "1": (False, "PD", 30, 0.5),
+    "2": (False, "PD", 50, 0.5),
+    "3": (False, "PD", 30, 1.0),
+    "4": (False, "PD", 50, 1.0),
+    "5": (True, "PD", 30, 0.5),
+    "6": (True, "PD", 50, 0.5),
+    "7": (True, "PD", 30, 1.0),
+    "8": (True, "PD", 50, 1.0),
+    "9": (True, "PID", 30, 0.5),
+    "10": (True, "PID", 50, 0.5),
+    "11": (True, "PID", 30, 1.0),
+    "12": (True, "PID", 50, 1.0),
 }
 
 
@@ -27,7 +41,9 @@ def test_scenarios_are_table_1_plus_the_inconsistent_runs() -> None:
         assert sc.mass_scale == (0.95 if error else 1.0)
         assert sc.controller.controller_type == kind and sc.controller.omega0 == omega0
         assert sc.controller.singularity_eps == pytest.approx(math.radians(eps_deg))
-        assert sc.trajectory == "consistent" and sc.controller.switching and not sc.controller.saturate
+        assert (
+            sc.trajectory == "consistent" and sc.controller.switching and not sc.controller.saturate
+        )
         assert sc.steps == 1000
     for sid in ("inconsistent", "inconsistent-saturated"):
         sc = scenarios[sid]
@@ -52,20 +68,37 @@ def _write(tmp_path: Path, mutate) -> Path:
 
 BAD_FILES = {
     "unknown top key": (lambda d: d["scenarios"]["1"].update(speed=3), "unknown key 'speed'"),
-    "unknown nested key": (lambda d: d["defaults"]["controller"].update(kp=1), "unknown key 'controller.kp'"),
-    "wrong type": (lambda d: d["scenarios"]["1"]["controller"].update(omega0="fast"), "omega0='fast'"),
+    "unknown nested key": (
+        lambda d: d["defaults"]["controller"].update(kp=1),
+        "unknown key 'controller.kp'",
+    ),
+    "wrong type": (
+        lambda d: d["scenarios"]["1"]["controller"].update(omega0="fast"),
+        "omega0='fast'",
+    ),
     "missing value": (lambda d: d["defaults"].pop("dt"), "missing key 'dt'"),
-    "zeta <= 0": (lambda d: d["defaults"].update(initial_q=[1.0, -0.2, 1.7, 0.77, 5.55]), "zeta1=-0.2"),
+    "zeta <= 0": (
+        lambda d: d["defaults"].update(initial_q=[1.0, -0.2, 1.7, 0.77, 5.55]),
+        "zeta1=-0.2",
+    ),
     "initial_q length": (lambda d: d["defaults"].update(initial_q=[1.0, 1.2]), "initial_q="),
-    "eps out of range": (lambda d: d["scenarios"]["3"]["controller"].update(eps_deg=120.0), "singularity_eps="),
+    "eps out of range": (
+        lambda d: d["scenarios"]["3"]["controller"].update(eps_deg=120.0),
+        "singularity_eps=",
+    ),
     "unknown law": (lambda d: d["defaults"].update(trajectory="quintic"), "trajectory='quintic'"),
     "negative dt": (lambda d: d["defaults"].update(dt=-0.001), "dt=-0.001"),
-    "limits length": (lambda d: d["defaults"]["controller"].update(effort_limits=[1.0, 2.0]), "effort_limits="),
+    "limits length": (
+        lambda d: d["defaults"]["controller"].update(effort_limits=[1.0, 2.0]),
+        "effort_limits=",
+    ),
 }
 
 
 @pytest.mark.parametrize("case", sorted(BAD_FILES))
-def test_bad_scenario_file_gives_one_sentence_naming_file_and_key(tmp_path: Path, case: str) -> None:
+def test_bad_scenario_file_gives_one_sentence_naming_file_and_key(
+    tmp_path: Path, case: str
+) -> None:
     mutate, expected = BAD_FILES[case]
     path = _write(tmp_path, mutate)
     with pytest.raises(ConfigError) as info:

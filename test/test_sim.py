@@ -13,15 +13,45 @@ import pytest
 from rpr_analysis.offline import CSV_COLUMNS
 from rpr_analysis.sim import main
 
-SCENARIO_KEYS = {"id", "sampling", "trajectory", "t_onset", "t_exit", "t_singular", "ss_error_before",
-                 "max_error_inside", "max_error_after", "ss_error_after", "max_effort", "jump_onset",
-                 "jump_exit", "effort_at_singularity", "saturated_steps", "max_abs_error_after_0_3s"}
+SCENARIO_KEYS = {
+    "id",
+    "sampling",
+    "trajectory",
+    "t_onset",
+    "t_exit",
+    "t_singular",
+    "ss_error_before",
+    "max_error_inside",
+    "max_error_after",
+    "ss_error_after",
+    "max_effort",
+    "jump_onset",
+    "jump_exit",
+    "effort_at_singularity",
+    "saturated_steps",
+    "max_abs_error_after_0_3s",
+}
 
 
 def test_one_scenario_prints_tables_and_writes_json_csv_and_figures(tmp_path: Path, capsys) -> None:
     out_json, out_csv, plots = tmp_path / "r.json", tmp_path / "ts.csv", tmp_path / "plots"
-    assert main(["--scenario", "5", "--json", str(out_json), "--timeseries", str(out_csv),
-                 "--plots", str(plots), "--markdown", str(tmp_path / "t.md")]) == 0
+    assert (
+        main(
+            [
+                "--scenario",
+                "5",
+                "--json",
+                str(out_json),
+                "--timeseries",
+                str(out_csv),
+                "--plots",
+                str(plots),
+                "--markdown",
+                str(tmp_path / "t.md"),
+            ]
+        )
+        == 0
+    )
     printed = capsys.readouterr().out
     assert "Table 2: Steady-state errors before the neighbourhood" in printed
     assert "-0.4538" in printed  # the thesis' value printed beside ours
@@ -41,11 +71,14 @@ def test_one_scenario_prints_tables_and_writes_json_csv_and_figures(tmp_path: Pa
     assert "| scenario |" in (tmp_path / "t.md").read_text()
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--scenario", "13"], "unknown scenario '13'"),
-    (["--scenario", "all", "--timeseries", "x.csv"], "--timeseries needs a single --scenario"),
-    (["--scenario", "1", "--scenarios-file", "/nonexistent.yaml"], "cannot be read"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--scenario", "13"], "unknown scenario '13'"),
+        (["--scenario", "all", "--timeseries", "x.csv"], "--timeseries needs a single --scenario"),
+        (["--scenario", "1", "--scenarios-file", "/nonexistent.yaml"], "cannot be read"),
+    ],
+)
 def test_user_errors_are_one_line_and_exit_2(argv, message, capsys) -> None:
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
@@ -56,6 +89,10 @@ def test_console_script_help_and_bad_sampling() -> None:
     exe = Path(sys.executable).with_name("rpr-sim")
     done = subprocess.run([str(exe), "--help"], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0 and "--sampling" in done.stdout
-    done = subprocess.run([str(exe), "--scenario", "1", "--sampling", "fast"], capture_output=True,
-                          text=True, timeout=60)
+    done = subprocess.run(
+        [str(exe), "--scenario", "1", "--sampling", "fast"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert done.returncode == 2 and "invalid choice: 'fast'" in done.stderr

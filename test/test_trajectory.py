@@ -45,12 +45,17 @@ def singular():
 # The singular point and the consistent sextic
 # ---------------------------------------------------------------------------
 
+
 def test_singular_point_matches_section_4_6(singular):
     assert round(singular.s, 4) == 0.6618
     assert singular.t == 0.62
     # Printed to 4 decimals: abs 5e-5 is half a unit of the last printed digit.
-    np.testing.assert_allclose(singular.q, [1.5404, 0.8186, 2.4435, 0.8729, 5.5851], rtol=0, atol=5e-5)
-    np.testing.assert_allclose(singular.qd, [1.9290, -0.6298, 1.6866, 0.8500, 0.0], rtol=0, atol=5e-5)
+    np.testing.assert_allclose(
+        singular.q, [1.5404, 0.8186, 2.4435, 0.8729, 5.5851], rtol=0, atol=5e-5
+    )
+    np.testing.assert_allclose(
+        singular.qd, [1.9290, -0.6298, 1.6866, 0.8500, 0.0], rtol=0, atol=5e-5
+    )
     # theta2 = theta3 - pi exactly (sigma = -1), to the bisection's resolution.
     assert singularity_distance(singular.q) < 1e-12
     assert math.cos(singular.q[4] - singular.q[2]) < 0.0
@@ -62,12 +67,16 @@ def test_consistency_residual_vanishes_at_planned_acceleration(singular):
     # are O(1..10) N.m, so round-off is ~1e-14.
     assert abs(r) < 1e-9, r
     # qdd is the platform acceleration a_P along the path, through (4.12).
-    np.testing.assert_allclose(singular.qdd,
-                               joint_accelerations(P, singular.q, singular.qd, singular.a_P * PATH.unit()),
-                               rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        singular.qdd,
+        joint_accelerations(P, singular.q, singular.qd, singular.a_P * PATH.unit()),
+        rtol=0,
+        atol=1e-12,
+    )
     # The printed acceleration leaves a clear residual (thesis-notes item 3).
-    printed = joint_accelerations(P, singular.q, singular.qd,
-                                  THESIS_CONSISTENT_ACCELERATION * PATH.unit())
+    printed = joint_accelerations(
+        P, singular.q, singular.qd, THESIS_CONSISTENT_ACCELERATION * PATH.unit()
+    )
     assert abs(consistency_residual(P, singular.q, singular.qd, printed)) > 1e-3
 
 
@@ -115,10 +124,13 @@ def test_cubic_reaches_singular_distance_at_0_461(singular):
 # PolynomialTimeLaw
 # ---------------------------------------------------------------------------
 
+
 def _laws(singular):
-    return {"cubic": cubic_time_law(1.5, 1.0),
-            "consistent": PolynomialTimeLaw((0.0, 0.0, *singular.coefficients), 1.0),
-            "thesis_sextic": PolynomialTimeLaw((0.0, 0.0, *THESIS_SEXTIC), 1.0)}
+    return {
+        "cubic": cubic_time_law(1.5, 1.0),
+        "consistent": PolynomialTimeLaw((0.0, 0.0, *singular.coefficients), 1.0),
+        "thesis_sextic": PolynomialTimeLaw((0.0, 0.0, *THESIS_SEXTIC), 1.0),
+    }
 
 
 @pytest.mark.parametrize("name", ["cubic", "consistent", "thesis_sextic"])
@@ -159,6 +171,7 @@ def test_cubic_coefficients():
 # DesiredMotion and deployment_motion
 # ---------------------------------------------------------------------------
 
+
 def test_desired_motion_moves_along_200_deg_line_at_constant_theta3():
     motion = deployment_motion(P, "cubic")
     u = np.array([math.cos(math.radians(200.0)), math.sin(math.radians(200.0))])
@@ -178,7 +191,9 @@ def test_desired_motion_custom_path_and_law():
     path = StraightLinePath(x0=0.1, y0=0.2, direction=0.5, length=0.3, theta3=1.0)
     law = PolynomialTimeLaw((0.0, 1.0), 0.3)  # s = t, constant speed
     x, xd, xdd, _ = DesiredMotion(path, law).evaluate(0.1)
-    np.testing.assert_allclose(x, [0.1 + 0.1 * math.cos(0.5), 0.2 + 0.1 * math.sin(0.5), 1.0], atol=1e-15)
+    np.testing.assert_allclose(
+        x, [0.1 + 0.1 * math.cos(0.5), 0.2 + 0.1 * math.sin(0.5), 1.0], atol=1e-15
+    )
     np.testing.assert_allclose(xd, [math.cos(0.5), math.sin(0.5), 0.0], atol=1e-15)
     np.testing.assert_array_equal(xdd, np.zeros(3))
 

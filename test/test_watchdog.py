@@ -32,8 +32,8 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import pytest
@@ -42,15 +42,19 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
+from ros_messages import stamp_to_ns
 from sensor_msgs.msg import JointState
 
 from rpr_analysis.scenarios import (
-    load_manipulator, load_scenario, node_parameters, ros_parameter_file)
-from rpr_plant.plant_node import ParameterError, PlantNode
-from ros_messages import stamp_to_ns
+    load_manipulator,
+    load_scenario,
+    node_parameters,
+    ros_parameter_file,
+)
 from rpr_interfaces.contract import ERROR, WARN
 from rpr_interfaces.qos import STEP_QOS
 from rpr_interfaces.topics import TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES
+from rpr_plant.plant_node import ParameterError, PlantNode
 
 BIN = Path(sys.executable).parent
 DT_NS = 1_000_000
@@ -63,8 +67,10 @@ REALTIME_DURATION = 6.0
 """Simulated (= wall) seconds of a realtime run: the kill, the outage and the new controller."""
 WAIT = 30.0
 """Bound [s] on every wait for a process or a message."""
-STANDBY = ("import sys; from rpr_control.controller_node import main; sys.stdin.readline(); "
-           "main(['rpr-controller', *sys.argv[1:]])")
+STANDBY = (
+    "import sys; from rpr_control.controller_node import main; sys.stdin.readline(); "
+    "main(['rpr-controller', *sys.argv[1:]])"
+)
 """A controller process that creates its node once a line arrives on its stdin."""
 
 Event = tuple[float, int, DiagnosticStatus]
@@ -83,10 +89,12 @@ class Observer(Node):
         super().__init__("watchdog_observer", context=context)
         self._states: list[bytes] = []
         self.plant: list[Event] = []
-        self.create_subscription(JointState, TOPIC_JOINT_STATES, self._states.append,
-                                 STEP_QOS, raw=True)
-        self.create_subscription(DiagnosticArray, TOPIC_DIAGNOSTICS, self._on_diagnostics,
-                                 STEP_QOS, raw=True)
+        self.create_subscription(
+            JointState, TOPIC_JOINT_STATES, self._states.append, STEP_QOS, raw=True
+        )
+        self.create_subscription(
+            DiagnosticArray, TOPIC_DIAGNOSTICS, self._on_diagnostics, STEP_QOS, raw=True
+        )
 
     def _on_diagnostics(self, data: bytes) -> None:
         if b"plant" not in data:
@@ -143,16 +151,21 @@ class System:
         with open(self.plant_log, "w") as log:
             self.plant = subprocess.Popen(
                 [str(BIN / "rpr-plant"), "--ros-args", "--params-file", str(self.files["plant"])],
-                stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+            )
 
     def start_controller(self, standby: bool = False) -> subprocess.Popen:
         """Start an rpr-controller process; on ``standby`` it waits for :meth:`go` first."""
-        command = ([sys.executable, "-c", STANDBY] if standby
-                   else [str(BIN / "rpr-controller")])
+        command = [sys.executable, "-c", STANDBY] if standby else [str(BIN / "rpr-controller")]
         with open(self.tmp_path / f"controller-{len(self.controllers)}.log", "w") as log:
-            proc = subprocess.Popen([*command, "--ros-args", "--params-file",
-                                     str(self.files["controller"])], stdout=log,
-                                    stderr=subprocess.STDOUT, stdin=subprocess.PIPE)
+            proc = subprocess.Popen(
+                [*command, "--ros-args", "--params-file", str(self.files["controller"])],
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.PIPE,
+            )
         self.controllers.append(proc)
         return proc
 
@@ -162,20 +175,27 @@ class System:
         proc.stdin.write(b"go\n")
         proc.stdin.flush()
 
-    def spin_until(self, condition: Callable[[], object], what: str, timeout: float = WAIT,
-                   plant_may_exit: bool = False) -> None:
+    def spin_until(
+        self,
+        condition: Callable[[], object],
+        what: str,
+        timeout: float = WAIT,
+        plant_may_exit: bool = False,
+    ) -> None:
         """Spin the observer until ``condition()``; fail naming ``what`` after ``timeout``."""
         end = time.monotonic() + timeout
         while not condition():
             assert time.monotonic() < end, f"timed out after {timeout:g} s waiting for {what}"
-            assert plant_may_exit or self.plant.poll() is None, \
+            assert plant_may_exit or self.plant.poll() is None, (
                 f"the plant exited with {self.plant.returncode} while waiting for {what}"
+            )
             self.executor.spin_once(timeout_sec=0.01)
 
     def wait_for_plant(self) -> str:
         """Spin until the plant has exited; its output."""
-        self.spin_until(lambda: self.plant.poll() is not None, "the plant to exit",
-                        plant_may_exit=True)
+        self.spin_until(
+            lambda: self.plant.poll() is not None, "the plant to exit", plant_may_exit=True
+        )
         return self.plant_log.read_text()
 
     def close(self) -> None:
@@ -212,9 +232,15 @@ def kill(proc: subprocess.Popen) -> float:
 
 
 @pytest.mark.timeout(30)
-@pytest.mark.parametrize("mode, given, expected", [
-    ("lockstep", None, 1.0), ("realtime", None, 0.020), ("realtime", 0.5, 0.5),
-    ("lockstep", 0.25, 0.25)])
+@pytest.mark.parametrize(
+    "mode, given, expected",
+    [
+        ("lockstep", None, 1.0),
+        ("realtime", None, 0.020),
+        ("realtime", 0.5, 0.5),
+        ("lockstep", 0.25, 0.25),
+    ],
+)
 def test_command_timeout_default_depends_on_the_mode(ros_context, mode, given, expected):
     overrides = [Parameter("mode", value=mode)]
     if given is not None:
@@ -230,10 +256,12 @@ def test_command_timeout_default_depends_on_the_mode(ros_context, mode, given, e
 
 @pytest.mark.timeout(30)
 def test_unknown_timeout_policy_is_one_clear_error(ros_context):
-    with pytest.raises(ParameterError, match="timeout_policy='brake' must be one of "
-                                             "zero_effort, hold_last") as info:
-        PlantNode(context=ros_context,
-                  parameter_overrides=[Parameter("timeout_policy", value="brake")])
+    with pytest.raises(
+        ParameterError, match="timeout_policy='brake' must be one of zero_effort, hold_last"
+    ) as info:
+        PlantNode(
+            context=ros_context, parameter_overrides=[Parameter("timeout_policy", value="brake")]
+        )
     assert "\n" not in str(info.value)
 
 
@@ -243,11 +271,14 @@ def test_lockstep_controller_killed_plant_reports_and_exits_3(system_factory):
     system = system_factory(False, {"duration": 5.0, "command_timeout": timeout})
     obs = system.observer
     controller = system.start_controller()
-    system.spin_until(lambda: obs.newest_state_ns() >= KILL_AFTER_LOCKSTEP * 1e9,
-                      f"t = {KILL_AFTER_LOCKSTEP} s on {TOPIC_JOINT_STATES}")
+    system.spin_until(
+        lambda: obs.newest_state_ns() >= KILL_AFTER_LOCKSTEP * 1e9,
+        f"t = {KILL_AFTER_LOCKSTEP} s on {TOPIC_JOINT_STATES}",
+    )
     killed_at = kill(controller)
-    system.spin_until(lambda: timeout_events(obs.plant), "the ERROR diagnostic",
-                      plant_may_exit=True)
+    system.spin_until(
+        lambda: timeout_events(obs.plant), "the ERROR diagnostic", plant_may_exit=True
+    )
     output = system.wait_for_plant()
     received_at, ns, status = timeout_events(obs.plant)[0]
 
@@ -264,22 +295,30 @@ def test_lockstep_controller_killed_plant_reports_and_exits_3(system_factory):
     errors = [line for line in output.splitlines() if "[ERROR]" in line]
     assert len(errors) == 1 and "command timeout" in errors[0], output
     assert "Traceback" not in output
-    print(f"\nlockstep: detected {latency * 1e3:.1f} ms after the last valid command "
-          f"(command_timeout {timeout * 1e3:g} ms); the ERROR diagnostic reached the test "
-          f"{(received_at - killed_at) * 1e3:.1f} ms after the kill")
+    print(
+        f"\nlockstep: detected {latency * 1e3:.1f} ms after the last valid command "
+        f"(command_timeout {timeout * 1e3:g} ms); the ERROR diagnostic reached the test "
+        f"{(received_at - killed_at) * 1e3:.1f} ms after the kill"
+    )
 
 
 @pytest.mark.timeout(90)
 @pytest.mark.parametrize("policy", ["zero_effort", "hold_last"])
 def test_realtime_controller_killed_policy_applied_new_controller_takes_over(
-        system_factory, policy):
-    system = system_factory(True, {"duration": REALTIME_DURATION, "timeout_policy": policy},
-                            {"manipulator.gravity": 0.0})
+    system_factory, policy
+):
+    system = system_factory(
+        True,
+        {"duration": REALTIME_DURATION, "timeout_policy": policy},
+        {"manipulator.gravity": 0.0},
+    )
     obs = system.observer
     first = system.start_controller()
     second = system.start_controller(standby=True)
-    system.spin_until(lambda: obs.newest_state_ns() >= KILL_AFTER_REALTIME * 1e9,
-                      f"t = {KILL_AFTER_REALTIME} s on {TOPIC_JOINT_STATES}")
+    system.spin_until(
+        lambda: obs.newest_state_ns() >= KILL_AFTER_REALTIME * 1e9,
+        f"t = {KILL_AFTER_REALTIME} s on {TOPIC_JOINT_STATES}",
+    )
     killed_at = kill(first)
 
     def detected() -> list[Event]:
@@ -290,14 +329,21 @@ def test_realtime_controller_killed_policy_applied_new_controller_takes_over(
     system.go(second)
 
     def resumed() -> list[Event]:
-        return [e for e in obs.plant
-                if e[1] >= detect_ns and e[2].level == WARN and "commands resumed" in e[2].message]
+        return [
+            e
+            for e in obs.plant
+            if e[1] >= detect_ns and e[2].level == WARN and "commands resumed" in e[2].message
+        ]
 
     system.spin_until(resumed, "the plant to report that commands resumed")
     resume_ns, resumption = resumed()[0][1:]
     output = system.wait_for_plant()
-    system.spin_until(lambda: any(s.message == "run complete" for _, _, s in obs.plant),
-                      "the plant's final diagnostic", 10.0, plant_may_exit=True)
+    system.spin_until(
+        lambda: any(s.message == "run complete" for _, _, s in obs.plant),
+        "the plant's final diagnostic",
+        10.0,
+        plant_may_exit=True,
+    )
 
     assert system.plant.returncode == 0, output
     v = values(status)
@@ -323,7 +369,9 @@ def test_realtime_controller_killed_policy_applied_new_controller_takes_over(
     final = values([s for _, _, s in obs.plant if s.message == "run complete"][-1])
     assert int(final["timeouts"]) >= 1 and final["timeout_policy"] == policy
     outage_s = float(resumption.message.split("resumed after ")[1].split(" s")[0])
-    print(f"\nrealtime {policy}: detected {latency * 1e3:.1f} ms after the last valid command "
-          f"(command_timeout 20 ms); the ERROR diagnostic reached the test "
-          f"{(received_at - killed_at) * 1e3:.1f} ms after the kill; outage {outage_s:.3f} s, "
-          f"{len(outage)} states with the policy's efforts")
+    print(
+        f"\nrealtime {policy}: detected {latency * 1e3:.1f} ms after the last valid command "
+        f"(command_timeout 20 ms); the ERROR diagnostic reached the test "
+        f"{(received_at - killed_at) * 1e3:.1f} ms after the kill; outage {outage_s:.3f} s, "
+        f"{len(outage)} states with the policy's efforts"
+    )
