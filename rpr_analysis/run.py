@@ -21,7 +21,6 @@ import argparse
 import fcntl
 import os
 import random
-import re
 import signal
 import subprocess
 import sys
@@ -53,7 +52,7 @@ from rpr_interfaces.topics import (
     TOPIC_EFFORT_COMMANDS,
     TOPIC_TRACKING_ERROR,
 )
-from rpr_plant.plant_node import PROGRESS_PREFIX
+from rpr_interfaces.contract import EVENT_FINISHED, EVENT_PROGRESS, Event, parse_event
 
 NODES = ("recorder", "controller", "plant")
 """Started in this order; the plant once the recorder has matched the controller's topics."""
@@ -363,7 +362,11 @@ class Progress:
         log.seek(self._log_offset)
         text = log.read()
         self._log_offset += len(text)
-        times = re.findall(re.escape(PROGRESS_PREFIX) + r"([0-9.]+) s", text)
+        times = [
+            e["sim_time"]
+            for e in map(parse_event, text.splitlines())
+            if e is not None and e.kind == EVENT_PROGRESS
+        ]
         if times:
             self.update(float(times[-1]))
         log.seek(0, 2)
@@ -456,7 +459,7 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
             )
         if code != 0:
             raise RunError(f"the recorder did not close the bag cleanly: {_tail(logs['recorder'])}")
-        return wall, _tail(logs["plant"], 1)
+        return wall, _finished_event(logs["plant"])
     finally:
         for node in (
             "plant",
@@ -510,12 +513,21 @@ def _wait_for_recorder(
         time.sleep(MATCH_POLL)
 
 
-def check_complete(recorded: RecordedRun, plant_summary: str, realtime: bool) -> None:
+def _finished_event(log: TextIO) -> Event:
+    """The plant's finished event in its output; RunError if it emitted none."""
+    log.flush()
+    log.seek(0)
+    for event in map(parse_event, reversed(log.read().splitlines())):
+        if event is not None and event.kind == EVENT_FINISHED:
+            return event
+    raise RunError("the plant ended without its finished event: " + _tail(log))
+
+
+def check_complete(recorded: RecordedRun, finished: Event, realtime: bool) -> None:
     """In lockstep the bag must hold every state the plant published, each answered; RunError if not."""
-    match = re.search(r"(\d+) steps", plant_summary)
-    if realtime or match is None:
+    published = finished["published"]
+    if realtime:
         return
-    published = int(match.group(1)) + 1
     if len(recorded.series.t) != published:
         raise RunError(
             f"the bag holds {len(recorded.series.t)} complete control steps, but the plant "
@@ -656,7 +668,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"run: {steps} control steps, {simulated:g} s simulated in {wall:.2f} s wall "
         f"(simulated/wall = {simulated / wall:.2f}, start-up and shut-down included)"
     )
-    print(f"plant: {plant_summary.split('[plant]: ')[-1]}")
+    print(
+        "plant: "
+        + ", ".join(
+            f"{key} {plant_summary[key]}"
+            for key in ("steps", "rejected", "stale", "late", "missing", "timeouts")
+        )
+    )
     if recorded.unanswered:
         print(
             f"controller: {recorded.unanswered} states left unanswered (realtime: it answers the newest)"

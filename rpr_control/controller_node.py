@@ -223,21 +223,12 @@ MOTION_SPECS: tuple[ParameterSpec, ...] = (
 )
 
 
-def _manipulator_unit(field_name: str) -> str:
-    """Unit of a ManipulatorParams field, from its naming convention."""
-    if field_name in ("alpha", "beta"):
-        return "rad"
-    if field_name == "gravity":
-        return "m/s^2"
-    return {"m": "kg", "I": "kg.m^2"}.get(field_name[0], "m")
-
-
 MANIPULATOR_SPECS: tuple[ParameterSpec, ...] = tuple(
     ParameterSpec(
         f"manipulator.{f.name}",
         float(f.default),
         f"manipulator parameter {f.name} of the controller's model "
-        f"(before model.mass_scale) [{_manipulator_unit(f.name)}]",
+        f"(before model.mass_scale) [{ManipulatorParams.unit(f.name)}]",
     )
     for f in fields(ManipulatorParams)
 )

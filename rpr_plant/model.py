@@ -93,6 +93,15 @@ class ManipulatorParams:
         names = [f"m{i}" for i in range(1, 6)] + [f"I{i}" for i in range(1, 6)]
         return replace(self, **{n: getattr(self, n) * mass_scale for n in names})
 
+    @staticmethod
+    def unit(name: str) -> str:
+        """The unit of the parameter ``name``: m, rad, kg, kg.m^2 or m/s^2."""
+        if name in ("alpha", "beta"):
+            return "rad"
+        if name == "gravity":
+            return "m/s^2"
+        return {"m": "kg", "I": "kg.m^2"}.get(name[0], "m")
+
     def to_dict(self) -> dict[str, float]:
         """The parameters as a plain ``{name: value}`` dictionary."""
         return {k: float(v) for k, v in asdict(self).items()}

@@ -84,8 +84,17 @@ from rpr_interfaces.cdr import (
     seconds_from_ns,
     step_time_ns,
 )
-from rpr_interfaces.contract import ERROR, OK, PLANT_STATUS, WARN, PlantStatus
-from rpr_interfaces.node_kit import RCLError
+from rpr_interfaces.contract import (
+    ERROR,
+    EVENT_FINISHED,
+    EVENT_PROGRESS,
+    EVENT_STARTED,
+    OK,
+    PLANT_STATUS,
+    WARN,
+    PlantStatus,
+)
+from rpr_interfaces.node_kit import RCLError, emit_event
 from rpr_interfaces.qos import LATEST_QOS, STEP_QOS
 from rpr_interfaces.realtime import (
     MAX_LATENCY_US,
@@ -106,9 +115,7 @@ from rpr_plant.model import ManipulatorParams, platform_pose, project_onto_loop_
 
 MODES: tuple[str, ...] = ("lockstep", "realtime")
 PROGRESS_LINES = 20
-"""How many progress lines a run logs (every 5 % of the run)."""
-PROGRESS_PREFIX = "simulated t = "
-"""Start of a progress line; rpr-run follows them instead of subscribing to /clock."""
+"""How many progress events a run emits (every 5 % of the run)."""
 TIMEOUT_POLICIES: tuple[str, ...] = ("zero_effort", "hold_last")
 COMMAND_TIMEOUT_DEFAULTS: dict[str, float] = {"lockstep": 1.0, "realtime": 0.020}
 """Default command_timeout [s of wall time] per mode: realtime reacts within 20 control steps."""
@@ -135,8 +142,6 @@ FLUSH_TIMEOUT = 3.5
 writer's periodic heartbeat (every 3 s by default), so a complete flush takes up to ~3 s."""
 
 EXIT_OK, EXIT_PARAMETER, EXIT_TIMEOUT, EXIT_INTERRUPTED = 0, 2, 3, 130
-
-_UNITS = {"a": "m", "b": "m", "c": "m", "alpha": "rad", "beta": "rad", "gravity": "m/s^2"}
 
 
 class ParameterError(ValueError):
@@ -196,12 +201,6 @@ class _Spec:
             f"parameter {self.name}={shown} is outside the accepted range "
             f"[{self.low:g}, {self.high:g}]: {self.description}"
         )
-
-
-def _manipulator_unit(name: str) -> str:
-    if name in _UNITS:
-        return _UNITS[name]
-    return {"m": "kg", "I": "kg.m^2", "g": "m"}[name[0]]
 
 
 MODE_SPEC = _Spec(
@@ -280,7 +279,7 @@ def parameter_specs(mode: str = "lockstep") -> list[_Spec]:
         _Spec(
             f"manipulator.{f.name}",
             float(getattr(defaults, f.name)),
-            f"plant model: {f.name} [{_manipulator_unit(f.name)}]",
+            f"plant model: {f.name} [{ManipulatorParams.unit(f.name)}]",
         )
         for f in fields(ManipulatorParams)
     ]
@@ -450,8 +449,8 @@ class PlantNode(Node):
             else:
                 self._publish_diagnostics(OK, "running")
         if k % max(1, self.steps // PROGRESS_LINES) == 0:
-            self.get_logger().info(
-                f"{PROGRESS_PREFIX}{seconds_from_ns(ns):.3f} s of {self.steps * self.dt:.3f} s"
+            emit_event(
+                EVENT_PROGRESS, "plant", sim_time=seconds_from_ns(ns), duration=self.steps * self.dt
             )
 
     def _publish_diagnostics(self, level: bytes, message: str) -> None:
@@ -511,6 +510,7 @@ class PlantNode(Node):
 
     def _start(self) -> None:
         self.get_logger().info(f"starting {self.mode} run: {self.steps} steps of {self.dt:g} s")
+        emit_event(EVENT_STARTED, "plant", mode=self.mode, steps=self.steps, dt=self.dt)
         self._t_start = self._last_valid = time.monotonic()
         self._started = True
         if self.mode == "lockstep":
@@ -553,6 +553,22 @@ class PlantNode(Node):
         if level != ERROR and (c.rejected or c.stale or c.late or c.missing or c.timeouts):
             level = WARN
         self._publish_diagnostics(level, message)
+        emit_event(
+            EVENT_FINISHED,
+            "plant",
+            code=code,
+            message=message,
+            steps=self.step,
+            published=self.step + 1 if self._started else 0,
+            wall=self.wall_time,
+            rejected=c.rejected,
+            stale=c.stale,
+            late=c.late,
+            missing=c.missing,
+            timeouts=c.timeouts,
+            overruns=c.overruns,
+            **self.loop_statistics(),
+        )
         self.finished.set_result(code)
 
     def loop_statistics(self) -> dict[str, float]:
