@@ -61,6 +61,17 @@ from rpr_interfaces.topics import (
     TOPIC_TYPES,
 )
 
+__all__ = [
+    "SERIES_TOPICS",
+    "BagError",
+    "RawBag",
+    "RawMessage",
+    "RecordedRun",
+    "read_bag",
+    "read_messages_with_mcap",
+    "read_raw_messages",
+]
+
 SERIES_TOPICS: dict[str, str] = {
     topic: TOPIC_TYPES[topic]
     for topic in (

@@ -13,14 +13,18 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
+from rpr_analysis.metrics import error_report_units
+from rpr_analysis.offline import TimeSeries
+from rpr_control.trajectory import DesiredMotion
+
+__all__ = ["overlay_figure", "scenario_figure", "sweep_figures", "time_law_figure"]
+
+# Files only, never a window: pyplot resolves its backend at the first figure, so choosing it
+# after the import still takes effect.
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from rpr_analysis.metrics import error_report_units  # noqa: E402
-from rpr_analysis.offline import TimeSeries  # noqa: E402
-from rpr_control.trajectory import DesiredMotion  # noqa: E402
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:
@@ -209,7 +213,11 @@ def _tradeoff_figure(
 
 
 def sweep_figures(results: Sequence[dict], directory: Path) -> list[Path]:
-    """The thesis' trade-offs from a sweep: jumps against eps, peaks and final errors against omega0."""
+    """The thesis' trade-offs from a sweep, one PNG per swept axis; the paths written.
+
+    Effort jumps against eps, peak efforts and final errors against omega0,
+    final errors against the controller's mass scale.
+    """
     directory = Path(directory)
     written = []
     swept = {k for k in ("eps_deg", "omega0", "mass_scale") if len({r.get(k) for r in results}) > 1}

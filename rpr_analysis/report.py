@@ -18,11 +18,23 @@ from pathlib import Path
 from typing import Any
 
 from rpr_analysis.bagio import BagError, RecordedRun, read_bag
+from rpr_analysis.cli import fail
 from rpr_analysis.metrics import compute_metrics
 from rpr_analysis.plots import overlay_figure, scenario_figure
 from rpr_analysis.scenarios import ConfigError, load_manipulator, load_scenarios
 from rpr_analysis.sim import singular_point_summary
 from rpr_analysis.tables import format_summary, markdown_tables
+
+__all__ = [
+    "bag_result",
+    "build_parser",
+    "effort_limits",
+    "main",
+    "markdown_report",
+    "run_label",
+]
+
+PROG = "rpr-report"
 
 
 def run_label(path: Path, run: RecordedRun) -> str:
@@ -50,9 +62,11 @@ def effort_limits(run: RecordedRun) -> tuple[float, ...] | None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``rpr-report``: the bags and the outputs."""
     parser = argparse.ArgumentParser(
-        prog="rpr-report",
-        description="Tables 2-9 of Özdemir (2008) and the four-panel figures from recorded rosbag2 bags.",
+        prog=PROG,
+        description="Tables 2-9 of Özdemir (2008) and the four-panel figures "
+        "from recorded rosbag2 bags.",
     )
     parser.add_argument(
         "bags", nargs="+", type=Path, metavar="BAG", help="bag directory (or .mcap file)"
@@ -67,11 +81,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _fail(message: str) -> int:
-    print(f"rpr-report: error: {message}", file=sys.stderr)
-    return 2
-
-
 def _singular_point(scenario_ids: list[str]) -> dict[str, Any] | None:
     """The consistent planner's solution for the first known scenario of the bags."""
     try:
@@ -83,6 +92,20 @@ def _singular_point(scenario_ids: list[str]) -> dict[str, Any] | None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``rpr-report`` with ``argv`` (default: the process' arguments).
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments after the program name.
+
+    Returns
+    -------
+    int
+        The exit code: 0 on success, 2 for a bag that cannot be read or an
+        output that cannot be written (one ``rpr-report: error: ...`` line on
+        stderr).
+    """
     args = build_parser().parse_args(argv)
     runs: list[tuple[Path, RecordedRun]] = []
     t0 = time.perf_counter()
@@ -90,7 +113,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             runs.append((path, read_bag(path)))
         except BagError as exc:
-            return _fail(str(exc))
+            return fail(PROG, str(exc))
     results = [bag_result(path, run) for path, run in runs]
     figures: list[Path] = []
     try:
@@ -123,7 +146,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.markdown.parent.mkdir(parents=True, exist_ok=True)
             args.markdown.write_text(markdown_report(runs, results, figures, args.markdown.parent))
     except OSError as exc:
-        return _fail(f"cannot write {exc.filename}: {exc.strerror}")
+        return fail(PROG, f"cannot write {exc.filename}: {exc.strerror}")
     for (path, run), res in zip(runs, results):
         print(
             f"== {run_label(path, run)}: {len(run.series.t)} control steps, "
@@ -131,8 +154,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         if res["t_onset"] is None:
             print(
-                "   the run never entered the neighbourhood of the singularity: Tables 2-5, 7 and 8 "
-                "are not defined for it"
+                "   the run never entered the neighbourhood of the singularity: "
+                "Tables 2-5, 7 and 8 are not defined for it"
             )
         print(format_summary(res, _step(run)))
         print()

@@ -28,6 +28,23 @@ from rpr_control.trajectory import (
 )
 from rpr_plant.model import ManipulatorParams, inverse_kinematics, project_onto_loop_closure
 
+__all__ = [
+    "CONFIG_DIR_NAME",
+    "LOOP_CLOSURE_TOLERANCE",
+    "PATH_SAMPLES",
+    "ConfigError",
+    "Scenario",
+    "check_geometry",
+    "config_dir",
+    "load_manipulator",
+    "load_scenario",
+    "load_scenarios",
+    "node_parameters",
+    "read_yaml",
+    "ros_parameter_file",
+    "scenario_from_dict",
+]
+
 CONFIG_DIR_NAME = "config"
 
 LOOP_CLOSURE_TOLERANCE = 0.05
@@ -257,14 +274,17 @@ def _check_initial_pose(scenario: Scenario, plant: ManipulatorParams, where: str
     if max(abs(closed[2] - given[2]), abs(closed[3] - given[3])) > LOOP_CLOSURE_TOLERANCE:
         raise ConfigError(
             f"{where}: initial_q does not close the loop of the manipulator: it needs theta2 = "
-            f"{closed[2]:.4f} rad and zeta2 = {closed[3]:.4f} m, not {given[2]!r} rad and {given[3]!r} m "
+            f"{closed[2]:.4f} rad and zeta2 = {closed[3]:.4f} m, "
+            f"not {given[2]!r} rad and {given[3]!r} m "
             f"(accepted: within {LOOP_CLOSURE_TOLERANCE} rad and {LOOP_CLOSURE_TOLERANCE} m)"
         )
 
 
 @functools.lru_cache(maxsize=64)
 def _path_problem(plant: ManipulatorParams, path: StraightLinePath, consistent: bool) -> str | None:
-    """What makes ``path`` unusable for ``plant`` (None if nothing); cached, scenarios share paths.
+    """What makes ``path`` unusable for ``plant``, or None if nothing does.
+
+    Cached, since scenarios share paths.
 
     Both leg lengths must stay above h/2 at PATH_SAMPLES + 1 points spaced h
     along the path: theta3 is constant along a straight-line path, so the leg
@@ -283,8 +303,9 @@ def _path_problem(plant: ManipulatorParams, path: StraightLinePath, consistent: 
             if q[index] <= step / 2:
                 return (
                     f"the path leaves the workspace: {name} falls to {q[index]:.4f} m at "
-                    f"s = {s:.4f} m of path.length = {path.length!r} m (leg lengths must stay above "
-                    f"{step / 2:.4g} m, half the {step:.4g} m sampling step, all along the path)"
+                    f"s = {s:.4f} m of path.length = {path.length!r} m "
+                    f"(leg lengths must stay above {step / 2:.4g} m, "
+                    f"half the {step:.4g} m sampling step, all along the path)"
                 )
     if consistent:
         try:

@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from rpr_analysis.cli import fail
 from rpr_analysis.metrics import compute_metrics
 from rpr_analysis.offline import SAMPLINGS, TimeSeries, simulate_batch
 from rpr_analysis.plots import scenario_figure, sweep_figures, time_law_figure
@@ -23,6 +25,18 @@ from rpr_analysis.sweep import SWEEP_KEYS, SweepError, parse_grid, run_sweep
 from rpr_analysis.tables import format_tables, markdown_tables
 from rpr_control.trajectory import deployment_motion, plan_consistent
 from rpr_plant.model import ManipulatorParams
+
+__all__ = [
+    "build_parser",
+    "main",
+    "run_batches",
+    "scenario_result",
+    "singular_point_summary",
+    "sweep_main",
+    "write_figures",
+]
+
+PROG = "rpr-sim"
 
 
 def singular_point_summary(plant: ManipulatorParams, scenario: Scenario) -> dict[str, Any]:
@@ -60,10 +74,11 @@ def write_figures(
     written = []
     for sid, series in runs.items():
         sc = scenarios[sid]
-        limits = sc.controller.effort_limits if sc.controller.saturate else None
+        ctrl = sc.controller
+        limits = ctrl.effort_limits if ctrl.saturate else None
         title = (
-            f"Scenario {sid} ({sc.trajectory}, {sc.controller.controller_type}, "
-            f"w0 = {sc.controller.omega0:g} rad/s, eps = {sc.controller.singularity_eps * 57.29577951308232:g} deg, "
+            f"Scenario {sid} ({sc.trajectory}, {ctrl.controller_type}, "
+            f"w0 = {ctrl.omega0:g} rad/s, eps = {math.degrees(ctrl.singularity_eps):g} deg, "
             f"mass scale {sc.mass_scale:g}, {sampling})"
         )
         written.append(scenario_figure(series, title, directory / f"scenario-{sid}.png", limits))
@@ -90,9 +105,10 @@ def run_batches(
     for ids in groups.values():
         t0 = time.perf_counter()
         runs.update(zip(ids, simulate_batch([scenarios[i] for i in ids], plant, sampling)))
+        elapsed = time.perf_counter() - t0
         if not quiet:
             print(
-                f"ran {len(ids)} scenario(s) as one batch ({sampling}): {time.perf_counter() - t0:.2f} s",
+                f"ran {len(ids)} scenario(s) as one batch ({sampling}): {elapsed:.2f} s",
                 file=sys.stderr,
             )
     return runs
@@ -104,20 +120,20 @@ def sweep_main(
     """``--sweep``: the grid around the base scenario, JSON, trade-off figures, a table."""
     base_id = args.scenario or "5"
     if base_id not in scenarios:
-        return _fail(
-            f"unknown base scenario {base_id!r} for the sweep; known: {', '.join(scenarios)}"
+        return fail(
+            PROG, f"unknown base scenario {base_id!r} for the sweep; known: {', '.join(scenarios)}"
         )
     if args.timeseries is not None or args.markdown is not None:
-        return _fail("--timeseries and --markdown do not apply to a sweep")
+        return fail(PROG, "--timeseries and --markdown do not apply to a sweep")
     try:
         grid = parse_grid(args.sweep)
     except SweepError as exc:
-        return _fail(str(exc))
+        return fail(PROG, str(exc))
     t0 = time.perf_counter()
     try:
         results = run_sweep(scenarios[base_id], grid, plant, args.sampling)
     except (ValueError, ArithmeticError) as exc:
-        return _fail(f"the sweep could not be completed: {exc}")
+        return fail(PROG, f"the sweep could not be completed: {exc}")
     elapsed = time.perf_counter() - t0
     try:
         if args.json is not None:
@@ -139,7 +155,7 @@ def sweep_main(
             )
         written = sweep_figures(results, args.plots) if args.plots is not None else []
     except OSError as exc:
-        return _fail(f"cannot write {exc.filename}: {exc.strerror}")
+        return fail(PROG, f"cannot write {exc.filename}: {exc.strerror}")
     if not args.quiet:
         print(f"{len(results)} runs around scenario {base_id} in {elapsed:.2f} s ({args.sampling})")
         keys = list(grid[0])
@@ -150,9 +166,10 @@ def sweep_main(
         for r in results:
             onset = r["jump_onset"][0] if r["jump_onset"] else float("nan")
             exit_ = r["jump_exit"][0] if r["jump_exit"] else float("nan")
+            peak, final = r["max_effort"][0], r["ss_error_after"][0]
             print(
                 "  ".join(f"{r[k]:>10g}" for k in keys)
-                + f"  {onset:13.2f}  {exit_:12.2f}  {r['max_effort'][0]:7.1f}  {r['ss_error_after'][0]:14.4f}"
+                + f"  {onset:13.2f}  {exit_:12.2f}  {peak:7.1f}  {final:14.4f}"
             )
         if written:
             print(f"wrote {len(written)} figures to {args.plots}", file=sys.stderr)
@@ -160,8 +177,9 @@ def sweep_main(
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``rpr-sim``: scenario choice, sampling, sweep and outputs."""
     parser = argparse.ArgumentParser(
-        prog="rpr-sim",
+        prog=PROG,
         description="Offline closed-loop runs of the 2-RPR switching inverse-dynamics controller "
         "(no ROS): Tables 2-9 of Özdemir (2008) beside the printed values.",
     )
@@ -213,30 +231,38 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _fail(message: str) -> int:
-    print(f"rpr-sim: error: {message}", file=sys.stderr)
-    return 2
-
-
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``rpr-sim`` with ``argv`` (default: the process' arguments).
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments after the program name.
+
+    Returns
+    -------
+    int
+        The exit code: 0 on success, 2 for bad input or an output that cannot
+        be written (one ``rpr-sim: error: ...`` line on stderr).
+    """
     args = build_parser().parse_args(argv)
     try:
         plant = load_manipulator(args.manipulator_file)
         scenarios = load_scenarios(args.scenarios_file, plant)
     except ConfigError as exc:
-        return _fail(str(exc))
+        return fail(PROG, str(exc))
     if args.sweep:
         return sweep_main(args, plant, scenarios)
     if args.scenario is None:
-        return _fail("give --scenario ID|all (or --sweep)")
+        return fail(PROG, "give --scenario ID|all (or --sweep)")
     if args.scenario == "all":
         chosen = list(scenarios)
     elif args.scenario in scenarios:
         chosen = [args.scenario]
     else:
-        return _fail(f"unknown scenario {args.scenario!r}; known: {', '.join(scenarios)}, all")
+        return fail(PROG, f"unknown scenario {args.scenario!r}; known: {', '.join(scenarios)}, all")
     if args.timeseries is not None and len(chosen) != 1:
-        return _fail("--timeseries needs a single --scenario, not 'all'")
+        return fail(PROG, "--timeseries needs a single --scenario, not 'all'")
 
     runs: dict[str, TimeSeries] = {}
     started = time.perf_counter()
@@ -245,7 +271,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             {sid: scenarios[sid] for sid in chosen}, plant, args.sampling, args.quiet
         )
     except (ValueError, ArithmeticError) as exc:
-        return _fail(f"the runs could not be completed: {exc}")
+        return fail(PROG, f"the runs could not be completed: {exc}")
     results = [scenario_result(scenarios[sid], args.sampling, runs[sid]) for sid in chosen]
     elapsed = time.perf_counter() - started
     consistent = next(
@@ -255,7 +281,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         singular = singular_point_summary(plant, consistent)
     except ValueError as exc:
-        return _fail(f"consistent planner: {exc}")
+        return fail(PROG, f"consistent planner: {exc}")
     document = {"singular_point": singular, "scenarios": results}
 
     try:
@@ -278,7 +304,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             if not args.quiet:
                 print(f"wrote {len(written)} figures to {args.plots}", file=sys.stderr)
     except OSError as exc:
-        return _fail(f"cannot write {exc.filename}: {exc.strerror}")
+        return fail(PROG, f"cannot write {exc.filename}: {exc.strerror}")
 
     if not args.quiet:
         print(

@@ -18,6 +18,16 @@ from rpr_analysis.metrics import (
     TABLES,
 )
 
+__all__ = [
+    "THESIS_TABLES_FILE",
+    "format_summary",
+    "format_tables",
+    "markdown_tables",
+    "table_columns",
+    "table_rows",
+    "thesis_tables",
+]
+
 THESIS_TABLES_FILE = Path(__file__).resolve().parent / "data" / "thesis_tables.yaml"
 
 
@@ -93,7 +103,10 @@ def markdown_tables(results: Sequence[dict[str, Any]], label: str = "") -> str:
 
 
 def format_summary(result: dict[str, Any], dt: float) -> str:
-    """One screen for one run: the neighbourhood, then Tables 2-9 as one line each (thesis beside)."""
+    """One screen for one run: the neighbourhood, then Tables 2-9 as one line each.
+
+    The thesis' printed value follows ours in parentheses where it has one.
+    """
     lines = []
     if result.get("t_onset") is None:
         lines.append(

@@ -13,12 +13,12 @@ import pytest
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from rpr_analysis.bagio import CONTROLLER_STATUS, BagError, read_bag, read_messages_with_mcap
+from rpr_analysis.bagio import BagError, read_bag, read_messages_with_mcap
 from rpr_analysis.metrics import EFFORT_COLUMNS
 from rpr_analysis.offline import TimeSeries, simulate
 from rpr_analysis.record import offered_qos
 from rpr_analysis.scenarios import load_manipulator, load_scenario
-from rpr_interfaces.contract import ACTUATED_JOINT_NAMES, JOINT_NAMES
+from rpr_interfaces.contract import ACTUATED_JOINT_NAMES, CONTROLLER_STATUS, JOINT_NAMES
 from rpr_interfaces.qos import STEP_QOS
 from rpr_interfaces.topics import (
     PACKAGE,
