@@ -1,4 +1,4 @@
-"""Late commands, state-to-command latency, step jitter and peak memory of a 10 s realtime run.
+"""Late commands, command latency, step jitter and peak memory of a 10 s realtime run.
 
 Runs ``rpr-run --scenario 1 --realtime`` with the plant's ``duration`` set to
 10 s (the controller keeps the scenario's 1 s motion and holds its end pose
@@ -44,14 +44,21 @@ QUICK_DURATION = 1.0
 RSS_POLL = 0.25
 """Wall seconds between two reads of the nodes' VmHWM."""
 FLOOR_PINGS = 2000
-"""Timed pings of the floor measurement (after FLOOR_WARMUP), one per millisecond; 200 with --quick."""
+"""Timed pings of the floor measurement (after FLOOR_WARMUP), one per millisecond.
+
+200 with --quick.
+"""
 FLOOR_WARMUP = 200
 LOOP_FIGURES = ("latency_p50_us", "latency_p99_us", "jitter_p99_us")
 """The plant's realtime loop figures taken from its summary line."""
 
 
 class PeakMemory:
-    """Peak resident memory (VmHWM) of the node processes a running rpr-run started, polled from /proc."""
+    """Peak resident memory (VmHWM) of the node processes a running rpr-run started.
+
+    Polled from /proc: the nodes are the children of ``parent`` (the rpr-run
+    process) whose command line names a module of ``NODE_MODULES``.
+    """
 
     def __init__(self, parent: int) -> None:
         self.parent = parent
@@ -74,7 +81,10 @@ class PeakMemory:
                     self.pids[node] = int(stat.parent.name)
 
     def poll(self) -> None:
-        """Read the VmHWM [KiB] of every node process alive (VmHWM only grows: the last read is the peak)."""
+        """Read the VmHWM [KiB] of every node process alive.
+
+        VmHWM only grows, so the last read of a process is its peak.
+        """
         if len(self.pids) < len(NODE_MODULES):
             self._find_pids()
         for node, pid in self.pids.items():
@@ -87,7 +97,13 @@ class PeakMemory:
                     self.peak_kib[node] = max(self.peak_kib.get(node, 0), int(line.split()[1]))
 
     def peak_mib(self) -> dict[str, float]:
-        """{plant, controller, recorder}: peak resident memory [MiB]; BenchError if one was never read."""
+        """Peak resident memory [MiB] of plant, controller and recorder, by node name.
+
+        Raises
+        ------
+        BenchError
+            If a node's memory was never read.
+        """
         if set(self.peak_kib) != set(NODE_MODULES):
             raise BenchError(
                 f"peak memory was read for {sorted(self.peak_kib)} only, not for every node"
@@ -132,6 +148,18 @@ def measure_run(duration: float, floor_pings: int, domain: int) -> dict[str, obj
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Measure one realtime run and print its figures as one JSON object on stdout.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after the program name (``--quick``).
+
+    Returns
+    -------
+    int
+        0, or 1 when the run did not give its figures (the reason on stderr).
+    """
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
         "--quick", action="store_true", help=f"{QUICK_DURATION:g} s run (smoke test)"

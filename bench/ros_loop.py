@@ -1,17 +1,20 @@
-"""Round trip of a bare rclpy ping-pong between two processes against one lockstep control step.
+"""Round trip of a bare rclpy ping-pong between two processes against one lockstep step.
 
 Prints one JSON object: the median and p99 round trip [us] of a JointState
 (5 joints, position, velocity and effort filled like /joint_states, as CDR
-bytes) sent by this process and echoed by a second one on the nodes' QoS (publishers
-``STEP_QOS``, readers ``LATEST_QOS``), the wall time of one control step of
-``rpr-run --scenario 1`` in lockstep with the recorder on (the plant's own
-"ms/step" of its final log line, median of three runs), and their ratio.
-Between the two it measures the loop's messages alone (``lockstep_transport_us``):
-a lockstep in which this process publishes what the plant publishes per step
-and a second one answers with what the controller publishes, with the
-recorder recording all of it, but nobody integrates or evaluates a law.
-The ping-pong and that loop run in the machine state rpr-run gives the nodes
-(see :func:`pingpong_rtt`).
+bytes) sent by this process and echoed by a second one on the nodes' QoS
+(publishers ``STEP_QOS``, readers ``LATEST_QOS``), the wall time of one
+control step of ``rpr-run --scenario 1`` in lockstep with the recorder on
+(the plant's own wall time per step from its ``finished`` event, median of
+three runs), and their ratio.
+
+Between the two it measures the loop's messages alone
+(``lockstep_transport_us``): a lockstep in which this process publishes
+what the plant publishes per step and a second one answers with what the
+controller publishes, with the recorder recording all of it, but nobody
+integrates or evaluates a law.  The ping-pong and that loop run in the
+machine state rpr-run gives the nodes (see :func:`pingpong_rtt`).
+
 Everything runs on one private ROS domain (``ROS_DOMAIN_ID`` of the
 environment if set) with localhost-only discovery and rpr-run's Fast DDS
 profile.  ``--quick`` runs 200 round trips and steps and one 0.2 s run (for
@@ -23,7 +26,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import subprocess
 import sys
 import tempfile
@@ -64,7 +66,7 @@ from rpr_interfaces.cdr import (
     stamp_from_cdr,
     vector3_cdr,
 )
-from rpr_interfaces.contract import OK
+from rpr_interfaces.contract import EVENT_FINISHED, OK, ContractError, parse_event
 from rpr_interfaces.qos import LATEST_QOS, STEP_QOS
 from rpr_interfaces.realtime import CpuLatencyRequest
 from rpr_interfaces.topics import TOPIC_TYPES
@@ -82,12 +84,10 @@ REPLY_TIMEOUT = 5.0
 RETRY_PERIOD = 0.2
 """Wall seconds after which an unanswered warm-up ping is sent again (discovery may lag)."""
 
-_SUMMARY = re.compile(
-    r"finished \((?P<message>[^)]*)\): (?P<steps>\d+) steps, (?P<wall>[\d.]+) s wall "
-    r"\((?P<ms_per_step>[\d.]+) ms/step\)"
-)
-_COUNTER = re.compile(r"\b(rejected|stale|late|missing|timeouts|overruns) (\d+)")
-_LOOP_FIGURE = re.compile(r"\b(latency p50|latency p99|jitter p99) ([\d.]+) us")
+PLANT_COUNTERS = ("rejected", "stale", "late", "missing", "timeouts", "overruns")
+"""The incident counters of the plant's ``finished`` event."""
+PLANT_LOOP_FIGURES = ("latency_p50", "latency_p99", "jitter_p99")
+"""The realtime loop figures [us] of the plant's ``finished`` event (realtime runs only)."""
 
 
 class BenchError(RuntimeError):
@@ -95,7 +95,7 @@ class BenchError(RuntimeError):
 
 
 # ---------------------------------------------------------------------------
-# Shared with bench/realtime.py: domain, rpr-run, the plant's summary
+# Shared with bench/realtime.py: domain, rpr-run, the plant's figures
 # ---------------------------------------------------------------------------
 
 
@@ -121,7 +121,7 @@ def start_run(
     realtime: bool = False,
     timeout: float = 600.0,
 ) -> subprocess.Popen:
-    """Start ``rpr-run --scenario 1`` with its bag, logs and node parameter files all below ``workdir``.
+    """Start ``rpr-run --scenario 1`` with its bag, logs and parameter files below ``workdir``.
 
     ``plant_params`` (may be empty) go to the plant through ``--params``.
     rpr-run's node logs land in ``workdir/rpr-run-*`` (its TMPDIR).
@@ -160,12 +160,10 @@ def start_run(
 def finish_run(
     proc: subprocess.Popen, workdir: Path, timeout: float
 ) -> tuple[dict[str, float], str]:
-    """Wait for a run of :func:`start_run`; the plant's summary and what rpr-run printed.
+    """Wait for a run of :func:`start_run`; the plant's figures and what rpr-run printed.
 
-    The summary holds steps, wall [s], ms_per_step, the plant's counters
-    (rejected, stale, late, missing, timeouts, overruns) and, in realtime, its
-    loop figures latency_p50_us, latency_p99_us and jitter_p99_us.  BenchError if
-    rpr-run fails or the plant printed no summary.
+    The figures are those of :func:`plant_summary`.  BenchError if rpr-run
+    fails or the plant emitted no ``finished`` event.
     """
     try:
         proc.wait(timeout)
@@ -182,22 +180,33 @@ def finish_run(
 
 
 def plant_summary(log: str) -> dict[str, float]:
-    """The figures of the plant's final "finished (...): N steps, W s wall (X ms/step) ..." line."""
-    lines = [line for line in log.splitlines() if _SUMMARY.search(line)]
-    if not lines:
-        raise BenchError(f"the plant log has no summary line: {log.strip()[-500:]}")
-    match = _SUMMARY.search(lines[-1])
+    """The figures of the plant's last ``finished`` event in its output ``log``.
+
+    Returns steps, wall [s], ms_per_step (wall time per step [ms]), the
+    counters :data:`PLANT_COUNTERS` and, in realtime, the loop figures
+    :data:`PLANT_LOOP_FIGURES` with an ``_us`` suffix (those it has).
+
+    Raises
+    ------
+    BenchError
+        If the log holds no ``finished`` event, or a malformed event.
+    """
+    try:
+        events = [e for e in map(parse_event, log.splitlines()) if e is not None]
+    except ContractError as exc:
+        raise BenchError(f"the plant log holds a malformed event: {exc}") from None
+    finished = [e for e in events if e.kind == EVENT_FINISHED]
+    if not finished:
+        raise BenchError(f"the plant log has no finished event: {log.strip()[-500:]}")
+    event = finished[-1]
     summary: dict[str, float] = {
-        "steps": int(match["steps"]),
-        "wall": float(match["wall"]),
-        "ms_per_step": float(match["ms_per_step"]),
+        "steps": int(event["steps"]),
+        "wall": float(event["wall"]),
+        "ms_per_step": float(event["wall"]) / max(int(event["steps"]), 1) * 1e3,
     }
-    summary.update({name: int(value) for name, value in _COUNTER.findall(lines[-1])})
+    summary.update({name: int(event[name]) for name in PLANT_COUNTERS})
     summary.update(
-        {
-            name.replace(" ", "_") + "_us": float(value)
-            for name, value in _LOOP_FIGURE.findall(lines[-1])
-        }
+        {f"{name}_us": float(event[name]) for name in PLANT_LOOP_FIGURES if name in event.fields}
     )
     return summary
 
@@ -208,7 +217,10 @@ def plant_summary(log: str) -> dict[str, float]:
 
 
 def serve(name: str, cpu: int | None, setup: Callable[[Node], None]) -> int:
-    """Run an echo process (on CPU ``cpu`` if given) until SIGINT: a node ``name`` that setup(node) equips."""
+    """Run an echo process until SIGINT: a node ``name`` that ``setup(node)`` equips.
+
+    The process is pinned to CPU ``cpu`` if given.  Returns its exit code, 0.
+    """
     if cpu is not None:
         pin_to_cpu(cpu)
     rclpy.init()
@@ -235,7 +247,7 @@ def pong(node: Node) -> None:
 
 
 def controller_messages(node: Node) -> None:
-    """The controller's messages without its law: what it publishes for each /joint_states, in its order.
+    """The controller's messages without its law: its answer to each /joint_states, in order.
 
     /effort_commands with the state's stamp first, then /platform/desired_pose,
     /controller/tracking_error and /diagnostics, encoded like
@@ -277,7 +289,7 @@ ECHOES: dict[str, Callable[[Node], None]] = {"pong": pong, "controller": control
 
 @contextmanager
 def loop_machine_state(echo: str) -> Iterator[subprocess.Popen]:
-    """The echo process ``echo`` started, and this process placed, as rpr-run places the plant and the controller.
+    """The echo process ``echo`` started and this process placed, as rpr-run places the nodes.
 
     Inside: this process on the plant's CPU holding the plant's CPU wake-up
     latency request, the echo on the controller's CPU
@@ -302,7 +314,10 @@ def loop_machine_state(echo: str) -> Iterator[subprocess.Popen]:
 def _wait(
     executor: Executor, done: Callable[[], bool], timeout: float, slice_s: float | None = None
 ) -> bool:
-    """Spin ``executor`` until done() or ``timeout`` [s], waking at least every ``slice_s``; whether done()."""
+    """Spin ``executor`` until done() or ``timeout`` [s]; whether done().
+
+    Wakes at least every ``slice_s`` [s] when given.
+    """
     end = time.monotonic() + timeout
     while not done():
         left = end - time.monotonic()
@@ -376,7 +391,10 @@ def timed_exchanges(
 
 
 def _newest_stamp(node: Node, topic: str) -> tuple[object, Callable[[], int]]:
-    """A raw reader of ``topic`` (the nodes' reader QoS) and a getter of the newest stamp it received (-1: none)."""
+    """A raw reader of ``topic`` (the nodes' reader QoS) and a getter of its newest stamp.
+
+    The getter returns the stamp [ns] of the newest message received, -1 before the first.
+    """
     last = [-1]
     reader = node.create_subscription(
         JointState,
@@ -527,6 +545,20 @@ def lockstep_step_us(runs: int, domain: int, duration: float | None) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Measure the floor, the loop's messages and the lockstep step; print them as JSON.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after the program name (``--quick``, ``--count``; the
+        hidden ``--echo NAME`` and ``--echo-cpu`` run this script as an echo
+        process).
+
+    Returns
+    -------
+    int
+        0, or 1 when a measurement could not be taken (the reason on stderr).
+    """
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
         "--quick", action="store_true", help="200 round trips and steps, one short run (smoke test)"

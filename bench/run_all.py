@@ -102,6 +102,20 @@ def merge(parts: dict[str, dict[str, object]]) -> dict[str, object]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the chosen scripts, write their merged figures to ``--output`` and print them.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after the program name (``--quick``, ``--output``,
+        ``--scripts``).
+
+    Returns
+    -------
+    int
+        0, or 1 when a script failed or printed no JSON object (the reason on
+        stderr; nothing is written).
+    """
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
         "--quick", action="store_true", help="pass --quick to every script (smoke test)"

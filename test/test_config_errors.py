@@ -32,7 +32,7 @@ from rpr_analysis.scenarios import LOOP_CLOSURE_TOLERANCE, ConfigError, config_d
 BIN = Path(sys.executable).parent
 THETA3 = math.radians(320.0)
 OFFSET = (0.2 * math.cos(THETA3), 0.2 * math.sin(THETA3))
-"""P - B = c e^(j theta3) for the default manipulator (c = 0.2 m, alpha = 0) and theta3 = 320 deg."""
+"""P - B = c e^(j theta3) for the default manipulator (c = 0.2 m, alpha = 0), theta3 = 320 deg."""
 
 
 def _path(x0: float, y0: float, direction_deg: float, length: float) -> dict[str, float]:
@@ -69,7 +69,8 @@ BAD_SCENARIO_FILES: dict[str, tuple[Callable[[dict], None], str]] = {
     ),
     "path through the base of leg 1": (  # B passes through A between two samples
         _set("", path=_path(OFFSET[0] + 0.503, OFFSET[1], 180.0, 1.0)),
-        "the path leaves the workspace: zeta1 falls to 0.0030 m at s = 0.5000 m of path.length = 1.0 m",
+        "the path leaves the workspace: zeta1 falls to 0.0030 m at s = 0.5000 m "
+        "of path.length = 1.0 m",
     ),
     "path through the base of leg 2": (  # D passes through C
         _set("", path=_path(1.0 - OFFSET[0], -OFFSET[1] + 0.4, -90.0, 0.8)),
