@@ -21,7 +21,7 @@ setup(
     license="Apache-2.0",
     maintainer="rpr_singularity_control maintainers",
     maintainer_email="maintainers@example.org",
-    python_requires=">=3.10",
+    python_requires=">=3.11",  # datetime.UTC; ruff.toml targets py311
     packages=["rpr_interfaces", "rpr_plant", "rpr_control", "rpr_analysis"],
     package_data={"rpr_analysis": ["data/*.yaml"]},
     include_package_data=False,

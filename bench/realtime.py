@@ -140,7 +140,7 @@ def measure_run(duration: float, floor_pings: int, domain: int) -> dict[str, obj
         "realtime_missing_commands": summary["missing"],
         "realtime_late_share": round((summary["late"] + summary["missing"]) / expected, 4),
         "realtime_commands_recorded": int(recorded[1]),
-        **{f"realtime_{key}": summary[key] for key in LOOP_FIGURES},
+        **{f"realtime_{key}": round(summary[key], 1) for key in LOOP_FIGURES},
         "realtime_floor_latency_p50_us": round(float(np.percentile(floor, 50)), 1),
         "realtime_floor_latency_p99_us": round(float(np.percentile(floor, 99)), 1),
         "peak_rss_mb": memory.peak_mib(),

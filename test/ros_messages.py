@@ -21,6 +21,17 @@ from rpr_interfaces.cdr import (
     vector3_cdr,
 )
 
+__all__ = [
+    "clock_message",
+    "diagnostics_message",
+    "effort_command_message",
+    "joint_state_message",
+    "pose_message",
+    "stamp_from_ns",
+    "stamp_to_ns",
+    "vector3_message",
+]
+
 
 def stamp_from_ns(ns: int) -> Time:
     """builtin_interfaces/Time from integer nanoseconds."""
