@@ -1,0 +1,400 @@
+"""An animation of a run: the mechanism moving through the singularity, beside its efforts.
+
+:func:`animate` draws a :class:`~rpr_analysis.offline.TimeSeries` (offline or
+read from a bag) frame by frame: on the left the mechanism
+(:mod:`rpr_plant.geometry`), the desired path and desired P, the
+drive-singularity locus of P for the current platform angle, and the
+platform coloured by its distance to the singularity; on the right the
+three efforts over the whole run with a cursor at the current time.  It
+writes a GIF (matplotlib's Pillow writer) or an MP4 (matplotlib's ffmpeg
+writer, when an ffmpeg executable is available).
+
+Timing.  Frames are shown at ``fps`` frames per second.  Each frame advances
+simulated time by 1/fps (real-time playback), except within ``slow_window``
+[s] of a crossing of the drive singularity, where it advances by
+``speed``/fps: ``speed`` is the playback speed there as a fraction of real
+time (0.1 plays those 2 x 50 ms ten times slower).  A crossing is an instant
+where sin(theta3 - theta2) changes sign between two samples (linearly
+interpolated; a sample where it is exactly zero counts too).  Each frame
+shows the sample nearest to its time.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TextIO
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib import animation  # noqa: E402
+from matplotlib.artist import Artist  # noqa: E402
+from matplotlib.cm import ScalarMappable  # noqa: E402
+from matplotlib.colors import Normalize  # noqa: E402
+from PIL import Image  # noqa: E402
+
+from rpr_analysis.offline import TimeSeries  # noqa: E402
+from rpr_plant.geometry import mechanism_points, singularity_locus  # noqa: E402
+from rpr_plant.model import ManipulatorParams, platform_pose  # noqa: E402
+
+__all__ = [
+    "FORMATS",
+    "SLOW_WINDOW",
+    "AnimationError",
+    "RenderedAnimation",
+    "animate",
+    "crossing_times",
+    "frame_times",
+    "progress_printer",
+]
+
+FORMATS: tuple[str, ...] = (".gif", ".mp4")
+"""The file suffixes :func:`animate` writes."""
+
+SLOW_WINDOW = 0.05
+"""Half-width [s of simulated time] of the span around each crossing played at ``speed``."""
+
+_FIGURE_SIZE = (10.0, 4.5)
+"""Inches; at _DPI, 800 x 360 pixels."""
+_DPI = 80
+_MARGIN = 0.1
+"""Space [m] around the mechanism's extent in the drawing."""
+_EFFORT_LABELS = ("T1 [N.m]", "F1 [N]", "F2 [N]")
+
+
+class AnimationError(ValueError):
+    """An animation that cannot be made as asked; the message is one sentence naming the value."""
+
+
+@dataclass(frozen=True)
+class RenderedAnimation:
+    """What :func:`animate` wrote: the file, its frame count and its size [bytes]."""
+
+    path: Path
+    frames: int
+    size: int
+
+
+def crossing_times(series: TimeSeries) -> np.ndarray:
+    """The times [s] at which the run crosses a drive singularity, shape (n,), ascending.
+
+    Where sin(theta3 - theta2) (the sign of |A|, Eq. 4.104) changes sign
+    between two samples, linearly interpolated between them; a sample where
+    it is exactly zero is a crossing at its time.
+    """
+    t = np.asarray(series.t, dtype=float)
+    s = np.sin(series.q[:, 4] - series.q[:, 2])
+    change = np.flatnonzero(s[:-1] * s[1:] < 0.0)
+    at_change = t[change] + (t[change + 1] - t[change]) * s[change] / (s[change] - s[change + 1])
+    return np.sort(np.concatenate((at_change, t[s == 0.0])))
+
+
+def frame_times(
+    t_start: float,
+    t_end: float,
+    crossings: np.ndarray,
+    fps: float = 50.0,
+    speed: float = 1.0,
+    slow_window: float = SLOW_WINDOW,
+) -> np.ndarray:
+    """The simulated time [s] of each frame, shape (n,), from t_start to t_end.
+
+    Playback time runs at ``fps`` frames per second; simulated time advances
+    at the rate ``speed`` within ``slow_window`` of a crossing and 1
+    elsewhere (see the module docstring).  The first frame is at t_start, the
+    last at or just before t_end: (t_end - t_start) fps + 1 frames at speed 1.
+    """
+    crossings = np.asarray(crossings, dtype=float)
+    edges = np.concatenate(([t_start, t_end], crossings - slow_window, crossings + slow_window))
+    edges = np.unique(np.clip(edges, t_start, t_end))
+    middle = 0.5 * (edges[:-1] + edges[1:])
+    slow = np.any(np.abs(middle[:, None] - crossings[None, :]) < slow_window, axis=1)
+    playback = np.concatenate(([0.0], np.cumsum(np.diff(edges) / np.where(slow, speed, 1.0))))
+    count = int(math.floor(playback[-1] * fps + 1e-9)) + 1
+    return np.interp(np.arange(count) / fps, playback, edges)
+
+
+def _nearest_samples(t: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Index of the sample of t (ascending) nearest to each of times."""
+    right = np.clip(np.searchsorted(t, times), 1, len(t) - 1)
+    left = right - 1
+    return np.where(times - t[left] <= t[right] - times, left, right)
+
+
+def _check(
+    path: Path,
+    speed: float,
+    fps: float,
+    slow_window: float,
+    distance_range_deg: float,
+    series: TimeSeries,
+) -> None:
+    """AnimationError naming the first value :func:`animate` cannot work with."""
+    if path.suffix not in FORMATS:
+        raise AnimationError(f"animation file {path} must end in one of {', '.join(FORMATS)}")
+    if path.suffix == ".mp4" and not animation.writers.is_available("ffmpeg"):
+        raise AnimationError(
+            f"cannot write {path}: no ffmpeg executable is available to matplotlib here "
+            "(install ffmpeg, or write a .gif)"
+        )
+    if not 0.0 < speed <= 1.0:
+        raise AnimationError(f"speed={speed!r} must be in (0, 1] (1 = real time throughout)")
+    if not 0.0 < fps <= 100.0:
+        raise AnimationError(f"fps={fps!r} must be in (0, 100] frames per second")
+    if not 0.0 <= slow_window < math.inf:
+        raise AnimationError(f"slow_window={slow_window!r} s must be finite and >= 0")
+    if not 0.0 < distance_range_deg < math.inf:
+        raise AnimationError(f"distance_range_deg={distance_range_deg!r} must be finite and > 0")
+    if len(series.t) < 2:
+        raise AnimationError(f"a run of {len(series.t)} sample(s) cannot be animated (need >= 2)")
+
+
+def _extent(points: list[np.ndarray]) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The x and y limits [m] that hold every finite point of the arrays (..., 2), with a margin."""
+    flat = np.concatenate([np.reshape(a, (-1, 2)) for a in points])
+    flat = flat[np.all(np.isfinite(flat), axis=1)]
+    low, high = flat.min(axis=0) - _MARGIN, flat.max(axis=0) + _MARGIN
+    return (float(low[0]), float(high[0])), (float(low[1]), float(high[1]))
+
+
+class _Scene:
+    """The figure of one run and its moving artists; ``update(n)`` poses them for frame n."""
+
+    def __init__(
+        self,
+        series: TimeSeries,
+        params: ManipulatorParams,
+        samples: np.ndarray,
+        distance_range_deg: float,
+        title: str,
+    ) -> None:
+        self.series, self.samples = series, samples
+        q = np.asarray(series.q, dtype=float)
+        self.mechanism = mechanism_points(params, q[samples])
+        self.desired = platform_pose(params, q)[:, 0:2] + np.asarray(series.error)[:, 0:2]
+        self.locus = singularity_locus(params, q[samples, 4])
+        self.distance_deg = np.degrees(np.asarray(series.distance, dtype=float)[samples])
+        self.colours, self.norm = plt.get_cmap("RdYlGn"), Normalize(0.0, distance_range_deg)
+        self.fig, (self.ax_mech, ax_effort) = plt.subplots(
+            1, 2, figsize=_FIGURE_SIZE, dpi=_DPI, gridspec_kw={"width_ratios": [1.15, 1.0]}
+        )
+        if title:
+            self.fig.suptitle(title, fontsize=10)
+        self._draw_mechanism_axes()
+        self._draw_effort_axes(ax_effort)
+        # Fixed margins rather than tight_layout: a layout engine would draw every frame twice.
+        self.fig.subplots_adjust(left=0.06, right=0.98, bottom=0.2, top=0.86, wspace=0.25)
+
+    def _draw_mechanism_axes(self) -> None:
+        ax, m = self.ax_mech, self.mechanism
+        xlim, ylim = _extent(
+            [m.cylinder1, m.piston1, m.cylinder2, m.piston2, m.platform, self.desired]
+        )
+        ax.set(xlim=xlim, ylim=ylim, aspect="equal", xlabel="x [m]", ylabel="y [m]")
+        ax.plot(*self.desired.T, "--", color="tab:green", lw=1.0, label="desired path")
+        self.locus_line = ax.axline(
+            (0.0, 0.0), (1.0, 0.0), color="tab:red", ls=":", lw=1.2, label="singular P at theta3"
+        )
+        self.legs = [ax.plot([], [], color="0.6", lw=7, solid_capstyle="butt")[0] for _ in "12"]
+        self.legs += [ax.plot([], [], color="0.25", lw=3, solid_capstyle="butt")[0] for _ in "12"]
+        (self.platform,) = ax.plot([], [], lw=4, solid_joinstyle="round")
+        (self.joints,) = ax.plot([], [], "o", color="0.1", ms=5)
+        (self.point_p,) = ax.plot([], [], "o", color="tab:orange", ms=5, label="P")
+        (self.desired_p,) = ax.plot([], [], "x", color="tab:green", ms=7, label="desired P")
+        ax.legend(
+            loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=4, fontsize=7, frameon=False
+        )
+        self.fig.colorbar(
+            ScalarMappable(self.norm, self.colours),
+            ax=ax,
+            fraction=0.05,
+            pad=0.02,
+            label="distance to singularity [deg]",
+        )
+        self.title = ax.set_title(" ", fontsize=9)
+
+    def _draw_effort_axes(self, ax: plt.Axes) -> None:
+        t = self.series.t
+        for k, label in enumerate(_EFFORT_LABELS):
+            ax.plot(t, self.series.efforts[:, k], lw=1.0, label=label)
+        ax.fill_between(
+            t,
+            0,
+            1,
+            where=np.asarray(self.series.mode) == 1,
+            transform=ax.get_xaxis_transform(),
+            color="tab:orange",
+            alpha=0.25,
+            lw=0,
+        )
+        self.cursor = ax.axvline(t[0], color="k", lw=0.8)
+        ax.set(xlim=(t[0], t[-1]), xlabel="t [s]")
+        ax.set_title("efforts (modified law shaded)", fontsize=9)
+        ax.legend(loc="upper left", fontsize=7)
+        ax.grid(alpha=0.3)
+
+    @property
+    def moving(self) -> list[Artist]:
+        """The artists that change from frame to frame, in drawing order."""
+        return [
+            self.locus_line,
+            *self.legs,
+            self.platform,
+            self.joints,
+            self.point_p,
+            self.desired_p,
+            self.cursor,
+            self.title,
+        ]
+
+    def update(self, n: int) -> None:
+        """Pose the moving artists for frame n."""
+        m, sample = self.mechanism, self.samples[n]
+        segments = (m.cylinder1, m.cylinder2, m.piston1, m.piston2)
+        for line, segment in zip(self.legs, segments):
+            line.set_data(segment[n, :, 0], segment[n, :, 1])
+        polygon = np.concatenate((m.platform[n], m.platform[n, :1]))
+        self.platform.set_data(polygon[:, 0], polygon[:, 1])
+        self.platform.set_color(self.colours(self.norm(self.distance_deg[n])))
+        corners = np.stack((m.A[n], m.C[n], m.B[n], m.D[n]))
+        self.joints.set_data(corners[:, 0], corners[:, 1])
+        self.point_p.set_data(m.P[n, 0:1], m.P[n, 1:2])
+        self.desired_p.set_data(self.desired[sample, 0:1], self.desired[sample, 1:2])
+        point, direction = self.locus[0][n], self.locus[1][n]
+        self.locus_line.set_xy1(tuple(point))
+        self.locus_line.set_xy2(tuple(point + direction))
+        t = self.series.t[sample]
+        self.cursor.set_xdata([t, t])
+        law = "modified law" if self.series.mode[sample] == 1 else "regular law"
+        self.title.set_text(f"t = {t:.3f} s   {self.distance_deg[n]:.2f} deg   {law}")
+
+
+def _write_gif(
+    scene: _Scene, path: Path, fps: float, progress: Callable[[int, int], None] | None
+) -> None:
+    """Render the frames by blitting (the still parts drawn once) and save them with Pillow."""
+    canvas = scene.fig.canvas
+    for artist in scene.moving:
+        artist.set_animated(True)
+    canvas.draw()
+    background = canvas.copy_from_bbox(scene.fig.bbox)
+    images = []
+    total = len(scene.samples)
+    for n in range(total):
+        scene.update(n)
+        canvas.restore_region(background)
+        for artist in scene.moving:
+            scene.fig.draw_artist(artist)
+        rgba = Image.frombuffer(
+            "RGBA", canvas.get_width_height(), canvas.buffer_rgba(), "raw", "RGBA", 0, 1
+        )
+        images.append(rgba.convert("RGB"))
+        if progress is not None:
+            progress(n + 1, total)
+    images[0].save(
+        path, save_all=True, append_images=images[1:], duration=round(1000.0 / fps), loop=0
+    )
+
+
+def _write_movie(
+    scene: _Scene, path: Path, fps: float, progress: Callable[[int, int], None] | None
+) -> None:
+    """Render the frames through matplotlib's ffmpeg writer (each frame a full draw)."""
+    writer = animation.FFMpegWriter(fps=fps)
+    total = len(scene.samples)
+    with writer.saving(scene.fig, str(path), _DPI):
+        for n in range(total):
+            scene.update(n)
+            writer.grab_frame()
+            if progress is not None:
+                progress(n + 1, total)
+
+
+def animate(
+    series: TimeSeries,
+    path: str | Path,
+    params: ManipulatorParams | None = None,
+    *,
+    speed: float = 1.0,
+    fps: float = 50.0,
+    slow_window: float = SLOW_WINDOW,
+    distance_range_deg: float = 10.0,
+    title: str = "",
+    progress: Callable[[int, int], None] | None = None,
+) -> RenderedAnimation:
+    """Write an animation of ``series`` to ``path`` (.gif, or .mp4 with ffmpeg); see the module.
+
+    Parameters
+    ----------
+    series
+        The run: q for the mechanism, error for the desired path (x_d = x + e),
+        distance for the platform's colour, efforts, mode.
+    path
+        The file to write; its suffix picks the format (:data:`FORMATS`).
+    params
+        The manipulator drawn (default: the thesis' parameters).
+    speed
+        Playback speed within ``slow_window`` [s] of each crossing, a fraction
+        of real time in (0, 1]; 1 plays the whole run in real time.
+    fps
+        Frames per second of playback, in (0, 100]; a GIF stores each frame's
+        duration in whole centiseconds, so 100 / fps should be a whole number.
+    slow_window
+        Half-width [s of simulated time] of the span played at ``speed``.
+    distance_range_deg
+        The distance to the singularity [deg] at and beyond which the
+        platform is drawn green; it runs to red at 0.
+    title
+        A title over the figure.
+    progress
+        Called with (frames done, total) after each frame.
+
+    Returns
+    -------
+    RenderedAnimation
+        The file written, its frame count and size.
+
+    Raises
+    ------
+    AnimationError
+        A suffix other than :data:`FORMATS`, an .mp4 without ffmpeg, or a value out of range.
+    """
+    path = Path(path)
+    _check(path, speed, fps, slow_window, distance_range_deg, series)
+    t = np.asarray(series.t, dtype=float)
+    times = frame_times(t[0], t[-1], crossing_times(series), fps, speed, slow_window)
+    scene = _Scene(
+        series,
+        ManipulatorParams() if params is None else params,
+        _nearest_samples(t, times),
+        distance_range_deg,
+        title,
+    )
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        (_write_gif if path.suffix == ".gif" else _write_movie)(scene, path, fps, progress)
+    finally:
+        plt.close(scene.fig)
+    return RenderedAnimation(path, len(times), path.stat().st_size)
+
+
+def progress_printer(label: str, stream: TextIO = sys.stderr) -> Callable[[int, int], None]:
+    """A ``progress`` callback for :func:`animate` keeping one line up to date on ``stream``.
+
+    The line reads ``label: done/total frames``; it ends with a newline after
+    the last frame.
+    """
+
+    def report(done: int, total: int) -> None:
+        stream.write(f"\r{label}: {done}/{total} frames")
+        if done == total:
+            stream.write("\n")
+        stream.flush()
+
+    return report
