@@ -6,8 +6,9 @@ read from a bag) frame by frame: on the left the mechanism
 drive-singularity locus of P for the current platform angle, and the
 platform coloured by its distance to the singularity; on the right the
 three efforts over the whole run with a cursor at the current time.  It
-writes a GIF (matplotlib's Pillow writer) or an MP4 (matplotlib's ffmpeg
-writer, when an ffmpeg executable is available).
+writes a GIF (matplotlib draws the still parts once and blits the moving
+ones; Pillow writes the frames) or an MP4 (matplotlib's ffmpeg writer, when
+an ffmpeg executable is available).
 
 Timing.  Frames are shown at ``fps`` frames per second.  Each frame advances
 simulated time by 1/fps (real-time playback), except within ``slow_window``
@@ -116,6 +117,7 @@ def frame_times(
     middle = 0.5 * (edges[:-1] + edges[1:])
     slow = np.any(np.abs(middle[:, None] - crossings[None, :]) < slow_window, axis=1)
     playback = np.concatenate(([0.0], np.cumsum(np.diff(edges) / np.where(slow, speed, 1.0))))
+    # A last frame that lands on t_end up to round-off is kept.
     count = int(math.floor(playback[-1] * fps + 1e-9)) + 1
     return np.interp(np.arange(count) / fps, playback, edges)
 
