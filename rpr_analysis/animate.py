@@ -30,19 +30,17 @@ from pathlib import Path
 from typing import TextIO
 
 import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib import animation
+from matplotlib.artist import Artist
+from matplotlib.cm import ScalarMappable
+from matplotlib.colors import Normalize
+from PIL import Image
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib import animation  # noqa: E402
-from matplotlib.artist import Artist  # noqa: E402
-from matplotlib.cm import ScalarMappable  # noqa: E402
-from matplotlib.colors import Normalize  # noqa: E402
-from PIL import Image  # noqa: E402
-
-from rpr_analysis.offline import TimeSeries  # noqa: E402
-from rpr_plant.geometry import mechanism_points, singularity_locus  # noqa: E402
-from rpr_plant.model import ManipulatorParams, platform_pose  # noqa: E402
+from rpr_analysis.offline import TimeSeries
+from rpr_plant.geometry import mechanism_points, singularity_locus
+from rpr_plant.model import ManipulatorParams, platform_pose
 
 __all__ = [
     "FORMATS",
@@ -57,6 +55,10 @@ __all__ = [
 
 FORMATS: tuple[str, ...] = (".gif", ".mp4")
 """The file suffixes :func:`animate` writes."""
+
+# Files only, never a window: pyplot resolves its backend at the first figure, so choosing it
+# after the import still takes effect.
+matplotlib.use("Agg")
 
 SLOW_WINDOW = 0.05
 """Half-width [s of simulated time] of the span around each crossing played at ``speed``."""
