@@ -28,7 +28,10 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        ("share/" + package_name + "/config", sorted(glob("config/*.yaml") + glob("config/*.xml"))),
+        (
+            "share/" + package_name + "/config",
+            sorted(glob("config/*.yaml") + glob("config/*.xml") + glob("config/*.urdf")),
+        ),
         ("share/" + package_name + "/launch", sorted(glob("launch/*.launch.py"))),
     ],
     # Runtime dependencies are pinned in requirements.txt (ROS 2 from PyPI
