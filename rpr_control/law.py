@@ -12,7 +12,10 @@ two steps into the third gives exactly the closed forms (4.171) and (4.224);
 the tests check that equivalence.
 
 Pure numpy; the controller uses its own :class:`ManipulatorParams` (a copy,
-possibly scaled), never the plant's.
+possibly scaled), never the plant's.  Like the model, every function takes
+one state (q (5,)) or N runs at once (q (N, 5), a :class:`ManipulatorBatch`,
+stacked :class:`LawTerms` and :class:`DesiredMotion`); see
+:mod:`rpr_plant.arrays` for how one implementation serves both.
 """
 
 from __future__ import annotations
@@ -20,35 +23,78 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from types import EllipsisType
+from typing import TypeAlias
 
 import numpy as np
 
-from rpr_control.trajectory import DesiredMotion, joint_accelerations
+from rpr_control.trajectory import DesiredMotion
+from rpr_plant.arrays import (
+    Component,
+    Components,
+    Entries,
+    all_finite,
+    any_true,
+    as_column,
+    components,
+    entries_times,
+    is_batch,
+    logical_and,
+    select,
+    stack_components,
+    take,
+)
 from rpr_plant.model import (
     ACTUATED_JOINTS,
-    ManipulatorParams,
-    _pack,
-    _parts,
+    JointVector,
+    Manipulator,
     bias_dot_terms,
     bias_terms,
     constraint_jacobian_rows,
-    entries_times,
-    gamma_ddot,
     gamma_dot,
+    joint_accelerations,
+    joint_jerks,
     mass_matrix_dot_entries,
     mass_matrix_entries,
-    matvec,
     open_tree_terms,
     platform_pose,
     platform_velocity,
     singular_row_coefficient,
     singularity_distance,
-    solve_gamma,
 )
+
+__all__ = [
+    "CONTROLLER_TYPES",
+    "MODIFIED",
+    "REGULAR",
+    "UNACTUATED_JOINTS",
+    "ControlOutput",
+    "ControllerSettings",
+    "Gains",
+    "LawTerms",
+    "SampledController",
+    "StateTerms",
+    "binomial_gains",
+    "command_acceleration",
+    "command_jerk",
+    "in_neighbourhood",
+    "modified_equation",
+    "modified_law_efforts",
+    "regular_law_efforts",
+    "saturate",
+    "solve_2x2",
+    "switching_law",
+    "wrap_angle",
+]
 
 CONTROLLER_TYPES: tuple[str, ...] = ("PD", "PID")
 REGULAR, MODIFIED = 0, 1
+"""The two modes of the switching law: Eq. (4.171), Eq. (4.224)."""
 UNACTUATED_JOINTS: tuple[int, ...] = (2, 4)
+"""Indices of theta2 and theta3 in ``q``."""
+
+Gains: TypeAlias = tuple[Component, Component, Component]
+"""(C1, C2, C3) [1/s, 1/s^2, 1/s^3]: numbers for one run (or shared), arrays (N,) for N."""
 
 
 def binomial_gains(omega0: float, controller_type: str) -> tuple[float, float, float]:
@@ -77,9 +123,8 @@ def _check_number(
     if not ok:
         lb = "(" if low_open else "["
         rb = ")" if high_open else "]"
-        raise ValueError(
-            f"{name}={value!r} is outside the accepted range {lb}{low:g}, {high:g}{rb} {unit}".rstrip()
-        )
+        accepted = f"{lb}{low:g}, {high:g}{rb} {unit}".rstrip()
+        raise ValueError(f"{name}={value!r} is outside the accepted range {accepted}")
 
 
 @dataclass(frozen=True)
@@ -167,16 +212,18 @@ class ControllerSettings:
 class LawTerms:
     """The settings in the form the law uses: numbers for one run, arrays (N,) / (N, 3) for N.
 
-    gains (C1, C2, C3); singularity_eps [rad]; switching, saturate, integrating
-    (PID) flags; effort_limits [N.m, N, N].
+    gains (C1, C2, C3) [1/s, 1/s^2, 1/s^3]; singularity_eps [rad]; switching,
+    saturate, integrating (PID) flags; effort_limits (3,) or (N, 3) [N.m, N, N].
+    Built by :meth:`ControllerSettings.law_terms` (validated there) or
+    :meth:`stack`.
     """
 
-    gains: tuple
-    singularity_eps: object
-    switching: object
-    saturate: object
+    gains: Gains
+    singularity_eps: Component
+    switching: bool | np.ndarray
+    saturate: bool | np.ndarray
     effort_limits: np.ndarray
-    integrating: object
+    integrating: bool | np.ndarray
 
     @classmethod
     def stack(cls, settings: Sequence[ControllerSettings]) -> LawTerms:
@@ -192,13 +239,13 @@ class LawTerms:
         )
 
 
-def _per_run(gains: tuple) -> tuple:
+def _per_run(gains: Gains) -> Gains:
     """Gains of N runs (N,) as (N, 1) so they scale pose vectors (N, 3); numbers unchanged."""
-    return tuple(g[..., None] if getattr(g, "ndim", 0) else g for g in gains)
+    return tuple(as_column(g) for g in gains)
 
 
 def command_acceleration(
-    gains: tuple[float, float, float],
+    gains: Gains,
     xdd_d: np.ndarray,
     velocity_error: np.ndarray,
     error: np.ndarray,
@@ -213,7 +260,7 @@ def command_acceleration(
 
 
 def command_jerk(
-    gains: tuple[float, float, float],
+    gains: Gains,
     xddd_d: np.ndarray,
     xdd_d: np.ndarray,
     u: np.ndarray,
@@ -230,43 +277,67 @@ def command_jerk(
 
 
 def solve_2x2(
-    a00: object, a01: object, a10: object, a11: object, b0: object, b1: object
-) -> tuple[object, object]:
+    a00: Component, a01: Component, a10: Component, a11: Component, b0: Component, b1: Component
+) -> tuple[Component, Component]:
     """(x0, x1) = a^-1 b of the 2x2 system [[a00, a01], [a10, a11]] x = [b0, b1] by Cramer's rule.
 
-    Entries are floats or arrays (...).  LinAlgError if a is singular: a zero
-    determinant or a solution that overflows (a determinant of ~1e-308
-    exactly at a drive singularity).
+    Entries are floats (one system) or arrays (...) (a batch).
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        If a is singular: a zero determinant or a solution that overflows (a
+        determinant of ~1e-308 exactly at a drive singularity).
     """
     det = a00 * a11 - a01 * a10
-    single = isinstance(det, float)  # one system: math is several times faster than numpy
-    if (det == 0.0) if single else np.any(det == 0.0):
+    if any_true(det == 0.0):
         raise np.linalg.LinAlgError("singular 2x2 system (exactly at a drive singularity)")
     x0, x1 = (a11 * b0 - a01 * b1) / det, (a00 * b1 - a10 * b0) / det
-    if not (
-        math.isfinite(x0 + x1) if single else np.all(np.isfinite(x0 + x1))
-    ):  # finite only if both are
+    if not all_finite(x0 + x1):  # finite only if both are
         raise np.linalg.LinAlgError("2x2 system too close to singular: the solution is not finite")
     return x0, x1
 
 
-def _actuator_efforts(gg: Sequence[list], rows: list, lam: tuple[object, object]) -> np.ndarray:
+def _actuator_efforts(
+    gg: tuple[Components, Components], rows: Components, lam: tuple[Component, Component]
+) -> np.ndarray:
     """Eq. (4.157): T = M^a qdd + B^a - Gamma^Ga^T lambda, shape (..., 3).
 
     rows: the five components of M qdd + B; gg: the two rows of Gamma^G (five components each).
     """
-    return _pack(*(rows[j] - gg[0][j] * lam[0] - gg[1][j] * lam[1] for j in ACTUATED_JOINTS))
+    return stack_components(
+        *(rows[j] - gg[0][j] * lam[0] - gg[1][j] * lam[1] for j in ACTUATED_JOINTS)
+    )
 
 
 def regular_law_efforts(
-    p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, u: np.ndarray
+    p: Manipulator, q: JointVector, qd: JointVector, u: JointVector
 ) -> np.ndarray:
-    """Eq. (4.171): T = M*^P u + B*, the conventional computed-torque efforts, shape (..., 3).
+    """Eq. (4.171): T = M*^P u + B*, the conventional computed-torque efforts.
 
     Evaluated as Eqs. (4.163), (4.159), (4.157).  Unbounded as
     theta3 - theta2 approaches a multiple of pi unless the motion is consistent.
+
+    Parameters
+    ----------
+    p : Manipulator
+        The controller's model (one set, or N).
+    q, qd : JointVector, shape (..., 5)
+        Measured joint positions [rad, m, rad, m, rad] and velocities.
+    u : JointVector, shape (..., 3) [m/s^2, m/s^2, rad/s^2]
+        Command acceleration of the platform (:func:`command_acceleration`).
+
+    Returns
+    -------
+    ndarray, shape (..., 3) [N.m, N, N]
+        T = [T1, F1, F2].
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        Exactly at a drive singularity (the unactuated rows are singular).
     """
-    q, qd = _parts(q), _parts(qd)  # split once for the model terms below
+    q, qd = components(q), components(qd)  # split once for the model terms below
     qdd = joint_accelerations(p, q, qd, u)
     rows = open_tree_terms(p, q, qd, qdd)
     gg = constraint_jacobian_rows(p, q)
@@ -277,20 +348,23 @@ def regular_law_efforts(
 
 
 @dataclass(frozen=True)
-class _StateTerms:
-    """The model terms of one state that the modified law needs more than once.
+class StateTerms:
+    """The model terms of a state (q, qd) that the modified law needs more than once.
 
-    gamma_dot is the (..., 5, 5) matrix; the others are components (floats
-    or arrays): the two rows of Gamma^G, the nonzero entries of M and B.
+    gamma_dot: Gamma-dot (..., 5, 5) [1/s] (Eqs. 4.13-4.29); constraint_rows:
+    the two rows of Gamma^G (Eq. 4.4), five components each; mass_entries: the
+    nonzero entries of M (Eqs. 4.84-4.95); bias: the five components of B
+    (Eqs. 4.96-4.100).  Components are floats for one state, arrays (...) for a batch.
     """
 
     gamma_dot: np.ndarray
-    constraint_rows: tuple[list, list]
-    mass_entries: dict[tuple[int, int], object]
-    bias: tuple
+    constraint_rows: tuple[Components, Components]
+    mass_entries: Entries
+    bias: Components
 
     @classmethod
-    def of(cls, p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> _StateTerms:
+    def of(cls, p: Manipulator, q: JointVector, qd: JointVector) -> StateTerms:
+        """The terms of the state (q, qd) (..., 5) of the model p."""
         return cls(
             gamma_dot(p, q, qd),
             constraint_jacobian_rows(p, q),
@@ -299,44 +373,39 @@ class _StateTerms:
         )
 
 
-def joint_jerks(
-    p: ManipulatorParams,
-    q: np.ndarray,
-    qd: np.ndarray,
-    qdd: np.ndarray,
-    u_dot: np.ndarray,
-    gd: np.ndarray | None = None,
-) -> np.ndarray:
-    """Eq. (4.211): qddd = Gamma^-1 (-2 Gamma-dot qdd - Gamma-ddot qd + h-ddot), shape (..., 5).
-
-    ``gd``: Gamma-dot at (q, qd), if the caller has it already.
-    """
-    gd = gamma_dot(p, q, qd) if gd is None else gd
-    rhs = -2.0 * matvec(gd, qdd) - matvec(gamma_ddot(p, q, qd, qdd), qd)
-    rhs[..., 2:5] += u_dot
-    return solve_gamma(p, q, rhs)
-
-
 def modified_equation(
-    p: ManipulatorParams,
-    q: np.ndarray,
-    qd: np.ndarray,
-    qdd: np.ndarray,
-    qddd: np.ndarray,
-    terms: _StateTerms | None = None,
-    rows: list | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
+    p: Manipulator,
+    q: JointVector,
+    qd: JointVector,
+    qdd: JointVector,
+    qddd: JointVector,
+    terms: StateTerms | None = None,
+    rows: Components | None = None,
+) -> tuple[np.ndarray, Component]:
     """Eq. (4.109): coefficients [H1, H2] (Eqs. 4.110-4.111) and Psi (Eq. 4.112).
 
     The time derivative of row 3 + sigma zeta2/b row 5 of Eq. (4.102) with
-    the lambda-dot terms dropped.  Returns (H (..., 2), Psi (...) [N.m/s]).
-    ``terms`` and ``rows`` (the components of M qdd + B), if the caller has them already.
+    the lambda-dot terms dropped: H lambda = Psi.
+
+    Parameters
+    ----------
+    qdd, qddd : JointVector, shape (..., 5)
+        Joint accelerations and jerks.
+    terms : StateTerms, optional
+        The terms of (q, qd), if the caller has them already.
+    rows : Components, optional
+        The five components of M qdd + B, if the caller has them already.
+
+    Returns
+    -------
+    H : ndarray, shape (..., 2) [m/s]
+    Psi : float or ndarray (...) [N.m/s]
     """
-    terms = _StateTerms.of(p, q, qd) if terms is None else terms
+    terms = StateTerms.of(p, q, qd) if terms is None else terms
     k, kd = singular_row_coefficient(p, q, qd)
     (g1, g2), m = terms.constraint_rows, terms.mass_entries
-    gd1, gd2 = _parts(terms.gamma_dot[..., 0, :]), _parts(terms.gamma_dot[..., 1, :])
-    h = _pack(gd1[2] + k * gd1[4] + kd * g1[4], gd2[2] + k * gd2[4] + kd * g2[4])
+    gd1, gd2 = components(terms.gamma_dot[..., 0, :]), components(terms.gamma_dot[..., 1, :])
+    h = stack_components(gd1[2] + k * gd1[4] + kd * g1[4], gd2[2] + k * gd2[4] + kd * g2[4])
     # d/dt (M qdd + B) = M qddd + M-dot qdd + B-dot, rows 3 and 5 with the rate of k.
     rates = entries_times(
         m,
@@ -348,47 +417,73 @@ def modified_equation(
 
 
 def modified_law_efforts(
-    p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, u: np.ndarray, u_dot: np.ndarray
+    p: Manipulator, q: JointVector, qd: JointVector, u: JointVector, u_dot: JointVector
 ) -> np.ndarray:
-    """Eq. (4.224): T = N*^P u-dot + M*^P u + B*, efforts near the singularity, shape (..., 3).
+    """Eq. (4.224): T = N*^P u-dot + M*^P u + B*, the efforts near the singularity.
 
     Evaluated as Eqs. (4.163), (4.211), (4.183) (row 3 of Eq. 4.102 replaced
     by the modified equation (4.109), sigma = sign cos(theta3 - theta2)) and (4.157).
+
+    Parameters
+    ----------
+    p : Manipulator
+        The controller's model (one set, or N).
+    q, qd : JointVector, shape (..., 5)
+        Measured joint positions [rad, m, rad, m, rad] and velocities.
+    u : JointVector, shape (..., 3) [m/s^2, m/s^2, rad/s^2]
+        Command acceleration (:func:`command_acceleration`).
+    u_dot : JointVector, shape (..., 3) [m/s^3, m/s^3, rad/s^3]
+        Command jerk (:func:`command_jerk`).
+
+    Returns
+    -------
+    ndarray, shape (..., 3) [N.m, N, N]
+        T = [T1, F1, F2].
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        If the modified system is singular (H of Eq. 4.109 parallel to row 5).
     """
-    joints, rates = _parts(q), _parts(qd)  # split once for the model terms below
-    terms = _StateTerms.of(p, joints, rates)
+    joints, rates = components(q), components(qd)  # split once for the model terms below
+    terms = StateTerms.of(p, joints, rates)
     qdd = joint_accelerations(p, joints, rates, u)
     qddd = joint_jerks(p, q, qd, qdd, u_dot, terms.gamma_dot)
-    accelerations = _parts(qdd)
+    accelerations = components(qdd)
     rows = entries_times(terms.mass_entries, accelerations, terms.bias)
     h, psi = modified_equation(p, joints, rates, accelerations, qddd, terms, rows)
     gg = terms.constraint_rows
-    lam = solve_2x2(*_parts(h), gg[0][4], gg[1][4], psi, rows[4])
+    lam = solve_2x2(*components(h), gg[0][4], gg[1][4], psi, rows[4])
     return _actuator_efforts(gg, rows, lam)
 
 
-def in_neighbourhood(distance: object, eps: object) -> object:
+def in_neighbourhood(distance: Component, eps: Component) -> bool | np.ndarray:
     """Switching criterion: singularity_distance below eps [rad] selects the modified law.
 
-    distance is |theta3 - theta2 - n pi| (a number, or an array for N runs).
+    distance is |theta3 - theta2 - n pi| [rad] (a number, or an array for N runs).
     """
     return distance < eps
 
 
-def saturate(efforts: np.ndarray, limits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Clip efforts (..., 3) to +-limits; returns (clipped, mask of limited actuators), shape (..., 3)."""
+def saturate(efforts: np.ndarray, limits: JointVector) -> tuple[np.ndarray, np.ndarray]:
+    """Clip the efforts (..., 3) [N.m, N, N] to +-limits (3,) or (..., 3).
+
+    Returns
+    -------
+    clipped : ndarray, shape (..., 3) [N.m, N, N]
+    limited : ndarray of bool, shape (..., 3)
+        Which actuators were clipped.
+    """
     lim = np.asarray(limits, dtype=float)
     limited = np.abs(efforts) > lim
     return np.minimum(np.maximum(efforts, -lim), lim), limited
 
 
-def wrap_angle(angle: object) -> object:
+def wrap_angle(angle: Component) -> Component:
     """Angle wrapped to [-pi, pi] [rad] (a number or an array).
 
     (angle + pi) mod 2 pi - pi: ``%`` is Python's remainder for a float, np.remainder for an array.
     """
-    if not isinstance(angle, float):
-        angle = np.asarray(angle)
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
@@ -396,34 +491,30 @@ def wrap_angle(angle: object) -> object:
 class ControlOutput:
     """One evaluation of the switching law (for N runs: arrays with a leading axis N).
 
-    efforts: applied (saturated if enabled) [T1, F1, F2]; demanded: before
-    saturation; limited: which actuators were clipped; mode: REGULAR or
-    MODIFIED; distance: singularity_distance [rad]; error = x_d - x and
-    velocity_error (3,) each; x_d: desired pose.
+    efforts (..., 3): applied (saturated if enabled) [T1, F1, F2] [N.m, N, N];
+    demanded (..., 3): before saturation; limited (..., 3): which actuators
+    were clipped; mode: REGULAR or MODIFIED; distance: singularity_distance
+    [rad]; error = x_d - x and velocity_error (..., 3) [m, m, rad] and per
+    second; x_d (..., 3): desired pose.
     """
 
     efforts: np.ndarray
     demanded: np.ndarray
     limited: np.ndarray
-    mode: object
-    distance: object
+    mode: int | np.ndarray
+    distance: Component
     error: np.ndarray
     velocity_error: np.ndarray
     x_d: np.ndarray
 
 
-def _take(value: object, rows: np.ndarray) -> object:
-    """value[rows] for per-run arrays; shared numbers unchanged."""
-    return value[rows] if getattr(value, "ndim", 0) else value
-
-
 def _switched_efforts(
-    model: ManipulatorParams,
+    model: Manipulator,
     q: np.ndarray,
     qd: np.ndarray,
     u: np.ndarray,
-    modified: object,
-    gains: tuple,
+    modified: bool | np.ndarray,
+    gains: Gains,
     xddd_d: np.ndarray,
     xdd_d: np.ndarray,
     velocity_error: np.ndarray,
@@ -431,17 +522,17 @@ def _switched_efforts(
 ) -> np.ndarray:
     """Eq. (4.224) for the runs in the neighbourhood, Eq. (4.171) for the others: shape (..., 3)."""
 
-    def modified_efforts(rows: object) -> np.ndarray:
+    def modified_efforts(rows: np.ndarray | EllipsisType) -> np.ndarray:
         """Eq. (4.224) for the runs ``rows`` (a mask; ``...``: all of them)."""
         p, g = model, gains
         if rows is not ...:
-            p, g = model.take(rows), tuple(_take(c, rows) for c in gains)
+            p, g = model.take(rows), tuple(take(c, rows) for c in gains)
         u_dot = command_jerk(
             g, xddd_d[rows], xdd_d[rows], u[rows], velocity_error[rows], error[rows]
         )
         return modified_law_efforts(p, q[rows], qd[rows], u[rows], u_dot)
 
-    if not isinstance(modified, np.ndarray):  # one run
+    if not is_batch(modified):  # one run
         return modified_efforts(...) if modified else regular_law_efforts(model, q, qd, u)
     if not modified.any():  # a batch's usual step: every run away from the singularity
         return regular_law_efforts(model, q, qd, u)
@@ -457,14 +548,14 @@ def _switched_efforts(
 
 
 def _applied_efforts(
-    demanded: np.ndarray, saturating: object, limits: np.ndarray
+    demanded: np.ndarray, saturating: bool | np.ndarray, limits: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """(efforts, limited), shape (..., 3) each: :func:`saturate` for the runs with saturation on.
 
     The runs with saturation off apply the demanded efforts and report no
     actuator as limited.  ``saturating``: a bool for one run (or shared), an array (N,) for N.
     """
-    if not isinstance(saturating, np.ndarray):  # one flag for all: clip only if it is on
+    if not is_batch(saturating):  # one flag for all: clip only if it is on
         if saturating:
             return saturate(demanded, limits)
         return demanded.copy(), np.zeros(demanded.shape, dtype=bool)
@@ -475,7 +566,7 @@ def _applied_efforts(
 
 def switching_law(
     settings: ControllerSettings | LawTerms,
-    model: ManipulatorParams,
+    model: Manipulator,
     motion: DesiredMotion,
     t: float,
     q: np.ndarray,
@@ -484,26 +575,35 @@ def switching_law(
 ) -> ControlOutput:
     """The switching inverse-dynamics controller (Section 3, Eqs. 4.171 / 4.224).
 
-    Takes the measured joint state q, qd (5,) at time t [s] and the integral
-    of the pose error (3,) [m.s, m.s, rad.s] (used by PID only) -- or, for N
-    runs at once, q, qd (N, 5), integral (N, 3), stacked settings
-    (:meth:`LawTerms.stack`), model and motion.
+    Parameters
+    ----------
+    settings : ControllerSettings or LawTerms
+        For N runs, stacked terms (:meth:`LawTerms.stack`).
+    model : Manipulator
+        The controller's model: one set, or N (:meth:`ManipulatorParams.stack`).
+    motion : DesiredMotion
+        The desired motion: one, or N (:meth:`DesiredMotion.stack`).
+    t : float
+        Time of the measurement [s].
+    q, qd : ndarray, shape (5,) or (N, 5)
+        Measured joint positions [rad, m, rad, m, rad] and velocities.
+    integral_error : ndarray, shape (3,) or (N, 3) [m.s, m.s, rad.s]
+        Integral of the pose error (used by PID only).
+
+    Returns
+    -------
+    ControlOutput
     """
     terms = settings if isinstance(settings, LawTerms) else settings.law_terms()
     x_d, xd_d, xdd_d, xddd_d = motion.evaluate(t)
-    joints, rates = _parts(q), _parts(qd)  # split once for the kinematics below
+    joints, rates = components(q), components(qd)  # split once for the kinematics below
     error = x_d - platform_pose(model, joints)
-    error[..., 2] = wrap_angle(_parts(error)[2])  # a float for one run
+    error[..., 2] = wrap_angle(components(error)[2])  # a float for one run
     velocity_error = xd_d - platform_velocity(model, joints, rates)
     u = command_acceleration(terms.gains, xdd_d, velocity_error, error, integral_error)
     distance = singularity_distance(joints)
-    near = in_neighbourhood(distance, terms.singularity_eps)
-    if isinstance(distance, float):  # one run: plain flags and numbers, no numpy calls on scalars
-        modified = bool(terms.switching and near)
-        mode = MODIFIED if modified else REGULAR
-    else:
-        modified = np.logical_and(terms.switching, near)
-        mode = np.where(modified, MODIFIED, REGULAR)
+    modified = logical_and(terms.switching, in_neighbourhood(distance, terms.singularity_eps))
+    mode = select(modified, MODIFIED, REGULAR)
     demanded = _switched_efforts(
         model, q, qd, u, modified, terms.gains, xddd_d, xdd_d, velocity_error, error
     )
@@ -523,16 +623,16 @@ class SampledController:
     """
 
     settings: ControllerSettings | LawTerms
-    model: ManipulatorParams
+    model: Manipulator
     motion: DesiredMotion
     dt: float = 1e-3
     integral_error: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     def step(self, t: float, q: np.ndarray, qd: np.ndarray) -> ControlOutput:
-        """Evaluate the law for the state (q, qd) measured at t [s]."""
+        """Evaluate the law for the state (q, qd) (5,) or (N, 5) measured at t [s]."""
         terms = self.settings if isinstance(self.settings, LawTerms) else self.settings.law_terms()
         out = switching_law(terms, self.model, self.motion, t, q, qd, self.integral_error)
-        if isinstance(terms.integrating, np.ndarray):  # N runs: the PD ones add nothing
+        if is_batch(terms.integrating):  # N runs: the PD ones add nothing
             self.integral_error = self.integral_error + np.where(
                 terms.integrating[..., None], out.error * self.dt, 0.0
             )

@@ -12,7 +12,9 @@ time law.  Three time laws are provided:
   s'(T_d) = v_P(T_d), s''(T_d) = a_P(T_d) with rest at both ends is solved;
 * ``thesis_sextic`` -- the printed coefficients of Eq. (4.235).
 
-Times in s, lengths in m, angles in rad.
+Times in s, lengths in m, angles in rad.  N desired motions are evaluated
+side by side (the batched offline engine) through :meth:`DesiredMotion.stack`,
+whose path is a :class:`StraightLinePathBatch`.
 """
 
 from __future__ import annotations
@@ -24,14 +26,29 @@ from functools import cached_property, lru_cache
 
 import numpy as np
 
+from rpr_plant.arrays import Component
 from rpr_plant.model import (
     ManipulatorParams,
-    _parts,
     consistency_residual,
-    gamma_rate_product,
     inverse_kinematics,
-    solve_gamma,
+    joint_accelerations,
 )
+
+__all__ = [
+    "THESIS_CONSISTENT_ACCELERATION",
+    "THESIS_SEXTIC",
+    "TIME_LAWS",
+    "DesiredMotion",
+    "PolynomialTimeLaw",
+    "SingularPoint",
+    "StraightLinePath",
+    "StraightLinePathBatch",
+    "cubic_time_law",
+    "deployment_motion",
+    "find_singular_distance",
+    "plan_consistent",
+    "sextic_time_law",
+]
 
 TIME_LAWS: tuple[str, ...] = ("consistent", "thesis_sextic", "cubic")
 
@@ -48,11 +65,53 @@ def _read_only(a: np.ndarray) -> np.ndarray:
     return a
 
 
+class _StraightLine:
+    """The geometry of Eq. (4.227) from x0, y0, direction, theta3: numbers, or arrays (N,)."""
+
+    x0: Component
+    y0: Component
+    direction: Component
+    theta3: Component
+
+    @cached_property
+    def _unit(self) -> np.ndarray:
+        d = np.asarray(self.direction, dtype=float)
+        return _read_only(np.stack((np.cos(d), np.sin(d), np.zeros_like(d)), axis=-1))
+
+    @cached_property
+    def _start(self) -> np.ndarray:
+        return _read_only(np.stack(np.broadcast_arrays(self.x0, self.y0, self.theta3), axis=-1))
+
+    def unit(self) -> np.ndarray:
+        """Unit direction of the motion in pose space, [cos gamma, sin gamma, 0].
+
+        Returns
+        -------
+        ndarray, shape (3,) for one path, (N, 3) for N; read only
+        """
+        return self._unit
+
+    def pose(self, s: Component) -> np.ndarray:
+        """Platform pose x at the distance s along the path.
+
+        Parameters
+        ----------
+        s : float or ndarray (...) [m]
+            Distance from the start; for N paths, the last axis runs over the paths.
+
+        Returns
+        -------
+        ndarray, shape (..., 3) [m, m, rad]
+        """
+        return self._start + np.asarray(s)[..., None] * self._unit
+
+
 @dataclass(frozen=True)
-class StraightLinePath:
+class StraightLinePath(_StraightLine):
     """Eq. (4.227): P moves from (x0, y0) along direction gamma by s, theta3 constant.
 
-    Lengths in m, angles in rad; ``length`` is L (s runs from 0 to L).
+    Lengths in m, angles in rad; ``length`` is L (s runs from 0 to L) and
+    must be > 0 (ValueError otherwise).
     """
 
     x0: float = 0.800
@@ -65,33 +124,64 @@ class StraightLinePath:
         if not self.length > 0.0:
             raise ValueError(f"path length={self.length!r} m must be > 0")
 
-    @cached_property
-    def _unit(self) -> np.ndarray:
-        d = np.asarray(self.direction, dtype=float)
-        return _read_only(np.stack((np.cos(d), np.sin(d), np.zeros_like(d)), axis=-1))
+    @classmethod
+    def stack(cls, paths: Sequence[StraightLinePath]) -> StraightLinePathBatch:
+        """N validated paths side by side: a :class:`StraightLinePathBatch` of N."""
+        if not paths or not all(isinstance(p, StraightLinePath) for p in paths):
+            raise ValueError("a path batch stacks one StraightLinePath or more")
+        return StraightLinePathBatch(
+            **{f.name: np.array([getattr(p, f.name) for p in paths]) for f in fields(cls)}
+        )
 
-    @cached_property
-    def _start(self) -> np.ndarray:
-        return _read_only(np.stack(np.broadcast_arrays(self.x0, self.y0, self.theta3), axis=-1))
 
-    def unit(self) -> np.ndarray:
-        """Unit direction of the motion in pose space [cos gamma, sin gamma, 0], shape (..., 3); read only."""
-        return self._unit
+@dataclass(frozen=True, eq=False)
+class StraightLinePathBatch(_StraightLine):
+    """N straight-line paths side by side: the fields of :class:`StraightLinePath` as arrays (N,).
 
-    def pose(self, s: object) -> np.ndarray:
-        """Platform pose x at distance s along the path, shape (..., 3) [m, m, rad]."""
-        return self._start + np.asarray(s)[..., None] * self._unit
+    Usually built by :meth:`StraightLinePath.stack`; a direct construction
+    is validated in the same way (arrays of one shape (N,), N >= 1, every
+    length > 0; ValueError naming the field otherwise).  The arrays are read
+    only.
+    """
+
+    x0: np.ndarray
+    y0: np.ndarray
+    direction: np.ndarray
+    length: np.ndarray
+    theta3: np.ndarray
+
+    def __post_init__(self) -> None:
+        size = None
+        for f in fields(self):
+            column = np.array(getattr(self, f.name), dtype=float)
+            if column.ndim != 1 or column.size == 0 or size not in (None, column.size):
+                raise ValueError(
+                    f"path batch field {f.name} has shape {column.shape}: every field must be "
+                    f"an array of one shape (N,), N >= 1"
+                )
+            size = column.size
+            column.flags.writeable = False
+            object.__setattr__(self, f.name, column)
+        rejected = np.flatnonzero(~(self.length > 0.0))
+        if rejected.size:
+            run = int(rejected[0])
+            raise ValueError(f"path length={float(self.length[run])!r} m of run {run} must be > 0")
+
+    def __len__(self) -> int:
+        """N, the number of paths."""
+        return self.length.shape[0]
 
 
 @dataclass(frozen=True)
 class PolynomialTimeLaw:
     """s(t) = sum_k coefficients[k] t^k on [0, duration]; at rest at s(0) before, s(duration) after.
 
-    ``coefficients`` are in ascending powers of t [m/s^k] (K,), or (N, K) for
-    N runs at once; ``duration`` in s.
+    ``coefficients`` are in ascending powers of t [m/s^k]: a tuple (K,) for
+    one run, or an array (N, K) for N runs at once (:meth:`DesiredMotion.stack`);
+    ``duration`` in s.
     """
 
-    coefficients: tuple[float, ...]
+    coefficients: tuple[float, ...] | np.ndarray
     duration: float
 
     @cached_property
@@ -103,7 +193,12 @@ class PolynomialTimeLaw:
         return c, factors, np.maximum(k - order, 0).astype(float)
 
     def evaluate(self, t: float) -> np.ndarray:
-        """S and its first three time derivatives at t [s]: shape (..., 4) [m, m/s, m/s^2, m/s^3]."""
+        """S and its first three time derivatives at the time t [s].
+
+        Returns
+        -------
+        ndarray, shape (4,) for one run, (N, 4) for N [m, m/s, m/s^2, m/s^3]
+        """
         c, factors, powers = self._derivatives
         tc = min(max(t, 0.0), self.duration)
         out = c @ (factors * tc**powers)
@@ -113,7 +208,7 @@ class PolynomialTimeLaw:
 
 
 def cubic_time_law(length: float, duration: float) -> PolynomialTimeLaw:
-    """The inconsistent cubic s = 3 L t^2 / T^2 - 2 L t^3 / T^3 of Section 4.6."""
+    """The inconsistent cubic s = 3 L t^2 / T^2 - 2 L t^3 / T^3 of Section 4.6 (L [m], T [s])."""
     return PolynomialTimeLaw(
         (0.0, 0.0, 3.0 * length / duration**2, -2.0 * length / duration**3), duration
     )
@@ -125,6 +220,13 @@ def sextic_time_law(
     """The sextic with s(0) = s'(0) = 0, s(T) = L, s'(T) = 0 and s, s', s'' given at T_d.
 
     Eqs. (4.225)-(4.234): five linear conditions on c2..c6.
+
+    Parameters
+    ----------
+    length, duration : float
+        L [m] and T [s].
+    t_d, s_d, v_d, a_d : float
+        T_d [s] and s [m], s' [m/s], s'' [m/s^2] there.
     """
     rows, rhs = [], []
     for t, order, value in (
@@ -162,11 +264,16 @@ def find_singular_distance(
 ) -> float:
     """First s in [0, L] where sin(theta3 - theta2) changes sign along the path [m].
 
-    The path is sampled, then the crossing is bisected to 1e-14 m.  Raises
-    ValueError if the path never meets a drive singularity.
+    The path is sampled at ``samples`` + 1 points, then the crossing is
+    bisected to 1e-14 m.
+
+    Raises
+    ------
+    ValueError
+        If the path never meets a drive singularity.
     """
 
-    def measure(s: object) -> object:
+    def measure(s: Component) -> Component:
         q, _ = inverse_kinematics(p, path.pose(s))
         return np.sin(q[..., 4] - q[..., 2])
 
@@ -185,17 +292,9 @@ def find_singular_distance(
                 hi = mid
         return 0.5 * (lo + hi)
     raise ValueError(
-        "the path does not cross a drive singularity (theta3 - theta2 never reaches a multiple of pi)"
+        "the path does not cross a drive singularity "
+        "(theta3 - theta2 never reaches a multiple of pi)"
     )
-
-
-def joint_accelerations(
-    p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, xdd: np.ndarray
-) -> np.ndarray:
-    """Eq. (4.163): qdd = Gamma^-1 (-Gamma-dot qd + h-dot), h-dot = [0, 0, xdd]: shape (..., 5)."""
-    g0, g1, g2, g3, g4 = _parts(gamma_rate_product(p, q, qd))
-    a0, a1, a2 = _parts(xdd)
-    return solve_gamma(p, q, [-g0, -g1, a0 - g2, a1 - g3, a2 - g4])
 
 
 @lru_cache(maxsize=64)
@@ -204,9 +303,15 @@ def plan_consistent(
 ) -> SingularPoint:
     """Consistent-trajectory planner (Section 4.6).
 
-    Finds L_d, the state at T_d with speed v_d [m/s] along the path, solves
-    Eq. (4.12) together with the consistency condition (4.107) for a_P(T_d)
-    (the residual is affine in a_P), and fits the sextic.
+    Finds L_d, the state at T_d [s] with the speed v_d [m/s] along the path,
+    solves Eq. (4.12) together with the consistency condition (4.107) for
+    a_P(T_d) (the residual is affine in a_P), and fits the sextic over the
+    duration [s].
+
+    Raises
+    ------
+    ValueError
+        If t_d is not inside (0, duration), or the path never meets a drive singularity.
     """
     if not 0.0 < t_d < duration:
         raise ValueError(f"t_d={t_d!r} s must lie in (0, {duration}) s")
@@ -230,13 +335,23 @@ def plan_consistent(
 
 @dataclass(frozen=True)
 class DesiredMotion:
-    """A path with a time law: desired pose and its first three derivatives."""
+    """A path with a time law: desired pose and its first three derivatives.
 
-    path: StraightLinePath
+    One motion (a :class:`StraightLinePath`, coefficients (K,)) or N side by
+    side (a :class:`StraightLinePathBatch`, coefficients (N, K); see :meth:`stack`).
+    """
+
+    path: StraightLinePath | StraightLinePathBatch
     law: PolynomialTimeLaw
 
     def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """x_d, x_d', x_d'', x_d''' at time t [s], each shape (..., 3) (SI units)."""
+        """The desired pose x_d and its first three time derivatives at the time t [s].
+
+        Returns
+        -------
+        x_d, xd_d, xdd_d, xddd_d : ndarray, shape (3,) for one motion, (N, 3) for N
+            [m, m, rad] and per second, second squared, second cubed.
+        """
         s = self.law.evaluate(t)
         rates = (
             s[..., 1:, None] * self.path.unit()[..., None, :]
@@ -245,9 +360,10 @@ class DesiredMotion:
 
     @classmethod
     def stack(cls, motions: Sequence[DesiredMotion]) -> DesiredMotion:
-        """N motions side by side: evaluate() then gives arrays (N, 3).
+        """N motions side by side: :meth:`evaluate` then gives arrays (N, 3).
 
-        The time laws must share their duration; shorter polynomials are padded with zeros.
+        The time laws must share their duration (ValueError otherwise);
+        shorter polynomials are padded with zeros.
         """
         durations = {m.law.duration for m in motions}
         if len(durations) != 1:
@@ -258,9 +374,7 @@ class DesiredMotion:
         coefficients = np.array(
             [list(m.law.coefficients) + [0.0] * (order - len(m.law.coefficients)) for m in motions]
         )
-        path = object.__new__(StraightLinePath)
-        for f in fields(StraightLinePath):
-            object.__setattr__(path, f.name, np.array([getattr(m.path, f.name) for m in motions]))
+        path = StraightLinePath.stack([m.path for m in motions])
         return cls(path, PolynomialTimeLaw(coefficients, durations.pop()))
 
 
@@ -274,7 +388,8 @@ def deployment_motion(
 ) -> DesiredMotion:
     """The desired motion of Section 4.6 with one of :data:`TIME_LAWS`.
 
-    ``t_d`` [s] and ``v_d`` [m/s] are used by ``consistent`` only.
+    ``duration`` [s]; ``t_d`` [s] and ``v_d`` [m/s] are used by
+    ``consistent`` only.  ValueError for an unknown time law.
     """
     path = StraightLinePath() if path is None else path
     if time_law == "cubic":

@@ -11,14 +11,30 @@ is pure numpy: SI units, radians, arrays of shape (5,) for joint vectors and
 (3,) for the platform pose x = [x_P, y_P, theta3].
 
 Every function also takes a leading batch axis -- q of shape (N, 5) gives
-M of shape (N, 5, 5) -- and the fields of :class:`ManipulatorParams` may be
-arrays of shape (N,) (see :meth:`ManipulatorParams.stack`), so N runs are
-evaluated by the same code at once (the batched offline engine).
+M of shape (N, 5, 5) -- and ``p`` may be a :class:`ManipulatorBatch` (N
+parameter sets side by side, from :meth:`ManipulatorParams.stack`), so N runs
+are evaluated by the same code at once (the batched offline engine).  The
+equations are written on the components of the vectors; how one code serves
+both is described in :mod:`rpr_plant.arrays`.
 
 Gamma-dot and Gamma-ddot are assembled from the time derivatives of two
 building blocks: the Jacobian of a prismatic leg tip ``zeta * exp(j theta)``
 with respect to (theta, zeta) and the derivative of a rigid offset
-``r * exp(j theta)`` with respect to theta.
+``r * exp(j theta)`` with respect to theta.  The joint rates that realise a
+platform motion (Eqs. 4.163 and 4.211) are solved beside Gamma, by its
+block-triangular structure.
+
+Parameters shared by the functions below (not repeated in each docstring):
+
+p : Manipulator
+    One parameter set (:class:`ManipulatorParams`) or N (:class:`ManipulatorBatch`).
+q, qd, qdd : JointVector, shape (..., 5)
+    Joint positions [rad, m, rad, m, rad], velocities and accelerations (per
+    second, per second squared), as arrays or as their components
+    (:func:`rpr_plant.arrays.components`).
+
+Functions that return components (``*_terms``, ``*_entries``, ``*_rows``)
+give floats for one state and arrays (...) for a batch.
 """
 
 from __future__ import annotations
@@ -26,11 +42,94 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, fields, replace
+from typing import TypeAlias
 
 import numpy as np
 
+from rpr_plant.arrays import (
+    Component,
+    Components,
+    Entries,
+    any_true,
+    arctan2,
+    batch_shape,
+    components,
+    cos,
+    entries_times,
+    entry_matrix,
+    fabs,
+    fmod,
+    hypot,
+    minimum,
+    rint,
+    select,
+    sin,
+    stack_components,
+)
+
+__all__ = [
+    "ACTUATED_JOINTS",
+    "PARAMETER_NAMES",
+    "JointVector",
+    "Manipulator",
+    "ManipulatorBatch",
+    "ManipulatorParams",
+    "actuation_matrix_transpose",
+    "bias_dot_terms",
+    "bias_terms",
+    "bias_vector",
+    "bias_vector_dot",
+    "consistency_residual",
+    "constraint_jacobian",
+    "constraint_jacobian_rows",
+    "drive_determinant",
+    "gamma",
+    "gamma_ddot",
+    "gamma_dot",
+    "gamma_rate_product",
+    "inverse_kinematics",
+    "joint_accelerations",
+    "joint_jerks",
+    "loop_closure",
+    "loop_closure_bias",
+    "loop_closure_bias_terms",
+    "mass_matrix",
+    "mass_matrix_dot",
+    "mass_matrix_dot_entries",
+    "mass_matrix_entries",
+    "open_tree_terms",
+    "platform_pose",
+    "platform_velocity",
+    "potential_energy",
+    "project_onto_loop_closure",
+    "singular_row_coefficient",
+    "singularity_distance",
+    "singularity_sign",
+    "solve_gamma",
+    "solve_mass_matrix",
+    "task_jacobian",
+    "total_energy",
+]
+
 ACTUATED_JOINTS: tuple[int, ...] = (0, 1, 3)
 """Indices of theta1, zeta1 and zeta2 in ``q``: the rows of Z (Eq. 4.86)."""
+
+JointVector: TypeAlias = np.ndarray | Sequence[float] | Components
+"""A joint (or pose) vector (..., n): an array, a sequence of floats, or its components."""
+
+_POSITIVE = ("a", "b", "c", "m1", "m2", "m3", "m4", "m5")
+_NON_NEGATIVE = ("I1", "I2", "I3", "I4", "I5", "g1", "g2", "g3", "g4", "g5", "gravity")
+
+
+def _bound_violation(name: str, value: float) -> str | None:
+    """Why ``value`` cannot be the parameter ``name`` ("must be > 0", ...), or None if it can."""
+    if not math.isfinite(value):
+        return "must be a finite number"
+    if name in _POSITIVE and value <= 0.0:
+        return "must be > 0"
+    if name in _NON_NEGATIVE and value < 0.0:
+        return "must be >= 0"
+    return None
 
 
 @dataclass(frozen=True)
@@ -39,7 +138,9 @@ class ManipulatorParams:
 
     Lengths in m, angles in rad, masses in kg, centroidal inertias in kg.m^2,
     gravity in m/s^2 (acting along -y).  ``g1..g5`` and ``beta`` locate the
-    mass centres as in Eqs. (4.34)-(4.38).
+    mass centres as in Eqs. (4.34)-(4.38).  Invalid values raise ValueError
+    naming the parameter: every value must be a finite number, a, b, c and
+    the masses > 0, the inertias, g1..g5 and gravity >= 0.
     """
 
     a: float = 1.0
@@ -65,25 +166,16 @@ class ManipulatorParams:
     gravity: float = 9.81
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ValueError(
-                    f"manipulator parameter {f.name}={value!r} must be a finite number"
-                )
-        for name in ("a", "b", "c", "m1", "m2", "m3", "m4", "m5"):
-            if getattr(self, name) <= 0.0:
-                raise ValueError(
-                    f"manipulator parameter {name}={getattr(self, name)!r} must be > 0"
-                )
-        for name in ("I1", "I2", "I3", "I4", "I5", "g1", "g2", "g3", "g4", "g5", "gravity"):
-            if getattr(self, name) < 0.0:
-                raise ValueError(
-                    f"manipulator parameter {name}={getattr(self, name)!r} must be >= 0"
-                )
+        for name in PARAMETER_NAMES:
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)):
+                raise ValueError(f"manipulator parameter {name}={value!r} must be a finite number")
+            reason = _bound_violation(name, value)
+            if reason is not None:
+                raise ValueError(f"manipulator parameter {name}={value!r} {reason}")
 
     def scaled(self, mass_scale: float) -> ManipulatorParams:
-        """Copy with every mass and inertia multiplied by ``mass_scale``.
+        """Copy with every mass and inertia multiplied by ``mass_scale`` (in (0, 10)).
 
         ``scaled(0.95)`` is the controller model of the modelling-error
         scenarios 5-12 (masses and inertias 5 % smaller).
@@ -107,117 +199,136 @@ class ManipulatorParams:
         return {k: float(v) for k, v in asdict(self).items()}
 
     @classmethod
-    def stack(cls, params: Sequence[ManipulatorParams]) -> ManipulatorParams:
-        """One parameter set whose fields are arrays (N,): N validated sets side by side."""
-        batch = object.__new__(cls)
-        for f in fields(cls):
-            object.__setattr__(batch, f.name, np.array([getattr(p, f.name) for p in params]))
-        return batch
+    def stack(cls, params: Sequence[ManipulatorParams]) -> ManipulatorBatch:
+        """N validated parameter sets side by side: a :class:`ManipulatorBatch` of N runs."""
+        if not params or not all(isinstance(p, ManipulatorParams) for p in params):
+            raise ValueError("a manipulator batch stacks one ManipulatorParams or more")
+        return ManipulatorBatch(
+            **{name: np.array([getattr(p, name) for p in params]) for name in PARAMETER_NAMES}
+        )
 
     def take(self, rows: np.ndarray) -> ManipulatorParams:
-        """The runs ``rows`` (index or mask) of a stacked set; scalar fields are shared."""
-        batch = object.__new__(type(self))
-        for f in fields(self):
-            value = getattr(self, f.name)
-            object.__setattr__(batch, f.name, value[rows] if np.ndim(value) else value)
-        return batch
+        """The parameters of the runs ``rows`` of a batch: one set serves every run, so itself.
+
+        The counterpart of :meth:`ManipulatorBatch.take`, so that the law selects
+        the runs of either in the same way.
+        """
+        return self
 
     @classmethod
     def from_dict(cls, values: dict[str, float]) -> ManipulatorParams:
         """Build from a dictionary; unknown keys are an error naming the key."""
-        known = {f.name for f in fields(cls)}
+        known = set(PARAMETER_NAMES)
         unknown = sorted(set(values) - known)
         if unknown:
-            raise ValueError(
-                f"unknown manipulator parameter {unknown[0]!r}; accepted: {', '.join(sorted(known))}"
-            )
+            accepted = ", ".join(sorted(known))
+            raise ValueError(f"unknown manipulator parameter {unknown[0]!r}; accepted: {accepted}")
         return cls(**{k: float(v) if isinstance(v, int) else v for k, v in values.items()})
 
 
-# ---------------------------------------------------------------------------
-# Array helpers (a leading batch axis is optional everywhere)
-# ---------------------------------------------------------------------------
+PARAMETER_NAMES: tuple[str, ...] = tuple(f.name for f in fields(ManipulatorParams))
+"""The names of the manipulator parameters, in the order of :class:`ManipulatorParams`."""
 
 
-def sin(x: object) -> object:
-    """Sin of a float (math, fast for single runs) or of an array (numpy)."""
-    return math.sin(x) if isinstance(x, float) else np.sin(x)
+@dataclass(frozen=True, eq=False)
+class ManipulatorBatch:
+    """N parameter sets side by side: every field of :class:`ManipulatorParams` as an array (N,).
 
-
-def cos(x: object) -> object:
-    """Cos of a float (math, fast for single runs) or of an array (numpy)."""
-    return math.cos(x) if isinstance(x, float) else np.cos(x)
-
-
-def _parts(x: np.ndarray | list) -> list:
-    """The components of x (..., n) along its last axis: floats for a single vector, else arrays.
-
-    A list of components is returned as it is, so a caller that needs the
-    components several times splits once and passes the list on.
+    Accepted wherever a :class:`ManipulatorParams` is: the model's functions
+    then evaluate run i with the parameters ``field[i]`` (states (N, ...)).
+    Usually built by :meth:`ManipulatorParams.stack` from validated sets; a
+    direct construction is validated in the same way (every field a finite
+    array of one shape (N,), N >= 1, within the ranges of
+    :class:`ManipulatorParams`; ValueError naming the parameter and the run
+    otherwise).  The arrays are read only.
     """
-    if isinstance(x, list):
-        return x
-    x = np.asarray(x, dtype=float)
-    if x.ndim == 1:
-        return x.tolist()
-    return [x[..., i] for i in range(x.shape[-1])]
+
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    alpha: np.ndarray
+    m1: np.ndarray
+    m2: np.ndarray
+    m3: np.ndarray
+    m4: np.ndarray
+    m5: np.ndarray
+    I1: np.ndarray
+    I2: np.ndarray
+    I3: np.ndarray
+    I4: np.ndarray
+    I5: np.ndarray
+    g1: np.ndarray
+    g2: np.ndarray
+    g3: np.ndarray
+    g4: np.ndarray
+    g5: np.ndarray
+    beta: np.ndarray
+    gravity: np.ndarray
+
+    def __post_init__(self) -> None:
+        size = None
+        for name in PARAMETER_NAMES:
+            try:
+                column = np.array(getattr(self, name), dtype=float)
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"manipulator batch parameter {name} must be an array of numbers"
+                ) from None
+            if column.ndim != 1 or column.size == 0 or size not in (None, column.size):
+                raise ValueError(
+                    f"manipulator batch parameter {name} has shape {column.shape}: every "
+                    f"parameter must be an array of one shape (N,), N >= 1"
+                )
+            size = column.size
+            rejected = np.flatnonzero(~_within_bounds(name, column))
+            if rejected.size:
+                run = int(rejected[0])
+                value = float(column[run])
+                raise ValueError(
+                    f"manipulator batch parameter {name}={value!r} of run {run} "
+                    f"{_bound_violation(name, value)}"
+                )
+            column.flags.writeable = False
+            object.__setattr__(self, name, column)
+
+    def __len__(self) -> int:
+        """N, the number of runs."""
+        return self.a.shape[0]
+
+    def take(self, rows: np.ndarray) -> ManipulatorBatch:
+        """The runs ``rows`` (indices or a boolean mask (N,)) as a batch of their own."""
+        return ManipulatorBatch(**{name: getattr(self, name)[rows] for name in PARAMETER_NAMES})
 
 
-def _shape(*values: object) -> tuple[int, ...]:
-    """The batch shape of some scalars or arrays (the arrays of one call share theirs)."""
-    shape: tuple[int, ...] = ()
-    for v in values:
-        if not isinstance(v, float):
-            vs = getattr(v, "shape", ())
-            if len(vs) > len(shape):
-                shape = vs
-    return shape
+def _within_bounds(name: str, column: np.ndarray) -> np.ndarray:
+    """Which values of ``column`` the parameter ``name`` accepts (:func:`_bound_violation`)."""
+    ok = np.isfinite(column)
+    if name in _POSITIVE:
+        ok &= column > 0.0
+    elif name in _NON_NEGATIVE:
+        ok &= column >= 0.0
+    return ok
 
 
-def _pack(*columns: object) -> np.ndarray:
-    """Stack scalars or batch arrays (...,) as the last axis: shape (..., len(columns))."""
-    shape = _shape(*columns)
-    if not shape:
-        return np.array(columns, dtype=float)
-    out = np.empty(shape + (len(columns),))
-    for i, c in enumerate(columns):
-        out[..., i] = c
-    return out
-
-
-def _matrix(
-    shape: tuple[int, ...], rows: int, cols: int, entries: dict[tuple[int, int], object]
-) -> np.ndarray:
-    """A (..., rows, cols) matrix of zeros with the given entries."""
-    if not shape:
-        grid = [[0.0] * cols for _ in range(rows)]
-        for (i, j), value in entries.items():
-            grid[i][j] = value
-        return np.array(grid)
-    out = np.zeros(shape + (rows, cols))
-    for (i, j), value in entries.items():
-        out[..., i, j] = value
-    return out
-
-
-def matvec(a: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """A x for a (..., m, n) and x (..., n): shape (..., m)."""
-    return np.matvec(a, x)
+Manipulator: TypeAlias = ManipulatorParams | ManipulatorBatch
+"""What the model's functions take as ``p``: one parameter set, or N side by side."""
 
 
 # ---------------------------------------------------------------------------
-# Jacobian building blocks
+# Jacobian building blocks (components: floats or arrays (...))
 # ---------------------------------------------------------------------------
 
 
-def _polar_rate(r: object, theta: object, r_dot: object, theta_dot: object) -> tuple:
+def _polar_rate(
+    r: Component, theta: Component, r_dot: Component, theta_dot: Component
+) -> tuple[Component, Component]:
     """Velocity of the point r e^{j theta}, as (x, y)."""
     s, c = sin(theta), cos(theta)
     return r_dot * c - r * theta_dot * s, r_dot * s + r * theta_dot * c
 
 
-def _leg_jacobian_dot(theta: object, zeta: object, thd: object, zd: object) -> dict:
-    """Entries of the time derivative of d(zeta e^{j theta}) / d(theta, zeta), the leg-tip Jacobian."""
+def _leg_jacobian_dot(theta: Component, zeta: Component, thd: Component, zd: Component) -> Entries:
+    """Entries of the rate of the leg-tip Jacobian d(zeta e^{j theta}) / d(theta, zeta)."""
     s, c = sin(theta), cos(theta)
     return {
         (0, 0): -zd * s - zeta * thd * c,
@@ -228,8 +339,13 @@ def _leg_jacobian_dot(theta: object, zeta: object, thd: object, zd: object) -> d
 
 
 def _leg_jacobian_ddot(
-    theta: object, zeta: object, thd: object, zd: object, thdd: object, zdd: object
-) -> dict:
+    theta: Component,
+    zeta: Component,
+    thd: Component,
+    zd: Component,
+    thdd: Component,
+    zdd: Component,
+) -> Entries:
     """Entries of the second time derivative of the leg-tip Jacobian."""
     s, c = sin(theta), cos(theta)
     return {
@@ -240,22 +356,30 @@ def _leg_jacobian_ddot(
     }
 
 
-def _offset_column_dot(r: object, theta: object, thd: object) -> tuple:
+def _offset_column_dot(
+    r: Component, theta: Component, thd: Component
+) -> tuple[Component, Component]:
     """Time derivative of d(r e^{j theta}) / d theta: two entries."""
     return -r * thd * cos(theta), -r * thd * sin(theta)
 
 
-def _offset_column_ddot(r: object, theta: object, thd: object, thdd: object) -> tuple:
+def _offset_column_ddot(
+    r: Component, theta: Component, thd: Component, thdd: Component
+) -> tuple[Component, Component]:
     """Second time derivative of d(r e^{j theta}) / d theta: two entries."""
     s, c = sin(theta), cos(theta)
     return r * (-thdd * c + thd * thd * s), r * (-thdd * s - thd * thd * c)
 
 
 def _assemble_gamma_rate(
-    shape: tuple[int, ...], leg1: dict, leg2: dict, col_b: tuple, col_c: tuple
+    shape: tuple[int, ...],
+    leg1: Entries,
+    leg2: Entries,
+    col_b: tuple[Component, Component],
+    col_c: tuple[Component, Component],
 ) -> np.ndarray:
     """Place derivative blocks into the 5x5 layout of Eqs. (4.13) / (4.124): (..., 5, 5)."""
-    entries: dict[tuple[int, int], object] = {}
+    entries: Entries = {}
     for (i, j), v in leg1.items():
         entries[i, j] = v
         entries[i + 2, j] = v
@@ -263,7 +387,19 @@ def _assemble_gamma_rate(
         entries[i, j + 2] = -v
     entries[0, 4], entries[1, 4] = col_b
     entries[2, 4], entries[3, 4] = col_c
-    return _matrix(shape, 5, 5, entries)
+    return entry_matrix(shape, 5, 5, entries)
+
+
+def _centripetal(
+    r: Component, theta: Component, r_dot: Component, theta_dot: Component
+) -> tuple[Component, Component]:
+    """Velocity-product part of d^2/dt^2 (r e^{j theta}), as (x, y).
+
+    That is (2 r-dot theta-dot j - r theta-dot^2) e^{j theta}.
+    """
+    s, c = sin(theta), cos(theta)
+    tangential, radial = 2.0 * r_dot * theta_dot, -r * theta_dot * theta_dot
+    return radial * c - tangential * s, radial * s + tangential * c
 
 
 # ---------------------------------------------------------------------------
@@ -271,24 +407,38 @@ def _assemble_gamma_rate(
 # ---------------------------------------------------------------------------
 
 
-def loop_closure(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
-    """Eqs. (4.1)-(4.2), with (4.1) corrected to ``b cos(theta3)``: phi, shape (..., 2) [m]."""
-    t1, z1, t2, z2, t3 = _parts(q)
-    return _pack(
+def loop_closure(p: Manipulator, q: JointVector) -> np.ndarray:
+    """Loop-closure equations (4.1)-(4.2), with (4.1) corrected to ``b cos(theta3)``.
+
+    Returns
+    -------
+    phi : ndarray, shape (..., 2) [m]
+        Zero on the manipulator's configuration space.
+    """
+    t1, z1, t2, z2, t3 = components(q)
+    return stack_components(
         z1 * cos(t1) + p.b * cos(t3) - p.a - z2 * cos(t2),
         z1 * sin(t1) + p.b * sin(t3) - z2 * sin(t2),
     )
 
 
-def platform_pose(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
-    """Task equations (4.5)-(4.7): x = [x_P, y_P, theta3], shape (..., 3) [m, m, rad]."""
-    t1, z1, _, _, t3 = _parts(q)
-    return _pack(z1 * cos(t1) + p.c * cos(t3 + p.alpha), z1 * sin(t1) + p.c * sin(t3 + p.alpha), t3)
+def platform_pose(p: Manipulator, q: JointVector) -> np.ndarray:
+    """Task equations (4.5)-(4.7): the platform pose of the joint state q.
+
+    Returns
+    -------
+    x : ndarray, shape (..., 3) [m, m, rad]
+        [x_P, y_P, theta3].
+    """
+    t1, z1, _, _, t3 = components(q)
+    return stack_components(
+        z1 * cos(t1) + p.c * cos(t3 + p.alpha), z1 * sin(t1) + p.c * sin(t3 + p.alpha), t3
+    )
 
 
-def constraint_jacobian_rows(p: ManipulatorParams, q: np.ndarray) -> tuple[list, list]:
-    """The two rows of Gamma^G, Eq. (4.4), as five components each (floats or arrays (...))."""
-    t1, z1, t2, z2, t3 = _parts(q)
+def constraint_jacobian_rows(p: Manipulator, q: JointVector) -> tuple[Components, Components]:
+    """The two rows of Gamma^G = d phi / d q, Eq. (4.4), five components each [m or 1]."""
+    t1, z1, t2, z2, t3 = components(q)
     s1, c1, s2, c2 = sin(t1), cos(t1), sin(t2), cos(t2)
     return (
         [-z1 * s1, c1, z2 * s2, -c2, -p.b * sin(t3)],
@@ -296,11 +446,11 @@ def constraint_jacobian_rows(p: ManipulatorParams, q: np.ndarray) -> tuple[list,
     )
 
 
-def constraint_jacobian(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
+def constraint_jacobian(p: Manipulator, q: JointVector) -> np.ndarray:
     """Gamma^G of Eq. (4.4): d phi / d q, shape (..., 2, 5)."""
     (a0, a1, a2, a3, a4), (b0, b1, b2, b3, b4) = constraint_jacobian_rows(p, q)
-    return _matrix(
-        _shape(a0, a4),
+    return entry_matrix(
+        batch_shape(a0, a4),
         2,
         5,
         {
@@ -318,13 +468,13 @@ def constraint_jacobian(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
     )
 
 
-def task_jacobian(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
-    """Gamma^P of Eq. (4.9): d f / d q, shape (..., 3, 5)."""
-    t1, z1, _, _, t3 = _parts(q)
+def task_jacobian(p: Manipulator, q: JointVector) -> np.ndarray:
+    """Gamma^P of Eq. (4.9): d x / d q, shape (..., 3, 5)."""
+    t1, z1, _, _, t3 = components(q)
     s1, c1 = sin(t1), cos(t1)
     ta = t3 + p.alpha
-    return _matrix(
-        _shape(t1, p.c),
+    return entry_matrix(
+        batch_shape(t1, p.c),
         3,
         5,
         {
@@ -339,61 +489,78 @@ def task_jacobian(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
     )
 
 
-def gamma(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
-    """Gamma of Eq. (4.11) (Gamma^G stacked over Gamma^P), shape (..., 5, 5)."""
+def gamma(p: Manipulator, q: JointVector) -> np.ndarray:
+    """Gamma of Eq. (4.11): Gamma^G stacked over Gamma^P, shape (..., 5, 5)."""
     return np.concatenate((constraint_jacobian(p, q), task_jacobian(p, q)), axis=-2)
 
 
-def _centripetal(r: object, theta: object, r_dot: object, theta_dot: object) -> tuple:
-    """Velocity-product part of d^2/dt^2 (r e^{j theta}): (2 r-dot theta-dot j - r theta-dot^2) e^{j theta}, as (x, y)."""
-    s, c = sin(theta), cos(theta)
-    tangential, radial = 2.0 * r_dot * theta_dot, -r * theta_dot * theta_dot
-    return radial * c - tangential * s, radial * s + tangential * c
-
-
-def _loop_terms(p: ManipulatorParams, q: np.ndarray | list, qd: np.ndarray | list) -> tuple:
+def _loop_terms(
+    p: Manipulator, q: JointVector, qd: JointVector
+) -> tuple[Component, Component, Component, Component]:
     """(x, y) of leg 1's tip velocity-product acceleration, then (x, y) of Gamma-dot^G qd."""
-    t1, z1, t2, z2, t3 = _parts(q)
-    t1d, z1d, t2d, z2d, t3d = _parts(qd)
+    t1, z1, t2, z2, t3 = components(q)
+    t1d, z1d, t2d, z2d, t3d = components(qd)
     leg1x, leg1y = _centripetal(z1, t1, z1d, t1d)
     bx, by = _centripetal(p.b, t3, 0.0, t3d)
     leg2x, leg2y = _centripetal(z2, t2, z2d, t2d)
     return leg1x, leg1y, leg1x + bx - leg2x, leg1y + by - leg2y
 
 
-def loop_closure_bias_terms(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> tuple:
-    """The two components of Gamma-dot^G qd (Eq. 4.12, rows 1-2) [m/s^2]: floats or arrays (...)."""
+def loop_closure_bias_terms(
+    p: Manipulator, q: JointVector, qd: JointVector
+) -> tuple[Component, Component]:
+    """The two components of Gamma-dot^G qd (Eq. 4.12, rows 1-2) [m/s^2]."""
     return _loop_terms(p, q, qd)[2:4]
 
 
-def loop_closure_bias(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-    """Gamma-dot^G qd: the velocity-product part of d^2 phi / dt^2 (Eq. 4.12, rows 1-2), shape (..., 2) [m/s^2]."""
-    return _pack(*loop_closure_bias_terms(p, q, qd))
+def loop_closure_bias(p: Manipulator, q: JointVector, qd: JointVector) -> np.ndarray:
+    """Gamma-dot^G qd, the velocity-product part of d^2 phi / dt^2 (Eq. 4.12, rows 1-2).
+
+    Returns
+    -------
+    ndarray, shape (..., 2) [m/s^2]
+    """
+    return stack_components(*loop_closure_bias_terms(p, q, qd))
 
 
-def gamma_rate_product(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-    """Gamma-dot qd of Eq. (4.12): loop-closure rows, then the platform point P and theta3, shape (..., 5)."""
-    q, qd = _parts(q), _parts(qd)
+def gamma_rate_product(p: Manipulator, q: JointVector, qd: JointVector) -> np.ndarray:
+    """Gamma-dot qd of Eq. (4.12): the loop-closure rows, then the point P and theta3.
+
+    Returns
+    -------
+    ndarray, shape (..., 5) [m/s^2, m/s^2, m/s^2, m/s^2, rad/s^2]
+    """
+    q, qd = components(q), components(qd)
     leg1x, leg1y, closure_x, closure_y = _loop_terms(p, q, qd)
     cx, cy = _centripetal(p.c, q[4] + p.alpha, 0.0, qd[4])
-    return _pack(closure_x, closure_y, leg1x + cx, leg1y + cy, 0.0)
+    return stack_components(closure_x, closure_y, leg1x + cx, leg1y + cy, 0.0)
 
 
-def solve_gamma(p: ManipulatorParams, q: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """Gamma^-1 rhs (Eqs. 4.163, 4.211) by the block-triangular structure of Eq. (4.11), shape (..., 5).
+def solve_gamma(p: Manipulator, q: JointVector, rhs: JointVector) -> np.ndarray:
+    """Gamma^-1 rhs by the block-triangular structure of Eq. (4.11).
 
     Row 5 gives theta3's rate, rows 3-4 leg 1 (a 2x2 block of determinant
-    -zeta1), rows 1-2 leg 2 (determinant zeta2); |Gamma| = zeta1 zeta2.
+    -zeta1), rows 1-2 leg 2 (determinant zeta2); |Gamma| = zeta1 zeta2.  The
+    solver of Eqs. (4.163) and (4.211).
+
+    Parameters
+    ----------
+    rhs : JointVector, shape (..., 5)
+        A right side in the units of Gamma q-dot (or its time derivatives).
+
+    Returns
+    -------
+    ndarray, shape (..., 5)
     """
-    t1, z1, t2, z2, t3 = _parts(q)
-    r0, r1, r2, r3, r4 = _parts(rhs)
+    t1, z1, t2, z2, t3 = components(q)
+    r0, r1, r2, r3, r4 = components(rhs)
     s1, c1, s2, c2 = sin(t1), cos(t1), sin(t2), cos(t2)
     ta = t3 + p.alpha
     vx = r2 + p.c * sin(ta) * r4
     vy = r3 - p.c * cos(ta) * r4
     wx = -(r0 - vx + p.b * sin(t3) * r4)
     wy = -(r1 - vy - p.b * cos(t3) * r4)
-    return _pack(
+    return stack_components(
         (-s1 * vx + c1 * vy) / z1,
         c1 * vx + s1 * vy,
         (-s2 * wx + c2 * wy) / z2,
@@ -402,12 +569,12 @@ def solve_gamma(p: ManipulatorParams, q: np.ndarray, rhs: np.ndarray) -> np.ndar
     )
 
 
-def gamma_dot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-    """Gamma-dot of Eqs. (4.13)-(4.29), shape (..., 5, 5) [1/s-scaled entries]."""
-    t1, z1, t2, z2, t3 = _parts(q)
-    t1d, z1d, t2d, z2d, t3d = _parts(qd)
+def gamma_dot(p: Manipulator, q: JointVector, qd: JointVector) -> np.ndarray:
+    """Gamma-dot of Eqs. (4.13)-(4.29): the time derivative of Gamma, shape (..., 5, 5) [1/s]."""
+    t1, z1, t2, z2, t3 = components(q)
+    t1d, z1d, t2d, z2d, t3d = components(qd)
     return _assemble_gamma_rate(
-        _shape(t1, t1d, p.b),
+        batch_shape(t1, t1d, p.b),
         _leg_jacobian_dot(t1, z1, t1d, z1d),
         _leg_jacobian_dot(t2, z2, t2d, z2d),
         _offset_column_dot(p.b, t3, t3d),
@@ -415,13 +582,13 @@ def gamma_dot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray
     )
 
 
-def gamma_ddot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-    """Gamma-ddot of Eqs. (4.124)-(4.140), shape (..., 5, 5)."""
-    t1, z1, t2, z2, t3 = _parts(q)
-    t1d, z1d, t2d, z2d, t3d = _parts(qd)
-    t1dd, z1dd, t2dd, z2dd, t3dd = _parts(qdd)
+def gamma_ddot(p: Manipulator, q: JointVector, qd: JointVector, qdd: JointVector) -> np.ndarray:
+    """Gamma-ddot of Eqs. (4.124)-(4.140): the second time derivative of Gamma, (..., 5, 5)."""
+    t1, z1, t2, z2, t3 = components(q)
+    t1d, z1d, t2d, z2d, t3d = components(qd)
+    t1dd, z1dd, t2dd, z2dd, t3dd = components(qdd)
     return _assemble_gamma_rate(
-        _shape(t1, t1d, t1dd, p.b),
+        batch_shape(t1, t1d, t1dd, p.b),
         _leg_jacobian_ddot(t1, z1, t1d, z1d, t1dd, z1dd),
         _leg_jacobian_ddot(t2, z2, t2d, z2d, t2dd, z2dd),
         _offset_column_ddot(p.b, t3, t3d, t3dd),
@@ -429,75 +596,131 @@ def gamma_ddot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndar
     )
 
 
-def platform_velocity(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-    """Eq. (4.8): x-dot = Gamma^P q-dot, shape (..., 3) [m/s, m/s, rad/s].
+def joint_accelerations(
+    p: Manipulator, q: JointVector, qd: JointVector, xdd: JointVector
+) -> np.ndarray:
+    """Eq. (4.163): the joint accelerations that give the platform acceleration xdd.
+
+    qdd = Gamma^-1 (-Gamma-dot qd + h-dot), h-dot = [0, 0, xdd]: the loop
+    closure holds at the acceleration level and the pose accelerates as asked.
+
+    Parameters
+    ----------
+    xdd : JointVector, shape (..., 3) [m/s^2, m/s^2, rad/s^2]
+        Platform acceleration (the law's command u).
+
+    Returns
+    -------
+    qdd : ndarray, shape (..., 5) [rad/s^2, m/s^2, rad/s^2, m/s^2, rad/s^2]
+    """
+    g0, g1, g2, g3, g4 = components(gamma_rate_product(p, q, qd))
+    a0, a1, a2 = components(xdd)
+    return solve_gamma(p, q, [-g0, -g1, a0 - g2, a1 - g3, a2 - g4])
+
+
+def joint_jerks(
+    p: Manipulator,
+    q: JointVector,
+    qd: JointVector,
+    qdd: np.ndarray,
+    xddd: np.ndarray,
+    gd: np.ndarray | None = None,
+) -> np.ndarray:
+    """Eq. (4.211): the joint jerks that give the platform jerk xddd.
+
+    qddd = Gamma^-1 (-2 Gamma-dot qdd - Gamma-ddot qd + h-ddot), h-ddot = [0, 0, xddd]
+    (the time derivative of Eq. 4.163, Eq. 4.123).
+
+    Parameters
+    ----------
+    qdd : ndarray, shape (..., 5)
+        Joint accelerations, e.g. of :func:`joint_accelerations`.
+    xddd : ndarray, shape (..., 3) [m/s^3, m/s^3, rad/s^3]
+        Platform jerk (the law's command u-dot).
+    gd : ndarray, shape (..., 5, 5), optional
+        Gamma-dot at (q, qd), if the caller has it already.
+
+    Returns
+    -------
+    qddd : ndarray, shape (..., 5) [rad/s^3, m/s^3, ...]
+    """
+    gd = gamma_dot(p, q, qd) if gd is None else gd
+    rhs = -2.0 * np.matvec(gd, qdd) - np.matvec(gamma_ddot(p, q, qd, qdd), qd)
+    rhs[..., 2:5] += xddd
+    return solve_gamma(p, q, rhs)
+
+
+def platform_velocity(p: Manipulator, q: JointVector, qd: JointVector) -> np.ndarray:
+    """Eq. (4.8): x-dot = Gamma^P q-dot.
 
     Evaluated as the velocity of leg 1's tip plus that of the offset c from it to P.
+
+    Returns
+    -------
+    ndarray, shape (..., 3) [m/s, m/s, rad/s]
     """
-    t1, z1, _, _, t3 = _parts(q)
-    t1d, z1d, _, _, t3d = _parts(qd)
+    t1, z1, _, _, t3 = components(q)
+    t1d, z1d, _, _, t3d = components(qd)
     leg_x, leg_y = _polar_rate(z1, t1, z1d, t1d)
     offset_x, offset_y = _polar_rate(p.c, t3 + p.alpha, 0.0, t3d)
-    return _pack(leg_x + offset_x, leg_y + offset_y, t3d)
+    return stack_components(leg_x + offset_x, leg_y + offset_y, t3d)
 
 
-def singularity_distance(q: np.ndarray) -> np.ndarray:
-    """Switching measure: distance of theta3 - theta2 to the nearest multiple of pi [rad], shape (...).
+def singularity_distance(q: JointVector) -> Component:
+    """Switching measure: distance of theta3 - theta2 to the nearest multiple of pi.
 
     Zero exactly at a drive singularity, where |A| = b zeta2 sin(theta3 - theta2)
-    vanishes (Eq. 4.104); always in [0, pi/2].
+    vanishes (Eq. 4.104).
+
+    Returns
+    -------
+    float or ndarray (...) [rad]
+        In [0, pi/2].
     """
-    _, _, t2, _, t3 = _parts(q)
-    if isinstance(t2, float):
-        r = abs(math.fmod(t3 - t2, math.pi))
-        return min(r, math.pi - r)
-    r = np.abs(np.fmod(t3 - t2, math.pi))
-    return np.minimum(r, math.pi - r)
+    _, _, t2, _, t3 = components(q)
+    r = fabs(fmod(t3 - t2, math.pi))
+    return minimum(r, math.pi - r)
 
 
-def singularity_sign(q: np.ndarray) -> np.ndarray:
+def singularity_sign(q: JointVector) -> Component:
     """Sigma of Eq. (4.105): +1 near theta3 = theta2, -1 near theta3 - theta2 = pi; shape (...)."""
-    _, _, t2, _, t3 = _parts(q)
-    if isinstance(t2, float):
-        return 1.0 if math.cos(t3 - t2) >= 0.0 else -1.0
-    return np.where(np.cos(t3 - t2) >= 0.0, 1.0, -1.0)
+    _, _, t2, _, t3 = components(q)
+    return select(cos(t3 - t2) >= 0.0, 1.0, -1.0)
 
 
-def drive_determinant(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
+def drive_determinant(p: Manipulator, q: JointVector) -> np.ndarray:
     """|A| = b zeta2 sin(theta3 - theta2) of Eq. (4.104) [m^2], shape (...)."""
     q = np.asarray(q, dtype=float)
     return p.b * q[..., 3] * sin(q[..., 4] - q[..., 2])
 
 
 def _leg_to_point(
-    px: object, py: object, vx: object, vy: object, theta_near: object | None
-) -> tuple:
+    px: Component, py: Component, vx: Component, vy: Component, theta_near: Component | None
+) -> tuple[Component, Component, Component, Component]:
     """Leg angle and length reaching the point (px, py) from its base, and their rates.
 
     Returns (theta, zeta, theta_dot, zeta_dot).  ``theta_near`` picks the
     2*pi branch of theta closest to a previous value (None: atan2's branch).
     """
-    single = isinstance(px, float) and isinstance(py, float)
-    zeta = math.hypot(px, py) if single else np.hypot(px, py)
-    if np.any(zeta <= 0.0):
+    zeta = hypot(px, py)
+    if any_true(zeta <= 0.0):
         raise ValueError("leg length would be zero: the pose is a kinematic singularity")
-    theta = math.atan2(py, px) if single else np.arctan2(py, px)
+    theta = arctan2(py, px)
     if theta_near is not None:
-        turns = (theta_near - theta) / (2.0 * math.pi)
-        theta = theta + 2.0 * math.pi * (round(turns) if single else np.round(turns))
+        theta = theta + 2.0 * math.pi * rint((theta_near - theta) / (2.0 * math.pi))
     s, c = py / zeta, px / zeta
     return theta, zeta, (-s * vx + c * vy) / zeta, c * vx + s * vy
 
 
 def _close_loop(
-    p: ManipulatorParams,
-    t1: object,
-    z1: object,
-    t3: object,
-    t1d: object,
-    z1d: object,
-    t3d: object,
-    theta2_near: object | None,
+    p: Manipulator,
+    t1: Component,
+    z1: Component,
+    t3: Component,
+    t1d: Component,
+    z1d: Component,
+    t3d: Component,
+    theta2_near: Component | None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Solve theta2, zeta2 (and rates) from the loop closure given leg 1 and the platform."""
     dx = z1 * cos(t1) + p.b * cos(t3) - p.a
@@ -505,35 +728,59 @@ def _close_loop(
     leg1_x, leg1_y = _polar_rate(z1, t1, z1d, t1d)
     tip_x, tip_y = _polar_rate(p.b, t3, 0.0, t3d)
     t2, z2, t2d, z2d = _leg_to_point(dx, dy, leg1_x + tip_x, leg1_y + tip_y, theta2_near)
-    return _pack(t1, z1, t2, z2, t3), _pack(t1d, z1d, t2d, z2d, t3d)
+    return stack_components(t1, z1, t2, z2, t3), stack_components(t1d, z1d, t2d, z2d, t3d)
 
 
 def project_onto_loop_closure(
-    p: ManipulatorParams, q: np.ndarray, qd: np.ndarray
+    p: Manipulator, q: JointVector, qd: JointVector
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Make (q, qd) satisfy phi = 0 and Gamma^G qd = 0 exactly.
+    """Make (q, qd) satisfy phi = 0 (Eqs. 4.1-4.2) and Gamma^G qd = 0 exactly.
 
     Keeps theta1, zeta1, theta3 and their rates (the platform pose and
     velocity depend on them alone) and solves theta2, zeta2 and their rates in
     closed form; theta2 stays on the 2*pi branch of the given value.
-    Returns new arrays of shape (..., 5).
+
+    Returns
+    -------
+    q, qd : ndarray, shape (..., 5) each (new arrays)
+
+    Raises
+    ------
+    ValueError
+        If leg 2 would have zero length (a kinematic singularity).
     """
-    t1, z1, t2, _, t3 = _parts(q)
-    t1d, z1d, _, _, t3d = _parts(qd)
+    t1, z1, t2, _, t3 = components(q)
+    t1d, z1d, _, _, t3d = components(qd)
     return _close_loop(p, t1, z1, t3, t1d, z1d, t3d, t2)
 
 
 def inverse_kinematics(
-    p: ManipulatorParams, x: np.ndarray, xd: np.ndarray | None = None
+    p: Manipulator, x: JointVector, xd: JointVector | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Closed-form inverse kinematics: pose x (..., 3) [m, m, rad] and rate xd (..., 3) to (q, qd).
+    """Closed-form inverse kinematics: the joint state of a platform pose and rate.
 
     Inverts Eqs. (4.5)-(4.7) for leg 1, then closes the loop (4.1)-(4.2) for
-    leg 2; the rates solve Gamma qd = [0, 0, xd] (Eq. 4.10).  theta1 and
-    theta2 are returned in (-pi, pi].
+    leg 2; the rates solve Gamma qd = [0, 0, xd] (Eq. 4.10).
+
+    Parameters
+    ----------
+    x : JointVector, shape (..., 3) [m, m, rad]
+        Platform pose [x_P, y_P, theta3].
+    xd : JointVector, shape (..., 3) [m/s, m/s, rad/s], optional
+        Its rate (default: at rest).
+
+    Returns
+    -------
+    q, qd : ndarray, shape (..., 5) each
+        theta1 and theta2 in (-pi, pi].
+
+    Raises
+    ------
+    ValueError
+        If a leg would have zero length (a kinematic singularity).
     """
-    xp, yp, t3 = _parts(x)
-    xdp, ydp, t3d = _parts(np.zeros(np.shape(x)) if xd is None else xd)
+    xp, yp, t3 = components(x)
+    xdp, ydp, t3d = components(np.zeros(np.shape(x)) if xd is None else xd)
     ta = t3 + p.alpha
     offset_x, offset_y = _polar_rate(p.c, ta, 0.0, t3d)
     t1, z1, t1d, z1d = _leg_to_point(
@@ -547,13 +794,13 @@ def inverse_kinematics(
 # ---------------------------------------------------------------------------
 
 
-def mass_matrix_entries(p: ManipulatorParams, q: np.ndarray) -> dict[tuple[int, int], object]:
-    """The nonzero entries of M, Eqs. (4.84), (4.87)-(4.95), keyed (row, column): floats or arrays (...).
+def mass_matrix_entries(p: Manipulator, q: JointVector) -> Entries:
+    """The nonzero entries of M, Eqs. (4.84), (4.87)-(4.95) [kg, kg.m, kg.m^2].
 
     theta2 and zeta2 (rows 3, 4) are decoupled; theta1 and zeta1 couple only
     with theta3 (entries (1, 5) and (2, 5)), since M_12 = 0.
     """
-    t1, z1, _, z2, t3 = _parts(q)
+    t1, z1, _, z2, t3 = components(q)
     d = t1 - t3 - p.beta
     m15 = p.m5 * z1 * p.g5 * cos(d)
     m25 = p.m5 * p.g5 * sin(d)
@@ -570,38 +817,45 @@ def mass_matrix_entries(p: ManipulatorParams, q: np.ndarray) -> dict[tuple[int, 
     }
 
 
-def mass_matrix(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
-    """Generalised inertia matrix M of Eqs. (4.84), (4.87)-(4.95): shape (..., 5, 5) [kg, kg.m, kg.m^2]."""
+def mass_matrix(p: Manipulator, q: JointVector) -> np.ndarray:
+    """Generalised inertia matrix M of Eqs. (4.84), (4.87)-(4.95).
+
+    Returns
+    -------
+    ndarray, shape (..., 5, 5) [kg, kg.m, kg.m^2]
+    """
     entries = mass_matrix_entries(p, q)
-    return _matrix(_shape(*entries.values()), 5, 5, entries)
+    return entry_matrix(batch_shape(*entries.values()), 5, 5, entries)
 
 
-def solve_mass_matrix(entries: dict[tuple[int, int], object]) -> Callable[[Sequence[object]], list]:
-    """M^-1 r by the structure of M (see :func:`mass_matrix_entries`); returns the solver r -> M^-1 r.
+def solve_mass_matrix(entries: Entries) -> Callable[[Sequence[Component]], Components]:
+    """M^-1 r by the structure of M (see :func:`mass_matrix_entries`).
 
     Rows 3 and 4 are diagonal.  Rows 1, 2 and 5 form [[M11, 0, M15], [0, M22,
     M25], [M15, M25, M55]]: eliminating theta1 and zeta1 leaves theta3 with the
     Schur complement M55 - M15^2 / M11 - M25^2 / M22 (positive, since M is).
-    r and the result are the five components (floats or arrays (...)).
+
+    Returns
+    -------
+    callable
+        The solver r -> M^-1 r on five components (floats or arrays (...)).
     """
     m11, m15, m22, m25 = entries[0, 0], entries[0, 4], entries[1, 1], entries[1, 4]
     c1, c2 = m15 / m11, m25 / m22
     schur = entries[4, 4] - c1 * m15 - c2 * m25
     m33, m44 = entries[2, 2], entries[3, 3]
 
-    def solve(r: Sequence[object]) -> list:
+    def solve(r: Sequence[Component]) -> Components:
         x5 = (r[4] - c1 * r[0] - c2 * r[1]) / schur
         return [(r[0] - m15 * x5) / m11, (r[1] - m25 * x5) / m22, r[2] / m33, r[3] / m44, x5]
 
     return solve
 
 
-def mass_matrix_dot_entries(
-    p: ManipulatorParams, q: np.ndarray, qd: np.ndarray
-) -> dict[tuple[int, int], object]:
-    """The nonzero entries of M-dot (Eqs. 4.117-4.120 and the leg-1 terms), keyed (row, column)."""
-    t1, z1, _, z2, t3 = _parts(q)
-    t1d, z1d, _, z2d, t3d = _parts(qd)
+def mass_matrix_dot_entries(p: Manipulator, q: JointVector, qd: JointVector) -> Entries:
+    """The nonzero entries of M-dot (Eqs. 4.117-4.120 and the leg-1 terms) [kg/s, ...]."""
+    t1, z1, _, z2, t3 = components(q)
+    t1d, z1d, _, z2d, t3d = components(qd)
     d = t1 - t3 - p.beta
     dd = t1d - t3d
     m15 = p.m5 * p.g5 * (z1d * cos(d) - z1 * dd * sin(d))
@@ -616,41 +870,46 @@ def mass_matrix_dot_entries(
     }
 
 
-def mass_matrix_dot(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+def mass_matrix_dot(p: Manipulator, q: JointVector, qd: JointVector) -> np.ndarray:
     """Time derivative of M (Eqs. 4.117-4.120 and the leg-1 terms): shape (..., 5, 5)."""
     entries = mass_matrix_dot_entries(p, q, qd)
-    return _matrix(_shape(*entries.values()), 5, 5, entries)
+    return entry_matrix(batch_shape(*entries.values()), 5, 5, entries)
 
 
-def bias_terms(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> tuple:
-    """The five components of B, Eqs. (4.96)-(4.100) [N.m, N]: floats or arrays (...)."""
-    t1, z1, t2, z2, t3 = _parts(q)
-    t1d, z1d, t2d, z2d, t3d = _parts(qd)
+def bias_terms(p: Manipulator, q: JointVector, qd: JointVector) -> Components:
+    """The five components of B, Eqs. (4.96)-(4.100) [N.m, N, N.m, N, N.m]."""
+    t1, z1, t2, z2, t3 = components(q)
+    t1d, z1d, t2d, z2d, t3d = components(qd)
     g = p.gravity
     d = t1 - t3 - p.beta
     sd, cd = sin(d), cos(d)
     k1 = p.m2 * (z1 - p.g2) + p.m5 * z1
     k2 = p.m3 * p.g3 + p.m4 * (z2 - p.g4)
     mg5 = p.m5 * p.g5
-    return (
+    return [
         2.0 * k1 * t1d * z1d + mg5 * z1 * t3d**2 * sd + (p.m1 * p.g1 + k1) * g * cos(t1),
         -k1 * t1d**2 - mg5 * t3d**2 * cd + (p.m2 + p.m5) * g * sin(t1),
         2.0 * p.m4 * (z2 - p.g4) * t2d * z2d + k2 * g * cos(t2),
         -p.m4 * ((z2 - p.g4) * t2d**2 - g * sin(t2)),
         mg5 * (-z1 * t1d**2 * sd + 2.0 * z1d * t1d * cd + g * cos(t3 + p.beta)),
-    )
+    ]
 
 
-def bias_vector(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-    """Coriolis, centrifugal and gravity terms B of Eqs. (4.96)-(4.100): shape (..., 5) [N.m, N]."""
-    return _pack(*bias_terms(p, q, qd))
+def bias_vector(p: Manipulator, q: JointVector, qd: JointVector) -> np.ndarray:
+    """Coriolis, centrifugal and gravity terms B of Eqs. (4.96)-(4.100).
+
+    Returns
+    -------
+    ndarray, shape (..., 5) [N.m, N, N.m, N, N.m]
+    """
+    return stack_components(*bias_terms(p, q, qd))
 
 
-def bias_dot_terms(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> tuple:
-    """The five components of B-dot along a motion (Eqs. 4.121-4.122 and rows 1, 2, 4): floats or arrays."""
-    t1, z1, t2, z2, t3 = _parts(q)
-    t1d, z1d, t2d, z2d, t3d = _parts(qd)
-    t1dd, z1dd, t2dd, z2dd, t3dd = _parts(qdd)
+def bias_dot_terms(p: Manipulator, q: JointVector, qd: JointVector, qdd: JointVector) -> Components:
+    """The five components of B-dot along a motion (Eqs. 4.121-4.122, rows 1, 2, 4) [N.m/s, N/s]."""
+    t1, z1, t2, z2, t3 = components(q)
+    t1d, z1d, t2d, z2d, t3d = components(qd)
+    t1dd, z1dd, t2dd, z2dd, t3dd = components(qdd)
     g = p.gravity
     d = t1 - t3 - p.beta
     dd = t1d - t3d
@@ -659,7 +918,7 @@ def bias_dot_terms(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.
     k1d = (p.m2 + p.m5) * z1d
     k2 = p.m3 * p.g3 + p.m4 * (z2 - p.g4)
     mg5 = p.m5 * p.g5
-    return (
+    return [
         2.0 * k1d * t1d * z1d
         + 2.0 * k1 * (t1dd * z1d + t1d * z1dd)
         + mg5 * (z1d * t3d**2 * sd + 2.0 * z1 * t3d * t3dd * sd + z1 * t3d**2 * cd * dd)
@@ -683,18 +942,23 @@ def bias_dot_terms(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.
             - 2.0 * z1d * t1d * dd * sd
             - g * t3d * sin(t3 + p.beta)
         ),
-    )
+    ]
 
 
 def bias_vector_dot(
-    p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray
+    p: Manipulator, q: JointVector, qd: JointVector, qdd: JointVector
 ) -> np.ndarray:
     """Time derivative of B along a motion (Eqs. 4.121-4.122 and rows 1, 2, 4): shape (..., 5)."""
-    return _pack(*bias_dot_terms(p, q, qd, qdd))
+    return stack_components(*bias_dot_terms(p, q, qd, qdd))
 
 
-def actuation_matrix_transpose(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
-    """A^T = [Gamma^G^T  Z^T] of Eq. (4.104): shape (..., 5, 5), mu = [lambda1, lambda2, T1, F1, F2]."""
+def actuation_matrix_transpose(p: Manipulator, q: JointVector) -> np.ndarray:
+    """A^T = [Gamma^G^T  Z^T] of Eq. (4.104), for mu = [lambda1, lambda2, T1, F1, F2].
+
+    Returns
+    -------
+    ndarray, shape (..., 5, 5)
+    """
     gg = constraint_jacobian(p, q)
     at = np.zeros(gg.shape[:-2] + (5, 5))
     at[..., :, 0:2] = gg.mT
@@ -703,9 +967,9 @@ def actuation_matrix_transpose(p: ManipulatorParams, q: np.ndarray) -> np.ndarra
     return at
 
 
-def potential_energy(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
+def potential_energy(p: Manipulator, q: JointVector) -> Component:
     """U of Eq. (4.61), datum at joint A [J], shape (...)."""
-    t1, z1, t2, z2, t3 = _parts(q)
+    t1, z1, t2, z2, t3 = components(q)
     return p.gravity * (
         p.m1 * p.g1 * sin(t1)
         + p.m2 * (z1 - p.g2) * sin(t1)
@@ -715,44 +979,35 @@ def potential_energy(p: ManipulatorParams, q: np.ndarray) -> np.ndarray:
     )
 
 
-def total_energy(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+def total_energy(p: Manipulator, q: JointVector, qd: JointVector) -> Component:
     """K + U with K = qd^T M qd / 2 (Eq. 4.54) [J], shape (...)."""
     qd = np.asarray(qd, dtype=float)
-    return 0.5 * np.vecdot(qd, matvec(mass_matrix(p, q), qd)) + potential_energy(p, q)
+    return 0.5 * np.vecdot(qd, np.matvec(mass_matrix(p, q), qd)) + potential_energy(p, q)
 
 
 def singular_row_coefficient(
-    p: ManipulatorParams, q: np.ndarray, qd: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """K = sigma zeta2 / b of Eq. (4.105) and its rate k-dot = sigma zeta2-dot / b, shape (...) each.
+    p: Manipulator, q: JointVector, qd: JointVector
+) -> tuple[Component, Component]:
+    """K = sigma zeta2 / b of Eq. (4.105) and its rate k-dot = sigma zeta2-dot / b [1, 1/s].
 
     At a drive singularity row 3 of A^T equals -k times row 5; the
     consistency condition and the modified equation combine rows 3 and 5 of
-    Eq. (4.102) with this coefficient.
+    Eq. (4.102) with this coefficient.  Shape (...) each.
     """
     sigma = singularity_sign(q)
-    return sigma * _parts(q)[3] / p.b, sigma * _parts(qd)[3] / p.b
+    return sigma * components(q)[3] / p.b, sigma * components(qd)[3] / p.b
 
 
-def entries_times(
-    entries: dict[tuple[int, int], object], x: np.ndarray | list, base: Sequence[object]
-) -> list:
-    """The components of base + A x, for a matrix A given by its nonzero entries (floats or arrays)."""
-    rows = list(base)
-    x = _parts(x)
-    for (i, j), a in entries.items():
-        rows[i] = rows[i] + a * x[j]
-    return rows
-
-
-def open_tree_terms(p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> list:
-    """The five components of M qdd + B, the right side of Eq. (4.102) [N.m, N]: floats or arrays (...)."""
+def open_tree_terms(
+    p: Manipulator, q: JointVector, qd: JointVector, qdd: JointVector
+) -> Components:
+    """The five components of M qdd + B, the right side of Eq. (4.102) [N.m, N, N.m, N, N.m]."""
     return entries_times(mass_matrix_entries(p, q), qdd, bias_terms(p, q, qd))
 
 
 def consistency_residual(
-    p: ManipulatorParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray
-) -> np.ndarray:
+    p: Manipulator, q: JointVector, qd: JointVector, qdd: JointVector
+) -> Component:
     """Left side of the consistency condition, Eq. (4.107) [N.m], shape (...).
 
     (M qdd + B)_3 + sigma zeta2 / b (M qdd + B)_5, which must vanish at a

@@ -25,7 +25,6 @@ from rpr_control.law import (
     binomial_gains,
     command_acceleration,
     command_jerk,
-    joint_jerks,
     modified_equation,
     modified_law_efforts,
     regular_law_efforts,
@@ -33,10 +32,7 @@ from rpr_control.law import (
     switching_law,
     wrap_angle,
 )
-from rpr_control.trajectory import (
-    deployment_motion,
-    joint_accelerations,
-)
+from rpr_control.trajectory import deployment_motion
 from rpr_plant.dynamics import forward_dynamics
 from rpr_plant.model import (
     actuation_matrix_transpose,
@@ -45,6 +41,8 @@ from rpr_plant.model import (
     gamma_ddot,
     gamma_dot,
     inverse_kinematics,
+    joint_accelerations,
+    joint_jerks,
     loop_closure,
     mass_matrix,
     platform_pose,

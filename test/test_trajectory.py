@@ -21,7 +21,6 @@ from rpr_control.trajectory import (
     cubic_time_law,
     deployment_motion,
     find_singular_distance,
-    joint_accelerations,
     plan_consistent,
     sextic_time_law,
 )
@@ -29,6 +28,7 @@ from rpr_plant.model import (
     ManipulatorParams,
     consistency_residual,
     inverse_kinematics,
+    joint_accelerations,
     singularity_distance,
 )
 
