@@ -14,7 +14,10 @@ the sample of largest magnitude, per column):
 * Tables 7 / 8 ``jump_onset`` / ``jump_exit``: effort at the first sample of
   the new mode minus effort at the last sample of the old one;
 * Table 9 ``effort_at_singularity``: the sample nearest to the singularity
-  (smallest distance of theta3 - theta2 to a multiple of pi).
+  (smallest distance of theta3 - theta2 to a multiple of pi);
+* ``max_abs_error_after_0_3s``: the largest |e| per column over the samples
+  with t >= 0.3 s, compared in integer nanoseconds (:func:`sample_times_ns`),
+  so that a bag's series and an offline run select the same samples.
 
 Errors are reported in mm and degrees, efforts in N.m and N.  A run that
 never enters the neighbourhood has ``None`` for the figures that need it.
@@ -29,6 +32,21 @@ import numpy as np
 
 from rpr_analysis.offline import TimeSeries
 from rpr_interfaces.contract import EFFORT_NAMES
+
+__all__ = [
+    "EFFORT_COLUMNS",
+    "EFFORT_UNITS",
+    "ERROR_COLUMNS",
+    "ERROR_TABLES",
+    "ERROR_UNITS",
+    "LATE_WINDOW_START_NS",
+    "TABLES",
+    "compute_metrics",
+    "error_report_units",
+    "neighbourhood_interval",
+    "sample_times_ns",
+    "signed_extreme",
+]
 
 TABLES: dict[int, tuple[str, str]] = {
     2: ("ss_error_before", "Steady-state errors before the neighbourhood"),
@@ -48,6 +66,21 @@ EFFORT_UNITS = ("N.m", "N", "N")
 ERROR_COLUMNS = ("x_P", "y_P", "theta3")
 EFFORT_COLUMNS = EFFORT_NAMES
 
+LATE_WINDOW_START_NS = 300_000_000
+"""Start of the window of ``max_abs_error_after_0_3s`` [ns]: the samples with t >= 0.3 s."""
+
+
+def sample_times_ns(t: np.ndarray) -> np.ndarray:
+    """The sample times t (N,) [s] as integer nanoseconds (N,), to the nearest nanosecond.
+
+    The one time base of every comparison with a boundary: a bag's times are
+    its stamps (integer ns) times 1e-9 and an offline run's are k dt, and the
+    two floats of one instant may differ in the last bit (300 * 1e-3 is 0.3,
+    300_000_000 * 1e-9 is 0.30000000000000004); in nanoseconds both are the
+    same integer.
+    """
+    return np.rint(np.asarray(t, dtype=float) * 1e9).astype(np.int64)
+
 
 def error_report_units(error: np.ndarray) -> np.ndarray:
     """Pose errors [m, m, rad] (..., 3) converted to [mm, mm, deg]."""
@@ -55,17 +88,22 @@ def error_report_units(error: np.ndarray) -> np.ndarray:
 
 
 def signed_extreme(values: np.ndarray) -> list[float]:
-    """Per column, the signed value of the sample of largest magnitude: values (N, k) -> k floats."""
+    """Per column, the signed value of the sample of largest magnitude: (N, k) -> k floats."""
     idx = np.argmax(np.abs(values), axis=0)
     return [float(values[i, j]) for j, i in enumerate(idx)]
 
 
 def _vector(row: np.ndarray) -> list[float]:
+    """A row of an array as a list of floats."""
     return [float(v) for v in row]
 
 
 def neighbourhood_interval(series: TimeSeries) -> tuple[int | None, int | None]:
-    """Indices of the onset and the exit (None where they do not happen)."""
+    """Sample indices of the onset and the exit of the neighbourhood (None if they do not happen).
+
+    Onset: the first sample with the modified law active; exit: the first
+    sample after the onset with the regular law active again.
+    """
     active = np.flatnonzero(series.mode == 1)
     if active.size == 0:
         return None, None
@@ -75,13 +113,18 @@ def neighbourhood_interval(series: TimeSeries) -> tuple[int | None, int | None]:
 
 
 def compute_metrics(series: TimeSeries) -> dict[str, Any]:
-    """The per-scenario figures of the architecture's JSON schema (without id/sampling)."""
+    """The per-scenario figures of the architecture's JSON schema (without id/sampling).
+
+    Definitions in the module docstring; errors in [mm, mm, deg], efforts in
+    [N.m, N, N], times in s.  The figures that need the neighbourhood are None
+    for a run that never entered it.
+    """
     err = error_report_units(series.error)
     eff = series.efforts
     onset, exit_ = neighbourhood_interval(series)
     nearest = int(np.argmin(series.distance))
     t = series.t
-    late = t > 0.3
+    late = sample_times_ns(t) >= LATE_WINDOW_START_NS
     out: dict[str, Any] = {
         "t_onset": None if onset is None else float(t[onset]),
         "t_exit": None if exit_ is None else float(t[exit_]),

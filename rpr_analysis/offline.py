@@ -27,7 +27,9 @@ from rpr_analysis.scenarios import Scenario
 from rpr_control.law import ControlOutput, LawTerms, SampledController, switching_law
 from rpr_control.trajectory import DesiredMotion
 from rpr_plant.dynamics import forward_dynamics, rk4, rk4_step
-from rpr_plant.model import ManipulatorParams, project_onto_loop_closure
+from rpr_plant.model import Manipulator, ManipulatorParams, project_onto_loop_closure
+
+__all__ = ["CSV_COLUMNS", "SAMPLINGS", "TimeSeries", "simulate", "simulate_batch"]
 
 SAMPLINGS: tuple[str, ...] = ("zoh", "continuous")
 
@@ -125,7 +127,7 @@ class _Recorder:
 
 def _closed_loop(
     terms: LawTerms,
-    model: ManipulatorParams,
+    model: Manipulator,
     motion: DesiredMotion,
     plant: ManipulatorParams,
     q: np.ndarray,
@@ -134,7 +136,10 @@ def _closed_loop(
     steps: int,
     sampling: str,
 ) -> _Recorder:
-    """The closed loop for one run (q (5,)) or N runs at once (q (N, 5), stacked inputs)."""
+    """The closed loop for one run (q (5,)) or N runs at once (q (N, 5), stacked inputs).
+
+    ``dt`` [s]; ``steps`` control steps after t = 0, recorded at t_k = k dt.
+    """
     rec = _Recorder(steps + 1, q.shape[:-1])
     if sampling == "zoh":
         controller = SampledController(terms, model, motion, dt, np.zeros(q.shape[:-1] + (3,)))
@@ -165,12 +170,27 @@ def _closed_loop(
 
 
 def _check_sampling(sampling: str) -> None:
+    """ValueError naming ``sampling`` and the accepted values unless it is in :data:`SAMPLINGS`."""
     if sampling not in SAMPLINGS:
         raise ValueError(f"sampling={sampling!r} is not one of {', '.join(SAMPLINGS)}")
 
 
 def simulate(scenario: Scenario, plant: ManipulatorParams, sampling: str = "zoh") -> TimeSeries:
-    """Run one scenario closed loop; see the module docstring for the samplings."""
+    """Run one scenario closed loop; see the module docstring for the samplings.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Settings, motion, initial state, dt and duration.
+    plant : ManipulatorParams
+        The true manipulator (the controller's model is derived from it by the scenario).
+    sampling : {"zoh", "continuous"}
+
+    Returns
+    -------
+    TimeSeries
+        One row per control step t_k = k dt, k = 0 .. steps.
+    """
     _check_sampling(sampling)
     model = scenario.controller_model(plant)
     q, qd = scenario.initial_state(plant)
@@ -193,8 +213,9 @@ def simulate_batch(
     """Run N scenarios at once, as arrays with a leading batch axis; one series per scenario.
 
     The same code as :func:`simulate`, evaluated on stacked states, settings,
-    controller models and desired motions; the scenarios must share dt and
-    duration.  Equals N calls of :func:`simulate` to round-off.
+    controller models (:class:`~rpr_plant.model.ManipulatorBatch`) and desired
+    motions; the scenarios must share dt and duration (ValueError otherwise).
+    Equals N calls of :func:`simulate` to round-off.
     """
     _check_sampling(sampling)
     timing = {(s.dt, s.steps) for s in scenarios}

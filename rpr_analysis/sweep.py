@@ -23,6 +23,16 @@ from rpr_analysis.offline import simulate_batch
 from rpr_analysis.scenarios import Scenario
 from rpr_plant.model import ManipulatorParams
 
+__all__ = [
+    "MAX_RUNS",
+    "SWEEP_KEYS",
+    "SweepError",
+    "parse_axis",
+    "parse_grid",
+    "run_sweep",
+    "sweep_scenario",
+]
+
 SWEEP_KEYS: dict[str, tuple[str, float, float]] = {
     "eps_deg": ("neighbourhood half-width [deg]", 0.0, 90.0),
     "omega0": ("binomial gain parameter [rad/s]", 0.0, 1e4),
@@ -31,6 +41,7 @@ SWEEP_KEYS: dict[str, tuple[str, float, float]] = {
 """key -> (meaning, lower bound, upper bound), both bounds excluded."""
 
 MAX_RUNS = 5000
+"""The most runs a sweep may have."""
 
 
 class SweepError(ValueError):
@@ -38,6 +49,7 @@ class SweepError(ValueError):
 
 
 def _number(text: str, axis: str) -> float:
+    """The finite number ``text`` of the sweep axis ``axis``; SweepError otherwise."""
     try:
         value = float(text)
     except ValueError:

@@ -6,7 +6,12 @@ import math
 
 import numpy as np
 
-from rpr_analysis.metrics import compute_metrics, neighbourhood_interval, signed_extreme
+from rpr_analysis.metrics import (
+    compute_metrics,
+    neighbourhood_interval,
+    sample_times_ns,
+    signed_extreme,
+)
 from rpr_analysis.offline import TimeSeries
 
 
@@ -74,3 +79,31 @@ def test_run_that_never_switches_reports_none_for_what_needs_the_neighbourhood()
     ):
         assert m[key] is None
     assert m["ss_error_after"] is not None and m["max_effort"] is not None
+
+
+def test_after_0_3_s_includes_the_sample_at_0_3_s_on_either_time_base() -> None:
+    """After 0.3 s means t >= 0.3 s, for a bag's times (stamp ns * 1e-9) and a run's (k dt)."""
+    k = np.arange(1001)
+    offline_t, bag_t = k * 1e-3, (k * 1_000_000).astype(np.float64) * 1e-9
+    assert np.count_nonzero(offline_t != bag_t) > 0  # the two float time bases differ in places
+    np.testing.assert_array_equal(sample_times_ns(offline_t), k * 1_000_000)
+    np.testing.assert_array_equal(sample_times_ns(bag_t), k * 1_000_000)
+    for t in (offline_t, bag_t):
+        n = len(t)
+        s = TimeSeries(
+            t=t,
+            q=np.zeros((n, 5)),
+            qd=np.zeros((n, 5)),
+            efforts=np.zeros((n, 3)),
+            demanded=np.zeros((n, 3)),
+            limited=np.zeros((n, 3), dtype=bool),
+            error=np.zeros((n, 3)),
+            mode=np.zeros(n, dtype=np.int8),
+            distance=np.ones(n),
+        )
+        s.error[299] = [9e-3, 9e-3, math.radians(9.0)]  # t = 0.299 s: before the window
+        s.error[300] = [1e-3, -2e-3, math.radians(-3.0)]  # t = 0.3 s: the window's first sample
+        s.error[301:] = 0.5e-3
+        np.testing.assert_allclose(
+            compute_metrics(s)["max_abs_error_after_0_3s"], [1.0, 2.0, 3.0], rtol=1e-12
+        )

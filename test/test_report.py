@@ -13,7 +13,8 @@ import pytest
 from test_bagio import run_messages, write_bag
 
 from rpr_analysis import plots, report, sim
-from rpr_analysis.metrics import TABLES, compute_metrics
+from rpr_analysis.bagio import read_bag
+from rpr_analysis.metrics import LATE_WINDOW_START_NS, compute_metrics, sample_times_ns
 from rpr_analysis.offline import simulate
 from rpr_analysis.scenarios import load_manipulator, load_scenario
 
@@ -28,6 +29,21 @@ def test_reference_bag_is_small_and_complete() -> None:
     assert {f.name for f in REFERENCE.iterdir()} == {"metadata.yaml", "scenario-5.mcap"}
 
 
+def _assert_same_metrics(recorded: dict, fresh: dict) -> None:
+    """Every figure of compute_metrics agrees to 1e-9 (mm, deg, N.m, N, s); counts exactly.
+
+    The lockstep run equals the offline zoh run to round-off (~1e-12 here), so
+    1e-9 leaves margin for it and still catches one sample more or less in a
+    window (0.027605 against 0.027584 deg was the "after 0.3 s" boundary sample).
+    """
+    assert set(fresh) <= set(recorded), set(fresh) - set(recorded)
+    for key, value in fresh.items():
+        if value is None or isinstance(value, int):
+            assert recorded[key] == value, key
+        else:
+            np.testing.assert_allclose(recorded[key], value, rtol=0, atol=1e-9, err_msg=key)
+
+
 def test_report_of_the_reference_bag_equals_a_fresh_offline_run(tmp_path: Path, capsys) -> None:
     """A change in the physics or the law shows up here: the bag was recorded by rpr-run."""
     out = tmp_path / "report.json"
@@ -37,12 +53,22 @@ def test_report_of_the_reference_bag_equals_a_fresh_offline_run(tmp_path: Path, 
     doc = json.loads(out.read_text())
     (entry,) = doc["scenarios"]
     assert entry["id"] == "5" and entry["mode"] == "lockstep"
-    fresh = compute_metrics(simulate(load_scenario("5"), load_manipulator(), "zoh"))
-    for key, _title in TABLES.values():  # Tables 2-9
-        np.testing.assert_allclose(entry[key], fresh[key], rtol=0, atol=1e-9, err_msg=key)
-    for key in ("t_onset", "t_exit", "t_singular", "saturated_steps"):
-        assert entry[key] == fresh[key], key
+    _assert_same_metrics(entry, compute_metrics(simulate(load_scenario("5"), load_manipulator())))
     assert doc["singular_point"]["a_P"] == pytest.approx(10.7488, abs=1e-4)
+
+
+def test_bag_and_offline_run_select_the_same_samples_after_0_3_s() -> None:
+    """Item 8 of issue 12: "after 0.3 s" means t >= 0.3 s, the same samples from a bag or offline.
+
+    The bag's t is stamp * 1e-9, the offline t is k dt: their floats differ in
+    the last bit at the boundary sample t = 0.3 s, their nanoseconds do not.
+    """
+    recorded = read_bag(REFERENCE).series
+    fresh = simulate(load_scenario("5"), load_manipulator(), "zoh")
+    assert recorded.t[300] != fresh.t[300]  # 0.30000000000000004 against 0.3: why ns are used
+    np.testing.assert_array_equal(sample_times_ns(recorded.t), sample_times_ns(fresh.t))
+    assert np.flatnonzero(sample_times_ns(fresh.t) >= LATE_WINDOW_START_NS)[0] == 300
+    _assert_same_metrics(compute_metrics(recorded), compute_metrics(fresh))
 
 
 def test_figures_and_markdown_for_several_bags(tmp_path: Path) -> None:
