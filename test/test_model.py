@@ -21,17 +21,23 @@ import pytest
 import sympy as sp
 from support import DEFAULT, OTHER, PARAM_SETS, consistent_states
 
+from rpr_plant import arrays
+from rpr_plant.arrays import batch_shape, components, stack_components
 from rpr_plant.model import (
+    ManipulatorBatch,
     ManipulatorParams,
     actuation_matrix_transpose,
     bias_vector,
     bias_vector_dot,
+    consistency_residual,
     constraint_jacobian,
     drive_determinant,
     gamma,
     gamma_ddot,
     gamma_dot,
     inverse_kinematics,
+    joint_accelerations,
+    joint_jerks,
     loop_closure,
     mass_matrix,
     mass_matrix_dot,
@@ -580,10 +586,180 @@ def test_structured_gamma_solve_and_rate_product_match_the_matrices() -> None:
                 )
             )
             qd, rhs = rng.normal(size=5), rng.normal(size=5)
-            # Gamma is well conditioned for zeta in [0.5, 1.5] (|Gamma| = zeta1 zeta2): 1e-12 is round-off
+            # Gamma is well conditioned for zeta in [0.5, 1.5] (|Gamma| = zeta1 zeta2):
+            # 1e-12 is round-off
             np.testing.assert_allclose(
                 gamma(p, q) @ solve_gamma(p, q, rhs), rhs, rtol=0, atol=1e-12
             )
             np.testing.assert_allclose(
                 gamma_rate_product(p, q, qd), gamma_dot(p, q, qd) @ qd, rtol=0, atol=1e-12
             )
+
+
+# ---------------------------------------------------------------------------
+# Joint rates of a platform motion (Eqs. 4.163, 4.211), beside Gamma
+# ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("p", PARAM_SETS)
+def test_joint_accelerations_and_jerks_realise_the_platform_motion(p):
+    """Eq. (4.12) and its derivative (4.123), with the sympy-checked Gamma, Gamma-dot, Gamma-ddot.
+
+    Gamma qdd + Gamma-dot qd = [0, 0, xdd] (4.163) and Gamma qddd + 2 Gamma-dot
+    qdd + Gamma-ddot qd = [0, 0, xddd] (4.211), to 1e-11 on O(1..10) terms
+    (Gamma is well conditioned for zeta in [0.5, 1.5]: round-off only).
+    """
+    rng = np.random.default_rng(SEED + 4)
+    for q, qd in consistent_states(p, N_STATES, SEED + 5):
+        xdd, xddd = rng.normal(size=3), 10.0 * rng.normal(size=3)
+        g, gd = gamma(p, q), gamma_dot(p, q, qd)
+        qdd = joint_accelerations(p, q, qd, xdd)
+        want = np.concatenate((np.zeros(2), xdd))
+        np.testing.assert_allclose(g @ qdd + gd @ qd, want, rtol=0, atol=1e-11)
+        qddd = joint_jerks(p, q, qd, qdd, xddd)
+        lhs = g @ qddd + 2.0 * gd @ qdd + gamma_ddot(p, q, qd, qdd) @ qd
+        np.testing.assert_allclose(lhs, np.concatenate((np.zeros(2), xddd)), rtol=0, atol=1e-11)
+        # Gamma-dot given by the caller is used as it is.
+        np.testing.assert_array_equal(joint_jerks(p, q, qd, qdd, xddd, gd), qddd)
+
+
+# ---------------------------------------------------------------------------
+# One implementation for one state and for a batch (rpr_plant.arrays, ManipulatorBatch)
+# ---------------------------------------------------------------------------
+
+_BATCH_FUNCTIONS = {
+    "loop_closure": lambda p, q, qd, qdd: loop_closure(p, q),
+    "platform_pose": lambda p, q, qd, qdd: platform_pose(p, q),
+    "platform_velocity": lambda p, q, qd, qdd: platform_velocity(p, q, qd),
+    "gamma": lambda p, q, qd, qdd: gamma(p, q),
+    "gamma_dot": lambda p, q, qd, qdd: gamma_dot(p, q, qd),
+    "gamma_ddot": lambda p, q, qd, qdd: gamma_ddot(p, q, qd, qdd),
+    "mass_matrix": lambda p, q, qd, qdd: mass_matrix(p, q),
+    "mass_matrix_dot": lambda p, q, qd, qdd: mass_matrix_dot(p, q, qd),
+    "bias_vector": lambda p, q, qd, qdd: bias_vector(p, q, qd),
+    "bias_vector_dot": lambda p, q, qd, qdd: bias_vector_dot(p, q, qd, qdd),
+    "actuation_matrix_transpose": lambda p, q, qd, qdd: actuation_matrix_transpose(p, q),
+    "total_energy": lambda p, q, qd, qdd: total_energy(p, q, qd),
+    "singularity_distance": lambda p, q, qd, qdd: singularity_distance(q),
+    "singularity_sign": lambda p, q, qd, qdd: singularity_sign(q),
+    "consistency_residual": lambda p, q, qd, qdd: consistency_residual(p, q, qd, qdd),
+    "joint_accelerations": lambda p, q, qd, qdd: joint_accelerations(p, q, qd, qdd[..., 2:5]),
+    "joint_jerks": lambda p, q, qd, qdd: joint_jerks(p, q, qd, qdd, qd[..., 0:3]),
+    "inverse_kinematics": lambda p, q, qd, qdd: np.concatenate(
+        inverse_kinematics(p, platform_pose(p, q), platform_velocity(p, q, qd)), axis=-1
+    ),
+    "project_onto_loop_closure": lambda p, q, qd, qdd: np.concatenate(
+        project_onto_loop_closure(p, q, qd), axis=-1
+    ),
+}
+
+
+@pytest.mark.parametrize("name", sorted(_BATCH_FUNCTIONS))
+def test_a_batch_equals_its_runs_one_by_one(name):
+    """Run i of a batch (states (N, 5), a ManipulatorBatch) equals the single-state call.
+
+    The single state takes the math path, the batch numpy's: the two may round
+    differently by an ulp, hence 1e-12 relative (norm-wise) and not equality.
+    """
+    fn = _BATCH_FUNCTIONS[name]
+    params = [DEFAULT, OTHER, DEFAULT.scaled(0.95), OTHER.scaled(1.05)]
+    states = consistent_states(DEFAULT, len(params), SEED + 6)
+    rng = np.random.default_rng(SEED + 7)
+    q = np.array([s[0] for s in states])
+    qd = np.array([s[1] for s in states])
+    qdd = rng.normal(size=q.shape)
+    batch = ManipulatorParams.stack(params)
+    got = fn(batch, q, qd, qdd)
+    shared = fn(DEFAULT, q, qd, qdd)  # one parameter set for every run of the batch
+    for i, p in enumerate(params):
+        want = np.asarray(fn(p, q[i], qd[i], qdd[i]), dtype=float)
+        scale = max(float(np.max(np.abs(want))), 1.0)
+        np.testing.assert_allclose(got[i], want, rtol=0, atol=1e-12 * scale, err_msg=f"run {i}")
+        if p is DEFAULT:
+            np.testing.assert_allclose(shared[i], want, rtol=0, atol=1e-12 * scale)
+
+
+def test_manipulator_batch_stacks_takes_and_validates():
+    batch = ManipulatorParams.stack([DEFAULT, OTHER, DEFAULT])
+    assert isinstance(batch, ManipulatorBatch) and len(batch) == 3
+    for name in PARAM_NAMES:
+        column = getattr(batch, name)
+        assert column.shape == (3,) and column.dtype == np.float64
+        assert column.tolist() == [getattr(p, name) for p in (DEFAULT, OTHER, DEFAULT)]
+        with pytest.raises(ValueError, match="read-only"):
+            column[0] = 1.0
+    rows = batch.take(np.array([False, True, True]))
+    assert isinstance(rows, ManipulatorBatch) and len(rows) == 2
+    assert rows.alpha.tolist() == [OTHER.alpha, DEFAULT.alpha]
+    assert batch.take(np.array([1])).m5.tolist() == [OTHER.m5]
+    # One parameter set serves every run: taking runs of it gives itself.
+    assert DEFAULT.take(np.array([True, False])) is DEFAULT
+    with pytest.raises(ValueError, match="one ManipulatorParams or more"):
+        ManipulatorParams.stack([])
+    with pytest.raises(ValueError, match="one ManipulatorParams or more"):
+        ManipulatorParams.stack([DEFAULT, {"a": 1.0}])
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"b": np.array([0.4, 0.0])}, r"parameter b=0\.0 of run 1 must be > 0"),
+        ({"I3": np.array([-0.01, 0.05])}, r"parameter I3=-0\.01 of run 0 must be >= 0"),
+        ({"alpha": np.array([0.0, np.nan])}, r"alpha=nan of run 1 must be a finite number"),
+        ({"m1": np.array([2.0, 2.0, 2.0])}, r"m1 has shape \(3,\).*one shape \(N,\)"),
+        ({"gravity": np.float64(9.81)}, r"gravity has shape \(\).*one shape \(N,\)"),
+        ({"g5": np.array(["x", "y"])}, r"g5 must be an array of numbers"),
+    ],
+)
+def test_manipulator_batch_rejects_what_a_parameter_set_would(change, message):
+    columns = {name: np.full(2, getattr(DEFAULT, name)) for name in PARAM_NAMES}
+    with pytest.raises(ValueError, match=message):
+        ManipulatorBatch(**{**columns, **change})
+
+
+def test_components_split_and_join_one_state_and_a_batch():
+    q = np.array([0.1, 1.2, -0.3, 0.9, 2.5])
+    parts = components(q)
+    assert parts == q.tolist() and all(type(c) is float for c in parts)
+    assert components(parts) is parts  # split once, pass the list on
+    np.testing.assert_array_equal(stack_components(*parts), q)
+    qs = np.stack((q, 2.0 * q))
+    columns = components(qs)
+    assert len(columns) == 5 and all(c.shape == (2,) for c in columns)
+    np.testing.assert_array_equal(stack_components(*columns), qs)
+    # A shared number among batch columns is broadcast.
+    np.testing.assert_array_equal(stack_components(columns[0], 0.0), [[0.1, 0.0], [0.2, 0.0]])
+    assert batch_shape(1.0, 2) == () and batch_shape(1.0, qs, columns[0]) == (2, 5)
+
+
+@pytest.mark.parametrize(
+    "fn, args",
+    [
+        (arrays.sin, (0.7,)),
+        (arrays.cos, (-2.1,)),
+        (arrays.hypot, (0.3, -0.4)),
+        (arrays.arctan2, (-0.4, -0.3)),
+        (arrays.rint, (2.5,)),
+        (arrays.rint, (-1.4999,)),
+        (arrays.fmod, (-7.5, math.pi)),
+        (arrays.fabs, (-3.25,)),
+        (arrays.minimum, (0.25, -1.0)),
+        (arrays.select, (True, 1.0, -1.0)),
+        (arrays.select, (False, 1.0, -1.0)),
+        (arrays.logical_and, (True, False)),
+        (arrays.logical_and, (True, True)),
+        (arrays.any_true, (False,)),
+        (arrays.all_finite, (math.inf,)),
+        (arrays.all_finite, (1.0,)),
+    ],
+)
+def test_scalar_and_array_paths_of_the_elementwise_functions_agree(fn, args):
+    """The math path (one state) and numpy's (a batch) give the same values."""
+    scalar = fn(*args)
+    assert not arrays.is_batch(scalar)
+    batch = fn(*(np.array([a, a]) for a in args))
+    if fn in (arrays.any_true, arrays.all_finite):  # a reduction: one flag for the batch
+        assert batch == scalar
+    else:
+        assert arrays.is_batch(batch) and batch.shape == (2,)
+        np.testing.assert_allclose(batch, [scalar, scalar], rtol=1e-15, atol=0)
