@@ -2,7 +2,8 @@
 
 Prints one JSON object: median and p99 in microseconds of each, after a
 warm-up, over the states of scenario 5's run (the modified law on those inside the
-neighbourhood, where it is defined: at rest its modified row vanishes).  ``--quick`` runs few iterations (for the test suite).
+neighbourhood, where it is defined: at rest its modified row vanishes).  ``--quick``
+runs few iterations (for the test suite).
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ from rpr_analysis.scenarios import load_manipulator, load_scenario
 from rpr_control.law import command_jerk, modified_law_efforts, regular_law_efforts
 from rpr_plant.dynamics import forward_dynamics, rk4_step
 
+__all__ = ["main", "time_calls"]
+
 
 def time_calls(fn: Callable[[int], object], count: int, warmup: int) -> tuple[float, float]:
     """(median, p99) wall time of fn(i) [us] over ``count`` calls after ``warmup`` calls."""
@@ -35,6 +38,7 @@ def time_calls(fn: Callable[[int], object], count: int, warmup: int) -> tuple[fl
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Time the calls and print the JSON object; returns the exit code 0."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="few iterations (smoke test)")
     parser.add_argument("--count", type=int, default=20000, help="timed calls per function")

@@ -1,5 +1,7 @@
-"""Wall time of the offline engine: the 14 scenario runs (zoh) one after another,
-the same 14 as one batch, and a 200-run sweep (eps x omega0 x mass_scale) as one batch.
+"""Wall time of the offline engine: single runs, one batch, a 200-run sweep.
+
+The 14 scenario runs (zoh) one after another, the same 14 as one batch, and
+a 200-run sweep (eps x omega0 x mass_scale) as one batch.
 
 Prints one JSON object.  ``--quick`` runs two scenarios and a 4-run sweep (for the test suite).
 """
@@ -15,11 +17,14 @@ from rpr_analysis.offline import simulate, simulate_batch
 from rpr_analysis.scenarios import load_manipulator, load_scenario, load_scenarios
 from rpr_analysis.sweep import parse_grid, run_sweep
 
+__all__ = ["main"]
+
 SWEEP_200 = ["eps_deg=0.25:2.0:0.25", "omega0=20:60:10", "mass_scale=0.9,0.95,1.0,1.05,1.1"]
 SWEEP_QUICK = ["eps_deg=0.5,1.0", "omega0=30,50"]
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Time the runs and print the JSON object; returns the exit code 0."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
         "--quick", action="store_true", help="two scenarios, a 4-run sweep (smoke test)"

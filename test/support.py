@@ -9,6 +9,8 @@ import pytest
 
 from rpr_plant.model import ManipulatorParams, project_onto_loop_closure
 
+__all__ = ["DEFAULT", "OTHER", "PARAM_SETS", "consistent_states"]
+
 DEFAULT = ManipulatorParams()
 # Everything different from the defaults, alpha and beta != 0 in particular,
 # unequal g_i and masses, so that a dropped or swapped parameter in a closed form shows up.

@@ -1,6 +1,8 @@
-"""Invariants of rpr_plant.dynamics: the constrained equations of motion,
-energy conservation and the work-energy balance under RK4 with projection,
-and the order of the Runge-Kutta scheme.
+"""Invariants of rpr_plant.dynamics.
+
+The constrained equations of motion, energy conservation and the
+work-energy balance under RK4 with projection, and the order of the
+Runge-Kutta scheme.
 """
 
 from __future__ import annotations
@@ -102,7 +104,7 @@ def test_forward_dynamics_is_linear_in_efforts():
 
 
 def _simulate(p, q, qd, efforts, steps, dt=DEFAULT_STEP):
-    """Run rk4_step; return arrays of E, K, actuated joints, min zeta, max |phi|, max |Gamma^G qd|."""
+    """Run rk4_step; return E, K, actuated joints (arrays), min zeta, max |phi|, |Gamma^G qd|."""
     energies, kinetic, actuated = [], [], []
     zeta_min, phi_max, vel_max = min(q[1], q[3]), 0.0, 0.0
     energies.append(total_energy(p, q, qd))

@@ -48,7 +48,10 @@ SETTINGS = settings(
 )
 NEAR = math.radians(5.0)
 TINY = 1e-200
-"""Angles in (0, TINY) rad are not drawn: see test_exactly_singular_state_with_tiny_angles_raises."""
+"""Angles in (0, TINY) rad are not drawn.
+
+See test_exactly_singular_state_with_tiny_angles_raises.
+"""
 
 
 def finite(lo: float, hi: float) -> st.SearchStrategy[float]:
@@ -61,7 +64,7 @@ def vectors(n: int, bound: float) -> st.SearchStrategy[np.ndarray]:
 
 @st.composite
 def states(draw, near: bool) -> tuple[np.ndarray, np.ndarray]:
-    """(q, qd) on the loop closure, theta3 - theta2 within [0, 5 deg] of n pi (near) or beyond (far)."""
+    """(q, qd) on the loop closure, theta3 - theta2 within 5 deg of n pi (near) or beyond (far)."""
     theta3 = draw(finite(-math.pi, math.pi).filter(lambda v: v == 0.0 or abs(v) > TINY))
     delta = draw(finite(0.0, NEAR) if near else finite(NEAR, math.radians(85.0)))
     theta2 = (
@@ -80,7 +83,7 @@ def states(draw, near: bool) -> tuple[np.ndarray, np.ndarray]:
 
 
 def check_finite_or_singular(evaluate) -> None:
-    """The efforts are finite, or the law says the system is exactly singular: never NaN silently."""
+    """The efforts are finite, or the law says the system is exactly singular: no silent NaN."""
     try:
         with np.errstate(all="ignore"):
             efforts = np.asarray(evaluate())

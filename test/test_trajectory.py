@@ -18,6 +18,7 @@ from rpr_control.trajectory import (
     DesiredMotion,
     PolynomialTimeLaw,
     StraightLinePath,
+    StraightLinePathBatch,
     cubic_time_law,
     deployment_motion,
     find_singular_distance,
@@ -235,3 +236,42 @@ def test_find_singular_distance_raises_when_path_misses_singularity():
     assert max(values) < 0.0
     with pytest.raises(ValueError, match="singularity"):
         find_singular_distance(P, short)
+
+
+# ---------------------------------------------------------------------------
+# N motions side by side (the batched offline engine)
+# ---------------------------------------------------------------------------
+
+
+def test_stacked_motions_evaluate_as_their_runs():
+    other = StraightLinePath(x0=0.7, y0=0.95, direction=math.radians(190.0), theta3=5.5)
+    motions = [
+        deployment_motion(P, "consistent"),
+        deployment_motion(P, "cubic"),  # 4 coefficients: padded to the sextic's 7
+        deployment_motion(P, "thesis_sextic", other),
+    ]
+    batch = DesiredMotion.stack(motions)
+    assert isinstance(batch.path, StraightLinePathBatch) and len(batch.path) == 3
+    np.testing.assert_array_equal(batch.path.x0, [PATH.x0, PATH.x0, other.x0])
+    for t in (-0.1, 0.0, 0.31, 0.62, 1.0, 1.2):
+        got = batch.evaluate(t)
+        for i, motion in enumerate(motions):
+            for g, want in zip(got, motion.evaluate(t)):
+                # the same polynomial, evaluated with one more (zero) term for the cubic
+                np.testing.assert_allclose(g[i], want, rtol=0, atol=1e-12, err_msg=f"t={t}")
+    with pytest.raises(ValueError, match="different durations"):
+        DesiredMotion.stack([motions[0], deployment_motion(P, "cubic", duration=2.0)])
+
+
+def test_path_batch_is_read_only_and_validated():
+    batch = StraightLinePath.stack([PATH, StraightLinePath(length=0.5)])
+    np.testing.assert_array_equal(batch.length, [1.5, 0.5])
+    with pytest.raises(ValueError, match="read-only"):
+        batch.length[0] = 2.0
+    fields = {f: np.array([getattr(PATH, f)] * 2) for f in ("x0", "y0", "direction", "theta3")}
+    with pytest.raises(ValueError, match=r"length=0\.0 m of run 1 must be > 0"):
+        StraightLinePathBatch(**fields, length=np.array([1.0, 0.0]))
+    with pytest.raises(ValueError, match=r"length has shape \(3,\)"):
+        StraightLinePathBatch(**fields, length=np.ones(3))
+    with pytest.raises(ValueError, match="one StraightLinePath or more"):
+        StraightLinePath.stack([])
