@@ -266,29 +266,19 @@ class ManipulatorBatch:
     gravity: np.ndarray
 
     def __post_init__(self) -> None:
-        size = None
-        for name in PARAMETER_NAMES:
-            try:
-                column = np.array(getattr(self, name), dtype=float)
-            except (TypeError, ValueError):
-                raise ValueError(
-                    f"manipulator batch parameter {name} must be an array of numbers"
-                ) from None
-            if column.ndim != 1 or column.size == 0 or size not in (None, column.size):
-                raise ValueError(
-                    f"manipulator batch parameter {name} has shape {column.shape}: every "
-                    f"parameter must be an array of one shape (N,), N >= 1"
-                )
-            size = column.size
-            rejected = np.flatnonzero(~_within_bounds(name, column))
-            if rejected.size:
-                run = int(rejected[0])
-                value = float(column[run])
-                raise ValueError(
-                    f"manipulator batch parameter {name}={value!r} of run {run} "
-                    f"{_bound_violation(name, value)}"
-                )
-            column.flags.writeable = False
+        table = _parameter_table(self)
+        accepted = np.isfinite(table)
+        accepted[_POSITIVE_ROWS] &= table[_POSITIVE_ROWS] > 0.0
+        accepted[_NON_NEGATIVE_ROWS] &= table[_NON_NEGATIVE_ROWS] >= 0.0
+        if not accepted.all():
+            row, run = (int(i[0]) for i in np.nonzero(~accepted))
+            name, value = PARAMETER_NAMES[row], float(table[row, run])
+            raise ValueError(
+                f"manipulator batch parameter {name}={value!r} of run {run} "
+                f"{_bound_violation(name, value)}"
+            )
+        table.flags.writeable = False
+        for name, column in zip(PARAMETER_NAMES, table):
             object.__setattr__(self, name, column)
 
     def __len__(self) -> int:
@@ -300,14 +290,34 @@ class ManipulatorBatch:
         return ManipulatorBatch(**{name: getattr(self, name)[rows] for name in PARAMETER_NAMES})
 
 
-def _within_bounds(name: str, column: np.ndarray) -> np.ndarray:
-    """Which values of ``column`` the parameter ``name`` accepts (:func:`_bound_violation`)."""
-    ok = np.isfinite(column)
-    if name in _POSITIVE:
-        ok &= column > 0.0
-    elif name in _NON_NEGATIVE:
-        ok &= column >= 0.0
-    return ok
+_POSITIVE_ROWS = np.array([name in _POSITIVE for name in PARAMETER_NAMES])
+_NON_NEGATIVE_ROWS = np.array([name in _NON_NEGATIVE for name in PARAMETER_NAMES])
+
+
+def _parameter_table(batch: ManipulatorBatch) -> np.ndarray:
+    """The fields of a batch as one new array (parameters, N); ValueError naming a bad field."""
+    columns = [getattr(batch, name) for name in PARAMETER_NAMES]
+    try:
+        table = np.array(columns, dtype=float)
+    except (TypeError, ValueError):
+        table = None
+    if table is not None and table.ndim == 2 and table.shape[1] > 0:
+        return table
+    size = None
+    for name, column in zip(PARAMETER_NAMES, columns):
+        try:
+            shape = np.asarray(column, dtype=float).shape
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"manipulator batch parameter {name} must be an array of numbers"
+            ) from None
+        if len(shape) != 1 or shape[0] == 0 or size not in (None, shape[0]):
+            break
+        size = shape[0]
+    raise ValueError(
+        f"manipulator batch parameter {name} has shape {shape}: every parameter must be "
+        f"an array of one shape (N,), N >= 1"
+    )
 
 
 Manipulator: TypeAlias = ManipulatorParams | ManipulatorBatch
