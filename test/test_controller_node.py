@@ -24,7 +24,6 @@ import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
-from rclpy.exceptions import ParameterException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
@@ -33,10 +32,23 @@ from sensor_msgs.msg import JointState
 
 from rpr_analysis.offline import TimeSeries, simulate
 from rpr_analysis.scenarios import Scenario, load_manipulator, load_scenario
-from rpr_control.controller_node import TUNABLE_NAMES, ControllerNode, StartupError
+from rpr_control.configuration import controller_from_parameters
+from rpr_control.controller_node import ControllerNode
+from rpr_control.controller_parameters import PARAMETER_SPECS, TUNABLE_NAMES
+from rpr_control.guard import GuardedController
 from rpr_control.law import MODIFIED, REGULAR, ControllerSettings, switching_law
 from rpr_interfaces.cdr import joint_state_cdr, parse_effort_command, seconds_from_ns, step_time_ns
-from rpr_interfaces.contract import ERROR, OK, WARN
+from rpr_interfaces.contract import (
+    ERROR,
+    EVENT_FINISHED,
+    EVENT_STARTED,
+    EXIT_OK,
+    OK,
+    WARN,
+    ControllerStatus,
+    parse_event,
+)
+from rpr_interfaces.node_kit import ParameterError
 from rpr_interfaces.qos import STEP_QOS
 from rpr_interfaces.topics import (
     TOPIC_DIAGNOSTICS,
@@ -502,7 +514,7 @@ def test_guard_rail_when_the_law_raises(harness: Harness, monkeypatch: pytest.Mo
     def singular(*_: Any) -> None:
         raise np.linalg.LinAlgError("Singular matrix")
 
-    monkeypatch.setattr(harness.controller._controller, "step", singular)
+    monkeypatch.setattr(harness.controller.controller.sampled, "step", singular)
     k = 620
     efforts, status = harness.step(step_time_ns(k, DT_NS), ts.q[k], ts.qd[k])
     np.testing.assert_array_equal(efforts, ts.efforts[0])
@@ -519,23 +531,51 @@ def test_guard_rail_when_the_law_raises(harness: Harness, monkeypatch: pytest.Mo
 
 @pytest.mark.timeout(30)
 @pytest.mark.parametrize(
-    "override, error",
+    "override",
     [
-        (Parameter("singularity_eps", value=2.0), ParameterException),
-        (Parameter("omega0", value=40), ParameterException),
-        (Parameter("trajectory", value="foo"), StartupError),
-        (Parameter("effort_limits", value=[250.0, 300.0]), StartupError),
-        (Parameter("model.mass_scale", value=20.0), StartupError),
-        (Parameter("manipulator.m1", value=-1.0), StartupError),
-        (Parameter("t_d", value=1.5), StartupError),
-        (Parameter("dt", value=0.0), StartupError),
+        Parameter("singularity_eps", value=2.0),
+        Parameter("omega0", value=40),
+        Parameter("trajectory", value="foo"),
+        Parameter("effort_limits", value=[250.0, 300.0]),
+        Parameter("model.mass_scale", value=20.0),
+        Parameter("manipulator.m1", value=-1.0),
+        Parameter("t_d", value=1.5),
+        Parameter("dt", value=0.0),
     ],
+    ids=lambda p: p.name,
 )
-def test_bad_startup_parameter_raises(
-    ros_context: rclpy.Context, override: Parameter, error: type
-) -> None:
-    with pytest.raises(error):
+def test_bad_startup_parameter_raises(ros_context: rclpy.Context, override: Parameter) -> None:
+    with pytest.raises(ParameterError, match=override.name.split(".")[-1]):
         ControllerNode(context=ros_context, parameter_overrides=[override])
+
+
+def test_parameters_build_the_scenarios_controller() -> None:
+    """A scenario's node parameters give the offline engine's model, motion and settings."""
+    for sid in ("5", "9"):
+        scenario, plant, _ = offline(sid)
+        sampled = controller_from_parameters(scenario_parameters(scenario, plant))
+        model = scenario.controller_model(plant)
+        assert sampled.settings == scenario.controller and sampled.model == model
+        assert sampled.dt == scenario.dt
+        for t in (0.0, 0.3, 0.62, 1.0):
+            for ours, theirs in zip(sampled.motion.evaluate(t), scenario.motion(model).evaluate(t)):
+                np.testing.assert_array_equal(ours, theirs)
+
+
+def test_guard_holds_the_last_finite_efforts_without_ros() -> None:
+    """The guard rail of the node, driven directly: a non-finite evaluation holds, then recovers."""
+    scenario, plant, ts = offline("5")
+    guard = GuardedController(controller_from_parameters(scenario_parameters(scenario, plant)))
+    first = guard.answer(0.0, ts.q[0], ts.qd[0])
+    np.testing.assert_allclose(first.efforts, ts.efforts[0], rtol=0.0, atol=1e-9)
+    assert first.failure is None and first.level == OK and first.status.nonfinite_count == 0
+    held = guard.answer(1e-3, ts.q[1], np.full(5, 1e200))
+    np.testing.assert_array_equal(held.efforts, first.efforts)
+    assert held.level == ERROR and held.failure  # the law overflows: efforts held
+    assert held.status.nonfinite_count == 1 and guard.nonfinite_count == 1
+    # What the node writes reads back through the contract.
+    assert ControllerStatus.from_values(first.status.values()) == first.status
+    assert np.isnan(held.status.demanded).all() and np.isnan(held.error).all()
 
 
 def run_exe(*args: str, timeout: float = 30.0) -> subprocess.CompletedProcess:
@@ -545,18 +585,18 @@ def run_exe(*args: str, timeout: float = 30.0) -> subprocess.CompletedProcess:
 
 
 @pytest.mark.timeout(30)
-def test_help_lists_parameters() -> None:
+def test_help_lists_parameters_and_marks_the_tunable_ones() -> None:
     result = run_exe("--help")
     assert result.returncode == 0, result.stderr
-    for name in (
-        "omega0",
-        "singularity_eps",
-        "effort_limits",
-        "model.mass_scale",
-        "manipulator.I5",
-        "read-only",
-    ):
-        assert name in result.stdout
+    lines = {
+        line.split()[0]: line
+        for line in result.stdout.splitlines()
+        if line.startswith("  ") and "(default " in line
+    }
+    assert list(lines) == [spec.name for spec in PARAMETER_SPECS]
+    for name, line in lines.items():
+        assert (", tunable)" in line) == (name in TUNABLE_NAMES), line
+    assert "read-only" in result.stdout and "Exit codes:" in result.stdout
 
 
 @pytest.mark.timeout(60)
@@ -592,10 +632,15 @@ def test_console_script_answers_a_state_and_stops_on_sigint(ros_context: rclpy.C
         finally:
             h.close()
         proc.send_signal(signal.SIGINT)
-        _, stderr = proc.communicate(timeout=20)
+        stdout, stderr = proc.communicate(timeout=20)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
-    assert proc.returncode in (0, -signal.SIGINT, 128 + signal.SIGINT), stderr
+    assert proc.returncode == EXIT_OK, stderr  # a controller's work ends when it is stopped
     assert "Traceback" not in stderr
+    events = [e for e in map(parse_event, stdout.splitlines()) if e is not None]
+    assert [e.kind for e in events] == [EVENT_STARTED, EVENT_FINISHED], stdout
+    finished = events[-1]
+    assert finished["code"] == EXIT_OK and finished["answered"] == 2
+    assert finished["rejected"] == finished["nonfinite"] == 0

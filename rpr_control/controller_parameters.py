@@ -1,0 +1,149 @@
+"""The controller node's ROS parameters, each declared once: name, default, unit, range.
+
+What the values mean is :mod:`rpr_control.configuration`'s business; this
+module only declares them (:class:`rpr_interfaces.node_kit.ParameterSpec`),
+as ros2_controllers declares a controller's parameters apart from its code.
+The :data:`TUNABLE_SPECS` may change while the node runs; the others are
+fixed at start-up.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import fields
+
+from rpr_control.law import CONTROLLER_TYPES, ControllerSettings
+from rpr_control.trajectory import TIME_LAWS, StraightLinePath
+from rpr_interfaces.node_kit import ParameterSpec
+from rpr_plant.model import ManipulatorParams
+
+__all__ = [
+    "MANIPULATOR_SPECS",
+    "MOTION_SPECS",
+    "PARAMETER_SPECS",
+    "TUNABLE_NAMES",
+    "TUNABLE_SPECS",
+]
+
+_SETTINGS = ControllerSettings()
+_PATH = StraightLinePath()
+_GAINS = "c1 > 0 and c2 > 0 together, or c1 = c2 = c3 = 0"
+
+TUNABLE_SPECS: tuple[ParameterSpec, ...] = (
+    ParameterSpec(
+        "controller_type",
+        _SETTINGS.controller_type,
+        "command acceleration: PD (Eq. 3.17) or PID (Eq. 4.236)",
+        read_only=False,
+        choices=CONTROLLER_TYPES,
+    ),
+    ParameterSpec(
+        "omega0",
+        _SETTINGS.omega0,
+        "binomial gain frequency [rad/s]",
+        low=0.0,
+        high=1e4,
+        read_only=False,
+        constraints="0 < omega0 <= 1e4 rad/s",
+    ),
+    ParameterSpec(
+        "c1",
+        0.0,
+        "explicit gain C1 [1/s]; 0 with c2 = 0 selects binomial gains",
+        low=0.0,
+        high=1e9,
+        read_only=False,
+        constraints=_GAINS,
+    ),
+    ParameterSpec(
+        "c2",
+        0.0,
+        "explicit gain C2 [1/s^2]; 0 with c1 = 0 selects binomial gains",
+        low=0.0,
+        high=1e9,
+        read_only=False,
+        constraints=_GAINS,
+    ),
+    ParameterSpec(
+        "c3",
+        0.0,
+        "explicit integral gain C3 [1/s^3], used by PID only",
+        low=0.0,
+        high=1e9,
+        read_only=False,
+        constraints="needs c1 > 0 and c2 > 0",
+    ),
+    ParameterSpec(
+        "singularity_eps",
+        _SETTINGS.singularity_eps,
+        "half-width of the singularity neighbourhood where the modified law runs [rad]",
+        low=0.0,
+        high=math.pi / 2,
+        read_only=False,
+        constraints="0 < singularity_eps < pi/2 rad",
+    ),
+    ParameterSpec(
+        "switching",
+        _SETTINGS.switching,
+        "switch to the modified law (Eq. 4.224) near the singularity; false: regular law only",
+        read_only=False,
+    ),
+    ParameterSpec(
+        "saturate",
+        _SETTINGS.saturate,
+        "clip the efforts to +-effort_limits",
+        read_only=False,
+    ),
+    ParameterSpec(
+        "effort_limits",
+        list(_SETTINGS.effort_limits),
+        "actuator limits [T1 N.m, F1 N, F2 N]",
+        read_only=False,
+        constraints="three values > 0",
+    ),
+)
+"""The settings of the law (:func:`rpr_control.configuration.settings_from_parameters`)."""
+
+MOTION_SPECS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("trajectory", "consistent", "time law along the path", choices=TIME_LAWS),
+    ParameterSpec("path.x0", _PATH.x0, "start of the straight path, x [m]"),
+    ParameterSpec("path.y0", _PATH.y0, "start of the straight path, y [m]"),
+    ParameterSpec("path.direction", _PATH.direction, "direction of the path [rad]"),
+    ParameterSpec("path.length", _PATH.length, "length of the path [m]", constraints="> 0 m"),
+    ParameterSpec("path.theta3", _PATH.theta3, "platform angle along the path [rad]"),
+    ParameterSpec("duration", 1.0, "duration of the motion [s]", constraints="> 0 s"),
+    ParameterSpec(
+        "t_d",
+        0.62,
+        "time of the singular point, consistent trajectory [s]",
+        constraints="0 < t_d < duration",
+    ),
+    ParameterSpec("v_d", 1.7, "speed at the singular point, consistent trajectory [m/s]"),
+    ParameterSpec(
+        "dt", 0.001, "sampling period, the step of the PID integral [s]", constraints="> 0 s"
+    ),
+    ParameterSpec(
+        "model.mass_scale",
+        1.0,
+        "controller model masses and inertias / manipulator.* ones",
+        constraints="0 < mass_scale < 10",
+    ),
+)
+"""The desired motion, the sampling period and the scale of the controller's model."""
+
+MANIPULATOR_SPECS: tuple[ParameterSpec, ...] = tuple(
+    ParameterSpec(
+        f"manipulator.{f.name}",
+        float(f.default),
+        f"manipulator parameter {f.name} of the controller's model "
+        f"(before model.mass_scale) [{ManipulatorParams.unit(f.name)}]",
+    )
+    for f in fields(ManipulatorParams)
+)
+"""One per field of :class:`~rpr_plant.model.ManipulatorParams`, its default the thesis' value."""
+
+PARAMETER_SPECS: tuple[ParameterSpec, ...] = TUNABLE_SPECS + MOTION_SPECS + MANIPULATOR_SPECS
+"""Every parameter of the node, in declaration order."""
+
+TUNABLE_NAMES: tuple[str, ...] = tuple(s.name for s in TUNABLE_SPECS)
+"""The names of the parameters that may change while the node runs."""
