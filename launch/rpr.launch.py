@@ -16,7 +16,7 @@ from rpr_analysis.run import launch_prefix, node_cpus
 PACKAGE = "rpr_singularity_control"
 NODES = (("plant", "rpr-plant"), ("controller", "rpr-controller"), ("recorder", "rpr-record"))
 CPUS = node_cpus()
-"""Placed as under rpr-run in lockstep: rpr_analysis.run.node_cpus, RECORDER_NICENESS (launch_prefix)."""
+"""Placed as under rpr-run in lockstep: rpr_analysis.run.node_cpus and launch_prefix."""
 
 
 def generate_launch_description():

@@ -9,40 +9,42 @@ stamp: the first field of every topic's message is a builtin_interfaces/Time
 lockstep, where /clock and the stamps advance together, that is what
 ``ros2 bag record --use-sim-time`` writes.
 
+Events on standard output (:mod:`rpr_interfaces.contract`): ``started``
+(``bag``, ``topics``), one ``matched`` per topic when its first publisher is
+matched, ``finished`` (``messages``, ``counts`` per topic) once the bag is
+closed.  The readers keep a deep history (:data:`rpr_interfaces.qos.READER_QOS`)
+so that a recorder slower than a lockstep loop loses nothing.
+
 SIGINT and SIGTERM stop the spinning; the messages already received are
 written and the bag is closed (metadata.yaml with the message count of each
-topic); stop signals that come after that are ignored.  After a hard kill (SIGKILL) the bag has no metadata.yaml and its
-.mcap file no summary; :func:`rpr_analysis.bagio.read_bag` recovers the
-complete chunks from it.  So that a hard kill loses little, chunks are small
-and reach the file as soon as they close: at :data:`CHUNK_BYTES` or after
-:data:`CHUNK_PERIOD` of wall time, whichever comes first (rosbags alone keeps
-up to 1 MiB, a whole run, in memory).
+topic); stop signals that come after that are ignored.  After a hard kill
+(SIGKILL) the bag has no metadata.yaml and its .mcap file no summary;
+:func:`rpr_analysis.bagio.read_bag` recovers the complete chunks from it.
+So that a hard kill loses little, chunks are small and reach the file as
+soon as they close: at :data:`CHUNK_BYTES` or after :data:`CHUNK_PERIOD` of
+wall time, whichever comes first (rosbags alone keeps up to 1 MiB, a whole
+run, in memory).
 """
 
 from __future__ import annotations
 
-import argparse
 import importlib
 import signal
 import sys
 import time
 from collections.abc import Sequence
-from datetime import UTC, datetime
+from dataclasses import replace
 from functools import partial
 from pathlib import Path
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import ParameterType
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
+from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
-from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
-from rclpy.utilities import remove_ros_args
 from rosbags.interfaces import (
     Connection,
     Qos,
@@ -56,9 +58,30 @@ from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, W
 from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.typesys import Stores, get_typestore
 
+from rpr_analysis.cli import default_bag_path
 from rpr_interfaces.cdr import stamp_from_cdr
-from rpr_interfaces.qos import STEP_QOS
+from rpr_interfaces.contract import EVENT_FINISHED, EVENT_MATCHED, EVENT_STARTED, EXIT_OK
+from rpr_interfaces.node_kit import ParameterSpec, emit_event, help_epilog, node_main
+from rpr_interfaces.qos import READER_QOS, STEP_QOS
 from rpr_interfaces.topics import TOPIC_TYPES
+
+__all__ = [
+    "CHUNK_BYTES",
+    "CHUNK_PERIOD",
+    "PARAMETER_SPECS",
+    "ChunkedMcapStorage",
+    "ChunkedWriter",
+    "RecorderError",
+    "RecorderNode",
+    "check_topics",
+    "main",
+    "message_class",
+    "offered_qos",
+    "parse_custom_data",
+    "record",
+]
+
+NODE_NAME = "recorder"
 
 COMPRESSIONS: tuple[str, ...] = ("zstd", "none")
 """Values of the ``compression`` parameter: zstd MCAP chunks, or none."""
@@ -83,25 +106,32 @@ CHUNK_BYTES = 64 * 1024
 
 CHUNK_PERIOD = 0.2
 """... or, if it holds messages, every this many seconds of wall time: what a SIGKILL can lose."""
+
 MATCH_POLL = 0.02
 """Period [s] of the check for topics whose first publisher has been matched."""
-READER_QOS = QoSProfile(
-    reliability=STEP_QOS.reliability,
-    history=STEP_QOS.history,
-    depth=10_000,
-    durability=STEP_QOS.durability,
-)
-"""QoS of the recorder's readers: the writers' STEP_QOS with a history of 10 s of 1 kHz steps.
 
-A reader acknowledges what it receives, then keeps it until its callback
-takes it; a recorder slower than a lockstep loop (8 s runs, 2026-12-15)
-fell 1500-2300 messages behind, and its readers, 1000 deep like the
-writers, dropped the oldest ones.  The history grows only while the recorder
-is behind (about 2 kB per message held).  Realtime runs, alternating 4 and 4:
-late commands 0.40-0.76 % with 10000, 0.42-0.65 % with 1000 (60000 looked
-slightly worse, 0.46-0.68 % against 0.37-0.50 %)."""
-MATCHED_PREFIX = "publisher matched on "
-"""Start of the log line for a topic's first matched publisher (rpr-run waits for the controller's)."""
+PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
+    ParameterSpec(
+        "bag",
+        "bags/record-<UTC time>",
+        "output directory of the rosbag2 bag; must not exist yet",
+    ),
+    ParameterSpec(
+        "topics",
+        list(TOPIC_TYPES),
+        "topics to record (absolute names)",
+        constraints=f"each one of {', '.join(TOPIC_TYPES)}",
+    ),
+    ParameterSpec("compression", COMPRESSIONS[0], "MCAP chunk compression", choices=COMPRESSIONS),
+    ParameterSpec(
+        "custom_data",
+        [],
+        "key=value items written into metadata.yaml custom_data",
+        constraints="each of the form key=value",
+        shown_default="none",
+    ),
+)
+"""The recorder's parameters, all read-only; ``bag`` defaults to ``default_bag_path("record")``."""
 
 
 class RecorderError(ValueError):
@@ -126,11 +156,6 @@ def offered_qos(profile: QoSProfile) -> Qos:
         INFINITE_DURATION,
         profile.avoid_ros_namespace_conventions,
     )
-
-
-def default_bag_path() -> str:
-    """``bags/record-<UTC time>`` below the working directory."""
-    return f"bags/record-{datetime.now(UTC).strftime('%Y%m%dT%H%M%SZ')}"
 
 
 def parse_custom_data(items: Sequence[str]) -> dict[str, str]:
@@ -221,8 +246,10 @@ class RecorderNode(Node):
     ------
     RecorderError
         A parameter value is unusable or the bag cannot be created.
+    rpr_interfaces.node_kit.ParameterError
+        A parameter has the wrong type or a compression that is not one of :data:`COMPRESSIONS`.
     rclpy.exceptions.ParameterException
-        A parameter override has the wrong type.
+        The ``custom_data`` override has the wrong type.
     """
 
     def __init__(
@@ -231,53 +258,18 @@ class RecorderNode(Node):
         context: rclpy.Context | None = None,
         parameter_overrides: list[Parameter] | None = None,
     ) -> None:
-        super().__init__("recorder", context=context, parameter_overrides=parameter_overrides)
-        bag = self.declare_parameter(
-            "bag",
-            default_bag_path(),
-            ParameterDescriptor(
-                description="output directory of the rosbag2 bag; must not exist yet",
-                read_only=True,
-            ),
-        ).value
-        topics = (
-            self.declare_parameter(
-                "topics",
-                list(TOPIC_TYPES),
-                ParameterDescriptor(
-                    description="topics to record (absolute names)",
-                    additional_constraints=f"each one of {', '.join(TOPIC_TYPES)}",
-                    read_only=True,
-                ),
-            ).value
-            or []
-        )
-        compression = self.declare_parameter(
-            "compression",
-            COMPRESSIONS[0],
-            ParameterDescriptor(
-                description="MCAP chunk compression",
-                additional_constraints=" | ".join(COMPRESSIONS),
-                read_only=True,
-            ),
-        ).value
+        super().__init__(NODE_NAME, context=context, parameter_overrides=parameter_overrides)
+        bag_spec, topics_spec, compression_spec, custom_spec = PARAMETER_SPECS
+        bag = replace(bag_spec, default=str(default_bag_path("record"))).declare(self)
+        topics = topics_spec.declare(self) or []  # None: what `-p topics:=[]` gives
+        compression = compression_spec.declare(self)
+        descriptor = custom_spec.descriptor()
+        descriptor.type = ParameterType.PARAMETER_STRING_ARRAY  # no default to take the type from
         custom = (
-            self.declare_parameter(
-                "custom_data",
-                Parameter.Type.STRING_ARRAY,
-                ParameterDescriptor(
-                    type=ParameterType.PARAMETER_STRING_ARRAY,
-                    description="key=value items written into metadata.yaml custom_data (default none)",
-                    read_only=True,
-                ),
-            ).value
+            self.declare_parameter(custom_spec.name, Parameter.Type.STRING_ARRAY, descriptor).value
             or []
         )
         topics = check_topics(topics)
-        if compression not in COMPRESSIONS:
-            raise RecorderError(
-                f"compression={compression!r} is not one of {', '.join(COMPRESSIONS)}"
-            )
         custom_data = parse_custom_data(custom)
 
         self.path = Path(bag)
@@ -303,15 +295,18 @@ class RecorderNode(Node):
             )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._flush_timer = self.create_timer(CHUNK_PERIOD, self.writer.flush, clock=steady)
-        self._match_timer = self.create_timer(MATCH_POLL, self._log_matches, clock=steady)
+        self._match_timer = self.create_timer(MATCH_POLL, self._report_matches, clock=steady)
         self._closed = False
         self.get_logger().info(f"recording {len(topics)} topics into {self.path}")
 
-    def _log_matches(self) -> None:
-        """Log each topic once, when its first publisher is matched (rpr-run waits for these lines)."""
+    def _report_matches(self) -> None:
+        """A matched event for each topic once, when its first publisher is matched.
+
+        rpr-run starts the plant once the controller's topics are matched.
+        """
         for topic, subscription in list(self._unmatched.items()):
             if subscription.get_publisher_count() > 0:
-                self.get_logger().info(f"{MATCHED_PREFIX}{topic}")
+                emit_event(EVENT_MATCHED, NODE_NAME, topic=topic)
                 del self._unmatched[topic]
         if not self._unmatched:
             self._match_timer.cancel()
@@ -337,6 +332,11 @@ class RecorderNode(Node):
             ) from None
         return writer
 
+    @property
+    def unmatched(self) -> list[str]:
+        """The topics on which no publisher has been matched yet."""
+        return list(self._unmatched)
+
     def _on_message(self, topic: str, connection: Connection, data: bytes) -> None:
         self.writer.write(connection, stamp_from_cdr(data), data)
         self.counts[topic] += 1
@@ -359,26 +359,7 @@ class RecorderNode(Node):
         return dict(self.counts)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``rpr-record`` command line (everything else comes as ROS parameters)."""
-    return argparse.ArgumentParser(
-        prog="rpr-record",
-        usage="rpr-record [-h] [--ros-args -p NAME:=VALUE ...]",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-        description="Record the 2-RPR system's topics into a rosbag2 bag (MCAP, metadata "
-        "version 9); the log time of each message is its header stamp (simulated "
-        "time). Stop with Ctrl-C or SIGTERM: the bag is then closed cleanly.",
-        epilog="ROS parameters (read-only):\n"
-        "  bag          output directory, must not exist (default bags/record-<UTC time>)\n"
-        f"  topics       topics to record (default all: {', '.join(TOPIC_TYPES)})\n"
-        "  compression  MCAP chunk compression: zstd (default) | none\n"
-        "  custom_data  key=value items for metadata.yaml, e.g. \"['scenario=5']\"\n\n"
-        "example:\n"
-        "  rpr-record --ros-args -p bag:=bags/run1 -p compression:=none",
-    )
-
-
-def _spin_until_stopped(node: RecorderNode, executor: EventsExecutor, stop: list[int]) -> None:
+def _spin_until_stopped(node: RecorderNode, executor: Executor, stop: list[int]) -> None:
     """Spin until a signal is recorded in ``stop``, then take what has arrived already.
 
     After the signal, quiet time is only the time spent waiting in spins that
@@ -395,39 +376,56 @@ def _spin_until_stopped(node: RecorderNode, executor: EventsExecutor, stop: list
         quiet = 0.0 if node.message_count != before else quiet + time.monotonic() - started
 
 
-def main(args: list[str] | None = None) -> None:
-    """Entry point of ``rpr-record``; ``args`` is a full argv (program name first)."""
-    argv = list(sys.argv if args is None else args)
-    build_parser().parse_args(remove_ros_args(argv)[1:])
+def record(node: RecorderNode, executor: Executor, stop: list[int]) -> int:
+    """Record until a stop signal is in ``stop``, then close the bag: EXIT_OK.
+
+    Stop signals after the bag is closed are ignored: rpr-run's, once the
+    plant has finished, must not turn the clean exit into a death by signal
+    once Python's handlers are gone.
+    """
+    emit_event(EVENT_STARTED, NODE_NAME, bag=str(node.path), topics=list(node.counts))
+    try:
+        _spin_until_stopped(node, executor, stop)
+    finally:
+        counts = node.close()
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, signal.SIG_IGN)
+    emit_event(
+        EVENT_FINISHED,
+        NODE_NAME,
+        code=EXIT_OK,
+        message=f"bag {node.path} closed",
+        messages=node.message_count,
+        counts=counts,
+    )
+    return EXIT_OK
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Console script ``rpr-record``; ``args``: the full argument vector (default sys.argv).
+
+    SIGINT and SIGTERM are the recorder's own: they end the recording, and the bag is closed.
+    """
     stop: list[int] = []
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda number, _frame: stop.append(number))
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        node = RecorderNode()
-    except (RecorderError, ParameterException) as exc:
-        print(f"rpr-record: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(2)
-    # rclpy's events executor takes the 7 messages of a control step without rebuilding a
-    # wait set for each: lockstep runs went from 1.85 to 1.3 ms per step with it (the
-    # controller does not gain: with it, its answers were held back about 1 s each).
-    executor = EventsExecutor()
-    executor.add_node(node)
-    try:
-        _spin_until_stopped(node, executor, stop)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.close()
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            # the bag is closed: a late stop request (rpr-run's, after the plant has finished)
-            # must not turn the clean exit into a death by signal once Python's handlers are gone
-            signal.signal(signum, signal.SIG_IGN)
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+    return node_main(
+        args,
+        prog="rpr-record",
+        node_name=NODE_NAME,
+        description="Record the 2-RPR system's topics into a rosbag2 bag (MCAP, metadata "
+        "version 9); the log time of each message is its header stamp (simulated "
+        "time). Stop with Ctrl-C or SIGTERM: the bag is then closed cleanly.",
+        epilog=help_epilog(
+            PARAMETER_SPECS,
+            "example:\n  rpr-record --ros-args -p bag:=bags/run1 -p compression:=none "
+            "-p custom_data:=\"['scenario=5']\"",
+        ),
+        make_node=RecorderNode,
+        run=partial(record, stop=stop),
+        handle_signals=False,
+    )
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -14,6 +14,11 @@ each distinct log time just before the messages logged at that time.  The
 rule applies to the topics being replayed: when they include the bag's own
 /clock, that one is replayed and ``--clock`` adds nothing; when /clock is
 left out by ``--topics`` (or the bag has none), ``--clock`` publishes it.
+
+Events on standard output (:mod:`rpr_interfaces.contract`): ``started``
+(``messages``, ``topics``) and ``finished`` (``passes``, ``wall`` [s]).  Exit
+codes: 0 once the bag is replayed (with ``--loop``: once stopped by Ctrl-C /
+SIGTERM), 2 for a bad argument or bag, 130 for a replay stopped before its end.
 """
 
 from __future__ import annotations
@@ -25,9 +30,11 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 
 import rclpy
 from rclpy.duration import Duration
+from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (
@@ -37,26 +44,44 @@ from rclpy.qos import (
     QoSProfile,
     ReliabilityPolicy,
 )
-from rclpy.signals import SignalHandlerOptions
 from rosbags.interfaces import Qos, QosTime
 
 from rpr_analysis.bagio import BagError, RawBag, read_raw_messages
+from rpr_analysis.cli import Progress, fail
 from rpr_analysis.record import message_class
 from rpr_interfaces.cdr import clock_cdr
+from rpr_interfaces.contract import (
+    EVENT_FINISHED,
+    EVENT_STARTED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_USAGE,
+)
+from rpr_interfaces.node_kit import EXIT_CODES_HELP, emit_event, node_main
 from rpr_interfaces.qos import STEP_QOS
 from rpr_interfaces.topics import TOPIC_CLOCK, TOPIC_TYPES
+
+__all__ = [
+    "ReplayError",
+    "ReplayNode",
+    "ReplayPlan",
+    "build_parser",
+    "main",
+    "make_plan",
+    "play",
+    "replay",
+    "replay_qos",
+    "resolve_types",
+]
+
+PROG = "rpr-replay"
+NODE_NAME = "rpr_replay"
 
 SUBSCRIBER_WAIT = 10.0
 """Longest wait for ``--wait-for-subscribers`` [s]."""
 
 ACK_WAIT = 5.0
 """Longest wait, after the last message, for reliable subscribers to acknowledge all [s]."""
-
-PROGRESS_PERIOD_TTY = 0.25
-"""Wall seconds between updates of the progress line on a terminal ..."""
-
-PROGRESS_PERIOD_LOG = 1.0
-"""... and between progress lines written to a file or pipe."""
 
 
 class ReplayError(ValueError):
@@ -208,7 +233,7 @@ class ReplayNode(Node):
         context: rclpy.Context | None = None,
         parameter_overrides: list[Parameter] | None = None,
     ) -> None:
-        super().__init__("rpr_replay", context=context, parameter_overrides=parameter_overrides)
+        super().__init__(NODE_NAME, context=context, parameter_overrides=parameter_overrides)
         self.pubs = {
             topic: self.create_publisher(cls, topic, qos) for topic, (cls, qos) in topics.items()
         }
@@ -218,14 +243,17 @@ class ReplayNode(Node):
         return [topic for topic, pub in self.pubs.items() if pub.get_subscription_count() < count]
 
     def wait_for_subscribers(self, count: int, timeout: float = SUBSCRIBER_WAIT) -> list[str]:
-        """Wait (at most ``timeout`` s) until every topic has ``count`` subscriptions; those still short."""
+        """Wait (at most ``timeout`` s) until every topic has ``count`` subscriptions.
+
+        Returns the topics that still have fewer.
+        """
         deadline = time.monotonic() + timeout
         while (short := self.unmatched(count)) and time.monotonic() < deadline:
             time.sleep(0.02)
         return short
 
     def wait_for_acks(self, timeout: float = ACK_WAIT) -> bool:
-        """Wait (at most ``timeout`` s in all) until reliable subscribers acknowledged everything."""
+        """Wait (at most ``timeout`` s in all) until reliable subscribers acknowledged all."""
         deadline = time.monotonic() + timeout
         return all(
             pub.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))
@@ -241,39 +269,17 @@ class ReplayNode(Node):
         ]
 
 
-class Progress:
-    """The progress line on stderr: simulated time of the bag played so far, and the pass."""
-
-    def __init__(self, duration: float, loop: bool, stream=sys.stderr) -> None:
-        self.duration = duration
-        self.loop = loop
-        self.stream = stream
-        self.tty = stream.isatty()
-        self.period = PROGRESS_PERIOD_TTY if self.tty else PROGRESS_PERIOD_LOG
-        self.next_at = 0.0
-
-    def show(self, now: float, sim_time: float, pass_number: int) -> None:
-        """Write the line (and schedule the next one from ``now``, a perf_counter time)."""
-        self.next_at = now + self.period
-        line = f"  replay t = {sim_time:7.3f} / {self.duration:.3f} s"
-        if self.loop:
-            line += f"   pass {pass_number}"
-        self.stream.write(("\r" + line) if self.tty else (line + "\n"))
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
-
-
 def play(
     schedule: list[tuple[float, Callable[[bytes], None], bytes]],
     rate: float,
     progress: Progress,
     pass_number: int,
+    loop: bool,
 ) -> None:
-    """One pass: sleep to each event's absolute target time and publish; equal times back to back."""
+    """One pass: sleep to each event's absolute target time and publish; equal times back to back.
+
+    The progress line shows the pass too if ``loop``.
+    """
     perf_counter, sleep = time.perf_counter, time.sleep
     start = perf_counter()
     current = -1.0
@@ -281,8 +287,8 @@ def play(
         if offset != current:
             current = offset
             now = perf_counter()
-            if now >= progress.next_at:
-                progress.show(now, offset * rate, pass_number)
+            if progress.due(now):
+                progress.show(now, offset * rate, f"pass {pass_number}" if loop else "")
             delay = start + offset - now
             if delay > 0:
                 sleep(delay)
@@ -290,11 +296,13 @@ def play(
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``rpr-replay`` command line."""
     parser = argparse.ArgumentParser(
-        prog="rpr-replay",
-        description="Republish a recorded rosbag2 (MCAP) bag on its topics with its recorded timing "
-        "and QoS, like ros2 bag play. Stop with Ctrl-C or SIGTERM. The ROS domain is "
+        prog=PROG,
+        description="Republish a recorded rosbag2 (MCAP) bag on its topics with its recorded "
+        "timing and QoS, like ros2 bag play. Stop with Ctrl-C or SIGTERM. The ROS domain is "
         "the environment's ROS_DOMAIN_ID.",
+        epilog=EXIT_CODES_HELP + " With --loop, Ctrl-C / SIGTERM ends the work: 0.",
     )
     parser.add_argument("bag", metavar="BAG", help="bag directory (or .mcap file)")
     parser.add_argument(
@@ -323,86 +331,87 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _fail(message: str) -> int:
-    print(f"rpr-replay: error: {message}", file=sys.stderr)
-    return 2
-
-
 def _note(message: str) -> None:
-    print(f"rpr-replay: {message}", file=sys.stderr)
+    print(f"{PROG}: {message}", file=sys.stderr)
 
 
-def _play_passes(node: ReplayNode, plan: ReplayPlan, rate: float, loop: bool) -> None:
-    """Publish the plan once, or again and again with ``loop``; say how it went at the end."""
-    schedule = node.schedule(plan, rate)
-    progress = Progress(plan.duration_ns * 1e-9, loop)
-    passes, finished, started = 0, False, time.perf_counter()
+def replay(node: ReplayNode, executor: Executor, plan: ReplayPlan, args: argparse.Namespace) -> int:
+    """Publish the plan once, or again and again with ``--loop``; say how it went at the end.
+
+    Returns EXIT_OK once the bag is replayed (and acknowledged, a few seconds
+    at most) or, with ``--loop``, stopped by Ctrl-C / SIGTERM; a replay
+    stopped before its end returns EXIT_INTERRUPTED.  The replay publishes
+    from this thread and needs no spinning (``executor`` is unused).
+    """
+    emit_event(EVENT_STARTED, NODE_NAME, messages=len(plan.events), topics=sorted(plan.topics))
+    if args.wait_for_subscribers > 0 and (
+        short := node.wait_for_subscribers(args.wait_for_subscribers)
+    ):
+        _note(
+            f"fewer than {args.wait_for_subscribers} subscribers on {', '.join(short)} after "
+            f"{SUBSCRIBER_WAIT:g} s; starting anyway"
+        )
+    schedule = node.schedule(plan, args.rate)
+    progress = Progress("replay", plan.duration_ns * 1e-9)
+    passes, started = 0, time.perf_counter()
     try:
-        while passes == 0 or loop:
+        while passes == 0 or args.loop:
             passes += 1
-            play(schedule, rate, progress, passes)
-        progress.show(time.perf_counter(), progress.duration, passes)
-        finished = True
-    finally:
-        progress.close()
+            play(schedule, args.rate, progress, passes, args.loop)
+        progress.show(time.perf_counter(), progress.duration, f"pass {passes}" if args.loop else "")
+    except KeyboardInterrupt:
+        code = EXIT_OK if args.loop else EXIT_INTERRUPTED
+        wall = time.perf_counter() - started
+        message = f"stopped in pass {passes} after {wall:.2f} s wall"
+    else:
+        code = EXIT_OK
         wall = time.perf_counter() - started
         topics = f"{len(plan.topics)} topic{'s' if len(plan.topics) != 1 else ''}"
-        _note(
-            f"replayed {len(plan.events)} messages on {topics} in {wall:.2f} s wall"
-            if finished
-            else f"stopped in pass {passes} after {wall:.2f} s wall"
-        )
-
-
-def _replay(
-    plan: ReplayPlan, types: dict[str, tuple[type, QoSProfile]], args: argparse.Namespace
-) -> None:
-    """Publish the plan on a ROS context of its own; Ctrl-C or SIGTERM ends it quietly."""
-    context = rclpy.Context()
-    rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    try:
-        node = ReplayNode(types, context=context)
-        if args.wait_for_subscribers > 0 and (
-            short := node.wait_for_subscribers(args.wait_for_subscribers)
-        ):
-            _note(
-                f"fewer than {args.wait_for_subscribers} subscribers on {', '.join(short)} after "
-                f"{SUBSCRIBER_WAIT:g} s; starting anyway"
-            )
-        _play_passes(node, plan, args.rate, args.loop)
-        if not node.wait_for_acks():
-            _note(
-                f"not every message was acknowledged by the reliable subscribers within {ACK_WAIT:g} s"
-            )
-    except KeyboardInterrupt:
-        pass
+        message = f"replayed {len(plan.events)} messages on {topics} in {wall:.2f} s wall"
     finally:
-        if node is not None:
-            node.destroy_node()
-        context.try_shutdown()
+        progress.close()
+    _note(message)
+    if code == EXIT_OK and not args.loop and not node.wait_for_acks():
+        _note(
+            f"not every message was acknowledged by the reliable subscribers within {ACK_WAIT:g} s"
+        )
+    emit_event(EVENT_FINISHED, NODE_NAME, code=code, message=message, passes=passes, wall=wall)
+    return code
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``rpr-replay``; ``argv`` without the program name."""
-    args = build_parser().parse_args(argv)
+    """Console script ``rpr-replay``; ``argv`` without the program name; returns the exit code.
+
+    Ctrl-C and SIGTERM stop the replay (KeyboardInterrupt in this thread).
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, signal.default_int_handler)
     if not (math.isfinite(args.rate) and args.rate > 0):
-        return _fail(f"--rate={args.rate!r} must be a finite number > 0")
+        return fail(PROG, f"--rate={args.rate!r} must be a finite number > 0", EXIT_USAGE)
     if args.wait_for_subscribers < 0:
-        return _fail(f"--wait-for-subscribers={args.wait_for_subscribers} must be >= 0")
+        message = f"--wait-for-subscribers={args.wait_for_subscribers} must be >= 0"
+        return fail(PROG, message, EXIT_USAGE)
     try:
         plan = make_plan(read_raw_messages(args.bag), args.bag, args.topics, args.clock)
         types = resolve_types(plan)
     except (BagError, ReplayError) as exc:
-        return _fail(str(exc))
+        return fail(PROG, str(exc), EXIT_USAGE)
     except KeyboardInterrupt:
-        return 0
+        return EXIT_INTERRUPTED
     for notice in plan.notices:
         _note(notice)
-    _replay(plan, types, args)
-    return 0
+    return node_main(
+        [PROG],  # the arguments are parsed above; the replay takes no ROS arguments
+        prog=PROG,
+        node_name=NODE_NAME,
+        description=parser.description,
+        epilog="",
+        make_node=partial(ReplayNode, types),
+        run=partial(replay, plan=plan, args=args),
+        handle_signals=False,
+    )
 
 
 if __name__ == "__main__":

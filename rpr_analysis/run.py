@@ -9,6 +9,14 @@ once the recorder has matched the controller's topics; shows the simulated
 time while the run goes on; stops the recorder when the plant has finished;
 and prints where the bag is and a one-screen summary computed from the bag.
 
+rpr-run follows the nodes through their events (:mod:`rpr_interfaces.contract`),
+never their log text: each node's standard output goes to
+``<node>.events.jsonl`` and its standard error (its log) to ``<node>.log``
+in the run's work directory.  It waits for the recorder's ``matched`` events,
+shows the plant's ``progress`` and takes the plant's counters from its
+``finished`` event; an error quotes the last lines of the node's log.  This
+module does not import rclpy.
+
 Concurrent runs on one machine never share a domain: a run holds an
 exclusive ``flock`` on ``/tmp/rpr-run-domain-<N>.lock`` for as long as it
 (or any of its nodes, which inherit the lock) lives, and picks its domain
@@ -28,13 +36,12 @@ import tempfile
 import time
 from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import TextIO
 
 from rpr_analysis.bagio import BagError, RecordedRun, read_bag
+from rpr_analysis.cli import Progress, default_bag_path, fail
 from rpr_analysis.metrics import compute_metrics
-from rpr_analysis.record import MATCH_POLL, MATCHED_PREFIX
 from rpr_analysis.scenarios import (
     ConfigError,
     Scenario,
@@ -46,14 +53,52 @@ from rpr_analysis.scenarios import (
     ros_parameter_file,
 )
 from rpr_analysis.tables import format_summary
+from rpr_interfaces.contract import (
+    EVENT_FINISHED,
+    EVENT_MATCHED,
+    EVENT_PROGRESS,
+    ContractError,
+    Event,
+    parse_event,
+)
 from rpr_interfaces.topics import (
     TOPIC_DESIRED_POSE,
     TOPIC_DIAGNOSTICS,
     TOPIC_EFFORT_COMMANDS,
     TOPIC_TRACKING_ERROR,
 )
-from rpr_interfaces.contract import EVENT_FINISHED, EVENT_PROGRESS, Event, parse_event
 
+__all__ = [
+    "CONTROLLER_TOPICS",
+    "DOMAIN_IDS",
+    "FASTDDS_PROFILES_FILE",
+    "FASTDDS_PROFILES_VARIABLE",
+    "NODES",
+    "NODE_MODULES",
+    "RECORDER_NICENESS",
+    "DomainError",
+    "DomainLease",
+    "RunError",
+    "RunPlan",
+    "allocate_domain",
+    "build_parser",
+    "check_complete",
+    "check_params_file",
+    "domain_lock_path",
+    "events_path",
+    "execute",
+    "launch_prefix",
+    "main",
+    "node_cpus",
+    "node_setup",
+    "pin_to_cpu",
+    "prepare",
+    "read_events",
+    "recorder_matched_topics",
+    "stop_process",
+]
+
+PROG = "rpr-run"
 NODES = ("recorder", "controller", "plant")
 """Started in this order; the plant once the recorder has matched the controller's topics."""
 CONTROLLER_TOPICS = (
@@ -73,42 +118,21 @@ FASTDDS_PROFILES_FILE = "fastdds.xml"
 STOP_TIMEOUT = 30.0
 """Wall seconds a node may take to stop after SIGINT before it is killed."""
 RECORDER_NICENESS: dict[str, int] = {"lockstep": 0, "realtime": 19}
-"""Scheduling niceness of the recorder, by the plant's mode.
-
-Realtime, 19: the plant and the controller take the CPU first.  On 2 cores
-the three nodes need about 1.7 of them in realtime.  At equal priority the
-recorder delayed the control loop (late commands 64-77 %, median
-state-to-command latency 1.3-1.5 ms, 2026-12-14); at niceness 19 it records
-in the loop's idle time.  (SCHED_IDLE, tried 2026-12-15, cut the realtime
-step jitter further; a test-suite run with it once lost the controller's
-topics, which later also happened at niceness 19: rpr-run did not wait for
-the recorder to discover the controller, see _wait_for_recorder.  With the
-realtime plant under SCHED_FIFO, niceness 19 is enough.)
-
-Lockstep, 0: a lockstep loop has no idle time to record in, and no deadline.
-At niceness 19 the recorder fell 20-30 % behind the loop, and 8 s runs
-lost 7-17 % of their messages (before the recorder's readers kept more than
-the writers' 1000, see rpr_analysis.record.READER_QOS); at equal priority it
-keeps pace (2 runs of 8 s: all 56089 messages, 0.54-0.67 ms per step
-against 0.48-0.65, 2026-12-15)."""
+"""Scheduling niceness of the recorder by the plant's mode: 19 in realtime, where it records in
+the loop's idle time, 0 in lockstep, whose loop has no idle time (see docs/performance.md)."""
+EVENTS_POLL = 0.02
+"""Period [s] at which rpr-run reads the recorder's events while it waits for its matches."""
+RUN_POLL = 0.05
+"""Period [s] at which rpr-run checks its nodes and shows the plant's progress during the run."""
 
 
 def node_cpus(allowed: Collection[int] | None = None) -> dict[str, int]:
-    """The CPU each node is pinned to: the plant and the recorder on the first CPU this process
-    may use, the controller alone on the second.
+    """The CPU each node is pinned to: the plant and the recorder on one, the controller alone.
 
+    The controller's answer is the loop's critical path, so it gets the
+    second CPU this process may use to itself (see docs/performance.md);
     ``allowed`` defaults to this process's affinity; with fewer than two CPUs
-    nothing is pinned (empty).  Measured on 2 cores (bench/realtime.py,
-    2026-12-15):
-
-    * the plant and the controller pinned, the recorder free: late commands
-      2.6-4.3 % -> 1.2-2.6 %, median state-to-command latency 0.59-0.63 ->
-      0.50-0.52 ms; lockstep about 10 % faster per step;
-    * later, with the realtime plant integrating ahead, the recorder on the
-      plant's CPU instead of free: late 0.7-0.9 % -> 0.4-0.7 %, latency p50
-      0.45-0.47 -> 0.38-0.40 ms.  The controller's answer is the critical
-      path, and a CPU the recorder never visits keeps the controller's caches
-      warm; the plant's work per step is mostly off that path.
+    nothing is pinned (empty).
     """
     cpus = sorted(os.sched_getaffinity(0) if allowed is None else allowed)
     if len(cpus) < 2:
@@ -117,7 +141,10 @@ def node_cpus(allowed: Collection[int] | None = None) -> dict[str, int]:
 
 
 def launch_prefix(node: str, cpus: Mapping[str, int], mode: str = "lockstep") -> str | None:
-    """The command prefix that places ``node`` as :func:`node_setup` does (for a launch file); None: none."""
+    """The command prefix that places ``node`` as :func:`node_setup` does (for a launch file).
+
+    None if there is nothing to place.
+    """
     parts = [f"taskset -c {cpus[node]}"] if node in cpus else []
     if node == "recorder" and RECORDER_NICENESS[mode]:
         parts.append(f"nice -n {RECORDER_NICENESS[mode]}")
@@ -222,11 +249,6 @@ def allocate_domain(
     )
 
 
-def default_bag_path(scenario_id: str) -> Path:
-    """``bags/<scenario>-<UTC timestamp>``."""
-    return Path("bags") / f"{scenario_id}-{datetime.now(UTC).strftime('%Y%m%dT%H%M%SZ')}"
-
-
 def _ros_type(value: object) -> str:
     """The ROS parameter type a YAML value gets."""
     if isinstance(value, bool):
@@ -280,9 +302,10 @@ class RunPlan:
     cpus: dict[str, int] = field(default_factory=dict)
     """The CPU of each pinned node (:func:`node_cpus`); empty: none is pinned."""
     mode: str = "lockstep"
-    """The plant's mode, lockstep or realtime: it sets the recorder's niceness (RECORDER_NICENESS)."""
+    """The plant's mode, lockstep or realtime: it sets the recorder's niceness."""
 
     def command(self, node: str) -> list[str]:
+        """The command line that starts ``node`` with its parameter files."""
         files = ["--params-file", str(self.workdir / f"{node}.yaml")]
         if self.extra_params is not None:
             files += ["--params-file", str(self.extra_params)]
@@ -298,7 +321,10 @@ def prepare(
     inherited_fds: tuple[int, ...] = (),
     pin: bool = True,
 ) -> RunPlan:
-    """Write the three parameter files into a fresh temporary directory; ``pin``: pin the loop's nodes."""
+    """Write the three parameter files into a fresh temporary directory.
+
+    ``pin``: pin the loop's nodes to their CPUs (:func:`node_cpus`).
+    """
     plant = load_manipulator()
     params = node_parameters(scenario, plant, realtime)
     limits = ",".join(repr(v) for v in scenario.controller.effort_limits)
@@ -328,57 +354,8 @@ def prepare(
     )
 
 
-class Progress:
-    """A one-line progress display of the simulated time, fed from the plant's log.
-
-    (Not from /clock: a subscriber woken 1000 times per simulated second slowed
-    every step of the plant by 0.2-0.5 ms here.)
-    """
-
-    def __init__(self, duration: float, stream=sys.stderr) -> None:
-        self.duration = duration
-        self.stream = stream
-        self.tty = stream.isatty()
-        self.sim_time = 0.0
-        self.started = time.monotonic()
-        self._last_shown = -1.0
-        self._log_offset = 0
-
-    def update(self, sim_time: float) -> None:
-        self.sim_time = sim_time
-        step = 0.0 if self.tty else 0.25 * self.duration
-        if sim_time - self._last_shown >= step or sim_time >= self.duration:
-            self._last_shown = sim_time
-            line = (
-                f"  simulated t = {sim_time:6.3f} / {self.duration:.3f} s   "
-                f"wall {time.monotonic() - self.started:6.1f} s"
-            )
-            self.stream.write(("\r" + line) if self.tty else (line + "\n"))
-            self.stream.flush()
-
-    def follow(self, log) -> None:
-        """Show the newest progress line the plant has logged (it logs one every 5 %)."""
-        log.flush()
-        log.seek(self._log_offset)
-        text = log.read()
-        self._log_offset += len(text)
-        times = [
-            e["sim_time"]
-            for e in map(parse_event, text.splitlines())
-            if e is not None and e.kind == EVENT_PROGRESS
-        ]
-        if times:
-            self.update(float(times[-1]))
-        log.seek(0, 2)
-
-    def close(self) -> None:
-        if self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
-
-
 def node_setup(node: str, cpus: Mapping[str, int], mode: str) -> Callable[[], None]:
-    """What runs in a node's child process before exec: the recorder's niceness in ``mode``, a pinned node's CPU.
+    """What runs in a node's child process before exec: the recorder's niceness, a node's CPU.
 
     ``mode``: the plant's, lockstep or realtime (see RECORDER_NICENESS).
     """
@@ -404,33 +381,63 @@ def stop_process(proc: subprocess.Popen, timeout: float = STOP_TIMEOUT) -> int:
     return proc.returncode
 
 
-def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[float, str]:
-    """Run the three nodes; returns the run's wall time [s] and the plant's last log line.
+def events_path(workdir: Path, node: str) -> Path:
+    """The file that takes a node's standard output, its events."""
+    return workdir / f"{node}.events.jsonl"
 
-    RunError on failure.
+
+def read_events(path: Path) -> list[Event]:
+    """The events a node has written into ``path`` so far, in order ([] if there is no file yet).
+
+    Only complete lines count: the node may be writing the last one.
+    RunError for an event that does not follow the contract.
+    """
+    try:
+        lines = path.read_text().split("\n")[:-1]
+    except FileNotFoundError:
+        return []
+    try:
+        return [event for event in map(parse_event, lines) if event is not None]
+    except ContractError as exc:
+        raise RunError(f"{path} holds an event that breaks the contract: {exc}") from None
+
+
+def recorder_matched_topics(events: Path) -> set[str]:
+    """The topics whose first publisher the recorder writing its events into ``events`` matched."""
+    return {e["topic"] for e in read_events(events) if e.kind == EVENT_MATCHED}
+
+
+def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[float, Event]:
+    """Run the three nodes; returns the run's wall time [s] and the plant's finished event.
+
+    RunError on failure.  The progress comes from the plant's events, not from
+    /clock: a /clock subscriber slows the loop (see docs/performance.md).
     """
     procs: dict[str, subprocess.Popen] = {}
     logs = {node: open(plan.workdir / f"{node}.log", "w+") for node in NODES}
+    events = {node: events_path(plan.workdir, node) for node in NODES}
     try:
         for node in NODES:
             if (
                 node == "plant"
             ):  # the run starts once the recorder records what the controller sends
-                _wait_for_recorder(procs, logs, plan.workdir / "recorder.log", timeout)
-            procs[node] = subprocess.Popen(
-                plan.command(node),
-                env=plan.env,
-                stdout=logs[node],
-                stderr=subprocess.STDOUT,
-                stdin=subprocess.DEVNULL,
-                pass_fds=plan.inherited_fds,
-                preexec_fn=node_setup(node, plan.cpus, plan.mode),
-            )
+                _wait_for_recorder(procs, logs, events["recorder"], timeout)
+            with open(events[node], "w") as out:
+                procs[node] = subprocess.Popen(
+                    plan.command(node),
+                    env=plan.env,
+                    stdout=out,
+                    stderr=logs[node],
+                    stdin=subprocess.DEVNULL,
+                    pass_fds=plan.inherited_fds,
+                    preexec_fn=node_setup(node, plan.cpus, plan.mode),
+                )
         started = time.monotonic()
+        shown = 0
         while procs["plant"].poll() is None:
-            time.sleep(0.05)
+            time.sleep(RUN_POLL)
             if progress is not None:
-                progress.follow(logs["plant"])
+                shown = _show_progress(progress, events["plant"], started, shown)
             for node in ("recorder", "controller"):
                 if procs[node].poll() is not None:
                     raise RunError(
@@ -440,6 +447,8 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
             if time.monotonic() - started > timeout:
                 raise RunError(f"the run did not finish within {timeout:g} s of wall time")
         wall = time.monotonic() - started
+        if progress is not None:
+            _show_progress(progress, events["plant"], started, shown)
         if procs["recorder"].poll() is not None:
             raise RunError(
                 f"the recorder stopped early (exit code {procs['recorder'].returncode}): "
@@ -459,13 +468,9 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
             )
         if code != 0:
             raise RunError(f"the recorder did not close the bag cleanly: {_tail(logs['recorder'])}")
-        return wall, _finished_event(logs["plant"])
+        return wall, _finished_event(events["plant"], logs["plant"])
     finally:
-        for node in (
-            "plant",
-            "controller",
-            "recorder",
-        ):  # the recorder last: it keeps what the others sent
+        for node in ("plant", "controller", "recorder"):  # the recorder last: it keeps the rest
             if node in procs:
                 stop_process(procs[node])
         if progress is not None:
@@ -474,30 +479,34 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
             fh.close()
 
 
-def recorder_matched_topics(recorder_log: Path) -> set[str]:
-    """The topics on which the recorder logging to ``recorder_log`` has matched a publisher so far."""
-    lines = (
-        recorder_log.read_text().splitlines()
-    )  # its own file offset: the recorder's is not moved
-    return {line.split(MATCHED_PREFIX, 1)[1].strip() for line in lines if MATCHED_PREFIX in line}
+def _show_progress(progress: Progress, plant_events: Path, started: float, shown: int) -> int:
+    """Show the plant's newest progress event if it emitted any after the first ``shown``.
+
+    Returns how many progress events it has emitted so far.
+    """
+    times = [e["sim_time"] for e in read_events(plant_events) if e.kind == EVENT_PROGRESS]
+    if len(times) > shown:
+        now = time.monotonic()
+        progress.update(now, float(times[-1]), f"wall {now - started:6.1f} s")
+    return len(times)
 
 
 def _wait_for_recorder(
     procs: Mapping[str, subprocess.Popen],
     logs: Mapping[str, TextIO],
-    recorder_log: Path,
+    recorder_events: Path,
     timeout: float,
 ) -> None:
-    """Wait until the recorder has matched a publisher on each of CONTROLLER_TOPICS; RunError if not.
+    """Wait until the recorder has matched a publisher on each of CONTROLLER_TOPICS, or RunError.
 
     The plant waits for the recorder's reader of /joint_states, but nothing
-    waited for the recorder to discover the controller: on a loaded machine
-    (the recorder runs at niceness 19) a 1 s lockstep run once ended first,
-    and the bag lacked the controller's topics.
+    else waits for the recorder to discover the controller: on a loaded
+    machine a short lockstep run could end first, and its bag would lack
+    the controller's topics.
     """
     end = time.monotonic() + timeout
     while True:
-        waiting = set(CONTROLLER_TOPICS) - recorder_matched_topics(recorder_log)
+        waiting = set(CONTROLLER_TOPICS) - recorder_matched_topics(recorder_events)
         if not waiting:
             return
         for node, proc in procs.items():
@@ -510,21 +519,19 @@ def _wait_for_recorder(
                 f"the recorder matched no publisher on {', '.join(sorted(waiting))} "
                 f"within {timeout:g} s"
             )
-        time.sleep(MATCH_POLL)
+        time.sleep(EVENTS_POLL)
 
 
-def _finished_event(log: TextIO) -> Event:
-    """The plant's finished event in its output; RunError if it emitted none."""
-    log.flush()
-    log.seek(0)
-    for event in map(parse_event, reversed(log.read().splitlines())):
-        if event is not None and event.kind == EVENT_FINISHED:
+def _finished_event(plant_events: Path, plant_log: TextIO) -> Event:
+    """The plant's finished event; RunError if it emitted none."""
+    for event in reversed(read_events(plant_events)):
+        if event.kind == EVENT_FINISHED:
             return event
-    raise RunError("the plant ended without its finished event: " + _tail(log))
+    raise RunError("the plant ended without its finished event: " + _tail(plant_log))
 
 
 def check_complete(recorded: RecordedRun, finished: Event, realtime: bool) -> None:
-    """In lockstep the bag must hold every state the plant published, each answered; RunError if not."""
+    """In lockstep the bag must hold every state the plant published, each answered, or RunError."""
     published = finished["published"]
     if realtime:
         return
@@ -535,7 +542,7 @@ def check_complete(recorded: RecordedRun, finished: Event, realtime: bool) -> No
         )
 
 
-def _tail(fh, lines: int = 3) -> str:
+def _tail(fh: TextIO, lines: int = 3) -> str:
     """The last lines a node printed, on one line."""
     fh.flush()
     fh.seek(0)
@@ -544,10 +551,11 @@ def _tail(fh, lines: int = 3) -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``rpr-run`` command line."""
     parser = argparse.ArgumentParser(
-        prog="rpr-run",
-        description="Run one scenario through the ROS 2 plant and controller nodes, record every topic "
-        "to a rosbag2 (MCAP) bag and print a summary.",
+        prog=PROG,
+        description="Run one scenario through the ROS 2 plant and controller nodes, record every "
+        "topic to a rosbag2 (MCAP) bag and print a summary.",
     )
     parser.add_argument(
         "--scenario",
@@ -603,12 +611,8 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _fail(message: str, code: int = 2) -> int:
-    print(f"rpr-run: error: {message}", file=sys.stderr)
-    return code
-
-
 def main(argv: Sequence[str] | None = None) -> int:
+    """Console script ``rpr-run``; ``argv`` without the program name; returns the exit code."""
     args = build_parser().parse_args(argv)
     try:
         scenario = load_scenario(args.scenario, args.scenarios_file)
@@ -617,17 +621,17 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.params, node_parameters(scenario, load_manipulator(), args.realtime)
             )
     except ConfigError as exc:
-        return _fail(str(exc))
+        return fail(PROG, str(exc))
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
-        return _fail(f"--domain-id={args.domain_id} is outside the accepted range [0, 232]")
+        return fail(PROG, f"--domain-id={args.domain_id} is outside the accepted range [0, 232]")
     bag = args.bag if args.bag is not None else default_bag_path(scenario.id)
     if bag.exists():
-        return _fail(f"bag directory {bag} already exists; choose another --bag")
+        return fail(PROG, f"bag directory {bag} already exists; choose another --bag")
     bag.parent.mkdir(parents=True, exist_ok=True)
     try:
         lease = allocate_domain(args.domain_id)
     except DomainError as exc:
-        return _fail(str(exc), 2 if args.domain_id is not None else 1)
+        return fail(PROG, str(exc), 2 if args.domain_id is not None else 1)
     with lease:
         plan = prepare(
             scenario,
@@ -638,7 +642,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             (lease.fd,),
             pin=not args.no_pinning,
         )
-        progress = None if args.quiet else Progress(scenario.duration)
+        progress = None if args.quiet else Progress("simulated", scenario.duration)
         print(
             f"rpr-run: scenario {scenario.id}, {'realtime' if args.realtime else 'lockstep'}, "
             f"ROS domain {lease.domain}, bag {bag}",
@@ -652,9 +656,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             recorded = read_bag(bag)
             check_complete(recorded, plant_summary, args.realtime)
         except KeyboardInterrupt:
-            return _fail("interrupted; the bag holds what was recorded up to the interrupt", 130)
+            return fail(
+                PROG, "interrupted; the bag holds what was recorded up to the interrupt", 130
+            )
         except (RunError, BagError) as exc:
-            return _fail(f"{exc} (node logs in {plan.workdir})", 1)
+            return fail(PROG, f"{exc} (node logs in {plan.workdir})", 1)
     result = {"id": scenario.id, **compute_metrics(recorded.series)}
     size = sum(f.stat().st_size for f in bag.iterdir() if f.is_file())
     print(
@@ -677,7 +683,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     if recorded.unanswered:
         print(
-            f"controller: {recorded.unanswered} states left unanswered (realtime: it answers the newest)"
+            f"controller: {recorded.unanswered} states left unanswered "
+            "(realtime: it answers the newest)"
         )
     print(format_summary(result, scenario.dt))
     return 0

@@ -1,4 +1,4 @@
-"""Recorder durability: a stop signal at any step keeps every message, a hard kill the written chunks.
+"""Recorder durability: a stop signal keeps every message, a hard kill the chunks written.
 
 The recorder closes small MCAP chunks (CHUNK_BYTES, or every CHUNK_PERIOD of
 wall time) and flushes them to the file, so a SIGKILL loses at most the open
@@ -304,14 +304,16 @@ def alive(pid: int) -> bool:
 
 
 def _default_sigint() -> None:
-    """In the child before exec: SIGINT as in a terminal's foreground job, even if this test runs
-    in the background (where it is inherited as ignored, and Python then keeps ignoring it).
+    """In the child before exec: SIGINT as in a terminal's foreground job.
+
+    Even if this test runs in the background, where it is inherited as
+    ignored, and Python then keeps ignoring it.
     """
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 class RprRun:
-    """``rpr-run --scenario 5`` in its own session, its three nodes and what the bag held early on."""
+    """``rpr-run --scenario 5`` in its own session, its three nodes, what the bag held early on."""
 
     def __init__(self, tmp_path: Path) -> None:
         self.bag = tmp_path / "bag"

@@ -82,7 +82,7 @@ def test_colcon_layout() -> None:
 
 
 def test_launch_places_the_nodes_as_rpr_run_does() -> None:
-    """Without ROS' launch the file cannot run here: its use of rpr-run's placement is read from the syntax tree."""
+    """The file places the nodes with rpr-run's functions (read from its syntax tree)."""
     source = (ROOT / "launch" / "rpr.launch.py").read_text()
     tree = ast.parse(source)
     (cpus,) = [

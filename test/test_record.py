@@ -29,7 +29,15 @@ from rosbags.highlevel import AnyReader
 
 from rpr_analysis.bagio import read_messages_with_mcap
 from rpr_analysis.record import RecorderError, RecorderNode, message_class
-from rpr_interfaces.contract import OK
+from rpr_interfaces.contract import (
+    EVENT_FINISHED,
+    EVENT_MATCHED,
+    EVENT_STARTED,
+    EXIT_OK,
+    OK,
+    parse_event,
+)
+from rpr_interfaces.node_kit import ParameterError
 from rpr_interfaces.qos import STEP_QOS
 from rpr_interfaces.topics import (
     TOPIC_CLOCK,
@@ -173,8 +181,13 @@ def custom_overrides() -> list[Parameter]:
     ]
 
 
+def events(text: str) -> list:
+    """The events among a node's output lines."""
+    return [e for e in map(parse_event, text.splitlines()) if e is not None]
+
+
 @pytest.mark.timeout(60)
-def test_records_every_message_in_process(ros_context, tmp_path):
+def test_records_every_message_in_process(ros_context, tmp_path, capsys):
     bag = tmp_path / "bag"
     recorder = RecorderNode(
         context=ros_context,
@@ -189,10 +202,9 @@ def test_records_every_message_in_process(ros_context, tmp_path):
     executor.add_node(publisher)
     try:
         spin_until(executor, publisher.matched)
-        # Every topic's first publisher is logged once (rpr-run starts the plant after the
-        # controller's); then the check stops.
-        spin_until(executor, lambda: not recorder._unmatched)
-        assert recorder._match_timer.is_canceled()
+        # Every topic's first publisher is reported once, as a matched event (rpr-run starts
+        # the plant after the controller's).
+        spin_until(executor, lambda: not recorder.unmatched)
         publisher.publish_all()
         spin_until(executor, lambda: all(n == N for n in recorder.counts.values()))
         assert recorder.close() == dict.fromkeys(TOPIC_TYPES, N)
@@ -201,11 +213,14 @@ def test_records_every_message_in_process(ros_context, tmp_path):
         publisher.destroy_node()
         recorder.destroy_node()
     check_bag(bag)
+    matched = [e for e in events(capsys.readouterr().out) if e.kind == EVENT_MATCHED]
+    assert sorted(e["topic"] for e in matched) == sorted(TOPIC_TYPES)
+    assert {e.node for e in matched} == {"recorder"}
 
 
 @pytest.mark.timeout(60)
 def test_a_recorder_far_behind_the_loop_loses_nothing(ros_context, tmp_path):
-    """Three times the writers' depth of states arrive while the recorder takes none; all are recorded.
+    """Three times the writers' depth of states arrive while the recorder takes none: all recorded.
 
     What a long lockstep run does to a recorder that is slower than the loop:
     its DDS reader receives (and acknowledges) every message while its
@@ -226,7 +241,7 @@ def test_a_recorder_far_behind_the_loop_loses_nothing(ros_context, tmp_path):
     state = publisher.pubs[TOPIC_JOINT_STATES]
     try:
         spin_until(
-            executor, lambda: state.get_subscription_count() >= 1 and not recorder._unmatched
+            executor, lambda: state.get_subscription_count() >= 1 and not recorder.unmatched
         )
         for k in range(behind):  # the recorder's callbacks do not run meanwhile
             state.publish(message(TOPIC_JOINT_STATES, k))
@@ -246,11 +261,11 @@ def test_a_recorder_far_behind_the_loop_loses_nothing(ros_context, tmp_path):
 def test_subprocess_closes_the_bag_on_signal(ros_context, tmp_path, signum):
     bag = tmp_path / "bag"
     items = ", ".join(f"{k}={v}" for k, v in CUSTOM.items())
-    with open(tmp_path / "out.txt", "w") as out:
+    with open(tmp_path / "out.txt", "w") as out, open(tmp_path / "err.txt", "w") as err:
         proc = subprocess.Popen(
             [str(RPR_RECORD), "--ros-args", "-p", f"bag:={bag}", "-p", f"custom_data:=[{items}]"],
             stdout=out,
-            stderr=subprocess.STDOUT,
+            stderr=err,
         )
     publisher = Publisher(ros_context)
     executor = SingleThreadedExecutor(context=ros_context)
@@ -268,17 +283,26 @@ def test_subprocess_closes_the_bag_on_signal(ros_context, tmp_path, signum):
             proc.wait()
         executor.shutdown()
         publisher.destroy_node()
-    output = (tmp_path / "out.txt").read_text()
-    assert (
-        "Traceback" not in output and f"bag {bag} closed: {N * len(TOPIC_TYPES)} messages" in output
-    )
+    log = (tmp_path / "err.txt").read_text()
+    assert "Traceback" not in log and f"bag {bag} closed: {N * len(TOPIC_TYPES)} messages" in log
     check_bag(bag)
+    out = events((tmp_path / "out.txt").read_text())
+    assert [e.kind for e in out] == [EVENT_STARTED] + [EVENT_MATCHED] * len(TOPIC_TYPES) + [
+        EVENT_FINISHED
+    ]
+    assert out[0]["bag"] == str(bag) and out[0]["topics"] == list(TOPIC_TYPES)
+    assert sorted(e["topic"] for e in out[1:-1]) == sorted(TOPIC_TYPES)
+    finished = out[-1]
+    assert finished["code"] == EXIT_OK and finished["messages"] == N * len(TOPIC_TYPES)
+    assert finished["counts"] == dict.fromkeys(TOPIC_TYPES, N)
 
 
 def test_help_exits_0():
     done = subprocess.run([str(RPR_RECORD), "--help"], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0
-    assert "custom_data" in done.stdout and "compression" in done.stdout
+    for name in ("bag", "topics", "compression", "custom_data"):
+        assert f"  {name} (default " in done.stdout, name
+    assert "Exit codes:" in done.stdout
 
 
 def test_unknown_topic_exits_2_naming_it(ros_domain, tmp_path):
@@ -307,21 +331,28 @@ def test_unknown_topic_exits_2_naming_it(ros_domain, tmp_path):
 
 
 @pytest.mark.parametrize(
-    ("bad", "match"),
+    ("bad", "error", "match"),
     [
-        (Parameter("compression", value="lz4"), "compression='lz4' is not one of zstd, none"),
-        (Parameter("custom_data", value=["scenario"]), "not of the form key=value"),
-        (Parameter("topics", value=None), "topics is empty"),  # what `-p topics:=[]` gives
+        (
+            Parameter("compression", value="lz4"),
+            ParameterError,
+            "compression='lz4' is not one of zstd, none",
+        ),
+        (Parameter("custom_data", value=["scenario"]), RecorderError, "not of the form key=value"),
+        # what `-p topics:=[]` gives
+        (Parameter("topics", value=None), RecorderError, "topics is empty"),
         (
             Parameter("topics", value=["/joint_states", "/nope"]),
+            RecorderError,
             "'/nope' is not one of the system's topics",
         ),
+        (Parameter("bag", value=5), ParameterError, "parameter bag=5 must be a string"),
     ],
-    ids=["compression", "custom_data", "no topics", "unknown topic"],
+    ids=["compression", "custom_data", "no topics", "unknown topic", "bag not a string"],
 )
-def test_bad_parameters_raise(ros_context, tmp_path, bad, match):
+def test_bad_parameters_raise(ros_context, tmp_path, bad, error, match):
     bag = tmp_path / "bag"
-    with pytest.raises(RecorderError, match=match):
+    with pytest.raises(error, match=match):
         RecorderNode(
             context=ros_context, parameter_overrides=[Parameter("bag", value=str(bag)), bad]
         )

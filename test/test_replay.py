@@ -25,6 +25,13 @@ from rpr_analysis.bagio import RawBag, read_bag, read_messages_with_mcap, read_r
 from rpr_analysis.record import message_class, offered_qos
 from rpr_analysis.replay import ReplayError, make_plan, replay_qos
 from rpr_interfaces.cdr import stamp_from_cdr
+from rpr_interfaces.contract import (
+    EVENT_FINISHED,
+    EVENT_STARTED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    parse_event,
+)
 from rpr_interfaces.qos import STEP_QOS
 from rpr_interfaces.topics import (
     TOPIC_CLOCK,
@@ -50,7 +57,7 @@ ATTEMPTS = 3
 
 @pytest.fixture(scope="module")
 def bag(tmp_path_factory) -> Path:
-    """A real lockstep run of scenario 5 (1 s, 1 kHz) recorded by rpr-run (unpinned: the other runs pin)."""
+    """A lockstep run of scenario 5 (1 s, 1 kHz) recorded by rpr-run (unpinned: other runs pin)."""
     path = tmp_path_factory.mktemp("replay") / "run5"
     subprocess.run(
         [
@@ -113,11 +120,13 @@ def listener(ros_context):
         node.destroy_node()
 
 
-def start_replay(bag: Path, *options: str, log: IO[str]) -> subprocess.Popen:
-    """rpr-replay waiting for the listener, its stderr into ``log``."""
+def start_replay(
+    bag: Path, *options: str, log: IO[str], events: IO[str] | None = None
+) -> subprocess.Popen:
+    """rpr-replay waiting for the listener, its stderr into ``log``, its events into ``events``."""
     return subprocess.Popen(
         [BIN / "rpr-replay", bag, "--wait-for-subscribers", "1", *options],
-        stdout=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL if events is None else events,
         stderr=log,
         stdin=subprocess.DEVNULL,
     )
@@ -153,13 +162,17 @@ def replay(listener, bag: Path, *options: str, expected: dict[str, int], log: Pa
 def timing(
     arrivals: list[tuple[int, bytes]], recorded: list[tuple[int, bytes]], rate: float
 ) -> tuple[bool, str]:
-    """Are the median gap and the first-to-last span of the arrivals within TOLERANCE of recorded / rate?"""
+    """Whether median gap and first-to-last span of the arrivals are within TOLERANCE of the bag's.
+
+    The bag's gaps are divided by ``rate``.
+    """
     got = np.diff([ns for ns, _ in arrivals]) * 1e-9
     want = np.diff([ns for ns, _ in recorded]) * 1e-9 / rate
     median, span = np.median(got) / np.median(want) - 1, got.sum() / want.sum() - 1
     return (
         abs(median) <= TOLERANCE and abs(span) <= TOLERANCE,
-        f"median gap {np.median(got) * 1e3:.4f} ms ({median:+.1%}), span {got.sum():.4f} s ({span:+.1%})",
+        f"median gap {np.median(got) * 1e3:.4f} ms ({median:+.1%}), "
+        f"span {got.sum():.4f} s ({span:+.1%})",
     )
 
 
@@ -172,7 +185,7 @@ def assert_replays_in_time(
     check: Callable[[], None],
     log: Path,
 ) -> None:
-    """Replay ``topics`` (None: all); ``check`` what arrived; /joint_states must keep the timing / rate.
+    """Replay ``topics`` (None: all); ``check`` what arrived; /joint_states must keep timing / rate.
 
     Other processes hogging the CPU of a busy machine can hold the replay up
     for milliseconds (it then catches up), which squeezes many gaps to
@@ -257,13 +270,13 @@ def test_loop_repeats_until_interrupted(bag, recorded, listener, tmp_path):
     node, executor = listener
     topic = TOPIC_JOINT_STATES
     per_pass = len(recorded[topic])
-    log = tmp_path / "replay.log"
-    with open(log, "w") as fh:
-        proc = start_replay(bag, "--rate", "5", "--loop", "--topics", topic, log=fh)
+    log, out = tmp_path / "replay.log", tmp_path / "events.jsonl"
+    with open(log, "w") as fh, open(out, "w") as events:
+        proc = start_replay(bag, "--rate", "5", "--loop", "--topics", topic, log=fh, events=events)
         try:
             spin_until(executor, lambda: node.counts()[topic] > 2 * per_pass, timeout=40)
             proc.send_signal(signal.SIGINT)
-            assert proc.wait(timeout=20) == 0
+            assert proc.wait(timeout=20) == EXIT_OK  # --loop: stopping is how its work ends
         finally:
             proc.kill()
             proc.wait()
@@ -272,11 +285,35 @@ def test_loop_repeats_until_interrupted(bag, recorded, listener, tmp_path):
     assert restarts[:2].tolist() == [per_pass, 2 * per_pass]
     text = log.read_text()
     assert "stopped in pass" in text and "Traceback" not in text
+    started, finished = [e for e in map(parse_event, out.read_text().splitlines()) if e]
+    assert (started.kind, started["messages"], started["topics"]) == (
+        EVENT_STARTED,
+        per_pass,
+        [topic],
+    )
+    assert finished.kind == EVENT_FINISHED and finished["code"] == EXIT_OK
+    assert finished["passes"] >= 3 and finished["message"].startswith("stopped in pass")
+
+
+@pytest.mark.timeout(60)
+def test_a_replay_stopped_before_its_end_exits_130(bag, listener, tmp_path):
+    node, executor = listener
+    with open(tmp_path / "replay.log", "w") as fh:
+        proc = start_replay(bag, "--rate", "0.1", "--topics", TOPIC_JOINT_STATES, log=fh)
+        try:
+            spin_until(executor, lambda: node.counts()[TOPIC_JOINT_STATES] > 0, timeout=40)
+            proc.send_signal(signal.SIGTERM)
+            assert proc.wait(timeout=20) == EXIT_INTERRUPTED
+        finally:
+            proc.kill()
+            proc.wait()
+    text = (tmp_path / "replay.log").read_text()
+    assert "stopped in pass 1" in text and "Traceback" not in text
 
 
 @pytest.mark.timeout(60)
 def test_truncated_mcap_replays_its_complete_part(bag, listener, tmp_path):
-    """No metadata.yaml and an .mcap cut short (a killed recorder): the complete chunks are replayed."""
+    """No metadata.yaml, an .mcap cut short (a killed recorder): the whole chunks are replayed."""
     node, _ = listener
     source = read_raw_messages(bag).messages
     path = tmp_path / "long"
@@ -379,6 +416,7 @@ def test_help():
     )
     assert done.returncode == 0
     assert done.stdout.startswith("usage: rpr-replay") and "--wait-for-subscribers" in done.stdout
+    assert "Exit codes:" in done.stdout
 
 
 def test_clock_of_the_bag_is_replayed_instead(bag, recorded):
@@ -420,5 +458,6 @@ def test_missing_or_unknown_qos_falls_back_with_one_notice(bag):
     plan = make_plan(stripped, "bag", None, clock=False)
     assert all(qos == STEP_QOS for _, qos in plan.topics.values())
     assert [n for n in plan.notices if "no usable recorded QoS" in n] == [
-        f"no usable recorded QoS for {', '.join(sorted(TOPIC_TYPES))}; publishing reliable, keep-last 1000"
+        f"no usable recorded QoS for {', '.join(sorted(TOPIC_TYPES))}; "
+        "publishing reliable, keep-last 1000"
     ]

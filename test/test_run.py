@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import io
+import json
 import os
 import subprocess
 import sys
@@ -12,10 +14,29 @@ import pytest
 import yaml
 
 from rpr_analysis.bagio import read_bag, read_messages_with_mcap
+from rpr_analysis.cli import PROGRESS_PERIOD_LOG, Progress
 from rpr_analysis.metrics import TABLES, compute_metrics
 from rpr_analysis.offline import simulate
-from rpr_analysis.run import RECORDER_NICENESS, launch_prefix, node_cpus, node_setup
+from rpr_analysis.run import (
+    CONTROLLER_TOPICS,
+    NODES,
+    RECORDER_NICENESS,
+    RunError,
+    launch_prefix,
+    node_cpus,
+    node_setup,
+    read_events,
+    recorder_matched_topics,
+)
 from rpr_analysis.scenarios import load_manipulator, load_scenario
+from rpr_interfaces.contract import (
+    EVENT_FINISHED,
+    EVENT_MATCHED,
+    EVENT_PROGRESS,
+    EVENT_STARTED,
+    EXIT_OK,
+    format_event,
+)
 from rpr_interfaces.topics import TOPIC_TYPES
 
 RPR_RUN = str(Path(sys.executable).with_name("rpr-run"))
@@ -30,11 +51,17 @@ PER_STEP_TOPICS = [
 
 
 @pytest.fixture(scope="module")
-def lockstep_bag(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
-    """One lockstep run of scenario 5 through the ROS nodes, shared by the tests of this module."""
+def lockstep_bag(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str, Path]:
+    """One lockstep run of scenario 5 through the ROS nodes, shared by the tests of this module.
+
+    The bag, what rpr-run printed, and its work directory (of the node files).
+    """
     from conftest import next_domain_id
 
-    bag = tmp_path_factory.mktemp("run") / "scenario-5"
+    root = tmp_path_factory.mktemp("run")
+    bag = root / "scenario-5"
+    temp = root / "tmp"
+    temp.mkdir()
     done = subprocess.run(
         [
             RPR_RUN,
@@ -49,14 +76,16 @@ def lockstep_bag(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
         capture_output=True,
         text=True,
         timeout=240,
+        env=dict(os.environ, TMPDIR=str(temp)),
     )
     assert done.returncode == 0, done.stderr
-    return bag, done.stdout
+    (workdir,) = temp.glob("rpr-run-*")
+    return bag, done.stdout, workdir
 
 
 @pytest.mark.timeout(300)
 def test_lockstep_ros_run_equals_the_offline_engine(lockstep_bag) -> None:
-    bag, _ = lockstep_bag
+    bag, _, _ = lockstep_bag
     recorded = read_bag(bag).series
     offline = simulate(load_scenario("5"), load_manipulator(), "zoh")
     assert len(recorded.t) == len(offline.t) == 1001
@@ -74,7 +103,7 @@ def test_lockstep_ros_run_equals_the_offline_engine(lockstep_bag) -> None:
 
 @pytest.mark.timeout(300)
 def test_bag_holds_every_message_and_reads_with_both_libraries(lockstep_bag) -> None:
-    bag, stdout = lockstep_bag
+    bag, stdout, _ = lockstep_bag
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
     listed = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
@@ -90,6 +119,75 @@ def test_bag_holds_every_message_and_reads_with_both_libraries(lockstep_bag) -> 
     run = read_bag(bag)
     assert run.counts == counts and run.custom_data["scenario"] == "5"
     assert f"bag: {bag}" in stdout and "T9 torque and forces at the singularity" in stdout
+
+
+@pytest.mark.timeout(300)
+def test_each_node_writes_its_events_and_its_log_apart(lockstep_bag) -> None:
+    """stdout: only events, one started and one finished each; stderr: the log, no event."""
+    _, _, workdir = lockstep_bag
+    events = {node: read_events(workdir / f"{node}.events.jsonl") for node in NODES}
+    for node in NODES:
+        lines = (workdir / f"{node}.events.jsonl").read_text().splitlines()
+        assert len(lines) == len(events[node]), node  # nothing but events
+        kinds = [e.kind for e in events[node]]
+        assert kinds[0] == EVENT_STARTED and kinds[-1] == EVENT_FINISHED, (node, kinds)
+        assert kinds.count(EVENT_STARTED) == kinds.count(EVENT_FINISHED) == 1, node
+        assert events[node][-1]["code"] == EXIT_OK, node
+        assert {e.node for e in events[node]} == {node}
+        log = (workdir / f"{node}.log").read_text()
+        assert '"event"' not in log and "Traceback" not in log, node
+    progress = [e["sim_time"] for e in events["plant"] if e.kind == EVENT_PROGRESS]
+    assert progress == sorted(progress) and progress[-1] == 1.0 and len(progress) == 21
+    finished = events["plant"][-1]
+    assert finished["steps"] == 1000 and finished["published"] == 1001
+    assert finished["rejected"] == finished["missing"] == finished["timeouts"] == 0
+    assert events["controller"][-1]["answered"] == 1001
+    assert recorder_matched_topics(workdir / "recorder.events.jsonl") == set(TOPIC_TYPES)
+    assert set(CONTROLLER_TOPICS) <= set(TOPIC_TYPES)
+    recorder = events["recorder"][-1]
+    assert recorder["counts"] == read_bag(lockstep_bag[0]).counts
+
+
+def test_import_does_not_load_rclpy() -> None:
+    """rpr-run talks to its nodes through processes and event files only."""
+    probe = "import sys, rpr_analysis.run; print(sorted(m for m in sys.modules if 'rclpy' in m))"
+    done = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, timeout=60, check=True
+    )
+    assert done.stdout.strip() == "[]"
+
+
+def test_events_are_read_from_complete_lines_only(tmp_path: Path) -> None:
+    path = tmp_path / "recorder.events.jsonl"
+    assert read_events(path) == []  # the node has not created it yet
+    first = format_event(EVENT_MATCHED, "recorder", topic="/clock")
+    second = format_event(EVENT_MATCHED, "recorder", topic="/diagnostics")
+    path.write_text(f"{first}\nnot an event\n{second[:20]}")  # the node is writing the last one
+    assert [e["topic"] for e in read_events(path)] == ["/clock"]
+    path.write_text(f"{first}\nnot an event\n{second}\n")
+    assert recorder_matched_topics(path) == {"/clock", "/diagnostics"}
+    broken = json.dumps({"event": "matched", "node": "recorder", "wall_time": 1.0})
+    path.write_text(broken + "\n")
+    with pytest.raises(RunError, match="lacks topic"):
+        read_events(path)
+
+
+def test_progress_line_at_most_once_a_period_and_always_at_the_end() -> None:
+    """The clock is the caller's: shown at t = 0, then once a period has passed, and at the end."""
+    stream = io.StringIO()
+    progress = Progress("simulated", 1.0, stream)
+    period = PROGRESS_PERIOD_LOG
+    for now, sim_time in [
+        (0.0, 0.0),
+        (0.5 * period, 0.1),
+        (1.1 * period, 0.2),
+        (1.2 * period, 1.0),
+    ]:
+        progress.update(now, sim_time, "wall x")
+    progress.close()
+    assert stream.getvalue().splitlines() == [
+        f"  simulated t = {t:7.3f} / 1.000 s   wall x" for t in (0.0, 0.2, 1.0)
+    ]
 
 
 def test_user_errors_exit_2_with_one_line(tmp_path: Path) -> None:
@@ -128,7 +226,7 @@ def test_node_cpus_give_the_controller_a_cpu_of_its_own(allowed, expected) -> No
 @pytest.mark.parametrize("mode", ["lockstep", "realtime"])
 @pytest.mark.parametrize("node", ["plant", "controller", "recorder"])
 def test_node_setup_places_a_child_process(node: str, mode: str) -> None:
-    """In a real child: each node on its CPU, the recorder at its niceness of the mode, the others unchanged."""
+    """In a real child: each node on its CPU, the recorder at the mode's niceness."""
     allowed = sorted(os.sched_getaffinity(0))
     cpus = {"plant": allowed[-1], "controller": allowed[0], "recorder": allowed[-1]}
     probe = "import os; print(sorted(os.sched_getaffinity(0)), os.getpriority(os.PRIO_PROCESS, 0))"
