@@ -418,9 +418,8 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
     events = {node: events_path(plan.workdir, node) for node in NODES}
     try:
         for node in NODES:
-            if (
-                node == "plant"
-            ):  # the run starts once the recorder records what the controller sends
+            # the run starts once the recorder records what the controller sends
+            if node == "plant":
                 _wait_for_recorder(procs, logs, events["recorder"], timeout)
             with open(events[node], "w") as out:
                 procs[node] = subprocess.Popen(
