@@ -31,7 +31,7 @@ from ros_messages import joint_state_message, stamp_to_ns
 from sensor_msgs.msg import JointState
 
 from rpr_analysis.offline import TimeSeries, simulate
-from rpr_analysis.scenarios import Scenario, load_manipulator, load_scenario
+from rpr_analysis.scenarios import Scenario, load_manipulator, load_scenario, node_parameters
 from rpr_control.configuration import controller_from_parameters
 from rpr_control.controller_node import ControllerNode
 from rpr_control.controller_parameters import PARAMETER_SPECS, TUNABLE_NAMES
@@ -72,33 +72,8 @@ def offline(sid: str) -> tuple[Scenario, ManipulatorParams, TimeSeries]:
 
 
 def scenario_parameters(scenario: Scenario, plant: ManipulatorParams) -> dict[str, Any]:
-    """The controller node's parameters for a scenario (what rpr-run passes)."""
-    s = scenario.controller
-    gains = (0.0, 0.0, 0.0) if s.c1 is None else (s.c1, s.c2, s.c3)
-    values: dict[str, Any] = {
-        "controller_type": s.controller_type,
-        "omega0": float(s.omega0),
-        "c1": gains[0],
-        "c2": gains[1],
-        "c3": gains[2],
-        "singularity_eps": s.singularity_eps,
-        "switching": s.switching,
-        "saturate": s.saturate,
-        "effort_limits": list(s.effort_limits),
-        "trajectory": scenario.trajectory,
-        "path.x0": scenario.path.x0,
-        "path.y0": scenario.path.y0,
-        "path.direction": scenario.path.direction,
-        "path.length": scenario.path.length,
-        "path.theta3": scenario.path.theta3,
-        "duration": scenario.duration,
-        "t_d": scenario.t_d,
-        "v_d": scenario.v_d,
-        "dt": scenario.dt,
-        "model.mass_scale": scenario.mass_scale,
-    }
-    values.update({f"manipulator.{k}": v for k, v in plant.to_dict().items()})
-    return values
+    """The controller node's parameters for a scenario: what rpr-run passes."""
+    return node_parameters(scenario, plant)["controller"]
 
 
 def as_overrides(values: dict[str, Any]) -> list[Parameter]:

@@ -16,8 +16,10 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -100,6 +102,28 @@ def start_recorder(bag: Path, log: Path) -> subprocess.Popen:
             stdout=out,
             stderr=subprocess.STDOUT,
         )
+
+
+@contextmanager
+def recording(
+    ros_context, bag: Path, log: Path
+) -> Iterator[tuple[subprocess.Popen, Publisher, Any]]:
+    """An rpr-record process into ``bag`` and a publisher it has matched on every topic.
+
+    Yields (the recorder process, the publisher, the publisher's executor);
+    on leaving, the recorder is killed if it still runs.
+    """
+    proc = start_recorder(bag, log)
+    publisher = Publisher(ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(publisher)
+    try:
+        spin_until(executor, publisher.matched)
+        yield proc, publisher, executor
+    finally:
+        stop(proc)
+        executor.shutdown()
+        publisher.destroy_node()
 
 
 def publish_steps(executor: SingleThreadedExecutor, publisher: Publisher, steps: range) -> None:
@@ -192,21 +216,12 @@ def test_stop_signal_in_a_stream_keeps_every_message_received(
     rng = random.Random(seed)
     steps, more = rng.randrange(1, 400), rng.randrange(0, 300)
     bag = tmp_path / "bag"
-    proc = start_recorder(bag, tmp_path / "out.txt")
-    publisher = Publisher(ros_context)
-    executor = SingleThreadedExecutor(context=ros_context)
-    executor.add_node(publisher)
-    try:
-        spin_until(executor, publisher.matched)
+    with recording(ros_context, bag, tmp_path / "out.txt") as (proc, publisher, executor):
         publish_steps(executor, publisher, range(steps))
         wait_acked(publisher)
         proc.send_signal(signum)
         publish_steps(executor, publisher, range(steps, steps + more))
         assert proc.wait(timeout=30) == 0
-    finally:
-        stop(proc)
-        executor.shutdown()
-        publisher.destroy_node()
     assert "Traceback" not in (tmp_path / "out.txt").read_text()
     counts = closed_bag_counts(bag)  # also: each topic holds steps 0..n-1, in order
     assert set(counts) == set(TOPICS)
@@ -247,12 +262,7 @@ def test_sigkill_keeps_the_written_chunks_readable_without_metadata(
     rng = random.Random(4)
     flushed, more = rng.randrange(150, 400), rng.randrange(100, 300)
     bag = tmp_path / "bag"
-    proc = start_recorder(bag, tmp_path / "out.txt")
-    publisher = Publisher(ros_context)
-    executor = SingleThreadedExecutor(context=ros_context)
-    executor.add_node(publisher)
-    try:
-        spin_until(executor, publisher.matched)
+    with recording(ros_context, bag, tmp_path / "out.txt") as (proc, publisher, executor):
         publish_steps(executor, publisher, range(flushed))
         wait_acked(publisher)
         # the open chunk reaches the file within CHUNK_PERIOD, without any close
@@ -260,10 +270,6 @@ def test_sigkill_keeps_the_written_chunks_readable_without_metadata(
         publish_steps(executor, publisher, range(flushed, flushed + more))
         proc.kill()  # in the middle of the second stream
         proc.wait(timeout=30)
-    finally:
-        stop(proc)
-        executor.shutdown()
-        publisher.destroy_node()
     assert not (bag / "metadata.yaml").exists()
     run = read_bag(bag)
     assert not run.complete
