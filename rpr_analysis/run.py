@@ -659,7 +659,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 PROG, "interrupted; the bag holds what was recorded up to the interrupt", 130
             )
         except (RunError, BagError) as exc:
-            return fail(PROG, f"{exc} (node logs in {plan.workdir})", 1)
+            return fail(PROG, f"{exc} (node logs and events in {plan.workdir})", 1)
     result = {"id": scenario.id, **compute_metrics(recorded.series)}
     size = sum(f.stat().st_size for f in bag.iterdir() if f.is_file())
     print(
