@@ -240,9 +240,7 @@ def test_a_recorder_far_behind_the_loop_loses_nothing(ros_context, tmp_path):
     executor.add_node(recorder)
     state = publisher.pubs[TOPIC_JOINT_STATES]
     try:
-        spin_until(
-            executor, lambda: state.get_subscription_count() >= 1 and not recorder.unmatched
-        )
+        spin_until(executor, lambda: state.get_subscription_count() >= 1 and not recorder.unmatched)
         for k in range(behind):  # the recorder's callbacks do not run meanwhile
             state.publish(message(TOPIC_JOINT_STATES, k))
         assert state.wait_for_all_acked(Duration(seconds=20))
