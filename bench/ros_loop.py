@@ -49,6 +49,7 @@ from rpr_analysis.run import (
     FASTDDS_PROFILES_FILE,
     FASTDDS_PROFILES_VARIABLE,
     allocate_domain,
+    events_path,
     node_cpus,
     node_setup,
     pin_to_cpu,
@@ -173,14 +174,14 @@ def finish_run(
     output = (workdir / "rpr-run.out").read_text()
     if proc.returncode != 0:
         raise BenchError(f"rpr-run exited with {proc.returncode}: {output.strip()[-2000:]}")
-    logs = sorted(workdir.glob("rpr-run-*/plant.log"))
+    logs = sorted(workdir.glob(f"rpr-run-*/{events_path(Path(), 'plant')}"))
     if len(logs) != 1:
-        raise BenchError(f"expected one plant log below {workdir}, found {len(logs)}")
+        raise BenchError(f"expected one plant events file below {workdir}, found {len(logs)}")
     return plant_summary(logs[0].read_text()), output
 
 
 def plant_summary(log: str) -> dict[str, float]:
-    """The figures of the plant's last ``finished`` event in its output ``log``.
+    """The figures of the plant's last ``finished`` event in its events output ``log``.
 
     Returns steps, wall [s], ms_per_step (wall time per step [ms]), the
     counters :data:`PLANT_COUNTERS` and, in realtime, the loop figures
