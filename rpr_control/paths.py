@@ -61,7 +61,8 @@ TANGENCY_TOLERANCE = 1e-9
 """An extremum of |A| whose distance to the singularity (rad) is at most this is a tangency."""
 
 WORKSPACE_RESOLUTION = 1e-9
-"""Narrowest interval [m] the workspace check refines before it reports a leg reaching zero."""
+"""Leg length [m] the workspace check certifies, and the narrowest interval [m] it refines
+before it reports a leg reaching zero."""
 
 
 def _finite(name: str, value: object, unit: str) -> float:
@@ -335,6 +336,11 @@ class WaypointPath(Path):
         object.__setattr__(self, "length", float(self._arc_table[-1, -1]))
         _ = self.rotation_rate_bound
 
+    @property
+    def waypoint_s(self) -> tuple[float, ...]:
+        """The arc length s [m] at each waypoint (0 first, ``length`` last)."""
+        return (*(float(v) for v in self._arc_table[:, 0]), self.length)
+
     @cached_property
     def _knots(self) -> np.ndarray:
         xy = np.array(self.points)[:, :2]
@@ -420,7 +426,7 @@ class WaypointPath(Path):
                 lower = np.concatenate((lower[slow], mid))
                 upper = np.concatenate((mid, upper[slow]))
             else:
-                s = float(self._arc_table[i, 0] + self._arc(i, 0.0, float(lower[0])))
+                s = float(self._arc_table[i, 0] + self._arc(np.asarray(i), 0.0, lower[:1])[0])
                 raise ValueError(
                     f"the curve through waypoints {i} and {i + 1} has a cusp near s = {s:.4f} m "
                     "(P stops there: |dP/du| = 0); move or add waypoints"
@@ -517,9 +523,9 @@ def check_workspace(p: ManipulatorParams, path: Path) -> None:
     max |d theta3 / ds|, so on an interval of width h between samples of
     lengths z0 and z1 it stays above (z0 + z1 - K h) / 2.  The samples of
     :func:`sample_grid` are taken, and each interval where that bound is not
-    positive is halved until it is, or until it is narrower than
-    WORKSPACE_RESOLUTION, when the path is taken to reach a leg length of
-    zero there.
+    above WORKSPACE_RESOLUTION is halved until it is, or until it is
+    narrower than WORKSPACE_RESOLUTION, when the path is taken to reach a leg
+    length of zero there.
 
     Raises
     ------
@@ -533,7 +539,7 @@ def check_workspace(p: ManipulatorParams, path: Path) -> None:
     z_lo, z_hi = _leg_lengths(p, path, lo), _leg_lengths(p, path, hi)
     while True:
         bound = 0.5 * (z_lo + z_hi - rate * (hi - lo)[:, None])
-        open_ = np.any(bound <= 0.0, axis=1)
+        open_ = np.any(bound <= WORKSPACE_RESOLUTION, axis=1)
         if not np.any(open_):
             return
         lo, hi, z_lo, z_hi = lo[open_], hi[open_], z_lo[open_], z_hi[open_]
