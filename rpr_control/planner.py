@@ -71,6 +71,16 @@ BUMP = Polynomial([0.0, 0.0, 0.5]) * Polynomial([1.0, 0.0, -1.0]) ** 4
 """beta(x) = x^2 (1 - x^2)^4 / 2 on [-1, 1]: beta(0) = beta'(0) = 0, beta''(0) = 1, and beta
 and its first three derivatives vanish at x = +-1 (the unique even polynomial of degree 10 so)."""
 
+EDGE_MERGE = 1e-9
+"""Piece edges closer than EDGE_MERGE T are one (beta and three derivatives are ~0 there)."""
+
+ACCEPTED_RESIDUAL = 1e-10
+"""Largest relative residual of (4.107) at a crossing with which the polynomial law is taken."""
+
+ROOM = 0.99
+"""A bump starts as wide as this fraction of its room: bumps never meet, nor reach 0 or T,
+so no piece edge has to be merged (evaluating a bump past its edge would leave a jerk error)."""
+
 NARROWING = 0.8
 """Factor by which a bump half-width w_i is narrowed while s' < 0 inside it."""
 
@@ -80,14 +90,19 @@ NARROWEST = 1e-3
 
 @dataclass(frozen=True)
 class PiecewisePolynomialTimeLaw:
-    """s(t) = sum_k coefficients[i][k] ((t - knots[i]) / h_i)^k on [knots[i], knots[i + 1]].
+    """s(t) = sum_k coefficients[i][k] x^k, x = (t - anchors[i]) / scales[i], on piece i.
 
-    h_i = knots[i + 1] - knots[i]; knots from 0 to the duration T [s],
-    coefficients [m] in ascending powers.  At rest at s(0) before 0 and at
-    s(T) after T, as :class:`rpr_control.trajectory.PolynomialTimeLaw`.
+    Piece i is [knots[i], knots[i + 1]], the knots running from 0 to the
+    duration T [s]; per piece the anchor [s] and scale [s] of its variable
+    (a piece is written about a point where its terms are small: its start,
+    or the centre of the bump it belongs to) and its coefficients [m] in
+    ascending powers.  At rest at s(0) before 0 and at s(T) after T, as
+    :class:`rpr_control.trajectory.PolynomialTimeLaw`.
     """
 
     knots: tuple[float, ...]
+    anchors: tuple[float, ...]
+    scales: tuple[float, ...]
     coefficients: tuple[tuple[float, ...], ...]
 
     @property
@@ -97,21 +112,21 @@ class PiecewisePolynomialTimeLaw:
 
     @cached_property
     def _derivative_coefficients(self) -> np.ndarray:
-        """(pieces, 4, K): coefficients of d^m s / dt^m in powers of the local variable."""
+        """(pieces, 4, K): coefficients of d^m s / dt^m in powers of x."""
         c = np.array(self.coefficients, dtype=float)
-        h = np.diff(self.knots)
+        scales = np.array(self.scales)
         k = np.arange(c.shape[1])
         out = np.zeros((c.shape[0], 4, c.shape[1]))
         for m in range(4):
             factors = np.array([float(math.perm(j, m)) for j in k])
-            out[:, m, : c.shape[1] - m] = (c * factors)[:, m:] / h[:, None] ** m
+            out[:, m, : c.shape[1] - m] = (c * factors)[:, m:] / scales[:, None] ** m
         return out
 
     def evaluate(self, t: float) -> np.ndarray:
         """S and its first three time derivatives at t [s]: shape (4,) [m, m/s, m/s^2, m/s^3]."""
         tc = min(max(t, 0.0), self.duration)
         i = min(bisect.bisect_right(self.knots, tc) - 1, len(self.coefficients) - 1)
-        x = (tc - self.knots[i]) / (self.knots[i + 1] - self.knots[i])
+        x = (tc - self.anchors[i]) / self.scales[i]
         d = self._derivative_coefficients[i]
         out = d @ x ** np.arange(d.shape[1])
         if t < 0.0 or t > self.duration:
@@ -314,18 +329,39 @@ def _least_snap_law(
     kkt = np.block([[2.0 * gram, a.T], [a, np.zeros((len(rows), len(rows)))]])
     solution = np.linalg.solve(kkt, np.concatenate((np.zeros(pieces * width), rhs)))
     c = solution[: pieces * width].reshape(pieces, width)
-    return PiecewisePolynomialTimeLaw(tuple(knots), tuple(tuple(map(float, r)) for r in c))
+    return PiecewisePolynomialTimeLaw(
+        tuple(knots),
+        tuple(knots[:-1]),
+        tuple(map(float, h)),
+        tuple(tuple(map(float, r)) for r in c),
+    )
 
 
-def _pieces(
-    law: PolynomialTimeLaw | PiecewisePolynomialTimeLaw,
-) -> list[tuple[float, float, Polynomial]]:
-    """(t0, h, polynomial in x = (t - t0) / h) per piece; a polynomial law is one piece, h = 1."""
+@dataclass(frozen=True)
+class _Piece:
+    """One piece of a time law: s = poly(x), x = (t - anchor) / scale, for start <= t <= end."""
+
+    start: float
+    end: float
+    anchor: float
+    scale: float
+    poly: Polynomial
+
+    def variable(self, t: object) -> object:
+        """X at t [s]."""
+        return (np.asarray(t) - self.anchor) / self.scale
+
+
+def _pieces(law: PolynomialTimeLaw | PiecewisePolynomialTimeLaw) -> list[_Piece]:
+    """The pieces of ``law``; a polynomial law is one piece with x = t."""
     if isinstance(law, PolynomialTimeLaw):
-        return [(0.0, 1.0, Polynomial(np.asarray(law.coefficients, dtype=float)))]
+        c = np.asarray(law.coefficients, dtype=float)
+        return [_Piece(0.0, law.duration, 0.0, 1.0, Polynomial(c))]
     return [
-        (t0, t1 - t0, Polynomial(c))
-        for t0, t1, c in zip(law.knots[:-1], law.knots[1:], law.coefficients)
+        _Piece(t0, t1, anchor, scale, Polynomial(c))
+        for t0, t1, anchor, scale, c in zip(
+            law.knots[:-1], law.knots[1:], law.anchors, law.scales, law.coefficients
+        )
     ]
 
 
@@ -336,53 +372,63 @@ def _with_bumps(
 ) -> PiecewisePolynomialTimeLaw:
     """``base`` plus (a_i - base''(t_i)) w_i^2 beta((t - t_i) / w_i) on t_i +- w_i per crossing.
 
-    ``conditions`` (t, s, v, a) per crossing, ``half_widths`` w_i [s]; the
-    pieces are those of ``base`` split at every t_i +- w_i.
+    ``conditions`` (t, s, v, a) per crossing, ``half_widths`` w_i [s].  The
+    pieces are those of ``base`` split at every t_i and t_i +- w_i (edges
+    closer than EDGE_MERGE T, as where two bumps meet, are one); a piece
+    inside bump i is written in x = (t - t_i) / w_i, where the bump is
+    beta's own coefficients and the base its Taylor expansion about t_i.
     """
     T = base.duration
     base_pieces = _pieces(base)
-    starts = [t0 for t0, _, _ in base_pieces]
+    starts = [piece.start for piece in base_pieces]
     bumps = [
         (t, w, a - float(base.evaluate(t)[2])) for (t, _, _, a), w in zip(conditions, half_widths)
     ]
-    edges = sorted({0.0, T, *starts, *(t - w for t, w, _ in bumps), *(t + w for t, w, _ in bumps)})
-    edges = [e for e in edges if 0.0 <= e <= T]
-    coefficients = []
+    cuts = {*starts, *(c for t, w, _ in bumps for c in (t - w, t, t + w))}
+    edges = [0.0]
+    for e in sorted(cuts):
+        if edges[-1] + EDGE_MERGE * T < e < T - EDGE_MERGE * T:
+            edges.append(e)
+    edges.append(T)
+    anchors, scales, coefficients = [], [], []
     for t0, t1 in zip(edges[:-1], edges[1:]):
-        h = t1 - t0
-        b0, bh, bp = base_pieces[bisect.bisect_right(starts, t0) - 1]
-        local = bp(Polynomial([(t0 - b0) / bh, h / bh]))
-        for t, w, jump in bumps:
-            if t - w <= t0 and t1 <= t + w:
-                local = local + jump * w**2 * BUMP(Polynomial([(t0 - t) / w, h / w]))
+        middle = 0.5 * (t0 + t1)
+        piece = base_pieces[bisect.bisect_right(starts, middle) - 1]
+        inside = [(t, w, jump) for t, w, jump in bumps if abs(middle - t) < w]
+        anchor, scale = (inside[0][0], inside[0][1]) if inside else (t0, t1 - t0)
+        local = piece.poly(Polynomial([piece.variable(anchor), scale / piece.scale]))
+        for _, w, jump in inside:
+            local = local + jump * w**2 * BUMP
+        anchors.append(anchor)
+        scales.append(scale)
         coefficients.append(tuple(float(v) for v in local.coef))
     size = max(len(c) for c in coefficients)
     return PiecewisePolynomialTimeLaw(
-        tuple(edges), tuple(c + (0.0,) * (size - len(c)) for c in coefficients)
+        tuple(edges),
+        tuple(anchors),
+        tuple(scales),
+        tuple(c + (0.0,) * (size - len(c)) for c in coefficients),
     )
 
 
 def _speed_minimum(
     law: PolynomialTimeLaw | PiecewisePolynomialTimeLaw,
 ) -> tuple[float, float, np.ndarray, np.ndarray]:
-    """(t, s'(t)) at the minimum of s' on [0, T], and the grid of t [s] with s' there [m/s].
+    """(t, s'(t)) at the minimum of s' on [0, T], and the candidate t [s] with s' there [m/s].
 
-    Candidates: the real roots of s'' in each piece and CHECK_SAMPLES + 1
-    grid points over [0, T].
+    Candidates: the ends and the real roots of s'' of each piece, and
+    CHECK_SAMPLES + 1 grid points over [0, T].
     """
-    T = law.duration
-    grid = np.linspace(0.0, T, CHECK_SAMPLES + 1)
+    grid = np.linspace(0.0, law.duration, CHECK_SAMPLES + 1)
     times, speeds = [], []
-    pieces = _pieces(law)
-    for index, (t0, h, poly) in enumerate(pieces):
-        t1 = T if index == len(pieces) - 1 else pieces[index + 1][0]
-        x_end = (t1 - t0) / h
-        speed = poly.deriv() / h
+    for piece in _pieces(law):
+        speed = piece.poly.deriv() / piece.scale
         roots = speed.deriv().roots()
-        real = roots.real[np.abs(roots.imag) <= 1e-9 * max(x_end, 1.0)]
-        inside = grid[(grid >= t0) & (grid <= t1)]
-        x = np.concatenate(((inside - t0) / h, real[(real > 0.0) & (real < x_end)], [0.0, x_end]))
-        times.append(t0 + h * x)
+        real = roots.real[np.abs(roots.imag) <= 1e-9]
+        lo, hi = piece.variable(piece.start), piece.variable(piece.end)
+        inside = grid[(grid >= piece.start) & (grid <= piece.end)]
+        x = np.concatenate((piece.variable(inside), real[(real > lo) & (real < hi)], [lo, hi]))
+        times.append(piece.anchor + piece.scale * x)
         speeds.append(speed(x))
     times, speeds = np.concatenate(times), np.concatenate(speeds)
     i = int(np.argmin(speeds))
@@ -421,10 +467,11 @@ def check_time_law(
             f"s' < 0 for t in [{negative.min():.4f}, {negative.max():.4f}] s, between "
             f"{names[k]} (t = {knots[k]:.4f} s) and {names[k + 1]} (t = {knots[k + 1]:.4f} s)"
         )
-    for t0, h, poly in _pieces(law):
-        roots = poly.deriv().roots()
+    for piece in _pieces(law):
+        roots = piece.poly.deriv().roots()
         real = roots.real[np.abs(roots.imag) <= 1e-9]
-        for t in (t0, *(t0 + h * real[(real > 0.0) & (t0 + h * real < T)])):
+        lo, hi = piece.variable(piece.start), piece.variable(piece.end)
+        for t in (piece.start, *(piece.anchor + piece.scale * real[(real > lo) & (real < hi)])):
             s = float(law.evaluate(float(t))[0])
             if not -tolerance * T <= s <= length + tolerance * T:
                 raise ValueError(
@@ -504,8 +551,9 @@ def _bump_widths(
 ) -> tuple[PiecewisePolynomialTimeLaw, list[float]]:
     """The base law with bumps as wide as the neighbours allow, narrowed until s' >= 0.
 
-    Start: w_i = the distance to the nearer of the neighbouring crossings'
-    midpoints and the ends.  While s' < 0 inside bump i, w_i *= NARROWING.
+    Start: w_i = ROOM times the distance to the nearer of the neighbouring
+    crossings' midpoints and the ends.  While s' < 0 inside bump i,
+    w_i *= NARROWING.
     """
     T = base.duration
     times = [0.0, *(t for t, _, _, _ in conditions), T]
@@ -513,9 +561,10 @@ def _bump_widths(
     for i in range(1, len(times) - 1):
         before = times[i] - times[i - 1]
         after = times[i + 1] - times[i]
-        widths.append(
-            min(before if i == 1 else 0.5 * before, after if i == len(times) - 2 else 0.5 * after)
+        room = min(
+            before if i == 1 else 0.5 * before, after if i == len(times) - 2 else 0.5 * after
         )
+        widths.append(ROOM * room)
     tolerance = MONOTONE_TOLERANCE * length / T
     while True:
         law = _with_bumps(base, conditions, widths)
@@ -526,6 +575,31 @@ def _bump_widths(
         if not inside or widths[inside[0]] * NARROWING < NARROWEST * T:
             return law, widths
         widths[inside[0]] *= NARROWING
+
+
+def _is_monotone(law: PolynomialTimeLaw | PiecewisePolynomialTimeLaw, length: float) -> bool:
+    """Whether ``law`` passes :func:`check_time_law`."""
+    try:
+        check_time_law(law, length)
+    except ValueError:
+        return False
+    return True
+
+
+def _planned(
+    p: ManipulatorParams,
+    path: Path,
+    law: PolynomialTimeLaw | PiecewisePolynomialTimeLaw,
+    conditions: Sequence[tuple[float, float, float, float]],
+) -> tuple[CrossingPlan, ...]:
+    """The crossings' states, with the residual of (4.107) where ``law`` puts the motion."""
+    plans = []
+    for t, s, v, a in conditions:
+        q, qd, qdd, _ = crossing_state(p, path, s, v, a)
+        s_t, v_t, a_t, _ = (float(x) for x in law.evaluate(t))
+        residual = crossing_state(p, path, s_t, v_t, a_t)[3]
+        plans.append(CrossingPlan(s=s, t=t, v=v, a=a, q=q, qd=qd, qdd=qdd, residual=residual))
+    return tuple(plans)
 
 
 def plan_time_law(
@@ -542,8 +616,10 @@ def plan_time_law(
     ``found``: the path's crossings if already known
     (:func:`rpr_control.paths.find_crossings`).  At each crossing a follows
     from Eq. (4.107) (:func:`consistent_acceleration`); the law is the
-    ``polynomial`` one if it passes :func:`check_time_law`, else the
-    ``local`` one (module docstring), which must pass it.
+    ``polynomial`` one if it passes :func:`check_time_law` and meets (4.107)
+    at every crossing to ACCEPTED_RESIDUAL (its system is ill-conditioned
+    for several crossings: about 1e7 for two, 1e10 for three), else the
+    ``local`` one (module docstring), which must pass the check.
 
     Raises
     ------
@@ -571,39 +647,22 @@ def plan_time_law(
         (t, s, v, consistent_acceleration(p, path, s, v)) for s, (t, v) in zip(found.s, pairs)
     ]
     times = [t for t, _ in pairs]
-    law, kind, widths = polynomial_time_law(path.length, duration, conditions), "polynomial", []
-    try:
-        check_time_law(law, path.length, times)
-    except ValueError:
-        base = (
-            minimum_jerk_time_law(path.length, duration)
-            if chosen
-            else _least_snap_law(path.length, duration, [(t, s, v) for t, s, v, _ in conditions])
-        )
-        try:
-            check_time_law(base, path.length, times)
-            law, widths = _bump_widths(base, path.length, conditions)
-            kind = "local"
-            check_time_law(law, path.length, times)
-        except ValueError as error:
-            hint = _timing_hint(path.length, duration, found.s, pairs)
-            raise ValueError(f"{error}; {hint}") from None
-    plans = []
-    for t, s, v, a in conditions:
-        q, qd, qdd, _ = crossing_state(p, path, s, v, a)
-        s_t, v_t, a_t, _ = (float(x) for x in law.evaluate(t))
-        plans.append(
-            CrossingPlan(
-                s=s,
-                t=t,
-                v=v,
-                a=a,
-                q=q,
-                qd=qd,
-                qdd=qdd,
-                residual=crossing_state(p, path, s_t, v_t, a_t)[3],
-            )
-        )
-    return ConsistentPlan(
-        law=law, crossings=tuple(plans), kind=kind, chosen=chosen, half_widths=tuple(widths)
+    polynomial = polynomial_time_law(path.length, duration, conditions)
+    plans = _planned(p, path, polynomial, conditions)
+    if _is_monotone(polynomial, path.length) and all(
+        c.residual <= ACCEPTED_RESIDUAL for c in plans
+    ):
+        return ConsistentPlan(polynomial, plans, "polynomial", chosen, ())
+    base = (
+        minimum_jerk_time_law(path.length, duration)
+        if chosen
+        else _least_snap_law(path.length, duration, [(t, s, v) for t, s, v, _ in conditions])
     )
+    try:
+        check_time_law(base, path.length, times)
+        law, widths = _bump_widths(base, path.length, conditions)
+        check_time_law(law, path.length, times)
+    except ValueError as error:
+        hint = _timing_hint(path.length, duration, found.s, pairs)
+        raise ValueError(f"{error}; {hint}") from None
+    return ConsistentPlan(law, _planned(p, path, law, conditions), "local", chosen, tuple(widths))
