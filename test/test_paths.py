@@ -316,7 +316,8 @@ def test_tangent_arc_is_reported_as_a_tangency():
     theta3 = D(320.0)
     point, normal = locus(theta3)
     radius = 0.3
-    center = point + 0.9 * np.array([math.cos(theta3), math.sin(theta3)]) * -1.0 + radius * normal
+    along = -np.array([math.cos(theta3), math.sin(theta3)])
+    center = point + 0.9 * along + radius * normal
     touch = math.atan2(-normal[1], -normal[0])
     arc = ArcPath(tuple(center), radius, touch - D(60.0), D(120.0), theta3)
     check_workspace(DEFAULT, arc)
