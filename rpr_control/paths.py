@@ -26,6 +26,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from numbers import Real
 
 import numpy as np
 
@@ -67,7 +68,7 @@ before it reports a leg reaching zero."""
 
 def _finite(name: str, value: object, unit: str) -> float:
     """``value`` as a float, or one sentence saying it must be a finite number."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+    if isinstance(value, bool) or not isinstance(value, Real) or not math.isfinite(value):
         raise ValueError(f"{name}={value!r} {unit} must be a finite number")
     return float(value)
 
@@ -167,7 +168,7 @@ class ArcPath(Path):
     length: float = field(init=False)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.center, Sequence) or len(self.center) != 2:
+        if not isinstance(self.center, (Sequence, np.ndarray)) or len(self.center) != 2:
             raise ValueError(f"arc center={self.center!r} must be two numbers [x, y] in m")
         center = tuple(_finite("arc center", v, "m") for v in self.center)
         object.__setattr__(self, "center", center)
@@ -314,20 +315,21 @@ class WaypointPath(Path):
     length: float = field(init=False)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.points, Sequence) or len(self.points) < 2:
+        if not isinstance(self.points, (Sequence, np.ndarray)) or len(self.points) < 2:
             raise ValueError(
                 f"waypoints points={self.points!r} must list at least two poses [x, y, theta3]"
             )
         points = []
         for i, point in enumerate(self.points):
-            if not isinstance(point, Sequence) or len(point) != 3:
+            if not isinstance(point, (Sequence, np.ndarray)) or len(point) != 3:
                 raise ValueError(
                     f"waypoint {i}={point!r} must be three numbers [x m, y m, theta3 rad]"
                 )
             points.append(tuple(_finite(f"waypoint {i}", v, "(m, m, rad)") for v in point))
         xy = np.array(points)[:, :2]
         chords = np.hypot(*np.diff(xy, axis=0).T)
-        for i in np.flatnonzero(chords == 0.0):
+        if np.any(chords == 0.0):
+            i = int(np.flatnonzero(chords == 0.0)[0])
             raise ValueError(
                 f"waypoints {i} and {i + 1} are at the same position {points[i][:2]} m; "
                 "consecutive positions must be distinct"

@@ -9,11 +9,12 @@ and the residual of (4.107) is affine in a: it fixes a for a given speed.
 
 :func:`plan_time_law` builds a time law on [0, T] that starts and ends at
 rest, is C3 and monotone, and passes crossing i at (t_i, v_i) with the
-required a_i, in two ways, the first that is monotone:
+required a_i, in one of two ways:
 
 * ``polynomial`` -- one polynomial, c0 = c1 = 0, through s(T) = L, s'(T) = 0
   and (s, v, a) at each of the n crossings (degree 3n + 3): for n = 1 the
-  sextic of Eqs. (4.225)-(4.234), for n = 0 the cubic;
+  sextic of Eqs. (4.225)-(4.234), for n = 0 the cubic -- taken when it is
+  monotone and its (ill-conditioned, for n >= 2) system meets (4.107);
 * ``local`` -- a base law through (t_i, s_i, v_i) (the minimum-jerk
   reference for ``auto``, else the least-snap septic spline) plus, at each
   crossing, a C3 bump of the acceleration confined to t_i +- w_i that adds
