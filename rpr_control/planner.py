@@ -42,8 +42,12 @@ from numpy.polynomial import Polynomial
 
 from rpr_control.paths import Crossings, Path, find_crossings, time_derivatives
 from rpr_control.trajectory import PolynomialTimeLaw
-from rpr_control.trajectory import joint_accelerations as joint_accelerations  # to rpr_plant.model
-from rpr_plant.model import ManipulatorParams, consistency_residual, inverse_kinematics
+from rpr_plant.model import (
+    ManipulatorParams,
+    consistency_residual,
+    inverse_kinematics,
+    joint_accelerations,
+)
 
 __all__ = [
     "AUTO",
