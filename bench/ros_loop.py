@@ -68,7 +68,8 @@ from rpr_interfaces.contract import OK
 from rpr_interfaces.qos import LATEST_QOS, STEP_QOS
 from rpr_interfaces.realtime import CpuLatencyRequest
 from rpr_interfaces.topics import TOPIC_TYPES
-from rpr_plant.plant_node import DEFAULT_CPU_WAKEUP_LATENCY_US, DIAGNOSTICS_EVERY
+from rpr_plant.plant_parameters import DEFAULT_CPU_WAKEUP_LATENCY_US
+from rpr_plant.stepping import DIAGNOSTICS_EVERY
 
 PING_TOPIC = "/bench/ping"
 PONG_TOPIC = "/bench/pong"

@@ -47,7 +47,7 @@ def machine_info() -> dict[str, object]:
     import rclpy
 
     from rpr_interfaces.realtime import CpuLatencyRequest
-    from rpr_plant.plant_node import DEFAULT_CPU_WAKEUP_LATENCY_US
+    from rpr_plant.plant_parameters import DEFAULT_CPU_WAKEUP_LATENCY_US
 
     with CpuLatencyRequest(DEFAULT_CPU_WAKEUP_LATENCY_US) as request:
         cpu_wakeup_latency = "the nodes' request can be held" if request.held else request.outcome

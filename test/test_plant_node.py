@@ -15,6 +15,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +31,7 @@ from sensor_msgs.msg import JointState
 
 from rpr_interfaces.cdr import effort_command_cdr
 from rpr_interfaces.contract import ERROR, OK, WARN
+from rpr_interfaces.node_kit import ParameterError
 from rpr_interfaces.qos import STEP_QOS
 from rpr_interfaces.topics import (
     TOPIC_CLOCK,
@@ -45,7 +47,8 @@ from rpr_plant.model import (
     platform_pose,
     project_onto_loop_closure,
 )
-from rpr_plant.plant_node import DEFAULT_INITIAL_Q, ParameterError, PlantNode
+from rpr_plant.plant_node import PlantNode
+from rpr_plant.plant_parameters import DEFAULT_INITIAL_Q
 
 PLANT = Path(sys.executable).with_name("rpr-plant")
 DT = 1e-3
@@ -62,7 +65,7 @@ DIAGNOSTIC_KEYS = {
     "last_timeout_latency",
 }
 
-Script = Callable[[int], list[JointState]]
+Script = Callable[[int], list[JointState | bytes]]
 
 
 def scripted_efforts(k: int) -> np.ndarray:
@@ -175,7 +178,9 @@ def test_lockstep_matches_offline_rk4_bit_for_bit(ros_context):
     efforts = [scripted_efforts(k) for k in range(steps)]
     expected = offline_states(params, q0, efforts)
     assert_states_equal(fake.states, expected, efforts)
-    assert plant.step == steps and plant.loop_statistics() == {}  # loop figures are realtime only
+    assert (
+        plant.session.step == steps and plant.session.loop_statistics() == {}
+    )  # loop figures are realtime only
     assert [stamp_to_ns(c.clock) for c in fake.clocks] == [k * DT_NS for k in range(steps + 1)]
     assert len(fake.poses) == steps + 1
     for pose, (q, _) in zip(fake.poses, expected):
@@ -184,7 +189,7 @@ def test_lockstep_matches_offline_rk4_bit_for_bit(ros_context):
         assert pose.pose.orientation == want.orientation
     final = fake.plant_statuses()[-1]
     assert final.level == OK and {kv.key for kv in final.values} == DIAGNOSTIC_KEYS
-    assert plant.counters.rejected == plant.counters.stale == 0
+    assert plant.session.counters.rejected == plant.session.counters.stale == 0
 
 
 def _command(names: list[str], effort: list[float], k: int) -> JointState:
@@ -194,30 +199,39 @@ def _command(names: list[str], effort: list[float], k: int) -> JointState:
 
 
 ACTUATED = ["theta1", "zeta1", "zeta2"]
-BAD_COMMANDS = {
-    "nan": (ACTUATED, [1.0, float("nan"), 2.0], "non-finite"),
-    "inf": (ACTUATED, [float("inf"), 0.0, 2.0], "non-finite"),
-    "-inf": (ACTUATED, [1.0, 0.0, float("-inf")], "non-finite"),
-    "short": (ACTUATED, [1.0, 2.0], "has 2 values, expected 3"),
-    "empty": (ACTUATED, [], "has 0 values, expected 3"),
-    "extra joint": (ACTUATED + ["theta2"], [1.0, 2.0, 3.0, 4.0], "names"),
-    "permuted names": (["zeta1", "theta1", "zeta2"], [1.0, 2.0, 3.0], "names"),
-    "wrong names": (["a", "b", "c"], [1.0, 2.0, 3.0], "names"),
+
+
+def _truncated(k: int) -> bytes:
+    """The CDR bytes of a good command stamped k, cut in the joint names: the stamp is readable."""
+    return effort_command_cdr(k * DT_NS, np.ones(3))[:30]
+
+
+BAD_COMMANDS: dict[str, tuple[Callable[[int], JointState | bytes], str]] = {
+    "nan": (partial(_command, ACTUATED, [1.0, float("nan"), 2.0]), "non-finite"),
+    "inf": (partial(_command, ACTUATED, [float("inf"), 0.0, 2.0]), "non-finite"),
+    "-inf": (partial(_command, ACTUATED, [1.0, 0.0, float("-inf")]), "non-finite"),
+    "short": (partial(_command, ACTUATED, [1.0, 2.0]), "has 2 values, expected 3"),
+    "empty": (partial(_command, ACTUATED, []), "has 0 values, expected 3"),
+    "extra joint": (partial(_command, ACTUATED + ["theta2"], [1.0, 2.0, 3.0, 4.0]), "names"),
+    "permuted names": (partial(_command, ["zeta1", "theta1", "zeta2"], [1.0, 2.0, 3.0]), "names"),
+    "wrong names": (partial(_command, ["a", "b", "c"], [1.0, 2.0, 3.0]), "names"),
+    "truncated bytes": (_truncated, "truncated at name"),
 }
+"""Unusable commands for the awaited step: built from the step, and what the rejection says."""
 BAD_STEP = 2
 
 
 @pytest.mark.timeout(60)
 @pytest.mark.parametrize("variant", sorted(BAD_COMMANDS))
 def test_bad_command_is_rejected_and_last_good_held(ros_context, variant):
-    names, effort, reason = BAD_COMMANDS[variant]
+    bad, reason = BAD_COMMANDS[variant]
 
-    def script(k: int) -> list[JointState]:
-        return [_command(names, effort, k)] if k == BAD_STEP else answer_all(k)
+    def script(k: int) -> list[JointState | bytes]:
+        return [bad(k)] if k == BAD_STEP else answer_all(k)
 
     plant, fake = run_in_process(ros_context, [Parameter("duration", value=0.005)], script)
     assert plant.finished.result() == 0
-    assert plant.counters.rejected == 1
+    assert plant.session.counters.rejected == 1
     applied = [scripted_efforts(k) for k in range(5)]
     applied[BAD_STEP] = applied[BAD_STEP - 1]
     assert_states_equal(
@@ -227,22 +241,6 @@ def test_bad_command_is_rejected_and_last_good_held(ros_context, variant):
     assert len(warnings) == 1 and reason in warnings[0].message
     final = {kv.key: kv.value for kv in fake.plant_statuses()[-1].values}
     assert final["rejected_commands"] == "1"
-
-
-@pytest.mark.timeout(30)
-def test_unreadable_command_bytes_are_rejected_and_answer_no_step(ros_context):
-    """The plant reads /effort_commands as CDR bytes: truncated ones are rejected, and without a
-    readable stamp they answer no step (counted stale), whatever the mode.
-    """
-    plant = PlantNode(context=ros_context, parameter_overrides=[Parameter("duration", value=0.005)])
-    try:
-        good = effort_command_cdr(0, np.ones(3))
-        plant._on_command(good[:30])  # the stamp is readable, the names are cut
-        plant._on_command(b"\x00\x01\x00\x00\x01")  # not even a stamp
-        assert (plant.counters.rejected, plant.counters.stale) == (2, 2)  # not started: both stale
-        np.testing.assert_array_equal(plant._held, np.zeros(3))
-    finally:
-        plant.destroy_node()
 
 
 @pytest.mark.timeout(60)
@@ -257,7 +255,7 @@ def test_first_command_rejected_holds_zeros_and_stale_ones_are_ignored(ros_conte
     assert plant.finished.result() == 0
     # The plant reads commands one deep (only the newest matters), so a stale command that is
     # superseded before the callback runs is dropped by DDS instead of being counted.
-    assert plant.counters.rejected == 1 and plant.counters.stale <= 4
+    assert plant.session.counters.rejected == 1 and plant.session.counters.stale <= 4
     applied = [np.zeros(3)] + [scripted_efforts(k) for k in range(1, 4)]
     assert_states_equal(
         fake.states, offline_states(ManipulatorParams(), DEFAULT_INITIAL_Q, applied), applied
@@ -281,9 +279,9 @@ def test_realtime_counts_missing_commands_and_timeouts(ros_context):
         script,
     )
     assert plant.finished.result() == 0
-    assert len(fake.states) == 201 and plant.step == 200
+    assert len(fake.states) == 201 and plant.session.step == 200
     assert [stamp_to_ns(m.header.stamp) for m in fake.states] == [k * DT_NS for k in range(201)]
-    c = plant.counters
+    c = plant.session.counters
     # 171 states go unanswered by the script; on a loaded machine a scripted answer can also
     # arrive after the plant has moved on and be superseded (one-deep reader), so >= 171.
     assert 201 - 20 - 10 <= c.missing <= 201 and c.rejected == 0
@@ -303,7 +301,7 @@ def test_realtime_counts_missing_commands_and_timeouts(ros_context):
         np.testing.assert_array_equal(np.array(after.velocity), qd, err_msg=f"qd at step {k}")
     # The plant's own loop figures [us]: jitter over the 200 step periods, latency over the
     # answered steps (none, if a loaded machine delayed every scripted answer: see above).
-    stats = plant.loop_statistics()
+    stats = plant.session.loop_statistics()
     answered = 201 - c.missing
     assert set(stats) == {"jitter_p99"} | ({"latency_p50", "latency_p99"} if answered else set())
     assert stats["jitter_p99"] >= 0.0

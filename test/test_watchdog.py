@@ -52,9 +52,10 @@ from rpr_analysis.scenarios import (
     ros_parameter_file,
 )
 from rpr_interfaces.contract import ERROR, WARN
+from rpr_interfaces.node_kit import ParameterError
 from rpr_interfaces.qos import STEP_QOS
 from rpr_interfaces.topics import TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES
-from rpr_plant.plant_node import ParameterError, PlantNode
+from rpr_plant.plant_node import PlantNode
 
 BIN = Path(sys.executable).parent
 DT_NS = 1_000_000
@@ -247,9 +248,9 @@ def test_command_timeout_default_depends_on_the_mode(ros_context, mode, given, e
         overrides.append(Parameter("command_timeout", value=given))
     plant = PlantNode(context=ros_context, parameter_overrides=overrides)
     try:
-        assert plant.command_timeout == expected
+        assert plant.settings.command_timeout == expected
         assert plant.get_parameter("command_timeout").value == expected
-        assert plant.timeout_policy == "zero_effort"
+        assert plant.settings.timeout_policy == "zero_effort"
     finally:
         plant.destroy_node()
 
@@ -257,7 +258,7 @@ def test_command_timeout_default_depends_on_the_mode(ros_context, mode, given, e
 @pytest.mark.timeout(30)
 def test_unknown_timeout_policy_is_one_clear_error(ros_context):
     with pytest.raises(
-        ParameterError, match="timeout_policy='brake' must be one of zero_effort, hold_last"
+        ParameterError, match="timeout_policy='brake' is not one of zero_effort, hold_last"
     ) as info:
         PlantNode(
             context=ros_context, parameter_overrides=[Parameter("timeout_policy", value="brake")]

@@ -1,0 +1,133 @@
+"""The plant node's ROS parameters, each declared once: name, default, description, range.
+
+One :class:`~rpr_interfaces.node_kit.ParameterSpec` per parameter, in
+declaration order (as ros2_controllers declare a controller's parameters in
+one table apart from its code); :func:`plant_settings` turns the declared
+values into the :class:`~rpr_plant.stepping.PlantSettings` of a run.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import fields
+from typing import Any
+
+from rpr_interfaces import realtime
+from rpr_interfaces.node_kit import ParameterSpec
+from rpr_plant.model import ManipulatorParams
+from rpr_plant.stepping import MODES, TIMEOUT_POLICIES, PlantSettings
+
+__all__ = [
+    "COMMAND_TIMEOUT_DEFAULTS",
+    "DEFAULT_CPU_WAKEUP_LATENCY_US",
+    "DEFAULT_INITIAL_Q",
+    "DEFAULT_REALTIME_PRIORITY",
+    "MODE_SPEC",
+    "parameter_specs",
+    "plant_settings",
+]
+
+COMMAND_TIMEOUT_DEFAULTS: dict[str, float] = {"lockstep": 1.0, "realtime": 0.020}
+"""Default command_timeout [s of wall time] per mode: realtime reacts within 20 control steps."""
+DEFAULT_INITIAL_Q: tuple[float, ...] = (1.0439, 1.1960, 1.7023, 0.7729, 5.5501)
+"""The thesis' initial pose [rad, m, rad, m, rad] (before projection onto the loop closure)."""
+DEFAULT_REALTIME_PRIORITY = 50
+"""Default SCHED_FIFO priority of the realtime plant (see :mod:`rpr_interfaces.realtime`)."""
+DEFAULT_CPU_WAKEUP_LATENCY_US = 0
+"""Default CPU wake-up latency request [us] (see :mod:`rpr_interfaces.realtime`): idle CPUs poll."""
+
+MODE_SPEC = ParameterSpec(
+    "mode",
+    MODES[0],
+    "stepping mode: lockstep (wait for each command) or "
+    "realtime (wall-clock schedule, zero-order hold)",
+    choices=MODES,
+)
+"""Declared first: the default of command_timeout depends on it."""
+
+
+def parameter_specs(mode: str = MODES[0]) -> list[ParameterSpec]:
+    """Every parameter of the plant after ``mode``, in declaration order, for that mode."""
+    defaults = ManipulatorParams()
+    return [
+        ParameterSpec("dt", 1e-3, "integration and control step [s]", 1e-5, 0.1),
+        ParameterSpec("duration", 1.0, "simulated duration of the run [s]", 1e-5, 1e6),
+        ParameterSpec(
+            "initial_q",
+            list(DEFAULT_INITIAL_Q),
+            "initial joint positions theta1 zeta1 theta2 "
+            "zeta2 theta3 [rad, m, rad, m, rad], projected onto the loop closure, at rest",
+        ),
+        ParameterSpec(
+            "command_timeout",
+            COMMAND_TIMEOUT_DEFAULTS[mode],
+            "wall time without a valid command before the watchdog applies timeout_policy; "
+            "lockstep then stops with exit code 3, realtime goes on until commands resume [s]",
+            1e-3,
+            3600.0,
+            shown_default=", ".join(f"{v:g} in {m}" for m, v in COMMAND_TIMEOUT_DEFAULTS.items()),
+        ),
+        ParameterSpec(
+            "timeout_policy",
+            TIMEOUT_POLICIES[0],
+            "efforts applied after a command timeout: "
+            "zero_effort (all 0) or hold_last (the last valid command)",
+            choices=TIMEOUT_POLICIES,
+        ),
+        ParameterSpec("publish_clock", True, "publish the simulated time on /clock"),
+        ParameterSpec(
+            "required_subscribers",
+            1,
+            "subscriptions on /joint_states to wait for before stepping",
+            1,
+            1000,
+        ),
+        ParameterSpec(
+            "startup_timeout",
+            30.0,
+            "wall time to wait for subscribers and a controller before exit code 3 [s]",
+            0.1,
+            3600.0,
+        ),
+        ParameterSpec(
+            "realtime_priority",
+            DEFAULT_REALTIME_PRIORITY,
+            "realtime mode: SCHED_FIFO priority of the plant's threads while it keeps its "
+            "deadlines, 0 for the normal scheduler (needs CAP_SYS_NICE; without, the plant logs "
+            "so and runs normally)",
+            0,
+            realtime.MAX_PRIORITY,
+        ),
+        ParameterSpec(
+            "cpu_wakeup_latency_us",
+            DEFAULT_CPU_WAKEUP_LATENCY_US,
+            "CPU wake-up latency requested from the kernel (/dev/cpu_dma_latency) while the run "
+            f"goes on, {realtime.NO_REQUEST} for no request; 0 keeps idle CPUs polling, so "
+            "messages and deadlines are served without a wake-up delay [us]",
+            realtime.NO_REQUEST,
+            realtime.MAX_LATENCY_US,
+        ),
+    ] + [
+        ParameterSpec(
+            f"manipulator.{f.name}",
+            float(getattr(defaults, f.name)),
+            f"plant model: {f.name} [{ManipulatorParams.unit(f.name)}]",
+        )
+        for f in fields(ManipulatorParams)
+    ]
+
+
+def plant_settings(mode: str, values: Mapping[str, Any]) -> PlantSettings:
+    """The settings of a run from the declared values (``values``: name -> value, after ``mode``).
+
+    ValueError naming a value that cannot be used.
+    """
+    return PlantSettings.from_values(
+        mode=mode,
+        dt=values["dt"],
+        duration=values["duration"],
+        command_timeout=values["command_timeout"],
+        timeout_policy=values["timeout_policy"],
+        initial_q=values["initial_q"],
+        manipulator={f.name: values[f"manipulator.{f.name}"] for f in fields(ManipulatorParams)},
+    )
