@@ -81,10 +81,12 @@ FLUSH_TIMEOUT = 3.5
 on the writer's periodic heartbeat (every 3 s by default, 0.1 s with rpr-run's
 config/fastdds.xml), so a complete flush takes up to ~3 s."""
 
-FLUSH_AFTER_TIMEOUT = 0.5
-"""Bound [s] on that wait after a start-up or command timeout: the silent peer may be dead, and
-a dead reader stays matched (and never acknowledges) until its lease expires.  A live reader
-acknowledges within two heartbeats of config/fastdds.xml (~0.2 s)."""
+FLUSH_AFTER_TIMEOUT = 0.3
+"""Bound [s] on that wait after a start-up or command timeout: the silent peer may be dead, and a
+dead reader stays matched (never acknowledging) until its lease expires.  A live reader
+acknowledges on the next heartbeat, 0.1 s with config/fastdds.xml; the states of a lockstep run
+stopped by a timeout went out command_timeout before the wait, so only the final diagnostic is
+new to it."""
 
 
 def _ns(seconds: float) -> int:

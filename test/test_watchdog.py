@@ -8,7 +8,9 @@ statuses.  The controller is stopped with SIGKILL, so it gets no chance to
 say goodbye.
 
 * lockstep: the plant detects the silence after ``command_timeout``, reports
-  an ERROR diagnostic naming the step, the time and the policy, and exits 3.
+  an ERROR diagnostic naming the step, the time and the policy, and exits 3
+  promptly: it does not wait for acknowledgements the dead controller's
+  reader will never send, yet a live recorder's bag holds every state.
 * realtime: the plant detects it after 20 ms, applies the policy at every
   step (zero efforts, or the last good command) and keeps running; a new
   controller process takes over, the plant reports the resumption and
@@ -45,17 +47,20 @@ from rclpy.serialization import deserialize_message
 from ros_messages import stamp_to_ns
 from sensor_msgs.msg import JointState
 
+from rpr_analysis.bagio import read_raw_messages
 from rpr_analysis.scenarios import (
     load_manipulator,
     load_scenario,
     node_parameters,
     ros_parameter_file,
 )
-from rpr_interfaces.contract import ERROR, WARN
+from rpr_interfaces.cdr import stamp_from_cdr
+from rpr_interfaces.contract import ERROR, EVENT_FINISHED, WARN, parse_event
 from rpr_interfaces.node_kit import ParameterError
 from rpr_interfaces.qos import STEP_QOS
 from rpr_interfaces.topics import TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES
 from rpr_plant.plant_node import PlantNode
+from rpr_plant.stepping import FLUSH_TIMEOUT
 
 BIN = Path(sys.executable).parent
 DT_NS = 1_000_000
@@ -300,6 +305,69 @@ def test_lockstep_controller_killed_plant_reports_and_exits_3(system_factory):
         f"\nlockstep: detected {latency * 1e3:.1f} ms after the last valid command "
         f"(command_timeout {timeout * 1e3:g} ms); the ERROR diagnostic reached the test "
         f"{(received_at - killed_at) * 1e3:.1f} ms after the kill"
+    )
+
+
+EXIT_MARGIN = 2.0
+"""Allowance [s] beyond command_timeout + 1 s for the exit after a dead controller on a loaded
+machine, where the teardown of the process after rclpy's shutdown can take a second.  A plant that
+waited FLUSH_TIMEOUT for the dead reader's acknowledgements would exit at least command_timeout +
+FLUSH_TIMEOUT after the kill: beyond this bound."""
+
+
+@pytest.mark.timeout(90)
+def test_lockstep_plant_exits_promptly_after_a_dead_controller_and_the_bag_is_complete(
+    system_factory, tmp_path
+):
+    timeout = 0.5
+    bag = tmp_path / "bag"
+    with open(tmp_path / "recorder.log", "w") as log:
+        recorder = subprocess.Popen(
+            [str(BIN / "rpr-record"), "--ros-args", "-p", f"bag:={bag}"],
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+        )
+    try:
+        # The controller, the observer and the recorder read /joint_states.
+        system = system_factory(
+            False, {"duration": 20.0, "command_timeout": timeout, "required_subscribers": 3}
+        )
+        obs = system.observer
+        controller = system.start_controller()
+        system.spin_until(
+            lambda: obs.newest_state_ns() >= KILL_AFTER_LOCKSTEP * 1e9,
+            f"t = {KILL_AFTER_LOCKSTEP} s on {TOPIC_JOINT_STATES}",
+        )
+        killed_at = kill(controller)
+        output = system.wait_for_plant()
+        exit_after = time.monotonic() - killed_at
+        recorder.send_signal(signal.SIGINT)
+        assert recorder.wait(timeout=WAIT) == 0, (tmp_path / "recorder.log").read_text()
+    finally:
+        if recorder.poll() is None:
+            recorder.kill()
+            recorder.wait(timeout=10)
+
+    assert system.plant.returncode == 3, output
+    assert timeout + FLUSH_TIMEOUT > timeout + 1.0 + EXIT_MARGIN  # the bound tells the two apart
+    assert exit_after < timeout + 1.0 + EXIT_MARGIN, output
+    finished = [e for e in map(parse_event, output.splitlines()) if e and e.kind == EVENT_FINISHED]
+    published = finished[-1]["published"]
+    messages = read_raw_messages(bag).messages
+    states = [stamp_from_cdr(m.data) for m in messages if m.topic == TOPIC_JOINT_STATES]
+    assert states == [k * DT_NS for k in range(published)]
+    plant_statuses = [
+        s
+        for m in messages
+        if m.topic == TOPIC_DIAGNOSTICS
+        for s in deserialize_message(m.data, DiagnosticArray).status
+        if s.name == "plant"
+    ]
+    assert plant_statuses[-1].level == ERROR and "command timeout" in plant_statuses[-1].message
+    print(
+        f"\nlockstep: the plant exited {exit_after:.2f} s after the controller's SIGKILL "
+        f"(command_timeout {timeout:g} s); the bag holds all {published} states"
     )
 
 
