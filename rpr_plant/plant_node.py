@@ -37,14 +37,13 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from rpr_interfaces import cdr, contract, node_kit, realtime, topics
-from rpr_interfaces.node_kit import ParameterError, emit_event
+from rpr_interfaces import cdr, contract, realtime, topics
+from rpr_interfaces.node_kit import ParameterError, emit_event, help_epilog, node_main
 from rpr_interfaces.qos import LATEST_QOS, STEP_QOS
 from rpr_plant import stepping
 from rpr_plant.dynamics import generalised_efforts
 from rpr_plant.model import platform_pose
 from rpr_plant.plant_parameters import MODE_SPEC, parameter_specs, plant_settings
-from rpr_plant.stepping import DIAGNOSTICS_EVERY
 
 __all__ = ["PlantNode", "main"]
 
@@ -111,7 +110,7 @@ class PlantNode(Node):
         if self._clock_pub is not None:
             self._clock_pub.publish(cdr.clock_cdr(ns))
         self._pose_pub.publish(cdr.pose_cdr(ns, platform_pose(self.settings.params, state.q)))
-        if state.step % DIAGNOSTICS_EVERY == 0:
+        if state.step % stepping.DIAGNOSTICS_EVERY == 0:
             self._publish_diagnostics(*self.session.running_status())
         if state.step % self._progress_every == 0:
             duration = self.settings.steps * self.settings.dt
@@ -194,9 +193,9 @@ class PlantNode(Node):
             stamp, efforts = cdr.parse_effort_command(msg)
         except cdr.MessageError as exc:  # the stamp may still be readable: it names the step
             stamp, efforts = cdr.message_stamp(msg), None
-            stamped = (
-                "without a stamp" if stamp is None else f"stamped {cdr.seconds_from_ns(stamp)!r} s"
-            )
+            stamped = "without a readable stamp"
+            if stamp is not None:
+                stamped = f"stamped {cdr.seconds_from_ns(stamp)!r} s"
             count = self.session.reject()
             self.get_logger().warning(
                 f"rejected effort command {stamped} ({count} so far), holding "
@@ -266,16 +265,16 @@ def main(args: Sequence[str] | None = None) -> int:
 
     ``args`` is a full argument vector (program name first), default sys.argv.
     """
-    return node_kit.node_main(
+    return node_main(
         args,
         prog="rpr-plant",
         node_name="plant",
         description="Simulated 2-RPR manipulator: integrates the dynamics (RK4) and publishes "
         "/joint_states, /platform/pose, /clock and /diagnostics; takes efforts on "
         "/effort_commands.",
-        epilog=node_kit.help_epilog(
+        epilog=help_epilog(
             [MODE_SPEC, *parameter_specs()],
-            "Exit codes of the plant: 0 run complete, 3 start-up or command timeout.",
+            "For the plant, exit code 0 is a complete run and 3 a start-up or command timeout.",
         ),
         make_node=PlantNode,
         run=_run_and_flush,

@@ -244,6 +244,37 @@ def test_bad_command_is_rejected_and_last_good_held(ros_context, variant):
 
 
 @pytest.mark.timeout(60)
+def test_unreadable_command_bytes_are_rejected_and_answer_no_step(ros_context):
+    """Truncated bytes are rejected; without a readable stamp they answer no step (stale)."""
+    plant = PlantNode(context=ros_context, parameter_overrides=[Parameter("duration", value=0.005)])
+    sender = Node("sender", context=ros_context)
+    pub = sender.create_publisher(JointState, TOPIC_EFFORT_COMMANDS, STEP_QOS)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(plant)
+    executor.add_node(sender)
+
+    def spin_until(condition, what: str) -> None:
+        end = time.monotonic() + 10.0
+        while not condition():
+            assert time.monotonic() < end, f"timed out waiting for {what}"
+            executor.spin_once(timeout_sec=0.01)
+
+    try:
+        spin_until(lambda: pub.get_subscription_count() == 1, "the plant's reader")
+        unreadable = [effort_command_cdr(0, np.ones(3))[:30], b"\x00\x01\x00\x00\x01"]
+        for count, data in enumerate(unreadable, start=1):  # the stamp readable, then not
+            pub.publish(data)
+            spin_until(lambda: plant.session.counters.rejected == count, f"rejection {count}")
+        # No run has started (nothing reads /joint_states), so both answer no awaited step.
+        assert plant.session.counters.stale == 2 and not plant.session.started
+        np.testing.assert_array_equal(plant.session.held, np.zeros(3))
+    finally:
+        executor.shutdown()
+        sender.destroy_node()
+        plant.destroy_node()
+
+
+@pytest.mark.timeout(60)
 def test_first_command_rejected_holds_zeros_and_stale_ones_are_ignored(ros_context):
     def script(k: int) -> list[JointState]:
         if k == 0:
