@@ -197,6 +197,15 @@ class System:
             )
             self.executor.spin_once(timeout_sec=0.01)
 
+    def kill_controller_after(self, sim_time: float) -> float:
+        """Start a controller, SIGKILL it at the state of ``sim_time`` [s]; when (monotonic)."""
+        controller = self.start_controller()
+        self.spin_until(
+            lambda: self.observer.newest_state_ns() >= sim_time * 1e9,
+            f"t = {sim_time} s on {TOPIC_JOINT_STATES}",
+        )
+        return kill(controller)
+
     def wait_for_plant(self) -> str:
         """Spin until the plant has exited; its output."""
         self.spin_until(
@@ -276,12 +285,7 @@ def test_lockstep_controller_killed_plant_reports_and_exits_3(system_factory):
     timeout = 1.0
     system = system_factory(False, {"duration": 5.0, "command_timeout": timeout})
     obs = system.observer
-    controller = system.start_controller()
-    system.spin_until(
-        lambda: obs.newest_state_ns() >= KILL_AFTER_LOCKSTEP * 1e9,
-        f"t = {KILL_AFTER_LOCKSTEP} s on {TOPIC_JOINT_STATES}",
-    )
-    killed_at = kill(controller)
+    killed_at = system.kill_controller_after(KILL_AFTER_LOCKSTEP)
     system.spin_until(
         lambda: timeout_events(obs.plant), "the ERROR diagnostic", plant_may_exit=True
     )
@@ -333,13 +337,7 @@ def test_lockstep_plant_exits_promptly_after_a_dead_controller_and_the_bag_is_co
         system = system_factory(
             False, {"duration": 20.0, "command_timeout": timeout, "required_subscribers": 3}
         )
-        obs = system.observer
-        controller = system.start_controller()
-        system.spin_until(
-            lambda: obs.newest_state_ns() >= KILL_AFTER_LOCKSTEP * 1e9,
-            f"t = {KILL_AFTER_LOCKSTEP} s on {TOPIC_JOINT_STATES}",
-        )
-        killed_at = kill(controller)
+        killed_at = system.kill_controller_after(KILL_AFTER_LOCKSTEP)
         output = system.wait_for_plant()
         exit_after = time.monotonic() - killed_at
         recorder.send_signal(signal.SIGINT)
