@@ -12,6 +12,8 @@ from __future__ import annotations
 import logging
 import math
 import re
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -77,6 +79,12 @@ def assert_step(before: State, after: State, applied: np.ndarray) -> None:
     np.testing.assert_array_equal(after.q, q)
     np.testing.assert_array_equal(after.qd, qd)
     np.testing.assert_array_equal(after.efforts, applied)
+
+
+def test_stepping_imports_no_rclpy():
+    probe = "import sys, rpr_plant.stepping; print('rclpy' in sys.modules)"
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0 and done.stdout.strip() == "False", done.stderr
 
 
 # ---------------------------------------------------------------------------
