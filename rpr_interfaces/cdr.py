@@ -66,12 +66,12 @@ _STAMP_BE = struct.Struct(">iI")
 
 
 class CdrError(ValueError):
-    """Bytes that are not a little-endian CDR JointState; the text says where they stop making sense."""
+    """Bytes that are not a little-endian CDR JointState; the text says where they stop."""
 
 
 @dataclass(frozen=True)
 class JointStateFields:
-    """The fields of a JointState: stamp [ns], frame_id, names and the three value vectors (float64)."""
+    """The fields of a JointState: stamp [ns], frame_id, names and three float64 vectors."""
 
     ns: int
     frame_id: str
@@ -87,7 +87,7 @@ def _pad(offset: int, size: int) -> int:
 
 
 def _string(text: str, offset: int) -> bytes:
-    """A CDR string (aligned uint32 length with the NUL, bytes, NUL) written at payload ``offset``."""
+    """A CDR string (aligned uint32 length with the NUL, bytes, NUL) at payload ``offset``."""
     raw = text.encode() + b"\x00"
     return bytes(_pad(offset, 4)) + _U32.pack(len(raw)) + raw
 
@@ -108,7 +108,7 @@ def _time(ns: int) -> bytes:
 
 
 def encode_time(ns: int) -> bytes:
-    """The CDR bytes of a message that is one builtin_interfaces/Time (rosgraph_msgs/Clock): ``ns`` >= 0."""
+    """The CDR bytes of a message that is one builtin_interfaces/Time (a Clock); ``ns`` >= 0."""
     return CDR_LE + _time(ns)
 
 
@@ -163,7 +163,7 @@ def encode_joint_state(
     velocity: np.ndarray,
     effort: np.ndarray,
 ) -> bytes:
-    """The CDR bytes of a JointState stamped ``ns`` [ns since the epoch, >= 0]; vectors of float64."""
+    """The CDR bytes of a JointState stamped ``ns`` [ns since the epoch, >= 0]; float64 vectors."""
     out = bytearray(CDR_LE) + _time(ns) + _frame_and_names(frame_id, tuple(names))
     for values in (position, velocity, effort):
         data = np.ascontiguousarray(values, dtype="<f8")
@@ -255,7 +255,7 @@ def decode_joint_state(data: bytes) -> JointStateFields:
 
 
 def stamp_from_cdr(data: bytes | memoryview) -> int:
-    """Integer nanoseconds of the builtin_interfaces/Time that opens a CDR message; CdrError if too short.
+    """Integer nanoseconds of the Time that opens a CDR message; CdrError if too short.
 
     ``data`` is a serialized message with its 4-byte encapsulation header
     (byte 1 odd: little endian, else big endian); sec (int32) and nanosec
@@ -302,7 +302,7 @@ def _finite_vector(values: np.ndarray, length: int, what: str) -> np.ndarray:
 
 
 def _joint_state_fields(msg: object) -> JointStateFields:
-    """The fields of a JointState received as CDR bytes (a ``raw=True`` subscription) or as an object."""
+    """The fields of a JointState received as CDR bytes (``raw=True``) or as an object."""
     if isinstance(msg, bytes):
         try:
             return decode_joint_state(msg)

@@ -226,7 +226,7 @@ def _plain(value: Any) -> Any:
 
 
 def format_event(kind: str, node: str, **fields: Any) -> str:
-    """One event as a JSON line (without the newline); ContractError for a bad kind or missing field."""
+    """One event as a JSON line (no newline); ContractError for a bad kind or a missing field."""
     if kind not in EVENT_FIELDS:
         raise ContractError(f"event kind {kind!r} is not one of {', '.join(EVENT_FIELDS)}")
     if missing := [f for f in EVENT_FIELDS[kind] if f not in fields]:
@@ -237,7 +237,9 @@ def format_event(kind: str, node: str, **fields: Any) -> str:
 
 
 def parse_event(line: str) -> Event | None:
-    """The event of one output line; None for a line that is no event (not a JSON object with ``event``).
+    """The event of one output line; None for a line that is no event.
+
+    A line is an event if it is a JSON object with ``event``.
 
     ContractError for an event of an unknown kind or without its fields.
     """

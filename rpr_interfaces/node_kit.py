@@ -78,7 +78,7 @@ _TYPE_NAMES = {
 
 
 class ParameterError(ValueError):
-    """A parameter value cannot be used; the text names the parameter, the value and what is accepted."""
+    """A parameter value cannot be used; the text names it, its value and what is accepted."""
 
 
 @dataclass(frozen=True)
@@ -170,7 +170,7 @@ class ParameterSpec:
         return value
 
     def declare(self, node: Node) -> Any:
-        """Declare the parameter on ``node``; its value, checked (ParameterError for a refused one)."""
+        """Declare the parameter on ``node``; its checked value (ParameterError if refused)."""
         try:
             value = node.declare_parameter(self.name, self.default, self.descriptor()).value
         except InvalidParameterTypeException as exc:

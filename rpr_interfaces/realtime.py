@@ -105,7 +105,9 @@ MAX_PRIORITY = 99
 
 
 class FifoScheduling:
-    """Context manager: every thread of this process under SCHED_FIFO at ``priority`` (1-99; 0: none).
+    """Context manager: every thread of this process under SCHED_FIFO at ``priority``.
+
+    ``priority`` is 1-99; 0 keeps the normal scheduler.
 
     Threads started inside the block inherit the policy; on exit the threads
     that were there keep their previous policy again (a test process that
@@ -116,7 +118,8 @@ class FifoScheduling:
     def __init__(self, priority: int) -> None:
         if not 0 <= priority <= MAX_PRIORITY:
             raise ValueError(
-                f"realtime priority {priority!r} must be in [0, {MAX_PRIORITY}] (0: normal scheduling)"
+                f"realtime priority {priority!r} must be in [0, {MAX_PRIORITY}] "
+                "(0: normal scheduling)"
             )
         self.priority = priority
         self.outcome = "normal scheduling (no realtime priority requested)"

@@ -1,4 +1,4 @@
-"""Topic names, message types and frame of the system (no ROS import: the bag reader uses them too)."""
+"""Topic names, message types and frame of the system (no ROS import: the bag reader uses them)."""
 
 from __future__ import annotations
 
