@@ -62,8 +62,12 @@ def test_a_held_domain_is_skipped_and_refused_when_requested():
 
 
 def _start(scenario: str, bag: Path) -> subprocess.Popen:
+    # Three runs at once on 2 cores, beside whatever else the machine runs: a generous
+    # command timeout, so that the test checks isolation, not the machine's speed.
+    params = bag.with_name(f"{bag.name}-params.yaml")
+    params.write_text("plant:\n  ros__parameters:\n    command_timeout: 60.0\n")
     return subprocess.Popen(
-        [RPR_RUN, "--scenario", scenario, "--bag", str(bag), "--quiet"],
+        [RPR_RUN, "--scenario", scenario, "--bag", str(bag), "--quiet", "--params", str(params)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

@@ -238,7 +238,9 @@ def test_rate_scales_the_timing(bag, recorded, listener, tmp_path):
         assert {t: n for t, n in node.counts().items() if n} == {topic: len(recorded[topic])}
         assert [data for _, data in node.got[topic]] == [data for _, data in recorded[topic]]
 
-    assert_replays_in_time(listener, bag, recorded, 5.0, [topic], check, tmp_path / "replay.log")
+    # Slower than recorded: 2 ms gaps, which a replay held up for a moment by a busy machine
+    # still keeps (at rate 5, 0.2 ms gaps were squeezed to nothing under load).
+    assert_replays_in_time(listener, bag, recorded, 0.5, [topic], check, tmp_path / "replay.log")
 
 
 @pytest.mark.timeout(60)

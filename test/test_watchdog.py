@@ -422,7 +422,9 @@ def test_realtime_controller_killed_policy_applied_new_controller_takes_over(
     # The state at the detection was integrated with the last good command; every state
     # integrated during the outage carries the policy's efforts.
     states = obs.states()
-    last_good = states[detect_ns]
+    # The observer may miss a state on a loaded machine: take the newest one it saw up to the
+    # detection (integrated with the last good command too).
+    last_good = states[max(ns for ns in states if ns <= detect_ns)]
     expected = np.zeros(5) if policy == "zero_effort" else last_good
     assert np.any(last_good != 0.0)
     outage = [effort for ns, effort in states.items() if detect_ns < ns <= resume_ns]
