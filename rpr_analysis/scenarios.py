@@ -1,10 +1,26 @@
 """Scenario files (``config/scenarios.yaml``) turned into run definitions.
 
-A scenario is the thesis' Table 1 row (or one of the inconsistent runs)
-merged over the file's ``defaults``.  :func:`load_scenario` validates every
-key and value, and the geometry against the manipulator
-(:func:`check_geometry`), and reports a problem as one sentence naming the
-file, the key and what is accepted.
+A scenario is the thesis' Table 1 row (or one of the inconsistent runs, or
+a path of one's own) merged over the file's ``defaults``.
+:func:`load_scenario` validates every key and value, the path against the
+manipulator and the time law (:func:`scenario_from_dict`), and reports a
+problem as one sentence naming the file, the scenario, the key and what is
+accepted.
+
+The keys (SI units; angles named ``*_deg`` in degrees):
+
+* ``path``: ``{type: line, x0, y0, direction_deg, length, theta3_deg}`` (no
+  ``type``: a line), ``{type: arc, center: [x, y], radius, start_deg,
+  sweep_deg, theta3_deg, theta3_end_deg (optional)}`` or ``{type:
+  waypoints, points: [[x, y, theta3_deg], ...]}``; a scenario's path of
+  another type than the defaults' replaces it whole;
+* ``trajectory``: ``consistent | cubic | thesis_sextic``; for
+  ``consistent``, ``crossings``: ``auto`` or ``[{t: s, v: m/s}, ...]``
+  (one per crossing, in path order), or ``t_d`` / ``v_d``, the shorthand
+  for a path that crosses once (not used by a path that never crosses);
+* ``initial_q``: [rad, m, rad, m, rad], projected onto the loop closure;
+  absent or null: the run starts exactly on the path's first pose, at rest;
+* ``duration``, ``dt``, ``mass_scale`` and ``controller`` (the settings).
 """
 
 from __future__ import annotations
@@ -18,23 +34,20 @@ from typing import Any
 import numpy as np
 import yaml
 
+from rpr_control import paths
+from rpr_control.configuration import crossing_parameters, path_parameters
 from rpr_control.law import ControllerSettings
-from rpr_control.trajectory import (
-    TIME_LAWS,
-    DesiredMotion,
-    StraightLinePath,
-    deployment_motion,
-    find_singular_distance,
-)
+from rpr_control.planner import AUTO, MotionPlan, plan_motion
+from rpr_control.trajectory import TIME_LAWS, DesiredMotion
 from rpr_plant.model import ManipulatorParams, inverse_kinematics, project_onto_loop_closure
 
 __all__ = [
     "CONFIG_DIR_NAME",
     "LOOP_CLOSURE_TOLERANCE",
-    "PATH_SAMPLES",
+    "MIN_LEG_LENGTH",
+    "THESIS_SCENARIOS",
     "ConfigError",
     "Scenario",
-    "check_geometry",
     "config_dir",
     "load_manipulator",
     "load_scenario",
@@ -43,6 +56,7 @@ __all__ = [
     "read_yaml",
     "ros_parameter_file",
     "scenario_from_dict",
+    "thesis_scenario",
 ]
 
 CONFIG_DIR_NAME = "config"
@@ -52,8 +66,17 @@ LOOP_CLOSURE_TOLERANCE = 0.05
 onto the loop closure may make: beyond it initial_q is not a pose of the
 manipulator (a typo, or another manipulator's pose), not a rounded one."""
 
-PATH_SAMPLES = 100
-"""The path is checked at PATH_SAMPLES + 1 evenly spaced points."""
+MIN_LEG_LENGTH = 0.01
+"""Shortest leg length [m] a scenario's path may reach: 1 cm.  A leg's joint rates grow as
+1 / zeta near its base (|Gamma| = zeta1 zeta2): at the thesis' path speeds of 1-3 m/s a 1 cm leg
+turns at 100-300 rad/s, so a path that close to a base is a mistake, not a motion."""
+
+THESIS_SCENARIOS: tuple[str, ...] = (
+    *(str(i) for i in range(1, 13)),
+    "inconsistent",
+    "inconsistent-saturated",
+)
+"""The ids of the thesis' runs in the shipped scenario file: Table 1 and Figures 8-14."""
 
 
 def config_dir() -> Path:
@@ -103,16 +126,21 @@ def load_manipulator(path: Path | None = None) -> ManipulatorParams:
 
 @dataclass(frozen=True)
 class Scenario:
-    """Everything one run needs; SI units and radians."""
+    """Everything one run needs; SI units and radians.
+
+    ``initial_q`` (5,) the plant's start (projected onto the loop closure),
+    or None to start exactly on the path's first pose; ``crossings`` the
+    consistent planner's request (AUTO or one (t [s], v [m/s]) per crossing,
+    the t_d / v_d shorthand resolved; empty for the other time laws).
+    """
 
     id: str
     duration: float
     dt: float
-    initial_q: tuple[float, ...]
-    path: StraightLinePath
+    initial_q: tuple[float, ...] | None
+    path: paths.Path
     trajectory: str
-    t_d: float
-    v_d: float
+    crossings: str | tuple[tuple[float, float], ...]
     controller: ControllerSettings
     mass_scale: float
 
@@ -125,48 +153,65 @@ class Scenario:
         """The controller's own model: the plant's parameters scaled by ``mass_scale``."""
         return plant.scaled(self.mass_scale)
 
+    def plan(self, model: ManipulatorParams) -> MotionPlan:
+        """The desired motion and its crossings, planned with the controller's model (cached)."""
+        return plan_motion(model, self.path, self.trajectory, self.duration, self.crossings)
+
     def motion(self, model: ManipulatorParams) -> DesiredMotion:
         """The desired motion, planned with the controller's model."""
-        return deployment_motion(
-            model, self.trajectory, self.path, self.duration, self.t_d, self.v_d
-        )
+        return self.plan(model).motion
+
+    def start_q(self, plant: ManipulatorParams) -> np.ndarray:
+        """The plant's initial joint values before projection, shape (5,) [rad, m, rad, m, rad].
+
+        initial_q, or the path's first pose by inverse kinematics.
+        """
+        if self.initial_q is not None:
+            return np.array(self.initial_q)
+        q, _ = inverse_kinematics(plant, self.path.pose(0.0))
+        return q
 
     def initial_state(self, plant: ManipulatorParams) -> tuple[np.ndarray, np.ndarray]:
-        """initial_q projected onto the loop closure, at rest."""
-        return project_onto_loop_closure(plant, np.array(self.initial_q), np.zeros(5))
+        """:meth:`start_q` projected onto the loop closure, at rest."""
+        return project_onto_loop_closure(plant, self.start_q(plant), np.zeros(5))
 
 
-_TOP_KEYS = {
-    "duration",
-    "dt",
-    "initial_q",
-    "path",
-    "trajectory",
-    "t_d",
-    "v_d",
-    "controller",
-    "mass_scale",
+_TOP_KEYS = {"duration", "dt", "path", "trajectory", "controller", "mass_scale"}
+_OPTIONAL_TOP_KEYS = {"initial_q", "t_d", "v_d", "crossings"}
+_PATH_KEYS: dict[str, tuple[set[str], set[str]]] = {
+    "line": ({"x0", "y0", "direction_deg", "length", "theta3_deg"}, set()),
+    "arc": ({"center", "radius", "start_deg", "sweep_deg", "theta3_deg"}, {"theta3_end_deg"}),
+    "waypoints": ({"points"}, set()),
 }
-_PATH_KEYS = {"x0", "y0", "direction_deg", "length", "theta3_deg"}
+"""path.type -> (required keys, optional keys) besides ``type``."""
 _CONTROLLER_KEYS = {
     "controller_type",
     "omega0",
-    "c1",
-    "c2",
-    "c3",
     "eps_deg",
     "switching",
     "saturate",
     "effort_limits",
 }
+_OPTIONAL_CONTROLLER_KEYS = {"c1", "c2", "c3"}
+
+
+def _path_type(path: Any) -> Any:
+    """The ``type`` of a scenario's path mapping (``line`` when it has none)."""
+    return path.get("type", "line") if isinstance(path, dict) else None
 
 
 def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """``over`` merged into ``base``, mapping by mapping.
+
+    A ``path`` of another type than the base's replaces it whole: the keys
+    of one path type mean nothing to another.
+    """
     out = dict(base)
     for key, value in over.items():
+        replace_path = key == "path" and _path_type(value) != _path_type(out.get(key))
         out[key] = (
             _merge(out[key], value)
-            if isinstance(value, dict) and isinstance(out.get(key), dict)
+            if isinstance(value, dict) and isinstance(out.get(key), dict) and not replace_path
             else value
         )
     return out
@@ -180,49 +225,167 @@ def _number(where: str, key: str, value: Any, positive: bool = False) -> float:
     return float(value)
 
 
-def _check_keys(where: str, section: str, data: Any, allowed: set[str]) -> dict[str, Any]:
+def _check_keys(
+    where: str, section: str, data: Any, required: set[str], optional: set[str] = frozenset()
+) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise ConfigError(f"{where}: {section} must be a mapping")
-    unknown = sorted(set(data) - allowed)
+    prefix = section + "." if section else ""
+    unknown = sorted(set(data) - required - optional)
     if unknown:
         raise ConfigError(
-            f"{where}: unknown key '{section + '.' if section else ''}{unknown[0]}'; "
-            f"accepted: {', '.join(sorted(allowed))}"
+            f"{where}: unknown key '{prefix}{unknown[0]}'; "
+            f"accepted: {', '.join(sorted(required | optional))}"
         )
-    missing = sorted(allowed - set(data) - {"c1", "c2", "c3"})
+    missing = sorted(required - set(data))
     if missing:
-        raise ConfigError(f"{where}: missing key '{section + '.' if section else ''}{missing[0]}'")
+        raise ConfigError(f"{where}: missing key '{prefix}{missing[0]}'")
     return data
 
 
-def scenario_from_dict(scenario_id: str, data: dict[str, Any], where: str) -> Scenario:
-    """Validate a merged scenario mapping and build the :class:`Scenario`."""
+def _pair(where: str, key: str, value: Any) -> tuple[float, float]:
+    """Two numbers [x, y] of a path key."""
+    if not isinstance(value, list) or len(value) != 2:
+        raise ConfigError(f"{where}: {key}={value!r} must be two numbers [x, y] in m")
+    return tuple(_number(where, key, v) for v in value)
+
+
+def _path(where: str, data: Any) -> paths.Path:
+    """The path of a scenario's ``path`` mapping (lengths in m, angles named *_deg in degrees)."""
+    kind = _path_type(data)
+    if kind not in _PATH_KEYS:
+        raise ConfigError(f"{where}: path.type={kind!r} is not one of {', '.join(_PATH_KEYS)}")
+    required, optional = _PATH_KEYS[kind]
+    data = _check_keys(where, "path", data, required, optional | {"type"})
+
+    def angle(key: str) -> float:
+        return math.radians(_number(where, f"path.{key}", data[key]))
+
+    if kind == "line":
+        return paths.LinePath(
+            x0=_number(where, "path.x0", data["x0"]),
+            y0=_number(where, "path.y0", data["y0"]),
+            direction=angle("direction_deg"),
+            length=_number(where, "path.length", data["length"], positive=True),
+            theta3=angle("theta3_deg"),
+        )
+    if kind == "arc":
+        return paths.ArcPath(
+            center=_pair(where, "path.center", data["center"]),
+            radius=_number(where, "path.radius", data["radius"], positive=True),
+            start=angle("start_deg"),
+            sweep=angle("sweep_deg"),
+            theta3=angle("theta3_deg"),
+            theta3_end=angle("theta3_end_deg") if "theta3_end_deg" in data else None,
+        )
+    points = data["points"]
+    if not isinstance(points, list) or len(points) < 2:
+        raise ConfigError(
+            f"{where}: path.points={points!r} must list at least two poses [x m, y m, theta3_deg]"
+        )
+    poses = []
+    for i, point in enumerate(points):
+        if not isinstance(point, list) or len(point) != 3:
+            raise ConfigError(
+                f"{where}: path.points[{i}]={point!r} must be three numbers [x m, y m, theta3_deg]"
+            )
+        x, y, theta3 = (_number(where, f"path.points[{i}]", v) for v in point)
+        poses.append((x, y, math.radians(theta3)))
+    return paths.WaypointPath(tuple(poses))
+
+
+def _crossing_list(where: str, value: Any) -> str | tuple[tuple[float, float], ...]:
+    """``crossings``: ``auto``, or a list of ``{t: s, v: m/s}`` mappings, one per crossing."""
+    if value == AUTO:
+        return AUTO
+    if not isinstance(value, list):
+        raise ConfigError(
+            f"{where}: crossings={value!r} must be auto or a list of {{t: s, v: m/s}}, "
+            "one per crossing of the path in path order"
+        )
+    out = []
+    for i, item in enumerate(value):
+        item = _check_keys(where, f"crossings[{i}]", item, {"t", "v"})
+        out.append(
+            (
+                _number(where, f"crossings[{i}].t", item["t"]),
+                _number(where, f"crossings[{i}].v", item["v"]),
+            )
+        )
+    return tuple(out)
+
+
+def _crossing_request(
+    where: str, data: dict[str, Any], path: paths.Path, plant: ManipulatorParams
+) -> str | tuple[tuple[float, float], ...]:
+    """The consistent planner's request: ``crossings``, else the t_d / v_d shorthand.
+
+    The shorthand times the crossing of a path that crosses once; a path
+    without crossings has nothing to time (it is not used), and one that
+    crosses several times needs ``crossings``.
+    """
+    if "crossings" in data:
+        return _crossing_list(where, data["crossings"])
+    missing = sorted({"t_d", "v_d"} - set(data))
+    if missing:
+        raise ConfigError(
+            f"{where}: missing key '{missing[0]}' (or crossings): trajectory='consistent' needs "
+            "the time and the speed of each crossing, or crossings auto"
+        )
+    found = paths.find_crossings(plant, path).s
+    if len(found) > 1:
+        where_s = ", ".join(f"{s:.4f}" for s in found)
+        raise ConfigError(
+            f"{where}: t_d/v_d time one crossing, but the path crosses the drive singularity "
+            f"{len(found)} times (at s = {where_s} m); give crossings: [{{t, v}}, ...] "
+            "(one per crossing) or crossings: auto"
+        )
+    return ((float(data["t_d"]), float(data["v_d"])),) if found else ()
+
+
+def scenario_from_dict(
+    scenario_id: str, data: dict[str, Any], where: str, plant: ManipulatorParams
+) -> Scenario:
+    """Validate a merged scenario mapping and build the :class:`Scenario` for ``plant``.
+
+    Besides every key and value: initial_q (if given) must close the loop
+    (projecting it changes theta2 and zeta2 by at most
+    :data:`LOOP_CLOSURE_TOLERANCE`), both leg lengths must stay above
+    :data:`MIN_LEG_LENGTH` all along the path
+    (:func:`rpr_control.paths.check_workspace`), and the time law must be
+    planned with the controller's model (:func:`rpr_control.planner.plan_motion`:
+    a consistent law through every crossing, a given law that stays on the
+    path).  ``where`` names the file in a message.
+
+    Raises
+    ------
+    ConfigError
+        The first problem found, in one sentence naming the file, the scenario and the key.
+    """
     where = f"{where} (scenario {scenario_id})"
-    data = _check_keys(where, "", data, _TOP_KEYS)
-    path = _check_keys(where, "path", data["path"], _PATH_KEYS)
-    ctrl = _check_keys(where, "controller", data["controller"], _CONTROLLER_KEYS)
-    q0 = data["initial_q"]
-    if not isinstance(q0, list) or len(q0) != 5:
-        raise ConfigError(
-            f"{where}: initial_q={q0!r} must be a list of 5 numbers [rad, m, rad, m, rad]"
-        )
-    q0 = tuple(_number(where, "initial_q", v) for v in q0)
-    if q0[1] <= 0.0 or q0[3] <= 0.0:
-        raise ConfigError(
-            f"{where}: initial_q has zeta1={q0[1]!r}, zeta2={q0[3]!r}; leg lengths must be > 0 m"
-        )
+    data = _check_keys(where, "", data, _TOP_KEYS, _OPTIONAL_TOP_KEYS)
+    ctrl = _check_keys(
+        where, "controller", data["controller"], _CONTROLLER_KEYS, _OPTIONAL_CONTROLLER_KEYS
+    )
+    q0 = data.get("initial_q")
+    if q0 is not None:
+        if not isinstance(q0, list) or len(q0) != 5:
+            raise ConfigError(
+                f"{where}: initial_q={q0!r} must be a list of 5 numbers [rad, m, rad, m, rad] "
+                "(or null: start on the path's first pose)"
+            )
+        q0 = tuple(_number(where, "initial_q", v) for v in q0)
+        if q0[1] <= 0.0 or q0[3] <= 0.0:
+            raise ConfigError(
+                f"{where}: initial_q has zeta1={q0[1]!r}, zeta2={q0[3]!r}; "
+                "leg lengths must be > 0 m"
+            )
     if data["trajectory"] not in TIME_LAWS:
         raise ConfigError(
             f"{where}: trajectory={data['trajectory']!r} is not one of {', '.join(TIME_LAWS)}"
         )
     try:
-        line = StraightLinePath(
-            x0=_number(where, "path.x0", path["x0"]),
-            y0=_number(where, "path.y0", path["y0"]),
-            direction=math.radians(_number(where, "path.direction_deg", path["direction_deg"])),
-            length=_number(where, "path.length", path["length"], positive=True),
-            theta3=math.radians(_number(where, "path.theta3_deg", path["theta3_deg"])),
-        )
+        path = _path(where, data["path"])
         limits = ctrl["effort_limits"]
         settings = ControllerSettings(
             controller_type=ctrl["controller_type"],
@@ -243,101 +406,75 @@ def scenario_from_dict(scenario_id: str, data: dict[str, Any], where: str) -> Sc
     dt = _number(where, "dt", data["dt"], positive=True)
     if dt > duration:
         raise ConfigError(f"{where}: dt={dt!r} s must not exceed duration={duration!r} s")
-    t_d = _number(where, "t_d", data["t_d"])
-    if not 0.0 < t_d < duration:
-        raise ConfigError(f"{where}: t_d={t_d!r} s must lie in (0, duration={duration!r}) s")
+    for key in ("t_d", "v_d"):
+        if key in data:
+            data = {**data, key: _number(where, key, data[key])}
+    if "t_d" in data and not 0.0 < data["t_d"] < duration:
+        raise ConfigError(
+            f"{where}: t_d={data['t_d']!r} s must lie in (0, duration={duration!r}) s"
+        )
     mass_scale = _number(where, "mass_scale", data["mass_scale"], positive=True)
-    return Scenario(
+    if q0 is not None:
+        _check_initial_pose(q0, plant, where)
+    try:
+        paths.check_workspace(plant, path, MIN_LEG_LENGTH)
+    except ValueError as exc:
+        raise ConfigError(f"{where}: path: {exc}") from None
+    consistent = data["trajectory"] == "consistent"
+    scenario = Scenario(
         id=scenario_id,
         duration=duration,
         dt=dt,
         initial_q=q0,
-        path=line,
+        path=path,
         trajectory=data["trajectory"],
-        t_d=t_d,
-        v_d=_number(where, "v_d", data["v_d"]),
+        crossings=_crossing_request(where, data, path, plant) if consistent else (),
         controller=settings,
         mass_scale=mass_scale,
     )
-
-
-def _check_initial_pose(scenario: Scenario, plant: ManipulatorParams, where: str) -> None:
-    """initial_q must close the loop to within LOOP_CLOSURE_TOLERANCE."""
-    given = scenario.initial_q
     try:
-        closed, _ = scenario.initial_state(plant)
+        scenario.plan(scenario.controller_model(plant))
+    except ValueError as exc:
+        key = ("crossings" if "crossings" in data else "t_d/v_d") if consistent else "trajectory"
+        raise ConfigError(f"{where}: {key}: {exc}") from None
+    return scenario
+
+
+def _check_initial_pose(q0: tuple[float, ...], plant: ManipulatorParams, where: str) -> None:
+    """initial_q must close the loop to within LOOP_CLOSURE_TOLERANCE."""
+    try:
+        closed, _ = project_onto_loop_closure(plant, np.array(q0), np.zeros(5))
     except ValueError:
         raise ConfigError(
             f"{where}: initial_q puts the platform joint D on the base joint C "
             "(zeta2 would be 0 m; leg lengths must be > 0 m)"
         ) from None
-    if max(abs(closed[2] - given[2]), abs(closed[3] - given[3])) > LOOP_CLOSURE_TOLERANCE:
+    if max(abs(closed[2] - q0[2]), abs(closed[3] - q0[3])) > LOOP_CLOSURE_TOLERANCE:
         raise ConfigError(
             f"{where}: initial_q does not close the loop of the manipulator: it needs theta2 = "
             f"{closed[2]:.4f} rad and zeta2 = {closed[3]:.4f} m, "
-            f"not {given[2]!r} rad and {given[3]!r} m "
+            f"not {q0[2]!r} rad and {q0[3]!r} m "
             f"(accepted: within {LOOP_CLOSURE_TOLERANCE} rad and {LOOP_CLOSURE_TOLERANCE} m)"
         )
 
 
-@functools.lru_cache(maxsize=64)
-def _path_problem(plant: ManipulatorParams, path: StraightLinePath, consistent: bool) -> str | None:
-    """What makes ``path`` unusable for ``plant``, or None if nothing does.
+def thesis_scenario(scenario: Scenario, plant: ManipulatorParams) -> bool:
+    """Whether ``scenario`` on ``plant`` is one of the thesis' runs (its printed values apply).
 
-    Cached, since scenarios share paths.
-
-    Both leg lengths must stay above h/2 at PATH_SAMPLES + 1 points spaced h
-    along the path: theta3 is constant along a straight-line path, so the leg
-    tips B and D move exactly as far as P does, a leg length changes by at
-    most h/2 between a sample and the middle of its interval, and cannot
-    reach zero there.  A consistent time law also needs the path to meet a
-    drive singularity (the planner's own search).
+    True for the ids of :data:`THESIS_SCENARIOS` whose scenario equals the
+    one of the shipped ``config/scenarios.yaml``, on the thesis' manipulator
+    (Section 4.6): a scenario of another file under the same id, or the same
+    one on another manipulator, is not the thesis' run.
     """
-    step = path.length / PATH_SAMPLES
-    for s in np.linspace(0.0, path.length, PATH_SAMPLES + 1):
-        try:
-            q, _ = inverse_kinematics(plant, path.pose(float(s)))
-        except ValueError:
-            q = np.zeros(5)
-        for index, name in ((1, "zeta1"), (3, "zeta2")):
-            if q[index] <= step / 2:
-                return (
-                    f"the path leaves the workspace: {name} falls to {q[index]:.4f} m at "
-                    f"s = {s:.4f} m of path.length = {path.length!r} m "
-                    f"(leg lengths must stay above {step / 2:.4g} m, "
-                    f"half the {step:.4g} m sampling step, all along the path)"
-                )
-    if consistent:
-        try:
-            find_singular_distance(plant, path)
-        except ValueError:
-            return (
-                "trajectory='consistent' needs a path that meets the drive singularity, but "
-                "theta3 - theta2 never reaches a multiple of pi along this path; change path "
-                "or use trajectory cubic"
-            )
-    return None
+    if scenario.id not in THESIS_SCENARIOS or plant != ManipulatorParams():
+        return False
+    return _shipped_scenarios().get(scenario.id) == scenario
 
 
-def check_geometry(scenario: Scenario, plant: ManipulatorParams, where: str) -> None:
-    """Reject a scenario the manipulator ``plant`` cannot run, with one sentence naming the key.
-
-    Checks that initial_q closes the loop (projecting it changes theta2 and
-    zeta2 by at most :data:`LOOP_CLOSURE_TOLERANCE`), that the path keeps
-    both leg lengths above zero (sampled with inverse kinematics at
-    :data:`PATH_SAMPLES` + 1 points) and, for the consistent time law, that
-    the path meets a drive singularity.
-
-    Raises
-    ------
-    ConfigError
-        The first problem found.
-    """
-    where = f"{where} (scenario {scenario.id})"
-    _check_initial_pose(scenario, plant, where)
-    problem = _path_problem(plant, scenario.path, scenario.trajectory == "consistent")
-    if problem is not None:
-        raise ConfigError(f"{where}: {problem}")
+@functools.lru_cache(maxsize=1)
+def _shipped_scenarios() -> dict[str, Scenario]:
+    """The scenarios of the shipped config/scenarios.yaml on the thesis' manipulator."""
+    return load_scenarios(config_dir() / "scenarios.yaml", ManipulatorParams())
 
 
 def load_scenarios(
@@ -359,8 +496,8 @@ def load_scenarios(
     for sid, over in data["scenarios"].items():
         if not isinstance(over, dict):
             raise ConfigError(f"{path}: scenario {sid!r} must be a mapping")
-        out[str(sid)] = scenario_from_dict(str(sid), _merge(data["defaults"], over), str(path))
-        check_geometry(out[str(sid)], plant, str(path))
+        merged = _merge(data["defaults"], over)
+        out[str(sid)] = scenario_from_dict(str(sid), merged, str(path), plant)
     return out
 
 
@@ -381,8 +518,10 @@ def node_parameters(
 
     Returns ``{"plant": {...}, "controller": {...}}`` with plain YAML-able
     values (floats, bools, strings, lists), the manipulator parameters
-    flattened as ``manipulator.<name>``.  The plant waits for two
-    /joint_states subscribers (controller and recorder).
+    flattened as ``manipulator.<name>``, the path and the crossing request
+    as :mod:`rpr_control.configuration` reads them (``path.*``,
+    ``crossings.*``).  The plant starts at :meth:`Scenario.start_q` and waits
+    for two /joint_states subscribers (controller and recorder).
     """
     manipulator = {f"manipulator.{k}": v for k, v in plant.to_dict().items()}
     ctrl = scenario.controller
@@ -391,7 +530,7 @@ def node_parameters(
         "mode": "realtime" if realtime else "lockstep",
         "dt": scenario.dt,
         "duration": scenario.duration,
-        "initial_q": [float(v) for v in scenario.initial_q],
+        "initial_q": [float(v) for v in scenario.start_q(plant)],
         "required_subscribers": 2,
         **manipulator,
     }
@@ -406,14 +545,9 @@ def node_parameters(
         "saturate": ctrl.saturate,
         "effort_limits": [float(v) for v in ctrl.effort_limits],
         "trajectory": scenario.trajectory,
-        "path.x0": scenario.path.x0,
-        "path.y0": scenario.path.y0,
-        "path.direction": scenario.path.direction,
-        "path.length": scenario.path.length,
-        "path.theta3": scenario.path.theta3,
+        **path_parameters(scenario.path),
         "duration": scenario.duration,
-        "t_d": scenario.t_d,
-        "v_d": scenario.v_d,
+        **crossing_parameters(scenario.crossings),
         "dt": scenario.dt,
         "model.mass_scale": scenario.mass_scale,
         **manipulator,

@@ -9,7 +9,11 @@ a plain ``{name: value}`` mapping (names as declared: ``omega0``,
 * :func:`controller_from_parameters` -- the start-up values as a
   :class:`~rpr_control.law.SampledController`: the settings, the
   controller's own model (``manipulator.*`` scaled by ``model.mass_scale``)
-  and the desired motion.
+  and the desired motion;
+* :func:`path_from_parameters` / :func:`path_parameters` and
+  :func:`crossings_from_parameters` / :func:`crossing_parameters` -- the
+  flat ``path.*`` and ``crossings.*`` values and the path and the crossing
+  request they stand for, both ways (``rpr-run`` writes them from a scenario).
 
 Every invalid value raises ValueError with one sentence naming it.
 """
@@ -22,13 +26,18 @@ from dataclasses import fields
 from typing import Any
 
 from rpr_control.law import ControllerSettings, SampledController
-from rpr_control.trajectory import StraightLinePath, deployment_motion
+from rpr_control.paths import PATH_TYPES, ArcPath, LinePath, Path, WaypointPath
+from rpr_control.planner import AUTO, plan_motion
 from rpr_plant.model import ManipulatorParams
 
 __all__ = [
     "controller_from_parameters",
+    "crossing_parameters",
+    "crossings_from_parameters",
     "explicit_gains",
     "model_from_parameters",
+    "path_from_parameters",
+    "path_parameters",
     "settings_from_parameters",
 ]
 
@@ -87,26 +96,118 @@ def _positive(name: str, value: float, unit: str) -> float:
     return value
 
 
+def path_from_parameters(values: Mapping[str, Any]) -> Path:
+    """The path of ``path.type`` and its ``path.*`` values (SI units, radians).
+
+    line: ``x0``, ``y0`` [m], ``direction`` [rad], ``length`` [m],
+    ``theta3`` [rad]; arc: ``center`` [m, m], ``radius`` [m], ``start``,
+    ``sweep``, ``theta3`` and ``theta3_end`` [rad] (NaN: theta3 constant);
+    waypoints: ``points``, x [m], y [m], theta3 [rad] of each waypoint in
+    turn.  ValueError naming the parameter for an invalid value.
+    """
+    kind = values["path.type"]
+    try:
+        if kind == "line":
+            return LinePath(
+                x0=values["path.x0"],
+                y0=values["path.y0"],
+                direction=values["path.direction"],
+                length=values["path.length"],
+                theta3=values["path.theta3"],
+            )
+        if kind == "arc":
+            end = values["path.theta3_end"]
+            return ArcPath(
+                center=tuple(values["path.center"]),
+                radius=values["path.radius"],
+                start=values["path.start"],
+                sweep=values["path.sweep"],
+                theta3=values["path.theta3"],
+                theta3_end=None if math.isnan(end) else end,
+            )
+        if kind == "waypoints":
+            flat = list(values["path.points"])
+            if len(flat) % 3 or len(flat) < 6:
+                raise ValueError(
+                    f"points has {len(flat)} values: x, y, theta3 of each waypoint in turn, "
+                    "a multiple of 3 and at least 6"
+                )
+            return WaypointPath(tuple(tuple(flat[i : i + 3]) for i in range(0, len(flat), 3)))
+    except ValueError as exc:
+        raise ValueError(f"path.type={kind!r}: {exc}") from None
+    raise ValueError(f"path.type={kind!r} is not one of {', '.join(PATH_TYPES)}")
+
+
+def path_parameters(path: Path) -> dict[str, Any]:
+    """The ``path.type`` and ``path.*`` values of ``path`` (the inverse of path_from_parameters).
+
+    Plain floats and lists; only the values of the path's own type.
+    """
+    if isinstance(path, LinePath):
+        names = ("x0", "y0", "direction", "length", "theta3")
+        return {"path.type": "line", **{f"path.{n}": float(getattr(path, n)) for n in names}}
+    if isinstance(path, ArcPath):
+        return {
+            "path.type": "arc",
+            "path.center": [float(v) for v in path.center],
+            "path.radius": float(path.radius),
+            "path.start": float(path.start),
+            "path.sweep": float(path.sweep),
+            "path.theta3": float(path.theta3),
+            "path.theta3_end": math.nan if path.theta3_end is None else float(path.theta3_end),
+        }
+    if isinstance(path, WaypointPath):
+        return {"path.type": "waypoints", "path.points": [float(v) for p in path.points for v in p]}
+    raise ValueError(f"path={path!r} is not a line, an arc or a waypoint curve")
+
+
+def crossings_from_parameters(values: Mapping[str, Any]) -> str | tuple[tuple[float, float], ...]:
+    """The crossing request of ``crossings.*``: AUTO, or one (t [s], v [m/s]) per crossing.
+
+    ValueError if ``crossings.t`` and ``crossings.v`` differ in length.
+    """
+    if values["crossings.auto"]:
+        return AUTO
+    times, speeds = list(values["crossings.t"]), list(values["crossings.v"])
+    if len(times) != len(speeds):
+        raise ValueError(
+            f"crossings.t has {len(times)} value(s) but crossings.v {len(speeds)}: "
+            "give one time and one speed per crossing"
+        )
+    return tuple((float(t), float(v)) for t, v in zip(times, speeds))
+
+
+def crossing_parameters(crossings: str | tuple[tuple[float, float], ...]) -> dict[str, Any]:
+    """The ``crossings.*`` values of a crossing request (the inverse of crossings_from_parameters).
+
+    No crossing at all is written as ``crossings.auto: true`` (a ROS
+    parameter file cannot hold an empty list): a request without crossings
+    fits only a path without any, where AUTO plans the same law.
+    """
+    if isinstance(crossings, str) or not crossings:
+        return {"crossings.auto": True}
+    return {
+        "crossings.auto": False,
+        "crossings.t": [float(t) for t, _ in crossings],
+        "crossings.v": [float(v) for _, v in crossings],
+    }
+
+
 def controller_from_parameters(values: Mapping[str, Any]) -> SampledController:
     """The SampledController of all the node's parameter values; ValueError if one is invalid.
 
     Its settings come from :func:`settings_from_parameters`, its model from
     :func:`model_from_parameters`, its desired motion from ``trajectory``,
-    ``path.*``, ``duration`` [s], ``t_d`` [s] and ``v_d`` [m/s]; ``dt`` [s]
-    is its sampling period.
+    the path (:func:`path_from_parameters`), ``duration`` [s] and the
+    crossings (:func:`crossings_from_parameters`), planned with that model
+    (:func:`rpr_control.planner.plan_motion`); ``dt`` [s] is its sampling
+    period.
     """
     settings = settings_from_parameters(values)
     model = model_from_parameters(values)
-    path = StraightLinePath(
-        x0=values["path.x0"],
-        y0=values["path.y0"],
-        direction=values["path.direction"],
-        length=values["path.length"],
-        theta3=values["path.theta3"],
-    )
+    path = path_from_parameters(values)
     duration = _positive("duration", values["duration"], "s")
     dt = _positive("dt", values["dt"], "s")
-    motion = deployment_motion(
-        model, values["trajectory"], path, duration, values["t_d"], values["v_d"]
-    )
+    crossings = crossings_from_parameters(values)
+    motion = plan_motion(model, path, values["trajectory"], duration, crossings).motion
     return SampledController(settings, model, motion, dt)

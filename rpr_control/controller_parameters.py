@@ -13,7 +13,8 @@ import math
 from dataclasses import fields
 
 from rpr_control.law import CONTROLLER_TYPES, ControllerSettings
-from rpr_control.trajectory import TIME_LAWS, StraightLinePath
+from rpr_control.paths import PATH_TYPES, LinePath
+from rpr_control.trajectory import TIME_LAWS
 from rpr_interfaces.node_kit import ParameterSpec
 from rpr_plant.model import ManipulatorParams
 
@@ -26,7 +27,9 @@ __all__ = [
 ]
 
 _SETTINGS = ControllerSettings()
-_PATH = StraightLinePath()
+_LINE = LinePath()
+_ARC = "path.type arc"
+_WAYPOINTS = "path.type waypoints"
 _GAINS = "c1 > 0 and c2 > 0 together, or c1 = c2 = c3 = 0"
 
 TUNABLE_SPECS: tuple[ParameterSpec, ...] = (
@@ -106,19 +109,67 @@ TUNABLE_SPECS: tuple[ParameterSpec, ...] = (
 
 MOTION_SPECS: tuple[ParameterSpec, ...] = (
     ParameterSpec("trajectory", "consistent", "time law along the path", choices=TIME_LAWS),
-    ParameterSpec("path.x0", _PATH.x0, "start of the straight path, x [m]"),
-    ParameterSpec("path.y0", _PATH.y0, "start of the straight path, y [m]"),
-    ParameterSpec("path.direction", _PATH.direction, "direction of the path [rad]"),
-    ParameterSpec("path.length", _PATH.length, "length of the path [m]", constraints="> 0 m"),
-    ParameterSpec("path.theta3", _PATH.theta3, "platform angle along the path [rad]"),
+    ParameterSpec("path.type", "line", "kind of path", choices=tuple(PATH_TYPES)),
+    ParameterSpec("path.x0", _LINE.x0, "start of the straight path, x [m]"),
+    ParameterSpec("path.y0", _LINE.y0, "start of the straight path, y [m]"),
+    ParameterSpec("path.direction", _LINE.direction, "direction of the straight path [rad]"),
+    ParameterSpec(
+        "path.length", _LINE.length, "length of the straight path [m]", constraints="> 0 m"
+    ),
+    ParameterSpec(
+        "path.theta3",
+        _LINE.theta3,
+        "platform angle theta3: constant along the straight path, at the start of the arc [rad]",
+    ),
+    ParameterSpec(
+        "path.center",
+        [0.60, 0.69],
+        "centre of the arc [x m, y m]",
+        constraints=f"two values; {_ARC}",
+    ),
+    ParameterSpec("path.radius", 0.30, "radius of the arc [m]", constraints=f"> 0 m; {_ARC}"),
+    ParameterSpec(
+        "path.start",
+        math.radians(50.0),
+        "angle of the arc's first point seen from its centre, from the x axis [rad]",
+        constraints=_ARC,
+    ),
+    ParameterSpec(
+        "path.sweep",
+        math.radians(300.0),
+        "signed angle the arc sweeps, > 0 counter-clockwise [rad]",
+        constraints=f"nonzero, within [-2 pi, 2 pi]; {_ARC}",
+    ),
+    ParameterSpec(
+        "path.theta3_end",
+        math.nan,
+        "platform angle at the end of the arc, linear in s from path.theta3 [rad]",
+        constraints=f"nan: constant; {_ARC}",
+    ),
+    ParameterSpec(
+        "path.points",
+        [0.80, 0.92, math.radians(320.0), -0.26, 0.30, math.radians(280.0)],
+        "the waypoints' poses, flat: x [m], y [m], theta3 [rad] of each in turn",
+        constraints=f"a multiple of 3 values, at least 6; {_WAYPOINTS}",
+    ),
     ParameterSpec("duration", 1.0, "duration of the motion [s]", constraints="> 0 s"),
     ParameterSpec(
-        "t_d",
-        0.62,
-        "time of the singular point, consistent trajectory [s]",
-        constraints="0 < t_d < duration",
+        "crossings.t",
+        [0.62],
+        "time of each drive-singular crossing in path order, consistent trajectory [s]",
+        constraints="increasing, within (0, duration); one per crossing of the path",
     ),
-    ParameterSpec("v_d", 1.7, "speed at the singular point, consistent trajectory [m/s]"),
+    ParameterSpec(
+        "crossings.v",
+        [1.7],
+        "path speed at each crossing, consistent trajectory [m/s]",
+        constraints="> 0; as many as crossings.t",
+    ),
+    ParameterSpec(
+        "crossings.auto",
+        False,
+        "the planner chooses the crossings' times and speeds (crossings.t and .v unused)",
+    ),
     ParameterSpec(
         "dt", 0.001, "sampling period, the step of the PID integral [s]", constraints="> 0 s"
     ),

@@ -24,7 +24,7 @@ from __future__ import annotations
 import abc
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from functools import cached_property
 from numbers import Real
 
@@ -38,10 +38,13 @@ from rpr_plant.model import (
 )
 
 __all__ = [
+    "PATH_TYPES",
     "ArcPath",
     "Crossings",
     "LinePath",
+    "LinePathBatch",
     "Path",
+    "PathBatch",
     "WaypointPath",
     "check_workspace",
     "find_crossings",
@@ -100,13 +103,45 @@ class Path(abc.ABC):
         return self.derivatives(s)[..., 0, :]
 
 
+class _Line:
+    """The geometry of Eq. (4.227) from x0, y0, direction, theta3: numbers, or arrays (N,)."""
+
+    x0: float | np.ndarray
+    y0: float | np.ndarray
+    direction: float | np.ndarray
+    theta3: float | np.ndarray
+
+    @cached_property
+    def _unit(self) -> np.ndarray:
+        d = np.asarray(self.direction, dtype=float)
+        return np.stack((np.cos(d), np.sin(d), np.zeros_like(d)), axis=-1)
+
+    @cached_property
+    def _start(self) -> np.ndarray:
+        return np.stack(np.broadcast_arrays(self.x0, self.y0, self.theta3), axis=-1)
+
+    def pose(self, s: object) -> np.ndarray:
+        """Platform pose x(s) = start + s [cos gamma, sin gamma, 0], shape (..., 3) [m, m, rad].
+
+        For N lines the last axis of s runs over them.
+        """
+        return self._start + np.asarray(s)[..., None] * self._unit
+
+    def derivatives(self, s: object) -> np.ndarray:
+        """Pose, the unit direction, and two zero rows, shape (..., 4, 3)."""
+        x = self.pose(s)
+        out = np.zeros(x.shape[:-1] + (4, 3))
+        out[..., 0, :] = x
+        out[..., 1, :] = self._unit
+        return out
+
+
 @dataclass(frozen=True)
-class LinePath(Path):
+class LinePath(_Line, Path):
     """Eq. (4.227): P moves from (x0, y0) along ``direction`` by s, theta3 constant.
 
-    Lengths in m, angles in rad; ``length`` is L.  The fields may be arrays
-    (N,) for N paths side by side (then built without validation, as
-    :meth:`rpr_plant.model.ManipulatorParams.stack` does).
+    Lengths in m, angles in rad; ``length`` is L.  N lines side by side are a
+    :class:`LinePathBatch` (:meth:`stack`).
     """
 
     x0: float = 0.800
@@ -121,31 +156,57 @@ class LinePath(Path):
             _finite(f"line {name}", getattr(self, name), unit)
         _positive("line length", self.length, "m")
 
-    @cached_property
-    def _unit(self) -> np.ndarray:
-        d = np.asarray(self.direction, dtype=float)
-        return np.stack((np.cos(d), np.sin(d), np.zeros_like(d)), axis=-1)
-
-    @cached_property
-    def _start(self) -> np.ndarray:
-        return np.stack(np.broadcast_arrays(self.x0, self.y0, self.theta3), axis=-1)
-
     @property
     def rotation_rate_bound(self) -> float:
         """0: theta3 is constant along a line [rad/m]."""
         return 0.0
 
-    def pose(self, s: object) -> np.ndarray:
-        """Platform pose x(s) = start + s [cos gamma, sin gamma, 0], shape (..., 3) [m, m, rad]."""
-        return self._start + np.asarray(s)[..., None] * self._unit
+    @classmethod
+    def stack(cls, lines: Sequence[LinePath]) -> LinePathBatch:
+        """N validated lines side by side: a :class:`LinePathBatch` of N."""
+        if not lines or not all(isinstance(line, LinePath) for line in lines):
+            raise ValueError("a line batch stacks one LinePath or more")
+        return LinePathBatch(
+            **{f.name: np.array([getattr(line, f.name) for line in lines]) for f in fields(cls)}
+        )
 
-    def derivatives(self, s: object) -> np.ndarray:
-        """Pose, the unit direction, and two zero rows, shape (..., 4, 3)."""
-        x = self.pose(s)
-        out = np.zeros(x.shape[:-1] + (4, 3))
-        out[..., 0, :] = x
-        out[..., 1, :] = self._unit
-        return out
+
+@dataclass(frozen=True, eq=False)
+class LinePathBatch(_Line):
+    """N straight lines side by side: the fields of :class:`LinePath` as arrays (N,).
+
+    Usually built by :meth:`LinePath.stack`; a direct construction is
+    validated in the same way (arrays of one shape (N,), N >= 1, every length
+    > 0; ValueError naming the field otherwise).  The arrays are read only;
+    ``pose`` and ``derivatives`` take s of shape (..., N).
+    """
+
+    x0: np.ndarray
+    y0: np.ndarray
+    direction: np.ndarray
+    length: np.ndarray
+    theta3: np.ndarray
+
+    def __post_init__(self) -> None:
+        size = None
+        for f in fields(self):
+            column = np.array(getattr(self, f.name), dtype=float)
+            if column.ndim != 1 or column.size == 0 or size not in (None, column.size):
+                raise ValueError(
+                    f"line batch field {f.name} has shape {column.shape}: every field must be "
+                    f"an array of one shape (N,), N >= 1"
+                )
+            size = column.size
+            column.flags.writeable = False
+            object.__setattr__(self, f.name, column)
+        rejected = np.flatnonzero(~(self.length > 0.0))
+        if rejected.size:
+            run = int(rejected[0])
+            raise ValueError(f"line length={float(self.length[run])!r} m of run {run} must be > 0")
+
+    def __len__(self) -> int:
+        """N, the number of lines."""
+        return self.length.shape[0]
 
 
 @dataclass(frozen=True)
@@ -461,11 +522,55 @@ class WaypointPath(Path):
         return out
 
 
-def time_derivatives(path: Path, s: np.ndarray) -> np.ndarray:
+class PathBatch:
+    """N paths side by side: :meth:`derivatives` of s (..., N) gives (..., N, 4, 3), path i at s_i.
+
+    The lines among them are evaluated together (one :class:`LinePathBatch`);
+    every other distinct path once, over the rows of the runs that share it.
+    ValueError for an empty sequence or one that holds something else than paths.
+    """
+
+    def __init__(self, paths: Sequence[Path]) -> None:
+        if not paths or not all(isinstance(path, Path) for path in paths):
+            raise ValueError("a path batch stacks one Path or more")
+        self.paths = tuple(paths)
+        lines = [i for i, path in enumerate(self.paths) if isinstance(path, LinePath)]
+        groups: list[tuple[np.ndarray, LinePathBatch | Path]] = []
+        if lines:
+            groups.append((np.array(lines), LinePath.stack([self.paths[i] for i in lines])))
+        others: dict[Path, list[int]] = {}
+        for i, path in enumerate(self.paths):
+            if not isinstance(path, LinePath):
+                others.setdefault(path, []).append(i)
+        groups += [(np.array(rows), path) for path, rows in others.items()]
+        self._groups = tuple(groups)
+
+    def __len__(self) -> int:
+        """N, the number of paths."""
+        return len(self.paths)
+
+    def derivatives(self, s: object) -> np.ndarray:
+        """Pose and its first three derivatives in s of each path, shape (..., N, 4, 3).
+
+        ``s`` (..., N) [m]: the last axis runs over the paths.
+        """
+        s = np.asarray(s, dtype=float)
+        out = np.empty(s.shape + (4, 3))
+        for rows, path in self._groups:
+            out[..., rows, :, :] = path.derivatives(s[..., rows])
+        return out
+
+
+PATH_TYPES: dict[str, type[Path]] = {"line": LinePath, "arc": ArcPath, "waypoints": WaypointPath}
+"""The path types by the name a scenario's ``path.type`` gives them."""
+
+
+def time_derivatives(path: Path | PathBatch, s: np.ndarray) -> np.ndarray:
     """Desired pose and its first three time derivatives along ``path``: shape (..., 4, 3).
 
     ``s`` (..., 4) is the time law's [s, s', s'', s'''] [m, m/s, m/s^2,
-    m/s^3].  With x', x'', x''' the derivatives in s (chain rule):
+    m/s^3]; for a :class:`PathBatch` of N, s is (N, 4) and the result
+    (N, 4, 3).  With x', x'', x''' the derivatives in s (chain rule):
     x-dot = x' s', x-ddot = x' s'' + x'' s'^2, x-dddot = x' s''' + 3 x'' s' s'' + x''' s'^3.
     """
     s = np.asarray(s, dtype=float)
@@ -516,52 +621,111 @@ def _pose_text(x: np.ndarray) -> str:
     return f"(x_P, y_P, theta3) = ({x[0]:.4f} m, {x[1]:.4f} m, {math.degrees(x[2]):.2f} deg)"
 
 
-def check_workspace(p: ManipulatorParams, path: Path) -> None:
-    """Check that both leg lengths stay > 0 all along ``path`` (|Gamma| = zeta1 zeta2 != 0).
+def _shortest(p: ManipulatorParams, path: Path, leg: int, lo: float, hi: float) -> float:
+    """The s in [lo, hi] [m] where leg ``leg`` (0 or 1) is shortest, by golden-section search.
 
-    The legs run from A = (0, 0) to B = P - c e^{j(theta3 + alpha)} and
-    from C = (a, 0) to D = B + b e^{j theta3}; as |dP/ds| = 1, a leg length
-    changes with s at most at the rate K = 1 + max(c, |b - c e^{j alpha}|)
-    max |d theta3 / ds|, so on an interval of width h between samples of
-    lengths z0 and z1 it stays above (z0 + z1 - K h) / 2.  The samples of
-    :func:`sample_grid` are taken, and each interval where that bound is not
-    above WORKSPACE_RESOLUTION is halved until it is, or until it is
-    narrower than WORKSPACE_RESOLUTION, when the path is taken to reach a leg
-    length of zero there.
+    Narrowed to WORKSPACE_RESOLUTION; the leg length is taken to be unimodal on [lo, hi].
+    """
+
+    def length(s: float) -> float:
+        return float(_leg_lengths(p, path, np.array([s]))[0, leg])
+
+    ratio = (math.sqrt(5.0) - 1.0) / 2.0
+    c, d = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
+    fc, fd = length(c), length(d)
+    while hi - lo > WORKSPACE_RESOLUTION:
+        if fc <= fd:
+            hi, d, fd = d, c, fc
+            c = hi - ratio * (hi - lo)
+            fc = length(c)
+        else:
+            lo, c, fc = c, d, fd
+            d = lo + ratio * (hi - lo)
+            fd = length(d)
+    return 0.5 * (lo + hi)
+
+
+def check_workspace(
+    p: ManipulatorParams, path: Path, min_leg: float = WORKSPACE_RESOLUTION
+) -> None:
+    """Check that both leg lengths stay above ``min_leg`` [m] all along ``path``.
+
+    A leg length of zero is the inverse-kinematics singularity |Gamma| =
+    zeta1 zeta2 = 0.  The legs run from A = (0, 0) to B = P - c
+    e^{j(theta3 + alpha)} and from C = (a, 0) to D = B + b e^{j theta3}; as
+    |dP/ds| = 1, a leg length changes with s at most at the rate K = 1 +
+    max(c, |b - c e^{j alpha}|) max |d theta3 / ds|, so on an interval of
+    width h between samples of lengths z0 and z1 it stays above (z0 + z1 -
+    K h) / 2.  The samples of :func:`sample_grid` are taken, and each interval
+    where that bound is not above ``min_leg`` is halved until it is, or until
+    a sample is not above it or the interval is narrower than
+    WORKSPACE_RESOLUTION: the path comes too close to a leg's base there, and
+    the message names the shortest length of that leg nearby (golden-section
+    search about the shortest sample of the stretch below ``min_leg``).
 
     Raises
     ------
     ValueError
-        One sentence naming s, the pose and the leg where the path leaves the workspace.
+        One sentence naming s, the pose, the leg and its length where the path leaves the
+        workspace.
     """
     offset = abs(p.b - p.c * complex(math.cos(p.alpha), math.sin(p.alpha)))
     rate = 1.0 + max(p.c, offset) * path.rotation_rate_bound
     grid = sample_grid(path)
-    lo, hi = grid[:-1], grid[1:]
-    z_lo, z_hi = _leg_lengths(p, path, lo), _leg_lengths(p, path, hi)
+    z_grid = _leg_lengths(p, path, grid)
+    lo, hi, z_lo, z_hi = grid[:-1], grid[1:], z_grid[:-1], z_grid[1:]
     while True:
         bound = 0.5 * (z_lo + z_hi - rate * (hi - lo)[:, None])
-        open_ = np.any(bound <= WORKSPACE_RESOLUTION, axis=1)
+        open_ = np.any(bound <= min_leg, axis=1)
         if not np.any(open_):
             return
         lo, hi, z_lo, z_hi = lo[open_], hi[open_], z_lo[open_], z_hi[open_]
-        stuck = (hi - lo <= WORKSPACE_RESOLUTION) | np.any((z_lo <= 0.0) | (z_hi <= 0.0), axis=1)
+        short = np.any((z_lo <= min_leg) | (z_hi <= min_leg), axis=1)
+        stuck = (hi - lo <= WORKSPACE_RESOLUTION) | short
         if np.any(stuck):
             i = int(np.flatnonzero(stuck)[0])
-            ends = np.array([[lo[i], *z_lo[i]], [hi[i], *z_hi[i]]])
-            s, lengths = ends[np.argmin(ends[:, 1:].min(axis=1))][0], ends[:, 1:].min(axis=0)
-            leg = int(np.argmin(lengths))
-            raise ValueError(
-                f"the path leaves the workspace at s = {s:.6f} m of {path.length:.6f} m, pose "
-                f"{_pose_text(path.pose(s))}: leg {leg + 1} length zeta{leg + 1} falls to "
-                f"{lengths[leg]:.2e} m (both leg lengths must stay > 0 all along the path)"
-            )
+            leg = int(np.argmin(np.minimum(z_lo[i], z_hi[i])))
+            _report_short_leg(p, path, grid, z_grid[:, leg], leg, lo[i], min_leg)
         mid = 0.5 * (lo + hi)
         z_mid = _leg_lengths(p, path, mid)
         lo, hi = np.concatenate((lo, mid)), np.concatenate((mid, hi))
         z_lo, z_hi = np.concatenate((z_lo, z_mid)), np.concatenate((z_mid, z_hi))
         order = np.argsort(lo)
         lo, hi, z_lo, z_hi = lo[order], hi[order], z_lo[order], z_hi[order]
+
+
+def _report_short_leg(
+    p: ManipulatorParams,
+    path: Path,
+    grid: np.ndarray,
+    lengths: np.ndarray,
+    leg: int,
+    near: float,
+    min_leg: float,
+) -> None:
+    """Raise the ValueError of :func:`check_workspace` for leg ``leg`` found too short near s.
+
+    ``grid`` (n,) [m] and ``lengths`` (n,) [m]: the samples and that leg's
+    length at them.  The shortest sample of the stretch of samples not above
+    ``min_leg`` around ``near`` (or the nearest sample, if none is) is refined
+    between its neighbours by :func:`_shortest`.
+    """
+    k = int(np.clip(np.searchsorted(grid, near), 0, grid.size - 1))
+    below = lengths <= min_leg
+    if below[k]:
+        first, last = k, k
+        while first > 0 and below[first - 1]:
+            first -= 1
+        while last < grid.size - 1 and below[last + 1]:
+            last += 1
+        k = first + int(np.argmin(lengths[first : last + 1]))
+    s = _shortest(p, path, leg, float(grid[max(k - 1, 0)]), float(grid[min(k + 1, grid.size - 1)]))
+    length = float(_leg_lengths(p, path, np.array([s]))[0, leg])
+    raise ValueError(
+        f"the path leaves the workspace at s = {s:.6f} m of {path.length:.6f} m, pose "
+        f"{_pose_text(path.pose(s))}: leg {leg + 1} length zeta{leg + 1} falls to "
+        f"{length:.2e} m (both leg lengths must stay above {min_leg:.3g} m all along the path)"
+    )
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,12 @@ minimum-jerk reference s_ref = L (10 tau^3 - 15 tau^4 + 6 tau^5) passes
 the crossings.  :func:`check_time_law` checks any polynomial or piecewise
 polynomial time law for monotonicity and range.
 
+:func:`plan_motion` is what a scenario and the controller node call: the
+consistent plan, or the thesis' cubic or printed sextic together with what
+they do at each crossing (:func:`law_crossings`: the speed, the law's and
+the required acceleration, the residual of (4.107)); a :class:`MotionPlan`
+holds either.
+
 numpy and the standard library only; times in s, lengths in m.
 """
 
@@ -35,13 +41,21 @@ import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import cached_property
+from functools import lru_cache
 
 import numpy as np
 from numpy.polynomial import Polynomial
 
 from rpr_control.paths import Crossings, Path, find_crossings, time_derivatives
-from rpr_control.trajectory import PolynomialTimeLaw
+from rpr_control.trajectory import (
+    THESIS_SEXTIC,
+    TIME_LAWS,
+    DesiredMotion,
+    PiecewisePolynomialTimeLaw,
+    PolynomialTimeLaw,
+    TimeLaw,
+    cubic_time_law,
+)
 from rpr_plant.model import (
     ManipulatorParams,
     consistency_residual,
@@ -51,13 +65,15 @@ from rpr_plant.model import (
 
 __all__ = [
     "AUTO",
-    "ConsistentPlan",
+    "CONSISTENT_RESIDUAL",
     "CrossingPlan",
-    "PiecewisePolynomialTimeLaw",
+    "MotionPlan",
     "check_time_law",
     "consistent_acceleration",
     "crossing_state",
+    "law_crossings",
     "minimum_jerk_time_law",
+    "plan_motion",
     "plan_time_law",
     "polynomial_time_law",
     "reference_crossings",
@@ -82,6 +98,9 @@ EDGE_MERGE = 1e-9
 ACCEPTED_RESIDUAL = 1e-10
 """Largest relative residual of (4.107) at a crossing with which the polynomial law is taken."""
 
+CONSISTENT_RESIDUAL = 1e-9
+"""Largest relative residual of (4.107) at a crossing of a consistent motion (issue 14's bound)."""
+
 ROOM = 0.99
 """A bump starts as wide as this fraction of its room: bumps never meet, nor reach 0 or T,
 so no piece edge has to be merged (evaluating a bump past its edge would leave a jerk error)."""
@@ -94,86 +113,69 @@ NARROWEST = 1e-3
 
 
 @dataclass(frozen=True)
-class PiecewisePolynomialTimeLaw:
-    """s(t) = sum_k coefficients[i][k] x^k, x = (t - anchors[i]) / scales[i], on piece i.
-
-    Piece i is [knots[i], knots[i + 1]], the knots running from 0 to the
-    duration T [s]; per piece the anchor [s] and scale [s] of its variable
-    (a piece is written about a point where its terms are small: its start,
-    or the centre of the bump it belongs to) and its coefficients [m] in
-    ascending powers.  At rest at s(0) before 0 and at s(T) after T, as
-    :class:`rpr_control.trajectory.PolynomialTimeLaw`.
-    """
-
-    knots: tuple[float, ...]
-    anchors: tuple[float, ...]
-    scales: tuple[float, ...]
-    coefficients: tuple[tuple[float, ...], ...]
-
-    @property
-    def duration(self) -> float:
-        """T [s]."""
-        return self.knots[-1]
-
-    @cached_property
-    def _derivative_coefficients(self) -> np.ndarray:
-        """(pieces, 4, K): coefficients of d^m s / dt^m in powers of x."""
-        c = np.array(self.coefficients, dtype=float)
-        scales = np.array(self.scales)
-        k = np.arange(c.shape[1])
-        out = np.zeros((c.shape[0], 4, c.shape[1]))
-        for m in range(4):
-            factors = np.array([float(math.perm(j, m)) for j in k])
-            out[:, m, : c.shape[1] - m] = (c * factors)[:, m:] / scales[:, None] ** m
-        return out
-
-    def evaluate(self, t: float) -> np.ndarray:
-        """S and its first three time derivatives at t [s]: shape (4,) [m, m/s, m/s^2, m/s^3]."""
-        tc = min(max(t, 0.0), self.duration)
-        i = min(bisect.bisect_right(self.knots, tc) - 1, len(self.coefficients) - 1)
-        x = (tc - self.anchors[i]) / self.scales[i]
-        d = self._derivative_coefficients[i]
-        out = d @ x ** np.arange(d.shape[1])
-        if t < 0.0 or t > self.duration:
-            out[1:] = 0.0
-        return out
-
-
-@dataclass(frozen=True)
 class CrossingPlan:
     """The planned motion at one crossing of the drive singularity.
 
     ``s`` [m] where the path crosses, ``t`` [s] when, ``v`` [m/s] the path
-    speed and ``a`` [m/s^2] the acceleration Eq. (4.107) requires there;
-    ``q``, ``qd``, ``qdd`` (5,) the joint state of that motion [SI];
-    ``residual`` the residual of (4.107) at the planned state (s, s', s''
-    of the time law at t) relative to the size of its terms.
+    speed and ``a`` [m/s^2] the path acceleration there: for a consistent
+    plan the one Eq. (4.107) requires, for a given time law (cubic,
+    thesis_sextic) the law's own; ``a_required`` [m/s^2] the one (4.107)
+    requires at the speed v; ``q``, ``qd``, ``qdd`` (5,) the joint state of
+    the motion (s, v, a) [SI]; ``residual`` the residual of (4.107) at the
+    planned state (s, s', s'' of the time law at t) relative to the size of
+    its terms.
     """
 
     s: float
     t: float
     v: float
     a: float
+    a_required: float
     q: np.ndarray
     qd: np.ndarray
     qdd: np.ndarray
     residual: float
 
+    @property
+    def consistent(self) -> bool:
+        """Whether the residual of (4.107) is at most CONSISTENT_RESIDUAL."""
+        return self.residual <= CONSISTENT_RESIDUAL
+
 
 @dataclass(frozen=True)
-class ConsistentPlan:
-    """A consistent time law and its crossings.
+class MotionPlan:
+    """A desired motion and what it does at each crossing of the drive singularity.
 
-    ``kind`` is ``"polynomial"`` or ``"local"`` (see the module docstring),
-    ``chosen`` True when the planner chose the crossing times and speeds,
-    ``half_widths`` [s] the bumps' w_i (empty for ``polynomial``).
+    ``trajectory`` one of :data:`~rpr_control.trajectory.TIME_LAWS`;
+    ``motion`` the path and the time law; ``crossings`` one
+    :class:`CrossingPlan` per crossing, in path order; ``kind``
+    ``"polynomial"`` or ``"local"`` for a consistent law (see the module
+    docstring), else the trajectory's name; ``chosen`` True when the planner
+    chose the crossing times and speeds; ``half_widths`` [s] the bumps' w_i
+    of a ``local`` law (empty otherwise).
     """
 
-    law: PolynomialTimeLaw | PiecewisePolynomialTimeLaw
+    trajectory: str
+    motion: DesiredMotion
     crossings: tuple[CrossingPlan, ...]
     kind: str
     chosen: bool
     half_widths: tuple[float, ...]
+
+    @property
+    def law(self) -> TimeLaw:
+        """The time law s(t)."""
+        return self.motion.law
+
+    @property
+    def path(self) -> Path:
+        """The path x(s)."""
+        return self.motion.path
+
+    @property
+    def consistent(self) -> bool:
+        """Whether (4.107) holds at every crossing (vacuously true without one)."""
+        return all(c.consistent for c in self.crossings)
 
 
 # ---------------------------------------------------------------------------
@@ -357,7 +359,7 @@ class _Piece:
         return (np.asarray(t) - self.anchor) / self.scale
 
 
-def _pieces(law: PolynomialTimeLaw | PiecewisePolynomialTimeLaw) -> list[_Piece]:
+def _pieces(law: TimeLaw) -> list[_Piece]:
     """The pieces of ``law``; a polynomial law is one piece with x = t."""
     if isinstance(law, PolynomialTimeLaw):
         c = np.asarray(law.coefficients, dtype=float)
@@ -371,7 +373,7 @@ def _pieces(law: PolynomialTimeLaw | PiecewisePolynomialTimeLaw) -> list[_Piece]
 
 
 def _with_bumps(
-    base: PolynomialTimeLaw | PiecewisePolynomialTimeLaw,
+    base: TimeLaw,
     conditions: Sequence[tuple[float, float, float, float]],
     half_widths: Sequence[float],
 ) -> PiecewisePolynomialTimeLaw:
@@ -417,7 +419,7 @@ def _with_bumps(
 
 
 def _speed_minimum(
-    law: PolynomialTimeLaw | PiecewisePolynomialTimeLaw,
+    law: TimeLaw,
 ) -> tuple[float, float, np.ndarray, np.ndarray]:
     """(t, s'(t)) at the minimum of s' on [0, T], and the candidate t [s] with s' there [m/s].
 
@@ -441,7 +443,7 @@ def _speed_minimum(
 
 
 def check_time_law(
-    law: PolynomialTimeLaw | PiecewisePolynomialTimeLaw,
+    law: TimeLaw,
     length: float,
     crossing_times: Sequence[float] = (),
 ) -> None:
@@ -550,7 +552,7 @@ def _timing_hint(
 
 
 def _bump_widths(
-    base: PolynomialTimeLaw | PiecewisePolynomialTimeLaw,
+    base: TimeLaw,
     length: float,
     conditions: Sequence[tuple[float, float, float, float]],
 ) -> tuple[PiecewisePolynomialTimeLaw, list[float]]:
@@ -582,7 +584,7 @@ def _bump_widths(
         widths[inside[0]] *= NARROWING
 
 
-def _is_monotone(law: PolynomialTimeLaw | PiecewisePolynomialTimeLaw, length: float) -> bool:
+def _is_monotone(law: TimeLaw, length: float) -> bool:
     """Whether ``law`` passes :func:`check_time_law`."""
     try:
         check_time_law(law, length)
@@ -594,7 +596,7 @@ def _is_monotone(law: PolynomialTimeLaw | PiecewisePolynomialTimeLaw, length: fl
 def _planned(
     p: ManipulatorParams,
     path: Path,
-    law: PolynomialTimeLaw | PiecewisePolynomialTimeLaw,
+    law: TimeLaw,
     conditions: Sequence[tuple[float, float, float, float]],
 ) -> tuple[CrossingPlan, ...]:
     """The crossings' states, with the residual of (4.107) where ``law`` puts the motion."""
@@ -603,7 +605,7 @@ def _planned(
         q, qd, qdd, _ = crossing_state(p, path, s, v, a)
         s_t, v_t, a_t, _ = (float(x) for x in law.evaluate(t))
         residual = crossing_state(p, path, s_t, v_t, a_t)[3]
-        plans.append(CrossingPlan(s=s, t=t, v=v, a=a, q=q, qd=qd, qdd=qdd, residual=residual))
+        plans.append(CrossingPlan(s, t, v, a, a, q, qd, qdd, residual))
     return tuple(plans)
 
 
@@ -613,7 +615,7 @@ def plan_time_law(
     duration: float,
     crossings: object = AUTO,
     found: Crossings | None = None,
-) -> ConsistentPlan:
+) -> MotionPlan:
     """The consistent time law on ``path`` over ``duration`` [s], at rest at both ends.
 
     ``crossings``: one (t [s], v [m/s]) per crossing of the drive singularity
@@ -657,7 +659,8 @@ def plan_time_law(
     if _is_monotone(polynomial, path.length) and all(
         c.residual <= ACCEPTED_RESIDUAL for c in plans
     ):
-        return ConsistentPlan(polynomial, plans, "polynomial", chosen, ())
+        motion = DesiredMotion(path, polynomial)
+        return MotionPlan("consistent", motion, plans, "polynomial", chosen, ())
     base = (
         minimum_jerk_time_law(path.length, duration)
         if chosen
@@ -670,4 +673,95 @@ def plan_time_law(
     except ValueError as error:
         hint = _timing_hint(path.length, duration, found.s, pairs)
         raise ValueError(f"{error}; {hint}") from None
-    return ConsistentPlan(law, _planned(p, path, law, conditions), "local", chosen, tuple(widths))
+    plans = _planned(p, path, law, conditions)
+    return MotionPlan("consistent", DesiredMotion(path, law), plans, "local", chosen, tuple(widths))
+
+
+def _passing_time(law: TimeLaw, s: float) -> float:
+    """The first t [s] at which the monotone ``law`` reaches s [m], bisected to round-off."""
+    lo, hi = 0.0, law.duration
+    while True:
+        mid = 0.5 * (lo + hi)
+        if not lo < mid < hi:
+            return hi
+        if law.evaluate(mid)[0] < s:
+            lo = mid
+        else:
+            hi = mid
+
+
+def law_crossings(
+    p: ManipulatorParams, path: Path, law: TimeLaw, found: Crossings | None = None
+) -> tuple[CrossingPlan, ...]:
+    """What a given monotone time law does at each crossing of ``path`` (none planned).
+
+    At each crossing s_i [m] of ``found`` (default :func:`find_crossings`):
+    the time t_i [s] at which the law reaches it, the law's speed v and
+    acceleration a there, the acceleration (4.107) requires at that speed,
+    the joint state and the relative residual of (4.107) (:func:`crossing_state`).
+    """
+    found = find_crossings(p, path) if found is None else found
+    out = []
+    for s in found.s:
+        t = _passing_time(law, s)
+        _, v, a, _ = (float(x) for x in law.evaluate(t))
+        q, qd, qdd, residual = crossing_state(p, path, s, v, a)
+        required = consistent_acceleration(p, path, s, v)
+        out.append(CrossingPlan(s, t, v, a, required, q, qd, qdd, residual))
+    return tuple(out)
+
+
+def _given_law(trajectory: str, path: Path, duration: float) -> TimeLaw:
+    """The time law ``cubic`` or ``thesis_sextic`` (Section 4.6) over ``duration`` [s]."""
+    if trajectory == "cubic":
+        return cubic_time_law(path.length, duration)
+    return PolynomialTimeLaw((0.0, 0.0, *THESIS_SEXTIC), duration)
+
+
+@lru_cache(maxsize=128)
+def _plan_motion(
+    p: ManipulatorParams, path: Path, trajectory: str, duration: float, crossings: object
+) -> MotionPlan:
+    """:func:`plan_motion` with hashable arguments, cached: scenarios and runs share plans."""
+    if trajectory not in TIME_LAWS:
+        raise ValueError(f"trajectory={trajectory!r} is not one of {', '.join(TIME_LAWS)}")
+    if not (math.isfinite(duration) and duration > 0.0):
+        raise ValueError(f"duration={duration!r} s must be > 0")
+    if trajectory == "consistent":
+        return plan_time_law(p, path, duration, crossings)
+    law = _given_law(trajectory, path, duration)
+    try:
+        check_time_law(law, path.length)
+    except ValueError as error:
+        raise ValueError(f"trajectory={trajectory!r} does not fit the path: {error}") from None
+    motion = DesiredMotion(path, law)
+    return MotionPlan(trajectory, motion, law_crossings(p, path, law), trajectory, False, ())
+
+
+def plan_motion(
+    p: ManipulatorParams,
+    path: Path,
+    trajectory: str,
+    duration: float,
+    crossings: object = AUTO,
+) -> MotionPlan:
+    """The desired motion of one of :data:`~rpr_control.trajectory.TIME_LAWS` along ``path``.
+
+    ``consistent``: :func:`plan_time_law` with ``crossings`` (one (t [s],
+    v [m/s]) per crossing, or :data:`AUTO`); ``cubic`` and
+    ``thesis_sextic``: the laws of Section 4.6 (the printed sextic is for
+    the thesis' line, L = 1.5 m over 1 s), checked to stay on the path
+    (:func:`check_time_law`), with what they do at the crossings
+    (:func:`law_crossings`; ``crossings`` is not used).  ``duration`` [s].
+    Plans are cached (``p``, ``path`` and ``crossings`` hashable; lists of
+    pairs are taken as tuples).
+
+    Raises
+    ------
+    ValueError
+        One sentence: an unknown trajectory, a law that leaves the path, or what
+        :func:`plan_time_law` refuses.
+    """
+    if isinstance(crossings, list):
+        crossings = tuple(tuple(c) if isinstance(c, list) else c for c in crossings)
+    return _plan_motion(p, path, trajectory, duration, crossings)

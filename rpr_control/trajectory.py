@@ -1,53 +1,49 @@
-"""Desired motion of the platform and the consistent-trajectory planner.
+"""Desired motion of the platform: a path x(s) and a time law s(t).
 
-The deployment motion of Section 4.6 moves P along a straight line at a
-constant platform angle; the distance travelled s(t) follows a polynomial
-time law.  Three time laws are provided:
+A :class:`DesiredMotion` pairs a path of :mod:`rpr_control.paths` (the
+straight line of Section 4.6, an arc, a waypoint curve) with a time law
+s(t) over [0, T], at rest before and after; its pose and first three time
+derivatives follow by the chain rule (:func:`rpr_control.paths.time_derivatives`).
+Time laws:
 
-* ``cubic`` -- s = 3 L t^2 / T^2 - 2 L t^3 / T^3, which violates the
-  consistency condition at the singularity (Figures 8-14);
-* ``consistent`` -- the sextic computed here from the model: the singular
-  point on the path is located, the consistency condition (4.107) is solved
-  for the acceleration a_P(T_d) there, and the sextic through s(T_d) = L_d,
-  s'(T_d) = v_P(T_d), s''(T_d) = a_P(T_d) with rest at both ends is solved;
-* ``thesis_sextic`` -- the printed coefficients of Eq. (4.235).
+* :class:`PolynomialTimeLaw` -- one polynomial: the inconsistent cubic
+  :func:`cubic_time_law` (Figures 8-14), the printed sextic of Eq. (4.235)
+  (:data:`THESIS_SEXTIC`), and the planner's polynomial laws;
+* :class:`PiecewisePolynomialTimeLaw` -- pieces joined at knots, the
+  planner's ``local`` laws.
 
-Times in s, lengths in m, angles in rad.  N desired motions are evaluated
-side by side (the batched offline engine) through :meth:`DesiredMotion.stack`,
-whose path is a :class:`StraightLinePathBatch`.
+The consistent planner, which chooses the time law from the model, is
+:mod:`rpr_control.planner`.  N desired motions are evaluated side by side
+(the batched offline engine) through :meth:`DesiredMotion.stack`: the lines
+and the polynomial laws among them as one vectorised evaluation
+(:class:`~rpr_control.paths.PathBatch`, :class:`TimeLawBatch`).
+
+numpy and the standard library only; times in s, lengths in m, angles in rad.
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
-from functools import cached_property, lru_cache
+from dataclasses import dataclass
+from functools import cached_property
+from typing import TypeAlias
 
 import numpy as np
 
-from rpr_plant.arrays import Component
-from rpr_plant.model import (
-    ManipulatorParams,
-    consistency_residual,
-    inverse_kinematics,
-    joint_accelerations,
-)
+from rpr_control.paths import Path, PathBatch, time_derivatives
 
 __all__ = [
     "THESIS_CONSISTENT_ACCELERATION",
     "THESIS_SEXTIC",
     "TIME_LAWS",
     "DesiredMotion",
+    "PiecewisePolynomialTimeLaw",
     "PolynomialTimeLaw",
-    "SingularPoint",
-    "StraightLinePath",
-    "StraightLinePathBatch",
+    "TimeLaw",
+    "TimeLawBatch",
     "cubic_time_law",
-    "deployment_motion",
-    "find_singular_distance",
-    "plan_consistent",
-    "sextic_time_law",
 ]
 
 TIME_LAWS: tuple[str, ...] = ("consistent", "thesis_sextic", "cubic")
@@ -59,125 +55,12 @@ THESIS_CONSISTENT_ACCELERATION = 10.5922
 """a_P(T_d) printed in Section 4.6 [m/s^2]."""
 
 
-def _read_only(a: np.ndarray) -> np.ndarray:
-    """``a``, made read only: a cached value that callers share."""
-    a.flags.writeable = False
-    return a
-
-
-class _StraightLine:
-    """The geometry of Eq. (4.227) from x0, y0, direction, theta3: numbers, or arrays (N,)."""
-
-    x0: Component
-    y0: Component
-    direction: Component
-    theta3: Component
-
-    @cached_property
-    def _unit(self) -> np.ndarray:
-        d = np.asarray(self.direction, dtype=float)
-        return _read_only(np.stack((np.cos(d), np.sin(d), np.zeros_like(d)), axis=-1))
-
-    @cached_property
-    def _start(self) -> np.ndarray:
-        return _read_only(np.stack(np.broadcast_arrays(self.x0, self.y0, self.theta3), axis=-1))
-
-    def unit(self) -> np.ndarray:
-        """Unit direction of the motion in pose space, [cos gamma, sin gamma, 0].
-
-        Returns
-        -------
-        ndarray, shape (3,) for one path, (N, 3) for N; read only
-        """
-        return self._unit
-
-    def pose(self, s: Component) -> np.ndarray:
-        """Platform pose x at the distance s along the path.
-
-        Parameters
-        ----------
-        s : float or ndarray (...) [m]
-            Distance from the start; for N paths, the last axis runs over the paths.
-
-        Returns
-        -------
-        ndarray, shape (..., 3) [m, m, rad]
-        """
-        return self._start + np.asarray(s)[..., None] * self._unit
-
-
-@dataclass(frozen=True)
-class StraightLinePath(_StraightLine):
-    """Eq. (4.227): P moves from (x0, y0) along direction gamma by s, theta3 constant.
-
-    Lengths in m, angles in rad; ``length`` is L (s runs from 0 to L) and
-    must be > 0 (ValueError otherwise).
-    """
-
-    x0: float = 0.800
-    y0: float = 0.916
-    direction: float = math.radians(200.0)
-    length: float = 1.5
-    theta3: float = math.radians(320.0)
-
-    def __post_init__(self) -> None:
-        if not self.length > 0.0:
-            raise ValueError(f"path length={self.length!r} m must be > 0")
-
-    @classmethod
-    def stack(cls, paths: Sequence[StraightLinePath]) -> StraightLinePathBatch:
-        """N validated paths side by side: a :class:`StraightLinePathBatch` of N."""
-        if not paths or not all(isinstance(p, StraightLinePath) for p in paths):
-            raise ValueError("a path batch stacks one StraightLinePath or more")
-        return StraightLinePathBatch(
-            **{f.name: np.array([getattr(p, f.name) for p in paths]) for f in fields(cls)}
-        )
-
-
-@dataclass(frozen=True, eq=False)
-class StraightLinePathBatch(_StraightLine):
-    """N straight-line paths side by side: the fields of :class:`StraightLinePath` as arrays (N,).
-
-    Usually built by :meth:`StraightLinePath.stack`; a direct construction
-    is validated in the same way (arrays of one shape (N,), N >= 1, every
-    length > 0; ValueError naming the field otherwise).  The arrays are read
-    only.
-    """
-
-    x0: np.ndarray
-    y0: np.ndarray
-    direction: np.ndarray
-    length: np.ndarray
-    theta3: np.ndarray
-
-    def __post_init__(self) -> None:
-        size = None
-        for f in fields(self):
-            column = np.array(getattr(self, f.name), dtype=float)
-            if column.ndim != 1 or column.size == 0 or size not in (None, column.size):
-                raise ValueError(
-                    f"path batch field {f.name} has shape {column.shape}: every field must be "
-                    f"an array of one shape (N,), N >= 1"
-                )
-            size = column.size
-            column.flags.writeable = False
-            object.__setattr__(self, f.name, column)
-        rejected = np.flatnonzero(~(self.length > 0.0))
-        if rejected.size:
-            run = int(rejected[0])
-            raise ValueError(f"path length={float(self.length[run])!r} m of run {run} must be > 0")
-
-    def __len__(self) -> int:
-        """N, the number of paths."""
-        return self.length.shape[0]
-
-
 @dataclass(frozen=True)
 class PolynomialTimeLaw:
     """s(t) = sum_k coefficients[k] t^k on [0, duration]; at rest at s(0) before, s(duration) after.
 
     ``coefficients`` are in ascending powers of t [m/s^k]: a tuple (K,) for
-    one run, or an array (N, K) for N runs at once (:meth:`DesiredMotion.stack`);
+    one run, or an array (N, K) for N runs at once (:class:`TimeLawBatch`);
     ``duration`` in s.
     """
 
@@ -207,6 +90,107 @@ class PolynomialTimeLaw:
         return out
 
 
+@dataclass(frozen=True)
+class PiecewisePolynomialTimeLaw:
+    """s(t) = sum_k coefficients[i][k] x^k, x = (t - anchors[i]) / scales[i], on piece i.
+
+    Piece i is [knots[i], knots[i + 1]], the knots running from 0 to the
+    duration T [s]; per piece the anchor [s] and scale [s] of its variable
+    (a piece is written about a point where its terms are small: its start,
+    or the centre of the bump it belongs to) and its coefficients [m] in
+    ascending powers.  At rest at s(0) before 0 and at s(T) after T, as
+    :class:`PolynomialTimeLaw`.
+    """
+
+    knots: tuple[float, ...]
+    anchors: tuple[float, ...]
+    scales: tuple[float, ...]
+    coefficients: tuple[tuple[float, ...], ...]
+
+    @property
+    def duration(self) -> float:
+        """T [s]."""
+        return self.knots[-1]
+
+    @cached_property
+    def _derivative_coefficients(self) -> np.ndarray:
+        """(pieces, 4, K): coefficients of d^m s / dt^m in powers of x."""
+        c = np.array(self.coefficients, dtype=float)
+        scales = np.array(self.scales)
+        k = np.arange(c.shape[1])
+        out = np.zeros((c.shape[0], 4, c.shape[1]))
+        for m in range(4):
+            factors = np.array([float(math.perm(j, m)) for j in k])
+            out[:, m, : c.shape[1] - m] = (c * factors)[:, m:] / scales[:, None] ** m
+        return out
+
+    def evaluate(self, t: float) -> np.ndarray:
+        """S and its first three time derivatives at t [s]: shape (4,) [m, m/s, m/s^2, m/s^3]."""
+        tc = min(max(t, 0.0), self.duration)
+        i = min(bisect.bisect_right(self.knots, tc) - 1, len(self.coefficients) - 1)
+        x = (tc - self.anchors[i]) / self.scales[i]
+        d = self._derivative_coefficients[i]
+        out = d @ x ** np.arange(d.shape[1])
+        if t < 0.0 or t > self.duration:
+            out[1:] = 0.0
+        return out
+
+
+TimeLaw: TypeAlias = PolynomialTimeLaw | PiecewisePolynomialTimeLaw
+"""A time law s(t) of one run: :meth:`evaluate` (t) gives [s, s', s'', s'''] (4,)."""
+
+
+class TimeLawBatch:
+    """N time laws of one duration side by side: :meth:`evaluate` (t) gives (N, 4).
+
+    The polynomial laws are evaluated together, as one
+    :class:`PolynomialTimeLaw` of coefficients (M, K) (shorter polynomials
+    padded with zeros), each piecewise law on its own.  ValueError for an
+    empty sequence or laws of different durations.
+    """
+
+    def __init__(self, laws: Sequence[TimeLaw]) -> None:
+        durations = {law.duration for law in laws}
+        if len(durations) != 1:
+            raise ValueError(
+                f"time laws of different durations {sorted(durations)} cannot be stacked"
+            )
+        self.laws = tuple(laws)
+        self.duration = durations.pop()
+        rows = [i for i, law in enumerate(self.laws) if isinstance(law, PolynomialTimeLaw)]
+        order = max((len(self.laws[i].coefficients) for i in rows), default=0)
+        self._polynomial = (
+            np.array(rows, dtype=int),
+            PolynomialTimeLaw(
+                np.array(
+                    [
+                        list(self.laws[i].coefficients)
+                        + [0.0] * (order - len(self.laws[i].coefficients))
+                        for i in rows
+                    ]
+                ),
+                self.duration,
+            ),
+        )
+        self._piecewise = tuple(
+            (i, law) for i, law in enumerate(self.laws) if not isinstance(law, PolynomialTimeLaw)
+        )
+
+    def __len__(self) -> int:
+        """N, the number of laws."""
+        return len(self.laws)
+
+    def evaluate(self, t: float) -> np.ndarray:
+        """S and its first three time derivatives of each law at t [s]: shape (N, 4)."""
+        rows, polynomial = self._polynomial
+        out = np.empty((len(self.laws), 4))
+        if rows.size:
+            out[rows] = polynomial.evaluate(t)
+        for i, law in self._piecewise:
+            out[i] = law.evaluate(t)
+        return out
+
+
 def cubic_time_law(length: float, duration: float) -> PolynomialTimeLaw:
     """The inconsistent cubic s = 3 L t^2 / T^2 - 2 L t^3 / T^3 of Section 4.6 (L [m], T [s])."""
     return PolynomialTimeLaw(
@@ -214,135 +198,17 @@ def cubic_time_law(length: float, duration: float) -> PolynomialTimeLaw:
     )
 
 
-def sextic_time_law(
-    length: float, duration: float, t_d: float, s_d: float, v_d: float, a_d: float
-) -> PolynomialTimeLaw:
-    """The sextic with s(0) = s'(0) = 0, s(T) = L, s'(T) = 0 and s, s', s'' given at T_d.
-
-    Eqs. (4.225)-(4.234): five linear conditions on c2..c6.
-
-    Parameters
-    ----------
-    length, duration : float
-        L [m] and T [s].
-    t_d, s_d, v_d, a_d : float
-        T_d [s] and s [m], s' [m/s], s'' [m/s^2] there.
-    """
-    rows, rhs = [], []
-    for t, order, value in (
-        (duration, 0, length),
-        (duration, 1, 0.0),
-        (t_d, 0, s_d),
-        (t_d, 1, v_d),
-        (t_d, 2, a_d),
-    ):
-        rows.append([math.perm(k, order) * t ** (k - order) for k in range(2, 7)])
-        rhs.append(value)
-    c = np.linalg.solve(np.array(rows), np.array(rhs))
-    return PolynomialTimeLaw((0.0, 0.0, *(float(v) for v in c)), duration)
-
-
-@dataclass(frozen=True)
-class SingularPoint:
-    """Where the path meets the drive singularity and the consistent state there.
-
-    s [m], t = T_d [s], q (5,), qd (5,), qdd (5,) [SI], a_P [m/s^2],
-    coefficients c2..c6 of the consistent sextic.
-    """
-
-    s: float
-    t: float
-    q: np.ndarray
-    qd: np.ndarray
-    qdd: np.ndarray
-    a_P: float
-    coefficients: tuple[float, ...]
-
-
-def find_singular_distance(
-    p: ManipulatorParams, path: StraightLinePath, samples: int = 1500
-) -> float:
-    """First s in [0, L] where sin(theta3 - theta2) changes sign along the path [m].
-
-    The path is sampled at ``samples`` + 1 points, then the crossing is
-    bisected to 1e-14 m.
-
-    Raises
-    ------
-    ValueError
-        If the path never meets a drive singularity.
-    """
-
-    def measure(s: Component) -> Component:
-        q, _ = inverse_kinematics(p, path.pose(s))
-        return np.sin(q[..., 4] - q[..., 2])
-
-    grid = np.linspace(0.0, path.length, samples + 1)
-    values = measure(grid)
-    for i in np.flatnonzero(values[:-1] * values[1:] <= 0.0):
-        lo, hi, flo = float(grid[i]), float(grid[i + 1]), float(values[i])
-        if flo == 0.0:
-            return lo
-        while hi - lo > 1e-14:
-            mid = 0.5 * (lo + hi)
-            fmid = float(measure(mid))
-            if fmid * flo > 0.0:
-                lo, flo = mid, fmid
-            else:
-                hi = mid
-        return 0.5 * (lo + hi)
-    raise ValueError(
-        "the path does not cross a drive singularity "
-        "(theta3 - theta2 never reaches a multiple of pi)"
-    )
-
-
-@lru_cache(maxsize=64)
-def plan_consistent(
-    p: ManipulatorParams, path: StraightLinePath, duration: float, t_d: float, v_d: float
-) -> SingularPoint:
-    """Consistent-trajectory planner (Section 4.6).
-
-    Finds L_d, the state at T_d [s] with the speed v_d [m/s] along the path,
-    solves Eq. (4.12) together with the consistency condition (4.107) for
-    a_P(T_d) (the residual is affine in a_P), and fits the sextic over the
-    duration [s].
-
-    Raises
-    ------
-    ValueError
-        If t_d is not inside (0, duration), or the path never meets a drive singularity.
-    """
-    if not 0.0 < t_d < duration:
-        raise ValueError(f"t_d={t_d!r} s must lie in (0, {duration}) s")
-    s_d = find_singular_distance(p, path)
-    unit = path.unit()
-    q, qd = inverse_kinematics(p, path.pose(s_d), v_d * unit)
-    r0 = consistency_residual(p, q, qd, joint_accelerations(p, q, qd, 0.0 * unit))
-    r1 = consistency_residual(p, q, qd, joint_accelerations(p, q, qd, unit)) - r0
-    a_p = -r0 / r1
-    law = sextic_time_law(path.length, duration, t_d, s_d, v_d, a_p)
-    return SingularPoint(
-        s=s_d,
-        t=t_d,
-        q=q,
-        qd=qd,
-        qdd=joint_accelerations(p, q, qd, a_p * unit),
-        a_P=a_p,
-        coefficients=law.coefficients[2:],
-    )
-
-
 @dataclass(frozen=True)
 class DesiredMotion:
     """A path with a time law: desired pose and its first three derivatives.
 
-    One motion (a :class:`StraightLinePath`, coefficients (K,)) or N side by
-    side (a :class:`StraightLinePathBatch`, coefficients (N, K); see :meth:`stack`).
+    One motion (a :class:`~rpr_control.paths.Path`, a :data:`TimeLaw`) or N
+    side by side (a :class:`~rpr_control.paths.PathBatch` and a
+    :class:`TimeLawBatch`; see :meth:`stack`).
     """
 
-    path: StraightLinePath | StraightLinePathBatch
-    law: PolynomialTimeLaw
+    path: Path | PathBatch
+    law: TimeLaw | TimeLawBatch
 
     def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The desired pose x_d and its first three time derivatives at the time t [s].
@@ -352,53 +218,14 @@ class DesiredMotion:
         x_d, xd_d, xdd_d, xddd_d : ndarray, shape (3,) for one motion, (N, 3) for N
             [m, m, rad] and per second, second squared, second cubed.
         """
-        s = self.law.evaluate(t)
-        rates = (
-            s[..., 1:, None] * self.path.unit()[..., None, :]
-        )  # (..., 3, 3): s', s'', s''' times the unit
-        return self.path.pose(s[..., 0]), rates[..., 0, :], rates[..., 1, :], rates[..., 2, :]
+        x = time_derivatives(self.path, self.law.evaluate(t))
+        return x[..., 0, :], x[..., 1, :], x[..., 2, :], x[..., 3, :]
 
     @classmethod
     def stack(cls, motions: Sequence[DesiredMotion]) -> DesiredMotion:
         """N motions side by side: :meth:`evaluate` then gives arrays (N, 3).
 
-        The time laws must share their duration (ValueError otherwise);
-        shorter polynomials are padded with zeros.
+        Any paths and time laws; the time laws must share their duration
+        (ValueError otherwise).
         """
-        durations = {m.law.duration for m in motions}
-        if len(durations) != 1:
-            raise ValueError(
-                f"motions of different durations {sorted(durations)} cannot be stacked"
-            )
-        order = max(len(m.law.coefficients) for m in motions)
-        coefficients = np.array(
-            [list(m.law.coefficients) + [0.0] * (order - len(m.law.coefficients)) for m in motions]
-        )
-        path = StraightLinePath.stack([m.path for m in motions])
-        return cls(path, PolynomialTimeLaw(coefficients, durations.pop()))
-
-
-def deployment_motion(
-    p: ManipulatorParams,
-    time_law: str,
-    path: StraightLinePath | None = None,
-    duration: float = 1.0,
-    t_d: float = 0.62,
-    v_d: float = 1.7,
-) -> DesiredMotion:
-    """The desired motion of Section 4.6 with one of :data:`TIME_LAWS`.
-
-    ``duration`` [s]; ``t_d`` [s] and ``v_d`` [m/s] are used by
-    ``consistent`` only.  ValueError for an unknown time law.
-    """
-    path = StraightLinePath() if path is None else path
-    if time_law == "cubic":
-        law = cubic_time_law(path.length, duration)
-    elif time_law == "thesis_sextic":
-        law = PolynomialTimeLaw((0.0, 0.0, *THESIS_SEXTIC), duration)
-    elif time_law == "consistent":
-        sp = plan_consistent(p, path, duration, t_d, v_d)
-        law = PolynomialTimeLaw((0.0, 0.0, *sp.coefficients), duration)
-    else:
-        raise ValueError(f"trajectory={time_law!r} is not one of {', '.join(TIME_LAWS)}")
-    return DesiredMotion(path, law)
+        return cls(PathBatch([m.path for m in motions]), TimeLawBatch([m.law for m in motions]))
