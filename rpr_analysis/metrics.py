@@ -19,13 +19,26 @@ the sample of largest magnitude, per column):
   with t >= 0.3 s, compared in integer nanoseconds (:func:`sample_times_ns`),
   so that a bag's series and an offline run select the same samples.
 
+Several crossings: the run is split into one window per crossing of the
+path, at the midpoints between the planned crossing times, and the
+figures of the neighbourhood and of the singular point above (onset and
+exit, Tables 2-4, 7-9) are taken in each window: ``<key>_per_crossing``
+lists them in path order (:data:`PER_CROSSING_KEYS`), and ``<key>`` holds
+the first crossing's.  With one crossing (or crossing times unknown, as for
+a bag of an unknown scenario) the window is the whole run, so the figures
+are those defined above; Tables 5 and 6, the saturated steps and the
+errors after 0.3 s are the whole run's in every case.
+
 Errors are reported in mm and degrees, efforts in N.m and N.  A run that
-never enters the neighbourhood has ``None`` for the figures that need it.
+never enters the neighbourhood has ``None`` for the figures that need it;
+a path without a crossing has no singular point (``effort_at_singularity``
+None, empty lists per crossing).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -40,8 +53,12 @@ __all__ = [
     "ERROR_TABLES",
     "ERROR_UNITS",
     "LATE_WINDOW_START_NS",
+    "NEVER_ENTERED",
+    "PER_CROSSING_KEYS",
     "TABLES",
     "compute_metrics",
+    "crossing_windows",
+    "entered_neighbourhood",
     "error_report_units",
     "neighbourhood_interval",
     "sample_times_ns",
@@ -68,6 +85,23 @@ EFFORT_COLUMNS = EFFORT_NAMES
 
 LATE_WINDOW_START_NS = 300_000_000
 """Start of the window of ``max_abs_error_after_0_3s`` [ns]: the samples with t >= 0.3 s."""
+
+PER_CROSSING_KEYS: tuple[str, ...] = (
+    "t_onset",
+    "t_exit",
+    "t_singular",
+    "min_distance_deg",
+    "ss_error_before",
+    "max_error_inside",
+    "max_error_after",
+    "jump_onset",
+    "jump_exit",
+    "effort_at_singularity",
+)
+"""The figures taken per crossing, listed as ``<key>_per_crossing``."""
+
+NEVER_ENTERED = "the run never entered a neighbourhood of the singularity"
+"""What the reports say of a run whose modified law never ran, instead of Tables 2-5, 7-9."""
 
 
 def sample_times_ns(t: np.ndarray) -> np.ndarray:
@@ -98,50 +132,104 @@ def _vector(row: np.ndarray) -> list[float]:
     return [float(v) for v in row]
 
 
-def neighbourhood_interval(series: TimeSeries) -> tuple[int | None, int | None]:
+def neighbourhood_interval(
+    series: TimeSeries, window: slice = slice(None)
+) -> tuple[int | None, int | None]:
     """Sample indices of the onset and the exit of the neighbourhood (None if they do not happen).
 
-    Onset: the first sample with the modified law active; exit: the first
-    sample after the onset with the regular law active again.
+    Onset: the first sample of ``window`` (default: the whole run) with the
+    modified law active; exit: the first sample after the onset, in the
+    window, with the regular law active again.
     """
-    active = np.flatnonzero(series.mode == 1)
+    lo = window.start or 0
+    mode = series.mode[window]
+    active = np.flatnonzero(mode == 1)
     if active.size == 0:
         return None, None
     onset = int(active[0])
-    after = np.flatnonzero(series.mode[onset:] == 0)
-    return onset, (onset + int(after[0]) if after.size else None)
+    after = np.flatnonzero(mode[onset:] == 0)
+    return lo + onset, (lo + onset + int(after[0]) if after.size else None)
 
 
-def compute_metrics(series: TimeSeries) -> dict[str, Any]:
-    """The per-scenario figures of the architecture's JSON schema (without id/sampling).
+def crossing_windows(t: np.ndarray, crossing_times: Sequence[float] | None) -> list[slice]:
+    """The samples of each crossing: the run split at the midpoints between crossing times.
 
-    Definitions in the module docstring; errors in [mm, mm, deg], efforts in
-    [N.m, N, N], times in s.  The figures that need the neighbourhood are None
-    for a run that never entered it.
+    ``t`` (N,) [s] the sample times, ``crossing_times`` [s] ascending
+    (None: unknown, one window over the whole run; empty: no window).
+    Times are compared in integer nanoseconds (:func:`sample_times_ns`).
     """
-    err = error_report_units(series.error)
-    eff = series.efforts
-    onset, exit_ = neighbourhood_interval(series)
-    nearest = int(np.argmin(series.distance))
-    t = series.t
-    late = sample_times_ns(t) >= LATE_WINDOW_START_NS
-    out: dict[str, Any] = {
+    if crossing_times is None:
+        return [slice(0, len(t))]
+    ns = sample_times_ns(t)
+    middles = [0.5 * (a + b) for a, b in zip(crossing_times[:-1], crossing_times[1:])]
+    bounds = [0, *(int(np.searchsorted(ns, round(m * 1e9))) for m in middles), len(t)]
+    return [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])] if crossing_times else []
+
+
+def _crossing_figures(
+    series: TimeSeries, err: np.ndarray, window: slice
+) -> dict[str, float | list[float] | None]:
+    """The :data:`PER_CROSSING_KEYS` figures of the samples of ``window``."""
+    eff, t = series.efforts, series.t
+    onset, exit_ = neighbourhood_interval(series, window)
+    end = window.stop
+    nearest = window.start + int(np.argmin(series.distance[window]))
+    return {
         "t_onset": None if onset is None else float(t[onset]),
         "t_exit": None if exit_ is None else float(t[exit_]),
         "t_singular": float(t[nearest]),
         "min_distance_deg": math.degrees(float(series.distance[nearest])),
         "ss_error_before": None if onset is None or onset == 0 else _vector(err[onset - 1]),
-        "max_error_inside": None if onset is None else signed_extreme(err[onset:exit_]),
-        "max_error_after": None if exit_ is None else signed_extreme(err[exit_:]),
-        "ss_error_after": _vector(err[-1]),
-        "max_effort": signed_extreme(eff),
+        "max_error_inside": None
+        if onset is None
+        else signed_extreme(err[onset : end if exit_ is None else exit_]),
+        "max_error_after": None if exit_ is None else signed_extreme(err[exit_:end]),
         "jump_onset": None if onset is None or onset == 0 else _vector(eff[onset] - eff[onset - 1]),
         "jump_exit": None if exit_ is None else _vector(eff[exit_] - eff[exit_ - 1]),
         "effort_at_singularity": _vector(eff[nearest]),
+    }
+
+
+def compute_metrics(
+    series: TimeSeries, crossing_times: Sequence[float] | None = None
+) -> dict[str, Any]:
+    """The per-scenario figures of the architecture's JSON schema (without id/sampling).
+
+    Definitions in the module docstring; errors in [mm, mm, deg], efforts in
+    [N.m, N, N], times in s.  ``crossing_times`` [s]: the planned times of
+    the path's crossings, ascending (None: unknown, the whole run is one
+    crossing's; empty: the path has none).  The figures that need the
+    neighbourhood are None for a run that never entered it.
+    """
+    err = error_report_units(series.error)
+    eff = series.efforts
+    windows = crossing_windows(series.t, crossing_times)
+    per_crossing = [_crossing_figures(series, err, w) for w in windows]
+    first = (
+        per_crossing[0]
+        if per_crossing
+        else {
+            **_crossing_figures(series, err, slice(0, len(series.t))),
+            "effort_at_singularity": None,
+        }
+    )
+    late = sample_times_ns(series.t) >= LATE_WINDOW_START_NS
+    first_keys = PER_CROSSING_KEYS[:7]  # the order of the architecture's schema
+    out: dict[str, Any] = {
+        **{key: first[key] for key in first_keys},
+        "ss_error_after": _vector(err[-1]),
+        "max_effort": signed_extreme(eff),
+        **{key: first[key] for key in PER_CROSSING_KEYS if key not in first_keys},
         "saturated_steps": int(np.count_nonzero(series.limited.any(axis=1))),
         "max_abs_error_after_0_3s": (
             _vector(np.abs(err[late]).max(axis=0)) if late.any() else None
         ),
         "modified_steps": int(np.count_nonzero(series.mode == 1)),
+        **{f"{key}_per_crossing": [c[key] for c in per_crossing] for key in PER_CROSSING_KEYS},
     }
     return out
+
+
+def entered_neighbourhood(result: dict[str, Any]) -> bool:
+    """Whether the run of a :func:`compute_metrics` result ever ran the modified law."""
+    return result["modified_steps"] > 0

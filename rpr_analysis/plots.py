@@ -117,16 +117,16 @@ def scenario_figure(
 
 
 def time_law_figure(
-    motions: dict[str, DesiredMotion], singular: tuple[float, float] | None, path: Path
+    motions: dict[str, DesiredMotion], crossings: Sequence[tuple[float, float]], path: Path
 ) -> Path:
-    """s(t) of each time law (Figures 8 and 15), with the singular point (T_d, L_d) marked."""
+    """s(t) of each time law (Figures 8 and 15), with the crossings (t [s], s [m]) marked."""
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for name, motion in motions.items():
         t = np.linspace(0.0, motion.law.duration, 501)
         ax.plot(t, [motion.law.evaluate(tt)[0] for tt in t], label=name)
-    if singular is not None:
-        ax.axhline(singular[1], color="k", ls=":", lw=0.8)
-        ax.plot([singular[0]], [singular[1]], "ko", label=f"singular point s = {singular[1]:.4f} m")
+    for k, (t_c, s_c) in enumerate(crossings):
+        ax.axhline(s_c, color="k", ls=":", lw=0.8)
+        ax.plot([t_c], [s_c], "ko", label=f"crossing {k + 1}: s = {s_c:.4f} m")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("s [m]")
     ax.set_title("Time laws along the path")

@@ -1,8 +1,11 @@
 """``rpr-sim``: the offline engine from the command line.
 
 Runs scenarios of ``config/scenarios.yaml`` without ROS, prints Tables 2-9
-with the thesis' printed values beside ours, and optionally writes the JSON
-of the architecture, a time series (CSV) and the figures.
+-- for the thesis' scenarios with the printed values beside ours, for the
+others per crossing of the path -- and optionally writes the JSON of the
+architecture, a time series (CSV) and the figures.  A scenario with the
+switching law on whose motion is inconsistent at a crossing is run, with a
+warning (the thesis' Figures 8-14 are deliberately inconsistent runs).
 """
 
 from __future__ import annotations
@@ -20,17 +23,33 @@ from rpr_analysis.cli import fail
 from rpr_analysis.metrics import compute_metrics
 from rpr_analysis.offline import SAMPLINGS, TimeSeries, simulate_batch
 from rpr_analysis.plots import scenario_figure, sweep_figures, time_law_figure
-from rpr_analysis.scenarios import ConfigError, Scenario, load_manipulator, load_scenarios
+from rpr_analysis.scenarios import (
+    ConfigError,
+    Scenario,
+    load_manipulator,
+    load_scenarios,
+    thesis_scenario,
+)
 from rpr_analysis.sweep import SWEEP_KEYS, SweepError, parse_grid, run_sweep
-from rpr_analysis.tables import format_tables, markdown_tables
-from rpr_control.trajectory import deployment_motion, plan_consistent
+from rpr_analysis.tables import (
+    format_crossing_tables,
+    format_tables,
+    markdown_crossing_tables,
+    markdown_tables,
+)
+from rpr_control.planner import MotionPlan, plan_motion
+from rpr_control.trajectory import THESIS_CONSISTENT_ACCELERATION, PolynomialTimeLaw
 from rpr_plant.model import ManipulatorParams
 
 __all__ = [
     "build_parser",
+    "crossings_summary",
+    "inconsistency_warning",
     "main",
     "run_batches",
     "scenario_result",
+    "singular_point_line",
+    "singular_point_scenario",
     "singular_point_summary",
     "sweep_main",
     "write_figures",
@@ -39,27 +58,80 @@ __all__ = [
 PROG = "rpr-sim"
 
 
-def singular_point_summary(plant: ManipulatorParams, scenario: Scenario) -> dict[str, Any]:
-    """The ``singular_point`` object of the JSON: the consistent planner's solution."""
-    sp = plan_consistent(plant, scenario.path, scenario.duration, scenario.t_d, scenario.v_d)
+def singular_point_summary(plant: ManipulatorParams, scenario: Scenario) -> dict[str, Any] | None:
+    """The ``singular_point`` object of the JSON: the first crossing of the scenario's plan.
+
+    Planned with the plant's own parameters (the thesis' planner, Section
+    4.6): s [m], t [s], q, qd, qdd [SI], a_P [m/s^2] and the coefficients
+    c2.. of a polynomial time law (None for a piecewise one); None when the
+    path never crosses the drive singularity.
+    """
+    plan = scenario.plan(plant)
+    if not plan.crossings:
+        return None
+    first = plan.crossings[0]
+    law = plan.law
     return {
-        "s": sp.s,
-        "t": sp.t,
-        "q": sp.q.tolist(),
-        "qd": sp.qd.tolist(),
-        "qdd": sp.qdd.tolist(),
-        "a_P": sp.a_P,
-        "coefficients": list(sp.coefficients),
+        "s": first.s,
+        "t": first.t,
+        "q": first.q.tolist(),
+        "qd": first.qd.tolist(),
+        "qdd": first.qdd.tolist(),
+        "a_P": first.a,
+        "coefficients": (
+            list(law.coefficients[2:]) if isinstance(law, PolynomialTimeLaw) else None
+        ),
     }
 
 
-def scenario_result(scenario: Scenario, sampling: str, series: TimeSeries) -> dict[str, Any]:
-    """One entry of the JSON ``scenarios`` list."""
+def crossings_summary(plan: MotionPlan) -> list[dict[str, float]]:
+    """The JSON ``crossings`` list of a plan, one entry per crossing in path order.
+
+    s [m], t [s], v [m/s], a and a_required [m/s^2] (:class:`~rpr_control.planner.CrossingPlan`)
+    and the relative residual of (4.107).
+    """
+    return [
+        {"s": c.s, "t": c.t, "v": c.v, "a": c.a, "a_required": c.a_required, "residual": c.residual}
+        for c in plan.crossings
+    ]
+
+
+def inconsistency_warning(plan: MotionPlan, scenario: Scenario) -> str | None:
+    """One line saying where a switching scenario's motion violates (4.107), or None.
+
+    None when switching is off (the regular law alone: the thesis' Figures
+    8-14) or when every crossing is consistent.
+    """
+    bad = [(i, c) for i, c in enumerate(plan.crossings) if not c.consistent]
+    if not scenario.controller.switching or not bad:
+        return None
+    where = "; ".join(
+        f"crossing {i + 1} (s = {c.s:.4f} m, t = {c.t:.3f} s): a = {c.a:.4g} m/s^2 where "
+        f"(4.107) needs {c.a_required:.4g} m/s^2, relative residual {c.residual:.2g}"
+        for i, c in bad
+    )
+    return (
+        f"scenario {scenario.id}: the {scenario.trajectory} motion is inconsistent at {where}; "
+        f"the modified law runs on it anyway (check with rpr-plan --scenario {scenario.id})"
+    )
+
+
+def scenario_result(
+    scenario: Scenario, plant: ManipulatorParams, sampling: str, series: TimeSeries
+) -> dict[str, Any]:
+    """One entry of the JSON ``scenarios`` list: the plan's crossings and the run's figures.
+
+    The crossings are those of the controller's plan (its model, the
+    motion it tracks); their times split the run for the per-crossing
+    figures (:func:`rpr_analysis.metrics.compute_metrics`).
+    """
+    plan = scenario.plan(scenario.controller_model(plant))
     return {
         "id": scenario.id,
         "sampling": sampling,
         "trajectory": scenario.trajectory,
-        **compute_metrics(series),
+        "crossings": crossings_summary(plan),
+        **compute_metrics(series, [c.t for c in plan.crossings]),
     }
 
 
@@ -70,7 +142,11 @@ def write_figures(
     sampling: str,
     directory: Path,
 ) -> list[Path]:
-    """One four-panel PNG per run plus the time-law figure (Figures 8 and 15)."""
+    """One four-panel PNG per run plus the time-law figure (Figures 8 and 15).
+
+    The time laws are those of the first scenario's path that fit it (the
+    printed sextic fits the thesis' line only), its crossings marked.
+    """
     written = []
     for sid, series in runs.items():
         sc = scenarios[sid]
@@ -83,14 +159,17 @@ def write_figures(
         )
         written.append(scenario_figure(series, title, directory / f"scenario-{sid}.png", limits))
     reference = next(iter(scenarios.values()))
-    motions = {
-        law: deployment_motion(
-            plant, law, reference.path, reference.duration, reference.t_d, reference.v_d
-        )
-        for law in ("cubic", "consistent", "thesis_sextic")
-    }
-    sp = plan_consistent(plant, reference.path, reference.duration, reference.t_d, reference.v_d)
-    written.append(time_law_figure(motions, (sp.t, sp.s), directory / "time-laws.png"))
+    plans = {}
+    for law in ("cubic", "consistent", "thesis_sextic"):
+        try:
+            plans[law] = plan_motion(
+                plant, reference.path, law, reference.duration, reference.crossings or "auto"
+            )
+        except ValueError:
+            continue  # a law that does not fit this path
+    crossings = [(c.t, c.s) for c in plans["consistent"].crossings] if "consistent" in plans else []
+    motions = {law: plan.motion for law, plan in plans.items()}
+    written.append(time_law_figure(motions, crossings, directory / "time-laws.png"))
     return written
 
 
@@ -264,6 +343,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.timeseries is not None and len(chosen) != 1:
         return fail(PROG, "--timeseries needs a single --scenario, not 'all'")
 
+    for sid in chosen:
+        sc = scenarios[sid]
+        warning = inconsistency_warning(sc.plan(sc.controller_model(plant)), sc)
+        if warning is not None:
+            print(f"{PROG}: warning: {warning}", file=sys.stderr)
     runs: dict[str, TimeSeries] = {}
     started = time.perf_counter()
     try:
@@ -272,17 +356,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     except (ValueError, ArithmeticError) as exc:
         return fail(PROG, f"the runs could not be completed: {exc}")
-    results = [scenario_result(scenarios[sid], args.sampling, runs[sid]) for sid in chosen]
+    results = [scenario_result(scenarios[sid], plant, args.sampling, runs[sid]) for sid in chosen]
     elapsed = time.perf_counter() - started
-    consistent = next(
-        (scenarios[s] for s in chosen if scenarios[s].trajectory == "consistent"),
-        next(iter(scenarios.values())),
-    )
+    reference = singular_point_scenario(scenarios, chosen)
     try:
-        singular = singular_point_summary(plant, consistent)
+        singular = singular_point_summary(plant, reference)
     except ValueError as exc:
-        return fail(PROG, f"consistent planner: {exc}")
+        return fail(PROG, f"the planner with the plant's parameters: {exc}")
     document = {"singular_point": singular, "scenarios": results}
+    thesis = [r for r in results if thesis_scenario(scenarios[r["id"]], plant)]
+    others = [r for r in results if not thesis_scenario(scenarios[r["id"]], plant)]
 
     try:
         if args.json is not None:
@@ -292,7 +375,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.markdown.parent.mkdir(parents=True, exist_ok=True)
             args.markdown.write_text(
                 f"# Tables 2-9, `rpr-sim --sampling {args.sampling}` vs the thesis\n\n"
-                + markdown_tables(results, args.sampling)
+                + (markdown_tables(thesis, args.sampling) if thesis else "")
+                + (markdown_crossing_tables(others, args.sampling) if others else "")
             )
         if args.timeseries is not None:
             args.timeseries.parent.mkdir(parents=True, exist_ok=True)
@@ -307,14 +391,53 @@ def main(argv: Sequence[str] | None = None) -> int:
         return fail(PROG, f"cannot write {exc.filename}: {exc.strerror}")
 
     if not args.quiet:
-        print(
-            f"Singular point: s = {singular['s']:.4f} m at T_d = {singular['t']:.3f} s, "
-            f"a_P = {singular['a_P']:.4f} m/s^2 (thesis: 10.5922), sextic c2..c6 = "
-            + ", ".join(f"{c:.4f}" for c in singular["coefficients"])
-        )
+        thesis_point = reference.trajectory == "consistent" and thesis_scenario(reference, plant)
+        print(singular_point_line(singular, thesis_point))
         print(f"{len(chosen)} run(s) in {elapsed:.2f} s wall time\n")
-        print(format_tables(results, args.sampling))
+        if thesis:
+            print(format_tables(thesis, args.sampling))
+        if others:
+            print(format_crossing_tables(others, args.sampling))
     return 0
+
+
+def singular_point_scenario(scenarios: dict[str, Scenario], chosen: Sequence[str]) -> Scenario:
+    """The scenario whose first crossing is the JSON's ``singular_point``.
+
+    The first chosen one with the consistent law; else a scenario of the
+    file with the consistent law on the first chosen one's path (the
+    thesis' singular point for its inconsistent runs, as Figure 8 marks
+    it); else the first chosen one.
+    """
+    first = scenarios[chosen[0]]
+    candidates = [scenarios[s] for s in chosen] + [
+        sc for sc in scenarios.values() if sc.path == first.path
+    ]
+    return next((sc for sc in candidates if sc.trajectory == "consistent"), first)
+
+
+def singular_point_line(singular: dict[str, Any] | None, thesis: bool) -> str:
+    """The first line of rpr-sim's output: the first crossing, or that there is none.
+
+    ``thesis``: the crossing is that of a thesis' scenario, printed as
+    Section 4.6 does (the sextic's coefficients, the printed a_P beside).
+    """
+    if singular is None:
+        return "The path never crosses the drive singularity: the regular law runs throughout."
+    coefficients = singular["coefficients"]
+    polynomial = (
+        "" if coefficients is None else ", c2.. = " + ", ".join(f"{c:.4f}" for c in coefficients)
+    )
+    if thesis:
+        return (
+            f"Singular point: s = {singular['s']:.4f} m at T_d = {singular['t']:.3f} s, "
+            f"a_P = {singular['a_P']:.4f} m/s^2 (thesis: {THESIS_CONSISTENT_ACCELERATION}), "
+            "sextic c2..c6 = " + ", ".join(f"{c:.4f}" for c in coefficients)
+        )
+    return (
+        f"First crossing: s = {singular['s']:.4f} m at t = {singular['t']:.3f} s, "
+        f"a_P = {singular['a_P']:.4f} m/s^2{polynomial}"
+    )
 
 
 if __name__ == "__main__":

@@ -1,8 +1,18 @@
-"""Tables 2-9 as text and markdown, ours beside the thesis' printed values."""
+"""Tables 2-9 as text and markdown: ours beside the thesis' printed values, or per crossing.
+
+The thesis' scenarios get the thesis' layout (:func:`format_tables`,
+:func:`markdown_tables`): one row per scenario, our value and the printed
+one side by side.  Other scenarios have no printed values and may cross
+the singularity more than once or never: :func:`format_crossing_tables` and
+:func:`markdown_crossing_tables` give one row per crossing for the tables
+of the neighbourhood and the singular point (2-4, 7-9) and one per
+scenario for Tables 5 and 6, and name the runs that never entered a
+neighbourhood.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -15,13 +25,19 @@ from rpr_analysis.metrics import (
     ERROR_COLUMNS,
     ERROR_TABLES,
     ERROR_UNITS,
+    NEVER_ENTERED,
     TABLES,
+    entered_neighbourhood,
 )
 
 __all__ = [
+    "RUN_TABLES",
     "THESIS_TABLES_FILE",
+    "crossing_table_rows",
+    "format_crossing_tables",
     "format_summary",
     "format_tables",
+    "markdown_crossing_tables",
     "markdown_tables",
     "table_columns",
     "table_rows",
@@ -29,6 +45,9 @@ __all__ = [
 ]
 
 THESIS_TABLES_FILE = Path(__file__).resolve().parent / "data" / "thesis_tables.yaml"
+
+RUN_TABLES = (5, 6)
+"""Tables of the whole run (final errors, peak efforts); the others are per crossing."""
 
 
 @lru_cache(maxsize=1)
@@ -67,74 +86,180 @@ def table_rows(number: int, results: Sequence[dict[str, Any]]) -> list[list[str]
     return rows
 
 
-def _header(number: int) -> list[str]:
+def _crossing_label(result: dict[str, Any], k: int) -> str:
+    """Crossing k (0-based) of a result: ``#k+1``, with s and t where the result lists them."""
+    plans = result.get("crossings") or []
+    if k < len(plans):
+        return f"#{k + 1} (s = {plans[k]['s']:.4f} m, t = {plans[k]['t']:.3f} s)"
+    return f"#{k + 1}"
+
+
+def crossing_table_rows(number: int, results: Sequence[dict[str, Any]]) -> list[list[str]]:
+    """Rows [id, crossing, value1, value2, value3] of one table, one per crossing of each run.
+
+    Tables 5 and 6 (:data:`RUN_TABLES`): rows [id, value1, value2, value3],
+    one per run; a run with no crossing has no row in the other tables.
+    """
+    key = TABLES[number][0]
+    rows = []
+    for res in results:
+        if number in RUN_TABLES:
+            lines = [([], res.get(key))]
+        else:
+            values = res.get(f"{key}_per_crossing", [res.get(key)])
+            lines = [([_crossing_label(res, k)], v) for k, v in enumerate(values)]
+        for label, values in lines:
+            rows.append(
+                [str(res["id"]), *label]
+                + [_fmt(None if values is None else values[j], number) for j in range(3)]
+            )
+    return rows
+
+
+def _header(number: int, thesis: bool) -> list[str]:
     names, units = table_columns(number)
-    head = ["scenario"]
+    head = ["scenario"] if thesis or number in RUN_TABLES else ["scenario", "crossing"]
     for name, unit in zip(names, units):
-        head += [f"{name} [{unit}]", "thesis"]
+        head += [f"{name} [{unit}]", "thesis"] if thesis else [f"{name} [{unit}]"]
     return head
+
+
+def _text(title: str, head: list[str], rows: list[list[str]]) -> list[str]:
+    """A table as right-aligned text lines, its title first."""
+    widths = [max(len(r[i]) for r in [head] + rows) for i in range(len(head))]
+    return [
+        title,
+        "  ".join(h.rjust(w) for h, w in zip(head, widths)),
+        *("  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in rows),
+        "",
+    ]
+
+
+def _markdown(title: str, head: list[str], rows: list[list[str]]) -> list[str]:
+    """A table as markdown lines, its title a level-3 heading."""
+    return [
+        f"### {title}\n",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+        *("| " + " | ".join(r) + " |" for r in rows),
+        "",
+    ]
+
+
+def _tables(
+    results: Sequence[dict[str, Any]],
+    title: Callable[[int, str], str],
+    render: Callable[[str, list[str], list[list[str]]], list[str]],
+    thesis: bool,
+) -> list[str]:
+    rows_of = table_rows if thesis else crossing_table_rows
+    out = []
+    for number, (_, name) in TABLES.items():
+        rows = rows_of(number, results)
+        if rows:
+            out += render(title(number, name), _header(number, thesis), rows)
+    return out
+
+
+def _never_entered(results: Sequence[dict[str, Any]]) -> list[str]:
+    """One line per run that never ran the modified law."""
+    return [
+        f"{res['id']}: {NEVER_ENTERED} (nearest {res['min_distance_deg']:.3f} deg "
+        f"at t = {res['t_singular']:.3f} s)"
+        for res in results
+        if not entered_neighbourhood(res)
+    ]
 
 
 def format_tables(results: Sequence[dict[str, Any]], label: str = "") -> str:
     """Plain-text Tables 2-9 for a terminal: our value, then the thesis' beside it."""
-    out = []
-    for number, (_, title) in TABLES.items():
-        head = _header(number)
-        rows = table_rows(number, results)
-        widths = [max(len(r[i]) for r in [head] + rows) for i in range(len(head))]
-        out.append(f"Table {number}: {title}{(' - ' + label) if label else ''}")
-        out.append("  ".join(h.rjust(w) for h, w in zip(head, widths)))
-        out.extend("  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in rows)
-        out.append("")
-    return "\n".join(out)
+    suffix = f" - {label}" if label else ""
+    return "\n".join(
+        _tables(results, lambda n, name: f"Table {n}: {name}{suffix}", _text, thesis=True)
+    )
 
 
 def markdown_tables(results: Sequence[dict[str, Any]], label: str = "") -> str:
     """Tables 2-9 as markdown tables (ours | thesis per column)."""
-    out = []
-    for number, (_, title) in TABLES.items():
-        head = _header(number)
-        out.append(f"### Table {number}: {title}{(' (' + label + ')') if label else ''}\n")
-        out.append("| " + " | ".join(head) + " |")
-        out.append("|" + "---|" * len(head))
-        out.extend("| " + " | ".join(r) + " |" for r in table_rows(number, results))
-        out.append("")
-    return "\n".join(out)
+    suffix = f" ({label})" if label else ""
+    return "\n".join(
+        _tables(results, lambda n, name: f"Table {n}: {name}{suffix}", _markdown, thesis=True)
+    )
 
 
-def format_summary(result: dict[str, Any], dt: float) -> str:
+def _per(number: int, name: str) -> str:
+    """The title of a table in the per-crossing layout."""
+    return f"Table {number}: {name}, per {'run' if number in RUN_TABLES else 'crossing'}"
+
+
+def format_crossing_tables(results: Sequence[dict[str, Any]], label: str = "") -> str:
+    """Plain-text Tables 2-9 per crossing (no thesis values), then the runs that never switched."""
+    suffix = f" - {label}" if label else ""
+    lines = _tables(results, lambda n, name: _per(n, name) + suffix, _text, thesis=False)
+    return "\n".join(lines + _never_entered(results))
+
+
+def markdown_crossing_tables(results: Sequence[dict[str, Any]], label: str = "") -> str:
+    """Tables 2-9 per crossing as markdown, then the runs that never switched."""
+    suffix = f" ({label})" if label else ""
+    lines = _tables(results, lambda n, name: _per(n, name) + suffix, _markdown, thesis=False)
+    return "\n".join(lines + [f"{line}\n" for line in _never_entered(results)])
+
+
+def _summary_line(
+    number: int, title: str, ours: list[float], theirs: list[float] | None, prefix: str = ""
+) -> str:
+    """``T<n> <title>: name value unit (thesis), ...`` for one table."""
+    names, units = table_columns(number)
+    cells = []
+    for j, (name, unit) in enumerate(zip(names, units)):
+        cell = f"{name} {_fmt(ours[j], number)} {unit}"
+        if theirs is not None:
+            cell += f" ({_fmt(theirs[j], number)})"
+        cells.append(cell)
+    return f"{prefix}T{number} {title.lower()}: " + ", ".join(cells)
+
+
+def format_summary(result: dict[str, Any], dt: float, thesis: bool = False) -> str:
     """One screen for one run: the neighbourhood, then Tables 2-9 as one line each.
 
-    The thesis' printed value follows ours in parentheses where it has one.
+    ``thesis``: the run is one of the thesis' scenarios, so the thesis'
+    printed value follows ours in parentheses where it has one.  With
+    several crossings, the tables of the neighbourhood and the singular
+    point follow per crossing.  A run that never entered a neighbourhood
+    says so instead of giving those tables, and its final error is not
+    called the steady state after the neighbourhood.
     """
     lines = []
-    if result.get("t_onset") is None:
+    entered = entered_neighbourhood(result)
+    if not entered:
         lines.append(
-            f"neighbourhood: never entered (nearest {result['min_distance_deg']:.3f} deg "
+            f"{NEVER_ENTERED} (nearest {result['min_distance_deg']:.3f} deg "
             f"at t = {result['t_singular']:.3f} s)"
         )
     else:
         end = f"{result['t_exit']:.3f}" if result.get("t_exit") is not None else "end"
+        onset = "-" if result["t_onset"] is None else f"{result['t_onset']:.3f}"
         lines.append(
-            f"neighbourhood: t = {result['t_onset']:.3f} .. {end} s "
+            f"neighbourhood: t = {onset} .. {end} s "
             f"({result['modified_steps']} steps, {result['modified_steps'] * dt * 1e3:.0f} ms); "
             f"nearest {result['min_distance_deg']:.4f} deg at t = {result['t_singular']:.3f} s"
         )
     lines.append(f"saturated steps: {result['saturated_steps']}")
-    printed = thesis_tables()
+    printed = thesis_tables() if thesis else {}
+    crossings = len(result.get("t_onset_per_crossing", [None]))
     for number, (key, title) in TABLES.items():
-        names, units = table_columns(number)
         ours = result.get(key)
-        if ours is None:
-            continue
         theirs = printed.get(number, {}).get(str(result["id"]))
-        cells = []
-        for j, (name, unit) in enumerate(zip(names, units)):
-            cell = f"{name} {_fmt(ours[j], number)} {unit}"
-            if theirs is not None:
-                cell += f" ({_fmt(theirs[j], number)})"
-            cells.append(cell)
-        lines.append(f"T{number} {title.lower()}: " + ", ".join(cells))
-    if str(result["id"]) in printed[2]:
+        if number == 5 and not entered:
+            lines.append(_summary_line(number, "final errors", ours, theirs))
+        elif crossings > 1 and number not in RUN_TABLES:
+            for k, values in enumerate(result[f"{key}_per_crossing"]):
+                if values is not None:
+                    prefix = f"crossing {_crossing_label(result, k)}: "
+                    lines.append(_summary_line(number, title, values, None, prefix))
+        elif ours is not None:
+            lines.append(_summary_line(number, title, ours, theirs))
+    if thesis and str(result["id"]) in thesis_tables()[2]:
         lines.append("(thesis values in parentheses)")
     return "\n".join(lines)
