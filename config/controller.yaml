@@ -16,14 +16,18 @@ controller:
     - 300.0
     - 300.0
     trajectory: consistent
+    path.type: line
     path.x0: 0.8
     path.y0: 0.916
     path.direction: 3.490658503988659
     path.length: 1.5
     path.theta3: 5.585053606381854
     duration: 1.0
-    t_d: 0.62
-    v_d: 1.7
+    crossings.auto: false
+    crossings.t:
+    - 0.62
+    crossings.v:
+    - 1.7
     dt: 0.001
     model.mass_scale: 0.95
     manipulator.a: 1.0

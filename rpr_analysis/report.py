@@ -19,11 +19,17 @@ from typing import Any
 
 from rpr_analysis.bagio import BagError, RecordedRun, read_bag
 from rpr_analysis.cli import fail
-from rpr_analysis.metrics import compute_metrics
+from rpr_analysis.metrics import NEVER_ENTERED, compute_metrics, entered_neighbourhood
 from rpr_analysis.plots import overlay_figure, scenario_figure
-from rpr_analysis.scenarios import ConfigError, load_manipulator, load_scenarios
-from rpr_analysis.sim import singular_point_summary
-from rpr_analysis.tables import format_summary, markdown_tables
+from rpr_analysis.scenarios import (
+    ConfigError,
+    load_manipulator,
+    load_scenarios,
+    recorded_crossing_times,
+    recorded_thesis,
+)
+from rpr_analysis.sim import singular_point_scenario, singular_point_summary
+from rpr_analysis.tables import format_summary, markdown_crossing_tables, markdown_tables
 
 __all__ = [
     "bag_result",
@@ -44,13 +50,18 @@ def run_label(path: Path, run: RecordedRun) -> str:
 
 
 def bag_result(path: Path, run: RecordedRun) -> dict[str, Any]:
-    """One entry of the JSON ``scenarios`` list for a bag."""
+    """One entry of the JSON ``scenarios`` list for a bag.
+
+    The figures per crossing split the run at the crossing times the bag
+    keeps (:func:`rpr_analysis.scenarios.recording_metadata`); a bag without
+    them is taken as one crossing's.
+    """
     return {
         "id": run.custom_data.get("scenario", path.name),
         "sampling": "zoh",
         "source": str(path),
         "mode": run.custom_data.get("mode", "unknown"),
-        **compute_metrics(run.series),
+        **compute_metrics(run.series, recorded_crossing_times(run.custom_data)),
     }
 
 
@@ -82,11 +93,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _singular_point(scenario_ids: list[str]) -> dict[str, Any] | None:
-    """The consistent planner's solution for the first known scenario of the bags."""
+    """The JSON's ``singular_point`` for the bags' scenarios of the shipped file, as rpr-sim's.
+
+    None if no bag's scenario is known there, or its path never crosses.
+    """
     try:
         scenarios = load_scenarios()
-        known = [scenarios[s] for s in scenario_ids if s in scenarios]
-        return singular_point_summary(load_manipulator(), known[0]) if known else None
+        known = [s for s in scenario_ids if s in scenarios]
+        if not known:
+            return None
+        return singular_point_summary(load_manipulator(), singular_point_scenario(scenarios, known))
     except (ConfigError, ValueError):
         return None
 
@@ -152,12 +168,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"== {run_label(path, run)}: {len(run.series.t)} control steps, "
             + ", ".join(f"{t} {n}" for t, n in sorted(run.counts.items()))
         )
-        if res["t_onset"] is None:
-            print(
-                "   the run never entered the neighbourhood of the singularity: "
-                "Tables 2-5, 7 and 8 are not defined for it"
-            )
-        print(format_summary(res, _step(run)))
+        print(format_summary(res, _step(run), recorded_thesis(run.custom_data)))
         print()
     if figures:
         print(f"wrote {len(figures)} figures to {args.plots}", file=sys.stderr)
@@ -186,12 +197,12 @@ def markdown_report(
             + ", ".join(f"`{t}` {n}" for t, n in sorted(run.counts.items()))
             + ".\n"
         )
-        if res["t_onset"] is None:
-            out.append(
-                "The run never entered the neighbourhood of the singularity, so the tables "
-                "that refer to it are empty.\n"
-            )
-        out.append(markdown_tables([res]))
+        if not entered_neighbourhood(res):
+            out.append(f"{NEVER_ENTERED.capitalize()}: the tables that refer to it are empty.\n")
+        if recorded_thesis(run.custom_data):
+            out.append(markdown_tables([res]))
+        else:
+            out.append(markdown_crossing_tables([res]))
     if figures:
         out.append("## Figures\n")
         for fig in figures:

@@ -46,10 +46,14 @@ from rpr_analysis.scenarios import (
     ConfigError,
     Scenario,
     config_dir,
+    inconsistency_warning,
     load_manipulator,
     load_scenario,
     node_parameters,
     read_yaml,
+    recorded_crossing_times,
+    recorded_thesis,
+    recording_metadata,
     ros_parameter_file,
 )
 from rpr_analysis.tables import format_summary
@@ -335,6 +339,7 @@ def prepare(
             f"mode={'realtime' if realtime else 'lockstep'}",
             f"saturate={'true' if scenario.controller.saturate else 'false'}",
             f"effort_limits={limits}",
+            *(f"{k}={v}" for k, v in recording_metadata(scenario, plant).items()),
         ],
     }
     workdir = Path(tempfile.mkdtemp(prefix="rpr-run-"))
@@ -621,6 +626,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
     except ConfigError as exc:
         return fail(PROG, str(exc))
+    warning = inconsistency_warning(scenario, load_manipulator())
+    if warning is not None:
+        print(f"{PROG}: warning: {warning}", file=sys.stderr)
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         return fail(PROG, f"--domain-id={args.domain_id} is outside the accepted range [0, 232]")
     bag = args.bag if args.bag is not None else default_bag_path(scenario.id)
@@ -660,7 +668,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
         except (RunError, BagError) as exc:
             return fail(PROG, f"{exc} (node logs and events in {plan.workdir})", 1)
-    result = {"id": scenario.id, **compute_metrics(recorded.series)}
+    custom = recorded.custom_data
+    result = {
+        "id": scenario.id,
+        **compute_metrics(recorded.series, recorded_crossing_times(custom)),
+    }
     size = sum(f.stat().st_size for f in bag.iterdir() if f.is_file())
     print(
         f"bag: {bag}  ({size / 1e6:.2f} MB; "
@@ -685,7 +697,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"controller: {recorded.unanswered} states left unanswered "
             "(realtime: it answers the newest)"
         )
-    print(format_summary(result, scenario.dt))
+    print(format_summary(result, scenario.dt, recorded_thesis(custom)))
     return 0
 
 

@@ -49,11 +49,15 @@ __all__ = [
     "ConfigError",
     "Scenario",
     "config_dir",
+    "inconsistency_warning",
     "load_manipulator",
     "load_scenario",
     "load_scenarios",
     "node_parameters",
     "read_yaml",
+    "recorded_crossing_times",
+    "recorded_thesis",
+    "recording_metadata",
     "ros_parameter_file",
     "scenario_from_dict",
     "thesis_scenario",
@@ -252,6 +256,8 @@ def _pair(where: str, key: str, value: Any) -> tuple[float, float]:
 
 def _path(where: str, data: Any) -> paths.Path:
     """The path of a scenario's ``path`` mapping (lengths in m, angles named *_deg in degrees)."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: path must be a mapping")
     kind = _path_type(data)
     if kind not in _PATH_KEYS:
         raise ConfigError(f"{where}: path.type={kind!r} is not one of {', '.join(_PATH_KEYS)}")
@@ -558,3 +564,58 @@ def node_parameters(
 def ros_parameter_file(node: str, parameters: dict[str, Any]) -> str:
     """YAML text of a ROS 2 parameter file (``node: ros__parameters: ...``)."""
     return yaml.safe_dump({node: {"ros__parameters": parameters}}, sort_keys=False)
+
+
+def inconsistency_warning(scenario: Scenario, plant: ManipulatorParams) -> str | None:
+    """One line saying where a switching scenario's motion violates (4.107), or None.
+
+    The controller's plan (its model); None when switching is off (the
+    regular law alone: the thesis' Figures 8-14) or when every crossing is
+    consistent.
+    """
+    plan = scenario.plan(scenario.controller_model(plant))
+    bad = [(i, c) for i, c in enumerate(plan.crossings) if not c.consistent]
+    if not scenario.controller.switching or not bad:
+        return None
+    where = "; ".join(
+        f"crossing {i + 1} (s = {c.s:.4f} m, t = {c.t:.3f} s): a = {c.a:.4g} m/s^2 where "
+        f"(4.107) needs {c.a_required:.4g} m/s^2, relative residual {c.residual:.2g}"
+        for i, c in bad
+    )
+    return (
+        f"scenario {scenario.id}: the {scenario.trajectory} motion is inconsistent at {where}; "
+        f"the modified law runs on it anyway (check with rpr-plan --scenario {scenario.id})"
+    )
+
+
+def recording_metadata(scenario: Scenario, plant: ManipulatorParams) -> dict[str, str]:
+    """What a bag of the scenario keeps about it (``custom_data``) for its report.
+
+    ``thesis``: ``true`` if it is one of the thesis' runs (:func:`thesis_scenario`);
+    ``crossings``: the controller's planned crossing times [s], comma-separated
+    (empty without a crossing).
+    """
+    plan = scenario.plan(scenario.controller_model(plant))
+    return {
+        "thesis": "true" if thesis_scenario(scenario, plant) else "false",
+        "crossings": ",".join(repr(c.t) for c in plan.crossings),
+    }
+
+
+def recorded_crossing_times(custom_data: dict[str, str]) -> list[float] | None:
+    """The crossing times [s] of a bag's :func:`recording_metadata` (None if it has none)."""
+    text = custom_data.get("crossings")
+    try:
+        return None if text is None else [float(v) for v in text.split(",") if v]
+    except ValueError:
+        return None  # not written by recording_metadata: unknown, as for an older bag
+
+
+def recorded_thesis(custom_data: dict[str, str]) -> bool:
+    """Whether a bag is of a thesis' run, by its :func:`recording_metadata`.
+
+    A bag without it (recorded before it was kept) is taken by its scenario id.
+    """
+    if "thesis" in custom_data:
+        return custom_data["thesis"] == "true"
+    return custom_data.get("scenario") in THESIS_SCENARIOS

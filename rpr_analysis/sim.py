@@ -26,6 +26,7 @@ from rpr_analysis.plots import scenario_figure, sweep_figures, time_law_figure
 from rpr_analysis.scenarios import (
     ConfigError,
     Scenario,
+    inconsistency_warning,
     load_manipulator,
     load_scenarios,
     thesis_scenario,
@@ -44,7 +45,6 @@ from rpr_plant.model import ManipulatorParams
 __all__ = [
     "build_parser",
     "crossings_summary",
-    "inconsistency_warning",
     "main",
     "run_batches",
     "scenario_result",
@@ -94,26 +94,6 @@ def crossings_summary(plan: MotionPlan) -> list[dict[str, float]]:
         {"s": c.s, "t": c.t, "v": c.v, "a": c.a, "a_required": c.a_required, "residual": c.residual}
         for c in plan.crossings
     ]
-
-
-def inconsistency_warning(plan: MotionPlan, scenario: Scenario) -> str | None:
-    """One line saying where a switching scenario's motion violates (4.107), or None.
-
-    None when switching is off (the regular law alone: the thesis' Figures
-    8-14) or when every crossing is consistent.
-    """
-    bad = [(i, c) for i, c in enumerate(plan.crossings) if not c.consistent]
-    if not scenario.controller.switching or not bad:
-        return None
-    where = "; ".join(
-        f"crossing {i + 1} (s = {c.s:.4f} m, t = {c.t:.3f} s): a = {c.a:.4g} m/s^2 where "
-        f"(4.107) needs {c.a_required:.4g} m/s^2, relative residual {c.residual:.2g}"
-        for i, c in bad
-    )
-    return (
-        f"scenario {scenario.id}: the {scenario.trajectory} motion is inconsistent at {where}; "
-        f"the modified law runs on it anyway (check with rpr-plan --scenario {scenario.id})"
-    )
 
 
 def scenario_result(
@@ -345,7 +325,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     for sid in chosen:
         sc = scenarios[sid]
-        warning = inconsistency_warning(sc.plan(sc.controller_model(plant)), sc)
+        warning = inconsistency_warning(sc, plant)
         if warning is not None:
             print(f"{PROG}: warning: {warning}", file=sys.stderr)
     runs: dict[str, TimeSeries] = {}

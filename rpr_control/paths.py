@@ -685,7 +685,8 @@ def check_workspace(
         if np.any(stuck):
             i = int(np.flatnonzero(stuck)[0])
             leg = int(np.argmin(np.minimum(z_lo[i], z_hi[i])))
-            _report_short_leg(p, path, grid, z_grid[:, leg], leg, lo[i], min_leg)
+            near = lo[i] if z_lo[i, leg] <= z_hi[i, leg] else hi[i]
+            _report_short_leg(p, path, grid, z_grid[:, leg], leg, near, min_leg)
         mid = 0.5 * (lo + hi)
         z_mid = _leg_lengths(p, path, mid)
         lo, hi = np.concatenate((lo, mid)), np.concatenate((mid, hi))
@@ -710,7 +711,8 @@ def _report_short_leg(
     ``min_leg`` around ``near`` (or the nearest sample, if none is) is refined
     between its neighbours by :func:`_shortest`.
     """
-    k = int(np.clip(np.searchsorted(grid, near), 0, grid.size - 1))
+    k = int(np.clip(np.searchsorted(grid, near), 1, grid.size - 1))
+    k = k if abs(grid[k] - near) <= abs(grid[k - 1] - near) else k - 1
     below = lengths <= min_leg
     if below[k]:
         first, last = k, k

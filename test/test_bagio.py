@@ -148,13 +148,20 @@ def run_messages(series: TimeSeries, plant):
 
 
 def write_bag(
-    path: Path, messages, topics=tuple(TOPIC_TYPES), compress: bool = True
+    path: Path,
+    messages,
+    topics=tuple(TOPIC_TYPES),
+    compress: bool = True,
+    custom: dict[str, str] = CUSTOM,
 ) -> dict[str, int]:
-    """A bag like rpr-record writes (MCAP, zstd chunks, version 9); the count per topic."""
+    """A bag like rpr-record writes (MCAP, zstd chunks, version 9); the count per topic.
+
+    ``custom``: its custom_data (default: scenario 5's, as older rpr-run bags have it).
+    """
     writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
     if compress:
         writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
-    for key, value in CUSTOM.items():
+    for key, value in custom.items():
         writer.set_custom_data(key, value)
     counts = dict.fromkeys(topics, 0)
     with writer:

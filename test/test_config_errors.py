@@ -6,11 +6,14 @@ the key-level ones: unknown keys, a wrong type, a missing key, zeta <= 0,
 load_scenarios, and exit code 2 with one line ``rpr-run: error: FILE
 (scenario ID): ...`` naming the key, no traceback, no node started.
 
-Geometry rules (rpr_analysis.scenarios.check_geometry): initial_q must close
-the loop to within LOOP_CLOSURE_TOLERANCE (0.05 rad on theta2, 0.05 m on
-zeta2); both leg lengths must stay above half the sampling step (L/200) at
-the 101 inverse-kinematics samples of the path; a consistent time law needs
-a path that meets the drive singularity; 0 < t_d < duration.
+Geometry rules (rpr_analysis.scenarios.scenario_from_dict): initial_q must
+close the loop to within LOOP_CLOSURE_TOLERANCE (0.05 rad on theta2, 0.05 m
+on zeta2); both leg lengths must stay above MIN_LEG_LENGTH (1 cm) all along
+the path (rpr_control.paths.check_workspace, certified between its samples);
+0 < t_d < duration; the time law must be planned: one crossing request per
+crossing of the path, in time order, a monotone law, a given law that stays
+on the path.  A consistent law on a path that never meets the singularity
+is a normal run.
 """
 
 from __future__ import annotations
@@ -69,16 +72,75 @@ BAD_SCENARIO_FILES: dict[str, tuple[Callable[[dict], None], str]] = {
     ),
     "path through the base of leg 1": (  # B passes through A between two samples
         _set("", path=_path(OFFSET[0] + 0.503, OFFSET[1], 180.0, 1.0)),
-        "the path leaves the workspace: zeta1 falls to 0.0030 m at s = 0.5000 m "
-        "of path.length = 1.0 m",
+        "(scenario 1): path: the path leaves the workspace at s = 0.503000 m of 1.000000 m, "
+        "pose (x_P, y_P, theta3) = (0.1532 m, -0.1286 m, 320.00 deg): leg 1 length zeta1 "
+        "falls to",
     ),
     "path through the base of leg 2": (  # D passes through C
         _set("", path=_path(1.0 - OFFSET[0], -OFFSET[1] + 0.4, -90.0, 0.8)),
-        "the path leaves the workspace: zeta2 falls to 0.0000 m at s = 0.4000 m",
+        "path: the path leaves the workspace at s = 0.400000 m of 0.800000 m",
     ),
-    "consistent law, path misses the singularity": (
-        lambda d: d["defaults"]["path"].update(length=0.3),
-        "trajectory='consistent' needs a path that meets the drive singularity",
+    "path 5 mm from the base of leg 1": (  # closer than MIN_LEG_LENGTH
+        _set("", trajectory="cubic", path=_path(OFFSET[0] + 0.5, OFFSET[1] + 0.005, 180.0, 1.0)),
+        "at s = 0.500000 m of 1.000000 m, pose (x_P, y_P, theta3) = (0.1532 m, -0.1236 m, "
+        "320.00 deg): leg 1 length zeta1 falls to 5.00e-03 m (both leg lengths must stay "
+        "above 0.01 m all along the path)",
+    ),
+    "unknown path type": (
+        lambda d: d["scenarios"]["arc-two-crossings"]["path"].update(type="spiral"),
+        "(scenario arc-two-crossings): path.type='spiral' is not one of line, arc, waypoints",
+    ),
+    "arc without its radius": (
+        lambda d: d["scenarios"]["arc-two-crossings"]["path"].pop("radius"),
+        "(scenario arc-two-crossings): missing key 'path.radius'",
+    ),
+    "a line's key on an arc": (
+        lambda d: d["scenarios"]["arc-two-crossings"]["path"].update(length=1.0),
+        "unknown key 'path.length'; accepted: center, radius, start_deg, sweep_deg, theta3_deg, "
+        "theta3_end_deg, type",
+    ),
+    "waypoint of two numbers": (
+        lambda d: d["scenarios"]["waypoints-rotating"]["path"]["points"].__setitem__(1, [0.3, 0.9]),
+        "(scenario waypoints-rotating): path.points[1]=[0.3, 0.9] must be three numbers",
+    ),
+    "one crossing given for two": (
+        lambda d: d["scenarios"]["arc-two-crossings"].update(crossings=[{"t": 0.3, "v": 2.0}]),
+        "(scenario arc-two-crossings): crossings: 1 crossing(s) given, but the path crosses the "
+        "drive singularity 2 time(s) (at s = 0.3651, 1.3104 m)",
+    ),
+    "crossings out of order": (
+        lambda d: d["scenarios"]["arc-two-crossings"].update(
+            crossings=[{"t": 0.7, "v": 2.0}, {"t": 0.3, "v": 2.0}]
+        ),
+        "crossings: crossing 2 (s = 1.3104 m): t=0.3 s must be later than crossing 1's t=0.7 s",
+    ),
+    "crossing without its speed": (
+        lambda d: d["scenarios"]["arc-two-crossings"].update(
+            crossings=[{"t": 0.3, "speed": 2.0}, {"t": 0.7, "v": 2.0}]
+        ),
+        "unknown key 'crossings[0].speed'; accepted: t, v",
+    ),
+    "crossings as a word": (
+        lambda d: d["scenarios"]["arc-two-crossings"].update(crossings="automatic"),
+        "crossings='automatic' must be auto or a list of {t: s, v: m/s}",
+    ),
+    "t_d / v_d for two crossings": (
+        lambda d: d["scenarios"]["arc-two-crossings"].pop("crossings"),
+        "t_d/v_d time one crossing, but the path crosses the drive singularity 2 times "
+        "(at s = 0.3651, 1.3104 m); give crossings",
+    ),
+    "a request no monotone law meets": (
+        lambda d: d["scenarios"]["waypoints-rotating"].update(crossings=[{"t": 0.1, "v": 5.0}]),
+        "(scenario waypoints-rotating): crossings: the time law is not monotone",
+    ),
+    "the printed sextic on an arc": (
+        lambda d: d["scenarios"]["arc-two-crossings"].update(trajectory="thesis_sextic"),
+        "trajectory: trajectory='thesis_sextic' does not fit the path: the time law ends at "
+        "s = 1.5 m instead of L = 1.5708 m",
+    ),
+    "consistent law without t_d": (
+        lambda d: d["defaults"].pop("t_d"),
+        "(scenario 1): missing key 't_d' (or crossings)",
     ),
     "section of the wrong type": (_set("", path=5), "path must be a mapping"),
     "duration as text": (_set("", duration="1 s"), "duration='1 s' must be a finite number"),
@@ -113,6 +175,10 @@ ACCEPTED_NEAR_MISSES: dict[str, Callable[[dict], None]] = {
         d["defaults"]["path"].update(length=0.3),
         d["defaults"].update(trajectory="cubic"),
     ),
+    "consistent law on a path that misses the singularity": lambda d: d["defaults"]["path"].update(
+        length=0.3
+    ),
+    "a thesis scenario started on the path": lambda d: d["scenarios"]["1"].update(initial_q=None),
 }
 
 
@@ -169,7 +235,7 @@ def test_rpr_run_and_rpr_sim_exit_2_before_starting_anything(
 @pytest.mark.parametrize("case", list(ACCEPTED_NEAR_MISSES))
 def test_near_misses_are_accepted(tmp_path: Path, case: str) -> None:
     assert LOOP_CLOSURE_TOLERANCE == 0.05
-    assert len(load_scenarios(scenario_file(tmp_path, ACCEPTED_NEAR_MISSES[case]))) == 14
+    assert len(load_scenarios(scenario_file(tmp_path, ACCEPTED_NEAR_MISSES[case]))) == 17
 
 
 @pytest.mark.timeout(120)

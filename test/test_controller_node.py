@@ -506,27 +506,39 @@ def test_guard_rail_when_the_law_raises(harness: Harness, monkeypatch: pytest.Mo
 
 @pytest.mark.timeout(30)
 @pytest.mark.parametrize(
-    "override",
+    ("overrides", "message"),
     [
-        Parameter("singularity_eps", value=2.0),
-        Parameter("omega0", value=40),
-        Parameter("trajectory", value="foo"),
-        Parameter("effort_limits", value=[250.0, 300.0]),
-        Parameter("model.mass_scale", value=20.0),
-        Parameter("manipulator.m1", value=-1.0),
-        Parameter("t_d", value=1.5),
-        Parameter("dt", value=0.0),
+        ([Parameter("singularity_eps", value=2.0)], "singularity_eps"),
+        ([Parameter("omega0", value=40)], "omega0"),
+        ([Parameter("trajectory", value="foo")], "trajectory"),
+        ([Parameter("effort_limits", value=[250.0, 300.0])], "effort_limits"),
+        ([Parameter("model.mass_scale", value=20.0)], "mass_scale"),
+        ([Parameter("manipulator.m1", value=-1.0)], "m1"),
+        ([Parameter("crossings.t", value=[1.5])], r"crossing 1 \(s = 0.6618 m\): t=1.5 s"),
+        ([Parameter("crossings.v", value=[1.7, 2.0])], "crossings.t has 1 value"),
+        ([Parameter("path.type", value="spiral")], "path.type='spiral' is not one of"),
+        (
+            [Parameter("path.type", value="arc"), Parameter("path.radius", value=-0.3)],
+            "path.type='arc': arc radius=-0.3 m must be > 0",
+        ),
+        (
+            [Parameter("path.type", value="waypoints"), Parameter("path.points", value=[1.0])],
+            "path.type='waypoints': points has 1 values",
+        ),
+        ([Parameter("dt", value=0.0)], "dt"),
     ],
-    ids=lambda p: p.name,
+    ids=lambda v: v[-1].name if isinstance(v, list) else None,
 )
-def test_bad_startup_parameter_raises(ros_context: rclpy.Context, override: Parameter) -> None:
-    with pytest.raises(ParameterError, match=override.name.split(".")[-1]):
-        ControllerNode(context=ros_context, parameter_overrides=[override])
+def test_bad_startup_parameter_raises(
+    ros_context: rclpy.Context, overrides: list[Parameter], message: str
+) -> None:
+    with pytest.raises(ParameterError, match=message):
+        ControllerNode(context=ros_context, parameter_overrides=overrides)
 
 
 def test_parameters_build_the_scenarios_controller() -> None:
     """A scenario's node parameters give the offline engine's model, motion and settings."""
-    for sid in ("5", "9"):
+    for sid in ("5", "9", "arc-two-crossings", "waypoints-rotating", "arc-no-crossing"):
         scenario, plant, _ = offline(sid)
         sampled = controller_from_parameters(scenario_parameters(scenario, plant))
         model = scenario.controller_model(plant)

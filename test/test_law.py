@@ -32,7 +32,8 @@ from rpr_control.law import (
     switching_law,
     wrap_angle,
 )
-from rpr_control.trajectory import deployment_motion
+from rpr_control.paths import LinePath
+from rpr_control.planner import plan_motion
 from rpr_plant.dynamics import forward_dynamics
 from rpr_plant.model import (
     actuation_matrix_transpose,
@@ -437,12 +438,12 @@ def _bisect(f, lo, hi, tol=1e-12):
 
 @pytest.fixture(scope="module")
 def cubic():
-    return deployment_motion(DEFAULT, "cubic")
+    return plan_motion(DEFAULT, LinePath(), "cubic", 1.0).motion
 
 
 @pytest.fixture(scope="module")
 def consistent():
-    return deployment_motion(DEFAULT, "consistent")
+    return plan_motion(DEFAULT, LinePath(), "consistent", 1.0, ((0.62, 1.7),)).motion
 
 
 def _singular_time(p, motion, lo, hi):

@@ -17,7 +17,6 @@ from rpr_analysis.metrics import TABLES, compute_metrics
 from rpr_analysis.offline import SAMPLINGS, simulate, simulate_batch
 from rpr_analysis.scenarios import load_manipulator, load_scenarios
 from rpr_analysis.tables import thesis_tables
-from rpr_control.trajectory import deployment_motion
 from rpr_plant.dynamics import rk4_step
 from rpr_plant.model import loop_closure
 
@@ -149,7 +148,7 @@ def test_series_layout() -> None:
 
 
 def test_desired_motion_starts_at_the_printed_pose() -> None:
-    motion = deployment_motion(load_manipulator(), "consistent")
+    motion = load_scenarios()["1"].motion(load_manipulator())
     x, xd, _, _ = motion.evaluate(0.0)
     np.testing.assert_allclose(x, [0.8, 0.916, np.radians(320.0)])
     np.testing.assert_allclose(xd, 0.0)

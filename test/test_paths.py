@@ -19,17 +19,13 @@ from support import DEFAULT, OTHER
 from rpr_control.paths import (
     ArcPath,
     LinePath,
+    PathBatch,
     WaypointPath,
     check_workspace,
     find_crossings,
     time_derivatives,
 )
-from rpr_control.trajectory import (
-    PolynomialTimeLaw,
-    StraightLinePath,
-    find_singular_distance,
-    plan_consistent,
-)
+from rpr_control.trajectory import PolynomialTimeLaw
 from rpr_plant.model import inverse_kinematics, singularity_distance
 
 D = math.radians
@@ -61,16 +57,36 @@ def locus(theta3: float) -> tuple[np.ndarray, np.ndarray]:
 # ---------------------------------------------------------------------------
 
 
-def test_line_pose_is_bit_for_bit_the_straight_line_path():
+def test_line_pose_is_eq_4_227_and_its_batch_the_same_lines():
     s = np.linspace(0.0, 1.5, 301)
-    for args in ((), (0.1, -0.2, D(35.0), 0.7, D(10.0))):
-        new, old = LinePath(*args), StraightLinePath(*args)
-        assert np.array_equal(new.pose(s), old.pose(s))
-        assert np.array_equal(new.pose(0.6618), old.pose(0.6618))
-        d = new.derivatives(s)
-        assert np.array_equal(d[..., 0, :], old.pose(s))
-        assert np.array_equal(d[..., 1, :], np.broadcast_to(old.unit(), s.shape + (3,)))
+    lines = [LinePath(), LinePath(0.1, -0.2, D(35.0), 0.7, D(10.0))]
+    for line in lines:
+        unit = np.array([math.cos(line.direction), math.sin(line.direction), 0.0])
+        start = np.array([line.x0, line.y0, line.theta3])
+        np.testing.assert_allclose(line.pose(s), start + s[:, None] * unit, rtol=0, atol=1e-15)
+        d = line.derivatives(s)
+        np.testing.assert_array_equal(d[..., 0, :], line.pose(s))
+        np.testing.assert_allclose(d[..., 1, :], np.broadcast_to(unit, s.shape + (3,)), atol=1e-16)
         assert not np.any(d[..., 2:, :])
+    # Side by side (s of shape (..., N)): each row is its line's.
+    batch = LinePath.stack(lines)
+    both = np.stack((s, s[::-1]), axis=-1)
+    got = batch.derivatives(both)
+    for i, line in enumerate(lines):
+        np.testing.assert_allclose(got[:, i], line.derivatives(both[:, i]), rtol=0, atol=1e-15)
+
+
+def test_path_batch_evaluates_each_path_at_its_own_s():
+    paths = [LinePath(), ARC, WAYPOINTS, LinePath(length=0.5), ARC]
+    batch = PathBatch(paths)
+    assert len(batch) == 5
+    s = np.array([[0.1, 0.2, 0.3, 0.4, 0.5], [1.0, 1.1, 1.2, 0.45, 0.0]])
+    got = batch.derivatives(s)
+    assert got.shape == (2, 5, 4, 3)
+    for i, path in enumerate(paths):
+        np.testing.assert_allclose(got[:, i], path.derivatives(s[:, i]), rtol=0, atol=1e-15)
+    with pytest.raises(ValueError, match="one Path or more"):
+        PathBatch([LinePath(), "arc"])
 
 
 @pytest.mark.parametrize("path", PATHS)
@@ -279,8 +295,9 @@ def test_thesis_line_crosses_once_at_0_6618():
     found = find_crossings(DEFAULT, LinePath())
     assert len(found.s) == 1 and found.tangencies == ()
     assert round(found.s[0], 4) == 0.6618
-    assert abs(found.s[0] - find_singular_distance(DEFAULT, StraightLinePath())) <= 1e-12
-    assert abs(found.s[0] - plan_consistent(DEFAULT, StraightLinePath(), 1.0, 0.62, 1.7).s) <= 1e-12
+    # The one-crossing search this replaced (find_singular_distance, bisection of
+    # sin(theta3 - theta2) to 1e-14 m) found 0.6618041289032811 m.
+    assert abs(found.s[0] - 0.6618041289032811) <= 1e-12
 
 
 def arc_crossings(arc: ArcPath) -> list[float]:

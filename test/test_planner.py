@@ -1,7 +1,8 @@
 """Tests of rpr_control.planner: consistent time laws through every drive-singular crossing.
 
-References: the thesis' one-crossing planner (``plan_consistent``, Section
-4.6) for n = 1, the cubic for n = 0, and for every law the conditions
+References: the thesis' one-crossing planner (Section 4.6; the
+coefficients the former ``plan_consistent`` gave for Table 1) for n = 1,
+the cubic for n = 0, and for every law the conditions
 themselves checked independently of the planner -- the residual of Eq.
 (4.107) rebuilt from the model's rows (M qdd + B)_3 and (M qdd + B)_5 at the
 state the law actually reaches, monotonicity on a dense grid, and the
@@ -20,7 +21,6 @@ from support import DEFAULT
 from rpr_control.paths import ArcPath, LinePath, WaypointPath, find_crossings
 from rpr_control.planner import (
     AUTO,
-    PiecewisePolynomialTimeLaw,
     check_time_law,
     consistent_acceleration,
     minimum_jerk_time_law,
@@ -30,14 +30,16 @@ from rpr_control.planner import (
 )
 from rpr_control.trajectory import (
     THESIS_SEXTIC,
+    PiecewisePolynomialTimeLaw,
     PolynomialTimeLaw,
-    StraightLinePath,
     cubic_time_law,
-    joint_accelerations,
-    plan_consistent,
-    sextic_time_law,
 )
-from rpr_plant.model import inverse_kinematics, open_tree_terms, singular_row_coefficient
+from rpr_plant.model import (
+    inverse_kinematics,
+    joint_accelerations,
+    open_tree_terms,
+    singular_row_coefficient,
+)
 
 D = math.radians
 ARC = ArcPath((0.60, 0.69), 0.30, D(50.0), D(300.0), D(300.0))
@@ -100,27 +102,50 @@ def piece_derivatives(law: PiecewisePolynomialTimeLaw, piece: int, t: float) -> 
 # ---------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("p", [DEFAULT, DEFAULT.scaled(0.95)], ids=["model", "scaled-0.95"])
-@pytest.mark.parametrize(("t_d", "v_d"), [(0.62, 1.7), (0.6, 1.5), (0.65, 2.0)])
-def test_one_crossing_is_plan_consistent_bit_for_bit(p, t_d, v_d):
-    old = plan_consistent(p, StraightLinePath(), 1.0, t_d, v_d)
-    plan = plan_time_law(p, LinePath(), 1.0, [(t_d, v_d)])
-    assert plan.kind == "polynomial" and not plan.chosen
-    assert plan.law.coefficients == (0.0, 0.0, *old.coefficients)
+TABLE_1_LAWS = {
+    1.0: (
+        (0.0, 0.0, 21.272539836031648, -90.63453049698695, 152.01488790094882),
+        (-108.21634365506314, 27.063446415069667),
+        10.74877938441023,
+    ),
+    0.95: (
+        (0.0, 0.0, 21.272539836031676, -90.63453049698713, 152.0148879009492),
+        (-108.2163436550635, 27.063446415069794),
+        10.748779384410216,
+    ),
+}
+"""The consistent sextics of Table 1 (t_d = 0.62 s, v_d = 1.7 m/s) for the true model and the
+controller's of scenarios 5-12 (masses 0.95), and a_P(T_d): what plan_consistent, the thesis'
+one-crossing planner that plan_time_law replaced, gave (commit d895327), to the last bit."""
+
+
+@pytest.mark.parametrize("scale", [1.0, 0.95], ids=["model", "scaled-0.95"])
+def test_table_1_coefficients_are_unchanged_bit_for_bit(scale):
+    plan = plan_time_law(DEFAULT.scaled(scale), LinePath(), 1.0, [(0.62, 1.7)])
+    assert plan.kind == "polynomial" and not plan.chosen and plan.trajectory == "consistent"
+    low, high, a_p = TABLE_1_LAWS[scale]
+    assert plan.law.coefficients == low + high
     (crossing,) = plan.crossings
-    assert (crossing.s, crossing.t, crossing.v, crossing.a) == (old.s, old.t, v_d, old.a_P)
-    for ours, theirs in ((crossing.q, old.q), (crossing.qd, old.qd), (crossing.qdd, old.qdd)):
-        assert np.array_equal(ours, theirs)
-    assert crossing.residual < 1e-12
+    assert (crossing.s, crossing.t, crossing.v, crossing.a) == (0.6618041289032811, 0.62, 1.7, a_p)
+    assert crossing.a_required == crossing.a and crossing.residual < 1e-12
 
 
-@pytest.mark.parametrize(
-    "condition", [(0.62, 0.6618, 1.7, 10.7488), (0.3, 0.2, 0.9, -3.0), (0.8, 1.4, 0.5, 2.0)]
-)
-def test_one_condition_is_the_sextic_system(condition):
-    t, s, v, a = condition
-    law = polynomial_time_law(1.5, 1.0, [condition])
-    assert law.coefficients == sextic_time_law(1.5, 1.0, t, s, v, a).coefficients
+@pytest.mark.parametrize(("t_d", "v_d"), [(0.62, 1.7), (0.6, 1.5), (0.65, 2.0)])
+def test_one_condition_is_the_sextic_of_4_225_to_4_234(t_d, v_d):
+    # The sextic with s(0) = s'(0) = 0, s(T) = L, s'(T) = 0 and (s, v, a) at T_d, written
+    # out as Eqs. (4.225)-(4.234) do: c2..c6 from five equations in the powers of T and T_d.
+    s_d = find_crossings(DEFAULT, LinePath()).s[0]
+    plan = plan_time_law(DEFAULT, LinePath(), 1.0, [(t_d, v_d)])
+    a_d = plan.crossings[0].a
+    rows = [
+        [1.0, 1.0, 1.0, 1.0, 1.0],
+        [2.0, 3.0, 4.0, 5.0, 6.0],
+        [t_d**k for k in range(2, 7)],
+        [k * t_d ** (k - 1) for k in range(2, 7)],
+        [k * (k - 1) * t_d ** (k - 2) for k in range(2, 7)],
+    ]
+    c = np.linalg.solve(np.array(rows), [1.5, 0.0, s_d, v_d, a_d])
+    np.testing.assert_allclose(plan.law.coefficients[2:], c, rtol=1e-12, atol=0)
 
 
 def test_no_condition_is_the_cubic():

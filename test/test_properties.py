@@ -24,7 +24,8 @@ from rpr_control.law import (
     regular_law_efforts,
     switching_law,
 )
-from rpr_control.trajectory import deployment_motion
+from rpr_control.paths import LinePath
+from rpr_control.planner import plan_motion
 from rpr_plant.dynamics import forward_dynamics, generalised_efforts, rk4_step
 from rpr_plant.model import (
     ManipulatorParams,
@@ -38,7 +39,7 @@ from rpr_plant.model import (
 )
 
 P = ManipulatorParams()
-MOTION = deployment_motion(P, "consistent")
+MOTION = plan_motion(P, LinePath(), "consistent", 1.0, ((0.62, 1.7),)).motion
 SETTINGS = settings(
     max_examples=400,
     deadline=None,

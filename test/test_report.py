@@ -16,7 +16,7 @@ from rpr_analysis import plots, report, sim
 from rpr_analysis.bagio import read_bag
 from rpr_analysis.metrics import LATE_WINDOW_START_NS, compute_metrics, sample_times_ns
 from rpr_analysis.offline import simulate
-from rpr_analysis.scenarios import load_manipulator, load_scenario
+from rpr_analysis.scenarios import load_manipulator, load_scenario, recording_metadata
 
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = ROOT / "bags" / "reference" / "scenario-5"
@@ -100,14 +100,66 @@ def test_bags_and_offline_runs_share_the_figure_function() -> None:
     assert report.scenario_figure is plots.scenario_figure is sim.scenario_figure
 
 
-def test_run_that_never_reaches_the_neighbourhood_says_so(tmp_path: Path) -> None:
-    bag = tmp_path / "inconsistent"
-    series = simulate(load_scenario("inconsistent"), load_manipulator(), "zoh")
-    write_bag(bag, run_messages(series, load_manipulator()))
+def _bag_of(tmp_path: Path, sid: str) -> Path:
+    """A bag of an offline zoh run of scenario ``sid``, with the custom_data rpr-run writes."""
+    plant = load_manipulator()
+    scenario = load_scenario(sid)
+    bag = tmp_path / sid
+    custom = {"scenario": sid, "mode": "lockstep", **recording_metadata(scenario, plant)}
+    write_bag(bag, run_messages(simulate(scenario, plant, "zoh"), plant), custom=custom)
+    return bag
+
+
+def test_inconsistent_run_without_switching_says_it_never_entered(tmp_path: Path) -> None:
+    bag = _bag_of(tmp_path, "inconsistent")
     done = subprocess.run([RPR_REPORT, str(bag)], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
-    assert "never entered the neighbourhood of the singularity" in done.stdout
+    assert "the run never entered a neighbourhood of the singularity" in done.stdout
     assert "T2 " not in done.stdout and "T6 maximum control torque and forces" in done.stdout
+    assert "T5 final errors" in done.stdout and "after the neighbourhood" not in done.stdout
+    # Its path crosses: the effort at the singularity is the blow-up (no thesis value for it).
+    assert "T9 torque and forces at the singularity" in done.stdout
+    assert "thesis values" not in done.stdout
+
+
+def test_path_without_crossing_reports_no_singular_figures(tmp_path: Path) -> None:
+    bag = _bag_of(tmp_path, "arc-no-crossing")
+    out = tmp_path / "r.json"
+    md = tmp_path / "r.md"
+    done = subprocess.run(
+        [RPR_REPORT, str(bag), "--json", str(out), "--markdown", str(md)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "the run never entered a neighbourhood of the singularity" in done.stdout
+    for absent in ("T9", "T2 ", "after the neighbourhood", "thesis"):
+        assert absent not in done.stdout, absent
+    doc = json.loads(out.read_text())
+    assert doc["singular_point"] is None
+    (entry,) = doc["scenarios"]
+    assert entry["effort_at_singularity"] is None and entry["t_onset"] is None
+    assert entry["effort_at_singularity_per_crossing"] == []
+    assert "The run never entered a neighbourhood of the singularity" in md.read_text()
+
+
+def test_two_crossings_are_reported_one_by_one(tmp_path: Path) -> None:
+    bag = _bag_of(tmp_path, "arc-two-crossings")
+    out = tmp_path / "r.json"
+    done = subprocess.run(
+        [RPR_REPORT, str(bag), "--json", str(out)], capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr
+    (entry,) = json.loads(out.read_text())["scenarios"]
+    offline = simulate(load_scenario("arc-two-crossings"), load_manipulator(), "zoh")
+    plan = load_scenario("arc-two-crossings").plan(load_manipulator())
+    fresh = compute_metrics(offline, [c.t for c in plan.crossings])
+    for key in ("jump_onset", "jump_exit", "effort_at_singularity", "max_error_inside"):
+        values = entry[f"{key}_per_crossing"]
+        assert len(values) == 2 and values[0] == entry[key]
+        np.testing.assert_allclose(values, fresh[f"{key}_per_crossing"], rtol=0, atol=1e-9)
+    assert done.stdout.count("crossing #1: T7 ") == 1 and "crossing #2: T9 " in done.stdout
 
 
 def _truncated(tmp_path: Path) -> Path:

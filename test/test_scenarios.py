@@ -5,17 +5,28 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
 from rpr_analysis.scenarios import (
+    THESIS_SCENARIOS,
     ConfigError,
     config_dir,
     load_manipulator,
     load_scenario,
     load_scenarios,
+    node_parameters,
+    recorded_crossing_times,
+    recorded_thesis,
+    recording_metadata,
+    thesis_scenario,
 )
-from rpr_plant.model import ManipulatorParams
+from rpr_control.configuration import crossings_from_parameters, path_from_parameters
+from rpr_control.controller_parameters import PARAMETER_SPECS
+from rpr_control.paths import ArcPath, LinePath, WaypointPath
+from rpr_control.planner import AUTO
+from rpr_plant.model import ManipulatorParams, platform_pose
 
 TABLE_1 = {  # id: (modelling error, controller type, omega0, eps_deg)
     "1": (False, "PD", 30, 0.5),
@@ -33,9 +44,18 @@ TABLE_1 = {  # id: (modelling error, controller type, omega0, eps_deg)
 }
 
 
+NEW_PATHS = {"arc-two-crossings": 2, "waypoints-rotating": 1, "arc-no-crossing": 0}
+"""The scenarios of issue 14 and how often each path crosses the drive singularity."""
+
+
 def test_scenarios_are_table_1_plus_the_inconsistent_runs() -> None:
     scenarios = load_scenarios()
-    assert list(scenarios) == list(TABLE_1) + ["inconsistent", "inconsistent-saturated"]
+    thesis = list(TABLE_1) + ["inconsistent", "inconsistent-saturated"]
+    assert list(scenarios) == thesis + list(NEW_PATHS)
+    assert THESIS_SCENARIOS == tuple(thesis)
+    for sid, sc in scenarios.items():
+        assert thesis_scenario(sc, load_manipulator()) == (sid in thesis), sid
+        assert isinstance(sc.path, LinePath) == (sid in thesis), sid
     for sid, (error, kind, omega0, eps_deg) in TABLE_1.items():
         sc = scenarios[sid]
         assert sc.mass_scale == (0.95 if error else 1.0)
@@ -51,6 +71,72 @@ def test_scenarios_are_table_1_plus_the_inconsistent_runs() -> None:
         assert sc.controller.controller_type == "PD" and sc.controller.omega0 == 30
     assert scenarios["inconsistent-saturated"].controller.saturate
     assert scenarios["inconsistent-saturated"].controller.effort_limits == (250.0, 300.0, 300.0)
+
+
+def test_new_paths_start_on_their_first_pose_and_cross_as_planned() -> None:
+    plant = load_manipulator()
+    scenarios = load_scenarios()
+    assert isinstance(scenarios["arc-two-crossings"].path, ArcPath)
+    assert isinstance(scenarios["waypoints-rotating"].path, WaypointPath)
+    assert scenarios["arc-no-crossing"].path.theta3_end == pytest.approx(math.radians(330.0))
+    assert scenarios["arc-two-crossings"].crossings == AUTO
+    assert scenarios["waypoints-rotating"].crossings == ((0.42, 2.4),)
+    assert scenarios["arc-no-crossing"].crossings == ()  # t_d / v_d: nothing to time
+    for sid, count in NEW_PATHS.items():
+        sc = scenarios[sid]
+        assert sc.initial_q is None and sc.trajectory == "consistent"
+        q, qd = sc.initial_state(plant)
+        np.testing.assert_allclose(platform_pose(plant, q), sc.path.pose(0.0), rtol=0, atol=1e-14)
+        assert not qd.any()
+        plan = sc.plan(sc.controller_model(plant))
+        assert len(plan.crossings) == count and plan.consistent
+
+
+def test_a_path_of_another_type_replaces_the_defaults_path(tmp_path: Path) -> None:
+    def mutate(d):
+        d["scenarios"]["1"]["path"] = {"length": 1.2}  # a line: merged over the defaults'
+        d["scenarios"]["2"]["path"] = {"type": "line", "length": 1.2}  # the same type: merged
+
+    scenarios = load_scenarios(_write(tmp_path, mutate))
+    for sid in ("1", "2"):
+        assert scenarios[sid].path == LinePath(length=1.2)
+    # An arc keeps none of the defaults' line keys (x0 would be refused).
+    assert scenarios["arc-two-crossings"].path.center == (0.60, 0.69)
+
+
+def test_node_parameters_carry_the_path_and_the_crossings_to_the_controller() -> None:
+    plant = load_manipulator()
+    declared = {spec.name for spec in PARAMETER_SPECS}
+    for sid, sc in load_scenarios().items():
+        params = node_parameters(sc, plant)
+        controller = params["controller"]
+        assert set(controller) <= declared, sid
+        assert path_from_parameters(controller) == sc.path, sid
+        request = crossings_from_parameters(controller)
+        # No crossing at all is written as auto: the same plan on a path without crossings.
+        assert request == (sc.crossings if sc.crossings else AUTO), sid
+        np.testing.assert_array_equal(params["plant"]["initial_q"], sc.start_q(plant))
+
+
+def test_recording_metadata_round_trips_through_custom_data() -> None:
+    plant = load_manipulator()
+    for sid in ("5", "inconsistent", "arc-two-crossings", "arc-no-crossing"):
+        sc = load_scenario(sid)
+        custom = {"scenario": sid, **recording_metadata(sc, plant)}
+        plan = sc.plan(sc.controller_model(plant))
+        assert recorded_crossing_times(custom) == [c.t for c in plan.crossings]
+        assert recorded_thesis(custom) == (sid in THESIS_SCENARIOS)
+    # A bag from before: the crossings unknown, the thesis' by the scenario id.
+    assert recorded_crossing_times({"scenario": "5"}) is None and recorded_thesis({"scenario": "5"})
+    assert not recorded_thesis({"scenario": "mine"})
+
+
+def test_a_changed_thesis_scenario_is_not_the_thesis_run(tmp_path: Path) -> None:
+    path = _write(tmp_path, lambda d: d["scenarios"]["5"].update(mass_scale=0.9))
+    scenarios = load_scenarios(path)
+    assert not thesis_scenario(scenarios["5"], load_manipulator())
+    assert thesis_scenario(scenarios["6"], load_manipulator())
+    assert not thesis_scenario(scenarios["6"], ManipulatorParams(m1=2.5))
 
 
 def test_manipulator_file_holds_the_thesis_defaults() -> None:
