@@ -8,6 +8,7 @@ the 1 kHz sampled one (what the nodes do) by up to ~10 % under modelling error.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from functools import cache
 
 import numpy as np
@@ -157,3 +158,52 @@ def test_desired_motion_starts_at_the_printed_pose() -> None:
 def test_unknown_sampling_is_rejected() -> None:
     with pytest.raises(ValueError, match="sampling='fast'"):
         simulate(load_scenarios()["1"], load_manipulator(), "fast")
+
+
+# ---------------------------------------------------------------------------
+# Paths of our own (issue 14)
+# ---------------------------------------------------------------------------
+
+CROSSING_SCENARIOS = {"arc-two-crossings": 2, "waypoints-rotating": 1}
+
+
+@pytest.mark.parametrize("sampling", SAMPLINGS)
+@pytest.mark.parametrize("sid", list(CROSSING_SCENARIOS))
+def test_new_crossings_are_passed_with_bounded_efforts_and_tight_tracking(
+    sid: str, sampling: str
+) -> None:
+    """The issue's bounds: peak |effort| < 300 N.m / N, |e| < 5 mm, 0.1 deg from t = 0.3 s on."""
+    scenario = load_scenarios()[sid]
+    plan = scenario.plan(scenario.controller_model(load_manipulator()))
+    m = compute_metrics(run(sid, sampling), [c.t for c in plan.crossings])
+    assert max(abs(v) for v in m["max_effort"]) < 300.0, m["max_effort"]
+    x_mm, y_mm, theta_deg = m["max_abs_error_after_0_3s"]
+    assert x_mm < 5.0 and y_mm < 5.0 and theta_deg < 0.1, m["max_abs_error_after_0_3s"]
+    # The modified law ran at every crossing, and the platform passed close by each: the
+    # 1 ms samples straddle the singular instant, theta3 - theta2 moving ~0.1 deg per ms.
+    assert len(m["t_onset_per_crossing"]) == CROSSING_SCENARIOS[sid]
+    assert all(t is not None for t in m["t_onset_per_crossing"] + m["t_exit_per_crossing"])
+    for crossing, t, distance in zip(
+        plan.crossings, m["t_singular_per_crossing"], m["min_distance_deg_per_crossing"]
+    ):
+        assert abs(t - crossing.t) <= 0.002 and distance < 0.1
+
+
+@pytest.mark.parametrize("sid", list(CROSSING_SCENARIOS))
+def test_the_same_paths_with_the_cubic_law_and_no_switching_blow_up_at_a_crossing(sid: str) -> None:
+    """The singularity is real there: the regular law on the inconsistent cubic exceeds 2000."""
+    base = load_scenarios()[sid]
+    cubic = replace(
+        base,
+        trajectory="cubic",
+        crossings=(),
+        controller=base.controller.with_changes(switching=False),
+    )
+    plant = load_manipulator()
+    series = simulate(cubic, plant, "zoh")
+    peak = np.abs(series.efforts).max(axis=1)
+    k = int(np.argmax(peak))
+    assert peak[k] > 2000.0
+    times = [c.t for c in cubic.plan(plant).crossings]
+    assert min(abs(series.t[k] - t) for t in times) <= 0.005  # at a crossing of the cubic
+    assert peak[series.t < min(times) - 0.05].max() < 300.0  # and bounded before it

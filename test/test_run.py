@@ -28,7 +28,7 @@ from rpr_analysis.run import (
     read_events,
     recorder_matched_topics,
 )
-from rpr_analysis.scenarios import load_manipulator, load_scenario
+from rpr_analysis.scenarios import load_manipulator, load_scenario, recorded_crossing_times
 from rpr_interfaces.contract import (
     EVENT_FINISHED,
     EVENT_MATCHED,
@@ -50,23 +50,18 @@ PER_STEP_TOPICS = [
 ]
 
 
-@pytest.fixture(scope="module")
-def lockstep_bag(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str, Path]:
-    """One lockstep run of scenario 5 through the ROS nodes, shared by the tests of this module.
-
-    The bag, what rpr-run printed, and its work directory (of the node files).
-    """
+def run_scenario(root: Path, sid: str) -> tuple[Path, subprocess.CompletedProcess, Path]:
+    """A lockstep rpr-run of scenario ``sid`` below ``root``: the bag, the process, its workdir."""
     from conftest import next_domain_id
 
-    root = tmp_path_factory.mktemp("run")
-    bag = root / "scenario-5"
-    temp = root / "tmp"
+    bag = root / f"scenario-{sid}"
+    temp = root / f"tmp-{sid}"
     temp.mkdir()
     done = subprocess.run(
         [
             RPR_RUN,
             "--scenario",
-            "5",
+            sid,
             "--bag",
             str(bag),
             "--quiet",
@@ -80,25 +75,82 @@ def lockstep_bag(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str, P
     )
     assert done.returncode == 0, done.stderr
     (workdir,) = temp.glob("rpr-run-*")
+    return bag, done, workdir
+
+
+@pytest.fixture(scope="module")
+def lockstep_bag(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str, Path]:
+    """One lockstep run of scenario 5 through the ROS nodes, shared by the tests of this module.
+
+    The bag, what rpr-run printed, and its work directory (of the node files).
+    """
+    bag, done, workdir = run_scenario(tmp_path_factory.mktemp("run"), "5")
     return bag, done.stdout, workdir
+
+
+def assert_equals_offline(bag: Path, sid: str) -> None:
+    """The bag's run is the offline zoh run of ``sid`` to 1e-9, its figures per crossing too."""
+    recorded = read_bag(bag)
+    scenario = load_scenario(sid)
+    offline = simulate(scenario, load_manipulator(), "zoh")
+    assert len(recorded.series.t) == len(offline.t) == scenario.steps + 1
+    # Same code, same inputs: the only difference is t = ns * 1e-9 in the controller vs k dt
+    # offline (one ulp), which moves the efforts by ~1e-10; the issue asks for 1e-9.
+    np.testing.assert_allclose(recorded.series.q, offline.q, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(recorded.series.qd, offline.qd, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(recorded.series.efforts, offline.efforts, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(recorded.series.mode, offline.mode)
+    times = recorded_crossing_times(recorded.custom_data)
+    plan = scenario.plan(scenario.controller_model(load_manipulator()))
+    assert times == [c.t for c in plan.crossings]
+    ours, theirs = compute_metrics(recorded.series, times), compute_metrics(offline, times)
+    for key, _title in TABLES.values():
+        if theirs[key] is None:  # a figure of the neighbourhood, of a run that never entered it
+            assert ours[key] is None, key
+            continue
+        np.testing.assert_allclose(ours[key], theirs[key], rtol=0, atol=1e-9, err_msg=key)
+        per = f"{key}_per_crossing"
+        if per in ours:
+            assert len(ours[per]) == len(theirs[per]) == len(times), key
+            for a, b in zip(ours[per], theirs[per]):
+                np.testing.assert_allclose(a, b, rtol=0, atol=1e-9, err_msg=per)
+    # The same samples: a bag's time is its stamp (ns) * 1e-9, an offline run's k dt.
+    for key in ("t_onset_per_crossing", "t_exit_per_crossing", "t_singular_per_crossing"):
+        assert [None if t is None else round(t * 1e9) for t in ours[key]] == [
+            None if t is None else round(t * 1e9) for t in theirs[key]
+        ], key
 
 
 @pytest.mark.timeout(300)
 def test_lockstep_ros_run_equals_the_offline_engine(lockstep_bag) -> None:
     bag, _, _ = lockstep_bag
-    recorded = read_bag(bag).series
-    offline = simulate(load_scenario("5"), load_manipulator(), "zoh")
-    assert len(recorded.t) == len(offline.t) == 1001
-    # Same code, same inputs: the only difference is t = ns * 1e-9 in the controller vs k * dt
-    # offline (one ulp), which moves the efforts by ~1e-10; the issue asks for 1e-9.
-    np.testing.assert_allclose(recorded.q, offline.q, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(recorded.qd, offline.qd, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(recorded.efforts, offline.efforts, rtol=0, atol=1e-9)
-    np.testing.assert_array_equal(recorded.mode, offline.mode)
-    ours, theirs = compute_metrics(recorded), compute_metrics(offline)
-    for key, _title in TABLES.values():
-        np.testing.assert_allclose(ours[key], theirs[key], rtol=0, atol=1e-9, err_msg=key)
-    assert ours["t_onset"] == theirs["t_onset"] and ours["t_exit"] == theirs["t_exit"]
+    assert_equals_offline(bag, "5")
+
+
+@pytest.mark.timeout(300)
+def test_two_crossings_through_the_ros_nodes_equal_the_offline_engine(tmp_path: Path) -> None:
+    """The arc crossing twice: path, crossings and planned law from the ROS parameters."""
+    bag, done, _ = run_scenario(tmp_path, "arc-two-crossings")
+    assert_equals_offline(bag, "arc-two-crossings")
+    assert read_bag(bag).custom_data["thesis"] == "false"
+    assert "crossing #2 (" not in done.stdout and "crossing #2: T9 " in done.stdout
+    assert "(thesis values in parentheses)" not in done.stdout
+
+
+@pytest.mark.timeout(300)
+def test_path_without_crossing_runs_and_prints_no_thesis_values(tmp_path: Path) -> None:
+    bag, done, _ = run_scenario(tmp_path, "arc-no-crossing")
+    assert_equals_offline(bag, "arc-no-crossing")
+    assert "the run never entered a neighbourhood of the singularity" in done.stdout
+    for absent in ("T9", "T2 ", "after the neighbourhood", "thesis"):
+        assert absent not in done.stdout, absent
+    tables = [line for line in done.stdout.splitlines() if line.startswith("T")]
+    assert [line.split(":")[0] for line in tables] == [
+        "T5 final errors",
+        "T6 maximum control torque and forces",
+    ]
+    assert not any("(" in line for line in tables)  # no printed value beside ours
+    assert "warning" not in done.stderr
 
 
 @pytest.mark.timeout(300)
