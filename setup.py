@@ -41,6 +41,7 @@ setup(
     entry_points={
         "console_scripts": [
             "rpr-sim = rpr_analysis.sim:main",
+            "rpr-plan = rpr_analysis.plan:main",
             "rpr-plant = rpr_plant.plant_node:main",
             "rpr-controller = rpr_control.controller_node:main",
             "rpr-record = rpr_analysis.record:main",

@@ -1,16 +1,19 @@
-"""Figures in the layout of the thesis (Figures 8-63), from offline runs or bags.
+"""Figures in the layout of the thesis (Figures 8-63), from offline runs or bags, and of a plan.
 
 One figure per run with the thesis' four panels: errors in x_P and y_P,
 error in theta3, motor torque T1, actuator forces F1 and F2.  The
 neighbourhood of the singularity (modified law active) is shaded and the
 saturation limits are drawn where they apply.  The same functions serve
-``rpr-sim`` and ``rpr-report``.
+``rpr-sim`` and ``rpr-report``.  :func:`plan_figures` draws ``rpr-plan``'s
+check of a scenario: the path over the workspace with the singularity
+locus, the time law with its crossings, the predicted efforts.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 import matplotlib.pyplot as plt
@@ -18,9 +21,21 @@ import numpy as np
 
 from rpr_analysis.metrics import error_report_units
 from rpr_analysis.offline import TimeSeries
+from rpr_control.paths import sample_grid
 from rpr_control.trajectory import DesiredMotion
+from rpr_plant.geometry import platform_polygon_at_pose, singularity_locus
+from rpr_plant.model import ManipulatorParams
 
-__all__ = ["overlay_figure", "scenario_figure", "sweep_figures", "time_law_figure"]
+if TYPE_CHECKING:
+    from rpr_analysis.plan import PlanCheck
+
+__all__ = [
+    "overlay_figure",
+    "plan_figures",
+    "scenario_figure",
+    "sweep_figures",
+    "time_law_figure",
+]
 
 # Files only, never a window: pyplot resolves its backend at the first figure, so choosing it
 # after the import still takes effect.
@@ -261,3 +276,150 @@ def sweep_figures(results: Sequence[dict], directory: Path) -> list[Path]:
             )
         )
     return written
+
+
+def _mark_crossings(ax: plt.Axes, times: Sequence[float]) -> None:
+    """A dotted vertical line at each crossing time [s]."""
+    for t in times:
+        ax.axvline(t, color="k", ls=":", lw=0.8)
+
+
+def _path_figure(check: PlanCheck, plant: ManipulatorParams, path: Path) -> Path:
+    """P's path over the workspace: base joints, the drive-singularity locus, the platform.
+
+    The locus (:func:`rpr_plant.geometry.singularity_locus`) depends on
+    theta3: it is drawn for the platform angle at each crossing (at the
+    start, for a path without one), the platform where the path starts,
+    ends and crosses.
+    """
+    motion_path = check.scenario.path
+    s = sample_grid(motion_path)
+    poses = motion_path.pose(s)
+    crossings = check.plan.crossings
+    fig, ax = plt.subplots(figsize=(7.5, 6.5))
+    ax.plot(poses[:, 0], poses[:, 1], color="C0", lw=1.5, label="path of P")
+    ax.plot([0.0, plant.a], [0.0, 0.0], "ks", ms=6, label="base joints A, C")
+    angles: dict[float, str] = {}
+    for k, c in enumerate(crossings):  # one locus per distinct platform angle
+        angles.setdefault(round(float(motion_path.pose(c.s)[2]), 9), f"crossing {k + 1}")
+    span = np.linspace(-3.0, 3.0, 2)
+    for theta3, where in angles.items() or {float(poses[0, 2]): "the start"}.items():
+        point, direction = singularity_locus(plant, np.array(theta3))
+        line = point + span[:, None] * direction
+        label = f"singularity locus, theta3 at {where}"
+        ax.plot(line[:, 0], line[:, 1], color="tab:red", ls="--", lw=0.9, label=label)
+    start = platform_polygon_at_pose(plant, poses[0])
+    for base, tip in (((0.0, 0.0), start[0]), ((plant.a, 0.0), start[1])):
+        ax.plot([base[0], tip[0]], [base[1], tip[1]], color="0.7", lw=2.0)
+    shown = [("start", 0.0), ("end", motion_path.length)] + [
+        (f"crossing {k + 1}", c.s) for k, c in enumerate(crossings)
+    ]
+    for name, at in shown:
+        polygon = platform_polygon_at_pose(plant, motion_path.pose(at))
+        closed = np.vstack((polygon, polygon[:1]))
+        ax.plot(closed[:, 0], closed[:, 1], color="0.4", lw=0.8)
+        ax.annotate(name, polygon[2], fontsize=7, xytext=(4, 4), textcoords="offset points")
+    if crossings:
+        xy = motion_path.pose(np.array([c.s for c in crossings]))
+        ax.plot(xy[:, 0], xy[:, 1], "rx", ms=9, mew=2, label="crossings")
+    margin = 0.3
+    xs, ys = np.concatenate((poses[:, 0], [0.0, plant.a])), np.concatenate((poses[:, 1], [0.0]))
+    ax.set_xlim(xs.min() - margin, xs.max() + margin)
+    ax.set_ylim(ys.min() - margin, ys.max() + margin)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(
+        f"Scenario {check.scenario.id}: path over the workspace (grey: legs at the start, "
+        "platform B, D, P)",
+        fontsize=10,
+    )
+    ax.grid(True, lw=0.3)
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _time_law_panels(check: PlanCheck, path: Path) -> Path:
+    """s(t), s'(t) and s''(t) of the plan, the crossings and (4.107)'s accelerations marked."""
+    law = check.plan.law
+    t = np.linspace(0.0, law.duration, 1001)
+    values = np.array([law.evaluate(float(tt)) for tt in t])
+    crossings = check.plan.crossings
+    fig, axes = plt.subplots(3, 1, figsize=(7.5, 8), sharex=True)
+    for ax, column, label in zip(axes, range(3), ("s [m]", "s' [m/s]", "s'' [m/s^2]")):
+        ax.plot(t, values[:, column], color="C0", lw=1.2)
+        _mark_crossings(ax, [c.t for c in crossings])
+        ax.set_ylabel(label)
+        ax.grid(True, lw=0.3)
+    for k, c in enumerate(crossings):
+        axes[0].plot([c.t], [c.s], "ko", ms=4)
+        axes[1].plot([c.t], [c.v], "ko", ms=4)
+        axes[2].plot([c.t], [c.a], "ko", ms=4, label="planned" if k == 0 else None)
+        axes[2].plot(
+            [c.t], [c.a_required], "rx", ms=8, label="(4.107) requires" if k == 0 else None
+        )
+    if crossings:
+        axes[2].legend(fontsize=8)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle(
+        f"Scenario {check.scenario.id}: {check.scenario.trajectory} time law "
+        "(dotted: crossings of the drive singularity)",
+        fontsize=10,
+    )
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _effort_panels(check: PlanCheck, path: Path) -> Path:
+    """The predicted efforts under ideal tracking, the limits dashed, the modified law shaded."""
+    predicted = check.predicted
+    series = TimeSeries(
+        t=predicted.t,
+        q=np.zeros((predicted.t.size, 5)),
+        qd=np.zeros((predicted.t.size, 5)),
+        efforts=predicted.efforts,
+        demanded=predicted.efforts,
+        limited=np.zeros(predicted.efforts.shape, dtype=bool),
+        error=np.zeros((predicted.t.size, 3)),
+        mode=predicted.mode,
+        distance=predicted.distance,
+    )
+    fig, axes = plt.subplots(2, 1, figsize=(7.5, 6.5), sharex=True)
+    panels = ((axes[0], (0,), "T1 [N.m]"), (axes[1], (1, 2), "force [N]"))
+    for ax, columns, label in panels:
+        _shade_neighbourhood(ax, series)
+        for j in columns:
+            ax.plot(predicted.t, predicted.efforts[:, j], lw=1.0, label=("T1", "F1", "F2")[j])
+            ax.axhline(check.limits[j], color=f"C{j}", ls="--", lw=0.7)
+            ax.axhline(-check.limits[j], color=f"C{j}", ls="--", lw=0.7)
+        _mark_crossings(ax, [c.t for c in check.plan.crossings])
+        _robust_limits(ax, predicted.efforts[:, list(columns)].ravel())
+        ax.set_ylabel(label)
+        ax.grid(True, lw=0.3)
+        ax.legend(fontsize=8)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle(
+        f"Scenario {check.scenario.id}: efforts predicted under ideal tracking "
+        "(dashed: limits; shaded: modified law)",
+        fontsize=10,
+    )
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plan_figures(check: PlanCheck, plant: ManipulatorParams, directory: Path) -> list[Path]:
+    """rpr-plan's figures of a check into ``directory``: the paths written.
+
+    ``plan-<id>-path.png`` (the path over the workspace with the
+    singularity locus), ``plan-<id>-time-law.png`` (s, speed and
+    acceleration with the crossings marked) and ``plan-<id>-efforts.png``
+    (the predicted efforts against the limits).
+    """
+    directory = Path(directory)
+    stem = f"plan-{check.scenario.id}"
+    return [
+        _path_figure(check, plant, directory / f"{stem}-path.png"),
+        _time_law_panels(check, directory / f"{stem}-time-law.png"),
+        _effort_panels(check, directory / f"{stem}-efforts.png"),
+    ]
