@@ -489,7 +489,7 @@ def load_scenarios(
     """All scenarios of ``config/scenarios.yaml`` (or ``path``), in file order.
 
     Each is checked against the geometry of ``plant`` (default: the
-    parameters of ``config/manipulator.yaml``) by :func:`check_geometry`.
+    parameters of ``config/manipulator.yaml``) by :func:`scenario_from_dict`.
     """
     path = config_dir() / "scenarios.yaml" if path is None else Path(path)
     plant = load_manipulator() if plant is None else plant

@@ -17,10 +17,12 @@ from rpr_analysis.sweep import SweepError, parse_axis, parse_grid, sweep_scenari
 MIXED = [
     "1",
     "9",
+    "arc-two-crossings",
     "12",
     "3",
+    "waypoints-rotating",
     "inconsistent-saturated",
-]  # PD/PID, both eps, both models, cubic, saturation
+]  # PD/PID, both eps, both models, cubic, saturation; an arc and a waypoint curve (piecewise laws)
 
 
 @pytest.mark.parametrize("sampling", ["zoh", "continuous"])
