@@ -19,8 +19,9 @@ Public modules:
 - :mod:`~rpr_analysis.bagio`: a recorded bag read back as a time series, or
   as its raw messages;
 - :mod:`~rpr_analysis.sim` (``rpr-sim``), :mod:`~rpr_analysis.report`
-  (``rpr-report``) and :mod:`~rpr_analysis.run` (``rpr-run``): the
-  command-line tools;
+  (``rpr-report``), :mod:`~rpr_analysis.run` (``rpr-run``) and
+  :mod:`~rpr_analysis.plan` (``rpr-plan``, a scenario checked before it
+  runs): the command-line tools;
 - :mod:`~rpr_analysis.record` (``rpr-record``) and
   :mod:`~rpr_analysis.replay` (``rpr-replay``): the recorder and replay
   nodes.
@@ -33,6 +34,7 @@ __all__ = [
     "bagio",
     "metrics",
     "offline",
+    "plan",
     "plots",
     "record",
     "replay",

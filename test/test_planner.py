@@ -310,3 +310,25 @@ def test_tangent_path_cannot_be_planned():
     arc = ArcPath(tuple(center), 0.3, touch - D(60.0), D(120.0), theta3)
     with pytest.raises(ValueError, match="touches the drive singularity without crossing it"):
         plan_time_law(DEFAULT, arc, 1.0, AUTO)
+
+
+@pytest.mark.parametrize("sid", ["arc-two-crossings", "waypoints-rotating", "arc-no-crossing"])
+def test_every_new_scenario_is_planned_consistent_monotone_and_c3(sid):
+    """The scenarios of config/scenarios.yaml as the controller plans them (its model)."""
+    from rpr_analysis.scenarios import load_scenario
+
+    scenario = load_scenario(sid)
+    plan = scenario.plan(scenario.controller_model(DEFAULT))
+    law = plan.law
+    for crossing in plan.crossings:
+        assert relative_residual(scenario.path, law, crossing.t) < 1e-9  # rebuilt independently
+    samples = np.array([law.evaluate(t) for t in np.linspace(0.0, scenario.duration, 7919)])
+    assert samples[:, 1].min() >= -1e-12
+    np.testing.assert_allclose(
+        law.evaluate(scenario.duration)[:2], [scenario.path.length, 0.0], rtol=0, atol=1e-12
+    )
+    if isinstance(law, PiecewisePolynomialTimeLaw):
+        for i, knot in enumerate(law.knots[1:-1]):
+            np.testing.assert_allclose(
+                piece_derivatives(law, i, knot), piece_derivatives(law, i + 1, knot), atol=1e-9
+            )
