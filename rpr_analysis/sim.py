@@ -121,11 +121,14 @@ def write_figures(
     runs: dict[str, TimeSeries],
     sampling: str,
     directory: Path,
+    reference: Scenario,
 ) -> list[Path]:
     """One four-panel PNG per run plus the time-law figure (Figures 8 and 15).
 
-    The time laws are those of the first scenario's path that fit it (the
-    printed sextic fits the thesis' line only), its crossings marked.
+    The time laws are those that fit the path of ``reference`` (the printed
+    sextic fits the thesis' line only): its consistent one, as planned with
+    the plant's parameters, and the thesis' cubic and sextic; its crossings
+    marked.
     """
     written = []
     for sid, series in runs.items():
@@ -138,17 +141,15 @@ def write_figures(
             f"mass scale {sc.mass_scale:g}, {sampling})"
         )
         written.append(scenario_figure(series, title, directory / f"scenario-{sid}.png", limits))
-    reference = next(iter(scenarios.values()))
-    plans = {}
-    for law in ("cubic", "consistent", "thesis_sextic"):
+    plans = {reference.trajectory: reference.plan(plant)}
+    for law in ("cubic", "thesis_sextic"):
         try:
-            plans[law] = plan_motion(
-                plant, reference.path, law, reference.duration, reference.crossings or "auto"
-            )
+            plans.setdefault(law, plan_motion(plant, reference.path, law, reference.duration))
         except ValueError:
             continue  # a law that does not fit this path
-    crossings = [(c.t, c.s) for c in plans["consistent"].crossings] if "consistent" in plans else []
-    motions = {law: plan.motion for law, plan in plans.items()}
+    crossings = [(c.t, c.s) for c in plans[reference.trajectory].crossings]
+    order = ("cubic", "consistent", "thesis_sextic")  # the colours of Figures 8 and 15
+    motions = {law: plans[law].motion for law in order if law in plans}
     written.append(time_law_figure(motions, crossings, directory / "time-laws.png"))
     return written
 
@@ -245,7 +246,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--scenario",
         help="scenario id of config/scenarios.yaml (1..12, inconsistent, "
-        "inconsistent-saturated) or 'all'; with --sweep the base scenario (default 5)",
+        "inconsistent-saturated, arc-two-crossings, ...) or 'all'; with --sweep the base "
+        "scenario (default 5)",
     )
     parser.add_argument(
         "--sweep",
@@ -362,8 +364,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.timeseries.parent.mkdir(parents=True, exist_ok=True)
             runs[chosen[0]].write_csv(args.timeseries)
         if args.plots is not None:
+            chosen_scenarios = {s: scenarios[s] for s in chosen}
             written = write_figures(
-                plant, {s: scenarios[s] for s in chosen}, runs, args.sampling, args.plots
+                plant, chosen_scenarios, runs, args.sampling, args.plots, reference
             )
             if not args.quiet:
                 print(f"wrote {len(written)} figures to {args.plots}", file=sys.stderr)
