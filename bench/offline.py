@@ -14,7 +14,12 @@ import sys
 import time
 
 from rpr_analysis.offline import simulate, simulate_batch
-from rpr_analysis.scenarios import load_manipulator, load_scenario, load_scenarios
+from rpr_analysis.scenarios import (
+    THESIS_SCENARIOS,
+    load_manipulator,
+    load_scenario,
+    load_scenarios,
+)
 from rpr_analysis.sweep import parse_grid, run_sweep
 
 __all__ = ["main"]
@@ -31,7 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
     plant = load_manipulator()
-    scenarios = list(load_scenarios().values())
+    scenarios = [s for s in load_scenarios().values() if s.id in THESIS_SCENARIOS]  # the 14
     if args.quick:
         scenarios = scenarios[:2]
     t0 = time.perf_counter()
