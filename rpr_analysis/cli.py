@@ -22,9 +22,16 @@ def fail(prog: str, message: str, code: int = 2) -> int:
     return code
 
 
-def default_bag_path(name: str) -> Path:
-    """``bags/<name>-<UTC time>`` below the working directory (time to the second)."""
-    return Path("bags") / f"{name}-{datetime.now(UTC).strftime('%Y%m%dT%H%M%SZ')}"
+def default_bag_path(name: str, tag: str) -> Path:
+    """``bags/<name>-<UTC time to the millisecond>-<tag>`` below the working directory.
+
+    ``tag`` tells apart bags begun in the same millisecond: ``rpr-run`` gives
+    its ROS domain (``d7``: no other run holds it meanwhile), the recorder
+    its process id (``p1234``).
+    """
+    now = datetime.now(UTC)
+    stamp = f"{now.strftime('%Y%m%dT%H%M%S')}.{now.microsecond // 1000:03d}Z"
+    return Path("bags") / f"{name}-{stamp}-{tag}"
 
 
 class Progress:

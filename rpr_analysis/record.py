@@ -29,6 +29,7 @@ run, in memory).
 from __future__ import annotations
 
 import importlib
+import os
 import signal
 import sys
 import time
@@ -113,7 +114,7 @@ MATCH_POLL = 0.02
 PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "bag",
-        "bags/record-<UTC time>",
+        "bags/record-<UTC time>-p<process id>",
         "output directory of the rosbag2 bag; must not exist yet",
     ),
     ParameterSpec(
@@ -131,7 +132,7 @@ PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
         shown_default="none",
     ),
 )
-"""The recorder's parameters, all read-only; ``bag`` defaults to ``default_bag_path("record")``."""
+"""The recorder's parameters, all read-only; ``bag`` defaults to a ``default_bag_path``."""
 
 
 class RecorderError(ValueError):
@@ -260,7 +261,9 @@ class RecorderNode(Node):
     ) -> None:
         super().__init__(NODE_NAME, context=context, parameter_overrides=parameter_overrides)
         bag_spec, topics_spec, compression_spec, custom_spec = PARAMETER_SPECS
-        bag = replace(bag_spec, default=str(default_bag_path("record"))).declare(self)
+        bag = replace(bag_spec, default=str(default_bag_path("record", f"p{os.getpid()}"))).declare(
+            self
+        )
         topics = topics_spec.declare(self) or []  # None: what `-p topics:=[]` gives
         compression = compression_spec.declare(self)
         descriptor = custom_spec.descriptor()

@@ -20,21 +20,37 @@ module does not import rclpy.
 Concurrent runs on one machine never share a domain: a run holds an
 exclusive ``flock`` on ``/tmp/rpr-run-domain-<N>.lock`` for as long as it
 (or any of its nodes, which inherit the lock) lives, and picks its domain
-among the free ones in a random order.
+among the free ones in a random order.  A domain is free only if no DDS
+participant holds its ports either (:func:`dds_ports_in_use`): a ROS node
+that is not this run's (a stray ``rpr-plant``, an orphan) is found before
+anything starts, and a requested ``--domain-id`` it is on is refused, with
+the nodes named (:mod:`rpr_interfaces.domain_probe`).
+
+Stopping: the nodes run in process groups of their own, so a Ctrl-C in the
+terminal reaches rpr-run alone, and rpr-run stops them in order, the recorder
+last (:class:`StopSignals`: the first SIGINT / SIGTERM interrupts the run, any
+further one is only noted, so the stop is never cut short).  Each node gets
+SIGTERM should rpr-run itself die (``PR_SET_PDEATHSIG``).
 """
 
 from __future__ import annotations
 
 import argparse
+import ctypes
+import errno
 import fcntl
+import math
 import os
 import random
+import shutil
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
+from collections.abc import Callable, Collection, Iterable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
@@ -54,9 +70,11 @@ from rpr_analysis.scenarios import (
 )
 from rpr_analysis.tables import format_summary
 from rpr_interfaces.contract import (
+    EVENT_ERROR,
     EVENT_FINISHED,
     EVENT_MATCHED,
     EVENT_PROGRESS,
+    EXIT_INTERRUPTED,
     ContractError,
     Event,
     parse_event,
@@ -66,6 +84,7 @@ from rpr_interfaces.topics import (
     TOPIC_DIAGNOSTICS,
     TOPIC_EFFORT_COMMANDS,
     TOPIC_TRACKING_ERROR,
+    TOPIC_TYPES,
 )
 
 __all__ = [
@@ -80,18 +99,25 @@ __all__ = [
     "DomainLease",
     "RunError",
     "RunPlan",
+    "StopSignals",
     "allocate_domain",
     "build_parser",
+    "check_bag_path",
     "check_complete",
     "check_params_file",
+    "dds_ports",
+    "dds_ports_in_use",
+    "describe_foreign_nodes",
     "domain_lock_path",
     "events_path",
     "execute",
     "launch_prefix",
     "main",
     "node_cpus",
+    "node_environment",
     "node_setup",
     "pin_to_cpu",
+    "plant_timing",
     "prepare",
     "read_events",
     "recorder_matched_topics",
@@ -197,9 +223,12 @@ def _lock(domain: int) -> int | None:
 class DomainLease:
     """A ROS domain id held for a run: the exclusive flock of its lock file.
 
-    A context manager; leaving it releases the lock.  The kernel releases it
-    too when the process ends, however it ends, unless a node process that
-    was handed ``fd`` (``pass_fds``) still runs on the domain.
+    A context manager; leaving it closes this process's descriptor of the
+    lock.  The lock belongs to the open file description, which the nodes
+    share through ``pass_fds``: it is released once the last process holding
+    it (rpr-run or a node) closes it or ends, however it ends.  Release never
+    unlocks explicitly: ``LOCK_UN`` from any of those descriptors would free
+    the domain for everyone while nodes of the run still live on it.
     """
 
     def __init__(self, domain: int, fd: int) -> None:
@@ -207,9 +236,8 @@ class DomainLease:
         self.fd = fd
 
     def release(self) -> None:
-        """Unlock and close (idempotent)."""
+        """Close this process's descriptor (idempotent); nodes holding the lock keep it."""
         if self.fd >= 0:
-            fcntl.flock(self.fd, fcntl.LOCK_UN)
             os.close(self.fd)
             self.fd = -1
 
@@ -220,14 +248,56 @@ class DomainLease:
         self.release()
 
 
+RTPS_PORT_BASE, RTPS_DOMAIN_GAIN, RTPS_PARTICIPANT_GAIN = 7400, 250, 2
+"""The RTPS well-known port mapping (DDSI-RTPS 2.5, 9.6.1.1): PB, DG, PG."""
+RTPS_UNICAST_OFFSETS = (10, 11)
+"""d1 and d3: the unicast ports of a participant, discovery (metatraffic) and user data."""
+RTPS_PARTICIPANTS = 120
+"""Participant ids probed per domain: Fast DDS gives at most 120 per domain on a host."""
+
+
+def dds_ports(domain: int) -> list[int]:
+    """The UDP unicast ports the DDS participants of ``domain`` bind, participant id 0 first."""
+    base = RTPS_PORT_BASE + RTPS_DOMAIN_GAIN * domain
+    return [
+        base + offset + RTPS_PARTICIPANT_GAIN * participant
+        for participant in range(RTPS_PARTICIPANTS)
+        for offset in RTPS_UNICAST_OFFSETS
+    ]
+
+
+def dds_ports_in_use(domain: int) -> list[int]:
+    """The ports of :func:`dds_ports` that some process has bound: the domain has participants.
+
+    Every DDS participant (every ROS node, whatever its discovery range)
+    binds its unicast ports on this host at once and exclusively -- that is
+    how it picks its participant id -- so a bind test finds it immediately,
+    where discovery could take a few seconds.  Empty: nobody is on the domain.
+    """
+    busy = []
+    for port in dds_ports(domain):
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+            try:
+                probe.bind(("0.0.0.0", port))
+            except OSError as exc:
+                if exc.errno == errno.EADDRINUSE:
+                    busy.append(port)
+    return busy
+
+
 def allocate_domain(
-    requested: int | None = None, candidates: Iterable[int] | None = None
+    requested: int | None = None,
+    candidates: Iterable[int] | None = None,
+    in_use: Callable[[int], list[int]] = dds_ports_in_use,
 ) -> DomainLease:
     """Lock a ROS domain id for one run: ``requested``, or the first free one of ``candidates``.
 
     ``candidates`` defaults to :data:`DOMAIN_IDS` in a random order, so that
-    runs starting together rarely try the same ids.  DomainError if
-    ``requested`` is held by another run, or if every candidate is.
+    runs starting together rarely try the same ids; a candidate is free if
+    its lock is and ``in_use`` finds no DDS participant on it.  The requested
+    domain is only locked: the caller checks it for participants (and names
+    them).  DomainError if ``requested`` is held by another run, or if every
+    candidate is taken.
     """
     if requested is not None:
         fd = _lock(requested)
@@ -241,12 +311,64 @@ def allocate_domain(
     order = random.sample(DOMAIN_IDS, len(DOMAIN_IDS)) if candidates is None else candidates
     for domain in order:
         fd = _lock(domain)
-        if fd is not None:
+        if fd is None:
+            continue
+        if not in_use(domain):
             return DomainLease(domain, fd)
+        os.close(fd)
     raise DomainError(
         f"every ROS domain id {DOMAIN_IDS[0]}..{DOMAIN_IDS[-1]} is in use by "
-        f"another rpr-run (lock files {LOCK_DIR}/rpr-run-domain-*.lock)"
+        f"another rpr-run (lock files {LOCK_DIR}/rpr-run-domain-*.lock) or by other DDS programs"
     )
+
+
+PROBE_MODULE = "rpr_interfaces.domain_probe"
+PROBE_TIMEOUT = 30.0
+"""Wall seconds the domain probe may take (it listens for a few seconds) before it is killed."""
+
+
+def describe_foreign_nodes(domain: int, env: Mapping[str, str], ports: Sequence[int]) -> str:
+    """Who is on ``domain`` (whose DDS ``ports`` are bound), in words, from a graph query.
+
+    The query runs in a child process (:mod:`rpr_interfaces.domain_probe`:
+    this module imports no rclpy) with the nodes' environment ``env``.
+    Names every node and its publishers and subscriptions on the system's
+    topics; where the query names nobody (a bare DDS program, or discovery
+    slower than the probe), the ports.
+    """
+    try:
+        done = subprocess.run(
+            [sys.executable, "-m", PROBE_MODULE, *TOPIC_TYPES],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=PROBE_TIMEOUT,
+            stdin=subprocess.DEVNULL,
+            process_group=0,
+        )
+        events = [e for e in map(parse_event, done.stdout.splitlines()) if e is not None]
+    except (subprocess.TimeoutExpired, ContractError):
+        events = []
+    found = next((e for e in events if e.kind == EVENT_FINISHED), None)
+    nodes: dict[str, dict[str, list[str]]] = {}
+    if found is not None:
+        for name in found["nodes"]:
+            nodes.setdefault(name, {})
+        for endpoint in found["endpoints"]:
+            kinds = nodes.setdefault(endpoint["node"], {})
+            kinds.setdefault(endpoint["kind"], []).append(endpoint["topic"])
+    if not nodes:
+        shown = ", ".join(map(str, ports[:4])) + (", ..." if len(ports) > 4 else "")
+        return f"a DDS program that is no ROS node it could name holds its ports ({shown})"
+    parts = []
+    for name, kinds in sorted(nodes.items()):
+        roles = [
+            f"{verb} {', '.join(sorted(kinds[kind]))}"
+            for kind, verb in (("publisher", "publishes"), ("subscription", "subscribes to"))
+            if kind in kinds
+        ]
+        parts.append(f"node {name}" + (f" ({'; '.join(roles)})" if roles else ""))
+    return ", ".join(parts)
 
 
 def _ros_type(value: object) -> str:
@@ -312,6 +434,26 @@ class RunPlan:
         return [sys.executable, "-m", NODE_MODULES[node], "--ros-args", *files]
 
 
+def plant_timing(plant: Mapping[str, object], extra_params: Path | None) -> tuple[float, float]:
+    """The plant's (duration, dt) [s]: its scenario parameters, as a --params file overrides them.
+
+    In the file, the plant's own section wins over ``/**``.
+    """
+    values = dict(plant)
+    if extra_params is not None:
+        data = read_yaml(extra_params)
+        for section in ("/**", "plant"):
+            values.update(data.get(section, {}).get("ros__parameters", {}))
+    return float(values["duration"]), float(values["dt"])
+
+
+def node_environment(domain: int) -> dict[str, str]:
+    """The environment of the run's nodes: its domain, localhost discovery, our Fast DDS profile."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env.setdefault(FASTDDS_PROFILES_VARIABLE, str(config_dir() / FASTDDS_PROFILES_FILE))
+    return env
+
+
 def prepare(
     scenario: Scenario,
     bag: Path,
@@ -323,11 +465,14 @@ def prepare(
 ) -> RunPlan:
     """Write the three parameter files into a fresh temporary directory.
 
-    ``pin``: pin the loop's nodes to their CPUs (:func:`node_cpus`).
+    ``pin``: pin the loop's nodes to their CPUs (:func:`node_cpus`).  The
+    bag's custom_data records the scenario, the mode, the saturation and the
+    plant's duration and dt (what ``rpr-report`` checks a bag against).
     """
     plant = load_manipulator()
     params = node_parameters(scenario, plant, realtime)
     limits = ",".join(repr(v) for v in scenario.controller.effort_limits)
+    duration, dt = plant_timing(params["plant"], extra_params)
     params["recorder"] = {
         "bag": str(bag),
         "custom_data": [
@@ -335,18 +480,18 @@ def prepare(
             f"mode={'realtime' if realtime else 'lockstep'}",
             f"saturate={'true' if scenario.controller.saturate else 'false'}",
             f"effort_limits={limits}",
+            f"duration={duration!r}",
+            f"dt={dt!r}",
         ],
     }
     workdir = Path(tempfile.mkdtemp(prefix="rpr-run-"))
     for node in NODES:
         (workdir / f"{node}.yaml").write_text(ros_parameter_file(node, params[node]))
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    env.setdefault(FASTDDS_PROFILES_VARIABLE, str(config_dir() / FASTDDS_PROFILES_FILE))
     return RunPlan(
         scenario,
         bag,
         workdir,
-        env,
+        node_environment(domain),
         extra_params,
         inherited_fds,
         node_cpus() if pin else {},
@@ -354,13 +499,24 @@ def prepare(
     )
 
 
+_LIBC = ctypes.CDLL(None, use_errno=True)
+PR_SET_PDEATHSIG = 1
+"""prctl(2) option: the signal a process gets when its parent dies."""
+
+
 def node_setup(node: str, cpus: Mapping[str, int], mode: str) -> Callable[[], None]:
     """What runs in a node's child process before exec: the recorder's niceness, a node's CPU.
 
-    ``mode``: the plant's, lockstep or realtime (see RECORDER_NICENESS).
+    ``mode``: the plant's, lockstep or realtime (see RECORDER_NICENESS).  The
+    child also asks for SIGTERM once its parent (rpr-run) dies, so that no
+    node outlives a killed rpr-run (the recorder then closes its bag).
     """
+    parent = os.getpid()
 
     def place() -> None:
+        _LIBC.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+        if os.getppid() != parent:  # rpr-run died before the request was in place
+            os.kill(os.getpid(), signal.SIGTERM)
         if node == "recorder":
             os.nice(RECORDER_NICENESS[mode])
         if node in cpus:
@@ -379,6 +535,62 @@ def stop_process(proc: subprocess.Popen, timeout: float = STOP_TIMEOUT) -> int:
             proc.kill()
             proc.wait()
     return proc.returncode
+
+
+class StopSignals:
+    """rpr-run's SIGINT / SIGTERM handler: the first one interrupts the run, later ones wait.
+
+    The first signal raises KeyboardInterrupt, unless it comes inside
+    :meth:`deferred` (while a node is being started or stopped), which then
+    raises it as it ends.  Every later signal is only counted (and the first
+    of them answered with a note on stderr): the stop that the first one
+    started -- every node, the recorder last, so that the bag is closed -- is
+    never cut short.
+    """
+
+    def __init__(self) -> None:
+        self.received = 0
+        self.deferring = False
+        self.interrupted = False
+
+    def __call__(self, signum: int, frame: object) -> None:
+        """The handler: count the signal; interrupt unless deferring or interrupted already."""
+        self.received += 1
+        if self.received == 2:
+            print(
+                f"{PROG}: stopping the nodes, the recorder last so that the bag is closed "
+                f"(each gets {STOP_TIMEOUT:g} s); further signals are ignored",
+                file=sys.stderr,
+            )
+        if not self.deferring:
+            self._interrupt()
+
+    def _interrupt(self) -> None:
+        """KeyboardInterrupt, the first time only."""
+        if not self.interrupted:
+            self.interrupted = True
+            raise KeyboardInterrupt
+
+    @contextmanager
+    def deferred(self, deliver: bool = True) -> Iterator[None]:
+        """A block that no signal interrupts; KeyboardInterrupt after it if one came.
+
+        Without ``deliver`` a signal that came in the block is dropped (once a
+        run's nodes have all been stopped there is nothing left to interrupt).
+        """
+        outer, self.deferring = self.deferring, True
+        try:
+            yield
+        finally:
+            self.deferring = outer
+        if self.received and not outer:
+            if deliver:
+                self._interrupt()
+            self.interrupted = True
+
+    def install(self) -> dict[int, object]:
+        """Handle SIGINT and SIGTERM from now on; returns the handlers they had."""
+        return {signum: signal.signal(signum, self) for signum in (signal.SIGINT, signal.SIGTERM)}
 
 
 def events_path(workdir: Path, node: str) -> Path:
@@ -407,12 +619,21 @@ def recorder_matched_topics(events: Path) -> set[str]:
     return {e["topic"] for e in read_events(events) if e.kind == EVENT_MATCHED}
 
 
-def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[float, Event]:
+def execute(
+    plan: RunPlan,
+    timeout: float,
+    progress: Progress | None,
+    signals: StopSignals | None = None,
+) -> tuple[float, Event]:
     """Run the three nodes; returns the run's wall time [s] and the plant's finished event.
 
     RunError on failure.  The progress comes from the plant's events, not from
     /clock: a /clock subscriber slows the loop (see docs/performance.md).
+    However it ends, every node is stopped before this returns, the recorder
+    last; ``signals`` (rpr-run's handler, if installed) keeps a signal from
+    cutting a node's start or the stop short.
     """
+    signals = StopSignals() if signals is None else signals
     procs: dict[str, subprocess.Popen] = {}
     logs = {node: open(plan.workdir / f"{node}.log", "w+") for node in NODES}
     events = {node: events_path(plan.workdir, node) for node in NODES}
@@ -420,8 +641,8 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
         for node in NODES:
             # the run starts once the recorder records what the controller sends
             if node == "plant":
-                _wait_for_recorder(procs, logs, events["recorder"], timeout)
-            with open(events[node], "w") as out:
+                _wait_for_recorder(procs, logs, events, timeout)
+            with open(events[node], "w") as out, signals.deferred():
                 procs[node] = subprocess.Popen(
                     plan.command(node),
                     env=plan.env,
@@ -430,6 +651,7 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
                     stdin=subprocess.DEVNULL,
                     pass_fds=plan.inherited_fds,
                     preexec_fn=node_setup(node, plan.cpus, plan.mode),
+                    process_group=0,  # a terminal's Ctrl-C reaches rpr-run only: it stops them
                 )
         started = time.monotonic()
         shown = 0
@@ -439,43 +661,61 @@ def execute(plan: RunPlan, timeout: float, progress: Progress | None) -> tuple[f
                 shown = _show_progress(progress, events["plant"], started, shown)
             for node in ("recorder", "controller"):
                 if procs[node].poll() is not None:
-                    raise RunError(
-                        f"the {node} stopped early (exit code {procs[node].returncode}): "
-                        + _tail(logs[node])
-                    )
+                    raise _stopped_early(node, procs[node], logs[node], events[node])
             if time.monotonic() - started > timeout:
                 raise RunError(f"the run did not finish within {timeout:g} s of wall time")
         wall = time.monotonic() - started
         if progress is not None:
             _show_progress(progress, events["plant"], started, shown)
         if procs["recorder"].poll() is not None:
-            raise RunError(
-                f"the recorder stopped early (exit code {procs['recorder'].returncode}): "
-                + _tail(logs["recorder"])
+            raise _stopped_early(
+                "recorder", procs["recorder"], logs["recorder"], events["recorder"]
             )
         if procs["plant"].returncode != 0:
             raise RunError(
-                f"the plant failed (exit code {procs['plant'].returncode}): " + _tail(logs["plant"])
+                f"the plant failed (exit code {procs['plant'].returncode}): "
+                + _failure(logs["plant"], events["plant"])
             )
         stopping = time.monotonic()
-        code = stop_process(procs["recorder"])
+        with signals.deferred():
+            code = stop_process(procs["recorder"])
         if code < 0 and time.monotonic() - stopping < STOP_TIMEOUT:
             # It closes the bag on SIGINT, so a signal exit that stop_process did not cause means
             # something else killed it -- possibly just before the plant finished.
-            raise RunError(
-                f"the recorder stopped early (exit code {code}): " + _tail(logs["recorder"])
+            raise _stopped_early(
+                "recorder", procs["recorder"], logs["recorder"], events["recorder"]
             )
         if code != 0:
-            raise RunError(f"the recorder did not close the bag cleanly: {_tail(logs['recorder'])}")
+            raise RunError(
+                "the recorder did not close the bag cleanly: "
+                + _failure(logs["recorder"], events["recorder"])
+            )
         return wall, _finished_event(events["plant"], logs["plant"])
     finally:
-        for node in ("plant", "controller", "recorder"):  # the recorder last: it keeps the rest
-            if node in procs:
-                stop_process(procs[node])
+        with signals.deferred(deliver=False):
+            for node in ("plant", "controller", "recorder"):  # the recorder last: it keeps the rest
+                if node in procs:
+                    stop_process(procs[node])
         if progress is not None:
             progress.close()
         for fh in logs.values():
             fh.close()
+
+
+def _failure(log: TextIO, events: Path) -> str:
+    """Why a node failed, on one line: the message of its error event, else its last log lines."""
+    try:
+        errors = [e["message"] for e in read_events(events) if e.kind == EVENT_ERROR]
+    except RunError:
+        errors = []
+    return errors[-1] if errors else _tail(log)
+
+
+def _stopped_early(node: str, proc: subprocess.Popen, log: TextIO, events: Path) -> RunError:
+    """The error for a node that ended before the run did."""
+    return RunError(
+        f"the {node} stopped early (exit code {proc.returncode}): {_failure(log, events)}"
+    )
 
 
 def _show_progress(progress: Progress, plant_events: Path, started: float, shown: int) -> int:
@@ -493,7 +733,7 @@ def _show_progress(progress: Progress, plant_events: Path, started: float, shown
 def _wait_for_recorder(
     procs: Mapping[str, subprocess.Popen],
     logs: Mapping[str, TextIO],
-    recorder_events: Path,
+    events: Mapping[str, Path],
     timeout: float,
 ) -> None:
     """Wait until the recorder has matched a publisher on each of CONTROLLER_TOPICS, or RunError.
@@ -505,14 +745,12 @@ def _wait_for_recorder(
     """
     end = time.monotonic() + timeout
     while True:
-        waiting = set(CONTROLLER_TOPICS) - recorder_matched_topics(recorder_events)
+        waiting = set(CONTROLLER_TOPICS) - recorder_matched_topics(events["recorder"])
         if not waiting:
             return
         for node, proc in procs.items():
             if proc.poll() is not None:
-                raise RunError(
-                    f"the {node} stopped early (exit code {proc.returncode}): " + _tail(logs[node])
-                )
+                raise _stopped_early(node, proc, logs[node], events[node])
         if time.monotonic() > end:
             raise RunError(
                 f"the recorder matched no publisher on {', '.join(sorted(waiting))} "
@@ -565,7 +803,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--bag",
         type=Path,
         metavar="DIR",
-        help="bag directory to create (default bags/<scenario>-<UTC time>)",
+        help="bag directory to create; its parent is created if missing "
+        "(default bags/<scenario>-<UTC time to the ms>-d<ROS domain>)",
     )
     parser.add_argument(
         "--params",
@@ -598,7 +837,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=600.0,
         metavar="S",
-        help="wall-time limit of the run [s] (default 600)",
+        help="wall-time limit of the run [s], > 0 (default 600)",
     )
     parser.add_argument(
         "--no-pinning",
@@ -606,32 +845,88 @@ def build_parser() -> argparse.ArgumentParser:
         help="let the nodes run on any CPU (default: the "
         "controller alone on the second CPU, the plant and the recorder on the first)",
     )
+    parser.add_argument(
+        "--keep-logs",
+        action="store_true",
+        help="keep the nodes' logs, events and parameter files (the rpr-run-* temporary "
+        "directory) after a successful run too; after a failure they are always kept",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     return parser
 
 
+def check_bag_path(bag: Path) -> None:
+    """A bag directory rpr-run can create: new, in a writable directory; ConfigError otherwise.
+
+    A missing parent directory is created here, before anything starts.
+    """
+    if bag.exists() or bag.is_symlink():
+        raise ConfigError(f"bag directory {bag} already exists; choose another --bag")
+    parent = bag.parent
+    if parent.exists() and not parent.is_dir():
+        raise ConfigError(f"--bag {bag}: {parent} is a file, not a directory")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(
+            f"--bag {bag}: its directory {parent} cannot be created ({exc.strerror or exc})"
+        ) from None
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ConfigError(f"--bag {bag}: directory {parent} is not writable")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Console script ``rpr-run``; ``argv`` without the program name; returns the exit code."""
+    """Console script ``rpr-run``; ``argv`` without the program name; returns the exit code.
+
+    SIGINT and SIGTERM are :class:`StopSignals`'s while it runs.
+    """
     args = build_parser().parse_args(argv)
+    signals = StopSignals()
+    previous = signals.install()
+    try:
+        return _run(args, signals)
+    except KeyboardInterrupt:
+        return fail(PROG, "interrupted (no node was running)", EXIT_INTERRUPTED)
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+def _run(args: argparse.Namespace, signals: StopSignals) -> int:
+    """Check the input, lock a domain, run, summarise: the exit code."""
+    if not (math.isfinite(args.timeout) and args.timeout > 0):
+        return fail(PROG, f"--timeout={args.timeout!r} must be a finite number of seconds > 0")
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        return fail(PROG, f"--domain-id={args.domain_id} is outside the accepted range [0, 232]")
     try:
         scenario = load_scenario(args.scenario, args.scenarios_file)
         if args.params is not None:
             check_params_file(
                 args.params, node_parameters(scenario, load_manipulator(), args.realtime)
             )
+        if args.bag is not None:
+            check_bag_path(args.bag)
     except ConfigError as exc:
         return fail(PROG, str(exc))
-    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
-        return fail(PROG, f"--domain-id={args.domain_id} is outside the accepted range [0, 232]")
-    bag = args.bag if args.bag is not None else default_bag_path(scenario.id)
-    if bag.exists():
-        return fail(PROG, f"bag directory {bag} already exists; choose another --bag")
-    bag.parent.mkdir(parents=True, exist_ok=True)
     try:
         lease = allocate_domain(args.domain_id)
     except DomainError as exc:
         return fail(PROG, str(exc), 2 if args.domain_id is not None else 1)
     with lease:
+        if args.domain_id is not None and (ports := dds_ports_in_use(lease.domain)):
+            who = describe_foreign_nodes(lease.domain, node_environment(lease.domain), ports)
+            return fail(
+                PROG,
+                f"ROS domain {lease.domain} is in use outside rpr-run: {who}; stop them, "
+                "or choose another --domain-id or leave it out",
+            )
+        bag = args.bag
+        if bag is None:
+            bag = default_bag_path(scenario.id, f"d{lease.domain}")
+            try:
+                check_bag_path(bag)
+            except ConfigError as exc:
+                return fail(PROG, str(exc))
         plan = prepare(
             scenario,
             bag,
@@ -647,19 +942,36 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"ROS domain {lease.domain}, bag {bag}",
             file=sys.stderr,
         )
-        signal.signal(
-            signal.SIGTERM, signal.default_int_handler
-        )  # SIGTERM stops the nodes like Ctrl-C
         try:
-            wall, plant_summary = execute(plan, args.timeout, progress)
+            wall, plant_summary = execute(plan, args.timeout, progress, signals)
             recorded = read_bag(bag)
             check_complete(recorded, plant_summary, args.realtime)
         except KeyboardInterrupt:
+            kept = (
+                f"the bag {bag} holds what was recorded up to the interrupt"
+                if bag.exists()
+                else "no bag was written"
+            )
             return fail(
-                PROG, "interrupted; the bag holds what was recorded up to the interrupt", 130
+                PROG,
+                f"interrupted; every node was stopped and {kept} "
+                f"(node logs and events in {plan.workdir})",
+                EXIT_INTERRUPTED,
             )
         except (RunError, BagError) as exc:
             return fail(PROG, f"{exc} (node logs and events in {plan.workdir})", 1)
+    if args.keep_logs:
+        print(f"rpr-run: node logs and events in {plan.workdir}", file=sys.stderr)
+    else:
+        shutil.rmtree(plan.workdir, ignore_errors=True)
+    _print_summary(scenario, bag, recorded, wall, plant_summary)
+    return 0
+
+
+def _print_summary(
+    scenario: Scenario, bag: Path, recorded: RecordedRun, wall: float, plant_summary: Event
+) -> None:
+    """Where the bag is, what it holds, the loop's counters and Tables 2-9 of the run."""
     result = {"id": scenario.id, **compute_metrics(recorded.series)}
     size = sum(f.stat().st_size for f in bag.iterdir() if f.is_file())
     print(
@@ -686,7 +998,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             "(realtime: it answers the newest)"
         )
     print(format_summary(result, scenario.dt))
-    return 0
 
 
 if __name__ == "__main__":

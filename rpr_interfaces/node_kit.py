@@ -57,6 +57,7 @@ __all__ = [
     "emit_event",
     "help_epilog",
     "node_main",
+    "ros_arguments_problem",
 ]
 
 RCLError = rclpy_implementation.RCLError
@@ -78,7 +79,7 @@ _TYPE_NAMES = {
 
 
 class ParameterError(ValueError):
-    """A parameter value cannot be used; the text names the parameter, the value and what is accepted."""
+    """A parameter value cannot be used; the text names it, its value and what is accepted."""
 
 
 @dataclass(frozen=True)
@@ -170,7 +171,7 @@ class ParameterSpec:
         return value
 
     def declare(self, node: Node) -> Any:
-        """Declare the parameter on ``node``; its value, checked (ParameterError for a refused one)."""
+        """Declare the parameter on ``node``; its checked value (ParameterError if refused)."""
         try:
             value = node.declare_parameter(self.name, self.default, self.descriptor()).value
         except InvalidParameterTypeException as exc:
@@ -195,6 +196,30 @@ def _given(exc: ParameterException, pattern: re.Pattern) -> str:
     """``=value`` as rclpy's refusal names the value given, or '' where it does not."""
     match = pattern.search(str(exc))
     return f"={match.group(1)}" if match else ""
+
+
+_RCL_LOCATION = re.compile(r",? at [^,]*\.(?:c|cpp):\d+")
+"""Where in rcl's C sources an error was raised, as rcl appends it to its messages."""
+
+
+def ros_arguments_problem(exc: RuntimeError) -> str:
+    """One sentence for the ROS arguments that rcl refused with ``exc``, without rcl's C locations.
+
+    rclpy raises UnknownROSArgsError (its text: the list of arguments) for
+    arguments after ``--ros-args`` that are no ROS argument, and
+    RCLInvalidROSArgsError ("Failed to parse ROS arguments: ...") for a ROS
+    argument it cannot parse.
+    """
+    text = _RCL_LOCATION.sub("", str(exc)).strip()
+    hint = "after --ros-args give -p NAME:=VALUE, --params-file FILE or --log-level LEVEL"
+    if text.startswith("["):
+        unknown = ", ".join(re.findall(r"'([^']*)'", text)) or text
+        return f"unknown ROS argument(s) {unknown}; {hint}"
+    text = text.removeprefix("Failed to parse ROS arguments: ")
+    problem, _, detail = text.partition(". Error: ")
+    problem = problem.rstrip(".")
+    detail = detail.rstrip(".")
+    return f"invalid ROS arguments: {problem}" + (f" ({detail})" if detail else "") + f"; {hint}"
 
 
 def help_epilog(specs: Sequence[ParameterSpec], note: str = "") -> str:
@@ -258,14 +283,8 @@ def node_main(
     try:
         try:
             user_args = remove_ros_args(argv)[1:]
-        except RuntimeError as exc:  # UnknownROSArgsError
-            return _fail(
-                prog,
-                node_name,
-                f"unknown ROS argument(s) {exc}; after --ros-args give "
-                "-p NAME:=VALUE or --params-file FILE",
-                EXIT_USAGE,
-            )
+        except RuntimeError as exc:  # UnknownROSArgsError, RCLInvalidROSArgsError
+            return _fail(prog, node_name, ros_arguments_problem(exc), EXIT_USAGE)
         parser.parse_args(user_args)
         options = SignalHandlerOptions.ALL if handle_signals else SignalHandlerOptions.NO
         rclpy.init(args=argv, signal_handler_options=options)
