@@ -15,9 +15,14 @@ before answered ones means messages were lost and is an error, while a
 realtime run (custom_data ``mode=realtime``) legitimately skips states the
 controller had no time for: those rows are dropped and counted.
 
-A bag without metadata.yaml (its recorder was killed) is read from its .mcap
-file alone, as far as it is complete: every whole chunk before the point
-where the file ends.
+A bag without metadata.yaml (its recorder was killed, or its disk filled
+up) is read from its .mcap file alone, as far as it is complete: every whole
+chunk before the point where the file ends.  Its custom_data then comes from
+the MCAP metadata record :data:`EARLY_CUSTOM_DATA` that the recorder writes
+at the start of the file.  :class:`RecordedRun` says whether the bag is
+truncated: its file ends early, or it holds fewer states than the plant was
+to publish (from the ``duration`` and ``dt`` that rpr-run writes into
+custom_data).
 
 :func:`read_raw_messages` hands over every message undecoded instead (CDR
 bytes, log time, type and offered QoS of its topic), for ``rpr-replay``.
@@ -25,6 +30,7 @@ bytes, log time, type and offered QoS of its topic), for ``rpr-replay``.
 
 from __future__ import annotations
 
+import math
 import struct
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
@@ -62,11 +68,13 @@ from rpr_interfaces.topics import (
 )
 
 __all__ = [
+    "EARLY_CUSTOM_DATA",
     "SERIES_TOPICS",
     "BagError",
     "RawBag",
     "RawMessage",
     "RecordedRun",
+    "expected_states",
     "read_bag",
     "read_messages_with_mcap",
     "read_raw_messages",
@@ -83,6 +91,10 @@ SERIES_TOPICS: dict[str, str] = {
 }
 """The topics (and their types) the time series is rebuilt from."""
 
+EARLY_CUSTOM_DATA = "rpr_custom_data"
+"""Name of the MCAP metadata record, right after the header, that holds the recorder's
+custom_data: a file cut short (no summary, so no rosbag2 record) still tells what run it is."""
+
 _TRUNCATED = (McapError, struct.error, ValueError, zstandard.ZstdError)
 """What the mcap stream reader raises where a file ends in the middle of a record."""
 
@@ -98,8 +110,9 @@ class RecordedRun:
     series: the rebuilt time series; counts: messages per topic in the bag;
     custom_data: metadata.yaml's custom_data (empty if none); topics: topic ->
     message type of every topic present; complete: False when the bag was
-    read from an .mcap file that ends early (no metadata.yaml, no summary);
-    unanswered: states of a realtime run that the controller skipped.
+    read from an .mcap file that ends early (no summary); unanswered: states
+    of a realtime run that the controller skipped; expected_states: how many
+    /joint_states messages a whole run holds (None if the bag does not say).
     """
 
     series: TimeSeries
@@ -108,6 +121,47 @@ class RecordedRun:
     topics: dict[str, str]
     complete: bool
     unanswered: int = 0
+    expected_states: int | None = None
+
+    @property
+    def states(self) -> int:
+        """The /joint_states messages (control steps) the bag holds."""
+        return self.counts.get(TOPIC_JOINT_STATES, 0)
+
+    @property
+    def truncated(self) -> bool:
+        """Whether the bag lacks part of its run: its file ends early, or states are missing."""
+        return not self.complete or (
+            self.expected_states is not None and self.states < self.expected_states
+        )
+
+    def truncation(self) -> str:
+        """What is missing, in one sentence ('' if the bag is whole)."""
+        if not self.truncated:
+            return ""
+        cut = "" if self.complete else " (its .mcap file ends early)"
+        last = float(self.series.t[-1]) if len(self.series.t) else 0.0
+        if self.expected_states is None:
+            return (
+                f"the bag is truncated{cut}: {self.states} control steps recorded up to "
+                f"t = {last:g} s, of an unknown number expected (no plant duration and dt "
+                "in its custom_data)"
+            )
+        return (
+            f"the bag is truncated{cut}: {self.states} of the {self.expected_states} control "
+            f"steps expected are recorded (up to t = {last:g} s)"
+        )
+
+
+def expected_states(custom_data: dict[str, str]) -> int | None:
+    """States a whole run publishes, round(duration / dt) + 1, from custom_data; None if absent."""
+    try:
+        duration, dt = float(custom_data["duration"]), float(custom_data["dt"])
+    except (KeyError, ValueError):
+        return None
+    if not (math.isfinite(duration) and math.isfinite(dt) and duration > 0 < dt):
+        return None
+    return round(duration / dt) + 1
 
 
 @dataclass
@@ -153,8 +207,9 @@ def _custom_data(info: object) -> dict[str, str]:
 
 def _read_directory(path: Path) -> _Contents:
     """A bag directory with its metadata.yaml, through rosbags' AnyReader."""
+    meta = path / "metadata.yaml"
     try:
-        info = yaml.safe_load((path / "metadata.yaml").read_text())
+        info = yaml.safe_load(meta.read_text(encoding="utf-8"))
         with AnyReader([path]) as reader:
             topics = {c.topic: c.msgtype for c in reader.connections}
             counts, messages = _collect(
@@ -163,17 +218,25 @@ def _read_directory(path: Path) -> _Contents:
                 ((c.topic, data) for c, _, data in reader.messages()),
                 reader.deserialize,
             )
+    except UnicodeDecodeError as exc:
+        raise BagError(_not_utf8(meta, exc)) from None
     except (AnyReaderError, ReaderError, OSError, yaml.YAMLError) as exc:
         raise BagError(f"{path}: the bag is unreadable or truncated ({exc})") from None
     info = info.get("rosbag2_bagfile_information") if isinstance(info, dict) else None
     return _Contents(topics, counts, messages, _custom_data(info), complete=True)
 
 
+def _not_utf8(meta: Path, exc: UnicodeDecodeError) -> str:
+    """The error for a metadata.yaml that is not UTF-8 text."""
+    return f"{meta}: is not UTF-8 text (byte {exc.start} cannot be decoded); it must be YAML"
+
+
 class _McapScan:
     """The records of one .mcap file, front to back, as far as the file is complete.
 
     After :meth:`messages` is exhausted: ``topics`` (topic -> type),
-    ``info`` (the rosbag2 metadata record, if the file has one) and
+    ``info`` (the rosbag2 metadata record, if the file has one),
+    ``early_custom_data`` (the :data:`EARLY_CUSTOM_DATA` record's, if any) and
     ``whole`` (True if the file ended with its footer).
     """
 
@@ -181,6 +244,7 @@ class _McapScan:
         self.typestore = get_typestore(Stores.EMPTY)
         self.topics: dict[str, str] = {}
         self.info: object = None
+        self.early_custom_data: dict[str, str] = {}
         self.whole = False
         self._reader = StreamReader(fh, emit_chunks=True)
         self._schemas: dict[int, Schema] = {}
@@ -214,6 +278,8 @@ class _McapScan:
                 yield self._channels[record.channel_id].topic, record.data
             elif isinstance(record, Metadata) and record.name == "rosbag2":
                 self.info = yaml.safe_load(record.metadata.get("serialized_metadata", ""))
+            elif isinstance(record, Metadata) and record.name == EARLY_CUSTOM_DATA:
+                self.early_custom_data = {str(k): str(v) for k, v in record.metadata.items()}
 
 
 def _read_mcap(mcap: Path) -> _Contents:
@@ -228,7 +294,8 @@ def _read_mcap(mcap: Path) -> _Contents:
         raise BagError(f"{mcap}: is not an MCAP file (its magic bytes are wrong)") from None
     except (OSError, KeyError, TypesysError, UnicodeDecodeError, yaml.YAMLError) as exc:
         raise BagError(f"{mcap}: the .mcap file is unreadable ({exc})") from None
-    return _Contents(scan.topics, counts, messages, _custom_data(scan.info), complete=scan.whole)
+    custom_data = _custom_data(scan.info) or scan.early_custom_data
+    return _Contents(scan.topics, counts, messages, custom_data, complete=scan.whole)
 
 
 def _single_mcap(path: Path) -> Path | None:
@@ -394,7 +461,8 @@ def read_bag(path: str | Path) -> RecordedRun:
     -------
     RecordedRun
         The rebuilt time series, the message count per topic, custom_data,
-        the topics present and whether the file was complete.
+        the topics present, whether the file was complete and how many
+        states a whole run holds (:attr:`RecordedRun.truncated`).
 
     Raises
     ------
@@ -423,6 +491,7 @@ def read_bag(path: str | Path) -> RecordedRun:
         topics=contents.topics,
         complete=contents.complete,
         unanswered=unanswered,
+        expected_states=expected_states(contents.custom_data),
     )
 
 
@@ -486,6 +555,8 @@ def _raw_directory(path: Path) -> RawBag:
                 RawMessage(c.topic, c.msgtype, ns, bytes(data), tuple(c.ext.offered_qos_profiles))
                 for c, ns, data in reader.messages()
             ]
+    except UnicodeDecodeError as exc:
+        raise BagError(_not_utf8(path / "metadata.yaml", exc)) from None
     except (ReaderError, OSError) as exc:
         raise BagError(f"{path}: the bag is unreadable or truncated ({exc})") from None
     except (KeyError, TypeError, AttributeError) as exc:

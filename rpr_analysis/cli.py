@@ -1,13 +1,27 @@
-"""What the command-line tools of rpr_analysis share: the one-line error, bag names, progress."""
+"""What the command-line tools of rpr_analysis share: errors, output checks, bag names, progress."""
 
 from __future__ import annotations
 
+import functools
+import os
 import sys
+from collections.abc import Callable, Iterable
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import TextIO
 
-__all__ = ["PROGRESS_PERIOD_LOG", "PROGRESS_PERIOD_TTY", "Progress", "default_bag_path", "fail"]
+from rpr_interfaces.contract import EXIT_INTERRUPTED
+
+__all__ = [
+    "PROGRESS_PERIOD_LOG",
+    "PROGRESS_PERIOD_TTY",
+    "Progress",
+    "default_bag_path",
+    "fail",
+    "interruptible",
+    "output_problem",
+    "warn",
+]
 
 PROGRESS_PERIOD_TTY = 0.25
 """Wall seconds between updates of the progress line on a terminal ..."""
@@ -20,6 +34,68 @@ def fail(prog: str, message: str, code: int = 2) -> int:
     """Print ``prog: error: message`` on stderr; returns ``code`` (2: bad input, nothing done)."""
     print(f"{prog}: error: {message}", file=sys.stderr)
     return code
+
+
+def interruptible(prog: str) -> Callable[[Callable[..., int]], Callable[..., int]]:
+    """Decorate a tool's ``main``: Ctrl-C gives ``prog: error: interrupted`` and exit code 130.
+
+    Instead of Python's KeyboardInterrupt traceback.
+    """
+
+    def decorate(main: Callable[..., int]) -> Callable[..., int]:
+        @functools.wraps(main)
+        def guarded(*args: object, **kwargs: object) -> int:
+            try:
+                return main(*args, **kwargs)
+            except KeyboardInterrupt:
+                return fail(prog, "interrupted", EXIT_INTERRUPTED)
+
+        return guarded
+
+    return decorate
+
+
+def warn(prog: str, message: str) -> None:
+    """Print ``prog: warning: message`` on stderr."""
+    print(f"{prog}: warning: {message}", file=sys.stderr)
+
+
+def _not_writable(directory: Path) -> bool:
+    return not os.access(directory, os.W_OK | os.X_OK)
+
+
+def output_problem(
+    files: Iterable[tuple[str, Path | None]], directories: Iterable[tuple[str, Path | None]] = ()
+) -> str | None:
+    """Why an output cannot be written, in one sentence; None if every one can.
+
+    ``files``: (option, path) of each file to write, whose directory must
+    exist already (it is not created); ``directories``: (option, path) of
+    each directory to write into, created if missing in a directory that
+    exists.  A None path is an output not asked for.  Tools check every
+    output with this before they write any, so a refused one leaves nothing
+    half-written.
+    """
+    for option, path in files:
+        if path is None:
+            continue
+        parent = path.parent
+        if path.is_dir():
+            return f"{option} {path}: is a directory, not a file"
+        if not parent.is_dir():
+            return f"{option} {path}: directory {parent} does not exist (it is not created)"
+        if _not_writable(parent) or (path.exists() and not os.access(path, os.W_OK)):
+            return f"{option} {path}: {path if path.exists() else parent} is not writable"
+    for option, path in directories:
+        if path is None:
+            continue
+        if path.exists() and not path.is_dir():
+            return f"{option} {path}: is a file, not a directory"
+        if not path.exists() and not path.parent.is_dir():
+            return f"{option} {path}: directory {path.parent} does not exist (it is not created)"
+        if _not_writable(path if path.exists() else path.parent):
+            return f"{option} {path}: {path if path.exists() else path.parent} is not writable"
+    return None
 
 
 def default_bag_path(name: str, tag: str) -> Path:

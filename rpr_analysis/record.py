@@ -24,11 +24,20 @@ So that a hard kill loses little, chunks are small and reach the file as
 soon as they close: at :data:`CHUNK_BYTES` or after :data:`CHUNK_PERIOD` of
 wall time, whichever comes first (rosbags alone keeps up to 1 MiB, a whole
 run, in memory).
+
+A write that fails (a full disk) ends the recording: the .mcap file is cut
+back to its last complete chunk, so that it stays readable the same way,
+no metadata.yaml (nor its .tmp) is left, the reason goes out in one line
+("the disk holding BAG is full after N messages") and as an ``error``
+event, and the recorder exits with
+:data:`~rpr_interfaces.contract.EXIT_FAILURE`.
 """
 
 from __future__ import annotations
 
+import errno
 import importlib
+import io
 import os
 import signal
 import sys
@@ -36,6 +45,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import replace
 from functools import partial
+from io import BytesIO
 from pathlib import Path
 
 import rclpy
@@ -56,12 +66,20 @@ from rosbags.interfaces import (
     QosTime,
 )
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer, WriterError
-from rosbags.rosbag2.storage_mcap import McapWriter
+from rosbags.rosbag2.storage_mcap import McapWriter, write_record, write_string, write_uint32
 from rosbags.typesys import Stores, get_typestore
 
+from rpr_analysis.bagio import EARLY_CUSTOM_DATA
 from rpr_analysis.cli import default_bag_path
 from rpr_interfaces.cdr import stamp_from_cdr
-from rpr_interfaces.contract import EVENT_FINISHED, EVENT_MATCHED, EVENT_STARTED, EXIT_OK
+from rpr_interfaces.contract import (
+    EVENT_ERROR,
+    EVENT_FINISHED,
+    EVENT_MATCHED,
+    EVENT_STARTED,
+    EXIT_FAILURE,
+    EXIT_OK,
+)
 from rpr_interfaces.node_kit import ParameterSpec, emit_event, help_epilog, node_main
 from rpr_interfaces.qos import READER_QOS, STEP_QOS
 from rpr_interfaces.topics import TOPIC_TYPES
@@ -107,6 +125,9 @@ CHUNK_BYTES = 64 * 1024
 
 CHUNK_PERIOD = 0.2
 """... or, if it holds messages, every this many seconds of wall time: what a SIGKILL can lose."""
+
+MCAP_METADATA_OPCODE = 0x0C
+"""The opcode of an MCAP Metadata record."""
 
 MATCH_POLL = 0.02
 """Period [s] of the check for topics whose first publisher has been matched."""
@@ -188,23 +209,69 @@ def message_class(msgtype: str) -> type:
     return getattr(importlib.import_module(f"{package}.msg"), name)
 
 
+class WholeWrites:
+    """An unbuffered binary file whose ``write`` writes every byte or raises OSError.
+
+    The MCAP storage writes through it: after a write that fails (a full
+    disk) no part of the record is left in a buffer that a later flush or
+    close would still write, so the file can be cut back to its last
+    complete chunk (:meth:`truncate`).
+    """
+
+    def __init__(self, raw: io.RawIOBase) -> None:
+        self.raw = raw
+
+    def write(self, data: bytes | bytearray | memoryview) -> int:
+        """Write all of ``data`` (looping over short writes); the number of bytes."""
+        view = memoryview(data).cast("B")
+        done = 0
+        while done < len(view):
+            written = self.raw.write(view[done:])
+            if not written:
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+            done += written
+        return done
+
+    def tell(self) -> int:
+        """The file position [bytes]."""
+        return self.raw.tell()
+
+    def truncate(self, size: int) -> None:
+        """Cut the file to ``size`` bytes and write from there on."""
+        self.raw.truncate(size)
+        self.raw.seek(size)
+
+    def flush(self) -> None:
+        """Nothing to do: every write reached the file."""
+
+    def close(self) -> None:
+        """Close the file."""
+        self.raw.close()
+
+
 class ChunkedMcapStorage(McapWriter):
     """rosbags' MCAP storage writer with small chunks that reach the file when they close.
 
     rosbags 0.11.9 has no chunk-size option: ``McapWriter.write`` closes its
     pending chunk (``self.chunk``, whose ``bio`` buffers the chunk's records)
     once it exceeds 1 MiB, and writes into a buffered file (``self.bio``).
-    This subclass closes the chunk at :data:`CHUNK_BYTES`, on :meth:`flush`,
-    and flushes the file after the header and after every chunk, so a killed
-    process leaves every closed chunk on disk.  Compression and the summary
-    are rosbags' own.  test_durability checks these internals, so a rosbags
-    release that changes them fails the tests instead of silently going back
-    to 1 MiB chunks.
+    This subclass closes the chunk at :data:`CHUNK_BYTES` and on
+    :meth:`flush`, and writes the file unbuffered (:class:`WholeWrites`,
+    after the header), so a killed process leaves every closed chunk on
+    disk.  A write that fails cuts the file back to the end of the last
+    complete chunk (``complete_end``) before the error goes on, so what is
+    on disk stays readable; ``messages_on_disk`` counts the messages there.
+    Compression and the summary are rosbags' own.  test_durability checks
+    these internals, so a rosbags release that changes them fails the tests
+    instead of silently going back to 1 MiB chunks.
     """
 
     def __init__(self, path: Path, compression: CompressionMode) -> None:
         super().__init__(path, compression)
         self.bio.flush()
+        self.bio = WholeWrites(self.bio.detach())
+        self.complete_end = self.bio.tell()
+        self.messages_on_disk = 0
 
     def write(self, connection: Connection, timestamp: int, data: bytes | memoryview) -> None:
         """Add one message to the open chunk; close the chunk once it reaches CHUNK_BYTES."""
@@ -213,20 +280,59 @@ class ChunkedMcapStorage(McapWriter):
             self.close_chunk()
 
     def close_chunk(self) -> None:
-        """Compress and write the open chunk and its message indexes, then flush the file."""
-        super().close_chunk()
-        self.bio.flush()
+        """Compress and write the open chunk and its message indexes (cut back if that fails)."""
+        messages = sum(len(msgs) for msgs in self.chunk.msgs.values())
+        try:
+            super().close_chunk()
+        except OSError:
+            self.bio.truncate(self.complete_end)
+            raise
+        self.complete_end = self.bio.tell()
+        self.messages_on_disk += messages
 
     def flush(self) -> None:
         """Close the open chunk now if it holds a message."""
         if self.chunk.msgs:
             self.close_chunk()
 
+    def write_metadata(self, name: str, values: dict[str, str]) -> None:
+        """Write an MCAP metadata record (a name and a string map) into the data section now."""
+        record = BytesIO()
+        write_string(record, name)
+        entries = BytesIO()
+        for key, value in values.items():
+            write_string(entries, key)
+            write_string(entries, value)
+        write_uint32(record, entries.tell())
+        record.write(entries.getbuffer())
+        write_record(self.bio, MCAP_METADATA_OPCODE, record)
+        self.complete_end = self.bio.tell()
+
+    def close(self, version: int, metadata: str) -> None:
+        """Write the summary and close the file; if that fails, cut back and close, then raise."""
+        try:
+            super().close(version, metadata)
+        except OSError:
+            self.bio.truncate(self.complete_end)
+            self.bio.close()
+            raise
+
 
 class ChunkedWriter(Writer):
-    """The rosbags rosbag2 writer with :class:`ChunkedMcapStorage` as its MCAP storage."""
+    """The rosbags rosbag2 writer with :class:`ChunkedMcapStorage` as its MCAP storage.
+
+    Opening it also writes the custom_data set so far as the MCAP metadata
+    record :data:`~rpr_analysis.bagio.EARLY_CUSTOM_DATA` right after the
+    header, so that a file cut short still says what run it holds.
+    """
 
     STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: ChunkedMcapStorage}
+
+    def open(self) -> None:
+        """Create the bag directory and its .mcap file, and write the custom_data record."""
+        super().open()
+        if isinstance(self.storage, ChunkedMcapStorage) and self.custom_data:
+            self.storage.write_metadata(EARLY_CUSTOM_DATA, self.custom_data)
 
     def flush(self) -> None:
         """Write the open MCAP chunk to the file (nothing if the bag is not open)."""
@@ -297,9 +403,11 @@ class RecorderNode(Node):
                 raw=True,
             )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._flush_timer = self.create_timer(CHUNK_PERIOD, self.writer.flush, clock=steady)
+        self._flush_timer = self.create_timer(CHUNK_PERIOD, self._flush, clock=steady)
         self._match_timer = self.create_timer(MATCH_POLL, self._report_matches, clock=steady)
         self._closed = False
+        self.failure: str | None = None
+        """Why writing the bag failed (None while it works); the recording is over then."""
         self.get_logger().info(f"recording {len(topics)} topics into {self.path}")
 
     def _report_matches(self) -> None:
@@ -341,8 +449,44 @@ class RecorderNode(Node):
         return list(self._unmatched)
 
     def _on_message(self, topic: str, connection: Connection, data: bytes) -> None:
-        self.writer.write(connection, stamp_from_cdr(data), data)
+        if self.failure is not None:
+            return
+        try:
+            self.writer.write(connection, stamp_from_cdr(data), data)
+        except OSError as exc:
+            self._write_failed(exc)
+            return
         self.counts[topic] += 1
+
+    def _flush(self) -> None:
+        if self.failure is not None:
+            return
+        try:
+            self.writer.flush()
+        except OSError as exc:
+            self._write_failed(exc)
+
+    def _write_failed(self, exc: OSError) -> None:
+        """End the recording after a failed write: the bag as far as its complete chunks.
+
+        The storage has cut the .mcap file back to its last complete chunk;
+        the file is closed without a summary and no metadata.yaml (nor its
+        .tmp) is left, so the bag reads like one whose recorder was killed.
+        """
+        storage = self.writer.storage
+        kept = storage.messages_on_disk if isinstance(storage, ChunkedMcapStorage) else None
+        self.writer.abort()
+        self.path.joinpath("metadata.yaml.tmp").unlink(missing_ok=True)
+        held = f"{kept} messages" if kept is not None else "its last complete chunk"
+        if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+            quota = " (disk quota exceeded)" if exc.errno == errno.EDQUOT else ""
+            self.failure = f"the disk holding {self.path} is full{quota} after {held}"
+        else:
+            self.failure = f"writing {self.path} failed after {held} ({exc.strerror or exc})"
+        self.failure += "; the bag keeps them, without metadata.yaml"
+        self._closed = True
+        self.destroy_timer(self._flush_timer)
+        self.get_logger().error(self.failure)
 
     @property
     def message_count(self) -> int:
@@ -350,10 +494,17 @@ class RecorderNode(Node):
         return sum(self.counts.values())
 
     def close(self) -> dict[str, int]:
-        """Write the bag's index and metadata.yaml (once); the message count per topic."""
+        """Write the bag's index and metadata.yaml (once); the message count per topic.
+
+        If that write fails, :attr:`failure` says why (see :meth:`_write_failed`).
+        """
         if not self._closed:
             self.destroy_timer(self._flush_timer)
-            self.writer.close()
+            try:
+                self.writer.close()
+            except OSError as exc:
+                self._write_failed(exc)
+                return dict(self.counts)
             self._closed = True
             listing = ", ".join(f"{topic} {count}" for topic, count in self.counts.items())
             self.get_logger().info(
@@ -369,11 +520,11 @@ def _spin_until_stopped(node: RecorderNode, executor: Executor, stop: list[int])
     brought no message, so a recorder that is descheduled while messages are
     queued still takes them all.
     """
-    while not stop:
+    while not stop and node.failure is None:
         executor.spin_once(timeout_sec=SPIN_PERIOD)
     give_up = time.monotonic() + FLUSH_LIMIT
     quiet = 0.0
-    while quiet < FLUSH_QUIET and time.monotonic() < give_up:
+    while quiet < FLUSH_QUIET and time.monotonic() < give_up and node.failure is None:
         before, started = node.message_count, time.monotonic()
         executor.spin_once(timeout_sec=FLUSH_QUIET / 2)
         quiet = 0.0 if node.message_count != before else quiet + time.monotonic() - started
@@ -384,7 +535,8 @@ def record(node: RecorderNode, executor: Executor, stop: list[int]) -> int:
 
     Stop signals after the bag is closed are ignored: rpr-run's, once the
     plant has finished, must not turn the clean exit into a death by signal
-    once Python's handlers are gone.
+    once Python's handlers are gone.  A write that fails ends the recording
+    at once: one line on stderr, an error event, EXIT_FAILURE.
     """
     emit_event(EVENT_STARTED, NODE_NAME, bag=str(node.path), topics=list(node.counts))
     try:
@@ -393,6 +545,10 @@ def record(node: RecorderNode, executor: Executor, stop: list[int]) -> int:
         counts = node.close()
         for signum in (signal.SIGINT, signal.SIGTERM):
             signal.signal(signum, signal.SIG_IGN)
+    if node.failure is not None:
+        print(f"rpr-record: error: {node.failure}", file=sys.stderr)
+        emit_event(EVENT_ERROR, NODE_NAME, code=EXIT_FAILURE, message=node.failure)
+        return EXIT_FAILURE
     emit_event(
         EVENT_FINISHED,
         NODE_NAME,

@@ -83,6 +83,10 @@ SUBSCRIBER_WAIT = 10.0
 ACK_WAIT = 5.0
 """Longest wait, after the last message, for reliable subscribers to acknowledge all [s]."""
 
+RATE_RANGE = (1e-3, 1e6)
+"""The accepted --rate: far slower, the waits of a long bag outgrow what a sleep takes (1e-300
+overflowed it); far faster, every message goes out at once anyway."""
+
 
 class ReplayError(ValueError):
     """The bag cannot be replayed as asked; the text says why."""
@@ -310,7 +314,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=1.0,
         metavar="R",
-        help="playback speed: recorded time / wall time (> 0, default 1)",
+        help=f"playback speed: recorded time / wall time (in [{RATE_RANGE[0]:g}, "
+        f"{RATE_RANGE[1]:g}], default 1)",
     )
     parser.add_argument("--loop", action="store_true", help="replay again and again until stopped")
     parser.add_argument("--topics", nargs="+", metavar="T", help="replay only these topics")
@@ -388,8 +393,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, signal.default_int_handler)
+    low, high = RATE_RANGE
     if not (math.isfinite(args.rate) and args.rate > 0):
         return fail(PROG, f"--rate={args.rate!r} must be a finite number > 0", EXIT_USAGE)
+    if not low <= args.rate <= high:
+        message = f"--rate={args.rate!r} is outside the accepted range [{low:g}, {high:g}]"
+        return fail(PROG, message, EXIT_USAGE)
     if args.wait_for_subscribers < 0:
         message = f"--wait-for-subscribers={args.wait_for_subscribers} must be >= 0"
         return fail(PROG, message, EXIT_USAGE)

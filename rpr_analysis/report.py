@@ -4,6 +4,12 @@ Each bag's time series is rebuilt from its topics (:mod:`rpr_analysis.bagio`)
 and goes through the same :mod:`rpr_analysis.metrics` and
 :mod:`rpr_analysis.plots` as the offline engine, so a lockstep bag reports
 exactly what ``rpr-sim --sampling zoh`` computes for the same scenario.
+
+A truncated bag (:attr:`~rpr_analysis.bagio.RecordedRun.truncated`: its
+.mcap file ends early, or it holds fewer control steps than its plant was to
+run) is reported for the steps it holds, with a warning line naming the
+steps found and expected and ``"complete": false`` in the JSON; with
+``--strict`` it is an error (exit code 1, nothing written).
 """
 
 from __future__ import annotations
@@ -18,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from rpr_analysis.bagio import BagError, RecordedRun, read_bag
-from rpr_analysis.cli import fail
+from rpr_analysis.cli import fail, interruptible, output_problem, warn
 from rpr_analysis.metrics import compute_metrics
 from rpr_analysis.plots import overlay_figure, scenario_figure
 from rpr_analysis.scenarios import ConfigError, load_manipulator, load_scenarios
@@ -26,15 +32,24 @@ from rpr_analysis.sim import singular_point_summary
 from rpr_analysis.tables import format_summary, markdown_tables
 
 __all__ = [
+    "EXIT_TRUNCATED",
+    "OVERLAY_NAME",
     "bag_result",
     "build_parser",
     "effort_limits",
+    "figure_names",
     "main",
     "markdown_report",
     "run_label",
 ]
 
 PROG = "rpr-report"
+
+EXIT_TRUNCATED = 1
+"""Exit code of ``--strict`` for a truncated bag (2: a bag that cannot be read, a bad output)."""
+
+OVERLAY_NAME = "overlay"
+"""File name (without .png) of the overlay figure of several bags."""
 
 
 def run_label(path: Path, run: RecordedRun) -> str:
@@ -44,14 +59,50 @@ def run_label(path: Path, run: RecordedRun) -> str:
 
 
 def bag_result(path: Path, run: RecordedRun) -> dict[str, Any]:
-    """One entry of the JSON ``scenarios`` list for a bag."""
+    """One entry of the JSON ``scenarios`` list for a bag.
+
+    Besides rpr-sim's keys: ``source``, ``mode``, ``complete`` (False for a
+    truncated bag), ``steps`` (control steps recorded) and
+    ``expected_steps`` (null if the bag does not say).
+    """
     return {
         "id": run.custom_data.get("scenario", path.name),
         "sampling": "zoh",
         "source": str(path),
         "mode": run.custom_data.get("mode", "unknown"),
+        "complete": not run.truncated,
+        "steps": run.states,
+        "expected_steps": run.expected_states,
         **compute_metrics(run.series),
     }
+
+
+def figure_names(paths: Sequence[Path]) -> list[str]:
+    """A figure file name (without .png) for each bag: unique among them, never OVERLAY_NAME.
+
+    A bag's directory name, with as many of its parent directories before it
+    as it takes to tell it from the others (``a/run``, ``b/run``: ``a-run``,
+    ``b-run``); a bag given twice gets a number.
+    """
+    parts = [Path(os.path.abspath(p)).parts[1:] or ("bag",) for p in paths]
+    depth = [1] * len(paths)
+    while True:
+        names = ["-".join(p[-d:]) for p, d in zip(parts, depth)]
+        longer = [
+            i for i, name in enumerate(names) if names.count(name) > 1 and depth[i] < len(parts[i])
+        ]
+        if not longer:
+            break
+        for i in longer:
+            depth[i] += 1
+    unique: list[str] = []
+    for name in names:
+        candidate, number = name, 1
+        while candidate in unique or candidate == OVERLAY_NAME:
+            number += 1
+            candidate = f"{name}-{number}"
+        unique.append(candidate)
+    return unique
 
 
 def effort_limits(run: RecordedRun) -> tuple[float, ...] | None:
@@ -78,6 +129,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--markdown", type=Path, metavar="FILE", help="write a self-contained markdown report"
     )
+    parser.add_argument(
+        "--strict",
+        action="store_true",
+        help=f"a truncated bag is an error (exit code {EXIT_TRUNCATED}) instead of a warning",
+    )
     return parser
 
 
@@ -91,6 +147,7 @@ def _singular_point(scenario_ids: list[str]) -> dict[str, Any] | None:
         return None
 
 
+@interruptible(PROG)
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``rpr-report`` with ``argv`` (default: the process' arguments).
 
@@ -102,11 +159,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        The exit code: 0 on success, 2 for a bag that cannot be read or an
-        output that cannot be written (one ``rpr-report: error: ...`` line on
-        stderr).
+        The exit code: 0 on success (a truncated bag gives a warning line),
+        2 for a bag that cannot be read or an output that cannot be written
+        (one ``rpr-report: error: ...`` line on stderr, nothing written),
+        EXIT_TRUNCATED for a truncated bag with ``--strict``, 130 if
+        interrupted.
     """
     args = build_parser().parse_args(argv)
+    problem = output_problem(
+        [("--json", args.json), ("--markdown", args.markdown)], [("--plots", args.plots)]
+    )
+    if problem is not None:
+        return fail(PROG, problem)
     runs: list[tuple[Path, RecordedRun]] = []
     t0 = time.perf_counter()
     for path in args.bags:
@@ -114,16 +178,22 @@ def main(argv: Sequence[str] | None = None) -> int:
             runs.append((path, read_bag(path)))
         except BagError as exc:
             return fail(PROG, str(exc))
+    for path, run in runs:
+        if run.truncated and args.strict:
+            return fail(PROG, f"{path}: {run.truncation()} (--strict)", EXIT_TRUNCATED)
+        if run.truncated:
+            warn(PROG, f"{path}: {run.truncation()}; reporting the steps it holds")
     results = [bag_result(path, run) for path, run in runs]
     figures: list[Path] = []
     try:
         if args.plots is not None:
-            for (path, run), res in zip(runs, results):
+            names = figure_names([path for path, _ in runs])
+            for (path, run), res, name in zip(runs, results, names):
                 figures.append(
                     scenario_figure(
                         run.series,
                         f"{run_label(path, run)}, recorded",
-                        args.plots / f"{path.name}.png",
+                        args.plots / f"{name}.png",
                         effort_limits(run),
                     )
                 )
@@ -132,7 +202,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     overlay_figure(
                         [r.series for _, r in runs],
                         [run_label(p, r) for p, r in runs],
-                        args.plots / "overlay.png",
+                        args.plots / f"{OVERLAY_NAME}.png",
                     )
                 )
         document = {
@@ -140,10 +210,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             "scenarios": results,
         }
         if args.json is not None:
-            args.json.parent.mkdir(parents=True, exist_ok=True)
             args.json.write_text(json.dumps(document, indent=1) + "\n")
         if args.markdown is not None:
-            args.markdown.parent.mkdir(parents=True, exist_ok=True)
             args.markdown.write_text(markdown_report(runs, results, figures, args.markdown.parent))
     except OSError as exc:
         return fail(PROG, f"cannot write {exc.filename}: {exc.strerror}")
@@ -152,6 +220,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"== {run_label(path, run)}: {len(run.series.t)} control steps, "
             + ", ".join(f"{t} {n}" for t, n in sorted(run.counts.items()))
         )
+        if run.truncated:
+            print(f"   {run.truncation()}")
         if res["t_onset"] is None:
             print(
                 "   the run never entered the neighbourhood of the singularity: "
@@ -186,6 +256,8 @@ def markdown_report(
             + ", ".join(f"`{t}` {n}" for t, n in sorted(run.counts.items()))
             + ".\n"
         )
+        if run.truncated:
+            out.append(f"**Truncated:** {run.truncation()}.\n")
         if res["t_onset"] is None:
             out.append(
                 "The run never entered the neighbourhood of the singularity, so the tables "

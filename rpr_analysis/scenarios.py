@@ -226,7 +226,7 @@ def scenario_from_dict(scenario_id: str, data: dict[str, Any], where: str) -> Sc
         limits = ctrl["effort_limits"]
         settings = ControllerSettings(
             controller_type=ctrl["controller_type"],
-            omega0=ctrl["omega0"],
+            omega0=_number(where, "controller.omega0", ctrl["omega0"]),
             c1=ctrl.get("c1"),
             c2=ctrl.get("c2"),
             c3=ctrl.get("c3"),

@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from rpr_analysis.cli import fail
+from rpr_analysis.cli import fail, interruptible, output_problem
 from rpr_analysis.metrics import compute_metrics
 from rpr_analysis.offline import SAMPLINGS, TimeSeries, simulate_batch
 from rpr_analysis.plots import scenario_figure, sweep_figures, time_law_figure
@@ -125,6 +125,9 @@ def sweep_main(
         )
     if args.timeseries is not None or args.markdown is not None:
         return fail(PROG, "--timeseries and --markdown do not apply to a sweep")
+    problem = output_problem([("--json", args.json)], [("--plots", args.plots)])
+    if problem is not None:
+        return fail(PROG, problem)
     try:
         grid = parse_grid(args.sweep)
     except SweepError as exc:
@@ -137,7 +140,6 @@ def sweep_main(
     elapsed = time.perf_counter() - t0
     try:
         if args.json is not None:
-            args.json.parent.mkdir(parents=True, exist_ok=True)
             args.json.write_text(
                 json.dumps(
                     {
@@ -231,6 +233,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+@interruptible(PROG)
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``rpr-sim`` with ``argv`` (default: the process' arguments).
 
@@ -243,7 +246,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     -------
     int
         The exit code: 0 on success, 2 for bad input or an output that cannot
-        be written (one ``rpr-sim: error: ...`` line on stderr).
+        be written (one ``rpr-sim: error: ...`` line on stderr; every output
+        is checked before anything runs, and no missing directory is created
+        but the one of ``--plots``), 130 if interrupted.
     """
     args = build_parser().parse_args(argv)
     try:
@@ -263,6 +268,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return fail(PROG, f"unknown scenario {args.scenario!r}; known: {', '.join(scenarios)}, all")
     if args.timeseries is not None and len(chosen) != 1:
         return fail(PROG, "--timeseries needs a single --scenario, not 'all'")
+    problem = output_problem(
+        [("--json", args.json), ("--markdown", args.markdown), ("--timeseries", args.timeseries)],
+        [("--plots", args.plots)],
+    )
+    if problem is not None:
+        return fail(PROG, problem)
 
     runs: dict[str, TimeSeries] = {}
     started = time.perf_counter()
@@ -286,16 +297,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     try:
         if args.json is not None:
-            args.json.parent.mkdir(parents=True, exist_ok=True)
             args.json.write_text(json.dumps(document, indent=1) + "\n")
         if args.markdown is not None:
-            args.markdown.parent.mkdir(parents=True, exist_ok=True)
             args.markdown.write_text(
                 f"# Tables 2-9, `rpr-sim --sampling {args.sampling}` vs the thesis\n\n"
                 + markdown_tables(results, args.sampling)
             )
         if args.timeseries is not None:
-            args.timeseries.parent.mkdir(parents=True, exist_ok=True)
             runs[chosen[0]].write_csv(args.timeseries)
         if args.plots is not None:
             written = write_figures(

@@ -33,12 +33,14 @@ __all__ = [
     "sweep_scenario",
 ]
 
-SWEEP_KEYS: dict[str, tuple[str, float, float]] = {
-    "eps_deg": ("neighbourhood half-width [deg]", 0.0, 90.0),
-    "omega0": ("binomial gain parameter [rad/s]", 0.0, 1e4),
-    "mass_scale": ("controller model masses / true masses", 0.0, 10.0),
+SWEEP_KEYS: dict[str, tuple[str, float, float, bool]] = {
+    "eps_deg": ("neighbourhood half-width [deg]", 0.0, 90.0, False),
+    "omega0": ("binomial gain parameter [rad/s]", 0.0, 1e4, True),
+    "mass_scale": ("controller model masses / true masses", 0.0, 10.0, False),
 }
-"""key -> (meaning, lower bound, upper bound), both bounds excluded."""
+"""key -> (meaning, lower bound (excluded), upper bound, whether the upper bound is accepted):
+the ranges that scenario files and the controller accept (ControllerSettings: omega0 in
+(0, 1e4], singularity_eps in (0, 90) deg; the controller's model.mass_scale in (0, 10))."""
 
 MAX_RUNS = 5000
 """The most runs a sweep may have."""
@@ -83,12 +85,12 @@ def parse_axis(axis: str) -> tuple[str, list[float]]:
         values = [start + i * step for i in range(count)]
     else:
         values = [_number(v, axis) for v in spec.split(",")]
-    meaning, low, high = SWEEP_KEYS[key]
+    meaning, low, high, high_included = SWEEP_KEYS[key]
     for value in values:
-        if not low < value < high:
+        if not (low < value and (value <= high if high_included else value < high)):
             raise SweepError(
                 f"sweep axis {axis!r}: {key}={value:g} is outside the accepted range "
-                f"({low:g}, {high:g}) ({meaning})"
+                f"({low:g}, {high:g}{']' if high_included else ')'}) ({meaning})"
             )
     return key, values
 
