@@ -134,6 +134,7 @@ def start_run(
         "--bag",
         str(workdir / "bag"),
         "--quiet",
+        "--keep-logs",
         "--domain-id",
         str(domain),
         "--timeout",

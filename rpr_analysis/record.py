@@ -474,10 +474,11 @@ class RecorderNode(Node):
         .tmp) is left, so the bag reads like one whose recorder was killed.
         """
         storage = self.writer.storage
-        kept = storage.messages_on_disk if isinstance(storage, ChunkedMcapStorage) else None
+        # no storage: it closed whole, and only metadata.yaml could not be written
+        kept = storage.messages_on_disk if storage is not None else self.message_count
         self.writer.abort()
         self.path.joinpath("metadata.yaml.tmp").unlink(missing_ok=True)
-        held = f"{kept} messages" if kept is not None else "its last complete chunk"
+        held = f"{kept} messages"
         if exc.errno in (errno.ENOSPC, errno.EDQUOT):
             quota = " (disk quota exceeded)" if exc.errno == errno.EDQUOT else ""
             self.failure = f"the disk holding {self.path} is full{quota} after {held}"

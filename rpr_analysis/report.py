@@ -89,7 +89,10 @@ def figure_names(paths: Sequence[Path]) -> list[str]:
     while True:
         names = ["-".join(p[-d:]) for p, d in zip(parts, depth)]
         longer = [
-            i for i, name in enumerate(names) if names.count(name) > 1 and depth[i] < len(parts[i])
+            i
+            for i, name in enumerate(names)
+            if depth[i] < len(parts[i])
+            and any(n == name and p != parts[i] for n, p in zip(names, parts))
         ]
         if not longer:
             break

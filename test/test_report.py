@@ -76,6 +76,7 @@ def test_figures_and_markdown_for_several_bags(tmp_path: Path) -> None:
     series = simulate(load_scenario("7"), load_manipulator(), "zoh")
     write_bag(other, run_messages(series, load_manipulator()))
     plot_dir, md = tmp_path / "plots", tmp_path / "out" / "report.md"
+    md.parent.mkdir()  # --markdown creates no directory; --plots creates its own
     done = subprocess.run(
         [RPR_REPORT, str(REFERENCE), str(other), "--plots", str(plot_dir), "--markdown", str(md)],
         capture_output=True,

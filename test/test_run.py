@@ -70,6 +70,7 @@ def lockstep_bag(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str, P
             "--bag",
             str(bag),
             "--quiet",
+            "--keep-logs",
             "--domain-id",
             str(next_domain_id()),
         ],
