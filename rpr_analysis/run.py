@@ -327,14 +327,14 @@ PROBE_TIMEOUT = 30.0
 """Wall seconds the domain probe may take (it listens for a few seconds) before it is killed."""
 
 
-def describe_foreign_nodes(domain: int, env: Mapping[str, str], ports: Sequence[int]) -> str:
-    """Who is on ``domain`` (whose DDS ``ports`` are bound), in words, from a graph query.
+def describe_foreign_nodes(env: Mapping[str, str], ports: Sequence[int]) -> str:
+    """Who is on the domain of ``env`` (whose DDS ``ports`` are bound), in words.
 
-    The query runs in a child process (:mod:`rpr_interfaces.domain_probe`:
-    this module imports no rclpy) with the nodes' environment ``env``.
-    Names every node and its publishers and subscriptions on the system's
-    topics; where the query names nobody (a bare DDS program, or discovery
-    slower than the probe), the ports.
+    A graph query in a child process (:mod:`rpr_interfaces.domain_probe`:
+    this module imports no rclpy) with the nodes' environment ``env``, which
+    names the domain.  Names every node and its publishers and subscriptions
+    on the system's topics; where the query names nobody (a bare DDS
+    program, or discovery slower than the probe), the ports.
     """
     try:
         done = subprocess.run(
@@ -359,7 +359,7 @@ def describe_foreign_nodes(domain: int, env: Mapping[str, str], ports: Sequence[
             kinds.setdefault(endpoint["kind"], []).append(endpoint["topic"])
     if not nodes:
         shown = ", ".join(map(str, ports[:4])) + (", ..." if len(ports) > 4 else "")
-        return f"a DDS program that is no ROS node it could name holds its ports ({shown})"
+        return f"DDS participants that no graph query could name hold its ports ({shown})"
     parts = []
     for name, kinds in sorted(nodes.items()):
         roles = [
@@ -914,7 +914,7 @@ def _run(args: argparse.Namespace, signals: StopSignals) -> int:
         return fail(PROG, str(exc), 2 if args.domain_id is not None else 1)
     with lease:
         if args.domain_id is not None and (ports := dds_ports_in_use(lease.domain)):
-            who = describe_foreign_nodes(lease.domain, node_environment(lease.domain), ports)
+            who = describe_foreign_nodes(node_environment(lease.domain), ports)
             return fail(
                 PROG,
                 f"ROS domain {lease.domain} is in use outside rpr-run: {who}; stop them, "
