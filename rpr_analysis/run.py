@@ -964,14 +964,6 @@ def _run(args: argparse.Namespace, signals: StopSignals) -> int:
         print(f"rpr-run: node logs and events in {plan.workdir}", file=sys.stderr)
     else:
         shutil.rmtree(plan.workdir, ignore_errors=True)
-    _print_summary(scenario, bag, recorded, wall, plant_summary)
-    return 0
-
-
-def _print_summary(
-    scenario: Scenario, bag: Path, recorded: RecordedRun, wall: float, plant_summary: Event
-) -> None:
-    """Where the bag is, what it holds, the loop's counters and Tables 2-9 of the run."""
     result = {"id": scenario.id, **compute_metrics(recorded.series)}
     size = sum(f.stat().st_size for f in bag.iterdir() if f.is_file())
     print(
@@ -998,6 +990,7 @@ def _print_summary(
             "(realtime: it answers the newest)"
         )
     print(format_summary(result, scenario.dt))
+    return 0
 
 
 if __name__ == "__main__":

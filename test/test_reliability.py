@@ -48,7 +48,7 @@ from rpr_analysis.scenarios import (
 )
 from rpr_interfaces.contract import EVENT_FINISHED, parse_event
 from rpr_interfaces.qos import STEP_QOS
-from rpr_interfaces.topics import TOPIC_EFFORT_COMMANDS, TOPIC_TYPES
+from rpr_interfaces.topics import TOPIC_EFFORT_COMMANDS, TOPIC_JOINT_STATES, TOPIC_TYPES
 
 BIN = Path(sys.executable).parent
 LONG = "long"
@@ -279,6 +279,7 @@ from sensor_msgs.msg import JointState
 rclpy.init()
 node = Node("plant")
 node.create_publisher(JointState, "/joint_states", 10)
+print("ready", flush=True)
 time.sleep(120)
 """
 
@@ -311,14 +312,16 @@ def test_a_ros_node_binds_the_ports_of_its_domain(ros_context) -> None:
 
 
 @pytest.mark.timeout(180)
-def test_a_requested_domain_with_a_stray_node_is_refused_naming_it() -> None:
+def test_a_requested_domain_with_a_stray_node_is_refused_naming_it(tmp_path: Path) -> None:
     """Issue item 2: a stray plant on the domain; rpr-run refuses before it starts anything."""
     domain = next_domain_id()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    stray = subprocess.Popen([sys.executable, "-c", STRAY_PLANT], env=env)
+    stray = subprocess.Popen(
+        [sys.executable, "-c", STRAY_PLANT], env=env, stdout=subprocess.PIPE, text=True
+    )
     try:
-        wait_for(lambda: run.dds_ports_in_use(domain), "the stray node's ports", 60)
-        done = tool("rpr-run", "--scenario", "1", "--domain-id", domain, "--quiet")
+        assert stray.stdout.readline() == "ready\n"  # its node exists
+        done = tool("rpr-run", "--scenario", "1", "--domain-id", domain, "--quiet", cwd=tmp_path)
         assert done.returncode == 2, done.stderr
         err = one_error_line(done, "rpr-run")
         assert f"ROS domain {domain} is in use outside rpr-run: node /plant" in err, err
@@ -326,6 +329,7 @@ def test_a_requested_domain_with_a_stray_node_is_refused_naming_it() -> None:
     finally:
         stray.kill()
         stray.wait()
+        stray.stdout.close()
 
 
 # --- item 3: disk full ---------------------------------------------------------------------------
@@ -529,18 +533,17 @@ def test_a_truncated_bag_is_reported_with_a_warning_and_refused_with_strict(
 ) -> None:
     """Issue item 4: steps found and expected in one warning line and the JSON; --strict: exit 1."""
     bag = make(tmp_path)
-    found = bagio.read_bag(bag).states
+    found = bagio.read_bag(bag).counts[TOPIC_JOINT_STATES]
     assert 0 < found < 1001
     out = tmp_path / "report.json"
     done = tool("rpr-report", bag, "--json", out)
     assert done.returncode == 0, done.stderr
     warnings = [line for line in done.stderr.splitlines() if "warning" in line]
-    assert warnings == [
-        f"rpr-report: warning: {bag}: the bag is truncated"
-        + ("" if make is short_closed_bag else " (its .mcap file ends early)")
-        + f": {found} of the 1001 control steps expected are recorded "
-        f"(up to t = {(found - 1) * 1e-3:g} s); reporting the steps it holds"
-    ] or warnings[0].startswith(f"rpr-report: warning: {bag}: the bag is truncated"), warnings
+    assert len(warnings) == 1, done.stderr
+    cut = "" if make is short_closed_bag else " (its .mcap file ends early)"
+    assert warnings[0].startswith(f"rpr-report: warning: {bag}: the bag is truncated{cut}: ")
+    assert f": {found} of the 1001 control steps expected are recorded (up to t = " in warnings[0]
+    assert warnings[0].endswith("; reporting the steps it holds")
     (entry,) = json.loads(out.read_text())["scenarios"]
     assert (entry["complete"], entry["steps"], entry["expected_steps"]) == (False, found, 1001)
     strict = tool("rpr-report", bag, "--strict", "--json", tmp_path / "strict.json")
