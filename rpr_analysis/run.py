@@ -543,9 +543,9 @@ class StopSignals:
     The first signal raises KeyboardInterrupt, unless it comes inside
     :meth:`deferred` (while a node is being started or stopped), which then
     raises it as it ends.  Every later signal is only counted (and the first
-    of them answered with a note on stderr): the stop that the first one
-    started -- every node, the recorder last, so that the bag is closed -- is
-    never cut short.
+    of them, if it comes during the stop, answered with a note on stderr):
+    the stop that the first one started -- every node, the recorder last, so
+    that the bag is closed -- is never cut short, nor is the exit after it.
     """
 
     def __init__(self) -> None:
@@ -556,7 +556,7 @@ class StopSignals:
     def __call__(self, signum: int, frame: object) -> None:
         """The handler: count the signal; interrupt unless deferring or interrupted already."""
         self.received += 1
-        if self.received == 2:
+        if self.received == 2 and self.deferring:
             print(
                 f"{PROG}: stopping the nodes, the recorder last so that the bag is closed "
                 f"(each gets {STOP_TIMEOUT:g} s); further signals are ignored",
@@ -830,7 +830,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="ROS domain id (default: a free one "
         f"of {DOMAIN_IDS[0]}..{DOMAIN_IDS[-1]}, locked for the run so that concurrent "
-        "runs never share it)",
+        "runs never share it; a domain with other DDS participants is never used)",
     )
     parser.add_argument(
         "--timeout",
@@ -888,8 +888,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         return fail(PROG, "interrupted (no node was running)", EXIT_INTERRUPTED)
     finally:
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
+        if not signals.received:  # after one, later signals stay ignored up to the exit
+            for signum, handler in previous.items():
+                signal.signal(signum, handler)
 
 
 def _run(args: argparse.Namespace, signals: StopSignals) -> int:

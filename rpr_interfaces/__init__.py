@@ -5,8 +5,9 @@ Imports nothing of the other packages.  Modules: :mod:`~rpr_interfaces.topics`
 :mod:`~rpr_interfaces.cdr` (the per-step messages as CDR bytes),
 :mod:`~rpr_interfaces.contract` (joint, effort and status names, diagnostic
 keys, events, exit codes), :mod:`~rpr_interfaces.node_kit` (parameter specs,
---help, one node ``main()``) and :mod:`~rpr_interfaces.realtime` (CPU wake-up
-latency and SCHED_FIFO requests).
+--help, one node ``main()``), :mod:`~rpr_interfaces.realtime` (CPU wake-up
+latency and SCHED_FIFO requests) and :mod:`~rpr_interfaces.domain_probe`
+(the nodes already on a ROS domain, for rpr-run).
 """
 
-__all__ = ["cdr", "contract", "node_kit", "qos", "realtime", "topics"]
+__all__ = ["cdr", "contract", "domain_probe", "node_kit", "qos", "realtime", "topics"]

@@ -36,7 +36,7 @@ NODE_NAME = "rpr_domain_probe"
 
 DISCOVERY_TIME = 4.0
 """Longest watch [s]: a Fast DDS participant that misses the probe's announcements is
-heard at its next periodic one, every 3 s by default (measured here: 0 to 3.0 s)."""
+heard at its next periodic one, every 3 s by default (see docs/performance.md)."""
 
 SETTLE_TIME = 0.5
 """Once a node is seen, the watch ends when the graph stayed the same this long [s]."""

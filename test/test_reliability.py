@@ -19,7 +19,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 
 import pytest
@@ -182,8 +182,8 @@ def node_events(workdir: Path, node: str) -> list:
 def test_the_lease_leaves_the_domain_locked_while_a_node_holds_it() -> None:
     """The flock belongs to the open file description the nodes share: LOCK_UN frees it for all.
 
-    Measured: after LOCK_UN in the parent the lock could be taken at once although the child
-    holding the descriptor ran on; closing the parent's descriptor only keeps it locked.
+    After LOCK_UN in the parent the lock can be taken at once although the child holding
+    the descriptor runs on; closing the parent's descriptor only keeps it locked.
     """
     with run.allocate_domain() as lease:
         child = subprocess.Popen(["sleep", "30"], pass_fds=(lease.fd,))
@@ -217,12 +217,19 @@ def test_stop_signals_interrupt_once_and_never_inside_a_deferred_block() -> None
 def test_two_ctrl_c_stop_every_node_the_recorder_last_and_close_the_bag(
     tmp_path: Path, long_run_files: tuple[Path, Path]
 ) -> None:
-    """Issue item 1: SIGINT twice, 0.3 s apart, to rpr-run (as a terminal's Ctrl-C does)."""
+    """Issue item 1: SIGINT to rpr-run's process group (as a terminal's Ctrl-C) again and again.
+
+    The second comes at once, inside the stop (which takes 0.1 s at least: the recorder's
+    flush); the third 0.3 s after the first, as in the issue, if rpr-run still runs.
+    """
     with long_run(tmp_path, long_run_files) as started:
         started.wait_for_recording()
         os.killpg(started.proc.pid, signal.SIGINT)
-        time.sleep(0.3)
+        time.sleep(0.01)
         os.killpg(started.proc.pid, signal.SIGINT)
+        time.sleep(0.3)
+        with suppress(ProcessLookupError):
+            os.killpg(started.proc.pid, signal.SIGINT)
         assert started.proc.wait(timeout=120) == 130
         still = [node for node, pid in started.nodes.items() if alive(pid)]
         assert still == [], f"{still} outlived rpr-run"
