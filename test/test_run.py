@@ -65,6 +65,7 @@ def run_scenario(root: Path, sid: str) -> tuple[Path, subprocess.CompletedProces
             "--bag",
             str(bag),
             "--quiet",
+            "--keep-logs",
             "--domain-id",
             str(next_domain_id()),
         ],
