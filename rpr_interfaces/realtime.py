@@ -16,10 +16,15 @@ ends.  This is what ``cyclictest`` and tuned's latency-performance profile do.
 for its deadline may wait for another process to finish its time slice on
 the same CPU; a SCHED_FIFO thread preempts every normal one at once.
 ros2_control's controller manager does the same for its loop thread
-(priority 50, and a warning where that is not permitted).  A FIFO thread
-that never sleeps would starve the CPU's other processes (the kernel's
-realtime throttling still leaves them 5 %); a loop that sleeps until its
-next deadline does not.
+(priority 50, and a warning where that is not permitted).  Only the loop
+thread: a FIFO thread is never preempted by another one of the same
+priority, so a FIFO thread that busy-waits for a lock held by a preempted
+one keeps it from ever running again.  Fast DDS's asynchronous writer thread
+does busy-wait so for a writer's lock; with every thread of the plant under
+SCHED_FIFO on its one CPU this hung realtime runs (see docs/performance.md).
+A FIFO thread that never sleeps would starve the CPU's other processes (the
+kernel's realtime throttling still leaves them 5 %); a loop that sleeps
+until its next deadline does not.
 """
 
 from __future__ import annotations
@@ -105,14 +110,17 @@ MAX_PRIORITY = 99
 
 
 class FifoScheduling:
-    """Context manager: every thread of this process under SCHED_FIFO at ``priority``.
+    """Context manager: the calling thread (the loop's) under SCHED_FIFO at ``priority``.
 
     ``priority`` is 1-99; 0 keeps the normal scheduler.
 
-    Threads started inside the block inherit the policy; on exit the threads
-    that were there keep their previous policy again (a test process that
-    ran a realtime plant in-process goes on as before).  A refused request
-    does not raise: :attr:`outcome` says what was done, in one sentence.
+    The other threads of the process keep their policy, and so do the
+    threads the calling thread starts inside the block
+    (``SCHED_RESET_ON_FORK``): Fast DDS's threads, for one, stay under the
+    normal scheduler (see the module docstring).  On exit the calling thread
+    has its previous policy again (a test process that ran a realtime plant
+    in-process goes on as before).  A refused request does not raise:
+    :attr:`outcome` says what was done, in one sentence.
     """
 
     def __init__(self, priority: int) -> None:
@@ -123,36 +131,31 @@ class FifoScheduling:
             )
         self.priority = priority
         self.outcome = "normal scheduling (no realtime priority requested)"
-        self._previous: dict[int, tuple[int, int]] = {}
+        self._previous: tuple[int, int] | None = None
 
     def __enter__(self) -> FifoScheduling:
         if self.priority == 0:
             return self
+        previous = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
         try:
-            for tid in map(int, os.listdir("/proc/self/task")):
-                try:
-                    previous = (os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority)
-                    os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(self.priority))
-                except ProcessLookupError:
-                    continue  # the thread ended meanwhile
-                self._previous[tid] = previous
+            os.sched_setscheduler(
+                0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, os.sched_param(self.priority)
+            )
         except PermissionError as exc:
-            self._restore()
             self.outcome = (
                 f"could not use SCHED_FIFO priority {self.priority} ({exc.strerror}: needs "
                 f"CAP_SYS_NICE or an rtprio limit); normal scheduling"
             )
             return self
-        self.outcome = f"SCHED_FIFO priority {self.priority} for all threads"
+        self._previous = previous
+        self.outcome = (
+            f"SCHED_FIFO priority {self.priority} for the loop thread "
+            "(the other threads keep the normal scheduler)"
+        )
         return self
 
     def __exit__(self, *exc_info: object) -> None:
-        self._restore()
-
-    def _restore(self) -> None:
-        for tid, (policy, priority) in self._previous.items():
-            try:
-                os.sched_setscheduler(tid, policy, os.sched_param(priority))
-            except ProcessLookupError:
-                pass  # the thread has ended
-        self._previous.clear()
+        if self._previous is not None:
+            policy, priority = self._previous
+            os.sched_setscheduler(0, policy, os.sched_param(priority))
+            self._previous = None

@@ -216,8 +216,9 @@ class PlantNode(Node):
 
         Lockstep runs are event driven, so this only spins; a realtime run
         keeps its schedule here, spinning the executor between deadlines, with
-        the plant's threads under SCHED_FIFO (``realtime_priority``).  The CPU
-        wake-up latency request (``cpu_wakeup_latency_us``) is held throughout.
+        this (the loop) thread alone under SCHED_FIFO (``realtime_priority``).
+        The CPU wake-up latency request (``cpu_wakeup_latency_us``) is held
+        throughout.
         """
         with realtime.CpuLatencyRequest(self._values["cpu_wakeup_latency_us"]) as request:
             self.get_logger().info(request.outcome)

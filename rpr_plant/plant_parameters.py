@@ -92,7 +92,7 @@ def parameter_specs(mode: str = MODES[0]) -> list[ParameterSpec]:
         ParameterSpec(
             "realtime_priority",
             DEFAULT_REALTIME_PRIORITY,
-            "realtime mode: SCHED_FIFO priority of the plant's threads while it keeps its "
+            "realtime mode: SCHED_FIFO priority of the plant's loop thread while it keeps its "
             "deadlines, 0 for the normal scheduler (needs CAP_SYS_NICE; without, the plant logs "
             "so and runs normally)",
             0,

@@ -450,7 +450,7 @@ def test_console_script_realtime_run_reports_counts(ros_context):
         r"(holding a CPU wake-up latency request|could not request a CPU wake-up latency) of 0 us"
     )
     assert len(re.findall(outcome, output)) == 1, output
-    fifo = r"(SCHED_FIFO priority 50 for all threads|could not use SCHED_FIFO priority 50)"
+    fifo = r"(SCHED_FIFO priority 50 for the loop thread|could not use SCHED_FIFO priority 50)"
     assert len(re.findall(fifo, output)) == 1, output
     # The latency figures need an answered step; a loaded machine may delay every answer.
     loop = r"latency p50 \d+ us, latency p99 \d+ us, jitter p99 \d+ us$"
