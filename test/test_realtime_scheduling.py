@@ -1,13 +1,14 @@
 """SCHED_FIFO for a realtime loop (rpr_interfaces.realtime), in a real child process.
 
 The child's main thread runs the context manager, as the plant's loop thread
-does, beside a thread started before the block (like Fast DDS's, started when
-the node is made) and one it starts inside the block; it prints each
-thread's policy before, inside and after the block.  Only the main thread
-may be FIFO: a FIFO Fast DDS thread busy-waiting for a lock held by the
-preempted loop thread hung realtime runs (docs/performance.md).  Whether the
-request is granted depends on the machine (CAP_SYS_NICE); both outcomes are
-checked for what they promise.
+does, beside threads started before the block and named as Fast DDS names
+its own (a reception thread ``dds.shm.7410``, the asynchronous writer
+``dds.asyn.0.0``) and a thread started inside the block; it prints each
+thread's policy before, inside and after the block.  Only the loop and the
+reception thread may be FIFO: a FIFO asynchronous writer thread
+busy-waiting for a lock held by the preempted loop thread hung realtime runs
+(docs/performance.md).  Whether the request is granted depends on the
+machine (CAP_SYS_NICE); both outcomes are checked for what they promise.
 """
 
 from __future__ import annotations
@@ -19,33 +20,43 @@ import sys
 
 import pytest
 
-from rpr_interfaces.realtime import MAX_PRIORITY, FifoScheduling
+from rpr_interfaces.realtime import MAX_PRIORITY, RECEPTION_THREAD_NAMES, FifoScheduling
 
 PROBE = """
 import json, os, sys, threading
 from rpr_interfaces.realtime import FifoScheduling
 stop = threading.Event()
-def start_thread():
-    thread = threading.Thread(target=stop.wait)
+def start_thread(name=None):
+    named = threading.Event()
+    def work():
+        if name is not None:
+            with open("/proc/thread-self/comm", "w") as comm:
+                comm.write(name)
+        named.set()
+        stop.wait()
+    thread = threading.Thread(target=work)
     thread.start()
+    named.wait()
     return thread
 def policies(*threads):
     return [os.sched_getscheduler(0)] + [os.sched_getscheduler(t.native_id) for t in threads]
-earlier = start_thread()
-before = policies(earlier)
+earlier = [start_thread("dds.shm.7410"), start_thread("dds.asyn.0.0")]
+before = policies(*earlier)
 with FifoScheduling(int(sys.argv[1])) as fifo:
     started_inside = start_thread()
-    inside, outcome = policies(earlier, started_inside), fifo.outcome
-after = policies(earlier, started_inside)
+    inside, outcome = policies(*earlier, started_inside), fifo.outcome
+after = policies(*earlier, started_inside)
 stop.set()
 print(json.dumps({"before": before, "inside": inside, "after": after, "outcome": outcome}))
 """
 NORMAL = os.sched_getscheduler(0)
 """The policy the probe starts with: this process's (the child inherits it)."""
+FIFO = os.SCHED_FIFO | os.SCHED_RESET_ON_FORK
+"""The policy of a FIFO thread as the kernel reports it (with the reset-on-fork flag)."""
 
 
 def probe(priority: int) -> dict:
-    """Policies [main, earlier thread(, thread started inside)] before, inside, after the block."""
+    """Policies [main, reception, async writer(, started inside)] before, inside, after."""
     done = subprocess.run(
         [sys.executable, "-c", PROBE, str(priority)],
         capture_output=True,
@@ -56,23 +67,38 @@ def probe(priority: int) -> dict:
     return json.loads(done.stdout)
 
 
-def test_only_the_calling_thread_runs_fifo_inside_the_block_and_as_before_after_it() -> None:
+def test_only_the_loop_and_reception_threads_run_fifo_inside_the_block() -> None:
     seen = probe(50)
-    assert seen["before"] == [NORMAL, NORMAL] and seen["after"] == [NORMAL] * 3
+    assert seen["before"] == [NORMAL] * 3 and seen["after"] == [NORMAL] * 4
     if seen["outcome"].startswith("could not"):  # no CAP_SYS_NICE here: nothing changes
-        assert seen["inside"] == [NORMAL] * 3 and "normal scheduling" in seen["outcome"]
+        assert seen["inside"] == [NORMAL] * 4 and "normal scheduling" in seen["outcome"]
     else:
         assert seen["outcome"] == (
-            "SCHED_FIFO priority 50 for the loop thread "
-            "(the other threads keep the normal scheduler)"
+            "SCHED_FIFO priority 50 for the loop thread and 1 message reception thread(s); "
+            "the other threads keep the normal scheduler"
         )
-        # The policy comes back with the reset-on-fork flag, which the started thread shows.
-        assert seen["inside"] == [os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, NORMAL, NORMAL]
+        assert seen["inside"] == [FIFO, FIFO, NORMAL, NORMAL]
+
+
+@pytest.mark.parametrize(
+    "name, reception",
+    [
+        ("dds.shm.7410", True),
+        ("dds.udp.7411", True),
+        ("dds.tcp.5100", True),
+        ("dds.shm.wdog", False),
+        ("dds.asyn.0.0", False),
+        ("dds.ev.0", False),
+        ("python", False),
+    ],
+)
+def test_reception_threads_are_fast_dds_transport_port_threads(name: str, reception: bool) -> None:
+    assert bool(RECEPTION_THREAD_NAMES.fullmatch(name)) is reception
 
 
 def test_priority_zero_changes_nothing() -> None:
     seen = probe(0)
-    assert seen["before"] == [NORMAL, NORMAL] and seen["inside"] == seen["after"] == [NORMAL] * 3
+    assert seen["before"] == [NORMAL] * 3 and seen["inside"] == seen["after"] == [NORMAL] * 4
     assert seen["outcome"] == "normal scheduling (no realtime priority requested)"
 
 
