@@ -21,7 +21,10 @@ afterwards) and prints one JSON object:
 * peak resident memory (VmHWM) [MiB] of the plant, controller and recorder,
   polled from /proc while the run goes on.
 
-``--quick`` runs 1 s (for the test suite).
+``--quick`` runs 1 s (for the test suite).  ``--runs N`` makes N runs one
+after another and prints each figure as the list of its values, with the
+number of runs that hung (did not finish within the run's timeout; see
+docs/performance.md, "A realtime run that never finished").
 """
 
 from __future__ import annotations
@@ -51,6 +54,10 @@ FLOOR_PINGS = 2000
 FLOOR_WARMUP = 200
 LOOP_FIGURES = ("latency_p50_us", "latency_p99_us", "jitter_p99_us")
 """The plant's realtime loop figures taken from its summary line."""
+
+
+class RunHung(BenchError):
+    """The run did not finish within its timeout (rpr-run's ``--timeout``)."""
 
 
 class PeakMemory:
@@ -116,12 +123,18 @@ def measure_run(duration: float, floor_pings: int, domain: int) -> dict[str, obj
     with tempfile.TemporaryDirectory(prefix="rpr-bench-") as tmp:
         workdir = Path(tmp)
         timeout = 60.0 + 10.0 * duration
+        started = time.monotonic()
         proc = start_run(workdir, domain, {"duration": duration}, realtime=True, timeout=timeout)
         memory = PeakMemory(proc.pid)
         while proc.poll() is None:
             memory.poll()
             time.sleep(RSS_POLL)
-        summary, output = finish_run(proc, workdir, timeout)
+        try:
+            summary, output = finish_run(proc, workdir, timeout)
+        except BenchError as exc:
+            if time.monotonic() - started >= timeout:  # rpr-run's own timeout stopped it
+                raise RunHung(str(exc)) from None
+            raise
     recorded = re.search(r"/effort_commands (\d+)", output)
     if recorded is None:
         raise BenchError(f"rpr-run printed no /effort_commands count: {output.strip()[-500:]}")
@@ -147,13 +160,31 @@ def measure_run(duration: float, floor_pings: int, domain: int) -> dict[str, obj
     }
 
 
+def measure_runs(runs: int, duration: float, floor_pings: int, domain: int) -> dict[str, object]:
+    """``runs`` runs of :func:`measure_run`: the number that hung, each figure as a list.
+
+    A run that fails otherwise stops the measurement (BenchError).
+    """
+    figures: dict[str, list[object]] = {}
+    hung = 0
+    for _ in range(runs):
+        try:
+            one = measure_run(duration, floor_pings, domain)
+        except RunHung:
+            hung += 1
+            continue
+        for key, value in one.items():
+            figures.setdefault(key, []).append(value)
+    return {"runs": runs, "hung": hung, **figures}
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Measure one realtime run and print its figures as one JSON object on stdout.
+    """Measure one realtime run (or ``--runs N``) and print its figures as one JSON object.
 
     Parameters
     ----------
     argv : list of str, optional
-        The arguments after the program name (``--quick``).
+        The arguments after the program name (``--quick``, ``--runs N``).
 
     Returns
     -------
@@ -164,12 +195,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--quick", action="store_true", help=f"{QUICK_DURATION:g} s run (smoke test)"
     )
+    parser.add_argument(
+        "--runs",
+        type=int,
+        default=1,
+        help="runs one after another (more than 1: each figure as a list, and the hung runs)",
+    )
     args = parser.parse_args(argv)
+    if args.runs < 1:
+        parser.error(f"--runs {args.runs} must be at least 1")
+    duration, floor_pings = (
+        (QUICK_DURATION, FLOOR_PINGS // 10) if args.quick else (DURATION, FLOOR_PINGS)
+    )
     try:
-        results = measure_run(
-            *((QUICK_DURATION, FLOOR_PINGS // 10) if args.quick else (DURATION, FLOOR_PINGS)),
-            bench_domain(),
-        )
+        if args.runs == 1:
+            results = measure_run(duration, floor_pings, bench_domain())
+        else:
+            results = measure_runs(args.runs, duration, floor_pings, bench_domain())
     except BenchError as exc:
         print(f"realtime: error: {exc}", file=sys.stderr)
         return 1
