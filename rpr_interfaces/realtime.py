@@ -13,19 +13,27 @@ stays open; the kernel drops the request when it is closed or the process
 ends.  This is what ``cyclictest`` and tuned's latency-performance profile do.
 
 :class:`FifoScheduling` -- under the normal scheduler a process that wakes
-for its deadline may wait for another process to finish its time slice on
-the same CPU; a SCHED_FIFO thread preempts every normal one at once.
-ros2_control's controller manager does the same for its loop thread
-(priority 50, and a warning where that is not permitted).  A FIFO thread
-that never sleeps would starve the CPU's other processes (the kernel's
-realtime throttling still leaves them 5 %); a loop that sleeps until its
-next deadline does not.
+for its deadline or a message may wait for another process to finish its
+time slice on the same CPU; a SCHED_FIFO thread preempts every normal one at
+once.  ros2_control's controller manager does the same for its loop thread
+(priority 50, and a warning where that is not permitted).  Here the loop
+thread and the threads its messages arrive through (Fast DDS's reception
+threads) run under SCHED_FIFO, and no other: a FIFO thread is never
+preempted by one of the same priority, so a FIFO thread that busy-waits for
+a lock held by a preempted one keeps it from ever running again.  Fast DDS's
+asynchronous writer thread busy-waits so for a writer's lock; with every
+thread of the plant under SCHED_FIFO on its one CPU, realtime runs hung
+(see docs/performance.md).  A FIFO thread that never sleeps would starve the
+CPU's other processes (the kernel's realtime throttling still leaves them
+5 %); a loop that sleeps until its next deadline does not.
 """
 
 from __future__ import annotations
 
 import os
+import re
 import struct
+import threading
 from pathlib import Path
 from types import TracebackType
 
@@ -34,6 +42,7 @@ __all__ = [
     "MAX_LATENCY_US",
     "MAX_PRIORITY",
     "NO_REQUEST",
+    "RECEPTION_THREAD_NAMES",
     "CpuLatencyRequest",
     "FifoScheduling",
 ]
@@ -102,17 +111,29 @@ class CpuLatencyRequest:
 
 MAX_PRIORITY = 99
 """Highest SCHED_FIFO priority Linux accepts (0 here means: keep the normal scheduler)."""
+RECEPTION_THREAD_NAMES = re.compile(r"dds\.(udp|tcp|shm)\.\d+")
+"""Names of Fast DDS's reception threads, one per transport port (``dds.<transport>.<port>``).
+
+Every message the process receives is read and handed on by one of them.
+"""
+_FIFO_POLICY = os.SCHED_FIFO | os.SCHED_RESET_ON_FORK
+"""SCHED_FIFO; the threads a FIFO thread starts get the normal scheduler."""
 
 
 class FifoScheduling:
-    """Context manager: every thread of this process under SCHED_FIFO at ``priority``.
+    """Context manager: the calling (loop) thread and the reception threads under SCHED_FIFO.
 
     ``priority`` is 1-99; 0 keeps the normal scheduler.
 
-    Threads started inside the block inherit the policy; on exit the threads
-    that were there keep their previous policy again (a test process that
-    ran a realtime plant in-process goes on as before).  A refused request
-    does not raise: :attr:`outcome` says what was done, in one sentence.
+    The reception threads are the process's threads named as
+    :data:`RECEPTION_THREAD_NAMES` when the block is entered.  Every other
+    thread keeps its policy, and so do the threads that any of these start
+    inside the block (``SCHED_RESET_ON_FORK``): Fast DDS's asynchronous
+    writer and event threads stay under the normal scheduler (see the module
+    docstring).  On exit the threads have their previous policy again (a test
+    process that ran a realtime plant in-process goes on as before).  A
+    refused request does not raise: :attr:`outcome` says what was done, in one
+    sentence.
     """
 
     def __init__(self, priority: int) -> None:
@@ -129,10 +150,10 @@ class FifoScheduling:
         if self.priority == 0:
             return self
         try:
-            for tid in map(int, os.listdir("/proc/self/task")):
+            for tid in [threading.get_native_id(), *_reception_threads()]:
                 try:
                     previous = (os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority)
-                    os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(self.priority))
+                    os.sched_setscheduler(tid, _FIFO_POLICY, os.sched_param(self.priority))
                 except ProcessLookupError:
                     continue  # the thread ended meanwhile
                 self._previous[tid] = previous
@@ -143,7 +164,11 @@ class FifoScheduling:
                 f"CAP_SYS_NICE or an rtprio limit); normal scheduling"
             )
             return self
-        self.outcome = f"SCHED_FIFO priority {self.priority} for all threads"
+        self.outcome = (
+            f"SCHED_FIFO priority {self.priority} for the loop thread and "
+            f"{len(self._previous) - 1} message reception thread(s); the other threads keep "
+            "the normal scheduler"
+        )
         return self
 
     def __exit__(self, *exc_info: object) -> None:
@@ -156,3 +181,16 @@ class FifoScheduling:
             except ProcessLookupError:
                 pass  # the thread has ended
         self._previous.clear()
+
+
+def _reception_threads() -> list[int]:
+    """Thread ids of this process's threads whose name is one of :data:`RECEPTION_THREAD_NAMES`."""
+    found = []
+    for task in Path("/proc/self/task").iterdir():
+        try:
+            name = (task / "comm").read_text().strip()
+        except FileNotFoundError:
+            continue  # the thread ended meanwhile
+        if RECEPTION_THREAD_NAMES.fullmatch(name):
+            found.append(int(task.name))
+    return found

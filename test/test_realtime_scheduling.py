@@ -1,7 +1,13 @@
 """SCHED_FIFO for a realtime loop (rpr_interfaces.realtime), in a real child process.
 
-The child runs the context manager and prints each thread's policy before,
-inside and after the block.  Whether the request is granted depends on the
+The child's main thread runs the context manager, as the plant's loop thread
+does, beside threads started before the block and named as Fast DDS names
+its own (a reception thread ``dds.shm.7410``, the asynchronous writer
+``dds.asyn.0.0``) and a thread started inside the block; it prints each
+thread's policy before, inside and after the block.  Only the loop and the
+reception thread may be FIFO: a FIFO asynchronous writer thread
+busy-waiting for a lock held by the preempted loop thread hung realtime runs
+(docs/performance.md).  Whether the request is granted depends on the
 machine (CAP_SYS_NICE); both outcomes are checked for what they promise.
 """
 
@@ -14,27 +20,43 @@ import sys
 
 import pytest
 
-from rpr_interfaces.realtime import MAX_PRIORITY, FifoScheduling
+from rpr_interfaces.realtime import MAX_PRIORITY, RECEPTION_THREAD_NAMES, FifoScheduling
 
 PROBE = """
 import json, os, sys, threading
 from rpr_interfaces.realtime import FifoScheduling
 stop = threading.Event()
-helper = threading.Thread(target=stop.wait)  # a second thread, like the DDS ones
-helper.start()
-def policies():
-    return sorted(os.sched_getscheduler(int(t)) for t in os.listdir("/proc/self/task"))
-before = policies()
+def start_thread(name=None):
+    named = threading.Event()
+    def work():
+        if name is not None:
+            with open("/proc/thread-self/comm", "w") as comm:
+                comm.write(name)
+        named.set()
+        stop.wait()
+    thread = threading.Thread(target=work)
+    thread.start()
+    named.wait()
+    return thread
+def policies(*threads):
+    return [os.sched_getscheduler(0)] + [os.sched_getscheduler(t.native_id) for t in threads]
+earlier = [start_thread("dds.shm.7410"), start_thread("dds.asyn.0.0")]
+before = policies(*earlier)
 with FifoScheduling(int(sys.argv[1])) as fifo:
-    inside, outcome = policies(), fifo.outcome
-after = policies()
+    started_inside = start_thread()
+    inside, outcome = policies(*earlier, started_inside), fifo.outcome
+after = policies(*earlier, started_inside)
 stop.set()
-helper.join()
 print(json.dumps({"before": before, "inside": inside, "after": after, "outcome": outcome}))
 """
+NORMAL = os.sched_getscheduler(0)
+"""The policy the probe starts with: this process's (the child inherits it)."""
+FIFO = os.SCHED_FIFO | os.SCHED_RESET_ON_FORK
+"""The policy of a FIFO thread as the kernel reports it (with the reset-on-fork flag)."""
 
 
 def probe(priority: int) -> dict:
+    """Policies [main, reception, async writer(, started inside)] before, inside, after."""
     done = subprocess.run(
         [sys.executable, "-c", PROBE, str(priority)],
         capture_output=True,
@@ -45,19 +67,38 @@ def probe(priority: int) -> dict:
     return json.loads(done.stdout)
 
 
-def test_every_thread_runs_fifo_inside_the_block_and_as_before_after_it() -> None:
+def test_only_the_loop_and_reception_threads_run_fifo_inside_the_block() -> None:
     seen = probe(50)
-    assert len(seen["before"]) == 2 and seen["after"] == seen["before"]
+    assert seen["before"] == [NORMAL] * 3 and seen["after"] == [NORMAL] * 4
     if seen["outcome"].startswith("could not"):  # no CAP_SYS_NICE here: nothing changes
-        assert seen["inside"] == seen["before"] and "normal scheduling" in seen["outcome"]
+        assert seen["inside"] == [NORMAL] * 4 and "normal scheduling" in seen["outcome"]
     else:
-        assert seen["outcome"] == "SCHED_FIFO priority 50 for all threads"
-        assert seen["inside"] == [os.SCHED_FIFO, os.SCHED_FIFO]
+        assert seen["outcome"] == (
+            "SCHED_FIFO priority 50 for the loop thread and 1 message reception thread(s); "
+            "the other threads keep the normal scheduler"
+        )
+        assert seen["inside"] == [FIFO, FIFO, NORMAL, NORMAL]
+
+
+@pytest.mark.parametrize(
+    "name, reception",
+    [
+        ("dds.shm.7410", True),
+        ("dds.udp.7411", True),
+        ("dds.tcp.5100", True),
+        ("dds.shm.wdog", False),
+        ("dds.asyn.0.0", False),
+        ("dds.ev.0", False),
+        ("python", False),
+    ],
+)
+def test_reception_threads_are_fast_dds_transport_port_threads(name: str, reception: bool) -> None:
+    assert bool(RECEPTION_THREAD_NAMES.fullmatch(name)) is reception
 
 
 def test_priority_zero_changes_nothing() -> None:
     seen = probe(0)
-    assert seen["inside"] == seen["before"] == seen["after"]
+    assert seen["before"] == [NORMAL] * 3 and seen["inside"] == seen["after"] == [NORMAL] * 4
     assert seen["outcome"] == "normal scheduling (no realtime priority requested)"
 
 
