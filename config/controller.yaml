@@ -9,6 +9,7 @@ controller:
     c2: 0.0
     c3: 0.0
     singularity_eps: 0.008726646259971648
+    blend_width: 0.0
     switching: true
     saturate: false
     effort_limits:

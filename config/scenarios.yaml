@@ -26,6 +26,7 @@ defaults:
     controller_type: PD
     omega0: 30.0           # rad/s
     eps_deg: 0.5
+    blend_width_deg: 0.0   # band above eps_deg where the two laws are blended (0: the thesis' switch)
     switching: true
     saturate: false
     effort_limits: [250.0, 300.0, 300.0]   # N.m, N, N
@@ -70,3 +71,7 @@ scenarios:
     initial_q: null
     path: {type: arc, center: [0.80, 0.616], radius: 0.30, start_deg: 90.0, sweep_deg: -180.0,
            theta3_deg: 320.0, theta3_end_deg: 330.0}
+  # Table 1's scenarios 5 and 8 with the two laws blended over 1 deg above eps
+  # (docs/blending.md): no jump in the efforts at the neighbourhood's boundary.
+  "5-blend": {mass_scale: 0.95, controller: {omega0: 30.0, eps_deg: 0.5, blend_width_deg: 1.0}}
+  "8-blend": {mass_scale: 0.95, controller: {omega0: 50.0, eps_deg: 1.0, blend_width_deg: 1.0}}

@@ -3,8 +3,12 @@
 Definitions (sign convention e = x_d - x; a "max" is the signed value of
 the sample of largest magnitude, per column):
 
-* onset: first sample where the modified law is active; exit: first sample
-  after the onset where the regular law is active again;
+* onset: first sample where the modified law alone is active (mode
+  modified, distance < eps); exit: first sample after the onset where it is
+  not (mode regular, or blended: a blended law's steps in the band eps <=
+  distance < eps + blend_width count as outside the neighbourhood, with the
+  regular law's, so that the onset and the exit are where the hard switch
+  has them);
 * Table 2 ``ss_error_before``: last sample before the onset;
 * Table 3 ``max_error_inside``: samples with the modified law active (the
   first stay in the neighbourhood);
@@ -17,7 +21,16 @@ the sample of largest magnitude, per column):
   (smallest distance of theta3 - theta2 to a multiple of pi);
 * ``max_abs_error_after_0_3s``: the largest |e| per column over the samples
   with t >= 0.3 s, compared in integer nanoseconds (:func:`sample_times_ns`),
-  so that a bag's series and an offline run select the same samples.
+  so that a bag's series and an offline run select the same samples;
+* ``max_effort_step``: per effort, the largest |change| between two
+  consecutive samples that both lie within +-30 ms
+  (:data:`STEP_WINDOW_NS`) of a crossing -- the planned crossing times, or
+  for a series without them (a bag of an unknown scenario) the sample of
+  smallest distance in each stretch of the modified law; None without a
+  crossing.  ``ordinary_effort_step``: the same over every other pair of
+  consecutive samples from t = 0.3 s on (the initial transient excluded),
+  the scale a jump is judged against; ``modified_steps`` and
+  ``blended_steps`` count the samples of each of those modes.
 
 Several crossings: the run is split into one window per crossing of the
 path, at the midpoints between the planned crossing times, and the
@@ -44,6 +57,7 @@ from typing import Any
 import numpy as np
 
 from rpr_analysis.offline import TimeSeries
+from rpr_control.law import BLENDED, MODIFIED
 from rpr_interfaces.contract import EFFORT_NAMES
 
 __all__ = [
@@ -55,9 +69,11 @@ __all__ = [
     "LATE_WINDOW_START_NS",
     "NEVER_ENTERED",
     "PER_CROSSING_KEYS",
+    "STEP_WINDOW_NS",
     "TABLES",
     "compute_metrics",
     "crossing_windows",
+    "effort_steps",
     "entered_neighbourhood",
     "error_report_units",
     "neighbourhood_interval",
@@ -85,6 +101,9 @@ EFFORT_COLUMNS = EFFORT_NAMES
 
 LATE_WINDOW_START_NS = 300_000_000
 """Start of the window of ``max_abs_error_after_0_3s`` [ns]: the samples with t >= 0.3 s."""
+
+STEP_WINDOW_NS = 30_000_000
+"""Half-width of the window around a crossing of ``max_effort_step`` [ns]: +-30 ms."""
 
 PER_CROSSING_KEYS: tuple[str, ...] = (
     "t_onset",
@@ -143,11 +162,11 @@ def neighbourhood_interval(
     """
     lo = window.start or 0
     mode = series.mode[window]
-    active = np.flatnonzero(mode == 1)
+    active = np.flatnonzero(mode == MODIFIED)
     if active.size == 0:
         return None, None
     onset = int(active[0])
-    after = np.flatnonzero(mode[onset:] == 0)
+    after = np.flatnonzero(mode[onset:] != MODIFIED)
     return lo + onset, (lo + onset + int(after[0]) if after.size else None)
 
 
@@ -164,6 +183,40 @@ def crossing_windows(t: np.ndarray, crossing_times: Sequence[float] | None) -> l
     middles = [0.5 * (a + b) for a, b in zip(crossing_times[:-1], crossing_times[1:])]
     bounds = [0, *(int(np.searchsorted(ns, round(m * 1e9))) for m in middles), len(t)]
     return [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])] if crossing_times else []
+
+
+def _series_crossing_times(series: TimeSeries) -> list[float]:
+    """The time [s] of the smallest distance in each stretch of the modified law, in order."""
+    active = (np.asarray(series.mode) == MODIFIED).astype(np.int8)
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], active, [0]))))
+    return [
+        float(series.t[a + int(np.argmin(series.distance[a:b]))])
+        for a, b in zip(edges[0::2], edges[1::2])
+    ]
+
+
+def effort_steps(
+    series: TimeSeries, crossing_times: Sequence[float] | None = None
+) -> tuple[list[float] | None, list[float] | None]:
+    """(max_effort_step, ordinary_effort_step): the largest |change| of each effort per step.
+
+    Near: both samples of a step within +-:data:`STEP_WINDOW_NS` of a
+    crossing (``crossing_times`` [s]; None: taken from the series, see the
+    module docstring); ordinary: the other steps whose first sample has t >=
+    0.3 s.  Each is [T1, F1, F2] [N.m, N, N], or None if no step is of its kind.
+    """
+    times = _series_crossing_times(series) if crossing_times is None else crossing_times
+    ns = sample_times_ns(series.t)
+    near = np.zeros(ns.shape, dtype=bool)
+    for t_c in times:
+        near |= np.abs(ns - round(t_c * 1e9)) <= STEP_WINDOW_NS
+    steps = np.abs(np.diff(series.efforts, axis=0))
+    near_step = near[1:] & near[:-1]
+    ordinary_step = ~near_step & (ns[:-1] >= LATE_WINDOW_START_NS)
+    return tuple(
+        _vector(steps[chosen].max(axis=0)) if chosen.any() else None
+        for chosen in (near_step, ordinary_step)
+    )
 
 
 def _crossing_figures(
@@ -214,6 +267,7 @@ def compute_metrics(
         }
     )
     late = sample_times_ns(series.t) >= LATE_WINDOW_START_NS
+    max_step, ordinary_step = effort_steps(series, crossing_times)
     first_keys = PER_CROSSING_KEYS[:7]  # the order of the architecture's schema
     out: dict[str, Any] = {
         **{key: first[key] for key in first_keys},
@@ -224,7 +278,10 @@ def compute_metrics(
         "max_abs_error_after_0_3s": (
             _vector(np.abs(err[late]).max(axis=0)) if late.any() else None
         ),
-        "modified_steps": int(np.count_nonzero(series.mode == 1)),
+        "max_effort_step": max_step,
+        "ordinary_effort_step": ordinary_step,
+        "modified_steps": int(np.count_nonzero(series.mode == MODIFIED)),
+        "blended_steps": int(np.count_nonzero(series.mode == BLENDED)),
         **{f"{key}_per_crossing": [c[key] for c in per_crossing] for key in PER_CROSSING_KEYS},
     }
     return out

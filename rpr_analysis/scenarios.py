@@ -20,7 +20,9 @@ The keys (SI units; angles named ``*_deg`` in degrees):
   for a path that crosses once (not used by a path that never crosses);
 * ``initial_q``: [rad, m, rad, m, rad], projected onto the loop closure;
   absent or null: the run starts exactly on the path's first pose, at rest;
-* ``duration``, ``dt``, ``mass_scale`` and ``controller`` (the settings).
+* ``duration``, ``dt``, ``mass_scale`` and ``controller`` (the settings;
+  its optional ``blend_width_deg``, 0 if absent, is the band of the blended
+  law above ``eps_deg``, :class:`~rpr_control.law.ControllerSettings`).
 """
 
 from __future__ import annotations
@@ -196,7 +198,7 @@ _CONTROLLER_KEYS = {
     "saturate",
     "effort_limits",
 }
-_OPTIONAL_CONTROLLER_KEYS = {"c1", "c2", "c3"}
+_OPTIONAL_CONTROLLER_KEYS = {"c1", "c2", "c3", "blend_width_deg"}
 
 
 def _path_type(path: Any) -> Any:
@@ -400,6 +402,9 @@ def scenario_from_dict(
             c2=ctrl.get("c2"),
             c3=ctrl.get("c3"),
             singularity_eps=math.radians(_number(where, "controller.eps_deg", ctrl["eps_deg"])),
+            blend_width=math.radians(
+                _number(where, "controller.blend_width_deg", ctrl.get("blend_width_deg", 0.0))
+            ),
             switching=ctrl["switching"],
             saturate=ctrl["saturate"],
             effort_limits=tuple(limits) if isinstance(limits, list) else limits,
@@ -547,6 +552,7 @@ def node_parameters(
         "c2": float(ctrl.c2) if explicit else 0.0,
         "c3": float(ctrl.c3) if explicit else 0.0,
         "singularity_eps": float(ctrl.singularity_eps),
+        "blend_width": float(ctrl.blend_width),
         "switching": ctrl.switching,
         "saturate": ctrl.saturate,
         "effort_limits": [float(v) for v in ctrl.effort_limits],

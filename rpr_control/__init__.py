@@ -11,6 +11,7 @@ the ``rpr-controller`` entry point) needs rclpy and is not imported here.
 from __future__ import annotations
 
 from rpr_control.law import (
+    BLENDED,
     CONTROLLER_TYPES,
     MODIFIED,
     REGULAR,
@@ -22,6 +23,7 @@ from rpr_control.law import (
     SampledController,
     StateTerms,
     binomial_gains,
+    blend_weight,
     command_acceleration,
     command_jerk,
     in_neighbourhood,
@@ -31,6 +33,7 @@ from rpr_control.law import (
     saturate,
     solve_2x2,
     switching_law,
+    switching_mode,
     wrap_angle,
 )
 from rpr_control.paths import (
@@ -70,6 +73,7 @@ from rpr_control.trajectory import (
 
 __all__ = [
     "AUTO",
+    "BLENDED",
     "CONSISTENT_RESIDUAL",
     "CONTROLLER_TYPES",
     "MODIFIED",
@@ -99,6 +103,7 @@ __all__ = [
     "TimeLawBatch",
     "WaypointPath",
     "binomial_gains",
+    "blend_weight",
     "check_time_law",
     "check_workspace",
     "command_acceleration",
@@ -116,6 +121,7 @@ __all__ = [
     "saturate",
     "solve_2x2",
     "switching_law",
+    "switching_mode",
     "time_derivatives",
     "wrap_angle",
 ]

@@ -71,6 +71,7 @@ def settings_from_parameters(values: Mapping[str, Any]) -> ControllerSettings:
         c2=c2,
         c3=c3,
         singularity_eps=values["singularity_eps"],
+        blend_width=values["blend_width"],
         switching=values["switching"],
         saturate=values["saturate"],
         effort_limits=tuple(values["effort_limits"]),

@@ -9,8 +9,8 @@ guard rail of :class:`rpr_control.guard.GuardedController`.  Every
 like the state, the desired pose, the tracking error and one /diagnostics
 status named "controller"; a state that cannot be used (malformed, or not
 newer than the last answered one) gets no command, only a "controller/input"
-status saying why.  The gains, ``singularity_eps``, ``switching``,
-``saturate`` and ``effort_limits`` can be changed while running; an update
+status saying why.  The gains, ``singularity_eps``, ``blend_width``,
+``switching``, ``saturate`` and ``effort_limits`` can be changed while running; an update
 is validated as a whole and a rejected one changes nothing.
 """
 

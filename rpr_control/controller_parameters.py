@@ -86,6 +86,16 @@ TUNABLE_SPECS: tuple[ParameterSpec, ...] = (
         constraints="0 < singularity_eps < pi/2 rad",
     ),
     ParameterSpec(
+        "blend_width",
+        _SETTINGS.blend_width,
+        "width of the band above singularity_eps over which the efforts pass smoothly from the "
+        "modified to the regular law [rad]; 0: the thesis' hard switch",
+        low=0.0,
+        high=math.pi / 2,
+        read_only=False,
+        constraints="0 <= blend_width <= pi/2 - singularity_eps rad",
+    ),
+    ParameterSpec(
         "switching",
         _SETTINGS.switching,
         "switch to the modified law (Eq. 4.224) near the singularity; false: regular law only",

@@ -13,13 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rpr_control.law import (
-    MODIFIED,
-    REGULAR,
-    SampledController,
-    in_neighbourhood,
-    saturate,
-)
+from rpr_control.law import SampledController, saturate, switching_mode
 from rpr_interfaces.contract import ERROR, OK, WARN, ControllerStatus
 from rpr_plant.model import singularity_distance
 
@@ -95,8 +89,9 @@ class GuardedController:
             )
         else:
             distance = singularity_distance(q)
-            near = settings.switching and in_neighbourhood(distance, settings.singularity_eps)
-            mode = MODIFIED if near else REGULAR
+            mode = switching_mode(
+                settings.switching, distance, settings.singularity_eps, settings.blend_width
+            )
             demanded = x_d = error = np.full(3, math.nan)
         status = ControllerStatus(
             int(mode),

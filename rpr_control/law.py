@@ -3,7 +3,14 @@
 Outside the neighbourhood |theta3 - theta2 - n pi| < eps of the drive
 singularity the conventional computed-torque law (Eq. 4.171) is used; inside
 it the law built on the modified equation (Eq. 4.224), which takes the
-command jerk as well.  Both are computed in their partitioned form: the
+command jerk as well.  The thesis switches between them abruptly, and the
+efforts jump there (Tables 7-8): the modified equation drops the terms in
+the multipliers' rate (Eq. 4.108 -> 4.109), which vanish only at the
+singularity itself, and the regular law's efforts grow as 1 / distance
+where the measured motion is not exactly consistent.  With ``blend_width``
+> 0 the efforts are instead blended over the band eps <= distance <= eps +
+blend_width (:func:`blend_weight`, :data:`BLENDED`); ``blend_width = 0`` is
+the thesis' hard switch, bit for bit.  Both laws are computed in their partitioned form: the
 joint accelerations (Eq. 4.163) and jerks (Eq. 4.211) are obtained from the
 command acceleration u and jerk u-dot, the Lagrange multipliers from the
 unactuated rows (Eq. 4.159, resp. Eq. 4.183 with the modified row (4.109)),
@@ -64,6 +71,7 @@ from rpr_plant.model import (
 )
 
 __all__ = [
+    "BLENDED",
     "CONTROLLER_TYPES",
     "MODIFIED",
     "REGULAR",
@@ -75,6 +83,7 @@ __all__ = [
     "SampledController",
     "StateTerms",
     "binomial_gains",
+    "blend_weight",
     "command_acceleration",
     "command_jerk",
     "in_neighbourhood",
@@ -84,12 +93,13 @@ __all__ = [
     "saturate",
     "solve_2x2",
     "switching_law",
+    "switching_mode",
     "wrap_angle",
 ]
 
 CONTROLLER_TYPES: tuple[str, ...] = ("PD", "PID")
-REGULAR, MODIFIED = 0, 1
-"""The two modes of the switching law: Eq. (4.171), Eq. (4.224)."""
+REGULAR, MODIFIED, BLENDED = 0, 1, 2
+"""The modes of the switching law: Eq. (4.171) alone, Eq. (4.224) alone, the two blended."""
 UNACTUATED_JOINTS: tuple[int, ...] = (2, 4)
 """Indices of theta2 and theta3 in ``q``."""
 
@@ -134,9 +144,13 @@ class ControllerSettings:
     ``omega0`` [rad/s] sets binomial gains unless all of ``c1`` [1/s], ``c2``
     [1/s^2] and ``c3`` [1/s^3] are given (c3 is used by PID only).
     ``singularity_eps`` [rad] is the half-width of the neighbourhood;
-    ``switching`` False keeps the regular law everywhere; ``saturate`` clips
-    the efforts to +-``effort_limits`` [N.m, N, N].  Invalid values raise
-    ValueError with one sentence naming the value and the accepted range.
+    ``blend_width`` [rad] the width of the band above it over which the
+    efforts pass smoothly from the modified to the regular law (0: the
+    thesis' hard switch; at most pi/2 - singularity_eps, so that the band
+    ends within the distances there are); ``switching`` False keeps the
+    regular law everywhere; ``saturate`` clips the efforts to
+    +-``effort_limits`` [N.m, N, N].  Invalid values raise ValueError with
+    one sentence naming the value and the accepted range.
     """
 
     controller_type: str = "PD"
@@ -145,6 +159,7 @@ class ControllerSettings:
     c2: float | None = None
     c3: float | None = None
     singularity_eps: float = math.radians(0.5)
+    blend_width: float = 0.0
     switching: bool = True
     saturate: bool = False
     effort_limits: tuple[float, float, float] = (250.0, 300.0, 300.0)
@@ -164,6 +179,16 @@ class ControllerSettings:
             if getattr(self, name) is not None:
                 _check_number(name, getattr(self, name), 0.0, 1e9, False, False, unit)
         _check_number("singularity_eps", self.singularity_eps, 0.0, math.pi / 2, True, True, "rad")
+        widest = math.pi / 2 - self.singularity_eps
+        _check_number(
+            "blend_width",
+            self.blend_width,
+            0.0,
+            widest,
+            False,
+            False,
+            "rad (the upper bound is pi/2 - singularity_eps)",
+        )
         if not isinstance(self.switching, bool) or not isinstance(self.saturate, bool):
             raise ValueError("switching and saturate must be booleans")
         limits = tuple(self.effort_limits)
@@ -182,6 +207,7 @@ class ControllerSettings:
             LawTerms(
                 self.gains(),
                 self.singularity_eps,
+                float(self.blend_width),
                 self.switching,
                 self.saturate,
                 limits_array,
@@ -212,14 +238,16 @@ class ControllerSettings:
 class LawTerms:
     """The settings in the form the law uses: numbers for one run, arrays (N,) / (N, 3) for N.
 
-    gains (C1, C2, C3) [1/s, 1/s^2, 1/s^3]; singularity_eps [rad]; switching,
-    saturate, integrating (PID) flags; effort_limits (3,) or (N, 3) [N.m, N, N].
+    gains (C1, C2, C3) [1/s, 1/s^2, 1/s^3]; singularity_eps and blend_width
+    [rad]; switching, saturate, integrating (PID) flags; effort_limits (3,) or
+    (N, 3) [N.m, N, N].
     Built by :meth:`ControllerSettings.law_terms` (validated there) or
     :meth:`stack`.
     """
 
     gains: Gains
     singularity_eps: Component
+    blend_width: Component
     switching: bool | np.ndarray
     saturate: bool | np.ndarray
     effort_limits: np.ndarray
@@ -232,6 +260,7 @@ class LawTerms:
         return cls(
             tuple(np.array([t.gains[i] for t in terms]) for i in range(3)),
             np.array([t.singularity_eps for t in terms]),
+            np.array([t.blend_width for t in terms]),
             np.array([t.switching for t in terms]),
             np.array([t.saturate for t in terms]),
             np.array([t.effort_limits for t in terms]),
@@ -465,6 +494,54 @@ def in_neighbourhood(distance: Component, eps: Component) -> bool | np.ndarray:
     return distance < eps
 
 
+def blend_weight(distance: Component, eps: Component, width: Component) -> Component:
+    """The modified law's weight w in the efforts w T_mod + (1 - w) T_reg, in [0, 1].
+
+    w = 1 for distance < eps (the modified law alone), w = 0 for distance >=
+    eps + width (the regular law alone), and between them the cubic
+    w = (1 - s)^2 (1 + 2 s), s = (distance - eps) / width: w and dw/d(distance)
+    are continuous at both edges of the band (w' = 0 there), so the
+    efforts are C1 in the distance.  Of the polynomials that are, the cubic
+    has the smallest peak slope, 1.5 / width (a C2 quintic has 1.875 / width).
+    width = 0 gives the hard switch: w = 1 below eps, 0 from eps on.
+
+    Parameters
+    ----------
+    distance : float or ndarray (N,)
+        singularity_distance [rad].
+    eps, width : float or ndarray (N,)
+        Half-width of the neighbourhood and width of the band [rad].
+
+    Returns
+    -------
+    float or ndarray (N,)
+    """
+    if not is_batch(distance):  # one run: plain arithmetic, no division for width = 0
+        if distance >= eps + width:
+            return 0.0
+        if distance < eps:
+            return 1.0
+        s = (distance - eps) / width
+        return (1.0 - s) ** 2 * (1.0 + 2.0 * s)
+    band = np.where(width > 0.0, width, 1.0)  # width = 0: s only selects 0 or 1 below
+    s = np.clip((distance - eps) / band, 0.0, 1.0)
+    cubic = (1.0 - s) ** 2 * (1.0 + 2.0 * s)
+    return np.where(distance >= eps + width, 0.0, np.where(distance < eps, 1.0, cubic))
+
+
+def switching_mode(
+    switching: bool | np.ndarray, distance: Component, eps: Component, width: Component
+) -> int | np.ndarray:
+    """REGULAR, MODIFIED or BLENDED: which law runs at singularity_distance ``distance`` [rad].
+
+    MODIFIED below eps (the neighbourhood), BLENDED in the band eps <=
+    distance < eps + width, REGULAR beyond it or with switching off.
+    """
+    modified = logical_and(switching, in_neighbourhood(distance, eps))
+    blended = logical_and(switching, logical_and(distance >= eps, distance < eps + width))
+    return select(modified, MODIFIED, select(blended, BLENDED, REGULAR))
+
+
 def saturate(efforts: np.ndarray, limits: JointVector) -> tuple[np.ndarray, np.ndarray]:
     """Clip the efforts (..., 3) [N.m, N, N] to +-limits (3,) or (..., 3).
 
@@ -493,7 +570,7 @@ class ControlOutput:
 
     efforts (..., 3): applied (saturated if enabled) [T1, F1, F2] [N.m, N, N];
     demanded (..., 3): before saturation; limited (..., 3): which actuators
-    were clipped; mode: REGULAR or MODIFIED; distance: singularity_distance
+    were clipped; mode: REGULAR, MODIFIED or BLENDED; distance: singularity_distance
     [rad]; error = x_d - x and velocity_error (..., 3) [m, m, rad] and per
     second; x_d (..., 3): desired pose.
     """
@@ -513,14 +590,19 @@ def _switched_efforts(
     q: np.ndarray,
     qd: np.ndarray,
     u: np.ndarray,
-    modified: bool | np.ndarray,
+    weight: Component,
     gains: Gains,
     xddd_d: np.ndarray,
     xdd_d: np.ndarray,
     velocity_error: np.ndarray,
     error: np.ndarray,
 ) -> np.ndarray:
-    """Eq. (4.224) for the runs in the neighbourhood, Eq. (4.171) for the others: shape (..., 3)."""
+    """The efforts w T_mod + (1 - w) T_reg of Eqs. (4.224) and (4.171), w = ``weight``: (..., 3).
+
+    Each law is evaluated only for the runs that need it: w = 1 gives
+    Eq. (4.224)'s efforts and w = 0 Eq. (4.171)'s exactly (the hard switch),
+    0 < w < 1 (the band of :func:`blend_weight`) evaluates both.
+    """
 
     def modified_efforts(rows: np.ndarray | EllipsisType) -> np.ndarray:
         """Eq. (4.224) for the runs ``rows`` (a mask; ``...``: all of them)."""
@@ -532,18 +614,27 @@ def _switched_efforts(
         )
         return modified_law_efforts(p, q[rows], qd[rows], u[rows], u_dot)
 
-    if not is_batch(modified):  # one run
-        return modified_efforts(...) if modified else regular_law_efforts(model, q, qd, u)
-    if not modified.any():  # a batch's usual step: every run away from the singularity
+    if not is_batch(weight):  # one run
+        if weight == 0.0:
+            return regular_law_efforts(model, q, qd, u)
+        modified = modified_efforts(...)
+        if weight == 1.0:
+            return modified
+        return weight * modified + (1.0 - weight) * regular_law_efforts(model, q, qd, u)
+    uses_modified = weight > 0.0
+    if not uses_modified.any():  # a batch's usual step: every run away from the singularity
         return regular_law_efforts(model, q, qd, u)
-    demanded = np.empty(u.shape)
-    regular = ~modified
-    if regular.any():
-        demanded[regular] = regular_law_efforts(
-            model.take(regular), q[regular], qd[regular], u[regular]
+    demanded = np.zeros(u.shape)  # zeros: the blend below reads every row it selects from
+    uses_regular = weight < 1.0
+    if uses_regular.any():
+        demanded[uses_regular] = regular_law_efforts(
+            model.take(uses_regular), q[uses_regular], qd[uses_regular], u[uses_regular]
         )
-    if modified.any():
-        demanded[modified] = modified_efforts(modified)
+    w = weight[uses_modified][:, None]
+    modified = modified_efforts(uses_modified)
+    demanded[uses_modified] = np.where(
+        w == 1.0, modified, w * modified + (1.0 - w) * demanded[uses_modified]
+    )
     return demanded
 
 
@@ -573,7 +664,7 @@ def switching_law(
     qd: np.ndarray,
     integral_error: np.ndarray,
 ) -> ControlOutput:
-    """The switching inverse-dynamics controller (Section 3, Eqs. 4.171 / 4.224).
+    """The switching inverse-dynamics controller (Section 3, Eqs. 4.171 / 4.224), blended or not.
 
     Parameters
     ----------
@@ -602,10 +693,11 @@ def switching_law(
     velocity_error = xd_d - platform_velocity(model, joints, rates)
     u = command_acceleration(terms.gains, xdd_d, velocity_error, error, integral_error)
     distance = singularity_distance(joints)
-    modified = logical_and(terms.switching, in_neighbourhood(distance, terms.singularity_eps))
-    mode = select(modified, MODIFIED, REGULAR)
+    eps, width = terms.singularity_eps, terms.blend_width
+    mode = switching_mode(terms.switching, distance, eps, width)
+    weight = select(terms.switching, blend_weight(distance, eps, width), 0.0)
     demanded = _switched_efforts(
-        model, q, qd, u, modified, terms.gains, xddd_d, xdd_d, velocity_error, error
+        model, q, qd, u, weight, terms.gains, xddd_d, xdd_d, velocity_error, error
     )
     efforts, limited = _applied_efforts(demanded, terms.saturate, terms.effort_limits)
     return ControlOutput(efforts, demanded, limited, mode, distance, error, velocity_error, x_d)

@@ -80,8 +80,10 @@ CONTROLLER_INPUT_STATUS = "controller/input"
 CONTROLLER_STATUS, so that a reader keyed on answered states' stamps never sees two
 statuses for one stamp."""
 
-MODE_NAMES: dict[int, str] = {0: "regular", 1: "modified"}
-"""The control law's mode on the wire (the controller status's ``mode`` value and message)."""
+MODE_NAMES: dict[int, str] = {0: "regular", 1: "modified", 2: "blended"}
+"""The control law's mode on the wire (the controller status's ``mode`` value and message):
+the regular law (Eq. 4.171) alone, the modified law (Eq. 4.224) alone, or the two blended in
+the band above the neighbourhood (``blend_width`` > 0)."""
 
 EXIT_OK, EXIT_USAGE, EXIT_FAILURE, EXIT_INTERRUPTED = 0, 2, 3, 130
 """Exit codes of every node: done what it was started for (the plant's run complete, the

@@ -146,6 +146,20 @@ BAD_SCENARIO_FILES: dict[str, tuple[Callable[[dict], None], str]] = {
     "duration as text": (_set("", duration="1 s"), "duration='1 s' must be a finite number"),
     "dt not a number": (_set("", dt=float("nan")), "dt=nan must be a finite number"),
     "boolean as a number": (_set("", mass_scale=True), "mass_scale=True must be a finite number"),
+    "negative blend width": (
+        _set("controller", blend_width_deg=-1.0),
+        "(scenario 1): blend_width=-0.017453292519943295 is outside the accepted range "
+        "[0, 1.56207] rad (the upper bound is pi/2 - singularity_eps)",
+    ),
+    "blend band beyond pi/2": (
+        lambda d: d["scenarios"]["8-blend"]["controller"].update(blend_width_deg=89.5),
+        "(scenario 8-blend): blend_width=1.562069680534925 is outside the accepted range "
+        "[0, 1.55334] rad",
+    ),
+    "blend width as text": (
+        _set("controller", blend_width_deg="1 deg"),
+        "controller.blend_width_deg='1 deg' must be a finite number",
+    ),
     "switching as text": (
         _set("controller", switching="yes"),
         "switching and saturate must be booleans",
@@ -235,7 +249,7 @@ def test_rpr_run_and_rpr_sim_exit_2_before_starting_anything(
 @pytest.mark.parametrize("case", list(ACCEPTED_NEAR_MISSES))
 def test_near_misses_are_accepted(tmp_path: Path, case: str) -> None:
     assert LOOP_CLOSURE_TOLERANCE == 0.05
-    assert len(load_scenarios(scenario_file(tmp_path, ACCEPTED_NEAR_MISSES[case]))) == 17
+    assert len(load_scenarios(scenario_file(tmp_path, ACCEPTED_NEAR_MISSES[case]))) == 19
 
 
 @pytest.mark.timeout(120)

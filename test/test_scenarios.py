@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -47,17 +48,21 @@ TABLE_1 = {  # id: (modelling error, controller type, omega0, eps_deg)
 NEW_PATHS = {"arc-two-crossings": 2, "waypoints-rotating": 1, "arc-no-crossing": 0}
 """The scenarios of issue 14 and how often each path crosses the drive singularity."""
 
+BLENDED = {"5-blend": "5", "8-blend": "8"}
+"""The scenarios of issue 15: a Table 1 scenario with the laws blended over 1 deg."""
+
 
 def test_scenarios_are_table_1_plus_the_inconsistent_runs() -> None:
     scenarios = load_scenarios()
     thesis = list(TABLE_1) + ["inconsistent", "inconsistent-saturated"]
-    assert list(scenarios) == thesis + list(NEW_PATHS)
+    assert list(scenarios) == thesis + list(NEW_PATHS) + list(BLENDED)
     assert THESIS_SCENARIOS == tuple(thesis)
     for sid, sc in scenarios.items():
         assert thesis_scenario(sc, load_manipulator()) == (sid in thesis), sid
-        assert isinstance(sc.path, LinePath) == (sid in thesis), sid
+        assert isinstance(sc.path, LinePath) == (sid in thesis or sid in BLENDED), sid
     for sid, (error, kind, omega0, eps_deg) in TABLE_1.items():
         sc = scenarios[sid]
+        assert sc.controller.blend_width == 0.0  # the thesis' hard switch
         assert sc.mass_scale == (0.95 if error else 1.0)
         assert sc.controller.controller_type == kind and sc.controller.omega0 == omega0
         assert sc.controller.singularity_eps == pytest.approx(math.radians(eps_deg))
@@ -71,6 +76,11 @@ def test_scenarios_are_table_1_plus_the_inconsistent_runs() -> None:
         assert sc.controller.controller_type == "PD" and sc.controller.omega0 == 30
     assert scenarios["inconsistent-saturated"].controller.saturate
     assert scenarios["inconsistent-saturated"].controller.effort_limits == (250.0, 300.0, 300.0)
+    for sid, table_1 in BLENDED.items():  # Table 1's scenario but for the blend
+        blended = scenarios[sid]
+        assert blended.controller.blend_width == pytest.approx(math.radians(1.0))
+        unblended = blended.controller.with_changes(blend_width=0.0)
+        assert replace(blended, id=table_1, controller=unblended) == scenarios[table_1]
 
 
 def test_new_paths_start_on_their_first_pose_and_cross_as_planned() -> None:
