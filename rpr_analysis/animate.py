@@ -39,6 +39,7 @@ from matplotlib.colors import Normalize
 from PIL import Image
 
 from rpr_analysis.offline import TimeSeries
+from rpr_interfaces.contract import MODE_NAMES
 from rpr_plant.geometry import mechanism_points, singularity_locus
 from rpr_plant.model import ManipulatorParams, platform_pose
 
@@ -275,7 +276,7 @@ class _Scene:
         self.locus_line.set_xy2(tuple(point + direction))
         t = self.series.t[sample]
         self.cursor.set_xdata([t, t])
-        law = "modified law" if self.series.mode[sample] == 1 else "regular law"
+        law = f"{MODE_NAMES[int(self.series.mode[sample])]} law"
         self.title.set_text(f"t = {t:.3f} s   {self.distance_deg[n]:.2f} deg   {law}")
 
 

@@ -61,7 +61,7 @@ class TimeSeries:
 
     t (N,) [s]; q, qd (N, 5) [SI]; efforts, demanded (N, 3) [N.m, N, N]
     (applied, and before saturation); limited (N, 3) bool; error (N, 3)
-    e = x_d - x [m, m, rad]; mode (N,) 0 regular / 1 modified; distance (N,)
+    e = x_d - x [m, m, rad]; mode (N,) 0 regular / 1 modified / 2 blended; distance (N,)
     to the singularity [rad].
     """
 

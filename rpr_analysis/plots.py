@@ -2,8 +2,9 @@
 
 One figure per run with the thesis' four panels: errors in x_P and y_P,
 error in theta3, motor torque T1, actuator forces F1 and F2.  The
-neighbourhood of the singularity (modified law active) is shaded and the
-saturation limits are drawn where they apply.  The same functions serve
+neighbourhood of the singularity (modified law active) is shaded, the band
+of the blended law above it lightly, and the saturation limits are drawn
+where they apply.  The same functions serve
 ``rpr-sim`` and ``rpr-report``.  :func:`plan_figures` draws ``rpr-plan``'s
 check of a scenario: the path over the workspace with the singularity
 locus, the time law with its crossings, the predicted efforts.
@@ -19,8 +20,9 @@ import matplotlib
 import matplotlib.pyplot as plt
 import numpy as np
 
-from rpr_analysis.metrics import error_report_units
+from rpr_analysis.metrics import EFFORT_COLUMNS, ERROR_COLUMNS, error_report_units
 from rpr_analysis.offline import TimeSeries
+from rpr_control.law import BLENDED, MODIFIED
 from rpr_control.paths import sample_grid
 from rpr_control.trajectory import DesiredMotion
 from rpr_plant.geometry import platform_polygon_at_pose, singularity_locus
@@ -37,6 +39,9 @@ __all__ = [
     "time_law_figure",
 ]
 
+_SWEPT_KEYS = ("eps_deg", "blend_width_deg", "omega0", "mass_scale")
+"""The sweep keys a trade-off figure may group its lines by."""
+
 # Files only, never a window: pyplot resolves its backend at the first figure, so choosing it
 # after the import still takes effect.
 matplotlib.use("Agg")
@@ -51,16 +56,23 @@ def _save(fig: plt.Figure, path: Path) -> Path:
     return path
 
 
+_SHADES = {MODIFIED: 0.25, BLENDED: 0.1}
+"""Mode -> opacity of its shading: the neighbourhood (modified law) and the blending band."""
+_SHADING_NOTE = "shaded: modified law; lightly shaded: blended"
+"""What the shading of a run's figures means, for their titles."""
+
+
 def _shade_neighbourhood(ax: plt.Axes, series: TimeSeries) -> None:
-    """Shade every time span in which the modified law is active."""
-    active = np.asarray(series.mode) == 1
-    if not active.any():
-        return
-    edges = np.flatnonzero(np.diff(np.concatenate(([0], active.astype(np.int8), [0]))))
-    for start, stop in zip(edges[0::2], edges[1::2]):
-        t0 = series.t[start]
-        t1 = series.t[min(stop, len(series.t) - 1)]
-        ax.axvspan(t0, t1, color="tab:orange", alpha=0.25, lw=0)
+    """Shade every time span of the modified law, and lightly every span of the blended law."""
+    for mode, alpha in _SHADES.items():
+        active = np.asarray(series.mode) == mode
+        if not active.any():
+            continue
+        edges = np.flatnonzero(np.diff(np.concatenate(([0], active.astype(np.int8), [0]))))
+        for start, stop in zip(edges[0::2], edges[1::2]):
+            t0 = series.t[start]
+            t1 = series.t[min(stop, len(series.t) - 1)]
+            ax.axvspan(t0, t1, color="tab:orange", alpha=alpha, lw=0)
 
 
 def _robust_limits(ax: plt.Axes, values: np.ndarray) -> None:
@@ -126,7 +138,7 @@ def scenario_figure(
             ax.legend(fontsize=8)
     for ax in axes[1]:
         ax.set_xlabel("t [s]")
-    fig.suptitle(title + "   (shaded: modified law active)", fontsize=11)
+    fig.suptitle(f"{title}   ({_SHADING_NOTE})", fontsize=11)
     fig.tight_layout()
     return _save(fig, path)
 
@@ -201,9 +213,7 @@ def _tradeoff_figure(
     ``rows``: (metrics key, y label, column names); |value| is plotted (a
     jump or a peak of either sign is judged by its size).
     """
-    others = sorted(
-        {k for r in results for k in ("eps_deg", "omega0", "mass_scale") if k in r} - {x_key}
-    )
+    others = sorted({k for r in results for k in _SWEPT_KEYS if k in r} - {x_key})
     groups: dict[tuple, list[dict]] = {}
     for r in results:
         groups.setdefault(tuple(r[k] for k in others), []).append(r)
@@ -230,12 +240,32 @@ def _tradeoff_figure(
 def sweep_figures(results: Sequence[dict], directory: Path) -> list[Path]:
     """The thesis' trade-offs from a sweep, one PNG per swept axis; the paths written.
 
-    Effort jumps against eps, peak efforts and final errors against omega0,
+    Effort jumps against eps, effort steps near the crossing and errors
+    against the blend's width, peak efforts and final errors against omega0,
     final errors against the controller's mass scale.
     """
     directory = Path(directory)
     written = []
-    swept = {k for k in ("eps_deg", "omega0", "mass_scale") if len({r.get(k) for r in results}) > 1}
+    swept = {k for k in _SWEPT_KEYS if len({r.get(k) for r in results}) > 1}
+    if "blend_width_deg" in swept:
+        written.append(
+            _tradeoff_figure(
+                results,
+                "blend_width_deg",
+                "blend width [deg]",
+                [
+                    ("max_effort_step", "|largest step near a crossing| [N.m, N]", EFFORT_COLUMNS),
+                    (
+                        "max_error_inside",
+                        "|max error in the neighbourhood| [mm, deg]",
+                        ERROR_COLUMNS,
+                    ),
+                    ("max_error_after", "|max error after it| [mm, deg]", ERROR_COLUMNS),
+                ],
+                "Effort steps near the crossing and tracking errors against the blend's width",
+                directory / "sweep-blend-width.png",
+            )
+        )
     if "eps_deg" in swept:
         written.append(
             _tradeoff_figure(
@@ -243,8 +273,8 @@ def sweep_figures(results: Sequence[dict], directory: Path) -> list[Path]:
                 "eps_deg",
                 "eps [deg]",
                 [
-                    ("jump_onset", "|jump at onset| [N.m, N]", ("T1", "F1", "F2")),
-                    ("jump_exit", "|jump at exit| [N.m, N]", ("T1", "F1", "F2")),
+                    ("jump_onset", "|jump at onset| [N.m, N]", EFFORT_COLUMNS),
+                    ("jump_exit", "|jump at exit| [N.m, N]", EFFORT_COLUMNS),
                 ],
                 "Effort jumps at the neighbourhood boundary against its size",
                 directory / "sweep-jumps-vs-eps.png",
@@ -257,8 +287,8 @@ def sweep_figures(results: Sequence[dict], directory: Path) -> list[Path]:
                 "omega0",
                 "omega0 [rad/s]",
                 [
-                    ("max_effort", "|peak effort| [N.m, N]", ("T1", "F1", "F2")),
-                    ("ss_error_after", "|final error| [mm, deg]", ("x_P", "y_P", "theta3")),
+                    ("max_effort", "|peak effort| [N.m, N]", EFFORT_COLUMNS),
+                    ("ss_error_after", "|final error| [mm, deg]", ERROR_COLUMNS),
                 ],
                 "Peak efforts and final errors against the gain",
                 directory / "sweep-vs-omega0.png",
@@ -270,7 +300,7 @@ def sweep_figures(results: Sequence[dict], directory: Path) -> list[Path]:
                 results,
                 "mass_scale",
                 "controller mass scale",
-                [("ss_error_after", "|final error| [mm, deg]", ("x_P", "y_P", "theta3"))],
+                [("ss_error_after", "|final error| [mm, deg]", ERROR_COLUMNS)],
                 "Final errors against the modelling error",
                 directory / "sweep-vs-mass-scale.png",
             )
@@ -401,7 +431,7 @@ def _effort_panels(check: PlanCheck, path: Path) -> Path:
     axes[-1].set_xlabel("t [s]")
     fig.suptitle(
         f"Scenario {check.scenario.id}: efforts predicted under ideal tracking "
-        "(dashed: limits; shaded: modified law)",
+        f"(dashed: limits; {_SHADING_NOTE})",
         fontsize=10,
     )
     fig.tight_layout()

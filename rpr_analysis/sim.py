@@ -138,7 +138,8 @@ def write_figures(
         title = (
             f"Scenario {sid} ({sc.trajectory}, {ctrl.controller_type}, "
             f"w0 = {ctrl.omega0:g} rad/s, eps = {math.degrees(ctrl.singularity_eps):g} deg, "
-            f"mass scale {sc.mass_scale:g}, {sampling})"
+            + (f"blend {math.degrees(ctrl.blend_width):g} deg, " if ctrl.blend_width else "")
+            + f"mass scale {sc.mass_scale:g}, {sampling})"
         )
         written.append(scenario_figure(series, title, directory / f"scenario-{sid}.png", limits))
     plans = {reference.trajectory: reference.plan(plant)}
@@ -221,15 +222,16 @@ def sweep_main(
         keys = list(grid[0])
         print(
             "  ".join(f"{k:>10}" for k in keys)
-            + "  jump onset T1  jump exit T1  peak T1   final x_P [mm]"
+            + "  jump onset T1  jump exit T1  peak T1   final x_P [mm]  max step F2 [N]"
         )
         for r in results:
             onset = r["jump_onset"][0] if r["jump_onset"] else float("nan")
             exit_ = r["jump_exit"][0] if r["jump_exit"] else float("nan")
             peak, final = r["max_effort"][0], r["ss_error_after"][0]
+            step = r["max_effort_step"][2] if r["max_effort_step"] else float("nan")
             print(
                 "  ".join(f"{r[k]:>10g}" for k in keys)
-                + f"  {onset:13.2f}  {exit_:12.2f}  {peak:7.1f}  {final:14.4f}"
+                + f"  {onset:13.2f}  {exit_:12.2f}  {peak:7.1f}  {final:14.4f}  {step:15.2f}"
             )
         if written:
             print(f"wrote {len(written)} figures to {args.plots}", file=sys.stderr)
@@ -246,7 +248,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--scenario",
         help="scenario id of config/scenarios.yaml (1..12, inconsistent, "
-        "inconsistent-saturated, arc-two-crossings, ...) or 'all'; with --sweep the base "
+        "inconsistent-saturated, arc-two-crossings, 5-blend, ...) or 'all'; with --sweep the base "
         "scenario (default 5)",
     )
     parser.add_argument(
@@ -254,7 +256,7 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         metavar="KEY=RANGE",
         help="run a grid around the scenario, e.g. eps_deg=0.25:2.0:0.25 omega0=20:60:10 "
-        "[mass_scale=0.9,0.95,1.0]; keys: " + ", ".join(SWEEP_KEYS),
+        "[mass_scale=0.9,0.95,1.0] [blend_width_deg=0,0.5,1]; keys: " + ", ".join(SWEEP_KEYS),
     )
     parser.add_argument(
         "--sampling",

@@ -24,6 +24,7 @@ from rpr_analysis.scenarios import Scenario
 from rpr_plant.model import ManipulatorParams
 
 __all__ = [
+    "CLOSED_BELOW",
     "MAX_RUNS",
     "SWEEP_KEYS",
     "SweepError",
@@ -35,10 +36,15 @@ __all__ = [
 
 SWEEP_KEYS: dict[str, tuple[str, float, float]] = {
     "eps_deg": ("neighbourhood half-width [deg]", 0.0, 90.0),
+    "blend_width_deg": ("width of the band of the blended law above eps [deg]", 0.0, 90.0),
     "omega0": ("binomial gain parameter [rad/s]", 0.0, 1e4),
     "mass_scale": ("controller model masses / true masses", 0.0, 10.0),
 }
-"""key -> (meaning, lower bound, upper bound), both bounds excluded."""
+"""key -> (meaning, lower bound, upper bound), both bounds excluded but those of
+:data:`CLOSED_BELOW`."""
+
+CLOSED_BELOW: frozenset[str] = frozenset({"blend_width_deg"})
+"""The keys whose lower bound is accepted: blend_width_deg = 0 is the hard switch."""
 
 MAX_RUNS = 5000
 """The most runs a sweep may have."""
@@ -84,11 +90,12 @@ def parse_axis(axis: str) -> tuple[str, list[float]]:
     else:
         values = [_number(v, axis) for v in spec.split(",")]
     meaning, low, high = SWEEP_KEYS[key]
+    closed = key in CLOSED_BELOW
     for value in values:
-        if not low < value < high:
+        if not (low <= value if closed else low < value) or not value < high:
             raise SweepError(
                 f"sweep axis {axis!r}: {key}={value:g} is outside the accepted range "
-                f"({low:g}, {high:g}) ({meaning})"
+                f"{'[' if closed else '('}{low:g}, {high:g}) ({meaning})"
             )
     return key, values
 
@@ -107,11 +114,14 @@ def parse_grid(axes: Sequence[str]) -> list[dict[str, float]]:
 
 def sweep_scenario(base: Scenario, point: dict[str, float]) -> Scenario:
     """The base scenario with one grid point's settings."""
-    controller = base.controller
+    changes: dict[str, Any] = {}
     if "eps_deg" in point:
-        controller = controller.with_changes(singularity_eps=math.radians(point["eps_deg"]))
+        changes["singularity_eps"] = math.radians(point["eps_deg"])
+    if "blend_width_deg" in point:
+        changes["blend_width"] = math.radians(point["blend_width_deg"])
     if "omega0" in point:
-        controller = controller.with_changes(omega0=point["omega0"], c1=None, c2=None, c3=None)
+        changes.update(omega0=point["omega0"], c1=None, c2=None, c3=None)
+    controller = base.controller.with_changes(**changes)
     return replace(
         base,
         id=f"{base.id}:" + ",".join(f"{k}={v:g}" for k, v in point.items()),

@@ -32,6 +32,7 @@ from rpr_analysis.metrics import (
 
 __all__ = [
     "RUN_TABLES",
+    "STEP_TITLE",
     "THESIS_TABLES_FILE",
     "crossing_table_rows",
     "format_crossing_tables",
@@ -39,6 +40,8 @@ __all__ = [
     "format_tables",
     "markdown_crossing_tables",
     "markdown_tables",
+    "step_cells",
+    "step_rows",
     "table_columns",
     "table_rows",
     "thesis_tables",
@@ -48,6 +51,12 @@ THESIS_TABLES_FILE = Path(__file__).resolve().parent / "data" / "thesis_tables.y
 
 RUN_TABLES = (5, 6)
 """Tables of the whole run (final errors, peak efforts); the others are per crossing."""
+
+STEP_TITLE = (
+    "Largest effort step within +-30 ms of a crossing / ordinary step (t >= 0.3 s), "
+    "one control step each"
+)
+"""The title of the table of ``max_effort_step`` / ``ordinary_effort_step``, after Table 8."""
 
 
 @lru_cache(maxsize=1)
@@ -146,18 +155,43 @@ def _markdown(title: str, head: list[str], rows: list[list[str]]) -> list[str]:
     ]
 
 
+def step_cells(result: dict[str, Any]) -> list[str]:
+    """``max / ordinary (ratio x)`` per effort of a result; ``-`` where a figure is None."""
+    largest, ordinary = result.get("max_effort_step"), result.get("ordinary_effort_step")
+    cells = []
+    for j in range(3):
+        if largest is None or ordinary is None:
+            cells.append("-" if largest is None else f"{largest[j]:.2f} / -")
+        else:
+            ratio = f" ({largest[j] / ordinary[j]:.1f}x)" if ordinary[j] > 0 else ""
+            cells.append(f"{largest[j]:.2f} / {ordinary[j]:.2f}{ratio}")
+    return cells
+
+
+def step_rows(results: Sequence[dict[str, Any]]) -> list[list[str]]:
+    """Rows [id, T1, F1, F2] of the effort-step table (:func:`step_cells`), one per run."""
+    return [[str(res["id"]), *step_cells(res)] for res in results]
+
+
+def _step_header() -> list[str]:
+    return ["scenario"] + [f"{n} [{u}]" for n, u in zip(EFFORT_COLUMNS, EFFORT_UNITS)]
+
+
 def _tables(
     results: Sequence[dict[str, Any]],
-    title: Callable[[int, str], str],
+    title: Callable[[int | None, str], str],
     render: Callable[[str, list[str], list[list[str]]], list[str]],
     thesis: bool,
 ) -> list[str]:
+    """Tables 2-9 rendered, the effort steps (:data:`STEP_TITLE`) after Table 8."""
     rows_of = table_rows if thesis else crossing_table_rows
     out = []
     for number, (_, name) in TABLES.items():
         rows = rows_of(number, results)
         if rows:
             out += render(title(number, name), _header(number, thesis), rows)
+        if number == 8:
+            out += render(title(None, STEP_TITLE), _step_header(), step_rows(results))
     return out
 
 
@@ -175,7 +209,7 @@ def format_tables(results: Sequence[dict[str, Any]], label: str = "") -> str:
     """Plain-text Tables 2-9 for a terminal: our value, then the thesis' beside it."""
     suffix = f" - {label}" if label else ""
     return "\n".join(
-        _tables(results, lambda n, name: f"Table {n}: {name}{suffix}", _text, thesis=True)
+        _tables(results, lambda n, name: _numbered(n, name) + suffix, _text, thesis=True)
     )
 
 
@@ -183,12 +217,19 @@ def markdown_tables(results: Sequence[dict[str, Any]], label: str = "") -> str:
     """Tables 2-9 as markdown tables (ours | thesis per column)."""
     suffix = f" ({label})" if label else ""
     return "\n".join(
-        _tables(results, lambda n, name: f"Table {n}: {name}{suffix}", _markdown, thesis=True)
+        _tables(results, lambda n, name: _numbered(n, name) + suffix, _markdown, thesis=True)
     )
 
 
-def _per(number: int, name: str) -> str:
+def _numbered(number: int | None, name: str) -> str:
+    """``Table <number>: <name>``; the name alone for a table the thesis has not (None)."""
+    return name if number is None else f"Table {number}: {name}"
+
+
+def _per(number: int | None, name: str) -> str:
     """The title of a table in the per-crossing layout."""
+    if number is None:
+        return name
     return f"Table {number}: {name}, per {'run' if number in RUN_TABLES else 'crossing'}"
 
 
@@ -223,6 +264,8 @@ def _summary_line(
 def format_summary(result: dict[str, Any], dt: float, thesis: bool = False) -> str:
     """One screen for one run: the neighbourhood, then Tables 2-9 as one line each.
 
+    The effort steps (largest near a crossing / ordinary) follow Table 8.
+
     ``thesis``: the run is one of the thesis' scenarios, so the thesis'
     printed value follows ours in parentheses where it has one.  With
     several crossings, the tables of the neighbourhood and the singular
@@ -240,10 +283,12 @@ def format_summary(result: dict[str, Any], dt: float, thesis: bool = False) -> s
     else:
         end = f"{result['t_exit']:.3f}" if result.get("t_exit") is not None else "end"
         onset = "-" if result["t_onset"] is None else f"{result['t_onset']:.3f}"
+        blended = result.get("blended_steps", 0)
         lines.append(
             f"neighbourhood: t = {onset} .. {end} s "
-            f"({result['modified_steps']} steps, {result['modified_steps'] * dt * 1e3:.0f} ms); "
-            f"nearest {result['min_distance_deg']:.4f} deg at t = {result['t_singular']:.3f} s"
+            f"({result['modified_steps']} steps, {result['modified_steps'] * dt * 1e3:.0f} ms"
+            + (f"; blended law on {blended} steps around it" if blended else "")
+            + f"); nearest {result['min_distance_deg']:.4f} deg at t = {result['t_singular']:.3f} s"
         )
     lines.append(f"saturated steps: {result['saturated_steps']}")
     printed = thesis_tables() if thesis else {}
@@ -260,6 +305,12 @@ def format_summary(result: dict[str, Any], dt: float, thesis: bool = False) -> s
                     lines.append(_summary_line(number, title, values, None, prefix))
         elif ours is not None:
             lines.append(_summary_line(number, title, ours, theirs))
+        if number == 8 and result.get("ordinary_effort_step") is not None:
+            cells = ", ".join(
+                f"{name} {cell} {unit}"
+                for name, unit, cell in zip(EFFORT_COLUMNS, EFFORT_UNITS, step_cells(result))
+            )
+            lines.append(f"effort steps, largest near a crossing / ordinary: {cells}")
     if thesis and str(result["id"]) in thesis_tables()[2]:
         lines.append("(thesis values in parentheses)")
     return "\n".join(lines)
