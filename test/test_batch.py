@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -67,6 +68,10 @@ def test_good_grids() -> None:
     sc = sweep_scenario(load_scenarios()["5"], {"eps_deg": 1.0, "omega0": 50, "mass_scale": 0.9})
     assert sc.controller.singularity_eps == pytest.approx(math.radians(1.0))
     assert sc.controller.gains() == (100.0, 2500.0, 0.0) and sc.mass_scale == 0.9
+    assert parse_axis("blend_width_deg=0:1:0.5")[1] == [0.0, 0.5, 1.0]  # 0: the hard switch
+    sc = sweep_scenario(load_scenarios()["5"], {"blend_width_deg": 89.0, "eps_deg": 0.5})
+    assert sc.controller.blend_width == pytest.approx(math.radians(89.0))  # eps first, then band
+    assert sc.id == "5:blend_width_deg=89,eps_deg=0.5"
 
 
 @pytest.mark.parametrize(
@@ -78,12 +83,13 @@ def test_good_grids() -> None:
         ("gain=1:2:1", "unknown key 'gain'"),
         ("omega0=abc", "'abc' is not a number"),
         ("omega0", "must look like key=start:stop:step"),
-        ("eps_deg=0:1:0.5", "outside the accepted range"),
+        ("eps_deg=0:1:0.5", "eps_deg=0 is outside the accepted range (0, 90)"),
+        ("blend_width_deg=-0.5,1", "blend_width_deg=-0.5 is outside the accepted range [0, 90)"),
         ("omega0=1:2", "a range is start:stop:step"),
     ],
 )
 def test_bad_grids_give_one_sentence_and_exit_2(axis: str, message: str, capsys) -> None:
-    with pytest.raises(SweepError, match=message.replace("(", r"\(").replace(")", r"\)")):
+    with pytest.raises(SweepError, match=re.escape(message)):
         parse_axis(axis)
     assert main(["--sweep", axis]) == 2
     err = capsys.readouterr().err.strip()
@@ -115,3 +121,19 @@ def test_sweep_cli_writes_json_and_tradeoff_figures(tmp_path: Path, capsys) -> N
         data = (plots / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
     assert "4 runs around scenario 5" in capsys.readouterr().out
+
+
+def test_sweep_of_the_blend_width_against_eps(tmp_path: Path, capsys) -> None:
+    out, plots = tmp_path / "sweep.json", tmp_path / "plots"
+    axes = ["eps_deg=0.5,1.0", "blend_width_deg=0,1"]
+    assert main(["--sweep", *axes, "--json", str(out), "--plots", str(plots)]) == 0
+    runs = {(r["eps_deg"], r["blend_width_deg"]): r for r in json.loads(out.read_text())["runs"]}
+    assert len(runs) == 4
+    for eps in (0.5, 1.0):
+        hard, blended = runs[(eps, 0.0)], runs[(eps, 1.0)]
+        assert hard["blended_steps"] == 0 < blended["blended_steps"]
+        # the band takes the jump out: the largest step near the crossing falls by 4x or more
+        assert max(blended["max_effort_step"]) < 0.25 * max(hard["max_effort_step"])
+    data = (plots / "sweep-blend-width.png").read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+    assert "max step F2 [N]" in capsys.readouterr().out

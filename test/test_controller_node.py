@@ -36,13 +36,14 @@ from rpr_control.configuration import controller_from_parameters
 from rpr_control.controller_node import ControllerNode
 from rpr_control.controller_parameters import PARAMETER_SPECS, TUNABLE_NAMES
 from rpr_control.guard import GuardedController
-from rpr_control.law import MODIFIED, REGULAR, ControllerSettings, switching_law
+from rpr_control.law import BLENDED, MODIFIED, REGULAR, ControllerSettings, switching_law
 from rpr_interfaces.cdr import joint_state_cdr, parse_effort_command, seconds_from_ns, step_time_ns
 from rpr_interfaces.contract import (
     ERROR,
     EVENT_FINISHED,
     EVENT_STARTED,
     EXIT_OK,
+    MODE_NAMES,
     OK,
     WARN,
     ControllerStatus,
@@ -235,7 +236,7 @@ def check_answer(h: Harness, ts: TimeSeries, k: int) -> None:
         "nonfinite_count",
     }
     assert values["mode"] == str(int(ts.mode[k])), k
-    assert status.message == ("modified" if ts.mode[k] == MODIFIED else "regular")
+    assert status.message == MODE_NAMES[int(ts.mode[k])]
     assert float(values["singularity_distance"]) == ts.distance[k]
     demanded = np.array([float(v) for v in values["demanded"].split(",")])
     np.testing.assert_allclose(demanded, ts.demanded[k], rtol=0.0, atol=1e-9)
@@ -246,7 +247,9 @@ def check_answer(h: Harness, ts: TimeSeries, k: int) -> None:
 
 
 @pytest.mark.timeout(60)
-@pytest.mark.parametrize("sid, last", [("5", 640), ("9", 60), ("inconsistent-saturated", 630)])
+@pytest.mark.parametrize(
+    "sid, last", [("5", 640), ("9", 60), ("inconsistent-saturated", 630), ("5-blend", 640)]
+)
 def test_efforts_equal_offline_zoh(ros_context: rclpy.Context, sid: str, last: int) -> None:
     # A contiguous block from k = 0 (the PID integral has memory); scenario 5
     # goes through the modified-law interval (k = 615..624), the saturated one
@@ -263,8 +266,9 @@ def test_efforts_equal_offline_zoh(ros_context: rclpy.Context, sid: str, last: i
     finally:
         h.close()
         controller.destroy_node()
-    if sid == "5":
-        assert ts.mode[: last + 1].any()
+    if sid in ("5", "5-blend"):
+        assert (ts.mode[: last + 1] == MODIFIED).any()
+    assert (ts.mode[: last + 1] == BLENDED).any() == (sid == "5-blend")
     if sid == "inconsistent-saturated":
         assert ts.limited[: last + 1].any()
 
@@ -310,6 +314,22 @@ def test_runtime_tuning_takes_effect_at_next_state(harness: Harness) -> None:
     assert expected.mode == MODIFIED and status.message == "modified"
     np.testing.assert_allclose(efforts, expected.efforts, rtol=0.0, atol=1e-12)
 
+    # A band of 1 deg above eps = 2 deg: a state 2.5 deg past the crossing gets the blended law.
+    k = 645
+    assert 2.4 < math.degrees(ts.distance[k]) < 2.6
+    assert all(
+        r.successful for r in harness.set([Parameter("blend_width", value=math.radians(1.0))])
+    )
+    efforts, status = harness.step(step_time_ns(k, DT_NS), ts.q[k], ts.qd[k])
+    wide = wide.with_changes(blend_width=math.radians(1.0))
+    expected = expected_output(wide, "5", k)
+    assert expected.mode == BLENDED and status.message == "blended"
+    np.testing.assert_allclose(efforts, expected.efforts, rtol=0.0, atol=1e-12)
+    modified_alone = expected_output(
+        wide.with_changes(blend_width=0.0, singularity_eps=0.1), "5", k
+    )
+    assert np.abs(efforts - modified_alone.efforts).max() > 1e-3  # the band is not the switch
+
     # Saturation switched on with tiny limits, both in one update.
     assert all(
         r.successful
@@ -332,6 +352,10 @@ INVALID_UPDATES = [
     ("eps negative", [Parameter("singularity_eps", value=-0.1)]),
     ("eps pi/2", [Parameter("singularity_eps", value=math.pi / 2)]),
     ("eps too large", [Parameter("singularity_eps", value=2.0)]),
+    ("negative blend width", [Parameter("blend_width", value=-0.01)]),
+    ("blend width NaN", [Parameter("blend_width", value=float("nan"))]),
+    ("blend band beyond pi/2", [Parameter("blend_width", value=math.pi / 2 - 0.001)]),
+    ("blend width integer", [Parameter("blend_width", value=1)]),
     ("negative omega0", [Parameter("omega0", value=-5.0)]),
     ("omega0 string", [Parameter("omega0", value="fast")]),
     ("omega0 integer", [Parameter("omega0", value=40)]),
@@ -391,6 +415,8 @@ def test_invalid_settings_are_rejected_and_change_nothing(harness: Harness) -> N
 def test_rejection_reasons_name_the_value(harness: Harness) -> None:
     (r,) = harness.set([Parameter("singularity_eps", value=0.0)])
     assert "singularity_eps=0.0" in r.reason and "pi" not in r.reason and "1.5708" in r.reason
+    (r,) = harness.set([Parameter("blend_width", value=1.57)])
+    assert "blend_width=1.57" in r.reason and "pi/2 - singularity_eps" in r.reason
     (r,) = harness.set([Parameter("c1", value=60.0)])
     assert "c1=60.0" in r.reason and "c2=0.0" in r.reason
     (r,) = harness.set([Parameter("controller_type", value="PDD")])

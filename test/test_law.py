@@ -626,6 +626,15 @@ def test_settings_defaults_and_gains():
         (dict(singularity_eps=-0.01), ["singularity_eps", "-0.01"]),
         (dict(singularity_eps=math.pi / 2), ["singularity_eps", repr(math.pi / 2)]),
         (dict(singularity_eps=2.0), ["singularity_eps", "2.0"]),
+        (dict(blend_width=-0.01), ["blend_width", "-0.01", "[0, 1.56207] rad"]),
+        (dict(blend_width=float("nan")), ["blend_width", "nan"]),
+        (dict(blend_width=float("inf")), ["blend_width", "inf"]),
+        (dict(blend_width=math.pi / 2), ["blend_width", "pi/2 - singularity_eps"]),
+        (
+            dict(singularity_eps=0.5, blend_width=1.1),
+            ["blend_width", "1.1", "[0, 1.0708] rad", "pi/2 - singularity_eps"],
+        ),
+        (dict(blend_width="wide"), ["blend_width", "'wide'"]),
         (dict(omega0=-5.0), ["omega0", "-5.0"]),
         (dict(omega0=0.0), ["omega0", "0.0"]),
         (dict(omega0="abc"), ["omega0", "'abc'"]),
@@ -650,6 +659,13 @@ def test_settings_invalid_values_raise_naming_them(kwargs, names):
     msg = str(info.value)
     for name in names:
         assert name in msg, (name, msg)
+
+
+def test_settings_accept_a_band_up_to_pi_over_2():
+    assert ControllerSettings().blend_width == 0.0  # the thesis' hard switch by default
+    widest = ControllerSettings(singularity_eps=0.5, blend_width=math.pi / 2 - 0.5)
+    assert widest.law_terms().blend_width == math.pi / 2 - 0.5
+    assert ControllerSettings(blend_width=0).law_terms().blend_width == 0.0
 
 
 def test_settings_explicit_gains_override_binomial():

@@ -5,9 +5,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from rpr_analysis.metrics import (
+    STEP_WINDOW_NS,
     compute_metrics,
+    effort_steps,
     neighbourhood_interval,
     sample_times_ns,
     signed_extreme,
@@ -107,3 +110,60 @@ def test_after_0_3_s_includes_the_sample_at_0_3_s_on_either_time_base() -> None:
         np.testing.assert_allclose(
             compute_metrics(s)["max_abs_error_after_0_3s"], [1.0, 2.0, 3.0], rtol=1e-12
         )
+
+
+def stepped_series(mode: list[int]) -> TimeSeries:
+    """1 ms steps from 0.5 s: F1 ramps by 0.1 N a step, T1 jumps by 5 N.m at 0.62 s."""
+    n = len(mode)
+    t = 0.5 + np.arange(n) * 1e-3
+    efforts = np.zeros((n, 3))
+    efforts[:, 1] = 0.1 * np.arange(n)
+    efforts[t >= 0.6195, 0] = 5.0
+    efforts[n - 1, 2] = 3.0  # a step of 3 N in F2 at the end, far from the crossing
+    return TimeSeries(
+        t=t,
+        q=np.zeros((n, 5)),
+        qd=np.zeros((n, 5)),
+        efforts=efforts,
+        demanded=efforts.copy(),
+        limited=np.zeros((n, 3), dtype=bool),
+        error=np.zeros((n, 3)),
+        mode=np.array(mode, dtype=np.int8),
+        distance=np.abs(t - 0.62) + 1e-4,
+    )
+
+
+def test_effort_steps_near_a_crossing_and_elsewhere() -> None:
+    n = 201  # 0.5 .. 0.7 s
+    mode = [0] * n
+    for k in range(115, 126):  # 0.615 .. 0.625 s: the modified law, the band around it
+        mode[k] = 1
+    for k in (*range(110, 115), *range(126, 131)):
+        mode[k] = 2
+    s = stepped_series(mode)
+    for times in ([0.62], None):  # the planned crossing, or found in the series (0.62 s)
+        near, ordinary = effort_steps(s, times)
+        np.testing.assert_allclose(near, [5.0, 0.1, 0.0], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(ordinary, [0.0, 0.1, 3.0], rtol=0, atol=1e-12)
+    m = compute_metrics(s, [0.62])
+    assert m["max_effort_step"] == near and m["ordinary_effort_step"] == ordinary
+    assert (m["modified_steps"], m["blended_steps"]) == (11, 10)
+    # Blended steps count outside the neighbourhood: onset and exit are the modified law's.
+    assert neighbourhood_interval(s) == (115, 126)
+    assert m["t_onset"] == s.t[115] and m["t_exit"] == s.t[126]
+    # A crossing 40 ms away from the jump: the jump is an ordinary step.
+    near, ordinary = effort_steps(s, [0.66])
+    assert near[0] == 0.0 and ordinary[0] == 5.0
+    # No crossing: nothing is near one, every step from 0.3 s on is ordinary.
+    assert effort_steps(s, []) == (None, [5.0, pytest.approx(0.1), 3.0])
+
+
+def test_the_window_is_30_ms_each_side_in_integer_nanoseconds() -> None:
+    assert STEP_WINDOW_NS == 30_000_000
+    s = stepped_series([0] * 201)
+    s.efforts[:] = 0.0
+    s.efforts[80:, 2] = 1.0  # a step between 0.579 and 0.580 s: 41 / 40 ms before 0.62 s
+    s.efforts[90:, 0] = 1.0  # between 0.589 and 0.590 s: 31 / 30 ms before, one sample outside
+    s.efforts[91:, 1] = 1.0  # between 0.590 and 0.591 s: both within 30 ms
+    near, ordinary = effort_steps(s, [0.62])
+    assert near == [0.0, 1.0, 0.0] and ordinary == [1.0, 0.0, 1.0]

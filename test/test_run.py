@@ -104,6 +104,11 @@ def assert_equals_offline(bag: Path, sid: str) -> None:
     plan = scenario.plan(scenario.controller_model(load_manipulator()))
     assert times == [c.t for c in plan.crossings]
     ours, theirs = compute_metrics(recorded.series, times), compute_metrics(offline, times)
+    for key in ("max_effort_step", "ordinary_effort_step"):
+        if theirs[key] is not None:
+            np.testing.assert_allclose(ours[key], theirs[key], rtol=0, atol=1e-9, err_msg=key)
+    for key in ("modified_steps", "blended_steps"):
+        assert ours[key] == theirs[key], key
     for key, _title in TABLES.values():
         if theirs[key] is None:  # a figure of the neighbourhood, of a run that never entered it
             assert ours[key] is None, key
@@ -135,6 +140,18 @@ def test_two_crossings_through_the_ros_nodes_equal_the_offline_engine(tmp_path: 
     assert read_bag(bag).custom_data["thesis"] == "false"
     assert "crossing #2 (" not in done.stdout and "crossing #2: T9 " in done.stdout
     assert "(thesis values in parentheses)" not in done.stdout
+
+
+@pytest.mark.timeout(300)
+def test_blended_law_through_the_ros_nodes_equals_the_offline_engine(tmp_path: Path) -> None:
+    """5-blend: the band's mode on /diagnostics, the efforts and the step figures to 1e-9."""
+    bag, done, _ = run_scenario(tmp_path, "5-blend")
+    assert_equals_offline(bag, "5-blend")
+    result = compute_metrics(read_bag(bag).series, [0.62])
+    ratio = np.array(result["max_effort_step"]) / np.array(result["ordinary_effort_step"])
+    assert np.all(ratio <= 2.0), ratio  # the goal of issue 15, as offline (1.21, 1.60, 1.86)
+    assert result["blended_steps"] >= 15
+    assert "blended law on" in done.stdout and "largest near a crossing / ordinary" in done.stdout
 
 
 @pytest.mark.timeout(300)
