@@ -72,6 +72,7 @@ scenarios:
     path: {type: arc, center: [0.80, 0.616], radius: 0.30, start_deg: 90.0, sweep_deg: -180.0,
            theta3_deg: 320.0, theta3_end_deg: 330.0}
   # Table 1's scenarios 5 and 8 with the two laws blended over 1 deg above eps
-  # (docs/blending.md): no jump in the efforts at the neighbourhood's boundary.
+  # (docs/blending.md): the jumps of Tables 7-8 spread over the band (5: no step larger
+  # than twice an ordinary one; 8, eps = 1 deg: the largest cut to a quarter).
   "5-blend": {mass_scale: 0.95, controller: {omega0: 30.0, eps_deg: 0.5, blend_width_deg: 1.0}}
   "8-blend": {mass_scale: 0.95, controller: {omega0: 50.0, eps_deg: 1.0, blend_width_deg: 1.0}}

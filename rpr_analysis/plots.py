@@ -20,7 +20,7 @@ import matplotlib
 import matplotlib.pyplot as plt
 import numpy as np
 
-from rpr_analysis.metrics import EFFORT_COLUMNS, ERROR_COLUMNS, error_report_units
+from rpr_analysis.metrics import EFFORT_COLUMNS, EFFORT_UNITS, ERROR_COLUMNS, error_report_units
 from rpr_analysis.offline import TimeSeries
 from rpr_control.law import BLENDED, MODIFIED
 from rpr_control.paths import sample_grid
@@ -32,6 +32,7 @@ if TYPE_CHECKING:
     from rpr_analysis.plan import PlanCheck
 
 __all__ = [
+    "crossing_figure",
     "overlay_figure",
     "plan_figures",
     "scenario_figure",
@@ -139,6 +140,44 @@ def scenario_figure(
     for ax in axes[1]:
         ax.set_xlabel("t [s]")
     fig.suptitle(f"{title}   ({_SHADING_NOTE})", fontsize=11)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def crossing_figure(
+    runs: Sequence[TimeSeries],
+    labels: Sequence[str],
+    t_crossing: float,
+    title: str,
+    path: Path,
+    half_width: float = 0.05,
+) -> Path:
+    """T1, F1 and F2 of several runs within +-``half_width`` [s] of a crossing at ``t_crossing``.
+
+    One panel per effort, one colour per run, markers at the samples (the
+    steps between them are what a jump is); the last run's neighbourhood
+    and band are shaded.
+    """
+    fig, axes = plt.subplots(1, 3, figsize=(11, 3.4), sharex=True)
+    for j, (ax, name, unit) in enumerate(zip(axes, EFFORT_COLUMNS, EFFORT_UNITS)):
+        _shade_neighbourhood(ax, runs[-1])
+        for index, (series, label) in enumerate(zip(runs, labels)):
+            near = np.abs(series.t - t_crossing) <= half_width + 1e-12
+            ax.plot(
+                (series.t[near] - t_crossing) * 1e3,
+                series.efforts[near, j],
+                color=f"C{index % 10}",
+                lw=0.9,
+                marker=".",
+                ms=2.5,
+                label=label,
+            )
+        ax.set_title(name, fontsize=10)
+        ax.set_xlabel("t - t_crossing [ms]")
+        ax.set_ylabel(f"{name} [{unit}]")
+        ax.grid(True, lw=0.3)
+    axes[0].legend(fontsize=7)
+    fig.suptitle(f"{title}   ({_SHADING_NOTE}, of {labels[-1]})", fontsize=10)
     fig.tight_layout()
     return _save(fig, path)
 

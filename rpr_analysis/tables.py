@@ -39,6 +39,7 @@ __all__ = [
     "format_summary",
     "format_tables",
     "markdown_crossing_tables",
+    "markdown_side_by_side",
     "markdown_tables",
     "step_cells",
     "step_rows",
@@ -219,6 +220,44 @@ def markdown_tables(results: Sequence[dict[str, Any]], label: str = "") -> str:
     return "\n".join(
         _tables(results, lambda n, name: _numbered(n, name) + suffix, _markdown, thesis=True)
     )
+
+
+def markdown_side_by_side(
+    first: Sequence[dict[str, Any]],
+    second: Sequence[dict[str, Any]],
+    labels: tuple[str, str],
+    numbers: Sequence[int] = (2, 3, 4, 5, 6, 7, 8),
+) -> str:
+    """Tables ``numbers`` of two sets of runs of the same scenarios as markdown, then the steps.
+
+    One row per scenario (paired in order), each column twice: ``labels[0]``
+    (``first``'s value) and ``labels[1]`` (``second``'s); the effort steps
+    (:data:`STEP_TITLE`) last, in the same pairing.  The values of the first crossing.
+    """
+    out = []
+    for number in numbers:
+        key, name = TABLES[number]
+        names, units = table_columns(number)
+        head = ["scenario"] + [
+            f"{column} [{unit}] {label}" for column, unit in zip(names, units) for label in labels
+        ]
+        rows = []
+        for a, b in zip(first, second):
+            cells = []
+            for j in range(3):
+                cells += [_fmt(None if r[key] is None else r[key][j], number) for r in (a, b)]
+            rows.append([str(a["id"]), *cells])
+        out += _markdown(f"Table {number}: {name}", head, rows)
+    head = ["scenario"] + [
+        f"{column} [{unit}] {label}"
+        for column, unit in zip(EFFORT_COLUMNS, EFFORT_UNITS)
+        for label in labels
+    ]
+    rows = []
+    for a, b in zip(first, second):
+        pairs = zip(step_cells(a), step_cells(b))
+        rows.append([str(a["id"]), *(cell for pair in pairs for cell in pair)])
+    return "\n".join(out + _markdown(STEP_TITLE, head, rows))
 
 
 def _numbered(number: int | None, name: str) -> str:

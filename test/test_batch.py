@@ -23,7 +23,9 @@ MIXED = [
     "3",
     "waypoints-rotating",
     "inconsistent-saturated",
-]  # PD/PID, both eps, both models, cubic, saturation; an arc and a waypoint curve (piecewise laws)
+    "8-blend",
+]  # PD/PID, both eps, both models, cubic, saturation; an arc and a waypoint curve (piecewise
+# laws); the blended law beside the hard switch
 
 
 @pytest.mark.parametrize("sampling", ["zoh", "continuous"])
