@@ -63,8 +63,13 @@ _SHADING_NOTE = "shaded: modified law; lightly shaded: blended"
 """What the shading of a run's figures means, for their titles."""
 
 
-def _shade_neighbourhood(ax: plt.Axes, series: TimeSeries) -> None:
-    """Shade every time span of the modified law, and lightly every span of the blended law."""
+def _shade_neighbourhood(
+    ax: plt.Axes, series: TimeSeries, origin: float = 0.0, scale: float = 1.0
+) -> None:
+    """Shade every time span of the modified law, and lightly every span of the blended law.
+
+    The x axis is (t - origin) * scale (default: t [s]).
+    """
     for mode, alpha in _SHADES.items():
         active = np.asarray(series.mode) == mode
         if not active.any():
@@ -73,7 +78,9 @@ def _shade_neighbourhood(ax: plt.Axes, series: TimeSeries) -> None:
         for start, stop in zip(edges[0::2], edges[1::2]):
             t0 = series.t[start]
             t1 = series.t[min(stop, len(series.t) - 1)]
-            ax.axvspan(t0, t1, color="tab:orange", alpha=alpha, lw=0)
+            ax.axvspan(
+                (t0 - origin) * scale, (t1 - origin) * scale, color="tab:orange", alpha=alpha, lw=0
+            )
 
 
 def _robust_limits(ax: plt.Axes, values: np.ndarray) -> None:
@@ -160,7 +167,7 @@ def crossing_figure(
     """
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.4), sharex=True)
     for j, (ax, name, unit) in enumerate(zip(axes, EFFORT_COLUMNS, EFFORT_UNITS)):
-        _shade_neighbourhood(ax, runs[-1])
+        _shade_neighbourhood(ax, runs[-1], t_crossing, 1e3)
         for index, (series, label) in enumerate(zip(runs, labels)):
             near = np.abs(series.t - t_crossing) <= half_width + 1e-12
             ax.plot(
