@@ -207,8 +207,10 @@ def format_check(check: PlanCheck) -> str:
             + ("(consistent)" if c.consistent else "(INCONSISTENT)")
         )
     settings = sc.controller
+    band = math.degrees(settings.blend_width)
     switching = (
         f"regular law outside eps = {math.degrees(settings.singularity_eps):g} deg, modified inside"
+        + (f", the two blended over {band:g} deg above eps" if band else "")
         if settings.switching
         else "regular law throughout: switching off"
     )

@@ -10,13 +10,15 @@ singularity itself, and the regular law's efforts grow as 1 / distance
 where the measured motion is not exactly consistent.  With ``blend_width``
 > 0 the efforts are instead blended over the band eps <= distance <= eps +
 blend_width (:func:`blend_weight`, :data:`BLENDED`); ``blend_width = 0`` is
-the thesis' hard switch, bit for bit.  Both laws are computed in their partitioned form: the
-joint accelerations (Eq. 4.163) and jerks (Eq. 4.211) are obtained from the
-command acceleration u and jerk u-dot, the Lagrange multipliers from the
-unactuated rows (Eq. 4.159, resp. Eq. 4.183 with the modified row (4.109)),
-and the efforts from the actuated rows (Eq. 4.157).  Substituting the first
-two steps into the third gives exactly the closed forms (4.171) and (4.224);
-the tests check that equivalence.
+the thesis' hard switch, bit for bit.
+
+Both laws are computed in their partitioned form: the joint accelerations
+(Eq. 4.163) and jerks (Eq. 4.211) are obtained from the command acceleration
+u and jerk u-dot, the Lagrange multipliers from the unactuated rows
+(Eq. 4.159, resp. Eq. 4.183 with the modified row (4.109)), and the efforts
+from the actuated rows (Eq. 4.157).  Substituting the first two steps into
+the third gives exactly the closed forms (4.171) and (4.224); the tests
+check that equivalence.
 
 Pure numpy; the controller uses its own :class:`ManipulatorParams` (a copy,
 possibly scaled), never the plant's.  Like the model, every function takes
@@ -501,9 +503,10 @@ def blend_weight(distance: Component, eps: Component, width: Component) -> Compo
     eps + width (the regular law alone), and between them the cubic
     w = (1 - s)^2 (1 + 2 s), s = (distance - eps) / width: w and dw/d(distance)
     are continuous at both edges of the band (w' = 0 there), so the
-    efforts are C1 in the distance.  Of the polynomials that are, the cubic
-    has the smallest peak slope, 1.5 / width (a C2 quintic has 1.875 / width).
-    width = 0 gives the hard switch: w = 1 below eps, 0 from eps on.
+    efforts are C1 in the distance.  The cubic is the polynomial of lowest
+    degree that is; its peak slope is 1.5 / width (the C2 quintic's is
+    1.875 / width, and the efforts' steps grow with it).  width = 0 gives
+    the hard switch: w = 1 below eps, 0 from eps on.
 
     Parameters
     ----------
