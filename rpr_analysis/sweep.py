@@ -33,14 +33,22 @@ __all__ = [
     "sweep_scenario",
 ]
 
-SWEEP_KEYS: dict[str, tuple[str, float, float, bool]] = {
-    "eps_deg": ("neighbourhood half-width [deg]", 0.0, 90.0, False),
-    "omega0": ("binomial gain parameter [rad/s]", 0.0, 1e4, True),
-    "mass_scale": ("controller model masses / true masses", 0.0, 10.0, False),
+SWEEP_KEYS: dict[str, tuple[str, float, float, bool, bool]] = {
+    "eps_deg": ("neighbourhood half-width [deg]", 0.0, 90.0, False, False),
+    "blend_width_deg": (
+        "width of the band of the blended law above eps [deg]",
+        0.0,
+        90.0,
+        True,
+        False,
+    ),
+    "omega0": ("binomial gain parameter [rad/s]", 0.0, 1e4, False, True),
+    "mass_scale": ("controller model masses / true masses", 0.0, 10.0, False, False),
 }
-"""key -> (meaning, lower bound (excluded), upper bound, whether the upper bound is accepted):
+"""key -> (meaning, lower bound, upper bound, whether the lower / the upper bound is accepted):
 the ranges that scenario files and the controller accept (ControllerSettings: omega0 in
-(0, 1e4], singularity_eps in (0, 90) deg; the controller's model.mass_scale in (0, 10))."""
+(0, 1e4], singularity_eps in (0, 90) deg, blend_width >= 0 (0: the hard switch); the
+controller's model.mass_scale in (0, 10))."""
 
 MAX_RUNS = 5000
 """The most runs a sweep may have."""
@@ -85,12 +93,15 @@ def parse_axis(axis: str) -> tuple[str, list[float]]:
         values = [start + i * step for i in range(count)]
     else:
         values = [_number(v, axis) for v in spec.split(",")]
-    meaning, low, high, high_included = SWEEP_KEYS[key]
+    meaning, low, high, low_included, high_included = SWEEP_KEYS[key]
     for value in values:
-        if not (low < value and (value <= high if high_included else value < high)):
+        above = low <= value if low_included else low < value
+        below = value <= high if high_included else value < high
+        if not (above and below):
             raise SweepError(
                 f"sweep axis {axis!r}: {key}={value:g} is outside the accepted range "
-                f"({low:g}, {high:g}{']' if high_included else ')'}) ({meaning})"
+                f"{'[' if low_included else '('}{low:g}, {high:g}{']' if high_included else ')'} "
+                f"({meaning})"
             )
     return key, values
 
@@ -109,11 +120,14 @@ def parse_grid(axes: Sequence[str]) -> list[dict[str, float]]:
 
 def sweep_scenario(base: Scenario, point: dict[str, float]) -> Scenario:
     """The base scenario with one grid point's settings."""
-    controller = base.controller
+    changes: dict[str, Any] = {}
     if "eps_deg" in point:
-        controller = controller.with_changes(singularity_eps=math.radians(point["eps_deg"]))
+        changes["singularity_eps"] = math.radians(point["eps_deg"])
+    if "blend_width_deg" in point:
+        changes["blend_width"] = math.radians(point["blend_width_deg"])
     if "omega0" in point:
-        controller = controller.with_changes(omega0=point["omega0"], c1=None, c2=None, c3=None)
+        changes.update(omega0=point["omega0"], c1=None, c2=None, c3=None)
+    controller = base.controller.with_changes(**changes)
     return replace(
         base,
         id=f"{base.id}:" + ",".join(f"{k}={v:g}" for k, v in point.items()),
