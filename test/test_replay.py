@@ -283,8 +283,15 @@ def test_loop_repeats_until_interrupted(bag, recorded, listener, tmp_path):
             proc.kill()
             proc.wait()
     stamps = np.array([stamp_from_cdr(data) for _, data in node.got[topic]])
+    recorded_stamps = [stamp_from_cdr(data) for _, data in recorded[topic]]
     restarts = np.flatnonzero(np.diff(stamps) < 0) + 1
-    assert restarts[:2].tolist() == [per_pass, 2 * per_pass]
+    # Each pass ends on the bag's last stamp and the next starts on its first; a
+    # loaded machine may drop a few of the first pass's messages before the
+    # reliable match settles, so the first restart is not required at per_pass.
+    assert len(restarts) >= 2
+    assert stamps[restarts[:2]].tolist() == [recorded_stamps[0]] * 2
+    assert stamps[restarts[:2] - 1].tolist() == [recorded_stamps[-1]] * 2
+    assert restarts[1] - restarts[0] == per_pass
     text = log.read_text()
     assert "stopped in pass" in text and "Traceback" not in text
     started, finished = [e for e in map(parse_event, out.read_text().splitlines()) if e]
