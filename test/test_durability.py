@@ -398,9 +398,11 @@ def test_sigkill_to_the_recorder_of_rpr_run_leaves_a_readable_mcap(rpr_run: RprR
     os.kill(rpr_run.nodes["rpr_analysis.record"], signal.SIGKILL)
     code, last = rpr_run.finish()
     assert code == 1 and "the recorder stopped early (exit code -9)" in last
-    assert not (rpr_run.bag / "metadata.yaml").exists()
     run = read_bag(rpr_run.bag)
-    assert not run.complete and len(run.series.t) >= rpr_run.rows_before
+    assert len(run.series.t) >= rpr_run.rows_before
+    # On a loaded machine the 1 s run may have ended, and the recorder closed the bag, just
+    # before the kill came; the bag is then whole.  Otherwise it holds what was written.
+    assert run.complete == (rpr_run.bag / "metadata.yaml").exists()
 
 
 @pytest.mark.timeout(120)

@@ -253,24 +253,28 @@ def test_a_killed_rpr_run_takes_its_nodes_down_and_its_lock_lives_until_the_last
 ) -> None:
     """SIGKILL to rpr-run: each node gets SIGTERM; the domain stays locked while one lives.
 
-    The lock is tried again and again while the nodes stop: whenever a node
+    Every node holds the domain's lock file open (an inherited descriptor of
+    rpr-run's flock), so the lock lives until the last of them ends.  The
+    lock is then tried again and again while the nodes stop: whenever a node
     is still alive after a try, it was alive during it, and the lock must
-    have been taken.
+    have been taken.  (Holding a node stopped across the kill cannot make the
+    window certain: its process group, orphaned, gets SIGHUP and SIGCONT.)
     """
     with long_run(tmp_path, long_run_files) as started:
         started.wait_for_recording()
+        lock = run.domain_lock_path(started.domain).resolve()
+        for node, pid in started.nodes.items():
+            held = {p.resolve() for p in Path(f"/proc/{pid}/fd").iterdir() if p.exists()}
+            assert lock in held, f"{node} does not hold {lock}"
         started.proc.kill()
         started.proc.wait(timeout=30)
-        tries_while_alive = 0
         deadline = time.monotonic() + 60
         while any(alive(pid) for pid in started.nodes.values()):
             assert time.monotonic() < deadline, "the nodes outlived rpr-run by a minute"
             free = lock_is_free(started.domain)
             living = [node for node, pid in started.nodes.items() if alive(pid)]
             assert not (free and living), f"the domain was free while {living} lived"
-            tries_while_alive += bool(living)
             time.sleep(0.01)
-        assert tries_while_alive > 0
         # a process shows as a zombie a moment before the kernel has let go of its files
         wait_for(lambda: lock_is_free(started.domain), "the lock once the nodes are gone", 10)
         closed_bag_counts(started.bag, one_per_step=False)  # the recorder closed it on SIGTERM
