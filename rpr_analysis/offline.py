@@ -12,24 +12,65 @@ uses its own model (scaled in the modelling-error scenarios).  Two samplings:
 Each run yields a :class:`TimeSeries` with one row per control step
 t_k = k dt, k = 0..N, the efforts being those applied over the step that
 starts at t_k (at the last row: what the law asks for there).
+
+An :class:`Uncertainty` adds what a real loop has and the thesis' runs had
+not (only with ``zoh``, except the model factors):
+
+* measurement noise (:mod:`rpr_plant.sensors`): the controller sees the true
+  state plus seeded Gaussian noise; the series keeps the TRUE state, and its
+  error and distance are those of the true state too (the mode is the law's,
+  decided on the measured one);
+* a command delay of k control steps: the efforts applied over [t_j, t_j +
+  dt] are those the law computed at t_{j-k}, zero before the first one
+  arrives (a pure transport delay of k dt).  The series' efforts, demanded
+  and limited are the applied command's.  The ROS nodes have no such
+  setting: in the realtime mode the delay is the loop's own (the command of
+  a state is applied from the step its arrival falls in);
+* parameter error: the controller's model (the scenario's, scaled by its
+  ``mass_scale``) with each of
+  :data:`~rpr_plant.model.MODEL_ERROR_PARAMETERS` multiplied by its own factor.
+
+With no uncertainty (None, or every value zero and no factors) a run is
+bit for bit the run without one.
 """
 
 from __future__ import annotations
 
 import csv
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from rpr_analysis.scenarios import Scenario
-from rpr_control.law import ControlOutput, LawTerms, SampledController, switching_law
+from rpr_control.law import (
+    ControlOutput,
+    LawTerms,
+    SampledController,
+    switching_law,
+    wrap_angle,
+)
 from rpr_control.trajectory import DesiredMotion
 from rpr_plant.dynamics import forward_dynamics, rk4, rk4_step
-from rpr_plant.model import Manipulator, ManipulatorParams, project_onto_loop_closure
+from rpr_plant.model import (
+    Manipulator,
+    ManipulatorParams,
+    platform_pose,
+    project_onto_loop_closure,
+    singularity_distance,
+)
+from rpr_plant.sensors import MEASURED_VALUES, MeasurementNoise, check_noise_std
 
-__all__ = ["CSV_COLUMNS", "SAMPLINGS", "TimeSeries", "simulate", "simulate_batch"]
+__all__ = [
+    "CSV_COLUMNS",
+    "SAMPLINGS",
+    "TimeSeries",
+    "Uncertainty",
+    "controller_model",
+    "simulate",
+    "simulate_batch",
+]
 
 SAMPLINGS: tuple[str, ...] = ("zoh", "continuous")
 
@@ -59,10 +100,11 @@ CSV_COLUMNS: tuple[str, ...] = (
 class TimeSeries:
     """A closed-loop run sampled at the control steps.
 
-    t (N,) [s]; q, qd (N, 5) [SI]; efforts, demanded (N, 3) [N.m, N, N]
-    (applied, and before saturation); limited (N, 3) bool; error (N, 3)
-    e = x_d - x [m, m, rad]; mode (N,) 0 regular / 1 modified / 2 blended; distance (N,)
-    to the singularity [rad].
+    t (N,) [s]; q, qd (N, 5) [SI], the plant's true state; efforts, demanded
+    (N, 3) [N.m, N, N] (applied, and before saturation); limited (N, 3)
+    bool; error (N, 3) e = x_d - x of the true pose [m, m, rad]; mode (N,)
+    0 regular / 1 modified / 2 blended; distance (N,) of the true state to
+    the singularity [rad].
     """
 
     t: np.ndarray
@@ -91,6 +133,57 @@ class TimeSeries:
                         int(self.mode[k]),
                     ]
                 )
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """What one run's loop gets wrong (see the module docstring); the defaults: nothing.
+
+    ``noise_std`` (10,): standard deviations of the measured theta1 zeta1
+    theta2 zeta2 theta3 [rad, m, rad, m, rad], then of their rates [per s];
+    ``noise_seed`` (int >= 0) seeds the run's own generator;
+    ``delay_steps`` (int >= 0) the command delay in control steps (``zoh``
+    only); ``model_factors`` one factor > 0 per
+    :data:`~rpr_plant.model.MODEL_ERROR_PARAMETERS`, multiplying the
+    controller's model, or None for none.  Invalid values raise ValueError
+    naming the value.
+    """
+
+    noise_std: tuple[float, ...] = (0.0,) * MEASURED_VALUES
+    noise_seed: int = 0
+    delay_steps: int = 0
+    model_factors: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "noise_std", tuple(check_noise_std(self.noise_std).tolist()))
+        MeasurementNoise(self.noise_std, self.noise_seed)  # validates the seed
+        if isinstance(self.delay_steps, bool) or not (
+            isinstance(self.delay_steps, (int, np.integer)) and self.delay_steps >= 0
+        ):
+            raise ValueError(f"delay_steps={self.delay_steps!r} must be an integer >= 0")
+        if self.model_factors is not None:
+            factors = tuple(self.model_factors)
+            ManipulatorParams().with_factors(factors)  # validates them
+            object.__setattr__(self, "model_factors", factors)
+
+    @property
+    def noisy(self) -> bool:
+        """Whether the measurement has noise."""
+        return any(s > 0.0 for s in self.noise_std)
+
+
+def controller_model(
+    scenario: Scenario, plant: ManipulatorParams, uncertainty: Uncertainty | None = None
+) -> ManipulatorParams:
+    """The controller's model of a run: the scenario's, times the uncertainty's model factors.
+
+    Plan the run's desired motion (and its crossing times) with it:
+    ``scenario.plan(controller_model(scenario, plant, uncertainty))``.
+    """
+    model = scenario.controller_model(plant)
+    if uncertainty is None or uncertainty.model_factors is None:
+        return model
+    return model.with_factors(uncertainty.model_factors)
 
 
 class _Recorder:
@@ -125,6 +218,51 @@ class _Recorder:
         )
 
 
+class _CommandDelay:
+    """The commands a plant applies ``delays`` (*batch) ints >= 0 steps after the law made them.
+
+    A ring of the law's last max(delays) + 1 outputs; before a run's first
+    command arrives its plant gets zero efforts (none demanded, none limited).
+    """
+
+    def __init__(self, delays: np.ndarray, batch: tuple[int, ...]) -> None:
+        self.delays = delays
+        self.size = int(delays.max()) + 1
+        self.efforts = np.zeros((self.size, *batch, 3))
+        self.demanded = np.zeros((self.size, *batch, 3))
+        self.limited = np.zeros((self.size, *batch, 3), dtype=bool)
+        self.runs = tuple(np.indices(batch))
+        self.k = 0
+
+    def push(self, out: ControlOutput) -> ControlOutput:
+        """``out``, made at the next step, with the command applied at that step instead."""
+        slot = self.k % self.size
+        self.efforts[slot], self.demanded[slot], self.limited[slot] = (
+            out.efforts,
+            out.demanded,
+            out.limited,
+        )
+        rows = ((self.k - self.delays) % self.size, *self.runs)
+        self.k += 1
+        return replace(
+            out,
+            efforts=self.efforts[rows],
+            demanded=self.demanded[rows],
+            limited=self.limited[rows],
+        )
+
+
+def _true_tracking(out: ControlOutput, plant: ManipulatorParams, q: np.ndarray) -> ControlOutput:
+    """``out`` (the law on a measured state) with the error and distance of the true ``q``.
+
+    e = x_d - x(q) [m, m, rad], the angle wrapped, as the law computes it
+    (Eq. 4.170's pose error) but on the true pose; the singularity distance of q [rad].
+    """
+    error = out.x_d - platform_pose(plant, q)
+    error[..., 2] = wrap_angle(error[..., 2])
+    return replace(out, error=error, distance=singularity_distance(q))
+
+
 def _closed_loop(
     terms: LawTerms,
     model: Manipulator,
@@ -135,17 +273,27 @@ def _closed_loop(
     dt: float,
     steps: int,
     sampling: str,
+    noise: MeasurementNoise,
+    delays: np.ndarray,
 ) -> _Recorder:
     """The closed loop for one run (q (5,)) or N runs at once (q (N, 5), stacked inputs).
 
-    ``dt`` [s]; ``steps`` control steps after t = 0, recorded at t_k = k dt.
+    ``dt`` [s]; ``steps`` control steps after t = 0, recorded at t_k = k dt;
+    ``noise`` the measurement's and ``delays`` (shape of the batch) the
+    command delays [steps] (``zoh`` only: the caller checks).
     """
     rec = _Recorder(steps + 1, q.shape[:-1])
     if sampling == "zoh":
         controller = SampledController(terms, model, motion, dt, np.zeros(q.shape[:-1] + (3,)))
+        delay = _CommandDelay(delays, q.shape[:-1]) if np.any(delays) else None
         for k in range(steps + 1):
             t = k * dt
-            out = controller.step(t, q, qd)
+            if noise.active:
+                out = _true_tracking(controller.step(t, *noise.measure(q, qd)), plant, q)
+            else:
+                out = controller.step(t, q, qd)
+            if delay is not None:
+                out = delay.push(out)
             rec.add(k, t, q, qd, out)
             if k < steps:
                 q, qd = rk4_step(plant, q, qd, out.efforts, dt)
@@ -169,13 +317,25 @@ def _closed_loop(
     return rec
 
 
-def _check_sampling(sampling: str) -> None:
-    """ValueError naming ``sampling`` and the accepted values unless it is in :data:`SAMPLINGS`."""
+def _check_sampling(sampling: str, uncertainties: Sequence[Uncertainty]) -> None:
+    """ValueError naming ``sampling`` unless it is in :data:`SAMPLINGS` and fits the uncertainties.
+
+    Noise and delay need ``zoh`` (the continuous law has no sampled measurement or command).
+    """
     if sampling not in SAMPLINGS:
         raise ValueError(f"sampling={sampling!r} is not one of {', '.join(SAMPLINGS)}")
+    if sampling != "zoh" and any(u.noisy or u.delay_steps for u in uncertainties):
+        raise ValueError(
+            f"sampling={sampling!r} takes no measurement noise or command delay; use zoh"
+        )
 
 
-def simulate(scenario: Scenario, plant: ManipulatorParams, sampling: str = "zoh") -> TimeSeries:
+def simulate(
+    scenario: Scenario,
+    plant: ManipulatorParams,
+    sampling: str = "zoh",
+    uncertainty: Uncertainty | None = None,
+) -> TimeSeries:
     """Run one scenario closed loop; see the module docstring for the samplings.
 
     Parameters
@@ -185,14 +345,17 @@ def simulate(scenario: Scenario, plant: ManipulatorParams, sampling: str = "zoh"
     plant : ManipulatorParams
         The true manipulator (the controller's model is derived from it by the scenario).
     sampling : {"zoh", "continuous"}
+    uncertainty : Uncertainty, optional
+        Measurement noise, command delay and model factors (default: none).
 
     Returns
     -------
     TimeSeries
         One row per control step t_k = k dt, k = 0 .. steps.
     """
-    _check_sampling(sampling)
-    model = scenario.controller_model(plant)
+    u = Uncertainty() if uncertainty is None else uncertainty
+    _check_sampling(sampling, [u])
+    model = controller_model(scenario, plant, u)
     q, qd = scenario.initial_state(plant)
     return _closed_loop(
         scenario.controller.law_terms(),
@@ -204,27 +367,36 @@ def simulate(scenario: Scenario, plant: ManipulatorParams, sampling: str = "zoh"
         scenario.dt,
         scenario.steps,
         sampling,
+        MeasurementNoise(u.noise_std, u.noise_seed),
+        np.array(u.delay_steps),
     ).series()
 
 
 def simulate_batch(
-    scenarios: Sequence[Scenario], plant: ManipulatorParams, sampling: str = "zoh"
+    scenarios: Sequence[Scenario],
+    plant: ManipulatorParams,
+    sampling: str = "zoh",
+    uncertainties: Sequence[Uncertainty] | None = None,
 ) -> list[TimeSeries]:
     """Run N scenarios at once, as arrays with a leading batch axis; one series per scenario.
 
     The same code as :func:`simulate`, evaluated on stacked states, settings,
     controller models (:class:`~rpr_plant.model.ManipulatorBatch`) and desired
     motions; the scenarios must share dt and duration (ValueError otherwise).
-    Equals N calls of :func:`simulate` to round-off.
+    ``uncertainties``: one per scenario (None: none), each run drawing its
+    noise from its own seed.  Equals N calls of :func:`simulate` to round-off.
     """
-    _check_sampling(sampling)
+    runs = [Uncertainty()] * len(scenarios) if uncertainties is None else list(uncertainties)
+    if len(runs) != len(scenarios):
+        raise ValueError(f"{len(runs)} uncertainties for {len(scenarios)} scenarios")
+    _check_sampling(sampling, runs)
     timing = {(s.dt, s.steps) for s in scenarios}
     if len(timing) != 1:
         raise ValueError(
             f"scenarios with different dt / duration cannot run in one batch: {sorted(timing)}"
         )
     ((dt, steps),) = timing
-    models = [s.controller_model(plant) for s in scenarios]
+    models = [controller_model(s, plant, u) for s, u in zip(scenarios, runs)]
     states = [s.initial_state(plant) for s in scenarios]
     rec = _closed_loop(
         LawTerms.stack([s.controller for s in scenarios]),
@@ -236,5 +408,7 @@ def simulate_batch(
         dt,
         steps,
         sampling,
+        MeasurementNoise(np.array([u.noise_std for u in runs]), [u.noise_seed for u in runs]),
+        np.array([u.delay_steps for u in runs]),
     )
     return [rec.series(i) for i in range(len(scenarios))]

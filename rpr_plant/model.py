@@ -69,6 +69,7 @@ from rpr_plant.arrays import (
 
 __all__ = [
     "ACTUATED_JOINTS",
+    "MODEL_ERROR_PARAMETERS",
     "PARAMETER_NAMES",
     "JointVector",
     "Manipulator",
@@ -116,6 +117,15 @@ ACTUATED_JOINTS: tuple[int, ...] = (0, 1, 3)
 
 JointVector: TypeAlias = np.ndarray | Sequence[float] | Components
 """A joint (or pose) vector (..., n): an array, a sequence of floats, or its components."""
+
+MODEL_ERROR_PARAMETERS: tuple[str, ...] = (
+    *(f"m{i}" for i in range(1, 6)),
+    *(f"I{i}" for i in range(1, 6)),
+    *(f"g{i}" for i in range(1, 6)),
+)
+"""The per-body quantities a parameter-error factor scales (:meth:`ManipulatorParams.with_factors`):
+the masses m1..m5 [kg], the centroidal inertias I1..I5 [kg.m^2] and the mass-centre offsets
+g1..g5 [m] of bodies 1..5 (Eqs. 4.34-4.38; the platform's offset angle beta is not scaled)."""
 
 _POSITIVE = ("a", "b", "c", "m1", "m2", "m3", "m4", "m5")
 _NON_NEGATIVE = ("I1", "I2", "I3", "I4", "I5", "g1", "g2", "g3", "g4", "g5", "gravity")
@@ -178,12 +188,34 @@ class ManipulatorParams:
         """Copy with every mass and inertia multiplied by ``mass_scale`` (in (0, 10)).
 
         ``scaled(0.95)`` is the controller model of the modelling-error
-        scenarios 5-12 (masses and inertias 5 % smaller).
+        scenarios 5-12 (masses and inertias 5 % smaller): the uniform case of
+        :meth:`with_factors`, with the factor ``mass_scale`` on m1..m5 and
+        I1..I5 and 1 on the centre offsets.
         """
         if not (isinstance(mass_scale, (int, float)) and 0.0 < mass_scale < 10.0):
             raise ValueError(f"mass_scale={mass_scale!r} must be in (0, 10)")
-        names = [f"m{i}" for i in range(1, 6)] + [f"I{i}" for i in range(1, 6)]
-        return replace(self, **{n: getattr(self, n) * mass_scale for n in names})
+        return self.with_factors((mass_scale,) * 10 + (1.0,) * 5)
+
+    def with_factors(self, factors: Sequence[float]) -> ManipulatorParams:
+        """Copy with each of :data:`MODEL_ERROR_PARAMETERS` multiplied by its own factor.
+
+        ``factors``: one finite factor > 0 per name of
+        :data:`MODEL_ERROR_PARAMETERS` (15: m1..m5, I1..I5, g1..g5), in that
+        order; ValueError naming the value otherwise.  The geometry (a, b, c,
+        alpha, beta) and gravity are kept.
+        """
+        values = tuple(factors)
+        if len(values) != len(MODEL_ERROR_PARAMETERS):
+            raise ValueError(
+                f"model factors {values!r} must be {len(MODEL_ERROR_PARAMETERS)} values, one per "
+                f"{', '.join(MODEL_ERROR_PARAMETERS)}"
+            )
+        for name, factor in zip(MODEL_ERROR_PARAMETERS, values):
+            if not (isinstance(factor, (int, float)) and math.isfinite(factor) and factor > 0.0):
+                raise ValueError(f"model factor for {name}={factor!r} must be a finite number > 0")
+        return replace(
+            self, **{n: getattr(self, n) * f for n, f in zip(MODEL_ERROR_PARAMETERS, values)}
+        )
 
     @staticmethod
     def unit(name: str) -> str:
