@@ -12,6 +12,7 @@ __all__ = [
     "TOPIC_JOINT_STATES",
     "TOPIC_POSE",
     "TOPIC_TRACKING_ERROR",
+    "TOPIC_TRUE_JOINT_STATES",
     "TOPIC_TYPES",
 ]
 
@@ -22,6 +23,9 @@ FRAME_ID = "world"
 """header.frame_id of every stamped message."""
 
 TOPIC_JOINT_STATES = "/joint_states"
+"""The joint state the controller sees: measured, with the plant's measurement noise if any."""
+TOPIC_TRUE_JOINT_STATES = "/plant/true_joint_states"
+"""The plant's true joint state, published beside /joint_states when the measurement is noisy."""
 TOPIC_EFFORT_COMMANDS = "/effort_commands"
 TOPIC_CLOCK = "/clock"
 TOPIC_POSE = "/platform/pose"
@@ -31,6 +35,7 @@ TOPIC_DIAGNOSTICS = "/diagnostics"
 
 TOPIC_TYPES: dict[str, str] = {
     TOPIC_JOINT_STATES: "sensor_msgs/msg/JointState",
+    TOPIC_TRUE_JOINT_STATES: "sensor_msgs/msg/JointState",
     TOPIC_EFFORT_COMMANDS: "sensor_msgs/msg/JointState",
     TOPIC_CLOCK: "rosgraph_msgs/msg/Clock",
     TOPIC_POSE: "geometry_msgs/msg/PoseStamped",

@@ -5,9 +5,12 @@
 :class:`~rpr_plant.stepping.PlantSettings`; /effort_commands messages (read
 as CDR bytes) and the monotonic clock feed the mode's session (lockstep:
 event driven; realtime: a wall-clock schedule, under SCHED_FIFO); the states
-it takes go out on /joint_states, /platform/pose, /clock and /diagnostics,
-encoded by :mod:`rpr_interfaces.cdr`.  The protocols, the command watchdog
-and the loop statistics are described in :mod:`rpr_plant.stepping`.
+it takes go out on /joint_states (as measured: with the measurement noise of
+:mod:`rpr_plant.sensors` if ``measurement_noise_std`` has a value > 0, and
+then the true state on /plant/true_joint_states too), /platform/pose (the
+true pose), /clock and /diagnostics, encoded by :mod:`rpr_interfaces.cdr`.
+The protocols, the command watchdog and the loop statistics are described
+in :mod:`rpr_plant.stepping`.
 
 Stepping starts once enough subscribers are matched on /joint_states and a
 controller publishes on /effort_commands.  Events (JSON lines on stdout,
@@ -44,6 +47,7 @@ from rpr_plant import stepping
 from rpr_plant.dynamics import generalised_efforts
 from rpr_plant.model import platform_pose
 from rpr_plant.plant_parameters import MODE_SPEC, parameter_specs, plant_settings
+from rpr_plant.sensors import MeasurementNoise
 
 __all__ = ["PlantNode", "main"]
 
@@ -84,6 +88,12 @@ class PlantNode(Node):
             self.create_publisher(ClockMsg, topics.TOPIC_CLOCK, STEP_QOS) if publish_clock else None
         )
         self._state_pub = self.create_publisher(JointState, topics.TOPIC_JOINT_STATES, STEP_QOS)
+        self._sensor = MeasurementNoise(self.settings.noise_std, self.settings.noise_seed)
+        self._true_state_pub = (
+            self.create_publisher(JointState, topics.TOPIC_TRUE_JOINT_STATES, STEP_QOS)
+            if self._sensor.active
+            else None
+        )
         self._pose_pub = self.create_publisher(PoseStamped, topics.TOPIC_POSE, STEP_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.TOPIC_DIAGNOSTICS, STEP_QOS)
         # Only the newest command matters: in lockstep there is one in flight, and in
@@ -103,10 +113,18 @@ class PlantNode(Node):
         )
 
     def _publish_state(self, state: stepping.State) -> None:
-        """Publish a state: /joint_states first (the controller starts on it), /clock, the pose."""
+        """Publish a state: /joint_states first (the controller starts on it), /clock, the pose.
+
+        /joint_states is the measured state (the next draw of the measurement
+        noise: each state is published once, in step order); the true one
+        follows on /plant/true_joint_states when the measurement is noisy.
+        """
         ns = cdr.step_time_ns(state.step, self.settings.dt_ns)
         effort = generalised_efforts(state.efforts)
-        self._state_pub.publish(cdr.joint_state_cdr(ns, state.q, state.qd, effort))
+        q, qd = self._sensor.measure(state.q, state.qd)
+        self._state_pub.publish(cdr.joint_state_cdr(ns, q, qd, effort))
+        if self._true_state_pub is not None:
+            self._true_state_pub.publish(cdr.joint_state_cdr(ns, state.q, state.qd, effort))
         if self._clock_pub is not None:
             self._clock_pub.publish(cdr.clock_cdr(ns))
         self._pose_pub.publish(cdr.pose_cdr(ns, platform_pose(self.settings.params, state.q)))
@@ -140,7 +158,14 @@ class PlantNode(Node):
         """
         end = time.monotonic() + self.session.flush_timeout
         acked = True
-        for pub in (self._clock_pub, self._state_pub, self._pose_pub, self._diag_pub):
+        publishers = (
+            self._clock_pub,
+            self._state_pub,
+            self._true_state_pub,
+            self._pose_pub,
+            self._diag_pub,
+        )
+        for pub in publishers:
             if pub is not None:
                 left = max(end - time.monotonic(), 0.0)
                 acked = pub.wait_for_all_acked(Duration(seconds=left)) and acked
@@ -271,7 +296,8 @@ def main(args: Sequence[str] | None = None) -> int:
         prog="rpr-plant",
         node_name="plant",
         description="Simulated 2-RPR manipulator: integrates the dynamics (RK4) and publishes "
-        "/joint_states, /platform/pose, /clock and /diagnostics; takes efforts on "
+        "/joint_states (measured), /plant/true_joint_states (with measurement noise), "
+        "/platform/pose, /clock and /diagnostics; takes efforts on "
         "/effort_commands.",
         epilog=help_epilog(
             [MODE_SPEC, *parameter_specs()],

@@ -15,6 +15,7 @@ from typing import Any
 from rpr_interfaces import realtime
 from rpr_interfaces.node_kit import ParameterSpec
 from rpr_plant.model import ManipulatorParams
+from rpr_plant.sensors import MEASURED_VALUES
 from rpr_plant.stepping import MODES, TIMEOUT_POLICIES, PlantSettings
 
 __all__ = [
@@ -22,6 +23,7 @@ __all__ = [
     "DEFAULT_CPU_WAKEUP_LATENCY_US",
     "DEFAULT_INITIAL_Q",
     "DEFAULT_REALTIME_PRIORITY",
+    "MAX_NOISE_SEED",
     "MODE_SPEC",
     "parameter_specs",
     "plant_settings",
@@ -35,6 +37,8 @@ DEFAULT_REALTIME_PRIORITY = 50
 """Default SCHED_FIFO priority of the realtime plant (see :mod:`rpr_interfaces.realtime`)."""
 DEFAULT_CPU_WAKEUP_LATENCY_US = 0
 """Default CPU wake-up latency request [us] (see :mod:`rpr_interfaces.realtime`): idle CPUs poll."""
+MAX_NOISE_SEED = 2**63 - 1
+"""Largest noise_seed: a ROS integer parameter is 64-bit signed."""
 
 MODE_SPEC = ParameterSpec(
     "mode",
@@ -107,6 +111,22 @@ def parameter_specs(mode: str = MODES[0]) -> list[ParameterSpec]:
             realtime.NO_REQUEST,
             realtime.MAX_LATENCY_US,
         ),
+        ParameterSpec(
+            "measurement_noise_std",
+            [0.0] * MEASURED_VALUES,
+            "standard deviations of the Gaussian noise on the measured theta1 zeta1 theta2 zeta2 "
+            "theta3 and then their rates, which go out on /joint_states; when any is > 0 the true "
+            "state goes out on /plant/true_joint_states too [rad, m, rad, m, rad, then per s]",
+            constraints=f"{MEASURED_VALUES} numbers >= 0",
+        ),
+        ParameterSpec(
+            "noise_seed",
+            0,
+            "seed of the measurement noise: the same seed draws the same noise as the offline "
+            "engine (rpr_plant.sensors)",
+            0,
+            MAX_NOISE_SEED,
+        ),
     ] + [
         ParameterSpec(
             f"manipulator.{f.name}",
@@ -129,5 +149,7 @@ def plant_settings(mode: str, values: Mapping[str, Any]) -> PlantSettings:
         command_timeout=values["command_timeout"],
         timeout_policy=values["timeout_policy"],
         initial_q=values["initial_q"],
+        measurement_noise_std=values["measurement_noise_std"],
+        noise_seed=values["noise_seed"],
         manipulator={f.name: values[f"manipulator.{f.name}"] for f in fields(ManipulatorParams)},
     )

@@ -44,6 +44,7 @@ from rpr_interfaces.contract import ERROR, EXIT_FAILURE, EXIT_OK, OK, WARN, Plan
 from rpr_interfaces.topics import TOPIC_EFFORT_COMMANDS, TOPIC_JOINT_STATES
 from rpr_plant.dynamics import rk4_step
 from rpr_plant.model import ManipulatorParams, project_onto_loop_closure
+from rpr_plant.sensors import MEASURED_VALUES, MeasurementNoise, check_noise_std
 
 __all__ = [
     "DIAGNOSTICS_EVERY",
@@ -111,6 +112,11 @@ class PlantSettings:
     """Initial joint positions (5,) [rad, m, rad, m, rad], on the loop closure."""
     initial_qd: np.ndarray
     """Initial joint rates (5,), zero projected onto the loop closure."""
+    noise_std: tuple[float, ...] = (0.0,) * MEASURED_VALUES
+    """Standard deviations of the measured state (10,) [rad, m, rad, m, rad, then per s]
+    (:mod:`rpr_plant.sensors`); all zero: /joint_states is the true state."""
+    noise_seed: int = 0
+    """Seed of the measurement noise."""
 
     @property
     def dt_ns(self) -> int:
@@ -128,13 +134,18 @@ class PlantSettings:
         timeout_policy: str,
         initial_q: Sequence[float],
         manipulator: Mapping[str, float],
+        measurement_noise_std: Sequence[float] = (0.0,) * MEASURED_VALUES,
+        noise_seed: int = 0,
     ) -> PlantSettings:
         """The settings of the parameter values; ValueError naming a value that cannot be used.
 
         ``duration`` [s] becomes round(duration / dt) steps; ``initial_q`` is
         projected onto the loop closure, at rest; ``manipulator`` holds every
-        field of :class:`ManipulatorParams`.
+        field of :class:`ManipulatorParams`; ``measurement_noise_std`` and
+        ``noise_seed`` are those of :class:`~rpr_plant.sensors.MeasurementNoise`.
         """
+        noise_std = check_noise_std(measurement_noise_std, "parameter measurement_noise_std")
+        MeasurementNoise(noise_std, noise_seed)  # validates the seed
         if mode not in MODES:
             raise ValueError(f"parameter mode={mode!r} must be one of {', '.join(MODES)}")
         if timeout_policy not in TIMEOUT_POLICIES:
@@ -160,7 +171,18 @@ class PlantSettings:
             q, qd = project_onto_loop_closure(params, q0, np.zeros(5))
         except ValueError as exc:
             raise ValueError(f"parameter initial_q={q0.tolist()!r}: {exc}") from None
-        return cls(mode, dt, steps, command_timeout, timeout_policy, params, q, qd)
+        return cls(
+            mode,
+            dt,
+            steps,
+            command_timeout,
+            timeout_policy,
+            params,
+            q,
+            qd,
+            tuple(noise_std.tolist()),
+            noise_seed,
+        )
 
 
 @dataclass
