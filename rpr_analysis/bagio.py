@@ -9,7 +9,12 @@ The time series has one row per /joint_states message k (t = stamp * 1e-9,
 q, qd), joined by header stamp with the controller's answer to it: the
 /effort_commands message (efforts), /controller/tracking_error (error) and
 the "controller" status of /diagnostics (mode, singularity distance,
-demanded efforts, saturated actuators).  States left unanswered at the end
+demanded efforts, saturated actuators).  A run with measurement noise has
+the plant's true state on /plant/true_joint_states as well: the series then
+holds the true q and qd, the true singularity distance and the true error
+x_d - x, from /platform/desired_pose and the plant's /platform/pose, so
+that reports judge what the manipulator did rather than what the
+controller saw (:attr:`RecordedRun.noisy`).  States left unanswered at the end
 (a run cut short) are dropped; in a lockstep run a state left unanswered
 before answered ones means messages were lost and is an error, while a
 realtime run (custom_data ``mode=realtime``) legitimately skips states the
@@ -52,6 +57,7 @@ from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
 
 from rpr_analysis.offline import TimeSeries
+from rpr_control.law import wrap_angle
 from rpr_interfaces.contract import (
     ACTUATED_JOINT_NAMES,
     CONTROLLER_STATUS,
@@ -60,16 +66,21 @@ from rpr_interfaces.contract import (
     ControllerStatus,
 )
 from rpr_interfaces.topics import (
+    TOPIC_DESIRED_POSE,
     TOPIC_DIAGNOSTICS,
     TOPIC_EFFORT_COMMANDS,
     TOPIC_JOINT_STATES,
+    TOPIC_POSE,
     TOPIC_TRACKING_ERROR,
+    TOPIC_TRUE_JOINT_STATES,
     TOPIC_TYPES,
 )
+from rpr_plant.model import singularity_distance
 
 __all__ = [
     "EARLY_CUSTOM_DATA",
     "SERIES_TOPICS",
+    "TRUTH_TOPICS",
     "BagError",
     "RawBag",
     "RawMessage",
@@ -90,6 +101,11 @@ SERIES_TOPICS: dict[str, str] = {
     )
 }
 """The topics (and their types) the time series is rebuilt from."""
+
+TRUTH_TOPICS: dict[str, str] = {
+    topic: TOPIC_TYPES[topic] for topic in (TOPIC_TRUE_JOINT_STATES, TOPIC_POSE, TOPIC_DESIRED_POSE)
+}
+"""The topics of the true state and tracking error of a run with measurement noise."""
 
 EARLY_CUSTOM_DATA = "rpr_custom_data"
 """Name of the MCAP metadata record, right after the header, that holds the recorder's
@@ -112,7 +128,10 @@ class RecordedRun:
     message type of every topic present; complete: False when the bag was
     read from an .mcap file that ends early (no summary); unanswered: states
     of a realtime run that the controller skipped; expected_states: how many
-    /joint_states messages a whole run holds (None if the bag does not say).
+    /joint_states messages a whole run holds (None if the bag does not say);
+    noisy: the run's measurement was noisy, so the series' q, qd, error and
+    distance are the true state's (see the module docstring), not the
+    controller's view.
     """
 
     series: TimeSeries
@@ -122,6 +141,7 @@ class RecordedRun:
     complete: bool
     unanswered: int = 0
     expected_states: int | None = None
+    noisy: bool = False
 
     @property
     def states(self) -> int:
@@ -181,15 +201,17 @@ def _collect(
     stream: Iterator[tuple[str, bytes]],
     deserialize: Callable[[bytes, str], object],
 ) -> tuple[dict[str, int], dict[str, list]]:
-    """Count every message and deserialise those of :data:`SERIES_TOPICS` (of the right type).
+    """Count every message and deserialise those of :data:`SERIES_TOPICS` and :data:`TRUTH_TOPICS`.
 
-    ``topics`` (topic -> type) may grow while ``stream`` is read.
+    Only messages of the right type are deserialised; ``topics`` (topic ->
+    type) may grow while ``stream`` is read.
     """
+    decoded = SERIES_TOPICS | TRUTH_TOPICS
     counts: dict[str, int] = {}
-    messages: dict[str, list] = {topic: [] for topic in SERIES_TOPICS}
+    messages: dict[str, list] = {topic: [] for topic in decoded}
     for topic, data in stream:
         counts[topic] = counts.get(topic, 0) + 1
-        if topics[topic] == SERIES_TOPICS.get(topic):
+        if topics[topic] == decoded.get(topic):
             try:
                 messages[topic].append(deserialize(data, topics[topic]))
             except (AnyReaderError, TypesysError, ValueError, IndexError, struct.error) as exc:
@@ -376,6 +398,46 @@ def _controller_status(path: Path, ns: int, status: object) -> ControllerStatus:
         raise BagError(f"{path}: the controller status stamped {ns * 1e-9!r} s {exc}") from None
 
 
+def _pose_vector(pose: object) -> tuple[float, float, float]:
+    """(x_P, y_P, theta3) [m, m, rad] of a geometry_msgs/Pose: the yaw of its z-axis quaternion."""
+    return (
+        pose.position.x,
+        pose.position.y,
+        2.0 * math.atan2(pose.orientation.z, pose.orientation.w),
+    )
+
+
+def _true_tracking(
+    path: Path, messages: dict[str, list], stamps: list[int]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(q, qd, error, distance) of the true state at ``stamps``; BagError where one is missing.
+
+    error = x_d - x [m, m, rad], the angle wrapped (as the law computes it,
+    on the true pose); distance: :func:`~rpr_plant.model.singularity_distance` [rad].
+    """
+    tables = {
+        topic: _by_stamp(path, topic, ((_stamp_ns(m.header), m) for m in messages[topic]))
+        for topic in TRUTH_TOPICS
+    }
+    for topic, table in tables.items():
+        missing = next((ns for ns in stamps if ns not in table), None)
+        if missing is not None:
+            raise BagError(
+                f"{path}: the state stamped {missing * 1e-9!r} s has no {topic} message, which "
+                f"the true tracking of a run with {TOPIC_TRUE_JOINT_STATES} needs"
+            )
+    states, poses, desired = tables.values()
+    _check_names(path, TOPIC_TRUE_JOINT_STATES, states, stamps, JOINT_NAMES)
+    what = f"{TOPIC_TRUE_JOINT_STATES} "
+    q = _stack(path, what + "position", [states[ns].position for ns in stamps], 5)
+    qd = _stack(path, what + "velocity", [states[ns].velocity for ns in stamps], 5)
+    error = np.array([_pose_vector(desired[ns].pose) for ns in stamps]) - np.array(
+        [_pose_vector(poses[ns].pose) for ns in stamps]
+    )
+    error[:, 2] = wrap_angle(error[:, 2])
+    return q, qd, error, singularity_distance(q)
+
+
 def _series(path: Path, messages: dict[str, list], skips_allowed: bool) -> tuple[TimeSeries, int]:
     """One row per answered /joint_states message, in stamp order; and how many were skipped."""
     states = _by_stamp(
@@ -428,23 +490,27 @@ def _series(path: Path, messages: dict[str, list], skips_allowed: bool) -> tuple
     _check_names(path, TOPIC_JOINT_STATES, states, stamps, JOINT_NAMES)
     _check_names(path, TOPIC_EFFORT_COMMANDS, efforts, stamps, ACTUATED_JOINT_NAMES)
     controller = [_controller_status(path, ns, statuses[ns]) for ns in stamps]
+    q = _stack(path, f"{TOPIC_JOINT_STATES} position", [states[ns].position for ns in stamps], 5)
+    qd = _stack(path, f"{TOPIC_JOINT_STATES} velocity", [states[ns].velocity for ns in stamps], 5)
+    error = np.array(
+        [[errors[ns].vector.x, errors[ns].vector.y, errors[ns].vector.z] for ns in stamps],
+        dtype=np.float64,
+    )
+    distance = np.array([c.singularity_distance for c in controller], dtype=np.float64)
+    if messages[TOPIC_TRUE_JOINT_STATES]:
+        q, qd, error, distance = _true_tracking(path, messages, stamps)
     return TimeSeries(
         t=np.array(stamps, dtype=np.float64) * 1e-9,
-        q=_stack(path, f"{TOPIC_JOINT_STATES} position", [states[ns].position for ns in stamps], 5),
-        qd=_stack(
-            path, f"{TOPIC_JOINT_STATES} velocity", [states[ns].velocity for ns in stamps], 5
-        ),
+        q=q,
+        qd=qd,
         efforts=_stack(
             path, f"{TOPIC_EFFORT_COMMANDS} effort", [efforts[ns].effort for ns in stamps], 3
         ),
         demanded=np.array([c.demanded for c in controller], dtype=np.float64).reshape(-1, 3),
         limited=np.array([c.saturated for c in controller], dtype=bool).reshape(-1, 3),
-        error=np.array(
-            [[errors[ns].vector.x, errors[ns].vector.y, errors[ns].vector.z] for ns in stamps],
-            dtype=np.float64,
-        ),
+        error=error,
         mode=np.array([c.mode for c in controller], dtype=np.int8),
-        distance=np.array([c.singularity_distance for c in controller], dtype=np.float64),
+        distance=distance,
     ), len(skipped)
 
 
@@ -492,6 +558,7 @@ def read_bag(path: str | Path) -> RecordedRun:
         complete=contents.complete,
         unanswered=unanswered,
         expected_states=expected_states(contents.custom_data),
+        noisy=bool(contents.messages[TOPIC_TRUE_JOINT_STATES]),
     )
 
 

@@ -4,12 +4,14 @@ The reference noise is drawn here from ``numpy.random.default_rng(seed)``, the
 sequence the module documents; the ROS test runs the plant node and the
 controller node in lockstep on one executor and compares the true states on
 /plant/true_joint_states and the noise on /joint_states with an offline zoh
-run of the same scenario and seed.
+run of the same scenario and seed; a bag of a noisy run (written as in
+test_bagio) reads back as the true run.
 """
 
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -18,13 +20,21 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from ros_messages import stamp_to_ns
 from sensor_msgs.msg import JointState
+from test_bagio import run_messages, write_bag
 
-from rpr_analysis.offline import Uncertainty, simulate
+from rpr_analysis.bagio import BagError, read_bag
+from rpr_analysis.offline import Uncertainty, controller_model, simulate
 from rpr_analysis.scenarios import load_manipulator, load_scenario, node_parameters
 from rpr_control.controller_node import ControllerNode
+from rpr_control.law import SampledController
 from rpr_interfaces.node_kit import ParameterError
 from rpr_interfaces.qos import STEP_QOS
-from rpr_interfaces.topics import TOPIC_JOINT_STATES, TOPIC_TRUE_JOINT_STATES, TOPIC_TYPES
+from rpr_interfaces.topics import (
+    TOPIC_JOINT_STATES,
+    TOPIC_POSE,
+    TOPIC_TRUE_JOINT_STATES,
+    TOPIC_TYPES,
+)
 from rpr_plant.plant_node import PlantNode
 from rpr_plant.plant_parameters import parameter_specs
 from rpr_plant.sensors import NOISE_BLOCK, MeasurementNoise, check_noise_std
@@ -227,3 +237,84 @@ def test_bad_noise_parameters_raise_one_clear_error(
 def test_noise_parameters_are_declared_once() -> None:
     names = [spec.name for spec in parameter_specs()]
     assert names.count("measurement_noise_std") == names.count("noise_seed") == 1
+
+
+# ---------------------------------------------------------------------------
+# Reports of a noisy run use the true state
+# ---------------------------------------------------------------------------
+
+
+def noisy_run_messages(tmp_path, topics=tuple(TOPIC_TYPES)):
+    """A bag of a noisy offline run written as the nodes publish it; (path, true series, view).
+
+    The controller's view (measured q, qd, its error and distance) goes out as the
+    controller publishes it; the plant's /platform/pose and /plant/true_joint_states carry
+    the true state.
+    """
+    scenario, plant = load_scenario("5"), load_manipulator()
+    u = Uncertainty(noise_std=tuple(NODE_STD), noise_seed=5)
+    series = simulate(scenario, plant, uncertainty=u)
+    z = reference_noise(5, len(series.t), NODE_STD)
+    model = controller_model(scenario, plant, u)
+    controller = SampledController(
+        scenario.controller, model, scenario.motion(model), scenario.dt, np.zeros(3)
+    )
+    outs = [
+        controller.step(t, series.q[k] + z[k, :5], series.qd[k] + z[k, 5:])
+        for k, t in enumerate(series.t)
+    ]
+    view = replace(
+        series,
+        q=series.q + z[:, :5],
+        qd=series.qd + z[:, 5:],
+        error=np.array([o.error for o in outs]),
+        distance=np.array([o.distance for o in outs]),
+    )
+    true_messages = {
+        (topic, ns): msg
+        for topic, ns, msg in run_messages(series, plant)
+        if topic in (TOPIC_POSE, TOPIC_JOINT_STATES)
+    }
+
+    def messages():
+        for topic, ns, msg in run_messages(view, plant):
+            if topic == TOPIC_POSE:
+                yield topic, ns, true_messages[TOPIC_POSE, ns]
+            else:
+                yield topic, ns, msg
+            if topic == TOPIC_JOINT_STATES:
+                yield TOPIC_TRUE_JOINT_STATES, ns, true_messages[TOPIC_JOINT_STATES, ns]
+
+    path = tmp_path / "noisy"
+    write_bag(path, messages(), topics)
+    return path, series, view
+
+
+def test_a_noisy_runs_bag_reads_back_as_the_true_run(tmp_path) -> None:
+    path, series, view = noisy_run_messages(tmp_path)
+    run = read_bag(path)
+    assert run.noisy and run.counts[TOPIC_TRUE_JOINT_STATES] == len(series.t)
+    np.testing.assert_array_equal(run.series.q, series.q)
+    np.testing.assert_array_equal(run.series.qd, series.qd)
+    np.testing.assert_array_equal(run.series.distance, series.distance)
+    # x_d - x from the poses: the quaternion's yaw round trip and x_d = x_m + e_m cost ~1e-16.
+    np.testing.assert_allclose(run.series.error, series.error, rtol=0, atol=1e-12)
+    assert np.abs(view.error - series.error).max() > 1e-6  # the controller's view differs
+    np.testing.assert_array_equal(run.series.efforts, series.efforts)
+    np.testing.assert_array_equal(run.series.mode, series.mode)
+
+
+def test_a_bag_without_true_states_reads_the_controllers_view(tmp_path) -> None:
+    topics = tuple(t for t in TOPIC_TYPES if t != TOPIC_TRUE_JOINT_STATES)
+    path, _, view = noisy_run_messages(tmp_path, topics)
+    run = read_bag(path)
+    assert not run.noisy
+    np.testing.assert_array_equal(run.series.q, view.q)
+    np.testing.assert_allclose(run.series.error, view.error, rtol=0, atol=0)
+
+
+def test_a_noisy_bag_without_poses_is_refused_in_one_sentence(tmp_path) -> None:
+    topics = tuple(t for t in TOPIC_TYPES if t != TOPIC_POSE)
+    path, _, _ = noisy_run_messages(tmp_path, topics)
+    with pytest.raises(BagError, match=r"has no /platform/pose message, which the true tracking"):
+        read_bag(path)
