@@ -80,21 +80,18 @@ class MeasurementNoise:
         batch = shape[:-1]
         rows = np.reshape(std, (-1, shape[-1])) if len(shape) == 2 else [std]
         self.std = np.array([check_noise_std(list(r)) for r in rows]).reshape(shape)
-        seed_list = list(seeds) if batch else [seeds]  # type: ignore[arg-type]
+        seed_list = list(seeds) if batch else [seeds]
         if len(seed_list) != len(rows):
             raise ValueError(f"{len(seed_list)} noise seeds for {len(rows)} runs")
         self._generators = [
             np.random.default_rng(_check_seed(s)) if np.any(r > 0.0) else None
             for s, r in zip(seed_list, self.std.reshape(-1, MEASURED_VALUES))
         ]
+        self.active = any(g is not None for g in self._generators)
+        """Whether any run has noise (otherwise :meth:`measure` returns the state itself)."""
         self._batch = batch
         self._block = np.zeros((0, *batch, MEASURED_VALUES))
         self._next = 0
-
-    @property
-    def active(self) -> bool:
-        """Whether any run has noise (otherwise :meth:`measure` returns the state itself)."""
-        return any(g is not None for g in self._generators)
 
     def _draws(self) -> np.ndarray:
         """The next step's standard normal draws, shape (*batch, 10) (zeros for quiet runs)."""
