@@ -41,7 +41,12 @@ from rpr_control.configuration import crossing_parameters, path_parameters
 from rpr_control.law import ControllerSettings
 from rpr_control.planner import AUTO, MotionPlan, plan_motion
 from rpr_control.trajectory import TIME_LAWS, DesiredMotion
-from rpr_plant.model import ManipulatorParams, inverse_kinematics, project_onto_loop_closure
+from rpr_plant.model import (
+    MODEL_ERROR_PARAMETERS,
+    ManipulatorParams,
+    inverse_kinematics,
+    project_onto_loop_closure,
+)
 
 __all__ = [
     "CONFIG_DIR_NAME",
@@ -562,6 +567,7 @@ def node_parameters(
         **crossing_parameters(scenario.crossings),
         "dt": scenario.dt,
         "model.mass_scale": scenario.mass_scale,
+        "model.factors": [1.0] * len(MODEL_ERROR_PARAMETERS),
         **manipulator,
     }
     return {"plant": plant_params, "controller": controller_params}

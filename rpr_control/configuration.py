@@ -8,8 +8,8 @@ a plain ``{name: value}`` mapping (names as declared: ``omega0``,
   :class:`~rpr_control.law.ControllerSettings` (validated as a whole);
 * :func:`controller_from_parameters` -- the start-up values as a
   :class:`~rpr_control.law.SampledController`: the settings, the
-  controller's own model (``manipulator.*`` scaled by ``model.mass_scale``)
-  and the desired motion;
+  controller's own model (``manipulator.*`` scaled by ``model.mass_scale``
+  and ``model.factors``) and the desired motion;
 * :func:`path_from_parameters` / :func:`path_parameters` and
   :func:`crossings_from_parameters` / :func:`crossing_parameters` -- the
   flat ``path.*`` and ``crossings.*`` values and the path and the crossing
@@ -79,15 +79,21 @@ def settings_from_parameters(values: Mapping[str, Any]) -> ControllerSettings:
 
 
 def model_from_parameters(values: Mapping[str, Any]) -> ManipulatorParams:
-    """The controller's own model: ``manipulator.*`` scaled by ``model.mass_scale``.
+    """The controller's own model: ``manipulator.*`` scaled by ``model.mass_scale``, then factors.
 
-    Masses and inertias are scaled (:meth:`ManipulatorParams.scaled`);
-    ValueError for an invalid parameter set or scale.
+    Masses and inertias are scaled (:meth:`ManipulatorParams.scaled`), then
+    each body's mass, inertia and centre offset by its own ``model.factors``
+    entry (:meth:`ManipulatorParams.with_factors`, the offline engine's
+    parameter error); ValueError for an invalid parameter set, scale or factor.
     """
     plant = ManipulatorParams(
         **{f.name: values[f"manipulator.{f.name}"] for f in fields(ManipulatorParams)}
     )
-    return plant.scaled(values["model.mass_scale"])
+    model = plant.scaled(values["model.mass_scale"])
+    try:
+        return model.with_factors(values["model.factors"])
+    except ValueError as exc:
+        raise ValueError(f"parameter model.factors: {exc}") from None
 
 
 def _positive(name: str, value: float, unit: str) -> float:

@@ -16,7 +16,7 @@ from rpr_control.law import CONTROLLER_TYPES, ControllerSettings
 from rpr_control.paths import PATH_TYPES, LinePath
 from rpr_control.trajectory import TIME_LAWS
 from rpr_interfaces.node_kit import ParameterSpec
-from rpr_plant.model import ManipulatorParams
+from rpr_plant.model import MODEL_ERROR_PARAMETERS, ManipulatorParams
 
 __all__ = [
     "MANIPULATOR_SPECS",
@@ -189,8 +189,15 @@ MOTION_SPECS: tuple[ParameterSpec, ...] = (
         "controller model masses and inertias / manipulator.* ones",
         constraints="0 < mass_scale < 10",
     ),
+    ParameterSpec(
+        "model.factors",
+        [1.0] * len(MODEL_ERROR_PARAMETERS),
+        "parameter error: the factor on each of "
+        f"{' '.join(MODEL_ERROR_PARAMETERS)} of the controller's model (after model.mass_scale)",
+        constraints=f"{len(MODEL_ERROR_PARAMETERS)} numbers > 0",
+    ),
 )
-"""The desired motion, the sampling period and the scale of the controller's model."""
+"""The desired motion, the sampling period and the scale and factors of the controller's model."""
 
 MANIPULATOR_SPECS: tuple[ParameterSpec, ...] = tuple(
     ParameterSpec(

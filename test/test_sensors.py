@@ -148,8 +148,10 @@ class Listener(Node):
         self.true[stamp_to_ns(msg.header.stamp) // 1_000_000] = msg
 
 
-def run_plant_and_controller(context, sid: str, duration: float, noise: dict) -> Listener:
-    """Plant (lockstep, its parameters and ``noise``) and controller of ``sid`` on one executor."""
+def run_plant_and_controller(
+    context, sid: str, duration: float, noise: dict, model: dict | None = None
+) -> Listener:
+    """Plant (lockstep, with ``noise``) and controller (with ``model``) of ``sid``, one executor."""
     scenario, plant = load_scenario(sid), load_manipulator()
     params = node_parameters(scenario, plant)
     plant_params = {**params["plant"], "duration": duration, **noise}
@@ -157,9 +159,10 @@ def run_plant_and_controller(context, sid: str, duration: float, noise: dict) ->
         context=context,
         parameter_overrides=[Parameter(k, value=v) for k, v in plant_params.items()],
     )
+    controller_params = {**params["controller"], **(model or {})}
     controller = ControllerNode(
         context=context,
-        parameter_overrides=[Parameter(k, value=v) for k, v in params["controller"].items()],
+        parameter_overrides=[Parameter(k, value=v) for k, v in controller_params.items()],
     )
     listener = Listener(context)
     executor = SingleThreadedExecutor(context=context)
@@ -179,16 +182,26 @@ def run_plant_and_controller(context, sid: str, duration: float, noise: dict) ->
     return listener
 
 
+FACTORS = [1.0 + 0.01 * ((-1) ** i) * (1 + i % 4) for i in range(15)]
+"""A parameter error of 1-4 % on every mass, inertia and centre offset."""
+
+
 @pytest.mark.timeout(120)
-def test_noisy_lockstep_plant_equals_the_offline_engine(ros_context) -> None:
+def test_noisy_lockstep_nodes_with_model_error_equal_the_offline_engine(ros_context) -> None:
     seed, duration, sid = 1234, 0.2, "5"
     listener = run_plant_and_controller(
-        ros_context, sid, duration, {"measurement_noise_std": NODE_STD, "noise_seed": seed}
+        ros_context,
+        sid,
+        duration,
+        {"measurement_noise_std": NODE_STD, "noise_seed": seed},
+        {"model.factors": FACTORS},
     )
     offline = simulate(
         load_scenario(sid),
         load_manipulator(),
-        uncertainty=Uncertainty(noise_std=tuple(NODE_STD), noise_seed=seed),
+        uncertainty=Uncertainty(
+            noise_std=tuple(NODE_STD), noise_seed=seed, model_factors=tuple(FACTORS)
+        ),
     )
     steps = int(round(duration / 1e-3)) + 1
     assert sorted(listener.measured) == sorted(listener.true) == list(range(steps))
@@ -232,6 +245,13 @@ def test_bad_noise_parameters_raise_one_clear_error(
 ) -> None:
     with pytest.raises(ParameterError, match=fragment.replace("[", r"\[")):
         PlantNode(context=ros_context, parameter_overrides=[Parameter(name, value=value)])
+
+
+def test_bad_model_factors_parameter_raises_one_clear_error(ros_context) -> None:
+    params = node_parameters(load_scenario("5"), load_manipulator())["controller"]
+    overrides = [Parameter(k, value=v) for k, v in {**params, "model.factors": [1.0] * 14}.items()]
+    with pytest.raises(ParameterError, match=r"model.factors: model factors .* must be 15 values"):
+        ControllerNode(context=ros_context, parameter_overrides=overrides)
 
 
 def test_noise_parameters_are_declared_once() -> None:
