@@ -10,8 +10,12 @@ test_bagio) reads back as the true run.
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,7 +28,12 @@ from test_bagio import run_messages, write_bag
 
 from rpr_analysis.bagio import BagError, read_bag
 from rpr_analysis.offline import Uncertainty, controller_model, simulate
-from rpr_analysis.scenarios import load_manipulator, load_scenario, node_parameters
+from rpr_analysis.scenarios import (
+    load_manipulator,
+    load_scenario,
+    node_parameters,
+    ros_parameter_file,
+)
 from rpr_control.controller_node import ControllerNode
 from rpr_control.law import SampledController
 from rpr_interfaces.node_kit import ParameterError
@@ -338,3 +347,42 @@ def test_a_noisy_bag_without_poses_is_refused_in_one_sentence(tmp_path) -> None:
     path, _, _ = noisy_run_messages(tmp_path, topics)
     with pytest.raises(BagError, match=r"has no /platform/pose message, which the true tracking"):
         read_bag(path)
+
+
+@pytest.mark.timeout(300)
+def test_rpr_run_with_noise_records_and_reports_the_true_run(tmp_path) -> None:
+    """rpr-run --params with the plant's noise: the bag reads back as the offline true run."""
+    from conftest import next_domain_id
+
+    params = tmp_path / "noise.yaml"
+    params.write_text(
+        ros_parameter_file("plant", {"measurement_noise_std": NODE_STD, "noise_seed": 77})
+    )
+    bag, temp = tmp_path / "bag", tmp_path / "tmp"
+    temp.mkdir()
+    done = subprocess.run(
+        [
+            str(Path(sys.executable).with_name("rpr-run")),
+            *("--scenario", "5", "--bag", str(bag), "--params", str(params), "--quiet"),
+            *("--domain-id", str(next_domain_id())),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=240,
+        env=dict(os.environ, TMPDIR=str(temp)),
+    )
+    assert done.returncode == 0, done.stderr
+    recorded = read_bag(bag)
+    offline = simulate(
+        load_scenario("5"),
+        load_manipulator(),
+        uncertainty=Uncertainty(noise_std=tuple(NODE_STD), noise_seed=77),
+    )
+    assert recorded.noisy and len(recorded.series.t) == len(offline.t)
+    # As test_run: the controller's t = ns * 1e-9 vs k dt moves the efforts by ~1e-10.
+    for name in ("q", "qd", "efforts", "error"):
+        np.testing.assert_allclose(
+            getattr(recorded.series, name), getattr(offline, name), rtol=0, atol=1e-9, err_msg=name
+        )
+    np.testing.assert_allclose(recorded.series.distance, offline.distance, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(recorded.series.mode, offline.mode)
