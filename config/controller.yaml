@@ -31,6 +31,22 @@ controller:
     - 1.7
     dt: 0.001
     model.mass_scale: 0.95
+    model.factors:
+    - 1.0
+    - 1.0
+    - 1.0
+    - 1.0
+    - 1.0
+    - 1.0
+    - 1.0
+    - 1.0
+    - 1.0
+    - 1.0
+    - 1.0
+    - 1.0
+    - 1.0
+    - 1.0
+    - 1.0
     manipulator.a: 1.0
     manipulator.b: 0.4
     manipulator.c: 0.2
