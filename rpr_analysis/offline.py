@@ -12,6 +12,13 @@ uses its own model (scaled in the modelling-error scenarios).  Two samplings:
 Each run yields a :class:`TimeSeries` with one row per control step
 t_k = k dt, k = 0..N, the efforts being those applied over the step that
 starts at t_k (at the last row: what the law asks for there).
+
+Every integrated state is checked as the plant node checks it
+(:mod:`rpr_plant.divergence`): the first one that is not finite, has a leg
+length <= 0 or breaks the loop closure stops the runs with a
+:class:`RunFailure` naming the scenario, the step, the state and the likely
+cause, as does a law that fails; the arithmetic of a diverging step raises
+no RuntimeWarnings.
 """
 
 from __future__ import annotations
@@ -24,12 +31,25 @@ from pathlib import Path
 import numpy as np
 
 from rpr_analysis.scenarios import Scenario
-from rpr_control.law import ControlOutput, LawTerms, SampledController, switching_law
+from rpr_control.law import (
+    REGULAR,
+    ControlOutput,
+    LawTerms,
+    SampledController,
+    switching_law,
+    switching_mode,
+)
 from rpr_control.trajectory import DesiredMotion
+from rpr_plant.divergence import divergence_report, state_fault, unphysical_states
 from rpr_plant.dynamics import forward_dynamics, rk4, rk4_step
-from rpr_plant.model import Manipulator, ManipulatorParams, project_onto_loop_closure
+from rpr_plant.model import (
+    Manipulator,
+    ManipulatorParams,
+    project_onto_loop_closure,
+    singularity_distance,
+)
 
-__all__ = ["CSV_COLUMNS", "SAMPLINGS", "TimeSeries", "simulate", "simulate_batch"]
+__all__ = ["CSV_COLUMNS", "SAMPLINGS", "RunFailure", "TimeSeries", "simulate", "simulate_batch"]
 
 SAMPLINGS: tuple[str, ...] = ("zoh", "continuous")
 
@@ -93,6 +113,60 @@ class TimeSeries:
                 )
 
 
+class RunFailure(ArithmeticError):
+    """A run that cannot go on: its state is not physical, or its law failed, at some step.
+
+    ``run`` is the run's index in its batch (``()`` unbatched, None when the
+    failing law does not say which run); the message says the rest.
+    """
+
+    def __init__(self, message: str, run: tuple[int, ...] | None) -> None:
+        super().__init__(message)
+        self.run = run
+
+
+def _check_states(
+    plant: ManipulatorParams, q: np.ndarray, qd: np.ndarray, efforts: np.ndarray, k: int, dt: float
+) -> None:
+    """RunFailure for the first run whose state q, qd (..., 5) of step k is not physical."""
+    bad = unphysical_states(plant, q, qd)
+    if bad.any():
+        run = tuple(int(i) for i in np.argwhere(bad)[0])
+        fault = state_fault(plant, q[run], qd[run])
+        raise RunFailure(divergence_report(k, dt, fault, efforts[run]), run)
+
+
+def _named(failure: RunFailure, scenarios: Sequence[Scenario]) -> RunFailure:
+    """``failure`` with the scenario it happened in (or those it may have) named first."""
+    ids = [scenarios[failure.run[0]].id] if failure.run else [s.id for s in scenarios]
+    named = f"scenario {ids[0]}" if len(ids) == 1 else f"one of scenarios {', '.join(ids)}"
+    return RunFailure(f"{named}: {failure}", failure.run)
+
+
+def _law_failure(
+    exc: Exception, k: int, dt: float, terms: LawTerms, q: np.ndarray, qd: np.ndarray
+) -> RunFailure:
+    """The RunFailure of a law that raised ``exc`` at step k on q, qd (..., 5).
+
+    For a single run in the modified law's range, the likely cause: that law
+    (Eq. 4.224) holds near the singularity only, and at rest its system
+    (Eq. 4.109, H = 0 at qd = 0) is singular.
+    """
+    message = f"the control law failed at step {k} (t = {k * dt:.6g} s): {exc}"
+    if q.size == 5:
+        distance = float(singularity_distance(q.reshape(5)))
+        eps, width = (float(np.ravel(v)[0]) for v in (terms.singularity_eps, terms.blend_width))
+        if switching_mode(bool(np.ravel(terms.switching)[0]), distance, eps, width) != REGULAR:
+            at_rest = ", with the platform at rest (H of Eq. 4.109 is 0)" if not qd.any() else ""
+            message += (
+                f"; likely cause: the modified law (Eq. 4.224) runs {np.degrees(distance):.3g} "
+                f"deg from the singularity (singularity_eps = {np.degrees(eps):.3g} deg)"
+                f"{at_rest}, where it does not hold; a smaller eps_deg keeps it near the "
+                "singularity"
+            )
+    return RunFailure(message, None if q.size > 5 else ())
+
+
 class _Recorder:
     """Collects one row per step into preallocated arrays of shape (steps, *batch, ...)."""
 
@@ -143,12 +217,17 @@ def _closed_loop(
     rec = _Recorder(steps + 1, q.shape[:-1])
     if sampling == "zoh":
         controller = SampledController(terms, model, motion, dt, np.zeros(q.shape[:-1] + (3,)))
-        for k in range(steps + 1):
-            t = k * dt
-            out = controller.step(t, q, qd)
-            rec.add(k, t, q, qd, out)
-            if k < steps:
-                q, qd = rk4_step(plant, q, qd, out.efforts, dt)
+        with np.errstate(all="ignore"):  # every state is checked instead
+            for k in range(steps + 1):
+                t = k * dt
+                try:
+                    out = controller.step(t, q, qd)
+                except np.linalg.LinAlgError as exc:
+                    raise _law_failure(exc, k, dt, terms, q, qd) from None
+                rec.add(k, t, q, qd, out)
+                if k < steps:
+                    q, qd = rk4_step(plant, q, qd, out.efforts, dt)
+                    _check_states(plant, q, qd, out.efforts, k + 1, dt)
         return rec
 
     integrating = np.asarray(terms.integrating)[..., None]
@@ -159,13 +238,20 @@ def _closed_loop(
         return np.concatenate((y[..., 5:10], qdd, np.where(integrating, out.error, 0.0)), axis=-1)
 
     integral = np.zeros(q.shape[:-1] + (3,))
-    for k in range(steps + 1):
-        t = k * dt
-        rec.add(k, t, q, qd, switching_law(terms, model, motion, t, q, qd, integral))
-        if k < steps:
-            y = rk4(closed_loop, t, np.concatenate((q, qd, integral), axis=-1), dt)
-            q, qd = project_onto_loop_closure(plant, y[..., 0:5], y[..., 5:10])
-            integral = y[..., 10:13]
+    with np.errstate(all="ignore"):  # every state is checked instead
+        for k in range(steps + 1):
+            t = k * dt
+            try:
+                out = switching_law(terms, model, motion, t, q, qd, integral)
+                rec.add(k, t, q, qd, out)
+                if k < steps:
+                    y = rk4(closed_loop, t, np.concatenate((q, qd, integral), axis=-1), dt)
+            except np.linalg.LinAlgError as exc:
+                raise _law_failure(exc, k, dt, terms, q, qd) from None
+            if k < steps:
+                q, qd = project_onto_loop_closure(plant, y[..., 0:5], y[..., 5:10])
+                _check_states(plant, q, qd, out.efforts, k + 1, dt)
+                integral = y[..., 10:13]
     return rec
 
 
@@ -190,21 +276,30 @@ def simulate(scenario: Scenario, plant: ManipulatorParams, sampling: str = "zoh"
     -------
     TimeSeries
         One row per control step t_k = k dt, k = 0 .. steps.
+
+    Raises
+    ------
+    RunFailure
+        Its state is not physical, or its law failed: the message names the scenario first.
     """
     _check_sampling(sampling)
     model = scenario.controller_model(plant)
     q, qd = scenario.initial_state(plant)
-    return _closed_loop(
-        scenario.controller.law_terms(),
-        model,
-        scenario.motion(model),
-        plant,
-        q,
-        qd,
-        scenario.dt,
-        scenario.steps,
-        sampling,
-    ).series()
+    try:
+        rec = _closed_loop(
+            scenario.controller.law_terms(),
+            model,
+            scenario.motion(model),
+            plant,
+            q,
+            qd,
+            scenario.dt,
+            scenario.steps,
+            sampling,
+        )
+    except RunFailure as failure:
+        raise _named(failure, [scenario]) from None
+    return rec.series()
 
 
 def simulate_batch(
@@ -216,6 +311,11 @@ def simulate_batch(
     controller models (:class:`~rpr_plant.model.ManipulatorBatch`) and desired
     motions; the scenarios must share dt and duration (ValueError otherwise).
     Equals N calls of :func:`simulate` to round-off.
+
+    Raises
+    ------
+    RunFailure
+        A run's state is not physical, or a law failed: the message names the scenario first.
     """
     _check_sampling(sampling)
     timing = {(s.dt, s.steps) for s in scenarios}
@@ -226,15 +326,18 @@ def simulate_batch(
     ((dt, steps),) = timing
     models = [s.controller_model(plant) for s in scenarios]
     states = [s.initial_state(plant) for s in scenarios]
-    rec = _closed_loop(
-        LawTerms.stack([s.controller for s in scenarios]),
-        ManipulatorParams.stack(models),
-        DesiredMotion.stack([s.motion(m) for s, m in zip(scenarios, models)]),
-        plant,
-        np.array([q for q, _ in states]),
-        np.array([qd for _, qd in states]),
-        dt,
-        steps,
-        sampling,
-    )
+    try:
+        rec = _closed_loop(
+            LawTerms.stack([s.controller for s in scenarios]),
+            ManipulatorParams.stack(models),
+            DesiredMotion.stack([s.motion(m) for s, m in zip(scenarios, models)]),
+            plant,
+            np.array([q for q, _ in states]),
+            np.array([qd for _, qd in states]),
+            dt,
+            steps,
+            sampling,
+        )
+    except RunFailure as failure:
+        raise _named(failure, scenarios) from None
     return [rec.series(i) for i in range(len(scenarios))]

@@ -79,6 +79,7 @@ from rpr_interfaces.contract import (
     EVENT_MATCHED,
     EVENT_PROGRESS,
     EXIT_INTERRUPTED,
+    EXIT_OK,
     ContractError,
     Event,
     parse_event,
@@ -708,9 +709,16 @@ def execute(
 
 
 def _failure(log: TextIO, events: Path) -> str:
-    """Why a node failed, on one line: the message of its error event, else its last log lines."""
+    """Why a node failed, on one line: its error event's message, else its last log lines.
+
+    A finished event with a nonzero code (the plant's) counts as an error event.
+    """
     try:
-        errors = [e["message"] for e in read_events(events) if e.kind == EVENT_ERROR]
+        errors = [
+            e["message"]
+            for e in read_events(events)
+            if e.kind == EVENT_ERROR or (e.kind == EVENT_FINISHED and e["code"] != EXIT_OK)
+        ]
     except RunError:
         errors = []
     return errors[-1] if errors else _tail(log)

@@ -21,7 +21,7 @@ from typing import Any
 
 from rpr_analysis.cli import fail, interruptible, output_problem
 from rpr_analysis.metrics import compute_metrics
-from rpr_analysis.offline import SAMPLINGS, TimeSeries, simulate_batch
+from rpr_analysis.offline import SAMPLINGS, RunFailure, TimeSeries, simulate_batch
 from rpr_analysis.plots import scenario_figure, sweep_figures, time_law_figure
 from rpr_analysis.scenarios import (
     ConfigError,
@@ -196,6 +196,8 @@ def sweep_main(
     t0 = time.perf_counter()
     try:
         results = run_sweep(scenarios[base_id], grid, plant, args.sampling)
+    except RunFailure as exc:
+        return fail(PROG, str(exc), 1)
     except (ValueError, ArithmeticError) as exc:
         return fail(PROG, f"the sweep could not be completed: {exc}")
     elapsed = time.perf_counter() - t0
@@ -308,10 +310,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        The exit code: 0 on success, 2 for bad input or an output that cannot
-        be written (one ``rpr-sim: error: ...`` line on stderr; every output
-        is checked before anything runs, and no missing directory is created
-        but the one of ``--plots``), 130 if interrupted.
+        The exit code: 0 on success, 1 for a run that diverged or whose law
+        failed (one line naming the scenario, the step, the state and the
+        likely cause), 2 for bad input or an output that cannot be written
+        (one ``rpr-sim: error: ...`` line on stderr; every output is checked
+        before anything runs, and no missing directory is created but the
+        one of ``--plots``), 130 if interrupted.
     """
     args = build_parser().parse_args(argv)
     try:
@@ -349,6 +353,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         runs = run_batches(
             {sid: scenarios[sid] for sid in chosen}, plant, args.sampling, args.quiet
         )
+    except RunFailure as exc:
+        return fail(PROG, str(exc), 1)
     except (ValueError, ArithmeticError) as exc:
         return fail(PROG, f"the runs could not be completed: {exc}")
     results = [scenario_result(scenarios[sid], plant, args.sampling, runs[sid]) for sid in chosen]

@@ -13,8 +13,8 @@ Stepping starts once enough subscribers are matched on /joint_states and a
 controller publishes on /effort_commands.  Events (JSON lines on stdout,
 :mod:`rpr_interfaces.contract`): ``started``, ``progress`` every 5 % of the
 run, ``finished`` with the run's figures.  Exit codes of :func:`main`: 0 run
-complete, 2 invalid parameter, 3 start-up or command timeout, 130 stopped by
-Ctrl-C / SIGTERM.
+complete, 2 invalid parameter, 3 start-up or command timeout or a diverged
+state (:mod:`rpr_plant.divergence`), 130 stopped by Ctrl-C / SIGTERM.
 """
 
 from __future__ import annotations
@@ -244,6 +244,9 @@ class PlantNode(Node):
             for report in session.close_step(time.monotonic_ns()):
                 self._report(report)
             state = session.advance()
+            if isinstance(state, stepping.End):  # the state diverged
+                self._finish(state)
+                return
             session.state_sent(time.monotonic_ns())
             self._publish_state(state)
         give_up = time.monotonic_ns() + session.watchdog.timeout_ns
@@ -275,7 +278,8 @@ def main(args: Sequence[str] | None = None) -> int:
         "/effort_commands.",
         epilog=help_epilog(
             [MODE_SPEC, *parameter_specs()],
-            "For the plant, exit code 0 is a complete run and 3 a start-up or command timeout.",
+            "For the plant, exit code 0 is a complete run and 3 a start-up or command timeout "
+            "or a diverged (non-finite or non-physical) state.",
         ),
         make_node=PlantNode,
         run=_run_and_flush,

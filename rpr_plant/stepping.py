@@ -27,6 +27,11 @@ clock, so the protocols are unit-tested with a fake clock.
   resumption (a restarted controller takes over).
 * :class:`LoopStatistics` -- the realtime loop's state-to-command latency and step-period jitter.
 * :class:`StartupGate` -- when enough readers and a controller are matched to start stepping.
+
+Every integrated state is checked (:mod:`rpr_plant.divergence`): a state that
+is not finite, has a leg length <= 0 or breaks the loop closure ends the run
+(exit code 3) with one line naming the step, the state and the likely cause,
+before it is published.
 """
 
 from __future__ import annotations
@@ -42,6 +47,7 @@ import numpy as np
 from rpr_interfaces.cdr import seconds_from_ns, step_time_ns
 from rpr_interfaces.contract import ERROR, EXIT_FAILURE, EXIT_OK, OK, WARN, PlantStatus
 from rpr_interfaces.topics import TOPIC_EFFORT_COMMANDS, TOPIC_JOINT_STATES
+from rpr_plant.divergence import divergence_report, state_fault
 from rpr_plant.dynamics import rk4_step
 from rpr_plant.model import ManipulatorParams, project_onto_loop_closure
 
@@ -495,9 +501,24 @@ class PlantSession:
             f"{self.watchdog.policy} applied {self.watchdog.efforts(self.held).tolist()}"
         )
 
-    def _integrate(self, efforts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The state one step after the newest one with ``efforts`` held (Eq. 4.101, RK4)."""
-        return rk4_step(self.settings.params, self.q, self.qd, efforts, self.settings.dt)
+    def _integrate(self, efforts: np.ndarray) -> tuple[np.ndarray, np.ndarray, str | None]:
+        """(q, qd, fault): the state one step on with ``efforts`` held (Eq. 4.101, RK4).
+
+        ``fault`` says why that state is not physical
+        (:func:`rpr_plant.divergence.state_fault`), None if it is; the
+        arithmetic of a diverging step raises no warnings.
+        """
+        with np.errstate(all="ignore"):
+            try:
+                q, qd = rk4_step(self.settings.params, self.q, self.qd, efforts, self.settings.dt)
+            except ValueError as exc:  # leg 2 of zero length: no pose closes the loop
+                return self.q, self.qd, str(exc)
+        return q, qd, state_fault(self.settings.params, q, qd)
+
+    def _diverged(self, fault: str, efforts: np.ndarray, now_ns: int) -> End:
+        """End the run (exit code 3) on the unphysical state of the next step."""
+        report = divergence_report(self.step + 1, self.settings.dt, fault, efforts)
+        return self._end(EXIT_FAILURE, ERROR, f"{report}; run stopped", now_ns)
 
     def _end(self, code: int, level: bytes, message: str, now_ns: int) -> End:
         self.wall_time = (now_ns - self.start_ns) / 1e9 if self.started else 0.0
@@ -549,7 +570,10 @@ class LockstepSession(PlantSession):
             self.watchdog.command(now_ns)
         if self.step == self.settings.steps:
             return self._end(EXIT_OK, OK, "run complete", now_ns)
-        self.q, self.qd = self._integrate(self.held)
+        q, qd, fault = self._integrate(self.held)
+        if fault is not None:
+            return self._diverged(fault, self.held, now_ns)
+        self.q, self.qd = q, qd
         self.applied = self.held
         self.step += 1
         self._awaited_since_ns = now_ns
@@ -587,8 +611,8 @@ class RealtimeSession(PlantSession):
         self._consumed = -1
         """The newest step whose command can no longer be integrated in time."""
         self._held_step = -1
-        self._ahead: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        """(q, qd, efforts) of the next step, integrated when its command arrived."""
+        self._ahead: tuple[np.ndarray, np.ndarray, str | None, np.ndarray] | None = None
+        """(q, qd, fault, efforts) of the next step, integrated when its command arrived."""
         self._origin_ns = 0
         self._late_reported = 0
         self._next_late_report = 0
@@ -675,14 +699,20 @@ class RealtimeSession(PlantSession):
             reports.append(Report(WARN, f"{self.counters.late} late command(s)"))
         return reports
 
-    def advance(self) -> State:
-        """Take the next step: integrated ahead, or now with the held command or the policy."""
+    def advance(self) -> State | End:
+        """Take the next step: integrated ahead, or now with the held command or the policy.
+
+        The End (exit code 3, at the step's deadline) if the new state is not physical.
+        """
         if self._ahead is not None and not self.watchdog.tripped:
-            self.q, self.qd, efforts = self._ahead
+            q, qd, fault, efforts = self._ahead
         else:
             efforts = self.watchdog.efforts(self.held) if self.watchdog.tripped else self.held
-            self.q, self.qd = self._integrate(efforts)
+            q, qd, fault = self._integrate(efforts)
         self._ahead = None
+        if fault is not None:
+            return self._diverged(fault, efforts, self.deadline_ns())
+        self.q, self.qd = q, qd
         self.applied = efforts
         self.step += 1
         return self.state()
