@@ -41,6 +41,7 @@ from rpr_control.configuration import crossing_parameters, path_parameters
 from rpr_control.law import ControllerSettings
 from rpr_control.planner import AUTO, MotionPlan, plan_motion
 from rpr_control.trajectory import TIME_LAWS, DesiredMotion
+from rpr_plant import ranges
 from rpr_plant.model import ManipulatorParams, inverse_kinematics, project_onto_loop_closure
 
 __all__ = [
@@ -231,6 +232,15 @@ def _number(where: str, key: str, value: Any, positive: bool = False) -> float:
     return float(value)
 
 
+def _ranged(where: str, key: str, value: Any, accepted: ranges.Range) -> float:
+    """A finite number within ``accepted``, the range the nodes take (:mod:`rpr_plant.ranges`)."""
+    number = _number(where, key, value)
+    try:
+        return accepted.check(key, number)
+    except ValueError as exc:
+        raise ConfigError(f"{where}: {exc} (the range of the plant and controller nodes)") from None
+
+
 def _check_keys(
     where: str, section: str, data: Any, required: set[str], optional: set[str] = frozenset()
 ) -> dict[str, Any]:
@@ -413,8 +423,8 @@ def scenario_from_dict(
         if isinstance(exc, ConfigError):
             raise
         raise ConfigError(f"{where}: {exc}") from None
-    duration = _number(where, "duration", data["duration"], positive=True)
-    dt = _number(where, "dt", data["dt"], positive=True)
+    duration = _ranged(where, "duration", data["duration"], ranges.DURATION)
+    dt = _ranged(where, "dt", data["dt"], ranges.DT)
     if dt > duration:
         raise ConfigError(f"{where}: dt={dt!r} s must not exceed duration={duration!r} s")
     for key in ("t_d", "v_d"):
@@ -424,7 +434,7 @@ def scenario_from_dict(
         raise ConfigError(
             f"{where}: t_d={data['t_d']!r} s must lie in (0, duration={duration!r}) s"
         )
-    mass_scale = _number(where, "mass_scale", data["mass_scale"], positive=True)
+    mass_scale = _ranged(where, "mass_scale", data["mass_scale"], ranges.MASS_SCALE)
     if q0 is not None:
         _check_initial_pose(q0, plant, where)
     try:

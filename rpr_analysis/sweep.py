@@ -22,6 +22,7 @@ from rpr_analysis.metrics import compute_metrics
 from rpr_analysis.offline import simulate_batch
 from rpr_analysis.scenarios import Scenario
 from rpr_plant.model import ManipulatorParams
+from rpr_plant.ranges import MASS_SCALE
 
 __all__ = [
     "MAX_RUNS",
@@ -43,12 +44,18 @@ SWEEP_KEYS: dict[str, tuple[str, float, float, bool, bool]] = {
         False,
     ),
     "omega0": ("binomial gain parameter [rad/s]", 0.0, 1e4, False, True),
-    "mass_scale": ("controller model masses / true masses", 0.0, 10.0, False, False),
+    "mass_scale": (
+        "controller model masses / true masses",
+        MASS_SCALE.low,
+        MASS_SCALE.high,
+        MASS_SCALE.low_included,
+        MASS_SCALE.high_included,
+    ),
 }
 """key -> (meaning, lower bound, upper bound, whether the lower / the upper bound is accepted):
 the ranges that scenario files and the controller accept (ControllerSettings: omega0 in
 (0, 1e4], singularity_eps in (0, 90) deg, blend_width >= 0 (0: the hard switch); the
-controller's model.mass_scale in (0, 10))."""
+controller's model.mass_scale in :data:`rpr_plant.ranges.MASS_SCALE`)."""
 
 MAX_RUNS = 5000
 """The most runs a sweep may have."""

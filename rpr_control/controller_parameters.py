@@ -17,6 +17,7 @@ from rpr_control.paths import PATH_TYPES, LinePath
 from rpr_control.trajectory import TIME_LAWS
 from rpr_interfaces.node_kit import ParameterSpec
 from rpr_plant.model import ManipulatorParams
+from rpr_plant.ranges import DT, DURATION, MASS_SCALE
 
 __all__ = [
     "MANIPULATOR_SPECS",
@@ -162,7 +163,7 @@ MOTION_SPECS: tuple[ParameterSpec, ...] = (
         "the waypoints' poses, flat: x [m], y [m], theta3 [rad] of each in turn",
         constraints=f"a multiple of 3 values, at least 6; {_WAYPOINTS}",
     ),
-    ParameterSpec("duration", 1.0, "duration of the motion [s]", constraints="> 0 s"),
+    ParameterSpec("duration", 1.0, "duration of the motion [s]", DURATION.low, DURATION.high),
     ParameterSpec(
         "crossings.t",
         [0.62],
@@ -181,13 +182,13 @@ MOTION_SPECS: tuple[ParameterSpec, ...] = (
         "the planner chooses the crossings' times and speeds (crossings.t and .v unused)",
     ),
     ParameterSpec(
-        "dt", 0.001, "sampling period, the step of the PID integral [s]", constraints="> 0 s"
+        "dt", 0.001, "sampling period, the step of the PID integral [s]", DT.low, DT.high
     ),
     ParameterSpec(
         "model.mass_scale",
         1.0,
         "controller model masses and inertias / manipulator.* ones",
-        constraints="0 < mass_scale < 10",
+        constraints=f"within {MASS_SCALE}",
     ),
 )
 """The desired motion, the sampling period and the scale of the controller's model."""

@@ -66,6 +66,7 @@ from rpr_plant.arrays import (
     sin,
     stack_components,
 )
+from rpr_plant.ranges import MASS_SCALE
 
 __all__ = [
     "ACTUATED_JOINTS",
@@ -175,13 +176,13 @@ class ManipulatorParams:
                 raise ValueError(f"manipulator parameter {name}={value!r} {reason}")
 
     def scaled(self, mass_scale: float) -> ManipulatorParams:
-        """Copy with every mass and inertia multiplied by ``mass_scale`` (in (0, 10)).
+        """Copy with every mass and inertia multiplied by ``mass_scale``.
 
         ``scaled(0.95)`` is the controller model of the modelling-error
-        scenarios 5-12 (masses and inertias 5 % smaller).
+        scenarios 5-12 (masses and inertias 5 % smaller).  ValueError unless
+        ``mass_scale`` is in :data:`rpr_plant.ranges.MASS_SCALE`, (0, 10).
         """
-        if not (isinstance(mass_scale, (int, float)) and 0.0 < mass_scale < 10.0):
-            raise ValueError(f"mass_scale={mass_scale!r} must be in (0, 10)")
+        MASS_SCALE.check("mass_scale", mass_scale)
         names = [f"m{i}" for i in range(1, 6)] + [f"I{i}" for i in range(1, 6)]
         return replace(self, **{n: getattr(self, n) * mass_scale for n in names})
 

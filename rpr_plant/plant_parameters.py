@@ -15,6 +15,7 @@ from typing import Any
 from rpr_interfaces import realtime
 from rpr_interfaces.node_kit import ParameterSpec
 from rpr_plant.model import ManipulatorParams
+from rpr_plant.ranges import DT, DURATION
 from rpr_plant.stepping import MODES, TIMEOUT_POLICIES, PlantSettings
 
 __all__ = [
@@ -50,8 +51,10 @@ def parameter_specs(mode: str = MODES[0]) -> list[ParameterSpec]:
     """Every parameter of the plant after ``mode``, in declaration order, for that mode."""
     defaults = ManipulatorParams()
     return [
-        ParameterSpec("dt", 1e-3, "integration and control step [s]", 1e-5, 0.1),
-        ParameterSpec("duration", 1.0, "simulated duration of the run [s]", 1e-5, 1e6),
+        ParameterSpec("dt", 1e-3, "integration and control step [s]", DT.low, DT.high),
+        ParameterSpec(
+            "duration", 1.0, "simulated duration of the run [s]", DURATION.low, DURATION.high
+        ),
         ParameterSpec(
             "initial_q",
             list(DEFAULT_INITIAL_Q),
