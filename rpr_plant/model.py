@@ -66,6 +66,7 @@ from rpr_plant.arrays import (
     sin,
     stack_components,
 )
+from rpr_plant.ranges import MASS_SCALE
 
 __all__ = [
     "ACTUATED_JOINTS",
@@ -185,15 +186,15 @@ class ManipulatorParams:
                 raise ValueError(f"manipulator parameter {name}={value!r} {reason}")
 
     def scaled(self, mass_scale: float) -> ManipulatorParams:
-        """Copy with every mass and inertia multiplied by ``mass_scale`` (in (0, 10)).
+        """Copy with every mass and inertia multiplied by ``mass_scale``.
 
         ``scaled(0.95)`` is the controller model of the modelling-error
         scenarios 5-12 (masses and inertias 5 % smaller): the uniform case of
         :meth:`with_factors`, with the factor ``mass_scale`` on m1..m5 and
-        I1..I5 and 1 on the centre offsets.
+        I1..I5 and 1 on the centre offsets.  ValueError unless ``mass_scale``
+        is in :data:`rpr_plant.ranges.MASS_SCALE`, (0, 10).
         """
-        if not (isinstance(mass_scale, (int, float)) and 0.0 < mass_scale < 10.0):
-            raise ValueError(f"mass_scale={mass_scale!r} must be in (0, 10)")
+        MASS_SCALE.check("mass_scale", mass_scale)
         return self.with_factors((mass_scale,) * 10 + (1.0,) * 5)
 
     def with_factors(self, factors: Sequence[float]) -> ManipulatorParams:
