@@ -39,7 +39,9 @@ def test_batch_equals_single_runs(sampling: str) -> None:
         # round differently from the single-run path by an ulp, amplified to ~1e-12 over 1000 steps.
         np.testing.assert_allclose(got.q, want.q, rtol=0, atol=1e-9, err_msg=sid)
         np.testing.assert_allclose(got.qd, want.qd, rtol=0, atol=1e-9, err_msg=sid)
-        np.testing.assert_allclose(got.efforts, want.efforts, rtol=1e-9, atol=1e-9, err_msg=sid)
+        # The efforts are the gains (c3 = omega0^3, about 3e4) times those state differences:
+        # up to 3e-8 N on another CPU's vector code (seen on scenario 12 at 2e-9 N).
+        np.testing.assert_allclose(got.efforts, want.efforts, rtol=1e-9, atol=3e-8, err_msg=sid)
         np.testing.assert_array_equal(got.mode, want.mode, err_msg=sid)
         np.testing.assert_array_equal(got.limited, want.limited, err_msg=sid)
 
