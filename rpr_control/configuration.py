@@ -6,6 +6,8 @@ a plain ``{name: value}`` mapping (names as declared: ``omega0``,
 
 * :func:`settings_from_parameters` -- the tunable values as a
   :class:`~rpr_control.law.ControllerSettings` (validated as a whole);
+* :func:`completed_gains` -- the gains an update of some of ``c1 c2 c3``
+  sets with them, so that they can be set one at a time;
 * :func:`controller_from_parameters` -- the start-up values as a
   :class:`~rpr_control.law.SampledController`: the settings, the
   controller's own model (``manipulator.*`` scaled by ``model.mass_scale``)
@@ -25,12 +27,14 @@ from collections.abc import Mapping
 from dataclasses import fields
 from typing import Any
 
-from rpr_control.law import ControllerSettings, SampledController
+from rpr_control.law import ControllerSettings, SampledController, binomial_gains
 from rpr_control.paths import PATH_TYPES, ArcPath, LinePath, Path, WaypointPath
 from rpr_control.planner import AUTO, plan_motion
 from rpr_plant.model import ManipulatorParams
 
 __all__ = [
+    "GAIN_NAMES",
+    "completed_gains",
     "controller_from_parameters",
     "crossing_parameters",
     "crossings_from_parameters",
@@ -40,6 +44,10 @@ __all__ = [
     "path_parameters",
     "settings_from_parameters",
 ]
+
+
+GAIN_NAMES: tuple[str, ...] = ("c1", "c2", "c3")
+"""The explicit gain parameters C1 [1/s], C2 [1/s^2], C3 [1/s^3]."""
 
 
 def explicit_gains(
@@ -59,6 +67,39 @@ def explicit_gains(
         f"and c2 > 0 1/s^2 set together (c3 >= 0 1/s^3), and c1 = c2 = c3 = 0 selects "
         f"binomial gains from omega0"
     )
+
+
+def completed_gains(in_force: Mapping[str, Any], update: Mapping[str, Any]) -> dict[str, float]:
+    """The gains an update of some of c1, c2, c3 sets besides its own, so each can be set alone.
+
+    ``in_force``: the tunable values in force (valid); ``update``: the values
+    the update sets.  From binomial gains (c1 = c2 = c3 = 0 in force), an
+    update setting a gain to anything but 0 switches to explicit gains, the
+    ones it does not set starting from the binomial gains
+    (:func:`rpr_control.law.binomial_gains`, Section 4.6) of the update's
+    omega0 and controller_type, else those in force.  From explicit gains,
+    an update setting c1 or c2 to 0 returns to binomial gains: the ones it
+    does not set become 0.  Otherwise nothing is added.  The values the
+    update sets are never changed; the completed update is validated as a
+    whole (an invalid omega0 or controller_type adds nothing: the update is
+    refused for it).
+    """
+    requested = {name: update[name] for name in GAIN_NAMES if name in update}
+    missing = [name for name in GAIN_NAMES if name not in requested]
+    if not requested or not missing:
+        return {}
+    binomial_in_force = all(in_force[name] == 0.0 for name in GAIN_NAMES)
+    if binomial_in_force and any(value != 0.0 for value in requested.values()):
+        omega0 = update.get("omega0", in_force["omega0"])
+        kind = update.get("controller_type", in_force["controller_type"])
+        try:
+            start = dict(zip(GAIN_NAMES, binomial_gains(omega0, kind)))
+        except (ArithmeticError, TypeError, ValueError):
+            return {}
+        return {name: float(start[name]) for name in missing}
+    if not binomial_in_force and any(requested.get(name) == 0.0 for name in ("c1", "c2")):
+        return dict.fromkeys(missing, 0.0)
+    return {}
 
 
 def settings_from_parameters(values: Mapping[str, Any]) -> ControllerSettings:

@@ -10,8 +10,12 @@ like the state, the desired pose, the tracking error and one /diagnostics
 status named "controller"; a state that cannot be used (malformed, or not
 newer than the last answered one) gets no command, only a "controller/input"
 status saying why.  The gains, ``singularity_eps``, ``blend_width``,
-``switching``, ``saturate`` and ``effort_limits`` can be changed while running; an update
-is validated as a whole and a rejected one changes nothing.
+``switching``, ``saturate`` and ``effort_limits`` can be changed while running.  Every
+update is all or nothing, a plain (non-atomic) SetParameters request too: the node
+answers that service itself and applies the request's parameters as one atomic update
+(rclpy's own service would set them one by one), so a rejected one changes nothing.
+The explicit gains ``c1 c2 c3`` can be set one at a time
+(:func:`rpr_control.configuration.completed_gains`).
 """
 
 from __future__ import annotations
@@ -23,12 +27,18 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.srv import SetParameters
+from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from rpr_control.configuration import controller_from_parameters, settings_from_parameters
+from rpr_control.configuration import (
+    completed_gains,
+    controller_from_parameters,
+    settings_from_parameters,
+)
 from rpr_control.controller_parameters import PARAMETER_SPECS, TUNABLE_NAMES
 from rpr_control.guard import GuardedController
 from rpr_control.law import ControllerSettings
@@ -108,7 +118,11 @@ class ControllerNode(Node):
         self.answered = 0
         self.rejected = 0
         self._last_ns: int | None = None
+        self.add_pre_set_parameters_callback(self._complete_gains)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        for service in self.services:
+            if service.srv_type is SetParameters:
+                service.callback = self._answer_set_parameters
         self._effort_pub = self.create_publisher(JointState, TOPIC_EFFORT_COMMANDS, STEP_QOS)
         self._desired_pub = self.create_publisher(PoseStamped, TOPIC_DESIRED_POSE, STEP_QOS)
         self._error_pub = self.create_publisher(Vector3Stamped, TOPIC_TRACKING_ERROR, STEP_QOS)
@@ -125,9 +139,49 @@ class ControllerNode(Node):
         """The ControllerSettings in force."""
         return self.controller.sampled.settings
 
+    def set_parameters(self, parameter_list: list[Parameter]) -> list[SetParametersResult]:
+        """Set the parameters as one update, all or nothing: one equal result per parameter.
+
+        rclpy's Node sets them one by one, so a bad one after a good one left the
+        good one set; here they are set with :meth:`set_parameters_atomically`.
+        ParameterNotDeclaredException for an undeclared name (nothing set).
+        """
+        result = self.set_parameters_atomically(parameter_list)
+        reason = result.reason
+        if not result.successful and len(parameter_list) > 1:
+            names = ", ".join(p.name for p in parameter_list)
+            reason = f"nothing of the update ({names}) was set: {reason}"
+        return [
+            SetParametersResult(successful=result.successful, reason=reason) for _ in parameter_list
+        ]
+
+    def _answer_set_parameters(
+        self, request: SetParameters.Request, response: SetParameters.Response
+    ) -> SetParameters.Response:
+        """The SetParameters service: the request's parameters set as one update."""
+        parameters = [Parameter.from_parameter_msg(p) for p in request.parameters]
+        try:
+            response.results = self.set_parameters(parameters)
+        except ParameterNotDeclaredException:
+            unknown = ", ".join(p.name for p in parameters if not self.has_parameter(p.name))
+            reason = f"nothing was set: the node has no parameter {unknown}"
+            refused = SetParametersResult(successful=False, reason=reason)
+            response.results = [refused for _ in parameters]
+        return response
+
+    def _tunable_values(self) -> dict[str, object]:
+        """The tunable parameters' values in force."""
+        return {name: self.get_parameter(name).value for name in TUNABLE_NAMES}
+
+    def _complete_gains(self, parameters: list[Parameter]) -> list[Parameter]:
+        """Add the gains an update of some of c1 c2 c3 sets with them (completed_gains)."""
+        update = {p.name: p.value for p in parameters}
+        added = completed_gains(self._tunable_values(), update)
+        return parameters + [Parameter(name, value=value) for name, value in added.items()]
+
     def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         """Validate an update as a whole; swap the settings if it is valid."""
-        values = {name: self.get_parameter(name).value for name in TUNABLE_NAMES}
+        values = self._tunable_values()
         values.update({p.name: p.value for p in parameters if p.name in values})
         try:
             settings = settings_from_parameters(values)

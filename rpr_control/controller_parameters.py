@@ -30,7 +30,10 @@ _SETTINGS = ControllerSettings()
 _LINE = LinePath()
 _ARC = "path.type arc"
 _WAYPOINTS = "path.type waypoints"
-_GAINS = "c1 > 0 and c2 > 0 together, or c1 = c2 = c3 = 0"
+_GAINS = (
+    "c1 > 0 and c2 > 0, or c1 = c2 = c3 = 0; set alone, the other gains start from the "
+    "binomial ones, and c1 or c2 set to 0 returns to binomial gains"
+)
 
 TUNABLE_SPECS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
@@ -52,7 +55,7 @@ TUNABLE_SPECS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "c1",
         0.0,
-        "explicit gain C1 [1/s]; 0 with c2 = 0 selects binomial gains",
+        "explicit gain C1 [1/s]; 0: binomial gains from omega0",
         low=0.0,
         high=1e9,
         read_only=False,
@@ -61,7 +64,7 @@ TUNABLE_SPECS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "c2",
         0.0,
-        "explicit gain C2 [1/s^2]; 0 with c1 = 0 selects binomial gains",
+        "explicit gain C2 [1/s^2]; 0: binomial gains from omega0",
         low=0.0,
         high=1e9,
         read_only=False,
@@ -74,7 +77,7 @@ TUNABLE_SPECS: tuple[ParameterSpec, ...] = (
         low=0.0,
         high=1e9,
         read_only=False,
-        constraints="needs c1 > 0 and c2 > 0",
+        constraints="needs c1 > 0 and c2 > 0; set alone, c1 and c2 start from the binomial gains",
     ),
     ParameterSpec(
         "singularity_eps",

@@ -360,8 +360,6 @@ INVALID_UPDATES = [
     ("omega0 string", [Parameter("omega0", value="fast")]),
     ("omega0 integer", [Parameter("omega0", value=40)]),
     ("NaN gain", [Parameter("c1", value=float("nan"))]),
-    ("only c1", [Parameter("c1", value=60.0)]),
-    ("c3 without c1, c2", [Parameter("c3", value=100.0)]),
     ("negative c2", [Parameter("c2", value=-1.0)]),
     ("limits of length 2", [Parameter("effort_limits", value=[250.0, 300.0])]),
     ("negative limit", [Parameter("effort_limits", value=[250.0, -300.0, 300.0])]),
@@ -402,7 +400,7 @@ def test_invalid_settings_are_rejected_and_change_nothing(harness: Harness) -> N
                 Parameter("effort_limits", value=[1.0, 2.0]),
             ],
         ),
-        ("bad gain combination", [Parameter("c1", value=60.0), Parameter("c3", value=5.0)]),
+        ("bad gain combination", [Parameter("c1", value=60.0), Parameter("c2", value=0.0)]),
     ]:
         (result,) = harness.set(update, atomic=True)
         assert not result.successful and result.reason.strip(), what
@@ -417,7 +415,7 @@ def test_rejection_reasons_name_the_value(harness: Harness) -> None:
     assert "singularity_eps=0.0" in r.reason and "pi" not in r.reason and "1.5708" in r.reason
     (r,) = harness.set([Parameter("blend_width", value=1.57)])
     assert "blend_width=1.57" in r.reason and "pi/2 - singularity_eps" in r.reason
-    (r,) = harness.set([Parameter("c1", value=60.0)])
+    (r, _) = harness.set([Parameter("c1", value=60.0), Parameter("c2", value=0.0)])
     assert "c1=60.0" in r.reason and "c2=0.0" in r.reason
     (r,) = harness.set([Parameter("controller_type", value="PDD")])
     assert "'PDD'" in r.reason and "PID" in r.reason
