@@ -64,7 +64,7 @@ def explicit_gains(
         return c1, c2, c3
     raise ValueError(
         f"c1={c1!r}, c2={c2!r}, c3={c3!r} is not accepted: explicit gains need c1 > 0 1/s "
-        f"and c2 > 0 1/s^2 set together (c3 >= 0 1/s^3), and c1 = c2 = c3 = 0 selects "
+        f"and c2 > 0 1/s^2 (c3 >= 0 1/s^3), and c1 = c2 = c3 = 0 selects "
         f"binomial gains from omega0"
     )
 
