@@ -24,6 +24,12 @@ truncated: its file ends early, or it holds fewer states than the plant was
 to publish (from the ``duration`` and ``dt`` that rpr-run writes into
 custom_data).
 
+The /parameter_events a bag holds become :class:`ParameterChange` records
+(the parameters a node changed, and the first control step they apply to:
+the recorder logs each event right after the newest command written before
+it, :func:`parameter_event_log_time`); :meth:`RecordedRun.in_force` gives a
+parameter's value at every step of the series.
+
 :func:`read_raw_messages` hands over every message undecoded instead (CDR
 bytes, log time, type and offered QoS of its topic), for ``rpr-replay``.
 """
@@ -60,9 +66,11 @@ from rpr_interfaces.contract import (
     ControllerStatus,
 )
 from rpr_interfaces.topics import (
+    RECORDED_TOPIC_TYPES,
     TOPIC_DIAGNOSTICS,
     TOPIC_EFFORT_COMMANDS,
     TOPIC_JOINT_STATES,
+    TOPIC_PARAMETER_EVENTS,
     TOPIC_TRACKING_ERROR,
     TOPIC_TYPES,
 )
@@ -71,10 +79,12 @@ __all__ = [
     "EARLY_CUSTOM_DATA",
     "SERIES_TOPICS",
     "BagError",
+    "ParameterChange",
     "RawBag",
     "RawMessage",
     "RecordedRun",
     "expected_states",
+    "parameter_event_log_time",
     "read_bag",
     "read_messages_with_mcap",
     "read_raw_messages",
@@ -95,12 +105,63 @@ EARLY_CUSTOM_DATA = "rpr_custom_data"
 """Name of the MCAP metadata record, right after the header, that holds the recorder's
 custom_data: a file cut short (no summary, so no rosbag2 record) still tells what run it is."""
 
+PARAMETER_VALUE_FIELDS: dict[int, str] = {
+    1: "bool_value",
+    2: "integer_value",
+    3: "double_value",
+    4: "string_value",
+    5: "byte_array_value",
+    6: "bool_array_value",
+    7: "integer_array_value",
+    8: "double_array_value",
+    9: "string_array_value",
+}
+"""The field of an rcl_interfaces/msg/ParameterValue holding the value of each type
+(rcl_interfaces/msg/ParameterType's numbers; 0, not set, has none)."""
+
 _TRUNCATED = (McapError, struct.error, ValueError, zstandard.ZstdError)
 """What the mcap stream reader raises where a file ends in the middle of a record."""
 
 
 class BagError(ValueError):
     """A bag cannot be read or lacks what a time series needs; the text says why."""
+
+
+def parameter_event_log_time(newest_command_ns: int) -> int:
+    """The log time [ns] the recorder gives a /parameter_events message.
+
+    ``newest_command_ns``: the stamp of the newest /effort_commands message
+    written before it (-1 before any).  One nanosecond later: a change made
+    after the controller answered the state stamped t applies from the first
+    state stamped after t, i.e. from the first step stamped at or after this
+    log time.  Exact when the recorder keeps pace with the controller; a
+    recorder that lags behind places the change earlier, by its lag.
+    """
+    return newest_command_ns + 1
+
+
+@dataclass(frozen=True)
+class ParameterChange:
+    """The parameters one node changed while it was recorded (one /parameter_events message).
+
+    node: its fully qualified name ("/controller"); from_ns: the message's
+    log time [ns] (:func:`parameter_event_log_time`): the change applies to
+    the control steps stamped at or after it; values: name -> new value (the
+    event's changed parameters; its declarations and deletions are left out).
+    """
+
+    node: str
+    from_ns: int
+    values: dict[str, object]
+
+
+def _parameter_value(value: object) -> object:
+    """The Python value of a deserialised rcl_interfaces/msg/ParameterValue (None: not set)."""
+    field_name = PARAMETER_VALUE_FIELDS.get(int(value.type))
+    if field_name is None:
+        return None
+    held = getattr(value, field_name)
+    return held.tolist() if isinstance(held, np.ndarray) else held
 
 
 @dataclass
@@ -112,7 +173,8 @@ class RecordedRun:
     message type of every topic present; complete: False when the bag was
     read from an .mcap file that ends early (no summary); unanswered: states
     of a realtime run that the controller skipped; expected_states: how many
-    /joint_states messages a whole run holds (None if the bag does not say).
+    /joint_states messages a whole run holds (None if the bag does not say);
+    parameter_changes: the recorded /parameter_events changes, in log-time order.
     """
 
     series: TimeSeries
@@ -122,6 +184,27 @@ class RecordedRun:
     complete: bool
     unanswered: int = 0
     expected_states: int | None = None
+    parameter_changes: tuple[ParameterChange, ...] = ()
+
+    def first_row(self, change: ParameterChange) -> int:
+        """The row of the series from which ``change`` applies (the row count if none)."""
+        stamps = np.rint(self.series.t * 1e9).astype(np.int64)
+        return int(np.searchsorted(stamps, change.from_ns, side="left"))
+
+    def in_force(self, node: str, name: str, start: object) -> list[object]:
+        """The value of ``node``'s parameter ``name`` at each row of the series.
+
+        ``start``: its value before the first recorded change (what the run
+        was started with); then each change applies from its :meth:`first_row` on.
+        """
+        values, value, first = [], start, 0
+        for change in self.parameter_changes:
+            if change.node != node or name not in change.values:
+                continue
+            row = self.first_row(change)
+            values += [value] * (row - first)
+            value, first = change.values[name], row
+        return values + [value] * (len(self.series.t) - first)
 
     @property
     def states(self) -> int:
@@ -173,30 +256,49 @@ class _Contents:
     messages: dict[str, list]
     custom_data: dict[str, str]
     complete: bool
+    parameter_changes: list[ParameterChange]
+
+
+_DECODED: dict[str, str] = {
+    **SERIES_TOPICS,
+    TOPIC_PARAMETER_EVENTS: RECORDED_TOPIC_TYPES[TOPIC_PARAMETER_EVENTS],
+}
+"""The topics :func:`_collect` deserialises (those of another type are only counted)."""
 
 
 def _collect(
     path: Path,
     topics: dict[str, str],
-    stream: Iterator[tuple[str, bytes]],
+    stream: Iterator[tuple[str, int, bytes]],
     deserialize: Callable[[bytes, str], object],
-) -> tuple[dict[str, int], dict[str, list]]:
-    """Count every message and deserialise those of :data:`SERIES_TOPICS` (of the right type).
+) -> tuple[dict[str, int], dict[str, list], list[ParameterChange]]:
+    """Count every message; deserialise those of :data:`SERIES_TOPICS` and the parameter events.
 
-    ``topics`` (topic -> type) may grow while ``stream`` is read.
+    ``stream``: (topic, log time [ns], CDR bytes); ``topics`` (topic -> type)
+    may grow while it is read.  Returns the counts, the series topics'
+    messages and the parameter changes in log-time order.
     """
     counts: dict[str, int] = {}
     messages: dict[str, list] = {topic: [] for topic in SERIES_TOPICS}
-    for topic, data in stream:
+    changes: list[ParameterChange] = []
+    for topic, log_ns, data in stream:
         counts[topic] = counts.get(topic, 0) + 1
-        if topics[topic] == SERIES_TOPICS.get(topic):
-            try:
-                messages[topic].append(deserialize(data, topics[topic]))
-            except (AnyReaderError, TypesysError, ValueError, IndexError, struct.error) as exc:
-                raise BagError(
-                    f"{path}: message {counts[topic]} of {topic} cannot be deserialised ({exc})"
-                ) from None
-    return {topic: counts.get(topic, 0) for topic in topics}, messages
+        if topics[topic] != _DECODED.get(topic):
+            continue
+        try:
+            message = deserialize(data, topics[topic])
+            if topic == TOPIC_PARAMETER_EVENTS:
+                values = {p.name: _parameter_value(p.value) for p in message.changed_parameters}
+                if values:
+                    changes.append(ParameterChange(message.node, log_ns, values))
+            else:
+                messages[topic].append(message)
+        except (AnyReaderError, TypesysError, ValueError, IndexError, struct.error) as exc:
+            raise BagError(
+                f"{path}: message {counts[topic]} of {topic} cannot be deserialised ({exc})"
+            ) from None
+    changes.sort(key=lambda c: c.from_ns)
+    return {topic: counts.get(topic, 0) for topic in topics}, messages, changes
 
 
 def _custom_data(info: object) -> dict[str, str]:
@@ -212,10 +314,10 @@ def _read_directory(path: Path) -> _Contents:
         info = yaml.safe_load(meta.read_text(encoding="utf-8"))
         with AnyReader([path]) as reader:
             topics = {c.topic: c.msgtype for c in reader.connections}
-            counts, messages = _collect(
+            counts, messages, changes = _collect(
                 path,
                 topics,
-                ((c.topic, data) for c, _, data in reader.messages()),
+                ((c.topic, ns, data) for c, ns, data in reader.messages()),
                 reader.deserialize,
             )
     except UnicodeDecodeError as exc:
@@ -223,7 +325,7 @@ def _read_directory(path: Path) -> _Contents:
     except (AnyReaderError, ReaderError, OSError, yaml.YAMLError) as exc:
         raise BagError(f"{path}: the bag is unreadable or truncated ({exc})") from None
     info = info.get("rosbag2_bagfile_information") if isinstance(info, dict) else None
-    return _Contents(topics, counts, messages, _custom_data(info), complete=True)
+    return _Contents(topics, counts, messages, _custom_data(info), True, changes)
 
 
 def _not_utf8(meta: Path, exc: UnicodeDecodeError) -> str:
@@ -265,8 +367,8 @@ class _McapScan:
             return
         self.whole = True
 
-    def messages(self) -> Iterator[tuple[str, bytes]]:
-        """(topic, CDR bytes) of every complete message."""
+    def messages(self) -> Iterator[tuple[str, int, bytes]]:
+        """(topic, log time [ns], CDR bytes) of every complete message."""
         for record in self._records():
             if isinstance(record, Schema):
                 self._schemas[record.id] = record
@@ -275,7 +377,7 @@ class _McapScan:
                 self._channels[record.id] = record
                 self.topics[record.topic] = self._schemas[record.schema_id].name
             elif isinstance(record, Message):
-                yield self._channels[record.channel_id].topic, record.data
+                yield self._channels[record.channel_id].topic, record.log_time, record.data
             elif isinstance(record, Metadata) and record.name == "rosbag2":
                 self.info = yaml.safe_load(record.metadata.get("serialized_metadata", ""))
             elif isinstance(record, Metadata) and record.name == EARLY_CUSTOM_DATA:
@@ -287,7 +389,7 @@ def _read_mcap(mcap: Path) -> _Contents:
     try:
         with open(mcap, "rb") as fh:
             scan = _McapScan(fh)
-            counts, messages = _collect(
+            counts, messages, changes = _collect(
                 mcap, scan.topics, scan.messages(), scan.typestore.deserialize_cdr
             )
     except InvalidMagic:
@@ -295,7 +397,7 @@ def _read_mcap(mcap: Path) -> _Contents:
     except (OSError, KeyError, TypesysError, UnicodeDecodeError, yaml.YAMLError) as exc:
         raise BagError(f"{mcap}: the .mcap file is unreadable ({exc})") from None
     custom_data = _custom_data(scan.info) or scan.early_custom_data
-    return _Contents(scan.topics, counts, messages, custom_data, complete=scan.whole)
+    return _Contents(scan.topics, counts, messages, custom_data, scan.whole, changes)
 
 
 def _single_mcap(path: Path) -> Path | None:
@@ -492,6 +594,7 @@ def read_bag(path: str | Path) -> RecordedRun:
         complete=contents.complete,
         unanswered=unanswered,
         expected_states=expected_states(contents.custom_data),
+        parameter_changes=tuple(contents.parameter_changes),
     )
 
 

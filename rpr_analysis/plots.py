@@ -105,12 +105,20 @@ def _robust_limits(ax: plt.Axes, values: np.ndarray) -> None:
 
 
 def scenario_figure(
-    series: TimeSeries, title: str, path: Path, effort_limits: Sequence[float] | None = None
+    series: TimeSeries,
+    title: str,
+    path: Path,
+    effort_limits: Sequence[float] | np.ndarray | None = None,
 ) -> Path:
     """Write the four-panel figure of one run as PNG; returns the path.
 
-    ``effort_limits`` (T1, F1, F2) draws the saturation limits when given.
+    ``effort_limits`` draws the saturation limits when given: (T1, F1, F2)
+    [N.m, N, N] for the whole run, or one row of them per step (steps, 3),
+    NaN where saturation is off (the limits in force of a recorded run).
     """
+    limits = None
+    if effort_limits is not None:
+        limits = np.broadcast_to(np.asarray(effort_limits, dtype=np.float64), (len(series.t), 3))
     err = error_report_units(series.error)
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
     panels = [
@@ -134,10 +142,12 @@ def scenario_figure(
         _shade_neighbourhood(ax, series)
         for values, label in curves:
             ax.plot(series.t, values, lw=1.0, label=label)
-            if effort_limits is not None and label in limit_index:
-                lim = effort_limits[limit_index[label]]
-                ax.axhline(lim, color="k", ls="--", lw=0.7)
-                ax.axhline(-lim, color="k", ls="--", lw=0.7)
+            if limits is not None and label in limit_index:
+                lim = limits[:, limit_index[label]]
+                for sign in (1.0, -1.0):
+                    ax.plot(
+                        series.t, sign * lim, color="k", ls="--", lw=0.7, drawstyle="steps-post"
+                    )
         _robust_limits(ax, np.concatenate([v for v, _ in curves]))
         ax.set_title(panel_title, fontsize=10)
         ax.set_ylabel(ylabel)

@@ -7,7 +7,13 @@ no rosbag2 install is needed.  The log time of every message is its header
 stamp: the first field of every topic's message is a builtin_interfaces/Time
 (``Header.stamp`` or ``Clock.clock``), read straight from the bytes.  In
 lockstep, where /clock and the stamps advance together, that is what
-``ros2 bag record --use-sim-time`` writes.
+``ros2 bag record --use-sim-time`` writes.  The /parameter_events
+(:data:`~rpr_interfaces.topics.TOPIC_PARAMETER_EVENTS`, recorded when
+``topics`` names it, as rpr-run does) are stamped by their nodes' wall
+clocks instead; each is logged right after the newest /effort_commands
+message written before it (:func:`rpr_analysis.bagio.parameter_event_log_time`),
+which places a change of the controller's settings before the first
+command it can affect.
 
 Events on standard output (:mod:`rpr_interfaces.contract`): ``started``
 (``bag``, ``topics``), one ``matched`` per topic when its first publisher is
@@ -69,7 +75,7 @@ from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, W
 from rosbags.rosbag2.storage_mcap import McapWriter, write_record, write_string, write_uint32
 from rosbags.typesys import Stores, get_typestore
 
-from rpr_analysis.bagio import EARLY_CUSTOM_DATA
+from rpr_analysis.bagio import EARLY_CUSTOM_DATA, parameter_event_log_time
 from rpr_analysis.cli import default_bag_path
 from rpr_interfaces.cdr import stamp_from_cdr
 from rpr_interfaces.contract import (
@@ -81,8 +87,13 @@ from rpr_interfaces.contract import (
     EXIT_OK,
 )
 from rpr_interfaces.node_kit import ParameterSpec, emit_event, help_epilog, node_main
-from rpr_interfaces.qos import READER_QOS, STEP_QOS
-from rpr_interfaces.topics import TOPIC_TYPES
+from rpr_interfaces.qos import PARAMETER_EVENTS_QOS, READER_QOS, STEP_QOS
+from rpr_interfaces.topics import (
+    RECORDED_TOPIC_TYPES,
+    TOPIC_EFFORT_COMMANDS,
+    TOPIC_PARAMETER_EVENTS,
+    TOPIC_TYPES,
+)
 
 __all__ = [
     "CHUNK_BYTES",
@@ -141,8 +152,8 @@ PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "topics",
         list(TOPIC_TYPES),
-        "topics to record (absolute names)",
-        constraints=f"each one of {', '.join(TOPIC_TYPES)}",
+        "topics to record (absolute names); the system's by default",
+        constraints=f"each one of {', '.join(RECORDED_TOPIC_TYPES)}",
     ),
     ParameterSpec("compression", COMPRESSIONS[0], "MCAP chunk compression", choices=COMPRESSIONS),
     ParameterSpec(
@@ -194,12 +205,15 @@ def parse_custom_data(items: Sequence[str]) -> dict[str, str]:
 def check_topics(topics: Sequence[str]) -> list[str]:
     """The topics to record, each once; RecorderError naming an unknown one."""
     for topic in topics:
-        if topic not in TOPIC_TYPES:
+        if topic not in RECORDED_TOPIC_TYPES:
             raise RecorderError(
-                f"topic {topic!r} is not one of the system's topics: {', '.join(TOPIC_TYPES)}"
+                f"topic {topic!r} is not one of the system's topics nor "
+                f"{TOPIC_PARAMETER_EVENTS}: {', '.join(RECORDED_TOPIC_TYPES)}"
             )
     if not topics:
-        raise RecorderError(f"topics is empty; give one or more of {', '.join(TOPIC_TYPES)}")
+        raise RecorderError(
+            f"topics is empty; give one or more of {', '.join(RECORDED_TOPIC_TYPES)}"
+        )
     return list(dict.fromkeys(topics))
 
 
@@ -384,22 +398,23 @@ class RecorderNode(Node):
         self.path = Path(bag)
         self.writer = self._open_writer(compression, custom_data)
         self.counts: dict[str, int] = dict.fromkeys(topics, 0)
+        self._newest_command_ns = -1  # the stamp of the newest /effort_commands written
         typestore = get_typestore(Stores.ROS2_JAZZY)
-        qos = offered_qos(STEP_QOS)
         self._unmatched: dict[str, Subscription] = {}
         for topic in topics:
+            events = topic == TOPIC_PARAMETER_EVENTS
             connection = self.writer.add_connection(
                 topic,
-                TOPIC_TYPES[topic],
+                RECORDED_TOPIC_TYPES[topic],
                 typestore=typestore,
                 serialization_format="cdr",
-                offered_qos_profiles=[qos],
+                offered_qos_profiles=[offered_qos(PARAMETER_EVENTS_QOS if events else STEP_QOS)],
             )
             self._unmatched[topic] = self.create_subscription(
-                message_class(TOPIC_TYPES[topic]),
+                message_class(RECORDED_TOPIC_TYPES[topic]),
                 topic,
                 partial(self._on_message, topic, connection),
-                READER_QOS,
+                PARAMETER_EVENTS_QOS if events else READER_QOS,
                 raw=True,
             )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -451,12 +466,18 @@ class RecorderNode(Node):
     def _on_message(self, topic: str, connection: Connection, data: bytes) -> None:
         if self.failure is not None:
             return
+        if topic == TOPIC_PARAMETER_EVENTS:
+            log_ns = parameter_event_log_time(self._newest_command_ns)
+        else:
+            log_ns = stamp_from_cdr(data)
         try:
-            self.writer.write(connection, stamp_from_cdr(data), data)
+            self.writer.write(connection, log_ns, data)
         except OSError as exc:
             self._write_failed(exc)
             return
         self.counts[topic] += 1
+        if topic == TOPIC_EFFORT_COMMANDS:
+            self._newest_command_ns = max(log_ns, self._newest_command_ns)
 
     def _flush(self) -> None:
         if self.failure is not None:

@@ -10,6 +10,13 @@ A truncated bag (:attr:`~rpr_analysis.bagio.RecordedRun.truncated`: its
 run) is reported for the steps it holds, with a warning line naming the
 steps found and expected and ``"complete": false`` in the JSON; with
 ``--strict`` it is an error (exit code 1, nothing written).
+
+Settings changed while the run was recorded (the bag's /parameter_events,
+:attr:`~rpr_analysis.bagio.RecordedRun.parameter_changes`) are listed with
+the time from which they apply (``"parameter_changes"`` in the JSON), and
+the figures draw the saturation limits in force at each step
+(:func:`effort_limits`).  The saturated steps are those the controller
+reported limited, against the limits in force then.
 """
 
 from __future__ import annotations
@@ -23,7 +30,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from rpr_analysis.bagio import BagError, RecordedRun, read_bag
+import numpy as np
+
+from rpr_analysis.bagio import BagError, ParameterChange, RecordedRun, read_bag
 from rpr_analysis.cli import fail, interruptible, output_problem, warn
 from rpr_analysis.metrics import NEVER_ENTERED, compute_metrics, entered_neighbourhood
 from rpr_analysis.plots import overlay_figure, scenario_figure
@@ -36,6 +45,7 @@ from rpr_analysis.scenarios import (
 )
 from rpr_analysis.sim import singular_point_scenario, singular_point_summary
 from rpr_analysis.tables import format_summary, markdown_crossing_tables, markdown_tables
+from rpr_interfaces.contract import CONTROLLER_NODE
 
 __all__ = [
     "EXIT_TRUNCATED",
@@ -46,6 +56,7 @@ __all__ = [
     "figure_names",
     "main",
     "markdown_report",
+    "parameter_change_lines",
     "run_label",
 ]
 
@@ -68,8 +79,11 @@ def bag_result(path: Path, run: RecordedRun) -> dict[str, Any]:
     """One entry of the JSON ``scenarios`` list for a bag.
 
     Besides rpr-sim's keys: ``source``, ``mode``, ``complete`` (False for a
-    truncated bag), ``steps`` (control steps recorded) and
-    ``expected_steps`` (null if the bag does not say).  The figures per
+    truncated bag), ``steps`` (control steps recorded),
+    ``expected_steps`` (null if the bag does not say) and
+    ``parameter_changes`` (``step``, the row of the first control step each
+    applies to, null if it came after the last, and its ``t`` [s]; ``node``;
+    ``values``: name -> new value).  The figures per
     crossing split the run at the crossing times the bag keeps
     (:func:`rpr_analysis.scenarios.recording_metadata`); a bag without them is
     taken as one crossing's.
@@ -82,6 +96,7 @@ def bag_result(path: Path, run: RecordedRun) -> dict[str, Any]:
         "complete": not run.truncated,
         "steps": run.states,
         "expected_steps": run.expected_states,
+        "parameter_changes": [_change_entry(run, change) for change in run.parameter_changes],
         **compute_metrics(run.series, recorded_crossing_times(run.custom_data)),
     }
 
@@ -117,11 +132,42 @@ def figure_names(paths: Sequence[Path]) -> list[str]:
     return unique
 
 
-def effort_limits(run: RecordedRun) -> tuple[float, ...] | None:
-    """Saturation limits to draw, if the recorded run saturated."""
-    if run.custom_data.get("saturate") != "true" or "effort_limits" not in run.custom_data:
+def effort_limits(run: RecordedRun) -> np.ndarray | None:
+    """The saturation limits in force at each step, (steps, 3) [N.m, N, N]; NaN: saturation off.
+
+    The run starts with the ``saturate`` and ``effort_limits`` of the bag's
+    custom_data (no limits if it has none), then follows the controller's
+    recorded changes (:meth:`~rpr_analysis.bagio.RecordedRun.in_force`).
+    None if saturation is never on.
+    """
+    node = f"/{CONTROLLER_NODE}"
+    recorded = run.custom_data.get("effort_limits")
+    start = [float(v) for v in recorded.split(",")] if recorded else [np.nan] * 3
+    on = np.array(run.in_force(node, "saturate", run.custom_data.get("saturate") == "true"))
+    if not on.any():
         return None
-    return tuple(float(v) for v in run.custom_data["effort_limits"].split(","))
+    limits = np.array(run.in_force(node, "effort_limits", start), dtype=np.float64).reshape(-1, 3)
+    limits[~on.astype(bool)] = np.nan
+    return limits
+
+
+def _change_entry(run: RecordedRun, change: ParameterChange) -> dict[str, Any]:
+    """The JSON entry of a recorded parameter change."""
+    row = run.first_row(change)
+    step = row if row < len(run.series.t) else None
+    t = None if step is None else float(run.series.t[step])
+    return {"step": step, "t": t, "node": change.node, "values": change.values}
+
+
+def parameter_change_lines(run: RecordedRun) -> list[str]:
+    """One line per recorded parameter change: from which step, which node, what."""
+    lines = []
+    for change in run.parameter_changes:
+        entry = _change_entry(run, change)
+        when = "after the last step" if entry["step"] is None else f"t = {entry['t']:.3f} s"
+        values = ", ".join(f"{name}={value!r}" for name, value in change.values.items())
+        lines.append(f"{when}: {change.node} set {values}")
+    return lines
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -239,6 +285,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         if run.truncated:
             print(f"   {run.truncation()}")
+        for line in parameter_change_lines(run):
+            print(f"   parameters changed from {line}")
         print(format_summary(res, _step(run), recorded_thesis(run.custom_data)))
         print()
     if figures:
@@ -270,6 +318,10 @@ def markdown_report(
         )
         if run.truncated:
             out.append(f"**Truncated:** {run.truncation()}.\n")
+        if changes := parameter_change_lines(run):
+            out.append("Parameters changed while recording, from:\n")
+            out.extend(f"- {line}" for line in changes)
+            out.append("")
         if not entered_neighbourhood(res):
             out.append(f"{NEVER_ENTERED.capitalize()}: the tables that refer to it are empty.\n")
         if recorded_thesis(run.custom_data):

@@ -84,6 +84,7 @@ from rpr_interfaces.contract import (
     parse_event,
 )
 from rpr_interfaces.topics import (
+    RECORDED_TOPIC_TYPES,
     TOPIC_DESIRED_POSE,
     TOPIC_DIAGNOSTICS,
     TOPIC_EFFORT_COMMANDS,
@@ -471,7 +472,8 @@ def prepare(
 
     ``pin``: pin the loop's nodes to their CPUs (:func:`node_cpus`).  The
     bag's custom_data records the scenario, the mode, the saturation and the
-    plant's duration and dt (what ``rpr-report`` checks a bag against).
+    plant's duration and dt (what ``rpr-report`` checks a bag against); the
+    recorder records the system's topics and /parameter_events.
     """
     plant = load_manipulator()
     params = node_parameters(scenario, plant, realtime)
@@ -479,6 +481,7 @@ def prepare(
     duration, dt = plant_timing(params["plant"], extra_params)
     params["recorder"] = {
         "bag": str(bag),
+        "topics": list(RECORDED_TOPIC_TYPES),
         "custom_data": [
             f"scenario={scenario.id}",
             f"mode={'realtime' if realtime else 'lockstep'}",

@@ -54,6 +54,7 @@ from rpr_interfaces.cdr import (
 )
 from rpr_interfaces.contract import (
     CONTROLLER_INPUT_STATUS,
+    CONTROLLER_NODE,
     CONTROLLER_STATUS,
     ERROR,
     EVENT_FINISHED,
@@ -74,7 +75,7 @@ from rpr_interfaces.topics import (
 
 __all__ = ["ControllerNode", "main", "run"]
 
-NODE_NAME = "controller"
+NODE_NAME = CONTROLLER_NODE
 LOG_THROTTLE_S = 2.0
 """Minimum wall-clock interval between two repeated warnings [s]."""
 SPIN_PERIOD = 1.0

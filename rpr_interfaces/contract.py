@@ -32,6 +32,7 @@ from typing import Any
 __all__ = [
     "ACTUATED_JOINT_NAMES",
     "CONTROLLER_INPUT_STATUS",
+    "CONTROLLER_NODE",
     "CONTROLLER_STATUS",
     "EFFORT_NAMES",
     "ERROR",
@@ -70,6 +71,9 @@ EFFORT_NAMES: tuple[str, ...] = ("T1", "F1", "F2")
 
 OK, WARN, ERROR, STALE = b"\x00", b"\x01", b"\x02", b"\x03"
 """diagnostic_msgs/DiagnosticStatus levels (one byte each)."""
+
+CONTROLLER_NODE = "controller"
+"""The controller node's name; ``/controller`` in its /parameter_events."""
 
 PLANT_STATUS = "plant"
 """Name of the plant's DiagnosticStatus."""

@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_parameter_events,
+)
 
-__all__ = ["LATEST_QOS", "READER_QOS", "STEP_QOS"]
+__all__ = ["LATEST_QOS", "PARAMETER_EVENTS_QOS", "READER_QOS", "STEP_QOS"]
 
 STEP_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
@@ -39,3 +45,7 @@ takes it; a recorder slower than a lockstep loop falls behind, and a reader
 as deep as the writers would drop the oldest messages.  The history grows
 only while the recorder is behind (about 2 kB per message held); see
 docs/performance.md for the measurements behind the depth."""
+
+PARAMETER_EVENTS_QOS = qos_profile_parameter_events
+"""QoS of /parameter_events, ROS's own (every node's writer): reliable, 1000 deep,
+volatile; a transient-local reader such as :data:`READER_QOS` would match none of them."""

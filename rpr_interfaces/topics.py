@@ -5,11 +5,13 @@ from __future__ import annotations
 __all__ = [
     "FRAME_ID",
     "PACKAGE",
+    "RECORDED_TOPIC_TYPES",
     "TOPIC_CLOCK",
     "TOPIC_DESIRED_POSE",
     "TOPIC_DIAGNOSTICS",
     "TOPIC_EFFORT_COMMANDS",
     "TOPIC_JOINT_STATES",
+    "TOPIC_PARAMETER_EVENTS",
     "TOPIC_POSE",
     "TOPIC_TRACKING_ERROR",
     "TOPIC_TYPES",
@@ -28,6 +30,8 @@ TOPIC_POSE = "/platform/pose"
 TOPIC_DESIRED_POSE = "/platform/desired_pose"
 TOPIC_TRACKING_ERROR = "/controller/tracking_error"
 TOPIC_DIAGNOSTICS = "/diagnostics"
+TOPIC_PARAMETER_EVENTS = "/parameter_events"
+"""ROS's own topic: every node publishes the parameters it declares and changes there."""
 
 TOPIC_TYPES: dict[str, str] = {
     TOPIC_JOINT_STATES: "sensor_msgs/msg/JointState",
@@ -39,3 +43,9 @@ TOPIC_TYPES: dict[str, str] = {
     TOPIC_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
 }
 """Every topic of the system and its message type (rosbag2 spelling)."""
+
+RECORDED_TOPIC_TYPES: dict[str, str] = {
+    **TOPIC_TYPES,
+    TOPIC_PARAMETER_EVENTS: "rcl_interfaces/msg/ParameterEvent",
+}
+"""What the recorder can record: the system's topics and the parameter events."""

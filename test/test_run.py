@@ -37,7 +37,7 @@ from rpr_interfaces.contract import (
     EXIT_OK,
     format_event,
 )
-from rpr_interfaces.topics import TOPIC_TYPES
+from rpr_interfaces.topics import RECORDED_TOPIC_TYPES, TOPIC_TYPES
 
 RPR_RUN = str(Path(sys.executable).with_name("rpr-run"))
 PER_STEP_TOPICS = [
@@ -177,9 +177,9 @@ def test_bag_holds_every_message_and_reads_with_both_libraries(lockstep_bag) -> 
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
     listed = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
-    assert set(listed) == set(TOPIC_TYPES)
+    assert set(listed) == set(RECORDED_TOPIC_TYPES)
     for topic, entry in listed.items():
-        assert entry["topic_metadata"]["type"] == TOPIC_TYPES[topic]
+        assert entry["topic_metadata"]["type"] == RECORDED_TOPIC_TYPES[topic]
     for topic in PER_STEP_TOPICS:  # lockstep: one per control step, nothing lost
         assert listed[topic]["message_count"] == 1001, topic
     # the controller's diagnostics are one per step too; the plant adds its own on top
@@ -212,7 +212,7 @@ def test_each_node_writes_its_events_and_its_log_apart(lockstep_bag) -> None:
     assert finished["steps"] == 1000 and finished["published"] == 1001
     assert finished["rejected"] == finished["missing"] == finished["timeouts"] == 0
     assert events["controller"][-1]["answered"] == 1001
-    assert recorder_matched_topics(workdir / "recorder.events.jsonl") == set(TOPIC_TYPES)
+    assert recorder_matched_topics(workdir / "recorder.events.jsonl") == set(RECORDED_TOPIC_TYPES)
     assert set(CONTROLLER_TOPICS) <= set(TOPIC_TYPES)
     recorder = events["recorder"][-1]
     assert recorder["counts"] == read_bag(lockstep_bag[0]).counts
