@@ -408,25 +408,16 @@ def _pose_vector(pose: object) -> tuple[float, float, float]:
 
 
 def _true_tracking(
-    path: Path, messages: dict[str, list], stamps: list[int]
+    path: Path, tables: dict[str, dict[int, object]], stamps: list[int]
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(q, qd, error, distance) of the true state at ``stamps``; BagError where one is missing.
+    """(q, qd, error, distance) of the true state at ``stamps``, from the :data:`TRUTH_TOPICS`.
 
-    error = x_d - x [m, m, rad], the angle wrapped (as the law computes it,
-    on the true pose); distance: :func:`~rpr_plant.model.singularity_distance` [rad].
+    ``tables``: each truth topic's messages by stamp, holding every one of
+    ``stamps``.  error = x_d - x [m, m, rad], the angle wrapped (as the law
+    computes it, on the true pose); distance:
+    :func:`~rpr_plant.model.singularity_distance` [rad].
     """
-    tables = {
-        topic: _by_stamp(path, topic, ((_stamp_ns(m.header), m) for m in messages[topic]))
-        for topic in TRUTH_TOPICS
-    }
-    for topic, table in tables.items():
-        missing = next((ns for ns in stamps if ns not in table), None)
-        if missing is not None:
-            raise BagError(
-                f"{path}: the state stamped {missing * 1e-9!r} s has no {topic} message, which "
-                f"the true tracking of a run with {TOPIC_TRUE_JOINT_STATES} needs"
-            )
-    states, poses, desired = tables.values()
+    states, poses, desired = (tables[topic] for topic in TRUTH_TOPICS)
     _check_names(path, TOPIC_TRUE_JOINT_STATES, states, stamps, JOINT_NAMES)
     what = f"{TOPIC_TRUE_JOINT_STATES} "
     q = _stack(path, what + "position", [states[ns].position for ns in stamps], 5)
@@ -465,8 +456,15 @@ def _series(path: Path, messages: dict[str, list], skips_allowed: bool) -> tuple
             ),
         ),
     }
+    # A noisy run's row needs its true state and poses too (messages cut off count alike).
+    noisy = bool(messages[TOPIC_TRUE_JOINT_STATES])
+    truth = {
+        topic: _by_stamp(path, topic, ((_stamp_ns(m.header), m) for m in messages[topic]))
+        for topic in (TRUTH_TOPICS if noisy else ())
+    }
+    required = answers | truth
     stamps = sorted(states)
-    answered = [all(ns in table for table in answers.values()) for ns in stamps]
+    answered = [all(ns in table for table in required.values()) for ns in stamps]
     last = len(answered) - answered[::-1].index(True) if True in answered else 0
     skipped = [ns for ns, ok in zip(stamps[:last], answered) if not ok]
     if skips_allowed:
@@ -475,7 +473,7 @@ def _series(path: Path, messages: dict[str, list], skips_allowed: bool) -> tuple
     else:
         rows = answered.index(False) if False in answered else len(stamps)
     if not skips_allowed and any(answered[rows:]):
-        missing = [topic for topic, table in answers.items() if stamps[rows] not in table]
+        missing = [topic for topic, table in required.items() if stamps[rows] not in table]
         raise BagError(
             f"{path}: the state stamped {stamps[rows] * 1e-9!r} s has no "
             f"{', '.join(missing)} message although later states have theirs "
@@ -483,7 +481,7 @@ def _series(path: Path, messages: dict[str, list], skips_allowed: bool) -> tuple
         )
     if rows == 0:
         raise BagError(
-            f"{path}: no {TOPIC_JOINT_STATES} message has its answer on {', '.join(answers)}"
+            f"{path}: no {TOPIC_JOINT_STATES} message has its answer on {', '.join(required)}"
         )
     stamps = stamps[:rows]
     efforts, errors, statuses = answers.values()
@@ -497,8 +495,8 @@ def _series(path: Path, messages: dict[str, list], skips_allowed: bool) -> tuple
         dtype=np.float64,
     )
     distance = np.array([c.singularity_distance for c in controller], dtype=np.float64)
-    if messages[TOPIC_TRUE_JOINT_STATES]:
-        q, qd, error, distance = _true_tracking(path, messages, stamps)
+    if noisy:
+        q, qd, error, distance = _true_tracking(path, truth, stamps)
     return TimeSeries(
         t=np.array(stamps, dtype=np.float64) * 1e-9,
         q=q,

@@ -255,8 +255,9 @@ class _CommandDelay:
 def _true_tracking(out: ControlOutput, plant: ManipulatorParams, q: np.ndarray) -> ControlOutput:
     """``out`` (the law on a measured state) with the error and distance of the true ``q``.
 
-    e = x_d - x(q) [m, m, rad], the angle wrapped, as the law computes it
-    (Eq. 4.170's pose error) but on the true pose; the singularity distance of q [rad].
+    e = x_d - x(q) [m, m, rad], the angle wrapped, as
+    :func:`~rpr_control.law.switching_law` computes it but on the true pose;
+    the singularity distance of q [rad].
     """
     error = out.x_d - platform_pose(plant, q)
     error[..., 2] = wrap_angle(error[..., 2])

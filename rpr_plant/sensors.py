@@ -28,7 +28,7 @@ __all__ = ["MEASURED_VALUES", "NOISE_BLOCK", "MeasurementNoise", "check_noise_st
 MEASURED_VALUES = 10
 """Values measured per state: 5 joint positions, then 5 joint velocities."""
 
-NOISE_BLOCK = 256
+NOISE_BLOCK = 64
 """Steps of draws a batch takes from each generator at once (the sequence does not depend on it)."""
 
 

@@ -47,6 +47,7 @@ from rpr_interfaces.topics import (
     TOPIC_JOINT_STATES,
     TOPIC_POSE,
     TOPIC_TRACKING_ERROR,
+    TOPIC_TRUE_JOINT_STATES,
     TOPIC_TYPES,
 )
 
@@ -77,6 +78,9 @@ def message(topic: str, k: int):
     x = np.array([0.1 * k, 0.2, 0.01 * k])
     return {
         TOPIC_JOINT_STATES: lambda: joint_state_message(
+            ns, np.arange(5.0) + k, np.arange(5.0) - k, np.zeros(5)
+        ),
+        TOPIC_TRUE_JOINT_STATES: lambda: joint_state_message(
             ns, np.arange(5.0) + k, np.arange(5.0) - k, np.zeros(5)
         ),
         TOPIC_EFFORT_COMMANDS: lambda: effort_command_message(ns, np.array([k, 2.0 * k, 3.0 * k])),

@@ -273,12 +273,12 @@ def test_noise_parameters_are_declared_once() -> None:
 # ---------------------------------------------------------------------------
 
 
-def noisy_run_messages(tmp_path, topics=tuple(TOPIC_TYPES)):
+def noisy_run_messages(tmp_path, topics=tuple(TOPIC_TYPES), lost=frozenset()):
     """A bag of a noisy offline run written as the nodes publish it; (path, true series, view).
 
     The controller's view (measured q, qd, its error and distance) goes out as the
     controller publishes it; the plant's /platform/pose and /plant/true_joint_states carry
-    the true state.
+    the true state; ``lost`` holds the (topic, stamp) of messages left out.
     """
     scenario, plant = load_scenario("5"), load_manipulator()
     u = Uncertainty(noise_std=tuple(NODE_STD), noise_seed=5)
@@ -315,7 +315,7 @@ def noisy_run_messages(tmp_path, topics=tuple(TOPIC_TYPES)):
                 yield TOPIC_TRUE_JOINT_STATES, ns, true_messages[TOPIC_JOINT_STATES, ns]
 
     path = tmp_path / "noisy"
-    write_bag(path, messages(), topics)
+    write_bag(path, ((t, ns, m) for t, ns, m in messages() if (t, ns) not in lost), topics)
     return path, series, view
 
 
@@ -345,7 +345,9 @@ def test_a_bag_without_true_states_reads_the_controllers_view(tmp_path) -> None:
 def test_a_noisy_bag_without_poses_is_refused_in_one_sentence(tmp_path) -> None:
     topics = tuple(t for t in TOPIC_TYPES if t != TOPIC_POSE)
     path, _, _ = noisy_run_messages(tmp_path, topics)
-    with pytest.raises(BagError, match=r"has no /platform/pose message, which the true tracking"):
+    with pytest.raises(
+        BagError, match=r"no /joint_states message has its answer on .*/platform/pose"
+    ):
         read_bag(path)
 
 
@@ -386,3 +388,17 @@ def test_rpr_run_with_noise_records_and_reports_the_true_run(tmp_path) -> None:
         )
     np.testing.assert_allclose(recorded.series.distance, offline.distance, rtol=0, atol=1e-9)
     np.testing.assert_array_equal(recorded.series.mode, offline.mode)
+
+
+def test_a_noisy_bag_needs_every_rows_true_state(tmp_path) -> None:
+    last = 1000 * 1_000_000
+    # The last state's true state cut off (a killed recorder): that row is dropped.
+    path, series, _ = noisy_run_messages(tmp_path, lost={(TOPIC_TRUE_JOINT_STATES, last)})
+    run = read_bag(path)
+    assert len(run.series.t) == len(series.t) - 1
+    np.testing.assert_array_equal(run.series.q, series.q[:-1])
+    # One lost in the middle of a lockstep run: messages were lost, said in one sentence.
+    lost = {(TOPIC_TRUE_JOINT_STATES, 500 * 1_000_000)}
+    path, _, _ = noisy_run_messages(tmp_path / "middle", lost=lost)
+    with pytest.raises(BagError, match=r"0.5 s has no /plant/true_joint_states message although"):
+        read_bag(path)
