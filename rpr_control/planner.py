@@ -24,13 +24,17 @@ required a_i, in one of two ways:
 The crossing times and speeds are given, or (``auto``) those at which the
 minimum-jerk reference s_ref = L (10 tau^3 - 15 tau^4 + 6 tau^5) passes
 the crossings.  :func:`check_time_law` checks any polynomial or piecewise
-polynomial time law for monotonicity and range.
+polynomial time law for monotonicity and range (:class:`TimeLawError`).
 
 :func:`plan_motion` is what a scenario and the controller node call: the
 consistent plan, or the thesis' cubic or printed sextic together with what
 they do at each crossing (:func:`law_crossings`: the speed, the law's and
 the required acceleration, the residual of (4.107)); a :class:`MotionPlan`
-holds either.
+holds either.  Every time law is checked there before anything runs (the
+scenario checks, ``rpr-sim``, ``rpr-plan``, ``rpr-run`` and the controller
+node all plan through it): s(t) must stay within [0, L] and never decrease
+on [0, T].  A law that fails is refused in one sentence naming the duration
+and the durations that would work (:func:`working_durations`).
 
 numpy and the standard library only; times in s, lengths in m.
 """
@@ -39,7 +43,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -62,12 +66,14 @@ from rpr_plant.model import (
     inverse_kinematics,
     joint_accelerations,
 )
+from rpr_plant.ranges import DURATION
 
 __all__ = [
     "AUTO",
     "CONSISTENT_RESIDUAL",
     "CrossingPlan",
     "MotionPlan",
+    "TimeLawError",
     "check_time_law",
     "consistent_acceleration",
     "crossing_state",
@@ -77,6 +83,7 @@ __all__ = [
     "plan_time_law",
     "polynomial_time_law",
     "reference_crossings",
+    "working_durations",
 ]
 
 AUTO = "auto"
@@ -110,6 +117,23 @@ NARROWING = 0.8
 
 NARROWEST = 1e-3
 """Smallest bump half-width, as a fraction of the duration."""
+
+DURATION_FACTOR = math.sqrt(2.0)
+"""Ratio of neighbouring durations tried by :func:`working_durations`: any interval of working
+durations wider than this ratio is found."""
+
+DURATION_TRIES = 24
+"""Durations tried on each side before :func:`working_durations` gives up (a factor 4096)."""
+
+DURATION_STEP = 2.0
+"""Ratio by which :func:`working_durations` steps out to each end of the working interval."""
+
+DURATION_BISECTIONS = 7
+"""Bisections of each end of the working interval: its ends to DURATION_STEP^(1/128), 0.5 %."""
+
+
+class TimeLawError(ValueError):
+    """A time law that is not monotone or leaves [0, L] on [0, T]; the text says where."""
 
 
 @dataclass(frozen=True)
@@ -457,7 +481,7 @@ def check_time_law(
 
     Raises
     ------
-    ValueError
+    TimeLawError
         One sentence: where s' < 0 (the times, and the crossings around them), or where s
         leaves [0, L].
     """
@@ -469,7 +493,7 @@ def check_time_law(
         knots = [0.0, *crossing_times, T]
         k = min(bisect.bisect_right(knots, t_min) - 1, len(knots) - 2)
         names = ["the start", *(f"crossing {i + 1}" for i in range(len(crossing_times))), "the end"]
-        raise ValueError(
+        raise TimeLawError(
             f"the time law is not monotone: s' = {v_min:.4g} m/s at t = {t_min:.4f} s and "
             f"s' < 0 for t in [{negative.min():.4f}, {negative.max():.4f}] s, between "
             f"{names[k]} (t = {knots[k]:.4f} s) and {names[k + 1]} (t = {knots[k + 1]:.4f} s)"
@@ -481,13 +505,13 @@ def check_time_law(
         for t in (piece.start, *(piece.anchor + piece.scale * real[(real > lo) & (real < hi)])):
             s = float(law.evaluate(float(t))[0])
             if not -tolerance * T <= s <= length + tolerance * T:
-                raise ValueError(
+                raise TimeLawError(
                     f"the time law leaves the path: s = {s:.6g} m at t = {t:.4f} s, outside "
                     f"[0, {length:.6g}] m"
                 )
     s_end = float(law.evaluate(T)[0])
     if not abs(s_end - length) <= tolerance * T:
-        raise ValueError(f"the time law ends at s = {s_end:.6g} m instead of L = {length:.6g} m")
+        raise TimeLawError(f"the time law ends at s = {s_end:.6g} m instead of L = {length:.6g} m")
 
 
 # ---------------------------------------------------------------------------
@@ -631,9 +655,10 @@ def plan_time_law(
     Raises
     ------
     ValueError
-        One sentence: the path touches the singularity (a tangency), a crossing is given wrongly
-        (count, time order or range, speed), or no monotone law was found (naming the stretch and
-        the timing that would suit the speeds).
+        One sentence: the path touches the singularity (a tangency), or a crossing is given
+        wrongly (count, time order or range, speed).
+    TimeLawError
+        No monotone law was found (naming the stretch and the timing that would suit the speeds).
     """
     found = find_crossings(p, path) if found is None else found
     if found.tangencies:
@@ -672,7 +697,7 @@ def plan_time_law(
         check_time_law(law, path.length, times)
     except ValueError as error:
         hint = _timing_hint(path.length, duration, found.s, pairs)
-        raise ValueError(f"{error}; {hint}") from None
+        raise TimeLawError(f"{error}; {hint}") from None
     plans = _planned(p, path, law, conditions)
     return MotionPlan("consistent", DesiredMotion(path, law), plans, "local", chosen, tuple(widths))
 
@@ -728,14 +753,95 @@ def _plan_motion(
     if not (math.isfinite(duration) and duration > 0.0):
         raise ValueError(f"duration={duration!r} s must be > 0")
     if trajectory == "consistent":
-        return plan_time_law(p, path, duration, crossings)
+        found = find_crossings(p, path)
+        try:
+            return plan_time_law(p, path, duration, crossings, found)
+        except TimeLawError as error:
+            earliest = 0.0 if crossings == AUTO or not crossings else max(t for t, _ in crossings)
+            durations = _durations_that_work(
+                lambda T: plan_time_law(p, path, T, crossings, found), duration, earliest
+            )
+            raise TimeLawError(f"{error}; {durations}") from None
     law = _given_law(trajectory, path, duration)
     try:
         check_time_law(law, path.length)
-    except ValueError as error:
-        raise ValueError(f"trajectory={trajectory!r} does not fit the path: {error}") from None
+    except TimeLawError as error:
+        if trajectory == "thesis_sextic":
+            works = (
+                "it is the law Eq. (4.235) prints for the thesis' 1.5 m line over 1 s, and keeps "
+                "to a path only with duration 1.0 s and a length of 1.5 m"
+            )
+        else:
+            works = _durations_that_work(
+                lambda T: check_time_law(_given_law(trajectory, path, T), path.length), duration
+            )
+        raise TimeLawError(
+            f"trajectory={trajectory!r} does not fit the path: {error}; {works}"
+        ) from None
     motion = DesiredMotion(path, law)
     return MotionPlan(trajectory, motion, law_crossings(p, path, law), trajectory, False, ())
+
+
+def working_durations(
+    works: Callable[[float], object], duration: float, earliest: float = 0.0
+) -> tuple[float, float] | None:
+    """The interval of durations [s] nearest to ``duration`` for which ``works`` (T) succeeds.
+
+    ``works`` raises ValueError for a duration that does not work; durations
+    must exceed ``earliest`` [s] (the last crossing's time) and lie in
+    :data:`rpr_plant.ranges.DURATION`.  Tried: ``duration`` times
+    DURATION_FACTOR^(+-i), nearest first, DURATION_TRIES each way; from the
+    first that works, each end stepped out by DURATION_STEP until one fails
+    (DURATION_TRIES steps at most) and bisected DURATION_BISECTIONS times
+    (in log T).  None if no duration tried works.
+    """
+    lowest, highest = max(earliest, DURATION.low), DURATION.high
+
+    def ok(T: float) -> bool:
+        if not lowest < T <= highest:
+            return False
+        try:
+            works(T)
+        except ValueError:
+            return False
+        return True
+
+    tries = [duration * DURATION_FACTOR**k for i in range(1, DURATION_TRIES + 1) for k in (-i, i)]
+    start = next((T for T in tries if ok(T)), None)
+    if start is None:
+        return None
+    ends = []
+    for factor in (1.0 / DURATION_STEP, DURATION_STEP):
+        inside = start
+        for _ in range(DURATION_TRIES):
+            outside = inside * factor
+            if not ok(outside):
+                break
+            inside = outside
+        else:
+            ends.append(inside)
+            continue
+        for _ in range(DURATION_BISECTIONS):
+            middle = math.sqrt(inside * outside)
+            inside, outside = (middle, outside) if ok(middle) else (inside, middle)
+        ends.append(inside)
+    return ends[0], ends[1]
+
+
+def _durations_that_work(
+    works: Callable[[float], object], duration: float, earliest: float = 0.0
+) -> str:
+    """What to say about the durations that would work instead of ``duration`` [s]."""
+    found = working_durations(works, duration, earliest)
+    if found is None:
+        span = DURATION_FACTOR**DURATION_TRIES
+        low, high = max(duration / span, earliest), duration * span
+        return f"with duration={duration!r} s; no duration from {low:.3g} to {high:.3g} s works"
+    low, high = found
+    return (
+        f"with duration={duration!r} s; durations from about {low:.3g} to {high:.3g} s keep the "
+        "law monotone and on the path"
+    )
 
 
 def plan_motion(
@@ -759,8 +865,11 @@ def plan_motion(
     Raises
     ------
     ValueError
-        One sentence: an unknown trajectory, a law that leaves the path, or what
-        :func:`plan_time_law` refuses.
+        One sentence: an unknown trajectory, or a crossing request :func:`plan_time_law`
+        refuses.
+    TimeLawError
+        One sentence: the law leaves [0, L] or is not monotone, at this duration, and the
+        durations that would work (:func:`working_durations`).
     """
     if isinstance(crossings, list):
         crossings = tuple(tuple(c) if isinstance(c, list) else c for c in crossings)
