@@ -71,6 +71,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from rpr_analysis.bagio import EARLY_CUSTOM_DATA
 from rpr_analysis.cli import default_bag_path
+from rpr_analysis.record_parameters import PARAMETER_SPECS
 from rpr_interfaces.cdr import stamp_from_cdr
 from rpr_interfaces.contract import (
     EVENT_ERROR,
@@ -80,7 +81,7 @@ from rpr_interfaces.contract import (
     EXIT_FAILURE,
     EXIT_OK,
 )
-from rpr_interfaces.node_kit import ParameterSpec, emit_event, help_epilog, node_main
+from rpr_interfaces.node_kit import emit_event, help_epilog, node_main
 from rpr_interfaces.qos import READER_QOS, STEP_QOS
 from rpr_interfaces.topics import TOPIC_TYPES
 
@@ -101,9 +102,6 @@ __all__ = [
 ]
 
 NODE_NAME = "recorder"
-
-COMPRESSIONS: tuple[str, ...] = ("zstd", "none")
-"""Values of the ``compression`` parameter: zstd MCAP chunks, or none."""
 
 BAG_VERSION = 9
 """rosbag2 metadata version written (Jazzy's)."""
@@ -131,29 +129,6 @@ MCAP_METADATA_OPCODE = 0x0C
 
 MATCH_POLL = 0.02
 """Period [s] of the check for topics whose first publisher has been matched."""
-
-PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
-    ParameterSpec(
-        "bag",
-        "bags/record-<UTC time>-p<process id>",
-        "output directory of the rosbag2 bag; must not exist yet",
-    ),
-    ParameterSpec(
-        "topics",
-        list(TOPIC_TYPES),
-        "topics to record (absolute names)",
-        constraints=f"each one of {', '.join(TOPIC_TYPES)}",
-    ),
-    ParameterSpec("compression", COMPRESSIONS[0], "MCAP chunk compression", choices=COMPRESSIONS),
-    ParameterSpec(
-        "custom_data",
-        [],
-        "key=value items written into metadata.yaml custom_data",
-        constraints="each of the form key=value",
-        shown_default="none",
-    ),
-)
-"""The recorder's parameters, all read-only; ``bag`` defaults to a ``default_bag_path``."""
 
 
 class RecorderError(ValueError):
@@ -354,7 +329,8 @@ class RecorderNode(Node):
     RecorderError
         A parameter value is unusable or the bag cannot be created.
     rpr_interfaces.node_kit.ParameterError
-        A parameter has the wrong type or a compression that is not one of :data:`COMPRESSIONS`.
+        A parameter has the wrong type or a compression that is not one of
+        :data:`~rpr_analysis.record_parameters.COMPRESSIONS`.
     rclpy.exceptions.ParameterException
         The ``custom_data`` override has the wrong type.
     """

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import difflib
 import errno
 import fcntl
 import math
@@ -58,6 +59,7 @@ from typing import TextIO
 from rpr_analysis.bagio import BagError, RecordedRun, read_bag
 from rpr_analysis.cli import Progress, default_bag_path, fail
 from rpr_analysis.metrics import compute_metrics
+from rpr_analysis.record_parameters import PARAMETER_SPECS as RECORDER_SPECS
 from rpr_analysis.scenarios import (
     ConfigError,
     Scenario,
@@ -71,8 +73,10 @@ from rpr_analysis.scenarios import (
     recorded_thesis,
     recording_metadata,
     ros_parameter_file,
+    with_timing,
 )
 from rpr_analysis.tables import format_summary
+from rpr_control.controller_parameters import PARAMETER_SPECS as CONTROLLER_SPECS
 from rpr_interfaces.contract import (
     EVENT_ERROR,
     EVENT_FINISHED,
@@ -91,6 +95,7 @@ from rpr_interfaces.topics import (
     TOPIC_TRACKING_ERROR,
     TOPIC_TYPES,
 )
+from rpr_plant.plant_parameters import MODE_SPEC, parameter_specs
 
 __all__ = [
     "CONTROLLER_TOPICS",
@@ -122,7 +127,8 @@ __all__ = [
     "node_environment",
     "node_setup",
     "pin_to_cpu",
-    "plant_timing",
+    "known_parameters",
+    "run_timing",
     "prepare",
     "read_events",
     "recorder_matched_topics",
@@ -132,6 +138,10 @@ __all__ = [
 PROG = "rpr-run"
 NODES = ("recorder", "controller", "plant")
 """Started in this order; the plant once the recorder has matched the controller's topics."""
+ROS_PARAMETERS = ("use_sim_time", "start_type_description_service")
+"""The parameters rclpy declares on every node."""
+TIMING = ("duration", "dt")
+"""The parameters both the plant and the controller take, which must agree."""
 CONTROLLER_TOPICS = (
     TOPIC_EFFORT_COMMANDS,
     TOPIC_DESIRED_POSE,
@@ -389,13 +399,36 @@ def _ros_type(value: object) -> str:
     return "string"
 
 
+def known_parameters() -> dict[str, tuple[str, ...]]:
+    """The names of the parameters each node declares: its ParameterSpec table and rclpy's own."""
+    return {
+        "recorder": (*(s.name for s in RECORDER_SPECS), *ROS_PARAMETERS),
+        "controller": (*(s.name for s in CONTROLLER_SPECS), *ROS_PARAMETERS),
+        "plant": (MODE_SPEC.name, *(s.name for s in parameter_specs()), *ROS_PARAMETERS),
+    }
+
+
+def _flattened(parameters: Mapping[str, object], prefix: str = "") -> dict[str, object]:
+    """A ``ros__parameters`` mapping with nested mappings as dotted names (``path.x0``)."""
+    out: dict[str, object] = {}
+    for key, value in parameters.items():
+        if isinstance(value, dict):
+            out.update(_flattened(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
 def check_params_file(path: Path, expected: dict[str, dict[str, object]]) -> None:
     """A --params file must be a ROS parameter file for our nodes; ConfigError otherwise.
 
-    A value whose type differs from the one the scenario gives the same
+    Every name must be one its node declares (:func:`known_parameters`;
+    for ``/**``, one that any node declares): ROS would ignore a typo.  A
+    value whose type differs from the one the scenario gives the same
     parameter is refused too: ROS would keep the first file's value silently.
     """
     data = read_yaml(path)
+    declared = known_parameters()
     for node, section in data.items():
         if node not in (*NODES, "/**"):
             raise ConfigError(f"{path}: unknown node {node!r}; accepted: {', '.join(NODES)}, /**")
@@ -405,8 +438,16 @@ def check_params_file(path: Path, expected: dict[str, dict[str, object]]) -> Non
             or not isinstance(section["ros__parameters"], dict)
         ):
             raise ConfigError(f"{path}: {node} must hold exactly one mapping 'ros__parameters'")
-        for key, value in section["ros__parameters"].items():
-            for target in NODES if node == "/**" else (node,):
+        targets = NODES if node == "/**" else (node,)
+        for key, value in _flattened(section["ros__parameters"]).items():
+            if not any(key in declared[target] for target in targets):
+                names = sorted({name for target in targets for name in declared[target]})
+                close = difflib.get_close_matches(key, names, n=1)
+                hint = f" (did you mean {close[0]}?)" if close else ""
+                raise ConfigError(
+                    f"{path}: unknown parameter {node}.{key}{hint}; known: {', '.join(names)}"
+                )
+            for target in targets:
                 known = expected.get(target, {})
                 if key in known and _ros_type(value) != _ros_type(known[key]):
                     raise ConfigError(
@@ -439,17 +480,34 @@ class RunPlan:
         return [sys.executable, "-m", NODE_MODULES[node], "--ros-args", *files]
 
 
-def plant_timing(plant: Mapping[str, object], extra_params: Path | None) -> tuple[float, float]:
-    """The plant's (duration, dt) [s]: its scenario parameters, as a --params file overrides them.
+def run_timing(scenario: Scenario, extra_params: Path | None) -> tuple[object, object]:
+    """(duration, dt) [s] of both nodes: the scenario's, as a --params file overrides them.
 
-    In the file, the plant's own section wins over ``/**``.
+    In the file a node's own section wins over ``/**``, as in ROS.
+    ConfigError if the file gives the plant and the controller different
+    values: they run on one timing (the commands are stamped with the
+    states' steps).  The values are checked by
+    :func:`rpr_analysis.scenarios.with_timing`.
     """
-    values = dict(plant)
-    if extra_params is not None:
-        data = read_yaml(extra_params)
-        for section in ("/**", "plant"):
-            values.update(data.get(section, {}).get("ros__parameters", {}))
-    return float(values["duration"]), float(values["dt"])
+    if extra_params is None:
+        return scenario.duration, scenario.dt
+    data = read_yaml(extra_params)
+    timing = {}
+    for node in ("plant", "controller"):
+        values = {"duration": scenario.duration, "dt": scenario.dt}
+        for section in ("/**", node):
+            given = _flattened(data.get(section, {}).get("ros__parameters", {}))
+            values.update({key: given[key] for key in TIMING if key in given})
+        timing[node] = values
+    for key in TIMING:
+        plant, controller = timing["plant"][key], timing["controller"][key]
+        if plant != controller:
+            raise ConfigError(
+                f"{extra_params}: sets the plant's {key} to {plant!r} s but the controller's to "
+                f"{controller!r} s; both nodes run on one timing: set {key} under /** (both "
+                "nodes) or in the scenario file"
+            )
+    return timing["plant"]["duration"], timing["plant"]["dt"]
 
 
 def node_environment(domain: int) -> dict[str, str]:
@@ -472,12 +530,13 @@ def prepare(
 
     ``pin``: pin the loop's nodes to their CPUs (:func:`node_cpus`).  The
     bag's custom_data records the scenario, the mode, the saturation and the
-    plant's duration and dt (what ``rpr-report`` checks a bag against).
+    run's duration and dt (what ``rpr-report`` checks a bag against): the
+    scenario's, which hold those of ``extra_params`` (:func:`run_timing`).
     """
     plant = load_manipulator()
     params = node_parameters(scenario, plant, realtime)
     limits = ",".join(repr(v) for v in scenario.controller.effort_limits)
-    duration, dt = plant_timing(params["plant"], extra_params)
+    duration, dt = scenario.duration, scenario.dt
     params["recorder"] = {
         "bag": str(bag),
         "custom_data": [
@@ -918,6 +977,8 @@ def _run(args: argparse.Namespace, signals: StopSignals) -> int:
             check_params_file(
                 args.params, node_parameters(scenario, load_manipulator(), args.realtime)
             )
+            duration, dt = run_timing(scenario, args.params)
+            scenario = with_timing(scenario, duration, dt, load_manipulator(), str(args.params))
         if args.bag is not None:
             check_bag_path(args.bag)
     except ConfigError as exc:

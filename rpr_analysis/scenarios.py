@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -64,6 +64,7 @@ __all__ = [
     "ros_parameter_file",
     "scenario_from_dict",
     "thesis_scenario",
+    "with_timing",
 ]
 
 CONFIG_DIR_NAME = "config"
@@ -239,6 +240,36 @@ def _ranged(where: str, key: str, value: Any, accepted: ranges.Range) -> float:
         return accepted.check(key, number)
     except ValueError as exc:
         raise ConfigError(f"{where}: {exc} (the range of the plant and controller nodes)") from None
+
+
+def _timing(where: str, duration: Any, dt: Any) -> tuple[float, float]:
+    """(duration, dt) [s] checked: each within its range, dt not longer than the duration."""
+    duration = _ranged(where, "duration", duration, ranges.DURATION)
+    dt = _ranged(where, "dt", dt, ranges.DT)
+    if dt > duration:
+        raise ConfigError(f"{where}: dt={dt!r} s must not exceed duration={duration!r} s")
+    return duration, dt
+
+
+def with_timing(
+    scenario: Scenario, duration: Any, dt: Any, plant: ManipulatorParams, where: str
+) -> Scenario:
+    """``scenario`` over ``duration`` with the step ``dt`` [s], checked as a scenario file's are.
+
+    The ranges (:mod:`rpr_plant.ranges`) and the time law planned anew with
+    the controller's model; ConfigError naming ``where`` (the file that
+    sets them) and the scenario.
+    """
+    if (duration, dt) == (scenario.duration, scenario.dt):
+        return scenario
+    where = f"{where} (scenario {scenario.id})"
+    duration, dt = _timing(where, duration, dt)
+    changed = replace(scenario, duration=duration, dt=dt)
+    try:
+        changed.plan(changed.controller_model(plant))
+    except ValueError as exc:
+        raise ConfigError(f"{where}: duration: {exc}") from None
+    return changed
 
 
 def _check_keys(
@@ -423,10 +454,7 @@ def scenario_from_dict(
         if isinstance(exc, ConfigError):
             raise
         raise ConfigError(f"{where}: {exc}") from None
-    duration = _ranged(where, "duration", data["duration"], ranges.DURATION)
-    dt = _ranged(where, "dt", data["dt"], ranges.DT)
-    if dt > duration:
-        raise ConfigError(f"{where}: dt={dt!r} s must not exceed duration={duration!r} s")
+    duration, dt = _timing(where, data["duration"], data["dt"])
     for key in ("t_d", "v_d"):
         if key in data:
             data = {**data, key: _number(where, key, data[key])}

@@ -15,7 +15,7 @@ from dataclasses import fields
 from rpr_control.law import CONTROLLER_TYPES, ControllerSettings
 from rpr_control.paths import PATH_TYPES, LinePath
 from rpr_control.trajectory import TIME_LAWS
-from rpr_interfaces.node_kit import ParameterSpec
+from rpr_interfaces.parameter_spec import ParameterSpec
 from rpr_plant.model import ManipulatorParams
 from rpr_plant.ranges import DT, DURATION, MASS_SCALE
 

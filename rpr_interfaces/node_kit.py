@@ -1,10 +1,7 @@
 """What every node of the system shares: parameter specs, the --help epilog, one ``main()``.
 
-* :class:`ParameterSpec` -- one ROS parameter declared once: name, default
-  (which fixes its type), description with units, accepted range or
-  choices, and whether it may change while the node runs.  It gives the
-  ParameterDescriptor, the --help line and the one-sentence error for a
-  refused value.
+* :class:`ParameterSpec` -- one ROS parameter declared once
+  (:mod:`rpr_interfaces.parameter_spec`, which loads without rclpy; re-exported here).
 * :func:`node_main` -- the one start-up and shutdown sequence of the plant,
   the controller, the recorder and the replay: the command line (``--help``,
   ``--ros-args``), the node's construction (a bad parameter is one line on
@@ -19,18 +16,13 @@
 from __future__ import annotations
 
 import argparse
-import math
 import re
 import sys
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import (
-    InvalidParameterTypeException,
-    InvalidParameterValueException,
     ParameterException,
 )
 from rclpy.executors import Executor, ExternalShutdownException
@@ -48,6 +40,7 @@ from rpr_interfaces.contract import (
     EXIT_USAGE,
     format_event,
 )
+from rpr_interfaces.parameter_spec import ParameterError, ParameterSpec
 
 __all__ = [
     "EXIT_CODES_HELP",
@@ -68,135 +61,6 @@ EXIT_CODES_HELP = (
     f"(nothing started), {EXIT_FAILURE} started but failed, {EXIT_INTERRUPTED} "
     "stopped by Ctrl-C / SIGTERM before the work was done."
 )
-
-_TYPE_NAMES = {
-    bool: "true or false",
-    int: "an integer",
-    float: "a double (e.g. 1.0)",
-    str: "a string",
-    list: "a list",
-}
-
-
-class ParameterError(ValueError):
-    """A parameter value cannot be used; the text names it, its value and what is accepted."""
-
-
-@dataclass(frozen=True)
-class ParameterSpec:
-    """One ROS parameter of a node, declared once.
-
-    Parameters
-    ----------
-    name
-        The parameter's name.
-    default
-        Its default value; its Python type is the parameter's type.
-    description
-        What it is, with its unit in brackets (``"integration step [s]"``).
-    low, high
-        The accepted closed range of a number (both or neither).
-    read_only
-        Whether it is fixed once the node is up (default) or may change while it runs.
-    choices
-        The accepted values of a string.
-    constraints
-        Any other condition, in words, for --help.
-    shown_default
-        The default as --help shows it, where it depends on another parameter.
-    """
-
-    name: str
-    default: Any
-    description: str
-    low: float | None = None
-    high: float | None = None
-    read_only: bool = True
-    choices: tuple[str, ...] = ()
-    constraints: str = ""
-    shown_default: str | None = None
-
-    def descriptor(self) -> ParameterDescriptor:
-        """The ParameterDescriptor declared with this parameter (static typing, its range)."""
-        d = ParameterDescriptor(
-            description=self.description,
-            read_only=self.read_only,
-            additional_constraints=self.accepted(),
-            dynamic_typing=False,
-        )
-        if self.low is None or isinstance(self.default, bool):
-            return d
-        if isinstance(self.default, int):
-            d.integer_range = [
-                IntegerRange(from_value=int(self.low), to_value=int(self.high), step=0)
-            ]
-        else:
-            d.floating_point_range = [
-                FloatingPointRange(from_value=float(self.low), to_value=float(self.high), step=0.0)
-            ]
-        return d
-
-    def accepted(self) -> str:
-        """What values are accepted, in words ('' if any value of the type is)."""
-        parts = []
-        if self.low is not None:
-            parts.append(f"[{self.low:g}, {self.high:g}]")
-        if self.choices:
-            parts.append("one of " + ", ".join(self.choices))
-        if self.constraints:
-            parts.append(self.constraints)
-        return "; ".join(parts)
-
-    def help_line(self) -> str:
-        """One --help line: name, default, description and what is accepted."""
-        default = self.shown_default if self.shown_default is not None else repr(self.default)
-        changes = "" if self.read_only else ", tunable"
-        accepted = f"; accepted {self.accepted()}" if self.accepted() else ""
-        return f"  {self.name} (default {default}{changes}): {self.description}{accepted}"
-
-    def check(self, value: Any) -> Any:
-        """``value`` if this parameter accepts it, else ParameterError in one sentence."""
-        if self.choices and value not in self.choices:
-            raise ParameterError(
-                f"parameter {self.name}={value!r} is not one of "
-                f"{', '.join(self.choices)}: {self.description}"
-            )
-        if self.low is not None and not isinstance(value, bool):
-            number = isinstance(value, (int, float)) and math.isfinite(value)
-            if not number or not self.low <= value <= self.high:
-                raise ParameterError(
-                    f"parameter {self.name}={value!r} is outside the accepted "
-                    f"range [{self.low:g}, {self.high:g}]: {self.description}"
-                )
-        return value
-
-    def declare(self, node: Node) -> Any:
-        """Declare the parameter on ``node``; its checked value (ParameterError if refused)."""
-        try:
-            value = node.declare_parameter(self.name, self.default, self.descriptor()).value
-        except InvalidParameterTypeException as exc:
-            raise ParameterError(
-                f"parameter {self.name}{_given(exc, _TYPE_ERROR_VALUE)} must be "
-                f"{_TYPE_NAMES[type(self.default)]}: {self.description}"
-            ) from None
-        except InvalidParameterValueException as exc:
-            raise ParameterError(
-                f"parameter {self.name}{_given(exc, _RANGE_ERROR_VALUE)} is outside "
-                f"the accepted range [{self.low:g}, {self.high:g}]: "
-                f"{self.description}"
-            ) from None
-        return self.check(value)
-
-
-_TYPE_ERROR_VALUE = re.compile(r"to '(.*)' of type")
-_RANGE_ERROR_VALUE = re.compile(r"value \((.*)\) for parameter")
-
-
-def _given(exc: ParameterException, pattern: re.Pattern) -> str:
-    """``=value`` as rclpy's refusal names the value given, or '' where it does not."""
-    match = pattern.search(str(exc))
-    return f"={match.group(1)}" if match else ""
-
 
 _RCL_LOCATION = re.compile(r",? at [^,]*\.(?:c|cpp):\d+")
 """Where in rcl's C sources an error was raised, as rcl appends it to its messages."""

@@ -13,7 +13,7 @@ from dataclasses import fields
 from typing import Any
 
 from rpr_interfaces import realtime
-from rpr_interfaces.node_kit import ParameterSpec
+from rpr_interfaces.parameter_spec import ParameterSpec
 from rpr_plant.model import ManipulatorParams
 from rpr_plant.ranges import DT, DURATION
 from rpr_plant.stepping import MODES, TIMEOUT_POLICIES, PlantSettings
