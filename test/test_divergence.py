@@ -27,6 +27,8 @@ from rpr_analysis import sim
 from rpr_analysis.bagio import read_bag
 from rpr_analysis.offline import RunFailure, simulate, simulate_batch
 from rpr_analysis.scenarios import config_dir, load_manipulator, load_scenarios, read_yaml
+from rpr_control.guard import GuardedController
+from rpr_control.law import SampledController
 from rpr_interfaces.contract import ERROR, EXIT_FAILURE
 from rpr_plant.divergence import LOOP_CLOSURE_DRIFT, state_fault, unphysical_states
 from rpr_plant.model import loop_closure
@@ -132,6 +134,47 @@ def test_realtime_plant_stops_at_the_first_unphysical_state() -> None:
     assert outcome.code == EXIT_FAILURE and outcome.level == ERROR
     assert outcome.message.startswith(f"the simulation diverged at step {k + 1} ")
     assert session.step == k and not unphysical_states(DEFAULT, session.q, session.qd)
+
+
+def test_the_nodes_loop_with_eps_89_stops_at_the_first_unphysical_state(diverging: Path) -> None:
+    """The controller node's guard rail and the lockstep plant, without ROS, on eps_deg = 89.
+
+    The law fails at rest at t = 0 (zero efforts held), then drives the state
+    away; the plant used to integrate on to NaN (step 763).  Now the session
+    ends at the first unphysical state, with no warning, and every state it
+    took is physical.
+    """
+    plant = load_manipulator()
+    scenario = load_scenarios(diverging, plant)["eps"]
+    model = scenario.controller_model(plant)
+    guarded = GuardedController(
+        SampledController(scenario.controller, model, scenario.motion(model), scenario.dt)
+    )
+    session = LockstepSession(
+        PlantSettings.from_values(
+            mode="lockstep",
+            dt=scenario.dt,
+            duration=scenario.duration,
+            command_timeout=1.0,
+            timeout_policy="zero_effort",
+            initial_q=scenario.start_q(plant),
+            manipulator=plant.to_dict(),
+        )
+    )
+    session.start(0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for k in range(scenario.steps + 1):
+            answer = guarded.answer(k * scenario.dt, session.q, session.qd)
+            if k == 0:
+                assert answer.failure is not None  # the law fails at rest: zeros held
+            outcome = session.command(k * 1_000_000, answer.efforts, k)
+            if isinstance(outcome, End):
+                break
+            assert not unphysical_states(DEFAULT, session.q, session.qd)
+    assert isinstance(outcome, End) and outcome.code == EXIT_FAILURE
+    assert k < scenario.steps and session.step == k
+    assert outcome.message.startswith(f"the simulation diverged at step {k + 1} ")
 
 
 @pytest.mark.parametrize("sampling", ["zoh", "continuous"])
