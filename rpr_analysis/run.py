@@ -76,6 +76,7 @@ from rpr_analysis.scenarios import (
     with_timing,
 )
 from rpr_analysis.tables import format_summary
+from rpr_control.configuration import controller_from_parameters
 from rpr_control.controller_parameters import PARAMETER_SPECS as CONTROLLER_SPECS
 from rpr_interfaces.contract import (
     EVENT_ERROR,
@@ -95,7 +96,7 @@ from rpr_interfaces.topics import (
     TOPIC_TRACKING_ERROR,
     TOPIC_TYPES,
 )
-from rpr_plant.plant_parameters import MODE_SPEC, parameter_specs
+from rpr_plant.plant_parameters import MODE_SPEC, parameter_specs, plant_settings
 
 __all__ = [
     "CONTROLLER_TOPICS",
@@ -114,6 +115,7 @@ __all__ = [
     "build_parser",
     "check_bag_path",
     "check_complete",
+    "check_node_values",
     "check_params_file",
     "dds_ports",
     "dds_ports_in_use",
@@ -480,6 +482,46 @@ class RunPlan:
         return [sys.executable, "-m", NODE_MODULES[node], "--ros-args", *files]
 
 
+def _overrides(data: Mapping[str, object], node: str) -> dict[str, object]:
+    """The values a checked --params file (``data``) gives ``node``: ``/**``, then its own."""
+    declared = known_parameters()[node]
+    out: dict[str, object] = {}
+    for section in ("/**", node):
+        given = _flattened(data.get(section, {}).get("ros__parameters", {}))
+        out.update({key: value for key, value in given.items() if key in declared})
+    return out
+
+
+def check_node_values(parameters: Mapping[str, Mapping[str, object]], extra_params: Path) -> None:
+    """The plant's and the controller's values as they will start, validated as the nodes do.
+
+    ``parameters``: the scenario's (:func:`rpr_analysis.scenarios.node_parameters`);
+    over them the defaults of the rest and the --params file's values.
+    Each value is checked by its ParameterSpec, then the whole by what the
+    node builds from it (:func:`rpr_plant.plant_parameters.plant_settings`,
+    :func:`rpr_control.configuration.controller_from_parameters`: the law's
+    settings, the model, the path, the time law).  ConfigError naming the
+    file and the node.
+    """
+    data = read_yaml(extra_params)
+    for node in ("plant", "controller"):
+        given = {**parameters[node], **_overrides(data, node)}
+        if node == "plant":
+            specs = [MODE_SPEC, *parameter_specs(str(given.get("mode", MODE_SPEC.default)))]
+        else:
+            specs = list(CONTROLLER_SPECS)
+        values = {spec.name: spec.default for spec in specs} | given
+        try:
+            for spec in specs:
+                spec.check(values[spec.name])
+            if node == "plant":
+                plant_settings(values["mode"], values)
+            else:
+                controller_from_parameters(values)
+        except ValueError as exc:
+            raise ConfigError(f"{extra_params}: {node}: {exc}") from None
+
+
 def run_timing(scenario: Scenario, extra_params: Path | None) -> tuple[object, object]:
     """(duration, dt) [s] of both nodes: the scenario's, as a --params file overrides them.
 
@@ -494,11 +536,11 @@ def run_timing(scenario: Scenario, extra_params: Path | None) -> tuple[object, o
     data = read_yaml(extra_params)
     timing = {}
     for node in ("plant", "controller"):
-        values = {"duration": scenario.duration, "dt": scenario.dt}
-        for section in ("/**", node):
-            given = _flattened(data.get(section, {}).get("ros__parameters", {}))
-            values.update({key: given[key] for key in TIMING if key in given})
-        timing[node] = values
+        given = _overrides(data, node)
+        timing[node] = {
+            "duration": given.get("duration", scenario.duration),
+            "dt": given.get("dt", scenario.dt),
+        }
     for key in TIMING:
         plant, controller = timing["plant"][key], timing["controller"][key]
         if plant != controller:
@@ -979,6 +1021,9 @@ def _run(args: argparse.Namespace, signals: StopSignals) -> int:
             )
             duration, dt = run_timing(scenario, args.params)
             scenario = with_timing(scenario, duration, dt, load_manipulator(), str(args.params))
+            check_node_values(
+                node_parameters(scenario, load_manipulator(), args.realtime), args.params
+            )
         if args.bag is not None:
             check_bag_path(args.bag)
     except ConfigError as exc:

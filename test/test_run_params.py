@@ -76,6 +76,36 @@ def test_timing_for_both_nodes_is_checked_like_a_scenario_files(tmp_path: Path, 
 
 
 @pytest.mark.parametrize(
+    ("sections", "message"),
+    [
+        (
+            {"controller": {"omega0": 1e5}},
+            "controller: parameter omega0=100000.0 is outside the accepted range [0, 10000]: ",
+        ),
+        (
+            {"controller": {"model.mass_scale": 1e6}},
+            "controller: mass_scale=1000000.0 is outside the accepted range (0, 10)",
+        ),
+        (
+            {"plant": {"timeout_policy": "hold"}},
+            "plant: parameter timeout_policy='hold' is not one of zero_effort, hold_last: ",
+        ),
+        (
+            {"plant": {"initial_q": [0.0, -1.0, 0.0, 1.0, 0.0]}},
+            "plant: parameter initial_q=[0.0, -1.0, 0.0, 1.0, 0.0] must be 5 finite values ",
+        ),
+    ],
+    ids=["omega0", "mass_scale", "timeout_policy", "initial_q"],
+)
+def test_values_the_nodes_would_refuse_are_refused_before_they_start(
+    tmp_path: Path, capsys, sections, message: str
+) -> None:
+    """The nodes' own checks (ParameterSpec, plant_settings, controller_from_parameters)."""
+    path = params_file(tmp_path, sections)
+    assert refused(["--params", str(path)], capsys).startswith(f"rpr-run: error: {path}: {message}")
+
+
+@pytest.mark.parametrize(
     ("node", "key", "hint"),
     [
         ("controller", "omgea0", " (did you mean omega0?)"),
