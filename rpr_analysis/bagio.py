@@ -15,6 +15,17 @@ before answered ones means messages were lost and is an error, while a
 realtime run (custom_data ``mode=realtime``) legitimately skips states the
 controller had no time for: those rows are dropped and counted.
 
+A run over the forward_command interface (custom_data
+``command_interface=forward_command``, or a bag with
+/effort_controller/commands and no /effort_commands) has unstamped commands
+(std_msgs/Float64MultiArray, values T1, F1, F2): the n-th command, in the
+bag's order, answers the n-th answered state (the controller sends one
+command with each tracking error and status, in the order of the states;
+:mod:`rpr_interfaces.command_interface`).  In lockstep the pairing is
+checked: the plant reports the efforts it integrated into state k + 1 in its
+effort field, which must be command k; a command lost or rejected on the way
+is an error.
+
 A bag without metadata.yaml (its recorder was killed, or its disk filled
 up) is read from its .mcap file alone, as far as it is complete: every whole
 chunk before the point where the file ends.  Its custom_data then comes from
@@ -52,6 +63,11 @@ from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
 
 from rpr_analysis.offline import TimeSeries
+from rpr_interfaces.command_interface import (
+    FORWARD_COMMAND,
+    FORWARD_COMMAND_TYPE,
+    TOPIC_FORWARD_COMMANDS,
+)
 from rpr_interfaces.contract import (
     ACTUATED_JOINT_NAMES,
     CONTROLLER_STATUS,
@@ -181,15 +197,17 @@ def _collect(
     stream: Iterator[tuple[str, bytes]],
     deserialize: Callable[[bytes, str], object],
 ) -> tuple[dict[str, int], dict[str, list]]:
-    """Count every message and deserialise those of :data:`SERIES_TOPICS` (of the right type).
+    """Count every message; deserialise those of :data:`SERIES_TOPICS` and the forward commands.
 
-    ``topics`` (topic -> type) may grow while ``stream`` is read.
+    Only messages of the right type are deserialised; ``topics`` (topic ->
+    type) may grow while ``stream`` is read.
     """
     counts: dict[str, int] = {}
-    messages: dict[str, list] = {topic: [] for topic in SERIES_TOPICS}
+    messages: dict[str, list] = {topic: [] for topic in (*SERIES_TOPICS, TOPIC_FORWARD_COMMANDS)}
+    wanted = {**SERIES_TOPICS, TOPIC_FORWARD_COMMANDS: FORWARD_COMMAND_TYPE}
     for topic, data in stream:
         counts[topic] = counts.get(topic, 0) + 1
-        if topics[topic] == SERIES_TOPICS.get(topic):
+        if topics[topic] == wanted.get(topic):
             try:
                 messages[topic].append(deserialize(data, topics[topic]))
             except (AnyReaderError, TypesysError, ValueError, IndexError, struct.error) as exc:
@@ -376,17 +394,43 @@ def _controller_status(path: Path, ns: int, status: object) -> ControllerStatus:
         raise BagError(f"{path}: the controller status stamped {ns * 1e-9!r} s {exc}") from None
 
 
-def _series(path: Path, messages: dict[str, list], skips_allowed: bool) -> tuple[TimeSeries, int]:
-    """One row per answered /joint_states message, in stamp order; and how many were skipped."""
+def _forward_efforts(
+    path: Path, messages: dict[str, list], stamps: list[int], applied_checked: bool
+) -> dict[int, np.ndarray]:
+    """The forward commands' efforts keyed by the stamp of the state each answers.
+
+    ``stamps``: the answered states in stamp order; the n-th command answers
+    the n-th.  ``applied_checked`` (lockstep): each command must equal the
+    efforts the next state reports applied, else BagError.
+    """
+    commands = [np.asarray(m.data, dtype=np.float64) for m in messages[TOPIC_FORWARD_COMMANDS]]
+    efforts = dict(zip(stamps, commands))
+    if not applied_checked:
+        return efforts
+    states = {_stamp_ns(m.header): m for m in messages[TOPIC_JOINT_STATES]}
+    actuated = [JOINT_NAMES.index(name) for name in ACTUATED_JOINT_NAMES]
+    for ns, after, command in zip(stamps, stamps[1:], commands):
+        applied = np.asarray(states[after].effort, dtype=np.float64)
+        if applied.shape != (5,) or not np.array_equal(applied[actuated], command):
+            raise BagError(
+                f"{path}: the efforts applied after the state stamped {ns * 1e-9!r} s are not "
+                f"the {TOPIC_FORWARD_COMMANDS} message paired with it by order: a command was "
+                "lost or rejected on the way"
+            )
+    return efforts
+
+
+def _series(
+    path: Path, messages: dict[str, list], skips_allowed: bool, forward: bool
+) -> tuple[TimeSeries, int]:
+    """One row per answered /joint_states message, in stamp order; and how many were skipped.
+
+    ``forward``: the commands are the unstamped forward commands, paired by order.
+    """
     states = _by_stamp(
         path, TOPIC_JOINT_STATES, ((_stamp_ns(m.header), m) for m in messages[TOPIC_JOINT_STATES])
     )
-    answers = {
-        TOPIC_EFFORT_COMMANDS: _by_stamp(
-            path,
-            TOPIC_EFFORT_COMMANDS,
-            ((_stamp_ns(m.header), m) for m in messages[TOPIC_EFFORT_COMMANDS]),
-        ),
+    stamped = {
         TOPIC_TRACKING_ERROR: _by_stamp(
             path,
             TOPIC_TRACKING_ERROR,
@@ -403,6 +447,20 @@ def _series(path: Path, messages: dict[str, list], skips_allowed: bool) -> tuple
             ),
         ),
     }
+    if forward:
+        answered = [ns for ns in sorted(states) if all(ns in t for t in stamped.values())]
+        commands = {
+            TOPIC_FORWARD_COMMANDS: _forward_efforts(path, messages, answered, not skips_allowed)
+        }
+    else:
+        commands = {
+            TOPIC_EFFORT_COMMANDS: _by_stamp(
+                path,
+                TOPIC_EFFORT_COMMANDS,
+                ((_stamp_ns(m.header), m) for m in messages[TOPIC_EFFORT_COMMANDS]),
+            )
+        }
+    answers = {**commands, **stamped}
     stamps = sorted(states)
     answered = [all(ns in table for table in answers.values()) for ns in stamps]
     last = len(answered) - answered[::-1].index(True) if True in answered else 0
@@ -424,9 +482,14 @@ def _series(path: Path, messages: dict[str, list], skips_allowed: bool) -> tuple
             f"{path}: no {TOPIC_JOINT_STATES} message has its answer on {', '.join(answers)}"
         )
     stamps = stamps[:rows]
-    efforts, errors, statuses = answers.values()
+    ((command_topic, table),) = commands.items()
+    errors, statuses = stamped.values()
     _check_names(path, TOPIC_JOINT_STATES, states, stamps, JOINT_NAMES)
-    _check_names(path, TOPIC_EFFORT_COMMANDS, efforts, stamps, ACTUATED_JOINT_NAMES)
+    if forward:
+        efforts = [table[ns] for ns in stamps]
+    else:
+        _check_names(path, TOPIC_EFFORT_COMMANDS, table, stamps, ACTUATED_JOINT_NAMES)
+        efforts = [table[ns].effort for ns in stamps]
     controller = [_controller_status(path, ns, statuses[ns]) for ns in stamps]
     return TimeSeries(
         t=np.array(stamps, dtype=np.float64) * 1e-9,
@@ -434,9 +497,7 @@ def _series(path: Path, messages: dict[str, list], skips_allowed: bool) -> tuple
         qd=_stack(
             path, f"{TOPIC_JOINT_STATES} velocity", [states[ns].velocity for ns in stamps], 5
         ),
-        efforts=_stack(
-            path, f"{TOPIC_EFFORT_COMMANDS} effort", [efforts[ns].effort for ns in stamps], 3
-        ),
+        efforts=_stack(path, f"{command_topic} effort", efforts, 3),
         demanded=np.array([c.demanded for c in controller], dtype=np.float64).reshape(-1, 3),
         limited=np.array([c.saturated for c in controller], dtype=bool).reshape(-1, 3),
         error=np.array(
@@ -472,7 +533,14 @@ def read_bag(path: str | Path) -> RecordedRun:
     """
     path = Path(path)
     contents = _read_storage(path)
-    for topic, msgtype in SERIES_TOPICS.items():
+    forward = contents.custom_data.get("command_interface") == FORWARD_COMMAND or (
+        TOPIC_EFFORT_COMMANDS not in contents.topics and TOPIC_FORWARD_COMMANDS in contents.topics
+    )
+    needed = dict(SERIES_TOPICS)
+    if forward:
+        del needed[TOPIC_EFFORT_COMMANDS]
+        needed[TOPIC_FORWARD_COMMANDS] = FORWARD_COMMAND_TYPE
+    for topic, msgtype in needed.items():
         if topic not in contents.topics:
             cut = "" if contents.complete else " in the complete part of its .mcap file"
             raise BagError(
@@ -482,7 +550,10 @@ def read_bag(path: str | Path) -> RecordedRun:
         if contents.topics[topic] != msgtype:
             raise BagError(f"{path}: {topic} has type {contents.topics[topic]}, expected {msgtype}")
     series, unanswered = _series(
-        path, contents.messages, skips_allowed=contents.custom_data.get("mode") == "realtime"
+        path,
+        contents.messages,
+        skips_allowed=contents.custom_data.get("mode") == "realtime",
+        forward=forward,
     )
     return RecordedRun(
         series=series,

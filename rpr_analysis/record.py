@@ -7,7 +7,12 @@ no rosbag2 install is needed.  The log time of every message is its header
 stamp: the first field of every topic's message is a builtin_interfaces/Time
 (``Header.stamp`` or ``Clock.clock``), read straight from the bytes.  In
 lockstep, where /clock and the stamps advance together, that is what
-``ros2 bag record --use-sim-time`` writes.
+``ros2 bag record --use-sim-time`` writes.  The forward commands
+(:mod:`rpr_interfaces.command_interface`) carry no stamp: each is logged 1 ns
+after the newest log time written so far, just after the state it answers
+in lockstep, so their log times increase strictly and a reader ordering by
+log time keeps their order of arrival (by which the bag reader pairs them
+with the states).
 
 Events on standard output (:mod:`rpr_interfaces.contract`): ``started``
 (``bag``, ``topics``), one ``matched`` per topic when its first publisher is
@@ -72,6 +77,7 @@ from rosbags.typesys import Stores, get_typestore
 from rpr_analysis.bagio import EARLY_CUSTOM_DATA
 from rpr_analysis.cli import default_bag_path
 from rpr_interfaces.cdr import stamp_from_cdr
+from rpr_interfaces.command_interface import FORWARD_COMMAND_TYPE, TOPIC_FORWARD_COMMANDS
 from rpr_interfaces.contract import (
     EVENT_ERROR,
     EVENT_FINISHED,
@@ -88,6 +94,7 @@ __all__ = [
     "CHUNK_BYTES",
     "CHUNK_PERIOD",
     "PARAMETER_SPECS",
+    "RECORDABLE_TOPICS",
     "ChunkedMcapStorage",
     "ChunkedWriter",
     "RecorderError",
@@ -132,6 +139,9 @@ MCAP_METADATA_OPCODE = 0x0C
 MATCH_POLL = 0.02
 """Period [s] of the check for topics whose first publisher has been matched."""
 
+RECORDABLE_TOPICS: dict[str, str] = {**TOPIC_TYPES, TOPIC_FORWARD_COMMANDS: FORWARD_COMMAND_TYPE}
+"""What the recorder can record (topic -> type): the system's topics and the forward commands."""
+
 PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "bag",
@@ -142,7 +152,7 @@ PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
         "topics",
         list(TOPIC_TYPES),
         "topics to record (absolute names)",
-        constraints=f"each one of {', '.join(TOPIC_TYPES)}",
+        constraints=f"each one of {', '.join(RECORDABLE_TOPICS)}",
     ),
     ParameterSpec("compression", COMPRESSIONS[0], "MCAP chunk compression", choices=COMPRESSIONS),
     ParameterSpec(
@@ -194,12 +204,12 @@ def parse_custom_data(items: Sequence[str]) -> dict[str, str]:
 def check_topics(topics: Sequence[str]) -> list[str]:
     """The topics to record, each once; RecorderError naming an unknown one."""
     for topic in topics:
-        if topic not in TOPIC_TYPES:
+        if topic not in RECORDABLE_TOPICS:
             raise RecorderError(
-                f"topic {topic!r} is not one of the system's topics: {', '.join(TOPIC_TYPES)}"
+                f"topic {topic!r} is not one of the system's topics: {', '.join(RECORDABLE_TOPICS)}"
             )
     if not topics:
-        raise RecorderError(f"topics is empty; give one or more of {', '.join(TOPIC_TYPES)}")
+        raise RecorderError(f"topics is empty; give one or more of {', '.join(RECORDABLE_TOPICS)}")
     return list(dict.fromkeys(topics))
 
 
@@ -390,15 +400,20 @@ class RecorderNode(Node):
         for topic in topics:
             connection = self.writer.add_connection(
                 topic,
-                TOPIC_TYPES[topic],
+                RECORDABLE_TOPICS[topic],
                 typestore=typestore,
                 serialization_format="cdr",
                 offered_qos_profiles=[qos],
             )
             self._unmatched[topic] = self.create_subscription(
-                message_class(TOPIC_TYPES[topic]),
+                message_class(RECORDABLE_TOPICS[topic]),
                 topic,
-                partial(self._on_message, topic, connection),
+                partial(
+                    self._on_message,
+                    topic,
+                    connection,
+                    RECORDABLE_TOPICS[topic] != FORWARD_COMMAND_TYPE,
+                ),
                 READER_QOS,
                 raw=True,
             )
@@ -406,6 +421,8 @@ class RecorderNode(Node):
         self._flush_timer = self.create_timer(CHUNK_PERIOD, self._flush, clock=steady)
         self._match_timer = self.create_timer(MATCH_POLL, self._report_matches, clock=steady)
         self._closed = False
+        self._newest_ns = -1
+        """The newest log time written [ns] (-1 before any)."""
         self.failure: str | None = None
         """Why writing the bag failed (None while it works); the recording is over then."""
         self.get_logger().info(f"recording {len(topics)} topics into {self.path}")
@@ -448,11 +465,14 @@ class RecorderNode(Node):
         """The topics on which no publisher has been matched yet."""
         return list(self._unmatched)
 
-    def _on_message(self, topic: str, connection: Connection, data: bytes) -> None:
+    def _on_message(self, topic: str, connection: Connection, stamped: bool, data: bytes) -> None:
+        """Write one message, logged at its stamp (``stamped``) or 1 ns after the newest one."""
         if self.failure is not None:
             return
+        ns = stamp_from_cdr(data) if stamped else self._newest_ns + 1
+        self._newest_ns = max(self._newest_ns, ns)
         try:
-            self.writer.write(connection, stamp_from_cdr(data), data)
+            self.writer.write(connection, ns, data)
         except OSError as exc:
             self._write_failed(exc)
             return

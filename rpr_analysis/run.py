@@ -73,6 +73,12 @@ from rpr_analysis.scenarios import (
     ros_parameter_file,
 )
 from rpr_analysis.tables import format_summary
+from rpr_interfaces.command_interface import (
+    COMMAND_INTERFACES,
+    FORWARD_COMMAND,
+    JOINT_STATE,
+    TOPIC_FORWARD_COMMANDS,
+)
 from rpr_interfaces.contract import (
     EVENT_ERROR,
     EVENT_FINISHED,
@@ -107,6 +113,7 @@ __all__ = [
     "allocate_domain",
     "build_parser",
     "check_bag_path",
+    "interface_topics",
     "check_complete",
     "check_params_file",
     "dds_ports",
@@ -154,6 +161,17 @@ EVENTS_POLL = 0.02
 """Period [s] at which rpr-run reads the recorder's events while it waits for its matches."""
 RUN_POLL = 0.05
 """Period [s] at which rpr-run checks its nodes and shows the plant's progress during the run."""
+
+
+def interface_topics(command_interface: str) -> tuple[list[str], tuple[str, ...]]:
+    """The topics to record and the controller's topics (:data:`CONTROLLER_TOPICS`) of a run.
+
+    With ``forward_command`` the controller's commands go out on
+    /effort_controller/commands instead of /effort_commands.
+    """
+    forward = command_interface == FORWARD_COMMAND
+    swap = {TOPIC_EFFORT_COMMANDS: TOPIC_FORWARD_COMMANDS if forward else TOPIC_EFFORT_COMMANDS}
+    return [swap.get(t, t) for t in TOPIC_TYPES], tuple(swap.get(t, t) for t in CONTROLLER_TOPICS)
 
 
 def node_cpus(allowed: Collection[int] | None = None) -> dict[str, int]:
@@ -429,6 +447,8 @@ class RunPlan:
     """The CPU of each pinned node (:func:`node_cpus`); empty: none is pinned."""
     mode: str = "lockstep"
     """The plant's mode, lockstep or realtime: it sets the recorder's niceness."""
+    controller_topics: tuple[str, ...] = CONTROLLER_TOPICS
+    """The controller's topics the recorder must have matched before the plant starts."""
 
     def command(self, node: str) -> list[str]:
         """The command line that starts ``node`` with its parameter files."""
@@ -466,15 +486,21 @@ def prepare(
     extra_params: Path | None,
     inherited_fds: tuple[int, ...] = (),
     pin: bool = True,
+    command_interface: str = JOINT_STATE,
 ) -> RunPlan:
     """Write the three parameter files into a fresh temporary directory.
 
-    ``pin``: pin the loop's nodes to their CPUs (:func:`node_cpus`).  The
-    bag's custom_data records the scenario, the mode, the saturation and the
+    ``pin``: pin the loop's nodes to their CPUs (:func:`node_cpus`);
+    ``command_interface``: that of the controller and the plant (the
+    recorder records its command topic).  The bag's custom_data records the
+    scenario, the mode, the saturation, the command interface and the
     plant's duration and dt (what ``rpr-report`` checks a bag against).
     """
     plant = load_manipulator()
     params = node_parameters(scenario, plant, realtime)
+    recorded, controller_topics = interface_topics(command_interface)
+    for node in ("plant", "controller"):
+        params[node]["command_interface"] = command_interface
     limits = ",".join(repr(v) for v in scenario.controller.effort_limits)
     duration, dt = plant_timing(params["plant"], extra_params)
     params["recorder"] = {
@@ -484,10 +510,12 @@ def prepare(
             f"mode={'realtime' if realtime else 'lockstep'}",
             f"saturate={'true' if scenario.controller.saturate else 'false'}",
             f"effort_limits={limits}",
+            f"command_interface={command_interface}",
             *(f"{k}={v}" for k, v in recording_metadata(scenario, plant).items()),
             f"duration={duration!r}",
             f"dt={dt!r}",
         ],
+        "topics": recorded,
     }
     workdir = Path(tempfile.mkdtemp(prefix="rpr-run-"))
     for node in NODES:
@@ -501,6 +529,7 @@ def prepare(
         inherited_fds,
         node_cpus() if pin else {},
         "realtime" if realtime else "lockstep",
+        controller_topics,
     )
 
 
@@ -646,7 +675,7 @@ def execute(
         for node in NODES:
             # the run starts once the recorder records what the controller sends
             if node == "plant":
-                _wait_for_recorder(procs, logs, events, timeout)
+                _wait_for_recorder(procs, logs, events, timeout, plan.controller_topics)
             with open(events[node], "w") as out, signals.deferred():
                 procs[node] = subprocess.Popen(
                     plan.command(node),
@@ -740,8 +769,9 @@ def _wait_for_recorder(
     logs: Mapping[str, TextIO],
     events: Mapping[str, Path],
     timeout: float,
+    topics: Collection[str],
 ) -> None:
-    """Wait until the recorder has matched a publisher on each of CONTROLLER_TOPICS, or RunError.
+    """Wait until the recorder has matched a publisher on each of ``topics``, or RunError.
 
     The plant waits for the recorder's reader of /joint_states, but nothing
     else waits for the recorder to discover the controller: on a loaded
@@ -750,7 +780,7 @@ def _wait_for_recorder(
     """
     end = time.monotonic() + timeout
     while True:
-        waiting = set(CONTROLLER_TOPICS) - recorder_matched_topics(events["recorder"])
+        waiting = set(topics) - recorder_matched_topics(events["recorder"])
         if not waiting:
             return
         for node, proc in procs.items():
@@ -822,6 +852,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--realtime",
         action="store_true",
         help="plant steps on a 1 kHz wall clock instead of lockstep",
+    )
+    parser.add_argument(
+        "--command-interface",
+        choices=COMMAND_INTERFACES,
+        default=COMMAND_INTERFACES[0],
+        help="how the controller sends the efforts to the plant: joint_state (stamped "
+        "JointState on /effort_commands) or forward_command (ros2_control's Float64MultiArray "
+        f"on {TOPIC_FORWARD_COMMANDS}) (default %(default)s)",
     )
     parser.add_argument(
         "--scenarios-file",
@@ -944,11 +982,12 @@ def _run(args: argparse.Namespace, signals: StopSignals) -> int:
             args.params,
             (lease.fd,),
             pin=not args.no_pinning,
+            command_interface=args.command_interface,
         )
         progress = None if args.quiet else Progress("simulated", scenario.duration)
         print(
             f"rpr-run: scenario {scenario.id}, {'realtime' if args.realtime else 'lockstep'}, "
-            f"ROS domain {lease.domain}, bag {bag}",
+            f"{args.command_interface}, ROS domain {lease.domain}, bag {bag}",
             file=sys.stderr,
         )
         try:

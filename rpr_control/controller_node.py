@@ -1,32 +1,43 @@
-"""The controller node: /joint_states in, saturated /effort_commands out.
+"""The controller node: /joint_states in, saturated efforts out.
 
 A thin adapter: the ROS parameters (declared in
 :mod:`rpr_control.controller_parameters`) become a
 :class:`~rpr_control.law.SampledController`
 (:func:`rpr_control.configuration.controller_from_parameters`), run behind the
 guard rail of :class:`rpr_control.guard.GuardedController`.  Every
-/joint_states message is answered with one /effort_commands message stamped
-like the state, the desired pose, the tracking error and one /diagnostics
-status named "controller"; a state that cannot be used (malformed, or not
+/joint_states message (its joints read by name, in any order, others
+ignored) is answered with one command -- an /effort_commands message stamped
+like the state, or with ``command_interface`` ``forward_command`` a
+ros2_control forward command on ``command_topic`` in the order of
+``actuated_joints`` (:mod:`rpr_interfaces.command_interface`) -- the
+desired pose, the tracking error and one /diagnostics status named
+"controller"; a state that cannot be used (malformed, or not
 newer than the last answered one) gets no command, only a "controller/input"
 status saying why.  The gains, ``singularity_eps``, ``blend_width``,
 ``switching``, ``saturate`` and ``effort_limits`` can be changed while running; an update
-is validated as a whole and a rejected one changes nothing.
+is validated as a whole and a rejected one changes nothing.  A forward
+command controller holds the last command forever, so on SIGINT / SIGTERM
+the node sends one zero forward command before it stops.
 """
 
 from __future__ import annotations
 
+import signal
 import sys
 from collections.abc import Sequence
+from functools import partial
 
+import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.duration import Duration
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 from rpr_control.configuration import controller_from_parameters, settings_from_parameters
 from rpr_control.controller_parameters import PARAMETER_SPECS, TUNABLE_NAMES
@@ -36,11 +47,17 @@ from rpr_interfaces.cdr import (
     MessageError,
     diagnostics_cdr,
     effort_command_cdr,
+    forward_command_cdr,
     message_stamp,
     parse_joint_state,
     pose_cdr,
     seconds_from_ns,
     vector3_cdr,
+)
+from rpr_interfaces.command_interface import (
+    FORWARD_COMMAND,
+    actuated_order,
+    check_command_topic,
 )
 from rpr_interfaces.contract import (
     CONTROLLER_INPUT_STATUS,
@@ -69,6 +86,8 @@ LOG_THROTTLE_S = 2.0
 """Minimum wall-clock interval between two repeated warnings [s]."""
 SPIN_PERIOD = 1.0
 """Longest wait of one spin [s]: how soon a shutdown is seen if no message arrives."""
+ZERO_COMMAND_ACK_TIMEOUT = 1.0
+"""Bound [s] on the wait for the readers to acknowledge the zero command sent on shutdown."""
 
 
 class ControllerNode(Node):
@@ -103,13 +122,20 @@ class ControllerNode(Node):
         values = {spec.name: spec.declare(self) for spec in PARAMETER_SPECS}
         try:
             self.controller = GuardedController(controller_from_parameters(values))
+            command_topic = check_command_topic(values["command_topic"])
+            self._order = actuated_order(values["actuated_joints"])
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
+        self.forward = values["command_interface"] == FORWARD_COMMAND
         self.answered = 0
         self.rejected = 0
         self._last_ns: int | None = None
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self._effort_pub = self.create_publisher(JointState, TOPIC_EFFORT_COMMANDS, STEP_QOS)
+        self._effort_pub = (
+            self.create_publisher(Float64MultiArray, command_topic, STEP_QOS)
+            if self.forward
+            else self.create_publisher(JointState, TOPIC_EFFORT_COMMANDS, STEP_QOS)
+        )
         self._desired_pub = self.create_publisher(PoseStamped, TOPIC_DESIRED_POSE, STEP_QOS)
         self._error_pub = self.create_publisher(Vector3Stamped, TOPIC_TRACKING_ERROR, STEP_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, STEP_QOS)
@@ -169,28 +195,51 @@ class ControllerNode(Node):
                 f"{answer.failure} at t={t!r} s; holding the last finite efforts",
                 throttle_duration_sec=LOG_THROTTLE_S,
             )
-        self._effort_pub.publish(effort_command_cdr(ns, answer.efforts))
+        self._effort_pub.publish(
+            forward_command_cdr(answer.efforts[self._order])
+            if self.forward
+            else effort_command_cdr(ns, answer.efforts)
+        )
         self._desired_pub.publish(pose_cdr(ns, answer.x_d))
         self._error_pub.publish(vector3_cdr(ns, answer.error))
         mode, values = MODE_NAMES[answer.status.mode], answer.status.values()
         self._diag_pub.publish(diagnostics_cdr(ns, CONTROLLER_STATUS, answer.level, mode, values))
         self.answered += 1
 
+    def send_zero_command(self) -> bool:
+        """Send one zero forward command, so a ros2_control robot does not hold the last one.
 
-def run(node: ControllerNode, executor: Executor) -> int:
-    """Answer states until Ctrl-C / SIGTERM, the end of a controller's work: EXIT_OK.
+        Waits (at most ZERO_COMMAND_ACK_TIMEOUT) until its readers have it;
+        whether they all acknowledged it.  Nothing to do (True) with the
+        joint_state interface, whose plant never holds a command beyond its
+        watchdog.
+        """
+        if not self.forward:
+            return True
+        self._effort_pub.publish(forward_command_cdr(np.zeros(len(self._order))))
+        return self._effort_pub.wait_for_all_acked(Duration(seconds=ZERO_COMMAND_ACK_TIMEOUT))
 
+
+def run(node: ControllerNode, executor: Executor, stop: Sequence[int] = ()) -> int:
+    """Answer states until a stop signal is in ``stop`` (or ROS shuts down): EXIT_OK.
+
+    Stopping is the end of a controller's work; with the forward_command
+    interface the node then sends its zero command (while ROS is still up).
     The executor is spun with spin_once only: its spin() lags here (see docs/performance.md).
     """
     emit_event(EVENT_STARTED, NODE_NAME)
     try:
-        while node.context.ok():
+        while node.context.ok() and not stop:
             executor.spin_once(timeout_sec=SPIN_PERIOD)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        if node.context.ok() and not node.send_zero_command():
+            node.get_logger().warning(
+                f"the zero command was not acknowledged within {ZERO_COMMAND_ACK_TIMEOUT:g} s"
+            )
+    except ExternalShutdownException:
         pass
     except RCLError:
         if node.context.ok():
-            raise  # a real failure, not Ctrl-C / SIGTERM shutting ROS down mid-publish
+            raise  # a real failure, not ROS shut down from outside mid-publish
     emit_event(
         EVENT_FINISHED,
         NODE_NAME,
@@ -204,17 +253,26 @@ def run(node: ControllerNode, executor: Executor) -> int:
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """Console script ``rpr-controller``; ``args``: the full argument vector (default sys.argv)."""
+    """Console script ``rpr-controller``; ``args``: the full argument vector (default sys.argv).
+
+    SIGINT and SIGTERM are the node's own: they end its run, which sends the
+    zero command before ROS shuts down.
+    """
+    stop: list[int] = []
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda number, _frame: stop.append(number))
     return node_main(
         args,
         prog="rpr-controller",
         node_name=NODE_NAME,
         description="Switching inverse-dynamics controller of the 2-RPR manipulator: answers every "
-        f"{TOPIC_JOINT_STATES} message with {TOPIC_EFFORT_COMMANDS}, {TOPIC_DESIRED_POSE}, "
-        f"{TOPIC_TRACKING_ERROR} and {TOPIC_DIAGNOSTICS}.",
+        f"{TOPIC_JOINT_STATES} message with {TOPIC_EFFORT_COMMANDS} (or a ros2_control forward "
+        f"command on command_topic), {TOPIC_DESIRED_POSE}, {TOPIC_TRACKING_ERROR} and "
+        f"{TOPIC_DIAGNOSTICS}.",
         epilog=help_epilog(PARAMETER_SPECS, "The others are fixed at start-up (read-only)."),
         make_node=ControllerNode,
-        run=run,
+        run=partial(run, stop=stop),
+        handle_signals=False,
     )
 
 

@@ -15,10 +15,13 @@ from dataclasses import fields
 from rpr_control.law import CONTROLLER_TYPES, ControllerSettings
 from rpr_control.paths import PATH_TYPES, LinePath
 from rpr_control.trajectory import TIME_LAWS
+from rpr_interfaces.command_interface import COMMAND_INTERFACES, TOPIC_FORWARD_COMMANDS
+from rpr_interfaces.contract import ACTUATED_JOINT_NAMES
 from rpr_interfaces.node_kit import ParameterSpec
 from rpr_plant.model import ManipulatorParams
 
 __all__ = [
+    "COMMAND_SPECS",
     "MANIPULATOR_SPECS",
     "MOTION_SPECS",
     "PARAMETER_SPECS",
@@ -203,7 +206,36 @@ MANIPULATOR_SPECS: tuple[ParameterSpec, ...] = tuple(
 )
 """One per field of :class:`~rpr_plant.model.ManipulatorParams`, its default the thesis' value."""
 
-PARAMETER_SPECS: tuple[ParameterSpec, ...] = TUNABLE_SPECS + MOTION_SPECS + MANIPULATOR_SPECS
+COMMAND_SPECS: tuple[ParameterSpec, ...] = (
+    ParameterSpec(
+        "command_interface",
+        COMMAND_INTERFACES[0],
+        "how the efforts go out: joint_state (sensor_msgs/JointState on /effort_commands, "
+        "stamped like the state answered) or forward_command (std_msgs/Float64MultiArray on "
+        "command_topic in the order of actuated_joints [N.m, N], what ros2_control's "
+        "effort_controllers/JointGroupEffortController takes; one zero command on shutdown)",
+        choices=COMMAND_INTERFACES,
+    ),
+    ParameterSpec(
+        "command_topic",
+        TOPIC_FORWARD_COMMANDS,
+        "topic of the forward commands: /<controller name>/commands of the forward command "
+        "controller (command_interface forward_command)",
+        constraints="an absolute ROS topic name",
+    ),
+    ParameterSpec(
+        "actuated_joints",
+        list(ACTUATED_JOINT_NAMES),
+        "the order of a forward command's values: the forward command controller's joints "
+        "parameter (efforts T1 [N.m] on theta1, F1 [N] on zeta1, F2 [N] on zeta2)",
+        constraints=f"each of {', '.join(ACTUATED_JOINT_NAMES)} exactly once",
+    ),
+)
+"""How the efforts reach the plant or a robot (:mod:`rpr_interfaces.command_interface`)."""
+
+PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
+    TUNABLE_SPECS + MOTION_SPECS + MANIPULATOR_SPECS + COMMAND_SPECS
+)
 """Every parameter of the node, in declaration order."""
 
 TUNABLE_NAMES: tuple[str, ...] = tuple(s.name for s in TUNABLE_SPECS)

@@ -1,4 +1,4 @@
-"""ROS messages as CDR bytes, written (and JointState read) without rclpy's message conversion.
+"""ROS messages as CDR bytes, written (and the loop's messages read) without rclpy's conversion.
 
 rclpy converts a message object to C and back on every publish and receipt;
 publishing the serialized bytes instead (``Publisher.publish(bytes)``) and
@@ -6,8 +6,9 @@ subscribing with ``raw=True`` skips both conversions (the gain is in
 docs/performance.md).  The nodes publish their per-step messages this way:
 the JointStates of the control loop (:func:`joint_state_cdr`,
 :func:`effort_command_cdr`, read back by :func:`parse_joint_state` and
-:func:`parse_effort_command`), /clock, the poses, the tracking error and the
-diagnostics.
+:func:`parse_effort_command`), the Float64MultiArray of the forward command
+interface (:func:`forward_command_cdr`, :func:`parse_forward_command`),
+/clock, the poses, the tracking error and the diagnostics.
 
 Encoding: OMG CDR, little endian (encapsulation 0x0001, what rmw_fastrtps
 writes), fields in message order with each primitive aligned to its size
@@ -42,13 +43,17 @@ __all__ = [
     "decode_joint_state",
     "diagnostics_cdr",
     "effort_command_cdr",
+    "decode_float64_multi_array",
     "encode_diagnostic_status",
+    "encode_float64_multi_array",
     "encode_joint_state",
     "encode_stamped_doubles",
     "encode_time",
+    "forward_command_cdr",
     "joint_state_cdr",
     "message_stamp",
     "parse_effort_command",
+    "parse_forward_command",
     "parse_joint_state",
     "pose_cdr",
     "seconds_from_ns",
@@ -66,7 +71,7 @@ _STAMP_BE = struct.Struct(">iI")
 
 
 class CdrError(ValueError):
-    """Bytes that are not a little-endian CDR JointState; the text says where they stop."""
+    """Bytes that are not the little-endian CDR message expected; the text says where they stop."""
 
 
 @dataclass(frozen=True)
@@ -221,6 +226,37 @@ class _Reader:
         )  # a copy
 
 
+_EMPTY_LAYOUT = struct.Struct("<III")
+"""A MultiArrayLayout without dimensions (dim count 0, data_offset 0), then the data count."""
+
+
+def encode_float64_multi_array(values: np.ndarray) -> bytes:
+    """The CDR bytes of a std_msgs/Float64MultiArray of ``values`` (float64) with an empty layout.
+
+    An empty ``layout.dim`` is what ros2_control's forward command controllers
+    read: they take ``data`` alone.
+    """
+    data = np.ascontiguousarray(values, dtype="<f8")
+    out = CDR_LE + _EMPTY_LAYOUT.pack(0, 0, data.size)
+    if data.size:
+        out += bytes(_pad(len(out) - _HEADER, 8)) + data.tobytes()
+    return out
+
+
+def decode_float64_multi_array(data: bytes) -> np.ndarray:
+    """The ``data`` of the Float64MultiArray encoded in ``data``; CdrError if it is not one.
+
+    The layout (any dimensions, data_offset) is read past and not used.
+    """
+    reader = _Reader(data)
+    for i in range(reader.u32("the layout's dimension count")):
+        reader.string(f"the label of dimension {i}")
+        reader.u32(f"the size of dimension {i}")
+        reader.u32(f"the stride of dimension {i}")
+    reader.u32("the layout's data_offset")
+    return reader.doubles("data")
+
+
 _KNOWN_HEADS: dict[bytes, tuple[str, tuple[str, ...]]] = {}
 """Encodings (from payload offset 8, zero padded) of the frame_id and names decoded so far."""
 _MAX_KNOWN_HEADS = 16
@@ -293,10 +329,11 @@ def clock_cdr(ns: int) -> bytes:
     return encode_time(ns)
 
 
-def _finite_vector(values: np.ndarray, length: int, what: str) -> np.ndarray:
+def _finite_vector(values: np.ndarray, length: int, what: str, check: bool = True) -> np.ndarray:
+    """``values`` if it holds ``length`` values (with ``check``: finite ones), else MessageError."""
     if values.shape != (length,):
         raise MessageError(f"{what} has {values.size} values, expected {length}")
-    if not np.isfinite(values).all():
+    if check and not np.isfinite(values).all():
         raise MessageError(f"{what} holds a non-finite value ({values.tolist()})")
     return values
 
@@ -336,17 +373,37 @@ def joint_state_cdr(ns: int, q: np.ndarray, qd: np.ndarray, effort: np.ndarray) 
     return encode_joint_state(ns, FRAME_ID, JOINT_NAMES, q, qd, effort)
 
 
+@lru_cache(maxsize=16)
+def _joint_indices(names: tuple[str, ...]) -> np.ndarray | str:
+    """Where each of JOINT_NAMES is in ``names``, or why that cannot be read (a sentence)."""
+    missing = [name for name in JOINT_NAMES if name not in names]
+    repeated = [name for name in JOINT_NAMES if names.count(name) > 1]
+    if missing or repeated:
+        problem = f"lack {missing}" if missing else f"name {repeated} more than once"
+        return f"joint state names {list(names)} {problem}; they must hold {list(JOINT_NAMES)}"
+    return np.array([names.index(name) for name in JOINT_NAMES])
+
+
 def parse_joint_state(msg: object) -> tuple[int, np.ndarray, np.ndarray]:
     """(stamp [ns], q (5,), qd (5,)) of a /joint_states message (CDR bytes or object).
 
-    MessageError if it is unusable: unreadable, other joints, non-finite, or
-    a leg length <= 0.
+    The joints are read by name, in any order, other joints ignored (as
+    ros2_control's joint_state_broadcaster orders them as it likes).
+    MessageError if it is unusable: unreadable, a joint missing or named
+    twice, a vector not of one value per name, non-finite, or a leg length
+    <= 0.
     """
     fields = _joint_state_fields(msg)
+    position, velocity = fields.position, fields.velocity
     if fields.names != JOINT_NAMES:
-        raise MessageError(f"joint state names {list(fields.names)} are not {list(JOINT_NAMES)}")
-    q = _finite_vector(fields.position, 5, "joint state position")
-    qd = _finite_vector(fields.velocity, 5, "joint state velocity")
+        indices = _joint_indices(fields.names)
+        if isinstance(indices, str):
+            raise MessageError(indices)
+        count = len(fields.names)
+        position = _finite_vector(position, count, "joint state position", check=False)[indices]
+        velocity = _finite_vector(velocity, count, "joint state velocity", check=False)[indices]
+    q = _finite_vector(position, 5, "joint state position")
+    qd = _finite_vector(velocity, 5, "joint state velocity")
     if q[1] <= 0.0 or q[3] <= 0.0:
         raise MessageError(
             f"joint state has leg lengths zeta1={float(q[1])!r}, "
@@ -374,6 +431,31 @@ def parse_effort_command(msg: object) -> tuple[int, np.ndarray]:
             f"effort command names {list(fields.names)} are not {list(ACTUATED_JOINT_NAMES)}"
         )
     return fields.ns, _finite_vector(fields.effort, 3, "effort command")
+
+
+def forward_command_cdr(values: np.ndarray) -> bytes:
+    """A forward command (std_msgs/Float64MultiArray, CDR bytes) of efforts [N.m, N]: no stamp.
+
+    ``values`` (3,) in the order of the controller's ``actuated_joints``.
+    """
+    return encode_float64_multi_array(values)
+
+
+def parse_forward_command(msg: object) -> np.ndarray:
+    """The efforts (3,) [T1, F1, F2] of a forward command (CDR bytes or Float64MultiArray object).
+
+    The values in the order theta1, zeta1, zeta2.  MessageError if it is
+    unreadable, not three values or non-finite (the plant then holds the
+    last good command, where ros2_control drops it and holds the last one).
+    """
+    if isinstance(msg, bytes):
+        try:
+            values = decode_float64_multi_array(msg)
+        except CdrError as exc:
+            raise MessageError(f"unreadable Float64MultiArray: {exc}") from None
+    else:
+        values = np.array(msg.data, dtype=float)
+    return _finite_vector(values, 3, "forward command")
 
 
 def pose_cdr(ns: int, x: np.ndarray) -> bytes:

@@ -2,15 +2,18 @@
 
 ``PlantNode`` (node ``plant``) is a thin rclpy adapter around
 :mod:`rpr_plant.stepping`: its ROS parameters become a
-:class:`~rpr_plant.stepping.PlantSettings`; /effort_commands messages (read
-as CDR bytes) and the monotonic clock feed the mode's session (lockstep:
+:class:`~rpr_plant.stepping.PlantSettings`; the commands (read as CDR
+bytes: /effort_commands JointStates, or with ``command_interface``
+``forward_command`` ros2_control's Float64MultiArray on ``command_topic``,
+paired with the newest state as :mod:`rpr_interfaces.command_interface`
+explains) and the monotonic clock feed the mode's session (lockstep:
 event driven; realtime: a wall-clock schedule, under SCHED_FIFO); the states
 it takes go out on /joint_states, /platform/pose, /clock and /diagnostics,
 encoded by :mod:`rpr_interfaces.cdr`.  The protocols, the command watchdog
 and the loop statistics are described in :mod:`rpr_plant.stepping`.
 
 Stepping starts once enough subscribers are matched on /joint_states and a
-controller publishes on /effort_commands.  Events (JSON lines on stdout,
+controller publishes on the command topic.  Events (JSON lines on stdout,
 :mod:`rpr_interfaces.contract`): ``started``, ``progress`` every 5 % of the
 run, ``finished`` with the run's figures.  Exit codes of :func:`main`: 0 run
 complete, 2 invalid parameter, 3 start-up or command timeout, 130 stopped by
@@ -36,8 +39,10 @@ from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 from rpr_interfaces import cdr, contract, realtime, topics
+from rpr_interfaces.command_interface import FORWARD_COMMAND, check_command_topic
 from rpr_interfaces.node_kit import ParameterError, emit_event, help_epilog, node_main
 from rpr_interfaces.qos import LATEST_QOS, STEP_QOS
 from rpr_plant import stepping
@@ -70,6 +75,9 @@ class PlantNode(Node):
             mode = MODE_SPEC.declare(self)
             values = {spec.name: spec.declare(self) for spec in parameter_specs(mode)}
             self.settings = plant_settings(mode, values)
+            forward = values["command_interface"] == FORWARD_COMMAND
+            forward_topic = check_command_topic(values["command_topic"])
+            command_topic = forward_topic if forward else topics.TOPIC_EFFORT_COMMANDS
         except ValueError as exc:
             self.destroy_node()
             raise ParameterError(str(exc)) from None
@@ -88,18 +96,26 @@ class PlantNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.TOPIC_DIAGNOSTICS, STEP_QOS)
         # Only the newest command matters: in lockstep there is one in flight, and in
         # realtime a one-deep reader never makes the loop work through stale commands.
-        self._command_sub = self.create_subscription(
-            JointState, topics.TOPIC_EFFORT_COMMANDS, self._on_command, LATEST_QOS, raw=True
+        self._command_sub = (
+            self.create_subscription(
+                Float64MultiArray, command_topic, self._on_forward_command, LATEST_QOS, raw=True
+            )
+            if forward
+            else self.create_subscription(
+                JointState, command_topic, self._on_command, LATEST_QOS, raw=True
+            )
         )
         required = values["required_subscribers"]
-        self._gate = stepping.StartupGate(required, values["startup_timeout"], time.monotonic_ns())
+        self._gate = stepping.StartupGate(
+            required, values["startup_timeout"], time.monotonic_ns(), command_topic
+        )
         self._startup_timer = self.create_timer(
             STARTUP_POLL, self._check_startup, clock=self._steady
         )
         self.get_logger().info(
             f"{mode} plant, dt = {self.settings.dt:g} s, {self.settings.steps} steps: waiting for "
             f"{required} subscriber(s) on {topics.TOPIC_JOINT_STATES} and a publisher on "
-            f"{topics.TOPIC_EFFORT_COMMANDS}"
+            f"{command_topic}"
         )
 
     def _publish_state(self, state: stepping.State) -> None:
@@ -196,13 +212,31 @@ class PlantNode(Node):
             stamped = "without a readable stamp"
             if stamp is not None:
                 stamped = f"stamped {cdr.seconds_from_ns(stamp)!r} s"
-            count = self.session.reject()
-            self.get_logger().warning(
-                f"rejected effort command {stamped} ({count} so far), holding "
-                f"the last good one: {exc}",
-                throttle_duration_sec=1.0,
-            )
-            self._publish_diagnostics(contract.WARN, f"rejected command: {exc}")
+            self._reject(f"effort command {stamped}", exc)
+        self._take(stamp, efforts)
+
+    def _on_forward_command(self, msg: bytes) -> None:
+        """One forward command (Float64MultiArray, CDR bytes): the answer to the newest state."""
+        efforts: np.ndarray | None
+        stamp = self.session.newest_stamp_ns()
+        try:
+            efforts = cdr.parse_forward_command(msg)
+        except cdr.MessageError as exc:
+            efforts = None
+            self._reject(f"forward command for t = {cdr.seconds_from_ns(stamp)!r} s", exc)
+        self._take(stamp, efforts)
+
+    def _reject(self, what: str, exc: cdr.MessageError) -> None:
+        """Count, log (throttled) and diagnose an unusable command; the last good one is held."""
+        count = self.session.reject()
+        self.get_logger().warning(
+            f"rejected {what} ({count} so far), holding the last good one: {exc}",
+            throttle_duration_sec=1.0,
+        )
+        self._publish_diagnostics(contract.WARN, f"rejected command: {exc}")
+
+    def _take(self, stamp: int | None, efforts: np.ndarray | None) -> None:
+        """Hand a command (``efforts`` None: rejected) to the session; publish what follows."""
         outcome = self.session.command(stamp, efforts, time.monotonic_ns())
         if isinstance(outcome, stepping.State):
             self._publish_state(outcome)
@@ -272,7 +306,7 @@ def main(args: Sequence[str] | None = None) -> int:
         node_name="plant",
         description="Simulated 2-RPR manipulator: integrates the dynamics (RK4) and publishes "
         "/joint_states, /platform/pose, /clock and /diagnostics; takes efforts on "
-        "/effort_commands.",
+        "/effort_commands, or as ros2_control forward commands on command_topic.",
         epilog=help_epilog(
             [MODE_SPEC, *parameter_specs()],
             "For the plant, exit code 0 is a complete run and 3 a start-up or command timeout.",

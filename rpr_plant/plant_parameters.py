@@ -13,6 +13,7 @@ from dataclasses import fields
 from typing import Any
 
 from rpr_interfaces import realtime
+from rpr_interfaces.command_interface import COMMAND_INTERFACES, TOPIC_FORWARD_COMMANDS
 from rpr_interfaces.node_kit import ParameterSpec
 from rpr_plant.model import ManipulatorParams
 from rpr_plant.stepping import MODES, TIMEOUT_POLICIES, PlantSettings
@@ -73,6 +74,21 @@ def parameter_specs(mode: str = MODES[0]) -> list[ParameterSpec]:
             "efforts applied after a command timeout: "
             "zero_effort (all 0) or hold_last (the last valid command)",
             choices=TIMEOUT_POLICIES,
+        ),
+        ParameterSpec(
+            "command_interface",
+            COMMAND_INTERFACES[0],
+            "how the efforts come: joint_state (sensor_msgs/JointState on /effort_commands, "
+            "stamped) or forward_command (std_msgs/Float64MultiArray on command_topic, "
+            "T1 [N.m], F1 [N], F2 [N] in the order theta1, zeta1, zeta2, as ros2_control's "
+            "forward command controllers take them; paired with the states by order of arrival)",
+            choices=COMMAND_INTERFACES,
+        ),
+        ParameterSpec(
+            "command_topic",
+            TOPIC_FORWARD_COMMANDS,
+            "topic of the forward commands (command_interface forward_command)",
+            constraints="an absolute ROS topic name",
         ),
         ParameterSpec("publish_clock", True, "publish the simulated time on /clock"),
         ParameterSpec(

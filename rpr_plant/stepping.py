@@ -243,11 +243,20 @@ class StartupGate:
         Wall time [s] to wait for them, counted from ``created_ns``.
     created_ns
         When the node came up [ns].
+    command_topic
+        The topic the controller publishes its commands on.
     """
 
-    def __init__(self, required_subscribers: int, timeout: float, created_ns: int) -> None:
+    def __init__(
+        self,
+        required_subscribers: int,
+        timeout: float,
+        created_ns: int,
+        command_topic: str = TOPIC_EFFORT_COMMANDS,
+    ) -> None:
         self.required_subscribers = required_subscribers
         self.timeout = timeout
+        self.command_topic = command_topic
         self._deadline_ns = created_ns + _ns(timeout)
         self._matched_ns: int | None = None
 
@@ -265,7 +274,7 @@ class StartupGate:
         return (
             f"start-up timeout: after startup_timeout = {self.timeout:g} s "
             f"{TOPIC_JOINT_STATES} has {subscribers} of {self.required_subscribers} "
-            f"required subscriber(s) and {TOPIC_EFFORT_COMMANDS} has {controllers} "
+            f"required subscriber(s) and {self.command_topic} has {controllers} "
             f"publisher(s)"
         )
 
@@ -407,6 +416,16 @@ class PlantSession:
         """End the run on a start-up timeout (exit code 3)."""
         self.counters.timeouts += 1
         return self._end(EXIT_FAILURE, ERROR, reason, now_ns)
+
+    def newest_stamp_ns(self) -> int:
+        """The stamp [ns] of the newest state: the one an unstamped (forward) command answers.
+
+        In lockstep it is the one state outstanding, so taking each unstamped
+        command as stamped so pairs it with the state it answers (why:
+        :mod:`rpr_interfaces.command_interface`); in realtime it attributes a
+        command to the newest state.
+        """
+        return step_time_ns(self.step, self._dt_ns)
 
     def _stamped_step(self, stamp: int | None) -> int | None:
         """The step whose state a command stamped ``stamp`` [ns] answers; None if it names none."""

@@ -449,7 +449,7 @@ def test_malformed_and_stale_states_get_no_command(harness: Harness) -> None:
     inf_qd[4] = math.inf
     malformed = [
         ("names", state(ns, q, qd, name=["a", "b", "c", "d", "e"]), "names"),
-        ("order", state(ns, q, qd, name=["zeta1", "theta1", "theta2", "zeta2", "theta3"]), "names"),
+        ("twice", state(ns, q, qd, name=["theta1", "theta1", "theta2", "zeta2", "theta3"]), "lack"),
         ("NaN", state(ns, nan_q, qd), "non-finite"),
         ("inf", state(ns, q, inf_qd), "non-finite"),
         ("short position", state(ns, q[:4], qd), "4 values"),
