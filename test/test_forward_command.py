@@ -82,6 +82,7 @@ from rpr_plant.dynamics import generalised_efforts, rk4_step
 from rpr_plant.model import ManipulatorParams, project_onto_loop_closure
 from rpr_plant.plant_node import PlantNode
 from rpr_plant.plant_parameters import DEFAULT_INITIAL_Q
+from rpr_plant.stepping import LockstepSession, PlantSettings, Startup, StartupGate
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 RNG = np.random.default_rng(16)
@@ -91,6 +92,11 @@ WAIT_S = 30.0
 """Bound [s] on every wait for a message or a process (the machine is shared)."""
 BIN = Path(sys.executable).parent
 FORWARD = [Parameter("command_interface", value=FORWARD_COMMAND)]
+
+
+def scripted_efforts(k: int) -> np.ndarray:
+    """Efforts [T1, F1, F2] the fake controller answers state k with (varied per step)."""
+    return np.array([20.0 * np.sin(0.3 * k), 15.0 - 0.5 * k, -8.0 + 0.25 * k])
 
 
 def spin_until(executor, done: Callable[[], bool], what: str, timeout: float = WAIT_S) -> None:
@@ -245,6 +251,47 @@ def test_other_topic_names_are_refused_in_one_sentence(topic: str) -> None:
         check_command_topic(topic)
 
 
+def lockstep_settings(steps: int) -> PlantSettings:
+    return PlantSettings.from_values(
+        mode="lockstep",
+        dt=DT,
+        duration=steps * DT,
+        command_timeout=0.5,
+        timeout_policy="zero_effort",
+        initial_q=DEFAULT_INITIAL_Q,
+        manipulator=ManipulatorParams().to_dict(),
+    )
+
+
+def test_unstamped_commands_pair_with_the_states_as_stamped_ones_do() -> None:
+    """Lockstep: stamping each command like the newest state is the stamped protocol."""
+    stamped, unstamped = (
+        LockstepSession(lockstep_settings(6)),
+        LockstepSession(lockstep_settings(6)),
+    )
+    for session in (stamped, unstamped):
+        session.start(0)
+    for k in range(7):
+        assert unstamped.newest_stamp_ns() == step_time_ns(k, DT_NS)
+        a = stamped.command(step_time_ns(k, DT_NS), scripted_efforts(k), k)
+        b = unstamped.command(unstamped.newest_stamp_ns(), scripted_efforts(k), k)
+        if k < 6:
+            assert (a.step, b.step) == (k + 1, k + 1)
+            np.testing.assert_array_equal(a.q, b.q)
+            np.testing.assert_array_equal(a.qd, b.qd)
+        else:  # the command for the last state ends the run
+            assert a.code == b.code == EXIT_OK
+    # The zero command the controller sends when it stops comes after the end: not taken.
+    assert unstamped.command(unstamped.newest_stamp_ns(), np.zeros(3), 7) is None
+    assert unstamped.counters.stale == 1 and unstamped.step == 6
+
+
+def test_start_up_timeout_names_the_forward_command_topic() -> None:
+    gate = StartupGate(1, 0.1, 0, TOPIC_FORWARD_COMMANDS)
+    assert gate.check(1, 0, 200_000_000) is Startup.TIMEOUT
+    assert f"and {TOPIC_FORWARD_COMMANDS} has 0 publisher(s)" in gate.reason(1, 0)
+
+
 # ---------------------------------------------------------------------------
 # The controller node
 # ---------------------------------------------------------------------------
@@ -379,11 +426,6 @@ def test_controller_sends_one_zero_command_when_stopped(ros_context: rclpy.Conte
 # ---------------------------------------------------------------------------
 # The plant node
 # ---------------------------------------------------------------------------
-
-
-def scripted_efforts(k: int) -> np.ndarray:
-    """Efforts [T1, F1, F2] the fake controller answers state k with (varied per step)."""
-    return np.array([20.0 * np.sin(0.3 * k), 15.0 - 0.5 * k, -8.0 + 0.25 * k])
 
 
 class FakeForwardController(Node):
