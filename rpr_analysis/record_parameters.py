@@ -7,13 +7,21 @@ the recorder) without loading ROS.
 
 from __future__ import annotations
 
+from rpr_interfaces.command_interface import FORWARD_COMMAND_TYPE, TOPIC_FORWARD_COMMANDS
 from rpr_interfaces.parameter_spec import ParameterSpec
 from rpr_interfaces.topics import RECORDED_TOPIC_TYPES, TOPIC_TYPES
 
-__all__ = ["COMPRESSIONS", "PARAMETER_SPECS"]
+__all__ = ["COMPRESSIONS", "PARAMETER_SPECS", "RECORDABLE_TOPICS"]
 
 COMPRESSIONS: tuple[str, ...] = ("zstd", "none")
 """Values of the ``compression`` parameter: zstd MCAP chunks, or none."""
+
+RECORDABLE_TOPICS: dict[str, str] = {
+    **RECORDED_TOPIC_TYPES,
+    TOPIC_FORWARD_COMMANDS: FORWARD_COMMAND_TYPE,
+}
+"""What the recorder can record (topic -> type): the system's topics, /parameter_events and
+the forward commands."""
 
 PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
@@ -25,7 +33,7 @@ PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
         "topics",
         list(TOPIC_TYPES),
         "topics to record (absolute names); the system's by default",
-        constraints=f"each one of {', '.join(RECORDED_TOPIC_TYPES)}",
+        constraints=f"each one of {', '.join(RECORDABLE_TOPICS)}",
     ),
     ParameterSpec("compression", COMPRESSIONS[0], "MCAP chunk compression", choices=COMPRESSIONS),
     ParameterSpec(
