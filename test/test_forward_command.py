@@ -71,6 +71,7 @@ from rpr_interfaces.contract import (
 from rpr_interfaces.node_kit import ParameterError
 from rpr_interfaces.qos import STEP_QOS
 from rpr_interfaces.topics import (
+    RECORDED_TOPIC_TYPES,
     TOPIC_DESIRED_POSE,
     TOPIC_DIAGNOSTICS,
     TOPIC_EFFORT_COMMANDS,
@@ -534,9 +535,11 @@ def test_bad_forward_command_is_rejected_with_a_reason_and_last_good_held(
 def test_run_topics_swap_the_command_topic() -> None:
     recorded, controller = interface_topics(FORWARD_COMMAND)
     assert TOPIC_FORWARD_COMMANDS in recorded and TOPIC_EFFORT_COMMANDS not in recorded
-    assert set(recorded) == set(TOPIC_TYPES) - {TOPIC_EFFORT_COMMANDS} | {TOPIC_FORWARD_COMMANDS}
+    assert set(recorded) == set(RECORDED_TOPIC_TYPES) - {TOPIC_EFFORT_COMMANDS} | {
+        TOPIC_FORWARD_COMMANDS
+    }
     assert TOPIC_FORWARD_COMMANDS in controller and TOPIC_EFFORT_COMMANDS not in controller
-    assert interface_topics("joint_state")[0] == list(TOPIC_TYPES)
+    assert interface_topics("joint_state")[0] == list(RECORDED_TOPIC_TYPES)
 
 
 def forward_messages(series: TimeSeries, plant: ManipulatorParams, skip: set[int] = frozenset()):
@@ -631,18 +634,14 @@ def test_a_realtime_forward_bag_pairs_commands_with_the_answered_states(
 # rpr-run over both interfaces
 # ---------------------------------------------------------------------------
 
-RUN_DURATION = 0.7
-"""Plant duration [s] of the rpr-run comparison: scenario 5 crosses at 0.62 s (the modified law
-runs at k = 615..624), so 0.7 s holds the approach, the crossing and its exit at 70 % of the
-cost of the whole 1 s run; the controller keeps the scenario's 1 s motion."""
+RUN_DURATION = 1.0
+"""Duration [s] of the rpr-run comparison: scenario 5's whole run, approach, crossing and exit."""
 
 
 def rpr_run(root: Path, interface: str) -> tuple[Path, Path]:
     """A lockstep rpr-run of scenario 5 over ``interface``: its bag and its work directory."""
     from conftest import next_domain_id
 
-    params = root / "short.yaml"
-    params.write_text(f"plant:\n  ros__parameters:\n    duration: {RUN_DURATION}\n")
     bag, temp = root / interface, root / f"tmp-{interface}"
     temp.mkdir()
     done = subprocess.run(
@@ -652,8 +651,6 @@ def rpr_run(root: Path, interface: str) -> tuple[Path, Path]:
             "5",
             "--command-interface",
             interface,
-            "--params",
-            str(params),
             "--bag",
             str(bag),
             "--quiet",
