@@ -116,17 +116,20 @@ TABLE_1_LAWS = {
 }
 """The consistent sextics of Table 1 (t_d = 0.62 s, v_d = 1.7 m/s) for the true model and the
 controller's of scenarios 5-12 (masses 0.95), and a_P(T_d): what plan_consistent, the thesis'
-one-crossing planner that plan_time_law replaced, gave (commit d895327), to the last bit."""
+one-crossing planner that plan_time_law replaced, gave (commit d895327), to the last bit on the
+machine that recorded them.  LAPACK's solve is not bit-reproducible across CPUs (OpenBLAS picks
+its kernels by CPU: another one differs by 3e-14 relative), so they are compared to 1e-12."""
 
 
 @pytest.mark.parametrize("scale", [1.0, 0.95], ids=["model", "scaled-0.95"])
-def test_table_1_coefficients_are_unchanged_bit_for_bit(scale):
+def test_table_1_coefficients_are_unchanged(scale):
     plan = plan_time_law(DEFAULT.scaled(scale), LinePath(), 1.0, [(0.62, 1.7)])
     assert plan.kind == "polynomial" and not plan.chosen and plan.trajectory == "consistent"
     low, high, a_p = TABLE_1_LAWS[scale]
-    assert plan.law.coefficients == low + high
+    np.testing.assert_allclose(plan.law.coefficients, low + high, rtol=1e-12, atol=0)
     (crossing,) = plan.crossings
-    assert (crossing.s, crossing.t, crossing.v, crossing.a) == (0.6618041289032811, 0.62, 1.7, a_p)
+    assert (crossing.t, crossing.v) == (0.62, 1.7)
+    np.testing.assert_allclose([crossing.s, crossing.a], [0.6618041289032811, a_p], rtol=1e-12)
     assert crossing.a_required == crossing.a and crossing.residual < 1e-12
 
 
@@ -160,10 +163,11 @@ def test_polynomial_meets_its_conditions():
     conditions = [(0.3, 0.4, 2.0, 5.0), (0.7, 1.2, 1.5, -4.0)]
     law = polynomial_time_law(1.5, 1.0, conditions)
     assert len(law.coefficients) == 3 * 2 + 4
-    # Degree 9: the system's condition number is ~1e7, so ~1e-12 relative is met, 1e-10 asked.
+    # Degree 9: the system's condition number is ~1e7, so ~1e-12 relative is met, 1e-10 asked;
+    # a zero is met to the coefficients' size (~1e2) times that: 1e-10 absolute.
     for t, s, v, a in conditions:
-        np.testing.assert_allclose(law.evaluate(t)[:3], [s, v, a], rtol=1e-10, atol=1e-12)
-    np.testing.assert_allclose(law.evaluate(1.0)[:2], [1.5, 0.0], atol=1e-12)
+        np.testing.assert_allclose(law.evaluate(t)[:3], [s, v, a], rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(law.evaluate(1.0)[:2], [1.5, 0.0], atol=1e-10)
 
 
 # ---------------------------------------------------------------------------
