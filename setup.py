@@ -48,6 +48,7 @@ setup(
             "rpr-run = rpr_analysis.run:main",
             "rpr-report = rpr_analysis.report:main",
             "rpr-replay = rpr_analysis.replay:main",
+            "rpr-study = rpr_analysis.study:main",
         ],
     },
 )

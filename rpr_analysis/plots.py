@@ -34,8 +34,10 @@ if TYPE_CHECKING:
 __all__ = [
     "crossing_figure",
     "overlay_figure",
+    "metric_distribution_figure",
     "plan_figures",
     "scenario_figure",
+    "success_heatmap",
     "sweep_figures",
     "time_law_figure",
 ]
@@ -499,3 +501,71 @@ def plan_figures(check: PlanCheck, plant: ManipulatorParams, directory: Path) ->
         _time_law_panels(check, directory / f"{stem}-time-law.png"),
         _effort_panels(check, directory / f"{stem}-efforts.png"),
     ]
+
+
+def success_heatmap(
+    settings: Sequence[dict[str, float]],
+    rates: Sequence[float],
+    axes: dict[str, Sequence[float]],
+    x_key: str,
+    y_key: str,
+    path: Path,
+) -> Path:
+    """A study's success rate over two of its axes, averaged over the others; the path written.
+
+    ``settings``/``rates``: each grid point's settings and success rate (in [0, 1]);
+    ``axes``: every axis' values.
+    """
+    xs, ys = list(axes[x_key]), list(axes[y_key])
+    total = np.zeros((len(ys), len(xs)))
+    count = np.zeros((len(ys), len(xs)))
+    for point, rate in zip(settings, rates):
+        i, j = ys.index(point[y_key]), xs.index(point[x_key])
+        total[i, j] += rate
+        count[i, j] += 1
+    grid = total / np.maximum(count, 1)
+    fig, ax = plt.subplots(figsize=(1.2 + 0.9 * len(xs), 1.2 + 0.6 * len(ys)))
+    image = ax.imshow(grid, origin="lower", cmap="RdYlGn", vmin=0.0, vmax=1.0, aspect="auto")
+    for i in range(len(ys)):
+        for j in range(len(xs)):
+            ax.text(j, i, f"{grid[i, j]:.2f}", ha="center", va="center", fontsize=8)
+    ax.set_xticks(range(len(xs)), [f"{v:g}" for v in xs])
+    ax.set_yticks(range(len(ys)), [f"{v:g}" for v in ys])
+    ax.set_xlabel(x_key)
+    ax.set_ylabel(y_key)
+    others = [k for k in axes if k not in (x_key, y_key) and len(axes[k]) > 1]
+    note = f" (mean over {', '.join(others)})" if others else ""
+    ax.set_title(f"Success rate{note}", fontsize=10)
+    fig.colorbar(image, ax=ax, fraction=0.05)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def metric_distribution_figure(
+    labels: Sequence[str],
+    values: Sequence[Sequence[Sequence[float]]],
+    names: Sequence[str],
+    units: Sequence[str],
+    limits: Sequence[float] | None,
+    title: str,
+    path: Path,
+) -> Path:
+    """Box plots of one metric of a study per grid point, one panel per component.
+
+    ``values[j][p]``: component j's values over the runs of grid point p (labelled
+    ``labels[p]``); ``limits``: the success bound of each component, drawn if given.
+    """
+    fig, axes = plt.subplots(
+        len(names), 1, figsize=(max(6.0, 0.35 * len(labels) + 2.0), 2.6 * len(names)), sharex=True
+    )
+    for j, (ax, name, unit) in enumerate(zip(np.atleast_1d(axes), names, units)):
+        ax.boxplot([v if len(v) else [np.nan] for v in values[j]], whis=(5, 95), showfliers=True)
+        if limits is not None:
+            ax.axhline(limits[j], color="r", lw=0.8, ls="--", label="success bound")
+            ax.legend(fontsize=7)
+        ax.set_ylabel(f"{name} [{unit}]")
+        ax.grid(True, lw=0.3)
+    ax.set_xticks(range(1, len(labels) + 1), labels, rotation=90, fontsize=7)
+    fig.suptitle(f"{title} per grid point (boxes: quartiles, whiskers: 5-95 %)", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)

@@ -31,7 +31,15 @@ from rpr_analysis.scenarios import (
     load_scenarios,
     thesis_scenario,
 )
-from rpr_analysis.sweep import SWEEP_KEYS, SweepError, parse_grid, run_sweep
+from rpr_analysis.sweep import (
+    SETTING_KEYS,
+    SWEEP_KEYS,
+    SweepError,
+    parse_axis,
+    parse_grid,
+    run_sweep,
+    sweep_scenario,
+)
 from rpr_analysis.tables import (
     format_crossing_tables,
     format_tables,
@@ -261,6 +269,13 @@ def build_parser() -> argparse.ArgumentParser:
         "[mass_scale=0.9,0.95,1.0] [blend_width_deg=0,0.5,1]; keys: " + ", ".join(SWEEP_KEYS),
     )
     parser.add_argument(
+        "--set",
+        nargs="+",
+        metavar="KEY=VALUE",
+        help="run the scenario(s) with these settings, e.g. eps_deg=1.0 omega0=40 dt=0.002 "
+        "(what rpr-study's worst runs name); keys: " + ", ".join(SETTING_KEYS),
+    )
+    parser.add_argument(
         "--sampling",
         choices=SAMPLINGS,
         default="zoh",
@@ -319,6 +334,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         scenarios = load_scenarios(args.scenarios_file, plant)
     except ConfigError as exc:
         return fail(PROG, str(exc))
+    if args.set:
+        try:
+            point = dict(parse_axis(setting, SETTING_KEYS) for setting in args.set)
+        except SweepError as exc:
+            return fail(PROG, str(exc).replace("sweep axis", "--set"))
+        if any(len(values) != 1 for values in point.values()):
+            return fail(PROG, f"--set {' '.join(args.set)}: give one value per key")
+        point = {key: values[0] for key, values in point.items()}
+        try:
+            scenarios = {sid: sweep_scenario(sc, point) for sid, sc in scenarios.items()}
+        except ValueError as exc:
+            return fail(PROG, f"--set {' '.join(args.set)}: {exc}")
     if args.sweep:
         return sweep_main(args, plant, scenarios)
     if args.scenario is None:

@@ -25,6 +25,7 @@ from rpr_plant.model import ManipulatorParams
 
 __all__ = [
     "MAX_RUNS",
+    "SETTING_KEYS",
     "SWEEP_KEYS",
     "SweepError",
     "parse_axis",
@@ -50,6 +51,13 @@ the ranges that scenario files and the controller accept (ControllerSettings: om
 (0, 1e4], singularity_eps in (0, 90) deg, blend_width >= 0 (0: the hard switch); the
 controller's model.mass_scale in (0, 10))."""
 
+SETTING_KEYS: dict[str, tuple[str, float, float, bool, bool]] = {
+    **SWEEP_KEYS,
+    "dt": ("control step and RK4 step [s]", 0.0, 0.1, False, True),
+}
+"""The keys :func:`sweep_scenario` applies: :data:`SWEEP_KEYS` and the step dt (a sweep's runs
+share one dt; a study groups its runs by dt)."""
+
 MAX_RUNS = 5000
 """The most runs a sweep may have."""
 
@@ -69,15 +77,18 @@ def _number(text: str, axis: str) -> float:
     return value
 
 
-def parse_axis(axis: str) -> tuple[str, list[float]]:
-    """``key=start:stop:step`` or ``key=v1,v2,...`` -> (key, values)."""
+def parse_axis(
+    axis: str, keys: dict[str, tuple[str, float, float, bool, bool]] = SWEEP_KEYS
+) -> tuple[str, list[float]]:
+    """``key=start:stop:step`` or ``key=v1,v2,...`` -> (key, values).
+
+    ``keys``: the accepted keys and their ranges, as :data:`SWEEP_KEYS` (its default).
+    """
     key, sep, spec = axis.partition("=")
     if not sep or not spec:
         raise SweepError(f"sweep axis {axis!r} must look like key=start:stop:step or key=v1,v2,...")
-    if key not in SWEEP_KEYS:
-        raise SweepError(
-            f"sweep axis {axis!r}: unknown key {key!r}; accepted: {', '.join(SWEEP_KEYS)}"
-        )
+    if key not in keys:
+        raise SweepError(f"sweep axis {axis!r}: unknown key {key!r}; accepted: {', '.join(keys)}")
     if ":" in spec:
         parts = spec.split(":")
         if len(parts) != 3:
@@ -93,7 +104,7 @@ def parse_axis(axis: str) -> tuple[str, list[float]]:
         values = [start + i * step for i in range(count)]
     else:
         values = [_number(v, axis) for v in spec.split(",")]
-    meaning, low, high, low_included, high_included = SWEEP_KEYS[key]
+    meaning, low, high, low_included, high_included = keys[key]
     for value in values:
         above = low <= value if low_included else low < value
         below = value <= high if high_included else value < high
@@ -119,7 +130,7 @@ def parse_grid(axes: Sequence[str]) -> list[dict[str, float]]:
 
 
 def sweep_scenario(base: Scenario, point: dict[str, float]) -> Scenario:
-    """The base scenario with one grid point's settings."""
+    """The base scenario with one grid point's settings (:data:`SETTING_KEYS`)."""
     changes: dict[str, Any] = {}
     if "eps_deg" in point:
         changes["singularity_eps"] = math.radians(point["eps_deg"])
@@ -133,6 +144,7 @@ def sweep_scenario(base: Scenario, point: dict[str, float]) -> Scenario:
         id=f"{base.id}:" + ",".join(f"{k}={v:g}" for k, v in point.items()),
         controller=controller,
         mass_scale=point.get("mass_scale", base.mass_scale),
+        dt=point.get("dt", base.dt),
     )
 
 

@@ -1,0 +1,956 @@
+"""``rpr-study``: robustness studies -- a grid of settings times Monte Carlo draws, on Dask.
+
+A study file (YAML) names a base scenario and how to vary it:
+
+.. code-block:: yaml
+
+    base: "5"                      # scenario id
+    scenarios_file: my.yaml        # optional; relative to the study file (default: the shipped one)
+    manipulator_file: arm.yaml     # optional; relative to the study file
+    sampling: zoh                  # optional: zoh | continuous
+    grid:                          # one axis per key, in this order: a list or "start:stop:step"
+      eps_deg: [0.25, 0.5, 1.0]
+      omega0: "20:60:20"
+      noise_scale: [0, 1, 2]
+    monte_carlo:
+      samples: 20                  # runs per grid point
+      seed: 2026
+      noise: {distribution: gaussian, std: [10 values]}   # optional
+      parameter_error: {distribution: uniform, width: 0.05}  # optional
+    success:                       # every criterion given must hold
+      effort_limits: controller    # or [T1 N.m, F1 N, F2 N]
+      error_after_crossing: [2.0, 2.0, 0.5]   # [mm, mm, deg]
+      no_saturation: true
+      cross_every_singularity: true
+
+Grid keys (:data:`GRID_KEYS`): the controller settings of the sweep
+(:data:`~rpr_analysis.sweep.SWEEP_KEYS`), ``dt`` [s], ``noise_scale`` (the
+noise's standard deviations are ``std`` times it) and ``delay_steps``
+(command delay, whole control steps).  Run ``i`` is grid point ``i //
+samples``, sample ``i % samples``; its random draws come from
+``numpy.random.default_rng([seed, i])`` alone, so a run's figures do not
+depend on how the runs are chunked, on the number of workers or on the
+scheduler.
+
+Runs sharing dt are grouped into chunks, each simulated as one numpy
+batch (:func:`rpr_analysis.offline.simulate_batch`) by a Dask task; only
+per-run figures travel back.  Every finished chunk's runs are appended to
+``DIR/runs.jsonl`` at once (one JSON object per line), the study file is
+copied to ``DIR/study.yaml``; ``--resume`` runs only the missing ones.
+At the end ``runs.jsonl`` is rewritten sorted by run index, and
+``DIR/summary.json`` and ``DIR/figures/`` are written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import itertools
+import json
+import logging
+import math
+import os
+import shlex
+import shutil
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from rpr_analysis.cli import (
+    PROGRESS_PERIOD_LOG,
+    PROGRESS_PERIOD_TTY,
+    fail,
+    interruptible,
+    output_problem,
+)
+from rpr_analysis.metrics import compute_metrics, crossing_windows, error_report_units
+from rpr_analysis.offline import SAMPLINGS, TimeSeries, simulate_batch
+from rpr_analysis.plots import metric_distribution_figure, success_heatmap
+from rpr_analysis.scenarios import (
+    ConfigError,
+    Scenario,
+    load_manipulator,
+    load_scenarios,
+    read_yaml,
+)
+from rpr_analysis.sweep import SETTING_KEYS, SweepError, parse_axis, sweep_scenario
+from rpr_plant.model import ManipulatorParams, drive_determinant
+
+__all__ = [
+    "CRITERIA",
+    "GRID_KEYS",
+    "MAX_RUNS",
+    "TASK_RUN_STEPS",
+    "WORST_RUNS",
+    "RunSpec",
+    "Study",
+    "SuccessCriterion",
+    "build_parser",
+    "load_study",
+    "main",
+    "plan_chunks",
+    "read_runs",
+    "run_chunk",
+    "summarize",
+]
+
+PROG = "rpr-study"
+
+GRID_KEYS: dict[str, tuple[str, float, float, bool, bool]] = {
+    **SETTING_KEYS,
+    "noise_scale": ("factor on the noise's standard deviations", 0.0, 1e3, True, True),
+    "delay_steps": ("command delay [control steps]", 0.0, 1000.0, True, True),
+}
+"""Grid key -> (meaning, lower bound, upper bound, whether each bound is accepted), as
+:data:`~rpr_analysis.sweep.SWEEP_KEYS`; ``delay_steps`` takes whole numbers."""
+
+MAX_RUNS = 10_000_000
+"""The most runs a study may have."""
+
+TASK_RUN_STEPS = 1_500_000
+"""Run-steps (runs x control steps) of the largest chunk: about 250 MB of series in a worker."""
+
+WORST_RUNS = 10
+"""How many of the worst runs the summary lists, with their rpr-sim command."""
+
+CRITERIA: tuple[str, ...] = ("diverged", "effort", "error", "saturation", "crossing")
+"""What can make a run fail: the simulation diverged, a peak effort over its limit, the error
+after the last crossing over its bound, a saturated step, a singularity not crossed."""
+
+QUANTILES: tuple[float, ...] = (0.05, 0.5, 0.95)
+"""The quantiles of the summary's metric figures (besides the largest value)."""
+
+_TOP_KEYS = {"base", "grid", "monte_carlo", "success"}
+_OPTIONAL_TOP_KEYS = {"scenarios_file", "manipulator_file", "sampling"}
+_MC_KEYS = {"samples", "seed"}
+_OPTIONAL_MC_KEYS = {"noise", "parameter_error"}
+_NOISE_KEYS = {"std"}
+_NOISE_DISTRIBUTIONS = ("gaussian",)
+_PARAMETER_ERROR_KEYS = {"distribution", "width"}
+PARAMETER_ERROR_DISTRIBUTIONS: tuple[str, ...] = ("uniform", "normal")
+_SUCCESS_KEYS = {
+    "effort_limits",
+    "error_after_crossing",
+    "no_saturation",
+    "cross_every_singularity",
+}
+_NOISE_VALUES = 10
+_BODIES = 5
+
+
+class StudyError(ValueError):
+    """A study file that cannot be run; the text says why in one sentence."""
+
+
+@dataclass(frozen=True)
+class SuccessCriterion:
+    """What a successful run is; each criterion None / False is not checked.
+
+    effort_limits (3,) [N.m, N, N] the largest |effort| allowed; error_bound (3,)
+    [mm, mm, deg] the largest |error| allowed after the last crossing; no_saturation:
+    no step saturated; cross_every_singularity: the plant crossed every planned crossing.
+    """
+
+    effort_limits: tuple[float, float, float] | None
+    error_bound: tuple[float, float, float] | None
+    no_saturation: bool
+    cross_every_singularity: bool
+
+    def failures(self, metrics: dict[str, Any]) -> list[str]:
+        """The :data:`CRITERIA` a run's figures break (empty: a success)."""
+        if metrics.get("diverged") is not None:
+            return ["diverged"]
+        out = []
+        if self.effort_limits is not None and any(
+            p > lim for p, lim in zip(metrics["peak_effort"], self.effort_limits)
+        ):
+            out.append("effort")
+        after = metrics["error_after_crossing"]
+        if self.error_bound is not None and any(e > b for e, b in zip(after, self.error_bound)):
+            out.append("error")
+        if self.no_saturation and metrics["saturated_steps"] > 0:
+            out.append("saturation")
+        if self.cross_every_singularity and metrics["crossed"] < metrics["crossings"]:
+            out.append("crossing")
+        return out
+
+    def margin(self, metrics: dict[str, Any]) -> float:
+        """How close a run is to failing: its largest ratio figure / limit (inf: diverged)."""
+        if metrics.get("diverged") is not None:
+            return math.inf
+        ratios = [0.0]
+        for values, limits in (
+            (metrics["peak_effort"], self.effort_limits),
+            (metrics["error_after_crossing"], self.error_bound),
+        ):
+            if limits is not None:
+                ratios += [v / lim for v, lim in zip(values, limits)]
+        return max(ratios)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a study: its index, grid point and sample, settings and random draws."""
+
+    index: int
+    point: int
+    sample: int
+    settings: dict[str, float]
+    draws: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Study:
+    """A validated study file (see the module docstring).
+
+    ``axes``: (key, values) in file order; ``noise_std`` (10,) the standard
+    deviations of the measurement noise at noise_scale 1 (positions [rad, m,
+    rad, m, rad] then velocities [rad/s, m/s, ...]), None without noise;
+    ``parameter_error``: (distribution, width) of each body's model factor,
+    None without; ``sim_args``: the rpr-sim options that name the base scenario.
+    """
+
+    name: str
+    base: Scenario
+    plant: ManipulatorParams
+    sampling: str
+    axes: tuple[tuple[str, tuple[float, ...]], ...]
+    samples: int
+    seed: int
+    noise_std: tuple[float, ...] | None
+    parameter_error: tuple[str, float] | None
+    success: SuccessCriterion
+    sim_args: tuple[str, ...]
+
+    @property
+    def points(self) -> list[dict[str, float]]:
+        """The grid points, the last axis varying fastest."""
+        keys = [k for k, _ in self.axes]
+        return [dict(zip(keys, combo)) for combo in itertools.product(*(v for _, v in self.axes))]
+
+    @property
+    def runs(self) -> int:
+        """The number of runs: grid points x samples."""
+        return math.prod(len(v) for _, v in self.axes) * self.samples
+
+    def draws(self, index: int) -> dict[str, Any]:
+        """Run ``index``'s random draws, from ``default_rng([seed, index])`` alone.
+
+        ``noise_seed``: the seed of its measurement noise; ``model_factors`` (5,): the factor
+        of each body's mass, inertia and centre offset in the controller's model.
+        """
+        rng = np.random.default_rng([self.seed, index])
+        out: dict[str, Any] = {"noise_seed": int(rng.integers(2**31))}
+        if self.parameter_error is not None:
+            distribution, width = self.parameter_error
+            if distribution == "uniform":
+                factors = rng.uniform(1.0 - width, 1.0 + width, _BODIES)
+            else:
+                factors = 1.0 + width * rng.standard_normal(_BODIES)
+            out["model_factors"] = [float(f) for f in factors]
+        return out
+
+    def run(self, index: int, points: Sequence[dict[str, float]] | None = None) -> RunSpec:
+        """The :class:`RunSpec` of run ``index`` (``points``: :attr:`points`, if at hand)."""
+        points = self.points if points is None else points
+        point = index // self.samples
+        return RunSpec(index, point, index % self.samples, points[point], self.draws(index))
+
+    def scenario(self, spec: RunSpec) -> Scenario:
+        """The base scenario with a run's controller settings and dt."""
+        return sweep_scenario(
+            self.base, {k: v for k, v in spec.settings.items() if k in SETTING_KEYS}
+        )
+
+    def sim_command(self, spec: RunSpec) -> str:
+        """The ``rpr-sim`` command that runs ``spec`` alone, with its draws."""
+        settings = [f"{k}={v!r}" for k, v in spec.settings.items() if k in SETTING_KEYS]
+        words = ["rpr-sim", *self.sim_args, "--sampling", self.sampling]
+        if settings:
+            words += ["--set", *settings]
+        return shlex.join(words)
+
+
+def _check_keys(path: Path, section: str, data: Any, required: set, optional: set = frozenset()):
+    """``data`` as a mapping with the required keys and no unknown one; StudyError otherwise."""
+    if not isinstance(data, dict):
+        raise StudyError(f"{path}: {section or 'the study'} must be a mapping")
+    prefix = f"{section}." if section else ""
+    unknown = sorted(str(k) for k in set(data) - required - optional)
+    if unknown:
+        raise StudyError(
+            f"{path}: unknown key '{prefix}{unknown[0]}'; "
+            f"accepted: {', '.join(sorted(required | optional))}"
+        )
+    missing = sorted(required - set(data))
+    if missing:
+        raise StudyError(f"{path}: missing key '{prefix}{missing[0]}'")
+    return data
+
+
+def _integer(path: Path, key: str, value: Any, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise StudyError(f"{path}: {key}={value!r} must be a whole number >= {low}")
+    return value
+
+
+def _numbers(path: Path, key: str, value: Any, count: int, positive: bool) -> tuple[float, ...]:
+    bound = "> 0" if positive else ">= 0"
+    if not isinstance(value, list) or len(value) != count:
+        raise StudyError(f"{path}: {key}={value!r} must be a list of {count} numbers {bound}")
+    for v in value:
+        ok = not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
+        if not ok or (v <= 0 if positive else v < 0):
+            raise StudyError(f"{path}: {key} holds {v!r}; each value must be a number {bound}")
+    return tuple(float(v) for v in value)
+
+
+def _axes(path: Path, grid: Any) -> tuple[tuple[str, tuple[float, ...]], ...]:
+    if not isinstance(grid, dict) or not grid:
+        raise StudyError(
+            f"{path}: grid must map at least one key ({', '.join(GRID_KEYS)}) to its values"
+        )
+    axes = []
+    for key, spec in grid.items():
+        if isinstance(spec, list) and spec:
+            bad = [v for v in spec if isinstance(v, bool) or not isinstance(v, (int, float))]
+            if bad:
+                raise StudyError(f"{path}: grid.{key} holds {bad[0]!r}, not a number")
+            text = ",".join(repr(float(v)) for v in spec)
+        elif isinstance(spec, str):
+            text = spec
+        else:
+            raise StudyError(
+                f"{path}: grid.{key}={spec!r} must be a non-empty list of numbers "
+                "or a range 'start:stop:step'"
+            )
+        try:
+            _, values = parse_axis(f"{key}={text}", GRID_KEYS)
+        except SweepError as exc:
+            raise StudyError(f"{path}: grid: {exc}") from None
+        if key == "delay_steps" and any(v != round(v) for v in values):
+            raise StudyError(f"{path}: grid.delay_steps={spec!r} must hold whole numbers of steps")
+        if len(set(values)) != len(values):
+            raise StudyError(f"{path}: grid.{key}={spec!r} lists a value twice")
+        axes.append((str(key), tuple(values)))
+    return tuple(axes)
+
+
+def _success(path: Path, data: Any, base: Scenario) -> SuccessCriterion:
+    data = _check_keys(path, "success", data, set(), _SUCCESS_KEYS)
+    if not data:
+        raise StudyError(
+            f"{path}: success must give at least one of {', '.join(sorted(_SUCCESS_KEYS))}"
+        )
+    limits = data.get("effort_limits")
+    if limits == "controller":
+        limits = tuple(float(v) for v in base.controller.effort_limits)
+    elif limits is not None:
+        if isinstance(limits, str):
+            raise StudyError(
+                f"{path}: success.effort_limits={limits!r} must be 'controller' "
+                "or three numbers > 0 [N.m, N, N]"
+            )
+        limits = _numbers(path, "success.effort_limits", limits, 3, positive=True)
+    bound = data.get("error_after_crossing")
+    if bound is not None:
+        bound = _numbers(path, "success.error_after_crossing", bound, 3, positive=True)
+    flags = {}
+    for key in ("no_saturation", "cross_every_singularity"):
+        value = data.get(key, False)
+        if not isinstance(value, bool):
+            raise StudyError(f"{path}: success.{key}={value!r} must be true or false")
+        flags[key] = value
+    return SuccessCriterion(limits, bound, **flags)
+
+
+def _relative(study_path: Path, value: Any, key: str) -> Path:
+    if not isinstance(value, str) or not value:
+        raise StudyError(f"{study_path}: {key}={value!r} must be a file name")
+    path = Path(value)
+    return path if path.is_absolute() else (study_path.parent / path).resolve()
+
+
+def load_study(path: Path) -> Study:
+    """Read and validate a study file; StudyError (one sentence) on the first problem.
+
+    The base scenario is loaded and checked as rpr-sim does, every grid
+    point's scenario is built (so a dt that does not fit the duration is
+    found here), and the number of runs is bounded by :data:`MAX_RUNS`.
+    """
+    path = Path(path)
+    try:
+        data = read_yaml(path)
+    except ConfigError as exc:
+        raise StudyError(str(exc)) from None
+    data = _check_keys(path, "", data, _TOP_KEYS, _OPTIONAL_TOP_KEYS)
+    sim_args: list[str] = []
+    files = {}
+    for key, option in (
+        ("scenarios_file", "--scenarios-file"),
+        ("manipulator_file", "--manipulator-file"),
+    ):
+        if key in data:
+            files[key] = _relative(path, data[key], key)
+            sim_args += [option, str(files[key])]
+    try:
+        plant = load_manipulator(files.get("manipulator_file"))
+        scenarios = load_scenarios(files.get("scenarios_file"), plant)
+    except ConfigError as exc:
+        raise StudyError(f"{path}: {exc}") from None
+    base_id = str(data["base"])
+    if base_id not in scenarios:
+        raise StudyError(
+            f"{path}: base={data['base']!r} is not a scenario of the file; "
+            f"known: {', '.join(scenarios)}"
+        )
+    sampling = data.get("sampling", "zoh")
+    if sampling not in SAMPLINGS:
+        raise StudyError(f"{path}: sampling={sampling!r} is not one of {', '.join(SAMPLINGS)}")
+    base = scenarios[base_id]
+    axes = _axes(path, data["grid"])
+    mc = _check_keys(path, "monte_carlo", data["monte_carlo"], _MC_KEYS, _OPTIONAL_MC_KEYS)
+    samples = _integer(path, "monte_carlo.samples", mc["samples"], 1)
+    seed = _integer(path, "monte_carlo.seed", mc["seed"], 0)
+    noise_std = None
+    if "noise" in mc:
+        noise = _check_keys(path, "monte_carlo.noise", mc["noise"], _NOISE_KEYS, {"distribution"})
+        if noise.get("distribution", "gaussian") not in _NOISE_DISTRIBUTIONS:
+            raise StudyError(
+                f"{path}: monte_carlo.noise.distribution={noise['distribution']!r} is not one of "
+                f"{', '.join(_NOISE_DISTRIBUTIONS)}"
+            )
+        noise_std = _numbers(path, "monte_carlo.noise.std", noise["std"], _NOISE_VALUES, False)
+    parameter_error = None
+    if "parameter_error" in mc:
+        pe = _check_keys(
+            path, "monte_carlo.parameter_error", mc["parameter_error"], _PARAMETER_ERROR_KEYS
+        )
+        if pe["distribution"] not in PARAMETER_ERROR_DISTRIBUTIONS:
+            raise StudyError(
+                f"{path}: monte_carlo.parameter_error.distribution={pe['distribution']!r} is not "
+                f"one of {', '.join(PARAMETER_ERROR_DISTRIBUTIONS)}"
+            )
+        width = pe["width"]
+        top = 1.0 if pe["distribution"] == "uniform" else 0.25
+        if isinstance(width, bool) or not isinstance(width, (int, float)) or not 0 <= width < top:
+            raise StudyError(
+                f"{path}: monte_carlo.parameter_error.width={width!r} must be in [0, {top:g}) "
+                f"for the {pe['distribution']} distribution (factors stay > 0)"
+            )
+        parameter_error = (pe["distribution"], float(width))
+    keys = [k for k, _ in axes]
+    if "noise_scale" in keys and noise_std is None:
+        raise StudyError(f"{path}: grid.noise_scale needs monte_carlo.noise (the std it scales)")
+    success = _success(path, data["success"], base)
+    study = Study(
+        name=path.stem,
+        base=base,
+        plant=plant,
+        sampling=sampling,
+        axes=axes,
+        samples=samples,
+        seed=seed,
+        noise_std=noise_std,
+        parameter_error=parameter_error,
+        success=success,
+        sim_args=("--scenario", base_id, *sim_args),
+    )
+    if study.runs > MAX_RUNS:
+        raise StudyError(
+            f"{path}: the study has {study.runs} runs; at most {MAX_RUNS} are accepted"
+        )
+    for point in study.points:
+        scenario = sweep_scenario(base, {k: v for k, v in point.items() if k in SETTING_KEYS})
+        if scenario.dt > scenario.duration:
+            raise StudyError(
+                f"{path}: grid.dt={scenario.dt!r} s must not exceed the scenario's "
+                f"duration={scenario.duration!r} s"
+            )
+    return study
+
+
+def _abs(values: Sequence[float]) -> list[float]:
+    return [abs(float(v)) for v in values]
+
+
+def run_figures(study: Study, scenario: Scenario, series: TimeSeries) -> dict[str, Any]:
+    """The figures a study keeps of one run (the series stay in the worker).
+
+    ``peak_effort`` (3,) largest |effort| [N.m, N, N]; ``final_error`` (3,)
+    |error| at the end; ``error_after_crossing`` (3,) the largest |error|
+    after the last crossing -- from the exit of its neighbourhood, or from
+    the sample nearest the singularity if the run never left it (the whole
+    run from 0.3 s when the path has no crossing) [mm, mm, deg];
+    ``saturated_steps``; ``crossings`` planned, ``crossed``: of the crossing
+    windows those in which the plant's |A| (Eq. 4.104) changed sign;
+    ``max_effort_step`` (3,) or None; ``diverged`` None.
+    """
+    plan = scenario.plan(scenario.controller_model(study.plant))
+    times = [c.t for c in plan.crossings]
+    metrics = compute_metrics(series, times)
+    err = np.abs(error_report_units(series.error))
+    if times:
+        exit_ = metrics["t_exit_per_crossing"][-1]
+        start_t = metrics["t_singular_per_crossing"][-1] if exit_ is None else exit_
+        after = _abs(err[series.t >= start_t].max(axis=0))
+    else:
+        after = metrics["max_abs_error_after_0_3s"] or _abs(err.max(axis=0))
+    sign = np.sign(drive_determinant(study.plant, series.q))
+    windows = crossing_windows(series.t, times)
+    step = metrics["max_effort_step"]
+    return {
+        "peak_effort": _abs(metrics["max_effort"]),
+        "final_error": _abs(metrics["ss_error_after"]),
+        "error_after_crossing": after,
+        "saturated_steps": metrics["saturated_steps"],
+        "crossings": len(times),
+        "crossed": sum(int(sign[w.start] != sign[w.stop - 1]) for w in windows),
+        "max_effort_step": None if step is None else _abs(step),
+        "diverged": None,
+    }
+
+
+def _record(study: Study, spec: RunSpec, metrics: dict[str, Any]) -> dict[str, Any]:
+    failures = study.success.failures(metrics)
+    return {
+        "run": spec.index,
+        "point": spec.point,
+        "sample": spec.sample,
+        "settings": spec.settings,
+        "draws": spec.draws,
+        "metrics": metrics,
+        "success": not failures,
+        "failures": failures,
+    }
+
+
+def _diverged(message: str) -> dict[str, Any]:
+    return {
+        "peak_effort": None,
+        "final_error": None,
+        "error_after_crossing": None,
+        "saturated_steps": None,
+        "crossings": None,
+        "crossed": None,
+        "max_effort_step": None,
+        "diverged": message,
+    }
+
+
+def _simulate(study: Study, specs: Sequence[RunSpec]) -> list[dict[str, Any]]:
+    """The records of ``specs`` run as one batch; a batch that fails is split in halves.
+
+    A batch of one runs as a batch of two copies: numpy evaluates a batch of
+    one on other code paths (different in the last bits), and a run's figures
+    must not depend on its chunk.  A run that fails alone is recorded as diverged.
+    """
+    scenarios = [study.scenario(s) for s in specs]
+    try:
+        series = simulate_batch(
+            scenarios * 2 if len(specs) == 1 else scenarios, study.plant, study.sampling
+        )
+        if not all(np.isfinite(s.q).all() and np.isfinite(s.efforts).all() for s in series):
+            raise ArithmeticError("the state or the efforts are not finite")
+    except (ValueError, ArithmeticError) as exc:
+        if len(specs) == 1:
+            return [_record(study, specs[0], _diverged(str(exc)))]
+        half = len(specs) // 2
+        return _simulate(study, specs[:half]) + _simulate(study, specs[half:])
+    return [
+        _record(study, spec, run_figures(study, sc, s))
+        for spec, sc, s in zip(specs, scenarios, series)
+    ]
+
+
+def run_chunk(study: Study, indices: Sequence[int]) -> list[str]:
+    """A Dask task: simulate the runs ``indices`` (one dt) as one batch; their JSON lines."""
+    points = study.points
+    records = _simulate(study, [study.run(i, points) for i in indices])
+    return [json.dumps(r, separators=(",", ":")) for r in records]
+
+
+def plan_chunks(study: Study, indices: Sequence[int], workers: int) -> list[list[int]]:
+    """Split runs into chunks of one dt each, at most :data:`TASK_RUN_STEPS` run-steps.
+
+    Each dt's runs are cut into at least ``workers`` chunks of nearly equal size
+    (when there are enough runs), and no chunk holds a single run unless its dt has only one.
+    """
+    points = study.points
+    groups: dict[float, list[int]] = {}
+    for i in sorted(indices):
+        groups.setdefault(points[i // study.samples].get("dt", study.base.dt), []).append(i)
+    chunks = []
+    for dt, members in groups.items():
+        steps = int(round(study.base.duration / dt))
+        largest = max(2, TASK_RUN_STEPS // max(steps, 1))
+        count = max(math.ceil(len(members) / largest), min(workers, len(members) // 2), 1)
+        size = math.ceil(len(members) / count)
+        pieces = [members[k : k + size] for k in range(0, len(members), size)]
+        if len(pieces) > 1 and len(pieces[-1]) == 1:
+            pieces[-2] += pieces.pop()
+        chunks += pieces
+    return chunks
+
+
+def read_runs(path: Path, runs: int) -> dict[int, str]:
+    """The complete lines of a runs.jsonl by run index (a torn last line is left out)."""
+    out: dict[int, str] = {}
+    if not path.exists():
+        return out
+    for line in path.read_text().splitlines(keepends=True):
+        if not line.endswith("\n"):
+            break
+        try:
+            index = json.loads(line)["run"]
+        except (json.JSONDecodeError, KeyError, TypeError):
+            continue
+        if isinstance(index, int) and 0 <= index < runs:
+            out.setdefault(index, line.rstrip("\n"))
+    return out
+
+
+class RunProgress:
+    """``runs 1200 / 10000 (12 %)  480 runs/s  ETA 18 s`` on stderr, rewritten on a terminal."""
+
+    def __init__(self, total: int, done: int, stream: TextIO | None = None) -> None:
+        self.total, self.done, self.start_done = total, done, done
+        self.stream = sys.stderr if stream is None else stream
+        self.tty = self.stream.isatty()
+        self.period = PROGRESS_PERIOD_TTY if self.tty else PROGRESS_PERIOD_LOG
+        self.started = time.monotonic()
+        self.next_at = -math.inf
+
+    def add(self, runs: int) -> None:
+        """Count ``runs`` more finished; show the line if it is due or the study is complete."""
+        self.done += runs
+        now = time.monotonic()
+        if now < self.next_at and self.done < self.total:
+            return
+        self.next_at = now + self.period
+        rate = (self.done - self.start_done) / max(now - self.started, 1e-9)
+        eta = (self.total - self.done) / rate if rate > 0 else math.inf
+        line = (
+            f"  runs {self.done} / {self.total} ({100.0 * self.done / self.total:.0f} %)  "
+            f"{rate:.0f} runs/s  ETA {eta:.0f} s"
+        )
+        self.stream.write(("\r" + line) if self.tty else (line + "\n"))
+        self.stream.flush()
+
+    def close(self) -> None:
+        """End the line on a terminal."""
+        if self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _quantiles(values: list[float]) -> dict[str, float] | None:
+    if not values:
+        return None
+    q = np.quantile(values, QUANTILES)
+    return {
+        **{f"q{round(100 * p):02d}": float(v) for p, v in zip(QUANTILES, q)},
+        "max": max(values),
+    }
+
+
+_SUMMARY_METRICS: dict[str, tuple[str, ...]] = {
+    "peak_effort": ("T1", "F1", "F2"),
+    "error_after_crossing": ("x_P", "y_P", "theta3"),
+    "final_error": ("x_P", "y_P", "theta3"),
+}
+
+
+def summarize(study: Study, records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The summary: success rate and metric quantiles per grid point, the worst runs."""
+    points = study.points
+    by_point: list[list[dict[str, Any]]] = [[] for _ in points]
+    for r in records:
+        by_point[r["point"]].append(r)
+    point_summaries = []
+    for settings, members in zip(points, by_point):
+        ok = [r for r in members if r["metrics"]["diverged"] is None]
+        quantiles = {
+            f"{key}_{name}": _quantiles([r["metrics"][key][j] for r in ok])
+            for key, names in _SUMMARY_METRICS.items()
+            for j, name in enumerate(names)
+        }
+        quantiles["saturated_steps"] = _quantiles(
+            [float(r["metrics"]["saturated_steps"]) for r in ok]
+        )
+        point_summaries.append(
+            {
+                "settings": settings,
+                "runs": len(members),
+                "success_rate": sum(r["success"] for r in members) / len(members),
+                "failures": {c: sum(c in r["failures"] for r in members) for c in CRITERIA},
+                "quantiles": quantiles,
+            }
+        )
+    ranked = sorted(records, key=lambda r: (-study.success.margin(r["metrics"]), r["run"]))
+    worst = [
+        {
+            "run": r["run"],
+            "settings": r["settings"],
+            "draws": r["draws"],
+            "failures": r["failures"],
+            "margin": study.success.margin(r["metrics"]),
+            "command": study.sim_command(study.run(r["run"], points)),
+        }
+        for r in ranked[:WORST_RUNS]
+    ]
+    return {
+        "study": study.name,
+        "runs": len(records),
+        "success_rate": sum(r["success"] for r in records) / len(records),
+        "axes": {k: list(v) for k, v in study.axes},
+        "samples": study.samples,
+        "points": point_summaries,
+        "worst_runs": worst,
+    }
+
+
+def write_figures(
+    study: Study, summary: dict[str, Any], records: Sequence[dict], directory: Path
+) -> list[Path]:
+    """Success-rate heatmaps over every pair of axes with several values, metric distributions."""
+    varied = [k for k, v in study.axes if len(v) > 1]
+    rates = [p["success_rate"] for p in summary["points"]]
+    settings = [p["settings"] for p in summary["points"]]
+    written = [
+        success_heatmap(settings, rates, dict(study.axes), a, b, directory / f"success-{a}-{b}.png")
+        for a, b in itertools.combinations(varied, 2)
+    ]
+    labels = [
+        ", ".join(f"{k}={v:g}" for k, v in s.items() if k in varied) or "base" for s in settings
+    ]
+    for key, names, unit in (
+        ("peak_effort", ("T1", "F1", "F2"), ("N.m", "N", "N")),
+        ("error_after_crossing", ("x_P", "y_P", "theta3"), ("mm", "mm", "deg")),
+    ):
+        values = [
+            [
+                [
+                    r["metrics"][key][j]
+                    for r in records
+                    if r["point"] == p and r["metrics"][key] is not None
+                ]
+                for p in range(len(settings))
+            ]
+            for j in range(3)
+        ]
+        limits = study.success.effort_limits if key == "peak_effort" else study.success.error_bound
+        written.append(
+            metric_distribution_figure(
+                labels, values, names, unit, limits, key.replace("_", " "), directory / f"{key}.png"
+            )
+        )
+    return written
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``rpr-study``."""
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description="Robustness study of the switching controller: a grid of settings times "
+        "Monte Carlo draws of noise and model error, run on Dask (a local cluster by default).",
+    )
+    parser.add_argument("study", type=Path, metavar="STUDY.yaml", help="the study file")
+    parser.add_argument(
+        "--out", type=Path, metavar="DIR", help="output directory (default studies/<study name>)"
+    )
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="worker processes of the local cluster (default: one per core)",
+    )
+    where.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on an existing Dask cluster, e.g. tcp://host:8786 (dask scheduler / dask worker)",
+    )
+    parser.add_argument(
+        "--resume", action="store_true", help="complete the study in DIR: run only the missing runs"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress line and no table")
+    return parser
+
+
+def _cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def _canonical(path: Path) -> str:
+    return json.dumps(read_yaml(path), sort_keys=True)
+
+
+def _prepare_output(args: argparse.Namespace, study: Study) -> str | None:
+    """Why DIR cannot hold this study now (one sentence), or None; creates DIR."""
+    problem = output_problem([], [("--out", args.out)])
+    if problem is not None:
+        return problem
+    copy = args.out / "study.yaml"
+    if args.resume:
+        if not copy.exists():
+            return f"--resume: {args.out} holds no study (no study.yaml); run without --resume"
+        try:
+            same = _canonical(copy) == _canonical(args.study)
+        except ConfigError:
+            same = False
+        if not same:
+            return (
+                f"--resume: {copy} is another study than {args.study}; "
+                "give the same file or another --out"
+            )
+        return None
+    if copy.exists() or (args.out / "runs.jsonl").exists():
+        return (
+            f"--out {args.out} already holds a study; "
+            "give --resume to complete it, or another --out"
+        )
+    args.out.mkdir(exist_ok=True)
+    shutil.copyfile(args.study, copy)
+    return None
+
+
+def _client(args: argparse.Namespace, stack: contextlib.ExitStack) -> Any:
+    """The Dask client of the cluster at --scheduler, or of a new local one; closed by ``stack``."""
+    from distributed import Client, LocalCluster
+
+    if args.scheduler is not None:
+        return stack.enter_context(Client(args.scheduler, timeout="30s"))
+    cluster = stack.enter_context(
+        LocalCluster(
+            n_workers=args.workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
+    )
+    return stack.enter_context(Client(cluster))
+
+
+def _execute(study: Study, args: argparse.Namespace, client: Any, missing: list[int]) -> None:
+    """Run the missing runs' chunks; append each chunk's lines to runs.jsonl as it finishes."""
+    from distributed import as_completed
+
+    workers = max(1, sum(client.nthreads().values()))
+    chunks = plan_chunks(study, missing, workers)
+    runs_path = args.out / "runs.jsonl"
+    progress = None if args.quiet else RunProgress(study.runs, study.runs - len(missing))
+    futures = [
+        client.submit(
+            run_chunk, study, chunk, key=f"rpr-study-{os.getpid()}-{time.time_ns()}-{i}", retries=2
+        )
+        for i, chunk in enumerate(chunks)
+    ]
+    try:
+        with open(runs_path, "a") as out:
+            for future in as_completed(futures):
+                lines = future.result()
+                out.write("".join(line + "\n" for line in lines))
+                out.flush()
+                os.fsync(out.fileno())
+                if progress is not None:
+                    progress.add(len(lines))
+    finally:
+        for future in futures:
+            future.cancel()
+        if progress is not None:
+            progress.close()
+
+
+def _finish(study: Study, out: Path, quiet: bool) -> None:
+    """Sort runs.jsonl by run index, write summary.json and the figures, print the summary."""
+    lines = read_runs(out / "runs.jsonl", study.runs)
+    sorted_path = out / "runs.jsonl.sorted"
+    sorted_path.write_text("".join(lines[i] + "\n" for i in sorted(lines)))
+    os.replace(sorted_path, out / "runs.jsonl")
+    records = [json.loads(lines[i]) for i in sorted(lines)]
+    summary = summarize(study, records)
+    (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    figures = write_figures(study, summary, records, out / "figures")
+    if quiet:
+        return
+    keys = [k for k, _ in study.axes]
+    print(f"{study.runs} runs of {study.name}: success rate {summary['success_rate']:.3f}")
+    print("  ".join(f"{k:>12}" for k in keys) + "  success")
+    for p in summary["points"]:
+        print("  ".join(f"{p['settings'][k]:>12g}" for k in keys) + f"  {p['success_rate']:7.3f}")
+    print("worst runs (rpr-sim reproduces each alone):")
+    for w in summary["worst_runs"]:
+        print(f"  run {w['run']} ({', '.join(w['failures']) or 'success'}): {w['command']}")
+    print(
+        f"wrote {out / 'summary.json'} and {len(figures)} figures to {out / 'figures'}",
+        file=sys.stderr,
+    )
+
+
+@interruptible(PROG)
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``rpr-study`` with ``argv`` (default: the process' arguments).
+
+    Returns
+    -------
+    int
+        0 on success; 2 for a bad study file or option, an output that cannot
+        be written or a scheduler that cannot be reached (one ``rpr-study:
+        error: ...`` line, nothing run); 1 if a chunk failed for another
+        reason than its runs (the finished runs are kept); 130 if interrupted
+        (the finished runs are kept: ``--resume`` completes the study).
+    """
+    args = build_parser().parse_args(argv)
+    if args.workers is not None and args.workers < 1:
+        return fail(PROG, f"--workers {args.workers} must be >= 1")
+    if args.workers is None and args.scheduler is None:
+        args.workers = _cores()
+    try:
+        study = load_study(args.study)
+    except StudyError as exc:
+        return fail(PROG, str(exc))
+    if args.out is None:
+        args.out = Path("studies") / study.name
+    problem = _prepare_output(args, study)
+    if problem is not None:
+        return fail(PROG, problem)
+    missing = sorted(set(range(study.runs)) - set(read_runs(args.out / "runs.jsonl", study.runs)))
+    if missing:
+        _truncate_torn_line(args.out / "runs.jsonl")
+        with contextlib.ExitStack() as stack:
+            try:
+                client = _client(args, stack)
+            except (OSError, TimeoutError) as exc:
+                return fail(PROG, f"--scheduler {args.scheduler}: cannot be reached ({exc})")
+            try:
+                _execute(study, args, client, missing)
+            except Exception as exc:  # a task that failed for another reason than its runs
+                return fail(
+                    PROG,
+                    f"a chunk failed ({type(exc).__name__}: {exc}); --resume runs what is missing",
+                    1,
+                )
+    _finish(study, args.out, args.quiet)
+    return 0
+
+
+def _truncate_torn_line(path: Path) -> None:
+    """Cut a last line without its newline (a client killed while writing it) off the file."""
+    if not path.exists():
+        return
+    data = path.read_bytes()
+    end = data.rfind(b"\n") + 1
+    if end != len(data):
+        with open(path, "r+b") as fh:
+            fh.truncate(end)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
