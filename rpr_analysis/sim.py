@@ -16,12 +16,19 @@ import math
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from rpr_analysis.cli import fail, interruptible, output_problem
 from rpr_analysis.metrics import compute_metrics
-from rpr_analysis.offline import SAMPLINGS, TimeSeries, simulate_batch
+from rpr_analysis.offline import (
+    SAMPLINGS,
+    TimeSeries,
+    Uncertainty,
+    controller_model,
+    simulate_batch,
+)
 from rpr_analysis.plots import scenario_figure, sweep_figures, time_law_figure
 from rpr_analysis.scenarios import (
     ConfigError,
@@ -48,7 +55,7 @@ from rpr_analysis.tables import (
 )
 from rpr_control.planner import MotionPlan, plan_motion
 from rpr_control.trajectory import THESIS_CONSISTENT_ACCELERATION, PolynomialTimeLaw
-from rpr_plant.model import ManipulatorParams
+from rpr_plant.model import MODEL_ERROR_PARAMETERS, ManipulatorParams
 
 __all__ = [
     "build_parser",
@@ -105,7 +112,11 @@ def crossings_summary(plan: MotionPlan) -> list[dict[str, float]]:
 
 
 def scenario_result(
-    scenario: Scenario, plant: ManipulatorParams, sampling: str, series: TimeSeries
+    scenario: Scenario,
+    plant: ManipulatorParams,
+    sampling: str,
+    series: TimeSeries,
+    uncertainty: Uncertainty | None = None,
 ) -> dict[str, Any]:
     """One entry of the JSON ``scenarios`` list: the plan's crossings and the run's figures.
 
@@ -113,7 +124,7 @@ def scenario_result(
     motion it tracks); their times split the run for the per-crossing
     figures (:func:`rpr_analysis.metrics.compute_metrics`).
     """
-    plan = scenario.plan(scenario.controller_model(plant))
+    plan = scenario.plan(controller_model(scenario, plant, uncertainty))
     return {
         "id": scenario.id,
         "sampling": sampling,
@@ -164,16 +175,23 @@ def write_figures(
 
 
 def run_batches(
-    scenarios: dict[str, Scenario], plant: ManipulatorParams, sampling: str, quiet: bool
+    scenarios: dict[str, Scenario],
+    plant: ManipulatorParams,
+    sampling: str,
+    quiet: bool,
+    uncertainty: Uncertainty | None = None,
 ) -> dict[str, TimeSeries]:
-    """Every scenario, those sharing dt and duration in one batch."""
+    """Every scenario (each with ``uncertainty``), those sharing dt and duration in one batch."""
     groups: dict[tuple[float, int], list[str]] = {}
     for sid, sc in scenarios.items():
         groups.setdefault((sc.dt, sc.steps), []).append(sid)
     runs: dict[str, TimeSeries] = {}
     for ids in groups.values():
         t0 = time.perf_counter()
-        runs.update(zip(ids, simulate_batch([scenarios[i] for i in ids], plant, sampling)))
+        uncertainties = None if uncertainty is None else [uncertainty] * len(ids)
+        runs.update(
+            zip(ids, simulate_batch([scenarios[i] for i in ids], plant, sampling, uncertainties))
+        )
         elapsed = time.perf_counter() - t0
         if not quiet:
             print(
@@ -276,6 +294,27 @@ def build_parser() -> argparse.ArgumentParser:
         "(what rpr-study's worst runs name); keys: " + ", ".join(SETTING_KEYS),
     )
     parser.add_argument(
+        "--noise-std",
+        nargs=10,
+        type=float,
+        metavar="STD",
+        help="measurement noise: standard deviations of theta1 zeta1 theta2 zeta2 theta3 "
+        "[rad, m] then of their rates [per s] (zoh only)",
+    )
+    parser.add_argument(
+        "--noise-seed", type=int, default=0, metavar="N", help="seed of the noise (default 0)"
+    )
+    parser.add_argument(
+        "--delay-steps", type=int, default=0, metavar="K", help="command delay [control steps]"
+    )
+    parser.add_argument(
+        "--model-factors",
+        nargs=len(MODEL_ERROR_PARAMETERS),
+        type=float,
+        metavar="F",
+        help="factors of the controller model's " + " ".join(MODEL_ERROR_PARAMETERS),
+    )
+    parser.add_argument(
         "--sampling",
         choices=SAMPLINGS,
         default="zoh",
@@ -343,10 +382,25 @@ def main(argv: Sequence[str] | None = None) -> int:
             return fail(PROG, f"--set {' '.join(args.set)}: give one value per key")
         point = {key: values[0] for key, values in point.items()}
         try:
-            scenarios = {sid: sweep_scenario(sc, point) for sid, sc in scenarios.items()}
+            scenarios = {
+                sid: replace(sweep_scenario(sc, point), id=sid) for sid, sc in scenarios.items()
+            }
         except ValueError as exc:
             return fail(PROG, f"--set {' '.join(args.set)}: {exc}")
+    try:
+        uncertainty = Uncertainty(
+            noise_std=tuple(args.noise_std or (0.0,) * 10),
+            noise_seed=args.noise_seed,
+            delay_steps=args.delay_steps,
+            model_factors=None if args.model_factors is None else tuple(args.model_factors),
+        )
+    except ValueError as exc:
+        return fail(PROG, str(exc))
     if args.sweep:
+        if uncertainty != Uncertainty():
+            return fail(
+                PROG, "--noise-std, --delay-steps and --model-factors do not apply to a sweep"
+            )
         return sweep_main(args, plant, scenarios)
     if args.scenario is None:
         return fail(PROG, "give --scenario ID|all (or --sweep)")
@@ -374,11 +428,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     started = time.perf_counter()
     try:
         runs = run_batches(
-            {sid: scenarios[sid] for sid in chosen}, plant, args.sampling, args.quiet
+            {sid: scenarios[sid] for sid in chosen}, plant, args.sampling, args.quiet, uncertainty
         )
     except (ValueError, ArithmeticError) as exc:
         return fail(PROG, f"the runs could not be completed: {exc}")
-    results = [scenario_result(scenarios[sid], plant, args.sampling, runs[sid]) for sid in chosen]
+    results = [
+        scenario_result(scenarios[sid], plant, args.sampling, runs[sid], uncertainty)
+        for sid in chosen
+    ]
     elapsed = time.perf_counter() - started
     reference = singular_point_scenario(scenarios, chosen)
     try:

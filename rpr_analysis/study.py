@@ -69,7 +69,13 @@ from rpr_analysis.cli import (
     output_problem,
 )
 from rpr_analysis.metrics import compute_metrics, crossing_windows, error_report_units
-from rpr_analysis.offline import SAMPLINGS, TimeSeries, simulate_batch
+from rpr_analysis.offline import (
+    SAMPLINGS,
+    TimeSeries,
+    Uncertainty,
+    controller_model,
+    simulate_batch,
+)
 from rpr_analysis.plots import metric_distribution_figure, success_heatmap
 from rpr_analysis.scenarios import (
     ConfigError,
@@ -79,7 +85,8 @@ from rpr_analysis.scenarios import (
     read_yaml,
 )
 from rpr_analysis.sweep import SETTING_KEYS, SweepError, parse_axis, sweep_scenario
-from rpr_plant.model import ManipulatorParams, drive_determinant
+from rpr_plant.model import MODEL_ERROR_PARAMETERS, ManipulatorParams, drive_determinant
+from rpr_plant.sensors import MEASURED_VALUES
 
 __all__ = [
     "CRITERIA",
@@ -139,8 +146,6 @@ _SUCCESS_KEYS = {
     "no_saturation",
     "cross_every_singularity",
 }
-_NOISE_VALUES = 10
-_BODIES = 5
 
 
 class StudyError(ValueError):
@@ -241,17 +246,18 @@ class Study:
     def draws(self, index: int) -> dict[str, Any]:
         """Run ``index``'s random draws, from ``default_rng([seed, index])`` alone.
 
-        ``noise_seed``: the seed of its measurement noise; ``model_factors`` (5,): the factor
-        of each body's mass, inertia and centre offset in the controller's model.
+        ``noise_seed``: the seed of its measurement noise; ``model_factors`` (15,): the factor
+        of each of :data:`~rpr_plant.model.MODEL_ERROR_PARAMETERS` (each body's mass, inertia
+        and centre offset) in the controller's model, with a parameter error.
         """
         rng = np.random.default_rng([self.seed, index])
         out: dict[str, Any] = {"noise_seed": int(rng.integers(2**31))}
         if self.parameter_error is not None:
             distribution, width = self.parameter_error
             if distribution == "uniform":
-                factors = rng.uniform(1.0 - width, 1.0 + width, _BODIES)
+                factors = rng.uniform(1.0 - width, 1.0 + width, len(MODEL_ERROR_PARAMETERS))
             else:
-                factors = 1.0 + width * rng.standard_normal(_BODIES)
+                factors = 1.0 + width * rng.standard_normal(len(MODEL_ERROR_PARAMETERS))
             out["model_factors"] = [float(f) for f in factors]
         return out
 
@@ -267,12 +273,31 @@ class Study:
             self.base, {k: v for k, v in spec.settings.items() if k in SETTING_KEYS}
         )
 
+    def uncertainty(self, spec: RunSpec) -> Uncertainty:
+        """A run's noise (the study's std times its noise_scale), delay and model factors."""
+        scale = spec.settings.get("noise_scale", 1.0)
+        std = (0.0,) * MEASURED_VALUES if self.noise_std is None else self.noise_std
+        factors = spec.draws.get("model_factors")
+        return Uncertainty(
+            noise_std=tuple(scale * s for s in std),
+            noise_seed=spec.draws["noise_seed"],
+            delay_steps=int(spec.settings.get("delay_steps", 0)),
+            model_factors=None if factors is None else tuple(factors),
+        )
+
     def sim_command(self, spec: RunSpec) -> str:
         """The ``rpr-sim`` command that runs ``spec`` alone, with its draws."""
         settings = [f"{k}={v!r}" for k, v in spec.settings.items() if k in SETTING_KEYS]
         words = ["rpr-sim", *self.sim_args, "--sampling", self.sampling]
         if settings:
             words += ["--set", *settings]
+        u = self.uncertainty(spec)
+        if u.noisy:
+            words += ["--noise-std", *map(repr, u.noise_std), "--noise-seed", str(u.noise_seed)]
+        if u.delay_steps:
+            words += ["--delay-steps", str(u.delay_steps)]
+        if u.model_factors is not None:
+            words += ["--model-factors", *map(repr, u.model_factors)]
         return shlex.join(words)
 
 
@@ -337,7 +362,9 @@ def _axes(path: Path, grid: Any) -> tuple[tuple[str, tuple[float, ...]], ...]:
             raise StudyError(f"{path}: grid.delay_steps={spec!r} must hold whole numbers of steps")
         if len(set(values)) != len(values):
             raise StudyError(f"{path}: grid.{key}={spec!r} lists a value twice")
-        axes.append((str(key), tuple(values)))
+        axes.append(
+            (str(key), tuple(int(v) for v in values) if key == "delay_steps" else tuple(values))
+        )
     return tuple(axes)
 
 
@@ -425,7 +452,7 @@ def load_study(path: Path) -> Study:
                 f"{path}: monte_carlo.noise.distribution={noise['distribution']!r} is not one of "
                 f"{', '.join(_NOISE_DISTRIBUTIONS)}"
             )
-        noise_std = _numbers(path, "monte_carlo.noise.std", noise["std"], _NOISE_VALUES, False)
+        noise_std = _numbers(path, "monte_carlo.noise.std", noise["std"], MEASURED_VALUES, False)
     parameter_error = None
     if "parameter_error" in mc:
         pe = _check_keys(
@@ -447,6 +474,11 @@ def load_study(path: Path) -> Study:
     keys = [k for k, _ in axes]
     if "noise_scale" in keys and noise_std is None:
         raise StudyError(f"{path}: grid.noise_scale needs monte_carlo.noise (the std it scales)")
+    uncertain = noise_std is not None and any(noise_std) or "delay_steps" in keys
+    if sampling != "zoh" and uncertain:
+        raise StudyError(
+            f"{path}: sampling={sampling!r} takes no measurement noise or command delay; use zoh"
+        )
     success = _success(path, data["success"], base)
     study = Study(
         name=path.stem,
@@ -479,7 +511,9 @@ def _abs(values: Sequence[float]) -> list[float]:
     return [abs(float(v)) for v in values]
 
 
-def run_figures(study: Study, scenario: Scenario, series: TimeSeries) -> dict[str, Any]:
+def run_figures(
+    study: Study, scenario: Scenario, uncertainty: Uncertainty, series: TimeSeries
+) -> dict[str, Any]:
     """The figures a study keeps of one run (the series stay in the worker).
 
     ``peak_effort`` (3,) largest |effort| [N.m, N, N]; ``final_error`` (3,)
@@ -491,7 +525,7 @@ def run_figures(study: Study, scenario: Scenario, series: TimeSeries) -> dict[st
     windows those in which the plant's |A| (Eq. 4.104) changed sign;
     ``max_effort_step`` (3,) or None; ``diverged`` None.
     """
-    plan = scenario.plan(scenario.controller_model(study.plant))
+    plan = scenario.plan(controller_model(scenario, study.plant, uncertainty))
     times = [c.t for c in plan.crossings]
     metrics = compute_metrics(series, times)
     err = np.abs(error_report_units(series.error))
@@ -551,9 +585,11 @@ def _simulate(study: Study, specs: Sequence[RunSpec]) -> list[dict[str, Any]]:
     must not depend on its chunk.  A run that fails alone is recorded as diverged.
     """
     scenarios = [study.scenario(s) for s in specs]
+    uncertainties = [study.uncertainty(s) for s in specs]
+    copies = 2 if len(specs) == 1 else 1
     try:
         series = simulate_batch(
-            scenarios * 2 if len(specs) == 1 else scenarios, study.plant, study.sampling
+            scenarios * copies, study.plant, study.sampling, uncertainties * copies
         )
         if not all(np.isfinite(s.q).all() and np.isfinite(s.efforts).all() for s in series):
             raise ArithmeticError("the state or the efforts are not finite")
@@ -563,8 +599,8 @@ def _simulate(study: Study, specs: Sequence[RunSpec]) -> list[dict[str, Any]]:
         half = len(specs) // 2
         return _simulate(study, specs[:half]) + _simulate(study, specs[half:])
     return [
-        _record(study, spec, run_figures(study, sc, s))
-        for spec, sc, s in zip(specs, scenarios, series)
+        _record(study, spec, run_figures(study, sc, u, s))
+        for spec, sc, u, s in zip(specs, scenarios, uncertainties, series)
     ]
 
 
