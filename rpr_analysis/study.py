@@ -133,7 +133,7 @@ QUANTILES: tuple[float, ...] = (0.05, 0.5, 0.95)
 """The quantiles of the summary's metric figures (besides the largest value)."""
 
 _TOP_KEYS = {"base", "grid", "monte_carlo", "success"}
-_OPTIONAL_TOP_KEYS = {"scenarios_file", "manipulator_file", "sampling"}
+_OPTIONAL_TOP_KEYS = {"scenarios_file", "manipulator_file", "sampling", "chunk_runs"}
 _MC_KEYS = {"samples", "seed"}
 _OPTIONAL_MC_KEYS = {"noise", "parameter_error"}
 _NOISE_KEYS = {"std"}
@@ -231,6 +231,7 @@ class Study:
     parameter_error: tuple[str, float] | None
     success: SuccessCriterion
     sim_args: tuple[str, ...]
+    chunk_runs: int | None = None
 
     @property
     def points(self) -> list[dict[str, float]]:
@@ -492,6 +493,9 @@ def load_study(path: Path) -> Study:
         parameter_error=parameter_error,
         success=success,
         sim_args=("--scenario", base_id, *sim_args),
+        chunk_runs=_integer(path, "chunk_runs", data["chunk_runs"], 2)
+        if "chunk_runs" in data
+        else None,
     )
     if study.runs > MAX_RUNS:
         raise StudyError(
@@ -612,8 +616,9 @@ def run_chunk(study: Study, indices: Sequence[int]) -> list[str]:
 
 
 def plan_chunks(study: Study, indices: Sequence[int], workers: int) -> list[list[int]]:
-    """Split runs into chunks of one dt each, at most :data:`TASK_RUN_STEPS` run-steps.
+    """Split runs into chunks of one dt each, of at most :data:`TASK_RUN_STEPS` run-steps.
 
+    (or of at most the study file's ``chunk_runs`` runs, when it gives one).
     Each dt's runs are cut into at least ``workers`` chunks of nearly equal size
     (when there are enough runs), and no chunk holds a single run unless its dt has only one.
     """
@@ -624,7 +629,7 @@ def plan_chunks(study: Study, indices: Sequence[int], workers: int) -> list[list
     chunks = []
     for dt, members in groups.items():
         steps = int(round(study.base.duration / dt))
-        largest = max(2, TASK_RUN_STEPS // max(steps, 1))
+        largest = study.chunk_runs or max(2, TASK_RUN_STEPS // max(steps, 1))
         count = max(math.ceil(len(members) / largest), min(workers, len(members) // 2), 1)
         size = math.ceil(len(members) / count)
         pieces = [members[k : k + size] for k in range(0, len(members), size)]
