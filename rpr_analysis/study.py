@@ -76,7 +76,6 @@ from rpr_analysis.offline import (
     controller_model,
     simulate_batch,
 )
-from rpr_analysis.plots import metric_distribution_figure, success_heatmap
 from rpr_analysis.scenarios import (
     ConfigError,
     Scenario,
@@ -619,8 +618,9 @@ def plan_chunks(study: Study, indices: Sequence[int], workers: int) -> list[list
     """Split runs into chunks of one dt each, of at most :data:`TASK_RUN_STEPS` run-steps.
 
     (or of at most the study file's ``chunk_runs`` runs, when it gives one).
-    Each dt's runs are cut into at least ``workers`` chunks of nearly equal size
-    (when there are enough runs), and no chunk holds a single run unless its dt has only one.
+    Each dt's runs are cut into nearly equal chunks, at least ``workers`` of them
+    (when there are enough runs) and a multiple of ``workers`` when there are more; no
+    chunk holds a single run unless its dt has only one.
     """
     points = study.points
     groups: dict[float, list[int]] = {}
@@ -631,6 +631,8 @@ def plan_chunks(study: Study, indices: Sequence[int], workers: int) -> list[list
         steps = int(round(study.base.duration / dt))
         largest = study.chunk_runs or max(2, TASK_RUN_STEPS // max(steps, 1))
         count = max(math.ceil(len(members) / largest), min(workers, len(members) // 2), 1)
+        if count > workers:  # whole rounds: every worker gets as many chunks
+            count = math.ceil(count / workers) * workers
         size = math.ceil(len(members) / count)
         pieces = [members[k : k + size] for k in range(0, len(members), size)]
         if len(pieces) > 1 and len(pieces[-1]) == 1:
@@ -760,6 +762,9 @@ def write_figures(
     study: Study, summary: dict[str, Any], records: Sequence[dict], directory: Path
 ) -> list[Path]:
     """Success-rate heatmaps over every pair of axes with several values, metric distributions."""
+    # matplotlib only here: every Dask worker imports this module to run its chunks.
+    from rpr_analysis.plots import metric_distribution_figure, success_heatmap
+
     varied = [k for k, v in study.axes if len(v) > 1]
     rates = [p["success_rate"] for p in summary["points"]]
     settings = [p["settings"] for p in summary["points"]]

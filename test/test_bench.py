@@ -20,6 +20,13 @@ LAW_KEYS = {
     for suffix in ("_us", "_p99_us")
 }
 OFFLINE_KEYS = {"offline_runs", "offline_14_runs_s"}
+STUDY_KEYS = {
+    "study_run_steps_per_s_1_worker",
+    "study_run_steps_per_s_2_workers",
+    "study_speedup_2_workers",
+    "study_runs",
+    "study_wall_s",
+}
 ROS_LOOP_KEYS = {
     "pingpong_rtt_us",
     "pingpong_rtt_p99_us",
@@ -72,6 +79,13 @@ def assert_figures(result: dict, keys: set[str]) -> None:
 @pytest.mark.parametrize("script, keys", [("law.py", LAW_KEYS), ("offline.py", OFFLINE_KEYS)])
 def test_offline_benches_print_their_figures(script: str, keys: set[str]) -> None:
     assert_figures(run_quick(script), keys)
+
+
+@pytest.mark.timeout(240)
+def test_study_prints_the_throughput_with_one_and_two_workers() -> None:
+    result = run_quick("study.py", timeout=220.0)
+    assert_figures(result, STUDY_KEYS)
+    assert result["study_runs"] == 200  # --quick: 2 x 2 grid points x 50 samples
 
 
 @pytest.mark.timeout(150)

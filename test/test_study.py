@@ -244,7 +244,7 @@ def test_worker_killed_mid_chunk_has_its_chunk_rerun(
 
 @pytest.mark.timeout(180)
 def test_resume_after_the_client_is_killed(
-    study_file: Path, reference: str, tmp_path: Path
+    study_file: Path, reference: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "out"
     study = rpr_study(str(study_file), "--out", str(out), "--workers", "1")
@@ -254,13 +254,8 @@ def test_resume_after_the_client_is_killed(
     assert done < 12
     with open(out / "runs.jsonl", "a") as fh:
         fh.write('{"run": 11, "point": 3, "sam')  # a line torn by the kill
-    refused = subprocess.run(
-        [str(BIN / "rpr-study"), str(study_file), "--out", str(out), "--quiet"],
-        capture_output=True,
-        text=True,
-        timeout=WAIT,
-    )
-    assert refused.returncode == 2 and "--resume" in refused.stderr
+    assert main([str(study_file), "--out", str(out), "--quiet"]) == 2
+    assert "give --resume to complete it" in capsys.readouterr().err
     finish(rpr_study(str(study_file), "--out", str(out), "--workers", "1", "--resume"))
     assert (out / "runs.jsonl").read_text() == reference
 
