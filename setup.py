@@ -32,6 +32,7 @@ setup(
             "share/" + package_name + "/config",
             sorted(glob("config/*.yaml") + glob("config/*.xml") + glob("config/*.urdf")),
         ),
+        ("share/" + package_name + "/config/studies", sorted(glob("config/studies/*.yaml"))),
         ("share/" + package_name + "/launch", sorted(glob("launch/*.launch.py"))),
     ],
     # Runtime dependencies are pinned in requirements.txt (ROS 2 from PyPI

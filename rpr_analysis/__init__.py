@@ -14,6 +14,8 @@ Public modules:
 - :mod:`~rpr_analysis.metrics`: the figures of the thesis' Tables 2-9 from a
   time series;
 - :mod:`~rpr_analysis.sweep`: grids of controller settings around a scenario;
+- :mod:`~rpr_analysis.study` (``rpr-study``): robustness studies, grids times Monte
+  Carlo draws of noise, delay and model error, run on Dask;
 - :mod:`~rpr_analysis.tables` and :mod:`~rpr_analysis.plots`: Tables 2-9 as
   text and markdown, the thesis' figures;
 - :mod:`~rpr_analysis.bagio`: a recorded bag read back as a time series, or
@@ -42,6 +44,7 @@ __all__ = [
     "run",
     "scenarios",
     "sim",
+    "study",
     "sweep",
     "tables",
 ]

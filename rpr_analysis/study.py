@@ -301,7 +301,9 @@ class Study:
         return shlex.join(words)
 
 
-def _check_keys(path: Path, section: str, data: Any, required: set, optional: set = frozenset()):
+def _check_keys(
+    path: Path, section: str, data: Any, required: set[str], optional: set[str] = frozenset()
+) -> dict[str, Any]:
     """``data`` as a mapping with the required keys and no unknown one; StudyError otherwise."""
     if not isinstance(data, dict):
         raise StudyError(f"{path}: {section or 'the study'} must be a mapping")
@@ -319,12 +321,14 @@ def _check_keys(path: Path, section: str, data: Any, required: set, optional: se
 
 
 def _integer(path: Path, key: str, value: Any, low: int) -> int:
+    """``value`` as a whole number >= ``low``; StudyError naming ``key`` otherwise."""
     if isinstance(value, bool) or not isinstance(value, int) or value < low:
         raise StudyError(f"{path}: {key}={value!r} must be a whole number >= {low}")
     return value
 
 
 def _numbers(path: Path, key: str, value: Any, count: int, positive: bool) -> tuple[float, ...]:
+    """``value`` as ``count`` finite numbers > 0 (``positive``) or >= 0; StudyError otherwise."""
     bound = "> 0" if positive else ">= 0"
     if not isinstance(value, list) or len(value) != count:
         raise StudyError(f"{path}: {key}={value!r} must be a list of {count} numbers {bound}")
@@ -336,6 +340,7 @@ def _numbers(path: Path, key: str, value: Any, count: int, positive: bool) -> tu
 
 
 def _axes(path: Path, grid: Any) -> tuple[tuple[str, tuple[float, ...]], ...]:
+    """The ``grid`` mapping as (key, values) in file order, each axis checked by its range."""
     if not isinstance(grid, dict) or not grid:
         raise StudyError(
             f"{path}: grid must map at least one key ({', '.join(GRID_KEYS)}) to its values"
@@ -369,6 +374,7 @@ def _axes(path: Path, grid: Any) -> tuple[tuple[str, tuple[float, ...]], ...]:
 
 
 def _success(path: Path, data: Any, base: Scenario) -> SuccessCriterion:
+    """The ``success`` mapping; ``effort_limits: controller`` takes the base scenario's."""
     data = _check_keys(path, "success", data, set(), _SUCCESS_KEYS)
     if not data:
         raise StudyError(
@@ -397,6 +403,7 @@ def _success(path: Path, data: Any, base: Scenario) -> SuccessCriterion:
 
 
 def _relative(study_path: Path, value: Any, key: str) -> Path:
+    """A file named by the study file, relative to the study file's directory."""
     if not isinstance(value, str) or not value:
         raise StudyError(f"{study_path}: {key}={value!r} must be a file name")
     path = Path(value)
@@ -501,7 +508,11 @@ def load_study(path: Path) -> Study:
             f"{path}: the study has {study.runs} runs; at most {MAX_RUNS} are accepted"
         )
     for point in study.points:
-        scenario = sweep_scenario(base, {k: v for k, v in point.items() if k in SETTING_KEYS})
+        settings = {k: v for k, v in point.items() if k in SETTING_KEYS}
+        try:
+            scenario = sweep_scenario(base, settings)
+        except ValueError as exc:
+            raise StudyError(f"{path}: grid point {settings}: {exc}") from None
         if scenario.dt > scenario.duration:
             raise StudyError(
                 f"{path}: grid.dt={scenario.dt!r} s must not exceed the scenario's "

@@ -307,6 +307,10 @@ MALFORMED = {
     "axis out of range": (_change(["grid", "eps_deg"], [0.0, 1.0]), "outside the accepted range"),
     "empty axis": (_change(["grid", "eps_deg"], []), "non-empty list"),
     "fractional delay": (_change(["grid", "delay_steps"], [0.5]), "whole numbers"),
+    "band beyond 90 deg": (
+        _change(["grid"], {"eps_deg": [80.0], "blend_width_deg": [20.0]}),
+        "grid point {'eps_deg': 80.0, 'blend_width_deg': 20.0}",
+    ),
     "dt out of range": (_change(["grid", "dt"], [0.2]), "dt=0.2 is outside the accepted range"),
     "samples zero": (_change(["monte_carlo", "samples"], 0), "samples=0"),
     "seed not a number": (_change(["monte_carlo", "seed"], "x"), "seed='x'"),
