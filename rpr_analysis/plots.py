@@ -559,7 +559,7 @@ def metric_distribution_figure(
         len(names), 1, figsize=(max(6.0, 0.35 * len(labels) + 2.0), 2.6 * len(names)), sharex=True
     )
     for j, (ax, name, unit) in enumerate(zip(np.atleast_1d(axes), names, units)):
-        ax.boxplot([v if len(v) else [np.nan] for v in values[j]], whis=(5, 95), showfliers=True)
+        ax.boxplot([v if len(v) else [np.nan] for v in values[j]], whis=(5, 95), showfliers=False)
         if limits is not None:
             ax.axhline(limits[j], color="r", lw=0.8, ls="--", label="success bound")
             ax.legend(fontsize=7)

@@ -88,7 +88,9 @@ from rpr_plant.model import MODEL_ERROR_PARAMETERS, ManipulatorParams, drive_det
 from rpr_plant.sensors import MEASURED_VALUES
 
 __all__ = [
+    "CHUNK_ROUNDS",
     "CRITERIA",
+    "EFFICIENT_CHUNK_RUNS",
     "GRID_KEYS",
     "MAX_RUNS",
     "TASK_RUN_STEPS",
@@ -120,6 +122,14 @@ MAX_RUNS = 10_000_000
 
 TASK_RUN_STEPS = 1_500_000
 """Run-steps (runs x control steps) of the largest chunk: about 250 MB of series in a worker."""
+
+EFFICIENT_CHUNK_RUNS = 500
+"""The fewest runs a chunk is cut to for more rounds: a batch's step costs a fixed time for its
+numpy calls besides its runs' share, which a smaller chunk does not amortize (see
+docs/performance.md)."""
+
+CHUNK_ROUNDS = 4
+"""Chunks per worker aimed at (for progress and balance), within the two bounds above."""
 
 WORST_RUNS = 10
 """How many of the worst runs the summary lists, with their rpr-sim command."""
@@ -629,9 +639,11 @@ def plan_chunks(study: Study, indices: Sequence[int], workers: int) -> list[list
     """Split runs into chunks of one dt each, of at most :data:`TASK_RUN_STEPS` run-steps.
 
     (or of at most the study file's ``chunk_runs`` runs, when it gives one).
-    Each dt's runs are cut into nearly equal chunks, at least ``workers`` of them
-    (when there are enough runs) and a multiple of ``workers`` when there are more; no
-    chunk holds a single run unless its dt has only one.
+    Each dt's runs are cut into nearly equal chunks: :data:`CHUNK_ROUNDS` per worker
+    unless that makes them smaller than :data:`EFFICIENT_CHUNK_RUNS`, at least ``workers``
+    of them (when there are enough runs) and a multiple of ``workers`` when there are
+    more; no chunk holds a single run unless its dt has only one.  How the runs are cut
+    changes none of their figures.
     """
     points = study.points
     groups: dict[float, list[int]] = {}
@@ -641,7 +653,9 @@ def plan_chunks(study: Study, indices: Sequence[int], workers: int) -> list[list
     for dt, members in groups.items():
         steps = int(round(study.base.duration / dt))
         largest = study.chunk_runs or max(2, TASK_RUN_STEPS // max(steps, 1))
-        count = max(math.ceil(len(members) / largest), min(workers, len(members) // 2), 1)
+        rounds = math.ceil(len(members) / (CHUNK_ROUNDS * workers))
+        target = min(largest, max(EFFICIENT_CHUNK_RUNS, rounds))
+        count = max(math.ceil(len(members) / target), min(workers, len(members) // 2), 1)
         if count > workers:  # whole rounds: every worker gets as many chunks
             count = math.ceil(count / workers) * workers
         size = math.ceil(len(members) / count)

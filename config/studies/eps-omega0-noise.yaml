@@ -1,13 +1,13 @@
 # Robustness of scenario 5 (the thesis' line through the drive singularity, controller model
 # masses 5 % low) to measurement noise, over the neighbourhood size eps and the gain omega0.
-# 4 x 5 x 4 grid points x 20 Monte Carlo samples = 1600 runs of 1 s (1000 steps of 1 ms).
+# 4 x 4 x 4 grid points x 20 Monte Carlo samples = 1280 runs of 1 s (1000 steps of 1 ms).
 #   rpr-study config/studies/eps-omega0-noise.yaml --out studies/eps-omega0-noise
 # What it teaches: docs/robustness.md.
 base: "5"                      # scenario of config/scenarios.yaml
 grid:
   eps_deg: [0.25, 0.5, 1.0, 2.0]
-  omega0: [20, 30, 40, 50, 60]
-  noise_scale: [0, 1, 3, 10]   # times monte_carlo.noise.std
+  omega0: [20, 30, 40, 50]
+  noise_scale: [0, 0.3, 1, 3]  # times monte_carlo.noise.std
 monte_carlo:
   samples: 20
   seed: 2008
