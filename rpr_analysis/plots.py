@@ -554,6 +554,7 @@ def metric_distribution_figure(
 
     ``values[j][p]``: component j's values over the runs of grid point p (labelled
     ``labels[p]``); ``limits``: the success bound of each component, drawn if given.
+    A panel whose values span more than a factor 20 has a logarithmic axis.
     """
     fig, axes = plt.subplots(
         len(names), 1, figsize=(max(6.0, 0.35 * len(labels) + 2.0), 2.6 * len(names)), sharex=True
@@ -563,6 +564,9 @@ def metric_distribution_figure(
         if limits is not None:
             ax.axhline(limits[j], color="r", lw=0.8, ls="--", label="success bound")
             ax.legend(fontsize=7)
+        spread = [v for per_point in values[j] for v in per_point if v > 0.0]
+        if spread and max(spread) > 20.0 * min(spread):
+            ax.set_yscale("log")
         ax.set_ylabel(f"{name} [{unit}]")
         ax.grid(True, lw=0.3)
     ax.set_xticks(range(1, len(labels) + 1), labels, rotation=90, fontsize=7)
