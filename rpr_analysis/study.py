@@ -612,9 +612,10 @@ def _simulate(study: Study, specs: Sequence[RunSpec]) -> list[dict[str, Any]]:
     uncertainties = [study.uncertainty(s) for s in specs]
     copies = 2 if len(specs) == 1 else 1
     try:
-        series = simulate_batch(
-            scenarios * copies, study.plant, study.sampling, uncertainties * copies
-        )
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverging run overflows
+            series = simulate_batch(
+                scenarios * copies, study.plant, study.sampling, uncertainties * copies
+            )
         if not all(np.isfinite(s.q).all() and np.isfinite(s.efforts).all() for s in series):
             raise ArithmeticError("the state or the efforts are not finite")
     except (ValueError, ArithmeticError) as exc:
@@ -767,7 +768,7 @@ def summarize(study: Study, records: Sequence[dict[str, Any]]) -> dict[str, Any]
             "settings": r["settings"],
             "draws": r["draws"],
             "failures": r["failures"],
-            "margin": study.success.margin(r["metrics"]),
+            "margin": None if r["metrics"]["diverged"] else study.success.margin(r["metrics"]),
             "command": study.sim_command(study.run(r["run"], points)),
         }
         for r in ranked[:WORST_RUNS]

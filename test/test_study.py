@@ -179,6 +179,17 @@ def test_chunking_and_batch_size_do_not_change_a_run(study_file: Path, reference
     assert len({json.loads(line)["draws"]["noise_seed"] for line in lines}) == study.runs
 
 
+def test_a_diverging_run_is_recorded_and_spares_its_chunk(tmp_path: Path) -> None:
+    grid = {"omega0": [30.0, 3000.0]}  # 3000 rad/s at 4 ms steps: the loop diverges
+    study = load_study(write_study(tmp_path, {**STUDY, "grid": grid}))
+    lines = run_chunk(study, range(study.runs))
+    records = [json.loads(line) for line in lines]
+    assert [r["failures"] for r in records[3:]] == [["diverged"]] * 3
+    assert all(r["metrics"]["diverged"] for r in records[3:])
+    assert lines[:3] == run_chunk(study, range(3))  # the others as in a chunk of their own
+    assert all(r["metrics"]["diverged"] is None for r in records[:3])
+
+
 def test_chunks_share_dt_and_cover_every_run_once(tmp_path: Path) -> None:
     grid = {"dt": [0.004, 0.002], "eps_deg": [0.5, 1.0]}
     study = load_study(write_study(tmp_path, {**STUDY, "chunk_runs": 4, "grid": grid}))
@@ -357,3 +368,23 @@ def test_not_yaml_and_bad_options_are_refused(
     assert "--workers 0 must be >= 1" in capsys.readouterr().err
     assert main([str(good), "--out", str(tmp_path / "none" / "out"), "--quiet"]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "args, expected",
+    [
+        (["--set", "eps_deg=0"], "--set 'eps_deg=0': eps_deg=0 is outside the accepted range"),
+        (["--set", "gain=3"], "unknown key 'gain'"),
+        (["--set", "omega0=20,30"], "give one value per key"),
+        (["--sweep", "omega0=20,30", "--delay-steps", "2"], "do not apply to a sweep"),
+        (["--delay-steps", "-1"], "delay_steps=-1 must be an integer >= 0"),
+    ],
+)
+def test_rpr_sim_refuses_bad_settings_and_draws(
+    args: list[str], expected: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from rpr_analysis.sim import main as sim_main
+
+    assert sim_main(["--scenario", "5", "--quiet", *args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("rpr-sim: error: ") and expected in err, err
