@@ -863,8 +863,8 @@ def _canonical(path: Path) -> str:
     return json.dumps(read_yaml(path), sort_keys=True)
 
 
-def _prepare_output(args: argparse.Namespace, study: Study) -> str | None:
-    """Why DIR cannot hold this study now (one sentence), or None; creates DIR."""
+def _output_problem(args: argparse.Namespace) -> str | None:
+    """Why DIR cannot take this study now (one sentence), or None; nothing is created."""
     problem = output_problem([], [("--out", args.out)])
     if problem is not None:
         return problem
@@ -887,8 +887,6 @@ def _prepare_output(args: argparse.Namespace, study: Study) -> str | None:
             f"--out {args.out} already holds a study; "
             "give --resume to complete it, or another --out"
         )
-    args.out.mkdir(exist_ok=True)
-    shutil.copyfile(args.study, copy)
     return None
 
 
@@ -990,17 +988,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         return fail(PROG, str(exc))
     if args.out is None:
         args.out = Path("studies") / study.name
-    problem = _prepare_output(args, study)
+    problem = _output_problem(args)
     if problem is not None:
         return fail(PROG, problem)
     missing = sorted(set(range(study.runs)) - set(read_runs(args.out / "runs.jsonl", study.runs)))
     if missing:
-        _truncate_torn_line(args.out / "runs.jsonl")
         with contextlib.ExitStack() as stack:
             try:
                 client = _client(args, stack)
             except (OSError, TimeoutError) as exc:
                 return fail(PROG, f"--scheduler {args.scheduler}: cannot be reached ({exc})")
+            if not args.resume:  # DIR and its copy of the study once the cluster is there
+                args.out.mkdir(exist_ok=True)
+                shutil.copyfile(args.study, args.out / "study.yaml")
+            _truncate_torn_line(args.out / "runs.jsonl")
             try:
                 _execute(study, args, client, missing)
             except Exception as exc:  # a task that failed for another reason than its runs
