@@ -93,10 +93,14 @@ __all__ = [
     "EFFICIENT_CHUNK_RUNS",
     "GRID_KEYS",
     "MAX_RUNS",
+    "PARAMETER_ERROR_DISTRIBUTIONS",
+    "QUANTILES",
     "TASK_RUN_STEPS",
     "WORST_RUNS",
+    "RunProgress",
     "RunSpec",
     "Study",
+    "StudyError",
     "SuccessCriterion",
     "build_parser",
     "load_study",
@@ -104,7 +108,9 @@ __all__ = [
     "plan_chunks",
     "read_runs",
     "run_chunk",
+    "run_figures",
     "summarize",
+    "write_figures",
 ]
 
 PROG = "rpr-study"
@@ -225,7 +231,7 @@ class Study:
     ``axes``: (key, values) in file order; ``noise_std`` (10,) the standard
     deviations of the measurement noise at noise_scale 1 (positions [rad, m,
     rad, m, rad] then velocities [rad/s, m/s, ...]), None without noise;
-    ``parameter_error``: (distribution, width) of each body's model factor,
+    ``parameter_error``: (distribution, width) of each model factor,
     None without; ``sim_args``: the rpr-sim options that name the base scenario.
     """
 
