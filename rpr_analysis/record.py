@@ -5,7 +5,9 @@ bytes rclpy receives, untouched, into a rosbag2 bag (metadata version 9,
 MCAP storage, optional zstd chunk compression) with the rosbags writer, so
 no rosbag2 install is needed.  The log time of every message is its header
 stamp: the first field of every topic's message is a builtin_interfaces/Time
-(``Header.stamp`` or ``Clock.clock``), read straight from the bytes.  In
+(``Header.stamp`` or ``Clock.clock``), and a MarkerArray's markers share their
+first marker's header stamp, read straight from the bytes
+(:func:`rpr_interfaces.cdr.header_stamp`).  In
 lockstep, where /clock and the stamps advance together, that is what
 ``ros2 bag record --use-sim-time`` writes.
 
@@ -71,7 +73,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from rpr_analysis.bagio import EARLY_CUSTOM_DATA
 from rpr_analysis.cli import default_bag_path
-from rpr_interfaces.cdr import stamp_from_cdr
+from rpr_interfaces.cdr import header_stamp
 from rpr_interfaces.contract import (
     EVENT_ERROR,
     EVENT_FINISHED,
@@ -452,7 +454,7 @@ class RecorderNode(Node):
         if self.failure is not None:
             return
         try:
-            self.writer.write(connection, stamp_from_cdr(data), data)
+            self.writer.write(connection, header_stamp(data, connection.msgtype), data)
         except OSError as exc:
             self._write_failed(exc)
             return

@@ -532,7 +532,8 @@ def node_parameters(
     flattened as ``manipulator.<name>``, the path and the crossing request
     as :mod:`rpr_control.configuration` reads them (``path.*``,
     ``crossings.*``).  The plant starts at :meth:`Scenario.start_q` and waits
-    for two /joint_states subscribers (controller and recorder).
+    for two /joint_states subscribers (controller and recorder) and draws the
+    platform red in its markers below the controller's ``singularity_eps``.
     """
     manipulator = {f"manipulator.{k}": v for k, v in plant.to_dict().items()}
     ctrl = scenario.controller
@@ -543,6 +544,7 @@ def node_parameters(
         "duration": scenario.duration,
         "initial_q": [float(v) for v in scenario.start_q(plant)],
         "required_subscribers": 2,
+        "markers_eps": float(ctrl.singularity_eps),
         **manipulator,
     }
     controller_params: dict[str, Any] = {

@@ -9,7 +9,10 @@ guard rail of :class:`rpr_control.guard.GuardedController`.  Every
 like the state, the desired pose, the tracking error and one /diagnostics
 status named "controller"; a state that cannot be used (malformed, or not
 newer than the last answered one) gets no command, only a "controller/input"
-status saying why.  The gains, ``singularity_eps``, ``blend_width``,
+status saying why.  Each answered state also goes out as the distance to the
+singularity with the law's thresholds (/controller/singularity_distance); the
+desired path is drawn once on /controller/markers (transient local) and the
+desired pose there every ``markers_rate``.  The gains, ``singularity_eps``, ``blend_width``,
 ``switching``, ``saturate`` and ``effort_limits`` can be changed while running; an update
 is validated as a whole and a rejected one changes nothing.
 """
@@ -19,6 +22,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
+import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
@@ -27,6 +31,7 @@ from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
 
 from rpr_control.configuration import controller_from_parameters, settings_from_parameters
 from rpr_control.controller_parameters import PARAMETER_SPECS, TUNABLE_NAMES
@@ -36,6 +41,7 @@ from rpr_interfaces.cdr import (
     MessageError,
     diagnostics_cdr,
     effort_command_cdr,
+    marker_array_cdr,
     message_stamp,
     parse_joint_state,
     pose_cdr,
@@ -53,20 +59,25 @@ from rpr_interfaces.contract import (
     WARN,
 )
 from rpr_interfaces.node_kit import ParameterError, RCLError, emit_event, help_epilog, node_main
-from rpr_interfaces.qos import LATEST_QOS, STEP_QOS
+from rpr_interfaces.qos import LATCHED_QOS, LATEST_QOS, STEP_QOS
 from rpr_interfaces.topics import (
+    TOPIC_CONTROLLER_MARKERS,
     TOPIC_DESIRED_POSE,
     TOPIC_DIAGNOSTICS,
     TOPIC_EFFORT_COMMANDS,
     TOPIC_JOINT_STATES,
+    TOPIC_SINGULARITY_DISTANCE,
     TOPIC_TRACKING_ERROR,
 )
+from rpr_plant.markers import desired_path_markers, desired_pose_markers, marker_interval
 
 __all__ = ["ControllerNode", "main", "run"]
 
 NODE_NAME = "controller"
 LOG_THROTTLE_S = 2.0
 """Minimum wall-clock interval between two repeated warnings [s]."""
+PATH_MARKER_POINTS = 201
+"""Poses sampled (evenly in arc length) for the desired path's LINE_STRIP."""
 SPIN_PERIOD = 1.0
 """Longest wait of one spin [s]: how soon a shutdown is seen if no message arrives."""
 
@@ -113,6 +124,17 @@ class ControllerNode(Node):
         self._desired_pub = self.create_publisher(PoseStamped, TOPIC_DESIRED_POSE, STEP_QOS)
         self._error_pub = self.create_publisher(Vector3Stamped, TOPIC_TRACKING_ERROR, STEP_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, STEP_QOS)
+        self._distance_pub = self.create_publisher(
+            Vector3Stamped, TOPIC_SINGULARITY_DISTANCE, STEP_QOS
+        )
+        self._markers_pub = self.create_publisher(MarkerArray, TOPIC_CONTROLLER_MARKERS, STEP_QOS)
+        self._dt_ns = round(values["dt"] * 1e9)
+        self._markers_every = marker_interval(values["markers_rate"], values["dt"])
+        # The path on a writer of its own that keeps it for late readers, stamped 0.
+        path = self.controller.sampled.motion.path
+        poses = path.pose(np.linspace(0.0, path.length, PATH_MARKER_POINTS))
+        self._path_pub = self.create_publisher(MarkerArray, TOPIC_CONTROLLER_MARKERS, LATCHED_QOS)
+        self._path_pub.publish(marker_array_cdr(0, desired_path_markers(poses)))
         # Only the newest state is worth answering: in lockstep there is one in flight,
         # in realtime an older one would only add delay.  Raw CDR bytes in and out on the
         # loop's critical topics: no message conversion (see rpr_interfaces.cdr).
@@ -172,6 +194,12 @@ class ControllerNode(Node):
         self._effort_pub.publish(effort_command_cdr(ns, answer.efforts))
         self._desired_pub.publish(pose_cdr(ns, answer.x_d))
         self._error_pub.publish(vector3_cdr(ns, answer.error))
+        eps, width = self.settings.singularity_eps, self.settings.blend_width
+        distance = answer.status.singularity_distance
+        self._distance_pub.publish(vector3_cdr(ns, (distance, eps, eps + width)))
+        if self._markers_every and round(ns / self._dt_ns) % self._markers_every == 0:
+            markers = desired_pose_markers(self.controller.sampled.model, answer.x_d)
+            self._markers_pub.publish(marker_array_cdr(ns, markers))
         mode, values = MODE_NAMES[answer.status.mode], answer.status.values()
         self._diag_pub.publish(diagnostics_cdr(ns, CONTROLLER_STATUS, answer.level, mode, values))
         self.answered += 1
@@ -211,7 +239,8 @@ def main(args: Sequence[str] | None = None) -> int:
         node_name=NODE_NAME,
         description="Switching inverse-dynamics controller of the 2-RPR manipulator: answers every "
         f"{TOPIC_JOINT_STATES} message with {TOPIC_EFFORT_COMMANDS}, {TOPIC_DESIRED_POSE}, "
-        f"{TOPIC_TRACKING_ERROR} and {TOPIC_DIAGNOSTICS}.",
+        f"{TOPIC_TRACKING_ERROR}, {TOPIC_SINGULARITY_DISTANCE} and {TOPIC_DIAGNOSTICS}; draws "
+        f"the desired path and pose on {TOPIC_CONTROLLER_MARKERS}.",
         epilog=help_epilog(PARAMETER_SPECS, "The others are fixed at start-up (read-only)."),
         make_node=ControllerNode,
         run=run,

@@ -16,10 +16,12 @@ from rpr_control.law import CONTROLLER_TYPES, ControllerSettings
 from rpr_control.paths import PATH_TYPES, LinePath
 from rpr_control.trajectory import TIME_LAWS
 from rpr_interfaces.node_kit import ParameterSpec
+from rpr_plant.markers import DEFAULT_MARKERS_RATE, MAX_MARKERS_RATE
 from rpr_plant.model import ManipulatorParams
 
 __all__ = [
     "MANIPULATOR_SPECS",
+    "MARKER_SPECS",
     "MOTION_SPECS",
     "PARAMETER_SPECS",
     "TUNABLE_NAMES",
@@ -203,7 +205,22 @@ MANIPULATOR_SPECS: tuple[ParameterSpec, ...] = tuple(
 )
 """One per field of :class:`~rpr_plant.model.ManipulatorParams`, its default the thesis' value."""
 
-PARAMETER_SPECS: tuple[ParameterSpec, ...] = TUNABLE_SPECS + MOTION_SPECS + MANIPULATOR_SPECS
+MARKER_SPECS: tuple[ParameterSpec, ...] = (
+    ParameterSpec(
+        "markers_rate",
+        DEFAULT_MARKERS_RATE,
+        "rate of the desired-pose markers on /controller/markers, 0 for none (the desired path "
+        "goes out once regardless); every round(1 / (markers_rate dt)) steps [Hz of simulated "
+        "time]",
+        0.0,
+        MAX_MARKERS_RATE,
+    ),
+)
+"""What the controller draws for a viewer."""
+
+PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
+    TUNABLE_SPECS + MOTION_SPECS + MANIPULATOR_SPECS + MARKER_SPECS
+)
 """Every parameter of the node, in declaration order."""
 
 TUNABLE_NAMES: tuple[str, ...] = tuple(s.name for s in TUNABLE_SPECS)

@@ -6,8 +6,9 @@ subscribing with ``raw=True`` skips both conversions (the gain is in
 docs/performance.md).  The nodes publish their per-step messages this way:
 the JointStates of the control loop (:func:`joint_state_cdr`,
 :func:`effort_command_cdr`, read back by :func:`parse_joint_state` and
-:func:`parse_effort_command`), /clock, the poses, the tracking error and the
-diagnostics.
+:func:`parse_effort_command`), /clock, the poses, the tracking error, the
+diagnostics and the markers (:func:`marker_array_cdr`: rclpy takes about a
+millisecond to build and convert one MarkerArray of the mechanism).
 
 Encoding: OMG CDR, little endian (encapsulation 0x0001, what rmw_fastrtps
 writes), fields in message order with each primitive aligned to its size
@@ -27,6 +28,7 @@ import struct
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Protocol
 
 import numpy as np
 
@@ -36,7 +38,10 @@ from rpr_interfaces.topics import FRAME_ID, PACKAGE
 __all__ = [
     "CDR_LE",
     "CdrError",
+    "MARKER_ACTION_CODES",
+    "MARKER_TYPE_CODES",
     "JointStateFields",
+    "MarkerFields",
     "MessageError",
     "clock_cdr",
     "decode_joint_state",
@@ -44,9 +49,12 @@ __all__ = [
     "effort_command_cdr",
     "encode_diagnostic_status",
     "encode_joint_state",
+    "encode_marker_array",
     "encode_stamped_doubles",
     "encode_time",
+    "header_stamp",
     "joint_state_cdr",
+    "marker_array_cdr",
     "message_stamp",
     "parse_effort_command",
     "parse_joint_state",
@@ -261,10 +269,123 @@ def stamp_from_cdr(data: bytes | memoryview) -> int:
     (byte 1 odd: little endian, else big endian); sec (int32) and nanosec
     (uint32) follow it -- a std_msgs/Header's stamp, or a rosgraph_msgs/Clock.
     """
-    if len(data) < _HEADER + 8:
-        raise CdrError(f"truncated at the stamp: {len(data)} bytes, {_HEADER + 8} needed")
-    sec, nanosec = (_STAMP if data[1] & 1 else _STAMP_BE).unpack_from(data, _HEADER)
+    return _stamp_at(data, _HEADER)
+
+
+def _stamp_at(data: bytes | memoryview, start: int) -> int:
+    """Integer nanoseconds of the Time at byte ``start`` of a CDR message; CdrError if too short."""
+    if len(data) < start + 8:
+        raise CdrError(f"truncated at the stamp: {len(data)} bytes, {start + 8} needed")
+    sec, nanosec = (_STAMP if data[1] & 1 else _STAMP_BE).unpack_from(data, start)
     return sec * 1_000_000_000 + nanosec
+
+
+_STAMP_OFFSETS: dict[str, int] = {"visualization_msgs/msg/MarkerArray": 4}
+"""Payload offset of the stamp by message type where it is not 0: a MarkerArray opens with
+its marker count, then the first marker's header."""
+
+
+def header_stamp(data: bytes | memoryview, msgtype: str) -> int:
+    """Integer nanoseconds of a message's stamp, from its CDR bytes; CdrError if too short.
+
+    The stamp of every message of the system opens it (:func:`stamp_from_cdr`),
+    except a MarkerArray's, which is its first marker's header stamp (all its
+    markers share one).  ``msgtype`` in rosbag2 spelling
+    (``visualization_msgs/msg/MarkerArray``).
+    """
+    return _stamp_at(data, _HEADER + _STAMP_OFFSETS.get(msgtype, 0))
+
+
+MARKER_TYPE_CODES: dict[str, int] = {
+    "ARROW": 0,
+    "CUBE": 1,
+    "SPHERE": 2,
+    "CYLINDER": 3,
+    "LINE_STRIP": 4,
+    "LINE_LIST": 5,
+    "TEXT_VIEW_FACING": 9,
+}
+"""visualization_msgs/Marker's type constants by name (those a viewer of this system needs)."""
+
+MARKER_ACTION_CODES: dict[str, int] = {"ADD": 0, "DELETE": 2}
+"""visualization_msgs/Marker's action constants by name."""
+
+
+class MarkerFields(Protocol):
+    """What :func:`encode_marker_array` reads of a marker (``rpr_plant.markers`` has one).
+
+    ``type`` and ``action`` are keys of :data:`MARKER_TYPE_CODES` and
+    :data:`MARKER_ACTION_CODES`; position [m], orientation (quaternion x, y,
+    z, w), scale, colour (RGBA), points [m] as (x, y, z).
+    """
+
+    namespace: str
+    id: int
+    type: str
+    action: str
+    position: Sequence[float]
+    orientation: Sequence[float]
+    scale: Sequence[float]
+    colour: Sequence[float]
+    points: Sequence[Sequence[float]]
+    text: str
+
+
+_MARKER_CODES = struct.Struct("<3i")
+_MARKER_BODY = struct.Struct("<10d4fiI?")
+"""Pose (position, orientation), scale, colour (float32), lifetime 0 (forever), frame_locked."""
+
+
+def _aligned_block(*parts: str | int) -> bytes:
+    """Strings (str) and sequence counts (int) from a 4-aligned payload offset, padded to 4.
+
+    The same bytes at any payload offset that is a multiple of 4.
+    """
+    out = bytearray()
+    for part in parts:
+        if isinstance(part, str):
+            out += _string(part, len(out))
+        else:
+            out += bytes(_pad(len(out), 4)) + _U32.pack(part)
+    return bytes(out + bytes(_pad(len(out), 4)))
+
+
+@lru_cache(maxsize=64)
+def _marker_names(frame_id: str, namespace: str) -> bytes:
+    """A marker's header.frame_id and ns (after its stamp)."""
+    return _aligned_block(frame_id, namespace)
+
+
+_MARKER_MIDDLE = _aligned_block(0, "") + _time(0) + _aligned_block("", "", 0, 0)
+"""After a marker's points: no colors, no texture_resource, an empty texture (header,
+format, data), no uv_coordinates."""
+_MARKER_TAIL = _aligned_block("", "", 0) + b"\x00"
+"""After a marker's text: no mesh_resource, an empty mesh_file, mesh_use_embedded_materials
+false."""
+
+
+def encode_marker_array(ns: int, frame_id: str, markers: Sequence[MarkerFields]) -> bytes:
+    """The CDR bytes of a visualization_msgs/MarkerArray, every marker stamped ``ns`` (>= 0).
+
+    Each marker in ``frame_id``, living until replaced or deleted, with no
+    per-point colours, texture, UV coordinates or mesh.  KeyError for a type
+    or action not in :data:`MARKER_TYPE_CODES` / :data:`MARKER_ACTION_CODES`.
+    """
+    out = bytearray(CDR_LE) + _U32.pack(len(markers))
+    stamp = _time(ns)
+    for m in markers:
+        # Every marker starts at a multiple of 4 (it ends with a bool: pad after it).
+        out += bytes(_pad(len(out) - _HEADER, 4)) + stamp + _marker_names(frame_id, m.namespace)
+        out += _MARKER_CODES.pack(m.id, MARKER_TYPE_CODES[m.type], MARKER_ACTION_CODES[m.action])
+        out += bytes(_pad(len(out) - _HEADER, 8))
+        out += _MARKER_BODY.pack(*m.position, *m.orientation, *m.scale, *m.colour, 0, 0, False)
+        out += bytes(_pad(len(out) - _HEADER, 4)) + _U32.pack(len(m.points))
+        if m.points:
+            out += bytes(_pad(len(out) - _HEADER, 8))
+            out += struct.pack(f"<{3 * len(m.points)}d", *(v for p in m.points for v in p))
+        out += _MARKER_MIDDLE + _string(m.text, 0)
+        out += bytes(_pad(len(out) - _HEADER, 4)) + _MARKER_TAIL
+    return bytes(out)
 
 
 # ---------------------------------------------------------------------------
@@ -392,6 +513,11 @@ def pose_cdr(ns: int, x: np.ndarray) -> bytes:
 def vector3_cdr(ns: int, v: np.ndarray) -> bytes:
     """Vector3Stamped as published (CDR bytes), e.g. the tracking error e = x_d - x [m, m, rad]."""
     return encode_stamped_doubles(ns, FRAME_ID, [float(c) for c in v])
+
+
+def marker_array_cdr(ns: int, markers: Sequence[MarkerFields]) -> bytes:
+    """A MarkerArray as published (CDR bytes): the markers stamped ``ns`` [ns] in FRAME_ID."""
+    return encode_marker_array(ns, FRAME_ID, markers)
 
 
 def diagnostics_cdr(

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["LATEST_QOS", "READER_QOS", "STEP_QOS"]
+__all__ = ["LATCHED_QOS", "LATEST_QOS", "READER_QOS", "STEP_QOS"]
 
 STEP_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
@@ -25,6 +25,17 @@ LATEST_QOS = QoSProfile(
 )
 """Reader QoS of the control loop's inputs (the plant's commands, the controller's states):
 only the newest message matters."""
+
+LATCHED_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE,
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+"""QoS of a message published once that every reader, however late, must get (a "latched"
+topic): the desired path on /controller/markers, on a writer of its own, so that the
+desired-pose markers published after it never push it out of the writer's history.  A
+viewer gets it with a transient-local reader (RViz: Durability Policy Transient Local)."""
 
 READER_QOS = QoSProfile(
     reliability=STEP_QOS.reliability,

@@ -6,11 +6,14 @@ __all__ = [
     "FRAME_ID",
     "PACKAGE",
     "TOPIC_CLOCK",
+    "TOPIC_CONTROLLER_MARKERS",
     "TOPIC_DESIRED_POSE",
     "TOPIC_DIAGNOSTICS",
     "TOPIC_EFFORT_COMMANDS",
     "TOPIC_JOINT_STATES",
+    "TOPIC_PLATFORM_MARKERS",
     "TOPIC_POSE",
+    "TOPIC_SINGULARITY_DISTANCE",
     "TOPIC_TRACKING_ERROR",
     "TOPIC_TYPES",
 ]
@@ -18,8 +21,11 @@ __all__ = [
 PACKAGE = "rpr_singularity_control"
 """The ROS 2 package; also the hardware_id of every diagnostic status."""
 
-FRAME_ID = "world"
-"""header.frame_id of every stamped message."""
+FRAME_ID = "base_link"
+"""header.frame_id of every stamped message and marker: the base frame (origin at A, x towards C).
+
+Foxglove's 3D panel takes its frames from the messages and prefers ``base_link`` as its
+display frame; RViz needs Fixed Frame set to it.  No /tf is published."""
 
 TOPIC_JOINT_STATES = "/joint_states"
 TOPIC_EFFORT_COMMANDS = "/effort_commands"
@@ -28,6 +34,9 @@ TOPIC_POSE = "/platform/pose"
 TOPIC_DESIRED_POSE = "/platform/desired_pose"
 TOPIC_TRACKING_ERROR = "/controller/tracking_error"
 TOPIC_DIAGNOSTICS = "/diagnostics"
+TOPIC_PLATFORM_MARKERS = "/platform/markers"
+TOPIC_CONTROLLER_MARKERS = "/controller/markers"
+TOPIC_SINGULARITY_DISTANCE = "/controller/singularity_distance"
 
 TOPIC_TYPES: dict[str, str] = {
     TOPIC_JOINT_STATES: "sensor_msgs/msg/JointState",
@@ -37,5 +46,14 @@ TOPIC_TYPES: dict[str, str] = {
     TOPIC_DESIRED_POSE: "geometry_msgs/msg/PoseStamped",
     TOPIC_TRACKING_ERROR: "geometry_msgs/msg/Vector3Stamped",
     TOPIC_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+    TOPIC_PLATFORM_MARKERS: "visualization_msgs/msg/MarkerArray",
+    TOPIC_CONTROLLER_MARKERS: "visualization_msgs/msg/MarkerArray",
+    TOPIC_SINGULARITY_DISTANCE: "geometry_msgs/msg/Vector3Stamped",
 }
-"""Every topic of the system and its message type (rosbag2 spelling)."""
+"""Every topic of the system and its message type (rosbag2 spelling).
+
+/platform/markers (the plant) draws the mechanism and /controller/markers (the controller)
+the desired path and pose (:mod:`rpr_plant.markers`); /controller/singularity_distance
+carries, for every answered state, x = the distance to the drive singularity, y =
+singularity_eps and z = singularity_eps + blend_width [rad]: the law is the modified one
+while x < y and blended while y <= x < z."""

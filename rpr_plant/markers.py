@@ -44,12 +44,15 @@ from rpr_plant.model import ManipulatorParams, singularity_distance
 __all__ = [
     "ACTIONS",
     "CONTROLLER_NAMESPACES",
+    "DEFAULT_MARKERS_RATE",
+    "MAX_MARKERS_RATE",
     "MARKER_TYPES",
     "PLANT_NAMESPACES",
     "SINGULAR_COLOUR",
     "MarkerDescription",
     "desired_path_markers",
     "desired_pose_markers",
+    "marker_interval",
     "plant_markers",
     "yaw_quaternion",
 ]
@@ -71,6 +74,11 @@ PLANT_NAMESPACES: tuple[str, ...] = ("legs", "platform", "joints", "P", "singula
 
 CONTROLLER_NAMESPACES: tuple[str, ...] = ("desired_path", "desired_pose")
 """The namespaces of ``/controller/markers``."""
+
+DEFAULT_MARKERS_RATE = 50.0
+"""Default rate [Hz of simulated time] of the markers of the mechanism and the desired pose."""
+MAX_MARKERS_RATE = 1000.0
+"""Highest accepted markers rate [Hz]; a rate at or above 1 / dt draws every step."""
 
 SINGULAR_COLOUR = (1.0, 0.0, 0.0, 1.0)
 """RGBA of the platform drawn while it is within eps of the drive singularity."""
@@ -122,6 +130,18 @@ class MarkerDescription:
     points: tuple[Vector3, ...] = ()
     text: str = ""
     action: str = "ADD"
+
+
+def marker_interval(rate: float, dt: float) -> int:
+    """Control steps between two marker messages at ``rate`` [Hz of simulated time]; 0: none.
+
+    round(1 / (rate dt)) steps of ``dt`` [s], at least 1; markers go out at
+    the steps k that are multiples of it (k = 0 first), so the plant and the
+    controller draw the same instants.  ``rate`` 0 turns them off.
+    """
+    if rate <= 0.0:
+        return 0
+    return max(1, round(1.0 / (rate * dt)))
 
 
 def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:

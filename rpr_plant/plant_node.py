@@ -6,7 +6,9 @@
 as CDR bytes) and the monotonic clock feed the mode's session (lockstep:
 event driven; realtime: a wall-clock schedule, under SCHED_FIFO); the states
 it takes go out on /joint_states, /platform/pose, /clock and /diagnostics,
-encoded by :mod:`rpr_interfaces.cdr`.  The protocols, the command watchdog
+and every ``markers_rate`` of simulated time the mechanism on
+/platform/markers (:func:`rpr_plant.markers.plant_markers`), encoded by
+:mod:`rpr_interfaces.cdr`.  The protocols, the command watchdog
 and the loop statistics are described in :mod:`rpr_plant.stepping`.
 
 Stepping starts once enough subscribers are matched on /joint_states and a
@@ -36,12 +38,14 @@ from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
 
 from rpr_interfaces import cdr, contract, realtime, topics
 from rpr_interfaces.node_kit import ParameterError, emit_event, help_epilog, node_main
 from rpr_interfaces.qos import LATEST_QOS, STEP_QOS
 from rpr_plant import stepping
 from rpr_plant.dynamics import generalised_efforts
+from rpr_plant.markers import marker_interval, plant_markers
 from rpr_plant.model import platform_pose
 from rpr_plant.plant_parameters import MODE_SPEC, parameter_specs, plant_settings
 
@@ -86,6 +90,12 @@ class PlantNode(Node):
         self._state_pub = self.create_publisher(JointState, topics.TOPIC_JOINT_STATES, STEP_QOS)
         self._pose_pub = self.create_publisher(PoseStamped, topics.TOPIC_POSE, STEP_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.TOPIC_DIAGNOSTICS, STEP_QOS)
+        self._markers_every = marker_interval(values["markers_rate"], self.settings.dt)
+        self._markers_pub = (
+            self.create_publisher(MarkerArray, topics.TOPIC_PLATFORM_MARKERS, STEP_QOS)
+            if self._markers_every
+            else None
+        )
         # Only the newest command matters: in lockstep there is one in flight, and in
         # realtime a one-deep reader never makes the loop work through stale commands.
         self._command_sub = self.create_subscription(
@@ -103,13 +113,16 @@ class PlantNode(Node):
         )
 
     def _publish_state(self, state: stepping.State) -> None:
-        """Publish a state: /joint_states first (the controller starts on it), /clock, the pose."""
+        """Publish a state: /joint_states first (the controller starts on it), then the rest."""
         ns = cdr.step_time_ns(state.step, self.settings.dt_ns)
         effort = generalised_efforts(state.efforts)
         self._state_pub.publish(cdr.joint_state_cdr(ns, state.q, state.qd, effort))
         if self._clock_pub is not None:
             self._clock_pub.publish(cdr.clock_cdr(ns))
         self._pose_pub.publish(cdr.pose_cdr(ns, platform_pose(self.settings.params, state.q)))
+        if self._markers_pub is not None and state.step % self._markers_every == 0:
+            markers = plant_markers(self.settings.params, state.q, self._values["markers_eps"])
+            self._markers_pub.publish(cdr.marker_array_cdr(ns, markers))
         if state.step % stepping.DIAGNOSTICS_EVERY == 0:
             self._publish_diagnostics(*self.session.running_status())
         if state.step % self._progress_every == 0:
@@ -140,7 +153,8 @@ class PlantNode(Node):
         """
         end = time.monotonic() + self.session.flush_timeout
         acked = True
-        for pub in (self._clock_pub, self._state_pub, self._pose_pub, self._diag_pub):
+        publishers = (self._clock_pub, self._state_pub, self._pose_pub, self._diag_pub)
+        for pub in (*publishers, self._markers_pub):
             if pub is not None:
                 left = max(end - time.monotonic(), 0.0)
                 acked = pub.wait_for_all_acked(Duration(seconds=left)) and acked
@@ -271,8 +285,8 @@ def main(args: Sequence[str] | None = None) -> int:
         prog="rpr-plant",
         node_name="plant",
         description="Simulated 2-RPR manipulator: integrates the dynamics (RK4) and publishes "
-        "/joint_states, /platform/pose, /clock and /diagnostics; takes efforts on "
-        "/effort_commands.",
+        "/joint_states, /platform/pose, /clock, /diagnostics and /platform/markers; takes "
+        "efforts on /effort_commands.",
         epilog=help_epilog(
             [MODE_SPEC, *parameter_specs()],
             "For the plant, exit code 0 is a complete run and 3 a start-up or command timeout.",

@@ -8,12 +8,14 @@ values into the :class:`~rpr_plant.stepping.PlantSettings` of a run.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import fields
 from typing import Any
 
 from rpr_interfaces import realtime
 from rpr_interfaces.node_kit import ParameterSpec
+from rpr_plant.markers import DEFAULT_MARKERS_RATE, MAX_MARKERS_RATE
 from rpr_plant.model import ManipulatorParams
 from rpr_plant.stepping import MODES, TIMEOUT_POLICIES, PlantSettings
 
@@ -21,6 +23,7 @@ __all__ = [
     "COMMAND_TIMEOUT_DEFAULTS",
     "DEFAULT_CPU_WAKEUP_LATENCY_US",
     "DEFAULT_INITIAL_Q",
+    "DEFAULT_MARKERS_EPS",
     "DEFAULT_REALTIME_PRIORITY",
     "MODE_SPEC",
     "parameter_specs",
@@ -33,6 +36,8 @@ DEFAULT_INITIAL_Q: tuple[float, ...] = (1.0439, 1.1960, 1.7023, 0.7729, 5.5501)
 """The thesis' initial pose [rad, m, rad, m, rad] (before projection onto the loop closure)."""
 DEFAULT_REALTIME_PRIORITY = 50
 """Default SCHED_FIFO priority of the realtime plant (see :mod:`rpr_interfaces.realtime`)."""
+DEFAULT_MARKERS_EPS = math.radians(0.5)
+"""Default markers_eps [rad]: the controller's default singularity_eps, 0.5 deg."""
 DEFAULT_CPU_WAKEUP_LATENCY_US = 0
 """Default CPU wake-up latency request [us] (see :mod:`rpr_interfaces.realtime`): idle CPUs poll."""
 
@@ -106,6 +111,22 @@ def parameter_specs(mode: str = MODES[0]) -> list[ParameterSpec]:
             "messages and deadlines are served without a wake-up delay [us]",
             realtime.NO_REQUEST,
             realtime.MAX_LATENCY_US,
+        ),
+        ParameterSpec(
+            "markers_rate",
+            DEFAULT_MARKERS_RATE,
+            "rate of /platform/markers, the mechanism drawn for a viewer, 0 for none; every "
+            "round(1 / (markers_rate dt)) steps [Hz of simulated time]",
+            0.0,
+            MAX_MARKERS_RATE,
+        ),
+        ParameterSpec(
+            "markers_eps",
+            DEFAULT_MARKERS_EPS,
+            "distance to the drive singularity below which /platform/markers draws the "
+            "platform red; give it the controller's singularity_eps [rad]",
+            0.0,
+            math.pi / 2,
         ),
     ] + [
         ParameterSpec(
