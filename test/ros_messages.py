@@ -11,12 +11,14 @@ from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
 
 from rpr_interfaces.cdr import (
     clock_cdr,
     diagnostics_cdr,
     effort_command_cdr,
     joint_state_cdr,
+    marker_array_cdr,
     pose_cdr,
     vector3_cdr,
 )
@@ -26,6 +28,7 @@ __all__ = [
     "diagnostics_message",
     "effort_command_message",
     "joint_state_message",
+    "marker_array_message",
     "pose_message",
     "stamp_from_ns",
     "stamp_to_ns",
@@ -66,6 +69,11 @@ def pose_message(ns: int, x: np.ndarray) -> PoseStamped:
 def vector3_message(ns: int, v: np.ndarray) -> Vector3Stamped:
     """:func:`rpr_interfaces.cdr.vector3_cdr` as a message object."""
     return deserialize_message(vector3_cdr(ns, v), Vector3Stamped)
+
+
+def marker_array_message(ns: int, markers: list) -> MarkerArray:
+    """:func:`rpr_interfaces.cdr.marker_array_cdr` as a message object."""
+    return deserialize_message(marker_array_cdr(ns, markers), MarkerArray)
 
 
 def diagnostics_message(

@@ -22,6 +22,7 @@ from ros_messages import (
     diagnostics_message,
     effort_command_message,
     joint_state_message,
+    marker_array_message,
     pose_message,
     vector3_message,
 )
@@ -41,14 +42,19 @@ from rpr_interfaces.node_kit import ParameterError
 from rpr_interfaces.qos import STEP_QOS
 from rpr_interfaces.topics import (
     TOPIC_CLOCK,
+    TOPIC_CONTROLLER_MARKERS,
     TOPIC_DESIRED_POSE,
     TOPIC_DIAGNOSTICS,
     TOPIC_EFFORT_COMMANDS,
     TOPIC_JOINT_STATES,
+    TOPIC_PLATFORM_MARKERS,
     TOPIC_POSE,
+    TOPIC_SINGULARITY_DISTANCE,
     TOPIC_TRACKING_ERROR,
     TOPIC_TYPES,
 )
+from rpr_plant.markers import desired_pose_markers, plant_markers
+from rpr_plant.model import ManipulatorParams
 
 N = 40
 DT_NS = 1_000_000
@@ -71,6 +77,17 @@ OFFERED_QOS = [
 """Jazzy's rosbag2 (metadata version 9) spelling of STEP_QOS as offered by Fast DDS."""
 
 
+Q_MARKERS = np.array([1.0439, 1.1960, 1.7023, 0.7729, 5.5501])
+"""Joints drawn by the markers (the thesis' initial pose; the loop closure does not matter)."""
+
+
+def log_stamp(topic: str, msg) -> object:
+    """The stamp a message is logged at: its header's, a Clock's time, a MarkerArray's markers'."""
+    if topic == TOPIC_CLOCK:
+        return msg.clock
+    return msg.markers[0].header.stamp if hasattr(msg, "markers") else msg.header.stamp
+
+
 def message(topic: str, k: int):
     """Message k of a topic, built like the nodes build it, stamped k * 1 ms."""
     ns = k * DT_NS
@@ -84,6 +101,13 @@ def message(topic: str, k: int):
         TOPIC_POSE: lambda: pose_message(ns, x),
         TOPIC_DESIRED_POSE: lambda: pose_message(ns, x + 0.001),
         TOPIC_TRACKING_ERROR: lambda: vector3_message(ns, np.array([1e-3, -2e-3, 3e-3 * k])),
+        TOPIC_SINGULARITY_DISTANCE: lambda: vector3_message(ns, np.array([0.1 * k, 0.01, 0.02])),
+        TOPIC_PLATFORM_MARKERS: lambda: marker_array_message(
+            ns, plant_markers(ManipulatorParams(), Q_MARKERS + 0.001 * k, 0.01)
+        ),
+        TOPIC_CONTROLLER_MARKERS: lambda: marker_array_message(
+            ns, desired_pose_markers(ManipulatorParams(), x)
+        ),
         TOPIC_DIAGNOSTICS: lambda: diagnostics_message(
             ns,
             "controller",
@@ -155,7 +179,7 @@ def check_bag(path: Path) -> None:
             # the bytes rosbags would write, plus the DDS payload's zero padding to 4 bytes, if any
             cdr = bytes(reader.typestore.serialize_cdr(msg, connection.msgtype))
             assert data in (cdr, cdr + bytes(-len(cdr) % 4))
-            stamp = msg.clock if connection.topic == TOPIC_CLOCK else msg.header.stamp
+            stamp = log_stamp(connection.topic, msg)
             assert log_time == stamp.sec * 10**9 + stamp.nanosec == counts[connection.topic] * DT_NS
             if connection.topic == TOPIC_EFFORT_COMMANDS:
                 k = counts[connection.topic]

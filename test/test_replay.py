@@ -24,7 +24,7 @@ from rosbags.typesys import Stores, get_typestore
 from rpr_analysis.bagio import RawBag, read_bag, read_messages_with_mcap, read_raw_messages
 from rpr_analysis.record import message_class, offered_qos
 from rpr_analysis.replay import ReplayError, make_plan, replay_qos
-from rpr_interfaces.cdr import stamp_from_cdr
+from rpr_interfaces.cdr import header_stamp, stamp_from_cdr
 from rpr_interfaces.contract import (
     EVENT_FINISHED,
     EVENT_STARTED,
@@ -35,6 +35,7 @@ from rpr_interfaces.contract import (
 from rpr_interfaces.qos import STEP_QOS
 from rpr_interfaces.topics import (
     TOPIC_CLOCK,
+    TOPIC_CONTROLLER_MARKERS,
     TOPIC_DIAGNOSTICS,
     TOPIC_EFFORT_COMMANDS,
     TOPIC_JOINT_STATES,
@@ -221,9 +222,13 @@ def test_every_message_arrives_in_order_with_its_timing(bag, recorded, listener,
         assert node.counts() == {topic: len(items) for topic, items in recorded.items()}
         for topic, items in recorded.items():
             assert [data for _, data in node.got[topic]] == [data for _, data in items], topic
-            stamps = np.array([stamp_from_cdr(data) for _, data in node.got[topic]])
+            stamps = np.array(
+                [header_stamp(data, TOPIC_TYPES[topic]) for _, data in node.got[topic]]
+            )
             assert np.all(np.diff(stamps) >= 0), topic
-            if topic != TOPIC_DIAGNOSTICS:  # plant and controller statuses may share a stamp
+            # Plant and controller statuses may share a stamp, and so do the desired path and
+            # the first desired pose (0).
+            if topic not in (TOPIC_DIAGNOSTICS, TOPIC_CONTROLLER_MARKERS):
                 assert np.all(np.diff(stamps) > 0), topic
 
     assert_replays_in_time(listener, bag, recorded, 1.0, None, check, tmp_path / "replay.log")
@@ -282,8 +287,8 @@ def test_loop_repeats_until_interrupted(bag, recorded, listener, tmp_path):
         finally:
             proc.kill()
             proc.wait()
-    stamps = np.array([stamp_from_cdr(data) for _, data in node.got[topic]])
-    recorded_stamps = [stamp_from_cdr(data) for _, data in recorded[topic]]
+    stamps = np.array([header_stamp(data, TOPIC_TYPES[topic]) for _, data in node.got[topic]])
+    recorded_stamps = [header_stamp(data, TOPIC_TYPES[topic]) for _, data in recorded[topic]]
     restarts = np.flatnonzero(np.diff(stamps) < 0) + 1
     # Each pass ends on the bag's last stamp and the next starts on its first; a
     # loaded machine may drop a few of the first pass's messages before the
