@@ -22,8 +22,10 @@ shows the sample nearest to its time.
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,10 +50,13 @@ __all__ = [
     "SLOW_WINDOW",
     "AnimationError",
     "RenderedAnimation",
+    "add_animation_arguments",
     "animate",
+    "check_request",
     "crossing_times",
     "frame_times",
     "progress_printer",
+    "render",
 ]
 
 FORMATS: tuple[str, ...] = (".gif", ".mp4")
@@ -132,15 +137,17 @@ def _nearest_samples(t: np.ndarray, times: np.ndarray) -> np.ndarray:
     return np.where(times - t[left] <= t[right] - times, left, right)
 
 
-def _check(
+def check_request(
     path: Path,
-    speed: float,
-    fps: float,
-    slow_window: float,
-    distance_range_deg: float,
-    series: TimeSeries,
+    speed: float = 1.0,
+    fps: float = 50.0,
+    slow_window: float = SLOW_WINDOW,
+    distance_range_deg: float = 10.0,
 ) -> None:
-    """AnimationError naming the first value :func:`animate` cannot work with."""
+    """AnimationError naming the first value :func:`animate` cannot work with (see there).
+
+    Tools call it before any work, so that a bad request fails at once.
+    """
     if path.suffix not in FORMATS:
         raise AnimationError(f"animation file {path} must end in one of {', '.join(FORMATS)}")
     if path.suffix == ".mp4" and not animation.writers.is_available("ffmpeg"):
@@ -156,8 +163,6 @@ def _check(
         raise AnimationError(f"slow_window={slow_window!r} s must be finite and >= 0")
     if not 0.0 < distance_range_deg < math.inf:
         raise AnimationError(f"distance_range_deg={distance_range_deg!r} must be finite and > 0")
-    if len(series.t) < 2:
-        raise AnimationError(f"a run of {len(series.t)} sample(s) cannot be animated (need >= 2)")
 
 
 def _extent(points: list[np.ndarray]) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -371,7 +376,9 @@ def animate(
         A suffix other than :data:`FORMATS`, an .mp4 without ffmpeg, or a value out of range.
     """
     path = Path(path)
-    _check(path, speed, fps, slow_window, distance_range_deg, series)
+    check_request(path, speed, fps, slow_window, distance_range_deg)
+    if len(series.t) < 2:
+        raise AnimationError(f"a run of {len(series.t)} sample(s) cannot be animated (need >= 2)")
     t = np.asarray(series.t, dtype=float)
     times = frame_times(t[0], t[-1], crossing_times(series), fps, speed, slow_window)
     scene = _Scene(
@@ -403,3 +410,53 @@ def progress_printer(label: str, stream: TextIO = sys.stderr) -> Callable[[int, 
         stream.flush()
 
     return report
+
+
+def add_animation_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--animate FILE`` and ``--speed S`` to a tool's command line (rpr-report, rpr-sim)."""
+    parser.add_argument(
+        "--animate",
+        type=Path,
+        metavar="FILE.gif|FILE.mp4",
+        help="write an animation of the run: the mechanism, the desired path, the singularity "
+        "locus and the efforts (.mp4 needs ffmpeg)",
+    )
+    parser.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help=f"with --animate: playback speed within {SLOW_WINDOW * 1e3:g} ms of each crossing "
+        "of the singularity, a fraction of real time in (0, 1] (default 1: real time "
+        "throughout; 0.1 plays the crossings ten times slower)",
+    )
+
+
+def render(
+    series: TimeSeries,
+    path: Path,
+    params: ManipulatorParams,
+    speed: float,
+    title: str,
+    stream: TextIO | None = None,
+) -> RenderedAnimation:
+    """:func:`animate` for a tool: a progress line on ``stream``, then what was written.
+
+    The last line reads ``wrote FILE: N frames, S MB in T s``; ``stream``
+    defaults to the standard error of the moment.
+    """
+    stream = sys.stderr if stream is None else stream
+    started = time.perf_counter()
+    result = animate(
+        series,
+        path,
+        params,
+        speed=speed,
+        title=title,
+        progress=progress_printer(str(path), stream),
+    )
+    stream.write(
+        f"wrote {result.path}: {result.frames} frames, {result.size / 1e6:.2f} MB "
+        f"in {time.perf_counter() - started:.1f} s\n"
+    )
+    return result

@@ -10,6 +10,10 @@ A truncated bag (:attr:`~rpr_analysis.bagio.RecordedRun.truncated`: its
 run) is reported for the steps it holds, with a warning line naming the
 steps found and expected and ``"complete": false`` in the JSON; with
 ``--strict`` it is an error (exit code 1, nothing written).
+
+``--animate FILE.gif`` (or ``.mp4``) draws one bag's run with
+:mod:`rpr_analysis.animate`: the mechanism from /joint_states, the desired
+path from the tracking error, the efforts of /effort_commands.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from rpr_analysis.animate import AnimationError, add_animation_arguments, check_request, render
 from rpr_analysis.bagio import BagError, RecordedRun, read_bag
 from rpr_analysis.cli import fail, interruptible, output_problem, warn
 from rpr_analysis.metrics import NEVER_ENTERED, compute_metrics, entered_neighbourhood
@@ -141,6 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--markdown", type=Path, metavar="FILE", help="write a self-contained markdown report"
     )
+    add_animation_arguments(parser)
     parser.add_argument(
         "--strict",
         action="store_true",
@@ -184,10 +190,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     args = build_parser().parse_args(argv)
     problem = output_problem(
-        [("--json", args.json), ("--markdown", args.markdown)], [("--plots", args.plots)]
+        [("--json", args.json), ("--markdown", args.markdown), ("--animate", args.animate)],
+        [("--plots", args.plots)],
     )
     if problem is not None:
         return fail(PROG, problem)
+    if args.animate is not None:
+        if len(args.bags) != 1:
+            return fail(PROG, f"--animate draws one bag, not {len(args.bags)}")
+        try:
+            check_request(args.animate, args.speed)
+        except AnimationError as exc:
+            return fail(PROG, str(exc))
     runs: list[tuple[Path, RecordedRun]] = []
     t0 = time.perf_counter()
     for path in args.bags:
@@ -230,6 +244,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.json.write_text(json.dumps(document, indent=1) + "\n")
         if args.markdown is not None:
             args.markdown.write_text(markdown_report(runs, results, figures, args.markdown.parent))
+        if args.animate is not None:
+            ((path, run),) = runs
+            title = f"{run_label(path, run)}, recorded"
+            render(run.series, args.animate, load_manipulator(), args.speed, title)
     except OSError as exc:
         return fail(PROG, f"cannot write {exc.filename}: {exc.strerror}")
     for (path, run), res in zip(runs, results):

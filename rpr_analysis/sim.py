@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from rpr_analysis.animate import AnimationError, add_animation_arguments, check_request, render
 from rpr_analysis.cli import fail, interruptible, output_problem
 from rpr_analysis.metrics import compute_metrics
 from rpr_analysis.offline import SAMPLINGS, TimeSeries, simulate_batch
@@ -292,6 +293,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FILE",
         help="manipulator parameters instead of config/manipulator.yaml",
     )
+    add_animation_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="print no tables, only errors")
     return parser
 
@@ -329,14 +331,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         chosen = [args.scenario]
     else:
         return fail(PROG, f"unknown scenario {args.scenario!r}; known: {', '.join(scenarios)}, all")
-    if args.timeseries is not None and len(chosen) != 1:
-        return fail(PROG, "--timeseries needs a single --scenario, not 'all'")
+    for option, value in (("--timeseries", args.timeseries), ("--animate", args.animate)):
+        if value is not None and len(chosen) != 1:
+            return fail(PROG, f"{option} needs a single --scenario, not 'all'")
     problem = output_problem(
-        [("--json", args.json), ("--markdown", args.markdown), ("--timeseries", args.timeseries)],
+        [
+            ("--json", args.json),
+            ("--markdown", args.markdown),
+            ("--timeseries", args.timeseries),
+            ("--animate", args.animate),
+        ],
         [("--plots", args.plots)],
     )
     if problem is not None:
         return fail(PROG, problem)
+    if args.animate is not None:
+        try:
+            check_request(args.animate, args.speed)
+        except AnimationError as exc:
+            return fail(PROG, str(exc))
 
     for sid in chosen:
         sc = scenarios[sid]
@@ -373,6 +386,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
         if args.timeseries is not None:
             runs[chosen[0]].write_csv(args.timeseries)
+        if args.animate is not None:
+            title = f"scenario {chosen[0]}, rpr-sim --sampling {args.sampling}"
+            render(runs[chosen[0]], args.animate, plant, args.speed, title)
         if args.plots is not None:
             chosen_scenarios = {s: scenarios[s] for s in chosen}
             written = write_figures(

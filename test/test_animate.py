@@ -3,19 +3,23 @@
 References: the frame count and spacing follow from the definition of the
 playback clock (module docstring) by hand; the crossings of a synthetic run
 whose P moves across the singularity locus at a known time; the GIF is read
-back with Pillow.  The series are short (0.1 s) so the test stays fast.
+back with Pillow.  The series are short (0.1 s) so the test stays fast, but
+for the tools' 1 s runs (the reference bag, scenario 5 offline).
 """
 
 from __future__ import annotations
 
 import io
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
 from PIL import Image, ImageSequence
 
 from rpr_analysis import animate as animate_module
+from rpr_analysis import report, sim
 from rpr_analysis.animate import (
     AnimationError,
     animate,
@@ -142,3 +146,52 @@ def test_progress_printer_keeps_one_line() -> None:
     for k in range(1, 4):
         report(k, 3)
     assert stream.getvalue() == "\rrun.gif: 1/3 frames\rrun.gif: 2/3 frames\rrun.gif: 3/3 frames\n"
+
+
+REFERENCE = Path(__file__).resolve().parents[1] / "bags" / "reference" / "scenario-5"
+
+
+def test_rpr_report_animates_a_bag_at_real_time(tmp_path, capsys) -> None:
+    """1 s of the reference bag at 50 frames per second: 51 frames of 20 ms, a progress line."""
+    gif = tmp_path / "run.gif"
+    assert report.main([str(REFERENCE), "--animate", str(gif)]) == 0
+    frames, info = read_gif(gif)
+    assert len(frames) == 51 and info["duration"] == 20
+    assert gif.stat().st_size < 5_000_000
+    err = capsys.readouterr().err
+    assert f"\r{gif}: 51/51 frames\n" in err
+    assert f"wrote {gif}: 51 frames, " in err
+
+
+def test_rpr_sim_animates_a_scenario_slowed_around_its_crossing(tmp_path, capsys) -> None:
+    """Scenario 5 crosses once, at 0.62 s: 0.9 s at real time and 0.1 s at half speed."""
+    gif = tmp_path / "sim.gif"
+    assert sim.main(["--scenario", "5", "--quiet", "--animate", str(gif), "--speed", "0.5"]) == 0
+    expected = math.floor((0.9 + 0.1 / 0.5) * 50 + 1e-9) + 1
+    assert len(read_gif(gif)[0]) == expected
+    assert f"wrote {gif}: {expected} frames" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--animate", "{tmp}/run.avi"], r"animation file \S+run\.avi must end in one of"),
+        (["--animate", "{tmp}/run.gif", "--speed", "0"], r"speed=0\.0 must be in \(0, 1\]"),
+        (["--animate", "{tmp}/no/run.gif"], r"--animate \S+: directory \S+ does not exist"),
+        (["--animate", "{tmp}/run.mp4"], "no ffmpeg executable is available"),
+    ],
+)
+def test_animation_requests_are_refused_before_any_work(
+    tmp_path, capsys, monkeypatch, argv, message
+) -> None:
+    monkeypatch.setattr(animate_module.animation.writers, "is_available", lambda name: False)
+    argv = [a.format(tmp=tmp_path) for a in argv]
+    for main, first in ((report.main, [str(REFERENCE)]), (sim.main, ["--scenario", "5"])):
+        assert main(first + argv) == 2
+        err = capsys.readouterr().err
+        assert re.search(message, err) and len(err.splitlines()) == 1, err
+    assert report.main([str(REFERENCE), str(REFERENCE), "--animate", f"{tmp_path}/a.gif"]) == 2
+    assert "--animate draws one bag, not 2" in capsys.readouterr().err
+    assert sim.main(["--scenario", "all", "--animate", f"{tmp_path}/a.gif"]) == 2
+    assert "--animate needs a single --scenario" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
