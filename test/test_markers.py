@@ -4,7 +4,8 @@ References: the model's kinematics (rpr_plant.model) with the points written
 out here from q (A, C, B = zeta1 e^{j theta1}, D = C + zeta2 e^{j theta2}, P
 from the task equations), quaternion rotation written out independently, the
 PoseStamped the plant publishes (rpr_interfaces.cdr.pose_cdr), and two CDR
-codecs (rclpy's typesupport, rosbags') for the messages.  Positions agree to
+codecs (rclpy's typesupport, rosbags') for the messages, and the poses and
+joint states recorded beside the markers in the reference bag.  Positions agree to
 1e-12 m (a few operations on O(1) values on both sides); P and its
 orientation are compared exactly, as promised.
 """
@@ -12,28 +13,43 @@ orientation are compared exactly, as promised.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
 from geometry_msgs.msg import PoseStamped
 from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 from support import PARAM_SETS, consistent_states
 from visualization_msgs.msg import Marker, MarkerArray
 
-from rpr_interfaces.cdr import pose_cdr
-from rpr_interfaces.topics import FRAME_ID
+from rpr_interfaces.cdr import header_stamp, marker_array_cdr, pose_cdr
+from rpr_interfaces.topics import (
+    FRAME_ID,
+    TOPIC_CLOCK,
+    TOPIC_CONTROLLER_MARKERS,
+    TOPIC_DESIRED_POSE,
+    TOPIC_DIAGNOSTICS,
+    TOPIC_JOINT_STATES,
+    TOPIC_PLATFORM_MARKERS,
+    TOPIC_POSE,
+    TOPIC_SINGULARITY_DISTANCE,
+)
 from rpr_plant.geometry import CYLINDER_LENGTH, singularity_locus
 from rpr_plant.marker_messages import marker_array
 from rpr_plant.markers import (
     ACTIONS,
     CONTROLLER_NAMESPACES,
+    DEFAULT_MARKERS_RATE,
     MARKER_TYPES,
     PLANT_NAMESPACES,
     SINGULAR_COLOUR,
     MarkerDescription,
     desired_path_markers,
     desired_pose_markers,
+    marker_interval,
     plant_markers,
 )
 from rpr_plant.model import (
@@ -212,3 +228,104 @@ def test_marker_array_round_trips_through_both_cdr_codecs() -> None:
     np.testing.assert_array_equal(
         [m.pose.position.x for m in decoded.markers], [m.pose.position.x for m in array.markers]
     )
+
+
+@pytest.mark.parametrize("text", ["", "a", "ab", "abc", "abcd", "0.25 deg", "\u00e9\u00e9"])
+def test_marker_array_cdr_equals_rclpy_messages(text: str) -> None:
+    """The nodes' CDR encoder against rclpy's and rosbags' codecs, at every string alignment."""
+    p = ManipulatorParams()
+    q = singular_states(p)[20]
+    descriptions = (
+        plant_markers(p, q, EPS)
+        + plant_markers(p, q, 0.0)
+        + desired_path_markers(np.array([[0.8, 0.9, 5.5], [0.2, 0.7, 5.6]]))
+        + desired_pose_markers(p, platform_pose(p, q))
+        + [replace(d, namespace="n" * len(text), text=text) for d in desired_pose_markers(p, q[:3])]
+    )
+    stamp_ns = 2_000_000_017
+    data = marker_array_cdr(stamp_ns, descriptions)
+    back = deserialize_message(data, MarkerArray)
+    sent = marker_array(descriptions, stamp_ns)
+    assert len(back.markers) == len(sent.markers)
+    for marker, want in zip(back.markers, sent.markers):
+        assert [getattr(marker.color, c) for c in "rgba"] == [
+            np.float32(getattr(want.color, c)) for c in "rgba"
+        ]
+        marker.color = want.color
+        assert marker == want
+    decoded = get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(  # exact size
+        data, "visualization_msgs/msg/MarkerArray"
+    )
+    assert [(m.ns, m.id, m.text) for m in decoded.markers] == [
+        (d.namespace, d.id, d.text) for d in descriptions
+    ]
+    assert header_stamp(data, "visualization_msgs/msg/MarkerArray") == stamp_ns
+
+
+REFERENCE = Path(__file__).resolve().parents[1] / "bags" / "reference" / "scenario-5"
+
+
+@pytest.fixture(scope="module")
+def reference_messages() -> dict[str, list[tuple[int, object]]]:
+    """(log time [ns], message) of every topic of the reference bag (scenario 5, rpr-run)."""
+    out: dict[str, list[tuple[int, object]]] = {}
+    with AnyReader([REFERENCE]) as reader:
+        for connection, log_time, data in reader.messages():
+            msg = reader.deserialize(data, connection.msgtype)
+            out.setdefault(connection.topic, []).append((log_time, msg))
+    return out
+
+
+def stamp(header) -> int:
+    return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+
+
+def test_recorded_markers_match_the_recorded_poses(reference_messages) -> None:
+    """In a bag: P and the desired P equal the poses of the same stamp, at 50 Hz, red iff < eps.
+
+    Exact comparisons: the plant and the controller write the same floats into
+    the pose, the markers and the singularity distance.
+    """
+    m = reference_messages
+    poses = {t: msg.pose for t, msg in m[TOPIC_POSE]}
+    desired = {t: msg.pose for t, msg in m[TOPIC_DESIRED_POSE]}
+    distance = {t: msg.vector for t, msg in m[TOPIC_SINGULARITY_DISTANCE]}
+    joints = {t: np.array(msg.position) for t, msg in m[TOPIC_JOINT_STATES]}
+    markers_every = marker_interval(DEFAULT_MARKERS_RATE, 0.001)
+    expected = [k * 1_000_000 for k in range(0, 1001, markers_every)]
+    assert [t for t, _ in m[TOPIC_PLATFORM_MARKERS]] == expected
+    red = []
+    for t, array in m[TOPIC_PLATFORM_MARKERS]:
+        assert {stamp(marker.header) for marker in array.markers} == {t}
+        sphere = next(marker for marker in array.markers if marker.ns == "P")
+        assert sphere.pose == poses[t]
+        singular = next(mk for mk in array.markers if (mk.ns, mk.id) == ("singularity", 0))
+        d = distance[t]
+        assert d.x == singularity_distance(joints[t])
+        red.append(singular.action == Marker.ADD)
+        assert red[-1] == (d.x < d.y)
+    assert any(red) and not all(red)
+    (path_time, path), *answers = m[TOPIC_CONTROLLER_MARKERS]
+    assert path_time == 0 and [mk.ns for mk in path.markers] == ["desired_path"]
+    assert [t for t, _ in answers] == expected
+    for t, array in answers:
+        sphere = next(marker for marker in array.markers if marker.id == 1)
+        assert sphere.ns == "desired_pose" and sphere.pose == desired[t]
+
+
+def test_every_recorded_frame_is_base_link(reference_messages) -> None:
+    frames = set()
+    for topic, messages in reference_messages.items():
+        for _, msg in messages:
+            if hasattr(msg, "markers"):
+                frames |= {marker.header.frame_id for marker in msg.markers}
+            elif topic not in (TOPIC_CLOCK, TOPIC_DIAGNOSTICS):
+                frames.add(msg.header.frame_id)
+    assert frames == {FRAME_ID} == {"base_link"}
+
+
+def test_marker_interval_rounds_to_whole_steps() -> None:
+    assert marker_interval(50.0, 0.001) == 20
+    assert marker_interval(30.0, 0.001) == 33  # 33.3 steps: every 33 ms
+    assert marker_interval(2000.0, 0.001) == 1  # faster than the steps: every step
+    assert marker_interval(0.0, 0.001) == 0  # off
