@@ -30,7 +30,12 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         (
             "share/" + package_name + "/config",
-            sorted(glob("config/*.yaml") + glob("config/*.xml") + glob("config/*.urdf")),
+            sorted(
+                glob("config/*.yaml")
+                + glob("config/*.xml")
+                + glob("config/*.urdf")
+                + glob("config/*.json")
+            ),
         ),
         ("share/" + package_name + "/launch", sorted(glob("launch/*.launch.py"))),
     ],
