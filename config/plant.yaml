@@ -13,6 +13,7 @@ plant:
     - 0.7729
     - 5.5501
     required_subscribers: 2
+    markers_eps: 0.008726646259971648
     manipulator.a: 1.0
     manipulator.b: 0.4
     manipulator.c: 0.2
