@@ -203,7 +203,8 @@ ACTUATED = ["theta1", "zeta1", "zeta2"]
 
 def _truncated(k: int) -> bytes:
     """The CDR bytes of a good command stamped k, cut in the joint names: the stamp is readable."""
-    return effort_command_cdr(k * DT_NS, np.ones(3))[:30]
+    data = effort_command_cdr(k * DT_NS, np.ones(3))
+    return data[: data.index(b"theta1") + 2]
 
 
 BAD_COMMANDS: dict[str, tuple[Callable[[int], JointState | bytes], str]] = {
