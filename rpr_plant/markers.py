@@ -164,24 +164,24 @@ def _segment_cylinder(
     namespace: str, marker_id: int, segment: np.ndarray, diameter: float, colour: tuple
 ) -> MarkerDescription:
     """A CYLINDER along a segment (2, 2) [m]: centred on it, its z axis along it."""
-    start, end = segment
-    along = end - start
+    (x0, y0), (x1, y1) = segment.tolist()  # plain floats: numpy scalars cost more here
+    along_x, along_y = x1 - x0, y1 - y0
     # A CYLINDER's axis is its z axis: rotate z onto the x axis (pi/2 about y), then by
     # the segment's angle about z: q = q_z(angle) q_y(pi/2).
-    half = 0.5 * math.atan2(float(along[1]), float(along[0]))
+    half = 0.5 * math.atan2(along_y, along_x)
     r = math.sqrt(0.5)
     return MarkerDescription(
         namespace,
         marker_id,
         "CYLINDER",
-        position=(*(float(v) for v in 0.5 * (start + end)), 0.0),
+        position=(0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.0),
         orientation=(
             -r * math.sin(half),
             r * math.cos(half),
             r * math.sin(half),
             r * math.cos(half),
         ),
-        scale=(diameter, diameter, float(np.hypot(*along))),
+        scale=(diameter, diameter, math.hypot(along_x, along_y)),
         colour=colour,
     )
 
