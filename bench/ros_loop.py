@@ -44,6 +44,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
 
 from rpr_analysis.run import (
     FASTDDS_PROFILES_FILE,
@@ -63,21 +64,36 @@ from rpr_interfaces.cdr import (
     diagnostics_cdr,
     effort_command_cdr,
     joint_state_cdr,
+    marker_array_cdr,
     pose_cdr,
     stamp_from_cdr,
     vector3_cdr,
 )
 from rpr_interfaces.contract import EVENT_FINISHED, OK, ContractError, parse_event
-from rpr_interfaces.qos import LATEST_QOS, STEP_QOS
+from rpr_interfaces.qos import LATCHED_QOS, LATEST_QOS, STEP_QOS
 from rpr_interfaces.realtime import CpuLatencyRequest
 from rpr_interfaces.topics import TOPIC_TYPES
-from rpr_plant.plant_parameters import DEFAULT_CPU_WAKEUP_LATENCY_US
+from rpr_plant.markers import (
+    DEFAULT_MARKERS_RATE,
+    desired_path_markers,
+    desired_pose_markers,
+    marker_interval,
+    plant_markers,
+)
+from rpr_plant.model import ManipulatorParams
+from rpr_plant.plant_parameters import (
+    DEFAULT_CPU_WAKEUP_LATENCY_US,
+    DEFAULT_INITIAL_Q,
+    DEFAULT_MARKERS_EPS,
+)
 from rpr_plant.stepping import DIAGNOSTICS_EVERY
 
 PING_TOPIC = "/bench/ping"
 PONG_TOPIC = "/bench/pong"
 RPR_RUN = str(Path(sys.executable).with_name("rpr-run"))
 SCENARIO = "1"
+MARKERS_EVERY = marker_interval(DEFAULT_MARKERS_RATE, 1e-3)
+"""Steps between two marker messages of the nodes at their default rate."""
 LOCKSTEP_RUNS = 3
 MATCH_TIMEOUT = 30.0
 """Wall seconds allowed for the two ping-pong processes to discover each other."""
@@ -253,20 +269,31 @@ def controller_messages(node: Node) -> None:
     """The controller's messages without its law: its answer to each /joint_states, in order.
 
     /effort_commands with the state's stamp first, then /platform/desired_pose,
-    /controller/tracking_error and /diagnostics, encoded like
-    rpr_control.controller_node does (fixed values of the same sizes).
+    /controller/tracking_error, /controller/singularity_distance, /diagnostics
+    and every MARKERS_EVERY steps /controller/markers, encoded like
+    rpr_control.controller_node does (fixed values of the same sizes; the
+    desired path once at the start).
     """
     command = node.create_publisher(JointState, topics.TOPIC_EFFORT_COMMANDS, STEP_QOS)
     desired = node.create_publisher(PoseStamped, topics.TOPIC_DESIRED_POSE, STEP_QOS)
     error = node.create_publisher(Vector3Stamped, topics.TOPIC_TRACKING_ERROR, STEP_QOS)
+    distance = node.create_publisher(Vector3Stamped, topics.TOPIC_SINGULARITY_DISTANCE, STEP_QOS)
     diagnostics = node.create_publisher(DiagnosticArray, topics.TOPIC_DIAGNOSTICS, STEP_QOS)
+    markers = node.create_publisher(MarkerArray, topics.TOPIC_CONTROLLER_MARKERS, STEP_QOS)
+    path = node.create_publisher(MarkerArray, topics.TOPIC_CONTROLLER_MARKERS, LATCHED_QOS)
     values = np.array([0.1, 0.2, 0.3])
+    x_d = np.array([0.8, 0.9, 5.5])
+    path.publish(marker_array_cdr(0, desired_path_markers(np.linspace(x_d, x_d - 0.5, 201))))
+    model = ManipulatorParams()
 
     def answer(state: bytes) -> None:
         ns = stamp_from_cdr(state)
         command.publish(effort_command_cdr(ns, values))
         desired.publish(pose_cdr(ns, values))
         error.publish(vector3_cdr(ns, values))
+        distance.publish(vector3_cdr(ns, values))
+        if ns % MARKERS_EVERY == 0:
+            markers.publish(marker_array_cdr(ns, desired_pose_markers(model, x_d)))
         diagnostics.publish(
             diagnostics_cdr(
                 ns,
@@ -450,8 +477,9 @@ def lockstep_transport_steps(count: int, warmup: int, domain: int) -> np.ndarray
     """Wall times [ns] of ``count`` lockstep steps without computation, after ``warmup`` ones.
 
     Each step this process publishes what the plant publishes (/joint_states,
-    /clock, /platform/pose, and /diagnostics every DIAGNOSTICS_EVERY steps,
-    encoded like rpr_plant.plant_node does) and waits for the command that
+    /clock, /platform/pose, /diagnostics every DIAGNOSTICS_EVERY steps and
+    /platform/markers every MARKERS_EVERY, encoded like rpr_plant.plant_node
+    does) and waits for the command that
     :func:`controller_messages` answers with; the recorder (rpr-record, placed
     as rpr-run places it) records every topic into a bag that is thrown away.
     Same topics, QoS, encodings and placement as ``rpr-run --scenario 1``,
@@ -459,6 +487,7 @@ def lockstep_transport_steps(count: int, warmup: int, domain: int) -> np.ndarray
     timed, as it is part of the nodes' step.
     """
     vectors = np.random.default_rng(0).normal(size=(3, 5))
+    model, q_drawn = ManipulatorParams(), np.array(DEFAULT_INITIAL_Q)
 
     def build(node: Node) -> tuple[Callable[[int], None], Callable[[], int], Callable[[], bool]]:
         reader, answered = _newest_stamp(node, topics.TOPIC_EFFORT_COMMANDS)
@@ -466,11 +495,15 @@ def lockstep_transport_steps(count: int, warmup: int, domain: int) -> np.ndarray
         clock = node.create_publisher(Clock, topics.TOPIC_CLOCK, STEP_QOS)
         pose = node.create_publisher(PoseStamped, topics.TOPIC_POSE, STEP_QOS)
         diagnostics = node.create_publisher(DiagnosticArray, topics.TOPIC_DIAGNOSTICS, STEP_QOS)
+        markers = node.create_publisher(MarkerArray, topics.TOPIC_PLATFORM_MARKERS, STEP_QOS)
 
         def send(i: int) -> None:
             state.publish(joint_state_cdr(i, *vectors))
             clock.publish(clock_cdr(i))
             pose.publish(pose_cdr(i, vectors[0, :3]))
+            if i % MARKERS_EVERY == 0:
+                drawn = plant_markers(model, q_drawn, DEFAULT_MARKERS_EPS)
+                markers.publish(marker_array_cdr(i, drawn))
             if i % DIAGNOSTICS_EVERY == 0:
                 diagnostics.publish(
                     diagnostics_cdr(
