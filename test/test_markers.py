@@ -265,15 +265,20 @@ def test_marker_array_cdr_equals_rclpy_messages(text: str) -> None:
 REFERENCE = Path(__file__).resolve().parents[1] / "bags" / "reference" / "scenario-5"
 
 
-@pytest.fixture(scope="module")
-def reference_messages() -> dict[str, list[tuple[int, object]]]:
-    """(log time [ns], message) of every topic of the reference bag (scenario 5, rpr-run)."""
+def recorded_messages(bag: Path) -> dict[str, list[tuple[int, object]]]:
+    """(log time [ns], message) of every topic of a bag."""
     out: dict[str, list[tuple[int, object]]] = {}
-    with AnyReader([REFERENCE]) as reader:
+    with AnyReader([bag]) as reader:
         for connection, log_time, data in reader.messages():
             msg = reader.deserialize(data, connection.msgtype)
             out.setdefault(connection.topic, []).append((log_time, msg))
     return out
+
+
+@pytest.fixture(scope="module")
+def reference_messages() -> dict[str, list[tuple[int, object]]]:
+    """The messages of the reference bag (scenario 5, rpr-run)."""
+    return recorded_messages(REFERENCE)
 
 
 def stamp(header) -> int:
@@ -281,12 +286,15 @@ def stamp(header) -> int:
 
 
 def test_recorded_markers_match_the_recorded_poses(reference_messages) -> None:
-    """In a bag: P and the desired P equal the poses of the same stamp, at 50 Hz, red iff < eps.
+    assert_markers_match_poses(reference_messages)
+
+
+def assert_markers_match_poses(m: dict[str, list[tuple[int, object]]]) -> None:
+    """In a 1 s bag: P and the desired P equal the poses of the same stamp, at 50 Hz, red iff < eps.
 
     Exact comparisons: the plant and the controller write the same floats into
     the pose, the markers and the singularity distance.
     """
-    m = reference_messages
     poses = {t: msg.pose for t, msg in m[TOPIC_POSE]}
     desired = {t: msg.pose for t, msg in m[TOPIC_DESIRED_POSE]}
     distance = {t: msg.vector for t, msg in m[TOPIC_SINGULARITY_DISTANCE]}

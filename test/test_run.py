@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from test_markers import assert_markers_match_poses, recorded_messages
 
 from rpr_analysis.bagio import read_bag, read_messages_with_mcap
 from rpr_analysis.cli import PROGRESS_PERIOD_LOG, Progress
@@ -189,6 +190,11 @@ def test_bag_holds_every_message_and_reads_with_both_libraries(lockstep_bag) -> 
     run = read_bag(bag)
     assert run.counts == counts and run.custom_data["scenario"] == "5"
     assert f"bag: {bag}" in stdout and "T9 torque and forces at the singularity" in stdout
+
+
+@pytest.mark.timeout(300)
+def test_markers_of_a_fresh_run_match_its_poses(lockstep_bag) -> None:
+    assert_markers_match_poses(recorded_messages(lockstep_bag[0]))
 
 
 @pytest.mark.timeout(300)
