@@ -30,6 +30,7 @@ from rpr_interfaces.cdr import (
     encode_joint_state,
     encode_stamped_doubles,
     encode_time,
+    header_stamp,
     joint_state_cdr,
     message_stamp,
     parse_effort_command,
@@ -160,6 +161,22 @@ def test_stamp_reads_only_the_header_in_either_byte_order() -> None:
         )
     with pytest.raises(CdrError, match=r"^truncated at the stamp: 11 bytes, 12 needed$"):
         stamp_from_cdr(bytes(11))
+
+
+def test_header_stamp_of_every_type_and_of_a_marker_array() -> None:
+    """A MarkerArray's stamp follows its marker count; every other type's opens the message."""
+    state = joint_state_cdr(5_000_000, np.ones(5), np.ones(5), np.ones(5))
+    assert header_stamp(state, "sensor_msgs/msg/JointState") == 5_000_000
+    assert header_stamp(encode_time(9), "rosgraph_msgs/msg/Clock") == 9
+    markers = b"\x00\x01\x00\x00" + (2).to_bytes(4, "little") + _stamp(3, 7)
+    assert header_stamp(markers, "visualization_msgs/msg/MarkerArray") == 3_000_000_007
+    assert stamp_from_cdr(markers) == 2 * 1_000_000_000 + 3  # the count is not the stamp
+    with pytest.raises(CdrError, match=r"^truncated at the stamp: 8 bytes, 16 needed$"):
+        header_stamp(markers[:8], "visualization_msgs/msg/MarkerArray")  # no marker
+
+
+def _stamp(sec: int, nanosec: int) -> bytes:
+    return sec.to_bytes(4, "little") + nanosec.to_bytes(4, "little")
 
 
 def test_loop_messages_parse_alike_as_bytes_and_objects() -> None:
