@@ -29,6 +29,7 @@ from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from ros_messages import joint_state_message, stamp_to_ns
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
 
 from rpr_analysis.offline import TimeSeries, simulate
 from rpr_analysis.scenarios import Scenario, load_manipulator, load_scenario, node_parameters
@@ -52,12 +53,15 @@ from rpr_interfaces.contract import (
 from rpr_interfaces.node_kit import ParameterError
 from rpr_interfaces.qos import STEP_QOS
 from rpr_interfaces.topics import (
+    TOPIC_CONTROLLER_MARKERS,
     TOPIC_DIAGNOSTICS,
     TOPIC_EFFORT_COMMANDS,
     TOPIC_JOINT_STATES,
+    TOPIC_SINGULARITY_DISTANCE,
     TOPIC_TRACKING_ERROR,
 )
-from rpr_plant.model import ManipulatorParams
+from rpr_plant.markers import marker_interval
+from rpr_plant.model import ManipulatorParams, platform_pose
 
 DT_NS = 1_000_000
 WAIT_S = 15.0
@@ -377,6 +381,60 @@ INVALID_UPDATES = [
 
 
 @pytest.mark.timeout(60)
+def test_distance_and_markers_follow_the_states(harness: Harness) -> None:
+    """The distance with the thresholds in force for every state; markers at 50 Hz; the path.
+
+    The path's start and the desired pose against the offline run's x_d =
+    x + e, to 1e-9 m (the same law; rebuilding x_d from e costs round-off only).
+    """
+    scenario, plant, ts = offline("5")
+    distances: dict[int, tuple[float, float, float]] = {}
+    markers: list[tuple[int, Any]] = []
+    node = harness.node
+    node.create_subscription(
+        Vector3Stamped,
+        TOPIC_SINGULARITY_DISTANCE,
+        lambda m: distances.__setitem__(
+            stamp_to_ns(m.header.stamp), (m.vector.x, m.vector.y, m.vector.z)
+        ),
+        STEP_QOS,
+    )
+    node.create_subscription(  # transient local: the path published before it matched
+        MarkerArray,
+        TOPIC_CONTROLLER_MARKERS,
+        lambda m: markers.append((stamp_to_ns(m.markers[0].header.stamp), m)),
+        STEP_QOS,
+    )
+    harness.spin_until(lambda: len(markers) == 1)
+    (path,) = markers[0][1].markers
+    assert markers[0][0] == 0 and path.ns == "desired_path" and len(path.points) == 201
+    start = [path.points[0].x, path.points[0].y]
+    np.testing.assert_allclose(
+        start, platform_pose(plant, ts.q[0])[:2] + ts.error[0, :2], atol=1e-9
+    )
+    every = marker_interval(50.0, 1e-3)
+    eps = harness.controller.settings.singularity_eps
+    for k in (0, 1, every - 1, every, every + 1):
+        _, status = harness.step(step_time_ns(k, DT_NS), ts.q[k], ts.qd[k])
+        harness.spin_until(lambda: step_time_ns(k, DT_NS) in distances)
+        distance = float(
+            ControllerStatus.from_values(
+                {kv.key: kv.value for kv in status.values}
+            ).singularity_distance
+        )
+        assert distances[step_time_ns(k, DT_NS)] == (distance, eps, eps)
+    assert all(r.successful for r in harness.set([Parameter("blend_width", value=0.01)]))
+    k = every + 2
+    harness.step(step_time_ns(k, DT_NS), ts.q[k], ts.qd[k])
+    harness.spin_until(lambda: step_time_ns(k, DT_NS) in distances)
+    assert distances[step_time_ns(k, DT_NS)][1:] == (eps, eps + 0.01)
+    harness.spin_until(lambda: len(markers) == 3)
+    assert [t for t, _ in markers] == [0, 0, step_time_ns(every, DT_NS)]
+    x_d = platform_pose(plant, ts.q[every]) + ts.error[every]
+    sphere = markers[2][1].markers[1]
+    np.testing.assert_allclose([sphere.pose.position.x, sphere.pose.position.y], x_d[:2], atol=1e-9)
+
+
 def test_invalid_settings_are_rejected_and_change_nothing(harness: Harness) -> None:
     _, _, ts = offline("5")
     before = harness.get(list(TUNABLE_NAMES))
