@@ -9,7 +9,12 @@ The time series has one row per /joint_states message k (t = stamp * 1e-9,
 q, qd), joined by header stamp with the controller's answer to it: the
 /effort_commands message (efforts), /controller/tracking_error (error) and
 the "controller" status of /diagnostics (mode, singularity distance,
-demanded efforts, saturated actuators).  States left unanswered at the end
+demanded efforts, saturated actuators).  A run with measurement noise has
+the plant's true state on /plant/true_joint_states as well: the series then
+holds the true q and qd, the true singularity distance and the true error
+x_d - x, from /platform/desired_pose and the plant's /platform/pose, so
+that reports judge what the manipulator did rather than what the
+controller saw (:attr:`RecordedRun.noisy`).  States left unanswered at the end
 (a run cut short) are dropped; in a lockstep run a state left unanswered
 before answered ones means messages were lost and is an error, while a
 realtime run (custom_data ``mode=realtime``) legitimately skips states the
@@ -23,6 +28,12 @@ at the start of the file.  :class:`RecordedRun` says whether the bag is
 truncated: its file ends early, or it holds fewer states than the plant was
 to publish (from the ``duration`` and ``dt`` that rpr-run writes into
 custom_data).
+
+The /parameter_events a bag holds become :class:`ParameterChange` records
+(the parameters a node changed, and the first control step they apply to:
+the recorder logs each event right after the newest command written before
+it, :func:`parameter_event_log_time`); :meth:`RecordedRun.in_force` gives a
+parameter's value at every step of the series.
 
 :func:`read_raw_messages` hands over every message undecoded instead (CDR
 bytes, log time, type and offered QoS of its topic), for ``rpr-replay``.
@@ -52,6 +63,7 @@ from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
 
 from rpr_analysis.offline import TimeSeries
+from rpr_control.law import wrap_angle
 from rpr_interfaces.contract import (
     ACTUATED_JOINT_NAMES,
     CONTROLLER_STATUS,
@@ -60,21 +72,30 @@ from rpr_interfaces.contract import (
     ControllerStatus,
 )
 from rpr_interfaces.topics import (
+    RECORDED_TOPIC_TYPES,
+    TOPIC_DESIRED_POSE,
     TOPIC_DIAGNOSTICS,
     TOPIC_EFFORT_COMMANDS,
     TOPIC_JOINT_STATES,
+    TOPIC_PARAMETER_EVENTS,
+    TOPIC_POSE,
     TOPIC_TRACKING_ERROR,
+    TOPIC_TRUE_JOINT_STATES,
     TOPIC_TYPES,
 )
+from rpr_plant.model import singularity_distance
 
 __all__ = [
     "EARLY_CUSTOM_DATA",
     "SERIES_TOPICS",
+    "TRUTH_TOPICS",
     "BagError",
+    "ParameterChange",
     "RawBag",
     "RawMessage",
     "RecordedRun",
     "expected_states",
+    "parameter_event_log_time",
     "read_bag",
     "read_messages_with_mcap",
     "read_raw_messages",
@@ -91,9 +112,28 @@ SERIES_TOPICS: dict[str, str] = {
 }
 """The topics (and their types) the time series is rebuilt from."""
 
+TRUTH_TOPICS: dict[str, str] = {
+    topic: TOPIC_TYPES[topic] for topic in (TOPIC_TRUE_JOINT_STATES, TOPIC_POSE, TOPIC_DESIRED_POSE)
+}
+"""The topics of the true state and tracking error of a run with measurement noise."""
+
 EARLY_CUSTOM_DATA = "rpr_custom_data"
 """Name of the MCAP metadata record, right after the header, that holds the recorder's
 custom_data: a file cut short (no summary, so no rosbag2 record) still tells what run it is."""
+
+PARAMETER_VALUE_FIELDS: dict[int, str] = {
+    1: "bool_value",
+    2: "integer_value",
+    3: "double_value",
+    4: "string_value",
+    5: "byte_array_value",
+    6: "bool_array_value",
+    7: "integer_array_value",
+    8: "double_array_value",
+    9: "string_array_value",
+}
+"""The field of an rcl_interfaces/msg/ParameterValue holding the value of each type
+(rcl_interfaces/msg/ParameterType's numbers; 0, not set, has none)."""
 
 _TRUNCATED = (McapError, struct.error, ValueError, zstandard.ZstdError)
 """What the mcap stream reader raises where a file ends in the middle of a record."""
@@ -101,6 +141,43 @@ _TRUNCATED = (McapError, struct.error, ValueError, zstandard.ZstdError)
 
 class BagError(ValueError):
     """A bag cannot be read or lacks what a time series needs; the text says why."""
+
+
+def parameter_event_log_time(newest_command_ns: int) -> int:
+    """The log time [ns] the recorder gives a /parameter_events message.
+
+    ``newest_command_ns``: the stamp of the newest /effort_commands message
+    written before it (-1 before any).  One nanosecond later: a change made
+    after the controller answered the state stamped t applies from the first
+    state stamped after t, i.e. from the first step stamped at or after this
+    log time.  Exact when the recorder keeps pace with the controller; a
+    recorder that lags behind places the change earlier, by its lag.
+    """
+    return newest_command_ns + 1
+
+
+@dataclass(frozen=True)
+class ParameterChange:
+    """The parameters one node changed while it was recorded (one /parameter_events message).
+
+    node: its fully qualified name ("/controller"); from_ns: the message's
+    log time [ns] (:func:`parameter_event_log_time`): the change applies to
+    the control steps stamped at or after it; values: name -> new value (the
+    event's changed parameters; its declarations and deletions are left out).
+    """
+
+    node: str
+    from_ns: int
+    values: dict[str, object]
+
+
+def _parameter_value(value: object) -> object:
+    """The Python value of a deserialised rcl_interfaces/msg/ParameterValue (None: not set)."""
+    field_name = PARAMETER_VALUE_FIELDS.get(int(value.type))
+    if field_name is None:
+        return None
+    held = getattr(value, field_name)
+    return held.tolist() if isinstance(held, np.ndarray) else held
 
 
 @dataclass
@@ -112,7 +189,11 @@ class RecordedRun:
     message type of every topic present; complete: False when the bag was
     read from an .mcap file that ends early (no summary); unanswered: states
     of a realtime run that the controller skipped; expected_states: how many
-    /joint_states messages a whole run holds (None if the bag does not say).
+    /joint_states messages a whole run holds (None if the bag does not say);
+    noisy: the run's measurement was noisy, so the series' q, qd, error and
+    distance are the true state's (see the module docstring), not the
+    controller's view; parameter_changes: the recorded /parameter_events
+    changes, in log-time order.
     """
 
     series: TimeSeries
@@ -122,6 +203,28 @@ class RecordedRun:
     complete: bool
     unanswered: int = 0
     expected_states: int | None = None
+    noisy: bool = False
+    parameter_changes: tuple[ParameterChange, ...] = ()
+
+    def first_row(self, change: ParameterChange) -> int:
+        """The row of the series from which ``change`` applies (the row count if none)."""
+        stamps = np.rint(self.series.t * 1e9).astype(np.int64)
+        return int(np.searchsorted(stamps, change.from_ns, side="left"))
+
+    def in_force(self, node: str, name: str, start: object) -> list[object]:
+        """The value of ``node``'s parameter ``name`` at each row of the series.
+
+        ``start``: its value before the first recorded change (what the run
+        was started with); then each change applies from its :meth:`first_row` on.
+        """
+        values, value, first = [], start, 0
+        for change in self.parameter_changes:
+            if change.node != node or name not in change.values:
+                continue
+            row = self.first_row(change)
+            values += [value] * (row - first)
+            value, first = change.values[name], row
+        return values + [value] * (len(self.series.t) - first)
 
     @property
     def states(self) -> int:
@@ -173,30 +276,52 @@ class _Contents:
     messages: dict[str, list]
     custom_data: dict[str, str]
     complete: bool
+    parameter_changes: list[ParameterChange]
+
+
+_DECODED: dict[str, str] = {
+    **SERIES_TOPICS,
+    **TRUTH_TOPICS,
+    TOPIC_PARAMETER_EVENTS: RECORDED_TOPIC_TYPES[TOPIC_PARAMETER_EVENTS],
+}
+"""The topics :func:`_collect` deserialises (those of another type are only counted)."""
 
 
 def _collect(
     path: Path,
     topics: dict[str, str],
-    stream: Iterator[tuple[str, bytes]],
+    stream: Iterator[tuple[str, int, bytes]],
     deserialize: Callable[[bytes, str], object],
-) -> tuple[dict[str, int], dict[str, list]]:
-    """Count every message and deserialise those of :data:`SERIES_TOPICS` (of the right type).
+) -> tuple[dict[str, int], dict[str, list], list[ParameterChange]]:
+    """Count every message; deserialise the series', the truth's and the parameter events.
 
-    ``topics`` (topic -> type) may grow while ``stream`` is read.
+    Only messages of the right type of :data:`SERIES_TOPICS`,
+    :data:`TRUTH_TOPICS` and /parameter_events are deserialised.
+    ``stream``: (topic, log time [ns], CDR bytes); ``topics`` (topic -> type)
+    may grow while it is read.  Returns the counts, the decoded topics'
+    messages and the parameter changes in log-time order.
     """
     counts: dict[str, int] = {}
-    messages: dict[str, list] = {topic: [] for topic in SERIES_TOPICS}
-    for topic, data in stream:
+    messages: dict[str, list] = {topic: [] for topic in SERIES_TOPICS | TRUTH_TOPICS}
+    changes: list[ParameterChange] = []
+    for topic, log_ns, data in stream:
         counts[topic] = counts.get(topic, 0) + 1
-        if topics[topic] == SERIES_TOPICS.get(topic):
-            try:
-                messages[topic].append(deserialize(data, topics[topic]))
-            except (AnyReaderError, TypesysError, ValueError, IndexError, struct.error) as exc:
-                raise BagError(
-                    f"{path}: message {counts[topic]} of {topic} cannot be deserialised ({exc})"
-                ) from None
-    return {topic: counts.get(topic, 0) for topic in topics}, messages
+        if topics[topic] != _DECODED.get(topic):
+            continue
+        try:
+            message = deserialize(data, topics[topic])
+            if topic == TOPIC_PARAMETER_EVENTS:
+                values = {p.name: _parameter_value(p.value) for p in message.changed_parameters}
+                if values:
+                    changes.append(ParameterChange(message.node, log_ns, values))
+            else:
+                messages[topic].append(message)
+        except (AnyReaderError, TypesysError, ValueError, IndexError, struct.error) as exc:
+            raise BagError(
+                f"{path}: message {counts[topic]} of {topic} cannot be deserialised ({exc})"
+            ) from None
+    changes.sort(key=lambda c: c.from_ns)
+    return {topic: counts.get(topic, 0) for topic in topics}, messages, changes
 
 
 def _custom_data(info: object) -> dict[str, str]:
@@ -212,10 +337,10 @@ def _read_directory(path: Path) -> _Contents:
         info = yaml.safe_load(meta.read_text(encoding="utf-8"))
         with AnyReader([path]) as reader:
             topics = {c.topic: c.msgtype for c in reader.connections}
-            counts, messages = _collect(
+            counts, messages, changes = _collect(
                 path,
                 topics,
-                ((c.topic, data) for c, _, data in reader.messages()),
+                ((c.topic, ns, data) for c, ns, data in reader.messages()),
                 reader.deserialize,
             )
     except UnicodeDecodeError as exc:
@@ -223,7 +348,7 @@ def _read_directory(path: Path) -> _Contents:
     except (AnyReaderError, ReaderError, OSError, yaml.YAMLError) as exc:
         raise BagError(f"{path}: the bag is unreadable or truncated ({exc})") from None
     info = info.get("rosbag2_bagfile_information") if isinstance(info, dict) else None
-    return _Contents(topics, counts, messages, _custom_data(info), complete=True)
+    return _Contents(topics, counts, messages, _custom_data(info), True, changes)
 
 
 def _not_utf8(meta: Path, exc: UnicodeDecodeError) -> str:
@@ -265,8 +390,8 @@ class _McapScan:
             return
         self.whole = True
 
-    def messages(self) -> Iterator[tuple[str, bytes]]:
-        """(topic, CDR bytes) of every complete message."""
+    def messages(self) -> Iterator[tuple[str, int, bytes]]:
+        """(topic, log time [ns], CDR bytes) of every complete message."""
         for record in self._records():
             if isinstance(record, Schema):
                 self._schemas[record.id] = record
@@ -275,7 +400,7 @@ class _McapScan:
                 self._channels[record.id] = record
                 self.topics[record.topic] = self._schemas[record.schema_id].name
             elif isinstance(record, Message):
-                yield self._channels[record.channel_id].topic, record.data
+                yield self._channels[record.channel_id].topic, record.log_time, record.data
             elif isinstance(record, Metadata) and record.name == "rosbag2":
                 self.info = yaml.safe_load(record.metadata.get("serialized_metadata", ""))
             elif isinstance(record, Metadata) and record.name == EARLY_CUSTOM_DATA:
@@ -287,7 +412,7 @@ def _read_mcap(mcap: Path) -> _Contents:
     try:
         with open(mcap, "rb") as fh:
             scan = _McapScan(fh)
-            counts, messages = _collect(
+            counts, messages, changes = _collect(
                 mcap, scan.topics, scan.messages(), scan.typestore.deserialize_cdr
             )
     except InvalidMagic:
@@ -295,7 +420,7 @@ def _read_mcap(mcap: Path) -> _Contents:
     except (OSError, KeyError, TypesysError, UnicodeDecodeError, yaml.YAMLError) as exc:
         raise BagError(f"{mcap}: the .mcap file is unreadable ({exc})") from None
     custom_data = _custom_data(scan.info) or scan.early_custom_data
-    return _Contents(scan.topics, counts, messages, custom_data, complete=scan.whole)
+    return _Contents(scan.topics, counts, messages, custom_data, scan.whole, changes)
 
 
 def _single_mcap(path: Path) -> Path | None:
@@ -376,6 +501,37 @@ def _controller_status(path: Path, ns: int, status: object) -> ControllerStatus:
         raise BagError(f"{path}: the controller status stamped {ns * 1e-9!r} s {exc}") from None
 
 
+def _pose_vector(pose: object) -> tuple[float, float, float]:
+    """(x_P, y_P, theta3) [m, m, rad] of a geometry_msgs/Pose: the yaw of its z-axis quaternion."""
+    return (
+        pose.position.x,
+        pose.position.y,
+        2.0 * math.atan2(pose.orientation.z, pose.orientation.w),
+    )
+
+
+def _true_tracking(
+    path: Path, tables: dict[str, dict[int, object]], stamps: list[int]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(q, qd, error, distance) of the true state at ``stamps``, from the :data:`TRUTH_TOPICS`.
+
+    ``tables``: each truth topic's messages by stamp, holding every one of
+    ``stamps``.  error = x_d - x [m, m, rad], the angle wrapped (as the law
+    computes it, on the true pose); distance:
+    :func:`~rpr_plant.model.singularity_distance` [rad].
+    """
+    states, poses, desired = (tables[topic] for topic in TRUTH_TOPICS)
+    _check_names(path, TOPIC_TRUE_JOINT_STATES, states, stamps, JOINT_NAMES)
+    what = f"{TOPIC_TRUE_JOINT_STATES} "
+    q = _stack(path, what + "position", [states[ns].position for ns in stamps], 5)
+    qd = _stack(path, what + "velocity", [states[ns].velocity for ns in stamps], 5)
+    error = np.array([_pose_vector(desired[ns].pose) for ns in stamps]) - np.array(
+        [_pose_vector(poses[ns].pose) for ns in stamps]
+    )
+    error[:, 2] = wrap_angle(error[:, 2])
+    return q, qd, error, singularity_distance(q)
+
+
 def _series(path: Path, messages: dict[str, list], skips_allowed: bool) -> tuple[TimeSeries, int]:
     """One row per answered /joint_states message, in stamp order; and how many were skipped."""
     states = _by_stamp(
@@ -403,8 +559,15 @@ def _series(path: Path, messages: dict[str, list], skips_allowed: bool) -> tuple
             ),
         ),
     }
+    # A noisy run's row needs its true state and poses too (messages cut off count alike).
+    noisy = bool(messages[TOPIC_TRUE_JOINT_STATES])
+    truth = {
+        topic: _by_stamp(path, topic, ((_stamp_ns(m.header), m) for m in messages[topic]))
+        for topic in (TRUTH_TOPICS if noisy else ())
+    }
+    required = answers | truth
     stamps = sorted(states)
-    answered = [all(ns in table for table in answers.values()) for ns in stamps]
+    answered = [all(ns in table for table in required.values()) for ns in stamps]
     last = len(answered) - answered[::-1].index(True) if True in answered else 0
     skipped = [ns for ns, ok in zip(stamps[:last], answered) if not ok]
     if skips_allowed:
@@ -413,7 +576,7 @@ def _series(path: Path, messages: dict[str, list], skips_allowed: bool) -> tuple
     else:
         rows = answered.index(False) if False in answered else len(stamps)
     if not skips_allowed and any(answered[rows:]):
-        missing = [topic for topic, table in answers.items() if stamps[rows] not in table]
+        missing = [topic for topic, table in required.items() if stamps[rows] not in table]
         raise BagError(
             f"{path}: the state stamped {stamps[rows] * 1e-9!r} s has no "
             f"{', '.join(missing)} message although later states have theirs "
@@ -421,30 +584,34 @@ def _series(path: Path, messages: dict[str, list], skips_allowed: bool) -> tuple
         )
     if rows == 0:
         raise BagError(
-            f"{path}: no {TOPIC_JOINT_STATES} message has its answer on {', '.join(answers)}"
+            f"{path}: no {TOPIC_JOINT_STATES} message has its answer on {', '.join(required)}"
         )
     stamps = stamps[:rows]
     efforts, errors, statuses = answers.values()
     _check_names(path, TOPIC_JOINT_STATES, states, stamps, JOINT_NAMES)
     _check_names(path, TOPIC_EFFORT_COMMANDS, efforts, stamps, ACTUATED_JOINT_NAMES)
     controller = [_controller_status(path, ns, statuses[ns]) for ns in stamps]
+    q = _stack(path, f"{TOPIC_JOINT_STATES} position", [states[ns].position for ns in stamps], 5)
+    qd = _stack(path, f"{TOPIC_JOINT_STATES} velocity", [states[ns].velocity for ns in stamps], 5)
+    error = np.array(
+        [[errors[ns].vector.x, errors[ns].vector.y, errors[ns].vector.z] for ns in stamps],
+        dtype=np.float64,
+    )
+    distance = np.array([c.singularity_distance for c in controller], dtype=np.float64)
+    if noisy:
+        q, qd, error, distance = _true_tracking(path, truth, stamps)
     return TimeSeries(
         t=np.array(stamps, dtype=np.float64) * 1e-9,
-        q=_stack(path, f"{TOPIC_JOINT_STATES} position", [states[ns].position for ns in stamps], 5),
-        qd=_stack(
-            path, f"{TOPIC_JOINT_STATES} velocity", [states[ns].velocity for ns in stamps], 5
-        ),
+        q=q,
+        qd=qd,
         efforts=_stack(
             path, f"{TOPIC_EFFORT_COMMANDS} effort", [efforts[ns].effort for ns in stamps], 3
         ),
         demanded=np.array([c.demanded for c in controller], dtype=np.float64).reshape(-1, 3),
         limited=np.array([c.saturated for c in controller], dtype=bool).reshape(-1, 3),
-        error=np.array(
-            [[errors[ns].vector.x, errors[ns].vector.y, errors[ns].vector.z] for ns in stamps],
-            dtype=np.float64,
-        ),
+        error=error,
         mode=np.array([c.mode for c in controller], dtype=np.int8),
-        distance=np.array([c.singularity_distance for c in controller], dtype=np.float64),
+        distance=distance,
     ), len(skipped)
 
 
@@ -492,6 +659,8 @@ def read_bag(path: str | Path) -> RecordedRun:
         complete=contents.complete,
         unanswered=unanswered,
         expected_states=expected_states(contents.custom_data),
+        noisy=bool(contents.messages[TOPIC_TRUE_JOINT_STATES]),
+        parameter_changes=tuple(contents.parameter_changes),
     )
 
 

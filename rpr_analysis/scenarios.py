@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -41,7 +41,13 @@ from rpr_control.configuration import crossing_parameters, path_parameters
 from rpr_control.law import ControllerSettings
 from rpr_control.planner import AUTO, MotionPlan, plan_motion
 from rpr_control.trajectory import TIME_LAWS, DesiredMotion
-from rpr_plant.model import ManipulatorParams, inverse_kinematics, project_onto_loop_closure
+from rpr_plant import ranges
+from rpr_plant.model import (
+    MODEL_ERROR_PARAMETERS,
+    ManipulatorParams,
+    inverse_kinematics,
+    project_onto_loop_closure,
+)
 
 __all__ = [
     "CONFIG_DIR_NAME",
@@ -63,6 +69,7 @@ __all__ = [
     "ros_parameter_file",
     "scenario_from_dict",
     "thesis_scenario",
+    "with_timing",
 ]
 
 CONFIG_DIR_NAME = "config"
@@ -229,6 +236,45 @@ def _number(where: str, key: str, value: Any, positive: bool = False) -> float:
     if positive and value <= 0:
         raise ConfigError(f"{where}: {key}={value!r} must be > 0")
     return float(value)
+
+
+def _ranged(where: str, key: str, value: Any, accepted: ranges.Range) -> float:
+    """A finite number within ``accepted``, the range the nodes take (:mod:`rpr_plant.ranges`)."""
+    number = _number(where, key, value)
+    try:
+        return accepted.check(key, number)
+    except ValueError as exc:
+        raise ConfigError(f"{where}: {exc} (the range of the plant and controller nodes)") from None
+
+
+def _timing(where: str, duration: Any, dt: Any) -> tuple[float, float]:
+    """(duration, dt) [s] checked: each within its range, dt not longer than the duration."""
+    duration = _ranged(where, "duration", duration, ranges.DURATION)
+    dt = _ranged(where, "dt", dt, ranges.DT)
+    if dt > duration:
+        raise ConfigError(f"{where}: dt={dt!r} s must not exceed duration={duration!r} s")
+    return duration, dt
+
+
+def with_timing(
+    scenario: Scenario, duration: Any, dt: Any, plant: ManipulatorParams, where: str
+) -> Scenario:
+    """``scenario`` over ``duration`` with the step ``dt`` [s], checked as a scenario file's are.
+
+    The ranges (:mod:`rpr_plant.ranges`) and the time law planned anew with
+    the controller's model; ConfigError naming ``where`` (the file that
+    sets them) and the scenario.
+    """
+    if (duration, dt) == (scenario.duration, scenario.dt):
+        return scenario
+    where = f"{where} (scenario {scenario.id})"
+    duration, dt = _timing(where, duration, dt)
+    changed = replace(scenario, duration=duration, dt=dt)
+    try:
+        changed.plan(changed.controller_model(plant))
+    except ValueError as exc:
+        raise ConfigError(f"{where}: duration: {exc}") from None
+    return changed
 
 
 def _check_keys(
@@ -413,10 +459,7 @@ def scenario_from_dict(
         if isinstance(exc, ConfigError):
             raise
         raise ConfigError(f"{where}: {exc}") from None
-    duration = _number(where, "duration", data["duration"], positive=True)
-    dt = _number(where, "dt", data["dt"], positive=True)
-    if dt > duration:
-        raise ConfigError(f"{where}: dt={dt!r} s must not exceed duration={duration!r} s")
+    duration, dt = _timing(where, data["duration"], data["dt"])
     for key in ("t_d", "v_d"):
         if key in data:
             data = {**data, key: _number(where, key, data[key])}
@@ -424,7 +467,7 @@ def scenario_from_dict(
         raise ConfigError(
             f"{where}: t_d={data['t_d']!r} s must lie in (0, duration={duration!r}) s"
         )
-    mass_scale = _number(where, "mass_scale", data["mass_scale"], positive=True)
+    mass_scale = _ranged(where, "mass_scale", data["mass_scale"], ranges.MASS_SCALE)
     if q0 is not None:
         _check_initial_pose(q0, plant, where)
     try:
@@ -564,6 +607,7 @@ def node_parameters(
         **crossing_parameters(scenario.crossings),
         "dt": scenario.dt,
         "model.mass_scale": scenario.mass_scale,
+        "model.factors": [1.0] * len(MODEL_ERROR_PARAMETERS),
         **manipulator,
     }
     return {"plant": plant_params, "controller": controller_params}

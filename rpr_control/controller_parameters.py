@@ -15,9 +15,10 @@ from dataclasses import fields
 from rpr_control.law import CONTROLLER_TYPES, ControllerSettings
 from rpr_control.paths import PATH_TYPES, LinePath
 from rpr_control.trajectory import TIME_LAWS
-from rpr_interfaces.node_kit import ParameterSpec
+from rpr_interfaces.parameter_spec import ParameterSpec
 from rpr_plant.markers import DEFAULT_MARKERS_RATE, MAX_MARKERS_RATE
-from rpr_plant.model import ManipulatorParams
+from rpr_plant.model import MODEL_ERROR_PARAMETERS, ManipulatorParams
+from rpr_plant.ranges import DT, DURATION, MASS_SCALE
 
 __all__ = [
     "MANIPULATOR_SPECS",
@@ -32,7 +33,10 @@ _SETTINGS = ControllerSettings()
 _LINE = LinePath()
 _ARC = "path.type arc"
 _WAYPOINTS = "path.type waypoints"
-_GAINS = "c1 > 0 and c2 > 0 together, or c1 = c2 = c3 = 0"
+_GAINS = (
+    "c1 > 0 and c2 > 0, or c1 = c2 = c3 = 0; set alone, the other gains start from the "
+    "binomial ones, and c1 or c2 set to 0 returns to binomial gains"
+)
 
 TUNABLE_SPECS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
@@ -54,7 +58,7 @@ TUNABLE_SPECS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "c1",
         0.0,
-        "explicit gain C1 [1/s]; 0 with c2 = 0 selects binomial gains",
+        "explicit gain C1 [1/s]; 0: binomial gains from omega0",
         low=0.0,
         high=1e9,
         read_only=False,
@@ -63,7 +67,7 @@ TUNABLE_SPECS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "c2",
         0.0,
-        "explicit gain C2 [1/s^2]; 0 with c1 = 0 selects binomial gains",
+        "explicit gain C2 [1/s^2]; 0: binomial gains from omega0",
         low=0.0,
         high=1e9,
         read_only=False,
@@ -76,7 +80,7 @@ TUNABLE_SPECS: tuple[ParameterSpec, ...] = (
         low=0.0,
         high=1e9,
         read_only=False,
-        constraints="needs c1 > 0 and c2 > 0",
+        constraints="needs c1 > 0 and c2 > 0; set alone, c1 and c2 start from the binomial gains",
     ),
     ParameterSpec(
         "singularity_eps",
@@ -164,7 +168,7 @@ MOTION_SPECS: tuple[ParameterSpec, ...] = (
         "the waypoints' poses, flat: x [m], y [m], theta3 [rad] of each in turn",
         constraints=f"a multiple of 3 values, at least 6; {_WAYPOINTS}",
     ),
-    ParameterSpec("duration", 1.0, "duration of the motion [s]", constraints="> 0 s"),
+    ParameterSpec("duration", 1.0, "duration of the motion [s]", DURATION.low, DURATION.high),
     ParameterSpec(
         "crossings.t",
         [0.62],
@@ -183,16 +187,23 @@ MOTION_SPECS: tuple[ParameterSpec, ...] = (
         "the planner chooses the crossings' times and speeds (crossings.t and .v unused)",
     ),
     ParameterSpec(
-        "dt", 0.001, "sampling period, the step of the PID integral [s]", constraints="> 0 s"
+        "dt", 0.001, "sampling period, the step of the PID integral [s]", DT.low, DT.high
     ),
     ParameterSpec(
         "model.mass_scale",
         1.0,
         "controller model masses and inertias / manipulator.* ones",
-        constraints="0 < mass_scale < 10",
+        constraints=f"within {MASS_SCALE}",
+    ),
+    ParameterSpec(
+        "model.factors",
+        [1.0] * len(MODEL_ERROR_PARAMETERS),
+        "parameter error: the factor on each of "
+        f"{' '.join(MODEL_ERROR_PARAMETERS)} of the controller's model (after model.mass_scale)",
+        constraints=f"{len(MODEL_ERROR_PARAMETERS)} numbers > 0",
     ),
 )
-"""The desired motion, the sampling period and the scale of the controller's model."""
+"""The desired motion, the sampling period and the scale and factors of the controller's model."""
 
 MANIPULATOR_SPECS: tuple[ParameterSpec, ...] = tuple(
     ParameterSpec(

@@ -5,16 +5,19 @@ from __future__ import annotations
 __all__ = [
     "FRAME_ID",
     "PACKAGE",
+    "RECORDED_TOPIC_TYPES",
     "TOPIC_CLOCK",
     "TOPIC_CONTROLLER_MARKERS",
     "TOPIC_DESIRED_POSE",
     "TOPIC_DIAGNOSTICS",
     "TOPIC_EFFORT_COMMANDS",
     "TOPIC_JOINT_STATES",
+    "TOPIC_PARAMETER_EVENTS",
     "TOPIC_PLATFORM_MARKERS",
     "TOPIC_POSE",
     "TOPIC_SINGULARITY_DISTANCE",
     "TOPIC_TRACKING_ERROR",
+    "TOPIC_TRUE_JOINT_STATES",
     "TOPIC_TYPES",
 ]
 
@@ -28,6 +31,9 @@ Foxglove's 3D panel takes its frames from the messages and prefers ``base_link``
 display frame; RViz needs Fixed Frame set to it.  No /tf is published."""
 
 TOPIC_JOINT_STATES = "/joint_states"
+"""The joint state the controller sees: measured, with the plant's measurement noise if any."""
+TOPIC_TRUE_JOINT_STATES = "/plant/true_joint_states"
+"""The plant's true joint state, published beside /joint_states when the measurement is noisy."""
 TOPIC_EFFORT_COMMANDS = "/effort_commands"
 TOPIC_CLOCK = "/clock"
 TOPIC_POSE = "/platform/pose"
@@ -37,9 +43,12 @@ TOPIC_DIAGNOSTICS = "/diagnostics"
 TOPIC_PLATFORM_MARKERS = "/platform/markers"
 TOPIC_CONTROLLER_MARKERS = "/controller/markers"
 TOPIC_SINGULARITY_DISTANCE = "/controller/singularity_distance"
+TOPIC_PARAMETER_EVENTS = "/parameter_events"
+"""ROS's own topic: every node publishes the parameters it declares and changes there."""
 
 TOPIC_TYPES: dict[str, str] = {
     TOPIC_JOINT_STATES: "sensor_msgs/msg/JointState",
+    TOPIC_TRUE_JOINT_STATES: "sensor_msgs/msg/JointState",
     TOPIC_EFFORT_COMMANDS: "sensor_msgs/msg/JointState",
     TOPIC_CLOCK: "rosgraph_msgs/msg/Clock",
     TOPIC_POSE: "geometry_msgs/msg/PoseStamped",
@@ -57,3 +66,9 @@ the desired path and pose (:mod:`rpr_plant.markers`); /controller/singularity_di
 carries, for every answered state, x = the distance to the drive singularity, y =
 singularity_eps and z = singularity_eps + blend_width [rad]: the law is the modified one
 while x < y and blended while y <= x < z."""
+
+RECORDED_TOPIC_TYPES: dict[str, str] = {
+    **TOPIC_TYPES,
+    TOPIC_PARAMETER_EVENTS: "rcl_interfaces/msg/ParameterEvent",
+}
+"""What the recorder can record: the system's topics and the parameter events."""

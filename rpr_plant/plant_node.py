@@ -5,18 +5,22 @@
 :class:`~rpr_plant.stepping.PlantSettings`; /effort_commands messages (read
 as CDR bytes) and the monotonic clock feed the mode's session (lockstep:
 event driven; realtime: a wall-clock schedule, under SCHED_FIFO); the states
-it takes go out on /joint_states, /platform/pose, /clock and /diagnostics,
+it takes go out on /joint_states (as measured: with the measurement noise of
+:mod:`rpr_plant.sensors` if ``measurement_noise_std`` has a value > 0, and
+then the true state on /plant/true_joint_states too), /platform/pose (the
+true pose), /clock and /diagnostics,
 and every ``markers_rate`` of simulated time the mechanism on
 /platform/markers (:func:`rpr_plant.markers.plant_markers`), encoded by
-:mod:`rpr_interfaces.cdr`.  The protocols, the command watchdog
-and the loop statistics are described in :mod:`rpr_plant.stepping`.
+:mod:`rpr_interfaces.cdr`.
+The protocols, the command watchdog and the loop statistics are described
+in :mod:`rpr_plant.stepping`.
 
 Stepping starts once enough subscribers are matched on /joint_states and a
 controller publishes on /effort_commands.  Events (JSON lines on stdout,
 :mod:`rpr_interfaces.contract`): ``started``, ``progress`` every 5 % of the
 run, ``finished`` with the run's figures.  Exit codes of :func:`main`: 0 run
-complete, 2 invalid parameter, 3 start-up or command timeout, 130 stopped by
-Ctrl-C / SIGTERM.
+complete, 2 invalid parameter, 3 start-up or command timeout or a diverged
+state (:mod:`rpr_plant.divergence`), 130 stopped by Ctrl-C / SIGTERM.
 """
 
 from __future__ import annotations
@@ -48,6 +52,7 @@ from rpr_plant.dynamics import generalised_efforts
 from rpr_plant.markers import marker_interval, plant_markers
 from rpr_plant.model import platform_pose
 from rpr_plant.plant_parameters import MODE_SPEC, parameter_specs, plant_settings
+from rpr_plant.sensors import MeasurementNoise
 
 __all__ = ["PlantNode", "main"]
 
@@ -88,6 +93,12 @@ class PlantNode(Node):
             self.create_publisher(ClockMsg, topics.TOPIC_CLOCK, STEP_QOS) if publish_clock else None
         )
         self._state_pub = self.create_publisher(JointState, topics.TOPIC_JOINT_STATES, STEP_QOS)
+        self._sensor = MeasurementNoise(self.settings.noise_std, self.settings.noise_seed)
+        self._true_state_pub = (
+            self.create_publisher(JointState, topics.TOPIC_TRUE_JOINT_STATES, STEP_QOS)
+            if self._sensor.active
+            else None
+        )
         self._pose_pub = self.create_publisher(PoseStamped, topics.TOPIC_POSE, STEP_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.TOPIC_DIAGNOSTICS, STEP_QOS)
         self._markers_every = marker_interval(values["markers_rate"], self.settings.dt)
@@ -113,10 +124,18 @@ class PlantNode(Node):
         )
 
     def _publish_state(self, state: stepping.State) -> None:
-        """Publish a state: /joint_states first (the controller starts on it), then the rest."""
+        """Publish a state: /joint_states first (the controller starts on it), then the rest.
+
+        /joint_states is the measured state (the next draw of the measurement
+        noise: each state is published once, in step order); the true one
+        follows on /plant/true_joint_states when the measurement is noisy.
+        """
         ns = cdr.step_time_ns(state.step, self.settings.dt_ns)
         effort = generalised_efforts(state.efforts)
-        self._state_pub.publish(cdr.joint_state_cdr(ns, state.q, state.qd, effort))
+        q, qd = self._sensor.measure(state.q, state.qd)
+        self._state_pub.publish(cdr.joint_state_cdr(ns, q, qd, effort))
+        if self._true_state_pub is not None:
+            self._true_state_pub.publish(cdr.joint_state_cdr(ns, state.q, state.qd, effort))
         if self._clock_pub is not None:
             self._clock_pub.publish(cdr.clock_cdr(ns))
         self._pose_pub.publish(cdr.pose_cdr(ns, platform_pose(self.settings.params, state.q)))
@@ -153,8 +172,15 @@ class PlantNode(Node):
         """
         end = time.monotonic() + self.session.flush_timeout
         acked = True
-        publishers = (self._clock_pub, self._state_pub, self._pose_pub, self._diag_pub)
-        for pub in (*publishers, self._markers_pub):
+        publishers = (
+            self._clock_pub,
+            self._state_pub,
+            self._true_state_pub,
+            self._pose_pub,
+            self._diag_pub,
+            self._markers_pub,
+        )
+        for pub in publishers:
             if pub is not None:
                 left = max(end - time.monotonic(), 0.0)
                 acked = pub.wait_for_all_acked(Duration(seconds=left)) and acked
@@ -258,6 +284,9 @@ class PlantNode(Node):
             for report in session.close_step(time.monotonic_ns()):
                 self._report(report)
             state = session.advance()
+            if isinstance(state, stepping.End):  # the state diverged
+                self._finish(state)
+                return
             session.state_sent(time.monotonic_ns())
             self._publish_state(state)
         give_up = time.monotonic_ns() + session.watchdog.timeout_ns
@@ -285,11 +314,13 @@ def main(args: Sequence[str] | None = None) -> int:
         prog="rpr-plant",
         node_name="plant",
         description="Simulated 2-RPR manipulator: integrates the dynamics (RK4) and publishes "
-        "/joint_states, /platform/pose, /clock, /diagnostics and /platform/markers; takes "
-        "efforts on /effort_commands.",
+        "/joint_states (measured), /plant/true_joint_states (with measurement noise), "
+        "/platform/pose, /clock, /diagnostics and /platform/markers; takes efforts on "
+        "/effort_commands.",
         epilog=help_epilog(
             [MODE_SPEC, *parameter_specs()],
-            "For the plant, exit code 0 is a complete run and 3 a start-up or command timeout.",
+            "For the plant, exit code 0 is a complete run and 3 a start-up or command timeout "
+            "or a diverged (non-finite or non-physical) state.",
         ),
         make_node=PlantNode,
         run=_run_and_flush,

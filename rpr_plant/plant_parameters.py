@@ -14,9 +14,11 @@ from dataclasses import fields
 from typing import Any
 
 from rpr_interfaces import realtime
-from rpr_interfaces.node_kit import ParameterSpec
+from rpr_interfaces.parameter_spec import ParameterSpec
 from rpr_plant.markers import DEFAULT_MARKERS_RATE, MAX_MARKERS_RATE
 from rpr_plant.model import ManipulatorParams
+from rpr_plant.ranges import DT, DURATION
+from rpr_plant.sensors import MEASURED_VALUES
 from rpr_plant.stepping import MODES, TIMEOUT_POLICIES, PlantSettings
 
 __all__ = [
@@ -25,6 +27,7 @@ __all__ = [
     "DEFAULT_INITIAL_Q",
     "DEFAULT_MARKERS_EPS",
     "DEFAULT_REALTIME_PRIORITY",
+    "MAX_NOISE_SEED",
     "MODE_SPEC",
     "parameter_specs",
     "plant_settings",
@@ -40,6 +43,8 @@ DEFAULT_MARKERS_EPS = math.radians(0.5)
 """Default markers_eps [rad]: the controller's default singularity_eps, 0.5 deg."""
 DEFAULT_CPU_WAKEUP_LATENCY_US = 0
 """Default CPU wake-up latency request [us] (see :mod:`rpr_interfaces.realtime`): idle CPUs poll."""
+MAX_NOISE_SEED = 2**63 - 1
+"""Largest noise_seed: a ROS integer parameter is 64-bit signed."""
 
 MODE_SPEC = ParameterSpec(
     "mode",
@@ -55,8 +60,10 @@ def parameter_specs(mode: str = MODES[0]) -> list[ParameterSpec]:
     """Every parameter of the plant after ``mode``, in declaration order, for that mode."""
     defaults = ManipulatorParams()
     return [
-        ParameterSpec("dt", 1e-3, "integration and control step [s]", 1e-5, 0.1),
-        ParameterSpec("duration", 1.0, "simulated duration of the run [s]", 1e-5, 1e6),
+        ParameterSpec("dt", 1e-3, "integration and control step [s]", DT.low, DT.high),
+        ParameterSpec(
+            "duration", 1.0, "simulated duration of the run [s]", DURATION.low, DURATION.high
+        ),
         ParameterSpec(
             "initial_q",
             list(DEFAULT_INITIAL_Q),
@@ -113,6 +120,22 @@ def parameter_specs(mode: str = MODES[0]) -> list[ParameterSpec]:
             realtime.MAX_LATENCY_US,
         ),
         ParameterSpec(
+            "measurement_noise_std",
+            [0.0] * MEASURED_VALUES,
+            "standard deviations of the Gaussian noise on the measured theta1 zeta1 theta2 zeta2 "
+            "theta3 and then their rates, which go out on /joint_states; when any is > 0 the true "
+            "state goes out on /plant/true_joint_states too [rad, m, rad, m, rad, then per s]",
+            constraints=f"{MEASURED_VALUES} numbers >= 0",
+        ),
+        ParameterSpec(
+            "noise_seed",
+            0,
+            "seed of the measurement noise: the same seed draws the same noise as the offline "
+            "engine (rpr_plant.sensors)",
+            0,
+            MAX_NOISE_SEED,
+        ),
+        ParameterSpec(
             "markers_rate",
             DEFAULT_MARKERS_RATE,
             "rate of /platform/markers, the mechanism drawn for a viewer, 0 for none; every "
@@ -150,5 +173,7 @@ def plant_settings(mode: str, values: Mapping[str, Any]) -> PlantSettings:
         command_timeout=values["command_timeout"],
         timeout_policy=values["timeout_policy"],
         initial_q=values["initial_q"],
+        measurement_noise_std=values["measurement_noise_std"],
+        noise_seed=values["noise_seed"],
         manipulator={f.name: values[f"manipulator.{f.name}"] for f in fields(ManipulatorParams)},
     )

@@ -51,6 +51,7 @@ from rpr_interfaces.topics import (
     TOPIC_POSE,
     TOPIC_SINGULARITY_DISTANCE,
     TOPIC_TRACKING_ERROR,
+    TOPIC_TRUE_JOINT_STATES,
     TOPIC_TYPES,
 )
 from rpr_plant.markers import desired_pose_markers, plant_markers
@@ -94,6 +95,9 @@ def message(topic: str, k: int):
     x = np.array([0.1 * k, 0.2, 0.01 * k])
     return {
         TOPIC_JOINT_STATES: lambda: joint_state_message(
+            ns, np.arange(5.0) + k, np.arange(5.0) - k, np.zeros(5)
+        ),
+        TOPIC_TRUE_JOINT_STATES: lambda: joint_state_message(
             ns, np.arange(5.0) + k, np.arange(5.0) - k, np.zeros(5)
         ),
         TOPIC_EFFORT_COMMANDS: lambda: effort_command_message(ns, np.array([k, 2.0 * k, 3.0 * k])),
