@@ -53,7 +53,7 @@ TOPIC_TYPES: dict[str, str] = {
 """Every topic of the system and its message type (rosbag2 spelling).
 
 /platform/markers (the plant) draws the mechanism and /controller/markers (the controller)
-the desired path and pose (:mod:`rpr_plant.markers`); /controller/singularity_distance
+the desired path and pose; /controller/singularity_distance
 carries, for every answered state, x = the distance to the drive singularity, y =
 singularity_eps and z = singularity_eps + blend_width [rad]: the law is the modified one
 while x < y and blended while y <= x < z."""
