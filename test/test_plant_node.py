@@ -28,6 +28,7 @@ from rclpy.parameter import Parameter
 from ros_messages import effort_command_message, pose_message, stamp_from_ns, stamp_to_ns
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import Marker, MarkerArray
 
 from rpr_interfaces.cdr import effort_command_cdr
 from rpr_interfaces.contract import ERROR, OK, WARN
@@ -38,6 +39,7 @@ from rpr_interfaces.topics import (
     TOPIC_DIAGNOSTICS,
     TOPIC_EFFORT_COMMANDS,
     TOPIC_JOINT_STATES,
+    TOPIC_PLATFORM_MARKERS,
     TOPIC_POSE,
 )
 from rpr_plant.dynamics import generalised_efforts, rk4_step
@@ -46,6 +48,7 @@ from rpr_plant.model import (
     ManipulatorParams,
     platform_pose,
     project_onto_loop_closure,
+    singularity_distance,
 )
 from rpr_plant.plant_node import PlantNode
 from rpr_plant.plant_parameters import DEFAULT_INITIAL_Q
@@ -87,6 +90,7 @@ class FakeController(Node):
         self.poses: list[PoseStamped] = []
         self.clocks: list[Clock] = []
         self.diagnostics: list[DiagnosticArray] = []
+        self.markers: list[MarkerArray] = []
         self._pub = self.create_publisher(JointState, TOPIC_EFFORT_COMMANDS, STEP_QOS)
         self.create_subscription(JointState, TOPIC_JOINT_STATES, self._on_state, STEP_QOS)
         self.create_subscription(PoseStamped, TOPIC_POSE, self.poses.append, STEP_QOS)
@@ -94,6 +98,7 @@ class FakeController(Node):
         self.create_subscription(
             DiagnosticArray, TOPIC_DIAGNOSTICS, self.diagnostics.append, STEP_QOS
         )
+        self.create_subscription(MarkerArray, TOPIC_PLATFORM_MARKERS, self.markers.append, STEP_QOS)
 
     def _on_state(self, msg: JointState) -> None:
         self.states.append(msg)
@@ -131,6 +136,36 @@ def run_in_process(
         plant.destroy_node()
         fake.destroy_node()
     return plant, fake
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize(
+    ("rate", "eps", "steps"),
+    [(0.0, 1.0, []), (250.0, 1.0, [0, 4, 8]), (50.0, 0.0087, [0])],
+)
+def test_markers_at_their_rate_of_simulated_time(ros_context, rate, eps, steps) -> None:
+    """/platform/markers every round(1 / (rate dt)) steps from step 0, none at rate 0.
+
+    P is the pose of the same stamp exactly; the platform is red exactly while
+    the state's distance to the singularity (0.71 rad at the start) is below
+    markers_eps.
+    """
+    overrides = [
+        Parameter("duration", value=0.01),
+        Parameter("markers_rate", value=rate),
+        Parameter("markers_eps", value=eps),
+    ]
+    plant, fake = run_in_process(ros_context, overrides)
+    assert plant.finished.result() == 0 and len(fake.states) == 11
+    stamps = [stamp_to_ns(m.markers[0].header.stamp) for m in fake.markers]
+    assert stamps == [k * DT_NS for k in steps]
+    poses = {stamp_to_ns(p.header.stamp): p.pose for p in fake.poses}
+    states = {stamp_to_ns(s.header.stamp): np.array(s.position) for s in fake.states}
+    for ns, array in zip(stamps, fake.markers):
+        by_key = {(m.ns, m.id): m for m in array.markers}
+        assert by_key["P", 0].pose == poses[ns]
+        red = by_key["singularity", 0].action == Marker.ADD
+        assert red == (singularity_distance(states[ns]) < eps)
 
 
 def offline_states(p: ManipulatorParams, q0, efforts: list[np.ndarray]):
