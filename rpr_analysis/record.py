@@ -16,6 +16,12 @@ clocks instead; each is logged right after the newest /effort_commands
 message written before it (:func:`rpr_analysis.bagio.parameter_event_log_time`),
 which places a change of the controller's settings before the first
 command it can affect.
+The forward commands
+(:mod:`rpr_interfaces.command_interface`) carry no stamp: each is logged 1 ns
+after the newest log time written so far, just after the state it answers
+in lockstep, so their log times increase strictly and a reader ordering by
+log time keeps their order of arrival (by which the bag reader pairs them
+with the states).
 
 Events on standard output (:mod:`rpr_interfaces.contract`): ``started``
 (``bag``, ``topics``), one ``matched`` per topic when its first publisher is
@@ -79,8 +85,9 @@ from rosbags.typesys import Stores, get_typestore
 
 from rpr_analysis.bagio import EARLY_CUSTOM_DATA, parameter_event_log_time
 from rpr_analysis.cli import default_bag_path
-from rpr_analysis.record_parameters import PARAMETER_SPECS
+from rpr_analysis.record_parameters import PARAMETER_SPECS, RECORDABLE_TOPICS
 from rpr_interfaces.cdr import header_stamp
+from rpr_interfaces.command_interface import FORWARD_COMMAND_TYPE, TOPIC_FORWARD_COMMANDS
 from rpr_interfaces.contract import (
     EVENT_ERROR,
     EVENT_FINISHED,
@@ -92,7 +99,6 @@ from rpr_interfaces.contract import (
 from rpr_interfaces.node_kit import emit_event, help_epilog, node_main
 from rpr_interfaces.qos import PARAMETER_EVENTS_QOS, READER_QOS, STEP_QOS
 from rpr_interfaces.topics import (
-    RECORDED_TOPIC_TYPES,
     TOPIC_EFFORT_COMMANDS,
     TOPIC_PARAMETER_EVENTS,
 )
@@ -101,6 +107,7 @@ __all__ = [
     "CHUNK_BYTES",
     "CHUNK_PERIOD",
     "PARAMETER_SPECS",
+    "RECORDABLE_TOPICS",
     "ChunkedMcapStorage",
     "ChunkedWriter",
     "RecorderError",
@@ -181,15 +188,13 @@ def parse_custom_data(items: Sequence[str]) -> dict[str, str]:
 def check_topics(topics: Sequence[str]) -> list[str]:
     """The topics to record, each once; RecorderError naming an unknown one."""
     for topic in topics:
-        if topic not in RECORDED_TOPIC_TYPES:
+        if topic not in RECORDABLE_TOPICS:
             raise RecorderError(
-                f"topic {topic!r} is not one of the system's topics nor "
-                f"{TOPIC_PARAMETER_EVENTS}: {', '.join(RECORDED_TOPIC_TYPES)}"
+                f"topic {topic!r} is not one of the system's topics, {TOPIC_PARAMETER_EVENTS} "
+                f"or {TOPIC_FORWARD_COMMANDS}: {', '.join(RECORDABLE_TOPICS)}"
             )
     if not topics:
-        raise RecorderError(
-            f"topics is empty; give one or more of {', '.join(RECORDED_TOPIC_TYPES)}"
-        )
+        raise RecorderError(f"topics is empty; give one or more of {', '.join(RECORDABLE_TOPICS)}")
     return list(dict.fromkeys(topics))
 
 
@@ -375,22 +380,27 @@ class RecorderNode(Node):
         self.path = Path(bag)
         self.writer = self._open_writer(compression, custom_data)
         self.counts: dict[str, int] = dict.fromkeys(topics, 0)
-        self._newest_command_ns = -1  # the stamp of the newest /effort_commands written
+        self._newest_command_ns = -1  # the log time of the newest command written
         typestore = get_typestore(Stores.ROS2_JAZZY)
         self._unmatched: dict[str, Subscription] = {}
         for topic in topics:
             events = topic == TOPIC_PARAMETER_EVENTS
             connection = self.writer.add_connection(
                 topic,
-                RECORDED_TOPIC_TYPES[topic],
+                RECORDABLE_TOPICS[topic],
                 typestore=typestore,
                 serialization_format="cdr",
                 offered_qos_profiles=[offered_qos(PARAMETER_EVENTS_QOS if events else STEP_QOS)],
             )
             self._unmatched[topic] = self.create_subscription(
-                message_class(RECORDED_TOPIC_TYPES[topic]),
+                message_class(RECORDABLE_TOPICS[topic]),
                 topic,
-                partial(self._on_message, topic, connection),
+                partial(
+                    self._on_message,
+                    topic,
+                    connection,
+                    RECORDABLE_TOPICS[topic] != FORWARD_COMMAND_TYPE,
+                ),
                 PARAMETER_EVENTS_QOS if events else READER_QOS,
                 raw=True,
             )
@@ -398,6 +408,8 @@ class RecorderNode(Node):
         self._flush_timer = self.create_timer(CHUNK_PERIOD, self._flush, clock=steady)
         self._match_timer = self.create_timer(MATCH_POLL, self._report_matches, clock=steady)
         self._closed = False
+        self._newest_ns = -1
+        """The newest log time written [ns] (-1 before any)."""
         self.failure: str | None = None
         """Why writing the bag failed (None while it works); the recording is over then."""
         self.get_logger().info(f"recording {len(topics)} topics into {self.path}")
@@ -440,20 +452,24 @@ class RecorderNode(Node):
         """The topics on which no publisher has been matched yet."""
         return list(self._unmatched)
 
-    def _on_message(self, topic: str, connection: Connection, data: bytes) -> None:
+    def _on_message(self, topic: str, connection: Connection, stamped: bool, data: bytes) -> None:
+        """Write one message, logged at its stamp (``stamped``) or 1 ns after the newest one."""
         if self.failure is not None:
             return
         if topic == TOPIC_PARAMETER_EVENTS:
             log_ns = parameter_event_log_time(self._newest_command_ns)
-        else:
+        elif stamped:
             log_ns = header_stamp(data, connection.msgtype)
+        else:  # a forward command: just after the state it answers
+            log_ns = self._newest_ns + 1
+        self._newest_ns = max(self._newest_ns, log_ns)
         try:
             self.writer.write(connection, log_ns, data)
         except OSError as exc:
             self._write_failed(exc)
             return
         self.counts[topic] += 1
-        if topic == TOPIC_EFFORT_COMMANDS:
+        if topic in (TOPIC_EFFORT_COMMANDS, TOPIC_FORWARD_COMMANDS):
             self._newest_command_ns = max(log_ns, self._newest_command_ns)
 
     def _flush(self) -> None:
