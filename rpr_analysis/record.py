@@ -5,7 +5,9 @@ bytes rclpy receives, untouched, into a rosbag2 bag (metadata version 9,
 MCAP storage, optional zstd chunk compression) with the rosbags writer, so
 no rosbag2 install is needed.  The log time of every message is its header
 stamp: the first field of every topic's message is a builtin_interfaces/Time
-(``Header.stamp`` or ``Clock.clock``), read straight from the bytes.  In
+(``Header.stamp`` or ``Clock.clock``), and a MarkerArray's markers share their
+first marker's header stamp, read straight from the bytes
+(:func:`rpr_interfaces.cdr.header_stamp`).  In
 lockstep, where /clock and the stamps advance together, that is what
 ``ros2 bag record --use-sim-time`` writes.  The /parameter_events
 (:data:`~rpr_interfaces.topics.TOPIC_PARAMETER_EVENTS`, recorded when
@@ -84,7 +86,7 @@ from rosbags.typesys import Stores, get_typestore
 from rpr_analysis.bagio import EARLY_CUSTOM_DATA, parameter_event_log_time
 from rpr_analysis.cli import default_bag_path
 from rpr_analysis.record_parameters import PARAMETER_SPECS, RECORDABLE_TOPICS
-from rpr_interfaces.cdr import stamp_from_cdr
+from rpr_interfaces.cdr import header_stamp
 from rpr_interfaces.command_interface import FORWARD_COMMAND_TYPE, TOPIC_FORWARD_COMMANDS
 from rpr_interfaces.contract import (
     EVENT_ERROR,
@@ -457,7 +459,7 @@ class RecorderNode(Node):
         if topic == TOPIC_PARAMETER_EVENTS:
             log_ns = parameter_event_log_time(self._newest_command_ns)
         elif stamped:
-            log_ns = stamp_from_cdr(data)
+            log_ns = header_stamp(data, connection.msgtype)
         else:  # a forward command: just after the state it answers
             log_ns = self._newest_ns + 1
         self._newest_ns = max(self._newest_ns, log_ns)

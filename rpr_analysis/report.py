@@ -17,6 +17,10 @@ the time from which they apply (``"parameter_changes"`` in the JSON), and
 the figures draw the saturation limits in force at each step
 (:func:`effort_limits`).  The saturated steps are those the controller
 reported limited, against the limits in force then.
+
+``--animate FILE.gif`` (or ``.mp4``) draws one bag's run with
+:mod:`rpr_analysis.animate`: the mechanism from /joint_states, the desired
+path from the tracking error, the efforts of /effort_commands.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from rpr_analysis.animate import AnimationError, add_animation_arguments, check_request, render
 from rpr_analysis.bagio import BagError, ParameterChange, RecordedRun, read_bag
 from rpr_analysis.cli import fail, interruptible, output_problem, warn
 from rpr_analysis.metrics import NEVER_ENTERED, compute_metrics, entered_neighbourhood
@@ -187,6 +192,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--markdown", type=Path, metavar="FILE", help="write a self-contained markdown report"
     )
+    add_animation_arguments(parser)
     parser.add_argument(
         "--strict",
         action="store_true",
@@ -230,10 +236,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     args = build_parser().parse_args(argv)
     problem = output_problem(
-        [("--json", args.json), ("--markdown", args.markdown)], [("--plots", args.plots)]
+        [("--json", args.json), ("--markdown", args.markdown), ("--animate", args.animate)],
+        [("--plots", args.plots)],
     )
     if problem is not None:
         return fail(PROG, problem)
+    if args.animate is not None:
+        if len(args.bags) != 1:
+            return fail(PROG, f"--animate draws one bag, not {len(args.bags)}")
+        try:
+            check_request(args.animate, args.speed)
+        except AnimationError as exc:
+            return fail(PROG, str(exc))
     runs: list[tuple[Path, RecordedRun]] = []
     t0 = time.perf_counter()
     for path in args.bags:
@@ -276,6 +290,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.json.write_text(json.dumps(document, indent=1) + "\n")
         if args.markdown is not None:
             args.markdown.write_text(markdown_report(runs, results, figures, args.markdown.parent))
+        if args.animate is not None:
+            ((path, run),) = runs
+            title = f"{run_label(path, run)}, recorded"
+            render(run.series, args.animate, load_manipulator(), args.speed, title)
     except OSError as exc:
         return fail(PROG, f"cannot write {exc.filename}: {exc.strerror}")
     for (path, run), res in zip(runs, results):

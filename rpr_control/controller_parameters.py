@@ -18,12 +18,14 @@ from rpr_control.trajectory import TIME_LAWS
 from rpr_interfaces.command_interface import COMMAND_INTERFACES, TOPIC_FORWARD_COMMANDS
 from rpr_interfaces.contract import ACTUATED_JOINT_NAMES
 from rpr_interfaces.parameter_spec import ParameterSpec
+from rpr_plant.markers import DEFAULT_MARKERS_RATE, MAX_MARKERS_RATE
 from rpr_plant.model import MODEL_ERROR_PARAMETERS, ManipulatorParams
 from rpr_plant.ranges import DT, DURATION, MASS_SCALE
 
 __all__ = [
     "COMMAND_SPECS",
     "MANIPULATOR_SPECS",
+    "MARKER_SPECS",
     "MOTION_SPECS",
     "PARAMETER_SPECS",
     "TUNABLE_NAMES",
@@ -217,6 +219,19 @@ MANIPULATOR_SPECS: tuple[ParameterSpec, ...] = tuple(
 )
 """One per field of :class:`~rpr_plant.model.ManipulatorParams`, its default the thesis' value."""
 
+MARKER_SPECS: tuple[ParameterSpec, ...] = (
+    ParameterSpec(
+        "markers_rate",
+        DEFAULT_MARKERS_RATE,
+        "rate of the desired-pose markers on /controller/markers, 0 for none (the desired path "
+        "goes out once regardless); every round(1 / (markers_rate dt)) steps [Hz of simulated "
+        "time]",
+        0.0,
+        MAX_MARKERS_RATE,
+    ),
+)
+"""What the controller draws for a viewer."""
+
 COMMAND_SPECS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "command_interface",
@@ -245,7 +260,7 @@ COMMAND_SPECS: tuple[ParameterSpec, ...] = (
 """How the efforts reach the plant or a robot (:mod:`rpr_interfaces.command_interface`)."""
 
 PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
-    TUNABLE_SPECS + MOTION_SPECS + MANIPULATOR_SPECS + COMMAND_SPECS
+    TUNABLE_SPECS + MOTION_SPECS + MANIPULATOR_SPECS + COMMAND_SPECS + MARKER_SPECS
 )
 """Every parameter of the node, in declaration order."""
 

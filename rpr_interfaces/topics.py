@@ -7,12 +7,15 @@ __all__ = [
     "PACKAGE",
     "RECORDED_TOPIC_TYPES",
     "TOPIC_CLOCK",
+    "TOPIC_CONTROLLER_MARKERS",
     "TOPIC_DESIRED_POSE",
     "TOPIC_DIAGNOSTICS",
     "TOPIC_EFFORT_COMMANDS",
     "TOPIC_JOINT_STATES",
     "TOPIC_PARAMETER_EVENTS",
+    "TOPIC_PLATFORM_MARKERS",
     "TOPIC_POSE",
+    "TOPIC_SINGULARITY_DISTANCE",
     "TOPIC_TRACKING_ERROR",
     "TOPIC_TRUE_JOINT_STATES",
     "TOPIC_TYPES",
@@ -21,8 +24,11 @@ __all__ = [
 PACKAGE = "rpr_singularity_control"
 """The ROS 2 package; also the hardware_id of every diagnostic status."""
 
-FRAME_ID = "world"
-"""header.frame_id of every stamped message."""
+FRAME_ID = "base_link"
+"""header.frame_id of every stamped message and marker: the base frame (origin at A, x towards C).
+
+Foxglove's 3D panel takes its frames from the messages and prefers ``base_link`` as its
+display frame; RViz needs Fixed Frame set to it.  No /tf is published."""
 
 TOPIC_JOINT_STATES = "/joint_states"
 """The joint state the controller sees: measured, with the plant's measurement noise if any."""
@@ -34,6 +40,9 @@ TOPIC_POSE = "/platform/pose"
 TOPIC_DESIRED_POSE = "/platform/desired_pose"
 TOPIC_TRACKING_ERROR = "/controller/tracking_error"
 TOPIC_DIAGNOSTICS = "/diagnostics"
+TOPIC_PLATFORM_MARKERS = "/platform/markers"
+TOPIC_CONTROLLER_MARKERS = "/controller/markers"
+TOPIC_SINGULARITY_DISTANCE = "/controller/singularity_distance"
 TOPIC_PARAMETER_EVENTS = "/parameter_events"
 """ROS's own topic: every node publishes the parameters it declares and changes there."""
 
@@ -46,8 +55,17 @@ TOPIC_TYPES: dict[str, str] = {
     TOPIC_DESIRED_POSE: "geometry_msgs/msg/PoseStamped",
     TOPIC_TRACKING_ERROR: "geometry_msgs/msg/Vector3Stamped",
     TOPIC_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+    TOPIC_PLATFORM_MARKERS: "visualization_msgs/msg/MarkerArray",
+    TOPIC_CONTROLLER_MARKERS: "visualization_msgs/msg/MarkerArray",
+    TOPIC_SINGULARITY_DISTANCE: "geometry_msgs/msg/Vector3Stamped",
 }
-"""Every topic of the system and its message type (rosbag2 spelling)."""
+"""Every topic of the system and its message type (rosbag2 spelling).
+
+/platform/markers (the plant) draws the mechanism and /controller/markers (the controller)
+the desired path and pose; /controller/singularity_distance
+carries, for every answered state, x = the distance to the drive singularity, y =
+singularity_eps and z = singularity_eps + blend_width [rad]: the law is the modified one
+while x < y and blended while y <= x < z."""
 
 RECORDED_TOPIC_TYPES: dict[str, str] = {
     **TOPIC_TYPES,

@@ -44,12 +44,15 @@ from rpr_plant.model import ManipulatorParams, singularity_distance
 __all__ = [
     "ACTIONS",
     "CONTROLLER_NAMESPACES",
+    "DEFAULT_MARKERS_RATE",
+    "MAX_MARKERS_RATE",
     "MARKER_TYPES",
     "PLANT_NAMESPACES",
     "SINGULAR_COLOUR",
     "MarkerDescription",
     "desired_path_markers",
     "desired_pose_markers",
+    "marker_interval",
     "plant_markers",
     "yaw_quaternion",
 ]
@@ -71,6 +74,11 @@ PLANT_NAMESPACES: tuple[str, ...] = ("legs", "platform", "joints", "P", "singula
 
 CONTROLLER_NAMESPACES: tuple[str, ...] = ("desired_path", "desired_pose")
 """The namespaces of ``/controller/markers``."""
+
+DEFAULT_MARKERS_RATE = 50.0
+"""Default rate [Hz of simulated time] of the markers of the mechanism and the desired pose."""
+MAX_MARKERS_RATE = 1000.0
+"""Highest accepted markers rate [Hz]; a rate at or above 1 / dt draws every step."""
 
 SINGULAR_COLOUR = (1.0, 0.0, 0.0, 1.0)
 """RGBA of the platform drawn while it is within eps of the drive singularity."""
@@ -124,6 +132,18 @@ class MarkerDescription:
     action: str = "ADD"
 
 
+def marker_interval(rate: float, dt: float) -> int:
+    """Control steps between two marker messages at ``rate`` [Hz of simulated time]; 0: none.
+
+    round(1 / (rate dt)) steps of ``dt`` [s], at least 1; markers go out at
+    the steps k that are multiples of it (k = 0 first), so the plant and the
+    controller draw the same instants.  ``rate`` 0 turns them off.
+    """
+    if rate <= 0.0:
+        return 0
+    return max(1, round(1.0 / (rate * dt)))
+
+
 def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
     """The rotation by ``yaw`` [rad] about z as a quaternion (x, y, z, w), as in /platform/pose."""
     half_yaw = 0.5 * float(yaw)
@@ -144,24 +164,24 @@ def _segment_cylinder(
     namespace: str, marker_id: int, segment: np.ndarray, diameter: float, colour: tuple
 ) -> MarkerDescription:
     """A CYLINDER along a segment (2, 2) [m]: centred on it, its z axis along it."""
-    start, end = segment
-    along = end - start
+    (x0, y0), (x1, y1) = segment.tolist()  # plain floats: numpy scalars cost more here
+    along_x, along_y = x1 - x0, y1 - y0
     # A CYLINDER's axis is its z axis: rotate z onto the x axis (pi/2 about y), then by
     # the segment's angle about z: q = q_z(angle) q_y(pi/2).
-    half = 0.5 * math.atan2(float(along[1]), float(along[0]))
+    half = 0.5 * math.atan2(along_y, along_x)
     r = math.sqrt(0.5)
     return MarkerDescription(
         namespace,
         marker_id,
         "CYLINDER",
-        position=(*(float(v) for v in 0.5 * (start + end)), 0.0),
+        position=(0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.0),
         orientation=(
             -r * math.sin(half),
             r * math.cos(half),
             r * math.sin(half),
             r * math.cos(half),
         ),
-        scale=(diameter, diameter, float(np.hypot(*along))),
+        scale=(diameter, diameter, math.hypot(along_x, along_y)),
         colour=colour,
     )
 

@@ -11,7 +11,10 @@ event driven; realtime: a wall-clock schedule, under SCHED_FIFO); the states
 it takes go out on /joint_states (as measured: with the measurement noise of
 :mod:`rpr_plant.sensors` if ``measurement_noise_std`` has a value > 0, and
 then the true state on /plant/true_joint_states too), /platform/pose (the
-true pose), /clock and /diagnostics, encoded by :mod:`rpr_interfaces.cdr`.
+true pose), /clock and /diagnostics,
+and every ``markers_rate`` of simulated time the mechanism on
+/platform/markers (:func:`rpr_plant.markers.plant_markers`), encoded by
+:mod:`rpr_interfaces.cdr`.
 The protocols, the command watchdog and the loop statistics are described
 in :mod:`rpr_plant.stepping`.
 
@@ -43,6 +46,7 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from visualization_msgs.msg import MarkerArray
 
 from rpr_interfaces import cdr, contract, realtime, topics
 from rpr_interfaces.command_interface import FORWARD_COMMAND, check_command_topic
@@ -50,6 +54,7 @@ from rpr_interfaces.node_kit import ParameterError, emit_event, help_epilog, nod
 from rpr_interfaces.qos import LATEST_QOS, STEP_QOS
 from rpr_plant import stepping
 from rpr_plant.dynamics import generalised_efforts
+from rpr_plant.markers import marker_interval, plant_markers
 from rpr_plant.model import platform_pose
 from rpr_plant.plant_parameters import MODE_SPEC, parameter_specs, plant_settings
 from rpr_plant.sensors import MeasurementNoise
@@ -104,6 +109,12 @@ class PlantNode(Node):
         )
         self._pose_pub = self.create_publisher(PoseStamped, topics.TOPIC_POSE, STEP_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.TOPIC_DIAGNOSTICS, STEP_QOS)
+        self._markers_every = marker_interval(values["markers_rate"], self.settings.dt)
+        self._markers_pub = (
+            self.create_publisher(MarkerArray, topics.TOPIC_PLATFORM_MARKERS, STEP_QOS)
+            if self._markers_every
+            else None
+        )
         # Only the newest command matters: in lockstep there is one in flight, and in
         # realtime a one-deep reader never makes the loop work through stale commands.
         self._command_sub = (
@@ -129,7 +140,7 @@ class PlantNode(Node):
         )
 
     def _publish_state(self, state: stepping.State) -> None:
-        """Publish a state: /joint_states first (the controller starts on it), /clock, the pose.
+        """Publish a state: /joint_states first (the controller starts on it), then the rest.
 
         /joint_states is the measured state (the next draw of the measurement
         noise: each state is published once, in step order); the true one
@@ -144,6 +155,9 @@ class PlantNode(Node):
         if self._clock_pub is not None:
             self._clock_pub.publish(cdr.clock_cdr(ns))
         self._pose_pub.publish(cdr.pose_cdr(ns, platform_pose(self.settings.params, state.q)))
+        if self._markers_pub is not None and state.step % self._markers_every == 0:
+            markers = plant_markers(self.settings.params, state.q, self._values["markers_eps"])
+            self._markers_pub.publish(cdr.marker_array_cdr(ns, markers))
         if state.step % stepping.DIAGNOSTICS_EVERY == 0:
             self._publish_diagnostics(*self.session.running_status())
         if state.step % self._progress_every == 0:
@@ -180,6 +194,7 @@ class PlantNode(Node):
             self._true_state_pub,
             self._pose_pub,
             self._diag_pub,
+            self._markers_pub,
         )
         for pub in publishers:
             if pub is not None:
@@ -334,8 +349,8 @@ def main(args: Sequence[str] | None = None) -> int:
         node_name="plant",
         description="Simulated 2-RPR manipulator: integrates the dynamics (RK4) and publishes "
         "/joint_states (measured), /plant/true_joint_states (with measurement noise), "
-        "/platform/pose, /clock and /diagnostics; takes efforts on /effort_commands, or as "
-        "ros2_control forward commands on command_topic.",
+        "/platform/pose, /clock, /diagnostics and /platform/markers; takes efforts on "
+        "/effort_commands, or as ros2_control forward commands on command_topic.",
         epilog=help_epilog(
             [MODE_SPEC, *parameter_specs()],
             "For the plant, exit code 0 is a complete run and 3 a start-up or command timeout "

@@ -8,6 +8,7 @@ values into the :class:`~rpr_plant.stepping.PlantSettings` of a run.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import fields
 from typing import Any
@@ -15,6 +16,7 @@ from typing import Any
 from rpr_interfaces import realtime
 from rpr_interfaces.command_interface import COMMAND_INTERFACES, TOPIC_FORWARD_COMMANDS
 from rpr_interfaces.parameter_spec import ParameterSpec
+from rpr_plant.markers import DEFAULT_MARKERS_RATE, MAX_MARKERS_RATE
 from rpr_plant.model import ManipulatorParams
 from rpr_plant.ranges import DT, DURATION
 from rpr_plant.sensors import MEASURED_VALUES
@@ -24,6 +26,7 @@ __all__ = [
     "COMMAND_TIMEOUT_DEFAULTS",
     "DEFAULT_CPU_WAKEUP_LATENCY_US",
     "DEFAULT_INITIAL_Q",
+    "DEFAULT_MARKERS_EPS",
     "DEFAULT_REALTIME_PRIORITY",
     "MAX_NOISE_SEED",
     "MODE_SPEC",
@@ -37,6 +40,8 @@ DEFAULT_INITIAL_Q: tuple[float, ...] = (1.0439, 1.1960, 1.7023, 0.7729, 5.5501)
 """The thesis' initial pose [rad, m, rad, m, rad] (before projection onto the loop closure)."""
 DEFAULT_REALTIME_PRIORITY = 50
 """Default SCHED_FIFO priority of the realtime plant (see :mod:`rpr_interfaces.realtime`)."""
+DEFAULT_MARKERS_EPS = math.radians(0.5)
+"""Default markers_eps [rad]: the controller's default singularity_eps, 0.5 deg."""
 DEFAULT_CPU_WAKEUP_LATENCY_US = 0
 """Default CPU wake-up latency request [us] (see :mod:`rpr_interfaces.realtime`): idle CPUs poll."""
 MAX_NOISE_SEED = 2**63 - 1
@@ -145,6 +150,22 @@ def parameter_specs(mode: str = MODES[0]) -> list[ParameterSpec]:
             "engine (rpr_plant.sensors)",
             0,
             MAX_NOISE_SEED,
+        ),
+        ParameterSpec(
+            "markers_rate",
+            DEFAULT_MARKERS_RATE,
+            "rate of /platform/markers, the mechanism drawn for a viewer, 0 for none; every "
+            "round(1 / (markers_rate dt)) steps [Hz of simulated time]",
+            0.0,
+            MAX_MARKERS_RATE,
+        ),
+        ParameterSpec(
+            "markers_eps",
+            DEFAULT_MARKERS_EPS,
+            "distance to the drive singularity below which /platform/markers draws the "
+            "platform red; give it the controller's singularity_eps [rad]",
+            0.0,
+            math.pi / 2,
         ),
     ] + [
         ParameterSpec(
