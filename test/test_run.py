@@ -38,7 +38,7 @@ from rpr_interfaces.contract import (
     EXIT_OK,
     format_event,
 )
-from rpr_interfaces.topics import RECORDED_TOPIC_TYPES, TOPIC_TYPES
+from rpr_interfaces.topics import RECORDED_TOPIC_TYPES, TOPIC_TRUE_JOINT_STATES, TOPIC_TYPES
 
 RPR_RUN = str(Path(sys.executable).with_name("rpr-run"))
 PER_STEP_TOPICS = [
@@ -218,7 +218,10 @@ def test_each_node_writes_its_events_and_its_log_apart(lockstep_bag) -> None:
     assert finished["steps"] == 1000 and finished["published"] == 1001
     assert finished["rejected"] == finished["missing"] == finished["timeouts"] == 0
     assert events["controller"][-1]["answered"] == 1001
-    assert recorder_matched_topics(workdir / "recorder.events.jsonl") == set(RECORDED_TOPIC_TYPES)
+    # the plant publishes the true state only when its measurement is noisy (not here)
+    assert recorder_matched_topics(workdir / "recorder.events.jsonl") == set(
+        RECORDED_TOPIC_TYPES
+    ) - {TOPIC_TRUE_JOINT_STATES}
     assert set(CONTROLLER_TOPICS) <= set(TOPIC_TYPES)
     recorder = events["recorder"][-1]
     assert recorder["counts"] == read_bag(lockstep_bag[0]).counts
