@@ -1,8 +1,8 @@
 """Late commands, command latency, step jitter and peak memory of a 10 s realtime run.
 
-Runs ``rpr-run --scenario 1 --realtime`` with the plant's ``duration`` set to
-10 s (the controller keeps the scenario's 1 s motion and holds its end pose
-afterwards) and prints one JSON object:
+Runs ``rpr-run --realtime`` of a 10 s scenario (both nodes share one timing,
+so it is a cubic on the first 0.3 m of scenario 1's line,
+:func:`ros_loop.long_scenarios_file`) and prints one JSON object:
 
 * late and missing commands as the plant counts them, and their share of
   the N + 1 states that each await a command (the plant reads commands one
@@ -124,7 +124,7 @@ def measure_run(duration: float, floor_pings: int, domain: int) -> dict[str, obj
         workdir = Path(tmp)
         timeout = 60.0 + 10.0 * duration
         started = time.monotonic()
-        proc = start_run(workdir, domain, {"duration": duration}, realtime=True, timeout=timeout)
+        proc = start_run(workdir, domain, duration, realtime=True, timeout=timeout)
         memory = PeakMemory(proc.pid)
         while proc.poll() is None:
             memory.poll()

@@ -57,7 +57,7 @@ from rpr_analysis.run import (
     recorder_matched_topics,
     stop_process,
 )
-from rpr_analysis.scenarios import config_dir
+from rpr_analysis.scenarios import config_dir, read_yaml
 from rpr_interfaces import topics
 from rpr_interfaces.cdr import (
     clock_cdr,
@@ -72,7 +72,7 @@ from rpr_interfaces.cdr import (
 from rpr_interfaces.contract import EVENT_FINISHED, OK, ContractError, parse_event
 from rpr_interfaces.qos import LATCHED_QOS, LATEST_QOS, STEP_QOS
 from rpr_interfaces.realtime import CpuLatencyRequest
-from rpr_interfaces.topics import TOPIC_TYPES
+from rpr_interfaces.topics import TOPIC_TRUE_JOINT_STATES, TOPIC_TYPES
 from rpr_plant.markers import (
     DEFAULT_MARKERS_RATE,
     desired_path_markers,
@@ -132,22 +132,47 @@ def bench_domain() -> int:
     return domain
 
 
+LONG_SCENARIO = "bench-long"
+"""The scenario of a run longer than 1 s (:func:`long_scenarios_file`)."""
+
+
+def long_scenarios_file(workdir: Path, duration: float) -> Path:
+    """A scenarios file with :data:`LONG_SCENARIO`: ``duration`` [s] on the first 0.3 m of the path.
+
+    Both nodes share one timing, and the thesis' time laws hold at 1 s only,
+    so a longer run is a cubic on a shorter line, away from the singularity.
+    """
+    data = read_yaml(config_dir() / "scenarios.yaml")
+    defaults = dict(data["defaults"], duration=duration, trajectory="cubic")
+    defaults["path"] = dict(defaults["path"], length=0.3)
+    path = workdir / "scenarios.yaml"
+    path.write_text(yaml.safe_dump({"defaults": defaults, "scenarios": {LONG_SCENARIO: {}}}))
+    return path
+
+
 def start_run(
     workdir: Path,
     domain: int,
-    plant_params: dict[str, object],
+    duration: float | None = None,
     realtime: bool = False,
     timeout: float = 600.0,
 ) -> subprocess.Popen:
     """Start ``rpr-run --scenario 1`` with its bag, logs and parameter files below ``workdir``.
 
-    ``plant_params`` (may be empty) go to the plant through ``--params``.
+    ``duration`` [s]: instead, a run of that length (:func:`long_scenarios_file`).
     rpr-run's node logs land in ``workdir/rpr-run-*`` (its TMPDIR).
     """
+    scenario = ["--scenario", SCENARIO]
+    if duration is not None:
+        scenario = [
+            "--scenarios-file",
+            str(long_scenarios_file(workdir, duration)),
+            "--scenario",
+            LONG_SCENARIO,
+        ]
     command = [
         RPR_RUN,
-        "--scenario",
-        SCENARIO,
+        *scenario,
         "--bag",
         str(workdir / "bag"),
         "--quiet",
@@ -159,10 +184,6 @@ def start_run(
     ]
     if realtime:
         command.append("--realtime")
-    if plant_params:
-        params = workdir / "params.yaml"
-        params.write_text(yaml.safe_dump({"plant": {"ros__parameters": plant_params}}))
-        command += ["--params", str(params)]
     out = open(workdir / "rpr-run.out", "w")
     try:
         return subprocess.Popen(
@@ -531,7 +552,8 @@ def lockstep_transport_steps(count: int, warmup: int, domain: int) -> np.ndarray
             lambda: (
                 state.get_subscription_count() >= 2
                 and reader.get_publisher_count() >= 1
-                and set(TOPIC_TYPES) <= recorder_matched_topics(log)
+                # a quiet plant publishes no true states
+                and set(TOPIC_TYPES) - {TOPIC_TRUE_JOINT_STATES} <= recorder_matched_topics(log)
             ),
         )
 
@@ -565,17 +587,16 @@ def lockstep_transport_steps(count: int, warmup: int, domain: int) -> np.ndarray
 # ---------------------------------------------------------------------------
 
 
-def lockstep_step_us(runs: int, domain: int, duration: float | None) -> float:
+def lockstep_step_us(runs: int, domain: int) -> float:
     """Median over ``runs`` lockstep runs of scenario 1 of the plant's wall time per step [us].
 
-    ``duration`` [s] overrides the plant's only (the controller's ``duration``
-    is the length of its motion: shortening it would change the trajectory).
+    Whole runs: both nodes share one timing (a plant-only duration is refused).
     """
     per_step = []
     for _ in range(runs):
         with tempfile.TemporaryDirectory(prefix="rpr-bench-") as tmp:
             workdir = Path(tmp)
-            proc = start_run(workdir, domain, {} if duration is None else {"duration": duration})
+            proc = start_run(workdir, domain)
             per_step.append(finish_run(proc, workdir, 600.0)[0]["ms_per_step"] * 1e3)
     return float(np.median(per_step))
 
@@ -597,7 +618,7 @@ def main(argv: list[str] | None = None) -> int:
     """
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
-        "--quick", action="store_true", help="200 round trips and steps, one short run (smoke test)"
+        "--quick", action="store_true", help="200 round trips and steps, one run (smoke test)"
     )
     parser.add_argument(
         "--count", type=int, default=2000, help="timed round trips and message-only steps"
@@ -607,14 +628,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.echo:
         return serve(f"bench_{args.echo}", args.echo_cpu, ECHOES[args.echo])
-    count, warmup, runs, duration = (
-        (200, 50, 1, 0.2) if args.quick else (args.count, 500, LOCKSTEP_RUNS, None)
-    )
+    count, warmup, runs = (200, 50, 1) if args.quick else (args.count, 500, LOCKSTEP_RUNS)
     domain = bench_domain()
     try:
         rtt = pingpong_rtt(count, warmup, domain) / 1e3
         transport = lockstep_transport_steps(count, warmup, domain) / 1e3
-        step = lockstep_step_us(runs, domain, duration)
+        step = lockstep_step_us(runs, domain)
     except BenchError as exc:
         print(f"ros_loop: error: {exc}", file=sys.stderr)
         return 1

@@ -219,7 +219,8 @@ def test_every_message_arrives_in_order_with_its_timing(bag, recorded, listener,
     node, _ = listener
 
     def check() -> None:
-        assert node.counts() == {topic: len(items) for topic, items in recorded.items()}
+        got = {topic: n for topic, n in node.counts().items() if n}
+        assert got == {topic: len(items) for topic, items in recorded.items()}
         for topic, items in recorded.items():
             assert [data for _, data in node.got[topic]] == [data for _, data in items], topic
             stamps = np.array(
@@ -414,13 +415,16 @@ def test_bad_inputs_give_one_line_and_exit_2(bag, tmp_path):
 
 def test_raw_messages_agree_with_the_other_readers(bag, recorded):
     counts = {topic: len(items) for topic, items in recorded.items()}
-    assert counts == read_bag(bag).counts == read_messages_with_mcap(bag)
+    # the bag also has connections without messages (the true states of a quiet run, the
+    # parameter events of an untuned one); only the counts of the others are compared
+    with_messages = {topic: n for topic, n in read_bag(bag).counts.items() if n}
+    assert counts == with_messages == {t: n for t, n in read_messages_with_mcap(bag).items() if n}
     alone = read_raw_messages(next(bag.glob("*.mcap")))
     assert alone.complete and alone.messages == read_raw_messages(bag).messages
 
 
-def test_unknown_topic_lists_the_bags_topics(bag):
-    with pytest.raises(ReplayError, match="its topics are " + ", ".join(sorted(TOPIC_TYPES))):
+def test_unknown_topic_lists_the_bags_topics(bag, recorded):
+    with pytest.raises(ReplayError, match="its topics are " + ", ".join(sorted(recorded))):
         make_plan(read_raw_messages(bag), str(bag), ["/nope"], clock=False)
 
 
@@ -464,7 +468,7 @@ def test_mixed_offers_give_a_profile_every_subscriber_matches():
     assert qos.reliability.name == "BEST_EFFORT" and qos.depth == 1000
 
 
-def test_missing_or_unknown_qos_falls_back_with_one_notice(bag):
+def test_missing_or_unknown_qos_falls_back_with_one_notice(bag, recorded):
     assert replay_qos([]) is None
     assert replay_qos([offered_qos(STEP_QOS)._replace(reliability=QosReliability.UNKNOWN)]) is None
     raw = read_raw_messages(bag)
@@ -472,6 +476,6 @@ def test_missing_or_unknown_qos_falls_back_with_one_notice(bag):
     plan = make_plan(stripped, "bag", None, clock=False)
     assert all(qos == STEP_QOS for _, qos in plan.topics.values())
     assert [n for n in plan.notices if "no usable recorded QoS" in n] == [
-        f"no usable recorded QoS for {', '.join(sorted(TOPIC_TYPES))}; "
+        f"no usable recorded QoS for {', '.join(sorted(recorded))}; "
         "publishing reliable, keep-last 1000"
     ]
