@@ -55,10 +55,12 @@ from rpr_plant.arrays import (
 )
 from rpr_plant.model import (
     ACTUATED_JOINTS,
+    Configuration,
     JointVector,
     Manipulator,
     bias_dot_terms,
     bias_terms,
+    configuration,
     constraint_jacobian_rows,
     gamma_dot,
     joint_accelerations,
@@ -368,7 +370,7 @@ def regular_law_efforts(
     numpy.linalg.LinAlgError
         Exactly at a drive singularity (the unactuated rows are singular).
     """
-    q, qd = components(q), components(qd)  # split once for the model terms below
+    q, qd = configuration(p, q), components(qd)  # split once for the model terms below
     qdd = joint_accelerations(p, q, qd, u)
     rows = open_tree_terms(p, q, qd, qdd)
     gg = constraint_jacobian_rows(p, q)
@@ -476,10 +478,10 @@ def modified_law_efforts(
     numpy.linalg.LinAlgError
         If the modified system is singular (H of Eq. 4.109 parallel to row 5).
     """
-    joints, rates = components(q), components(qd)  # split once for the model terms below
+    joints, rates = configuration(p, q), components(qd)  # split once for the model terms below
     terms = StateTerms.of(p, joints, rates)
     qdd = joint_accelerations(p, joints, rates, u)
-    qddd = joint_jerks(p, q, qd, qdd, u_dot, terms.gamma_dot)
+    qddd = joint_jerks(p, joints, qd, qdd, u_dot, terms.gamma_dot)
     accelerations = components(qdd)
     rows = entries_times(terms.mass_entries, accelerations, terms.bias)
     h, psi = modified_equation(p, joints, rates, accelerations, qddd, terms, rows)
@@ -592,6 +594,7 @@ def _switched_efforts(
     model: Manipulator,
     q: np.ndarray,
     qd: np.ndarray,
+    joints: Configuration,
     u: np.ndarray,
     weight: Component,
     gains: Gains,
@@ -604,29 +607,31 @@ def _switched_efforts(
 
     Each law is evaluated only for the runs that need it: w = 1 gives
     Eq. (4.224)'s efforts and w = 0 Eq. (4.171)'s exactly (the hard switch),
-    0 < w < 1 (the band of :func:`blend_weight`) evaluates both.
+    0 < w < 1 (the band of :func:`blend_weight`) evaluates both.  ``joints``
+    is q as a :class:`~rpr_plant.model.Configuration` of the model, for the
+    evaluations of every run.
     """
 
     def modified_efforts(rows: np.ndarray | EllipsisType) -> np.ndarray:
         """Eq. (4.224) for the runs ``rows`` (a mask; ``...``: all of them)."""
-        p, g = model, gains
+        p, g, rows_q = model, gains, joints
         if rows is not ...:
-            p, g = model.take(rows), tuple(take(c, rows) for c in gains)
+            p, g, rows_q = model.take(rows), tuple(take(c, rows) for c in gains), q[rows]
         u_dot = command_jerk(
             g, xddd_d[rows], xdd_d[rows], u[rows], velocity_error[rows], error[rows]
         )
-        return modified_law_efforts(p, q[rows], qd[rows], u[rows], u_dot)
+        return modified_law_efforts(p, rows_q, qd[rows], u[rows], u_dot)
 
     if not is_batch(weight):  # one run
         if weight == 0.0:
-            return regular_law_efforts(model, q, qd, u)
+            return regular_law_efforts(model, joints, qd, u)
         modified = modified_efforts(...)
         if weight == 1.0:
             return modified
-        return weight * modified + (1.0 - weight) * regular_law_efforts(model, q, qd, u)
+        return weight * modified + (1.0 - weight) * regular_law_efforts(model, joints, qd, u)
     uses_modified = weight > 0.0
     if not uses_modified.any():  # a batch's usual step: every run away from the singularity
-        return regular_law_efforts(model, q, qd, u)
+        return regular_law_efforts(model, joints, qd, u)
     demanded = np.zeros(u.shape)  # zeros: the blend below reads every row it selects from
     uses_regular = weight < 1.0
     if uses_regular.any():
@@ -690,7 +695,7 @@ def switching_law(
     """
     terms = settings if isinstance(settings, LawTerms) else settings.law_terms()
     x_d, xd_d, xdd_d, xddd_d = motion.evaluate(t)
-    joints, rates = components(q), components(qd)  # split once for the kinematics below
+    joints, rates = configuration(model, q), components(qd)  # split once for the terms below
     error = x_d - platform_pose(model, joints)
     error[..., 2] = wrap_angle(components(error)[2])  # a float for one run
     velocity_error = xd_d - platform_velocity(model, joints, rates)
@@ -700,7 +705,7 @@ def switching_law(
     mode = switching_mode(terms.switching, distance, eps, width)
     weight = select(terms.switching, blend_weight(distance, eps, width), 0.0)
     demanded = _switched_efforts(
-        model, q, qd, u, weight, terms.gains, xddd_d, xdd_d, velocity_error, error
+        model, q, qd, joints, u, weight, terms.gains, xddd_d, xdd_d, velocity_error, error
     )
     efforts, limited = _applied_efforts(demanded, terms.saturate, terms.effort_limits)
     return ControlOutput(efforts, demanded, limited, mode, distance, error, velocity_error, x_d)

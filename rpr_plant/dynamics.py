@@ -23,6 +23,7 @@ from rpr_plant.model import (
     JointVector,
     Manipulator,
     bias_terms,
+    configuration,
     constraint_jacobian_rows,
     loop_closure_bias_terms,
     mass_matrix_entries,
@@ -93,7 +94,7 @@ def forward_dynamics(
     lam : ndarray, shape (..., 2) [N]
         The Lagrange multipliers of the loop closure.
     """
-    q, qd = components(q), components(qd)  # split once for the four model terms
+    q, qd = configuration(p, q), components(qd)  # split once for the four model terms
     solve = solve_mass_matrix(mass_matrix_entries(p, q))
     g1, g2 = constraint_jacobian_rows(p, q)
     bias = bias_terms(p, q, qd)

@@ -69,7 +69,14 @@ from rpr_plant.arrays import (
 
 __all__ = [
     "ACTUATED_JOINTS",
+    "DELTA",
     "PARAMETER_NAMES",
+    "THETA1",
+    "THETA2",
+    "THETA3",
+    "THETA3_ALPHA",
+    "THETA3_BETA",
+    "Configuration",
     "JointVector",
     "Manipulator",
     "ManipulatorBatch",
@@ -79,6 +86,7 @@ __all__ = [
     "bias_terms",
     "bias_vector",
     "bias_vector_dot",
+    "configuration",
     "consistency_residual",
     "constraint_jacobian",
     "constraint_jacobian_rows",
@@ -325,21 +333,92 @@ Manipulator: TypeAlias = ManipulatorParams | ManipulatorBatch
 
 
 # ---------------------------------------------------------------------------
+# A joint state's angles: each sine and cosine computed once
+# ---------------------------------------------------------------------------
+
+THETA1, THETA2, THETA3, DELTA, THETA3_ALPHA, THETA3_BETA = range(6)
+"""The angles whose sines and cosines the equations take (keys of :meth:`Configuration.sincos`).
+
+theta1, theta2, theta3; delta = theta1 - theta3 - beta (Eqs. 4.87-4.100); theta3 + alpha
+(the platform point P, Eqs. 4.5-4.6); theta3 + beta (the platform's mass centre, Eq. 4.38).
+"""
+
+_ANGLES: tuple[Callable[[Manipulator, Components], Component], ...] = (
+    lambda p, q: q[0],
+    lambda p, q: q[2],
+    lambda p, q: q[4],
+    lambda p, q: q[0] - q[4] - p.beta,
+    lambda p, q: q[4] + p.alpha,
+    lambda p, q: q[4] + p.beta,
+)
+"""How each angle of :data:`THETA1` .. :data:`THETA3_BETA` follows from p and q's components."""
+
+
+class Configuration(list):
+    """The five components of a joint vector q, with the sines and cosines of its angles under p.
+
+    Every function of this module takes one wherever it takes q.  Each sine
+    and cosine is computed the first time an equation asks for it
+    (:meth:`sin`, :meth:`cos`, :meth:`sincos`) and then kept, so a caller that
+    evaluates several terms of one state (the forward dynamics, the law)
+    builds one Configuration (:func:`configuration`) and the terms share their
+    trigonometry.  The components must not change after construction.
+    """
+
+    __slots__ = ("p", "_sin", "_cos")
+
+    def __init__(self, p: Manipulator, q: Components) -> None:
+        super().__init__(q)
+        self.p = p
+        self._sin: list[Component | None] = [None] * len(_ANGLES)
+        self._cos: list[Component | None] = [None] * len(_ANGLES)
+
+    def sin(self, angle: int) -> Component:
+        """The sine of the angle ``angle`` (:data:`THETA1` .. :data:`THETA3_BETA`)."""
+        value = self._sin[angle]
+        if value is None:
+            value = self._sin[angle] = sin(_ANGLES[angle](self.p, self))
+        return value
+
+    def cos(self, angle: int) -> Component:
+        """The cosine of the angle ``angle`` (:data:`THETA1` .. :data:`THETA3_BETA`)."""
+        value = self._cos[angle]
+        if value is None:
+            value = self._cos[angle] = cos(_ANGLES[angle](self.p, self))
+        return value
+
+    def sincos(self, angle: int) -> tuple[Component, Component]:
+        """(sin, cos) of the angle ``angle``."""
+        return self.sin(angle), self.cos(angle)
+
+
+def configuration(p: Manipulator, q: JointVector) -> Configuration:
+    """The joint vector q (..., 5) as a :class:`Configuration` under p (q if it is one for p)."""
+    if isinstance(q, Configuration) and q.p is p:
+        return q
+    return Configuration(p, components(q))
+
+
+# ---------------------------------------------------------------------------
 # Jacobian building blocks (components: floats or arrays (...))
 # ---------------------------------------------------------------------------
 
 
+SinCos: TypeAlias = tuple[Component, Component]
+"""(sin theta, cos theta) of an angle theta: what the building blocks below take for theta."""
+
+
 def _polar_rate(
-    r: Component, theta: Component, r_dot: Component, theta_dot: Component
+    r: Component, theta: SinCos, r_dot: Component, theta_dot: Component
 ) -> tuple[Component, Component]:
     """Velocity of the point r e^{j theta}, as (x, y)."""
-    s, c = sin(theta), cos(theta)
+    s, c = theta
     return r_dot * c - r * theta_dot * s, r_dot * s + r * theta_dot * c
 
 
-def _leg_jacobian_dot(theta: Component, zeta: Component, thd: Component, zd: Component) -> Entries:
+def _leg_jacobian_dot(theta: SinCos, zeta: Component, thd: Component, zd: Component) -> Entries:
     """Entries of the rate of the leg-tip Jacobian d(zeta e^{j theta}) / d(theta, zeta)."""
-    s, c = sin(theta), cos(theta)
+    s, c = theta
     return {
         (0, 0): -zd * s - zeta * thd * c,
         (0, 1): -thd * s,
@@ -349,7 +428,7 @@ def _leg_jacobian_dot(theta: Component, zeta: Component, thd: Component, zd: Com
 
 
 def _leg_jacobian_ddot(
-    theta: Component,
+    theta: SinCos,
     zeta: Component,
     thd: Component,
     zd: Component,
@@ -357,7 +436,7 @@ def _leg_jacobian_ddot(
     zdd: Component,
 ) -> Entries:
     """Entries of the second time derivative of the leg-tip Jacobian."""
-    s, c = sin(theta), cos(theta)
+    s, c = theta
     return {
         (0, 0): -zdd * s - 2.0 * zd * thd * c - zeta * thdd * c + zeta * thd * thd * s,
         (0, 1): -thdd * s - thd * thd * c,
@@ -366,18 +445,17 @@ def _leg_jacobian_ddot(
     }
 
 
-def _offset_column_dot(
-    r: Component, theta: Component, thd: Component
-) -> tuple[Component, Component]:
+def _offset_column_dot(r: Component, theta: SinCos, thd: Component) -> tuple[Component, Component]:
     """Time derivative of d(r e^{j theta}) / d theta: two entries."""
-    return -r * thd * cos(theta), -r * thd * sin(theta)
+    s, c = theta
+    return -r * thd * c, -r * thd * s
 
 
 def _offset_column_ddot(
-    r: Component, theta: Component, thd: Component, thdd: Component
+    r: Component, theta: SinCos, thd: Component, thdd: Component
 ) -> tuple[Component, Component]:
     """Second time derivative of d(r e^{j theta}) / d theta: two entries."""
-    s, c = sin(theta), cos(theta)
+    s, c = theta
     return r * (-thdd * c + thd * thd * s), r * (-thdd * s - thd * thd * c)
 
 
@@ -401,13 +479,13 @@ def _assemble_gamma_rate(
 
 
 def _centripetal(
-    r: Component, theta: Component, r_dot: Component, theta_dot: Component
+    r: Component, theta: SinCos, r_dot: Component, theta_dot: Component
 ) -> tuple[Component, Component]:
     """Velocity-product part of d^2/dt^2 (r e^{j theta}), as (x, y).
 
     That is (2 r-dot theta-dot j - r theta-dot^2) e^{j theta}.
     """
-    s, c = sin(theta), cos(theta)
+    s, c = theta
     tangential, radial = 2.0 * r_dot * theta_dot, -r * theta_dot * theta_dot
     return radial * c - tangential * s, radial * s + tangential * c
 
@@ -440,19 +518,20 @@ def platform_pose(p: Manipulator, q: JointVector) -> np.ndarray:
     x : ndarray, shape (..., 3) [m, m, rad]
         [x_P, y_P, theta3].
     """
-    t1, z1, _, _, t3 = components(q)
-    return stack_components(
-        z1 * cos(t1) + p.c * cos(t3 + p.alpha), z1 * sin(t1) + p.c * sin(t3 + p.alpha), t3
-    )
+    q = configuration(p, q)
+    _, z1, _, _, t3 = q
+    (s1, c1), (sa, ca) = q.sincos(THETA1), q.sincos(THETA3_ALPHA)
+    return stack_components(z1 * c1 + p.c * ca, z1 * s1 + p.c * sa, t3)
 
 
 def constraint_jacobian_rows(p: Manipulator, q: JointVector) -> tuple[Components, Components]:
     """The two rows of Gamma^G = d phi / d q, Eq. (4.4), five components each [m or 1]."""
-    t1, z1, t2, z2, t3 = components(q)
-    s1, c1, s2, c2 = sin(t1), cos(t1), sin(t2), cos(t2)
+    q = configuration(p, q)
+    _, z1, _, z2, _ = q
+    (s1, c1), (s2, c2), (s3, c3) = q.sincos(THETA1), q.sincos(THETA2), q.sincos(THETA3)
     return (
-        [-z1 * s1, c1, z2 * s2, -c2, -p.b * sin(t3)],
-        [z1 * c1, s1, -z2 * c2, -s2, p.b * cos(t3)],
+        [-z1 * s1, c1, z2 * s2, -c2, -p.b * s3],
+        [z1 * c1, s1, -z2 * c2, -s2, p.b * c3],
     )
 
 
@@ -508,11 +587,12 @@ def _loop_terms(
     p: Manipulator, q: JointVector, qd: JointVector
 ) -> tuple[Component, Component, Component, Component]:
     """(x, y) of leg 1's tip velocity-product acceleration, then (x, y) of Gamma-dot^G qd."""
-    t1, z1, t2, z2, t3 = components(q)
+    q = configuration(p, q)
+    _, z1, _, z2, _ = q
     t1d, z1d, t2d, z2d, t3d = components(qd)
-    leg1x, leg1y = _centripetal(z1, t1, z1d, t1d)
-    bx, by = _centripetal(p.b, t3, 0.0, t3d)
-    leg2x, leg2y = _centripetal(z2, t2, z2d, t2d)
+    leg1x, leg1y = _centripetal(z1, q.sincos(THETA1), z1d, t1d)
+    bx, by = _centripetal(p.b, q.sincos(THETA3), 0.0, t3d)
+    leg2x, leg2y = _centripetal(z2, q.sincos(THETA2), z2d, t2d)
     return leg1x, leg1y, leg1x + bx - leg2x, leg1y + by - leg2y
 
 
@@ -540,9 +620,9 @@ def gamma_rate_product(p: Manipulator, q: JointVector, qd: JointVector) -> np.nd
     -------
     ndarray, shape (..., 5) [m/s^2, m/s^2, m/s^2, m/s^2, rad/s^2]
     """
-    q, qd = components(q), components(qd)
+    q, qd = configuration(p, q), components(qd)
     leg1x, leg1y, closure_x, closure_y = _loop_terms(p, q, qd)
-    cx, cy = _centripetal(p.c, q[4] + p.alpha, 0.0, qd[4])
+    cx, cy = _centripetal(p.c, q.sincos(THETA3_ALPHA), 0.0, qd[4])
     return stack_components(closure_x, closure_y, leg1x + cx, leg1y + cy, 0.0)
 
 
@@ -562,14 +642,15 @@ def solve_gamma(p: Manipulator, q: JointVector, rhs: JointVector) -> np.ndarray:
     -------
     ndarray, shape (..., 5)
     """
-    t1, z1, t2, z2, t3 = components(q)
+    q = configuration(p, q)
+    _, z1, _, z2, _ = q
     r0, r1, r2, r3, r4 = components(rhs)
-    s1, c1, s2, c2 = sin(t1), cos(t1), sin(t2), cos(t2)
-    ta = t3 + p.alpha
-    vx = r2 + p.c * sin(ta) * r4
-    vy = r3 - p.c * cos(ta) * r4
-    wx = -(r0 - vx + p.b * sin(t3) * r4)
-    wy = -(r1 - vy - p.b * cos(t3) * r4)
+    (s1, c1), (s2, c2), (s3, c3) = q.sincos(THETA1), q.sincos(THETA2), q.sincos(THETA3)
+    sa, ca = q.sincos(THETA3_ALPHA)
+    vx = r2 + p.c * sa * r4
+    vy = r3 - p.c * ca * r4
+    wx = -(r0 - vx + p.b * s3 * r4)
+    wy = -(r1 - vy - p.b * c3 * r4)
     return stack_components(
         (-s1 * vx + c1 * vy) / z1,
         c1 * vx + s1 * vy,
@@ -581,28 +662,30 @@ def solve_gamma(p: Manipulator, q: JointVector, rhs: JointVector) -> np.ndarray:
 
 def gamma_dot(p: Manipulator, q: JointVector, qd: JointVector) -> np.ndarray:
     """Gamma-dot of Eqs. (4.13)-(4.29): the time derivative of Gamma, shape (..., 5, 5) [1/s]."""
-    t1, z1, t2, z2, t3 = components(q)
+    q = configuration(p, q)
+    t1, z1, _, z2, _ = q
     t1d, z1d, t2d, z2d, t3d = components(qd)
     return _assemble_gamma_rate(
         batch_shape(t1, t1d, p.b),
-        _leg_jacobian_dot(t1, z1, t1d, z1d),
-        _leg_jacobian_dot(t2, z2, t2d, z2d),
-        _offset_column_dot(p.b, t3, t3d),
-        _offset_column_dot(p.c, t3 + p.alpha, t3d),
+        _leg_jacobian_dot(q.sincos(THETA1), z1, t1d, z1d),
+        _leg_jacobian_dot(q.sincos(THETA2), z2, t2d, z2d),
+        _offset_column_dot(p.b, q.sincos(THETA3), t3d),
+        _offset_column_dot(p.c, q.sincos(THETA3_ALPHA), t3d),
     )
 
 
 def gamma_ddot(p: Manipulator, q: JointVector, qd: JointVector, qdd: JointVector) -> np.ndarray:
     """Gamma-ddot of Eqs. (4.124)-(4.140): the second time derivative of Gamma, (..., 5, 5)."""
-    t1, z1, t2, z2, t3 = components(q)
+    q = configuration(p, q)
+    t1, z1, _, z2, _ = q
     t1d, z1d, t2d, z2d, t3d = components(qd)
     t1dd, z1dd, t2dd, z2dd, t3dd = components(qdd)
     return _assemble_gamma_rate(
         batch_shape(t1, t1d, t1dd, p.b),
-        _leg_jacobian_ddot(t1, z1, t1d, z1d, t1dd, z1dd),
-        _leg_jacobian_ddot(t2, z2, t2d, z2d, t2dd, z2dd),
-        _offset_column_ddot(p.b, t3, t3d, t3dd),
-        _offset_column_ddot(p.c, t3 + p.alpha, t3d, t3dd),
+        _leg_jacobian_ddot(q.sincos(THETA1), z1, t1d, z1d, t1dd, z1dd),
+        _leg_jacobian_ddot(q.sincos(THETA2), z2, t2d, z2d, t2dd, z2dd),
+        _offset_column_ddot(p.b, q.sincos(THETA3), t3d, t3dd),
+        _offset_column_ddot(p.c, q.sincos(THETA3_ALPHA), t3d, t3dd),
     )
 
 
@@ -669,10 +752,10 @@ def platform_velocity(p: Manipulator, q: JointVector, qd: JointVector) -> np.nda
     -------
     ndarray, shape (..., 3) [m/s, m/s, rad/s]
     """
-    t1, z1, _, _, t3 = components(q)
+    q = configuration(p, q)
     t1d, z1d, _, _, t3d = components(qd)
-    leg_x, leg_y = _polar_rate(z1, t1, z1d, t1d)
-    offset_x, offset_y = _polar_rate(p.c, t3 + p.alpha, 0.0, t3d)
+    leg_x, leg_y = _polar_rate(q[1], q.sincos(THETA1), z1d, t1d)
+    offset_x, offset_y = _polar_rate(p.c, q.sincos(THETA3_ALPHA), 0.0, t3d)
     return stack_components(leg_x + offset_x, leg_y + offset_y, t3d)
 
 
@@ -733,10 +816,11 @@ def _close_loop(
     theta2_near: Component | None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Solve theta2, zeta2 (and rates) from the loop closure given leg 1 and the platform."""
-    dx = z1 * cos(t1) + p.b * cos(t3) - p.a
-    dy = z1 * sin(t1) + p.b * sin(t3)
-    leg1_x, leg1_y = _polar_rate(z1, t1, z1d, t1d)
-    tip_x, tip_y = _polar_rate(p.b, t3, 0.0, t3d)
+    (s1, c1), (s3, c3) = (sin(t1), cos(t1)), (sin(t3), cos(t3))
+    dx = z1 * c1 + p.b * c3 - p.a
+    dy = z1 * s1 + p.b * s3
+    leg1_x, leg1_y = _polar_rate(z1, (s1, c1), z1d, t1d)
+    tip_x, tip_y = _polar_rate(p.b, (s3, c3), 0.0, t3d)
     t2, z2, t2d, z2d = _leg_to_point(dx, dy, leg1_x + tip_x, leg1_y + tip_y, theta2_near)
     return stack_components(t1, z1, t2, z2, t3), stack_components(t1d, z1d, t2d, z2d, t3d)
 
@@ -792,9 +876,10 @@ def inverse_kinematics(
     xp, yp, t3 = components(x)
     xdp, ydp, t3d = components(np.zeros(np.shape(x)) if xd is None else xd)
     ta = t3 + p.alpha
-    offset_x, offset_y = _polar_rate(p.c, ta, 0.0, t3d)
+    sa, ca = sin(ta), cos(ta)
+    offset_x, offset_y = _polar_rate(p.c, (sa, ca), 0.0, t3d)
     t1, z1, t1d, z1d = _leg_to_point(
-        xp - p.c * cos(ta), yp - p.c * sin(ta), xdp - offset_x, ydp - offset_y, None
+        xp - p.c * ca, yp - p.c * sa, xdp - offset_x, ydp - offset_y, None
     )
     return _close_loop(p, t1, z1, t3, t1d, z1d, t3d, None)
 
@@ -810,10 +895,11 @@ def mass_matrix_entries(p: Manipulator, q: JointVector) -> Entries:
     theta2 and zeta2 (rows 3, 4) are decoupled; theta1 and zeta1 couple only
     with theta3 (entries (1, 5) and (2, 5)), since M_12 = 0.
     """
-    t1, z1, _, z2, t3 = components(q)
-    d = t1 - t3 - p.beta
-    m15 = p.m5 * z1 * p.g5 * cos(d)
-    m25 = p.m5 * p.g5 * sin(d)
+    q = configuration(p, q)
+    _, z1, _, z2, _ = q
+    sd, cd = q.sincos(DELTA)
+    m15 = p.m5 * z1 * p.g5 * cd
+    m25 = p.m5 * p.g5 * sd
     return {
         (0, 0): p.m1 * p.g1**2 + p.I1 + p.I2 + p.m2 * (z1 - p.g2) ** 2 + p.m5 * z1**2,
         (0, 4): m15,
@@ -864,12 +950,13 @@ def solve_mass_matrix(entries: Entries) -> Callable[[Sequence[Component]], Compo
 
 def mass_matrix_dot_entries(p: Manipulator, q: JointVector, qd: JointVector) -> Entries:
     """The nonzero entries of M-dot (Eqs. 4.117-4.120 and the leg-1 terms) [kg/s, ...]."""
-    t1, z1, _, z2, t3 = components(q)
+    q = configuration(p, q)
+    _, z1, _, z2, _ = q
     t1d, z1d, _, z2d, t3d = components(qd)
-    d = t1 - t3 - p.beta
+    sd, cd = q.sincos(DELTA)
     dd = t1d - t3d
-    m15 = p.m5 * p.g5 * (z1d * cos(d) - z1 * dd * sin(d))
-    m25 = p.m5 * p.g5 * dd * cos(d)
+    m15 = p.m5 * p.g5 * (z1d * cd - z1 * dd * sd)
+    m25 = p.m5 * p.g5 * dd * cd
     return {
         (0, 0): 2.0 * (p.m2 * (z1 - p.g2) + p.m5 * z1) * z1d,
         (2, 2): 2.0 * p.m4 * (z2 - p.g4) * z2d,
@@ -888,20 +975,20 @@ def mass_matrix_dot(p: Manipulator, q: JointVector, qd: JointVector) -> np.ndarr
 
 def bias_terms(p: Manipulator, q: JointVector, qd: JointVector) -> Components:
     """The five components of B, Eqs. (4.96)-(4.100) [N.m, N, N.m, N, N.m]."""
-    t1, z1, t2, z2, t3 = components(q)
+    q = configuration(p, q)
+    _, z1, _, z2, _ = q
     t1d, z1d, t2d, z2d, t3d = components(qd)
     g = p.gravity
-    d = t1 - t3 - p.beta
-    sd, cd = sin(d), cos(d)
+    (sd, cd), (s1, c1), (s2, c2) = q.sincos(DELTA), q.sincos(THETA1), q.sincos(THETA2)
     k1 = p.m2 * (z1 - p.g2) + p.m5 * z1
     k2 = p.m3 * p.g3 + p.m4 * (z2 - p.g4)
     mg5 = p.m5 * p.g5
     return [
-        2.0 * k1 * t1d * z1d + mg5 * z1 * t3d**2 * sd + (p.m1 * p.g1 + k1) * g * cos(t1),
-        -k1 * t1d**2 - mg5 * t3d**2 * cd + (p.m2 + p.m5) * g * sin(t1),
-        2.0 * p.m4 * (z2 - p.g4) * t2d * z2d + k2 * g * cos(t2),
-        -p.m4 * ((z2 - p.g4) * t2d**2 - g * sin(t2)),
-        mg5 * (-z1 * t1d**2 * sd + 2.0 * z1d * t1d * cd + g * cos(t3 + p.beta)),
+        2.0 * k1 * t1d * z1d + mg5 * z1 * t3d**2 * sd + (p.m1 * p.g1 + k1) * g * c1,
+        -k1 * t1d**2 - mg5 * t3d**2 * cd + (p.m2 + p.m5) * g * s1,
+        2.0 * p.m4 * (z2 - p.g4) * t2d * z2d + k2 * g * c2,
+        -p.m4 * ((z2 - p.g4) * t2d**2 - g * s2),
+        mg5 * (-z1 * t1d**2 * sd + 2.0 * z1d * t1d * cd + g * q.cos(THETA3_BETA)),
     ]
 
 
@@ -917,13 +1004,13 @@ def bias_vector(p: Manipulator, q: JointVector, qd: JointVector) -> np.ndarray:
 
 def bias_dot_terms(p: Manipulator, q: JointVector, qd: JointVector, qdd: JointVector) -> Components:
     """The five components of B-dot along a motion (Eqs. 4.121-4.122, rows 1, 2, 4) [N.m/s, N/s]."""
-    t1, z1, t2, z2, t3 = components(q)
+    q = configuration(p, q)
+    _, z1, _, z2, _ = q
     t1d, z1d, t2d, z2d, t3d = components(qd)
     t1dd, z1dd, t2dd, z2dd, t3dd = components(qdd)
     g = p.gravity
-    d = t1 - t3 - p.beta
     dd = t1d - t3d
-    sd, cd = sin(d), cos(d)
+    (sd, cd), (s1, c1), (s2, c2) = q.sincos(DELTA), q.sincos(THETA1), q.sincos(THETA2)
     k1 = p.m2 * (z1 - p.g2) + p.m5 * z1
     k1d = (p.m2 + p.m5) * z1d
     k2 = p.m3 * p.g3 + p.m4 * (z2 - p.g4)
@@ -932,17 +1019,17 @@ def bias_dot_terms(p: Manipulator, q: JointVector, qd: JointVector, qdd: JointVe
         2.0 * k1d * t1d * z1d
         + 2.0 * k1 * (t1dd * z1d + t1d * z1dd)
         + mg5 * (z1d * t3d**2 * sd + 2.0 * z1 * t3d * t3dd * sd + z1 * t3d**2 * cd * dd)
-        + k1d * g * cos(t1)
-        - (p.m1 * p.g1 + k1) * g * sin(t1) * t1d,
+        + k1d * g * c1
+        - (p.m1 * p.g1 + k1) * g * s1 * t1d,
         -k1d * t1d**2
         - 2.0 * k1 * t1d * t1dd
         - mg5 * (2.0 * t3d * t3dd * cd - t3d**2 * sd * dd)
-        + (p.m2 + p.m5) * g * cos(t1) * t1d,
+        + (p.m2 + p.m5) * g * c1 * t1d,
         2.0 * p.m4 * z2d**2 * t2d
         + 2.0 * p.m4 * (z2 - p.g4) * (t2dd * z2d + t2d * z2dd)
-        + p.m4 * g * z2d * cos(t2)
-        - k2 * g * sin(t2) * t2d,
-        -p.m4 * (z2d * t2d**2 + 2.0 * (z2 - p.g4) * t2d * t2dd - g * cos(t2) * t2d),
+        + p.m4 * g * z2d * c2
+        - k2 * g * s2 * t2d,
+        -p.m4 * (z2d * t2d**2 + 2.0 * (z2 - p.g4) * t2d * t2dd - g * c2 * t2d),
         mg5
         * (
             (-2.0 * z1 * t1d * sd + 2.0 * z1d * cd) * t1dd
@@ -950,7 +1037,7 @@ def bias_dot_terms(p: Manipulator, q: JointVector, qd: JointVector, qdd: JointVe
             - z1d * t1d**2 * sd
             - z1 * t1d**2 * dd * cd
             - 2.0 * z1d * t1d * dd * sd
-            - g * t3d * sin(t3 + p.beta)
+            - g * t3d * q.sin(THETA3_BETA)
         ),
     ]
 
