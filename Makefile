@@ -30,9 +30,16 @@ test: install
 run: install
 	$(VENV)/bin/rpr-run --scenario 5
 
+# Bench-only dependencies (MuJoCo for bench/mujoco_ratio.py), not part of `make install`.
+BENCH_STAMP := $(VENV)/.bench-installed
+
+$(BENCH_STAMP): requirements-bench.txt | $(STAMP)
+	$(PY) -m pip install -r requirements-bench.txt
+	touch $(BENCH_STAMP)
+
 # `bench/` is a directory, so the target must be phony.
 .PHONY: bench
-bench: install
+bench: install $(BENCH_STAMP)
 	$(PY) bench/run_all.py
 
 clean:

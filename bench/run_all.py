@@ -1,6 +1,7 @@
 """Run the benchmarks of bench/ one after another and write their figures to bench/results.json.
 
-Each script (law.py, offline.py, ros_loop.py, realtime.py) runs as a
+Each script (law.py, offline.py, mujoco_ratio.py, ros_loop.py, realtime.py;
+mujoco_ratio.py needs requirements-bench.txt, which ``make bench`` installs) runs as a
 subprocess and prints one JSON object; their keys are merged into one flat
 object (``peak_rss_mb`` stays the per-process object realtime.py prints),
 with ``machine`` (nproc, CPU model, kernel, Python, ROS middleware, 1-minute
@@ -22,7 +23,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 BENCH = Path(__file__).resolve().parent
-SCRIPTS = ("law.py", "offline.py", "ros_loop.py", "realtime.py")
+SCRIPTS = ("law.py", "offline.py", "mujoco_ratio.py", "ros_loop.py", "realtime.py")
 SCRIPT_TIMEOUT = 1200.0
 """Wall seconds one script may take."""
 

@@ -20,6 +20,16 @@ LAW_KEYS = {
     for suffix in ("_us", "_p99_us")
 }
 OFFLINE_KEYS = {"offline_runs", "offline_14_runs_s"}
+MUJOCO_KEYS = {
+    "mujoco_step_us",
+    "mujoco_acceleration_difference",
+    "batch_large_runs",
+    "batch_large_run_step_us",
+    "batch_small_runs",
+    "batch_small_run_step_us",
+    "mujoco_ratio_large",
+    "mujoco_ratio_small",
+}
 ROS_LOOP_KEYS = {
     "pingpong_rtt_us",
     "pingpong_rtt_p99_us",
@@ -72,6 +82,18 @@ def assert_figures(result: dict, keys: set[str]) -> None:
 @pytest.mark.parametrize("script, keys", [("law.py", LAW_KEYS), ("offline.py", OFFLINE_KEYS)])
 def test_offline_benches_print_their_figures(script: str, keys: set[str]) -> None:
     assert_figures(run_quick(script), keys)
+
+
+@pytest.mark.timeout(300)
+def test_mujoco_ratio_prints_both_sides_and_the_same_mechanism() -> None:
+    pytest.importorskip("mujoco", reason="bench-only dependency: requirements-bench.txt")
+    result = run_quick("mujoco_ratio.py", timeout=280.0)
+    assert_figures(result, MUJOCO_KEYS)
+    assert (result["batch_large_runs"], result["batch_small_runs"]) == (4, 2)
+    # MuJoCo's soft loop closure (solimp 0.9999) moves its accelerations by ~1e-4 relative
+    # (measured 3.6e-3 rad/s^2 at most on accelerations up to ~30): a wrong mass, centre or
+    # joint in the MJCF changes them by 1e-1 or more.
+    assert result["mujoco_acceleration_difference"] < 2e-2
 
 
 @pytest.mark.timeout(150)
