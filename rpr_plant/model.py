@@ -353,6 +353,12 @@ _ANGLES: tuple[Callable[[Manipulator, Components], Component], ...] = (
 )
 """How each angle of :data:`THETA1` .. :data:`THETA3_BETA` follows from p and q's components."""
 
+_OFFSETS: dict[int, Callable[[Manipulator], Component]] = {
+    THETA3_ALPHA: lambda p: p.alpha,
+    THETA3_BETA: lambda p: p.beta,
+}
+"""The angles theta3 + offset: with the offset exactly zero they are theta3 (its values shared)."""
+
 
 class Configuration(list):
     """The five components of a joint vector q, with the sines and cosines of its angles under p.
@@ -377,15 +383,26 @@ class Configuration(list):
         """The sine of the angle ``angle`` (:data:`THETA1` .. :data:`THETA3_BETA`)."""
         value = self._sin[angle]
         if value is None:
-            value = self._sin[angle] = sin(_ANGLES[angle](self.p, self))
+            if self._is_theta3(angle):
+                value = self._sin[angle] = self.sin(THETA3)
+            else:
+                value = self._sin[angle] = sin(_ANGLES[angle](self.p, self))
         return value
 
     def cos(self, angle: int) -> Component:
         """The cosine of the angle ``angle`` (:data:`THETA1` .. :data:`THETA3_BETA`)."""
         value = self._cos[angle]
         if value is None:
-            value = self._cos[angle] = cos(_ANGLES[angle](self.p, self))
+            if self._is_theta3(angle):
+                value = self._cos[angle] = self.cos(THETA3)
+            else:
+                value = self._cos[angle] = cos(_ANGLES[angle](self.p, self))
         return value
+
+    def _is_theta3(self, angle: int) -> bool:
+        """True if ``angle`` is theta3 + an offset that is exactly zero (for every run)."""
+        offset = _OFFSETS.get(angle)
+        return offset is not None and not any_true(offset(self.p) != 0.0)
 
     def sincos(self, angle: int) -> tuple[Component, Component]:
         """(sin, cos) of the angle ``angle``."""
@@ -980,15 +997,17 @@ def bias_terms(p: Manipulator, q: JointVector, qd: JointVector) -> Components:
     t1d, z1d, t2d, z2d, t3d = components(qd)
     g = p.gravity
     (sd, cd), (s1, c1), (s2, c2) = q.sincos(DELTA), q.sincos(THETA1), q.sincos(THETA2)
+    leg2 = z2 - p.g4
     k1 = p.m2 * (z1 - p.g2) + p.m5 * z1
-    k2 = p.m3 * p.g3 + p.m4 * (z2 - p.g4)
+    k2 = p.m3 * p.g3 + p.m4 * leg2
     mg5 = p.m5 * p.g5
+    t1d2, t3d2 = t1d**2, t3d**2
     return [
-        2.0 * k1 * t1d * z1d + mg5 * z1 * t3d**2 * sd + (p.m1 * p.g1 + k1) * g * c1,
-        -k1 * t1d**2 - mg5 * t3d**2 * cd + (p.m2 + p.m5) * g * s1,
-        2.0 * p.m4 * (z2 - p.g4) * t2d * z2d + k2 * g * c2,
-        -p.m4 * ((z2 - p.g4) * t2d**2 - g * s2),
-        mg5 * (-z1 * t1d**2 * sd + 2.0 * z1d * t1d * cd + g * q.cos(THETA3_BETA)),
+        2.0 * k1 * t1d * z1d + mg5 * z1 * t3d2 * sd + (p.m1 * p.g1 + k1) * g * c1,
+        -k1 * t1d2 - mg5 * t3d2 * cd + (p.m2 + p.m5) * g * s1,
+        2.0 * p.m4 * leg2 * t2d * z2d + k2 * g * c2,
+        -p.m4 * (leg2 * t2d**2 - g * s2),
+        mg5 * (-z1 * t1d2 * sd + 2.0 * z1d * t1d * cd + g * q.cos(THETA3_BETA)),
     ]
 
 
