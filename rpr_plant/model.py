@@ -433,6 +433,15 @@ def _polar_rate(
     return r_dot * c - r * theta_dot * s, r_dot * s + r * theta_dot * c
 
 
+def _rigid_rate(r: Component, theta: SinCos, theta_dot: Component) -> tuple[Component, Component]:
+    """Velocity of the point r e^{j theta} of a rigid offset (r constant), as (x, y).
+
+    :func:`_polar_rate` with r-dot = 0: r theta-dot j e^{j theta}.
+    """
+    s, c = theta
+    return -r * theta_dot * s, r * theta_dot * c
+
+
 def _leg_jacobian_dot(theta: SinCos, zeta: Component, thd: Component, zd: Component) -> Entries:
     """Entries of the rate of the leg-tip Jacobian d(zeta e^{j theta}) / d(theta, zeta)."""
     s, c = theta
@@ -505,6 +514,18 @@ def _centripetal(
     s, c = theta
     tangential, radial = 2.0 * r_dot * theta_dot, -r * theta_dot * theta_dot
     return radial * c - tangential * s, radial * s + tangential * c
+
+
+def _rigid_centripetal(
+    r: Component, theta: SinCos, theta_dot: Component
+) -> tuple[Component, Component]:
+    """Velocity-product part of d^2/dt^2 (r e^{j theta}) of a rigid offset (r constant), as (x, y).
+
+    :func:`_centripetal` with r-dot = 0: -r theta-dot^2 e^{j theta}.
+    """
+    s, c = theta
+    radial = -r * theta_dot * theta_dot
+    return radial * c, radial * s
 
 
 # ---------------------------------------------------------------------------
@@ -608,7 +629,7 @@ def _loop_terms(
     _, z1, _, z2, _ = q
     t1d, z1d, t2d, z2d, t3d = components(qd)
     leg1x, leg1y = _centripetal(z1, q.sincos(THETA1), z1d, t1d)
-    bx, by = _centripetal(p.b, q.sincos(THETA3), 0.0, t3d)
+    bx, by = _rigid_centripetal(p.b, q.sincos(THETA3), t3d)
     leg2x, leg2y = _centripetal(z2, q.sincos(THETA2), z2d, t2d)
     return leg1x, leg1y, leg1x + bx - leg2x, leg1y + by - leg2y
 
@@ -639,7 +660,7 @@ def gamma_rate_product(p: Manipulator, q: JointVector, qd: JointVector) -> np.nd
     """
     q, qd = configuration(p, q), components(qd)
     leg1x, leg1y, closure_x, closure_y = _loop_terms(p, q, qd)
-    cx, cy = _centripetal(p.c, q.sincos(THETA3_ALPHA), 0.0, qd[4])
+    cx, cy = _rigid_centripetal(p.c, q.sincos(THETA3_ALPHA), qd[4])
     return stack_components(closure_x, closure_y, leg1x + cx, leg1y + cy, 0.0)
 
 
@@ -772,7 +793,7 @@ def platform_velocity(p: Manipulator, q: JointVector, qd: JointVector) -> np.nda
     q = configuration(p, q)
     t1d, z1d, _, _, t3d = components(qd)
     leg_x, leg_y = _polar_rate(q[1], q.sincos(THETA1), z1d, t1d)
-    offset_x, offset_y = _polar_rate(p.c, q.sincos(THETA3_ALPHA), 0.0, t3d)
+    offset_x, offset_y = _rigid_rate(p.c, q.sincos(THETA3_ALPHA), t3d)
     return stack_components(leg_x + offset_x, leg_y + offset_y, t3d)
 
 
@@ -837,7 +858,7 @@ def _close_loop(
     dx = z1 * c1 + p.b * c3 - p.a
     dy = z1 * s1 + p.b * s3
     leg1_x, leg1_y = _polar_rate(z1, (s1, c1), z1d, t1d)
-    tip_x, tip_y = _polar_rate(p.b, (s3, c3), 0.0, t3d)
+    tip_x, tip_y = _rigid_rate(p.b, (s3, c3), t3d)
     t2, z2, t2d, z2d = _leg_to_point(dx, dy, leg1_x + tip_x, leg1_y + tip_y, theta2_near)
     return stack_components(t1, z1, t2, z2, t3), stack_components(t1d, z1d, t2d, z2d, t3d)
 
@@ -894,7 +915,7 @@ def inverse_kinematics(
     xdp, ydp, t3d = components(np.zeros(np.shape(x)) if xd is None else xd)
     ta = t3 + p.alpha
     sa, ca = sin(ta), cos(ta)
-    offset_x, offset_y = _polar_rate(p.c, (sa, ca), 0.0, t3d)
+    offset_x, offset_y = _rigid_rate(p.c, (sa, ca), t3d)
     t1, z1, t1d, z1d = _leg_to_point(
         xp - p.c * ca, yp - p.c * sa, xdp - offset_x, ydp - offset_y, None
     )
