@@ -69,13 +69,7 @@ from rpr_plant.arrays import (
 
 __all__ = [
     "ACTUATED_JOINTS",
-    "DELTA",
     "PARAMETER_NAMES",
-    "THETA1",
-    "THETA2",
-    "THETA3",
-    "THETA3_ALPHA",
-    "THETA3_BETA",
     "Configuration",
     "JointVector",
     "Manipulator",
@@ -336,77 +330,53 @@ Manipulator: TypeAlias = ManipulatorParams | ManipulatorBatch
 # A joint state's angles: each sine and cosine computed once
 # ---------------------------------------------------------------------------
 
-THETA1, THETA2, THETA3, DELTA, THETA3_ALPHA, THETA3_BETA = range(6)
-"""The angles whose sines and cosines the equations take (keys of :meth:`Configuration.sincos`).
-
-theta1, theta2, theta3; delta = theta1 - theta3 - beta (Eqs. 4.87-4.100); theta3 + alpha
-(the platform point P, Eqs. 4.5-4.6); theta3 + beta (the platform's mass centre, Eq. 4.38).
-"""
-
-_ANGLES: tuple[Callable[[Manipulator, Components], Component], ...] = (
-    lambda p, q: q[0],
-    lambda p, q: q[2],
-    lambda p, q: q[4],
-    lambda p, q: q[0] - q[4] - p.beta,
-    lambda p, q: q[4] + p.alpha,
-    lambda p, q: q[4] + p.beta,
-)
-"""How each angle of :data:`THETA1` .. :data:`THETA3_BETA` follows from p and q's components."""
-
-_OFFSETS: dict[int, Callable[[Manipulator], Component]] = {
-    THETA3_ALPHA: lambda p: p.alpha,
-    THETA3_BETA: lambda p: p.beta,
+_OFFSET_ANGLES: dict[str, tuple[Callable[[Manipulator], Component], Callable]] = {
+    "sa": (lambda p: p.alpha, sin),
+    "ca": (lambda p: p.alpha, cos),
+    "sb": (lambda p: p.beta, sin),
+    "cb": (lambda p: p.beta, cos),
 }
-"""The angles theta3 + offset: with the offset exactly zero they are theta3 (its values shared)."""
+"""The sines and cosines of theta3 + an offset (alpha or beta): (the offset, sin or cos)."""
 
 
 class Configuration(list):
     """The five components of a joint vector q, with the sines and cosines of its angles under p.
 
-    Every function of this module takes one wherever it takes q.  Each sine
-    and cosine is computed the first time an equation asks for it
-    (:meth:`sin`, :meth:`cos`, :meth:`sincos`) and then kept, so a caller that
-    evaluates several terms of one state (the forward dynamics, the law)
-    builds one Configuration (:func:`configuration`) and the terms share their
-    trigonometry.  The components must not change after construction.
+    Every function of this module takes one wherever it takes q.  The
+    attributes ``s1, c1``, ``s2, c2``, ``s3, c3`` are the sine and cosine of
+    theta1, theta2, theta3 and ``sd, cd`` of delta = theta1 - theta3 - beta
+    (Eqs. 4.87-4.100), computed once at construction; ``sa, ca`` of theta3 +
+    alpha (the point P, Eqs. 4.5-4.6) and ``sb, cb`` of theta3 + beta (the
+    platform's mass centre, Eq. 4.38) are theta3's own when the offset is
+    exactly zero, else computed the first time an equation reads them.  A
+    caller that evaluates several terms of one state (the forward dynamics,
+    the law) builds one Configuration (:func:`configuration`) and the terms
+    share their trigonometry.  The components must not change after
+    construction.
     """
 
-    __slots__ = ("p", "_sin", "_cos")
+    __slots__ = ("p", "s1", "c1", "s2", "c2", "s3", "c3", "sd", "cd", "sa", "ca", "sb", "cb")
 
     def __init__(self, p: Manipulator, q: Components) -> None:
         super().__init__(q)
+        t1, _, t2, _, t3 = q
+        delta = t1 - t3 - p.beta
         self.p = p
-        self._sin: list[Component | None] = [None] * len(_ANGLES)
-        self._cos: list[Component | None] = [None] * len(_ANGLES)
+        self.s1, self.c1, self.s2, self.c2 = sin(t1), cos(t1), sin(t2), cos(t2)
+        self.s3, self.c3, self.sd, self.cd = sin(t3), cos(t3), sin(delta), cos(delta)
+        if not any_true(p.alpha != 0.0):
+            self.sa, self.ca = self.s3, self.c3
+        if not any_true(p.beta != 0.0):
+            self.sb, self.cb = self.s3, self.c3
 
-    def sin(self, angle: int) -> Component:
-        """The sine of the angle ``angle`` (:data:`THETA1` .. :data:`THETA3_BETA`)."""
-        value = self._sin[angle]
-        if value is None:
-            if self._is_theta3(angle):
-                value = self._sin[angle] = self.sin(THETA3)
-            else:
-                value = self._sin[angle] = sin(_ANGLES[angle](self.p, self))
+    def __getattr__(self, name: str) -> Component:
+        """Compute ``sa``, ``ca``, ``sb`` or ``cb`` (Python calls this for an unset slot only)."""
+        if name not in _OFFSET_ANGLES:
+            raise AttributeError(name)
+        offset, trig = _OFFSET_ANGLES[name]
+        value = trig(self[4] + offset(self.p))
+        setattr(self, name, value)
         return value
-
-    def cos(self, angle: int) -> Component:
-        """The cosine of the angle ``angle`` (:data:`THETA1` .. :data:`THETA3_BETA`)."""
-        value = self._cos[angle]
-        if value is None:
-            if self._is_theta3(angle):
-                value = self._cos[angle] = self.cos(THETA3)
-            else:
-                value = self._cos[angle] = cos(_ANGLES[angle](self.p, self))
-        return value
-
-    def _is_theta3(self, angle: int) -> bool:
-        """True if ``angle`` is theta3 + an offset that is exactly zero (for every run)."""
-        offset = _OFFSETS.get(angle)
-        return offset is not None and not any_true(offset(self.p) != 0.0)
-
-    def sincos(self, angle: int) -> tuple[Component, Component]:
-        """(sin, cos) of the angle ``angle``."""
-        return self.sin(angle), self.cos(angle)
 
 
 def configuration(p: Manipulator, q: JointVector) -> Configuration:
@@ -558,7 +528,7 @@ def platform_pose(p: Manipulator, q: JointVector) -> np.ndarray:
     """
     q = configuration(p, q)
     _, z1, _, _, t3 = q
-    (s1, c1), (sa, ca) = q.sincos(THETA1), q.sincos(THETA3_ALPHA)
+    s1, c1, sa, ca = q.s1, q.c1, q.sa, q.ca
     return stack_components(z1 * c1 + p.c * ca, z1 * s1 + p.c * sa, t3)
 
 
@@ -566,7 +536,7 @@ def constraint_jacobian_rows(p: Manipulator, q: JointVector) -> tuple[Components
     """The two rows of Gamma^G = d phi / d q, Eq. (4.4), five components each [m or 1]."""
     q = configuration(p, q)
     _, z1, _, z2, _ = q
-    (s1, c1), (s2, c2), (s3, c3) = q.sincos(THETA1), q.sincos(THETA2), q.sincos(THETA3)
+    s1, c1, s2, c2, s3, c3 = q.s1, q.c1, q.s2, q.c2, q.s3, q.c3
     return (
         [-z1 * s1, c1, z2 * s2, -c2, -p.b * s3],
         [z1 * c1, s1, -z2 * c2, -s2, p.b * c3],
@@ -628,9 +598,9 @@ def _loop_terms(
     q = configuration(p, q)
     _, z1, _, z2, _ = q
     t1d, z1d, t2d, z2d, t3d = components(qd)
-    leg1x, leg1y = _centripetal(z1, q.sincos(THETA1), z1d, t1d)
-    bx, by = _rigid_centripetal(p.b, q.sincos(THETA3), t3d)
-    leg2x, leg2y = _centripetal(z2, q.sincos(THETA2), z2d, t2d)
+    leg1x, leg1y = _centripetal(z1, (q.s1, q.c1), z1d, t1d)
+    bx, by = _rigid_centripetal(p.b, (q.s3, q.c3), t3d)
+    leg2x, leg2y = _centripetal(z2, (q.s2, q.c2), z2d, t2d)
     return leg1x, leg1y, leg1x + bx - leg2x, leg1y + by - leg2y
 
 
@@ -660,7 +630,7 @@ def gamma_rate_product(p: Manipulator, q: JointVector, qd: JointVector) -> np.nd
     """
     q, qd = configuration(p, q), components(qd)
     leg1x, leg1y, closure_x, closure_y = _loop_terms(p, q, qd)
-    cx, cy = _rigid_centripetal(p.c, q.sincos(THETA3_ALPHA), qd[4])
+    cx, cy = _rigid_centripetal(p.c, (q.sa, q.ca), qd[4])
     return stack_components(closure_x, closure_y, leg1x + cx, leg1y + cy, 0.0)
 
 
@@ -683,8 +653,8 @@ def solve_gamma(p: Manipulator, q: JointVector, rhs: JointVector) -> np.ndarray:
     q = configuration(p, q)
     _, z1, _, z2, _ = q
     r0, r1, r2, r3, r4 = components(rhs)
-    (s1, c1), (s2, c2), (s3, c3) = q.sincos(THETA1), q.sincos(THETA2), q.sincos(THETA3)
-    sa, ca = q.sincos(THETA3_ALPHA)
+    s1, c1, s2, c2, s3, c3 = q.s1, q.c1, q.s2, q.c2, q.s3, q.c3
+    sa, ca = q.sa, q.ca
     vx = r2 + p.c * sa * r4
     vy = r3 - p.c * ca * r4
     wx = -(r0 - vx + p.b * s3 * r4)
@@ -705,10 +675,10 @@ def gamma_dot(p: Manipulator, q: JointVector, qd: JointVector) -> np.ndarray:
     t1d, z1d, t2d, z2d, t3d = components(qd)
     return _assemble_gamma_rate(
         batch_shape(t1, t1d, p.b),
-        _leg_jacobian_dot(q.sincos(THETA1), z1, t1d, z1d),
-        _leg_jacobian_dot(q.sincos(THETA2), z2, t2d, z2d),
-        _offset_column_dot(p.b, q.sincos(THETA3), t3d),
-        _offset_column_dot(p.c, q.sincos(THETA3_ALPHA), t3d),
+        _leg_jacobian_dot((q.s1, q.c1), z1, t1d, z1d),
+        _leg_jacobian_dot((q.s2, q.c2), z2, t2d, z2d),
+        _offset_column_dot(p.b, (q.s3, q.c3), t3d),
+        _offset_column_dot(p.c, (q.sa, q.ca), t3d),
     )
 
 
@@ -720,10 +690,10 @@ def gamma_ddot(p: Manipulator, q: JointVector, qd: JointVector, qdd: JointVector
     t1dd, z1dd, t2dd, z2dd, t3dd = components(qdd)
     return _assemble_gamma_rate(
         batch_shape(t1, t1d, t1dd, p.b),
-        _leg_jacobian_ddot(q.sincos(THETA1), z1, t1d, z1d, t1dd, z1dd),
-        _leg_jacobian_ddot(q.sincos(THETA2), z2, t2d, z2d, t2dd, z2dd),
-        _offset_column_ddot(p.b, q.sincos(THETA3), t3d, t3dd),
-        _offset_column_ddot(p.c, q.sincos(THETA3_ALPHA), t3d, t3dd),
+        _leg_jacobian_ddot((q.s1, q.c1), z1, t1d, z1d, t1dd, z1dd),
+        _leg_jacobian_ddot((q.s2, q.c2), z2, t2d, z2d, t2dd, z2dd),
+        _offset_column_ddot(p.b, (q.s3, q.c3), t3d, t3dd),
+        _offset_column_ddot(p.c, (q.sa, q.ca), t3d, t3dd),
     )
 
 
@@ -792,8 +762,8 @@ def platform_velocity(p: Manipulator, q: JointVector, qd: JointVector) -> np.nda
     """
     q = configuration(p, q)
     t1d, z1d, _, _, t3d = components(qd)
-    leg_x, leg_y = _polar_rate(q[1], q.sincos(THETA1), z1d, t1d)
-    offset_x, offset_y = _rigid_rate(p.c, q.sincos(THETA3_ALPHA), t3d)
+    leg_x, leg_y = _polar_rate(q[1], (q.s1, q.c1), z1d, t1d)
+    offset_x, offset_y = _rigid_rate(p.c, (q.sa, q.ca), t3d)
     return stack_components(leg_x + offset_x, leg_y + offset_y, t3d)
 
 
@@ -935,7 +905,7 @@ def mass_matrix_entries(p: Manipulator, q: JointVector) -> Entries:
     """
     q = configuration(p, q)
     _, z1, _, z2, _ = q
-    sd, cd = q.sincos(DELTA)
+    sd, cd = q.sd, q.cd
     m15 = p.m5 * z1 * p.g5 * cd
     m25 = p.m5 * p.g5 * sd
     return {
@@ -991,7 +961,7 @@ def mass_matrix_dot_entries(p: Manipulator, q: JointVector, qd: JointVector) -> 
     q = configuration(p, q)
     _, z1, _, z2, _ = q
     t1d, z1d, _, z2d, t3d = components(qd)
-    sd, cd = q.sincos(DELTA)
+    sd, cd = q.sd, q.cd
     dd = t1d - t3d
     m15 = p.m5 * p.g5 * (z1d * cd - z1 * dd * sd)
     m25 = p.m5 * p.g5 * dd * cd
@@ -1017,7 +987,7 @@ def bias_terms(p: Manipulator, q: JointVector, qd: JointVector) -> Components:
     _, z1, _, z2, _ = q
     t1d, z1d, t2d, z2d, t3d = components(qd)
     g = p.gravity
-    (sd, cd), (s1, c1), (s2, c2) = q.sincos(DELTA), q.sincos(THETA1), q.sincos(THETA2)
+    sd, cd, s1, c1, s2, c2 = q.sd, q.cd, q.s1, q.c1, q.s2, q.c2
     leg2 = z2 - p.g4
     k1 = p.m2 * (z1 - p.g2) + p.m5 * z1
     k2 = p.m3 * p.g3 + p.m4 * leg2
@@ -1028,7 +998,7 @@ def bias_terms(p: Manipulator, q: JointVector, qd: JointVector) -> Components:
         -k1 * t1d2 - mg5 * t3d2 * cd + (p.m2 + p.m5) * g * s1,
         2.0 * p.m4 * leg2 * t2d * z2d + k2 * g * c2,
         -p.m4 * (leg2 * t2d**2 - g * s2),
-        mg5 * (-z1 * t1d2 * sd + 2.0 * z1d * t1d * cd + g * q.cos(THETA3_BETA)),
+        mg5 * (-z1 * t1d2 * sd + 2.0 * z1d * t1d * cd + g * q.cb),
     ]
 
 
@@ -1050,7 +1020,7 @@ def bias_dot_terms(p: Manipulator, q: JointVector, qd: JointVector, qdd: JointVe
     t1dd, z1dd, t2dd, z2dd, t3dd = components(qdd)
     g = p.gravity
     dd = t1d - t3d
-    (sd, cd), (s1, c1), (s2, c2) = q.sincos(DELTA), q.sincos(THETA1), q.sincos(THETA2)
+    sd, cd, s1, c1, s2, c2 = q.sd, q.cd, q.s1, q.c1, q.s2, q.c2
     k1 = p.m2 * (z1 - p.g2) + p.m5 * z1
     k1d = (p.m2 + p.m5) * z1d
     k2 = p.m3 * p.g3 + p.m4 * (z2 - p.g4)
@@ -1077,7 +1047,7 @@ def bias_dot_terms(p: Manipulator, q: JointVector, qd: JointVector, qdd: JointVe
             - z1d * t1d**2 * sd
             - z1 * t1d**2 * dd * cd
             - 2.0 * z1d * t1d * dd * sd
-            - g * t3d * q.sin(THETA3_BETA)
+            - g * t3d * q.sb
         ),
     ]
 
