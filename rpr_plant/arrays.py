@@ -29,7 +29,7 @@ Pure numpy; no units (the callers' own).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import TypeAlias
 
 import numpy as np
@@ -52,6 +52,7 @@ __all__ = [
     "hypot",
     "is_batch",
     "logical_and",
+    "map_vectors",
     "minimum",
     "rint",
     "select",
@@ -124,6 +125,43 @@ def stack_components(*columns: Component) -> np.ndarray:
     for i, c in enumerate(columns):
         out[..., i] = c
     return out
+
+
+def map_vectors(fn: Callable[[Components], Components], *vectors: Components) -> list[Components]:
+    """``[fn(v) for v in vectors]`` for a function fn that is elementwise in v's components.
+
+    One state: fn runs once per vector.  A batch: the vectors are stacked along a
+    new first axis, component by component, and fn runs once on the stack (the same
+    arithmetic on every element, in one numpy call where there were len(vectors));
+    its components are split back per vector.  fn may combine the stacked components
+    with arrays of the batch's shape (...), which broadcast against (len(vectors), ...).
+
+    Parameters
+    ----------
+    fn : callable
+        Components -> Components.
+    vectors : lists of components, each of the same length
+    """
+    arrays = [c for v in vectors for c in v if isinstance(c, np.ndarray)]
+    if not arrays:  # one state
+        return [fn(v) for v in vectors]
+    shape = (len(vectors),) + batch_shape(*arrays)
+    out = fn([_stack(column, shape) for column in zip(*vectors)])
+    return [[c[k] if isinstance(c, np.ndarray) else c for c in out] for k in range(len(vectors))]
+
+
+def _stack(column: Sequence[Component], shape: tuple[int, ...]) -> np.ndarray:
+    """Components (each of the batch shape, or broadcasting to it) as one array ``shape``."""
+    try:
+        stacked = np.array(column, dtype=float)
+    except ValueError:  # ragged: a number among arrays
+        stacked = None
+    if stacked is not None and stacked.shape == shape:
+        return stacked
+    stacked = np.empty(shape)
+    for i, c in enumerate(column):
+        stacked[i] = c
+    return stacked
 
 
 def entry_matrix(shape: tuple[int, ...], rows: int, cols: int, entries: Entries) -> np.ndarray:

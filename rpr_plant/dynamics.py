@@ -17,7 +17,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from rpr_plant.arrays import Component, Components, components, stack_components
+from rpr_plant.arrays import Component, Components, components, map_vectors, stack_components
 from rpr_plant.model import (
     ACTUATED_JOINTS,
     JointVector,
@@ -74,7 +74,8 @@ def forward_dynamics(
         [ Gamma^G   0         ] [ lambda ] = [ -Gamma-dot^G qd       ]
 
     by its structure rather than as a dense 7x7 system: with a = M^-1 (Z^T T - B)
-    and W = M^-1 Gamma^G^T (both from :func:`~rpr_plant.model.solve_mass_matrix`),
+    and W = M^-1 Gamma^G^T (both from :func:`~rpr_plant.model.solve_mass_matrix`,
+    the three right sides solved together: :func:`~rpr_plant.arrays.map_vectors`),
     the loop closure gives the 2x2 system (Gamma^G W) lambda = -Gamma-dot^G qd - Gamma^G a
     (the Schur complement, positive definite away from constraint
     singularities), and qdd = a + W lambda.
@@ -102,10 +103,16 @@ def forward_dynamics(
     applied: Components = [0.0] * 5  # Z^T T, Eq. (4.83)
     for joint, effort in zip(ACTUATED_JOINTS, components(efforts)):
         applied[joint] = effort
-    a = solve([zt - b for zt, b in zip(applied, bias)])
-    w1, w2 = solve(g1), solve(g2)
-    s11, s12, s22 = _dot(g1, w1), _dot(g1, w2), _dot(g2, w2)
-    r1, r2 = -closure_x - _dot(g1, a), -closure_y - _dot(g2, a)
+
+    def solved(r: Components) -> Components:
+        """M^-1 r, then the products of the two rows of Gamma^G with it."""
+        x = solve(r)
+        return [*x, _dot(g1, x), _dot(g2, x)]
+
+    (*a, g1a, g2a), (*w1, s11, _), (*w2, s12, s22) = map_vectors(
+        solved, [zt - b for zt, b in zip(applied, bias)], g1, g2
+    )
+    r1, r2 = -closure_x - g1a, -closure_y - g2a
     det = s11 * s22 - s12 * s12
     lam1, lam2 = (r1 * s22 - r2 * s12) / det, (s11 * r2 - s12 * r1) / det
     return (

@@ -732,6 +732,31 @@ def test_components_split_and_join_one_state_and_a_batch():
     assert batch_shape(1.0, 2) == () and batch_shape(1.0, qs, columns[0]) == (2, 5)
 
 
+def test_map_vectors_stacks_a_batch_into_one_call_with_the_same_values():
+    """One state: fn per vector; a batch: one call on the stack, equal bit for bit to fn per vector.
+
+    The rows of a batch are independent draws; fn mixes the components with a per-run array
+    (as forward_dynamics' solve does with M's entries) and with a shared number.
+    """
+    rng = np.random.default_rng(7)
+    scale = rng.uniform(0.5, 2.0, 4)
+    calls = []
+
+    def fn(v):
+        calls.append(1)
+        return [v[0] * scale + v[1], v[1] / scale - 3.0 * v[2], v[0] * v[2]]
+
+    vectors = [[rng.normal(size=4), rng.normal(size=4), 0.5] for _ in range(3)]
+    stacked = arrays.map_vectors(fn, *vectors)
+    assert len(calls) == 1 and len(stacked) == 3
+    for got, vector in zip(stacked, vectors):
+        for g, want in zip(got, fn(vector)):
+            np.testing.assert_array_equal(g, want)
+    one_state = [[0.1, 0.2, 0.3], [1.0, -1.0, 2.0]]
+    scale = 1.5
+    assert arrays.map_vectors(fn, *one_state) == [fn(v) for v in one_state]
+
+
 @pytest.mark.parametrize(
     "fn, args",
     [
