@@ -27,6 +27,16 @@ STUDY_KEYS = {
     "study_runs",
     "study_wall_s",
 }
+MUJOCO_KEYS = {
+    "mujoco_step_us",
+    "mujoco_acceleration_difference",
+    "batch_large_runs",
+    "batch_large_run_step_us",
+    "batch_small_runs",
+    "batch_small_run_step_us",
+    "mujoco_ratio_large",
+    "mujoco_ratio_small",
+}
 ROS_LOOP_KEYS = {
     "pingpong_rtt_us",
     "pingpong_rtt_p99_us",
@@ -86,6 +96,18 @@ def test_study_prints_the_throughput_with_one_and_two_workers() -> None:
     result = run_quick("study.py", timeout=220.0)
     assert_figures(result, STUDY_KEYS)
     assert result["study_runs"] == 200  # --quick: 2 x 2 grid points x 50 samples
+
+
+@pytest.mark.timeout(300)
+def test_mujoco_ratio_prints_both_sides_and_the_same_mechanism() -> None:
+    pytest.importorskip("mujoco", reason="bench-only dependency: requirements-bench.txt")
+    result = run_quick("mujoco_ratio.py", timeout=280.0)
+    assert_figures(result, MUJOCO_KEYS)
+    assert (result["batch_large_runs"], result["batch_small_runs"]) == (4, 2)
+    # MuJoCo's soft loop closure (solimp 0.9999) moves its accelerations by ~1e-4 relative
+    # (measured 3.6e-3 rad/s^2 at most on accelerations up to ~30): a wrong mass, centre or
+    # joint in the MJCF changes them by 1e-1 or more.
+    assert result["mujoco_acceleration_difference"] < 2e-2
 
 
 @pytest.mark.timeout(150)
