@@ -279,7 +279,9 @@ def test_sigkill_keeps_the_written_chunks_readable_without_metadata(
     np.testing.assert_array_equal(run.series.q, np.arange(5.0) + np.arange(rows)[:, None])
     np.testing.assert_array_equal(run.series.efforts[:, 1], 2.0 * np.arange(rows))
     for topic in TOPICS:
-        assert rows <= run.counts[topic] <= flushed + more
+        # every topic keeps the flushed steps; the kill cuts the topics of the last steps at
+        # different messages, and a topic that no row needs may end a step before the rows
+        assert flushed <= run.counts[topic] <= flushed + more
     done = subprocess.run(
         [str(BIN / "rpr-report"), str(bag)], capture_output=True, text=True, timeout=60
     )

@@ -23,6 +23,7 @@ from rpr_analysis.bagio import RecordedRun, read_bag
 from rpr_analysis.offline import simulate
 from rpr_analysis.run import DOMAIN_IDS, DomainError, allocate_domain, domain_lock_path
 from rpr_analysis.scenarios import load_manipulator, load_scenario
+from rpr_interfaces.topics import TOPIC_PARAMETER_EVENTS
 
 RPR_RUN = str(Path(sys.executable).with_name("rpr-run"))
 SCENARIOS = ("1", "9")
@@ -86,7 +87,13 @@ def _finish(proc: subprocess.Popen) -> int:
 
 
 def _assert_same(ours: RecordedRun, theirs: RecordedRun, what: str) -> None:
-    assert ours.counts == theirs.counts, what
+    # /parameter_events also holds the nodes' declarations of their parameters when the
+    # recorder matched them before they declared (start-up timing); neither run changed one
+    def per_step(run: RecordedRun) -> dict[str, int]:
+        return {t: n for t, n in run.counts.items() if t != TOPIC_PARAMETER_EVENTS}
+
+    assert per_step(ours) == per_step(theirs), what
+    assert ours.parameter_changes == theirs.parameter_changes == (), what
     for name in SERIES_FIELDS:
         np.testing.assert_allclose(
             getattr(ours.series, name),
