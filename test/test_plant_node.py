@@ -125,11 +125,13 @@ def run_in_process(
         plant.run(executor)
         assert plant.finished.done(), "plant did not finish"
         assert plant.flush()
-        end = time.monotonic() + 2.0
+        # every state the plant published (steps 0..step) and its last status, which may
+        # come before the last states on a loaded machine (topics are not ordered together)
+        end = time.monotonic() + 10.0
         while (
             not any(s.message == "run complete" for s in fake.plant_statuses())
-            and time.monotonic() < end
-        ):
+            or len(fake.states) < plant.session.step + 1
+        ) and time.monotonic() < end:
             executor.spin_once(timeout_sec=0.05)
     finally:
         executor.shutdown()
@@ -352,7 +354,10 @@ def test_realtime_counts_missing_commands_and_timeouts(ros_context):
     # 171 states go unanswered by the script; on a loaded machine a scripted answer can also
     # arrive after the plant has moved on and be superseded (one-deep reader), so >= 171.
     assert 201 - 20 - 10 <= c.missing <= 201 and c.rejected == 0
-    assert c.timeouts >= 1
+    # 160 unanswered steps take 0.16 s of wall time on schedule, past the 0.05 s command
+    # timeout; a plant that fell behind its schedule (overruns) catches up in a burst that may
+    # end before the timeout does
+    assert c.timeouts >= 1 or c.overruns > 0
     final = {kv.key: kv.value for kv in fake.plant_statuses()[-1].values}
     assert final["missing_commands"] == str(c.missing) and final["mode"] == "realtime"
     assert final["late_commands"] == str(c.late)
