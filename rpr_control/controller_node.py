@@ -18,13 +18,13 @@ singularity with the law's thresholds (/controller/singularity_distance); the
 desired path is drawn once on /controller/markers (transient local) and the
 desired pose there every ``markers_rate``.  The gains, ``singularity_eps``, ``blend_width``,
 ``switching``, ``saturate`` and ``effort_limits`` can be changed while running.  Every
-update is all or nothing, a plain (non-atomic) SetParameters request too: the node
-answers that service itself and applies the request's parameters as one atomic update
-(rclpy's own service would set them one by one), so a rejected one changes nothing.
+update is all or nothing, a plain (non-atomic) SetParameters request too
+(:class:`rpr_interfaces.node_kit.AtomicParametersNode`), so a rejected one changes nothing.
 The explicit gains ``c1 c2 c3`` can be set one at a time
 (:func:`rpr_control.configuration.completed_gains`).
 A forward command controller holds the last command forever, so on SIGINT /
-SIGTERM the node sends one zero forward command before it stops.
+SIGTERM the node sends one zero forward command before it stops.  The writers and the
+messages of an answer are :class:`rpr_control.controller_outputs.ControllerOutputs`'.
 """
 
 from __future__ import annotations
@@ -34,40 +34,26 @@ import sys
 from collections.abc import Sequence
 from functools import partial
 
-import numpy as np
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from rcl_interfaces.msg import SetParametersResult
-from rcl_interfaces.srv import SetParameters
-from rclpy.duration import Duration
-from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.executors import Executor, ExternalShutdownException
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
-from visualization_msgs.msg import MarkerArray
 
 from rpr_control.configuration import (
     completed_gains,
     controller_from_parameters,
     settings_from_parameters,
 )
+from rpr_control.controller_outputs import ZERO_COMMAND_ACK_TIMEOUT, ControllerOutputs
 from rpr_control.controller_parameters import PARAMETER_SPECS, TUNABLE_NAMES
 from rpr_control.guard import GuardedController
 from rpr_control.law import ControllerSettings
 from rpr_interfaces.cdr import (
     MessageError,
-    diagnostics_cdr,
-    effort_command_cdr,
-    forward_command_cdr,
-    marker_array_cdr,
     message_stamp,
     parse_joint_state,
-    pose_cdr,
     seconds_from_ns,
-    vector3_cdr,
 )
 from rpr_interfaces.command_interface import (
     FORWARD_COMMAND,
@@ -77,16 +63,21 @@ from rpr_interfaces.command_interface import (
 from rpr_interfaces.contract import (
     CONTROLLER_INPUT_STATUS,
     CONTROLLER_NODE,
-    CONTROLLER_STATUS,
     ERROR,
     EVENT_FINISHED,
     EVENT_STARTED,
     EXIT_OK,
-    MODE_NAMES,
     WARN,
 )
-from rpr_interfaces.node_kit import ParameterError, RCLError, emit_event, help_epilog, node_main
-from rpr_interfaces.qos import LATCHED_QOS, LATEST_QOS, STEP_QOS
+from rpr_interfaces.node_kit import (
+    AtomicParametersNode,
+    ParameterError,
+    RCLError,
+    emit_event,
+    help_epilog,
+    node_main,
+)
+from rpr_interfaces.qos import LATEST_QOS
 from rpr_interfaces.topics import (
     TOPIC_CONTROLLER_MARKERS,
     TOPIC_DESIRED_POSE,
@@ -96,22 +87,18 @@ from rpr_interfaces.topics import (
     TOPIC_SINGULARITY_DISTANCE,
     TOPIC_TRACKING_ERROR,
 )
-from rpr_plant.markers import desired_path_markers, desired_pose_markers, marker_interval
+from rpr_plant.markers import marker_interval
 
 __all__ = ["ControllerNode", "main", "run"]
 
 NODE_NAME = CONTROLLER_NODE
 LOG_THROTTLE_S = 2.0
 """Minimum wall-clock interval between two repeated warnings [s]."""
-PATH_MARKER_POINTS = 201
-"""Poses sampled (evenly in arc length) for the desired path's LINE_STRIP."""
 SPIN_PERIOD = 1.0
 """Longest wait of one spin [s]: how soon a shutdown is seen if no message arrives."""
-ZERO_COMMAND_ACK_TIMEOUT = 1.0
-"""Bound [s] on the wait for the readers to acknowledge the zero command sent on shutdown."""
 
 
-class ControllerNode(Node):
+class ControllerNode(AtomicParametersNode):
     """Switching inverse-dynamics controller answering every joint state with efforts.
 
     ``answered`` and ``rejected`` count the states answered and refused so far.
@@ -144,37 +131,22 @@ class ControllerNode(Node):
         try:
             self.controller = GuardedController(controller_from_parameters(values))
             command_topic = check_command_topic(values["command_topic"])
-            self._order = actuated_order(values["actuated_joints"])
+            order = actuated_order(values["actuated_joints"])
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
-        self.forward = values["command_interface"] == FORWARD_COMMAND
         self.answered = 0
         self.rejected = 0
         self._last_ns: int | None = None
         self.add_pre_set_parameters_callback(self._complete_gains)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        for service in self.services:
-            if service.srv_type is SetParameters:
-                service.callback = self._answer_set_parameters
-        self._effort_pub = (
-            self.create_publisher(Float64MultiArray, command_topic, STEP_QOS)
-            if self.forward
-            else self.create_publisher(JointState, TOPIC_EFFORT_COMMANDS, STEP_QOS)
+        self.outputs = ControllerOutputs(
+            self,
+            command_topic,
+            order if values["command_interface"] == FORWARD_COMMAND else None,
+            marker_interval(values["markers_rate"], values["dt"]),
+            round(values["dt"] * 1e9),
+            self.controller.sampled.motion.path,
         )
-        self._desired_pub = self.create_publisher(PoseStamped, TOPIC_DESIRED_POSE, STEP_QOS)
-        self._error_pub = self.create_publisher(Vector3Stamped, TOPIC_TRACKING_ERROR, STEP_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, STEP_QOS)
-        self._distance_pub = self.create_publisher(
-            Vector3Stamped, TOPIC_SINGULARITY_DISTANCE, STEP_QOS
-        )
-        self._markers_pub = self.create_publisher(MarkerArray, TOPIC_CONTROLLER_MARKERS, STEP_QOS)
-        self._dt_ns = round(values["dt"] * 1e9)
-        self._markers_every = marker_interval(values["markers_rate"], values["dt"])
-        # The path on a writer of its own that keeps it for late readers, stamped 0.
-        path = self.controller.sampled.motion.path
-        poses = path.pose(np.linspace(0.0, path.length, PATH_MARKER_POINTS))
-        self._path_pub = self.create_publisher(MarkerArray, TOPIC_CONTROLLER_MARKERS, LATCHED_QOS)
-        self._path_pub.publish(marker_array_cdr(0, desired_path_markers(poses)))
         # Only the newest state is worth answering: in lockstep there is one in flight,
         # in realtime an older one would only add delay.  Raw CDR bytes in and out on the
         # loop's critical topics: no message conversion (see rpr_interfaces.cdr).
@@ -186,36 +158,6 @@ class ControllerNode(Node):
     def settings(self) -> ControllerSettings:
         """The ControllerSettings in force."""
         return self.controller.sampled.settings
-
-    def set_parameters(self, parameter_list: list[Parameter]) -> list[SetParametersResult]:
-        """Set the parameters as one update, all or nothing: one equal result per parameter.
-
-        rclpy's Node sets them one by one, so a bad one after a good one left the
-        good one set; here they are set with :meth:`set_parameters_atomically`.
-        ParameterNotDeclaredException for an undeclared name (nothing set).
-        """
-        result = self.set_parameters_atomically(parameter_list)
-        reason = result.reason
-        if not result.successful and len(parameter_list) > 1:
-            names = ", ".join(p.name for p in parameter_list)
-            reason = f"nothing of the update ({names}) was set: {reason}"
-        return [
-            SetParametersResult(successful=result.successful, reason=reason) for _ in parameter_list
-        ]
-
-    def _answer_set_parameters(
-        self, request: SetParameters.Request, response: SetParameters.Response
-    ) -> SetParameters.Response:
-        """The SetParameters service: the request's parameters set as one update."""
-        parameters = [Parameter.from_parameter_msg(p) for p in request.parameters]
-        try:
-            response.results = self.set_parameters(parameters)
-        except ParameterNotDeclaredException:
-            unknown = ", ".join(p.name for p in parameters if not self.has_parameter(p.name))
-            reason = f"nothing was set: the node has no parameter {unknown}"
-            refused = SetParametersResult(successful=False, reason=reason)
-            response.results = [refused for _ in parameters]
-        return response
 
     def _tunable_values(self) -> dict[str, object]:
         """The tunable parameters' values in force."""
@@ -245,7 +187,7 @@ class ControllerNode(Node):
             f"joint state rejected, no command sent: {reason}", throttle_duration_sec=LOG_THROTTLE_S
         )
         message, values = f"rejected state: {reason}", {"rejected_states": self.rejected}
-        self._diag_pub.publish(diagnostics_cdr(ns, CONTROLLER_INPUT_STATUS, level, message, values))
+        self.outputs.diagnose(ns, CONTROLLER_INPUT_STATUS, level, message, values)
 
     def _on_joint_state(self, msg: bytes) -> None:
         """Answer one /joint_states message (CDR bytes), or reject it with a diagnostic."""
@@ -271,35 +213,8 @@ class ControllerNode(Node):
                 f"{answer.failure} at t={t!r} s; holding the last finite efforts",
                 throttle_duration_sec=LOG_THROTTLE_S,
             )
-        self._effort_pub.publish(
-            forward_command_cdr(answer.efforts[self._order])
-            if self.forward
-            else effort_command_cdr(ns, answer.efforts)
-        )
-        self._desired_pub.publish(pose_cdr(ns, answer.x_d))
-        self._error_pub.publish(vector3_cdr(ns, answer.error))
-        eps, width = self.settings.singularity_eps, self.settings.blend_width
-        distance = answer.status.singularity_distance
-        self._distance_pub.publish(vector3_cdr(ns, (distance, eps, eps + width)))
-        if self._markers_every and round(ns / self._dt_ns) % self._markers_every == 0:
-            markers = desired_pose_markers(self.controller.sampled.model, answer.x_d)
-            self._markers_pub.publish(marker_array_cdr(ns, markers))
-        mode, values = MODE_NAMES[answer.status.mode], answer.status.values()
-        self._diag_pub.publish(diagnostics_cdr(ns, CONTROLLER_STATUS, answer.level, mode, values))
+        self.outputs.answer(ns, answer, self.settings, self.controller.sampled.model)
         self.answered += 1
-
-    def send_zero_command(self) -> bool:
-        """Send one zero forward command, so a ros2_control robot does not hold the last one.
-
-        Waits (at most ZERO_COMMAND_ACK_TIMEOUT) until its readers have it;
-        whether they all acknowledged it.  Nothing to do (True) with the
-        joint_state interface, whose plant never holds a command beyond its
-        watchdog.
-        """
-        if not self.forward:
-            return True
-        self._effort_pub.publish(forward_command_cdr(np.zeros(len(self._order))))
-        return self._effort_pub.wait_for_all_acked(Duration(seconds=ZERO_COMMAND_ACK_TIMEOUT))
 
 
 def run(node: ControllerNode, executor: Executor, stop: Sequence[int] = ()) -> int:
@@ -313,7 +228,7 @@ def run(node: ControllerNode, executor: Executor, stop: Sequence[int] = ()) -> i
     try:
         while node.context.ok() and not stop:
             executor.spin_once(timeout_sec=SPIN_PERIOD)
-        if node.context.ok() and not node.send_zero_command():
+        if node.context.ok() and not node.outputs.send_zero_command():
             node.get_logger().warning(
                 f"the zero command was not acknowledged within {ZERO_COMMAND_ACK_TIMEOUT:g} s"
             )

@@ -22,13 +22,17 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import rclpy
+from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.srv import SetParameters
 from rclpy.exceptions import (
     ParameterException,
+    ParameterNotDeclaredException,
 )
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
@@ -44,6 +48,7 @@ from rpr_interfaces.parameter_spec import ParameterError, ParameterSpec
 
 __all__ = [
     "EXIT_CODES_HELP",
+    "AtomicParametersNode",
     "ParameterError",
     "ParameterSpec",
     "RCLError",
@@ -61,6 +66,52 @@ EXIT_CODES_HELP = (
     f"(nothing started), {EXIT_FAILURE} started but failed, {EXIT_INTERRUPTED} "
     "stopped by Ctrl-C / SIGTERM before the work was done."
 )
+
+
+class AtomicParametersNode(Node):
+    """A Node whose every parameter update is all or nothing, SetParameters requests too.
+
+    rclpy's Node, and the SetParameters service it answers, set a request's
+    parameters one by one, so a bad one after a good one left the good one
+    set.  Here the node answers that service itself and sets each request
+    with ``set_parameters_atomically``: a refused one sets nothing, and every
+    result gives the same reason.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        for service in self.services:
+            if service.srv_type is SetParameters:
+                service.callback = self._answer_set_parameters
+
+    def set_parameters(self, parameter_list: list[Parameter]) -> list[SetParametersResult]:
+        """Set the parameters as one update, all or nothing: one equal result per parameter.
+
+        ParameterNotDeclaredException for an undeclared name (nothing set).
+        """
+        result = self.set_parameters_atomically(parameter_list)
+        reason = result.reason
+        if not result.successful and len(parameter_list) > 1:
+            names = ", ".join(p.name for p in parameter_list)
+            reason = f"nothing of the update ({names}) was set: {reason}"
+        return [
+            SetParametersResult(successful=result.successful, reason=reason) for _ in parameter_list
+        ]
+
+    def _answer_set_parameters(
+        self, request: SetParameters.Request, response: SetParameters.Response
+    ) -> SetParameters.Response:
+        """The SetParameters service: the request's parameters set as one update."""
+        parameters = [Parameter.from_parameter_msg(p) for p in request.parameters]
+        try:
+            response.results = self.set_parameters(parameters)
+        except ParameterNotDeclaredException:
+            unknown = ", ".join(p.name for p in parameters if not self.has_parameter(p.name))
+            reason = f"nothing was set: the node has no parameter {unknown}"
+            refused = SetParametersResult(successful=False, reason=reason)
+            response.results = [refused for _ in parameters]
+        return response
+
 
 _RCL_LOCATION = re.compile(r",? at [^,]*\.(?:c|cpp):\d+")
 """Where in rcl's C sources an error was raised, as rcl appends it to its messages."""
