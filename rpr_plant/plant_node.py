@@ -1,22 +1,13 @@
 """The plant node: the simulated 2-RPR manipulator, stepped by the efforts it is sent.
 
 ``PlantNode`` (node ``plant``) is a thin rclpy adapter around
-:mod:`rpr_plant.stepping`: its ROS parameters become a
-:class:`~rpr_plant.stepping.PlantSettings`; the commands (read as CDR
-bytes: /effort_commands JointStates, or with ``command_interface``
-``forward_command`` ros2_control's Float64MultiArray on ``command_topic``,
-paired with the newest state as :mod:`rpr_interfaces.command_interface`
-explains) and the monotonic clock feed the mode's session (lockstep:
-event driven; realtime: a wall-clock schedule, under SCHED_FIFO); the states
-it takes go out on /joint_states (as measured: with the measurement noise of
-:mod:`rpr_plant.sensors` if ``measurement_noise_std`` has a value > 0, and
-then the true state on /plant/true_joint_states too), /platform/pose (the
-true pose), /clock and /diagnostics,
-and every ``markers_rate`` of simulated time the mechanism on
-/platform/markers (:func:`rpr_plant.markers.plant_markers`), encoded by
-:mod:`rpr_interfaces.cdr`.
-The protocols, the command watchdog and the loop statistics are described
-in :mod:`rpr_plant.stepping`.
+:mod:`rpr_plant.stepping` (the protocols, the watchdog, the loop statistics):
+its ROS parameters become a :class:`~rpr_plant.stepping.PlantSettings`; the
+commands (CDR bytes: /effort_commands, or ros2_control forward commands on
+``command_topic``, paired as :mod:`rpr_interfaces.command_interface` explains)
+and the monotonic clock feed the mode's session (lockstep: event driven;
+realtime: a wall-clock schedule, under SCHED_FIFO); the states it takes go
+out through :class:`rpr_plant.plant_outputs.PlantOutputs`.
 
 Stepping starts once enough subscribers are matched on /joint_states and a
 controller publishes on the command topic.  Events (JSON lines on stdout,
@@ -34,30 +25,23 @@ import time
 from collections.abc import Sequence
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
-from rclpy.duration import Duration
 from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
-from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-from visualization_msgs.msg import MarkerArray
 
 from rpr_interfaces import cdr, contract, realtime, topics
 from rpr_interfaces.command_interface import FORWARD_COMMAND, check_command_topic
 from rpr_interfaces.node_kit import ParameterError, emit_event, help_epilog, node_main
-from rpr_interfaces.qos import LATEST_QOS, STEP_QOS
+from rpr_interfaces.qos import LATEST_QOS
 from rpr_plant import stepping
-from rpr_plant.dynamics import generalised_efforts
-from rpr_plant.markers import marker_interval, plant_markers
-from rpr_plant.model import platform_pose
+from rpr_plant.markers import marker_interval
+from rpr_plant.plant_outputs import PlantOutputs
 from rpr_plant.plant_parameters import MODE_SPEC, parameter_specs, plant_settings
-from rpr_plant.sensors import MeasurementNoise
 
 __all__ = ["PlantNode", "main"]
 
@@ -96,35 +80,21 @@ class PlantNode(Node):
         self._progress_every = max(1, self.settings.steps // PROGRESS_EVENTS)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._watchdog_timer = None
-        publish_clock = values["publish_clock"]
-        self._clock_pub = (
-            self.create_publisher(ClockMsg, topics.TOPIC_CLOCK, STEP_QOS) if publish_clock else None
+        self.outputs = PlantOutputs(
+            self,
+            self.settings,
+            values["publish_clock"],
+            marker_interval(values["markers_rate"], self.settings.dt),
+            values["markers_eps"],
         )
-        self._state_pub = self.create_publisher(JointState, topics.TOPIC_JOINT_STATES, STEP_QOS)
-        self._sensor = MeasurementNoise(self.settings.noise_std, self.settings.noise_seed)
-        self._true_state_pub = (
-            self.create_publisher(JointState, topics.TOPIC_TRUE_JOINT_STATES, STEP_QOS)
-            if self._sensor.active
-            else None
-        )
-        self._pose_pub = self.create_publisher(PoseStamped, topics.TOPIC_POSE, STEP_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, topics.TOPIC_DIAGNOSTICS, STEP_QOS)
-        self._markers_every = marker_interval(values["markers_rate"], self.settings.dt)
-        self._markers_pub = (
-            self.create_publisher(MarkerArray, topics.TOPIC_PLATFORM_MARKERS, STEP_QOS)
-            if self._markers_every
-            else None
-        )
-        # Only the newest command matters: in lockstep there is one in flight, and in
-        # realtime a one-deep reader never makes the loop work through stale commands.
-        self._command_sub = (
-            self.create_subscription(
-                Float64MultiArray, command_topic, self._on_forward_command, LATEST_QOS, raw=True
-            )
+        # Only the newest command matters: one in flight in lockstep, no stale ones in realtime.
+        kind, on_command = (
+            (Float64MultiArray, self._on_forward_command)
             if forward
-            else self.create_subscription(
-                JointState, command_topic, self._on_command, LATEST_QOS, raw=True
-            )
+            else (JointState, self._on_command)
+        )
+        self._command_sub = self.create_subscription(
+            kind, command_topic, on_command, LATEST_QOS, raw=True
         )
         required = values["required_subscribers"]
         self._gate = stepping.StartupGate(
@@ -140,24 +110,9 @@ class PlantNode(Node):
         )
 
     def _publish_state(self, state: stepping.State) -> None:
-        """Publish a state: /joint_states first (the controller starts on it), then the rest.
-
-        /joint_states is the measured state (the next draw of the measurement
-        noise: each state is published once, in step order); the true one
-        follows on /plant/true_joint_states when the measurement is noisy.
-        """
+        """Publish a state (:meth:`PlantOutputs.state`), the diagnostics and progress due."""
         ns = cdr.step_time_ns(state.step, self.settings.dt_ns)
-        effort = generalised_efforts(state.efforts)
-        q, qd = self._sensor.measure(state.q, state.qd)
-        self._state_pub.publish(cdr.joint_state_cdr(ns, q, qd, effort))
-        if self._true_state_pub is not None:
-            self._true_state_pub.publish(cdr.joint_state_cdr(ns, state.q, state.qd, effort))
-        if self._clock_pub is not None:
-            self._clock_pub.publish(cdr.clock_cdr(ns))
-        self._pose_pub.publish(cdr.pose_cdr(ns, platform_pose(self.settings.params, state.q)))
-        if self._markers_pub is not None and state.step % self._markers_every == 0:
-            markers = plant_markers(self.settings.params, state.q, self._values["markers_eps"])
-            self._markers_pub.publish(cdr.marker_array_cdr(ns, markers))
+        self.outputs.state(ns, state)
         if state.step % stepping.DIAGNOSTICS_EVERY == 0:
             self._publish_diagnostics(*self.session.running_status())
         if state.step % self._progress_every == 0:
@@ -167,10 +122,7 @@ class PlantNode(Node):
 
     def _publish_diagnostics(self, level: bytes, message: str) -> None:
         ns = cdr.step_time_ns(self.session.step, self.settings.dt_ns)
-        values = self.session.status().values()
-        self._diag_pub.publish(
-            cdr.diagnostics_cdr(ns, contract.PLANT_STATUS, level, message, values)
-        )
+        self.outputs.diagnose(ns, level, message, self.session.status().values())
 
     def _report(self, report: stepping.Report) -> None:
         # Two call sites: rclpy's logger refuses a second severity from one line.
@@ -181,29 +133,11 @@ class PlantNode(Node):
         self._publish_diagnostics(report.level, report.message)
 
     def flush(self) -> bool:
-        """Wait until every published message is acknowledged; whether all were in time.
-
-        The wait is bounded by ``session.flush_timeout`` in all (shorter after
-        a timeout, when a silent reader may be dead and never acknowledge).
-        """
-        end = time.monotonic() + self.session.flush_timeout
-        acked = True
-        publishers = (
-            self._clock_pub,
-            self._state_pub,
-            self._true_state_pub,
-            self._pose_pub,
-            self._diag_pub,
-            self._markers_pub,
-        )
-        for pub in publishers:
-            if pub is not None:
-                left = max(end - time.monotonic(), 0.0)
-                acked = pub.wait_for_all_acked(Duration(seconds=left)) and acked
-        return acked
+        """Wait (``session.flush_timeout`` in all) until every message is acknowledged."""
+        return self.outputs.flush(self.session.flush_timeout)
 
     def _check_startup(self) -> None:
-        subscribers = self._state_pub.get_subscription_count()
+        subscribers = self.outputs.states.get_subscription_count()
         controllers = self._command_sub.get_publisher_count()
         now = time.monotonic_ns()
         verdict = self._gate.check(subscribers, controllers, now)

@@ -1,0 +1,107 @@
+"""What the plant node publishes: its writers and the messages of one state (CDR bytes).
+
+Apart from :mod:`rpr_plant.plant_node` so that the node only wires things
+up.  A state goes out on /joint_states first (the controller starts on it) as
+measured (:mod:`rpr_plant.sensors`: the next draw of the noise, each state
+published once in step order), then the true state on
+/plant/true_joint_states when the measurement is noisy, /clock (if
+published), the platform's true pose and, every ``markers_every`` steps, the
+mechanism's markers.
+"""
+
+from __future__ import annotations
+
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
+
+from rpr_interfaces import cdr, topics
+from rpr_interfaces.contract import PLANT_STATUS
+from rpr_interfaces.qos import STEP_QOS
+from rpr_plant.dynamics import generalised_efforts
+from rpr_plant.markers import plant_markers
+from rpr_plant.model import platform_pose
+from rpr_plant.sensors import MeasurementNoise
+from rpr_plant.stepping import PlantSettings, State
+
+__all__ = ["PlantOutputs"]
+
+
+class PlantOutputs:
+    """The plant's writers on ``node``.
+
+    ``publish_clock``: whether /clock is published; ``markers_every``: the
+    markers every that many steps (0: none), red below ``markers_eps`` [rad].
+    """
+
+    def __init__(
+        self,
+        node: Node,
+        settings: PlantSettings,
+        publish_clock: bool,
+        markers_every: int,
+        markers_eps: float,
+    ) -> None:
+        self._settings = settings
+        self._markers_every, self._markers_eps = markers_every, markers_eps
+        self._sensor = MeasurementNoise(settings.noise_std, settings.noise_seed)
+        self.states = node.create_publisher(JointState, topics.TOPIC_JOINT_STATES, STEP_QOS)
+        self._true_states = (
+            node.create_publisher(JointState, topics.TOPIC_TRUE_JOINT_STATES, STEP_QOS)
+            if self._sensor.active
+            else None
+        )
+        self._clock = (
+            node.create_publisher(Clock, topics.TOPIC_CLOCK, STEP_QOS) if publish_clock else None
+        )
+        self._pose = node.create_publisher(PoseStamped, topics.TOPIC_POSE, STEP_QOS)
+        self._diagnostics = node.create_publisher(
+            DiagnosticArray, topics.TOPIC_DIAGNOSTICS, STEP_QOS
+        )
+        self._markers = (
+            node.create_publisher(MarkerArray, topics.TOPIC_PLATFORM_MARKERS, STEP_QOS)
+            if markers_every
+            else None
+        )
+
+    def state(self, ns: int, state: State) -> None:
+        """Publish ``state``, stamped ``ns`` [ns]: /joint_states first, then the rest."""
+        effort = generalised_efforts(state.efforts)
+        q, qd = self._sensor.measure(state.q, state.qd)
+        self.states.publish(cdr.joint_state_cdr(ns, q, qd, effort))
+        if self._true_states is not None:
+            self._true_states.publish(cdr.joint_state_cdr(ns, state.q, state.qd, effort))
+        if self._clock is not None:
+            self._clock.publish(cdr.clock_cdr(ns))
+        params = self._settings.params
+        self._pose.publish(cdr.pose_cdr(ns, platform_pose(params, state.q)))
+        if self._markers is not None and state.step % self._markers_every == 0:
+            markers = plant_markers(params, state.q, self._markers_eps)
+            self._markers.publish(cdr.marker_array_cdr(ns, markers))
+
+    def diagnose(self, ns: int, level: bytes, message: str, values: dict) -> None:
+        """Publish the plant's diagnostic status stamped ``ns`` [ns]."""
+        self._diagnostics.publish(cdr.diagnostics_cdr(ns, PLANT_STATUS, level, message, values))
+
+    def flush(self, timeout: float) -> bool:
+        """Wait (``timeout`` [s] in all) until every message is acknowledged; whether all were."""
+        end = time.monotonic() + timeout
+        acked = True
+        for pub in (
+            self._clock,
+            self.states,
+            self._true_states,
+            self._pose,
+            self._diagnostics,
+            self._markers,
+        ):
+            if pub is not None:
+                left = max(end - time.monotonic(), 0.0)
+                acked = pub.wait_for_all_acked(Duration(seconds=left)) and acked
+        return acked
