@@ -11,7 +11,6 @@ values pass through CDR unchanged, so codec comparisons are exact.
 from __future__ import annotations
 
 import math
-import os
 import signal
 import subprocess
 import sys
@@ -33,6 +32,7 @@ from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from test_bagio import run_messages
+from test_run import run_scenario
 
 from rpr_analysis.bagio import BagError, read_bag, read_messages_with_mcap, read_raw_messages
 from rpr_analysis.offline import TimeSeries, simulate
@@ -640,32 +640,9 @@ RUN_DURATION = 1.0
 
 def rpr_run(root: Path, interface: str) -> tuple[Path, Path]:
     """A lockstep rpr-run of scenario 5 over ``interface``: its bag and its work directory."""
-    from conftest import next_domain_id
-
-    bag, temp = root / interface, root / f"tmp-{interface}"
-    temp.mkdir()
-    done = subprocess.run(
-        [
-            str(BIN / "rpr-run"),
-            "--scenario",
-            "5",
-            "--command-interface",
-            interface,
-            "--bag",
-            str(bag),
-            "--quiet",
-            "--keep-logs",
-            "--domain-id",
-            str(next_domain_id()),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=240,
-        env=dict(os.environ, TMPDIR=str(temp)),
-    )
-    assert done.returncode == 0, done.stderr
+    (root / interface).mkdir()
+    bag, done, workdir = run_scenario(root / interface, "5", "--command-interface", interface)
     assert f"lockstep, {interface}," in done.stderr
-    (workdir,) = temp.glob("rpr-run-*")
     return bag, workdir
 
 

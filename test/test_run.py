@@ -51,8 +51,13 @@ PER_STEP_TOPICS = [
 ]
 
 
-def run_scenario(root: Path, sid: str) -> tuple[Path, subprocess.CompletedProcess, Path]:
-    """A lockstep rpr-run of scenario ``sid`` below ``root``: the bag, the process, its workdir."""
+def run_scenario(
+    root: Path, sid: str, *options: str
+) -> tuple[Path, subprocess.CompletedProcess, Path]:
+    """A lockstep rpr-run of scenario ``sid`` below ``root``: the bag, the process, its workdir.
+
+    ``options``: more of rpr-run's options.
+    """
     from conftest import next_domain_id
 
     bag = root / f"scenario-{sid}"
@@ -69,6 +74,7 @@ def run_scenario(root: Path, sid: str) -> tuple[Path, subprocess.CompletedProces
             "--keep-logs",
             "--domain-id",
             str(next_domain_id()),
+            *options,
         ],
         capture_output=True,
         text=True,
