@@ -29,51 +29,25 @@ from rpr_analysis.study import load_study, plan_chunks, run_chunk
 
 __all__ = ["main", "study_file"]
 
+BENCH = Path(__file__).resolve().parent
 THROUGHPUT_RUNS = 2000
 STUDY_GRID = {"eps_deg": "0.25:2.5:0.25", "omega0": "15:60:5"}
 STUDY_SAMPLES = 100
 
-
-QUICK_SCENARIOS = {
-    "defaults": {
-        "duration": 0.3,
-        "dt": 0.004,
-        "initial_q": None,
-        "path": {
-            "x0": 0.33,
-            "y0": 0.745,
-            "direction_deg": 200.0,
-            "length": 0.5,
-            "theta3_deg": 320.0,
-        },
-        "trajectory": "consistent",
-        "crossings": "auto",
-        "controller": {
-            "controller_type": "PD",
-            "omega0": 30.0,
-            "eps_deg": 1.0,
-            "switching": True,
-            "saturate": False,
-            "effort_limits": [250.0, 300.0, 300.0],
-        },
-        "mass_scale": 0.95,
-    },
-    "scenarios": {"5": {}},
-}
-"""--quick: a 0.3 s line through one crossing, 75 steps of 4 ms, under scenario 5's id."""
+QUICK_SCENARIOS = BENCH / "short_line_scenarios.yaml"
+"""--quick: a 0.3 s line through one crossing, 75 steps of 4 ms (scenario ``short``)."""
 
 
-def study_file(directory: Path, grid: dict, samples: int, scenarios: dict | None) -> Path:
-    """A study of scenario 5 over ``grid`` (of the shipped scenario file, or of ``scenarios``)."""
+def study_file(directory: Path, grid: dict, samples: int, scenarios: Path | None) -> Path:
+    """A study over ``grid`` of scenario 5 of the shipped file, or of ``short`` of ``scenarios``."""
     study: dict = {
-        "base": "5",
+        "base": "5" if scenarios is None else "short",
         "grid": grid,
         "monte_carlo": {"samples": samples, "seed": 1},
         "success": {"effort_limits": "controller", "cross_every_singularity": True},
     }
     if scenarios is not None:
-        (directory / "scenarios.yaml").write_text(yaml.safe_dump(scenarios))
-        study["scenarios_file"] = "scenarios.yaml"
+        study["scenarios_file"] = str(scenarios)
     path = directory / "study.yaml"
     path.write_text(yaml.safe_dump(study, sort_keys=False))
     return path

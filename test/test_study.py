@@ -24,38 +24,14 @@ import pytest
 import yaml
 
 from rpr_analysis.offline import Uncertainty
+from rpr_analysis.scenarios import read_yaml
 from rpr_analysis.study import Study, load_study, main, plan_chunks, read_runs, run_chunk
 
 BIN = Path(sys.executable).parent
 WAIT = 60.0
 """Seconds any wait may take on a loaded machine (it normally takes one or two)."""
 
-SCENARIOS = {
-    "defaults": {
-        "duration": 0.3,
-        "dt": 0.004,
-        "initial_q": None,
-        "path": {
-            "x0": 0.33,
-            "y0": 0.745,
-            "direction_deg": 200.0,
-            "length": 0.5,
-            "theta3_deg": 320.0,
-        },
-        "trajectory": "consistent",
-        "crossings": "auto",
-        "controller": {
-            "controller_type": "PD",
-            "omega0": 30.0,
-            "eps_deg": 1.0,
-            "switching": True,
-            "saturate": False,
-            "effort_limits": [250.0, 300.0, 300.0],
-        },
-        "mass_scale": 0.95,
-    },
-    "scenarios": {"short": {}},
-}
+SCENARIOS = read_yaml(Path(__file__).resolve().parents[1] / "bench" / "short_line_scenarios.yaml")
 """A 0.3 s line through one crossing (at t = 0.12 s), 75 steps of 4 ms."""
 
 STUDY = {
