@@ -105,6 +105,12 @@ class FakeController(Node):
         for command in self.script(stamp_to_ns(msg.header.stamp) // DT_NS):
             self._pub.publish(command)
 
+    def received(self) -> int:
+        """Messages taken so far, over every topic."""
+        return sum(
+            map(len, (self.states, self.poses, self.clocks, self.diagnostics, self.markers))
+        )
+
     def plant_statuses(self):
         return [s for d in self.diagnostics for s in d.status if s.name == "plant"]
 
@@ -415,6 +421,21 @@ def test_invalid_parameter_raises_one_clear_error(ros_context, name, value, frag
 # ---------------------------------------------------------------------------
 
 
+def drain(executor: SingleThreadedExecutor, fake: FakeController, end: float) -> None:
+    """Take what the exited plant delivered but the fake has not read yet.
+
+    A loaded machine can leave part of a realtime run's 1 kHz messages in the reader's
+    queue (reliable, 1000 deep) when the plant exits; spin until 0.5 s pass without one.
+    """
+    received = fake.received()
+    quiet_since = time.monotonic()
+    while time.monotonic() < min(end, quiet_since + 0.5):
+        executor.spin_once(timeout_sec=0.01)
+        if fake.received() != received:
+            received = fake.received()
+            quiet_since = time.monotonic()
+
+
 def run_plant_process(
     context, ros_args: list[str], script: Script | None = answer_all, timeout: float = 30.0
 ) -> tuple[int, str, FakeController | None]:
@@ -435,6 +456,8 @@ def run_plant_process(
             executor.spin_once(timeout_sec=0.01)
         if proc.poll() is None:
             proc.kill()
+        elif fake is not None:
+            drain(executor, fake, time.monotonic() + 10.0)
         output = proc.communicate(timeout=10)[0]
     finally:
         executor.shutdown()
