@@ -293,11 +293,21 @@ def test_sigkill_keeps_the_written_chunks_readable_without_metadata(
 
 
 def node_pids(run_pid: int) -> dict[str, int]:
-    """PIDs of rpr-run's children by node module (rpr_analysis.record, ...)."""
+    """PIDs of rpr-run's children by node module (rpr_analysis.record, ...).
+
+    A thread of rpr-run or a child can end while it is read; what vanished is left out.
+    """
     pids = {}
     for task in Path(f"/proc/{run_pid}/task").iterdir():
-        for pid in (task / "children").read_text().split():
-            argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+        try:
+            children = (task / "children").read_text().split()
+        except (FileNotFoundError, ProcessLookupError):
+            continue
+        for pid in children:
+            try:
+                argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+            except (FileNotFoundError, ProcessLookupError):
+                continue
             if b"-m" in argv:
                 pids[argv[argv.index(b"-m") + 1].decode()] = int(pid)
     return pids
