@@ -169,7 +169,8 @@ NODE_MODULES = {
 }
 FASTDDS_PROFILES_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"
 FASTDDS_PROFILES_FILE = "fastdds.xml"
-"""config/fastdds.xml: 0.1 s heartbeats, so the nodes' exit-time acknowledgement waits are short."""
+"""config/fastdds.xml: 0.1 s heartbeats and 0.5 s participant announcements (short exit-time
+acknowledgement waits, quick discovery of a node that starts last)."""
 STOP_TIMEOUT = 30.0
 """Wall seconds a node may take to stop after SIGINT before it is killed."""
 RECORDER_NICENESS: dict[str, int] = {"lockstep": 0, "realtime": 19}
