@@ -3,10 +3,10 @@
 The allocator of :mod:`rpr_analysis.run` is tested in-process (different ids
 for two leases, a held id is skipped, a held --domain-id is refused); then
 two lockstep runs of different scenarios go at the same time and must give
-the very bags they give alone: same time series (and the same as rpr-sim
-zoh) to 1e-9, same message counts.  Had they shared a domain, each plant
-would take the other controller's commands and each recorder would store
-both runs.
+the very bags they give alone: the time series of rpr-sim zoh to 1e-9 (what
+a lockstep run gives alone, test_run) and one message per step on each
+per-step topic.  Had they shared a domain, each plant would take the other
+controller's commands and each recorder would store both runs.
 """
 
 from __future__ import annotations
@@ -19,16 +19,33 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rpr_analysis.bagio import RecordedRun, read_bag
+from rpr_analysis.bagio import read_bag
 from rpr_analysis.offline import simulate
 from rpr_analysis.run import DOMAIN_IDS, DomainError, allocate_domain, domain_lock_path
 from rpr_analysis.scenarios import load_manipulator, load_scenario
-from rpr_interfaces.topics import TOPIC_PARAMETER_EVENTS
+from rpr_interfaces.topics import (
+    TOPIC_CLOCK,
+    TOPIC_DESIRED_POSE,
+    TOPIC_EFFORT_COMMANDS,
+    TOPIC_JOINT_STATES,
+    TOPIC_POSE,
+    TOPIC_SINGULARITY_DISTANCE,
+    TOPIC_TRACKING_ERROR,
+)
 
 RPR_RUN = str(Path(sys.executable).with_name("rpr-run"))
 SCENARIOS = ("1", "9")
 RUN_TIMEOUT = 240.0
-SERIES_FIELDS = ("t", "q", "qd", "efforts", "demanded", "error", "distance")
+PER_STEP_TOPICS = (
+    TOPIC_CLOCK,
+    TOPIC_JOINT_STATES,
+    TOPIC_EFFORT_COMMANDS,
+    TOPIC_POSE,
+    TOPIC_DESIRED_POSE,
+    TOPIC_TRACKING_ERROR,
+    TOPIC_SINGULARITY_DISTANCE,
+)
+"""Topics with one message per control step (and one for the initial state)."""
 
 
 def test_two_leases_in_one_process_get_different_domains():
@@ -86,38 +103,19 @@ def _finish(proc: subprocess.Popen) -> int:
     return int(re.search(r"ROS domain (\d+)", err).group(1))
 
 
-def _assert_same(ours: RecordedRun, theirs: RecordedRun, what: str) -> None:
-    # /parameter_events also holds the nodes' declarations of their parameters when the
-    # recorder matched them before they declared (start-up timing); neither run changed one
-    def per_step(run: RecordedRun) -> dict[str, int]:
-        return {t: n for t, n in run.counts.items() if t != TOPIC_PARAMETER_EVENTS}
-
-    assert per_step(ours) == per_step(theirs), what
-    assert ours.parameter_changes == theirs.parameter_changes == (), what
-    for name in SERIES_FIELDS:
-        np.testing.assert_allclose(
-            getattr(ours.series, name),
-            getattr(theirs.series, name),
-            rtol=0,
-            atol=1e-9,
-            err_msg=f"{what}: {name}",
-        )
-    np.testing.assert_array_equal(ours.series.mode, theirs.series.mode, err_msg=what)
-
-
 @pytest.mark.timeout(600)
 def test_concurrent_runs_do_not_see_each_other(ros_domain, tmp_path):
     together = {s: _start(s, tmp_path / f"together-{s}") for s in SCENARIOS}
     domains = {s: _finish(proc) for s, proc in together.items()}
     assert len(set(domains.values())) == len(SCENARIOS)
-    for s in SCENARIOS:
-        _finish(_start(s, tmp_path / f"alone-{s}"))
 
     plant = load_manipulator()
     for s in SCENARIOS:
         run = read_bag(tmp_path / f"together-{s}")
         assert run.custom_data["scenario"] == s
-        _assert_same(run, read_bag(tmp_path / f"alone-{s}"), f"scenario {s}, together vs alone")
+        assert run.parameter_changes == (), s
+        # What a lockstep run gives alone is the offline zoh run (test_run); a shared domain
+        # would mix the other run's states and commands into this one.
         offline = simulate(load_scenario(s), plant, "zoh")
         assert len(run.series.t) == len(offline.t)
         for name in ("q", "qd", "efforts"):
@@ -129,4 +127,6 @@ def test_concurrent_runs_do_not_see_each_other(ros_domain, tmp_path):
                 err_msg=f"scenario {s}: {name}",
             )
         np.testing.assert_array_equal(run.series.mode, offline.mode)
-        assert run.counts["/joint_states"] == run.counts["/effort_commands"] == len(offline.t)
+        # A recorder that also stored the other run would hold twice as many messages.
+        for topic in PER_STEP_TOPICS:
+            assert run.counts[topic] == len(offline.t), f"scenario {s}: {topic}"
