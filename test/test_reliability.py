@@ -70,6 +70,19 @@ def one_error_line(done: subprocess.CompletedProcess, prog: str) -> str:
     return err
 
 
+def line_scenario_file(path: Path, scenario: str, duration: float) -> Path:
+    """Write a scenario file holding ``scenario``: the first 0.3 m of the thesis' line, cubic.
+
+    ``duration`` [s]; the time law's midpoint is half of it.  The run never nears the
+    singularity.
+    """
+    data = read_yaml(config_dir() / "scenarios.yaml")
+    defaults = dict(data["defaults"], duration=duration, t_d=duration / 2, trajectory="cubic")
+    defaults["path"] = dict(defaults["path"], length=0.3)
+    path.write_text(yaml.safe_dump({"defaults": defaults, "scenarios": {scenario: {}}}))
+    return path
+
+
 @pytest.fixture(scope="module")
 def long_run_files(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     """A scenario file with one 20 s run that never nears the singularity, and a params file.
@@ -80,11 +93,7 @@ def long_run_files(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path
     a loaded machine cannot end the run before the test signals it.
     """
     root = tmp_path_factory.mktemp("long")
-    data = read_yaml(config_dir() / "scenarios.yaml")
-    defaults = dict(data["defaults"], duration=20.0, t_d=10.0, trajectory="cubic")
-    defaults["path"] = dict(defaults["path"], length=0.3)
-    scenarios = root / "long.yaml"
-    scenarios.write_text(yaml.safe_dump({"defaults": defaults, "scenarios": {LONG: {}}}))
+    scenarios = line_scenario_file(root / "long.yaml", LONG, 20.0)
     params = root / "params.yaml"
     params.write_text(yaml.safe_dump({"plant": {"ros__parameters": {"command_timeout": 30.0}}}))
     return scenarios, params
@@ -616,11 +625,14 @@ def test_a_run_without_bag_name_leaves_no_temporary_directory(tmp_path: Path) ->
     """Default name ``bags/<scenario>-<UTC ms>-d<domain>``; rpr-run-* removed after success."""
     temp = tmp_path / "tmp"
     temp.mkdir()
+    short = line_scenario_file(tmp_path / "short.yaml", "short", 0.2)
     domain = next_domain_id()
     done = tool(
         "rpr-run",
+        "--scenarios",
+        short,
         "--scenario",
-        "1",
+        "short",
         "--quiet",
         "--domain-id",
         domain,
@@ -629,7 +641,7 @@ def test_a_run_without_bag_name_leaves_no_temporary_directory(tmp_path: Path) ->
     )
     assert done.returncode == 0, done.stderr
     (bag,) = (tmp_path / "bags").iterdir()
-    assert bag.name.startswith("1-") and bag.name.endswith(f"Z-d{domain}")
+    assert bag.name.startswith("short-") and bag.name.endswith(f"Z-d{domain}")
     assert list(temp.iterdir()) == []
 
 
