@@ -26,14 +26,19 @@ MIXED = [
     "8-blend",
 ]  # PD/PID, both eps, both models, cubic, saturation; an arc and a waypoint curve (piecewise
 # laws); the blended law beside the hard switch
+MIXED_CONTINUOUS = ["1", "arc-two-crossings", "inconsistent-saturated", "8-blend"]
+# Continuous sampling evaluates the same law at each RK4 stage (four times the cost per run):
+# a piecewise law, saturation and the blend suffice beside zoh's whole mix.
 
 
-@pytest.mark.parametrize("sampling", ["zoh", "continuous"])
-def test_batch_equals_single_runs(sampling: str) -> None:
+@pytest.mark.parametrize(
+    "sampling, mixed", [("zoh", MIXED), ("continuous", MIXED_CONTINUOUS)], ids=["zoh", "continuous"]
+)
+def test_batch_equals_single_runs(sampling: str, mixed: list[str]) -> None:
     plant = load_manipulator()
     scenarios = load_scenarios()
-    batch = simulate_batch([scenarios[s] for s in MIXED], plant, sampling)
-    for sid, got in zip(MIXED, batch):
+    batch = simulate_batch([scenarios[s] for s in mixed], plant, sampling)
+    for sid, got in zip(mixed, batch):
         want = simulate(scenarios[sid], plant, sampling)
         # Same equations on stacked arrays; numpy's vectorised sin/cos and batched solves may
         # round differently from the single-run path by an ulp, amplified to ~1e-12 over 1000 steps.

@@ -107,9 +107,7 @@ class FakeController(Node):
 
     def received(self) -> int:
         """Messages taken so far, over every topic."""
-        return sum(
-            map(len, (self.states, self.poses, self.clocks, self.diagnostics, self.markers))
-        )
+        return sum(map(len, (self.states, self.poses, self.clocks, self.diagnostics, self.markers)))
 
     def plant_statuses(self):
         return [s for d in self.diagnostics for s in d.status if s.name == "plant"]
