@@ -31,6 +31,9 @@ BIN = Path(sys.executable).parent
 WAIT = 60.0
 """Seconds any wait may take on a loaded machine (it normally takes one or two)."""
 
+STOP_GRACE = 5.0
+"""Seconds a `dask` process may take to exit on SIGTERM before it is killed."""
+
 SCENARIOS = read_yaml(Path(__file__).resolve().parents[1] / "bench" / "short_line_scenarios.yaml")
 """A 0.3 s line through one crossing (at t = 0.12 s), 75 steps of 4 ms."""
 
@@ -124,14 +127,16 @@ def dask_cluster(directory: Path, workers: int) -> Iterator[tuple[str, list[subp
             client.wait_for_workers(workers, timeout=WAIT)
         yield address, workers_started
     finally:
+        # The workers first, each gone before the scheduler: a worker tells the scheduler it
+        # leaves, and one whose scheduler has gone may not exit on SIGTERM.
         for process in reversed(processes):
             if process.poll() is None:
                 process.terminate()
-        for process in processes:
             try:
-                process.wait(timeout=WAIT)
+                process.wait(timeout=STOP_GRACE)
             except subprocess.TimeoutExpired:
                 process.kill()
+                process.wait(timeout=WAIT)
                 process.wait(timeout=WAIT)
 
 
