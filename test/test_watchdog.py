@@ -69,10 +69,13 @@ KILL_AFTER_LOCKSTEP = 0.2
 """Simulated time [s] seen on /joint_states before the lockstep controller is killed."""
 KILL_AFTER_REALTIME = 1.1
 """Simulated time [s] before the realtime controller is killed: the motion ended at 1 s."""
-REALTIME_DURATION = 6.0
-"""Simulated (= wall) seconds of a realtime run: the kill, the outage and the new controller."""
+REALTIME_DURATION = 8.0
+"""Simulated (= wall) seconds of a realtime run: the kill at 1.1 s, the outage and the new
+controller, which takes 1-2 s to start and be matched (more on a loaded machine)."""
 WAIT = 30.0
 """Bound [s] on every wait for a process or a message."""
+DRAIN = 5.0
+"""Wall seconds the observer may still read after the plant exited (see System.spin_until)."""
 STANDBY = (
     "import sys; from rpr_control.controller_node import main; sys.stdin.readline(); "
     "main(['rpr-controller', *sys.argv[1:]])"
@@ -188,13 +191,22 @@ class System:
         timeout: float = WAIT,
         plant_may_exit: bool = False,
     ) -> None:
-        """Spin the observer until ``condition()``; fail naming ``what`` after ``timeout``."""
+        """Spin the observer until ``condition()``; fail naming ``what`` after ``timeout``.
+
+        Unless ``plant_may_exit``, also fail once the plant has exited and the observer has
+        read for DRAIN more seconds: on a loaded machine the observer can lag seconds behind
+        the 1 kHz states, with what the plant published before its exit still queued.
+        """
         end = time.monotonic() + timeout
+        exited_at = None
         while not condition():
-            assert time.monotonic() < end, f"timed out after {timeout:g} s waiting for {what}"
-            assert plant_may_exit or self.plant.poll() is None, (
-                f"the plant exited with {self.plant.returncode} while waiting for {what}"
-            )
+            now = time.monotonic()
+            assert now < end, f"timed out after {timeout:g} s waiting for {what}"
+            if not plant_may_exit and self.plant.poll() is not None:
+                exited_at = now if exited_at is None else exited_at
+                assert now - exited_at < DRAIN, (
+                    f"the plant exited with {self.plant.returncode} while waiting for {what}"
+                )
             self.executor.spin_once(timeout_sec=0.01)
 
     def kill_controller_after(self, sim_time: float) -> float:
