@@ -56,6 +56,7 @@ __all__ = [
     "THESIS_SCENARIOS",
     "ConfigError",
     "Scenario",
+    "check_keys",
     "config_dir",
     "inconsistency_warning",
     "load_manipulator",
@@ -277,21 +278,32 @@ def with_timing(
     return changed
 
 
-def _check_keys(
-    where: str, section: str, data: Any, required: set[str], optional: set[str] = frozenset()
+def check_keys(
+    where: str | Path,
+    section: str,
+    data: Any,
+    required: set[str],
+    optional: set[str] = frozenset(),
+    error: type[ValueError] = ConfigError,
+    whole: str = "the file",
 ) -> dict[str, Any]:
+    """``data`` as a mapping with the ``required`` keys and no key beyond ``optional``.
+
+    Otherwise ``error`` naming ``where`` and the key (``section.key``); ``whole`` names the
+    top-level mapping (``section`` "") in the message that it is not a mapping.
+    """
     if not isinstance(data, dict):
-        raise ConfigError(f"{where}: {section} must be a mapping")
+        raise error(f"{where}: {section or whole} must be a mapping")
     prefix = section + "." if section else ""
-    unknown = sorted(set(data) - required - optional)
+    unknown = sorted(str(k) for k in set(data) - required - optional)
     if unknown:
-        raise ConfigError(
+        raise error(
             f"{where}: unknown key '{prefix}{unknown[0]}'; "
             f"accepted: {', '.join(sorted(required | optional))}"
         )
     missing = sorted(required - set(data))
     if missing:
-        raise ConfigError(f"{where}: missing key '{prefix}{missing[0]}'")
+        raise error(f"{where}: missing key '{prefix}{missing[0]}'")
     return data
 
 
@@ -310,7 +322,7 @@ def _path(where: str, data: Any) -> paths.Path:
     if kind not in _PATH_KEYS:
         raise ConfigError(f"{where}: path.type={kind!r} is not one of {', '.join(_PATH_KEYS)}")
     required, optional = _PATH_KEYS[kind]
-    data = _check_keys(where, "path", data, required, optional | {"type"})
+    data = check_keys(where, "path", data, required, optional | {"type"})
 
     def angle(key: str) -> float:
         return math.radians(_number(where, f"path.{key}", data[key]))
@@ -359,7 +371,7 @@ def _crossing_list(where: str, value: Any) -> str | tuple[tuple[float, float], .
         )
     out = []
     for i, item in enumerate(value):
-        item = _check_keys(where, f"crossings[{i}]", item, {"t", "v"})
+        item = check_keys(where, f"crossings[{i}]", item, {"t", "v"})
         out.append(
             (
                 _number(where, f"crossings[{i}].t", item["t"]),
@@ -417,8 +429,8 @@ def scenario_from_dict(
         The first problem found, in one sentence naming the file, the scenario and the key.
     """
     where = f"{where} (scenario {scenario_id})"
-    data = _check_keys(where, "", data, _TOP_KEYS, _OPTIONAL_TOP_KEYS)
-    ctrl = _check_keys(
+    data = check_keys(where, "", data, _TOP_KEYS, _OPTIONAL_TOP_KEYS)
+    ctrl = check_keys(
         where, "controller", data["controller"], _CONTROLLER_KEYS, _OPTIONAL_CONTROLLER_KEYS
     )
     q0 = data.get("initial_q")

@@ -79,6 +79,7 @@ from rpr_analysis.offline import (
 from rpr_analysis.scenarios import (
     ConfigError,
     Scenario,
+    check_keys,
     load_manipulator,
     load_scenarios,
     read_yaml,
@@ -321,19 +322,7 @@ def _check_keys(
     path: Path, section: str, data: Any, required: set[str], optional: set[str] = frozenset()
 ) -> dict[str, Any]:
     """``data`` as a mapping with the required keys and no unknown one; StudyError otherwise."""
-    if not isinstance(data, dict):
-        raise StudyError(f"{path}: {section or 'the study'} must be a mapping")
-    prefix = f"{section}." if section else ""
-    unknown = sorted(str(k) for k in set(data) - required - optional)
-    if unknown:
-        raise StudyError(
-            f"{path}: unknown key '{prefix}{unknown[0]}'; "
-            f"accepted: {', '.join(sorted(required | optional))}"
-        )
-    missing = sorted(required - set(data))
-    if missing:
-        raise StudyError(f"{path}: missing key '{prefix}{missing[0]}'")
-    return data
+    return check_keys(path, section, data, required, optional, StudyError, "the study")
 
 
 def _integer(path: Path, key: str, value: Any, low: int) -> int:
