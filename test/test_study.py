@@ -137,7 +137,6 @@ def dask_cluster(directory: Path, workers: int) -> Iterator[tuple[str, list[subp
             except subprocess.TimeoutExpired:
                 process.kill()
                 process.wait(timeout=WAIT)
-                process.wait(timeout=WAIT)
 
 
 def wait_for_lines(path: Path, process: subprocess.Popen) -> int:
