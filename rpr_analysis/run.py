@@ -73,10 +73,11 @@ from rpr_analysis.scenarios import (
     recorded_thesis,
     recording_metadata,
     ros_parameter_file,
+    thesis_scenario,
     with_timing,
 )
 from rpr_analysis.tables import format_summary
-from rpr_control.configuration import controller_from_parameters
+from rpr_control.configuration import controller_from_parameters, plan_from_parameters
 from rpr_control.controller_parameters import PARAMETER_SPECS as CONTROLLER_SPECS
 from rpr_interfaces.command_interface import (
     COMMAND_INTERFACES,
@@ -89,6 +90,7 @@ from rpr_interfaces.contract import (
     EVENT_FINISHED,
     EVENT_MATCHED,
     EVENT_PROGRESS,
+    EVENT_STARTED,
     EXIT_INTERRUPTED,
     EXIT_OK,
     ContractError,
@@ -115,6 +117,8 @@ __all__ = [
     "NODES",
     "NODE_MODULES",
     "RECORDER_NICENESS",
+    "RUN_OWNED",
+    "SHARED_PARAMETERS",
     "DomainError",
     "DomainLease",
     "RunError",
@@ -127,6 +131,8 @@ __all__ = [
     "check_complete",
     "check_node_values",
     "check_params_file",
+    "check_started_values",
+    "start_values",
     "dds_ports",
     "dds_ports_in_use",
     "describe_foreign_nodes",
@@ -152,8 +158,32 @@ NODES = ("recorder", "controller", "plant")
 """Started in this order; the plant once the recorder has matched the controller's topics."""
 ROS_PARAMETERS = ("use_sim_time", "start_type_description_service")
 """The parameters rclpy declares on every node."""
-TIMING = ("duration", "dt")
-"""The parameters both the plant and the controller take, which must agree."""
+SHARED_PARAMETERS: dict[str, str | None] = {
+    "duration": None,
+    "dt": None,
+    "command_interface": "use --command-interface",
+    "command_topic": f"the recorder records the forward commands on {TOPIC_FORWARD_COMMANDS}",
+}
+"""Every parameter that the plant and the controller both take and must agree on: name -> None
+if a --params file may set it (for both nodes alike: :func:`run_timing` refuses a file that
+sets the two apart), else why it may not (rpr-run sets it: :data:`RUN_OWNED`)."""
+TIMING = tuple(name for name, owner in SHARED_PARAMETERS.items() if owner is None)
+"""The shared parameters a --params file may set: the run's duration and dt."""
+RUN_OWNED: dict[tuple[str, str], str] = {
+    ("recorder", "bag"): "use --bag",
+    ("recorder", "topics"): "rpr-run records every topic of the system",
+    ("recorder", "custom_data"): "rpr-run records the values the nodes run with",
+    ("plant", "mode"): "use --realtime",
+    ("plant", "required_subscribers"): "rpr-run starts the plant for its controller and recorder",
+    **{
+        (node, name): owner
+        for name, owner in SHARED_PARAMETERS.items()
+        if owner is not None
+        for node in ("plant", "controller")
+    },
+}
+"""(node, parameter) -> why a --params file may not set it: rpr-run does, from its options
+(the ROS domain is the environment's, ``--domain-id``, not a parameter)."""
 CONTROLLER_TOPICS = (
     TOPIC_EFFORT_COMMANDS,
     TOPIC_DESIRED_POSE,
@@ -454,8 +484,11 @@ def check_params_file(path: Path, expected: dict[str, dict[str, object]]) -> Non
 
     Every name must be one its node declares (:func:`known_parameters`;
     for ``/**``, one that any node declares): ROS would ignore a typo.  A
-    value whose type differs from the one the scenario gives the same
-    parameter is refused too: ROS would keep the first file's value silently.
+    parameter that rpr-run sets itself (:data:`RUN_OWNED`: the bag, the
+    plant's mode, the command interface, ...) is refused with the option
+    to use.  A value whose type differs from the one the scenario gives the
+    same parameter is refused too: ROS would keep the first file's value
+    silently.
     """
     data = read_yaml(path)
     declared = known_parameters()
@@ -478,6 +511,11 @@ def check_params_file(path: Path, expected: dict[str, dict[str, object]]) -> Non
                     f"{path}: unknown parameter {node}.{key}{hint}; known: {', '.join(names)}"
                 )
             for target in targets:
+                if (target, key) in RUN_OWNED:
+                    raise ConfigError(
+                        f"{path}: {node}.{key} is set by rpr-run, not by --params: "
+                        f"{RUN_OWNED[target, key]}"
+                    )
                 known = expected.get(target, {})
                 if key in known and _ros_type(value) != _ros_type(known[key]):
                     raise ConfigError(
@@ -503,6 +541,8 @@ class RunPlan:
     """The plant's mode, lockstep or realtime: it sets the recorder's niceness."""
     controller_topics: tuple[str, ...] = CONTROLLER_TOPICS
     """The controller's topics the recorder must have matched before the plant starts."""
+    controller_values: dict[str, object] = field(default_factory=dict)
+    """Every value the controller starts with (:func:`start_values`), which the bag records."""
 
     def command(self, node: str) -> list[str]:
         """The command line that starts ``node`` with its parameter files."""
@@ -522,27 +562,45 @@ def _overrides(data: Mapping[str, object], node: str) -> dict[str, object]:
     return out
 
 
+def _specs(node: str, values: Mapping[str, object]) -> list:
+    """The ParameterSpecs of the plant (for the mode in ``values``) or of the controller."""
+    if node == "plant":
+        return [MODE_SPEC, *parameter_specs(str(values.get("mode", MODE_SPEC.default)))]
+    return list(CONTROLLER_SPECS)
+
+
+def start_values(
+    parameters: Mapping[str, Mapping[str, object]], extra_params: Path | None
+) -> dict[str, dict[str, object]]:
+    """Every value the plant and the controller start with: name -> value per node.
+
+    ``parameters``: those rpr-run writes (:func:`rpr_analysis.scenarios.node_parameters`);
+    over the defaults of the rest, and under the values of the --params file
+    ``extra_params`` (checked by :func:`check_params_file`), as ROS applies them.
+    """
+    data = {} if extra_params is None else read_yaml(extra_params)
+    out = {}
+    for node in ("plant", "controller"):
+        given = {**parameters[node], **_overrides(data, node)}
+        out[node] = {spec.name: spec.default for spec in _specs(node, given)} | given
+    return out
+
+
 def check_node_values(parameters: Mapping[str, Mapping[str, object]], extra_params: Path) -> None:
     """The plant's and the controller's values as they will start, validated as the nodes do.
 
     ``parameters``: the scenario's (:func:`rpr_analysis.scenarios.node_parameters`);
-    over them the defaults of the rest and the --params file's values.
+    over them the defaults of the rest and the --params file's values
+    (:func:`start_values`).
     Each value is checked by its ParameterSpec, then the whole by what the
     node builds from it (:func:`rpr_plant.plant_parameters.plant_settings`,
     :func:`rpr_control.configuration.controller_from_parameters`: the law's
     settings, the model, the path, the time law).  ConfigError naming the
     file and the node.
     """
-    data = read_yaml(extra_params)
-    for node in ("plant", "controller"):
-        given = {**parameters[node], **_overrides(data, node)}
-        if node == "plant":
-            specs = [MODE_SPEC, *parameter_specs(str(given.get("mode", MODE_SPEC.default)))]
-        else:
-            specs = list(CONTROLLER_SPECS)
-        values = {spec.name: spec.default for spec in specs} | given
+    for node, values in start_values(parameters, extra_params).items():
         try:
-            for spec in specs:
+            for spec in _specs(node, values):
                 spec.check(values[spec.name])
             if node == "plant":
                 plant_settings(values["mode"], values)
@@ -604,29 +662,36 @@ def prepare(
     ``pin``: pin the loop's nodes to their CPUs (:func:`node_cpus`);
     ``command_interface``: that of the controller and the plant (the
     recorder records its command topic and /parameter_events).  The bag's
-    custom_data records the scenario, the mode, the saturation, the command
-    interface and the run's duration and dt (what ``rpr-report`` checks a bag
-    against): the scenario's, which hold those of ``extra_params``
-    (:func:`run_timing`).
+    custom_data records the scenario, the mode, the command interface and
+    what ``rpr-report`` computes the figures with: the saturation, the
+    crossing times, the duration and dt the controller runs with
+    (:func:`start_values`: the scenario's under ``extra_params``), and
+    whether the run is the thesis' (its scenario is, and ``extra_params``
+    changes none of the plant's and the controller's values).  The
+    controller's started event is checked against them
+    (:func:`check_started_values`).
     """
     plant = load_manipulator()
     params = node_parameters(scenario, plant, realtime)
     recorded, controller_topics = interface_topics(command_interface)
     for node in ("plant", "controller"):
         params[node]["command_interface"] = command_interface
-    limits = ",".join(repr(v) for v in scenario.controller.effort_limits)
-    duration, dt = scenario.duration, scenario.dt
+    values = start_values(params, extra_params)
+    controller = values["controller"]
+    thesis = thesis_scenario(scenario, plant) and values == start_values(params, None)
+    limits = ",".join(repr(float(v)) for v in controller["effort_limits"])
+    metadata = recording_metadata(plan_from_parameters(controller), thesis)
     params["recorder"] = {
         "bag": str(bag),
         "custom_data": [
             f"scenario={scenario.id}",
             f"mode={'realtime' if realtime else 'lockstep'}",
-            f"saturate={'true' if scenario.controller.saturate else 'false'}",
+            f"saturate={'true' if controller['saturate'] else 'false'}",
             f"effort_limits={limits}",
             f"command_interface={command_interface}",
-            *(f"{k}={v}" for k, v in recording_metadata(scenario, plant).items()),
-            f"duration={duration!r}",
-            f"dt={dt!r}",
+            *(f"{k}={v}" for k, v in metadata.items()),
+            f"duration={controller['duration']!r}",
+            f"dt={controller['dt']!r}",
         ],
         "topics": recorded,
     }
@@ -643,6 +708,7 @@ def prepare(
         node_cpus() if pin else {},
         "realtime" if realtime else "lockstep",
         controller_topics,
+        controller,
     )
 
 
@@ -789,6 +855,7 @@ def execute(
             # the run starts once the recorder records what the controller sends
             if node == "plant":
                 _wait_for_recorder(procs, logs, events, timeout, plan.controller_topics)
+                _check_controller_values(procs, logs, events, timeout, plan.controller_values)
             with open(events[node], "w") as out, signals.deferred():
                 procs[node] = subprocess.Popen(
                     plan.command(node),
@@ -912,6 +979,48 @@ def _wait_for_recorder(
                 f"within {timeout:g} s"
             )
         time.sleep(EVENTS_POLL)
+
+
+def _check_controller_values(
+    procs: Mapping[str, subprocess.Popen],
+    logs: Mapping[str, TextIO],
+    events: Mapping[str, Path],
+    timeout: float,
+    expected: Mapping[str, object],
+) -> None:
+    """Wait for the controller's started event; RunError unless it runs with ``expected``.
+
+    The event reports every parameter's value as the node read it: read back
+    from the node, the values the bag's custom_data was written from are
+    checked before the plant starts (:func:`check_started_values`).
+    """
+    end = time.monotonic() + timeout
+    while True:
+        started = [e for e in read_events(events["controller"]) if e.kind == EVENT_STARTED]
+        if started:
+            check_started_values(expected, started[0])
+            return
+        if procs["controller"].poll() is not None:
+            raise _stopped_early(
+                "controller", procs["controller"], logs["controller"], events["controller"]
+            )
+        if time.monotonic() > end:
+            raise RunError(f"the controller reported no started event within {timeout:g} s")
+        time.sleep(EVENTS_POLL)
+
+
+def check_started_values(expected: Mapping[str, object], started: Event) -> None:
+    """RunError naming the first value of the controller's started event not in ``expected``.
+
+    ``expected``: name -> value (:func:`start_values`); ``started``: the
+    controller's started event, whose ``parameters`` are its values.
+    """
+    for name, value in started["parameters"].items():
+        if name in expected and expected[name] != value:
+            raise RunError(
+                f"the controller started with {name}={value!r}, not {expected[name]!r} as "
+                "rpr-run's parameter files give it: the bag would not record what it runs with"
+            )
 
 
 def _finished_event(plant_events: Path, plant_log: TextIO) -> Event:

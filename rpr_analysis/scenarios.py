@@ -652,16 +652,15 @@ def inconsistency_warning(scenario: Scenario, plant: ManipulatorParams) -> str |
     )
 
 
-def recording_metadata(scenario: Scenario, plant: ManipulatorParams) -> dict[str, str]:
-    """What a bag of the scenario keeps about it (``custom_data``) for its report.
+def recording_metadata(plan: MotionPlan, thesis: bool) -> dict[str, str]:
+    """What a bag keeps about its run (``custom_data``) for its report.
 
-    ``thesis``: ``true`` if it is one of the thesis' runs (:func:`thesis_scenario`);
-    ``crossings``: the controller's planned crossing times [s], comma-separated
-    (empty without a crossing).
+    ``thesis``: ``true`` if the run is one of the thesis' (:func:`thesis_scenario`,
+    run as the scenario says); ``crossings``: the crossing times [s] of ``plan``,
+    the one the controller runs, comma-separated (empty without a crossing).
     """
-    plan = scenario.plan(scenario.controller_model(plant))
     return {
-        "thesis": "true" if thesis_scenario(scenario, plant) else "false",
+        "thesis": "true" if thesis else "false",
         "crossings": ",".join(repr(c.t) for c in plan.crossings),
     }
 

@@ -12,6 +12,8 @@ a plain ``{name: value}`` mapping (names as declared: ``omega0``,
   :class:`~rpr_control.law.SampledController`: the settings, the
   controller's own model (``manipulator.*`` scaled by ``model.mass_scale``
   and ``model.factors``) and the desired motion;
+* :func:`plan_from_parameters` -- the motion plan the controller runs:
+  its desired motion and the crossings it plans (their times and speeds);
 * :func:`path_from_parameters` / :func:`path_parameters` and
   :func:`crossings_from_parameters` / :func:`crossing_parameters` -- the
   flat ``path.*`` and ``crossings.*`` values and the path and the crossing
@@ -29,7 +31,7 @@ from typing import Any
 
 from rpr_control.law import ControllerSettings, SampledController, binomial_gains
 from rpr_control.paths import PATH_TYPES, ArcPath, LinePath, Path, WaypointPath
-from rpr_control.planner import AUTO, plan_motion
+from rpr_control.planner import AUTO, MotionPlan, plan_motion
 from rpr_plant.model import ManipulatorParams
 
 __all__ = [
@@ -42,6 +44,7 @@ __all__ = [
     "model_from_parameters",
     "path_from_parameters",
     "path_parameters",
+    "plan_from_parameters",
     "settings_from_parameters",
 ]
 
@@ -245,17 +248,26 @@ def controller_from_parameters(values: Mapping[str, Any]) -> SampledController:
     """The SampledController of all the node's parameter values; ValueError if one is invalid.
 
     Its settings come from :func:`settings_from_parameters`, its model from
-    :func:`model_from_parameters`, its desired motion from ``trajectory``,
-    the path (:func:`path_from_parameters`), ``duration`` [s] and the
-    crossings (:func:`crossings_from_parameters`), planned with that model
-    (:func:`rpr_control.planner.plan_motion`); ``dt`` [s] is its sampling
-    period.
+    :func:`model_from_parameters`, its desired motion from
+    :func:`plan_from_parameters`; ``dt`` [s] is its sampling period.
     """
     settings = settings_from_parameters(values)
     model = model_from_parameters(values)
+    motion = plan_from_parameters(values).motion
+    dt = _positive("dt", values["dt"], "s")
+    return SampledController(settings, model, motion, dt)
+
+
+def plan_from_parameters(values: Mapping[str, Any]) -> MotionPlan:
+    """The motion plan of the node's parameter values; ValueError if one is invalid.
+
+    ``trajectory``, the path (:func:`path_from_parameters`), ``duration`` [s]
+    and the crossings (:func:`crossings_from_parameters`), planned with the
+    controller's model (:func:`model_from_parameters`) by
+    :func:`rpr_control.planner.plan_motion`.
+    """
+    model = model_from_parameters(values)
     path = path_from_parameters(values)
     duration = _positive("duration", values["duration"], "s")
-    dt = _positive("dt", values["dt"], "s")
     crossings = crossings_from_parameters(values)
-    motion = plan_motion(model, path, values["trajectory"], duration, crossings).motion
-    return SampledController(settings, model, motion, dt)
+    return plan_motion(model, path, values["trajectory"], duration, crossings)

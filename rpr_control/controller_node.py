@@ -101,7 +101,9 @@ SPIN_PERIOD = 1.0
 class ControllerNode(AtomicParametersNode):
     """Switching inverse-dynamics controller answering every joint state with efforts.
 
-    ``answered`` and ``rejected`` count the states answered and refused so far.
+    ``answered`` and ``rejected`` count the states answered and refused so far;
+    ``start_values`` holds every parameter's value at start-up (name -> value,
+    an array as a list), which its ``started`` event reports.
 
     Parameters
     ----------
@@ -134,6 +136,10 @@ class ControllerNode(AtomicParametersNode):
             order = actuated_order(values["actuated_joints"])
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
+        self.start_values = {
+            name: value if isinstance(value, (str, bool, int, float)) else list(value)
+            for name, value in values.items()
+        }
         self.answered = 0
         self.rejected = 0
         self._last_ns: int | None = None
@@ -220,11 +226,13 @@ class ControllerNode(AtomicParametersNode):
 def run(node: ControllerNode, executor: Executor, stop: Sequence[int] = ()) -> int:
     """Answer states until a stop signal is in ``stop`` (or ROS shuts down): EXIT_OK.
 
-    Stopping is the end of a controller's work; with the forward_command
-    interface the node then sends its zero command (while ROS is still up).
+    The started event reports the parameter values it runs with (rpr-run checks
+    them against the bag's custom_data).  Stopping is the end of a controller's
+    work; with the forward_command interface the node then sends its zero
+    command (while ROS is still up).
     The executor is spun with spin_once only: its spin() lags here (see docs/performance.md).
     """
-    emit_event(EVENT_STARTED, NODE_NAME)
+    emit_event(EVENT_STARTED, NODE_NAME, parameters=node.start_values)
     try:
         while node.context.ok() and not stop:
             executor.spin_once(timeout_sec=SPIN_PERIOD)

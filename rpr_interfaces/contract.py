@@ -11,7 +11,8 @@ standard error).  Every event has ``event`` (its kind), ``node`` and
 ``wall_time`` [s since the epoch], plus the fields :data:`EVENT_FIELDS`
 requires for its kind:
 
-* ``started`` -- the node is up; the plant adds ``mode``, ``steps``, ``dt``;
+* ``started`` -- the node is up; the plant adds ``mode``, ``steps``, ``dt``, the
+  controller ``parameters`` (every parameter's value, name -> value);
 * ``progress`` -- the plant's simulated time ``sim_time`` of ``duration`` [s];
 * ``matched`` -- the recorder matched the first publisher on ``topic``;
 * ``finished`` -- the node's work is over: ``code`` (its exit code),
