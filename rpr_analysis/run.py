@@ -95,6 +95,7 @@ from rpr_interfaces.contract import (
     EXIT_OK,
     ContractError,
     Event,
+    format_event,
     parse_event,
 )
 from rpr_interfaces.topics import (
@@ -1012,11 +1013,13 @@ def _check_controller_values(
 def check_started_values(expected: Mapping[str, object], started: Event) -> None:
     """RunError naming the first value of the controller's started event not in ``expected``.
 
-    ``expected``: name -> value (:func:`start_values`); ``started``: the
-    controller's started event, whose ``parameters`` are its values.
+    ``expected``: name -> value (:func:`start_values`), compared as an event
+    carries it (a non-finite value as None); ``started``: the controller's
+    started event, whose ``parameters`` are its values.
     """
+    wire = parse_event(format_event(EVENT_STARTED, started.node, parameters=dict(expected)))
     for name, value in started["parameters"].items():
-        if name in expected and expected[name] != value:
+        if name in expected and wire["parameters"][name] != value:
             raise RunError(
                 f"the controller started with {name}={value!r}, not {expected[name]!r} as "
                 "rpr-run's parameter files give it: the bag would not record what it runs with"
