@@ -71,8 +71,8 @@ from rpr_analysis.scenarios import (
     read_yaml,
     recorded_crossing_times,
     recorded_thesis,
-    recording_metadata,
     ros_parameter_file,
+    run_metadata,
     thesis_scenario,
     with_timing,
 )
@@ -681,7 +681,7 @@ def prepare(
     controller = values["controller"]
     thesis = thesis_scenario(scenario, plant) and values == start_values(params, None)
     limits = ",".join(repr(float(v)) for v in controller["effort_limits"])
-    metadata = recording_metadata(plan_from_parameters(controller), thesis)
+    metadata = run_metadata(plan_from_parameters(controller), thesis)
     params["recorder"] = {
         "bag": str(bag),
         "custom_data": [

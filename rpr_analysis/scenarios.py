@@ -68,6 +68,7 @@ __all__ = [
     "recorded_thesis",
     "recording_metadata",
     "ros_parameter_file",
+    "run_metadata",
     "scenario_from_dict",
     "thesis_scenario",
     "with_timing",
@@ -652,12 +653,22 @@ def inconsistency_warning(scenario: Scenario, plant: ManipulatorParams) -> str |
     )
 
 
-def recording_metadata(plan: MotionPlan, thesis: bool) -> dict[str, str]:
+def recording_metadata(scenario: Scenario, plant: ManipulatorParams) -> dict[str, str]:
+    """What a bag of the scenario, run as it says on ``plant``, keeps about it (``custom_data``).
+
+    :func:`run_metadata` of the scenario's plan and whether it is one of the
+    thesis' runs (:func:`thesis_scenario`).
+    """
+    plan = scenario.plan(scenario.controller_model(plant))
+    return run_metadata(plan, thesis_scenario(scenario, plant))
+
+
+def run_metadata(plan: MotionPlan, thesis: bool) -> dict[str, str]:
     """What a bag keeps about its run (``custom_data``) for its report.
 
-    ``thesis``: ``true`` if the run is one of the thesis' (:func:`thesis_scenario`,
-    run as the scenario says); ``crossings``: the crossing times [s] of ``plan``,
-    the one the controller runs, comma-separated (empty without a crossing).
+    ``thesis``: ``true`` if the run is one of the thesis' (``thesis``);
+    ``crossings``: the crossing times [s] of ``plan``, the one the controller
+    runs, comma-separated (empty without a crossing).
     """
     return {
         "thesis": "true" if thesis else "false",
@@ -666,16 +677,16 @@ def recording_metadata(plan: MotionPlan, thesis: bool) -> dict[str, str]:
 
 
 def recorded_crossing_times(custom_data: dict[str, str]) -> list[float] | None:
-    """The crossing times [s] of a bag's :func:`recording_metadata` (None if it has none)."""
+    """The crossing times [s] of a bag's :func:`run_metadata` (None if it has none)."""
     text = custom_data.get("crossings")
     try:
         return None if text is None else [float(v) for v in text.split(",") if v]
     except ValueError:
-        return None  # not written by recording_metadata: unknown, as for an older bag
+        return None  # not written by run_metadata: unknown, as for an older bag
 
 
 def recorded_thesis(custom_data: dict[str, str]) -> bool:
-    """Whether a bag is of a thesis' run, by its :func:`recording_metadata`.
+    """Whether a bag is of a thesis' run, by its :func:`run_metadata`.
 
     A bag without it (recorded before it was kept) is taken by its scenario id.
     """

@@ -132,8 +132,8 @@ def test_recording_metadata_round_trips_through_custom_data() -> None:
     plant = load_manipulator()
     for sid in ("5", "inconsistent", "arc-two-crossings", "arc-no-crossing"):
         sc = load_scenario(sid)
+        custom = {"scenario": sid, **recording_metadata(sc, plant)}
         plan = sc.plan(sc.controller_model(plant))
-        custom = {"scenario": sid, **recording_metadata(plan, thesis_scenario(sc, plant))}
         assert recorded_crossing_times(custom) == [c.t for c in plan.crossings]
         assert recorded_thesis(custom) == (sid in THESIS_SCENARIOS)
     # A bag from before: the crossings unknown, the thesis' by the scenario id.
