@@ -86,6 +86,7 @@ from rpr_interfaces.command_interface import (
     TOPIC_FORWARD_COMMANDS,
 )
 from rpr_interfaces.contract import (
+    ACTUATED_JOINT_NAMES,
     EVENT_ERROR,
     EVENT_FINISHED,
     EVENT_MATCHED,
@@ -98,6 +99,7 @@ from rpr_interfaces.contract import (
     format_event,
     parse_event,
 )
+from rpr_interfaces.parameter_spec import ParameterSpec
 from rpr_interfaces.topics import (
     RECORDED_TOPIC_TYPES,
     TOPIC_CONTROLLER_MARKERS,
@@ -176,6 +178,8 @@ RUN_OWNED: dict[tuple[str, str], str] = {
     ("recorder", "custom_data"): "rpr-run records the values the nodes run with",
     ("plant", "mode"): "use --realtime",
     ("plant", "required_subscribers"): "rpr-run starts the plant for its controller and recorder",
+    ("controller", "actuated_joints"): "the plant reads a forward command in the order "
+    + ", ".join(ACTUATED_JOINT_NAMES),
     **{
         (node, name): owner
         for name, owner in SHARED_PARAMETERS.items()
@@ -563,7 +567,7 @@ def _overrides(data: Mapping[str, object], node: str) -> dict[str, object]:
     return out
 
 
-def _specs(node: str, values: Mapping[str, object]) -> list:
+def _specs(node: str, values: Mapping[str, object]) -> list[ParameterSpec]:
     """The ParameterSpecs of the plant (for the mode in ``values``) or of the controller."""
     if node == "plant":
         return [MODE_SPEC, *parameter_specs(str(values.get("mode", MODE_SPEC.default)))]

@@ -229,8 +229,13 @@ def test_a_shared_parameter_set_apart_is_refused_before_the_run(
             "plant.required_subscribers is set by rpr-run, not by --params: rpr-run starts the "
             "plant for its controller and recorder",
         ),
+        (
+            {"controller": {"actuated_joints": ["zeta2", "zeta1", "theta1"]}},
+            "controller.actuated_joints is set by rpr-run, not by --params: the plant reads a "
+            "forward command in the order theta1, zeta1, zeta2",
+        ),
     ],
-    ids=["bag", "all-bag", "mode", "topics", "custom_data", "required_subscribers"],
+    ids=["bag", "all-bag", "mode", "topics", "custom_data", "required_subscribers", "order"],
 )
 def test_what_rpr_run_sets_is_refused_in_params(
     tmp_path: Path, capsys, sections: dict, message: str
