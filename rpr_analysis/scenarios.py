@@ -666,9 +666,10 @@ def recording_metadata(scenario: Scenario, plant: ManipulatorParams) -> dict[str
 def run_metadata(plan: MotionPlan, thesis: bool) -> dict[str, str]:
     """What a bag keeps about its run (``custom_data``) for its report.
 
-    ``thesis``: ``true`` if the run is one of the thesis' (``thesis``);
-    ``crossings``: the crossing times [s] of ``plan``, the one the controller
-    runs, comma-separated (empty without a crossing).
+    ``thesis``: ``true`` or ``false`` as ``thesis`` says whether the run is
+    one of the thesis' (its scenario is, :func:`thesis_scenario`, run as it
+    says); ``crossings``: the crossing times [s] of ``plan``, the one the
+    controller runs, comma-separated (empty without a crossing).
     """
     return {
         "thesis": "true" if thesis else "false",
