@@ -417,8 +417,10 @@ def scenario_from_dict(
     Besides every key and value: initial_q (if given) must close the loop
     (projecting it changes theta2 and zeta2 by at most
     :data:`LOOP_CLOSURE_TOLERANCE`), both leg lengths must stay above
-    :data:`MIN_LEG_LENGTH` all along the path
-    (:func:`rpr_control.paths.check_workspace`), and the time law must be
+    :data:`MIN_LEG_LENGTH` and within reach all along the path
+    (:func:`rpr_control.paths.check_workspace`), the path must start and end
+    farther than eps from the drive singularity
+    (:func:`rpr_control.paths.check_end_clearance`), and the time law must be
     planned with the controller's model (:func:`rpr_control.planner.plan_motion`:
     a consistent law through every crossing, a given law that stays on the
     path).  ``where`` names the file in a message.
@@ -484,6 +486,7 @@ def scenario_from_dict(
         _check_initial_pose(q0, plant, where)
     try:
         paths.check_workspace(plant, path, MIN_LEG_LENGTH)
+        paths.check_end_clearance(plant, path, settings.singularity_eps)
     except ValueError as exc:
         raise ConfigError(f"{where}: path: {exc}") from None
     consistent = data["trajectory"] == "consistent"

@@ -11,10 +11,12 @@ Three path types:
 Every path gives ``derivatives(s)``: shape (..., 4, 3), the rows x, dx/ds,
 d^2x/ds^2, d^3x/ds^3 [m, m, rad per m^k].  :func:`time_derivatives` turns
 them and a time law s(t) into the desired pose and its first three time
-derivatives.  Against a manipulator: :func:`check_workspace` rejects a path on
-which a leg length reaches zero (|Gamma| = zeta1 zeta2 = 0, the
-inverse-kinematics singularity) and :func:`find_crossings` finds where the
-path crosses (or touches) the drive singularity |A| = 0 (Eq. 4.104).
+derivatives.  Against a manipulator: :func:`check_workspace` rejects a path
+beyond the manipulator's reach (:func:`max_leg_length`) or on which a leg
+length reaches zero (|Gamma| = zeta1 zeta2 = 0, the inverse-kinematics
+singularity), :func:`find_crossings` finds where the path crosses (or touches)
+the drive singularity |A| = 0 (Eq. 4.104) and :func:`check_end_clearance`
+rejects a path that starts or ends within eps of it.
 
 numpy and the standard library only; lengths in m, angles in rad.
 """
@@ -46,8 +48,10 @@ __all__ = [
     "Path",
     "PathBatch",
     "WaypointPath",
+    "check_end_clearance",
     "check_workspace",
     "find_crossings",
+    "max_leg_length",
     "sample_grid",
     "time_derivatives",
 ]
@@ -57,6 +61,15 @@ SAMPLE_STEP = 1e-3
 
 MIN_SAMPLES = 1500
 """Fewest sample intervals along a path: the thesis line (L = 1.5 m) gets the 1 mm step."""
+
+MAX_SAMPLES = 100_000
+"""Most sample intervals along a path: a grid is never sized by the length alone.  Every line
+or arc within the reach of :func:`max_leg_length` (at most 2 pi (10.2 m) = 64 m long for the
+thesis' manipulator) gets the 1 mm step; a longer waypoint curve a coarser one."""
+
+REACH_FACTOR = 10.0
+"""A leg may be at most this many times the manipulator's largest dimension max(a, b, c) long
+(:func:`max_leg_length`): the model's legs have no stroke limit of their own."""
 
 BISECTION_TOLERANCE = 1e-14
 """Width [m] to which a crossing or an extremum of |A| is bisected."""
@@ -241,7 +254,12 @@ class ArcPath(Path):
         _finite("arc theta3", self.theta3, "rad")
         if self.theta3_end is not None:
             _finite("arc theta3_end", self.theta3_end, "rad")
-        object.__setattr__(self, "length", float(self.radius) * abs(sweep))
+        length = float(self.radius) * abs(sweep)
+        if not math.isfinite(length):
+            raise ValueError(
+                f"arc radius={self.radius!r} m sweeping {sweep!r} rad is not a finite length"
+            )
+        object.__setattr__(self, "length", length)
 
     @property
     def _rotation_rate(self) -> float:
@@ -590,9 +608,20 @@ def time_derivatives(path: Path | PathBatch, s: np.ndarray) -> np.ndarray:
 
 
 def sample_grid(path: Path) -> np.ndarray:
-    """Evenly spaced s [m] along ``path``: max(MIN_SAMPLES, ceil(L / SAMPLE_STEP)) intervals."""
-    intervals = max(MIN_SAMPLES, math.ceil(path.length / SAMPLE_STEP))
+    """Evenly spaced s [m] along ``path``: ceil(L / SAMPLE_STEP) intervals, clipped to
+    [MIN_SAMPLES, MAX_SAMPLES]."""
+    intervals = math.ceil(min(max(path.length / SAMPLE_STEP, MIN_SAMPLES), MAX_SAMPLES))
     return np.linspace(0.0, path.length, intervals + 1)
+
+
+def max_leg_length(p: ManipulatorParams) -> float:
+    """The longest leg [m] a path may ask of ``p``: REACH_FACTOR max(a, b, c).
+
+    The model's prismatic legs have no stroke limit; this bound stands for
+    one, so that a path far outside any workspace of a manipulator of that
+    size is refused before it is sampled.
+    """
+    return REACH_FACTOR * max(p.a, p.b, p.c)
 
 
 def _leg_lengths(p: ManipulatorParams, path: Path, s: np.ndarray) -> np.ndarray:
@@ -648,8 +677,12 @@ def _shortest(p: ManipulatorParams, path: Path, leg: int, lo: float, hi: float) 
 def check_workspace(
     p: ManipulatorParams, path: Path, min_leg: float = WORKSPACE_RESOLUTION
 ) -> None:
-    """Check that both leg lengths stay above ``min_leg`` [m] all along ``path``.
+    """Check that both leg lengths stay above ``min_leg`` [m] and within reach along ``path``.
 
+    Within reach: at most :func:`max_leg_length` at both ends, checked
+    first (two poses: a path far outside the workspace is refused before it
+    is sampled), then at the samples (the bound stands for a stroke, not a
+    singularity: it is not certified between samples).
     A leg length of zero is the inverse-kinematics singularity |Gamma| =
     zeta1 zeta2 = 0.  The legs run from A = (0, 0) to B = P - c
     e^{j(theta3 + alpha)} and from C = (a, 0) to D = B + b e^{j theta3}; as
@@ -667,12 +700,15 @@ def check_workspace(
     ------
     ValueError
         One sentence naming s, the pose, the leg and its length where the path leaves the
-        workspace.
+        workspace (beyond the reach, or too close to a leg's base).
     """
+    ends = np.array([0.0, path.length])
+    _check_reach(p, path, ends, _leg_lengths(p, path, ends))
     offset = abs(p.b - p.c * complex(math.cos(p.alpha), math.sin(p.alpha)))
     rate = 1.0 + max(p.c, offset) * path.rotation_rate_bound
     grid = sample_grid(path)
     z_grid = _leg_lengths(p, path, grid)
+    _check_reach(p, path, grid, z_grid)
     lo, hi, z_lo, z_hi = grid[:-1], grid[1:], z_grid[:-1], z_grid[1:]
     while True:
         bound = 0.5 * (z_lo + z_hi - rate * (hi - lo)[:, None])
@@ -693,6 +729,26 @@ def check_workspace(
         z_lo, z_hi = np.concatenate((z_lo, z_mid)), np.concatenate((z_mid, z_hi))
         order = np.argsort(lo)
         lo, hi, z_lo, z_hi = lo[order], hi[order], z_lo[order], z_hi[order]
+
+
+def _check_reach(p: ManipulatorParams, path: Path, s: np.ndarray, lengths: np.ndarray) -> None:
+    """Raise the ValueError of :func:`check_workspace` if a leg at s (n,) [m] is too long.
+
+    ``lengths`` (n, 2) [m]: zeta1 and zeta2 there; the first sample where one
+    exceeds :func:`max_leg_length` (or is not a number) is named.
+    """
+    longest = max_leg_length(p)
+    beyond = np.flatnonzero(~np.all(lengths <= longest, axis=1))
+    if beyond.size:
+        k = int(beyond[0])
+        leg = int(np.argmax(np.where(np.isnan(lengths[k]), np.inf, lengths[k])))
+        raise ValueError(
+            f"the path leaves the workspace at s = {s[k]:.6g} m of {path.length:.6g} m, pose "
+            f"{_pose_text(path.pose(s[k]))}: leg {leg + 1} length zeta{leg + 1} would be "
+            f"{lengths[k, leg]:.4g} m, beyond the reach of {longest:g} m ({REACH_FACTOR:g} "
+            f"times the manipulator's largest dimension max(a, b, c) = {longest / REACH_FACTOR:g} "
+            "m, a bound that stands for the stroke its legs do not state)"
+        )
 
 
 def _report_short_leg(
@@ -760,6 +816,32 @@ def _determinant(p: ManipulatorParams, path: Path, s: object) -> tuple[np.ndarra
     return drive_determinant(p, q), slope, singularity_distance(q)
 
 
+def check_end_clearance(p: ManipulatorParams, path: Path, eps: float) -> None:
+    """Check that ``path`` starts and ends farther than ``eps`` [rad] from the drive singularity.
+
+    The distance is that of the switching law (theta3 - theta2 to the
+    nearest multiple of pi, :func:`rpr_plant.model.singularity_distance`):
+    a motion at rest inside the neighbourhood where the modified law acts
+    has no speed with which to cross (a path that ends on the singularity
+    only touches it) and starts or ends under the modified law.
+
+    Raises
+    ------
+    ValueError
+        One sentence naming the end, its distance and eps (in degrees).
+    """
+    for name, s in (("starts", 0.0), ("ends", path.length)):
+        q, _ = inverse_kinematics(p, path.pose(s))
+        distance = float(singularity_distance(q))
+        if distance < eps:
+            raise ValueError(
+                f"the path {name} {math.degrees(distance):.4g} deg from the drive singularity "
+                f"(at s = {s:.6g} m, pose {_pose_text(path.pose(s))}), within eps = "
+                f"{math.degrees(eps):g} deg, where a motion at rest cannot cross it; start and "
+                "end the path farther than eps from it"
+            )
+
+
 def _bisect(function: object, lo: float, hi: float) -> float:
     """A sign change of ``function`` (float -> float) in [lo, hi], to BISECTION_TOLERANCE [m]."""
     flo = function(lo)
@@ -786,7 +868,8 @@ def find_crossings(p: ManipulatorParams, path: Path) -> Crossings:
     TANGENCY_TOLERANCE of the singularity it is a tangency; beyond it and
     of the opposite sign to its samples it holds two crossings between
     them, both bisected.  Two crossings with |A| within the tolerance all
-    the way between them are one tangency.  Features of |A| narrower than
+    the way between them are one tangency, and so is an end of the path
+    within it (the path ends on the singularity without crossing it).  Features of |A| narrower than
     the sample step with no sign change of |A| or of its slope at the
     samples are not seen.
     """
@@ -806,6 +889,9 @@ def find_crossings(p: ManipulatorParams, path: Path) -> Crossings:
     for k in np.flatnonzero(f == 0.0):
         inside = 0 < k < len(grid) - 1
         (crossings if inside and f[k - 1] * f[k + 1] < 0.0 else tangencies).append(float(grid[k]))
+    for k in (0, len(grid) - 1):
+        if f[k] != 0.0 and distance[k] <= TANGENCY_TOLERANCE:
+            tangencies.append(float(grid[k]))
     for k in np.flatnonzero(df[:-1] * df[1:] < 0.0):
         lo, hi = float(grid[k]), float(grid[k + 1])
         s_e = _bisect(slope, lo, hi)
