@@ -608,8 +608,10 @@ def time_derivatives(path: Path | PathBatch, s: np.ndarray) -> np.ndarray:
 
 
 def sample_grid(path: Path) -> np.ndarray:
-    """Evenly spaced s [m] along ``path``: ceil(L / SAMPLE_STEP) intervals, clipped to
-    [MIN_SAMPLES, MAX_SAMPLES]."""
+    """Evenly spaced s [m] along ``path``: ceil(L / SAMPLE_STEP) intervals, within the bounds.
+
+    At least MIN_SAMPLES and at most MAX_SAMPLES intervals.
+    """
     intervals = math.ceil(min(max(path.length / SAMPLE_STEP, MIN_SAMPLES), MAX_SAMPLES))
     return np.linspace(0.0, path.length, intervals + 1)
 

@@ -212,13 +212,22 @@ def _residual_terms(
 ) -> tuple[np.ndarray, np.ndarray, float, float]:
     """(q, qd, r0, r1): the residual of Eq. (4.107) at (s, v) is r0 + r1 a [N.m].
 
-    x-ddot = x'(s) a + x''(s) v^2 (chain rule), qdd from Eq. (4.163).
+    x-ddot = x'(s) a + x''(s) v^2 (chain rule), qdd from Eq. (4.163).  The
+    residual is affine in qdd and qdd in x-ddot, with slopes that do not
+    depend on the speed, so r1 is taken at rest (a = 1 against a = 0 there):
+    taken at speed it would be the difference of two terms of size v^2,
+    which loses the digits of r1 (a relative 1e-5 at v = 3e5 m/s).
     """
-    zero, unit = (time_derivatives(path, np.array([s, v, a, 0.0])) for a in (0.0, 1.0))
+    zero = time_derivatives(path, np.array([s, v, 0.0, 0.0]))
     q, qd = inverse_kinematics(p, zero[0], zero[1])
     r0 = consistency_residual(p, q, qd, joint_accelerations(p, q, qd, zero[2]))
-    r1 = consistency_residual(p, q, qd, joint_accelerations(p, q, qd, unit[2])) - r0
-    return q, qd, float(r0), float(r1)
+    rest = np.zeros_like(qd)
+    _, still, unit, _ = time_derivatives(path, np.array([s, 0.0, 1.0, 0.0]))
+    r_still, r_unit = (
+        consistency_residual(p, q, rest, joint_accelerations(p, q, rest, xdd))
+        for xdd in (still, unit)
+    )
+    return q, qd, float(r0), float(r_unit - r_still)
 
 
 def consistent_acceleration(p: ManipulatorParams, path: Path, s: float, v: float) -> float:
