@@ -2,7 +2,9 @@
 
 Reproductions of the issue: ``omega0 = 10000`` (the accepted maximum) on
 scenario 1 puts zeta1 at -5.3e6 m after two steps; ``eps_deg: 89`` makes
-the modified law fail at rest at t = 0.  The plant's sessions
+the modified law fail at rest at t = 0 (since issue 20 a scenario file cannot
+ask for it -- its path starts within eps of the singularity -- so it is set
+on scenario 1 in memory, as a live change of singularity_eps would).  The plant's sessions
 (:mod:`rpr_plant.stepping`), the offline engine and ``rpr-sim`` must stop
 at the first unphysical state (:mod:`rpr_plant.divergence`), naming the
 step, the state and the likely cause; ``rpr-run`` reports the plant's line
@@ -11,6 +13,7 @@ and leaves a closed bag.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import subprocess
 import sys
@@ -26,12 +29,18 @@ from support import DEFAULT, consistent_states
 from rpr_analysis import sim
 from rpr_analysis.bagio import read_bag
 from rpr_analysis.offline import RunFailure, simulate, simulate_batch
-from rpr_analysis.scenarios import config_dir, load_manipulator, load_scenarios, read_yaml
+from rpr_analysis.scenarios import (
+    Scenario,
+    config_dir,
+    load_manipulator,
+    load_scenarios,
+    read_yaml,
+)
 from rpr_control.guard import GuardedController
 from rpr_control.law import SampledController
 from rpr_interfaces.contract import ERROR, EXIT_FAILURE
 from rpr_plant.divergence import LOOP_CLOSURE_DRIFT, state_fault, unphysical_states
-from rpr_plant.model import loop_closure
+from rpr_plant.model import ManipulatorParams, loop_closure
 from rpr_plant.stepping import End, LockstepSession, PlantSettings, RealtimeSession, State
 
 BIN = Path(sys.executable).parent
@@ -54,16 +63,22 @@ def plant_settings(mode: str, steps: int = 50) -> PlantSettings:
 
 @pytest.fixture(scope="module")
 def diverging(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Scenario 1 of the shipped file with omega0 = 1e4 (``om``) and eps_deg = 89 (``eps``)."""
+    """Scenario 1 of the shipped file with omega0 = 1e4 (``om``)."""
     data = read_yaml(config_dir() / "scenarios.yaml")
     data["scenarios"] = {
         "1": data["scenarios"]["1"],
         "om": {"controller": {"omega0": 10000.0}},
-        "eps": {"controller": {"eps_deg": 89.0}},
     }
     path = tmp_path_factory.mktemp("diverging") / "scenarios.yaml"
     path.write_text(yaml.safe_dump(data))
     return path
+
+
+def eps_89(diverging: Path, plant: ManipulatorParams) -> Scenario:
+    """Scenario 1 with eps_deg = 89 (``eps``), set in memory: its path starts 46.6 deg away."""
+    one = load_scenarios(diverging, plant)["1"]
+    settings = one.controller.with_changes(singularity_eps=math.radians(89.0))
+    return dataclasses.replace(one, id="eps", controller=settings)
 
 
 def test_unphysical_states_batch_and_single_agree() -> None:
@@ -145,7 +160,7 @@ def test_the_nodes_loop_with_eps_89_stops_at_the_first_unphysical_state(divergin
     took is physical.
     """
     plant = load_manipulator()
-    scenario = load_scenarios(diverging, plant)["eps"]
+    scenario = eps_89(diverging, plant)
     model = scenario.controller_model(plant)
     guarded = GuardedController(
         SampledController(scenario.controller, model, scenario.motion(model), scenario.dt)
@@ -201,7 +216,7 @@ def test_a_law_failing_at_rest_in_the_modified_law_names_its_cause(diverging: Pa
     """eps_deg = 89: the modified law runs 40 deg from the singularity, singular at rest."""
     plant = load_manipulator()
     with pytest.raises(RunFailure) as failure:
-        simulate(load_scenarios(diverging, plant)["eps"], plant)
+        simulate(eps_89(diverging, plant), plant)
     text = str(failure.value)
     assert text.startswith("scenario eps: the control law failed at step 0 (t = 0 s): "), text
     assert "likely cause: the modified law (Eq. 4.224) runs 40.5 deg" in text
