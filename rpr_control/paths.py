@@ -67,6 +67,9 @@ MAX_SAMPLES = 100_000
 or arc within the reach of :func:`max_leg_length` (at most 2 pi (10.2 m) = 64 m long for the
 thesis' manipulator) gets the 1 mm step; a longer waypoint curve a coarser one."""
 
+REACH_SAMPLES = 64
+"""Intervals of the coarse grid on which the reach is checked before the path is sampled."""
+
 REACH_FACTOR = 10.0
 """A leg may be at most this many times the manipulator's largest dimension max(a, b, c) long
 (:func:`max_leg_length`): the model's legs have no stroke limit of their own."""
@@ -681,10 +684,10 @@ def check_workspace(
 ) -> None:
     """Check that both leg lengths stay above ``min_leg`` [m] and within reach along ``path``.
 
-    Within reach: at most :func:`max_leg_length` at both ends, checked
-    first (two poses: a path far outside the workspace is refused before it
-    is sampled), then at the samples (the bound stands for a stroke, not a
-    singularity: it is not certified between samples).
+    Within reach: at most :func:`max_leg_length` on REACH_SAMPLES intervals,
+    checked first (a path far outside the workspace is refused before it is
+    sampled finely), then at the samples (the bound stands for a stroke, not
+    a singularity: it is not certified between samples).
     A leg length of zero is the inverse-kinematics singularity |Gamma| =
     zeta1 zeta2 = 0.  The legs run from A = (0, 0) to B = P - c
     e^{j(theta3 + alpha)} and from C = (a, 0) to D = B + b e^{j theta3}; as
@@ -704,8 +707,8 @@ def check_workspace(
         One sentence naming s, the pose, the leg and its length where the path leaves the
         workspace (beyond the reach, or too close to a leg's base).
     """
-    ends = np.array([0.0, path.length])
-    _check_reach(p, path, ends, _leg_lengths(p, path, ends))
+    coarse = np.linspace(0.0, path.length, REACH_SAMPLES + 1)
+    _check_reach(p, path, coarse, _leg_lengths(p, path, coarse))
     offset = abs(p.b - p.c * complex(math.cos(p.alpha), math.sin(p.alpha)))
     rate = 1.0 + max(p.c, offset) * path.rotation_rate_bound
     grid = sample_grid(path)
@@ -745,9 +748,10 @@ def _check_reach(p: ManipulatorParams, path: Path, s: np.ndarray, lengths: np.nd
         k = int(beyond[0])
         leg = int(np.argmax(np.where(np.isnan(lengths[k]), np.inf, lengths[k])))
         raise ValueError(
-            f"the path leaves the workspace at s = {s[k]:.6g} m of {path.length:.6g} m, pose "
-            f"{_pose_text(path.pose(s[k]))}: leg {leg + 1} length zeta{leg + 1} would be "
-            f"{lengths[k, leg]:.4g} m, beyond the reach of {longest:g} m ({REACH_FACTOR:g} "
+            f"the path goes out of the manipulator's reach: at s = {s[k]:.6g} m of its "
+            f"{path.length:.6g} m, pose {_pose_text(path.pose(s[k]))}, leg {leg + 1} length "
+            f"zeta{leg + 1} would be {lengths[k, leg]:.4g} m, more than the reach of {longest:g} m "
+            f"({REACH_FACTOR:g} "
             f"times the manipulator's largest dimension max(a, b, c) = {longest / REACH_FACTOR:g} "
             "m, a bound that stands for the stroke its legs do not state)"
         )

@@ -11,7 +11,6 @@ planner's affine split of it.
 from __future__ import annotations
 
 import math
-import time
 import tracemalloc
 from pathlib import Path
 
@@ -46,12 +45,10 @@ THESIS = ManipulatorParams()
 S_D = 0.6618041289032811
 """The thesis line's crossing [m]: a line of this length ends on the singular point."""
 
-MAX_PEAK_BYTES = 50e6
-"""Most memory [B] (tracemalloc peak) a refused huge path may take: the 100 000-sample grid
-is 2 MB per array; today's refusal samples two poses.  Main asked for 7.5 GiB and 39 GiB."""
-
-MAX_SECONDS = 0.5
-"""A refused huge path is found in well under a second (a loose bound: main took minutes)."""
+MAX_PEAK_BYTES = 5e6
+"""Most memory [B] (tracemalloc peak) a refused huge path may take: the refusal takes 40-200 kB
+(65 poses); sampling the capped fine grid (9.6 MB of derivatives) would exceed it, and main
+asked for 7.5 GiB (the line) and 39 GiB (the arc)."""
 
 
 def scenario_file(tmp_path: Path, path: dict, **overrides: object) -> Path:
@@ -89,9 +86,9 @@ def refused(main, file: Path, capsys) -> str:
 
 
 @pytest.mark.parametrize(
-    ("path", "leg"),
+    ("path", "where"),
     [
-        (dict(THESIS_LINE, length=1.0e6), "leg 2 length zeta2 would be 1e+06 m"),
+        (dict(THESIS_LINE, length=1.0e6), "s = 15625 m of its 1e+06 m"),
         (
             {
                 "type": "arc",
@@ -101,26 +98,38 @@ def refused(main, file: Path, capsys) -> str:
                 "sweep_deg": 300.0,
                 "theta3_deg": 300.0,
             },
-            "leg 1 length zeta1 would be 1e+06 m",
+            "s = 0 m of its 5.23599e+06 m",
+        ),
+        (
+            {
+                "type": "waypoints",
+                "points": [
+                    [0.8, 0.916, 320.0],
+                    [1e6, 0.0, 320.0],
+                    [0.0, 1e6, 320.0],
+                    [0.9, 0.9, 320.0],
+                ],
+            },
+            "s = 56805.6 m of its 3.63556e+06 m",
         ),
     ],
-    ids=["line-1e6", "arc-radius-1e6"],
+    ids=["line-1e6", "arc-radius-1e6", "waypoints-out-1e6"],
 )
 def test_a_path_beyond_the_reach_is_refused_at_once_by_plan_sim_and_run(
-    tmp_path: Path, capsys, path: dict, leg: str
+    tmp_path: Path, capsys, path: dict, where: str
 ) -> None:
     file = scenario_file(tmp_path, path)
+    # The memory bound stands for the time too (no test depends on wall-clock speed): the
+    # work is proportional to the samples taken, 65 poses here.
     tracemalloc.start()
-    start = time.perf_counter()
     try:
         line = refused(plan_cli.main, file, capsys)
-        elapsed = time.perf_counter() - start
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
-    assert peak < MAX_PEAK_BYTES and elapsed < MAX_SECONDS
-    assert line.startswith("rpr-plan: error: ") and "path: the path leaves the workspace" in line
-    assert f"{leg}, beyond the reach of 10 m (10 times the manipulator's largest" in line
+    assert peak < MAX_PEAK_BYTES
+    assert line.startswith("rpr-plan: error: ") and "path: the path goes out of the" in line
+    assert where in line and "m, more than the reach of 10 m (10 times the manipulator's" in line
     for main, prog in ((sim_cli.main, "rpr-sim"), (run_cli.main, "rpr-run")):
         assert refused(main, file, capsys) == line.replace("rpr-plan", prog, 1)
 
