@@ -688,6 +688,7 @@ def check_workspace(
     checked first (a path far outside the workspace is refused before it is
     sampled finely), then at the samples (the bound stands for a stroke, not
     a singularity: it is not certified between samples).
+
     A leg length of zero is the inverse-kinematics singularity |Gamma| =
     zeta1 zeta2 = 0.  The legs run from A = (0, 0) to B = P - c
     e^{j(theta3 + alpha)} and from C = (a, 0) to D = B + b e^{j theta3}; as
@@ -751,9 +752,9 @@ def _check_reach(p: ManipulatorParams, path: Path, s: np.ndarray, lengths: np.nd
             f"the path goes out of the manipulator's reach: at s = {s[k]:.6g} m of its "
             f"{path.length:.6g} m, pose {_pose_text(path.pose(s[k]))}, leg {leg + 1} length "
             f"zeta{leg + 1} would be {lengths[k, leg]:.4g} m, more than the reach of {longest:g} m "
-            f"({REACH_FACTOR:g} "
-            f"times the manipulator's largest dimension max(a, b, c) = {longest / REACH_FACTOR:g} "
-            "m, a bound that stands for the stroke its legs do not state)"
+            f"({REACH_FACTOR:g} times the manipulator's largest dimension max(a, b, c) = "
+            f"{longest / REACH_FACTOR:g} m, a bound that stands for the stroke its legs do not "
+            "state)"
         )
 
 
@@ -875,9 +876,9 @@ def find_crossings(p: ManipulatorParams, path: Path) -> Crossings:
     of the opposite sign to its samples it holds two crossings between
     them, both bisected.  Two crossings with |A| within the tolerance all
     the way between them are one tangency, and so is an end of the path
-    within it (the path ends on the singularity without crossing it).  Features of |A| narrower than
-    the sample step with no sign change of |A| or of its slope at the
-    samples are not seen.
+    within it (the path ends on the singularity without crossing it).
+    Features of |A| narrower than the sample step with no sign change of |A|
+    or of its slope at the samples are not seen.
     """
 
     def value(s: float) -> float:

@@ -214,7 +214,7 @@ def _residual_terms(
 
     x-ddot = x'(s) a + x''(s) v^2 (chain rule), qdd from Eq. (4.163).  The
     residual is affine in qdd and qdd in x-ddot, with slopes that do not
-    depend on the speed, so r1 is taken at rest (a = 1 against a = 0 there):
+    depend on the speed, so r1 is taken at rest (x-ddot = x'(s) against 0):
     taken at speed it would be the difference of two terms of size v^2,
     which loses the digits of r1 (a relative 1e-5 at v = 3e5 m/s).
     """
@@ -222,10 +222,9 @@ def _residual_terms(
     q, qd = inverse_kinematics(p, zero[0], zero[1])
     r0 = consistency_residual(p, q, qd, joint_accelerations(p, q, qd, zero[2]))
     rest = np.zeros_like(qd)
-    _, still, unit, _ = time_derivatives(path, np.array([s, 0.0, 1.0, 0.0]))
     r_still, r_unit = (
         consistency_residual(p, q, rest, joint_accelerations(p, q, rest, xdd))
-        for xdd in (still, unit)
+        for xdd in (np.zeros(3), path.derivatives(s)[1])
     )
     return q, qd, float(r0), float(r_unit - r_still)
 
