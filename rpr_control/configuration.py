@@ -28,7 +28,15 @@ from dataclasses import fields
 from typing import Any
 
 from rpr_control.law import ControllerSettings, SampledController, binomial_gains
-from rpr_control.paths import PATH_TYPES, ArcPath, LinePath, Path, WaypointPath
+from rpr_control.paths import (
+    PATH_TYPES,
+    ArcPath,
+    LinePath,
+    Path,
+    WaypointPath,
+    check_end_clearance,
+    check_workspace,
+)
 from rpr_control.planner import AUTO, plan_motion
 from rpr_plant.model import ManipulatorParams
 
@@ -246,7 +254,10 @@ def controller_from_parameters(values: Mapping[str, Any]) -> SampledController:
 
     Its settings come from :func:`settings_from_parameters`, its model from
     :func:`model_from_parameters`, its desired motion from ``trajectory``,
-    the path (:func:`path_from_parameters`), ``duration`` [s] and the
+    the path (:func:`path_from_parameters`: within the model's reach, legs
+    never zero, :func:`rpr_control.paths.check_workspace`, and both ends
+    farther than ``singularity_eps`` from the drive singularity,
+    :func:`rpr_control.paths.check_end_clearance`), ``duration`` [s] and the
     crossings (:func:`crossings_from_parameters`), planned with that model
     (:func:`rpr_control.planner.plan_motion`); ``dt`` [s] is its sampling
     period.
@@ -254,6 +265,8 @@ def controller_from_parameters(values: Mapping[str, Any]) -> SampledController:
     settings = settings_from_parameters(values)
     model = model_from_parameters(values)
     path = path_from_parameters(values)
+    check_workspace(model, path)
+    check_end_clearance(model, path, settings.singularity_eps)
     duration = _positive("duration", values["duration"], "s")
     dt = _positive("dt", values["dt"], "s")
     crossings = crossings_from_parameters(values)

@@ -224,3 +224,28 @@ def test_rpr_plan_calls_the_short_duration_consistent(tmp_path: Path) -> None:
     file = scenario_file(tmp_path, dict(THESIS_LINE, length=1.5), duration=1e-5, dt=1e-5)
     check = check_scenario(load_scenario("s", file), THESIS)
     assert not any("inconsistent" in reason for reason in check.reasons)
+
+
+@pytest.mark.parametrize(
+    ("controller", "text"),
+    [
+        ({"path.length": 1.0e6}, "path goes out of the manipulator's reach: at s = 15625 m"),
+        ({"singularity_eps": 1.0}, "the path starts 46.6 deg from the drive singularity"),
+    ],
+    ids=["length-1e6", "eps-1-rad"],
+)
+def test_rpr_run_params_are_held_to_the_same_path_checks(
+    tmp_path: Path, capsys, controller: dict, text: str
+) -> None:
+    # The controller node's own start-up check (controller_from_parameters), which rpr-run
+    # applies to a --params file before anything starts.
+    file = scenario_file(tmp_path, dict(THESIS_LINE, length=1.5))
+    params = tmp_path / "params.yaml"
+    params.write_text(yaml.safe_dump({"controller": {"ros__parameters": controller}}))
+    argv = ["--scenario", "s", "--scenarios-file", str(file), "--params", str(params)]
+    assert run_cli.main(argv) == EXIT_BAD_INPUT
+    captured = capsys.readouterr()
+    assert (
+        captured.err.startswith(f"rpr-run: error: {params}: controller: ") and text in captured.err
+    )
+    assert len(captured.err.splitlines()) == 1
