@@ -30,7 +30,15 @@ from dataclasses import fields
 from typing import Any
 
 from rpr_control.law import ControllerSettings, SampledController, binomial_gains
-from rpr_control.paths import PATH_TYPES, ArcPath, LinePath, Path, WaypointPath
+from rpr_control.paths import (
+    PATH_TYPES,
+    ArcPath,
+    LinePath,
+    Path,
+    WaypointPath,
+    check_end_clearance,
+    check_workspace,
+)
 from rpr_control.planner import AUTO, MotionPlan, plan_motion
 from rpr_plant.model import ManipulatorParams
 
@@ -261,13 +269,18 @@ def controller_from_parameters(values: Mapping[str, Any]) -> SampledController:
 def plan_from_parameters(values: Mapping[str, Any]) -> MotionPlan:
     """The motion plan of the node's parameter values; ValueError if one is invalid.
 
-    ``trajectory``, the path (:func:`path_from_parameters`), ``duration`` [s]
-    and the crossings (:func:`crossings_from_parameters`), planned with the
+    ``trajectory``, the path (:func:`path_from_parameters`: within the model's
+    reach, legs never zero, :func:`rpr_control.paths.check_workspace`, and both
+    ends farther than ``singularity_eps`` from the drive singularity,
+    :func:`rpr_control.paths.check_end_clearance`), ``duration`` [s] and the
+    crossings (:func:`crossings_from_parameters`), planned with the
     controller's model (:func:`model_from_parameters`) by
     :func:`rpr_control.planner.plan_motion`.
     """
     model = model_from_parameters(values)
     path = path_from_parameters(values)
+    check_workspace(model, path)
+    check_end_clearance(model, path, settings_from_parameters(values).singularity_eps)
     duration = _positive("duration", values["duration"], "s")
     crossings = crossings_from_parameters(values)
     return plan_motion(model, path, values["trajectory"], duration, crossings)
