@@ -17,7 +17,9 @@ simulated time by 1/fps (real-time playback), except within ``slow_window``
 time (0.1 plays those 2 x 50 ms ten times slower).  A crossing is an instant
 where sin(theta3 - theta2) changes sign between two samples (linearly
 interpolated; a sample where it is exactly zero counts too).  Each frame
-shows the sample nearest to its time.
+shows the sample nearest to its time.  An animation has at most
+:data:`MAX_FRAMES` frames (each is held in memory until the file is
+written); :func:`check_frames` refuses more, naming a speed that fits.
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize
 from PIL import Image
 
+from rpr_analysis.cli import ProgressLine, atomic_write
 from rpr_analysis.offline import TimeSeries
 from rpr_interfaces.contract import MODE_NAMES
 from rpr_plant.geometry import mechanism_points, singularity_locus
@@ -47,11 +50,13 @@ from rpr_plant.model import ManipulatorParams, platform_pose
 
 __all__ = [
     "FORMATS",
+    "MAX_FRAMES",
     "SLOW_WINDOW",
     "AnimationError",
     "RenderedAnimation",
     "add_animation_arguments",
     "animate",
+    "check_frames",
     "check_request",
     "crossing_times",
     "frame_times",
@@ -68,6 +73,9 @@ matplotlib.use("Agg")
 
 SLOW_WINDOW = 0.05
 """Half-width [s of simulated time] of the span around each crossing played at ``speed``."""
+
+MAX_FRAMES = 3000
+"""The most frames an animation has: a minute of playback at 50 frames per second."""
 
 _FIGURE_SIZE = (10.0, 4.5)
 """Inches; at _DPI, 800 x 360 pixels."""
@@ -104,6 +112,25 @@ def crossing_times(series: TimeSeries) -> np.ndarray:
     return np.sort(np.concatenate((at_change, t[s == 0.0])))
 
 
+def _playback(
+    t_start: float, t_end: float, crossings: np.ndarray, speed: float, slow_window: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The edges [s] of the spans of simulated time, which span is slow, and the playback [s]."""
+    crossings = np.asarray(crossings, dtype=float)
+    edges = np.concatenate(([t_start, t_end], crossings - slow_window, crossings + slow_window))
+    edges = np.unique(np.clip(edges, t_start, t_end))
+    middle = 0.5 * (edges[:-1] + edges[1:])
+    slow = np.any(np.abs(middle[:, None] - crossings[None, :]) < slow_window, axis=1)
+    with np.errstate(over="ignore"):
+        playback = np.concatenate(([0.0], np.cumsum(np.diff(edges) / np.where(slow, speed, 1.0))))
+    return edges, slow, playback
+
+
+def _frame_count(playback: float, fps: float) -> float:
+    """Frames of a playback of ``playback`` [s]: a last frame on the end up to round-off is kept."""
+    return math.floor(playback * fps + 1e-9) + 1.0 if math.isfinite(playback * fps) else math.inf
+
+
 def frame_times(
     t_start: float,
     t_end: float,
@@ -118,16 +145,54 @@ def frame_times(
     at the rate ``speed`` within ``slow_window`` of a crossing and 1
     elsewhere (see the module docstring).  The first frame is at t_start, the
     last at or just before t_end: (t_end - t_start) fps + 1 frames at speed 1.
+    Call :func:`check_frames` first: the count is not bounded here.
     """
-    crossings = np.asarray(crossings, dtype=float)
-    edges = np.concatenate(([t_start, t_end], crossings - slow_window, crossings + slow_window))
-    edges = np.unique(np.clip(edges, t_start, t_end))
-    middle = 0.5 * (edges[:-1] + edges[1:])
-    slow = np.any(np.abs(middle[:, None] - crossings[None, :]) < slow_window, axis=1)
-    playback = np.concatenate(([0.0], np.cumsum(np.diff(edges) / np.where(slow, speed, 1.0))))
-    # A last frame that lands on t_end up to round-off is kept.
-    count = int(math.floor(playback[-1] * fps + 1e-9)) + 1
+    edges, _, playback = _playback(t_start, t_end, crossings, speed, slow_window)
+    count = int(_frame_count(float(playback[-1]), fps))
     return np.interp(np.arange(count) / fps, playback, edges)
+
+
+def check_frames(
+    t_start: float,
+    t_end: float,
+    crossings: np.ndarray,
+    speed: float = 1.0,
+    fps: float = 50.0,
+    slow_window: float = SLOW_WINDOW,
+) -> None:
+    """AnimationError if :func:`frame_times` would give more than :data:`MAX_FRAMES` frames.
+
+    The message gives the frame count and the slowest speed that fits (to
+    two significant digits, rounded up), or says that no speed does (a run
+    too long for :data:`MAX_FRAMES` even in real time).
+    """
+    edges, slow, playback = _playback(t_start, t_end, crossings, speed, slow_window)
+    count = _frame_count(float(playback[-1]), fps)
+    if count <= MAX_FRAMES:
+        return
+    frames = (
+        f"{count:.0f} frames"
+        if count < 1e9
+        else f"about {count:.1e} frames"
+        if count < math.inf
+        else "too many frames to count"
+    )
+    spans = np.diff(edges)
+    slow_time, fast_time = float(spans[slow].sum()), float(spans[~slow].sum())
+    spare = (MAX_FRAMES - 1) / fps - fast_time - slow_time
+    if spare < 0.0:
+        raise AnimationError(
+            f"a run of {t_end - t_start:g} s gives {frames} at speed={speed!r}, more "
+            f"than {MAX_FRAMES}: even real time (speed 1) gives "
+            f"{_frame_count(fast_time + slow_time, fps):.0f}"
+        )
+    # The slowest speed s with fast_time + slow_time / s <= (MAX_FRAMES - 1) / fps, rounded up.
+    fits = slow_time / (spare + slow_time)
+    digits = 1 - math.floor(math.log10(fits))
+    fits = min(math.ceil(fits * 10.0**digits) / 10.0**digits, 1.0)
+    raise AnimationError(
+        f"speed={speed!r} gives {frames}, more than {MAX_FRAMES}: a speed of {fits:g} or more fits"
+    )
 
 
 def _nearest_samples(t: np.ndarray, times: np.ndarray) -> np.ndarray:
@@ -380,7 +445,9 @@ def animate(
     if len(series.t) < 2:
         raise AnimationError(f"a run of {len(series.t)} sample(s) cannot be animated (need >= 2)")
     t = np.asarray(series.t, dtype=float)
-    times = frame_times(t[0], t[-1], crossing_times(series), fps, speed, slow_window)
+    crossings = crossing_times(series)
+    check_frames(t[0], t[-1], crossings, speed, fps, slow_window)
+    times = frame_times(t[0], t[-1], crossings, fps, speed, slow_window)
     scene = _Scene(
         series,
         ManipulatorParams() if params is None else params,
@@ -390,24 +457,30 @@ def animate(
     )
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
-        (_write_gif if path.suffix == ".gif" else _write_movie)(scene, path, fps, progress)
+        with atomic_write(path) as partial:
+            (_write_gif if path.suffix == ".gif" else _write_movie)(scene, partial, fps, progress)
     finally:
         plt.close(scene.fig)
     return RenderedAnimation(path, len(times), path.stat().st_size)
 
 
-def progress_printer(label: str, stream: TextIO = sys.stderr) -> Callable[[int, int], None]:
-    """A ``progress`` callback for :func:`animate` keeping one line up to date on ``stream``.
+def progress_printer(
+    label: str, stream: TextIO | None = None, clock: Callable[[], float] = time.monotonic
+) -> Callable[[int, int], None]:
+    """A ``progress`` callback for :func:`animate`: a :class:`~rpr_analysis.cli.ProgressLine`.
 
-    The line reads ``label: done/total frames``; it ends with a newline after
-    the last frame.
+    The line reads ``label: done/total frames``: rewritten in place on a
+    terminal, plain lines a period apart into a file or pipe; the first
+    frame and the last are always shown.  ``clock`` [s] is monotonic.
     """
+    line = ProgressLine(stream)
 
     def report(done: int, total: int) -> None:
-        stream.write(f"\r{label}: {done}/{total} frames")
+        now = clock()
+        if line.due(now) or done == total:
+            line.write(now, f"{label}: {done}/{total} frames")
         if done == total:
-            stream.write("\n")
-        stream.flush()
+            line.close()
 
     return report
 

@@ -1,11 +1,13 @@
-"""What the command-line tools of rpr_analysis share: errors, output checks, bag names, progress."""
+"""What the command-line tools of rpr_analysis share: errors, outputs, bag names, progress."""
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
+import secrets
 import sys
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import TextIO
@@ -16,6 +18,8 @@ __all__ = [
     "PROGRESS_PERIOD_LOG",
     "PROGRESS_PERIOD_TTY",
     "Progress",
+    "ProgressLine",
+    "atomic_write",
     "default_bag_path",
     "fail",
     "interruptible",
@@ -39,16 +43,24 @@ def fail(prog: str, message: str, code: int = 2) -> int:
 def interruptible(prog: str) -> Callable[[Callable[..., int]], Callable[..., int]]:
     """Decorate a tool's ``main``: Ctrl-C gives ``prog: error: interrupted`` and exit code 130.
 
-    Instead of Python's KeyboardInterrupt traceback.
+    Instead of Python's KeyboardInterrupt traceback.  A standard output
+    whose reader has gone (``rpr-sim ... | head``) ends the tool quietly with
+    exit code 1, as Python's documentation of SIGPIPE recommends: the rest
+    of its output goes to the null device, and so does the flush at exit.
     """
 
     def decorate(main: Callable[..., int]) -> Callable[..., int]:
         @functools.wraps(main)
         def guarded(*args: object, **kwargs: object) -> int:
             try:
-                return main(*args, **kwargs)
+                code = main(*args, **kwargs)
+                sys.stdout.flush()
+                return code
             except KeyboardInterrupt:
                 return fail(prog, "interrupted", EXIT_INTERRUPTED)
+            except BrokenPipeError:
+                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+                return 1
 
         return guarded
 
@@ -98,6 +110,40 @@ def output_problem(
     return None
 
 
+@contextlib.contextmanager
+def atomic_write(path: Path) -> Iterator[Path]:
+    """Write ``path`` whole or not at all: the block writes the temporary file it is given.
+
+    The temporary file is in the same directory, hidden, named after
+    ``path`` and ending in the same suffix (writers that pick the format by
+    the suffix keep working).  When the block ends it is flushed to the disk
+    and renamed onto ``path``; if the block or the flush fails it is removed,
+    and a file already at ``path`` is left as it was.
+
+    Raises
+    ------
+    OSError
+        The failure (a full disk, a vanished directory), its ``filename``
+        ``path`` itself rather than the temporary file's.
+    """
+    path = Path(path)
+    partial = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp{path.suffix}")
+    try:
+        yield partial
+        descriptor = os.open(partial, os.O_RDONLY)
+        try:
+            os.fsync(descriptor)
+        finally:
+            os.close(descriptor)
+        os.replace(partial, path)
+    except OSError as exc:
+        partial.unlink(missing_ok=True)
+        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise
+
+
 def default_bag_path(name: str, tag: str) -> Path:
     """``bags/<name>-<UTC time to the millisecond>-<tag>`` below the working directory.
 
@@ -110,14 +156,47 @@ def default_bag_path(name: str, tag: str) -> Path:
     return Path("bags") / f"{name}-{stamp}-{tag}"
 
 
-class Progress:
-    """A progress line: ``<label> t = <sim_time> / <duration> s``, and a detail such as the pass.
+class ProgressLine:
+    r"""One progress line on a stream, that knows whether the stream is a terminal.
 
-    On a terminal the line is rewritten in place, at most every
-    :data:`PROGRESS_PERIOD_TTY`; into a file or pipe a new line is written at
-    most every :data:`PROGRESS_PERIOD_LOG`.  The caller passes the time
+    On a terminal the line is rewritten in place (``\r``), at most every
+    :data:`PROGRESS_PERIOD_TTY`; into a file or pipe each update is a line of
+    its own, at most every :data:`PROGRESS_PERIOD_LOG`, so that a log holds
+    no carriage returns and a few lines only.  The caller passes the time
     ``now`` [s] of one monotonic clock of its choice (the line never reads a
     clock itself).
+
+    Parameters
+    ----------
+    stream
+        Where the line goes (default: standard error).
+    """
+
+    def __init__(self, stream: TextIO | None = None) -> None:
+        self.stream = sys.stderr if stream is None else stream
+        self.tty = self.stream.isatty()
+        self.period = PROGRESS_PERIOD_TTY if self.tty else PROGRESS_PERIOD_LOG
+        self.next_at = -float("inf")
+
+    def due(self, now: float) -> bool:
+        """Whether a line shown at ``now`` would be the first for a period."""
+        return now >= self.next_at
+
+    def write(self, now: float, line: str) -> None:
+        """Show ``line`` now; the next one is due a period after ``now``."""
+        self.next_at = now + self.period
+        self.stream.write(("\r" + line) if self.tty else (line + "\n"))
+        self.stream.flush()
+
+    def close(self) -> None:
+        """End the line on a terminal."""
+        if self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+class Progress(ProgressLine):
+    """A :class:`ProgressLine` ``<label> t = <sim_time> / <duration> s`` and a detail (the pass).
 
     Parameters
     ----------
@@ -130,33 +209,18 @@ class Progress:
     """
 
     def __init__(self, label: str, duration: float, stream: TextIO | None = None) -> None:
+        super().__init__(stream)
         self.label = label
         self.duration = duration
-        self.stream = sys.stderr if stream is None else stream
-        self.tty = self.stream.isatty()
-        self.period = PROGRESS_PERIOD_TTY if self.tty else PROGRESS_PERIOD_LOG
-        self.next_at = -float("inf")
-
-    def due(self, now: float) -> bool:
-        """Whether a line shown at ``now`` would be the first for a period."""
-        return now >= self.next_at
 
     def show(self, now: float, sim_time: float, detail: str = "") -> None:
         """Write the line now; the next one is due a period after ``now``."""
-        self.next_at = now + self.period
         line = f"  {self.label} t = {sim_time:7.3f} / {self.duration:.3f} s"
         if detail:
             line += f"   {detail}"
-        self.stream.write(("\r" + line) if self.tty else (line + "\n"))
-        self.stream.flush()
+        self.write(now, line)
 
     def update(self, now: float, sim_time: float, detail: str = "") -> None:
         """Write the line if it is due, or if ``sim_time`` is the end."""
         if self.due(now) or sim_time >= self.duration:
             self.show(now, sim_time, detail)
-
-    def close(self) -> None:
-        """End the line on a terminal."""
-        if self.tty:
-            self.stream.write("\n")
-            self.stream.flush()

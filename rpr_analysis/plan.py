@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from rpr_analysis.cli import fail
+from rpr_analysis.cli import atomic_write, fail, interruptible, output_problem
 from rpr_analysis.plots import plan_figures
 from rpr_analysis.scenarios import ConfigError, Scenario, load_manipulator, load_scenarios
 from rpr_analysis.sim import crossings_summary, singular_point_scenario, singular_point_summary
@@ -309,8 +309,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+@interruptible(PROG)
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``rpr-plan`` with ``argv`` (default: the process' arguments); returns the exit code."""
+    """Run ``rpr-plan`` with ``argv`` (default: the process' arguments); returns the exit code.
+
+    Every output is checked before the scenario is (no missing directory is
+    created but the one of ``--plots``), and each is written whole or not at
+    all.
+    """
     args = build_parser().parse_args(argv)
     try:
         plant = load_manipulator(args.manipulator_file)
@@ -323,12 +329,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"unknown scenario {args.scenario!r}; known: {', '.join(scenarios)}",
             EXIT_BAD_INPUT,
         )
+    problem = output_problem([("--json", args.json)], [("--plots", args.plots)])
+    if problem is not None:
+        return fail(PROG, problem, EXIT_BAD_INPUT)
     check = check_scenario(scenarios[args.scenario], plant)
     try:
         if args.json is not None:
-            args.json.parent.mkdir(parents=True, exist_ok=True)
             document = check_document(check, plant, scenarios)
-            args.json.write_text(json.dumps(document, indent=1) + "\n")
+            with atomic_write(args.json) as partial:
+                partial.write_text(json.dumps(document, indent=1) + "\n")
         if args.plots is not None:
             written = plan_figures(check, plant, args.plots)
             print(f"wrote {len(written)} figures to {args.plots}", file=sys.stderr)

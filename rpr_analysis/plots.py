@@ -20,6 +20,7 @@ import matplotlib
 import matplotlib.pyplot as plt
 import numpy as np
 
+from rpr_analysis.cli import atomic_write
 from rpr_analysis.metrics import EFFORT_COLUMNS, EFFORT_UNITS, ERROR_COLUMNS, error_report_units
 from rpr_analysis.offline import TimeSeries
 from rpr_control.law import BLENDED, MODIFIED
@@ -51,11 +52,14 @@ matplotlib.use("Agg")
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:
-    """Write a figure as PNG (creating the directory) and release it."""
+    """Write a figure as PNG, whole or not at all (creating the directory), and release it."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        with atomic_write(path) as partial:
+            fig.savefig(partial, dpi=110)
+    finally:
+        plt.close(fig)
     return path
 
 

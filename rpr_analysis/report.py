@@ -36,9 +36,16 @@ from typing import Any
 
 import numpy as np
 
-from rpr_analysis.animate import AnimationError, add_animation_arguments, check_request, render
+from rpr_analysis.animate import (
+    AnimationError,
+    add_animation_arguments,
+    check_frames,
+    check_request,
+    crossing_times,
+    render,
+)
 from rpr_analysis.bagio import BagError, ParameterChange, RecordedRun, read_bag
-from rpr_analysis.cli import fail, interruptible, output_problem, warn
+from rpr_analysis.cli import atomic_write, fail, interruptible, output_problem, warn
 from rpr_analysis.metrics import NEVER_ENTERED, compute_metrics, entered_neighbourhood
 from rpr_analysis.plots import overlay_figure, scenario_figure
 from rpr_analysis.scenarios import (
@@ -260,6 +267,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             return fail(PROG, f"{path}: {run.truncation()} (--strict)", EXIT_TRUNCATED)
         if run.truncated:
             warn(PROG, f"{path}: {run.truncation()}; reporting the steps it holds")
+    if args.animate is not None:
+        ((_, run),) = runs
+        t = run.series.t
+        try:
+            check_frames(t[0], t[-1], crossing_times(run.series), args.speed)
+        except AnimationError as exc:
+            return fail(PROG, str(exc))
     results = [bag_result(path, run) for path, run in runs]
     figures: list[Path] = []
     try:
@@ -287,9 +301,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             "scenarios": results,
         }
         if args.json is not None:
-            args.json.write_text(json.dumps(document, indent=1) + "\n")
+            with atomic_write(args.json) as partial:
+                partial.write_text(json.dumps(document, indent=1) + "\n")
         if args.markdown is not None:
-            args.markdown.write_text(markdown_report(runs, results, figures, args.markdown.parent))
+            with atomic_write(args.markdown) as partial:
+                partial.write_text(markdown_report(runs, results, figures, args.markdown.parent))
         if args.animate is not None:
             ((path, run),) = runs
             title = f"{run_label(path, run)}, recorded"

@@ -20,8 +20,14 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from rpr_analysis.animate import AnimationError, add_animation_arguments, check_request, render
-from rpr_analysis.cli import fail, interruptible, output_problem
+from rpr_analysis.animate import (
+    AnimationError,
+    add_animation_arguments,
+    check_frames,
+    check_request,
+    render,
+)
+from rpr_analysis.cli import atomic_write, fail, interruptible, output_problem
 from rpr_analysis.metrics import compute_metrics
 from rpr_analysis.offline import (
     SAMPLINGS,
@@ -231,21 +237,22 @@ def sweep_main(
     elapsed = time.perf_counter() - t0
     try:
         if args.json is not None:
-            args.json.write_text(
-                json.dumps(
-                    {
-                        "sweep": {
-                            "base": base_id,
-                            "axes": list(args.sweep),
-                            "sampling": args.sampling,
-                            "runs": len(results),
+            with atomic_write(args.json) as partial:
+                partial.write_text(
+                    json.dumps(
+                        {
+                            "sweep": {
+                                "base": base_id,
+                                "axes": list(args.sweep),
+                                "sampling": args.sampling,
+                                "runs": len(results),
+                            },
+                            "runs": results,
                         },
-                        "runs": results,
-                    },
-                    indent=1,
+                        indent=1,
+                    )
+                    + "\n"
                 )
-                + "\n"
-            )
         written = sweep_figures(results, args.plots) if args.plots is not None else []
     except OSError as exc:
         return fail(PROG, f"cannot write {exc.filename}: {exc.strerror}")
@@ -432,8 +439,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if problem is not None:
         return fail(PROG, problem)
     if args.animate is not None:
+        sc = scenarios[chosen[0]]
+        planned = [c.t for c in sc.plan(sc.controller_model(plant)).crossings]
         try:
             check_request(args.animate, args.speed)
+            check_frames(0.0, sc.steps * sc.dt, planned, args.speed)
         except AnimationError as exc:
             return fail(PROG, str(exc))
 
@@ -468,15 +478,18 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     try:
         if args.json is not None:
-            args.json.write_text(json.dumps(document, indent=1) + "\n")
+            with atomic_write(args.json) as partial:
+                partial.write_text(json.dumps(document, indent=1) + "\n")
         if args.markdown is not None:
-            args.markdown.write_text(
-                f"# Tables 2-9, `rpr-sim --sampling {args.sampling}` vs the thesis\n\n"
-                + (markdown_tables(thesis, args.sampling) if thesis else "")
-                + (markdown_crossing_tables(others, args.sampling) if others else "")
-            )
+            with atomic_write(args.markdown) as partial:
+                partial.write_text(
+                    f"# Tables 2-9, `rpr-sim --sampling {args.sampling}` vs the thesis\n\n"
+                    + (markdown_tables(thesis, args.sampling) if thesis else "")
+                    + (markdown_crossing_tables(others, args.sampling) if others else "")
+                )
         if args.timeseries is not None:
-            runs[chosen[0]].write_csv(args.timeseries)
+            with atomic_write(args.timeseries) as partial:
+                runs[chosen[0]].write_csv(partial)
         if args.animate is not None:
             title = f"scenario {chosen[0]}, rpr-sim --sampling {args.sampling}"
             render(runs[chosen[0]], args.animate, plant, args.speed, title)
