@@ -27,6 +27,7 @@ from rpr_analysis.animate import (
     frame_times,
     progress_printer,
 )
+from rpr_analysis.cli import PROGRESS_PERIOD_TTY
 from rpr_analysis.offline import TimeSeries
 from rpr_plant.geometry import singularity_locus
 from rpr_plant.model import ManipulatorParams, inverse_kinematics, singularity_distance
@@ -140,9 +141,18 @@ def test_animate_refuses_with_one_sentence(tmp_path, monkeypatch) -> None:
     assert list(tmp_path.iterdir()) == []
 
 
-def test_progress_printer_keeps_one_line() -> None:
-    stream = io.StringIO()
-    report = progress_printer("run.gif", stream)
+class Terminal(io.StringIO):
+    """A stream that says it is a terminal."""
+
+    def isatty(self) -> bool:
+        return True
+
+
+def test_progress_printer_keeps_one_line_on_a_terminal() -> None:
+    """Updates a tty period apart rewrite the line; the clock is the test's (0, 1, 2 periods)."""
+    stream = Terminal()
+    clock = iter([0.0, PROGRESS_PERIOD_TTY, 2.0 * PROGRESS_PERIOD_TTY])
+    report = progress_printer("run.gif", stream, lambda: next(clock))
     for k in range(1, 4):
         report(k, 3)
     assert stream.getvalue() == "\rrun.gif: 1/3 frames\rrun.gif: 2/3 frames\rrun.gif: 3/3 frames\n"
@@ -159,7 +169,7 @@ def test_rpr_report_animates_a_bag_at_real_time(tmp_path, capsys) -> None:
     assert len(frames) == 51 and info["duration"] == 20
     assert gif.stat().st_size < 5_000_000
     err = capsys.readouterr().err
-    assert f"\r{gif}: 51/51 frames\n" in err
+    assert f"{gif}: 51/51 frames\n" in err and "\r" not in err  # stderr is not a terminal here
     assert f"wrote {gif}: 51 frames, " in err
 
 
