@@ -118,7 +118,9 @@ def atomic_write(path: Path) -> Iterator[Path]:
     ``path`` and ending in the same suffix (writers that pick the format by
     the suffix keep working).  When the block ends it is flushed to the disk
     and renamed onto ``path``; if the block or the flush fails it is removed,
-    and a file already at ``path`` is left as it was.
+    and a file already at ``path`` is left as it was.  A symbolic link is
+    followed (its target is replaced); a path that exists but is no regular
+    file (``/dev/stdout``, a FIFO) is given to the block itself.
 
     Raises
     ------
@@ -127,7 +129,11 @@ def atomic_write(path: Path) -> Iterator[Path]:
         ``path`` itself rather than the temporary file's.
     """
     path = Path(path)
-    partial = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp{path.suffix}")
+    if path.exists() and not path.is_file():
+        yield path
+        return
+    target = Path(os.path.realpath(path))
+    partial = target.with_name(f".{target.name}.{secrets.token_hex(4)}.tmp{target.suffix}")
     try:
         yield partial
         descriptor = os.open(partial, os.O_RDONLY)
@@ -135,7 +141,7 @@ def atomic_write(path: Path) -> Iterator[Path]:
             os.fsync(descriptor)
         finally:
             os.close(descriptor)
-        os.replace(partial, path)
+        os.replace(partial, target)
     except OSError as exc:
         partial.unlink(missing_ok=True)
         raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc

@@ -65,7 +65,10 @@ def files_below(directory: Path) -> list[str]:
 def test_atomic_write_renames_a_whole_file_and_keeps_the_old_one_when_the_disk_is_full(
     tmp_path: Path,
 ) -> None:
-    """The old file survives a failed write, no partial file is left, the error names the file."""
+    """The old file survives a failed write, no partial file is left, the error names the file.
+
+    A symbolic link stays one (its target is written), a device is written in place.
+    """
     out = tmp_path / "out.json"
     with cli.atomic_write(out) as partial:
         assert partial.parent == tmp_path and partial.suffix == ".json"
@@ -76,6 +79,13 @@ def test_atomic_write_renames_a_whole_file_and_keeps_the_old_one_when_the_disk_i
         raise OSError(errno.ENOSPC, FULL)  # what write(2) says on a full disk: no file name
     assert (caught.value.errno, caught.value.filename) == (errno.ENOSPC, str(out))
     assert files_below(tmp_path) == ["out.json"] and out.read_text() == "old"
+    link = tmp_path / "link.json"
+    link.symlink_to(out)
+    with cli.atomic_write(link) as partial:
+        partial.write_text("through the link")
+    assert link.is_symlink() and out.read_text() == "through the link"
+    with cli.atomic_write(Path(os.devnull)) as partial:  # no regular file: written in place
+        assert partial == Path(os.devnull)
 
 
 @pytest.fixture
