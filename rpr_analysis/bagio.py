@@ -99,6 +99,7 @@ from rpr_interfaces.topics import (
     TOPIC_TRUE_JOINT_STATES,
     TOPIC_TYPES,
 )
+from rpr_interfaces.yaml_files import load_yaml
 from rpr_plant.model import singularity_distance
 
 __all__ = [
@@ -353,7 +354,7 @@ def _read_directory(path: Path) -> _Contents:
     """A bag directory with its metadata.yaml, through rosbags' AnyReader."""
     meta = path / "metadata.yaml"
     try:
-        info = yaml.safe_load(meta.read_text(encoding="utf-8"))
+        info = load_yaml(meta.read_text(encoding="utf-8"))
         with AnyReader([path]) as reader:
             topics = {c.topic: c.msgtype for c in reader.connections}
             counts, messages, changes = _collect(
@@ -421,7 +422,7 @@ class _McapScan:
             elif isinstance(record, Message):
                 yield self._channels[record.channel_id].topic, record.log_time, record.data
             elif isinstance(record, Metadata) and record.name == "rosbag2":
-                self.info = yaml.safe_load(record.metadata.get("serialized_metadata", ""))
+                self.info = load_yaml(record.metadata.get("serialized_metadata", ""))
             elif isinstance(record, Metadata) and record.name == EARLY_CUSTOM_DATA:
                 self.early_custom_data = {str(k): str(v) for k, v in record.metadata.items()}
 

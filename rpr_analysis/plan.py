@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from rpr_analysis.cli import fail
+from rpr_analysis.cli import fail, warn
 from rpr_analysis.plots import plan_figures
 from rpr_analysis.scenarios import ConfigError, Scenario, load_manipulator, load_scenarios
 from rpr_analysis.sim import crossings_summary, singular_point_scenario, singular_point_summary
@@ -314,7 +314,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         plant = load_manipulator(args.manipulator_file)
-        scenarios = load_scenarios(args.scenarios_file, plant)
+        scenarios = load_scenarios(
+            args.scenarios_file, plant, args.scenario, lambda message: warn(PROG, message)
+        )
     except ConfigError as exc:
         return fail(PROG, str(exc), EXIT_BAD_INPUT)
     if args.scenario not in scenarios:

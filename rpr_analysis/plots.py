@@ -22,6 +22,7 @@ import numpy as np
 
 from rpr_analysis.metrics import EFFORT_COLUMNS, EFFORT_UNITS, ERROR_COLUMNS, error_report_units
 from rpr_analysis.offline import TimeSeries
+from rpr_analysis.scenarios import file_name_part
 from rpr_control.law import BLENDED, MODIFIED
 from rpr_control.paths import sample_grid
 from rpr_control.trajectory import DesiredMotion
@@ -505,7 +506,7 @@ def plan_figures(check: PlanCheck, plant: ManipulatorParams, directory: Path) ->
     (the predicted efforts against the limits).
     """
     directory = Path(directory)
-    stem = f"plan-{check.scenario.id}"
+    stem = f"plan-{file_name_part(check.scenario.id)}"
     return [
         _path_figure(check, plant, directory / f"{stem}-path.png"),
         _time_law_panels(check, directory / f"{stem}-time-law.png"),

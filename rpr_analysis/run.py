@@ -57,13 +57,14 @@ from pathlib import Path
 from typing import TextIO
 
 from rpr_analysis.bagio import BagError, RecordedRun, read_bag
-from rpr_analysis.cli import Progress, default_bag_path, fail
+from rpr_analysis.cli import Progress, default_bag_path, fail, warn
 from rpr_analysis.metrics import compute_metrics
 from rpr_analysis.record_parameters import PARAMETER_SPECS as RECORDER_SPECS
 from rpr_analysis.scenarios import (
     ConfigError,
     Scenario,
     config_dir,
+    file_name_part,
     inconsistency_warning,
     load_manipulator,
     load_scenario,
@@ -1063,7 +1064,7 @@ def _run(args: argparse.Namespace, signals: StopSignals) -> int:
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         return fail(PROG, f"--domain-id={args.domain_id} is outside the accepted range [0, 232]")
     try:
-        scenario = load_scenario(args.scenario, args.scenarios_file)
+        scenario = load_scenario(args.scenario, args.scenarios_file, warn=lambda m: warn(PROG, m))
         if args.params is not None:
             check_params_file(
                 args.params, node_parameters(scenario, load_manipulator(), args.realtime)
@@ -1094,7 +1095,7 @@ def _run(args: argparse.Namespace, signals: StopSignals) -> int:
             )
         bag = args.bag
         if bag is None:
-            bag = default_bag_path(scenario.id, f"d{lease.domain}")
+            bag = default_bag_path(file_name_part(scenario.id), f"d{lease.domain}")
             try:
                 check_bag_path(bag)
             except ConfigError as exc:

@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import functools
 import math
+import re
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -41,6 +43,7 @@ from rpr_control.configuration import crossing_parameters, path_parameters
 from rpr_control.law import ControllerSettings
 from rpr_control.planner import AUTO, MotionPlan, plan_motion
 from rpr_control.trajectory import TIME_LAWS, DesiredMotion
+from rpr_interfaces.yaml_files import DuplicateKeyError, load_yaml
 from rpr_plant import ranges
 from rpr_plant.model import (
     MODEL_ERROR_PARAMETERS,
@@ -53,11 +56,15 @@ __all__ = [
     "CONFIG_DIR_NAME",
     "LOOP_CLOSURE_TOLERANCE",
     "MIN_LEG_LENGTH",
+    "SCENARIO_ID_MAX_LENGTH",
+    "SCENARIO_ID_PATTERN",
     "THESIS_SCENARIOS",
     "ConfigError",
     "Scenario",
     "check_keys",
+    "check_scenario_id",
     "config_dir",
+    "file_name_part",
     "inconsistency_warning",
     "load_manipulator",
     "load_scenario",
@@ -74,6 +81,13 @@ __all__ = [
 ]
 
 CONFIG_DIR_NAME = "config"
+
+SCENARIO_ID_PATTERN = "[A-Za-z0-9][A-Za-z0-9._-]*"
+"""The scenario ids accepted (a regular expression the whole id must match): they name files."""
+
+SCENARIO_ID_MAX_LENGTH = 64
+"""The longest scenario id accepted [characters]: with the tools' prefixes and time stamps
+its file names stay far below the 255 bytes a file name may have."""
 
 LOOP_CLOSURE_TOLERANCE = 0.05
 """Largest change of theta2 [rad] and of zeta2 [m] that projecting initial_q
@@ -112,13 +126,22 @@ class ConfigError(ValueError):
 
 
 def read_yaml(path: Path) -> dict[str, Any]:
-    """Parse a YAML mapping; ConfigError naming the file on any problem."""
+    """Parse a YAML mapping; ConfigError naming the file on any problem.
+
+    Numbers are read as YAML 1.2 (and ROS 2) read them (``3.5e1`` is 35.0), and a key
+    given twice in one mapping is refused (:class:`rpr_interfaces.yaml_files.Yaml12Loader`).
+    """
     try:
         text = Path(path).read_text()
     except OSError as exc:
         raise ConfigError(f"{path}: cannot be read ({exc.strerror or exc})") from None
     try:
-        data = yaml.safe_load(text)
+        data = load_yaml(text)
+    except DuplicateKeyError as exc:
+        raise ConfigError(
+            f"{path}: the key {exc.key!r} is given twice, at line {exc.first} and at line "
+            f"{exc.line}; give each key once"
+        ) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
@@ -543,13 +566,42 @@ def _shipped_scenarios() -> dict[str, Scenario]:
     return load_scenarios(config_dir() / "scenarios.yaml", ManipulatorParams())
 
 
-def load_scenarios(
-    path: Path | None = None, plant: ManipulatorParams | None = None
-) -> dict[str, Scenario]:
-    """All scenarios of ``config/scenarios.yaml`` (or ``path``), in file order.
+def check_scenario_id(where: str | Path, scenario_id: str) -> str:
+    """``scenario_id`` if it is an accepted id (:data:`SCENARIO_ID_PATTERN`); ConfigError otherwise.
 
-    Each is checked against the geometry of ``plant`` (default: the
-    parameters of ``config/manipulator.yaml``) by :func:`scenario_from_dict`.
+    An id names files (``rpr-sim --plots``' ``scenario-<id>.png``, ``rpr-run``'s
+    ``bags/<id>-...``): a ``/``, a leading ``.`` or ``-`` or a space would put them
+    elsewhere or read as an option.
+    """
+    if len(scenario_id) <= SCENARIO_ID_MAX_LENGTH and re.fullmatch(
+        SCENARIO_ID_PATTERN, scenario_id
+    ):
+        return scenario_id
+    raise ConfigError(
+        f"{where}: scenario id {scenario_id!r} is not accepted: an id names files, so it must "
+        f"be 1 to {SCENARIO_ID_MAX_LENGTH} letters, digits, '.', '_' or '-' beginning with a "
+        f"letter or a digit ({SCENARIO_ID_PATTERN})"
+    )
+
+
+def file_name_part(text: str) -> str:
+    """``text`` made a part of a file name that stays in its directory.
+
+    Every character outside those of :data:`SCENARIO_ID_PATTERN` becomes ``_``, and so
+    does a leading ``.`` or ``-``: an accepted scenario id is returned as it is, and no
+    text gives ``/``, ``..`` or an empty name.
+    """
+    safe = re.sub(r"[^A-Za-z0-9._-]", "_", text)
+    return re.sub(r"^[.-]", "_", safe) or "_"
+
+
+def _scenario_builders(
+    path: Path | None, plant: ManipulatorParams | None
+) -> dict[str, Callable[[], Scenario]]:
+    """The scenarios of a file, in file order: id -> what builds and checks it.
+
+    The file as a whole is read and checked here (its YAML, its top-level keys, an id
+    given twice); each scenario (its id, its mapping, its values) when it is built.
     """
     path = config_dir() / "scenarios.yaml" if path is None else Path(path)
     plant = load_manipulator() if plant is None else plant
@@ -558,23 +610,88 @@ def load_scenarios(
         raise ConfigError(f"{path}: top-level keys must be exactly 'defaults' and 'scenarios'")
     if not isinstance(data["defaults"], dict) or not isinstance(data["scenarios"], dict):
         raise ConfigError(f"{path}: 'defaults' and 'scenarios' must be mappings")
-    out = {}
-    for sid, over in data["scenarios"].items():
+    given: dict[str, Any] = {}
+    for key in data["scenarios"]:
+        if str(key) in given:
+            raise ConfigError(
+                f"{path}: the scenario id {str(key)!r} is given twice (as {given[str(key)]!r} "
+                f"and as {key!r}); give each id once"
+            )
+        given[str(key)] = key
+
+    def build(sid: str, over: Any) -> Scenario:
+        check_scenario_id(path, sid)
         if not isinstance(over, dict):
             raise ConfigError(f"{path}: scenario {sid!r} must be a mapping")
-        merged = _merge(data["defaults"], over)
-        out[str(sid)] = scenario_from_dict(str(sid), merged, str(path), plant)
-    return out
+        return scenario_from_dict(sid, _merge(data["defaults"], over), str(path), plant)
+
+    return {
+        sid: functools.partial(build, sid, data["scenarios"][key]) for sid, key in given.items()
+    }
+
+
+def load_scenarios(
+    path: Path | None = None,
+    plant: ManipulatorParams | None = None,
+    chosen: str | None = None,
+    warn: Callable[[str], None] | None = None,
+) -> dict[str, Scenario]:
+    """The scenarios of ``config/scenarios.yaml`` (or ``path``), in file order.
+
+    Each is checked against the geometry of ``plant`` (default: the
+    parameters of ``config/manipulator.yaml``) by :func:`scenario_from_dict`.
+
+    Parameters
+    ----------
+    path, plant
+        The scenario file and the manipulator.
+    chosen
+        The id of the scenario asked for, or None: every scenario must be valid.  Given,
+        its problem is raised (and an id the file lacks), while a problem of another
+        scenario leaves that one out and is passed to ``warn`` (one line each; None:
+        dropped): one broken scenario does not block the others of its file.
+    warn
+        What receives the other scenarios' problems.
+
+    Raises
+    ------
+    ConfigError
+        The file's first problem, or the chosen scenario's, in one sentence.
+    """
+    builders = _scenario_builders(path, plant)
+    if chosen is None:
+        return {sid: build() for sid, build in builders.items()}
+    if chosen not in builders:
+        raise ConfigError(f"unknown scenario {chosen!r}; known: {', '.join(builders)}")
+    built = {chosen: builders[chosen]()}
+    for sid, build in builders.items():
+        if sid == chosen:
+            continue
+        try:
+            built[sid] = build()
+        except ConfigError as exc:
+            if warn is not None:
+                warn(str(exc))
+    return {sid: built[sid] for sid in builders if sid in built}
 
 
 def load_scenario(
-    scenario_id: str, path: Path | None = None, plant: ManipulatorParams | None = None
+    scenario_id: str,
+    path: Path | None = None,
+    plant: ManipulatorParams | None = None,
+    warn: Callable[[str], None] | None = None,
 ) -> Scenario:
-    """One scenario by id; ConfigError listing the known ids if it does not exist."""
-    scenarios = load_scenarios(path, plant)
-    if scenario_id not in scenarios:
-        raise ConfigError(f"unknown scenario {scenario_id!r}; known: {', '.join(scenarios)}")
-    return scenarios[scenario_id]
+    """One scenario by id; ConfigError listing the known ids if it does not exist.
+
+    Only that scenario must be valid; with ``warn`` the file's other scenarios are
+    checked too and each problem passed to it (:func:`load_scenarios`' ``chosen``).
+    """
+    if warn is not None:
+        return load_scenarios(path, plant, scenario_id, warn)[scenario_id]
+    builders = _scenario_builders(path, plant)
+    if scenario_id not in builders:
+        raise ConfigError(f"unknown scenario {scenario_id!r}; known: {', '.join(builders)}")
+    return builders[scenario_id]()
 
 
 def node_parameters(

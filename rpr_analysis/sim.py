@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from rpr_analysis.animate import AnimationError, add_animation_arguments, check_request, render
-from rpr_analysis.cli import fail, interruptible, output_problem
+from rpr_analysis.cli import fail, interruptible, output_problem, warn
 from rpr_analysis.metrics import compute_metrics
 from rpr_analysis.offline import (
     SAMPLINGS,
@@ -35,6 +35,7 @@ from rpr_analysis.plots import scenario_figure, sweep_figures, time_law_figure
 from rpr_analysis.scenarios import (
     ConfigError,
     Scenario,
+    file_name_part,
     inconsistency_warning,
     load_manipulator,
     load_scenarios,
@@ -162,7 +163,8 @@ def write_figures(
             + (f"blend {math.degrees(ctrl.blend_width):g} deg, " if ctrl.blend_width else "")
             + f"mass scale {sc.mass_scale:g}, {sampling})"
         )
-        written.append(scenario_figure(series, title, directory / f"scenario-{sid}.png", limits))
+        figure = directory / f"scenario-{file_name_part(sid)}.png"
+        written.append(scenario_figure(series, title, figure, limits))
     plans = {reference.trajectory: reference.plan(plant)}
     for law in ("cubic", "thesis_sextic"):
         try:
@@ -377,7 +379,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         plant = load_manipulator(args.manipulator_file)
-        scenarios = load_scenarios(args.scenarios_file, plant)
+        chosen_id = args.scenario or ("5" if args.sweep else None)
+        scenarios = load_scenarios(
+            args.scenarios_file,
+            plant,
+            None if chosen_id == "all" else chosen_id,
+            lambda message: warn(PROG, message),
+        )
     except ConfigError as exc:
         return fail(PROG, str(exc))
     if args.set:

@@ -17,8 +17,6 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from rpr_analysis.metrics import (
     EFFORT_COLUMNS,
     EFFORT_UNITS,
@@ -29,6 +27,7 @@ from rpr_analysis.metrics import (
     TABLES,
     entered_neighbourhood,
 )
+from rpr_interfaces.yaml_files import load_yaml
 
 __all__ = [
     "RUN_TABLES",
@@ -63,7 +62,7 @@ STEP_TITLE = (
 @lru_cache(maxsize=1)
 def thesis_tables() -> dict[int, dict[str, list[float]]]:
     """The printed Tables 2-9: table number -> scenario id -> three values."""
-    data = yaml.safe_load(THESIS_TABLES_FILE.read_text())["tables"]
+    data = load_yaml(THESIS_TABLES_FILE.read_text())["tables"]
     return {int(n): {str(k): list(v) for k, v in rows.items()} for n, rows in data.items()}
 
 

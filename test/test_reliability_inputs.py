@@ -1,0 +1,208 @@
+"""Reliability, third pass (issue 20): the input files and their checks.
+
+Items 15, 17 and part of 20: numbers read as YAML 1.2 reads them, keys and
+scenario ids given twice refused, scenario ids that cannot become file
+names, one broken scenario no longer blocking the others of its file, and
+range texts that state the accepted range.  Every test is in-process (no
+ROS node runs) and takes well under a second or two.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+import yaml
+
+from rpr_analysis import plan, run, scenarios, sim
+from rpr_analysis.scenarios import (
+    ConfigError,
+    config_dir,
+    load_scenario,
+    node_parameters,
+    read_yaml,
+)
+from rpr_plant.model import ManipulatorParams
+
+PLANT = ManipulatorParams()
+
+ARC_NO_CROSSING = (
+    "{type: arc, center: [0.80, 0.616], radius: 3e-1, start_deg: 90.0, sweep_deg: -180.0, "
+    "theta3_deg: 320.0, theta3_end_deg: 330.0}"
+)
+"""The shipped ``arc-no-crossing`` path (never crosses, plans quickly), its radius written 3e-1."""
+
+
+ARC = "    initial_q: null\n    path: " + ARC_NO_CROSSING.replace("3e-1", "0.3")
+"""A scenario's lines: the shipped ``arc-no-crossing`` (1 s, ready to run by rpr-plan)."""
+
+
+def scenario_file(path: Path, scenarios: str) -> Path:
+    """Write a scenario file: the shipped defaults and the ``scenarios`` mapping's YAML text.
+
+    ``scenarios`` is the text of the mapping's lines, each indented by two spaces, written
+    as is so that a test controls how each number is spelt.
+    """
+    defaults = read_yaml(config_dir() / "scenarios.yaml")["defaults"]
+    path.write_text(yaml.safe_dump({"defaults": defaults}) + "scenarios:\n" + scenarios)
+    return path
+
+
+def one_error_line(err: str, prog: str) -> str:
+    """The single stderr line of a refused command (and that there is only one, no traceback)."""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"{prog}: error: "), err
+    return lines[0]
+
+
+def test_numbers_in_exponent_form_are_numbers_in_scenarios_and_params(tmp_path: Path) -> None:
+    """Item 17: ``3.5e1`` and ``3e-1`` are numbers (YAML 1.2, as ROS 2 reads a params file).
+
+    PyYAML's YAML 1.1 reading took them for strings and refused them ("must be a finite
+    number"; "is a string, but the controller's omega0 is a double").  Exact: the text is
+    the decimal value.
+    """
+    path = scenario_file(
+        tmp_path / "s.yaml",
+        f"  exp:\n    initial_q: null\n    path: {ARC_NO_CROSSING}\n"
+        "    controller: {omega0: 3.5e1}\n",
+    )
+    scenario = load_scenario("exp", path, PLANT)
+    assert scenario.controller.omega0 == 35.0
+    assert scenario.path.radius == 0.3
+    params = tmp_path / "p.yaml"
+    params.write_text("controller:\n  ros__parameters:\n    omega0: 4e1\n    c1: 0e0\n")
+    expected = node_parameters(scenario, PLANT)
+    run.check_params_file(params, expected)
+    run.check_node_values(expected, params)
+    assert read_yaml(params)["controller"]["ros__parameters"] == {"omega0": 40.0, "c1": 0.0}
+
+
+@pytest.mark.parametrize(
+    ("text", "value"),
+    [
+        ("1.0e6", 1.0e6),
+        ("-2E-3", -2.0e-3),
+        (".5", 0.5),
+        ("017", 17),
+        ("0o17", 15),
+        ("0x1F", 31),
+        ("1:30", "1:30"),
+        ("1_000", "1_000"),
+        ("yes", True),
+    ],
+)
+def test_scalars_are_read_as_yaml_1_2_core_schema_numbers(
+    tmp_path: Path, text: str, value: object
+) -> None:
+    """Item 17: YAML 1.2's core-schema integers and floats; 1.1's sexagesimal and ``_`` are text.
+
+    The booleans stay those ROS 2 accepts (``yes``, ``on``, ...).
+    """
+    path = tmp_path / "v.yaml"
+    path.write_text(f"v: {text}\n")
+    read = read_yaml(path)["v"]
+    assert read == value and type(read) is type(value)
+
+
+def test_a_key_given_twice_is_refused_naming_the_file_the_key_and_the_lines(
+    tmp_path: Path,
+) -> None:
+    """Item 20: PyYAML kept the last of two values of one key (or two scenarios of one id)."""
+    params = tmp_path / "p.yaml"
+    params.write_text("controller:\n  ros__parameters:\n    omega0: 10.0\n    omega0: 20.0\n")
+    with pytest.raises(ConfigError) as caught:
+        read_yaml(params)
+    assert str(caught.value) == (
+        f"{params}: the key 'omega0' is given twice, at line 3 and at line 4; give each key once"
+    )
+    twice = scenario_file(tmp_path / "s.yaml", f"  a:\n{ARC}\n  a: {{mass_scale: 0.9}}\n")
+    lines = twice.read_text().splitlines()
+    first, second = lines.index("  a:") + 1, lines.index("  a: {mass_scale: 0.9}") + 1
+    with pytest.raises(ConfigError) as caught:
+        load_scenario("a", twice, PLANT)
+    assert str(caught.value) == (
+        f"{twice}: the key 'a' is given twice, at line {first} and at line {second}; "
+        "give each key once"
+    )
+    number_and_text = scenario_file(tmp_path / "n.yaml", f"  5:\n{ARC}\n  '5':\n{ARC}\n")
+    with pytest.raises(ConfigError, match="the scenario id '5' is given twice"):
+        load_scenario("5", number_and_text, PLANT)
+
+
+@pytest.mark.parametrize(
+    "bad_id", ["../../../escaped", "a/b", "-x", ".hidden", "two words", "x" * 65, "caf\u00e9"]
+)
+def test_scenario_ids_that_would_misname_files_are_refused(tmp_path: Path, bad_id: str) -> None:
+    """Item 15: an id becomes file names (plots, bags), so only a safe set is accepted."""
+    path = scenario_file(
+        tmp_path / "s.yaml", f"  {yaml.safe_dump(bad_id).split(chr(10))[0]}:\n{ARC}\n"
+    )
+    with pytest.raises(ConfigError) as caught:
+        load_scenario(bad_id, path, PLANT)
+    assert f"scenario id {bad_id!r} is not accepted" in str(caught.value)
+    assert scenarios.SCENARIO_ID_PATTERN in str(caught.value)
+
+
+def test_rpr_sim_refuses_an_escaping_id_and_writes_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Item 15: ``rpr-sim --plots deep/plots/p`` of id ``../../../escaped`` wrote outside DIR."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "deep" / "plots").mkdir(parents=True)
+    path = scenario_file(tmp_path / "s.yaml", f"  ../../../escaped:\n{ARC}\n")
+    argv = ["--scenario", "../../../escaped", "--scenarios-file", str(path)]
+    code = sim.main([*argv, "--plots", "deep/plots/p", "--quiet"])
+    assert sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*")) == [
+        "deep",
+        "deep/plots",
+        "s.yaml",
+    ]
+    assert code == 2
+    assert "is not accepted" in one_error_line(capsys.readouterr().err, "rpr-sim")
+
+
+@pytest.mark.parametrize("text", ["../../../escaped", "a/b", "..", ".", "", "-rf", "5:omega0=20"])
+def test_a_derived_file_name_cannot_leave_its_directory(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, text: str
+) -> None:
+    """Item 15: ids that did not come from a file (a sweep's, a program's) are sanitised too.
+
+    rpr-sim's figure of a scenario whose id is ``text`` is written into the --plots
+    directory itself (the figure functions replaced by ones that note the path).
+    """
+    monkeypatch.setattr(sim, "scenario_figure", lambda series, title, path, limits: path)
+    monkeypatch.setattr(sim, "time_law_figure", lambda motions, crossings, path: path)
+    base = load_scenario("arc-no-crossing", config_dir() / "scenarios.yaml", PLANT)
+    scenario = replace(base, id=text)
+    written = sim.write_figures(PLANT, {text: scenario}, {text: None}, "zoh", tmp_path, scenario)
+    assert [p.parent for p in written] == [tmp_path, tmp_path]
+    part = scenarios.file_name_part(text)
+    assert re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9._-]*", part), part
+    assert written[0].name == f"scenario-{part}.png"
+
+
+def test_one_broken_scenario_no_longer_blocks_the_others_of_its_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Item 20: the scenario asked for is checked (exit 2), each other one warned about."""
+    path = scenario_file(
+        tmp_path / "s.yaml",
+        f"  good:\n{ARC}\n  bad:\n{ARC}\n    controller: {{omega0: -1.0}}\n"
+        f"  worse:\n{ARC}\n    mass_scale: 0.0\n",
+    )
+    warnings: list[str] = []
+    assert load_scenario("good", path, PLANT, warn=warnings.append).id == "good"
+    assert [w.split(": ")[0] for w in warnings] == [
+        f"{path} (scenario bad)",
+        f"{path} (scenario worse)",
+    ]
+    assert plan.main(["--scenario", "good", "--scenarios-file", str(path)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(line.startswith("rpr-plan: warning: ") for line in err), err
+    assert plan.main(["--scenario", "bad", "--scenarios-file", str(path)]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert lines[0].startswith("rpr-plan: error: ") and "(scenario bad): omega0=-1.0 " in lines[0]
+    assert len(lines) == 1, lines
