@@ -4,7 +4,9 @@ Each case is config/scenarios.yaml with one mutation (test_scenarios covers
 the key-level ones: unknown keys, a wrong type, a missing key, zeta <= 0,
 ...).  The documented outcome of every case is the same: ConfigError from
 load_scenarios, and exit code 2 with one line ``rpr-run: error: FILE
-(scenario ID): ...`` naming the key, no traceback, no node started.
+(scenario ID): ...`` naming the key, no traceback, no node started, when
+the scenario asked for is the broken one (issue 20: a broken scenario no
+longer blocks the others of its file; test_reliability_inputs).
 
 Geometry rules (rpr_analysis.scenarios.scenario_from_dict): initial_q must
 close the loop to within LOOP_CLOSURE_TOLERANCE (0.05 rad on theta2, 0.05 m
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 import subprocess
 import sys
 from collections.abc import Callable
@@ -236,12 +239,16 @@ def test_rpr_run_and_rpr_sim_exit_2_before_starting_anything(
 ) -> None:
     mutate, expected = BAD_SCENARIO_FILES[case]
     path = scenario_file(tmp_path, mutate)
+    with pytest.raises(ConfigError) as info:
+        load_scenarios(path)
+    named = re.search(r"\(scenario ([^)]+)\)", str(info.value))
+    sid = named.group(1) if named else "1"  # the broken scenario, or any for the whole file's
     bag = tmp_path / "bag"
-    assert run.main(["--scenario", "1", "--scenarios-file", str(path), "--bag", str(bag)]) == 2
+    assert run.main(["--scenario", sid, "--scenarios-file", str(path), "--bag", str(bag)]) == 2
     message = one_line(capsys.readouterr().err)
     assert message.startswith(f"rpr-run: error: {path}") and expected in message
     assert not bag.exists()
-    assert sim.main(["--scenario", "1", "--scenarios-file", str(path), "--quiet"]) == 2
+    assert sim.main(["--scenario", sid, "--scenarios-file", str(path), "--quiet"]) == 2
     message = one_line(capsys.readouterr().err)
     assert message.startswith(f"rpr-sim: error: {path}") and expected in message
 
