@@ -482,8 +482,8 @@ def check_params_file(path: Path, expected: dict[str, dict[str, object]]) -> Non
                 known = expected.get(target, {})
                 if key in known and _ros_type(value) != _ros_type(known[key]):
                     raise ConfigError(
-                        f"{path}: {node}.{key}={value!r} is a {_ros_type(value)}, but the "
-                        f"{target}'s {key} is a {_ros_type(known[key])} (e.g. {known[key]!r})"
+                        f"{path}: {node}.{key}={value!r} is of type {_ros_type(value)}, but the "
+                        f"{target}'s {key} is of type {_ros_type(known[key])} (e.g. {known[key]!r})"
                     )
 
 

@@ -22,7 +22,7 @@ from rpr_analysis.metrics import compute_metrics
 from rpr_analysis.offline import simulate_batch
 from rpr_analysis.scenarios import Scenario
 from rpr_plant.model import ManipulatorParams
-from rpr_plant.ranges import MASS_SCALE
+from rpr_plant.ranges import DT, MASS_SCALE
 
 __all__ = [
     "MAX_RUNS",
@@ -60,7 +60,7 @@ controller's model.mass_scale in :data:`rpr_plant.ranges.MASS_SCALE`)."""
 
 SETTING_KEYS: dict[str, tuple[str, float, float, bool, bool]] = {
     **SWEEP_KEYS,
-    "dt": ("control step and RK4 step [s]", 0.0, 0.1, False, True),
+    "dt": ("control step and RK4 step [s]", DT.low, DT.high, DT.low_included, DT.high_included),
 }
 """The keys :func:`sweep_scenario` applies: :data:`SWEEP_KEYS` and the step dt (a sweep's runs
 share one dt; a study groups its runs by dt)."""

@@ -56,7 +56,7 @@ TUNABLE_SPECS: tuple[ParameterSpec, ...] = (
         low=0.0,
         high=1e4,
         read_only=False,
-        constraints="0 < omega0 <= 1e4 rad/s",
+        low_open=True,
     ),
     ParameterSpec(
         "c1",
@@ -92,7 +92,8 @@ TUNABLE_SPECS: tuple[ParameterSpec, ...] = (
         low=0.0,
         high=math.pi / 2,
         read_only=False,
-        constraints="0 < singularity_eps < pi/2 rad",
+        low_open=True,
+        high_open=True,
     ),
     ParameterSpec(
         "blend_width",
@@ -102,7 +103,7 @@ TUNABLE_SPECS: tuple[ParameterSpec, ...] = (
         low=0.0,
         high=math.pi / 2,
         read_only=False,
-        constraints="0 <= blend_width <= pi/2 - singularity_eps rad",
+        high_bound="pi/2 - singularity_eps",
     ),
     ParameterSpec(
         "switching",
@@ -121,7 +122,7 @@ TUNABLE_SPECS: tuple[ParameterSpec, ...] = (
         list(_SETTINGS.effort_limits),
         "actuator limits [T1 N.m, F1 N, F2 N]",
         read_only=False,
-        constraints="three values > 0",
+        constraints="three values, each in (0, 1e+09]",
     ),
 )
 """The settings of the law (:func:`rpr_control.configuration.settings_from_parameters`)."""

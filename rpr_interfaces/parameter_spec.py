@@ -53,7 +53,8 @@ class ParameterSpec:
     description
         What it is, with its unit in brackets (``"integration step [s]"``).
     low, high
-        The accepted closed range of a number (both or neither).
+        The accepted range of a number (both or neither), its ends included unless
+        ``low_open`` / ``high_open``.
     read_only
         Whether it is fixed once the node is up (default) or may change while it runs.
     choices
@@ -62,6 +63,17 @@ class ParameterSpec:
         Any other condition, in words, for --help.
     shown_default
         The default as --help shows it, where it depends on another parameter.
+    low_open, high_open
+        Whether ``low`` / ``high`` itself is refused (``(0, 10000]``).
+    high_bound
+        The upper bound in words where it depends on another parameter
+        (``pi/2 - singularity_eps``): the range states it, the spec checks the widest,
+        ``high``, and the node the rest.
+
+    A tunable parameter's range is not declared to ROS: rclpy would refuse a value
+    outside it before the node's own check, in its own words, with the widest bound
+    and without the open ends; the node checks every update (the controller's law
+    settings) and states the range as :meth:`range_text` does.
     """
 
     name: str
@@ -73,6 +85,9 @@ class ParameterSpec:
     choices: tuple[str, ...] = ()
     constraints: str = ""
     shown_default: str | None = None
+    low_open: bool = False
+    high_open: bool = False
+    high_bound: str = ""
 
     def descriptor(self) -> ParameterDescriptor:
         """The ParameterDescriptor declared with this parameter (static typing, its range)."""
@@ -82,7 +97,7 @@ class ParameterSpec:
             additional_constraints=self.accepted(),
             dynamic_typing=False,
         )
-        if self.low is None or isinstance(self.default, bool):
+        if self.low is None or isinstance(self.default, bool) or not self.read_only:
             return d
         if isinstance(self.default, int):
             d.integer_range = [
@@ -94,11 +109,18 @@ class ParameterSpec:
             ]
         return d
 
+    def range_text(self) -> str:
+        """The accepted range with its ends, ``(0, 10000]`` ('' for a parameter without one)."""
+        if self.low is None:
+            return ""
+        left, right = "(" if self.low_open else "[", ")" if self.high_open else "]"
+        return f"{left}{self.low:g}, {self.high_bound or format(self.high, 'g')}{right}"
+
     def accepted(self) -> str:
         """What values are accepted, in words ('' if any value of the type is)."""
         parts = []
         if self.low is not None:
-            parts.append(f"[{self.low:g}, {self.high:g}]")
+            parts.append(self.range_text())
         if self.choices:
             parts.append("one of " + ", ".join(self.choices))
         if self.constraints:
@@ -121,10 +143,12 @@ class ParameterSpec:
             )
         if self.low is not None and not isinstance(value, bool):
             number = isinstance(value, (int, float)) and math.isfinite(value)
-            if not number or not self.low <= value <= self.high:
+            above = number and (value > self.low if self.low_open else value >= self.low)
+            below = number and (value < self.high if self.high_open else value <= self.high)
+            if not (above and below):
                 raise ParameterError(
                     f"parameter {self.name}={value!r} is outside the accepted "
-                    f"range [{self.low:g}, {self.high:g}]: {self.description}"
+                    f"range {self.range_text()}: {self.description}"
                 )
         return value
 
@@ -144,8 +168,7 @@ class ParameterSpec:
         except InvalidParameterValueException as exc:
             raise ParameterError(
                 f"parameter {self.name}{_given(exc, _RANGE_ERROR_VALUE)} is outside "
-                f"the accepted range [{self.low:g}, {self.high:g}]: "
-                f"{self.description}"
+                f"the accepted range {self.range_text()}: {self.description}"
             ) from None
         return self.check(value)
 

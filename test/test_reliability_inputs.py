@@ -9,6 +9,7 @@ ROS node runs) and takes well under a second or two.
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import replace
 from pathlib import Path
@@ -16,7 +17,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from rpr_analysis import plan, run, scenarios, sim
+from rpr_analysis import plan, run, scenarios, sim, sweep
 from rpr_analysis.scenarios import (
     ConfigError,
     config_dir,
@@ -24,6 +25,8 @@ from rpr_analysis.scenarios import (
     node_parameters,
     read_yaml,
 )
+from rpr_control.controller_parameters import PARAMETER_SPECS as CONTROLLER_SPECS
+from rpr_control.law import ControllerSettings
 from rpr_plant.model import ManipulatorParams
 
 PLANT = ManipulatorParams()
@@ -206,3 +209,102 @@ def test_one_broken_scenario_no_longer_blocks_the_others_of_its_file(
     lines = capsys.readouterr().err.strip().splitlines()
     assert lines[0].startswith("rpr-plan: error: ") and "(scenario bad): omega0=-1.0 " in lines[0]
     assert len(lines) == 1, lines
+
+
+RANGE = re.compile(r"outside the accepted range ([\[(][^,]+, [^\])]+[\])])")
+"""The range a refusal states, with its ends: ``(0, 10000]``."""
+
+
+def stated_range(refusal: Exception) -> str:
+    """The range with its ends that the one-sentence refusal ``refusal`` states."""
+    match = RANGE.search(str(refusal))
+    assert match, refusal
+    return match.group(1)
+
+
+@pytest.mark.parametrize(
+    ("name", "value", "law_range"),
+    [
+        ("omega0", 0.0, "(0, 10000]"),
+        ("singularity_eps", 0.0, "(0, 1.5708)"),
+        ("c1", -1.0, "[0, 1e+09]"),
+        ("blend_width", 2.0, "[0, pi/2 - singularity_eps]"),
+    ],
+)
+def test_a_parameter_states_the_range_the_law_accepts(
+    name: str, value: float, law_range: str
+) -> None:
+    """Item 20: each parameter's range has the law's ends (blend_width its real bound).
+
+    The node's table said ``omega0 [0, 10000]`` (and took 0) where the law says
+    ``(0, 10000]``.  The law's own refusal of the value (ControllerSettings) is compared
+    where it states a fixed range; blend_width's bound depends on singularity_eps (the law
+    gives its value).
+    """
+    (spec,) = [s for s in CONTROLLER_SPECS if s.name == name]
+    with pytest.raises(ValueError) as by_spec:
+        spec.check(value)
+    assert stated_range(by_spec.value) == law_range
+    assert f"accepted {law_range}" in spec.help_line()
+    gains = {"c1": value, "c2": 1.0, "c3": 0.0} if name == "c1" else {name: value}
+    with pytest.raises(ValueError) as by_law:
+        ControllerSettings(**gains)
+    if name == "blend_width":
+        assert "(the upper bound is pi/2 - singularity_eps)" in str(by_law.value)
+    else:
+        assert stated_range(by_law.value) == law_range
+
+
+def test_tunable_ranges_are_left_to_the_node_so_that_its_refusal_states_them() -> None:
+    """Item 20: a tunable parameter declares no range to ROS; a read-only one still does.
+
+    A live ``blend_width=1e9`` was refused by rclpy's descriptor range check ("out of
+    range. Min: 0.0, Max: 1.5707963267948966") before the node's own check could name
+    the real bound pi/2 - singularity_eps; the node checks every update itself.
+    """
+    by_name = {s.name: s for s in CONTROLLER_SPECS}
+    for name in ("omega0", "c1", "singularity_eps", "blend_width"):
+        descriptor = by_name[name].descriptor()
+        assert not descriptor.floating_point_range and not descriptor.read_only, name
+    assert by_name["dt"].descriptor().floating_point_range[0].to_value == 0.1
+
+
+def test_a_live_blend_width_beyond_its_bound_is_refused_with_the_real_bound(
+    ros_context,
+) -> None:
+    """Item 20: the controller node's own refusal (in process; no message is exchanged)."""
+    from rclpy.parameter import Parameter
+
+    from rpr_control.controller_node import ControllerNode
+
+    node = ControllerNode(context=ros_context)
+    try:
+        (result,) = node.set_parameters([Parameter("blend_width", value=1e9)])
+        eps = node.settings.singularity_eps
+    finally:
+        node.destroy_node()
+    assert not result.successful
+    assert result.reason == (
+        f"blend_width=1000000000.0 is outside the accepted range [0, {math.pi / 2 - eps:g}] rad "
+        "(the upper bound is pi/2 - singularity_eps)"
+    )
+
+
+def test_a_sweep_or_set_dt_has_the_range_of_scenario_files() -> None:
+    """Item 20: ``--set dt=1e-7`` (and a study's dt axis) took (0, 0.1], the nodes [1e-05, 0.1]."""
+    with pytest.raises(sweep.SweepError) as caught:
+        sweep.parse_axis("dt=1e-7", sweep.SETTING_KEYS)
+    assert stated_range(caught.value) == "[1e-05, 0.1]"
+
+
+def test_a_params_value_of_another_type_is_named_with_its_type(tmp_path: Path) -> None:
+    """Item 20: "omega0=40 is a integer, but the controller's omega0 is a double"."""
+    params = tmp_path / "p.yaml"
+    params.write_text("controller:\n  ros__parameters:\n    omega0: 40\n")
+    scenario = load_scenario("5", config_dir() / "scenarios.yaml", PLANT)
+    with pytest.raises(ConfigError) as caught:
+        run.check_params_file(params, node_parameters(scenario, PLANT))
+    assert str(caught.value) == (
+        f"{params}: controller.omega0=40 is of type integer, but the controller's omega0 is of "
+        "type double (e.g. 30.0)"
+    )

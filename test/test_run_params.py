@@ -80,7 +80,7 @@ def test_timing_for_both_nodes_is_checked_like_a_scenario_files(tmp_path: Path, 
     [
         (
             {"controller": {"omega0": 1e5}},
-            "controller: parameter omega0=100000.0 is outside the accepted range [0, 10000]: ",
+            "controller: parameter omega0=100000.0 is outside the accepted range (0, 10000]: ",
         ),
         (
             {"controller": {"model.mass_scale": 1e6}},
