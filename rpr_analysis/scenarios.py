@@ -43,7 +43,7 @@ from rpr_control.configuration import crossing_parameters, path_parameters
 from rpr_control.law import ControllerSettings
 from rpr_control.planner import AUTO, MotionPlan, plan_motion
 from rpr_control.trajectory import TIME_LAWS, DesiredMotion
-from rpr_interfaces.yaml_files import DuplicateKeyError, load_yaml
+from rpr_interfaces.yaml_files import RefusedYamlError, load_yaml
 from rpr_plant import ranges
 from rpr_plant.model import (
     MODEL_ERROR_PARAMETERS,
@@ -128,8 +128,9 @@ class ConfigError(ValueError):
 def read_yaml(path: Path) -> dict[str, Any]:
     """Parse a YAML mapping; ConfigError naming the file on any problem.
 
-    Numbers are read as YAML 1.2 (and ROS 2) read them (``3.5e1`` is 35.0), and a key
-    given twice in one mapping is refused (:class:`rpr_interfaces.yaml_files.Yaml12Loader`).
+    Numbers are read as YAML 1.2 and ROS 2 read them (``3.5e1`` is 35.0); a key given
+    twice in one mapping, or an integer the two read differently (``017``), is refused
+    (:class:`rpr_interfaces.yaml_files.Yaml12Loader`).
     """
     try:
         text = Path(path).read_text()
@@ -137,11 +138,8 @@ def read_yaml(path: Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: cannot be read ({exc.strerror or exc})") from None
     try:
         data = load_yaml(text)
-    except DuplicateKeyError as exc:
-        raise ConfigError(
-            f"{path}: the key {exc.key!r} is given twice, at line {exc.first} and at line "
-            f"{exc.line}; give each key once"
-        ) from None
+    except RefusedYamlError as exc:
+        raise ConfigError(f"{path}: {exc.sentence}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""

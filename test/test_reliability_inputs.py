@@ -88,26 +88,49 @@ def test_numbers_in_exponent_form_are_numbers_in_scenarios_and_params(tmp_path: 
     [
         ("1.0e6", 1.0e6),
         ("-2E-3", -2.0e-3),
+        ("1e3", 1000.0),
         (".5", 0.5),
-        ("017", 17),
-        ("0o17", 15),
+        ("-.inf", -math.inf),
         ("0x1F", 31),
+        ("+7", 7),
         ("1:30", "1:30"),
         ("1_000", "1_000"),
+        ("2001-12-14", "2001-12-14"),
         ("yes", True),
     ],
 )
-def test_scalars_are_read_as_yaml_1_2_core_schema_numbers(
+def test_scalars_are_read_as_yaml_1_2_and_ros_2_read_them(
     tmp_path: Path, text: str, value: object
 ) -> None:
-    """Item 17: YAML 1.2's core-schema integers and floats; 1.1's sexagesimal and ``_`` are text.
+    """Item 17: YAML 1.2's core-schema numbers, as a node's --params-file reads them.
 
-    The booleans stay those ROS 2 accepts (``yes``, ``on``, ...).
+    What rclpy gives for each text in a --params-file (checked by hand with a node that
+    declares its overrides): 1000000.0, -0.002, 1000.0, 0.5, -inf, 31, 7, '1:30',
+    '1_000', '2001-12-14', True.  YAML 1.1 read the first three as text, 1:30 as 90,
+    1_000 as 1000 and the date as a date.
     """
     path = tmp_path / "v.yaml"
     path.write_text(f"v: {text}\n")
     read = read_yaml(path)["v"]
     assert read == value and type(read) is type(value)
+
+
+@pytest.mark.parametrize(
+    ("text", "reading"),
+    [("017", "17 in YAML 1.2 but octal"), ("0o17", "15 in YAML 1.2 but a string")],
+)
+def test_integers_yaml_1_2_and_ros_2_read_differently_are_refused(
+    tmp_path: Path, text: str, reading: str
+) -> None:
+    """Item 17: rclpy reads ``017`` as 15 and ``0o17`` as a string: neither is guessed."""
+    path = tmp_path / "v.yaml"
+    path.write_text(f"a: 1\nv: {text}\n")
+    with pytest.raises(ConfigError) as caught:
+        read_yaml(path)
+    assert str(caught.value) == (
+        f"{path}: {text} at line 2 is {reading} to ROS 2; "
+        "write the integer in decimal without leading zeros"
+    )
 
 
 def test_a_key_given_twice_is_refused_naming_the_file_the_key_and_the_lines(
