@@ -319,12 +319,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     except ConfigError as exc:
         return fail(PROG, str(exc), EXIT_BAD_INPUT)
-    if args.scenario not in scenarios:
-        return fail(
-            PROG,
-            f"unknown scenario {args.scenario!r}; known: {', '.join(scenarios)}",
-            EXIT_BAD_INPUT,
-        )
     check = check_scenario(scenarios[args.scenario], plant)
     try:
         if args.json is not None:

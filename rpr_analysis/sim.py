@@ -419,12 +419,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return sweep_main(args, plant, scenarios)
     if args.scenario is None:
         return fail(PROG, "give --scenario ID|all (or --sweep)")
-    if args.scenario == "all":
-        chosen = list(scenarios)
-    elif args.scenario in scenarios:
-        chosen = [args.scenario]
-    else:
-        return fail(PROG, f"unknown scenario {args.scenario!r}; known: {', '.join(scenarios)}, all")
+    chosen = list(scenarios) if args.scenario == "all" else [args.scenario]
     for option, value in (("--timeseries", args.timeseries), ("--animate", args.animate)):
         if value is not None and len(chosen) != 1:
             return fail(PROG, f"{option} needs a single --scenario, not 'all'")
