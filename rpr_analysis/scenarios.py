@@ -681,15 +681,10 @@ def load_scenario(
 ) -> Scenario:
     """One scenario by id; ConfigError listing the known ids if it does not exist.
 
-    Only that scenario must be valid; with ``warn`` the file's other scenarios are
-    checked too and each problem passed to it (:func:`load_scenarios`' ``chosen``).
+    Only that scenario must be valid; each problem of another one of the file is passed
+    to ``warn`` (:func:`load_scenarios` with ``chosen``).
     """
-    if warn is not None:
-        return load_scenarios(path, plant, scenario_id, warn)[scenario_id]
-    builders = _scenario_builders(path, plant)
-    if scenario_id not in builders:
-        raise ConfigError(f"unknown scenario {scenario_id!r}; known: {', '.join(builders)}")
-    return builders[scenario_id]()
+    return load_scenarios(path, plant, scenario_id, warn)[scenario_id]
 
 
 def node_parameters(

@@ -90,7 +90,7 @@ class ParameterSpec:
     high_bound: str = ""
 
     def descriptor(self) -> ParameterDescriptor:
-        """The ParameterDescriptor declared with this parameter (static typing, its range)."""
+        """The ParameterDescriptor of this parameter: static typing, a read-only one's range."""
         d = ParameterDescriptor(
             description=self.description,
             read_only=self.read_only,
