@@ -1,14 +1,17 @@
 """Reliability, third pass (issue 20): the input files and their checks.
 
-Items 15, 17 and part of 20: numbers read as YAML 1.2 reads them, keys and
-scenario ids given twice refused, scenario ids that cannot become file
-names, one broken scenario no longer blocking the others of its file, and
-range texts that state the accepted range.  Every test is in-process (no
-ROS node runs) and takes well under a second or two.
+Items 15, 17 and part of 20: numbers read as YAML 1.2 and ROS 2 read them,
+keys and scenario ids given twice refused, scenario ids that cannot become
+file names, one broken scenario no longer blocking the others of its file,
+and range texts that state the accepted range.  Every test runs in this
+process (one builds a controller node, exchanging no message) in well under
+two seconds.  The names the fixes added are looked up inside the tests, so
+that every test also runs (and fails) against the code from before them.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from dataclasses import replace
@@ -42,14 +45,14 @@ ARC = "    initial_q: null\n    path: " + ARC_NO_CROSSING.replace("3e-1", "0.3")
 """A scenario's lines: the shipped ``arc-no-crossing`` (1 s, ready to run by rpr-plan)."""
 
 
-def scenario_file(path: Path, scenarios: str) -> Path:
-    """Write a scenario file: the shipped defaults and the ``scenarios`` mapping's YAML text.
+def scenario_file(path: Path, entries: str) -> Path:
+    """Write a scenario file: the shipped defaults and ``entries``, its ``scenarios``' YAML text.
 
-    ``scenarios`` is the text of the mapping's lines, each indented by two spaces, written
+    ``entries`` is the text of the mapping's lines, each indented by two spaces, written
     as is so that a test controls how each number is spelt.
     """
     defaults = read_yaml(config_dir() / "scenarios.yaml")["defaults"]
-    path.write_text(yaml.safe_dump({"defaults": defaults}) + "scenarios:\n" + scenarios)
+    path.write_text(yaml.safe_dump({"defaults": defaults}) + "scenarios:\n" + entries)
     return path
 
 
@@ -163,9 +166,8 @@ def test_a_key_given_twice_is_refused_naming_the_file_the_key_and_the_lines(
 )
 def test_scenario_ids_that_would_misname_files_are_refused(tmp_path: Path, bad_id: str) -> None:
     """Item 15: an id becomes file names (plots, bags), so only a safe set is accepted."""
-    path = scenario_file(
-        tmp_path / "s.yaml", f"  {yaml.safe_dump(bad_id).split(chr(10))[0]}:\n{ARC}\n"
-    )
+    quoted = json.dumps(bad_id)  # a JSON string is a double-quoted YAML scalar
+    path = scenario_file(tmp_path / "s.yaml", f"  {quoted}:\n{ARC}\n")
     with pytest.raises(ConfigError) as caught:
         load_scenario(bad_id, path, PLANT)
     assert f"scenario id {bad_id!r} is not accepted" in str(caught.value)
@@ -210,10 +212,22 @@ def test_a_derived_file_name_cannot_leave_its_directory(
     assert written[0].name == f"scenario-{part}.png"
 
 
+class NodesStarted(Exception):
+    """What rpr-run's replaced ``execute`` raises: its checks let the run start."""
+
+
+def started(*_args: object, **_kwargs: object) -> None:
+    """rpr-run's ``execute`` in these tests: no node starts."""
+    raise NodesStarted
+
+
 def test_one_broken_scenario_no_longer_blocks_the_others_of_its_file(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """Item 20: the scenario asked for is checked (exit 2), each other one warned about."""
+    """Item 20: the scenario asked for is checked (exit 2), each other one warned about.
+
+    rpr-plan runs whole; rpr-run up to the start of its nodes (``execute`` replaced).
+    """
     path = scenario_file(
         tmp_path / "s.yaml",
         f"  good:\n{ARC}\n  bad:\n{ARC}\n    controller: {{omega0: -1.0}}\n"
@@ -232,6 +246,16 @@ def test_one_broken_scenario_no_longer_blocks_the_others_of_its_file(
     lines = capsys.readouterr().err.strip().splitlines()
     assert lines[0].startswith("rpr-plan: error: ") and "(scenario bad): omega0=-1.0 " in lines[0]
     assert len(lines) == 1, lines
+    monkeypatch.setattr(run, "execute", started)
+    with pytest.raises(NodesStarted):
+        run.main(
+            ["--scenario", "good", "--scenarios-file", str(path), "--bag", str(tmp_path / "b")]
+        )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert [line.split(": ")[:2] for line in err if "warning" in line] == [
+        ["rpr-run", "warning"],
+        ["rpr-run", "warning"],
+    ], err
 
 
 RANGE = re.compile(r"outside the accepted range ([\[(][^,]+, [^\])]+[\])])")
