@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from rpr_analysis.cli import atomic_write, fail, interruptible, output_problem
+from rpr_analysis.cli import atomic_write, fail, interruptible, output_problem, warn
 from rpr_analysis.plots import plan_figures
 from rpr_analysis.scenarios import ConfigError, Scenario, load_manipulator, load_scenarios
 from rpr_analysis.sim import crossings_summary, singular_point_scenario, singular_point_summary
@@ -320,15 +320,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         plant = load_manipulator(args.manipulator_file)
-        scenarios = load_scenarios(args.scenarios_file, plant)
+        scenarios = load_scenarios(
+            args.scenarios_file, plant, args.scenario, lambda message: warn(PROG, message)
+        )
     except ConfigError as exc:
         return fail(PROG, str(exc), EXIT_BAD_INPUT)
-    if args.scenario not in scenarios:
-        return fail(
-            PROG,
-            f"unknown scenario {args.scenario!r}; known: {', '.join(scenarios)}",
-            EXIT_BAD_INPUT,
-        )
     problem = output_problem([("--json", args.json)], [("--plots", args.plots)])
     if problem is not None:
         return fail(PROG, problem, EXIT_BAD_INPUT)

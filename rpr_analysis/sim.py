@@ -27,7 +27,7 @@ from rpr_analysis.animate import (
     check_request,
     render,
 )
-from rpr_analysis.cli import atomic_write, fail, interruptible, output_problem
+from rpr_analysis.cli import atomic_write, fail, interruptible, output_problem, warn
 from rpr_analysis.metrics import compute_metrics
 from rpr_analysis.offline import (
     SAMPLINGS,
@@ -41,6 +41,7 @@ from rpr_analysis.plots import scenario_figure, sweep_figures, time_law_figure
 from rpr_analysis.scenarios import (
     ConfigError,
     Scenario,
+    file_name_part,
     inconsistency_warning,
     load_manipulator,
     load_scenarios,
@@ -168,7 +169,8 @@ def write_figures(
             + (f"blend {math.degrees(ctrl.blend_width):g} deg, " if ctrl.blend_width else "")
             + f"mass scale {sc.mass_scale:g}, {sampling})"
         )
-        written.append(scenario_figure(series, title, directory / f"scenario-{sid}.png", limits))
+        figure = directory / f"scenario-{file_name_part(sid)}.png"
+        written.append(scenario_figure(series, title, figure, limits))
     plans = {reference.trajectory: reference.plan(plant)}
     for law in ("cubic", "thesis_sextic"):
         try:
@@ -384,7 +386,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         plant = load_manipulator(args.manipulator_file)
-        scenarios = load_scenarios(args.scenarios_file, plant)
+        chosen_id = args.scenario or ("5" if args.sweep else None)
+        scenarios = load_scenarios(
+            args.scenarios_file,
+            plant,
+            None if chosen_id == "all" else chosen_id,
+            lambda message: warn(PROG, message),
+        )
     except ConfigError as exc:
         return fail(PROG, str(exc))
     if args.set:
@@ -418,12 +426,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return sweep_main(args, plant, scenarios)
     if args.scenario is None:
         return fail(PROG, "give --scenario ID|all (or --sweep)")
-    if args.scenario == "all":
-        chosen = list(scenarios)
-    elif args.scenario in scenarios:
-        chosen = [args.scenario]
-    else:
-        return fail(PROG, f"unknown scenario {args.scenario!r}; known: {', '.join(scenarios)}, all")
+    chosen = list(scenarios) if args.scenario == "all" else [args.scenario]
     for option, value in (("--timeseries", args.timeseries), ("--animate", args.animate)):
         if value is not None and len(chosen) != 1:
             return fail(PROG, f"{option} needs a single --scenario, not 'all'")
