@@ -110,6 +110,7 @@ from rpr_plant.plant_parameters import MODE_SPEC, parameter_specs, plant_setting
 __all__ = [
     "CONTROLLER_TOPICS",
     "DOMAIN_IDS",
+    "DOMAIN_ID_MAX",
     "FASTDDS_PROFILES_FILE",
     "FASTDDS_PROFILES_VARIABLE",
     "NODES",
@@ -140,6 +141,7 @@ __all__ = [
     "node_setup",
     "pin_to_cpu",
     "known_parameters",
+    "lost_messages",
     "run_timing",
     "prepare",
     "read_events",
@@ -299,16 +301,26 @@ RTPS_UNICAST_OFFSETS = (10, 11)
 """d1 and d3: the unicast ports of a participant, discovery (metatraffic) and user data."""
 RTPS_PARTICIPANTS = 120
 """Participant ids probed per domain: Fast DDS gives at most 120 per domain on a host."""
+UDP_PORT_MAX = 65535
+"""The largest UDP port number."""
+DOMAIN_ID_MAX = (UDP_PORT_MAX - RTPS_PORT_BASE - max(RTPS_UNICAST_OFFSETS)) // RTPS_DOMAIN_GAIN
+"""The largest ROS domain id, 232: the largest whose participant 0 has its ports below
+:data:`UDP_PORT_MAX` (on the highest domains fewer than :data:`RTPS_PARTICIPANTS` fit)."""
 
 
 def dds_ports(domain: int) -> list[int]:
-    """The UDP unicast ports the DDS participants of ``domain`` bind, participant id 0 first."""
+    """The UDP unicast ports the DDS participants of ``domain`` bind, participant id 0 first.
+
+    Only the ports up to :data:`UDP_PORT_MAX`: a participant whose ports would lie above it
+    cannot exist.
+    """
     base = RTPS_PORT_BASE + RTPS_DOMAIN_GAIN * domain
-    return [
+    ports = (
         base + offset + RTPS_PARTICIPANT_GAIN * participant
         for participant in range(RTPS_PARTICIPANTS)
         for offset in RTPS_UNICAST_OFFSETS
-    ]
+    )
+    return [port for port in ports if port <= UDP_PORT_MAX]
 
 
 def dds_ports_in_use(domain: int) -> list[int]:
@@ -922,8 +934,34 @@ def _finished_event(plant_events: Path, plant_log: TextIO) -> Event:
     raise RunError("the plant ended without its finished event: " + _tail(plant_log))
 
 
+def lost_messages(sent: Mapping[str, int], counts: Mapping[str, int]) -> dict[str, tuple[int, int]]:
+    """The plant's topics of which the bag holds fewer messages than were sent.
+
+    ``sent``: the plant's count per topic (the ``sent`` of its finished
+    event); ``counts``: the bag's.  Returns topic -> (messages in the bag,
+    messages sent), in the order of ``sent``.  A topic that the controller
+    publishes on too (/diagnostics, one of :data:`CONTROLLER_TOPICS`) has
+    no count of the plant's alone to compare, and is left out.
+    """
+    return {
+        topic: (counts.get(topic, 0), number)
+        for topic, number in sent.items()
+        if topic not in CONTROLLER_TOPICS and counts.get(topic, 0) < number
+    }
+
+
 def check_complete(recorded: RecordedRun, finished: Event, realtime: bool) -> None:
-    """In lockstep the bag must hold every state the plant published, each answered, or RunError."""
+    """The bag must hold every message the plant sent (:func:`lost_messages`), or RunError.
+
+    In lockstep, each of its states must be answered in it, too.
+    """
+    lost = lost_messages(finished["sent"], recorded.counts)
+    if lost:
+        listing = ", ".join(f"{topic} {held} of {sent}" for topic, (held, sent) in lost.items())
+        raise RunError(
+            f"the bag lost messages that the plant sent: {listing} (the recorder fell behind "
+            "the run)"
+        )
     published = finished["published"]
     if realtime:
         return
@@ -991,7 +1029,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--domain-id",
         type=int,
         metavar="N",
-        help="ROS domain id (default: a free one "
+        help=f"ROS domain id, 0..{DOMAIN_ID_MAX} (default: a free one "
         f"of {DOMAIN_IDS[0]}..{DOMAIN_IDS[-1]}, locked for the run so that concurrent "
         "runs never share it; a domain with other DDS participants is never used)",
     )
@@ -1060,8 +1098,10 @@ def _run(args: argparse.Namespace, signals: StopSignals) -> int:
     """Check the input, lock a domain, run, summarise: the exit code."""
     if not (math.isfinite(args.timeout) and args.timeout > 0):
         return fail(PROG, f"--timeout={args.timeout!r} must be a finite number of seconds > 0")
-    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
-        return fail(PROG, f"--domain-id={args.domain_id} is outside the accepted range [0, 232]")
+    if args.domain_id is not None and not 0 <= args.domain_id <= DOMAIN_ID_MAX:
+        return fail(
+            PROG, f"--domain-id={args.domain_id} is outside the accepted range [0, {DOMAIN_ID_MAX}]"
+        )
     try:
         scenario = load_scenario(args.scenario, args.scenarios_file)
         if args.params is not None:

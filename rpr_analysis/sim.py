@@ -420,6 +420,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     for option, value in (("--timeseries", args.timeseries), ("--animate", args.animate)):
         if value is not None and len(chosen) != 1:
             return fail(PROG, f"{option} needs a single --scenario, not 'all'")
+    shortest = min(chosen, key=lambda sid: scenarios[sid].steps)
+    if args.delay_steps >= scenarios[shortest].steps:
+        return fail(
+            PROG,
+            f"--delay-steps={args.delay_steps} must be below the {scenarios[shortest].steps} "
+            f"control steps of scenario {shortest} (a longer delay means no command ever "
+            "reaches the plant)",
+        )
     problem = output_problem(
         [
             ("--json", args.json),

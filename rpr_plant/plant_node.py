@@ -12,7 +12,8 @@ out through :class:`rpr_plant.plant_outputs.PlantOutputs`.
 Stepping starts once enough subscribers are matched on /joint_states and a
 controller publishes on the command topic.  Events (JSON lines on stdout,
 :mod:`rpr_interfaces.contract`): ``started``, ``progress`` every 5 % of the
-run, ``finished`` with the run's figures.  Exit codes of :func:`main`: 0 run
+run, ``finished`` with the run's figures and ``sent`` (topic -> messages published on it,
+which rpr-run compares with the bag).  Exit codes of :func:`main`: 0 run
 complete, 2 invalid parameter, 3 start-up or command timeout or a diverged
 state (:mod:`rpr_plant.divergence`), 130 stopped by Ctrl-C / SIGTERM.
 """
@@ -172,7 +173,7 @@ class PlantNode(Node):
             self.get_logger().error(end.message)
         self.get_logger().info(self.session.summary())
         self._publish_diagnostics(end.level, end.message)
-        figures = self.session.figures()
+        figures = {**self.session.figures(), "sent": dict(self.outputs.sent)}
         emit_event(contract.EVENT_FINISHED, "plant", code=end.code, message=end.message, **figures)
         self.finished.set_result(end.code)
 

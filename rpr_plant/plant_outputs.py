@@ -12,11 +12,13 @@ mechanism's markers.
 from __future__ import annotations
 
 import time
+from collections import Counter
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
@@ -38,6 +40,7 @@ class PlantOutputs:
 
     ``publish_clock``: whether /clock is published; ``markers_every``: the
     markers every that many steps (0: none), red below ``markers_eps`` [rad].
+    :attr:`sent` counts the messages published so far on each topic.
     """
 
     def __init__(
@@ -50,6 +53,8 @@ class PlantOutputs:
     ) -> None:
         self._settings = settings
         self._markers_every, self._markers_eps = markers_every, markers_eps
+        self.sent: Counter[str] = Counter()
+        """Topic -> the number of messages published on it so far."""
         self._sensor = MeasurementNoise(settings.noise_std, settings.noise_seed)
         self.states = node.create_publisher(JointState, topics.TOPIC_JOINT_STATES, STEP_QOS)
         self._true_states = (
@@ -74,20 +79,27 @@ class PlantOutputs:
         """Publish ``state``, stamped ``ns`` [ns]: /joint_states first, then the rest."""
         effort = generalised_efforts(state.efforts)
         q, qd = self._sensor.measure(state.q, state.qd)
-        self.states.publish(cdr.joint_state_cdr(ns, q, qd, effort))
+        self._publish(self.states, cdr.joint_state_cdr(ns, q, qd, effort))
         if self._true_states is not None:
-            self._true_states.publish(cdr.joint_state_cdr(ns, state.q, state.qd, effort))
+            self._publish(self._true_states, cdr.joint_state_cdr(ns, state.q, state.qd, effort))
         if self._clock is not None:
-            self._clock.publish(cdr.clock_cdr(ns))
+            self._publish(self._clock, cdr.clock_cdr(ns))
         params = self._settings.params
-        self._pose.publish(cdr.pose_cdr(ns, platform_pose(params, state.q)))
+        self._publish(self._pose, cdr.pose_cdr(ns, platform_pose(params, state.q)))
         if self._markers is not None and state.step % self._markers_every == 0:
             markers = plant_markers(params, state.q, self._markers_eps)
-            self._markers.publish(cdr.marker_array_cdr(ns, markers))
+            self._publish(self._markers, cdr.marker_array_cdr(ns, markers))
 
     def diagnose(self, ns: int, level: bytes, message: str, values: dict) -> None:
         """Publish the plant's diagnostic status stamped ``ns`` [ns]."""
-        self._diagnostics.publish(cdr.diagnostics_cdr(ns, PLANT_STATUS, level, message, values))
+        self._publish(
+            self._diagnostics, cdr.diagnostics_cdr(ns, PLANT_STATUS, level, message, values)
+        )
+
+    def _publish(self, publisher: Publisher, data: bytes) -> None:
+        """Publish the CDR bytes ``data`` and count them in :attr:`sent`."""
+        publisher.publish(data)
+        self.sent[publisher.topic_name] += 1
 
     def flush(self, timeout: float) -> bool:
         """Wait (``timeout`` [s] in all) until every message is acknowledged; whether all were."""
