@@ -425,7 +425,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return fail(
             PROG,
             f"--delay-steps={args.delay_steps} must be below the {scenarios[shortest].steps} "
-            f"control steps of scenario {shortest} (a longer delay means no command ever "
+            f"control steps of scenario {shortest} (with a delay that long no command "
             "reaches the plant)",
         )
     problem = output_problem(
