@@ -3,8 +3,8 @@
 Starts the recorder, the controller and the plant as three processes on a
 private ROS domain with localhost-only discovery, with the scenario's
 parameters written as ROS parameter files (the controller on a CPU of its
-own, the plant and the recorder on another, the recorder at the lowest
-priority in realtime: see :func:`node_cpus`, RECORDER_NICENESS), the plant
+own, the plant and the recorder on another, the recorder's writing thread at
+the lowest priority in realtime: see :func:`node_cpus`, RECORDER_NICENESS), the plant
 once the recorder has matched the controller's topics; shows the simulated
 time while the run goes on; stops the recorder when the plant has finished;
 and prints where the bag is and a one-screen summary computed from the bag.
@@ -51,7 +51,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable, Collection, Iterable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
@@ -136,6 +136,7 @@ __all__ = [
     "execute",
     "launch_prefix",
     "main",
+    "nice_main_thread",
     "node_cpus",
     "node_environment",
     "node_setup",
@@ -176,8 +177,11 @@ acknowledgement waits, quick discovery of a node that starts last)."""
 STOP_TIMEOUT = 30.0
 """Wall seconds a node may take to stop after SIGINT before it is killed."""
 RECORDER_NICENESS: dict[str, int] = {"lockstep": 0, "realtime": 19}
-"""Scheduling niceness of the recorder by the plant's mode: 19 in realtime, where it records in
-the loop's idle time, 0 in lockstep, whose loop has no idle time (see docs/performance.md)."""
+"""Scheduling niceness of the recorder's main thread by the plant's mode: 19 in realtime, where
+it takes and writes the messages in the loop's idle time, 0 in lockstep, whose loop has no idle
+time.  Its DDS threads keep the normal priority (:func:`nice_main_thread`), so that they receive
+and acknowledge every message at once, into the readers' deep histories, however far behind
+the writing is (see docs/performance.md)."""
 EVENTS_POLL = 0.02
 """Period [s] at which rpr-run reads the recorder's events while it waits for its matches."""
 RUN_POLL = 0.05
@@ -214,9 +218,11 @@ def node_cpus(allowed: Collection[int] | None = None) -> dict[str, int]:
 
 
 def launch_prefix(node: str, cpus: Mapping[str, int], mode: str = "lockstep") -> str | None:
-    """The command prefix that places ``node`` as :func:`node_setup` does (for a launch file).
+    """The command prefix that places ``node`` as rpr-run does (for a launch file).
 
-    None if there is nothing to place.
+    The CPU as :func:`node_setup`; for the recorder in realtime, the niceness
+    of the whole process, where rpr-run sets that of its main thread alone
+    (:func:`nice_main_thread`).  None if there is nothing to place.
     """
     parts = [f"taskset -c {cpus[node]}"] if node in cpus else []
     if node == "recorder" and RECORDER_NICENESS[mode]:
@@ -663,12 +669,11 @@ PR_SET_PDEATHSIG = 1
 """prctl(2) option: the signal a process gets when its parent dies."""
 
 
-def node_setup(node: str, cpus: Mapping[str, int], mode: str) -> Callable[[], None]:
-    """What runs in a node's child process before exec: the recorder's niceness, a node's CPU.
+def node_setup(node: str, cpus: Mapping[str, int]) -> Callable[[], None]:
+    """What runs in a node's child process before exec: its CPU.
 
-    ``mode``: the plant's, lockstep or realtime (see RECORDER_NICENESS).  The
-    child also asks for SIGTERM once its parent (rpr-run) dies, so that no
-    node outlives a killed rpr-run (the recorder then closes its bag).
+    The child also asks for SIGTERM once its parent (rpr-run) dies, so that
+    no node outlives a killed rpr-run (the recorder then closes its bag).
     """
     parent = os.getpid()
 
@@ -676,12 +681,24 @@ def node_setup(node: str, cpus: Mapping[str, int], mode: str) -> Callable[[], No
         _LIBC.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
         if os.getppid() != parent:  # rpr-run died before the request was in place
             os.kill(os.getpid(), signal.SIGTERM)
-        if node == "recorder":
-            os.nice(RECORDER_NICENESS[mode])
         if node in cpus:
             pin_to_cpu(cpus[node])
 
     return place
+
+
+def nice_main_thread(pid: int, niceness: int) -> None:
+    """Raise the niceness of the main thread of process ``pid`` alone by ``niceness`` (to 19).
+
+    Linux keeps a niceness per thread, and ``setpriority(PRIO_PROCESS, pid)``
+    sets that of the thread whose id is ``pid``, the main one: the threads
+    the process has started keep theirs.  Nothing if the process has ended
+    (the caller finds it stopped).
+    """
+    if niceness:
+        with suppress(ProcessLookupError):
+            base = os.getpriority(os.PRIO_PROCESS, pid)
+            os.setpriority(os.PRIO_PROCESS, pid, min(19, base + niceness))
 
 
 def stop_process(proc: subprocess.Popen, timeout: float = STOP_TIMEOUT) -> int:
@@ -801,6 +818,8 @@ def execute(
             # the run starts once the recorder records what the controller sends
             if node == "plant":
                 _wait_for_recorder(procs, logs, events, timeout, plan.controller_topics)
+                # its DDS threads exist now: they keep their priority
+                nice_main_thread(procs["recorder"].pid, RECORDER_NICENESS[plan.mode])
             with open(events[node], "w") as out, signals.deferred():
                 procs[node] = subprocess.Popen(
                     plan.command(node),
@@ -809,7 +828,7 @@ def execute(
                     stderr=logs[node],
                     stdin=subprocess.DEVNULL,
                     pass_fds=plan.inherited_fds,
-                    preexec_fn=node_setup(node, plan.cpus, plan.mode),
+                    preexec_fn=node_setup(node, plan.cpus),
                     process_group=0,  # a terminal's Ctrl-C reaches rpr-run only: it stops them
                 )
         started = time.monotonic()

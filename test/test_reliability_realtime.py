@@ -15,6 +15,7 @@ fixes.
 
 from __future__ import annotations
 
+import subprocess
 import sys
 from pathlib import Path
 
@@ -145,3 +146,32 @@ def test_a_command_delay_longer_than_the_run_is_refused(tmp_path: Path, capsys) 
         "(with a delay that long no command reaches the plant)"
     )
     assert sim.main([*argv, "--delay-steps", "9"]) == 0
+
+
+def thread_niceness(pid: int, tid: int) -> int:
+    """The niceness of thread ``tid`` of process ``pid`` (field 19 of its stat)."""
+    stat = Path(f"/proc/{pid}/task/{tid}/stat").read_text()
+    return int(stat.rsplit(")", 1)[1].split()[16])
+
+
+def test_only_the_recorders_main_thread_is_niced() -> None:
+    """A whole niced recorder starved its DDS threads: samples the writers no longer held."""
+    child = (
+        "import threading, time\n"
+        "threading.Thread(target=time.sleep, args=(30,), daemon=True).start()\n"
+        "print(threading.get_native_id(), *(t.native_id for t in threading.enumerate()[1:]),"
+        " flush=True)\n"
+        "time.sleep(30)\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", child], stdout=subprocess.PIPE, text=True)
+    try:
+        main_tid, other_tid = map(int, proc.stdout.readline().split())
+        base = thread_niceness(proc.pid, other_tid)
+        run.nice_main_thread(proc.pid, run.RECORDER_NICENESS["realtime"])
+        assert main_tid == proc.pid
+        assert thread_niceness(proc.pid, main_tid) == min(19, base + 19)
+        assert thread_niceness(proc.pid, other_tid) == base
+    finally:
+        proc.kill()
+        proc.wait()
+    run.nice_main_thread(proc.pid, 19)  # ended: nothing to do, no error

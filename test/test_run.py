@@ -308,10 +308,12 @@ def test_node_cpus_give_the_controller_a_cpu_of_its_own(allowed, expected) -> No
     assert node_cpus(allowed) == expected
 
 
-@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
 @pytest.mark.parametrize("node", ["plant", "controller", "recorder"])
-def test_node_setup_places_a_child_process(node: str, mode: str) -> None:
-    """In a real child: each node on its CPU, the recorder at the mode's niceness."""
+def test_node_setup_places_a_child_process(node: str) -> None:
+    """In a real child: each node on its CPU, at the normal niceness.
+
+    The recorder's main thread is niced later (test_reliability_realtime).
+    """
     allowed = sorted(os.sched_getaffinity(0))
     cpus = {"plant": allowed[-1], "controller": allowed[0], "recorder": allowed[-1]}
     probe = "import os; print(sorted(os.sched_getaffinity(0)), os.getpriority(os.PRIO_PROCESS, 0))"
@@ -320,20 +322,17 @@ def test_node_setup_places_a_child_process(node: str, mode: str) -> None:
         capture_output=True,
         text=True,
         timeout=30,
-        preexec_fn=node_setup(node, cpus, mode),
+        preexec_fn=node_setup(node, cpus),
     )
     affinity, niceness = done.stdout.rsplit(" ", 1)
     assert affinity == str([cpus[node]])
-    base = os.getpriority(os.PRIO_PROCESS, 0)
-    assert int(niceness) == (
-        min(19, base + RECORDER_NICENESS[mode]) if node == "recorder" else base
-    )
+    assert int(niceness) == os.getpriority(os.PRIO_PROCESS, 0)
     unpinned = subprocess.run(
         [sys.executable, "-c", probe],
         capture_output=True,
         text=True,
         timeout=30,
-        preexec_fn=node_setup(node, {}, mode),
+        preexec_fn=node_setup(node, {}),
     )
     assert unpinned.stdout.rsplit(" ", 1)[0] == str(allowed)
 
