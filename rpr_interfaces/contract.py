@@ -16,7 +16,7 @@ requires for its kind:
 * ``matched`` -- the recorder matched the first publisher on ``topic``;
 * ``finished`` -- the node's work is over: ``code`` (its exit code),
   ``message``, and figures of its own (the plant: ``steps`` published,
-  ``wall`` [s], the incident counters);
+  ``wall`` [s], the incident counters, ``sent``: topic -> messages published);
 * ``error`` -- the node failed or refused to start: ``code``, ``message``.
 """
 
