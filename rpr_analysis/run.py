@@ -180,8 +180,8 @@ RECORDER_NICENESS: dict[str, int] = {"lockstep": 0, "realtime": 19}
 """Scheduling niceness of the recorder's main thread by the plant's mode: 19 in realtime, where
 it takes and writes the messages in the loop's idle time, 0 in lockstep, whose loop has no idle
 time.  Its DDS threads keep the normal priority (:func:`nice_main_thread`), so that they receive
-and acknowledge every message at once, into the readers' deep histories, however far behind
-the writing is (see docs/performance.md)."""
+and acknowledge every message at once, into the readers' histories (10 s of steps deep,
+:data:`rpr_interfaces.qos.READER_QOS`), while the writing falls behind (see docs/performance.md)."""
 EVENTS_POLL = 0.02
 """Period [s] at which rpr-run reads the recorder's events while it waits for its matches."""
 RUN_POLL = 0.05
