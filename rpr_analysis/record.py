@@ -54,6 +54,7 @@ import importlib
 import io
 import os
 import signal
+import struct
 import sys
 import time
 from collections.abc import Sequence
@@ -145,6 +146,16 @@ CHUNK_PERIOD = 0.2
 
 MCAP_METADATA_OPCODE = 0x0C
 """The opcode of an MCAP Metadata record."""
+
+MCAP_MESSAGE_OPCODE = 0x05
+"""The opcode of an MCAP Message record."""
+
+MCAP_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
+"""An MCAP Message record up to its data: opcode, record length, channel id, sequence, log
+time, publish time (little-endian, as rosbags writes them)."""
+
+MCAP_MESSAGE_FIELDS = MCAP_MESSAGE_HEAD.size - 9
+"""The bytes of a Message record's fields before its data (the record length counts them)."""
 
 MATCH_POLL = 0.02
 """Period [s] of the check for topics whose first publisher has been matched."""
@@ -269,9 +280,27 @@ class ChunkedMcapStorage(McapWriter):
         self.messages_on_disk = 0
 
     def write(self, connection: Connection, timestamp: int, data: bytes | memoryview) -> None:
-        """Add one message to the open chunk; close the chunk once it reaches CHUNK_BYTES."""
-        super().write(connection, timestamp, data)
-        if self.chunk.bio.tell() >= CHUNK_BYTES:
+        """Add one message to the open chunk; close the chunk once it reaches CHUNK_BYTES.
+
+        The record, the statistics and the chunk's message index are those
+        of ``McapWriter.write``, with the record's head packed at once
+        (``McapWriter`` writes it field by field, into a buffer of its own:
+        half of a recorder's time per message).
+        """
+        chunk = self.chunk
+        self.message_start_time = min(timestamp, self.message_start_time)
+        self.message_end_time = max(timestamp, self.message_end_time)
+        self.channel_stats[connection.id] += 1
+        chunk.message_start_time = min(timestamp, chunk.message_start_time)
+        chunk.message_end_time = max(timestamp, chunk.message_end_time)
+        chunk.msgs[connection.id].append((timestamp, chunk.bio.tell()))
+        length = MCAP_MESSAGE_FIELDS + len(data)
+        head = MCAP_MESSAGE_HEAD.pack(
+            MCAP_MESSAGE_OPCODE, length, connection.id, 0, timestamp, timestamp
+        )
+        chunk.bio.write(head)
+        chunk.bio.write(data)
+        if chunk.bio.tell() >= CHUNK_BYTES:
             self.close_chunk()
 
     def close_chunk(self) -> None:

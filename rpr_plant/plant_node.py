@@ -173,7 +173,7 @@ class PlantNode(Node):
             self.get_logger().error(end.message)
         self.get_logger().info(self.session.summary())
         self._publish_diagnostics(end.level, end.message)
-        figures = {**self.session.figures(), "sent": dict(self.outputs.sent)}
+        figures = {**self.session.figures(), "sent": self.outputs.sent}
         emit_event(contract.EVENT_FINISHED, "plant", code=end.code, message=end.message, **figures)
         self.finished.set_result(end.code)
 

@@ -53,8 +53,7 @@ class PlantOutputs:
     ) -> None:
         self._settings = settings
         self._markers_every, self._markers_eps = markers_every, markers_eps
-        self.sent: Counter[str] = Counter()
-        """Topic -> the number of messages published on it so far."""
+        self._published: Counter[Publisher] = Counter()
         self._sensor = MeasurementNoise(settings.noise_std, settings.noise_seed)
         self.states = node.create_publisher(JointState, topics.TOPIC_JOINT_STATES, STEP_QOS)
         self._true_states = (
@@ -97,9 +96,14 @@ class PlantOutputs:
         )
 
     def _publish(self, publisher: Publisher, data: bytes) -> None:
-        """Publish the CDR bytes ``data`` and count them in :attr:`sent`."""
+        """Publish the CDR bytes ``data`` and count them (:attr:`sent`)."""
         publisher.publish(data)
-        self.sent[publisher.topic_name] += 1
+        self._published[publisher] += 1
+
+    @property
+    def sent(self) -> dict[str, int]:
+        """Topic -> the number of messages published on it so far."""
+        return {publisher.topic_name: count for publisher, count in self._published.items()}
 
     def flush(self, timeout: float) -> bool:
         """Wait (``timeout`` [s] in all) until every message is acknowledged; whether all were."""

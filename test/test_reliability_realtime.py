@@ -17,17 +17,23 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 import pytest
+from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2.storage_mcap import McapWriter
+from rosbags.typesys import Stores, get_typestore
 from test_reliability import line_scenario_file
 
 from rpr_analysis import run, sim
 from rpr_analysis.bagio import RecordedRun
 from rpr_analysis.metrics import NEVER_ENTERED, compute_metrics
 from rpr_analysis.offline import TimeSeries
+from rpr_analysis.record import CHUNK_BYTES, ChunkedWriter
 from rpr_analysis.tables import format_summary
+from rpr_interfaces import cdr
 from rpr_interfaces.contract import EVENT_FINISHED, Event
 from rpr_interfaces.topics import (
     TOPIC_CLOCK,
@@ -36,8 +42,6 @@ from rpr_interfaces.topics import (
     TOPIC_JOINT_STATES,
     TOPIC_POSE,
 )
-
-RPR_RUN = str(Path(sys.executable).parent / "rpr-run")
 
 STATES = 4001
 """The states of the issue's 4 s realtime run at 1 kHz."""
@@ -175,3 +179,34 @@ def test_only_the_recorders_main_thread_is_niced() -> None:
         proc.kill()
         proc.wait()
     run.nice_main_thread(proc.pid, 19)  # ended: nothing to do, no error
+
+
+def test_the_recorders_message_records_are_rosbags_own(tmp_path: Path) -> None:
+    """The recorder packs a message record at once: the same bytes, index and statistics."""
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    storages = []
+    for name in ("packed", "rosbags"):
+        writer = ChunkedWriter(tmp_path / name, version=9, storage_plugin=StoragePlugin.MCAP)
+        writer.open()
+        states = writer.add_connection(
+            TOPIC_JOINT_STATES, "sensor_msgs/msg/JointState", typestore=typestore
+        )
+        clock = writer.add_connection(TOPIC_CLOCK, "rosgraph_msgs/msg/Clock", typestore=typestore)
+        write = (
+            writer.storage.write if name == "packed" else partial(McapWriter.write, writer.storage)
+        )
+        for k in (3, 1, 2):  # out of order: the chunk's and the file's first and last times
+            ns = k * 1_000_000
+            write(states, ns, cdr.joint_state_cdr(ns, np.full(5, k), np.zeros(5), np.ones(3)))
+            write(clock, ns + 1, cdr.clock_cdr(ns))
+        storages.append(writer.storage)
+    packed, own = storages
+    assert 0 < packed.chunk.bio.tell() < CHUNK_BYTES  # all in the open chunk
+    assert packed.chunk.bio.getvalue() == own.chunk.bio.getvalue()
+    assert packed.chunk.msgs == own.chunk.msgs and packed.channel_stats == own.channel_stats
+    for storage in (packed.chunk, packed):
+        other = own.chunk if storage is packed.chunk else own
+        assert (storage.message_start_time, storage.message_end_time) == (
+            other.message_start_time,
+            other.message_end_time,
+        )
