@@ -337,12 +337,12 @@ def format_summary(result: dict[str, Any], dt: float, thesis: bool = False) -> s
         theirs = printed.get(number, {}).get(str(result["id"]))
         if number == 5 and not entered:
             lines.append(_summary_line(number, "final errors", ours, theirs))
-        elif entered and crossings > 1 and number not in RUN_TABLES:
+        elif crossings > 1 and number not in RUN_TABLES:
             for k, values in enumerate(result[f"{key}_per_crossing"]):
                 if values is not None:
                     prefix = f"crossing {_crossing_label(result, k)}: "
                     lines.append(_summary_line(number, title, values, None, prefix))
-        elif ours is not None and (entered or number in RUN_TABLES):
+        elif ours is not None:
             lines.append(_summary_line(number, title, ours, theirs))
         if number == 8 and result.get("ordinary_effort_step") is not None:
             cells = ", ".join(

@@ -3,8 +3,8 @@
 Item 4: a realtime ``rpr-run`` whose recorder fell behind lost messages and
 exited 0; rpr-run now compares the bag's count of each of the plant's topics
 with the count the plant sent (its finished event) and fails naming the
-losses, and the summary of a run that never entered a neighbourhood prints
-none of its tables.  The accounting is tested with counts given to it, so
+losses (before any summary: a bag that lost the steps of a neighbourhood
+said that the run never entered it).  The accounting is tested with counts given to it, so
 that no test depends on the machine's speed; the load figures behind the
 recorder's settings are in docs/performance.md.  Item 10: the largest domain
 ids.  Item 20: a ``--delay-steps`` longer than the run.  The project's
@@ -29,10 +29,8 @@ from test_reliability import line_scenario_file
 
 from rpr_analysis import run, sim
 from rpr_analysis.bagio import RecordedRun
-from rpr_analysis.metrics import NEVER_ENTERED, compute_metrics
 from rpr_analysis.offline import TimeSeries
 from rpr_analysis.record import CHUNK_BYTES, ChunkedWriter
-from rpr_analysis.tables import format_summary
 from rpr_interfaces import cdr
 from rpr_interfaces.contract import EVENT_FINISHED, Event
 from rpr_interfaces.topics import (
@@ -100,23 +98,6 @@ def test_a_run_whose_bag_lost_messages_fails_naming_each_topic(realtime: bool) -
         assert f"{topic} {held} of {STATES}" in text, text
     # the same counts in full pass (realtime: fewer complete steps, the controller skipped some)
     run.check_complete(recorded_run(ISSUE_SENT, 3500 if realtime else STATES), finished, realtime)
-
-
-def test_the_summary_of_a_run_that_never_entered_prints_no_crossing_tables() -> None:
-    """Two planned crossings, the modified law never ran: no T2-T4, T7-T9 (issue: T9 twice)."""
-    steps = 400
-    t = np.arange(steps) * 1e-3
-    run_ = recorded_run({}, steps)
-    series = TimeSeries(
-        **{**run_.series.__dict__, "distance": 0.1 + np.abs(np.sin(t * np.pi / 0.2))}
-    )
-    result = {"id": "arc-two-crossings", **compute_metrics(series, [0.1, 0.3])}
-    assert result["effort_at_singularity_per_crossing"][1] is not None  # what was printed
-    text = format_summary(result, 1e-3)
-    assert NEVER_ENTERED in text
-    for number in (2, 3, 4, 7, 8, 9):
-        assert f"T{number} " not in text, text
-    assert "T5 final errors" in text and "T6 " in text
 
 
 def test_the_largest_domain_ids_are_accepted_and_probed() -> None:
