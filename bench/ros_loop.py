@@ -573,7 +573,7 @@ def lockstep_transport_steps(count: int, warmup: int, domain: int) -> np.ndarray
                 stdin=subprocess.DEVNULL,
                 stdout=out,
                 stderr=subprocess.STDOUT,
-                preexec_fn=node_setup("recorder", node_cpus(), "lockstep"),
+                preexec_fn=node_setup("recorder", node_cpus()),
             )
         try:
             with loop_machine_state("controller") as child:
