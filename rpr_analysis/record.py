@@ -267,9 +267,11 @@ class ChunkedMcapStorage(McapWriter):
     disk.  A write that fails cuts the file back to the end of the last
     complete chunk (``complete_end``) before the error goes on, so what is
     on disk stays readable; ``messages_on_disk`` counts the messages there.
-    Compression and the summary are rosbags' own.  test_durability checks
-    these internals, so a rosbags release that changes them fails the tests
-    instead of silently going back to 1 MiB chunks.
+    Compression and the summary are rosbags' own; the message records are
+    packed here as rosbags writes them (:meth:`write`).  test_durability and
+    test_reliability_realtime check these internals, so a rosbags release
+    that changes them fails the tests instead of silently going back to
+    1 MiB chunks or writing other records.
     """
 
     def __init__(self, path: Path, compression: CompressionMode) -> None:
