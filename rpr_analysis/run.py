@@ -3,8 +3,8 @@
 Starts the recorder, the controller and the plant as three processes on a
 private ROS domain with localhost-only discovery, with the scenario's
 parameters written as ROS parameter files (the controller on a CPU of its
-own, the plant and the recorder on another, the recorder at the lowest
-priority in realtime: see :func:`node_cpus`, RECORDER_NICENESS), the plant
+own, the plant and the recorder on another, the recorder's writing thread at
+the lowest priority in realtime: see :func:`node_cpus`, RECORDER_NICENESS), the plant
 once the recorder has matched the controller's topics; shows the simulated
 time while the run goes on; stops the recorder when the plant has finished;
 and prints where the bag is and a one-screen summary computed from the bag.
@@ -51,7 +51,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable, Collection, Iterable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
@@ -116,6 +116,7 @@ from rpr_plant.plant_parameters import MODE_SPEC, parameter_specs, plant_setting
 __all__ = [
     "CONTROLLER_TOPICS",
     "DOMAIN_IDS",
+    "DOMAIN_ID_MAX",
     "FASTDDS_PROFILES_FILE",
     "FASTDDS_PROFILES_VARIABLE",
     "NODES",
@@ -145,11 +146,13 @@ __all__ = [
     "execute",
     "launch_prefix",
     "main",
+    "nice_main_thread",
     "node_cpus",
     "node_environment",
     "node_setup",
     "pin_to_cpu",
     "known_parameters",
+    "lost_messages",
     "run_timing",
     "prepare",
     "read_events",
@@ -210,8 +213,11 @@ acknowledgement waits, quick discovery of a node that starts last)."""
 STOP_TIMEOUT = 30.0
 """Wall seconds a node may take to stop after SIGINT before it is killed."""
 RECORDER_NICENESS: dict[str, int] = {"lockstep": 0, "realtime": 19}
-"""Scheduling niceness of the recorder by the plant's mode: 19 in realtime, where it records in
-the loop's idle time, 0 in lockstep, whose loop has no idle time (see docs/performance.md)."""
+"""Scheduling niceness of the recorder's main thread by the plant's mode: 19 in realtime, where
+it takes and writes the messages in the loop's idle time, 0 in lockstep, whose loop has no idle
+time.  Its DDS threads keep the normal priority (:func:`nice_main_thread`), so that they receive
+and acknowledge every message at once, into the readers' histories (10 s of steps deep,
+:data:`rpr_interfaces.qos.READER_QOS`), while the writing falls behind (see docs/performance.md)."""
 EVENTS_POLL = 0.02
 """Period [s] at which rpr-run reads the recorder's events while it waits for its matches."""
 RUN_POLL = 0.05
@@ -248,9 +254,11 @@ def node_cpus(allowed: Collection[int] | None = None) -> dict[str, int]:
 
 
 def launch_prefix(node: str, cpus: Mapping[str, int], mode: str = "lockstep") -> str | None:
-    """The command prefix that places ``node`` as :func:`node_setup` does (for a launch file).
+    """The command prefix that places ``node`` as rpr-run does (for a launch file).
 
-    None if there is nothing to place.
+    The CPU as :func:`node_setup`; for the recorder in realtime, the niceness
+    of the whole process, where rpr-run sets that of its main thread alone
+    (:func:`nice_main_thread`).  None if there is nothing to place.
     """
     parts = [f"taskset -c {cpus[node]}"] if node in cpus else []
     if node == "recorder" and RECORDER_NICENESS[mode]:
@@ -335,16 +343,26 @@ RTPS_UNICAST_OFFSETS = (10, 11)
 """d1 and d3: the unicast ports of a participant, discovery (metatraffic) and user data."""
 RTPS_PARTICIPANTS = 120
 """Participant ids probed per domain: Fast DDS gives at most 120 per domain on a host."""
+UDP_PORT_MAX = 65535
+"""The largest UDP port number."""
+DOMAIN_ID_MAX = (UDP_PORT_MAX - RTPS_PORT_BASE - max(RTPS_UNICAST_OFFSETS)) // RTPS_DOMAIN_GAIN
+"""The largest ROS domain id, 232: the largest whose participant 0 has its ports below
+:data:`UDP_PORT_MAX` (on the highest domains fewer than :data:`RTPS_PARTICIPANTS` fit)."""
 
 
 def dds_ports(domain: int) -> list[int]:
-    """The UDP unicast ports the DDS participants of ``domain`` bind, participant id 0 first."""
+    """The UDP unicast ports the DDS participants of ``domain`` bind, participant id 0 first.
+
+    Only the ports up to :data:`UDP_PORT_MAX`: a participant whose ports would lie above it
+    cannot exist.
+    """
     base = RTPS_PORT_BASE + RTPS_DOMAIN_GAIN * domain
-    return [
+    ports = (
         base + offset + RTPS_PARTICIPANT_GAIN * participant
         for participant in range(RTPS_PARTICIPANTS)
         for offset in RTPS_UNICAST_OFFSETS
-    ]
+    )
+    return [port for port in ports if port <= UDP_PORT_MAX]
 
 
 def dds_ports_in_use(domain: int) -> list[int]:
@@ -723,12 +741,11 @@ PR_SET_PDEATHSIG = 1
 """prctl(2) option: the signal a process gets when its parent dies."""
 
 
-def node_setup(node: str, cpus: Mapping[str, int], mode: str) -> Callable[[], None]:
-    """What runs in a node's child process before exec: the recorder's niceness, a node's CPU.
+def node_setup(node: str, cpus: Mapping[str, int]) -> Callable[[], None]:
+    """What runs in a node's child process before exec: its CPU.
 
-    ``mode``: the plant's, lockstep or realtime (see RECORDER_NICENESS).  The
-    child also asks for SIGTERM once its parent (rpr-run) dies, so that no
-    node outlives a killed rpr-run (the recorder then closes its bag).
+    The child also asks for SIGTERM once its parent (rpr-run) dies, so that
+    no node outlives a killed rpr-run (the recorder then closes its bag).
     """
     parent = os.getpid()
 
@@ -736,12 +753,24 @@ def node_setup(node: str, cpus: Mapping[str, int], mode: str) -> Callable[[], No
         _LIBC.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
         if os.getppid() != parent:  # rpr-run died before the request was in place
             os.kill(os.getpid(), signal.SIGTERM)
-        if node == "recorder":
-            os.nice(RECORDER_NICENESS[mode])
         if node in cpus:
             pin_to_cpu(cpus[node])
 
     return place
+
+
+def nice_main_thread(pid: int, niceness: int) -> None:
+    """Raise the niceness of the main thread of process ``pid`` alone by ``niceness`` (to 19).
+
+    Linux keeps a niceness per thread, and ``setpriority(PRIO_PROCESS, pid)``
+    sets that of the thread whose id is ``pid``, the main one: the threads
+    the process has started keep theirs.  Nothing if the process has ended
+    (the caller finds it stopped).
+    """
+    if niceness:
+        with suppress(ProcessLookupError):
+            base = os.getpriority(os.PRIO_PROCESS, pid)
+            os.setpriority(os.PRIO_PROCESS, pid, min(19, base + niceness))
 
 
 def stop_process(proc: subprocess.Popen, timeout: float = STOP_TIMEOUT) -> int:
@@ -862,6 +891,8 @@ def execute(
             if node == "plant":
                 _wait_for_recorder(procs, logs, events, timeout, plan.controller_topics)
                 _check_controller_values(procs, logs, events, timeout, plan.controller_values)
+                # its DDS threads exist now: they keep their priority
+                nice_main_thread(procs["recorder"].pid, RECORDER_NICENESS[plan.mode])
             with open(events[node], "w") as out, signals.deferred():
                 procs[node] = subprocess.Popen(
                     plan.command(node),
@@ -870,7 +901,7 @@ def execute(
                     stderr=logs[node],
                     stdin=subprocess.DEVNULL,
                     pass_fds=plan.inherited_fds,
-                    preexec_fn=node_setup(node, plan.cpus, plan.mode),
+                    preexec_fn=node_setup(node, plan.cpus),
                     process_group=0,  # a terminal's Ctrl-C reaches rpr-run only: it stops them
                 )
         started = time.monotonic()
@@ -1039,8 +1070,34 @@ def _finished_event(plant_events: Path, plant_log: TextIO) -> Event:
     raise RunError("the plant ended without its finished event: " + _tail(plant_log))
 
 
+def lost_messages(sent: Mapping[str, int], counts: Mapping[str, int]) -> dict[str, tuple[int, int]]:
+    """The plant's topics of which the bag holds fewer messages than were sent.
+
+    ``sent``: the plant's count per topic (the ``sent`` of its finished
+    event); ``counts``: the bag's.  Returns topic -> (messages in the bag,
+    messages sent), in the order of ``sent``.  A topic that the controller
+    publishes on too (/diagnostics, one of :data:`CONTROLLER_TOPICS`) has
+    no count of the plant's alone to compare, and is left out.
+    """
+    return {
+        topic: (counts.get(topic, 0), number)
+        for topic, number in sent.items()
+        if topic not in CONTROLLER_TOPICS and counts.get(topic, 0) < number
+    }
+
+
 def check_complete(recorded: RecordedRun, finished: Event, realtime: bool) -> None:
-    """In lockstep the bag must hold every state the plant published, each answered, or RunError."""
+    """The bag must hold every message the plant sent (:func:`lost_messages`), or RunError.
+
+    In lockstep, each of its states must be answered in it, too.
+    """
+    lost = lost_messages(finished["sent"], recorded.counts)
+    if lost:
+        listing = ", ".join(f"{topic} {held} of {sent}" for topic, (held, sent) in lost.items())
+        raise RunError(
+            f"the bag lost messages that the plant sent: {listing} (the recorder fell behind "
+            "the run)"
+        )
     published = finished["published"]
     if realtime:
         return
@@ -1108,7 +1165,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--domain-id",
         type=int,
         metavar="N",
-        help="ROS domain id (default: a free one "
+        help=f"ROS domain id, 0..{DOMAIN_ID_MAX} (default: a free one "
         f"of {DOMAIN_IDS[0]}..{DOMAIN_IDS[-1]}, locked for the run so that concurrent "
         "runs never share it; a domain with other DDS participants is never used)",
     )
@@ -1177,8 +1234,10 @@ def _run(args: argparse.Namespace, signals: StopSignals) -> int:
     """Check the input, lock a domain, run, summarise: the exit code."""
     if not (math.isfinite(args.timeout) and args.timeout > 0):
         return fail(PROG, f"--timeout={args.timeout!r} must be a finite number of seconds > 0")
-    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
-        return fail(PROG, f"--domain-id={args.domain_id} is outside the accepted range [0, 232]")
+    if args.domain_id is not None and not 0 <= args.domain_id <= DOMAIN_ID_MAX:
+        return fail(
+            PROG, f"--domain-id={args.domain_id} is outside the accepted range [0, {DOMAIN_ID_MAX}]"
+        )
     try:
         scenario = load_scenario(args.scenario, args.scenarios_file, warn=lambda m: warn(PROG, m))
         if args.params is not None:
