@@ -45,7 +45,9 @@ errors after 0.3 s are the whole run's in every case.
 Errors are reported in mm and degrees, efforts in N.m and N.  A run that
 never enters the neighbourhood has ``None`` for the figures that need it;
 a path without a crossing has no singular point (``effort_at_singularity``
-None, empty lists per crossing).
+None, empty lists per crossing).  A series that ends before a planned
+crossing time (a stopped, truncated or diverged run) does not reach that
+crossing: every figure of it is ``None`` (:func:`reached_crossings`).
 """
 
 from __future__ import annotations
@@ -77,6 +79,7 @@ __all__ = [
     "entered_neighbourhood",
     "error_report_units",
     "neighbourhood_interval",
+    "reached_crossings",
     "sample_times_ns",
     "signed_extreme",
 ]
@@ -220,9 +223,15 @@ def effort_steps(
 
 
 def _crossing_figures(
-    series: TimeSeries, err: np.ndarray, window: slice
+    series: TimeSeries, err: np.ndarray, window: slice, reached: bool = True
 ) -> dict[str, float | list[float] | None]:
-    """The :data:`PER_CROSSING_KEYS` figures of the samples of ``window``."""
+    """The :data:`PER_CROSSING_KEYS` figures of the samples of ``window``.
+
+    All None for a crossing the series does not reach (``reached`` False, or
+    an empty window).
+    """
+    if not reached or window.start >= window.stop:
+        return dict.fromkeys(PER_CROSSING_KEYS)
     eff, t = series.efforts, series.t
     onset, exit_ = neighbourhood_interval(series, window)
     end = window.stop
@@ -257,7 +266,11 @@ def compute_metrics(
     err = error_report_units(series.error)
     eff = series.efforts
     windows = crossing_windows(series.t, crossing_times)
-    per_crossing = [_crossing_figures(series, err, w) for w in windows]
+    end_ns = int(sample_times_ns(series.t[-1:])[0])
+    reached = (
+        [True] if crossing_times is None else [end_ns >= round(t_c * 1e9) for t_c in crossing_times]
+    )
+    per_crossing = [_crossing_figures(series, err, w, r) for w, r in zip(windows, reached)]
     first = (
         per_crossing[0]
         if per_crossing
@@ -285,6 +298,15 @@ def compute_metrics(
         **{f"{key}_per_crossing": [c[key] for c in per_crossing] for key in PER_CROSSING_KEYS},
     }
     return out
+
+
+def reached_crossings(result: dict[str, Any]) -> list[bool]:
+    """Per crossing of a :func:`compute_metrics` result, whether the series reaches it.
+
+    A crossing the series ends before (a stopped, truncated or diverged run)
+    has every figure None, ``t_singular`` included.
+    """
+    return [t is not None for t in result.get("t_singular_per_crossing", [])]
 
 
 def entered_neighbourhood(result: dict[str, Any]) -> bool:

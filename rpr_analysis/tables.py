@@ -28,10 +28,12 @@ from rpr_analysis.metrics import (
     NEVER_ENTERED,
     TABLES,
     entered_neighbourhood,
+    reached_crossings,
 )
 
 __all__ = [
     "RUN_TABLES",
+    "NOT_REACHED",
     "STEP_TITLE",
     "THESIS_TABLES_FILE",
     "crossing_table_rows",
@@ -58,6 +60,9 @@ STEP_TITLE = (
     "one control step each"
 )
 """The title of the table of ``max_effort_step`` / ``ordinary_effort_step``, after Table 8."""
+
+NOT_REACHED = "not reached: the run ends before it"
+"""What the tables and the summary say of a crossing a stopped or truncated run does not reach."""
 
 
 @lru_cache(maxsize=1)
@@ -88,7 +93,9 @@ def table_rows(number: int, results: Sequence[dict[str, Any]]) -> list[list[str]
     for res in results:
         ours = res.get(key)
         theirs = printed.get(str(res["id"]))
-        row = [str(res["id"])]
+        row = [
+            str(res["id"]) + ("" if all(reached_crossings(res)) else f" (crossing {NOT_REACHED})")
+        ]
         for j in range(3):
             row.append(_fmt(None if ours is None else ours[j], number))
             row.append(_fmt(None if theirs is None else theirs[j], number))
@@ -117,7 +124,11 @@ def crossing_table_rows(number: int, results: Sequence[dict[str, Any]]) -> list[
             lines = [([], res.get(key))]
         else:
             values = res.get(f"{key}_per_crossing", [res.get(key)])
-            lines = [([_crossing_label(res, k)], v) for k, v in enumerate(values)]
+            unreached = {k for k, r in enumerate(reached_crossings(res)) if not r}
+            lines = [
+                ([_crossing_label(res, k) + (f", {NOT_REACHED}" if k in unreached else "")], v)
+                for k, v in enumerate(values)
+            ]
         for label, values in lines:
             rows.append(
                 [str(res["id"]), *label]
@@ -196,11 +207,19 @@ def _tables(
     return out
 
 
+def _nearest(result: dict[str, Any], digits: int) -> str:
+    """Where a run came nearest to its first crossing's singularity, or that it ends before it."""
+    if result["t_singular"] is None:
+        return "it ends before its first crossing"
+    return (
+        f"nearest {result['min_distance_deg']:.{digits}f} deg at t = {result['t_singular']:.3f} s"
+    )
+
+
 def _never_entered(results: Sequence[dict[str, Any]]) -> list[str]:
     """One line per run that never ran the modified law."""
     return [
-        f"{res['id']}: {NEVER_ENTERED} (nearest {res['min_distance_deg']:.3f} deg "
-        f"at t = {res['t_singular']:.3f} s)"
+        f"{res['id']}: {NEVER_ENTERED} ({_nearest(res, 3)})"
         for res in results
         if not entered_neighbourhood(res)
     ]
@@ -310,15 +329,13 @@ def format_summary(result: dict[str, Any], dt: float, thesis: bool = False) -> s
     several crossings, the tables of the neighbourhood and the singular
     point follow per crossing.  A run that never entered a neighbourhood
     says so instead of giving those tables, and its final error is not
-    called the steady state after the neighbourhood.
+    called the steady state after the neighbourhood.  A crossing the run
+    does not reach (it stopped or was cut before it) gets one line saying so.
     """
     lines = []
     entered = entered_neighbourhood(result)
     if not entered:
-        lines.append(
-            f"{NEVER_ENTERED} (nearest {result['min_distance_deg']:.3f} deg "
-            f"at t = {result['t_singular']:.3f} s)"
-        )
+        lines.append(f"{NEVER_ENTERED} ({_nearest(result, 3)})")
     else:
         end = f"{result['t_exit']:.3f}" if result.get("t_exit") is not None else "end"
         onset = "-" if result["t_onset"] is None else f"{result['t_onset']:.3f}"
@@ -327,8 +344,13 @@ def format_summary(result: dict[str, Any], dt: float, thesis: bool = False) -> s
             f"neighbourhood: t = {onset} .. {end} s "
             f"({result['modified_steps']} steps, {result['modified_steps'] * dt * 1e3:.0f} ms"
             + (f"; blended law on {blended} steps around it" if blended else "")
-            + f"); nearest {result['min_distance_deg']:.4f} deg at t = {result['t_singular']:.3f} s"
+            + f"); {_nearest(result, 4)}"
         )
+    lines += [
+        f"crossing {_crossing_label(result, k)}: {NOT_REACHED} (no figures)"
+        for k, reached in enumerate(reached_crossings(result))
+        if not reached
+    ]
     lines.append(f"saturated steps: {result['saturated_steps']}")
     printed = thesis_tables() if thesis else {}
     crossings = len(result.get("t_onset_per_crossing", [None]))

@@ -498,16 +498,26 @@ def test_a_full_disk_during_a_run_is_one_line_and_leaves_a_readable_bag(
 # --- item 4: truncated bags ----------------------------------------------------------------------
 
 
-def write_recorded_bag(path: Path, steps: int | None = None, duration: str = "1.0") -> None:
-    """Scenario 5 (1001 states) written as the recorder writes it, its first ``steps`` only."""
-    series = simulate(load_scenario("5"), load_manipulator(), "zoh")
+def write_recorded_bag(
+    path: Path,
+    steps: int | None = None,
+    duration: str = "1.0",
+    scenario: str = "5",
+    custom: dict[str, str] | None = None,
+) -> None:
+    """A scenario's run (5: 1001 states) written as the recorder writes it, its first ``steps`` only.
+
+    ``custom``: custom_data besides the scenario id, mode, duration and dt.
+    """
+    series = simulate(load_scenario(scenario), load_manipulator(), "zoh")
     writer = record.ChunkedWriter(path, version=9, storage_plugin=StoragePlugin.MCAP)
     writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
     for key, value in {
-        "scenario": "5",
+        "scenario": scenario,
         "mode": "lockstep",
         "duration": duration,
         "dt": "0.001",
+        **(custom or {}),
     }.items():
         writer.set_custom_data(key, value)
     writer.open()
