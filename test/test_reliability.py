@@ -505,7 +505,7 @@ def write_recorded_bag(
     scenario: str = "5",
     custom: dict[str, str] | None = None,
 ) -> None:
-    """A scenario's run (5: 1001 states) written as the recorder writes it, its first ``steps`` only.
+    """A scenario (5: 1001 states) written as the recorder writes it, its first ``steps`` only.
 
     ``custom``: custom_data besides the scenario id, mode, duration and dt.
     """
