@@ -40,6 +40,12 @@ truncated: its file ends early, or it holds fewer states than the plant was
 to publish (from the ``duration`` and ``dt`` that rpr-run writes into
 custom_data).
 
+A bag with a record in the middle of its .mcap file that cannot be read (a
+chunk that does not decompress: the file was damaged) is read up to that
+record, and :attr:`RecordedRun.corruption` names it; it is truncated too.
+Unlike a file that ends early, that file goes on after the bad record (or
+ends with its footer's magic bytes).
+
 The /parameter_events a bag holds become :class:`ParameterChange` records
 (the parameters a node changed, and the first control step they apply to:
 the recorder logs each event right after the newest command written before
@@ -53,7 +59,9 @@ bytes, log time, type and offered QoS of its topic), for ``rpr-replay``.
 from __future__ import annotations
 
 import math
+import os
 import struct
+import sys
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -65,7 +73,7 @@ import zstandard
 from mcap.exceptions import InvalidMagic, McapError
 from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.stream_reader import MAGIC_SIZE, StreamReader, breakup_chunk
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.interfaces import Qos
@@ -151,8 +159,17 @@ PARAMETER_VALUE_FIELDS: dict[int, str] = {
 """The field of an rcl_interfaces/msg/ParameterValue holding the value of each type
 (rcl_interfaces/msg/ParameterType's numbers; 0, not set, has none)."""
 
+if sys.version_info >= (3, 14):
+    from compression import zstd
+else:
+    from backports import zstd
+
 _TRUNCATED = (McapError, struct.error, ValueError, zstandard.ZstdError)
-"""What the mcap stream reader raises where a file ends in the middle of a record."""
+"""What the mcap stream reader raises where a file ends in the middle of a record, or where
+a record (a chunk) in the middle of it cannot be read."""
+
+_UNREADABLE_CHUNK = (ReaderError, zstd.ZstdError, struct.error, ValueError, IndexError)
+"""What rosbags' MCAP reader raises, while it reads the messages, for a chunk it cannot read."""
 
 
 class BagError(ValueError):
@@ -203,13 +220,16 @@ class RecordedRun:
     series: the rebuilt time series; counts: messages per topic in the bag;
     custom_data: metadata.yaml's custom_data (empty if none); topics: topic ->
     message type of every topic present; complete: False when the bag was
-    read from an .mcap file that ends early (no summary); unanswered: states
+    read from an .mcap file that ends early (no summary), or that is
+    corrupted (see ``corruption``); unanswered: states
     of a realtime run that the controller skipped; expected_states: how many
     /joint_states messages a whole run holds (None if the bag does not say);
     noisy: the run's measurement was noisy, so the series' q, qd, error and
     distance are the true state's (see the module docstring), not the
     controller's view; parameter_changes: the recorded /parameter_events
-    changes, in log-time order.
+    changes, in log-time order; corruption: the sentence naming the record
+    of the .mcap file that cannot be read (None if there is none), the
+    series holds what comes before it.
     """
 
     series: TimeSeries
@@ -221,6 +241,7 @@ class RecordedRun:
     expected_states: int | None = None
     noisy: bool = False
     parameter_changes: tuple[ParameterChange, ...] = ()
+    corruption: str | None = None
 
     def first_row(self, change: ParameterChange) -> int:
         """The row of the series from which ``change`` applies (the row count if none)."""
@@ -244,8 +265,13 @@ class RecordedRun:
 
     @property
     def states(self) -> int:
-        """The /joint_states messages (control steps) the bag holds."""
+        """The /joint_states messages the bag holds."""
         return self.counts.get(TOPIC_JOINT_STATES, 0)
+
+    @property
+    def steps(self) -> int:
+        """The control steps of the series: the states with their answer (the report's count)."""
+        return len(self.series.t)
 
     @property
     def truncated(self) -> bool:
@@ -258,16 +284,17 @@ class RecordedRun:
         """What is missing, in one sentence ('' if the bag is whole)."""
         if not self.truncated:
             return ""
-        cut = "" if self.complete else " (its .mcap file ends early)"
+        what = "corrupted" if self.corruption else "truncated"
+        cut = "" if self.complete or self.corruption else " (its .mcap file ends early)"
         last = float(self.series.t[-1]) if len(self.series.t) else 0.0
         if self.expected_states is None:
             return (
-                f"the bag is truncated{cut}: {self.states} control steps recorded up to "
+                f"the bag is {what}{cut}: {self.steps} control steps recorded up to "
                 f"t = {last:g} s, of an unknown number expected (no plant duration and dt "
                 "in its custom_data)"
             )
         return (
-            f"the bag is truncated{cut}: {self.states} of the {self.expected_states} control "
+            f"the bag is {what}{cut}: {self.steps} of the {self.expected_states} control "
             f"steps expected are recorded (up to t = {last:g} s)"
         )
 
@@ -293,6 +320,7 @@ class _Contents:
     custom_data: dict[str, str]
     complete: bool
     parameter_changes: list[ParameterChange]
+    corruption: str | None = None
 
 
 _DECODED: dict[str, str] = {
@@ -352,6 +380,7 @@ def _custom_data(info: object) -> dict[str, str]:
 def _read_directory(path: Path) -> _Contents:
     """A bag directory with its metadata.yaml, through rosbags' AnyReader."""
     meta = path / "metadata.yaml"
+    stopped: list[str] = []
     try:
         info = yaml.safe_load(meta.read_text(encoding="utf-8"))
         with AnyReader([path]) as reader:
@@ -359,7 +388,9 @@ def _read_directory(path: Path) -> _Contents:
             counts, messages, changes = _collect(
                 path,
                 topics,
-                ((c.topic, ns, data) for c, ns, data in reader.messages()),
+                _until_unreadable(
+                    path, ((c.topic, ns, data) for c, ns, data in reader.messages()), stopped
+                ),
                 reader.deserialize,
             )
     except UnicodeDecodeError as exc:
@@ -367,7 +398,25 @@ def _read_directory(path: Path) -> _Contents:
     except (AnyReaderError, ReaderError, OSError, yaml.YAMLError) as exc:
         raise BagError(f"{path}: the bag is unreadable or truncated ({exc})") from None
     info = info.get("rosbag2_bagfile_information") if isinstance(info, dict) else None
-    return _Contents(topics, counts, messages, _custom_data(info), True, changes)
+    corruption = stopped[0] if stopped else None
+    return _Contents(
+        topics, counts, messages, _custom_data(info), corruption is None, changes, corruption
+    )
+
+
+def _until_unreadable(path: Path, stream: Iterable, stopped: list[str]) -> Iterator:
+    """The items of rosbags' ``stream`` of a bag up to a chunk it cannot read.
+
+    There the items end, and the sentence naming the corruption is appended
+    to ``stopped``.
+    """
+    try:
+        yield from stream
+    except _UNREADABLE_CHUNK as exc:
+        stopped.append(
+            f"{path}: is corrupted: a chunk of its .mcap file cannot be read "
+            f"({exc or type(exc).__name__})"
+        )
 
 
 def _not_utf8(meta: Path, exc: UnicodeDecodeError) -> str:
@@ -380,8 +429,10 @@ class _McapScan:
 
     After :meth:`messages` is exhausted: ``topics`` (topic -> type),
     ``info`` (the rosbag2 metadata record, if the file has one),
-    ``early_custom_data`` (the :data:`EARLY_CUSTOM_DATA` record's, if any) and
-    ``whole`` (True if the file ended with its footer).
+    ``early_custom_data`` (the :data:`EARLY_CUSTOM_DATA` record's, if any),
+    ``whole`` (True if the file ended with its footer) and ``corruption``
+    (the sentence naming a record in the middle of the file that cannot be
+    read, where the records end; None if the file is whole or only ends early).
     """
 
     def __init__(self, fh: BinaryIO) -> None:
@@ -390,24 +441,48 @@ class _McapScan:
         self.info: object = None
         self.early_custom_data: dict[str, str] = {}
         self.whole = False
+        self.corruption: str | None = None
+        self._fh = fh
         self._reader = StreamReader(fh, emit_chunks=True)
         self._schemas: dict[int, Schema] = {}
         self._channels: dict[int, Channel] = {}
 
     def _records(self) -> Iterator[object]:
+        start, what = 0, "record"  # the record being read: where it starts, what it is
         try:
             for record in self._reader.records:
                 if not isinstance(record, Chunk):
                     yield record
                 elif record.compression or len(record.data) == record.uncompressed_size:
+                    what = "chunk"
                     yield from breakup_chunk(record)
                 else:
                     return
+                start, what = self._fh.tell(), "record"
         except InvalidMagic:
             raise
-        except _TRUNCATED:
+        except _TRUNCATED as exc:
+            self.corruption = self._corruption(f"the {what} at byte {start}", exc)
             return
         self.whole = True
+
+    def _corruption(self, record: str, exc: Exception) -> str | None:
+        """The sentence naming the unreadable ``record``; None if the file ends in it.
+
+        The record is corrupted, not cut off, if the file goes on after it or
+        ends with the MCAP magic bytes its footer ends with (those it starts with).
+        """
+        end = self._fh.tell()
+        size = os.fstat(self._fh.fileno()).st_size
+        self._fh.seek(0)
+        head = self._fh.read(MAGIC_SIZE)
+        self._fh.seek(max(size - MAGIC_SIZE, 0))
+        if end >= size and self._fh.read(MAGIC_SIZE) != head:
+            return None
+        return (
+            f"{self._fh.name}: is corrupted: {record} (of {size}) cannot be read "
+            f"({exc or type(exc).__name__})"
+        )
 
     def messages(self) -> Iterator[tuple[str, int, bytes]]:
         """(topic, log time [ns], CDR bytes) of every complete message."""
@@ -439,7 +514,9 @@ def _read_mcap(mcap: Path) -> _Contents:
     except (OSError, KeyError, TypesysError, UnicodeDecodeError, yaml.YAMLError) as exc:
         raise BagError(f"{mcap}: the .mcap file is unreadable ({exc})") from None
     custom_data = _custom_data(scan.info) or scan.early_custom_data
-    return _Contents(scan.topics, counts, messages, custom_data, scan.whole, changes)
+    return _Contents(
+        scan.topics, counts, messages, custom_data, scan.whole, changes, scan.corruption
+    )
 
 
 def _single_mcap(path: Path) -> Path | None:
@@ -733,6 +810,7 @@ def read_bag(path: str | Path) -> RecordedRun:
         expected_states=expected_states(contents.custom_data),
         noisy=bool(contents.messages[TOPIC_TRUE_JOINT_STATES]),
         parameter_changes=tuple(contents.parameter_changes),
+        corruption=contents.corruption,
     )
 
 
@@ -781,20 +859,24 @@ class RawMessage(NamedTuple):
 class RawBag:
     """Every message of a bag, undecoded, in log-time order (storage order among equal times).
 
-    complete: False when the bag was read from an .mcap file that ends early.
+    complete: False when the bag was read from an .mcap file that ends early,
+    or that is corrupted; corruption: the sentence naming the chunk that
+    cannot be read (the messages are those before it), None if none.
     """
 
     messages: list[RawMessage]
     complete: bool
+    corruption: str | None = None
 
 
 def _raw_directory(path: Path) -> RawBag:
     """A bag directory with its metadata.yaml, through rosbags' rosbag2 reader."""
+    stopped: list[str] = []
     try:
         with Reader(path) as reader:
             messages = [
                 RawMessage(c.topic, c.msgtype, ns, bytes(data), tuple(c.ext.offered_qos_profiles))
-                for c, ns, data in reader.messages()
+                for c, ns, data in _until_unreadable(path, reader.messages(), stopped)
             ]
     except UnicodeDecodeError as exc:
         raise BagError(_not_utf8(path / "metadata.yaml", exc)) from None
@@ -802,7 +884,8 @@ def _raw_directory(path: Path) -> RawBag:
         raise BagError(f"{path}: the bag is unreadable or truncated ({exc})") from None
     except (KeyError, TypeError, AttributeError) as exc:
         raise BagError(f"{path}: metadata.yaml is malformed (bad or missing entry {exc})") from None
-    return RawBag(messages, complete=True)
+    corruption = stopped[0] if stopped else None
+    return RawBag(messages, complete=corruption is None, corruption=corruption)
 
 
 def _channel_qos(channel: Channel) -> tuple[Qos, ...]:
@@ -837,7 +920,7 @@ def _raw_mcap(mcap: Path) -> RawBag:
         raise BagError(f"{mcap}: is not an MCAP file (its magic bytes are wrong)") from None
     except (OSError, KeyError) as exc:
         raise BagError(f"{mcap}: the .mcap file is unreadable ({exc})") from None
-    return RawBag(messages, complete=scan.whole)
+    return RawBag(messages, complete=scan.whole, corruption=scan.corruption)
 
 
 def read_raw_messages(path: str | Path) -> RawBag:

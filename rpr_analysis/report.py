@@ -9,7 +9,12 @@ A truncated bag (:attr:`~rpr_analysis.bagio.RecordedRun.truncated`: its
 .mcap file ends early, or it holds fewer control steps than its plant was to
 run) is reported for the steps it holds, with a warning line naming the
 steps found and expected and ``"complete": false`` in the JSON; with
-``--strict`` it is an error (exit code 1, nothing written).
+``--strict`` it is an error (exit code 1, nothing written).  A corrupted bag
+(:attr:`~rpr_analysis.bagio.RecordedRun.corruption`: a chunk in the middle
+of its .mcap file cannot be read) is reported for the steps before the bad
+chunk, then one error line names it and the exit code is
+:data:`EXIT_CORRUPTED`; with ``--strict`` it is a bag that cannot be read
+(exit code 2, nothing written).
 
 Settings changed while the run was recorded (the bag's /parameter_events,
 :attr:`~rpr_analysis.bagio.RecordedRun.parameter_changes`) are listed with
@@ -53,6 +58,7 @@ from rpr_analysis.tables import format_summary, markdown_crossing_tables, markdo
 from rpr_interfaces.contract import CONTROLLER_NODE
 
 __all__ = [
+    "EXIT_CORRUPTED",
     "EXIT_TRUNCATED",
     "OVERLAY_NAME",
     "bag_result",
@@ -70,6 +76,9 @@ PROG = "rpr-report"
 EXIT_TRUNCATED = 1
 """Exit code of ``--strict`` for a truncated bag (2: a bag that cannot be read, a bad output)."""
 
+EXIT_CORRUPTED = 1
+"""Exit code of a report of a corrupted bag, made of the steps before its bad chunk."""
+
 OVERLAY_NAME = "overlay"
 """File name (without .png) of the overlay figure of several bags."""
 
@@ -84,8 +93,9 @@ def bag_result(path: Path, run: RecordedRun) -> dict[str, Any]:
     """One entry of the JSON ``scenarios`` list for a bag.
 
     Besides rpr-sim's keys: ``source``, ``mode``, ``complete`` (False for a
-    truncated bag), ``steps`` (control steps recorded),
-    ``expected_steps`` (null if the bag does not say) and
+    truncated bag), ``corruption`` (the sentence naming a corrupted bag's bad
+    chunk, else null), ``steps`` (control steps recorded: states with their
+    answer, the rows of the series), ``expected_steps`` (null if the bag does not say) and
     ``parameter_changes`` (``step``, the row of the first control step each
     applies to, null if it came after the last, and its ``t`` [s]; ``node``;
     ``values``: name -> new value).  The figures per
@@ -99,7 +109,8 @@ def bag_result(path: Path, run: RecordedRun) -> dict[str, Any]:
         "source": str(path),
         "mode": run.custom_data.get("mode", "unknown"),
         "complete": not run.truncated,
-        "steps": run.states,
+        "corruption": run.corruption,
+        "steps": run.steps,
         "expected_steps": run.expected_states,
         "parameter_changes": [_change_entry(run, change) for change in run.parameter_changes],
         **compute_metrics(run.series, recorded_crossing_times(run.custom_data)),
@@ -196,7 +207,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--strict",
         action="store_true",
-        help=f"a truncated bag is an error (exit code {EXIT_TRUNCATED}) instead of a warning",
+        help=f"a truncated bag is an error (exit code {EXIT_TRUNCATED}) instead of a warning, "
+        "a corrupted one a bag that cannot be read (exit code 2) instead of a partial report",
     )
     return parser
 
@@ -229,10 +241,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     -------
     int
         The exit code: 0 on success (a truncated bag gives a warning line),
-        2 for a bag that cannot be read or an output that cannot be written
-        (one ``rpr-report: error: ...`` line on stderr, nothing written),
-        EXIT_TRUNCATED for a truncated bag with ``--strict``, 130 if
-        interrupted.
+        2 for a bag that cannot be read (a corrupted one with ``--strict``)
+        or an output that cannot be written (one ``rpr-report: error: ...``
+        line on stderr, nothing written), EXIT_TRUNCATED for a truncated bag
+        with ``--strict``, EXIT_CORRUPTED after the report of a corrupted
+        bag (one error line per bag naming its bad chunk), 130 if interrupted.
     """
     args = build_parser().parse_args(argv)
     problem = output_problem(
@@ -256,9 +269,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         except BagError as exc:
             return fail(PROG, str(exc))
     for path, run in runs:
+        if run.corruption is not None and args.strict:
+            return fail(PROG, f"{run.corruption} (--strict)")
         if run.truncated and args.strict:
             return fail(PROG, f"{path}: {run.truncation()} (--strict)", EXIT_TRUNCATED)
-        if run.truncated:
+        if run.truncated and run.corruption is None:
             warn(PROG, f"{path}: {run.truncation()}; reporting the steps it holds")
     results = [bag_result(path, run) for path, run in runs]
     figures: list[Path] = []
@@ -310,7 +325,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if figures:
         print(f"wrote {len(figures)} figures to {args.plots}", file=sys.stderr)
     print(f"reported {len(runs)} bag(s) in {time.perf_counter() - t0:.2f} s", file=sys.stderr)
-    return 0
+    corrupted = [run for _, run in runs if run.corruption is not None]
+    for run in corrupted:
+        fail(PROG, f"{run.corruption}; reported the {run.steps} control steps before it")
+    return EXIT_CORRUPTED if corrupted else 0
 
 
 def _step(run: RecordedRun) -> float:
