@@ -79,6 +79,7 @@ from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.interfaces import Qos
 from rosbags.rosbag2 import Reader, ReaderError
 from rosbags.rosbag2.metadata import parse_qos
+from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
 
 from rpr_analysis.offline import TimeSeries
@@ -164,11 +165,18 @@ if sys.version_info >= (3, 14):
 else:
     from backports import zstd
 
-_TRUNCATED = (McapError, struct.error, ValueError, zstandard.ZstdError)
+_TRUNCATED = (McapError, struct.error, ValueError, OverflowError, zstandard.ZstdError)
 """What the mcap stream reader raises where a file ends in the middle of a record, or where
 a record (a chunk) in the middle of it cannot be read."""
 
-_UNREADABLE_CHUNK = (ReaderError, zstd.ZstdError, struct.error, ValueError, IndexError)
+_UNREADABLE_CHUNK = (
+    ReaderError,
+    zstd.ZstdError,
+    struct.error,
+    ValueError,
+    IndexError,
+    OverflowError,
+)
 """What rosbags' MCAP reader raises, while it reads the messages, for a chunk it cannot read."""
 
 
@@ -363,7 +371,14 @@ def _collect(
                     changes.append(ParameterChange(message.node, log_ns, values))
             else:
                 messages[topic].append(message)
-        except (AnyReaderError, TypesysError, ValueError, IndexError, struct.error) as exc:
+        except (
+            AnyReaderError,
+            SerdeError,
+            TypesysError,
+            ValueError,
+            IndexError,
+            struct.error,
+        ) as exc:
             raise BagError(
                 f"{path}: message {counts[topic]} of {topic} cannot be deserialised ({exc})"
             ) from None
@@ -466,6 +481,13 @@ class _McapScan:
             return
         self.whole = True
 
+    def undefined_channel(self, message: Message) -> str:
+        """The sentence naming a message record whose channel the file does not define."""
+        return (
+            f"{self._fh.name}: is corrupted: a message record names channel "
+            f"{message.channel_id}, which the file does not define"
+        )
+
     def _corruption(self, record: str, exc: Exception) -> str | None:
         """The sentence naming the unreadable ``record``; None if the file ends in it.
 
@@ -494,6 +516,9 @@ class _McapScan:
                 self._channels[record.id] = record
                 self.topics[record.topic] = self._schemas[record.schema_id].name
             elif isinstance(record, Message):
+                if record.channel_id not in self._channels:
+                    self.corruption = self.undefined_channel(record)
+                    return
                 yield self._channels[record.channel_id].topic, record.log_time, record.data
             elif isinstance(record, Metadata) and record.name == "rosbag2":
                 self.info = yaml.safe_load(record.metadata.get("serialized_metadata", ""))
@@ -914,6 +939,9 @@ def _raw_mcap(mcap: Path) -> RawBag:
                         _channel_qos(record),
                     )
                 elif isinstance(record, Message):
+                    if record.channel_id not in channels:
+                        scan.corruption = scan.undefined_channel(record)
+                        break
                     topic, msgtype, qos = channels[record.channel_id]
                     messages.append(RawMessage(topic, msgtype, record.log_time, record.data, qos))
     except InvalidMagic:
