@@ -15,10 +15,16 @@ rule applies to the topics being replayed: when they include the bag's own
 /clock, that one is replayed and ``--clock`` adds nothing; when /clock is
 left out by ``--topics`` (or the bag has none), ``--clock`` publishes it.
 
+A corrupted bag (a chunk of its .mcap file cannot be read,
+:attr:`~rpr_analysis.bagio.RawBag.corruption`) is replayed once, up to the
+bad chunk, even with ``--loop``; then one error line names it and the exit
+code is 3 (started but failed).
+
 Events on standard output (:mod:`rpr_interfaces.contract`): ``started``
 (``messages``, ``topics``) and ``finished`` (``passes``, ``wall`` [s]).  Exit
 codes: 0 once the bag is replayed (with ``--loop``: once stopped by Ctrl-C /
-SIGTERM), 2 for a bad argument or bag, 130 for a replay stopped before its end.
+SIGTERM), 2 for a bad argument or bag, 3 once a corrupted bag is replayed up
+to its bad chunk, 130 for a replay stopped before its end.
 """
 
 from __future__ import annotations
@@ -53,6 +59,7 @@ from rpr_interfaces.cdr import clock_cdr
 from rpr_interfaces.contract import (
     EVENT_FINISHED,
     EVENT_STARTED,
+    EXIT_FAILURE,
     EXIT_INTERRUPTED,
     EXIT_OK,
     EXIT_USAGE,
@@ -152,13 +159,16 @@ class ReplayPlan:
 
     topics: topic -> (message type, QoS); events: (log time - first log time
     [ns], topic, CDR bytes) in publishing order; duration_ns: last - first log
-    time; notices: what the user should be told once before it starts.
+    time; notices: what the user should be told once before it starts;
+    failure: why the replay fails once its one pass is done (the bag's
+    corruption), None if it does not.
     """
 
     topics: dict[str, tuple[str, QoSProfile]]
     events: list[tuple[int, str, bytes]]
     duration_ns: int
     notices: list[str] = field(default_factory=list)
+    failure: str | None = None
 
 
 def make_plan(bag: RawBag, name: str, topics: Sequence[str] | None, clock: bool) -> ReplayPlan:
@@ -192,7 +202,9 @@ def make_plan(bag: RawBag, name: str, topics: Sequence[str] | None, clock: bool)
         plan.notices.append(
             f"no usable recorded QoS for {', '.join(fallback)}; publishing reliable, keep-last 1000"
         )
-    if not bag.complete:
+    if bag.corruption is not None:
+        plan.failure = f"{bag.corruption}; replayed the {len(messages)} messages before it"
+    elif not bag.complete:
         plan.notices.append(
             f"{name}: its .mcap file ends early; only the "
             f"{len(bag.messages)} messages of its complete chunks are there to replay"
@@ -345,8 +357,10 @@ def replay(node: ReplayNode, executor: Executor, plan: ReplayPlan, args: argpars
 
     Returns EXIT_OK once the bag is replayed (and acknowledged, a few seconds
     at most) or, with ``--loop``, stopped by Ctrl-C / SIGTERM; a replay
-    stopped before its end returns EXIT_INTERRUPTED.  The replay publishes
-    from this thread and needs no spinning (``executor`` is unused).
+    stopped before its end returns EXIT_INTERRUPTED, a plan with a
+    ``failure`` (a corrupted bag) EXIT_FAILURE after its one pass and the
+    error line.  The replay publishes from this thread and needs no
+    spinning (``executor`` is unused).
     """
     emit_event(EVENT_STARTED, NODE_NAME, messages=len(plan.events), topics=sorted(plan.topics))
     if args.wait_for_subscribers > 0 and (
@@ -360,7 +374,7 @@ def replay(node: ReplayNode, executor: Executor, plan: ReplayPlan, args: argpars
     progress = Progress("replay", plan.duration_ns * 1e-9)
     passes, started = 0, time.perf_counter()
     try:
-        while passes == 0 or args.loop:
+        while passes == 0 or (args.loop and plan.failure is None):
             passes += 1
             play(schedule, args.rate, progress, passes, args.loop)
         progress.show(time.perf_counter(), progress.duration, f"pass {passes}" if args.loop else "")
@@ -380,6 +394,8 @@ def replay(node: ReplayNode, executor: Executor, plan: ReplayPlan, args: argpars
         _note(
             f"not every message was acknowledged by the reliable subscribers within {ACK_WAIT:g} s"
         )
+    if code == EXIT_OK and plan.failure is not None:
+        code = fail(PROG, plan.failure, EXIT_FAILURE)
     emit_event(EVENT_FINISHED, NODE_NAME, code=code, message=message, passes=passes, wall=wall)
     return code
 

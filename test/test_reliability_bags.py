@@ -10,12 +10,15 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 from test_reliability import write_recorded_bag
 
 from rpr_analysis import metrics, report, tables
+from rpr_analysis.bagio import BagError, read_bag, read_raw_messages
 from rpr_analysis.offline import TimeSeries, simulate
 from rpr_analysis.scenarios import (
     load_manipulator,
@@ -23,6 +26,11 @@ from rpr_analysis.scenarios import (
     recorded_crossing_times,
     recording_metadata,
 )
+from rpr_interfaces.contract import EVENT_STARTED, EXIT_FAILURE, parse_event
+
+BIN = Path(sys.executable).parent
+SWEPT = (0.1, 0.3, 0.5, 0.7, 0.9)
+"""Where (fraction of the file) the 256 bytes of the sweep are overwritten."""
 
 ARC = "arc-two-crossings"
 """Two crossings, planned at about 0.348 s and 0.698 s (midpoint 0.523 s) of a 1 s run."""
@@ -101,29 +109,43 @@ def arc_bag(path: Path, arc_run, steps: int | None = None) -> Path:
     return path
 
 
-def cut_to_40_percent(tmp_path: Path, arc_run) -> Path:
+@pytest.fixture(scope="module")
+def whole_bag(tmp_path_factory: pytest.TempPathFactory, arc_run) -> tuple[bytes, bytes]:
+    """The whole :data:`ARC` bag's (.mcap bytes, metadata.yaml bytes)."""
+    bag = arc_bag(tmp_path_factory.mktemp("arc") / "whole", arc_run)
+    return (bag / "whole.mcap").read_bytes(), (bag / "metadata.yaml").read_bytes()
+
+
+def copy_of(bag: Path, whole: tuple[bytes, bytes], mcap: bytes, metadata: bool) -> Path:
+    """A bag directory ``bag`` holding ``mcap`` as its .mcap file, and the whole bag's metadata."""
+    bag.mkdir()
+    if metadata:
+        (bag / "metadata.yaml").write_bytes(whole[1])
+    (bag / "whole.mcap").write_bytes(mcap)
+    return bag
+
+
+def cut_to_40_percent(tmp_path: Path, whole: tuple[bytes, bytes]) -> Path:
     """A bare .mcap of the whole :data:`ARC` run cut to 40 % of its bytes (no metadata.yaml)."""
-    mcap = arc_bag(tmp_path / "whole", arc_run) / "whole.mcap"
     cut = tmp_path / "cut.mcap"
-    data = mcap.read_bytes()
-    cut.write_bytes(data[: len(data) * 2 // 5])
+    cut.write_bytes(whole[0][: len(whole[0]) * 2 // 5])
     return cut
 
 
 @pytest.mark.parametrize(
     "make, reached",
     [
-        (lambda tmp, run: arc_bag(tmp / "stopped", run, 400), [True, False]),
-        (lambda tmp, run: arc_bag(tmp / "diverged", run, 8), [False, False]),
-        (cut_to_40_percent, [True, False]),
+        (lambda tmp, run, _: arc_bag(tmp / "stopped", run, 400), [True, False]),
+        (lambda tmp, run, _: arc_bag(tmp / "diverged", run, 8), [False, False]),
+        (lambda tmp, _, whole: cut_to_40_percent(tmp, whole), [True, False]),
     ],
     ids=["stopped-before-the-midpoint", "diverged-at-step-7", "cut-to-40-percent"],
 )
 def test_a_stopped_or_cut_multi_crossing_bag_is_reported_for_what_it_holds(
-    tmp_path: Path, capsys, arc_run, make, reached: list[bool]
+    tmp_path: Path, capsys, arc_run, whole_bag, make, reached: list[bool]
 ) -> None:
     """Issue 20 item 1: the warning, the partial report, nulls in the JSON; exit 0."""
-    bag = make(tmp_path, arc_run)
+    bag = make(tmp_path, arc_run, whole_bag)
     out, md = tmp_path / "r.json", tmp_path / "r.md"
     assert report.main([str(bag), "--json", str(out), "--markdown", str(md)]) == 0
     printed = capsys.readouterr()
@@ -138,3 +160,121 @@ def test_a_stopped_or_cut_multi_crossing_bag_is_reported_for_what_it_holds(
         assert (line in printed.out) != is_reached, printed.out
         assert (f"#{k + 1}, {tables.NOT_REACHED}" in md.read_text()) != is_reached
     assert "T6 maximum control torque and forces" in printed.out
+
+
+# --- item 9: a corrupted chunk -------------------------------------------------------------------
+
+
+def overwritten(data: bytes, offset: int, fill: bytes) -> bytes:
+    """``data`` with the 256 bytes from ``offset`` on replaced by ``fill`` (256 bytes)."""
+    return data[:offset] + fill + data[offset + 256 :]
+
+
+def corrupted_bag(tmp_path: Path, whole: tuple[bytes, bytes], metadata: bool) -> Path:
+    """The whole :data:`ARC` bag with 256 bytes overwritten in the middle of its .mcap file."""
+    damaged = overwritten(whole[0], len(whole[0]) // 2, b"\xab" * 256)
+    return copy_of(tmp_path / "corrupted", whole, damaged, metadata)
+
+
+@pytest.mark.parametrize("metadata", [True, False], ids=["with-metadata", "mcap-alone"])
+def test_a_corrupted_chunk_is_named_and_the_steps_before_it_reported(
+    tmp_path: Path, capsys, whole_bag, metadata: bool
+) -> None:
+    """Issue 20 item 9: the report of the steps before the bad chunk, one error line, exit 1.
+
+    With --strict: exit 2 (a bag that cannot be read), nothing written.
+    """
+    bag = corrupted_bag(tmp_path, whole_bag, metadata)
+    run = read_bag(bag)
+    assert run.corruption is not None and run.truncated and 300 < run.steps < 700
+    out = tmp_path / "r.json"
+    assert report.main([str(bag), "--json", str(out)]) == report.EXIT_CORRUPTED == 1
+    printed = capsys.readouterr()
+    assert "Traceback" not in printed.err and "warning" not in printed.err
+    errors = [line for line in printed.err.splitlines() if line.startswith("rpr-report: error: ")]
+    assert errors == [
+        f"rpr-report: error: {run.corruption}; reported the {run.steps} control steps before it"
+    ]
+    where = "a chunk of its .mcap file" if metadata else "the chunk at byte "
+    assert f": is corrupted: {where}" in run.corruption
+    assert f"{run.steps} control steps" in printed.out
+    (entry,) = json.loads(out.read_text())["scenarios"]
+    assert (entry["complete"], entry["corruption"], entry["steps"]) == (
+        False,
+        run.corruption,
+        run.steps,
+    )
+    strict = tmp_path / "strict.json"
+    assert report.main([str(bag), "--strict", "--json", str(strict)]) == 2
+    assert capsys.readouterr().err == f"rpr-report: error: {run.corruption} (--strict)\n"
+    assert not strict.exists()
+
+
+def test_a_bag_cut_short_is_still_truncated_not_corrupted(tmp_path: Path, whole_bag) -> None:
+    """The file ends in the middle of a chunk: truncated (exit 0 with a warning), as before."""
+    run = read_bag(cut_to_40_percent(tmp_path, whole_bag))
+    assert run.truncated and run.corruption is None
+    assert run.truncation().startswith("the bag is truncated (its .mcap file ends early): ")
+
+
+@pytest.mark.parametrize("fraction", SWEPT)
+@pytest.mark.parametrize("metadata", [True, False], ids=["with-metadata", "mcap-alone"])
+def test_no_256_byte_overwrite_of_a_bag_gives_a_traceback(
+    tmp_path: Path, whole_bag, metadata: bool, fraction: float
+) -> None:
+    """Wherever 256 bytes are overwritten, each reader reads the bag or says why in one line."""
+    offset = int(len(whole_bag[0]) * fraction)
+    damaged = overwritten(whole_bag[0], offset, bytes((37 * i + 11) % 256 for i in range(256)))
+    bag = copy_of(tmp_path / "damaged", whole_bag, damaged, metadata)
+    for read in (read_bag, read_raw_messages):
+        try:
+            read(bag)
+        except BagError as exc:
+            assert len(str(exc).splitlines()) == 1
+
+
+@pytest.mark.timeout(60)
+def test_replay_of_a_corrupted_bag_stops_at_the_bad_chunk_with_exit_3(
+    tmp_path: Path, ros_domain: int, whole_bag
+) -> None:
+    """Issue 20 item 9: rpr-replay publishes the messages before the bad chunk, then one line.
+
+    Even with --loop: one pass, then exit 3 (started but failed).
+    """
+    bag = corrupted_bag(tmp_path, whole_bag, metadata=False)
+    raw = read_raw_messages(bag)
+    assert raw.corruption is not None and 0 < len(raw.messages)
+    done = subprocess.run(
+        [BIN / "rpr-replay", bag, "--rate", "1000", "--loop"],
+        capture_output=True,
+        text=True,
+        timeout=50,
+    )
+    assert done.returncode == EXIT_FAILURE == 3, done.stderr
+    started = [
+        e for e in map(parse_event, done.stdout.splitlines()) if e and e.kind == EVENT_STARTED
+    ]
+    assert [e["messages"] for e in started] == [len(raw.messages)]
+    assert "Traceback" not in done.stderr
+    assert done.stderr.splitlines()[-1] == (
+        f"rpr-replay: error: {raw.corruption}; replayed the {len(raw.messages)} messages before it"
+    )
+
+
+# --- item 20: the truncation warning counts the report's steps ---------------------------------
+
+
+def test_the_truncation_warning_counts_the_steps_the_report_counts(
+    tmp_path: Path, capsys, whole_bag
+) -> None:
+    """Issue 20 item 20: a state whose answer the cut lost is not a step, in any of the counts."""
+    bag = tmp_path / "cut.mcap"
+    bag.write_bytes(whole_bag[0][: len(whole_bag[0]) // 2])
+    run = read_bag(bag)
+    assert run.states == run.steps + 1  # the last state's answer is past the cut
+    out = tmp_path / "r.json"
+    assert report.main([str(bag), "--json", str(out)]) == 0
+    printed = capsys.readouterr()
+    assert f": {run.steps} of the 1001 control steps expected are recorded" in printed.err
+    assert f"== {bag.name} (scenario {ARC}): {run.steps} control steps, " in printed.out
+    assert json.loads(out.read_text())["scenarios"][0]["steps"] == run.steps
