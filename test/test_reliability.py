@@ -48,7 +48,7 @@ from rpr_analysis.scenarios import (
 )
 from rpr_interfaces.contract import EVENT_FINISHED, parse_event
 from rpr_interfaces.qos import STEP_QOS
-from rpr_interfaces.topics import TOPIC_EFFORT_COMMANDS, TOPIC_JOINT_STATES, TOPIC_TYPES
+from rpr_interfaces.topics import TOPIC_EFFORT_COMMANDS, TOPIC_TYPES
 
 BIN = Path(sys.executable).parent
 LONG = "long"
@@ -563,7 +563,7 @@ def test_a_truncated_bag_is_reported_with_a_warning_and_refused_with_strict(
 ) -> None:
     """Issue item 4: steps found and expected in one warning line and the JSON; --strict: exit 1."""
     bag = make(tmp_path)
-    found = bagio.read_bag(bag).counts[TOPIC_JOINT_STATES]
+    found = len(bagio.read_bag(bag).series.t)  # the control steps the report counts (issue 20)
     assert 0 < found < 1001
     out = tmp_path / "report.json"
     done = tool("rpr-report", bag, "--json", out)
