@@ -327,8 +327,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"reported {len(runs)} bag(s) in {time.perf_counter() - t0:.2f} s", file=sys.stderr)
     corrupted = [run for _, run in runs if run.corruption is not None]
     for run in corrupted:
-        fail(PROG, f"{run.corruption}; reported the {run.steps} control steps before it")
+        fail(PROG, _corruption_line(run))
     return EXIT_CORRUPTED if corrupted else 0
+
+
+def _corruption_line(run: RecordedRun) -> str:
+    """What the report says of a corrupted bag: its bad chunk, and the steps reported before it."""
+    return f"{run.corruption}; reported the {run.steps} control steps before it"
 
 
 def _step(run: RecordedRun) -> float:
@@ -352,7 +357,9 @@ def markdown_report(
             + ", ".join(f"`{t}` {n}" for t, n in sorted(run.counts.items()))
             + ".\n"
         )
-        if run.truncated:
+        if run.corruption is not None:
+            out.append(f"**Corrupted:** {_corruption_line(run)}.\n")
+        elif run.truncated:
             out.append(f"**Truncated:** {run.truncation()}.\n")
         if changes := parameter_change_lines(run):
             out.append("Parameters changed while recording, from:\n")
