@@ -187,8 +187,9 @@ def test_a_corrupted_chunk_is_named_and_the_steps_before_it_reported(
     bag = corrupted_bag(tmp_path, whole_bag, metadata)
     run = read_bag(bag)
     assert run.corruption is not None and run.truncated and 300 < run.steps < 700
-    out = tmp_path / "r.json"
-    assert report.main([str(bag), "--json", str(out)]) == report.EXIT_CORRUPTED == 1
+    out, md = tmp_path / "r.json", tmp_path / "r.md"
+    assert report.main([str(bag), "--json", str(out), "--markdown", str(md)]) == 1
+    assert report.EXIT_CORRUPTED == 1
     printed = capsys.readouterr()
     assert "Traceback" not in printed.err and "warning" not in printed.err
     errors = [line for line in printed.err.splitlines() if line.startswith("rpr-report: error: ")]
@@ -198,6 +199,7 @@ def test_a_corrupted_chunk_is_named_and_the_steps_before_it_reported(
     where = "a chunk of its .mcap file" if metadata else "the chunk at byte "
     assert f": is corrupted: {where}" in run.corruption
     assert f"{run.steps} control steps" in printed.out
+    assert f"**Corrupted:** {errors[0].removeprefix('rpr-report: error: ')}.\n" in md.read_text()
     (entry,) = json.loads(out.read_text())["scenarios"]
     assert (entry["complete"], entry["corruption"], entry["steps"]) == (
         False,
