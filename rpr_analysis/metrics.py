@@ -46,7 +46,8 @@ Errors are reported in mm and degrees, efforts in N.m and N.  A run that
 never enters the neighbourhood has ``None`` for the figures that need it;
 a path without a crossing has no singular point (``effort_at_singularity``
 None, empty lists per crossing).  A series that ends before a planned
-crossing time (a stopped, truncated or diverged run) does not reach that
+crossing time (a stopped, truncated or diverged run: the crossing is not
+before the step that would follow its last sample) does not reach that
 crossing: every figure of it is ``None`` (:func:`reached_crossings`).
 """
 
@@ -266,9 +267,12 @@ def compute_metrics(
     err = error_report_units(series.error)
     eff = series.efforts
     windows = crossing_windows(series.t, crossing_times)
-    end_ns = int(sample_times_ns(series.t[-1:])[0])
+    ns = sample_times_ns(series.t)
+    after_end = int(ns[-1]) + (int(ns[1] - ns[0]) if len(ns) > 1 else 1)  # the next step's
     reached = (
-        [True] if crossing_times is None else [end_ns >= round(t_c * 1e9) for t_c in crossing_times]
+        [True]
+        if crossing_times is None
+        else [round(t_c * 1e9) < after_end for t_c in crossing_times]
     )
     per_crossing = [_crossing_figures(series, err, w, r) for w, r in zip(windows, reached)]
     first = (
@@ -279,7 +283,7 @@ def compute_metrics(
             "effort_at_singularity": None,
         }
     )
-    late = sample_times_ns(series.t) >= LATE_WINDOW_START_NS
+    late = ns >= LATE_WINDOW_START_NS
     max_step, ordinary_step = effort_steps(series, crossing_times)
     first_keys = PER_CROSSING_KEYS[:7]  # the order of the architecture's schema
     out: dict[str, Any] = {

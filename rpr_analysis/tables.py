@@ -32,8 +32,8 @@ from rpr_analysis.metrics import (
 )
 
 __all__ = [
-    "RUN_TABLES",
     "NOT_REACHED",
+    "RUN_TABLES",
     "STEP_TITLE",
     "THESIS_TABLES_FILE",
     "crossing_table_rows",
