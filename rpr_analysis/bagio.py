@@ -82,6 +82,11 @@ from rosbags.rosbag2.metadata import parse_qos
 from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
 
+if sys.version_info >= (3, 14):  # rosbags' zstd, as rosbags imports it
+    from compression import zstd
+else:
+    from backports import zstd
+
 from rpr_analysis.offline import TimeSeries
 from rpr_control.law import wrap_angle
 from rpr_interfaces.command_interface import (
@@ -159,11 +164,6 @@ PARAMETER_VALUE_FIELDS: dict[int, str] = {
 }
 """The field of an rcl_interfaces/msg/ParameterValue holding the value of each type
 (rcl_interfaces/msg/ParameterType's numbers; 0, not set, has none)."""
-
-if sys.version_info >= (3, 14):
-    from compression import zstd
-else:
-    from backports import zstd
 
 _TRUNCATED = (McapError, struct.error, ValueError, OverflowError, zstandard.ZstdError)
 """What the mcap stream reader raises where a file ends in the middle of a record, or where
