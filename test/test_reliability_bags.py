@@ -2,8 +2,9 @@
 
 Every bag here is written in-process from an offline run with the
 recorder's own writer (:func:`test_reliability.write_recorded_bag`), then
-stopped early, cut or damaged the way the issue did it; the tools run
-in-process (``main(argv)``) to keep the tests fast.
+stopped early, cut or damaged the way the issue did it; rpr-report runs
+in-process (``main(argv)``) to keep the tests fast, rpr-replay (a ROS node)
+as a process on the test's own domain.
 """
 
 from __future__ import annotations
