@@ -48,7 +48,7 @@ from rpr_analysis.scenarios import (
 )
 from rpr_interfaces.contract import EVENT_FINISHED, parse_event
 from rpr_interfaces.qos import STEP_QOS
-from rpr_interfaces.topics import TOPIC_EFFORT_COMMANDS, TOPIC_JOINT_STATES, TOPIC_TYPES
+from rpr_interfaces.topics import TOPIC_EFFORT_COMMANDS, TOPIC_TYPES
 
 BIN = Path(sys.executable).parent
 LONG = "long"
@@ -498,16 +498,26 @@ def test_a_full_disk_during_a_run_is_one_line_and_leaves_a_readable_bag(
 # --- item 4: truncated bags ----------------------------------------------------------------------
 
 
-def write_recorded_bag(path: Path, steps: int | None = None, duration: str = "1.0") -> None:
-    """Scenario 5 (1001 states) written as the recorder writes it, its first ``steps`` only."""
-    series = simulate(load_scenario("5"), load_manipulator(), "zoh")
+def write_recorded_bag(
+    path: Path,
+    steps: int | None = None,
+    duration: str = "1.0",
+    scenario: str = "5",
+    custom: dict[str, str] | None = None,
+) -> None:
+    """A scenario (5: 1001 states) written as the recorder writes it, its first ``steps`` only.
+
+    ``custom``: custom_data besides the scenario id, mode, duration and dt.
+    """
+    series = simulate(load_scenario(scenario), load_manipulator(), "zoh")
     writer = record.ChunkedWriter(path, version=9, storage_plugin=StoragePlugin.MCAP)
     writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
     for key, value in {
-        "scenario": "5",
+        "scenario": scenario,
         "mode": "lockstep",
         "duration": duration,
         "dt": "0.001",
+        **(custom or {}),
     }.items():
         writer.set_custom_data(key, value)
     writer.open()
@@ -553,7 +563,7 @@ def test_a_truncated_bag_is_reported_with_a_warning_and_refused_with_strict(
 ) -> None:
     """Issue item 4: steps found and expected in one warning line and the JSON; --strict: exit 1."""
     bag = make(tmp_path)
-    found = bagio.read_bag(bag).counts[TOPIC_JOINT_STATES]
+    found = len(bagio.read_bag(bag).series.t)  # the control steps the report counts (issue 20)
     assert 0 < found < 1001
     out = tmp_path / "report.json"
     done = tool("rpr-report", bag, "--json", out)
