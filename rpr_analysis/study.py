@@ -45,6 +45,8 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import fcntl
+import hashlib
 import itertools
 import json
 import logging
@@ -52,9 +54,10 @@ import math
 import os
 import shlex
 import shutil
+import signal
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
@@ -67,6 +70,7 @@ from rpr_analysis.cli import (
     fail,
     interruptible,
     output_problem,
+    warn,
 )
 from rpr_analysis.metrics import compute_metrics, crossing_windows, error_report_units
 from rpr_analysis.offline import (
@@ -80,6 +84,7 @@ from rpr_analysis.scenarios import (
     ConfigError,
     Scenario,
     check_keys,
+    config_dir,
     load_manipulator,
     load_scenarios,
     read_yaml,
@@ -233,7 +238,9 @@ class Study:
     deviations of the measurement noise at noise_scale 1 (positions [rad, m,
     rad, m, rad] then velocities [rad/s, m/s, ...]), None without noise;
     ``parameter_error``: (distribution, width) of each model factor,
-    None without; ``sim_args``: the rpr-sim options that name the base scenario.
+    None without; ``sim_args``: the rpr-sim options that name the base scenario;
+    ``inputs``: (what, path, sha256 of its bytes) of each file the study reads (the
+    study file, the scenario file and the manipulator file, the shipped ones included).
     """
 
     name: str
@@ -248,6 +255,7 @@ class Study:
     success: SuccessCriterion
     sim_args: tuple[str, ...]
     chunk_runs: int | None = None
+    inputs: tuple[tuple[str, str, str], ...] = ()
 
     @property
     def points(self) -> list[dict[str, float]]:
@@ -415,6 +423,14 @@ def _relative(study_path: Path, value: Any, key: str) -> Path:
     return path if path.is_absolute() else (study_path.parent / path).resolve()
 
 
+def _digest(path: Path) -> str:
+    """The sha256 of a file's bytes (hex); StudyError if it cannot be read."""
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError as exc:
+        raise StudyError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+
+
 def load_study(path: Path) -> Study:
     """Read and validate a study file; StudyError (one sentence) on the first problem.
 
@@ -437,9 +453,11 @@ def load_study(path: Path) -> Study:
         if key in data:
             files[key] = _relative(path, data[key], key)
             sim_args += [option, str(files[key])]
+    manipulator_file = files.get("manipulator_file", config_dir() / "manipulator.yaml")
+    scenarios_file = files.get("scenarios_file", config_dir() / "scenarios.yaml")
     try:
-        plant = load_manipulator(files.get("manipulator_file"))
-        scenarios = load_scenarios(files.get("scenarios_file"), plant)
+        plant = load_manipulator(manipulator_file)
+        scenarios = load_scenarios(scenarios_file, plant)
     except ConfigError as exc:
         raise StudyError(f"{path}: {exc}") from None
     base_id = str(data["base"])
@@ -507,6 +525,14 @@ def load_study(path: Path) -> Study:
         chunk_runs=_integer(path, "chunk_runs", data["chunk_runs"], 2)
         if "chunk_runs" in data
         else None,
+        inputs=tuple(
+            (what, str(file), _digest(file))
+            for what, file in (
+                ("study file", path),
+                ("scenario file", scenarios_file),
+                ("manipulator file", manipulator_file),
+            )
+        ),
     )
     if study.runs > MAX_RUNS:
         raise StudyError(
@@ -662,20 +688,112 @@ def plan_chunks(study: Study, indices: Sequence[int], workers: int) -> list[list
     return chunks
 
 
-def read_runs(path: Path, runs: int) -> dict[int, str]:
-    """The complete lines of a runs.jsonl by run index (a torn last line is left out)."""
+_RECORD_KEYS = ("run", "point", "sample", "settings", "draws", "metrics", "success", "failures")
+_TRIPLE_METRICS = ("peak_effort", "final_error", "error_after_crossing", "max_effort_step")
+_COUNT_METRICS = ("saturated_steps", "crossings", "crossed")
+
+
+def _whole(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _numbers_of(value: Any, count: int) -> bool:
+    return (
+        isinstance(value, list)
+        and len(value) == count
+        and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+    )
+
+
+def _metrics_problem(metrics: Any) -> str | None:
+    """Why ``metrics`` is not what :func:`run_figures` (or a diverged run) gives, or None."""
+    keys = ("diverged", *_TRIPLE_METRICS, *_COUNT_METRICS)
+    if not isinstance(metrics, dict) or set(metrics) != set(keys):
+        return f"metrics must hold exactly {', '.join(keys)}"
+    if metrics["diverged"] is not None:
+        if not isinstance(metrics["diverged"], str) or any(
+            metrics[k] is not None for k in keys[1:]
+        ):
+            return "metrics of a diverged run must be null but for the 'diverged' text"
+        return None
+    for key in _TRIPLE_METRICS:
+        value = metrics[key]
+        if not (value is None and key == "max_effort_step") and not _numbers_of(value, 3):
+            return f"metrics.{key}={value!r} is not three numbers"
+    for key in _COUNT_METRICS:
+        if not _whole(metrics[key]) or metrics[key] < 0:
+            return f"metrics.{key}={metrics[key]!r} is not a whole number >= 0"
+    return None
+
+
+def _record_problem(study: Study, points: Sequence[dict[str, float]], record: Any) -> str | None:
+    """Why a runs.jsonl record is not one of ``study``'s runs as :func:`run_chunk` writes it."""
+    if not isinstance(record, dict) or set(record) != set(_RECORD_KEYS):
+        return f"it is not a run record (a JSON object of exactly {', '.join(_RECORD_KEYS)})"
+    index = record["run"]
+    if not _whole(index) or not 0 <= index < study.runs:
+        return f"run={index!r} is not a run of the study (0 to {study.runs - 1})"
+    point = index // study.samples
+    if (
+        record["point"] != point
+        or not _whole(record["point"])
+        or record["sample"] != index % study.samples
+        or not _whole(record["sample"])
+        or json.dumps(record["settings"]) != json.dumps(points[point])
+    ):
+        return f"run {index} has the grid point, sample or settings of another study"
+    draws = record["draws"]
+    factors = study.parameter_error is not None
+    if (
+        not isinstance(draws, dict)
+        or set(draws) != ({"noise_seed", "model_factors"} if factors else {"noise_seed"})
+        or not _whole(draws["noise_seed"])
+        or (factors and not _numbers_of(draws["model_factors"], len(MODEL_ERROR_PARAMETERS)))
+    ):
+        return f"draws={draws!r} are not the draws of a run of this study"
+    problem = _metrics_problem(record["metrics"])
+    if problem is not None:
+        return problem
+    failures = record["failures"]
+    if not isinstance(failures, list) or not all(f in CRITERIA for f in failures):
+        return f"failures={failures!r} is not a list of {', '.join(CRITERIA)}"
+    if not isinstance(record["success"], bool) or record["success"] != (not failures):
+        return f"success={record['success']!r} does not say whether failures is empty"
+    return None
+
+
+def read_runs(path: Path, study: Study) -> dict[int, str]:
+    """The complete lines of a runs.jsonl of ``study`` by run index (a torn last line is left out).
+
+    Every line is checked first (a JSON object of one of the study's runs, its grid point,
+    sample and settings, with the figures :func:`run_chunk` writes); the same line twice
+    counts once.  StudyError naming the file and the line number on the first other line.
+    """
     out: dict[int, str] = {}
+    first: dict[int, int] = {}
     if not path.exists():
         return out
-    for line in path.read_text().splitlines(keepends=True):
-        if not line.endswith("\n"):
-            break
-        try:
-            index = json.loads(line)["run"]
-        except (json.JSONDecodeError, KeyError, TypeError):
-            continue
-        if isinstance(index, int) and 0 <= index < runs:
-            out.setdefault(index, line.rstrip("\n"))
+    points = study.points
+    with open(path, "rb") as fh:
+        for number, raw in enumerate(fh, 1):
+            if not raw.endswith(b"\n"):
+                break
+            try:
+                line = raw.decode().rstrip("\n")
+                record = json.loads(line)
+            except ValueError:
+                problem: str | None = "it is not a line of JSON"
+            else:
+                problem = _record_problem(study, points, record)
+            if problem is None and out.get(record["run"], line) != line:
+                problem = f"run {record['run']} is also on line {first[record['run']]}, otherwise"
+            if problem is not None:
+                raise StudyError(
+                    f"{path}: line {number}: {problem}; the file is left as it is "
+                    "(correct or delete the line, or give --restart to start the study over)"
+                )
+            first.setdefault(record["run"], number)
+            out.setdefault(record["run"], line)
     return out
 
 
@@ -820,6 +938,11 @@ def write_figures(
     return written
 
 
+_INPUTS = "inputs.json"
+_STUDY_FILES = ("study.yaml", _INPUTS, "runs.jsonl", "summary.json", "figures")
+"""What DIR holds of a study (``--restart`` moves them to ``DIR/previous/``)."""
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command line of ``rpr-study``."""
     parser = argparse.ArgumentParser(
@@ -829,22 +952,41 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("study", type=Path, metavar="STUDY.yaml", help="the study file")
     parser.add_argument(
-        "--out", type=Path, metavar="DIR", help="output directory (default studies/<study name>)"
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="output directory (default studies/<study name>); one rpr-study at a time "
+        "may use it (a lock), another is refused",
     )
     where = parser.add_mutually_exclusive_group()
     where.add_argument(
         "--workers",
         type=int,
         metavar="N",
-        help="worker processes of the local cluster (default: one per core)",
+        help="worker processes of the local cluster (default: one per core; more than the "
+        "cores this process may use are cut to that number, with a warning)",
     )
     where.add_argument(
         "--scheduler",
         metavar="ADDRESS",
-        help="run on an existing Dask cluster, e.g. tcp://host:8786 (dask scheduler / dask worker)",
+        help="run on an existing Dask cluster at tcp://HOST:PORT or HOST:PORT "
+        "(dask scheduler / dask worker)",
     )
-    parser.add_argument(
-        "--resume", action="store_true", help="complete the study in DIR: run only the missing runs"
+    again = parser.add_mutually_exclusive_group()
+    again.add_argument(
+        "--resume",
+        action="store_true",
+        help="complete the study in DIR: run only the missing runs; refused if a file the study "
+        "reads (the study file, its scenario file, its manipulator file) is not the one the "
+        f"study began with (DIR/{_INPUTS} holds their sha256) or a line of DIR/runs.jsonl "
+        "is not one of its runs",
+    )
+    again.add_argument(
+        "--restart",
+        action="store_true",
+        help="start the study in DIR over: what DIR holds of a study (study.yaml, "
+        f"{_INPUTS}, runs.jsonl, summary.json, figures/) is moved to DIR/previous/ "
+        "(replacing an older one)",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress line and no table")
     return parser
@@ -854,95 +996,210 @@ def _cores() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
-def _canonical(path: Path) -> str:
-    return json.dumps(read_yaml(path), sort_keys=True)
-
-
-def _output_problem(args: argparse.Namespace) -> str | None:
-    """Why DIR cannot take this study now (one sentence), or None; nothing is created."""
-    problem = output_problem([], [("--out", args.out)])
-    if problem is not None:
-        return problem
-    copy = args.out / "study.yaml"
-    if args.resume:
-        if not copy.exists():
-            return f"--resume: {args.out} holds no study (no study.yaml); run without --resume"
-        try:
-            same = _canonical(copy) == _canonical(args.study)
-        except ConfigError:
-            same = False
-        if not same:
-            return (
-                f"--resume: {copy} is another study than {args.study}; "
-                "give the same file or another --out"
-            )
-        return None
-    if copy.exists() or (args.out / "runs.jsonl").exists():
+def _scheduler_problem(address: str) -> str | None:
+    """Why ``address`` is not a scheduler address tcp://HOST:PORT or HOST:PORT, or None."""
+    scheme, separator, rest = address.rpartition("://")
+    host, colon, port = rest.rpartition(":")
+    if host.startswith("[") and host.endswith("]"):
+        host = host[1:-1]
+    number = int(port) if port.isascii() and port.isdigit() else 0
+    if (separator and scheme != "tcp") or not colon or not host or not 1 <= number <= 65535:
         return (
-            f"--out {args.out} already holds a study; "
-            "give --resume to complete it, or another --out"
+            f"--scheduler {address}: give tcp://HOST:PORT or HOST:PORT with a PORT in "
+            "1-65535, e.g. tcp://127.0.0.1:8786"
         )
     return None
 
 
+def _remove_if_empty(directory: Path) -> None:
+    with contextlib.suppress(OSError):
+        directory.rmdir()
+
+
+def _lock(directory: Path, stack: contextlib.ExitStack) -> str | None:
+    """Hold an exclusive lock (flock) on DIR, created if missing, until ``stack`` closes.
+
+    Why not, in one sentence: another rpr-study holds it, or DIR cannot be made.  A DIR
+    made here is removed at the close if nothing was written into it.
+    """
+    try:
+        directory.mkdir()
+    except FileExistsError:
+        pass
+    except OSError as exc:
+        return f"--out {directory}: cannot be created ({exc.strerror or exc})"
+    else:
+        stack.callback(_remove_if_empty, directory)
+    try:
+        descriptor = os.open(directory, os.O_RDONLY | os.O_DIRECTORY)
+    except OSError as exc:
+        return f"--out {directory}: cannot be opened ({exc.strerror or exc})"
+    stack.callback(os.close, descriptor)
+    try:
+        fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return (
+            f"--out {directory} is in use by another rpr-study (it holds the directory's lock); "
+            "wait for it to end, or give another --out"
+        )
+    return None
+
+
+def _resume_problem(args: argparse.Namespace, study: Study) -> str | None:
+    """Why DIR cannot take this study now (one sentence), or None; nothing is written."""
+    copy, record = args.out / "study.yaml", args.out / _INPUTS
+    if args.resume:
+        if not copy.exists():
+            return f"--resume: {args.out} holds no study (no study.yaml); run without --resume"
+        try:
+            began = json.loads(record.read_text())
+        except (OSError, ValueError):
+            return (
+                f"--resume: {record} is missing or unreadable, so the files the study in "
+                f"{args.out} began with cannot be compared; give --restart to start it over, "
+                "or another --out"
+            )
+        for what, path, digest in study.inputs:
+            entry = began.get(what) if isinstance(began, dict) else None
+            if isinstance(entry, dict) and entry.get("sha256") == digest:
+                continue
+            was = entry.get("path") if isinstance(entry, dict) else None
+            if was == path:
+                change = f"changed since the study in {args.out} began"
+            else:
+                change = f"is not the one the study in {args.out} began with ({was})"
+            return (
+                f"--resume: the {what} {path} {change} (sha256 recorded in {record}); "
+                "give --restart to start the study over, or another --out"
+            )
+        return None
+    if not args.restart and (copy.exists() or (args.out / "runs.jsonl").exists()):
+        return (
+            f"--out {args.out} already holds a study; give --resume to complete it, "
+            "--restart to start it over, or another --out"
+        )
+    return None
+
+
+class _WriteError(Exception):
+    """An output that cannot be written; the text names it."""
+
+
+@contextlib.contextmanager
+def _writing(path: Path) -> Iterator[None]:
+    """An OSError inside becomes a _WriteError naming ``path``."""
+    try:
+        yield
+    except OSError as exc:
+        raise _WriteError(f"cannot write {path} ({exc.strerror or exc})") from None
+
+
+def _write_file(path: Path, data: bytes) -> None:
+    """Write ``path`` whole or not at all: a temporary file beside it, synced, renamed over it."""
+    temporary = path.with_name(path.name + ".tmp")
+    with _writing(path):
+        try:
+            with open(temporary, "wb") as fh:
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(temporary, path)
+        finally:
+            temporary.unlink(missing_ok=True)
+
+
+def _begin(study: Study, args: argparse.Namespace) -> None:
+    """Make DIR hold a new study: a copy of the study file and the sha256 of its inputs.
+
+    With ``--restart`` what DIR held of a study is first moved to DIR/previous/ (an
+    older one removed).  _WriteError naming the file that cannot be written.
+    """
+    out = args.out
+    held = [out / name for name in _STUDY_FILES if (out / name).exists()]
+    if args.restart and held:
+        previous = out / "previous"
+        with _writing(previous):
+            if previous.exists():
+                shutil.rmtree(previous)
+            previous.mkdir()
+            for path in held:
+                os.replace(path, previous / path.name)
+    _write_file(out / "study.yaml", Path(args.study).read_bytes())
+    inputs = {what: {"path": path, "sha256": digest} for what, path, digest in study.inputs}
+    _write_file(out / _INPUTS, (json.dumps(inputs, indent=1) + "\n").encode())
+
+
 def _client(args: argparse.Namespace, stack: contextlib.ExitStack) -> Any:
-    """The Dask client of the cluster at --scheduler, or of a new local one; closed by ``stack``."""
+    """The Dask client of the cluster at --scheduler, or of a new local one; closed by ``stack``.
+
+    The local cluster's threads and worker processes inherit the signal mask of the thread
+    that starts them: SIGINT is blocked meanwhile, so a Ctrl-C (which the terminal sends to
+    the whole process group) reaches this thread alone, whose ``stack`` then stops them in
+    order.  Its scheduler's HTTP server (there is no dashboard) takes a free port.
+    """
     from distributed import Client, LocalCluster
 
     if args.scheduler is not None:
         return stack.enter_context(Client(args.scheduler, timeout="30s"))
-    cluster = stack.enter_context(
-        LocalCluster(
-            n_workers=args.workers,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            silence_logs=logging.ERROR,
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        cluster = stack.enter_context(
+            LocalCluster(
+                n_workers=args.workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                silence_logs=logging.CRITICAL,
+            )
         )
-    )
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     return stack.enter_context(Client(cluster))
 
 
-def _execute(study: Study, args: argparse.Namespace, client: Any, missing: list[int]) -> None:
-    """Run the missing runs' chunks; append each chunk's lines to runs.jsonl as it finishes."""
+def _execute(
+    study: Study, args: argparse.Namespace, client: Any, missing: list[int], done: dict[int, str]
+) -> None:
+    """Run the missing runs' chunks; append each chunk's lines to runs.jsonl and ``done``."""
     from distributed import as_completed
 
     workers = max(1, sum(client.nthreads().values()))
-    chunks = plan_chunks(study, missing, workers)
     runs_path = args.out / "runs.jsonl"
     progress = None if args.quiet else RunProgress(study.runs, study.runs - len(missing))
-    futures = [
-        client.submit(
-            run_chunk, study, chunk, key=f"rpr-study-{os.getpid()}-{time.time_ns()}-{i}", retries=2
-        )
-        for i, chunk in enumerate(chunks)
-    ]
+    chunks = {}
+    for i, chunk in enumerate(plan_chunks(study, missing, workers)):
+        key = f"rpr-study-{os.getpid()}-{time.time_ns()}-{i}"
+        chunks[key] = (client.submit(run_chunk, study, chunk, key=key, retries=2), chunk)
     try:
-        with open(runs_path, "a") as out:
-            for future in as_completed(futures):
+        with _writing(runs_path):
+            out = open(runs_path, "a")
+        with out:
+            for future in as_completed([f for f, _ in chunks.values()]):
                 lines = future.result()
-                out.write("".join(line + "\n" for line in lines))
-                out.flush()
-                os.fsync(out.fileno())
+                with _writing(runs_path):
+                    out.write("".join(line + "\n" for line in lines))
+                    out.flush()
+                    os.fsync(out.fileno())
+                done.update(zip(chunks[future.key][1], lines))
                 if progress is not None:
                     progress.add(len(lines))
     finally:
-        for future in futures:
+        for future, _ in chunks.values():
             future.cancel()
         if progress is not None:
             progress.close()
 
 
-def _finish(study: Study, out: Path, quiet: bool) -> None:
-    """Sort runs.jsonl by run index, write summary.json and the figures, print the summary."""
-    lines = read_runs(out / "runs.jsonl", study.runs)
-    sorted_path = out / "runs.jsonl.sorted"
-    sorted_path.write_text("".join(lines[i] + "\n" for i in sorted(lines)))
-    os.replace(sorted_path, out / "runs.jsonl")
-    records = [json.loads(lines[i]) for i in sorted(lines)]
+def _finish(study: Study, out: Path, lines: dict[int, str], quiet: bool) -> None:
+    """Write runs.jsonl sorted by run index, summary.json and the figures; print the summary."""
+    order = sorted(lines)
+    _write_file(out / "runs.jsonl", "".join(lines[i] + "\n" for i in order).encode())
+    records = [json.loads(lines[i]) for i in order]
     summary = summarize(study, records)
-    (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-    figures = write_figures(study, summary, records, out / "figures")
+    _write_file(out / "summary.json", (json.dumps(summary, indent=1) + "\n").encode())
+    with _writing(out / "figures"):
+        figures = write_figures(study, summary, records, out / "figures")
     if quiet:
         return
     keys = [k for k, _ in study.axes]
@@ -967,45 +1224,72 @@ def main(argv: Sequence[str] | None = None) -> int:
     -------
     int
         0 on success; 2 for a bad study file or option, an output that cannot
-        be written or a scheduler that cannot be reached (one ``rpr-study:
-        error: ...`` line, nothing run); 1 if a chunk failed for another
-        reason than its runs (the finished runs are kept); 130 if interrupted
-        (the finished runs are kept: ``--resume`` completes the study).
+        be written, a DIR another rpr-study holds, a ``--resume`` whose inputs
+        changed or whose runs.jsonl holds a line that is not one of the study's
+        runs, or a scheduler that cannot be reached (one ``rpr-study: error:
+        ...`` line, nothing run); 1 if a chunk failed for another reason than
+        its runs, or an output could not be written after the runs began (the
+        finished runs are kept); 130 if interrupted (the finished runs are
+        kept: ``--resume`` completes the study).
     """
     args = build_parser().parse_args(argv)
     if args.workers is not None and args.workers < 1:
         return fail(PROG, f"--workers {args.workers} must be >= 1")
-    if args.workers is None and args.scheduler is None:
-        args.workers = _cores()
+    problem = None if args.scheduler is None else _scheduler_problem(args.scheduler)
+    if problem is not None:
+        return fail(PROG, problem)
+    if args.scheduler is None:
+        cores = _cores()
+        if args.workers is not None and args.workers > cores:
+            warn(
+                PROG,
+                f"--workers {args.workers} is more than the {cores} cores this process may use; "
+                f"starting {cores} workers",
+            )
+        args.workers = min(args.workers or cores, cores)
     try:
         study = load_study(args.study)
     except StudyError as exc:
         return fail(PROG, str(exc))
     if args.out is None:
         args.out = Path("studies") / study.name
-    problem = _output_problem(args)
+    problem = output_problem([], [("--out", args.out)])
     if problem is not None:
         return fail(PROG, problem)
-    missing = sorted(set(range(study.runs)) - set(read_runs(args.out / "runs.jsonl", study.runs)))
-    if missing:
-        with contextlib.ExitStack() as stack:
+    with contextlib.ExitStack() as stack:
+        problem = _lock(args.out, stack) or _resume_problem(args, study)
+        if problem is not None:
+            return fail(PROG, problem)
+        try:
+            done = {} if args.restart else read_runs(args.out / "runs.jsonl", study)
+        except StudyError as exc:
+            return fail(PROG, str(exc))
+        missing = sorted(set(range(study.runs)) - set(done))
+        if missing:
             try:
                 client = _client(args, stack)
             except (OSError, TimeoutError) as exc:
                 return fail(PROG, f"--scheduler {args.scheduler}: cannot be reached ({exc})")
-            if not args.resume:  # DIR and its copy of the study once the cluster is there
-                args.out.mkdir(exist_ok=True)
-                shutil.copyfile(args.study, args.out / "study.yaml")
-            _truncate_torn_line(args.out / "runs.jsonl")
             try:
-                _execute(study, args, client, missing)
+                if not args.resume:  # DIR's copy of the study once the cluster is there
+                    _begin(study, args)
+            except _WriteError as exc:
+                return fail(PROG, f"{exc}; nothing was run")
+            try:
+                _truncate_torn_line(args.out / "runs.jsonl")
+                _execute(study, args, client, missing, done)
+            except _WriteError as exc:
+                return fail(PROG, f"{exc}; the runs written are kept: --resume completes them", 1)
             except Exception as exc:  # a task that failed for another reason than its runs
                 return fail(
                     PROG,
                     f"a chunk failed ({type(exc).__name__}: {exc}); --resume runs what is missing",
                     1,
                 )
-    _finish(study, args.out, args.quiet)
+        try:
+            _finish(study, args.out, done, args.quiet)
+        except _WriteError as exc:
+            return fail(PROG, f"{exc}; every run is in runs.jsonl: --resume writes the rest", 1)
     return 0
 
 
@@ -1016,7 +1300,7 @@ def _truncate_torn_line(path: Path) -> None:
     data = path.read_bytes()
     end = data.rfind(b"\n") + 1
     if end != len(data):
-        with open(path, "r+b") as fh:
+        with _writing(path), open(path, "r+b") as fh:
             fh.truncate(end)
 
 

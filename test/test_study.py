@@ -25,7 +25,7 @@ import yaml
 
 from rpr_analysis.offline import Uncertainty
 from rpr_analysis.scenarios import read_yaml
-from rpr_analysis.study import Study, load_study, main, plan_chunks, read_runs, run_chunk
+from rpr_analysis.study import Study, load_study, main, plan_chunks, run_chunk
 
 BIN = Path(sys.executable).parent
 WAIT = 60.0
@@ -144,7 +144,7 @@ def wait_for_lines(path: Path, process: subprocess.Popen) -> int:
     deadline = time.monotonic() + WAIT
     while True:
         assert process.poll() is None, "the study ended before it could be interrupted"
-        lines = len(read_runs(path, 1 << 30)) if path.exists() else 0
+        lines = path.read_bytes().count(b"\n") if path.exists() else 0
         if lines:
             return lines
         assert time.monotonic() < deadline, "no run finished"
