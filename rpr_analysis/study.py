@@ -683,7 +683,8 @@ def plan_chunks(study: Study, indices: Sequence[int], workers: int) -> list[list
         size = math.ceil(len(members) / count)
         pieces = [members[k : k + size] for k in range(0, len(members), size)]
         if len(pieces) > 1 and len(pieces[-1]) == 1:
-            pieces[-2] += pieces.pop()
+            last = pieces.pop()  # first: ``pieces[-2] += pieces.pop()`` indexes before the pop
+            pieces[-1] += last
         chunks += pieces
     return chunks
 
@@ -1137,10 +1138,13 @@ def _client(args: argparse.Namespace, stack: contextlib.ExitStack) -> Any:
     the whole process group) reaches this thread alone, whose ``stack`` then stops them in
     order.  Its scheduler's HTTP server (there is no dashboard) takes a free port.
     """
+    from multiprocessing import resource_tracker
+
     from distributed import Client, LocalCluster
 
     if args.scheduler is not None:
         return stack.enter_context(Client(args.scheduler, timeout="30s"))
+    resource_tracker.ensure_running()  # here: the thread that starts it unblocks SIGINT
     signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         cluster = stack.enter_context(
@@ -1173,13 +1177,14 @@ def _execute(
         chunks[key] = (client.submit(run_chunk, study, chunk, key=key, retries=2), chunk)
     try:
         with _writing(runs_path):
-            out = open(runs_path, "a")
+            out = open(runs_path, "ab", buffering=0)  # unbuffered: no write left for close()
         with out:
             for future in as_completed([f for f, _ in chunks.values()]):
                 lines = future.result()
+                data = memoryview("".join(line + "\n" for line in lines).encode())
                 with _writing(runs_path):
-                    out.write("".join(line + "\n" for line in lines))
-                    out.flush()
+                    while data:
+                        data = data[out.write(data) :]
                     os.fsync(out.fileno())
                 done.update(zip(chunks[future.key][1], lines))
                 if progress is not None:
@@ -1241,10 +1246,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.scheduler is None:
         cores = _cores()
         if args.workers is not None and args.workers > cores:
+            plural = "s" if cores > 1 else ""
             warn(
                 PROG,
-                f"--workers {args.workers} is more than the {cores} cores this process may use; "
-                f"starting {cores} workers",
+                f"--workers {args.workers} is more than the {cores} core{plural} this process "
+                f"may use; starting {cores} worker{plural}",
             )
         args.workers = min(args.workers or cores, cores)
     try:
