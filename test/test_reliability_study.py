@@ -271,11 +271,11 @@ def test_a_second_study_on_the_same_out_is_refused_while_the_first_holds_it(
         first = rpr_study(str(study_file), "--out", str(out), "--scheduler", idle.scheduler_address)
         try:
             deadline = time.monotonic() + WAIT
-            while not (out / "inputs.json").exists():  # written once it holds the lock
+            while not (out / "study.yaml").exists():  # written once it holds the lock
                 assert first.poll() is None, first.communicate()[1]
                 assert time.monotonic() < deadline, "the first study never began"
                 time.sleep(0.05)
-            for args in ([], ["--resume"], ["--restart"]):
+            for args in (["--resume"], [], ["--restart"]):
                 assert study_main(study_file, out, scheduler, *args) == 2
                 err = one_error(capsys)
                 assert f"--out {out} is in use by another rpr-study" in err, err
@@ -367,14 +367,14 @@ def test_ctrl_c_stops_the_study_in_one_line_and_resume_completes_it(
 ) -> None:
     """SIGINT to the process group, as a terminal's Ctrl-C: the workers get it too.
 
-    It is sent once the cluster is up (DIR/inputs.json written), while the 16 runs (8 chunks)
+    It is sent once the cluster is up (DIR/study.yaml written), while the 16 runs (8 chunks)
     run: a second or more of work on one worker, against the test's 20 ms of polling.
     """
     study_file = write_study(tmp_path / "in", samples=8)
     out = tmp_path / "out"
     process = rpr_study(str(study_file), "--out", str(out), "--workers", "1")
     deadline = time.monotonic() + WAIT
-    while not (out / "inputs.json").exists():
+    while not (out / "study.yaml").exists():
         assert process.poll() is None, process.communicate()[1]
         assert time.monotonic() < deadline, "the study never began"
         time.sleep(0.02)
