@@ -36,8 +36,12 @@ Runs sharing dt are grouped into chunks, each simulated as one numpy
 batch (:func:`rpr_analysis.offline.simulate_batch`) by a Dask task; only
 per-run figures travel back.  Every finished chunk's runs are appended to
 ``DIR/runs.jsonl`` at once (one JSON object per line), the study file is
-copied to ``DIR/study.yaml``; ``--resume`` runs only the missing ones.
-At the end ``runs.jsonl`` is rewritten sorted by run index, and
+copied to ``DIR/study.yaml`` and the sha256 of every file the study reads
+is kept in ``DIR/inputs.json``; ``--resume`` runs only the missing ones,
+once it has found the same inputs and only runs of this study in
+runs.jsonl (``--restart`` starts over, the old files moved to
+``DIR/previous/``).  One rpr-study at a time holds DIR (``flock``).  At the
+end ``runs.jsonl`` is replaced by its lines sorted by run index, and
 ``DIR/summary.json`` and ``DIR/figures/`` are written.
 """
 
