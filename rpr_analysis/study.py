@@ -1114,7 +1114,7 @@ def _write_file(path: Path, data: bytes) -> None:
 
 
 def _begin(study: Study, args: argparse.Namespace) -> None:
-    """Make DIR hold a new study: a copy of the study file and the sha256 of its inputs.
+    """Make DIR hold a new study: the sha256 of its inputs, then a copy of the study file.
 
     With ``--restart`` what DIR held of a study is first moved to DIR/previous/ (an
     older one removed).  _WriteError naming the file that cannot be written.
@@ -1129,9 +1129,9 @@ def _begin(study: Study, args: argparse.Namespace) -> None:
             previous.mkdir()
             for path in held:
                 os.replace(path, previous / path.name)
-    _write_file(out / "study.yaml", Path(args.study).read_bytes())
     inputs = {what: {"path": path, "sha256": digest} for what, path, digest in study.inputs}
     _write_file(out / _INPUTS, (json.dumps(inputs, indent=1) + "\n").encode())
+    _write_file(out / "study.yaml", Path(args.study).read_bytes())  # last: DIR holds a study
 
 
 def _client(args: argparse.Namespace, stack: contextlib.ExitStack) -> Any:

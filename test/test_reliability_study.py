@@ -430,14 +430,14 @@ def test_a_full_disk_before_the_runs_is_one_sentence_naming_the_file(
     out = small_disk / "out"
     assert study_main(study_file, out, scheduler) == 2
     err = one_error(capsys)
-    assert f"cannot write {out / 'study.yaml'} (No space left on device); nothing was run" in err
+    assert f"cannot write {out / 'inputs.json'} (No space left on device); nothing was run" in err
     assert not out.exists()  # made for the lock, and removed: nothing was written
 
 
 def test_a_disk_that_fills_during_the_runs_keeps_them_and_resume_completes_them(
     small_disk: Path, tmp_path: Path, scheduler: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """Three free pages: study.yaml and inputs.json take one each, 8 lines of runs take three."""
+    """Three free pages: inputs.json and study.yaml take one each, 8 lines of runs take three."""
     study_file = write_study(tmp_path / "in")
     filler = fill(small_disk, room=3 * 4096)
     out = small_disk / "out"
