@@ -532,7 +532,7 @@ def load_study(path: Path) -> Study:
         inputs=tuple(
             (what, str(file), _digest(file))
             for what, file in (
-                ("study file", path),
+                ("study file", path.resolve()),
                 ("scenario file", scenarios_file),
                 ("manipulator file", manipulator_file),
             )
