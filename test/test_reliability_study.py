@@ -171,6 +171,18 @@ def test_resume_refuses_when_an_input_is_not_the_one_the_study_began_with(
     assert (out / "runs.jsonl").read_bytes() == before
 
 
+def test_a_study_without_the_sha256_of_its_inputs_is_not_resumed(
+    finished: tuple[Path, Path], scheduler: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A DIR of an older rpr-study (no inputs.json): its inputs cannot be compared."""
+    study_file, out = finished
+    (out / "inputs.json").unlink()
+    assert study_main(study_file, out, scheduler, "--resume") == 2
+    err = one_error(capsys)
+    assert f"--resume: {out / 'inputs.json'} is missing or unreadable" in err, err
+    assert "give --restart to start it over" in err, err
+
+
 def test_restart_keeps_the_previous_study_and_records_the_new_inputs(
     finished: tuple[Path, Path], scheduler: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
