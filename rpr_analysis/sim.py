@@ -20,6 +20,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from rpr_analysis.animate import (
     AnimationError,
     add_animation_arguments,
@@ -62,6 +64,7 @@ from rpr_analysis.tables import (
     markdown_crossing_tables,
     markdown_tables,
 )
+from rpr_control.law import REGULAR
 from rpr_control.planner import MotionPlan, plan_motion
 from rpr_control.trajectory import THESIS_CONSISTENT_ACCELERATION, PolynomialTimeLaw
 from rpr_plant.model import MODEL_ERROR_PARAMETERS, ManipulatorParams
@@ -516,7 +519,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     if not args.quiet:
         thesis_point = reference.trajectory == "consistent" and thesis_scenario(reference, plant)
-        print(singular_point_line(singular, thesis_point))
+        near = {sid: int(np.count_nonzero(runs[sid].mode != REGULAR)) for sid in chosen}
+        print(singular_point_line(singular, thesis_point, near))
         print(f"{len(chosen)} run(s) in {elapsed:.2f} s wall time\n")
         if thesis:
             print(format_tables(thesis, args.sampling))
@@ -540,14 +544,27 @@ def singular_point_scenario(scenarios: dict[str, Scenario], chosen: Sequence[str
     return next((sc for sc in candidates if sc.trajectory == "consistent"), first)
 
 
-def singular_point_line(singular: dict[str, Any] | None, thesis: bool) -> str:
+def singular_point_line(
+    singular: dict[str, Any] | None, thesis: bool, near: dict[str, int] | None = None
+) -> str:
     """The first line of rpr-sim's output: the first crossing, or that there is none.
+
+    ``near``: per scenario run, its steps in the modified or blended law; a path without a
+    crossing says which runs came close enough to use them (rather than "the regular law
+    runs throughout").
 
     ``thesis``: the crossing is that of a thesis' scenario, printed as
     Section 4.6 does (the sextic's coefficients, the printed a_P beside).
     """
     if singular is None:
-        return "The path never crosses the drive singularity: the regular law runs throughout."
+        switched = {sid: steps for sid, steps in (near or {}).items() if steps}
+        if not switched:
+            return "The path never crosses the drive singularity: the regular law runs throughout."
+        runs = ", ".join(f"{steps} steps of scenario {sid}" for sid, steps in switched.items())
+        return (
+            "The path never crosses the drive singularity but comes within eps of it: "
+            f"the modified law ran {runs}."
+        )
     coefficients = singular["coefficients"]
     polynomial = (
         "" if coefficients is None else ", c2.. = " + ", ".join(f"{c:.4f}" for c in coefficients)

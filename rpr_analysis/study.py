@@ -459,17 +459,16 @@ def load_study(path: Path) -> Study:
             sim_args += [option, str(files[key])]
     manipulator_file = files.get("manipulator_file", config_dir() / "manipulator.yaml")
     scenarios_file = files.get("scenarios_file", config_dir() / "scenarios.yaml")
+    base_id = str(data["base"])
     try:
         plant = load_manipulator(manipulator_file)
-        scenarios = load_scenarios(scenarios_file, plant)
     except ConfigError as exc:
         raise StudyError(f"{path}: {exc}") from None
-    base_id = str(data["base"])
-    if base_id not in scenarios:
-        raise StudyError(
-            f"{path}: base={data['base']!r} is not a scenario of the file; "
-            f"known: {', '.join(scenarios)}"
-        )
+    try:
+        # only the base must be valid; the file's other broken scenarios are warned about
+        scenarios = load_scenarios(scenarios_file, plant, base_id, lambda m: warn(PROG, m))
+    except ConfigError as exc:
+        raise StudyError(f"{path}: base={data['base']!r}: {exc}") from None
     sampling = data.get("sampling", "zoh")
     if sampling not in SAMPLINGS:
         raise StudyError(f"{path}: sampling={sampling!r} is not one of {', '.join(SAMPLINGS)}")

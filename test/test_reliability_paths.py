@@ -249,3 +249,20 @@ def test_rpr_run_params_are_held_to_the_same_path_checks(
         captured.err.startswith(f"rpr-run: error: {params}: controller: ") and text in captured.err
     )
     assert len(captured.err.splitlines()) == 1
+
+
+def test_a_path_that_comes_within_eps_without_crossing_says_the_modified_law_ran(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    """Item 14's other half: rpr-sim said "the regular law runs throughout" of such a run."""
+    c, s = math.cos(math.radians(200.0)), math.sin(math.radians(200.0))
+    turn = [0.8 + 0.645 * c, 0.916 + 0.645 * s, 320.0]  # 17 mm before the singular point
+    path = {"type": "waypoints", "points": [[0.8, 0.916, 320.0], turn, [0.75, 0.85, 320.0]]}
+    file = scenario_file(tmp_path, path)
+    text = yaml.safe_load(file.read_text())
+    text["defaults"]["controller"]["eps_deg"] = 2.0
+    file.write_text(yaml.safe_dump(text))
+    assert sim_cli.main(["--scenario", "s", "--scenarios-file", str(file)]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert "never crosses the drive singularity but comes within eps" in first
+    assert "the modified law ran" in first and "regular law runs throughout" not in first

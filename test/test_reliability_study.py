@@ -464,3 +464,17 @@ def test_a_disk_that_fills_during_the_runs_keeps_them_and_resume_completes_them(
     filler.unlink()
     assert study_main(study_file, out, scheduler, "--resume") == 0
     assert (out / "runs.jsonl").read_text() == reference(study_file)
+
+
+def test_a_broken_scenario_beside_the_base_is_a_warning_not_a_refusal(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Item 20: one broken scenario of the study's scenarios file blocked the study."""
+    study_file = write_study(tmp_path)
+    scenarios = yaml.safe_load((tmp_path / "short.yaml").read_text())
+    scenarios["scenarios"]["broken"] = {"controller": {"omgea0": 30.0}}
+    (tmp_path / "short.yaml").write_text(yaml.safe_dump(scenarios))
+    study = load_study(study_file)
+    assert study.runs == 8
+    warning = capsys.readouterr().err
+    assert warning.count("\n") == 1 and "rpr-study: warning:" in warning and "omgea0" in warning

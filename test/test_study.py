@@ -293,7 +293,7 @@ def _change(path: list, value: object) -> dict:
 MALFORMED = {
     "unknown top key": (_change(["repeat"], 3), "unknown key 'repeat'"),
     "missing grid": (_change(["grid"], ...), "missing key 'grid'"),
-    "unknown base": (_change(["base"], "nope"), "base='nope' is not a scenario"),
+    "unknown base": (_change(["base"], "nope"), "base='nope': unknown scenario 'nope'"),
     "unknown axis": (_change(["grid", "gain"], [1.0]), "unknown key 'gain'"),
     "axis out of range": (_change(["grid", "eps_deg"], [0.0, 1.0]), "outside the accepted range"),
     "empty axis": (_change(["grid", "eps_deg"], []), "non-empty list"),
