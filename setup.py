@@ -22,7 +22,7 @@ setup(
     maintainer="rpr_singularity_control maintainers",
     maintainer_email="maintainers@example.org",
     python_requires=">=3.11",  # datetime.UTC; ruff.toml targets py311
-    packages=["rpr_interfaces", "rpr_plant", "rpr_control", "rpr_analysis"],
+    packages=["rpr_interfaces", "rpr_mechanism", "rpr_plant", "rpr_control", "rpr_analysis"],
     package_data={"rpr_analysis": ["data/*.yaml"]},
     include_package_data=False,
     data_files=[
@@ -33,11 +33,14 @@ setup(
             sorted(
                 glob("config/*.yaml")
                 + glob("config/*.xml")
-                + glob("config/*.urdf")
                 + glob("config/*.json")
             ),
         ),
         ("share/" + package_name + "/config/studies", sorted(glob("config/studies/*.yaml"))),
+        *(
+            ("share/" + package_name + "/" + directory, sorted(glob(directory + "/robot.*")))
+            for directory in sorted(glob("config/mechanisms/*"))
+        ),
         ("share/" + package_name + "/launch", sorted(glob("launch/*.launch.py"))),
     ],
     # Runtime dependencies are pinned in requirements.txt (ROS 2 from PyPI

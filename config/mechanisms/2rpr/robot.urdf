@@ -7,11 +7,12 @@
   1's tip B.  Parameters: config/manipulator.yaml (thesis Section 4.6: a = 1 m,
   b = 0.4 m, c = 0.2 m, alpha = 0, beta = 0); edit both together.  SI units.
 
-  THE LOOP CLOSURE CANNOT BE WRITTEN IN URDF.  URDF describes trees only; the
-  real mechanism also pins the platform to leg 2's tip at D.  Here leg 2 ends
-  in its own link (leg2_piston, whose origin is D from leg 2) and the platform
-  carries D at x = b from B: the two coincide only for joint values that close
-  the loop, Eqs. (4.1)-(4.2) - as the plant's /joint_states always do.
+  The loop closure is in robot.yaml beside this file.  URDF describes trees
+  only; the real mechanism also pins the platform to leg 2's tip at D.  Here
+  leg 2 ends in its own link (leg2_piston, whose origin is D from leg 2) and
+  the platform carries D at x = b from B (platform_D): robot.yaml's
+  closed_loop [leg2_piston, platform_D] ('3d': a cut revolute) makes the two
+  coincide, Eqs. (4.1)-(4.2).
 
   Joint values.  URDF joint values are relative to the parent link, the
   plant's are absolute angles from base_link's x axis:
@@ -130,6 +131,12 @@
     <origin xyz="0.2 0 0" rpy="0 0 0"/>
   </joint>
   <link name="platform_P"/>
+  <joint name="platform_pin" type="fixed">
+    <parent link="platform"/>
+    <child link="platform_D"/>
+    <origin xyz="0.4 0 0" rpy="0 0 0"/>
+  </joint>
+  <link name="platform_D"/>
 
   <!-- Leg 2: C to D -->
   <joint name="theta2" type="continuous">

@@ -1,0 +1,528 @@
+"""A mechanism built from its description, and Chapter 2's quantities as functions of it.
+
+:func:`load_mechanism` reads a description directory, reduces it to the plane, loads (or
+derives) its kernels and checks what needs the equations: the closure rows independent, A
+square, the loop closing near ``home``.  The functions below take the :class:`Mechanism` first
+(as Pinocchio's algorithms take their model) and serve one state -- q of shape (m,) -- and a
+batch -- q (..., m) -- with the same code.  The inertial parameters ``par`` (4 per body,
+:data:`rpr_mechanism.derivation.BODY_PARAMETERS`, bodies in URDF order) default to the URDF's;
+a batch of models is par (..., P).
+
+Shapes: m open-tree joints (``Mechanism.joint_names``, URDF order), n actuated joints = task
+coordinates, k = m - n closure rows.  Units: SI, radians; a joint vector holds rad for revolute
+and m for prismatic joints.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from rpr_mechanism.description import Description, load_description
+from rpr_mechanism.errors import DescriptionError
+from rpr_mechanism.kernels import Kernels, load_kernels
+from rpr_mechanism.planar import PlanarTree, planar_tree
+
+__all__ = [
+    "CLOSURE_TOLERANCE",
+    "Mechanism",
+    "actuation_matrix_transpose",
+    "bias",
+    "bias_dot",
+    "consistency_residual",
+    "forward_dynamics",
+    "frame_positions",
+    "gamma",
+    "gamma_ddot_qd",
+    "gamma_dot",
+    "inverse_dynamics",
+    "joint_accelerations",
+    "joint_jerks",
+    "load_mechanism",
+    "loop_closure",
+    "mass_matrix",
+    "mass_matrix_dot",
+    "modified_inverse_dynamics",
+    "potential_energy",
+    "singular_combination",
+    "singularity_distance",
+    "solve_closure",
+    "task_pose",
+    "total_energy",
+]
+
+CLOSURE_TOLERANCE = 1e-12
+"""|phi| [m, rad] at which :func:`solve_closure` stops."""
+
+
+@dataclass(frozen=True, eq=False)
+class Mechanism:
+    """A planar parallel mechanism: its description, plane, kernels and indices.
+
+    ``actuated`` are the indices in q of ``name_mot`` (the rows of Z, Eq. 2.7, in the effort
+    vector's order); ``unactuated`` the others, in q order; ``singular_row`` the index of the
+    unactuated joint whose row the modified equation replaces when rows tie (Eq. 2.9);
+    ``parameters`` the URDF's inertial parameters (P,); ``home`` the closed configuration
+    solved near the description's ``home``.
+    """
+
+    description: Description
+    tree: PlanarTree
+    kernels: Kernels
+    actuated: tuple[int, ...]
+    unactuated: tuple[int, ...]
+    singular_row: int | None
+    parameters: np.ndarray
+    home: np.ndarray
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """The open tree's joints, in the order of q (URDF order)."""
+        return self.tree.joint_names
+
+    @property
+    def actuated_names(self) -> tuple[str, ...]:
+        """The actuated joints, in the order of the effort vector (``name_mot``)."""
+        return self.description.actuated
+
+    @property
+    def task_names(self) -> tuple[str, ...]:
+        """The task coordinates (``task``)."""
+        return self.description.task
+
+    @property
+    def name(self) -> str:
+        """The robot's name in the URDF."""
+        return self.description.name
+
+    def joint_index(self, name: str) -> int:
+        """The index in q of the joint ``name``."""
+        return self.joint_names.index(name)
+
+
+def _par(mechanism: Mechanism, par: np.ndarray | None) -> np.ndarray:
+    return mechanism.parameters if par is None else np.asarray(par, dtype=float)
+
+
+def loop_closure(mechanism: Mechanism, q: np.ndarray) -> np.ndarray:
+    """phi(q) of Eq. (2.1), p_B - p_A per loop (and the angle of a '6d' loop) [m, rad], (..., k)."""
+    return mechanism.kernels.evaluate("closure", np.asarray(q, dtype=float))
+
+
+def task_pose(mechanism: Mechanism, q: np.ndarray) -> np.ndarray:
+    """f(q) of Eq. (2.3): the task coordinates [m, rad], shape (..., n)."""
+    return mechanism.kernels.evaluate("task", np.asarray(q, dtype=float))
+
+
+def gamma(mechanism: Mechanism, q: np.ndarray) -> np.ndarray:
+    """Gamma = [Gamma^G; Gamma^P] of Eq. (2.5), shape (..., m, m)."""
+    return mechanism.kernels.evaluate("gamma", np.asarray(q, dtype=float))
+
+
+def gamma_dot(mechanism: Mechanism, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """Gamma-dot of Eq. (2.6) [1/s], shape (..., m, m)."""
+    return mechanism.kernels.evaluate(
+        "gamma_dot", np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+    )
+
+
+def gamma_ddot_qd(
+    mechanism: Mechanism, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray
+) -> np.ndarray:
+    """Gamma-ddot qd of Eq. (2.14), shape (..., m)."""
+    return mechanism.kernels.evaluate(
+        "gamma_ddot_qd", *(np.asarray(v, dtype=float) for v in (q, qd, qdd))
+    )
+
+
+def mass_matrix(mechanism: Mechanism, q: np.ndarray, par: np.ndarray | None = None) -> np.ndarray:
+    """M(q) of Eq. (2.7), the open tree's inertia matrix, shape (..., m, m)."""
+    return mechanism.kernels.evaluate("mass", np.asarray(q, dtype=float), _par(mechanism, par))
+
+
+def mass_matrix_dot(
+    mechanism: Mechanism, q: np.ndarray, qd: np.ndarray, par: np.ndarray | None = None
+) -> np.ndarray:
+    """M-dot of Eq. (2.12), shape (..., m, m)."""
+    return mechanism.kernels.evaluate(
+        "mass_dot", np.asarray(q, dtype=float), np.asarray(qd, dtype=float), _par(mechanism, par)
+    )
+
+
+def bias(
+    mechanism: Mechanism, q: np.ndarray, qd: np.ndarray, par: np.ndarray | None = None
+) -> np.ndarray:
+    """B(q, qd) of Eq. (2.7): Coriolis, centrifugal and gravity terms [N, N.m], shape (..., m)."""
+    return mechanism.kernels.evaluate(
+        "bias", np.asarray(q, dtype=float), np.asarray(qd, dtype=float), _par(mechanism, par)
+    )
+
+
+def bias_dot(
+    mechanism: Mechanism,
+    q: np.ndarray,
+    qd: np.ndarray,
+    qdd: np.ndarray,
+    par: np.ndarray | None = None,
+) -> np.ndarray:
+    """B-dot of Eq. (2.12) [N/s, N.m/s], shape (..., m)."""
+    return mechanism.kernels.evaluate(
+        "bias_dot", *(np.asarray(v, dtype=float) for v in (q, qd, qdd)), _par(mechanism, par)
+    )
+
+
+def potential_energy(
+    mechanism: Mechanism, q: np.ndarray, par: np.ndarray | None = None
+) -> np.ndarray:
+    """U(q) of the bodies in gravity [J], shape (...)."""
+    return mechanism.kernels.evaluate(
+        "potential", np.asarray(q, dtype=float), _par(mechanism, par)
+    )[..., 0]
+
+
+def total_energy(
+    mechanism: Mechanism, q: np.ndarray, qd: np.ndarray, par: np.ndarray | None = None
+) -> np.ndarray:
+    """qd^T M qd / 2 + U [J], shape (...)."""
+    qd = np.asarray(qd, dtype=float)
+    kinetic = 0.5 * np.vecdot(qd, np.matvec(mass_matrix(mechanism, q, par), qd))
+    return kinetic + potential_energy(mechanism, q, par)
+
+
+def frame_positions(mechanism: Mechanism, q: np.ndarray) -> np.ndarray:
+    """The origins of the link frames (URDF order) in the root frame [m], shape (..., L, 3)."""
+    return mechanism.kernels.evaluate("frame_positions", np.asarray(q, dtype=float))
+
+
+def _solve(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    return np.linalg.solve(matrix, rhs[..., None])[..., 0]
+
+
+def _lift(mechanism: Mechanism, task_vector: np.ndarray) -> np.ndarray:
+    """h-type vector [0; x] (..., m) of Eq. (2.5) from a task vector (..., n)."""
+    task_vector = np.asarray(task_vector, dtype=float)
+    k = len(mechanism.joint_names) - len(mechanism.task_names)
+    return np.concatenate((np.zeros(task_vector.shape[:-1] + (k,)), task_vector), axis=-1)
+
+
+def joint_accelerations(
+    mechanism: Mechanism, q: np.ndarray, qd: np.ndarray, xdd: np.ndarray
+) -> np.ndarray:
+    """Eq. (3.11): qdd = Gamma^-1 (-Gamma-dot qd + h-dot), h-dot = [0; xdd], shape (..., m)."""
+    qd = np.asarray(qd, dtype=float)
+    rhs = _lift(mechanism, xdd) - np.matvec(gamma_dot(mechanism, q, qd), qd)
+    return _solve(gamma(mechanism, q), rhs)
+
+
+def joint_jerks(
+    mechanism: Mechanism, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, xddd: np.ndarray
+) -> np.ndarray:
+    """Eq. (2.14): qddd = Gamma^-1 (-2 Gamma-dot qdd - Gamma-ddot qd + h-ddot), shape (..., m)."""
+    qdd = np.asarray(qdd, dtype=float)
+    rhs = (
+        _lift(mechanism, xddd)
+        - 2.0 * np.matvec(gamma_dot(mechanism, q, qd), qdd)
+        - gamma_ddot_qd(mechanism, q, qd, qdd)
+    )
+    return _solve(gamma(mechanism, q), rhs)
+
+
+def actuation_matrix_transpose(mechanism: Mechanism, q: np.ndarray) -> np.ndarray:
+    """A^T = [Gamma^G^T  Z^T] of Eq. (2.8), shape (..., m, m): columns lambda (k), then T (n)."""
+    g = gamma(mechanism, q)
+    k = len(mechanism.joint_names) - len(mechanism.task_names)
+    z = np.zeros(g.shape[:-2] + (len(mechanism.actuated), g.shape[-1]))
+    z[..., np.arange(len(mechanism.actuated)), list(mechanism.actuated)] = 1.0
+    return np.concatenate((g[..., :k, :], z), axis=-2).swapaxes(-1, -2)
+
+
+def inverse_dynamics(
+    mechanism: Mechanism,
+    q: np.ndarray,
+    qd: np.ndarray,
+    qdd: np.ndarray,
+    par: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (2.8): A^T mu = M qdd + B solved for mu = [lambda; T].
+
+    Returns
+    -------
+    lam : ndarray, shape (..., k)
+        The loop closures' multipliers [N, N.m].
+    efforts : ndarray, shape (..., n)
+        The actuator efforts T in ``name_mot`` order [N.m or N].
+    """
+    qdd = np.asarray(qdd, dtype=float)
+    rhs = np.matvec(mass_matrix(mechanism, q, par), qdd) + bias(mechanism, q, qd, par)
+    mu = _solve(actuation_matrix_transpose(mechanism, q), rhs)
+    k = mu.shape[-1] - len(mechanism.actuated)
+    return mu[..., :k], mu[..., k:]
+
+
+def forward_dynamics(
+    mechanism: Mechanism,
+    q: np.ndarray,
+    qd: np.ndarray,
+    efforts: np.ndarray,
+    par: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (2.7) with the acceleration-level closure Gamma^G qdd = -Gamma-dot^G qd.
+
+    Solves [[M, -Gamma^G^T], [Gamma^G, 0]] [qdd; lambda] = [Z^T T - B; -Gamma-dot^G qd].
+
+    Returns
+    -------
+    qdd : ndarray, shape (..., m)
+    lam : ndarray, shape (..., k)
+    """
+    q, qd, efforts = (np.asarray(v, dtype=float) for v in (q, qd, efforts))
+    m = len(mechanism.joint_names)
+    k = m - len(mechanism.task_names)
+    g = gamma(mechanism, q)[..., :k, :]
+    closure_bias = np.matvec(gamma_dot(mechanism, q, qd)[..., :k, :], qd)
+    mass = mass_matrix(mechanism, q, par)
+    batch = np.broadcast_shapes(mass.shape[:-2], efforts.shape[:-1])
+    system = np.zeros(batch + (m + k, m + k))
+    system[..., :m, :m] = mass
+    system[..., :m, m:] = -g.swapaxes(-1, -2)
+    system[..., m:, :m] = g
+    applied = np.zeros(batch + (m,))
+    applied[..., list(mechanism.actuated)] = efforts
+    rhs = np.concatenate(
+        (applied - bias(mechanism, q, qd, par), -closure_bias * np.ones(batch + (k,))), axis=-1
+    )
+    solution = _solve(system, rhs)
+    return solution[..., :m], solution[..., m:]
+
+
+def singular_combination(
+    mechanism: Mechanism, q: np.ndarray, qd: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The combination of Eq. (2.9) and its rate: c (..., m) with c^T A^T = 0 at a singularity.
+
+    The dependent rows of A^T at a drive singularity are rows of its unactuated joints (the
+    actuated rows hold the identity of Z^T).  With G the unactuated rows of Gamma^G^T and D the
+    diagonal of their norms, w = D^-1 v, v the unit eigenvector of (D^-1 G)(D^-1 G)^T of the
+    smallest eigenvalue; c = w / w_s (c_s = 1, c_p = -alpha_p of Eq. 2.9), s the row of the
+    largest |v_s| (or the description's ``singular_row`` among equal ones).  For two
+    unactuated rows this is alpha = sign(r_s . r_p) |r_s| / |r_p|, the 2-RPR's
+    -sigma zeta2 / b of Eq. (4.105); it equals the exact coefficients of Eq. (2.9) at the
+    singularity and is smooth near it.  c-dot follows from the eigenvector's rate.
+
+    Returns
+    -------
+    c, c_dot : ndarray, shape (..., m) [1, 1/s]
+    s : ndarray of int, shape (...)
+        The index in q of the replaced row.
+    """
+    q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+    k = len(mechanism.joint_names) - len(mechanism.task_names)
+    rows = list(mechanism.unactuated)
+    g = gamma(mechanism, q)[..., :k, :].swapaxes(-1, -2)[..., rows, :]
+    g_dot = gamma_dot(mechanism, q, qd)[..., :k, :].swapaxes(-1, -2)[..., rows, :]
+    norms = np.linalg.norm(g, axis=-1)
+    norm_rates = np.vecdot(g, g_dot) / norms
+    unit = g / norms[..., None]
+    unit_dot = g_dot / norms[..., None] - g * (norm_rates / norms**2)[..., None]
+    gram = unit @ unit.swapaxes(-1, -2)
+    gram_dot = unit_dot @ unit.swapaxes(-1, -2)
+    gram_dot = gram_dot + gram_dot.swapaxes(-1, -2)
+    values, vectors = np.linalg.eigh(gram)
+    v = vectors[..., :, 0]
+    # v-dot = -(S - lambda I)^+ S-dot v over the other eigenvectors (a simple smallest eigenvalue).
+    others = vectors[..., :, 1:]
+    gaps = values[..., 1:] - values[..., :1]
+    coefficients = np.vecdot(others.swapaxes(-1, -2), np.matvec(gram_dot, v)[..., None, :]) / gaps
+    v_dot = -np.matvec(others, coefficients)
+    magnitude = np.abs(v)
+    if mechanism.singular_row is not None:
+        preferred = rows.index(mechanism.singular_row)
+        magnitude[..., preferred] *= 1.0 + 1e-9
+    choice = np.argmax(magnitude, axis=-1)
+    w = v / norms
+    w_dot = v_dot / norms - v * norm_rates / norms**2
+    ws = np.take_along_axis(w, choice[..., None], axis=-1)
+    ws_dot = np.take_along_axis(w_dot, choice[..., None], axis=-1)
+    c_rows = w / ws
+    c_rows_dot = (w_dot * ws - w * ws_dot) / ws**2
+    shape = q.shape
+    c, c_dot = np.zeros(shape), np.zeros(shape)
+    c[..., rows], c_dot[..., rows] = c_rows, c_rows_dot
+    return c, c_dot, np.asarray(rows)[choice]
+
+
+def consistency_residual(
+    mechanism: Mechanism,
+    q: np.ndarray,
+    qd: np.ndarray,
+    qdd: np.ndarray,
+    par: np.ndarray | None = None,
+) -> np.ndarray:
+    """Eq. (2.11): c^T (M qdd + B), which must vanish at a drive singularity [N.m or N], (...)."""
+    c, _, _ = singular_combination(mechanism, q, qd)
+    rows = np.matvec(mass_matrix(mechanism, q, par), np.asarray(qdd, dtype=float)) + bias(
+        mechanism, q, qd, par
+    )
+    return np.vecdot(c, rows)
+
+
+def modified_inverse_dynamics(
+    mechanism: Mechanism,
+    q: np.ndarray,
+    qd: np.ndarray,
+    qdd: np.ndarray,
+    qddd: np.ndarray,
+    par: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (2.15): D^T mu = S, the modified equation (2.13) replacing row s of Eq. (2.8).
+
+    Row s of D^T is c^T A-dot^T + c-dot^T A^T (Eq. 2.16), of S
+    c^T (M qddd + M-dot qdd + B-dot) + c-dot^T (M qdd + B) (Eq. 2.17), with c of
+    :func:`singular_combination`.
+
+    Returns
+    -------
+    lam : ndarray, shape (..., k)
+    efforts : ndarray, shape (..., n) [N.m or N]
+    """
+    q, qd, qdd, qddd = (np.asarray(v, dtype=float) for v in (q, qd, qdd, qddd))
+    k = len(mechanism.joint_names) - len(mechanism.task_names)
+    c, c_dot, s = singular_combination(mechanism, q, qd)
+    a_t = actuation_matrix_transpose(mechanism, q)
+    a_t_dot = np.zeros_like(a_t)
+    a_t_dot[..., :k] = gamma_dot(mechanism, q, qd)[..., :k, :].swapaxes(-1, -2)
+    mass = mass_matrix(mechanism, q, par)
+    rows = np.matvec(mass, qdd) + bias(mechanism, q, qd, par)
+    rates = (
+        np.matvec(mass, qddd)
+        + np.matvec(mass_matrix_dot(mechanism, q, qd, par), qdd)
+        + bias_dot(mechanism, q, qd, qdd, par)
+    )
+    d_t = np.array(a_t, copy=True) * np.ones(rows.shape[:-1] + (1, 1))
+    replaced = np.matvec(a_t_dot.swapaxes(-1, -2), c) + np.matvec(a_t.swapaxes(-1, -2), c_dot)
+    s_vector = np.array(rows, copy=True)
+    index = s[..., None]
+    np.put_along_axis(d_t, index[..., None], replaced[..., None, :], axis=-2)
+    np.put_along_axis(
+        s_vector, index, (np.vecdot(c, rates) + np.vecdot(c_dot, rows))[..., None], axis=-1
+    )
+    mu = _solve(d_t, s_vector)
+    return mu[..., :k], mu[..., k:]
+
+
+def singularity_distance(mechanism: Mechanism, q: np.ndarray) -> np.ndarray:
+    """The distance to the drive singularity, shape (...).
+
+    With the description's ``singularity_angle`` [[f1, f2], [f3, f4]]: the angle between the
+    lines f1->f2 and f3->f4 folded to [0, pi/2] [rad] (zero when they are parallel).  Without
+    it: the smallest singular value of the unactuated rows of Gamma^G^T, each scaled to unit
+    length [1], which is zero exactly at a drive singularity and does not depend on the units
+    of the joints.
+    """
+    q = np.asarray(q, dtype=float)
+    lines = mechanism.description.singularity_angle
+    if lines is not None:
+        names = list(mechanism.description.links)
+        points = frame_positions(mechanism, q)
+        (a, b), (c, d) = ((names.index(f1), names.index(f2)) for f1, f2 in lines)
+        u = points[..., b, :] - points[..., a, :]
+        v = points[..., d, :] - points[..., c, :]
+        cross = np.linalg.norm(np.cross(u, v), axis=-1)
+        angle = np.arctan2(cross, np.vecdot(u, v))
+        return np.minimum(angle, np.pi - angle)
+    k = len(mechanism.joint_names) - len(mechanism.task_names)
+    g = gamma(mechanism, q)[..., :k, :].swapaxes(-1, -2)[..., list(mechanism.unactuated), :]
+    unit = g / np.linalg.norm(g, axis=-1, keepdims=True)
+    return np.linalg.svd(unit, compute_uv=False)[..., -1]
+
+
+def solve_closure(
+    mechanism: Mechanism, q: np.ndarray, fixed: tuple[int, ...] = (), iterations: int = 50
+) -> tuple[np.ndarray, float]:
+    """Newton's method on phi(q) = 0 from q, the joints ``fixed`` kept; minimum-norm steps.
+
+    Returns the closed q (m,) and the residual max |phi| reached [m, rad].
+    """
+    q = np.array(q, dtype=float)
+    k = len(mechanism.joint_names) - len(mechanism.task_names)
+    free = [i for i in range(len(q)) if i not in fixed]
+    residual = float("inf")
+    for _ in range(iterations):
+        phi = loop_closure(mechanism, q)
+        residual = float(np.max(np.abs(phi)))
+        if residual < CLOSURE_TOLERANCE:
+            break
+        jacobian = gamma(mechanism, q)[:k, free]
+        q[free] -= np.linalg.lstsq(jacobian, phi, rcond=None)[0]
+    return q, residual
+
+
+def load_mechanism(directory: str | Path) -> Mechanism:
+    """The mechanism described in ``directory`` (robot.urdf + robot.yaml), checked.
+
+    Raises
+    ------
+    DescriptionError
+        Any check of :func:`rpr_mechanism.description.load_description` or
+        :func:`rpr_mechanism.planar.planar_tree`; A not square (the actuators against the
+        task); closure rows that stay dependent; a ``home`` from which the loop does not close
+        (naming by how much); ``home`` at an inverse-kinematic singularity (|Gamma| = 0).
+    """
+    description = load_description(directory)
+    where = description.directory / "robot.yaml"
+    tree = planar_tree(description)
+    names = tree.joint_names
+    m, n = len(names), len(description.task)
+    if len(description.actuated) != n:
+        raise DescriptionError(
+            f"{where}: name_mot lists {len(description.actuated)} actuated joints but the task has "
+            f"{n} coordinates ({', '.join(description.task)}): A of Eq. (2.8) must be square"
+        )
+    home = np.array([description.home.get(name, 0.0) for name in names])
+    actuated = tuple(names.index(j) for j in description.actuated)
+    unactuated = tuple(i for i in range(m) if i not in actuated)
+    k = m - n
+    shapes = {
+        "closure": (k,),
+        "task": (n,),
+        "gamma": (m, m),
+        "gamma_dot": (m, m),
+        "gamma_ddot_qd": (m,),
+        "mass": (m, m),
+        "mass_dot": (m, m),
+        "bias": (m,),
+        "bias_dot": (m,),
+        "potential": (1,),
+        "frame_positions": (len(description.links), 3),
+    }
+    kernels = load_kernels(tree, home, shapes)
+    parameters = np.array([[b.mass, *b.centre, b.inertia] for b in tree.bodies]).reshape(-1)
+    singular_row = (
+        None if description.singular_row is None else names.index(description.singular_row)
+    )
+    mechanism = Mechanism(
+        description, tree, kernels, actuated, unactuated, singular_row, parameters, home
+    )
+    closed, residual = solve_closure(mechanism, home)
+    if residual > 1e-9:
+        start = float(np.max(np.abs(loop_closure(mechanism, home))))
+        raise DescriptionError(
+            f"{where}: the loop does not close near home (|phi| = {start:.4g} at home, "
+            f"{residual:.4g} after Newton's method): give home values closer to an assembly"
+        )
+    rank = np.linalg.matrix_rank(gamma(mechanism, closed)[:k], tol=1e-9)
+    if rank < k:
+        raise DescriptionError(
+            f"{where}: the closure rows stay dependent at home (rank {rank} of {k}): a loop is "
+            "named twice or closes a joint that cannot move"
+        )
+    if abs(np.linalg.det(gamma(mechanism, closed))) < 1e-12:
+        raise DescriptionError(
+            f"{where}: home is at an inverse-kinematic (Type I) singularity (|Gamma| = 0): the "
+            "task coordinates do not determine the joints there; move home away from it"
+        )
+    return Mechanism(
+        description, tree, kernels, actuated, unactuated, singular_row, parameters, closed
+    )
