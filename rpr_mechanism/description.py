@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import difflib
 import hashlib
+import json
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -110,7 +111,8 @@ class Description:
     """A mechanism read from its directory (see the module docstring for the keys).
 
     ``joints`` are the URDF's joints in file order (fixed ones included); ``links`` by name;
-    ``root`` the link that is no joint's child; ``digest`` the SHA-256 of both files' bytes.
+    ``root`` the link that is no joint's child; ``digest`` the SHA-256 of what the derivation
+    depends on (the URDF's bytes and the keys of robot.yaml it reads), the cache's key.
     """
 
     directory: Path
@@ -422,7 +424,17 @@ def load_description(directory: str | Path) -> Description:
             raise _fail(
                 yaml_path, f"singular_row {singular_row!r} is actuated; it must be a passive joint"
             )
-    digest = hashlib.sha256(urdf_path.read_bytes() + b"\0" + yaml_path.read_bytes()).hexdigest()
+    derived_from = {
+        "closed_loop": closed_loop,
+        "type": types,
+        "effector": effector,
+        "task": task,
+        "gravity": gravity.tolist(),
+        "home": home if "6d" in types else None,  # the turns of a '6d' loop's angle
+    }
+    digest = hashlib.sha256(
+        urdf_path.read_bytes() + json.dumps(derived_from, sort_keys=True).encode()
+    ).hexdigest()
     root = next(n for n in links if n not in {j.child for j in joints})
     return Description(
         directory=directory,

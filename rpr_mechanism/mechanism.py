@@ -518,7 +518,8 @@ def load_mechanism(directory: str | Path) -> Mechanism:
             f"{where}: the closure rows stay dependent at home (rank {rank} of {k}): a loop is "
             "named twice or closes a joint that cannot move"
         )
-    if abs(np.linalg.det(gamma(mechanism, closed))) < 1e-12:
+    singular_values = np.linalg.svd(gamma(mechanism, closed), compute_uv=False)
+    if singular_values[-1] < 1e-9 * singular_values[0]:
         raise DescriptionError(
             f"{where}: home is at an inverse-kinematic (Type I) singularity (|Gamma| = 0): the "
             "task coordinates do not determine the joints there; move home away from it"

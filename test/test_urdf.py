@@ -1,4 +1,4 @@
-"""Tests of config/rpr.urdf against the model, the geometry and the thesis' parameters.
+"""Tests of config/mechanisms/2rpr/robot.urdf against the model, the geometry and the thesis' parameters.
 
 References: config/manipulator.yaml (thesis Section 4.6) through
 ManipulatorParams for masses, inertias and lengths; the model's task
@@ -25,7 +25,7 @@ from rpr_interfaces.contract import JOINT_NAMES
 from rpr_plant.geometry import CYLINDER_LENGTH, mechanism_points
 from rpr_plant.model import ManipulatorParams, inverse_kinematics, loop_closure, platform_pose
 
-URDF = config_dir() / "rpr.urdf"
+URDF = config_dir() / "mechanisms" / "2rpr" / "robot.urdf"
 TOL = 1e-12
 THESIS_INITIAL_Q = (1.0439, 1.1960, 1.7023, 0.7729, 5.5501)
 """Section 4.6's initial joint values [rad, m, rad, m, rad], before closing the loop."""
@@ -142,7 +142,8 @@ def test_the_tree_and_its_joints(robot: ET.Element) -> None:
     limits = efforts["controller"]["effort_limits"]
     for name, limit in zip(("theta1", "zeta1", "zeta2"), limits):
         assert float(joints[name].find("limit").get("effort")) == limit
-    assert "THE LOOP CLOSURE CANNOT BE WRITTEN IN URDF" in URDF.read_text()
+    closure = yaml.safe_load((URDF.parent / "robot.yaml").read_text())["closed_loop"]
+    assert closure == [["leg2_piston", "platform_D"]]
 
 
 def test_masses_and_inertias_are_the_thesis(robot: ET.Element, params: ManipulatorParams) -> None:
