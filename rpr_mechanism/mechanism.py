@@ -4,9 +4,10 @@
 derives) its kernels and checks what needs the equations: the closure rows independent, A
 square, the loop closing near ``home``.  The functions below take the :class:`Mechanism` first
 (as Pinocchio's algorithms take their model) and serve one state -- q of shape (m,) -- and a
-batch -- q (..., m) -- with the same code.  The inertial parameters ``par`` (4 per body,
-:data:`rpr_mechanism.derivation.BODY_PARAMETERS`, bodies in URDF order) default to the URDF's;
-a batch of models is par (..., P).
+batch -- q (..., m) -- with the same code.  A mechanism carries its inertial parameters (4 per
+body, :data:`rpr_mechanism.derivation.BODY_PARAMETERS`, bodies in URDF link order): the URDF's,
+or a model error's (:meth:`Mechanism.scaled`, :meth:`Mechanism.with_factors`); N models side by
+side (:meth:`Mechanism.stack`) carry parameters (N, P) and evaluate a batch of N states.
 
 Shapes: m open-tree joints (``Mechanism.joint_names``, URDF order), n actuated joints = task
 coordinates, k = m - n closure rows.  Units: SI, radians; a joint vector holds rad for revolute
@@ -15,7 +16,7 @@ and m for prismatic joints.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -64,8 +65,8 @@ class Mechanism:
     ``actuated`` are the indices in q of ``name_mot`` (the rows of Z, Eq. 2.7, in the effort
     vector's order); ``unactuated`` the others, in q order; ``singular_row`` the index of the
     unactuated joint whose row the modified equation replaces when rows tie (Eq. 2.9);
-    ``parameters`` the URDF's inertial parameters (P,); ``home`` the closed configuration
-    solved near the description's ``home``.
+    ``parameters`` the inertial parameters, (P,) for one model or (N, P) for N (the URDF's
+    unless changed); ``home`` the closed configuration solved near the description's ``home``.
     """
 
     description: Description
@@ -101,9 +102,52 @@ class Mechanism:
         """The index in q of the joint ``name``."""
         return self.joint_names.index(name)
 
+    @property
+    def body_names(self) -> tuple[str, ...]:
+        """The links with mass, in the order of the parameter vector (4 entries each)."""
+        return tuple(body.link for body in self.tree.bodies)
 
-def _par(mechanism: Mechanism, par: np.ndarray | None) -> np.ndarray:
-    return mechanism.parameters if par is None else np.asarray(par, dtype=float)
+    def with_parameters(self, parameters: np.ndarray) -> Mechanism:
+        """The same mechanism with other inertial parameters, (P,) or (N, P)."""
+        parameters = np.asarray(parameters, dtype=float)
+        if parameters.shape[-1] != self.parameters.shape[-1]:
+            raise ValueError(
+                f"{parameters.shape[-1]} inertial parameters given, "
+                f"{self.parameters.shape[-1]} expected (4 per body)"
+            )
+        return replace(self, parameters=parameters)
+
+    def scaled(self, mass_scale: float) -> Mechanism:
+        """Every mass and moment of inertia times ``mass_scale`` (the centres kept)."""
+        return self.with_factors({"mass": mass_scale, "inertia": mass_scale})
+
+    def with_factors(
+        self, factors: dict[str, float], bodies: tuple[str, ...] | None = None
+    ) -> Mechanism:
+        """Parameters times factors by kind (``mass``, ``centre``, ``inertia``), on ``bodies``.
+
+        ``centre`` scales both components of a body's centre; ``bodies`` defaults to all.
+        """
+        table = np.array(self.parameters, copy=True).reshape(self.parameters.shape[:-1] + (-1, 4))
+        rows = [self.body_names.index(b) for b in (self.body_names if bodies is None else bodies)]
+        columns = {"mass": [0], "centre": [1, 2], "inertia": [3]}
+        for kind, factor in factors.items():
+            if kind not in columns:
+                raise ValueError(f"unknown parameter kind {kind!r}; known: mass, centre, inertia")
+            table[(Ellipsis, *np.ix_(rows, columns[kind]))] *= factor
+        return replace(self, parameters=table.reshape(self.parameters.shape))
+
+    @staticmethod
+    def stack(mechanisms: list[Mechanism]) -> Mechanism:
+        """N models of one mechanism side by side: parameters (N, P)."""
+        first = mechanisms[0]
+        if any(m.description.digest != first.description.digest for m in mechanisms):
+            raise ValueError("only models of one mechanism can be stacked")
+        return replace(first, parameters=np.stack([m.parameters for m in mechanisms]))
+
+    def take(self, rows: np.ndarray) -> Mechanism:
+        """The models ``rows`` of a stack (parameters (N, P))."""
+        return replace(self, parameters=self.parameters[rows])
 
 
 def loop_closure(mechanism: Mechanism, q: np.ndarray) -> np.ndarray:
@@ -137,26 +181,33 @@ def gamma_ddot_qd(
     )
 
 
-def mass_matrix(mechanism: Mechanism, q: np.ndarray, par: np.ndarray | None = None) -> np.ndarray:
+def mass_matrix(
+    mechanism: Mechanism,
+    q: np.ndarray,
+) -> np.ndarray:
     """M(q) of Eq. (2.7), the open tree's inertia matrix, shape (..., m, m)."""
-    return mechanism.kernels.evaluate("mass", np.asarray(q, dtype=float), _par(mechanism, par))
+    return mechanism.kernels.evaluate("mass", np.asarray(q, dtype=float), mechanism.parameters)
 
 
 def mass_matrix_dot(
-    mechanism: Mechanism, q: np.ndarray, qd: np.ndarray, par: np.ndarray | None = None
+    mechanism: Mechanism,
+    q: np.ndarray,
+    qd: np.ndarray,
 ) -> np.ndarray:
     """M-dot of Eq. (2.12), shape (..., m, m)."""
     return mechanism.kernels.evaluate(
-        "mass_dot", np.asarray(q, dtype=float), np.asarray(qd, dtype=float), _par(mechanism, par)
+        "mass_dot", np.asarray(q, dtype=float), np.asarray(qd, dtype=float), mechanism.parameters
     )
 
 
 def bias(
-    mechanism: Mechanism, q: np.ndarray, qd: np.ndarray, par: np.ndarray | None = None
+    mechanism: Mechanism,
+    q: np.ndarray,
+    qd: np.ndarray,
 ) -> np.ndarray:
     """B(q, qd) of Eq. (2.7): Coriolis, centrifugal and gravity terms [N, N.m], shape (..., m)."""
     return mechanism.kernels.evaluate(
-        "bias", np.asarray(q, dtype=float), np.asarray(qd, dtype=float), _par(mechanism, par)
+        "bias", np.asarray(q, dtype=float), np.asarray(qd, dtype=float), mechanism.parameters
     )
 
 
@@ -165,30 +216,32 @@ def bias_dot(
     q: np.ndarray,
     qd: np.ndarray,
     qdd: np.ndarray,
-    par: np.ndarray | None = None,
 ) -> np.ndarray:
     """B-dot of Eq. (2.12) [N/s, N.m/s], shape (..., m)."""
     return mechanism.kernels.evaluate(
-        "bias_dot", *(np.asarray(v, dtype=float) for v in (q, qd, qdd)), _par(mechanism, par)
+        "bias_dot", *(np.asarray(v, dtype=float) for v in (q, qd, qdd)), mechanism.parameters
     )
 
 
 def potential_energy(
-    mechanism: Mechanism, q: np.ndarray, par: np.ndarray | None = None
+    mechanism: Mechanism,
+    q: np.ndarray,
 ) -> np.ndarray:
     """U(q) of the bodies in gravity [J], shape (...)."""
     return mechanism.kernels.evaluate(
-        "potential", np.asarray(q, dtype=float), _par(mechanism, par)
+        "potential", np.asarray(q, dtype=float), mechanism.parameters
     )[..., 0]
 
 
 def total_energy(
-    mechanism: Mechanism, q: np.ndarray, qd: np.ndarray, par: np.ndarray | None = None
+    mechanism: Mechanism,
+    q: np.ndarray,
+    qd: np.ndarray,
 ) -> np.ndarray:
     """qd^T M qd / 2 + U [J], shape (...)."""
     qd = np.asarray(qd, dtype=float)
-    kinetic = 0.5 * np.vecdot(qd, np.matvec(mass_matrix(mechanism, q, par), qd))
-    return kinetic + potential_energy(mechanism, q, par)
+    kinetic = 0.5 * np.vecdot(qd, np.matvec(mass_matrix(mechanism, q), qd))
+    return kinetic + potential_energy(mechanism, q)
 
 
 def frame_positions(mechanism: Mechanism, q: np.ndarray) -> np.ndarray:
@@ -243,7 +296,6 @@ def inverse_dynamics(
     q: np.ndarray,
     qd: np.ndarray,
     qdd: np.ndarray,
-    par: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Eq. (2.8): A^T mu = M qdd + B solved for mu = [lambda; T].
 
@@ -255,7 +307,7 @@ def inverse_dynamics(
         The actuator efforts T in ``name_mot`` order [N.m or N].
     """
     qdd = np.asarray(qdd, dtype=float)
-    rhs = np.matvec(mass_matrix(mechanism, q, par), qdd) + bias(mechanism, q, qd, par)
+    rhs = np.matvec(mass_matrix(mechanism, q), qdd) + bias(mechanism, q, qd)
     mu = _solve(actuation_matrix_transpose(mechanism, q), rhs)
     k = mu.shape[-1] - len(mechanism.actuated)
     return mu[..., :k], mu[..., k:]
@@ -266,7 +318,6 @@ def forward_dynamics(
     q: np.ndarray,
     qd: np.ndarray,
     efforts: np.ndarray,
-    par: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Eq. (2.7) with the acceleration-level closure Gamma^G qdd = -Gamma-dot^G qd.
 
@@ -282,7 +333,7 @@ def forward_dynamics(
     k = m - len(mechanism.task_names)
     g = gamma(mechanism, q)[..., :k, :]
     closure_bias = np.matvec(gamma_dot(mechanism, q, qd)[..., :k, :], qd)
-    mass = mass_matrix(mechanism, q, par)
+    mass = mass_matrix(mechanism, q)
     batch = np.broadcast_shapes(mass.shape[:-2], efforts.shape[:-1])
     system = np.zeros(batch + (m + k, m + k))
     system[..., :m, :m] = mass
@@ -291,7 +342,7 @@ def forward_dynamics(
     applied = np.zeros(batch + (m,))
     applied[..., list(mechanism.actuated)] = efforts
     rhs = np.concatenate(
-        (applied - bias(mechanism, q, qd, par), -closure_bias * np.ones(batch + (k,))), axis=-1
+        (applied - bias(mechanism, q, qd), -closure_bias * np.ones(batch + (k,))), axis=-1
     )
     solution = _solve(system, rhs)
     return solution[..., :m], solution[..., m:]
@@ -358,12 +409,11 @@ def consistency_residual(
     q: np.ndarray,
     qd: np.ndarray,
     qdd: np.ndarray,
-    par: np.ndarray | None = None,
 ) -> np.ndarray:
     """Eq. (2.11): c^T (M qdd + B), which must vanish at a drive singularity [N.m or N], (...)."""
     c, _, _ = singular_combination(mechanism, q, qd)
-    rows = np.matvec(mass_matrix(mechanism, q, par), np.asarray(qdd, dtype=float)) + bias(
-        mechanism, q, qd, par
+    rows = np.matvec(mass_matrix(mechanism, q), np.asarray(qdd, dtype=float)) + bias(
+        mechanism, q, qd
     )
     return np.vecdot(c, rows)
 
@@ -374,7 +424,6 @@ def modified_inverse_dynamics(
     qd: np.ndarray,
     qdd: np.ndarray,
     qddd: np.ndarray,
-    par: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Eq. (2.15): D^T mu = S, the modified equation (2.13) replacing row s of Eq. (2.8).
 
@@ -393,12 +442,12 @@ def modified_inverse_dynamics(
     a_t = actuation_matrix_transpose(mechanism, q)
     a_t_dot = np.zeros_like(a_t)
     a_t_dot[..., :k] = gamma_dot(mechanism, q, qd)[..., :k, :].swapaxes(-1, -2)
-    mass = mass_matrix(mechanism, q, par)
-    rows = np.matvec(mass, qdd) + bias(mechanism, q, qd, par)
+    mass = mass_matrix(mechanism, q)
+    rows = np.matvec(mass, qdd) + bias(mechanism, q, qd)
     rates = (
         np.matvec(mass, qddd)
-        + np.matvec(mass_matrix_dot(mechanism, q, qd, par), qdd)
-        + bias_dot(mechanism, q, qd, qdd, par)
+        + np.matvec(mass_matrix_dot(mechanism, q, qd), qdd)
+        + bias_dot(mechanism, q, qd, qdd)
     )
     d_t = np.array(a_t, copy=True) * np.ones(rows.shape[:-1] + (1, 1))
     replaced = np.matvec(a_t_dot.swapaxes(-1, -2), c) + np.matvec(a_t.swapaxes(-1, -2), c_dot)

@@ -141,6 +141,26 @@ def test_the_2rpr_engine_equals_the_hand_derived_model(rpr2: engine.Mechanism) -
     )
 
 
+def test_a_model_error_scales_the_bodies_as_the_hand_derived_model_does(
+    rpr2: engine.Mechanism,
+) -> None:
+    """mass_scale 0.95 (Table 1's model error) and a stack of two models, against the hand M."""
+    q, qd = random_hand_states(4, seed=21)
+    qu, qdu = q @ URDF_FROM_HAND.T, qd @ URDF_FROM_HAND.T
+    ti = HAND_FROM_URDF
+    scaled = hand.ManipulatorParams().scaled(0.95)
+    expected = ti.T @ hand.mass_matrix(scaled, q) @ ti
+    np.testing.assert_allclose(engine.mass_matrix(rpr2.scaled(0.95), qu), expected, atol=1e-12)
+    both = engine.Mechanism.stack([rpr2, rpr2.scaled(0.95)])
+    np.testing.assert_allclose(
+        engine.bias(both, qu[:2], qdu[:2])[1],
+        hand.bias_vector(scaled, q[1], qd[1]) @ ti,
+        atol=1e-12,
+    )
+    offset = rpr2.with_factors({"centre": 1.1}, bodies=("platform",))
+    assert np.count_nonzero(offset.parameters != rpr2.parameters) == 1  # the platform's centre u
+
+
 def test_one_state_and_a_batch_are_the_same_code(rpr2: engine.Mechanism) -> None:
     q, qd = random_hand_states(5, seed=3)
     qu, qdu = q @ URDF_FROM_HAND.T, qd @ URDF_FROM_HAND.T

@@ -1,4 +1,4 @@
-"""Tests of config/mechanisms/2rpr/robot.urdf against the model, the geometry and the thesis' parameters.
+"""Tests of the 2-RPR's robot.urdf (config/mechanisms/2rpr) against the model and the thesis.
 
 References: config/manipulator.yaml (thesis Section 4.6) through
 ManipulatorParams for masses, inertias and lengths; the model's task
