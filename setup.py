@@ -30,11 +30,7 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         (
             "share/" + package_name + "/config",
-            sorted(
-                glob("config/*.yaml")
-                + glob("config/*.xml")
-                + glob("config/*.json")
-            ),
+            sorted(glob("config/*.yaml") + glob("config/*.xml") + glob("config/*.json")),
         ),
         ("share/" + package_name + "/config/studies", sorted(glob("config/studies/*.yaml"))),
         *(

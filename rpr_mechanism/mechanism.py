@@ -103,6 +103,17 @@ class Mechanism:
         return self.joint_names.index(name)
 
     @property
+    def effector_branch(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
+        """(on, off): indices in q of the joints from the root to the effector, and the others.
+
+        The task pose depends on the first alone; the closure is solved for the others
+        (:func:`rpr_mechanism.kinematics.project_onto_closure`).
+        """
+        frame = self.tree.frames[self.description.effector]
+        on = tuple(sorted(step[0] for step in frame.path if step[0] >= 0))
+        return on, tuple(i for i in range(len(self.joint_names)) if i not in on)
+
+    @property
     def body_names(self) -> tuple[str, ...]:
         """The links with mass, in the order of the parameter vector (4 entries each)."""
         return tuple(body.link for body in self.tree.bodies)
@@ -530,6 +541,13 @@ def load_mechanism(directory: str | Path) -> Mechanism:
             f"{n} coordinates ({', '.join(description.task)}): A of Eq. (2.8) must be square"
         )
     home = np.array([description.home.get(name, 0.0) for name in names])
+    on_branch = [step[0] for step in tree.frames[description.effector].path if step[0] >= 0]
+    if len(on_branch) != n:
+        raise DescriptionError(
+            f"{where}: the effector {description.effector!r} is carried by {len(on_branch)} "
+            f"joints from the root, not by as many as the task's {n} coordinates: name a frame "
+            "on the branch that alone places the effector (the loops close the others)"
+        )
     actuated = tuple(names.index(j) for j in description.actuated)
     unactuated = tuple(i for i in range(m) if i not in actuated)
     k = m - n

@@ -424,3 +424,31 @@ def test_bad_descriptions_are_one_sentence(case: str, tmp_path: Path) -> None:
     assert message in text
     assert "\n" not in text
     assert str(directory) in text
+
+
+def test_poses_and_projections_equal_the_hand_derived_ones(rpr2: engine.Mechanism) -> None:
+    """solve_pose and project_onto_closure against the hand model's closed forms.
+
+    The hand model's projection keeps theta1, zeta1, theta3: the effector's branch.
+    """
+    from rpr_mechanism.kinematics import project_onto_closure, solve_pose
+
+    p = hand.ManipulatorParams()
+    q, qd = random_hand_states(200, seed=31)
+    x, xd = hand.platform_pose(p, q), hand.platform_velocity(p, q, qd)
+    rng = np.random.default_rng(32)
+    near = q @ URDF_FROM_HAND.T + rng.normal(scale=0.02, size=q.shape)
+    q_ours, qd_ours = solve_pose(rpr2, x, near, xd)
+    np.testing.assert_allclose(q_ours, q @ URDF_FROM_HAND.T, atol=1e-10)
+    np.testing.assert_allclose(qd_ours, qd @ URDF_FROM_HAND.T, atol=1e-9)
+    bumped, bumped_rate = q + rng.normal(scale=1e-4, size=q.shape), qd + rng.normal(size=q.shape)
+    q_hand, qd_hand = hand.project_onto_loop_closure(p, bumped, bumped_rate)
+    q_proj, qd_proj = project_onto_closure(
+        rpr2, bumped @ URDF_FROM_HAND.T, bumped_rate @ URDF_FROM_HAND.T
+    )
+    np.testing.assert_allclose(q_proj, q_hand @ URDF_FROM_HAND.T, atol=1e-12)
+    np.testing.assert_allclose(qd_proj, qd_hand @ URDF_FROM_HAND.T, atol=1e-10)
+    one_q, one_qd = project_onto_closure(
+        rpr2, bumped[0] @ URDF_FROM_HAND.T, bumped_rate[0] @ URDF_FROM_HAND.T
+    )
+    np.testing.assert_allclose(one_q, q_proj[0], atol=1e-14)

@@ -1,0 +1,116 @@
+"""Position-level kinematics of any mechanism: the pose of a task, and closing the loops.
+
+Both solve Chapter 2's position equations by Newton's method from a nearby configuration,
+which selects the working and assembly modes (the branch of every angle included):
+
+- :func:`solve_pose`: phi(q) = 0 and f(q) = x (Eqs. 2.1, 2.3), with Gamma (Eq. 2.5) as the
+  Jacobian; the rates from Gamma qd = [0; xd] (Eq. 2.5);
+- :func:`project_onto_closure`: phi(q) = 0 and Gamma^G qd = 0 (Eqs. 2.1, 2.2) by moving the
+  joints off the effector's branch only (the joints from the root to the effector, which alone
+  fix the task pose, are kept with their rates), so that projecting a state never moves the
+  effector.  This is what a simulator does after each integration step.
+
+One state (m,) or a batch (..., m); the batch iterates until every state has converged.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rpr_mechanism.mechanism import Mechanism, gamma, loop_closure, task_pose
+
+__all__ = ["KinematicsError", "project_onto_closure", "solve_pose"]
+
+POSITION_TOLERANCE = 1e-13
+"""max |residual| [m, rad] at which Newton's method stops."""
+
+ITERATIONS = 30
+"""Newton steps before a state that has not converged is an error."""
+
+
+class KinematicsError(ValueError):
+    """No configuration found: the pose is out of reach or at a singularity."""
+
+
+def _newton(residual, jacobian, q: np.ndarray, columns: list[int], what: str) -> np.ndarray:
+    q = np.array(q, dtype=float)
+    for _ in range(ITERATIONS):
+        r = residual(q)
+        worst = np.max(np.abs(r), axis=-1)
+        if np.all(worst < POSITION_TOLERANCE):
+            return q
+        step = np.linalg.solve(jacobian(q)[..., columns], r[..., None])[..., 0]
+        q[..., columns] -= np.where((worst < POSITION_TOLERANCE)[..., None], 0.0, step)
+        if not np.all(np.isfinite(q)):
+            break
+    raise KinematicsError(
+        f"{what}: Newton's method did not converge (the pose is out of reach or at a singularity)"
+    )
+
+
+def solve_pose(
+    mechanism: Mechanism, x: np.ndarray, near: np.ndarray, xd: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The configuration of the task pose x nearest ``near`` (Newton), and its rates.
+
+    Parameters
+    ----------
+    x : ndarray, shape (..., n)
+        Task coordinates [m, rad].
+    near : ndarray, shape (..., m)
+        A configuration in the wanted working and assembly modes.
+    xd : ndarray, shape (..., n), optional
+        Task rates (default: at rest).
+
+    Returns
+    -------
+    q, qd : ndarray, shape (..., m)
+
+    Raises
+    ------
+    KinematicsError
+        If Newton's method does not converge.
+    """
+    x = np.asarray(x, dtype=float)
+    k = len(mechanism.joint_names) - len(mechanism.task_names)
+    start = np.broadcast_to(
+        np.asarray(near, dtype=float), x.shape[:-1] + (len(mechanism.joint_names),)
+    )
+
+    def residual(q: np.ndarray) -> np.ndarray:
+        return np.concatenate((loop_closure(mechanism, q), task_pose(mechanism, q) - x), axis=-1)
+
+    q = _newton(
+        residual,
+        lambda q: gamma(mechanism, q),
+        start,
+        list(range(len(mechanism.joint_names))),
+        "the task pose",
+    )
+    rates = np.zeros(x.shape) if xd is None else np.asarray(xd, dtype=float)
+    h = np.concatenate((np.zeros(rates.shape[:-1] + (k,)), rates), axis=-1)
+    return q, np.linalg.solve(gamma(mechanism, q), h[..., None])[..., 0]
+
+
+def project_onto_closure(
+    mechanism: Mechanism, q: np.ndarray, qd: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(q, qd) made to satisfy phi = 0 and Gamma^G qd = 0, the effector's branch kept.
+
+    Returns new arrays (..., m).  Raises :class:`KinematicsError` if the loop cannot be closed
+    (the off-branch joints at a singularity of the closure).
+    """
+    on, off = mechanism.effector_branch
+    k = len(mechanism.joint_names) - len(mechanism.task_names)
+    q = _newton(
+        lambda q: loop_closure(mechanism, q),
+        lambda q: gamma(mechanism, q)[..., :k, :],
+        q,
+        list(off),
+        "closing the loop",
+    )
+    qd = np.array(qd, dtype=float)
+    closure = gamma(mechanism, q)[..., :k, :]
+    rhs = -np.matvec(closure[..., :, list(on)], qd[..., list(on)])
+    qd[..., list(off)] = np.linalg.solve(closure[..., :, list(off)], rhs[..., None])[..., 0]
+    return q, qd
