@@ -46,11 +46,14 @@ __all__ = [
     "mass_matrix",
     "mass_matrix_dot",
     "modified_inverse_dynamics",
+    "modified_law_efforts",
+    "regular_law_efforts",
     "potential_energy",
     "singular_combination",
     "singularity_distance",
     "solve_closure",
     "task_pose",
+    "task_velocity",
     "total_energy",
 ]
 
@@ -271,6 +274,12 @@ def _lift(mechanism: Mechanism, task_vector: np.ndarray) -> np.ndarray:
     return np.concatenate((np.zeros(task_vector.shape[:-1] + (k,)), task_vector), axis=-1)
 
 
+def task_velocity(mechanism: Mechanism, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """x-dot = Gamma^P qd of Eq. (2.4) [m/s, rad/s], shape (..., n)."""
+    k = len(mechanism.joint_names) - len(mechanism.task_names)
+    return np.matvec(gamma(mechanism, q)[..., k:, :], np.asarray(qd, dtype=float))
+
+
 def joint_accelerations(
     mechanism: Mechanism, q: np.ndarray, qd: np.ndarray, xdd: np.ndarray
 ) -> np.ndarray:
@@ -470,6 +479,31 @@ def modified_inverse_dynamics(
     )
     mu = _solve(d_t, s_vector)
     return mu[..., :k], mu[..., k:]
+
+
+def regular_law_efforts(
+    mechanism: Mechanism, q: np.ndarray, qd: np.ndarray, u: np.ndarray
+) -> np.ndarray:
+    """Eq. (3.18): T = M*^P u + B*, the efforts that give the task acceleration u.
+
+    Evaluated as Eq. (3.11) (qdd of u) and Eq. (2.8) solved for mu.  u (..., n) [m/s^2,
+    rad/s^2]; returns T (..., n) in ``name_mot`` order.
+    """
+    qdd = joint_accelerations(mechanism, q, qd, u)
+    return inverse_dynamics(mechanism, q, qd, qdd)[1]
+
+
+def modified_law_efforts(
+    mechanism: Mechanism, q: np.ndarray, qd: np.ndarray, u: np.ndarray, u_dot: np.ndarray
+) -> np.ndarray:
+    """Eq. (3.41): T = N*^P u-dot + M*^P u + B*, the efforts near the singularity.
+
+    Evaluated as Eqs. (3.11) and (2.14) (qdd and qddd of u and u-dot) and Eq. (2.15) solved
+    for mu.  u, u_dot (..., n); returns T (..., n) in ``name_mot`` order.
+    """
+    qdd = joint_accelerations(mechanism, q, qd, u)
+    qddd = joint_jerks(mechanism, q, qd, qdd, u_dot)
+    return modified_inverse_dynamics(mechanism, q, qd, qdd, qddd)[1]
 
 
 def singularity_distance(mechanism: Mechanism, q: np.ndarray) -> np.ndarray:

@@ -134,6 +134,9 @@ def test_the_2rpr_engine_equals_the_hand_derived_model(rpr2: engine.Mechanism) -
     qddd_u = engine.joint_jerks(rpr2, qu, qdu, qdd_u, u_dot)
     _, modified = engine.modified_inverse_dynamics(rpr2, qu, qdu, qdd_u, qddd_u)
     close(modified, hand_law.modified_law_efforts(p, q, qd, u, u_dot))
+    close(engine.regular_law_efforts(rpr2, qu, qdu, u), regular)
+    close(engine.modified_law_efforts(rpr2, qu, qdu, u, u_dot), modified)
+    close(engine.task_velocity(rpr2, qu, qdu), hand.platform_velocity(p, q, qd))
     # The consistency residual of Eq. (4.107).
     close(
         engine.consistency_residual(rpr2, qu, qdu, qddu),
