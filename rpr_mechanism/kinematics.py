@@ -5,6 +5,8 @@ which selects the working and assembly modes (the branch of every angle included
 
 - :func:`solve_pose`: phi(q) = 0 and f(q) = x (Eqs. 2.1, 2.3), with Gamma (Eq. 2.5) as the
   Jacobian; the rates from Gamma qd = [0; xd] (Eq. 2.5);
+- :func:`solve_along`: the configurations of a sequence of poses (a sampled path), each
+  continued from the one before, so that the modes chosen at the start are kept;
 - :func:`project_onto_closure`: phi(q) = 0 and Gamma^G qd = 0 (Eqs. 2.1, 2.2) by moving the
   joints off the effector's branch only (the joints from the root to the effector, which alone
   fix the task pose, are kept with their rates), so that projecting a state never moves the
@@ -19,10 +21,13 @@ import numpy as np
 
 from rpr_mechanism.mechanism import Mechanism, gamma, loop_closure, task_pose
 
-__all__ = ["KinematicsError", "project_onto_closure", "solve_pose"]
+__all__ = ["KinematicsError", "project_onto_closure", "solve_along", "solve_pose"]
 
 POSITION_TOLERANCE = 1e-13
 """max |residual| [m, rad] at which Newton's method stops."""
+
+CONTINUATION_STEPS = 256
+"""Poses solved one after the other by :func:`solve_along`; the rest from their interpolation."""
 
 ITERATIONS = 30
 """Newton steps before a state that has not converged is an error."""
@@ -90,6 +95,36 @@ def solve_pose(
     rates = np.zeros(x.shape) if xd is None else np.asarray(xd, dtype=float)
     h = np.concatenate((np.zeros(rates.shape[:-1] + (k,)), rates), axis=-1)
     return q, np.linalg.solve(gamma(mechanism, q), h[..., None])[..., 0]
+
+
+def solve_along(
+    mechanism: Mechanism, poses: np.ndarray, start: np.ndarray, rates: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The configurations of the poses (S, n), in order, continued from ``start`` (m,).
+
+    At most :data:`CONTINUATION_STEPS` poses are solved one after the other, each from the
+    previous solution; every pose is then solved at once from the joint-space interpolation
+    of those, so the working and assembly modes of ``start`` are kept along a path whose
+    samples are dense enough.  ``rates`` (S, n): the task rates (default: at rest).
+
+    Returns q, qd (S, m); raises :class:`KinematicsError` if a pose cannot be solved.
+    """
+    poses = np.asarray(poses, dtype=float)
+    count = len(poses)
+    anchors = np.unique(
+        np.linspace(0, count - 1, min(count, CONTINUATION_STEPS)).round().astype(int)
+    )
+    solved = []
+    near = np.asarray(start, dtype=float)
+    for index in anchors:
+        near, _ = solve_pose(mechanism, poses[index], near)
+        solved.append(near)
+    solved = np.array(solved)
+    guess = np.stack(
+        [np.interp(np.arange(count), anchors, solved[:, j]) for j in range(solved.shape[1])],
+        axis=-1,
+    )
+    return solve_pose(mechanism, poses, guess, rates)
 
 
 def project_onto_closure(

@@ -50,6 +50,7 @@ __all__ = [
     "regular_law_efforts",
     "potential_energy",
     "singular_combination",
+    "signed_singularity_measure",
     "singularity_distance",
     "solve_closure",
     "task_pose",
@@ -395,8 +396,7 @@ def singular_combination(
     g_dot = gamma_dot(mechanism, q, qd)[..., :k, :].swapaxes(-1, -2)[..., rows, :]
     norms = np.linalg.norm(g, axis=-1)
     norm_rates = np.vecdot(g, g_dot) / norms
-    unit = g / norms[..., None]
-    unit_dot = g_dot / norms[..., None] - g * (norm_rates / norms**2)[..., None]
+    unit, unit_dot = _unit_passive_rows(mechanism, q, qd)
     gram = unit @ unit.swapaxes(-1, -2)
     gram_dot = unit_dot @ unit.swapaxes(-1, -2)
     gram_dot = gram_dot + gram_dot.swapaxes(-1, -2)
@@ -506,6 +506,51 @@ def modified_law_efforts(
     return modified_inverse_dynamics(mechanism, q, qd, qdd, qddd)[1]
 
 
+def _unit_passive_rows(
+    mechanism: Mechanism, q: np.ndarray, qd: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """D^-1 G and its rate: the passive rows of Gamma^G^T scaled to unit length, (..., k, k)."""
+    k = len(mechanism.joint_names) - len(mechanism.task_names)
+    rows = list(mechanism.unactuated)
+    g = gamma(mechanism, q)[..., :k, :].swapaxes(-1, -2)[..., rows, :]
+    g_dot = gamma_dot(mechanism, q, qd)[..., :k, :].swapaxes(-1, -2)[..., rows, :]
+    norms = np.linalg.norm(g, axis=-1)
+    norm_rates = np.vecdot(g, g_dot) / norms
+    unit = g / norms[..., None]
+    return unit, g_dot / norms[..., None] - g * (norm_rates / norms**2)[..., None]
+
+
+def _adjugate(matrix: np.ndarray) -> np.ndarray:
+    """adj(M) (..., k, k) by cofactors: smooth through det M = 0, where M^-1 is not."""
+    k = matrix.shape[-1]
+    if k == 1:
+        return np.ones_like(matrix)
+    cofactors = np.empty_like(matrix)
+    for i in range(k):
+        for j in range(k):
+            minor = np.delete(np.delete(matrix, i, axis=-2), j, axis=-1)
+            cofactors[..., i, j] = (-1.0) ** (i + j) * np.linalg.det(minor)
+    return cofactors.swapaxes(-1, -2)
+
+
+def signed_singularity_measure(
+    mechanism: Mechanism, q: np.ndarray, qd: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """det(D^-1 G) and its rate: a signed, unitless measure of |A| (Eq. 2.8) [1, 1/s], (...).
+
+    G are the passive rows of Gamma^G^T, D their norms; |A| = +-det G, so the measure
+    changes sign exactly where the path crosses a drive singularity and its magnitude does
+    not depend on the joints' units (for the 2-RPR it is sin(theta3 - theta2), Eq. 4.104).
+    Its rate along qd is tr(adj(D^-1 G) d/dt(D^-1 G)) (Jacobi's formula); with qd = dq/ds it
+    is the slope along a path's arc length s [1/m].
+    """
+    unit, unit_dot = _unit_passive_rows(
+        mechanism, np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+    )
+    rate = np.einsum("...ij,...ji->...", _adjugate(unit), unit_dot)
+    return np.linalg.det(unit), rate
+
+
 def singularity_distance(mechanism: Mechanism, q: np.ndarray) -> np.ndarray:
     """The distance to the drive singularity, shape (...).
 
@@ -526,9 +571,7 @@ def singularity_distance(mechanism: Mechanism, q: np.ndarray) -> np.ndarray:
         cross = np.linalg.norm(np.cross(u, v), axis=-1)
         angle = np.arctan2(cross, np.vecdot(u, v))
         return np.minimum(angle, np.pi - angle)
-    k = len(mechanism.joint_names) - len(mechanism.task_names)
-    g = gamma(mechanism, q)[..., :k, :].swapaxes(-1, -2)[..., list(mechanism.unactuated), :]
-    unit = g / np.linalg.norm(g, axis=-1, keepdims=True)
+    unit, _ = _unit_passive_rows(mechanism, q, np.zeros_like(q))
     return np.linalg.svd(unit, compute_uv=False)[..., -1]
 
 

@@ -455,3 +455,45 @@ def test_poses_and_projections_equal_the_hand_derived_ones(rpr2: engine.Mechanis
         rpr2, bumped[0] @ URDF_FROM_HAND.T, bumped_rate[0] @ URDF_FROM_HAND.T
     )
     np.testing.assert_allclose(one_q, q_proj[0], atol=1e-14)
+
+
+def test_a_path_is_solved_by_continuation_and_its_crossing_found_by_the_signed_measure(
+    rpr2: engine.Mechanism,
+) -> None:
+    """The thesis' line (Section 4.6), solved along and crossed.
+
+    Its configurations against the closed-form inverse kinematics; the sign change of the
+    signed measure at the crossing the planner finds with the hand model (s_d =
+    0.6618041289032811 m); the measure's slope against a central difference (step 1e-6 m:
+    truncation 1e-12, round-off 1e-10, so rel=1e-8).
+    """
+    from rpr_control.paths import LinePath, find_crossings
+    from rpr_mechanism.kinematics import solve_along
+
+    p = hand.ManipulatorParams()
+    line = LinePath(0.8, 0.916, np.radians(200.0), 1.5, np.radians(320.0))
+    s = np.linspace(0.0, 1.5, 1501)
+    poses = line.pose(s)
+    q_hand, _ = hand.inverse_kinematics(p, poses)
+    start = q_hand[0] @ URDF_FROM_HAND.T
+    q, _ = solve_along(rpr2, poses, start)
+    np.testing.assert_allclose(q, q_hand @ URDF_FROM_HAND.T, atol=1e-10)
+    tangent = line.derivatives(s)[:, 1]
+    _, dq = solve_along(rpr2, poses, start, tangent)
+    measure, slope = engine.signed_singularity_measure(rpr2, q, dq)
+    np.testing.assert_allclose(measure, np.sin(q_hand[:, 4] - q_hand[:, 2]), atol=1e-12)
+    (change,) = np.flatnonzero(measure[:-1] * measure[1:] < 0.0)
+    (s_d,) = find_crossings(p, line).s
+    assert s[change] < s_d < s[change + 1]
+    h = 1e-6
+    ends = np.array([line.pose(s_d - h), line.pose(s_d + h)])
+    (q_minus, q_plus), _ = solve_along(rpr2, ends, q[change])
+    difference = np.diff(
+        engine.signed_singularity_measure(rpr2, np.array([q_minus, q_plus]), np.zeros((2, 5)))[0]
+    )[0] / (2 * h)
+    (q_d,), (dq_d,) = solve_along(
+        rpr2, np.array([line.pose(s_d)]), q[change], line.derivatives(np.array([s_d]))[:, 1]
+    )
+    assert engine.signed_singularity_measure(rpr2, q_d, dq_d)[1] == pytest.approx(
+        difference, rel=1e-8
+    )
