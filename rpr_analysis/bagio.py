@@ -113,7 +113,7 @@ from rpr_interfaces.topics import (
     TOPIC_TRUE_JOINT_STATES,
     TOPIC_TYPES,
 )
-from rpr_interfaces.yaml_files import load_yaml
+from rpr_mechanism.yaml_files import load_yaml
 from rpr_plant.model import singularity_distance
 
 __all__ = [

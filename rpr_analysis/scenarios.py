@@ -43,7 +43,7 @@ from rpr_control.configuration import crossing_parameters, path_parameters
 from rpr_control.law import ControllerSettings
 from rpr_control.planner import AUTO, MotionPlan, plan_motion
 from rpr_control.trajectory import TIME_LAWS, DesiredMotion
-from rpr_interfaces.yaml_files import RefusedYamlError, load_yaml
+from rpr_mechanism.yaml_files import RefusedYamlError, load_yaml
 from rpr_plant import ranges
 from rpr_plant.model import (
     MODEL_ERROR_PARAMETERS,
@@ -131,7 +131,7 @@ def read_yaml(path: Path) -> dict[str, Any]:
 
     Numbers are read as YAML 1.2 and ROS 2 read them (``3.5e1`` is 35.0); a key given
     twice in one mapping, or an integer the two read differently (``017``), is refused
-    (:class:`rpr_interfaces.yaml_files.Yaml12Loader`).
+    (:class:`rpr_mechanism.yaml_files.Yaml12Loader`).
     """
     try:
         text = Path(path).read_text()

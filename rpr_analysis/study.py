@@ -69,8 +69,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from rpr_analysis.cli import (
-    PROGRESS_PERIOD_LOG,
-    PROGRESS_PERIOD_TTY,
+    ProgressLine,
     fail,
     interruptible,
     output_problem,
@@ -801,38 +800,27 @@ def read_runs(path: Path, study: Study) -> dict[int, str]:
     return out
 
 
-class RunProgress:
-    """``runs 1200 / 10000 (12 %)  480 runs/s  ETA 18 s`` on stderr, rewritten on a terminal."""
+class RunProgress(ProgressLine):
+    """``runs 1200 / 10000 (12 %)  480 runs/s  ETA 18 s``: a :class:`ProgressLine` on stderr."""
 
     def __init__(self, total: int, done: int, stream: TextIO | None = None) -> None:
+        super().__init__(stream)
         self.total, self.done, self.start_done = total, done, done
-        self.stream = sys.stderr if stream is None else stream
-        self.tty = self.stream.isatty()
-        self.period = PROGRESS_PERIOD_TTY if self.tty else PROGRESS_PERIOD_LOG
         self.started = time.monotonic()
-        self.next_at = -math.inf
 
     def add(self, runs: int) -> None:
         """Count ``runs`` more finished; show the line if it is due or the study is complete."""
         self.done += runs
         now = time.monotonic()
-        if now < self.next_at and self.done < self.total:
+        if not self.due(now) and self.done < self.total:
             return
-        self.next_at = now + self.period
         rate = (self.done - self.start_done) / max(now - self.started, 1e-9)
         eta = (self.total - self.done) / rate if rate > 0 else math.inf
-        line = (
+        self.write(
+            now,
             f"  runs {self.done} / {self.total} ({100.0 * self.done / self.total:.0f} %)  "
-            f"{rate:.0f} runs/s  ETA {eta:.0f} s"
+            f"{rate:.0f} runs/s  ETA {eta:.0f} s",
         )
-        self.stream.write(("\r" + line) if self.tty else (line + "\n"))
-        self.stream.flush()
-
-    def close(self) -> None:
-        """End the line on a terminal."""
-        if self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
 
 
 def _quantiles(values: list[float]) -> dict[str, float] | None:

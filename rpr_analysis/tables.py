@@ -28,7 +28,7 @@ from rpr_analysis.metrics import (
     entered_neighbourhood,
     reached_crossings,
 )
-from rpr_interfaces.yaml_files import load_yaml
+from rpr_mechanism.yaml_files import load_yaml
 
 __all__ = [
     "NOT_REACHED",

@@ -9,9 +9,7 @@ forward commands, and how unstamped commands pair with the states),
 keys, events, exit codes), :mod:`~rpr_interfaces.node_kit` (parameter specs,
 --help, one node ``main()``), :mod:`~rpr_interfaces.realtime` (CPU wake-up
 latency and SCHED_FIFO requests), :mod:`~rpr_interfaces.domain_probe`
-(the nodes already on a ROS domain, for rpr-run) and
-:mod:`~rpr_interfaces.yaml_files` (the YAML reading of every file the tools
-read: numbers as YAML 1.2 and ROS 2 read them, no key given twice).
+(the nodes already on a ROS domain, for rpr-run).
 """
 
 __all__ = [
@@ -23,5 +21,4 @@ __all__ = [
     "qos",
     "realtime",
     "topics",
-    "yaml_files",
 ]

@@ -39,6 +39,7 @@ import numpy as np
 import yaml
 
 from rpr_mechanism.errors import DescriptionError
+from rpr_mechanism.yaml_files import load_yaml
 
 __all__ = [
     "CLOSURE_TYPES",
@@ -205,15 +206,19 @@ def _inertial(element: ET.Element | None, link: str, where: Path) -> Inertial | 
     )
 
 
-def _read_urdf(path: Path) -> tuple[str, str, dict[str, Link], tuple[Joint, ...]]:
+def _read_text(path: Path) -> str:
     try:
-        text = path.read_text(encoding="utf-8")
+        return path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise _fail(
             path, "does not exist (a mechanism directory holds robot.urdf and robot.yaml)"
         ) from None
     except (OSError, UnicodeDecodeError) as error:
         raise _fail(path, f"cannot be read ({error})") from None
+
+
+def _read_urdf(path: Path) -> tuple[str, str, dict[str, Link], tuple[Joint, ...]]:
+    text = _read_text(path)
     try:
         robot = ET.fromstring(text)
     except ET.ParseError as error:
@@ -318,16 +323,9 @@ def _number(value: object, key: str, where: Path) -> float:
 
 
 def _read_yaml(path: Path) -> dict:
+    text = _read_text(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise _fail(
-            path, "does not exist (a mechanism directory holds robot.urdf and robot.yaml)"
-        ) from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise _fail(path, f"cannot be read ({error})") from None
-    try:
-        data = yaml.safe_load(text)
+        data = load_yaml(text)
     except yaml.YAMLError as error:
         raise _fail(path, f"is not valid YAML ({str(error).splitlines()[0]})") from None
     if not isinstance(data, dict):

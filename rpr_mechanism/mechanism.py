@@ -165,35 +165,41 @@ class Mechanism:
         return replace(self, parameters=self.parameters[rows])
 
 
+def _kernel(
+    mechanism: Mechanism, name: str, *vectors: np.ndarray, inertial: bool = False
+) -> np.ndarray:
+    """The generated kernel ``name`` at the vectors (and the inertial parameters if asked)."""
+    arrays = [np.asarray(v, dtype=float) for v in vectors]
+    if inertial:
+        arrays.append(mechanism.parameters)
+    return mechanism.kernels.evaluate(name, *arrays)
+
+
 def loop_closure(mechanism: Mechanism, q: np.ndarray) -> np.ndarray:
     """phi(q) of Eq. (2.1), p_B - p_A per loop (and the angle of a '6d' loop) [m, rad], (..., k)."""
-    return mechanism.kernels.evaluate("closure", np.asarray(q, dtype=float))
+    return _kernel(mechanism, "closure", q)
 
 
 def task_pose(mechanism: Mechanism, q: np.ndarray) -> np.ndarray:
     """f(q) of Eq. (2.3): the task coordinates [m, rad], shape (..., n)."""
-    return mechanism.kernels.evaluate("task", np.asarray(q, dtype=float))
+    return _kernel(mechanism, "task", q)
 
 
 def gamma(mechanism: Mechanism, q: np.ndarray) -> np.ndarray:
     """Gamma = [Gamma^G; Gamma^P] of Eq. (2.5), shape (..., m, m)."""
-    return mechanism.kernels.evaluate("gamma", np.asarray(q, dtype=float))
+    return _kernel(mechanism, "gamma", q)
 
 
 def gamma_dot(mechanism: Mechanism, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
     """Gamma-dot of Eq. (2.6) [1/s], shape (..., m, m)."""
-    return mechanism.kernels.evaluate(
-        "gamma_dot", np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
-    )
+    return _kernel(mechanism, "gamma_dot", q, qd)
 
 
 def gamma_ddot_qd(
     mechanism: Mechanism, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray
 ) -> np.ndarray:
     """Gamma-ddot qd of Eq. (2.14), shape (..., m)."""
-    return mechanism.kernels.evaluate(
-        "gamma_ddot_qd", *(np.asarray(v, dtype=float) for v in (q, qd, qdd))
-    )
+    return _kernel(mechanism, "gamma_ddot_qd", q, qd, qdd)
 
 
 def mass_matrix(
@@ -201,7 +207,7 @@ def mass_matrix(
     q: np.ndarray,
 ) -> np.ndarray:
     """M(q) of Eq. (2.7), the open tree's inertia matrix, shape (..., m, m)."""
-    return mechanism.kernels.evaluate("mass", np.asarray(q, dtype=float), mechanism.parameters)
+    return _kernel(mechanism, "mass", q, inertial=True)
 
 
 def mass_matrix_dot(
@@ -210,9 +216,7 @@ def mass_matrix_dot(
     qd: np.ndarray,
 ) -> np.ndarray:
     """M-dot of Eq. (2.12), shape (..., m, m)."""
-    return mechanism.kernels.evaluate(
-        "mass_dot", np.asarray(q, dtype=float), np.asarray(qd, dtype=float), mechanism.parameters
-    )
+    return _kernel(mechanism, "mass_dot", q, qd, inertial=True)
 
 
 def bias(
@@ -221,9 +225,7 @@ def bias(
     qd: np.ndarray,
 ) -> np.ndarray:
     """B(q, qd) of Eq. (2.7): Coriolis, centrifugal and gravity terms [N, N.m], shape (..., m)."""
-    return mechanism.kernels.evaluate(
-        "bias", np.asarray(q, dtype=float), np.asarray(qd, dtype=float), mechanism.parameters
-    )
+    return _kernel(mechanism, "bias", q, qd, inertial=True)
 
 
 def bias_dot(
@@ -233,9 +235,7 @@ def bias_dot(
     qdd: np.ndarray,
 ) -> np.ndarray:
     """B-dot of Eq. (2.12) [N/s, N.m/s], shape (..., m)."""
-    return mechanism.kernels.evaluate(
-        "bias_dot", *(np.asarray(v, dtype=float) for v in (q, qd, qdd)), mechanism.parameters
-    )
+    return _kernel(mechanism, "bias_dot", q, qd, qdd, inertial=True)
 
 
 def potential_energy(
@@ -243,9 +243,7 @@ def potential_energy(
     q: np.ndarray,
 ) -> np.ndarray:
     """U(q) of the bodies in gravity [J], shape (...)."""
-    return mechanism.kernels.evaluate(
-        "potential", np.asarray(q, dtype=float), mechanism.parameters
-    )[..., 0]
+    return _kernel(mechanism, "potential", q, inertial=True)[..., 0]
 
 
 def total_energy(
@@ -261,7 +259,7 @@ def total_energy(
 
 def frame_positions(mechanism: Mechanism, q: np.ndarray) -> np.ndarray:
     """The origins of the link frames (URDF order) in the root frame [m], shape (..., L, 3)."""
-    return mechanism.kernels.evaluate("frame_positions", np.asarray(q, dtype=float))
+    return _kernel(mechanism, "frame_positions", q)
 
 
 def _solve(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
