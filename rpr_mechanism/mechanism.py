@@ -33,6 +33,7 @@ __all__ = [
     "bias",
     "bias_dot",
     "consistency_residual",
+    "consistent_path_acceleration",
     "forward_dynamics",
     "frame_positions",
     "gamma",
@@ -434,6 +435,38 @@ def consistency_residual(
         mechanism, q, qd
     )
     return np.vecdot(c, rows)
+
+
+def consistent_path_acceleration(
+    mechanism: Mechanism,
+    q: np.ndarray,
+    tangent: np.ndarray,
+    curvature: np.ndarray,
+    speed: float | np.ndarray,
+) -> np.ndarray:
+    """The path acceleration a [m/s^2] with which Eq. (2.11) holds at q on a path x(s).
+
+    The task moves along the path with speed v = ds/dt and acceleration a = d2s/dt2:
+    x-dot = x'(s) v, x-ddot = x'(s) a + x''(s) v^2 (``tangent`` x', ``curvature`` x'', (..., n)).
+    The residual of (2.11) is affine in a, r0 + r1 a; r1 is taken at rest (x-ddot = x'
+    against 0), where nothing cancels (at speed it would be the difference of two terms of
+    size v^2).  Returns a = -r0 / r1, shape (...).
+    """
+    q, tangent, curvature = (np.asarray(v, dtype=float) for v in (q, tangent, curvature))
+    speed = np.asarray(speed, dtype=float)
+    k = len(mechanism.joint_names) - len(mechanism.task_names)
+    h = np.concatenate((np.zeros(tangent.shape[:-1] + (k,)), tangent * speed[..., None]), axis=-1)
+    qd = _solve(gamma(mechanism, q), h)
+    rest = np.zeros_like(qd)
+
+    def residual(rates: np.ndarray, xdd: np.ndarray) -> np.ndarray:
+        return consistency_residual(
+            mechanism, q, rates, joint_accelerations(mechanism, q, rates, xdd)
+        )
+
+    r0 = residual(qd, curvature * speed[..., None] ** 2)
+    r1 = residual(rest, tangent) - residual(rest, np.zeros_like(tangent))
+    return -r0 / r1
 
 
 def modified_inverse_dynamics(

@@ -497,3 +497,31 @@ def test_a_path_is_solved_by_continuation_and_its_crossing_found_by_the_signed_m
     assert engine.signed_singularity_measure(rpr2, q_d, dq_d)[1] == pytest.approx(
         difference, rel=1e-8
     )
+
+
+def test_the_consistent_acceleration_equals_the_planners(rpr2: engine.Mechanism) -> None:
+    """Eq. (4.107) solved for the path acceleration, against the planner's.
+
+    At the thesis' crossing (10.7488 m/s^2 at v = 1.7 m/s: Section 4.6, thesis-notes.md item
+    3) and at both crossings of arc-two-crossings (at two speeds each), against the planner's
+    consistent_acceleration with the hand model: 1e-10 relative (measured about 1e-14).
+    """
+    from rpr_control.paths import ArcPath, LinePath, find_crossings
+    from rpr_control.planner import consistent_acceleration
+
+    p = hand.ManipulatorParams()
+    line = LinePath(0.8, 0.916, np.radians(200.0), 1.5, np.radians(320.0))
+    arc = ArcPath((0.60, 0.69), 0.30, np.radians(50.0), np.radians(300.0), np.radians(300.0))
+    cases = [(line, 1.7)] + [(arc, v) for v in (2.4276, 2.0941)]
+    for path, v in cases:
+        for s in find_crossings(p, path).s:
+            d = path.derivatives(s)
+            q, _ = hand.inverse_kinematics(p, d[0])
+            ours = engine.consistent_path_acceleration(rpr2, q @ URDF_FROM_HAND.T, d[1], d[2], v)
+            theirs = consistent_acceleration(p, path, s, v)
+            assert float(ours) == pytest.approx(theirs, rel=1e-10)
+    (s_d,) = find_crossings(p, line).s
+    d = line.derivatives(s_d)
+    q, _ = hand.inverse_kinematics(p, d[0])
+    thesis = engine.consistent_path_acceleration(rpr2, q @ URDF_FROM_HAND.T, d[1], d[2], 1.7)
+    assert float(thesis) == pytest.approx(10.7488, abs=5e-5)
