@@ -525,3 +525,31 @@ def test_the_consistent_acceleration_equals_the_planners(rpr2: engine.Mechanism)
     q, _ = hand.inverse_kinematics(p, d[0])
     thesis = engine.consistent_path_acceleration(rpr2, q @ URDF_FROM_HAND.T, d[1], d[2], 1.7)
     assert float(thesis) == pytest.approx(10.7488, abs=5e-5)
+
+
+def test_the_shipped_mechanisms_cross_their_drive_singularity_where_their_geometry_says() -> None:
+    """Each shipped mechanism crosses its drive singularity where its geometry says.
+
+    The five-bar's vertical line through the middle crosses where the distal links align
+    (y = sqrt(0.09^2 - (0.09 - 0.059)^2) = 0.08449 m, the elbows level with the tip); the
+    3-RPR's platform turning on the spot from 30 to -30 degrees crosses at yaw 0 (similar
+    triangles parallel: the leg lines meet in one point).  Grid 0.1 mm and 0.1 degree.
+    """
+    from rpr_mechanism.kinematics import solve_along
+
+    fivebar = load_mechanism(MECHANISMS / "fivebar")
+    y = np.linspace(0.13, 0.05, 801)
+    q, _ = solve_along(fivebar, np.column_stack([np.zeros_like(y), y]), fivebar.home)
+    measure, _ = engine.signed_singularity_measure(fivebar, q, np.zeros_like(q))
+    (change,) = np.flatnonzero(measure[:-1] * measure[1:] < 0.0)
+    expected = np.sqrt(0.09**2 - (0.09 - 0.059) ** 2)
+    assert y[change + 1] < expected < y[change]
+    assert np.degrees(engine.singularity_distance(fivebar, q[change])) < 0.1
+    three = load_mechanism(MECHANISMS / "3rpr")
+    yaw = np.radians(np.linspace(30.0, -30.0, 601))
+    poses = np.column_stack([np.zeros_like(yaw), np.zeros_like(yaw), yaw])
+    q, _ = solve_along(three, poses, three.home)
+    measure, _ = engine.signed_singularity_measure(three, q, np.zeros_like(q))
+    assert np.count_nonzero(measure[:-1] * measure[1:] < 0.0) + np.count_nonzero(measure == 0) == 1
+    assert engine.singularity_distance(three, q[300]) < 1e-12  # yaw 0 exactly
+    assert engine.singularity_distance(three, q[0]) > 0.2
