@@ -193,64 +193,123 @@ def random_consistent_states(mechanism: engine.Mechanism, count: int, seed: int)
     return np.array([s[0] for s in states]), np.array([s[1] for s in states])
 
 
+class PinocchioDynamics:
+    """Pinocchio's constrained forward dynamics of a description, in the engine's joint order.
+
+    The URDF through buildModelFromUrdf, one RigidConstraintModel per closure (CONTACT_3D for
+    '3d', CONTACT_6D for '6d', LOCAL), constraintDynamics with the proximal solver.
+    """
+
+    def __init__(self, mechanism: engine.Mechanism) -> None:
+        pin = pytest.importorskip("pinocchio")
+        self.pin = pin
+        directory = mechanism.description.directory
+        self.model = pin.buildModelFromUrdf(str(directory / "robot.urdf"))
+        self.model.gravity.linear = mechanism.description.gravity
+        self.data = self.model.createData()
+        self.constraints = pin.StdVec_RigidConstraintModel()
+        for (a, b), kind in zip(
+            mechanism.description.closed_loop, mechanism.description.closure_types, strict=True
+        ):
+            frame_a = self.model.frames[self.model.getFrameId(a)]
+            frame_b = self.model.frames[self.model.getFrameId(b)]
+            contact = pin.ContactType.CONTACT_3D if kind == "3d" else pin.ContactType.CONTACT_6D
+            self.constraints.append(
+                pin.RigidConstraintModel(
+                    contact,
+                    self.model,
+                    frame_a.parentJoint,
+                    frame_a.placement,
+                    frame_b.parentJoint,
+                    frame_b.placement,
+                    pin.ReferenceFrame.LOCAL,
+                )
+            )
+        self.constraint_data = pin.StdVec_RigidConstraintData()
+        for constraint in self.constraints:
+            self.constraint_data.append(constraint.createData())
+        pin.initConstraintDynamics(self.model, self.data, self.constraints, self.constraint_data)
+        self.settings = pin.ProximalSettings(1e-14, 1e-12, 100)
+        names = [self.model.names[i] for i in range(1, self.model.njoints)]
+        self.order = [mechanism.joint_index(j) for j in names]
+        self.continuous = [joint.nq == 2 for joint in self.model.joints[1:]]
+        self.actuated = [names.index(mechanism.joint_names[j]) for j in mechanism.actuated]
+
+    def accelerations(self, q: np.ndarray, qd: np.ndarray, efforts: np.ndarray) -> np.ndarray:
+        """Qdd (m,) in the engine's order for one state and the actuators' efforts."""
+        values = []
+        for index, two in zip(self.order, self.continuous, strict=True):
+            values += [np.cos(q[index]), np.sin(q[index])] if two else [q[index]]
+        tau = np.zeros(len(self.order))
+        tau[self.actuated] = efforts
+        theirs = self.pin.constraintDynamics(
+            self.model,
+            self.data,
+            np.array(values),
+            qd[self.order],
+            tau,
+            self.constraints,
+            self.constraint_data,
+            self.settings,
+        )
+        qdd = np.zeros(len(self.order))
+        qdd[self.order] = theirs
+        return qdd
+
+
 @pytest.mark.parametrize("name", SHIPPED)
 def test_forward_dynamics_equal_pinocchios(name: str) -> None:
-    pin = pytest.importorskip("pinocchio")
     mechanism = load_mechanism(MECHANISMS / name)
-    model = pin.buildModelFromUrdf(str(MECHANISMS / name / "robot.urdf"))
-    model.gravity.linear = mechanism.description.gravity
-    data = model.createData()
-    constraints = pin.StdVec_RigidConstraintModel()
-    for (a, b), kind in zip(
-        mechanism.description.closed_loop, mechanism.description.closure_types, strict=True
-    ):
-        frame_a, frame_b = model.frames[model.getFrameId(a)], model.frames[model.getFrameId(b)]
-        contact = pin.ContactType.CONTACT_3D if kind == "3d" else pin.ContactType.CONTACT_6D
-        constraints.append(
-            pin.RigidConstraintModel(
-                contact,
-                model,
-                frame_a.parentJoint,
-                frame_a.placement,
-                frame_b.parentJoint,
-                frame_b.placement,
-                pin.ReferenceFrame.LOCAL,
-            )
-        )
-    constraint_data = pin.StdVec_RigidConstraintData()
-    for constraint in constraints:
-        constraint_data.append(constraint.createData())
-    pin.initConstraintDynamics(model, data, constraints, constraint_data)
-    settings = pin.ProximalSettings(1e-14, 1e-12, 100)
-    names = [model.names[i] for i in range(1, model.njoints)]
-    order = [mechanism.joint_index(j) for j in names]
-    continuous = [joint.nq == 2 for joint in model.joints[1:]]
-
-    def configuration(q: np.ndarray) -> np.ndarray:
-        values = []
-        for index, two in zip(order, continuous, strict=True):
-            values += [np.cos(q[index]), np.sin(q[index])] if two else [q[index]]
-        return np.array(values)
-
+    pinocchio = PinocchioDynamics(mechanism)
     rng = np.random.default_rng(11)
     q, qd = random_consistent_states(mechanism, 200, seed=12)
     efforts = rng.normal(scale=5.0, size=(len(q), len(mechanism.actuated)))
     ours, _ = engine.forward_dynamics(mechanism, q, qd, efforts)
     for i in range(len(q)):
-        tau = np.zeros(len(names))
-        tau[[names.index(mechanism.joint_names[j]) for j in mechanism.actuated]] = efforts[i]
-        theirs = pin.constraintDynamics(
-            model,
-            data,
-            configuration(q[i]),
-            qd[i][order],
-            tau,
-            constraints,
-            constraint_data,
-            settings,
-        )
+        theirs = pinocchio.accelerations(q[i], qd[i], efforts[i])
         scale = max(1.0, float(np.max(np.abs(theirs))))
-        np.testing.assert_allclose(ours[i][order], theirs, rtol=0, atol=1e-9 * scale)
+        np.testing.assert_allclose(ours[i], theirs, rtol=0, atol=1e-9 * scale)
+
+
+def test_one_pinocchio_rk4_step_from_every_state_of_a_crossing_run_lands_on_the_next(
+    rpr2: engine.Mechanism,
+) -> None:
+    """Issue 21 item 7: the plant's steps of arc-two-crossings replayed one by one by Pinocchio.
+
+    The run: zoh, two crossings.  One classical RK4 step of dt from every recorded state, on Pinocchio's forward dynamics,
+    lands within 1e-9 (m, rad, m/s, rad/s) of the next recorded state (measured 8e-11: the
+    plant projects onto the loop closure after each step, Pinocchio's step does not).  An
+    open-loop replay from the first state would not be fair: it drifts e-fold every ~0.05 s
+    after the second crossing.
+    """
+    from rpr_analysis.offline import simulate
+    from rpr_analysis.scenarios import load_manipulator, load_scenario
+
+    scenario = load_scenario("arc-two-crossings")
+    series = simulate(scenario, load_manipulator(), "zoh")
+    assert (
+        np.count_nonzero(
+            np.diff(np.sign(hand.drive_determinant(hand.ManipulatorParams(), series.q)))
+        )
+        == 2
+    )
+    pinocchio = PinocchioDynamics(rpr2)
+    q, qd = series.q @ URDF_FROM_HAND.T, series.qd @ URDF_FROM_HAND.T
+    dt = scenario.dt
+    worst = 0.0
+    for k in range(len(q) - 1):
+
+        def rate(y: np.ndarray, efforts: np.ndarray = series.efforts[k]) -> np.ndarray:
+            return np.concatenate((y[5:], pinocchio.accelerations(y[:5], y[5:], efforts)))
+
+        y = np.concatenate((q[k], qd[k]))
+        k1 = rate(y)
+        k2 = rate(y + 0.5 * dt * k1)
+        k3 = rate(y + 0.5 * dt * k2)
+        k4 = rate(y + dt * k3)
+        stepped = y + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        worst = max(worst, float(np.max(np.abs(stepped - np.concatenate((q[k + 1], qd[k + 1]))))))
+    assert worst < 1e-9
 
 
 def test_a_second_load_derives_nothing_and_a_changed_description_derives_again(
