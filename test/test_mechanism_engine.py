@@ -277,10 +277,10 @@ def test_one_pinocchio_rk4_step_from_every_state_of_a_crossing_run_lands_on_the_
     """Issue 21 item 7: the plant's steps of arc-two-crossings replayed one by one by Pinocchio.
 
     The run: zoh, two crossings.  One classical RK4 step of dt from every recorded state, on
-    Pinocchio's forward dynamics, lands within 1e-9 (m, rad, m/s, rad/s) of the next recorded state (measured 8e-11: the
-    plant projects onto the loop closure after each step, Pinocchio's step does not).  An
-    open-loop replay from the first state would not be fair: it drifts e-fold every ~0.05 s
-    after the second crossing.
+    Pinocchio's forward dynamics, lands within 1e-9 (m, rad, m/s, rad/s) of the next recorded
+    state (measured 8e-11: the plant projects onto the loop closure after each step,
+    Pinocchio's step does not).  An open-loop replay from the first state would not be fair:
+    it drifts e-fold every ~0.05 s after the second crossing.
     """
     from rpr_analysis.offline import simulate
     from rpr_analysis.scenarios import load_manipulator, load_scenario
