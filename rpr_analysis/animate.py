@@ -31,22 +31,20 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TextIO
+from types import ModuleType
+from typing import TYPE_CHECKING, TextIO
 
-import matplotlib
-import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib import animation
-from matplotlib.artist import Artist
-from matplotlib.cm import ScalarMappable
-from matplotlib.colors import Normalize
-from PIL import Image
 
 from rpr_analysis.cli import ProgressLine, atomic_write
 from rpr_analysis.offline import TimeSeries
 from rpr_interfaces.contract import MODE_NAMES
 from rpr_plant.geometry import mechanism_points, singularity_locus
 from rpr_plant.model import ManipulatorParams, platform_pose
+
+if TYPE_CHECKING:
+    from matplotlib.artist import Artist
+    from matplotlib.axes import Axes
 
 __all__ = [
     "FORMATS",
@@ -66,10 +64,6 @@ __all__ = [
 
 FORMATS: tuple[str, ...] = (".gif", ".mp4")
 """The file suffixes :func:`animate` writes."""
-
-# Files only, never a window: pyplot resolves its backend at the first figure, so choosing it
-# after the import still takes effect.
-matplotlib.use("Agg")
 
 SLOW_WINDOW = 0.05
 """Half-width [s of simulated time] of the span around each crossing played at ``speed``."""
@@ -215,7 +209,7 @@ def check_request(
     """
     if path.suffix not in FORMATS:
         raise AnimationError(f"animation file {path} must end in one of {', '.join(FORMATS)}")
-    if path.suffix == ".mp4" and not animation.writers.is_available("ffmpeg"):
+    if path.suffix == ".mp4" and not _ffmpeg_available():
         raise AnimationError(
             f"cannot write {path}: no ffmpeg executable is available to matplotlib here "
             "(install ffmpeg, or write a .gif)"
@@ -228,6 +222,26 @@ def check_request(
         raise AnimationError(f"slow_window={slow_window!r} s must be finite and >= 0")
     if not 0.0 < distance_range_deg < math.inf:
         raise AnimationError(f"distance_range_deg={distance_range_deg!r} must be finite and > 0")
+
+
+def _pyplot() -> ModuleType:
+    """The pyplot of matplotlib, drawing into files only (Agg), imported at the first figure.
+
+    The tools import this module to check their arguments; matplotlib is loaded only to draw.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _ffmpeg_available() -> bool:
+    """Whether matplotlib finds an ffmpeg executable to write an .mp4 with."""
+    from matplotlib import animation
+
+    return animation.writers.is_available("ffmpeg")
 
 
 def _extent(points: list[np.ndarray]) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -255,6 +269,9 @@ class _Scene:
         self.desired = platform_pose(params, q)[:, 0:2] + np.asarray(series.error)[:, 0:2]
         self.locus = singularity_locus(params, q[samples, 4])
         self.distance_deg = np.degrees(np.asarray(series.distance, dtype=float)[samples])
+        from matplotlib.colors import Normalize
+
+        plt = _pyplot()
         self.colours, self.norm = plt.get_cmap("RdYlGn"), Normalize(0.0, distance_range_deg)
         self.fig, (self.ax_mech, ax_effort) = plt.subplots(
             1, 2, figsize=_FIGURE_SIZE, dpi=_DPI, gridspec_kw={"width_ratios": [1.15, 1.0]}
@@ -267,6 +284,8 @@ class _Scene:
         self.fig.subplots_adjust(left=0.06, right=0.98, bottom=0.2, top=0.86, wspace=0.25)
 
     def _draw_mechanism_axes(self) -> None:
+        from matplotlib.cm import ScalarMappable
+
         ax, m = self.ax_mech, self.mechanism
         xlim, ylim = _extent(
             [m.cylinder1, m.piston1, m.cylinder2, m.piston2, m.platform, self.desired]
@@ -294,7 +313,7 @@ class _Scene:
         )
         self.title = ax.set_title(" ", fontsize=9)
 
-    def _draw_effort_axes(self, ax: plt.Axes) -> None:
+    def _draw_effort_axes(self, ax: Axes) -> None:
         t = self.series.t
         for k, label in enumerate(_EFFORT_LABELS):
             ax.plot(t, self.series.efforts[:, k], lw=1.0, label=label)
@@ -354,6 +373,8 @@ def _write_gif(
     scene: _Scene, path: Path, fps: float, progress: Callable[[int, int], None] | None
 ) -> None:
     """Render the frames by blitting (the still parts drawn once) and save them with Pillow."""
+    from PIL import Image
+
     canvas = scene.fig.canvas
     for artist in scene.moving:
         artist.set_animated(True)
@@ -381,6 +402,8 @@ def _write_movie(
     scene: _Scene, path: Path, fps: float, progress: Callable[[int, int], None] | None
 ) -> None:
     """Render the frames through matplotlib's ffmpeg writer (each frame a full draw)."""
+    from matplotlib import animation
+
     writer = animation.FFMpegWriter(fps=fps)
     total = len(scene.samples)
     with writer.saving(scene.fig, str(path), _DPI):
@@ -460,7 +483,7 @@ def animate(
         with atomic_write(path) as partial:
             (_write_gif if path.suffix == ".gif" else _write_movie)(scene, partial, fps, progress)
     finally:
-        plt.close(scene.fig)
+        _pyplot().close(scene.fig)
     return RenderedAnimation(path, len(times), path.stat().st_size)
 
 

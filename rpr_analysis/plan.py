@@ -34,7 +34,6 @@ from typing import Any
 import numpy as np
 
 from rpr_analysis.cli import atomic_write, fail, interruptible, output_problem, warn
-from rpr_analysis.plots import plan_figures
 from rpr_analysis.scenarios import ConfigError, Scenario, load_manipulator, load_scenarios
 from rpr_analysis.sim import crossings_summary, singular_point_scenario, singular_point_summary
 from rpr_control.law import MODIFIED, switching_law
@@ -335,6 +334,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             with atomic_write(args.json) as partial:
                 partial.write_text(json.dumps(document, indent=1) + "\n")
         if args.plots is not None:
+            from rpr_analysis.plots import plan_figures  # matplotlib: only to plot
+
             written = plan_figures(check, plant, args.plots)
             print(f"wrote {len(written)} figures to {args.plots}", file=sys.stderr)
     except OSError as exc:

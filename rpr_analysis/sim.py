@@ -39,7 +39,6 @@ from rpr_analysis.offline import (
     controller_model,
     simulate_batch,
 )
-from rpr_analysis.plots import scenario_figure, sweep_figures, time_law_figure
 from rpr_analysis.scenarios import (
     ConfigError,
     Scenario,
@@ -161,6 +160,8 @@ def write_figures(
     the plant's parameters, and the thesis' cubic and sextic; its crossings
     marked.
     """
+    from rpr_analysis.plots import scenario_figure, time_law_figure  # matplotlib: only to plot
+
     written = []
     for sid, series in runs.items():
         sc = scenarios[sid]
@@ -258,7 +259,11 @@ def sweep_main(
                     )
                     + "\n"
                 )
-        written = sweep_figures(results, args.plots) if args.plots is not None else []
+        written = []
+        if args.plots is not None:
+            from rpr_analysis.plots import sweep_figures  # matplotlib: only to plot
+
+            written = sweep_figures(results, args.plots)
     except OSError as exc:
         return fail(PROG, f"cannot write {exc.filename}: {exc.strerror}")
     if not args.quiet:

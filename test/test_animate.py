@@ -14,11 +14,11 @@ import math
 import re
 from pathlib import Path
 
+import matplotlib.animation
 import numpy as np
 import pytest
 from PIL import Image, ImageSequence
 
-from rpr_analysis import animate as animate_module
 from rpr_analysis import report, sim
 from rpr_analysis.animate import (
     AnimationError,
@@ -135,7 +135,7 @@ def test_animate_refuses_with_one_sentence(tmp_path, monkeypatch) -> None:
         animate(series, tmp_path / "run.gif", speed=0.0)
     with pytest.raises(AnimationError, match=r"speed=1\.5 must be in \(0, 1\]"):
         animate(series, tmp_path / "run.gif", speed=1.5)
-    monkeypatch.setattr(animate_module.animation.writers, "is_available", lambda name: False)
+    monkeypatch.setattr(matplotlib.animation.writers, "is_available", lambda name: False)
     with pytest.raises(AnimationError, match="no ffmpeg executable is available"):
         animate(series, tmp_path / "run.mp4")
     assert list(tmp_path.iterdir()) == []
@@ -194,7 +194,7 @@ def test_rpr_sim_animates_a_scenario_slowed_around_its_crossing(tmp_path, capsys
 def test_animation_requests_are_refused_before_any_work(
     tmp_path, capsys, monkeypatch, argv, message
 ) -> None:
-    monkeypatch.setattr(animate_module.animation.writers, "is_available", lambda name: False)
+    monkeypatch.setattr(matplotlib.animation.writers, "is_available", lambda name: False)
     argv = [a.format(tmp=tmp_path) for a in argv]
     for main, first in ((report.main, [str(REFERENCE)]), (sim.main, ["--scenario", "5"])):
         assert main(first + argv) == 2
