@@ -473,6 +473,12 @@ def simulate_batch(
     ``uncertainties``: one per scenario (None: none), each run drawing its
     noise from its own seed.  Equals N calls of :func:`simulate` to round-off.
 
+    One scenario (N = 1) runs as one state, by :func:`simulate`, not as a batch of one: the
+    same equations on floats (:mod:`rpr_plant.arrays`), several times faster than on arrays
+    of one element; a batch's last bits may differ from it (numpy's array kernels round
+    some functions differently from :mod:`math`), so a caller that needs a run's figures
+    to be those of any batch runs it among copies.
+
     Raises
     ------
     RunFailure
@@ -488,6 +494,8 @@ def simulate_batch(
             f"scenarios with different dt / duration cannot run in one batch: {sorted(timing)}"
         )
     ((dt, steps),) = timing
+    if len(scenarios) == 1:
+        return [simulate(scenarios[0], plant, sampling, runs[0])]
     models = [controller_model(s, plant, u) for s, u in zip(scenarios, runs)]
     states = [s.initial_state(plant) for s in scenarios]
     try:

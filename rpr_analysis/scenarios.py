@@ -559,13 +559,17 @@ def thesis_scenario(scenario: Scenario, plant: ManipulatorParams) -> bool:
     """
     if scenario.id not in THESIS_SCENARIOS or plant != ManipulatorParams():
         return False
-    return _shipped_scenarios().get(scenario.id) == scenario
+    return _shipped_scenario(scenario.id) == scenario
 
 
-@functools.lru_cache(maxsize=1)
-def _shipped_scenarios() -> dict[str, Scenario]:
-    """The scenarios of the shipped config/scenarios.yaml on the thesis' manipulator."""
-    return load_scenarios(config_dir() / "scenarios.yaml", ManipulatorParams())
+@functools.cache
+def _shipped_scenario(scenario_id: str) -> Scenario | None:
+    """The scenario ``scenario_id`` of the shipped config/scenarios.yaml on the thesis' manipulator.
+
+    Only that one is built (None if the file lacks it): a tool that runs one scenario checks one.
+    """
+    builders = _scenario_builders(config_dir() / "scenarios.yaml", ManipulatorParams())
+    return builders[scenario_id]() if scenario_id in builders else None
 
 
 def check_scenario_id(where: str | Path, scenario_id: str) -> str:

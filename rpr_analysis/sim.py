@@ -195,7 +195,10 @@ def run_batches(
     quiet: bool,
     uncertainty: Uncertainty | None = None,
 ) -> dict[str, TimeSeries]:
-    """Every scenario (each with ``uncertainty``), those sharing dt and duration in one batch."""
+    """Every scenario (each with ``uncertainty``), those sharing dt and duration in one batch.
+
+    A group of one runs as one state (:func:`~rpr_analysis.offline.simulate_batch`).
+    """
     groups: dict[tuple[float, int], list[str]] = {}
     for sid, sc in scenarios.items():
         groups.setdefault((sc.dt, sc.steps), []).append(sid)
@@ -208,10 +211,8 @@ def run_batches(
         )
         elapsed = time.perf_counter() - t0
         if not quiet:
-            print(
-                f"ran {len(ids)} scenario(s) as one batch ({sampling}): {elapsed:.2f} s",
-                file=sys.stderr,
-            )
+            what = f"scenario {ids[0]}" if len(ids) == 1 else f"{len(ids)} scenarios as one batch"
+            print(f"ran {what} ({sampling}): {elapsed:.2f} s", file=sys.stderr)
     return runs
 
 

@@ -628,9 +628,9 @@ def _diverged(message: str) -> dict[str, Any]:
 def _simulate(study: Study, specs: Sequence[RunSpec]) -> list[dict[str, Any]]:
     """The records of ``specs`` run as one batch; a batch that fails is split in halves.
 
-    A batch of one runs as a batch of two copies: numpy evaluates a batch of
-    one on other code paths (different in the last bits), and a run's figures
-    must not depend on its chunk.  A run that fails alone is recorded as diverged.
+    A batch of one runs as a batch of two copies: :func:`~rpr_analysis.offline.simulate_batch`
+    runs one scenario as one state (different from a batch in the last bits), and a run's
+    figures must not depend on its chunk.  A run that fails alone is recorded as diverged.
     """
     scenarios = [study.scenario(s) for s in specs]
     uncertainties = [study.uncertainty(s) for s in specs]

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from rpr_analysis.offline import simulate, simulate_batch
-from rpr_analysis.scenarios import load_manipulator, load_scenarios
+from rpr_analysis.scenarios import THESIS_SCENARIOS, load_manipulator, load_scenarios
 from rpr_analysis.sim import main
 from rpr_analysis.sweep import SweepError, parse_axis, parse_grid, sweep_scenario
 
@@ -146,3 +146,38 @@ def test_sweep_of_the_blend_width_against_eps(tmp_path: Path, capsys) -> None:
     data = (plots / "sweep-blend-width.png").read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
     assert "max step F2 [N]" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("sampling", ["zoh", "continuous"])
+def test_one_run_alone_is_one_state_and_equals_the_same_run_in_a_batch(sampling: str) -> None:
+    plant = load_manipulator()
+    scenarios = load_scenarios()
+    thesis = [scenarios[sid] for sid in THESIS_SCENARIOS]  # Table 1 and Figures 8-14
+    batch = simulate_batch(thesis, plant, sampling)
+    for sc, in_batch in zip(thesis, batch):
+        (alone,) = simulate_batch([sc], plant, sampling)
+        if sc.id == "5":
+            # N = 1 is one state (floats, rpr_plant.arrays), not a batch of one: simulate's
+            # path bit for bit (a batch of one differs from it in the last bits).
+            want = simulate(sc, plant, sampling)
+            for name in ("q", "qd", "efforts", "error", "mode", "limited"):
+                np.testing.assert_array_equal(getattr(alone, name), getattr(want, name))
+        # Against the batch: the state to 1e-12 (m, rad and their rates; seen: 3e-13).  The
+        # efforts are the law's gains (up to omega0^3 = 1.25e5) times such differences: they
+        # agree to 1e-12 times the largest gain (seen: 6e-13 times it), or to 1e-12 relative
+        # where they are large (the inconsistent run's 2e4 N at the singularity; seen: 6e-14).
+        for name in ("q", "qd", "error"):
+            np.testing.assert_allclose(
+                getattr(alone, name), getattr(in_batch, name), rtol=0, atol=1e-12, err_msg=sc.id
+            )
+        scale = max(sc.controller.gains())
+        for name in ("efforts", "demanded"):
+            np.testing.assert_allclose(
+                getattr(alone, name),
+                getattr(in_batch, name),
+                rtol=1e-12,
+                atol=1e-12 * scale,
+                err_msg=sc.id,
+            )
+        np.testing.assert_array_equal(alone.mode, in_batch.mode, err_msg=sc.id)
+        np.testing.assert_array_equal(alone.limited, in_batch.limited, err_msg=sc.id)
