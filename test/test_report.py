@@ -97,8 +97,17 @@ def test_figures_and_markdown_for_several_bags(tmp_path: Path) -> None:
             assert (md.parent / target).is_file(), target
 
 
-def test_bags_and_offline_runs_share_the_figure_function() -> None:
-    assert report.scenario_figure is plots.scenario_figure is sim.scenario_figure
+def test_bags_and_offline_runs_share_the_figure_function(tmp_path: Path, monkeypatch) -> None:
+    assert report.scenario_figure is plots.scenario_figure
+    # rpr-sim imports the figures only to draw: it must draw with the same function.
+    drawn = []
+    monkeypatch.setattr(
+        plots, "scenario_figure", lambda run, title, path, limits: drawn.append(run)
+    )
+    monkeypatch.setattr(plots, "time_law_figure", lambda motions, crossings, path: path)
+    scenario, run = load_scenario("5"), object()
+    sim.write_figures(load_manipulator(), {"5": scenario}, {"5": run}, "zoh", tmp_path, scenario)
+    assert drawn == [run]
 
 
 def _bag_of(tmp_path: Path, sid: str) -> Path:
