@@ -1,15 +1,21 @@
-"""Wall time of the offline engine: single runs, one batch, a 200-run sweep.
+"""Wall time of the offline engine: single runs, one batch, a 200-run sweep, one whole process.
 
 The 14 scenario runs (zoh) one after another, the same 14 as one batch, and
-a 200-run sweep (eps x omega0 x mass_scale) as one batch.
+a 200-run sweep (eps x omega0 x mass_scale) as one batch.  Then whole processes, the
+fastest of :data:`PROCESS_RUNS` each (start-up included): ``rpr-sim --scenario 5 --quiet``
+(goal: 1.5 s), ``rpr-sim --help`` and a bare ``python -c 'import numpy'`` (goal: the help
+within 3x the import), with the 1-minute load average they ran at.
 
-Prints one JSON object.  ``--quick`` runs two scenarios and a 4-run sweep (for the test suite).
+Prints one JSON object.  ``--quick`` runs two scenarios, a 4-run sweep and each process
+once (for the test suite).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import subprocess
 import sys
 import time
 
@@ -26,6 +32,20 @@ __all__ = ["main"]
 
 SWEEP_200 = ["eps_deg=0.25:2.0:0.25", "omega0=20:60:10", "mass_scale=0.9,0.95,1.0,1.05,1.1"]
 SWEEP_QUICK = ["eps_deg=0.5,1.0", "omega0=30,50"]
+PROCESS_RUNS = 5
+ONE_RUN = ["-m", "rpr_analysis.sim", "--scenario", "5", "--quiet"]
+HELP = ["-m", "rpr_analysis.sim", "--help"]
+IMPORT_NUMPY = ["-c", "import numpy"]
+
+
+def process_seconds(arguments: list[str], runs: int) -> float:
+    """The shortest wall time [s] of ``runs`` runs of this interpreter with ``arguments``."""
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, *arguments], check=True, stdout=subprocess.DEVNULL)
+        times.append(time.perf_counter() - t0)
+    return min(times)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -50,6 +70,8 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     run_sweep(load_scenario("5"), grid, plant, "zoh")
     sweep = time.perf_counter() - t0
+    runs = 1 if args.quick else PROCESS_RUNS
+    one_run, help_, numpy_ = (process_seconds(a, runs) for a in (ONE_RUN, HELP, IMPORT_NUMPY))
     json.dump(
         {
             "offline_runs": len(scenarios),
@@ -57,6 +79,11 @@ def main(argv: list[str] | None = None) -> int:
             "offline_14_batched_s": round(batched, 3),
             "sweep_runs": len(grid),
             "sweep_200_runs_s": round(sweep, 3),
+            "one_run_process_s": round(one_run, 3),
+            "help_process_s": round(help_, 3),
+            "import_numpy_process_s": round(numpy_, 3),
+            "help_over_import_numpy": round(help_ / numpy_, 2),
+            "process_load_1min": round(os.getloadavg()[0], 2),
         },
         sys.stdout,
     )

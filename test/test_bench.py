@@ -19,7 +19,14 @@ LAW_KEYS = {
     for name in ("law_regular", "law_modified", "forward_dynamics", "rk4_step")
     for suffix in ("_us", "_p99_us")
 }
-OFFLINE_KEYS = {"offline_runs", "offline_14_runs_s"}
+OFFLINE_KEYS = {
+    "offline_runs",
+    "offline_14_runs_s",
+    "one_run_process_s",
+    "help_process_s",
+    "import_numpy_process_s",
+    "help_over_import_numpy",
+}
 STUDY_KEYS = {
     "study_run_steps_per_s_1_worker",
     "study_run_steps_per_s_2_workers",
