@@ -1,9 +1,10 @@
 """What the offline tools import at start-up: numpy and the project, no plotting, Dask or ROS.
 
-``rpr-sim`` and ``rpr-plan`` load matplotlib only to draw (``--plots``, ``--animate``), and
-neither imports Dask, rclpy, rosbags or sympy at all: their ``--help`` and a run without
-figures pay for none of them.  Each check runs in a fresh interpreter (this one has them
-loaded already), reading ``sys.modules`` after the import and after ``--help``.
+``rpr-sim`` and ``rpr-plan`` load matplotlib only to draw (``--plots``, ``--animate``),
+``rpr-study`` Dask and matplotlib only to study, and none imports rclpy, rosbags or sympy:
+their ``--help`` and a run without figures pay for none of them.  Each check runs in a
+fresh interpreter (this one has them loaded already), reading ``sys.modules`` after the
+import and after ``--help``.
 """
 
 from __future__ import annotations
@@ -45,7 +46,12 @@ def loaded_after_help(module: str) -> tuple[set[str], str]:
 
 
 @pytest.mark.parametrize(
-    "module, program", [("rpr_analysis.sim", "rpr-sim"), ("rpr_analysis.plan", "rpr-plan")]
+    "module, program",
+    [
+        ("rpr_analysis.sim", "rpr-sim"),
+        ("rpr_analysis.plan", "rpr-plan"),
+        ("rpr_analysis.study", "rpr-study"),  # Dask and the figures in the functions that study
+    ],
 )
 def test_the_offline_tools_start_without_plotting_dask_or_ros(module: str, program: str) -> None:
     modules, help_text = loaded_after_help(module)
