@@ -39,7 +39,6 @@ from rpr_analysis.offline import (
     controller_model,
     simulate_batch,
 )
-from rpr_analysis.plots import scenario_figure, sweep_figures, time_law_figure
 from rpr_analysis.scenarios import (
     ConfigError,
     Scenario,
@@ -161,6 +160,8 @@ def write_figures(
     the plant's parameters, and the thesis' cubic and sextic; its crossings
     marked.
     """
+    from rpr_analysis.plots import scenario_figure, time_law_figure  # matplotlib: only to plot
+
     written = []
     for sid, series in runs.items():
         sc = scenarios[sid]
@@ -194,7 +195,10 @@ def run_batches(
     quiet: bool,
     uncertainty: Uncertainty | None = None,
 ) -> dict[str, TimeSeries]:
-    """Every scenario (each with ``uncertainty``), those sharing dt and duration in one batch."""
+    """Every scenario (each with ``uncertainty``), those sharing dt and duration in one batch.
+
+    A group of one runs as one state (:func:`~rpr_analysis.offline.simulate_batch`).
+    """
     groups: dict[tuple[float, int], list[str]] = {}
     for sid, sc in scenarios.items():
         groups.setdefault((sc.dt, sc.steps), []).append(sid)
@@ -207,10 +211,8 @@ def run_batches(
         )
         elapsed = time.perf_counter() - t0
         if not quiet:
-            print(
-                f"ran {len(ids)} scenario(s) as one batch ({sampling}): {elapsed:.2f} s",
-                file=sys.stderr,
-            )
+            what = f"scenario {ids[0]}" if len(ids) == 1 else f"{len(ids)} scenarios as one batch"
+            print(f"ran {what} ({sampling}): {elapsed:.2f} s", file=sys.stderr)
     return runs
 
 
@@ -258,7 +260,11 @@ def sweep_main(
                     )
                     + "\n"
                 )
-        written = sweep_figures(results, args.plots) if args.plots is not None else []
+        written = []
+        if args.plots is not None:
+            from rpr_analysis.plots import sweep_figures  # matplotlib: only to plot
+
+            written = sweep_figures(results, args.plots)
     except OSError as exc:
         return fail(PROG, f"cannot write {exc.filename}: {exc.strerror}")
     if not args.quiet:
