@@ -28,6 +28,7 @@ from rpr_mechanism.planar import PlanarTree, planar_tree
 
 __all__ = [
     "CLOSURE_TOLERANCE",
+    "ROW_TIE",
     "Mechanism",
     "actuation_matrix_transpose",
     "bias",
@@ -58,6 +59,9 @@ __all__ = [
     "task_velocity",
     "total_energy",
 ]
+
+ROW_TIE = 1e-9
+"""Relative difference below which two rows of Eq. (2.9) are equally dependent (a tie)."""
 
 CLOSURE_TOLERANCE = 1e-12
 """|phi| [m, rad] at which :func:`solve_closure` stops."""
@@ -377,7 +381,8 @@ def singular_combination(
     actuated rows hold the identity of Z^T).  With G the unactuated rows of Gamma^G^T and D the
     diagonal of their norms, w = D^-1 v, v the unit eigenvector of (D^-1 G)(D^-1 G)^T of the
     smallest eigenvalue; c = w / w_s (c_s = 1, c_p = -alpha_p of Eq. 2.9), s the row of the
-    largest |v_s| (or the description's ``singular_row`` among equal ones).  For two
+    largest |v_s|; among rows within :data:`ROW_TIE` of it, the description's
+    ``singular_row``, else the first in q order.  For two
     unactuated rows this is alpha = sign(r_s . r_p) |r_s| / |r_p|, the 2-RPR's
     -sigma zeta2 / b of Eq. (4.105); it equals the exact coefficients of Eq. (2.9) at the
     singularity and is smooth near it.  c-dot follows from the eigenvector's rate.
@@ -407,10 +412,13 @@ def singular_combination(
     coefficients = np.vecdot(others.swapaxes(-1, -2), np.matvec(gram_dot, v)[..., None, :]) / gaps
     v_dot = -np.matvec(others, coefficients)
     magnitude = np.abs(v)
+    # Rows within ROW_TIE of the largest tie (two passive rows always do): the description's
+    # singular_row among them, else the first in q order -- never rounding.
+    tied = magnitude >= (1.0 - ROW_TIE) * np.max(magnitude, axis=-1, keepdims=True)
+    choice = np.argmax(tied, axis=-1)
     if mechanism.singular_row is not None:
         preferred = rows.index(mechanism.singular_row)
-        magnitude[..., preferred] *= 1.0 + 1e-9
-    choice = np.argmax(magnitude, axis=-1)
+        choice = np.where(tied[..., preferred], preferred, choice)
     w = v / norms
     w_dot = v_dot / norms - v * norm_rates / norms**2
     ws = np.take_along_axis(w, choice[..., None], axis=-1)

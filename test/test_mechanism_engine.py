@@ -612,3 +612,17 @@ def test_the_shipped_mechanisms_cross_their_drive_singularity_where_their_geomet
     assert np.count_nonzero(measure[:-1] * measure[1:] < 0.0) + np.count_nonzero(measure == 0) == 1
     assert engine.singularity_distance(three, q[300]) < 1e-12  # yaw 0 exactly
     assert engine.singularity_distance(three, q[0]) > 0.2
+
+
+def test_equally_dependent_rows_are_replaced_by_a_rule_not_by_rounding() -> None:
+    """Equally dependent rows of Eq. (2.9) are chosen by a rule, not by rounding.
+
+    The five-bar's two passive rows always tie (two unit rows: |v| = (1, 1)/sqrt 2); with no
+    singular_row the first passive joint in q order (qp1) is replaced, at every state.
+    """
+    fivebar = load_mechanism(MECHANISMS / "fivebar")
+    q, qd = random_consistent_states(fivebar, 50, seed=41)
+    _, _, rows = engine.singular_combination(fivebar, q, qd)
+    assert set(rows.tolist()) == {fivebar.joint_index("qp1")}
+    one = [int(engine.singular_combination(fivebar, q[i], qd[i])[2]) for i in range(5)]
+    assert one == [fivebar.joint_index("qp1")] * 5
