@@ -11,7 +11,9 @@ moment of inertia about the normal), so that one derivation serves every model e
 The expressions are written out as one Python function per kernel (common subexpressions
 eliminated) whose arguments are the components of the vectors and the trigonometric
 functions to use: Python floats with :mod:`math` for one state, arrays with numpy for a batch
-(see :mod:`rpr_mechanism.kernels`).  :func:`kernel_source` returns that module's text.
+(see :mod:`rpr_mechanism.kernels`).  :func:`kernel_source` returns that module's text;
+:func:`array_kernel_source` the same kernels reading and writing arrays, for numba
+(:mod:`rpr_mechanism.compiled`).
 """
 
 from __future__ import annotations
