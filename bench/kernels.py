@@ -16,6 +16,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -338,43 +340,65 @@ def measure(
     return figures
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Time every backend and print the JSON object; returns the exit code 0."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="one mechanism, few loops")
-    parser.add_argument("--repeats", type=int, default=7, help="timed loops; the minimum counts")
-    args = parser.parse_args(argv)
-    names, sizes = (("fivebar",), (5,)) if args.quick else (SHIPPED, (500, 1950))
-    repeats, budget = (1, 0.001) if args.quick else (args.repeats, 0.05)
-    results: dict[str, object] = {"load_average": list(os.getloadavg()), "cpus": os.cpu_count()}
+BACKENDS = ("numpy_engine", "numba", "jax", "hand_derived", "pinocchio")
+
+
+def time_backend(backend: str, quick: bool, repeats: int) -> dict[str, dict[str, float]]:
+    """The figures of one backend on every mechanism it serves (mechanism -> figures)."""
+    names, sizes = (("fivebar",), (5,)) if quick else (SHIPPED, (500, 1950))
+    budget = 0.001 if quick else 0.05
+    figures = {}
     for name in names:
+        if backend == "hand_derived" and name != "2rpr":
+            continue
         mechanism = load_mechanism(MECHANISMS / name)
         q, qd = consistent_states(mechanism, max(sizes), seed=1)
         rng = np.random.default_rng(2)
         tasks = [rng.normal(size=(len(q), len(mechanism.task_names))) for _ in range(3)]
         states = (q, qd, 5.0 * tasks[0], tasks[1], tasks[2])
-        backends = {
-            "numpy_engine": numpy_engine(mechanism),
-            "numba": numba_kernels(mechanism),
-        }
-        try:
-            backends["jax"] = jax_kernels(mechanism)
-        except ImportError:
-            pass
-        figures = {b: measure(fns, states, sizes, repeats, budget) for b, fns in backends.items()}
-        if name == "2rpr":
-            hand = (q @ HAND_FROM_URDF.T, qd @ HAND_FROM_URDF.T, *states[2:])
-            figures["hand_derived"] = measure(hand_derived(), hand, sizes, repeats, budget)
-        try:
+        print(f"timing {backend} on {name} ...", file=sys.stderr, flush=True)
+        if backend == "pinocchio":
             forward = pinocchio_forward(mechanism, MECHANISMS / name)
-        except ImportError:
-            forward = None
-        if forward is not None:
             one = tuple(v[0] for v in states)
-            figures["pinocchio"] = {
+            figures[name] = {
                 "forward_dynamics_one_us": 1e6 * best_time(lambda: forward(*one), repeats, budget)
             }
-        results[name] = figures
+        elif backend == "hand_derived":
+            hand = (q @ HAND_FROM_URDF.T, qd @ HAND_FROM_URDF.T, *states[2:])
+            figures[name] = measure(hand_derived(), hand, sizes, repeats, budget)
+        else:
+            build = {"numpy_engine": numpy_engine, "numba": numba_kernels, "jax": jax_kernels}
+            figures[name] = measure(build[backend](mechanism), states, sizes, repeats, budget)
+    return figures
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Time every backend and print the JSON object; returns the exit code 0.
+
+    Each backend runs in a process of its own (``--backend``): numba's LLVM and XLA's in one
+    process hung XLA's compilation on this machine.  A backend whose package is missing
+    (jax, pinocchio) is left out.
+    """
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="one mechanism, few loops")
+    parser.add_argument("--repeats", type=int, default=7, help="timed loops; the minimum counts")
+    parser.add_argument("--backend", choices=BACKENDS, help="time this backend alone")
+    args = parser.parse_args(argv)
+    repeats = 1 if args.quick else args.repeats
+    if args.backend is not None:
+        print(json.dumps(time_backend(args.backend, args.quick, repeats)))
+        return 0
+    results: dict[str, object] = {"load_average": list(os.getloadavg()), "cpus": os.cpu_count()}
+    for backend in BACKENDS:
+        command = [sys.executable, __file__, "--backend", backend, "--repeats", str(repeats)]
+        done = subprocess.run(
+            command + (["--quick"] if args.quick else []), capture_output=True, text=True
+        )
+        if done.returncode != 0:
+            print(f"{backend}: left out ({done.stderr.strip().splitlines()[-1]})", file=sys.stderr)
+            continue
+        for name, figures in json.loads(done.stdout).items():
+            results.setdefault(name, {})[backend] = figures
     results["load_average_after"] = list(os.getloadavg())
     print(json.dumps(results, indent=1))
     return 0

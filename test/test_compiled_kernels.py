@@ -169,6 +169,12 @@ def a_cache_copy(source: Path, target: Path) -> None:
 def test_a_built_cache_is_trusted_and_a_changed_description_builds_again(
     cache: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture
 ) -> None:
+    """A copy of a built cache loads without building; a heavier five-bar builds anew.
+
+    The heavier five-bar's place in the cache first holds the shipped five-bar's module and
+    machine code, under a first line that names another key: had that module been trusted, its
+    efforts would be the shipped five-bar's.
+    """
     shipped = load_mechanism(MECHANISMS / "fivebar")
     compile_mechanism(shipped)
     a_cache_copy(cache, tmp_path / "cache")
@@ -176,31 +182,34 @@ def test_a_built_cache_is_trusted_and_a_changed_description_builds_again(
     assert not built_again(shipped, capfd)
     heavier = load_mechanism(fivebar_copy(tmp_path / "fivebar", mass="0.75"))
     assert heavier.description.digest != shipped.description.digest
-    assert compiled_path(heavier) != compiled_path(shipped)
+    old, new = compiled_path(shipped), compiled_path(heavier)
+    assert new != old
+    new.write_text(old.read_text(encoding="utf-8"), encoding="utf-8")
+    for file in (old.parent / "__pycache__").glob(f"{old.stem}.*"):
+        shutil.copy(file, file.with_name(file.name.replace(old.stem, new.stem)))
     assert built_again(heavier, capfd)
     q, qd = random_consistent_states(heavier, 7, seed=41)
     check_against_the_engine(heavier, q, qd, seed=42)
+    efforts = np.ones((7, 2))
     assert not np.allclose(
-        compile_mechanism(heavier).forward_dynamics(q, qd, np.ones((7, 2)))[0],
-        compile_mechanism(shipped).forward_dynamics(q, qd, np.ones((7, 2)))[0],
+        compile_mechanism(heavier).forward_dynamics(q, qd, efforts)[0],
+        compile_mechanism(shipped).forward_dynamics(q, qd, efforts)[0],
     )
 
 
-@pytest.mark.parametrize("damage", ["module", "machine code"])
-def test_a_corrupt_cache_is_built_again(
-    damage: str, cache: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capfd
+def test_machine_code_that_does_not_load_is_built_again(
+    cache: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture
 ) -> None:
     shipped = load_mechanism(MECHANISMS / "fivebar")
     compile_mechanism(shipped)
-    copy = tmp_path / "cache"
-    a_cache_copy(cache, copy)
-    monkeypatch.setenv("RPR_CACHE_DIR", str(copy))
+    a_cache_copy(cache, tmp_path / "cache")
+    monkeypatch.setenv("RPR_CACHE_DIR", str(tmp_path / "cache"))
     path = compiled_path(shipped)
-    if damage == "module":
-        path.write_text("# rpr_mechanism compiled kernels of another key\n", encoding="utf-8")
-    else:
-        for file in (path.parent / "__pycache__").glob(f"{path.stem}.forward_one-*.nbc"):
-            file.write_bytes(b"not numba's")
+    damaged = list((path.parent / "__pycache__").glob(f"{path.stem}.forward_one-*.nbc"))
+    assert damaged
+    for file in damaged:
+        file.write_bytes(b"not numba's")
     assert built_again(shipped, capfd)
+    assert all(file.read_bytes() != b"not numba's" for file in damaged)
     q, qd = random_consistent_states(shipped, 7, seed=51)
     check_against_the_engine(shipped, q, qd, seed=52)
