@@ -7,7 +7,8 @@ law's efforts (Eq. 3.41) and the singularity distance; one state (us per call) a
 numba (rpr_mechanism.compiled), JAX on CPU (jit of the same generated kernels, vmap for a
 batch; skipped when jax is not installed), the hand-derived 2-RPR (rpr_plant, rpr_control) and
 Pinocchio's constrained forward dynamics (one state).  Each figure is the minimum over
-``--repeats`` timed loops (the machine is shared).  Prints one JSON object; ``--quick`` times
+``--repeats`` timed loops of about 50 ms (the machine is shared; JAX: at most 3 of 10 ms,
+docs/performance.md says why).  Prints one JSON object; ``--quick`` times
 few loops of one mechanism (smoke test).
 """
 
@@ -347,6 +348,8 @@ def time_backend(backend: str, quick: bool, repeats: int) -> dict[str, dict[str,
     """The figures of one backend on every mechanism it serves (mechanism -> figures)."""
     names, sizes = (("fivebar",), (5,)) if quick else (SHIPPED, (500, 1950))
     budget = 0.001 if quick else 0.05
+    if backend == "jax" and not quick:  # longer loops hung in block_until_ready on this host
+        repeats, budget = min(repeats, 3), 0.01
     figures = {}
     for name in names:
         if backend == "hand_derived" and name != "2rpr":

@@ -40,7 +40,7 @@ from rpr_mechanism.mechanism import Mechanism
 
 __all__ = ["COMPILED_VERSION", "CompiledMechanism", "compile_mechanism", "compiled_path"]
 
-COMPILED_VERSION = "1"
+COMPILED_VERSION = "2"
 """This module's version: part of every compiled module's key, raised when the algorithms change."""
 
 _ALGORITHMS = '''
@@ -97,7 +97,7 @@ def eigen(a):
                 total += a[i, j] * a[i, j]
                 if i != j:
                     off += a[i, j] * a[i, j]
-        if off <= 1e-36 * total:
+        if off <= 1e-30 * total:
             break
         for p in range(n):
             for r in range(p + 1, n):
