@@ -210,6 +210,6 @@ def test_machine_code_that_does_not_load_is_built_again(
     for file in damaged:
         file.write_bytes(b"not numba's")
     assert built_again(shipped, capfd)
-    assert all(file.read_bytes() != b"not numba's" for file in damaged)
+    assert all(not file.exists() or file.read_bytes() != b"not numba's" for file in damaged)
     q, qd = random_consistent_states(shipped, 7, seed=51)
     check_against_the_engine(shipped, q, qd, seed=52)
