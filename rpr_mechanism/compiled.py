@@ -36,11 +36,11 @@ import numpy as np
 
 from rpr_mechanism.kernels import ENGINE_VERSION, cache_directory
 from rpr_mechanism.kinematics import ITERATIONS, POSITION_TOLERANCE, KinematicsError
-from rpr_mechanism.mechanism import Mechanism
+from rpr_mechanism.mechanism import ROW_TIE, Mechanism
 
 __all__ = ["COMPILED_VERSION", "CompiledMechanism", "compile_mechanism", "compiled_path"]
 
-COMPILED_VERSION = "2"
+COMPILED_VERSION = "3"
 """This module's version: part of every compiled module's key, raised when the algorithms change."""
 
 _ALGORITHMS = '''
@@ -319,12 +319,16 @@ def combination(g, gd):
         coefficient /= values[j] - values[0]
         for i in range(K):
             v_dot[i] -= vectors[i, j] * coefficient
-    choice = 0
-    for r in range(1, K):
-        if abs(v[r]) * (PREFER if r == PREFERRED else 1.0) > abs(v[choice]) * (
-            PREFER if choice == PREFERRED else 1.0
-        ):
-            choice = r
+    biggest = 0.0
+    for r in range(K):
+        biggest = max(biggest, abs(v[r]))
+    choice = -1
+    if PREFERRED >= 0 and abs(v[PREFERRED]) >= (1.0 - ROW_TIE) * biggest:
+        choice = PREFERRED
+    else:
+        for r in range(K):
+            if choice < 0 and abs(v[r]) >= (1.0 - ROW_TIE) * biggest:
+                choice = r
     w = v / norms
     w_dot = v_dot / norms - v * norm_rates / norms**2
     ws, ws_dot = w[choice], w_dot[choice]
@@ -460,7 +464,7 @@ def _source(mechanism: Mechanism) -> str:
         f"ACTUATED = np.array({list(mechanism.actuated)})",
         f"UNACTUATED = np.array({list(mechanism.unactuated)})",
         f"ON, OFF = np.array({list(on)}), np.array({list(off)})",
-        f"PREFERRED, PREFER = {preferred}, {1.0 + 1e-9!r}",
+        f"PREFERRED, ROW_TIE = {preferred}, {ROW_TIE!r}",
         f"HAS_LINES, LINES = {lines is not None}, np.array({ends})",
         "",
     ]

@@ -17,7 +17,6 @@ Each mechanism is compiled once per test session, into a temporary cache directo
 from __future__ import annotations
 
 import shutil
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -110,23 +109,10 @@ def check_against_the_engine(mechanism: engine.Mechanism, q, qd, seed: int) -> N
 
 
 def check_the_modified_law(mechanism: engine.Mechanism, ours, q, qd, u, u_dot) -> None:
-    """Eq. (3.41) against the engine's, the replaced row where the engine's choice is a tie.
-
-    Without a ``singular_row``, rows of equal |v_s| (Eq. 2.9) are told apart by rounding: the
-    five-bar's two unactuated rows always tie (its 2x2 Gram matrix [[1, c], [c, 1]] has the
-    eigenvectors (1, +-1) / sqrt 2).  Where preferring one row or the other changes the
-    engine's choice, the compiled efforts must be the engine's for one of the two choices.
-    """
+    """Eq. (3.41) against the engine's (the replaced row chosen by the same rule, ROW_TIE)."""
     reference = engine.modified_law_efforts(mechanism, q, qd, u, u_dot)
     scale = TOLERANCE * max(1.0, float(np.max(np.abs(reference))))
     matches = np.all(np.abs(ours - reference) <= scale, axis=-1)
-    if mechanism.singular_row is None:
-        preferring = [replace(mechanism, singular_row=r) for r in mechanism.unactuated]
-        choices = np.array([engine.singular_combination(m, q, qd)[2] for m in preferring])
-        tie = np.any(choices != choices[:1], axis=0)
-        for m in preferring:
-            other = engine.modified_law_efforts(m, q, qd, u, u_dot)
-            matches |= tie & np.all(np.abs(ours - other) <= scale, axis=-1)
     assert np.all(matches), f"{np.count_nonzero(~matches)} states differ"
 
 
