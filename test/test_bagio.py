@@ -2,179 +2,23 @@
 
 from __future__ import annotations
 
-import math
 import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
-from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
-from rosbags.typesys import Stores, get_typestore
+from support import CUSTOM, DT_NS, run_messages, write_bag
 
 from rpr_analysis.bagio import BagError, read_bag, read_messages_with_mcap
-from rpr_analysis.metrics import EFFORT_COLUMNS
 from rpr_analysis.offline import TimeSeries, simulate
-from rpr_analysis.record import offered_qos
 from rpr_analysis.scenarios import load_manipulator, load_scenario
-from rpr_interfaces.contract import ACTUATED_JOINT_NAMES, CONTROLLER_STATUS, JOINT_NAMES
-from rpr_interfaces.qos import STEP_QOS
 from rpr_interfaces.topics import (
-    PACKAGE,
-    TOPIC_CLOCK,
-    TOPIC_DESIRED_POSE,
-    TOPIC_DIAGNOSTICS,
     TOPIC_EFFORT_COMMANDS,
     TOPIC_JOINT_STATES,
-    TOPIC_POSE,
     TOPIC_TRACKING_ERROR,
     TOPIC_TYPES,
 )
-from rpr_plant.model import platform_pose
-
-TS = get_typestore(Stores.ROS2_JAZZY)
-T = TS.types
-DT_NS = 1_000_000
-CUSTOM = {"scenario": "5", "sampling": "zoh"}
-
-
-def _header(ns: int, frame_id: str = "world"):
-    stamp = T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9)
-    return T["std_msgs/msg/Header"](stamp=stamp, frame_id=frame_id)
-
-
-def _joint_state(ns: int, names, position=(), velocity=(), effort=()):
-    return T["sensor_msgs/msg/JointState"](
-        header=_header(ns),
-        name=list(names),
-        position=np.array(position, dtype=np.float64),
-        velocity=np.array(velocity, dtype=np.float64),
-        effort=np.array(effort, dtype=np.float64),
-    )
-
-
-def _pose(ns: int, x):
-    return T["geometry_msgs/msg/PoseStamped"](
-        header=_header(ns),
-        pose=T["geometry_msgs/msg/Pose"](
-            position=T["geometry_msgs/msg/Point"](x=float(x[0]), y=float(x[1]), z=0.0),
-            orientation=T["geometry_msgs/msg/Quaternion"](
-                x=0.0, y=0.0, z=math.sin(0.5 * x[2]), w=math.cos(0.5 * x[2])
-            ),
-        ),
-    )
-
-
-def _diagnostics(ns: int, name: str, level: int, message: str, values: dict[str, str]):
-    status = T["diagnostic_msgs/msg/DiagnosticStatus"](
-        level=level,
-        name=name,
-        message=message,
-        hardware_id=PACKAGE,
-        values=[T["diagnostic_msgs/msg/KeyValue"](key=k, value=v) for k, v in values.items()],
-    )
-    return T["diagnostic_msgs/msg/DiagnosticArray"](header=_header(ns, ""), status=[status])
-
-
-def run_messages(series: TimeSeries, plant):
-    """(topic, stamp, message) of a lockstep run in the order the nodes publish them."""
-    applied = np.zeros(5)
-    for k in range(len(series.t)):
-        ns = k * DT_NS
-        x = platform_pose(plant, series.q[k])
-        yield TOPIC_CLOCK, ns, T["rosgraph_msgs/msg/Clock"](clock=_header(ns).stamp)
-        yield (
-            TOPIC_JOINT_STATES,
-            ns,
-            _joint_state(ns, JOINT_NAMES, series.q[k], series.qd[k], applied),
-        )
-        yield TOPIC_POSE, ns, _pose(ns, x)
-        if k % 100 == 0:
-            yield (
-                TOPIC_DIAGNOSTICS,
-                ns,
-                _diagnostics(
-                    ns,
-                    "plant",
-                    0,
-                    "lockstep",
-                    {
-                        "mode": "lockstep",
-                        "step": str(k),
-                        "sim_time": repr(ns * 1e-9),
-                        "rejected_commands": "0",
-                        "late_commands": "0",
-                        "missing_commands": "0",
-                        "timeouts": "0",
-                    },
-                ),
-            )
-        yield (
-            TOPIC_EFFORT_COMMANDS,
-            ns,
-            _joint_state(ns, ACTUATED_JOINT_NAMES, effort=series.efforts[k]),
-        )
-        yield TOPIC_DESIRED_POSE, ns, _pose(ns, x + series.error[k])
-        ex, ey, eth = map(float, series.error[k])
-        yield (
-            TOPIC_TRACKING_ERROR,
-            ns,
-            T["geometry_msgs/msg/Vector3Stamped"](
-                header=_header(ns), vector=T["geometry_msgs/msg/Vector3"](x=ex, y=ey, z=eth)
-            ),
-        )
-        saturated = [n for n, hit in zip(EFFORT_COLUMNS, series.limited[k]) if hit]
-        yield (
-            TOPIC_DIAGNOSTICS,
-            ns,
-            _diagnostics(
-                ns,
-                CONTROLLER_STATUS,
-                1 if saturated else 0,
-                "modified" if series.mode[k] else "regular",
-                {
-                    "mode": str(int(series.mode[k])),
-                    "singularity_distance": repr(float(series.distance[k])),
-                    "saturated": ",".join(saturated),
-                    "demanded": ",".join(map(repr, series.demanded[k].tolist())),
-                    "nonfinite_count": "0",
-                },
-            ),
-        )
-        applied = np.array(
-            [series.efforts[k][0], series.efforts[k][1], 0.0, series.efforts[k][2], 0.0]
-        )
-
-
-def write_bag(
-    path: Path,
-    messages,
-    topics=tuple(TOPIC_TYPES),
-    compress: bool = True,
-    custom: dict[str, str] = CUSTOM,
-) -> dict[str, int]:
-    """A bag like rpr-record writes (MCAP, zstd chunks, version 9); the count per topic.
-
-    ``custom``: its custom_data (default: scenario 5's, as older rpr-run bags have it).
-    """
-    writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
-    if compress:
-        writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
-    for key, value in custom.items():
-        writer.set_custom_data(key, value)
-    counts = dict.fromkeys(topics, 0)
-    with writer:
-        qos = [offered_qos(STEP_QOS)]
-        connections = {
-            t: writer.add_connection(t, TOPIC_TYPES[t], typestore=TS, offered_qos_profiles=qos)
-            for t in topics
-        }
-        for topic, ns, msg in messages:
-            if topic in connections:
-                writer.write(connections[topic], ns, TS.serialize_cdr(msg, TOPIC_TYPES[topic]))
-                counts[topic] += 1
-    return counts
 
 
 @pytest.fixture(scope="module")

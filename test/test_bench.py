@@ -122,7 +122,12 @@ def test_realtime_prints_late_commands_latency_jitter_and_memory(ros_domain: int
     result = run_quick("realtime.py")
     assert_figures(result, REALTIME_KEYS)
     assert result["realtime_steps"] == 1000  # --quick: 1 s of 1 ms steps
-    assert 0.0 <= result["realtime_late_share"] <= 1.0
+    # The share is (late + missing) / (steps + 1 commands expected), printed to 4 decimals:
+    # equal to the counts' quotient to half a unit of the 4th decimal (5e-5).
+    late, missing = result["realtime_late_commands"], result["realtime_missing_commands"]
+    assert isinstance(late, int) and isinstance(missing, int) and late >= 0 and missing >= 0
+    share = (late + missing) / (result["realtime_steps"] + 1)
+    assert result["realtime_late_share"] == pytest.approx(share, rel=0, abs=5e-5)
     peak = result["peak_rss_mb"]
     assert set(peak) == NODES and all(isinstance(v, float) and v > 0.0 for v in peak.values())
 

@@ -16,10 +16,10 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from rclpy.serialization import deserialize_message, serialize_message
-from ros_messages import pose_message, stamp_from_ns
 from rosbags.typesys import Stores, get_typestore
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from support import pose_message, stamp_from_ns
 
 from rpr_interfaces.cdr import (
     CdrError,

@@ -27,8 +27,8 @@ from geometry_msgs.msg import Vector3Stamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
-from ros_messages import joint_state_message, stamp_to_ns
 from sensor_msgs.msg import JointState
+from support import DT_NS, joint_state_message, stamp_to_ns
 from visualization_msgs.msg import MarkerArray
 
 from rpr_analysis.offline import TimeSeries, simulate
@@ -63,7 +63,6 @@ from rpr_interfaces.topics import (
 from rpr_plant.markers import marker_interval
 from rpr_plant.model import ManipulatorParams, platform_pose
 
-DT_NS = 1_000_000
 WAIT_S = 15.0
 CONTROLLER_EXE = Path(sys.executable).with_name("rpr-controller")
 

@@ -16,83 +16,41 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
-import yaml
 from conftest import next_domain_id
-from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from mcap.records import Message
-from mcap.stream_reader import StreamReader
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin
 from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.typesys import Stores, get_typestore
-from test_record import Publisher, message, spin_until
+from support import (
+    DT_NS,
+    Publisher,
+    alive,
+    closed_bag_counts,
+    message,
+    messages_on_disk,
+    node_pids,
+    rows_on_disk,
+    spin_until,
+    wait_for,
+)
 
-from rpr_analysis.bagio import BagError, read_bag, read_messages_with_mcap
+from rpr_analysis.bagio import read_bag
 from rpr_analysis.record import CHUNK_BYTES, ChunkedMcapStorage, ChunkedWriter
 from rpr_interfaces.contract import JOINT_NAMES
 from rpr_interfaces.topics import TOPIC_TYPES
 
 BIN = Path(sys.prefix) / "bin"
 TOPICS = tuple(TOPIC_TYPES)
-DT_NS = 1_000_000
-
-
-def messages_on_disk(mcap: Path) -> int:
-    """Messages in the complete records of an .mcap file that may still be being written."""
-    count = 0
-    with open(mcap, "rb") as fh:
-        try:
-            for record in StreamReader(fh).records:
-                count += isinstance(record, Message)
-        except (McapError, ValueError):
-            pass
-    return count
-
-
-def rows_on_disk(bag: Path) -> int:
-    """Control steps :func:`read_bag` rebuilds from what is on disk now (0 if none yet)."""
-    try:
-        return len(read_bag(bag).series.t)
-    except BagError:
-        return 0
-
-
-def wait_for(condition: Callable[[], bool], what: str, timeout: float = 60.0) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.05)
-
-
-def closed_bag_counts(bag: Path, one_per_step: bool = True) -> dict[str, int]:
-    """Messages per topic of a cleanly closed bag; metadata.yaml, rosbags and mcap must agree.
-
-    With ``one_per_step`` (the streams of :func:`publish_steps`) every topic
-    holds the steps 0, 1, ... n-1 in order: nothing lost in the middle.
-    """
-    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    listed = {
-        e["topic_metadata"]["name"]: e["message_count"] for e in info["topics_with_message_count"]
-    }
-    counts = dict.fromkeys(listed, 0)
-    with AnyReader([bag]) as reader:
-        for connection, log_time, _ in reader.messages():
-            if one_per_step:
-                assert log_time == counts[connection.topic] * DT_NS, connection.topic
-            counts[connection.topic] += 1
-    assert counts == listed == read_messages_with_mcap(bag)
-    assert info["message_count"] == sum(counts.values())
-    return counts
 
 
 def start_recorder(bag: Path, log: Path) -> subprocess.Popen:
@@ -290,35 +248,6 @@ def test_sigkill_keeps_the_written_chunks_readable_without_metadata(
 
 
 # --- a real rpr-run ------------------------------------------------------------------------------
-
-
-def node_pids(run_pid: int) -> dict[str, int]:
-    """PIDs of rpr-run's children by node module (rpr_analysis.record, ...).
-
-    A thread of rpr-run or a child can end while it is read; what vanished is left out.
-    """
-    pids = {}
-    for task in Path(f"/proc/{run_pid}/task").iterdir():
-        try:
-            children = (task / "children").read_text().split()
-        except (FileNotFoundError, ProcessLookupError):
-            continue
-        for pid in children:
-            try:
-                argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
-            except (FileNotFoundError, ProcessLookupError):
-                continue
-            if b"-m" in argv:
-                pids[argv[argv.index(b"-m") + 1].decode()] = int(pid)
-    return pids
-
-
-def alive(pid: int) -> bool:
-    """A process exists and is not a zombie."""
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
-    except (FileNotFoundError, ProcessLookupError):
-        return False
 
 
 def _default_sigint() -> None:

@@ -31,8 +31,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-from test_bagio import run_messages
-from test_run import run_scenario
+from support import DT_NS, run_messages, run_scenario
 
 from rpr_analysis.bagio import BagError, read_bag, read_messages_with_mcap, read_raw_messages
 from rpr_analysis.offline import TimeSeries, simulate
@@ -88,7 +87,6 @@ from rpr_plant.stepping import LockstepSession, PlantSettings, Startup, StartupG
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 RNG = np.random.default_rng(16)
 DT = 1e-3
-DT_NS = 1_000_000
 WAIT_S = 30.0
 """Bound [s] on every wait for a message or a process (the machine is shared)."""
 BIN = Path(sys.executable).parent

@@ -13,11 +13,11 @@ from __future__ import annotations
 
 import re
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from support import RPR_RUN
 
 from rpr_analysis.bagio import read_bag
 from rpr_analysis.offline import simulate
@@ -33,7 +33,6 @@ from rpr_interfaces.topics import (
     TOPIC_TRACKING_ERROR,
 )
 
-RPR_RUN = str(Path(sys.executable).with_name("rpr-run"))
 SCENARIOS = ("1", "9")
 RUN_TIMEOUT = 240.0
 PER_STEP_TOPICS = (

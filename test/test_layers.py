@@ -5,11 +5,12 @@ copy of the packages with one forbidden import added (so that the check can fail
 contract on rpr_control's imports of rpr_plant lists rpr_plant's modules outside the model
 floor by name: a test checks that list against the modules on disk, so that a new module of
 rpr_plant is forbidden to rpr_control until someone decides otherwise. README's layout names
-every module of every package.
+every module of every package, and no test module imports another (helpers: test/support.py).
 """
 
 from __future__ import annotations
 
+import ast
 import configparser
 import os
 import re
@@ -109,3 +110,20 @@ def test_readme_layout_names_every_module() -> None:
         listed.setdefault(package, set()).update(re.findall(r"\b(\w+)\.py\b", text))
     for package in PACKAGES:
         assert modules(package) - listed.get(package, set()) == set(), package
+
+
+def test_no_test_module_imports_another() -> None:
+    # Shared helpers live in test/support.py (conftest.py holds the fixtures).
+    for path in sorted((ROOT / "test").glob("*.py")):
+        tree = ast.parse(path.read_text())
+        imported = {
+            alias.name
+            for node in ast.walk(tree)
+            if isinstance(node, ast.Import)
+            for alias in node.names
+        } | {
+            node.module
+            for node in ast.walk(tree)
+            if isinstance(node, ast.ImportFrom) and node.module
+        }
+        assert not {name for name in imported if name.split(".")[0].startswith("test_")}, path.name

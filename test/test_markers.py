@@ -20,29 +20,21 @@ import numpy as np
 import pytest
 from geometry_msgs.msg import PoseStamped
 from rclpy.serialization import deserialize_message, serialize_message
-from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
-from support import PARAM_SETS, consistent_states
+from support import PARAM_SETS, assert_markers_match_poses, consistent_states, recorded_messages
 from visualization_msgs.msg import Marker, MarkerArray
 
 from rpr_interfaces.cdr import header_stamp, marker_array_cdr, pose_cdr
 from rpr_interfaces.topics import (
     FRAME_ID,
     TOPIC_CLOCK,
-    TOPIC_CONTROLLER_MARKERS,
-    TOPIC_DESIRED_POSE,
     TOPIC_DIAGNOSTICS,
-    TOPIC_JOINT_STATES,
-    TOPIC_PLATFORM_MARKERS,
-    TOPIC_POSE,
-    TOPIC_SINGULARITY_DISTANCE,
 )
 from rpr_plant.geometry import CYLINDER_LENGTH, singularity_locus
 from rpr_plant.marker_messages import marker_array
 from rpr_plant.markers import (
     ACTIONS,
     CONTROLLER_NAMESPACES,
-    DEFAULT_MARKERS_RATE,
     MARKER_TYPES,
     PLANT_NAMESPACES,
     SINGULAR_COLOUR,
@@ -265,60 +257,14 @@ def test_marker_array_cdr_equals_rclpy_messages(text: str) -> None:
 REFERENCE = Path(__file__).resolve().parents[1] / "bags" / "reference" / "scenario-5"
 
 
-def recorded_messages(bag: Path) -> dict[str, list[tuple[int, object]]]:
-    """(log time [ns], message) of every topic of a bag."""
-    out: dict[str, list[tuple[int, object]]] = {}
-    with AnyReader([bag]) as reader:
-        for connection, log_time, data in reader.messages():
-            msg = reader.deserialize(data, connection.msgtype)
-            out.setdefault(connection.topic, []).append((log_time, msg))
-    return out
-
-
 @pytest.fixture(scope="module")
 def reference_messages() -> dict[str, list[tuple[int, object]]]:
     """The messages of the reference bag (scenario 5, rpr-run)."""
     return recorded_messages(REFERENCE)
 
 
-def stamp(header) -> int:
-    return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
-
-
 def test_recorded_markers_match_the_recorded_poses(reference_messages) -> None:
     assert_markers_match_poses(reference_messages)
-
-
-def assert_markers_match_poses(m: dict[str, list[tuple[int, object]]]) -> None:
-    """In a 1 s bag: P and the desired P equal the poses of the same stamp, at 50 Hz, red iff < eps.
-
-    Exact comparisons: the plant and the controller write the same floats into
-    the pose, the markers and the singularity distance.
-    """
-    poses = {t: msg.pose for t, msg in m[TOPIC_POSE]}
-    desired = {t: msg.pose for t, msg in m[TOPIC_DESIRED_POSE]}
-    distance = {t: msg.vector for t, msg in m[TOPIC_SINGULARITY_DISTANCE]}
-    joints = {t: np.array(msg.position) for t, msg in m[TOPIC_JOINT_STATES]}
-    markers_every = marker_interval(DEFAULT_MARKERS_RATE, 0.001)
-    expected = [k * 1_000_000 for k in range(0, 1001, markers_every)]
-    assert [t for t, _ in m[TOPIC_PLATFORM_MARKERS]] == expected
-    red = []
-    for t, array in m[TOPIC_PLATFORM_MARKERS]:
-        assert {stamp(marker.header) for marker in array.markers} == {t}
-        sphere = next(marker for marker in array.markers if marker.ns == "P")
-        assert sphere.pose == poses[t]
-        singular = next(mk for mk in array.markers if (mk.ns, mk.id) == ("singularity", 0))
-        d = distance[t]
-        assert d.x == singularity_distance(joints[t])
-        red.append(singular.action == Marker.ADD)
-        assert red[-1] == (d.x < d.y)
-    assert any(red) and not all(red)
-    (path_time, path), *answers = m[TOPIC_CONTROLLER_MARKERS]
-    assert path_time == 0 and [mk.ns for mk in path.markers] == ["desired_path"]
-    assert [t for t, _ in answers] == expected
-    for t, array in answers:
-        sphere = next(marker for marker in array.markers if marker.id == 1)
-        assert sphere.ns == "desired_pose" and sphere.pose == desired[t]
 
 
 def test_every_recorded_frame_is_base_link(reference_messages) -> None:

@@ -449,11 +449,14 @@ def test_thesis_initial_pose():
     # The projection moves theta2, zeta2 by no more than the printed rounding.
     assert abs(qc[2] - q[2]) < 1e-3 and abs(qc[3] - q[3]) < 1e-3
     x = platform_pose(p, qc)
-    # Measured: x_P = 0.75003 m, y_P = 0.89996 m, theta3 = 317.997 deg, i.e.
+    # Measured: x_P = 0.75003 m, y_P = 0.89996 m, theta3 = 317.9976 deg, i.e.
     # the 3-decimal values hold to 5e-4 m (half a unit of the last digit).
     assert x[0] == pytest.approx(0.750, abs=5e-4)
     assert x[1] == pytest.approx(0.900, abs=5e-4)
-    assert math.degrees(x[2]) == pytest.approx(318.0, abs=0.5)
+    # theta3 is the joint value itself (Eq. 4.7), kept by the projection; 318 deg rounded to
+    # 4 decimals in rad is within 5e-5 rad = 0.0029 deg of it (5.5501 rad = 317.9976 deg).
+    assert x[2] == q[4]
+    assert math.degrees(x[2]) == pytest.approx(318.0, abs=math.degrees(5e-5))
     assert abs(x[0] - 0.795) > 0.04  # not the printed x_P0
 
 

@@ -142,9 +142,24 @@ def test_series_layout() -> None:
         and series.efforts.shape == (1001, 3)
     )
     np.testing.assert_allclose(series.t, np.arange(1001) * 1e-3, atol=1e-15)
-    # the initial error of the mispositioned start (thesis-notes item 2): about 50 mm, 16 mm, 2 deg
+    # The initial error of the mispositioned start (thesis-notes item 2), x_d(0) - x(q0),
+    # with x(q0) from Eqs. (4.5)-(4.7) written out: x_P = zeta1 cos theta1 + c cos(theta3 +
+    # alpha), y_P likewise with sin; the projection onto the loop closure keeps theta1, zeta1
+    # and theta3, so this holds to round-off (1e-15 on O(1) terms; 1e-12 asked).
+    theta1, zeta1, _, _, theta3 = load_scenarios()["9"].initial_q
+    p = load_manipulator()
+    start = np.array(
+        [
+            zeta1 * np.cos(theta1) + p.c * np.cos(theta3 + p.alpha),
+            zeta1 * np.sin(theta1) + p.c * np.sin(theta3 + p.alpha),
+            theta3,
+        ]
+    )
+    desired = np.array([0.8, 0.916, np.radians(320.0)])  # the path's first pose
+    np.testing.assert_allclose(series.error[0], desired - start, rtol=0, atol=1e-12)
+    # ... which is the note's "about 50 mm, 16 mm, 2 deg" to its rounding (half a unit).
     np.testing.assert_allclose(
-        series.error[0] * [1e3, 1e3, 57.29577951308232], [50, 16, 2], atol=1.0
+        series.error[0] * [1e3, 1e3, np.degrees(1.0)], [50, 16, 2], rtol=0, atol=0.5
     )
 
 

@@ -25,8 +25,8 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
-from ros_messages import joint_state_message
 from sensor_msgs.msg import JointState
+from support import DT_NS, joint_state_message
 
 from rpr_analysis import report
 from rpr_analysis.bagio import ParameterChange, RecordedRun, read_bag, read_messages_with_mcap
@@ -45,7 +45,6 @@ from rpr_interfaces.topics import (
     TOPIC_TRACKING_ERROR,
 )
 
-DT_NS = 1_000_000
 WAIT_S = 30.0
 STEPS = 560
 TIGHT = [20.0, 40.0, 60.0]

@@ -247,9 +247,27 @@ def test_path_parameters_are_validated(build, message):
 # ---------------------------------------------------------------------------
 
 
+def leg_lengths(p, path, s: np.ndarray) -> np.ndarray:
+    """zeta1 = |B - A| and zeta2 = |D - C| along the path, shape (N, 2), from the pose alone.
+
+    A = (0, 0), B = P - c e^{j(theta3 + alpha)}, C = (a, 0), D = B + b e^{j theta3}.
+    """
+    x = path.pose(s)
+    b_point = x[:, 0] + 1j * x[:, 1] - p.c * np.exp(1j * (x[:, 2] + p.alpha))
+    d_point = b_point + p.b * np.exp(1j * x[:, 2])
+    return np.stack((np.abs(b_point), np.abs(d_point - p.a)), axis=-1)
+
+
 @pytest.mark.parametrize("path", PATHS)
 def test_example_paths_are_in_the_workspace(path):
-    check_workspace(DEFAULT, path)
+    # Accepted (returns None) with the legs, sampled every ~0.1 mm independently, well above
+    # zero; and refused once the smallest accepted leg length is raised 1 % above their
+    # shortest, so the acceptance is the legs' doing, not a check that never looks.
+    shortest = leg_lengths(DEFAULT, path, np.linspace(0.0, path.length, 15001)).min()
+    assert shortest > 0.05
+    assert check_workspace(DEFAULT, path) is None
+    with pytest.raises(ValueError, match=r"leg \d length zeta\d falls to"):
+        check_workspace(DEFAULT, path, min_leg=1.01 * shortest)
 
 
 @pytest.mark.parametrize("p", [DEFAULT, OTHER], ids=["default", "other"])

@@ -250,10 +250,23 @@ def test_reference_crossings_are_on_the_minimum_jerk_law():
 
 
 def test_check_time_law_accepts_the_thesis_laws_and_a_piecewise_one():
-    check_time_law(cubic_time_law(1.5, 1.0), 1.5)
-    check_time_law(PolynomialTimeLaw((0.0, 0.0, *THESIS_SEXTIC), 1.0), 1.5)
-    check_time_law(minimum_jerk_time_law(0.3, 2.0), 0.3)
-    check_time_law(plan_time_law(DEFAULT, ARC, 1.0).law, ARC.length)
+    laws = [
+        (cubic_time_law(1.5, 1.0), 1.5),
+        (PolynomialTimeLaw((0.0, 0.0, *THESIS_SEXTIC), 1.0), 1.5),
+        (minimum_jerk_time_law(0.3, 2.0), 0.3),
+        (plan_time_law(DEFAULT, ARC, 1.0).law, ARC.length),
+    ]
+    for law, length in laws:
+        # Independently of the validator: monotone and within [0, L] on a grid of 7919 points
+        # (a prime, not the validator's), ending at L at rest, to round-off (1e-12).
+        samples = np.array([law.evaluate(t) for t in np.linspace(0.0, law.duration, 7919)])
+        assert samples[:, 1].min() >= -1e-12
+        assert samples[:, 0].min() >= -1e-12 and samples[:, 0].max() <= length + 1e-12
+        np.testing.assert_allclose(law.evaluate(law.duration)[:2], [length, 0.0], atol=1e-12)
+        assert check_time_law(law, length) is None
+        # ... and the same law is refused for a path 1 % longer (it ends short of it).
+        with pytest.raises(ValueError, match="instead of L"):
+            check_time_law(law, 1.01 * length)
 
 
 def test_check_time_law_rejects_a_law_that_runs_backwards():

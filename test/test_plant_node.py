@@ -25,9 +25,9 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from ros_messages import effort_command_message, pose_message, stamp_from_ns, stamp_to_ns
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from support import DT_NS, effort_command_message, pose_message, stamp_from_ns, stamp_to_ns
 from visualization_msgs.msg import Marker, MarkerArray
 
 from rpr_interfaces.cdr import effort_command_cdr
@@ -55,7 +55,6 @@ from rpr_plant.plant_parameters import DEFAULT_INITIAL_Q
 
 PLANT = Path(sys.executable).with_name("rpr-plant")
 DT = 1e-3
-DT_NS = 1_000_000
 DIAGNOSTIC_KEYS = {
     "mode",
     "step",

@@ -8,13 +8,19 @@ thread's policy before, inside and after the block.  Only the loop and the
 reception thread may be FIFO: a FIFO asynchronous writer thread
 busy-waiting for a lock held by the preempted loop thread hung realtime runs
 (docs/performance.md).  Whether the request is granted depends on the
-machine (CAP_SYS_NICE); both outcomes are checked for what they promise.
+machine (CAP_SYS_NICE or an rtprio limit): which outcome to expect is found
+independently, by a child that calls sched_setscheduler itself, and the refused
+outcome is also produced on purpose, in a child without CAP_SYS_NICE and with
+RLIMIT_RTPRIO 0 (util-linux ``setpriv``), so both branches are checked each on
+its own.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import resource
+import shutil
 import subprocess
 import sys
 
@@ -55,29 +61,59 @@ FIFO = os.SCHED_FIFO | os.SCHED_RESET_ON_FORK
 """The policy of a FIFO thread as the kernel reports it (with the reset-on-fork flag)."""
 
 
-def probe(priority: int) -> dict:
-    """Policies [main, reception, async writer(, started inside)] before, inside, after."""
-    done = subprocess.run(
-        [sys.executable, "-c", PROBE, str(priority)],
+SETPRIV = shutil.which("setpriv")
+REFUSED = [SETPRIV, "--bounding-set=-sys_nice", "--inh-caps=-sys_nice"]
+"""A command prefix that runs the child without CAP_SYS_NICE (RLIMIT_RTPRIO 0 is set too)."""
+CAN_FIFO = "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))"
+"""The independent test: may a child of ours switch itself to SCHED_FIFO priority 50?"""
+
+
+def no_rtprio() -> None:
+    """In the child before exec: no realtime priority through the rlimit either."""
+    resource.setrlimit(resource.RLIMIT_RTPRIO, (0, 0))
+
+
+def child(code: str, *args: str, refused: bool = False) -> subprocess.CompletedProcess:
+    """``python -c CODE ARGS`` as this process's child, or one that may not use SCHED_FIFO."""
+    return subprocess.run(
+        [*(REFUSED if refused else []), sys.executable, "-c", code, *args],
         capture_output=True,
         text=True,
         timeout=30,
-        check=True,
+        preexec_fn=no_rtprio if refused else None,
     )
+
+
+def probe(priority: int, refused: bool = False) -> dict:
+    """Policies [main, reception, async writer(, started inside)] before, inside, after."""
+    done = child(PROBE, str(priority), refused=refused)
+    assert done.returncode == 0, done.stderr
     return json.loads(done.stdout)
 
 
 def test_only_the_loop_and_reception_threads_run_fifo_inside_the_block() -> None:
+    if child(CAN_FIFO).returncode != 0:
+        pytest.skip("this machine refuses SCHED_FIFO to the tests (no CAP_SYS_NICE, no rtprio)")
     seen = probe(50)
     assert seen["before"] == [NORMAL] * 3 and seen["after"] == [NORMAL] * 4
-    if seen["outcome"].startswith("could not"):  # no CAP_SYS_NICE here: nothing changes
-        assert seen["inside"] == [NORMAL] * 4 and "normal scheduling" in seen["outcome"]
-    else:
-        assert seen["outcome"] == (
-            "SCHED_FIFO priority 50 for the loop thread and 1 message reception thread(s); "
-            "the other threads keep the normal scheduler"
-        )
-        assert seen["inside"] == [FIFO, FIFO, NORMAL, NORMAL]
+    assert seen["outcome"] == (
+        "SCHED_FIFO priority 50 for the loop thread and 1 message reception thread(s); "
+        "the other threads keep the normal scheduler"
+    )
+    assert seen["inside"] == [FIFO, FIFO, NORMAL, NORMAL]
+
+
+@pytest.mark.skipif(SETPRIV is None, reason="needs util-linux setpriv to drop CAP_SYS_NICE")
+def test_without_the_right_to_fifo_nothing_changes_and_the_outcome_says_why() -> None:
+    refusal = child(CAN_FIFO, refused=True)
+    assert refusal.returncode != 0 and "PermissionError" in refusal.stderr  # the premise
+    seen = probe(50, refused=True)
+    assert seen["before"] == [NORMAL] * 3 and seen["after"] == [NORMAL] * 4
+    assert seen["inside"] == [NORMAL] * 4
+    assert seen["outcome"] == (
+        "could not use SCHED_FIFO priority 50 (Operation not permitted: needs CAP_SYS_NICE "
+        "or an rtprio limit); normal scheduling"
+    )
 
 
 @pytest.mark.parametrize(

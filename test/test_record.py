@@ -6,7 +6,6 @@ import json
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -15,50 +14,34 @@ import yaml
 from mcap.reader import make_reader
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.parameter import Parameter
-from ros_messages import (
-    clock_message,
-    diagnostics_message,
-    effort_command_message,
-    joint_state_message,
-    marker_array_message,
-    pose_message,
-    vector3_message,
-)
 from rosbags.highlevel import AnyReader
+from support import (
+    DT_NS,
+    PUBLISHED_STEPS,
+    Publisher,
+    message,
+    spin_until,
+)
 
 from rpr_analysis.bagio import read_messages_with_mcap
-from rpr_analysis.record import RecorderError, RecorderNode, message_class
+from rpr_analysis.record import RecorderError, RecorderNode
 from rpr_interfaces.contract import (
     EVENT_FINISHED,
     EVENT_MATCHED,
     EVENT_STARTED,
     EXIT_OK,
-    OK,
     parse_event,
 )
 from rpr_interfaces.node_kit import ParameterError
 from rpr_interfaces.qos import STEP_QOS
 from rpr_interfaces.topics import (
     TOPIC_CLOCK,
-    TOPIC_CONTROLLER_MARKERS,
-    TOPIC_DESIRED_POSE,
-    TOPIC_DIAGNOSTICS,
     TOPIC_EFFORT_COMMANDS,
     TOPIC_JOINT_STATES,
-    TOPIC_PLATFORM_MARKERS,
-    TOPIC_POSE,
-    TOPIC_SINGULARITY_DISTANCE,
-    TOPIC_TRACKING_ERROR,
-    TOPIC_TRUE_JOINT_STATES,
     TOPIC_TYPES,
 )
-from rpr_plant.markers import desired_pose_markers, plant_markers
-from rpr_plant.model import ManipulatorParams
 
-N = 40
-DT_NS = 1_000_000
 CUSTOM = {"scenario": "5", "note": "a=b"}
 RPR_RECORD = Path(sys.prefix) / "bin" / "rpr-record"
 INFINITE = {"sec": 9223372036, "nsec": 854775807}
@@ -78,80 +61,11 @@ OFFERED_QOS = [
 """Jazzy's rosbag2 (metadata version 9) spelling of STEP_QOS as offered by Fast DDS."""
 
 
-Q_MARKERS = np.array([1.0439, 1.1960, 1.7023, 0.7729, 5.5501])
-"""Joints drawn by the markers (the thesis' initial pose; the loop closure does not matter)."""
-
-
 def log_stamp(topic: str, msg) -> object:
     """The stamp a message is logged at: its header's, a Clock's time, a MarkerArray's markers'."""
     if topic == TOPIC_CLOCK:
         return msg.clock
     return msg.markers[0].header.stamp if hasattr(msg, "markers") else msg.header.stamp
-
-
-def message(topic: str, k: int):
-    """Message k of a topic, built like the nodes build it, stamped k * 1 ms."""
-    ns = k * DT_NS
-    x = np.array([0.1 * k, 0.2, 0.01 * k])
-    return {
-        TOPIC_JOINT_STATES: lambda: joint_state_message(
-            ns, np.arange(5.0) + k, np.arange(5.0) - k, np.zeros(5)
-        ),
-        TOPIC_TRUE_JOINT_STATES: lambda: joint_state_message(
-            ns, np.arange(5.0) + k, np.arange(5.0) - k, np.zeros(5)
-        ),
-        TOPIC_EFFORT_COMMANDS: lambda: effort_command_message(ns, np.array([k, 2.0 * k, 3.0 * k])),
-        TOPIC_CLOCK: lambda: clock_message(ns),
-        TOPIC_POSE: lambda: pose_message(ns, x),
-        TOPIC_DESIRED_POSE: lambda: pose_message(ns, x + 0.001),
-        TOPIC_TRACKING_ERROR: lambda: vector3_message(ns, np.array([1e-3, -2e-3, 3e-3 * k])),
-        TOPIC_SINGULARITY_DISTANCE: lambda: vector3_message(ns, np.array([0.1 * k, 0.01, 0.02])),
-        TOPIC_PLATFORM_MARKERS: lambda: marker_array_message(
-            ns, plant_markers(ManipulatorParams(), Q_MARKERS + 0.001 * k, 0.01)
-        ),
-        TOPIC_CONTROLLER_MARKERS: lambda: marker_array_message(
-            ns, desired_pose_markers(ManipulatorParams(), x)
-        ),
-        TOPIC_DIAGNOSTICS: lambda: diagnostics_message(
-            ns,
-            "controller",
-            OK,
-            "regular",
-            {
-                "mode": 0,
-                "singularity_distance": repr(0.5),
-                "saturated": "",
-                "demanded": "1.0,2.0,3.0",
-                "nonfinite_count": 0,
-            },
-        ),
-    }[topic]()
-
-
-class Publisher(Node):
-    """One publisher per topic of the system."""
-
-    def __init__(self, context) -> None:
-        super().__init__("test_publisher", context=context)
-        self.pubs = {
-            topic: self.create_publisher(message_class(msgtype), topic, STEP_QOS)
-            for topic, msgtype in TOPIC_TYPES.items()
-        }
-
-    def matched(self) -> bool:
-        return all(p.get_subscription_count() >= 1 for p in self.pubs.values())
-
-    def publish_all(self) -> None:
-        for k in range(N):
-            for topic, pub in self.pubs.items():
-                pub.publish(message(topic, k))
-
-
-def spin_until(executor, condition, timeout: float = 30.0) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        assert time.monotonic() < deadline, "timed out"
-        executor.spin_once(timeout_sec=0.05)
 
 
 def installed_type_hash(msgtype: str) -> str:
@@ -165,12 +79,12 @@ def check_bag(path: Path) -> None:
     info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert info["version"] == 9 and info["storage_identifier"] == "mcap"
     assert info["custom_data"] == CUSTOM
-    assert info["message_count"] == N * len(TOPIC_TYPES)
+    assert info["message_count"] == PUBLISHED_STEPS * len(TOPIC_TYPES)
     listed = {e["topic_metadata"]["name"]: e for e in info["topics_with_message_count"]}
     assert set(listed) == set(TOPIC_TYPES)
     for topic, entry in listed.items():
         meta = entry["topic_metadata"]
-        assert entry["message_count"] == N
+        assert entry["message_count"] == PUBLISHED_STEPS
         assert meta["type"] == TOPIC_TYPES[topic]
         assert meta["serialization_format"] == "cdr"
         assert meta["offered_qos_profiles"] == OFFERED_QOS
@@ -190,7 +104,7 @@ def check_bag(path: Path) -> None:
                 np.testing.assert_array_equal(msg.effort, [k, 2.0 * k, 3.0 * k])
                 assert len(msg.position) == len(msg.velocity) == 0
             counts[connection.topic] += 1
-    assert counts == dict.fromkeys(TOPIC_TYPES, N)
+    assert counts == dict.fromkeys(TOPIC_TYPES, PUBLISHED_STEPS)
     assert read_messages_with_mcap(path) == counts
 
     with open(next(path.glob("*.mcap")), "rb") as fh:
@@ -234,8 +148,8 @@ def test_records_every_message_in_process(ros_context, tmp_path, capsys):
         # the plant after the controller's).
         spin_until(executor, lambda: not recorder.unmatched)
         publisher.publish_all()
-        spin_until(executor, lambda: all(n == N for n in recorder.counts.values()))
-        assert recorder.close() == dict.fromkeys(TOPIC_TYPES, N)
+        spin_until(executor, lambda: all(n == PUBLISHED_STEPS for n in recorder.counts.values()))
+        assert recorder.close() == dict.fromkeys(TOPIC_TYPES, PUBLISHED_STEPS)
     finally:
         executor.shutdown()
         publisher.destroy_node()
@@ -310,7 +224,10 @@ def test_subprocess_closes_the_bag_on_signal(ros_context, tmp_path, signum):
         executor.shutdown()
         publisher.destroy_node()
     log = (tmp_path / "err.txt").read_text()
-    assert "Traceback" not in log and f"bag {bag} closed: {N * len(TOPIC_TYPES)} messages" in log
+    assert (
+        "Traceback" not in log
+        and f"bag {bag} closed: {PUBLISHED_STEPS * len(TOPIC_TYPES)} messages" in log
+    )
     check_bag(bag)
     out = events((tmp_path / "out.txt").read_text())
     assert [e.kind for e in out] == [EVENT_STARTED] + [EVENT_MATCHED] * len(TOPIC_TYPES) + [
@@ -319,8 +236,10 @@ def test_subprocess_closes_the_bag_on_signal(ros_context, tmp_path, signum):
     assert out[0]["bag"] == str(bag) and out[0]["topics"] == list(TOPIC_TYPES)
     assert sorted(e["topic"] for e in out[1:-1]) == sorted(TOPIC_TYPES)
     finished = out[-1]
-    assert finished["code"] == EXIT_OK and finished["messages"] == N * len(TOPIC_TYPES)
-    assert finished["counts"] == dict.fromkeys(TOPIC_TYPES, N)
+    assert finished["code"] == EXIT_OK and finished["messages"] == PUBLISHED_STEPS * len(
+        TOPIC_TYPES
+    )
+    assert finished["counts"] == dict.fromkeys(TOPIC_TYPES, PUBLISHED_STEPS)
 
 
 def test_help_exits_0():

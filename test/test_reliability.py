@@ -26,14 +26,17 @@ import pytest
 import yaml
 from conftest import next_domain_id
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin
-from test_bagio import TS, run_messages
-from test_durability import (
+from support import (
+    TS,
     alive,
     closed_bag_counts,
+    line_scenario_file,
     messages_on_disk,
     node_pids,
     rows_on_disk,
+    run_messages,
     wait_for,
+    write_recorded_bag,
 )
 
 from rpr_analysis import bagio, cli, record, run, sweep
@@ -68,19 +71,6 @@ def one_error_line(done: subprocess.CompletedProcess, prog: str) -> str:
     assert "Traceback" not in err and len(err.splitlines()) == 1, err
     assert err.startswith(f"{prog}: error: "), err
     return err
-
-
-def line_scenario_file(path: Path, scenario: str, duration: float) -> Path:
-    """Write a scenario file holding ``scenario``: the first 0.3 m of the thesis' line, cubic.
-
-    ``duration`` [s]; the time law's midpoint is half of it.  The run never nears the
-    singularity.
-    """
-    data = read_yaml(config_dir() / "scenarios.yaml")
-    defaults = dict(data["defaults"], duration=duration, t_d=duration / 2, trajectory="cubic")
-    defaults["path"] = dict(defaults["path"], length=0.3)
-    path.write_text(yaml.safe_dump({"defaults": defaults, "scenarios": {scenario: {}}}))
-    return path
 
 
 @pytest.fixture(scope="module")
@@ -496,40 +486,6 @@ def test_a_full_disk_during_a_run_is_one_line_and_leaves_a_readable_bag(
 
 
 # --- item 4: truncated bags ----------------------------------------------------------------------
-
-
-def write_recorded_bag(
-    path: Path,
-    steps: int | None = None,
-    duration: str = "1.0",
-    scenario: str = "5",
-    custom: dict[str, str] | None = None,
-) -> None:
-    """A scenario (5: 1001 states) written as the recorder writes it, its first ``steps`` only.
-
-    ``custom``: custom_data besides the scenario id, mode, duration and dt.
-    """
-    series = simulate(load_scenario(scenario), load_manipulator(), "zoh")
-    writer = record.ChunkedWriter(path, version=9, storage_plugin=StoragePlugin.MCAP)
-    writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
-    for key, value in {
-        "scenario": scenario,
-        "mode": "lockstep",
-        "duration": duration,
-        "dt": "0.001",
-        **(custom or {}),
-    }.items():
-        writer.set_custom_data(key, value)
-    writer.open()
-    qos = [record.offered_qos(STEP_QOS)]
-    connections = {
-        t: writer.add_connection(t, TOPIC_TYPES[t], typestore=TS, offered_qos_profiles=qos)
-        for t in TOPIC_TYPES
-    }
-    for topic, ns, msg in run_messages(series, load_manipulator()):
-        if steps is None or ns < steps * 1_000_000:
-            writer.write(connections[topic], ns, TS.serialize_cdr(msg, TOPIC_TYPES[topic]))
-    writer.close()
 
 
 def killed_recorder_bag(tmp_path: Path) -> Path:

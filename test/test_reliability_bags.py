@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from test_reliability import write_recorded_bag
+from support import write_recorded_bag
 
 from rpr_analysis import metrics, report, tables
 from rpr_analysis.bagio import BagError, read_bag, read_raw_messages

@@ -23,7 +23,7 @@ from pathlib import Path
 import pytest
 import yaml
 from conftest import next_domain_id
-from test_reliability import line_scenario_file
+from support import line_scenario_file
 
 from rpr_analysis import report, run
 from rpr_analysis.bagio import read_bag

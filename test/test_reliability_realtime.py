@@ -25,7 +25,7 @@ import pytest
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.typesys import Stores, get_typestore
-from test_reliability import line_scenario_file
+from support import line_scenario_file
 
 from rpr_analysis import run, sim
 from rpr_analysis.bagio import RecordedRun

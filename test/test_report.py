@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_bagio import run_messages, write_bag
+from support import run_messages, write_bag
 
 from rpr_analysis import plots, report, sim
 from rpr_analysis.bagio import read_bag

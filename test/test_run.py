@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from test_markers import assert_markers_match_poses, recorded_messages
+from support import RPR_RUN, assert_markers_match_poses, recorded_messages, run_scenario
 
 from rpr_analysis.bagio import read_bag, read_messages_with_mcap
 from rpr_analysis.cli import PROGRESS_PERIOD_LOG, Progress
@@ -40,7 +40,6 @@ from rpr_interfaces.contract import (
 )
 from rpr_interfaces.topics import RECORDED_TOPIC_TYPES, TOPIC_TRUE_JOINT_STATES, TOPIC_TYPES
 
-RPR_RUN = str(Path(sys.executable).with_name("rpr-run"))
 PER_STEP_TOPICS = [
     "/joint_states",
     "/effort_commands",
@@ -49,41 +48,6 @@ PER_STEP_TOPICS = [
     "/platform/desired_pose",
     "/controller/tracking_error",
 ]
-
-
-def run_scenario(
-    root: Path, sid: str, *options: str
-) -> tuple[Path, subprocess.CompletedProcess, Path]:
-    """A lockstep rpr-run of scenario ``sid`` below ``root``: the bag, the process, its workdir.
-
-    ``options``: more of rpr-run's options.
-    """
-    from conftest import next_domain_id
-
-    bag = root / f"scenario-{sid}"
-    temp = root / f"tmp-{sid}"
-    temp.mkdir()
-    done = subprocess.run(
-        [
-            RPR_RUN,
-            "--scenario",
-            sid,
-            "--bag",
-            str(bag),
-            "--quiet",
-            "--keep-logs",
-            "--domain-id",
-            str(next_domain_id()),
-            *options,
-        ],
-        capture_output=True,
-        text=True,
-        timeout=240,
-        env=dict(os.environ, TMPDIR=str(temp)),
-    )
-    assert done.returncode == 0, done.stderr
-    (workdir,) = temp.glob("rpr-run-*")
-    return bag, done, workdir
 
 
 @pytest.fixture(scope="module")

@@ -22,9 +22,8 @@ import pytest
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from ros_messages import stamp_to_ns
 from sensor_msgs.msg import JointState
-from test_bagio import run_messages, write_bag
+from support import run_messages, stamp_to_ns, write_bag
 
 from rpr_analysis.bagio import BagError, read_bag
 from rpr_analysis.offline import Uncertainty, controller_model, simulate

@@ -17,6 +17,7 @@ import sys
 
 import numpy as np
 import pytest
+from support import DT_NS
 
 from rpr_interfaces.contract import ERROR, EXIT_FAILURE, EXIT_OK, OK, WARN
 from rpr_plant.dynamics import rk4_step
@@ -40,7 +41,6 @@ from rpr_plant.stepping import (
 )
 
 DT = 1e-3
-DT_NS = 1_000_000
 Q0 = (1.0439, 1.1960, 1.7023, 0.7729, 5.5501)
 MODEL = ManipulatorParams().to_dict()
 

@@ -44,8 +44,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
-from ros_messages import stamp_to_ns
 from sensor_msgs.msg import JointState
+from support import DT_NS, stamp_to_ns
 
 from rpr_analysis.bagio import read_raw_messages
 from rpr_analysis.scenarios import (
@@ -63,7 +63,6 @@ from rpr_plant.plant_node import PlantNode
 from rpr_plant.stepping import FLUSH_TIMEOUT
 
 BIN = Path(sys.executable).parent
-DT_NS = 1_000_000
 SCENARIO = "1"
 KILL_AFTER_LOCKSTEP = 0.2
 """Simulated time [s] seen on /joint_states before the lockstep controller is killed."""
