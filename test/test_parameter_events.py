@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rclpy
+from conftest import worker_domains
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -130,7 +131,7 @@ def record_tuned_run(context: rclpy.Context, bag: Path) -> None:
 def tuned_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The bag of one tuned run, on a private domain (as conftest's ros_context, once)."""
     bag = tmp_path_factory.mktemp("tuned") / "bag"
-    with allocate_domain() as lease, pytest.MonkeyPatch.context() as env:
+    with allocate_domain(candidates=worker_domains()) as lease, pytest.MonkeyPatch.context() as env:
         env.setenv("ROS_DOMAIN_ID", str(lease.domain))
         env.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         context = rclpy.Context()
