@@ -209,12 +209,10 @@ def diagnostics_message(
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 
-
 _TYPES = TS.types
 
-
 DT_NS = 1_000_000
-
+"""The control period of the runs and message streams of the tests [ns]."""
 
 CUSTOM = {"scenario": "5", "sampling": "zoh"}
 
@@ -405,6 +403,7 @@ def write_recorded_bag(
 
 
 PUBLISHED_STEPS = 40
+"""Messages per topic that :class:`Publisher` publishes."""
 
 
 _Q_MARKERS = np.array([1.0439, 1.1960, 1.7023, 0.7729, 5.5501])
@@ -470,6 +469,7 @@ class Publisher(Node):
 
 
 def spin_until(executor, condition, timeout: float = 30.0) -> None:
+    """Spin ``executor`` until ``condition()`` holds; fail after ``timeout`` [s]."""
     deadline = time.monotonic() + timeout
     while not condition():
         assert time.monotonic() < deadline, "timed out"
@@ -577,6 +577,7 @@ def rows_on_disk(bag: Path) -> int:
 
 
 def wait_for(condition: Callable[[], bool], what: str, timeout: float = 60.0) -> None:
+    """Poll ``condition()`` every 50 ms until it holds; fail naming ``what`` after ``timeout``."""
     deadline = time.monotonic() + timeout
     while not condition():
         assert time.monotonic() < deadline, f"timed out waiting for {what}"
