@@ -24,8 +24,11 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml | $(PY)
 	$(PY) -m pip install --no-build-isolation -e .
 	touch $(STAMP)
 
+# Two pytest-xdist workers; each test module runs whole on one worker (--dist loadfile), so
+# that its module-scoped ROS runs are made once. Each worker has its own ROS domain ids
+# (test/conftest.py).
 test: install
-	$(PY) -m pytest -q test
+	$(PY) -m pytest -q -n 2 --dist loadfile test
 
 run: install
 	$(VENV)/bin/rpr-run --scenario 5

@@ -71,7 +71,13 @@ def test_colcon_layout() -> None:
     ):
         assert needle in setup
     packages = sorted(p.parent.name for p in ROOT.glob("*/__init__.py"))
-    assert packages == ["rpr_analysis", "rpr_control", "rpr_interfaces", "rpr_plant"]
+    assert packages == [
+        "rpr_analysis",
+        "rpr_control",
+        "rpr_interfaces",
+        "rpr_mechanism",
+        "rpr_plant",
+    ]
     for package in packages:  # colcon and pip both install every package
         assert f'"{package}"' in setup, package
     pkg = ET.parse(ROOT / "package.xml").getroot()

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from conftest import next_domain_id
+from conftest import next_domain_id, worker_domains
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin
 from support import (
     TS,
@@ -324,19 +324,24 @@ def test_a_ros_node_binds_the_ports_of_its_domain(ros_context) -> None:
 @pytest.mark.timeout(180)
 def test_a_requested_domain_with_a_stray_node_is_refused_naming_it(tmp_path: Path) -> None:
     """Issue item 2: a stray plant on the domain; rpr-run refuses before it starts anything."""
-    domain = next_domain_id()
+    # The domain stays locked until the stray node is up: from then on its DDS ports keep other
+    # allocations (which probe the ports) off the domain, and rpr-run may lock it.
+    lease = run.allocate_domain(candidates=worker_domains())
+    domain = lease.domain
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     stray = subprocess.Popen(
         [sys.executable, "-c", STRAY_PLANT], env=env, stdout=subprocess.PIPE, text=True
     )
     try:
         assert stray.stdout.readline() == "ready\n"  # its node exists
+        lease.release()
         done = tool("rpr-run", "--scenario", "1", "--domain-id", domain, "--quiet", cwd=tmp_path)
         assert done.returncode == 2, done.stderr
         err = one_error_line(done, "rpr-run")
         assert f"ROS domain {domain} is in use outside rpr-run: node /plant" in err, err
         assert "publishes /joint_states" in err, err
     finally:
+        lease.release()
         stray.kill()
         stray.wait()
         stray.stdout.close()
