@@ -11,8 +11,11 @@ take it in between.
 
 from __future__ import annotations
 
+import fcntl
+import json
 import os
 import random
+from pathlib import Path
 
 import pytest
 
@@ -66,3 +69,37 @@ def ros_context(ros_domain: int):
         yield context
     finally:
         context.try_shutdown()
+
+
+@pytest.fixture(scope="session")
+def scenario_5_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str, str, Path]:
+    """One lockstep rpr-run of scenario 5 for the whole session, every xdist worker included.
+
+    The bag, what rpr-run printed on stdout and on stderr, and its work directory (the
+    nodes' files); the tests only read them.  The first worker to ask makes the run under
+    a lock in the session's directory (shared by its workers), the others wait and read it.
+    """
+    from support import run_scenario
+
+    root = tmp_path_factory.getbasetemp()
+    if "PYTEST_XDIST_WORKER" in os.environ:
+        root = root.parent  # this session's directory, not a worker's
+    root = root / "scenario-5-run"
+    root.mkdir(exist_ok=True)
+    with open(root / "lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        made = root / "run.json"
+        if not made.exists():
+            bag, done, workdir = run_scenario(root, "5")
+            made.write_text(
+                json.dumps(
+                    {
+                        "bag": str(bag),
+                        "stdout": done.stdout,
+                        "stderr": done.stderr,
+                        "workdir": str(workdir),
+                    }
+                )
+            )
+        run = json.loads(made.read_text())
+    return Path(run["bag"]), run["stdout"], run["stderr"], Path(run["workdir"])

@@ -645,9 +645,10 @@ def rpr_run(root: Path, interface: str) -> tuple[Path, Path]:
 
 
 @pytest.mark.timeout(600)
-def test_forward_command_run_equals_the_joint_state_run(tmp_path: Path) -> None:
+def test_forward_command_run_equals_the_joint_state_run(tmp_path: Path, scenario_5_run) -> None:
     forward_bag, workdir = rpr_run(tmp_path, FORWARD_COMMAND)
-    stamped_bag, _ = rpr_run(tmp_path, "joint_state")
+    stamped_bag, _, stderr, _ = scenario_5_run  # joint_state: rpr-run's default interface
+    assert "lockstep, joint_state," in stderr
     forward, stamped = read_bag(forward_bag), read_bag(stamped_bag)
     steps = round(RUN_DURATION / DT) + 1
     assert len(forward.series.t) == len(stamped.series.t) == steps

@@ -50,14 +50,14 @@ PER_STEP_TOPICS = [
 ]
 
 
-@pytest.fixture(scope="module")
-def lockstep_bag(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str, Path]:
-    """One lockstep run of scenario 5 through the ROS nodes, shared by the tests of this module.
+@pytest.fixture
+def lockstep_bag(scenario_5_run) -> tuple[Path, str, Path]:
+    """The session's lockstep run of scenario 5 through the ROS nodes (conftest), read only.
 
     The bag, what rpr-run printed, and its work directory (of the node files).
     """
-    bag, done, workdir = run_scenario(tmp_path_factory.mktemp("run"), "5")
-    return bag, done.stdout, workdir
+    bag, stdout, _, workdir = scenario_5_run
+    return bag, stdout, workdir
 
 
 def assert_equals_offline(bag: Path, sid: str) -> None:
