@@ -2,20 +2,41 @@
 
 Domain ids come from the same lock files as ``rpr-run``'s (one flock per id in
 /tmp), so tests, concurrent test sessions and rpr-run invocations on this
-machine never share a domain.
+machine never share a domain.  Under pytest-xdist (``make test`` runs two
+workers) each worker draws from its own share of the ids (worker i of n: every
+n-th id from the i-th): an id that :func:`next_domain_id` hands to an rpr-run
+is free, not held, until that rpr-run locks it, and the other worker must not
+take it in between.
 """
 
 from __future__ import annotations
 
+import fcntl
+import json
 import os
+import random
+from pathlib import Path
 
 import pytest
 
-from rpr_analysis.run import FASTDDS_PROFILES_FILE, FASTDDS_PROFILES_VARIABLE, allocate_domain
+from rpr_analysis.run import (
+    DOMAIN_IDS,
+    FASTDDS_PROFILES_FILE,
+    FASTDDS_PROFILES_VARIABLE,
+    allocate_domain,
+)
 from rpr_analysis.scenarios import config_dir
 
 # The nodes the tests start get rpr-run's Fast DDS defaults (short heartbeats).
 os.environ.setdefault(FASTDDS_PROFILES_VARIABLE, str(config_dir() / FASTDDS_PROFILES_FILE))
+
+
+def worker_domains() -> list[int]:
+    """The calling xdist worker's share of the domain ids, shuffled (all of them without xdist)."""
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
+    count = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    share = list(DOMAIN_IDS)[int(worker.removeprefix("gw")) % count :: count]
+    return random.sample(share, len(share))
 
 
 def next_domain_id() -> int:
@@ -24,14 +45,14 @@ def next_domain_id() -> int:
     Not held: rpr-run locks it itself (a concurrent allocation could take it in between,
     in which case rpr-run refuses with one clear line rather than sharing it).
     """
-    with allocate_domain() as lease:
+    with allocate_domain(candidates=worker_domains()) as lease:
         return lease.domain
 
 
 @pytest.fixture
 def ros_domain(monkeypatch: pytest.MonkeyPatch):
     """A private, locked ROS domain for this test; also exported for subprocesses it starts."""
-    with allocate_domain() as lease:
+    with allocate_domain(candidates=worker_domains()) as lease:
         monkeypatch.setenv("ROS_DOMAIN_ID", str(lease.domain))
         monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         yield lease.domain
@@ -48,3 +69,37 @@ def ros_context(ros_domain: int):
         yield context
     finally:
         context.try_shutdown()
+
+
+@pytest.fixture(scope="session")
+def scenario_5_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str, str, Path]:
+    """One lockstep rpr-run of scenario 5 for the whole session, every xdist worker included.
+
+    The bag, what rpr-run printed on stdout and on stderr, and its work directory (the
+    nodes' files); the tests only read them.  The first worker to ask makes the run under
+    a lock in the session's directory (shared by its workers), the others wait and read it.
+    """
+    from support import run_scenario
+
+    root = tmp_path_factory.getbasetemp()
+    if "PYTEST_XDIST_WORKER" in os.environ:
+        root = root.parent  # this session's directory, not a worker's
+    root = root / "scenario-5-run"
+    root.mkdir(exist_ok=True)
+    with open(root / "lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        made = root / "run.json"
+        if not made.exists():
+            bag, done, workdir = run_scenario(root, "5")
+            made.write_text(
+                json.dumps(
+                    {
+                        "bag": str(bag),
+                        "stdout": done.stdout,
+                        "stderr": done.stderr,
+                        "workdir": str(workdir),
+                    }
+                )
+            )
+        run = json.loads(made.read_text())
+    return Path(run["bag"]), run["stdout"], run["stderr"], Path(run["workdir"])

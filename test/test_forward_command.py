@@ -31,8 +31,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-from test_bagio import run_messages
-from test_run import run_scenario
+from support import DT_NS, run_messages, run_scenario
 
 from rpr_analysis.bagio import BagError, read_bag, read_messages_with_mcap, read_raw_messages
 from rpr_analysis.offline import TimeSeries, simulate
@@ -88,7 +87,6 @@ from rpr_plant.stepping import LockstepSession, PlantSettings, Startup, StartupG
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 RNG = np.random.default_rng(16)
 DT = 1e-3
-DT_NS = 1_000_000
 WAIT_S = 30.0
 """Bound [s] on every wait for a message or a process (the machine is shared)."""
 BIN = Path(sys.executable).parent
@@ -647,9 +645,10 @@ def rpr_run(root: Path, interface: str) -> tuple[Path, Path]:
 
 
 @pytest.mark.timeout(600)
-def test_forward_command_run_equals_the_joint_state_run(tmp_path: Path) -> None:
+def test_forward_command_run_equals_the_joint_state_run(tmp_path: Path, scenario_5_run) -> None:
     forward_bag, workdir = rpr_run(tmp_path, FORWARD_COMMAND)
-    stamped_bag, _ = rpr_run(tmp_path, "joint_state")
+    stamped_bag, _, stderr, _ = scenario_5_run  # joint_state: rpr-run's default interface
+    assert "lockstep, joint_state," in stderr
     forward, stamped = read_bag(forward_bag), read_bag(stamped_bag)
     steps = round(RUN_DURATION / DT) + 1
     assert len(forward.series.t) == len(stamped.series.t) == steps

@@ -22,11 +22,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rclpy
+from conftest import worker_domains
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
-from ros_messages import joint_state_message
 from sensor_msgs.msg import JointState
+from support import DT_NS, joint_state_message
 
 from rpr_analysis import report
 from rpr_analysis.bagio import ParameterChange, RecordedRun, read_bag, read_messages_with_mcap
@@ -45,7 +46,6 @@ from rpr_interfaces.topics import (
     TOPIC_TRACKING_ERROR,
 )
 
-DT_NS = 1_000_000
 WAIT_S = 30.0
 STEPS = 560
 TIGHT = [20.0, 40.0, 60.0]
@@ -131,7 +131,7 @@ def record_tuned_run(context: rclpy.Context, bag: Path) -> None:
 def tuned_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The bag of one tuned run, on a private domain (as conftest's ros_context, once)."""
     bag = tmp_path_factory.mktemp("tuned") / "bag"
-    with allocate_domain() as lease, pytest.MonkeyPatch.context() as env:
+    with allocate_domain(candidates=worker_domains()) as lease, pytest.MonkeyPatch.context() as env:
         env.setenv("ROS_DOMAIN_ID", str(lease.domain))
         env.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         context = rclpy.Context()

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from test_markers import assert_markers_match_poses, recorded_messages
+from support import RPR_RUN, assert_markers_match_poses, recorded_messages, run_scenario
 
 from rpr_analysis.bagio import read_bag, read_messages_with_mcap
 from rpr_analysis.cli import PROGRESS_PERIOD_LOG, Progress
@@ -40,7 +40,6 @@ from rpr_interfaces.contract import (
 )
 from rpr_interfaces.topics import RECORDED_TOPIC_TYPES, TOPIC_TRUE_JOINT_STATES, TOPIC_TYPES
 
-RPR_RUN = str(Path(sys.executable).with_name("rpr-run"))
 PER_STEP_TOPICS = [
     "/joint_states",
     "/effort_commands",
@@ -51,49 +50,14 @@ PER_STEP_TOPICS = [
 ]
 
 
-def run_scenario(
-    root: Path, sid: str, *options: str
-) -> tuple[Path, subprocess.CompletedProcess, Path]:
-    """A lockstep rpr-run of scenario ``sid`` below ``root``: the bag, the process, its workdir.
-
-    ``options``: more of rpr-run's options.
-    """
-    from conftest import next_domain_id
-
-    bag = root / f"scenario-{sid}"
-    temp = root / f"tmp-{sid}"
-    temp.mkdir()
-    done = subprocess.run(
-        [
-            RPR_RUN,
-            "--scenario",
-            sid,
-            "--bag",
-            str(bag),
-            "--quiet",
-            "--keep-logs",
-            "--domain-id",
-            str(next_domain_id()),
-            *options,
-        ],
-        capture_output=True,
-        text=True,
-        timeout=240,
-        env=dict(os.environ, TMPDIR=str(temp)),
-    )
-    assert done.returncode == 0, done.stderr
-    (workdir,) = temp.glob("rpr-run-*")
-    return bag, done, workdir
-
-
-@pytest.fixture(scope="module")
-def lockstep_bag(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str, Path]:
-    """One lockstep run of scenario 5 through the ROS nodes, shared by the tests of this module.
+@pytest.fixture
+def lockstep_bag(scenario_5_run) -> tuple[Path, str, Path]:
+    """The session's lockstep run of scenario 5 through the ROS nodes (conftest), read only.
 
     The bag, what rpr-run printed, and its work directory (of the node files).
     """
-    bag, done, workdir = run_scenario(tmp_path_factory.mktemp("run"), "5")
-    return bag, done.stdout, workdir
+    bag, stdout, _, workdir = scenario_5_run
+    return bag, stdout, workdir
 
 
 def assert_equals_offline(bag: Path, sid: str) -> None:
