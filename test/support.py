@@ -34,6 +34,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
+import rpr_mechanism.mechanism as engine
 from rpr_analysis import record
 from rpr_analysis.bagio import BagError, read_bag, read_messages_with_mcap
 from rpr_analysis.metrics import EFFORT_COLUMNS
@@ -80,6 +81,7 @@ from rpr_plant.model import (
 )
 
 __all__ = [
+    "random_consistent_states",
     "CUSTOM",
     "DEFAULT",
     "DT_NS",
@@ -632,3 +634,21 @@ def alive(pid: int) -> bool:
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
     except (FileNotFoundError, ProcessLookupError):
         return False
+
+
+def random_consistent_states(mechanism: engine.Mechanism, count: int, seed: int):
+    """Closed configurations near home and velocities in the null space of Gamma^G.
+
+    The joints are perturbed, the loop closed by Newton's method; away from drive singularities.
+    """
+    rng = np.random.default_rng(seed)
+    k = len(mechanism.joint_names) - len(mechanism.task_names)
+    states = []
+    while len(states) < count:
+        guess = mechanism.home + rng.normal(scale=0.05, size=mechanism.home.shape)
+        q, residual = engine.solve_closure(mechanism, guess, fixed=mechanism.actuated)
+        if residual > 1e-12 or engine.singularity_distance(mechanism, q) < 0.05:
+            continue
+        null = np.linalg.svd(engine.gamma(mechanism, q)[:k])[2][k:].T
+        states.append((q, null @ rng.normal(size=null.shape[1])))
+    return np.array([s[0] for s in states]), np.array([s[1] for s in states])

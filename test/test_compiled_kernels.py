@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from support import random_consistent_states
 
 import rpr_mechanism.mechanism as engine
 from rpr_mechanism import load_mechanism
@@ -41,24 +42,6 @@ def cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(autouse=True)
 def private_cache(cache: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("RPR_CACHE_DIR", str(cache))
-
-
-def random_consistent_states(mechanism: engine.Mechanism, count: int, seed: int):
-    """Closed configurations near home and velocities in the null space of Gamma^G.
-
-    The joints are perturbed, the loop closed by Newton's method; away from drive singularities.
-    """
-    rng = np.random.default_rng(seed)
-    k = len(mechanism.joint_names) - len(mechanism.task_names)
-    states = []
-    while len(states) < count:
-        guess = mechanism.home + rng.normal(scale=0.05, size=mechanism.home.shape)
-        q, residual = engine.solve_closure(mechanism, guess, fixed=mechanism.actuated)
-        if residual > 1e-12 or engine.singularity_distance(mechanism, q) < 0.05:
-            continue
-        null = np.linalg.svd(engine.gamma(mechanism, q)[:k])[2][k:].T
-        states.append((q, null @ rng.normal(size=null.shape[1])))
-    return np.array([s[0] for s in states]), np.array([s[1] for s in states])
 
 
 def reference_step(mechanism: engine.Mechanism, q, qd, efforts):
