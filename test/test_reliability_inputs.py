@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from rpr_analysis import plan, run, scenarios, sim, sweep
+from rpr_analysis import plan, plots, run, scenarios, sim, sweep
 from rpr_analysis.scenarios import (
     ConfigError,
     config_dir,
@@ -201,8 +201,8 @@ def test_a_derived_file_name_cannot_leave_its_directory(
     rpr-sim's figure of a scenario whose id is ``text`` is written into the --plots
     directory itself (the figure functions replaced by ones that note the path).
     """
-    monkeypatch.setattr(sim, "scenario_figure", lambda series, title, path, limits: path)
-    monkeypatch.setattr(sim, "time_law_figure", lambda motions, crossings, path: path)
+    monkeypatch.setattr(plots, "scenario_figure", lambda series, title, path, limits: path)
+    monkeypatch.setattr(plots, "time_law_figure", lambda motions, crossings, path: path)
     base = load_scenario("arc-no-crossing", config_dir() / "scenarios.yaml", PLANT)
     scenario = replace(base, id=text)
     written = sim.write_figures(PLANT, {text: scenario}, {text: None}, "zoh", tmp_path, scenario)
