@@ -12,10 +12,9 @@ out through :class:`rpr_plant.plant_outputs.PlantOutputs`.
 Stepping starts once enough subscribers are matched on /joint_states and a
 controller publishes on the command topic.  Events (JSON lines on stdout,
 :mod:`rpr_interfaces.contract`): ``started``, ``progress`` every 5 % of the
-run, ``finished`` with the run's figures and ``sent`` (topic -> messages published on it,
-which rpr-run compares with the bag).  Exit codes of :func:`main`: 0 run
-complete, 2 invalid parameter, 3 start-up or command timeout or a diverged
-state (:mod:`rpr_plant.divergence`), 130 stopped by Ctrl-C / SIGTERM.
+run, ``finished`` with the run's figures and ``sent`` (messages published per topic,
+which rpr-run compares with the bag).  Exit codes of :func:`main`: 0 run complete, 2
+invalid parameter, 3 start-up or command timeout or a diverged state, 130 Ctrl-C / SIGTERM.
 """
 
 from __future__ import annotations

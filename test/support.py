@@ -13,7 +13,8 @@ import os
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -81,6 +82,7 @@ from rpr_plant.model import (
 )
 
 __all__ = [
+    "tmpfs",
     "random_consistent_states",
     "CUSTOM",
     "DEFAULT",
@@ -652,3 +654,18 @@ def random_consistent_states(mechanism: engine.Mechanism, count: int, seed: int)
         null = np.linalg.svd(engine.gamma(mechanism, q)[:k])[2][k:].T
         states.append((q, null @ rng.normal(size=null.shape[1])))
     return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+
+
+@contextmanager
+def tmpfs(mount: Path, size: str) -> Iterator[Path]:
+    """A tmpfs of ``size`` (mount's -o size=, e.g. "100k") at ``mount`` (root only: else skip)."""
+    mount.mkdir()
+    done = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(mount)], capture_output=True
+    )
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.decode().strip()}")
+    try:
+        yield mount
+    finally:
+        subprocess.run(["umount", "-l", str(mount)], check=True)

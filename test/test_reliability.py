@@ -35,6 +35,7 @@ from support import (
     node_pids,
     rows_on_disk,
     run_messages,
+    tmpfs,
     wait_for,
     write_recorded_bag,
 )
@@ -455,17 +456,8 @@ def test_a_full_disk_at_metadata_yaml_leaves_no_tmp_file(
 @pytest.fixture
 def small_disk(tmp_path: Path) -> Iterator[Path]:
     """A 100 kB tmpfs (root only): a bag on it fills it within the first second of a run."""
-    mount = tmp_path / "small"
-    mount.mkdir()
-    done = subprocess.run(
-        ["mount", "-t", "tmpfs", "-o", "size=100k", "tmpfs", str(mount)], capture_output=True
-    )
-    if done.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.decode().strip()}")
-    try:
+    with tmpfs(tmp_path / "small", "100k") as mount:
         yield mount
-    finally:
-        subprocess.run(["umount", "-l", str(mount)], check=True)
 
 
 @pytest.mark.timeout(240)

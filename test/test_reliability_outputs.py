@@ -14,7 +14,6 @@ import io
 import json
 import os
 import re
-import subprocess
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -22,6 +21,7 @@ from pathlib import Path
 import pytest
 import yaml
 from matplotlib.figure import Figure
+from support import tmpfs
 
 from rpr_analysis import animate, cli, plan, report, sim
 from rpr_analysis.scenarios import config_dir, read_yaml
@@ -133,20 +133,11 @@ def test_a_full_disk_names_the_file_and_leaves_no_partial_output(
 @pytest.fixture
 def full_disk(tmp_path: Path) -> Iterator[Path]:
     """A 64 kB tmpfs (root only), filled by the file ``filler``."""
-    mount = tmp_path / "small"
-    mount.mkdir()
-    done = subprocess.run(
-        ["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mount)], capture_output=True
-    )
-    if done.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.decode().strip()}")
-    try:
+    with tmpfs(tmp_path / "small", "64k") as mount:
         with pytest.raises(OSError) as caught, open(mount / "filler", "wb") as filler:
             filler.write(bytes(1 << 20))
         assert caught.value.errno == errno.ENOSPC
         yield mount
-    finally:
-        subprocess.run(["umount", "-l", str(mount)], check=True)
 
 
 def test_a_really_full_disk_names_the_file_and_leaves_no_partial_output(

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from support import tmpfs
 
 from rpr_analysis.scenarios import config_dir, read_yaml
 from rpr_analysis.study import load_study, main, run_chunk
@@ -415,17 +416,8 @@ def test_ctrl_c_stops_the_study_in_one_line_and_resume_completes_it(
 @pytest.fixture
 def small_disk(tmp_path: Path) -> Iterator[Path]:
     """A 1 MB tmpfs (root only): room for a study of 8 runs and its figures."""
-    mount = tmp_path / "small"
-    mount.mkdir()
-    done = subprocess.run(
-        ["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mount)], capture_output=True
-    )
-    if done.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.decode().strip()}")
-    try:
+    with tmpfs(tmp_path / "small", "1m") as mount:
         yield mount
-    finally:
-        subprocess.run(["umount", "-l", str(mount)], check=True)
 
 
 def fill(disk: Path, room: int = 0) -> Path:
