@@ -394,13 +394,8 @@ def singular_combination(
         The index in q of the replaced row.
     """
     q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
-    k = len(mechanism.joint_names) - len(mechanism.task_names)
     rows = list(mechanism.unactuated)
-    g = gamma(mechanism, q)[..., :k, :].swapaxes(-1, -2)[..., rows, :]
-    g_dot = gamma_dot(mechanism, q, qd)[..., :k, :].swapaxes(-1, -2)[..., rows, :]
-    norms = np.linalg.norm(g, axis=-1)
-    norm_rates = np.vecdot(g, g_dot) / norms
-    unit, unit_dot = _unit_passive_rows(mechanism, q, qd)
+    unit, unit_dot, norms, norm_rates = _unit_passive_rows(mechanism, q, qd)
     gram = unit @ unit.swapaxes(-1, -2)
     gram_dot = unit_dot @ unit.swapaxes(-1, -2)
     gram_dot = gram_dot + gram_dot.swapaxes(-1, -2)
@@ -547,8 +542,11 @@ def modified_law_efforts(
 
 def _unit_passive_rows(
     mechanism: Mechanism, q: np.ndarray, qd: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """D^-1 G and its rate: the passive rows of Gamma^G^T scaled to unit length, (..., k, k)."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """D^-1 G and its rate (..., k, k), the norms D and their rates (..., k).
+
+    G: the passive rows of Gamma^G^T; D^-1 G scales them to unit length.
+    """
     k = len(mechanism.joint_names) - len(mechanism.task_names)
     rows = list(mechanism.unactuated)
     g = gamma(mechanism, q)[..., :k, :].swapaxes(-1, -2)[..., rows, :]
@@ -556,7 +554,8 @@ def _unit_passive_rows(
     norms = np.linalg.norm(g, axis=-1)
     norm_rates = np.vecdot(g, g_dot) / norms
     unit = g / norms[..., None]
-    return unit, g_dot / norms[..., None] - g * (norm_rates / norms**2)[..., None]
+    unit_dot = g_dot / norms[..., None] - g * (norm_rates / norms**2)[..., None]
+    return unit, unit_dot, norms, norm_rates
 
 
 def _adjugate(matrix: np.ndarray) -> np.ndarray:
@@ -583,7 +582,7 @@ def signed_singularity_measure(
     Its rate along qd is tr(adj(D^-1 G) d/dt(D^-1 G)) (Jacobi's formula); with qd = dq/ds it
     is the slope along a path's arc length s [1/m].
     """
-    unit, unit_dot = _unit_passive_rows(
+    unit, unit_dot, _, _ = _unit_passive_rows(
         mechanism, np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
     )
     rate = np.einsum("...ij,...ji->...", _adjugate(unit), unit_dot)
@@ -610,7 +609,7 @@ def singularity_distance(mechanism: Mechanism, q: np.ndarray) -> np.ndarray:
         cross = np.linalg.norm(np.cross(u, v), axis=-1)
         angle = np.arctan2(cross, np.vecdot(u, v))
         return np.minimum(angle, np.pi - angle)
-    unit, _ = _unit_passive_rows(mechanism, q, np.zeros_like(q))
+    unit, _, _, _ = _unit_passive_rows(mechanism, q, np.zeros_like(q))
     return np.linalg.svd(unit, compute_uv=False)[..., -1]
 
 
