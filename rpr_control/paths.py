@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import abc
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields
 from functools import cached_property
 from numbers import Real
@@ -51,6 +51,7 @@ __all__ = [
     "check_end_clearance",
     "check_workspace",
     "find_crossings",
+    "locate_crossings",
     "max_leg_length",
     "sample_grid",
     "time_derivatives",
@@ -849,7 +850,7 @@ def check_end_clearance(p: ManipulatorParams, path: Path, eps: float) -> None:
             )
 
 
-def _bisect(function: object, lo: float, hi: float) -> float:
+def _bisect(function: Callable[[float], float], lo: float, hi: float) -> float:
     """A sign change of ``function`` (float -> float) in [lo, hi], to BISECTION_TOLERANCE [m]."""
     flo = function(lo)
     while hi - lo > BISECTION_TOLERANCE:
@@ -868,28 +869,49 @@ def find_crossings(p: ManipulatorParams, path: Path) -> Crossings:
     """Every s in [0, L] where |A| = b zeta2 sin(theta3 - theta2) (Eq. 4.104) changes sign.
 
     |A| and its slope in s are sampled on :func:`sample_grid` (1 mm at
-    most); a sign change of |A| between two samples is bisected to
-    BISECTION_TOLERANCE (the crossing is then accurate to about 1e-14 m,
-    the bisection's width plus round-off over the slope).  A sign change
-    of the slope is an extremum of |A|, bisected likewise: within
-    TANGENCY_TOLERANCE of the singularity it is a tangency; beyond it and
-    of the opposite sign to its samples it holds two crossings between
-    them, both bisected.  Two crossings with |A| within the tolerance all
-    the way between them are one tangency, and so is an end of the path
-    within it (the path ends on the singularity without crossing it).
-    Features of |A| narrower than the sample step with no sign change of |A|
-    or of its slope at the samples are not seen.
+    most) and located by :func:`locate_crossings`, the distance to the
+    singularity being theta3 - theta2 to the nearest multiple of pi [rad].
     """
 
     def value(s: float) -> float:
         q, _ = inverse_kinematics(p, path.pose(s))
         return float(drive_determinant(p, q))
 
-    def slope(s: float) -> float:
-        return float(_determinant(p, path, s)[1])
+    def measure(s: float) -> tuple[float, float, float]:
+        return tuple(float(v) for v in _determinant(p, path, s))
 
     grid = sample_grid(path)
-    f, df, distance = _determinant(p, path, grid)
+    return locate_crossings(grid, *_determinant(p, path, grid), value, measure)
+
+
+def locate_crossings(
+    grid: np.ndarray,
+    f: np.ndarray,
+    df: np.ndarray,
+    distance: np.ndarray,
+    value: Callable[[float], float],
+    measure: Callable[[float], tuple[float, float, float]],
+) -> Crossings:
+    """The crossings and tangencies of a drive-singularity measure f sampled along a path.
+
+    ``grid`` (K,) [m] the samples' s (:func:`sample_grid`), ``f``, ``df`` and ``distance``
+    (K,) there: a signed measure of |A| (its sign changes are the crossings), its slope in s
+    and the distance to the singularity (the unit of TANGENCY_TOLERANCE: rad, or the
+    mechanism's unitless measure); ``value(s)`` f at one s, ``measure(s)`` (f, df, distance)
+    at one s.  A sign change of f between two samples is bisected to BISECTION_TOLERANCE
+    (the crossing is then accurate to about 1e-14 m, the bisection's width plus round-off
+    over the slope).  A sign change of the slope is an extremum of f, bisected likewise:
+    within TANGENCY_TOLERANCE of the singularity it is a tangency; beyond it and of the
+    opposite sign to its samples it holds two crossings between them, both bisected.  Two
+    crossings with the distance within the tolerance all the way between them are one
+    tangency, and so is an end of the path within it (the path ends on the singularity
+    without crossing it).  Features of f narrower than the sample step with no sign change
+    of f or of its slope at the samples are not seen.
+    """
+
+    def slope(s: float) -> float:
+        return measure(s)[1]
+
     crossings, extrema, tangencies = [], [], []
     for k in np.flatnonzero(f[:-1] * f[1:] < 0.0):
         crossings.append(_bisect(value, float(grid[k]), float(grid[k + 1])))
@@ -902,7 +924,7 @@ def find_crossings(p: ManipulatorParams, path: Path) -> Crossings:
     for k in np.flatnonzero(df[:-1] * df[1:] < 0.0):
         lo, hi = float(grid[k]), float(grid[k + 1])
         s_e = _bisect(slope, lo, hi)
-        f_e, _, d_e = (float(v) for v in _determinant(p, path, s_e))
+        f_e, _, d_e = measure(s_e)
         extrema.append((s_e, d_e))
         if f[k] * f[k + 1] > 0.0 and d_e > TANGENCY_TOLERANCE and f_e * f[k] < 0.0:
             crossings += [_bisect(value, lo, s_e), _bisect(value, s_e, hi)]
