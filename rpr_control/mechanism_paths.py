@@ -28,10 +28,13 @@ from rpr_control.paths import Crossings, Path, locate_crossings, sample_grid
 from rpr_mechanism import Mechanism
 from rpr_mechanism.kinematics import KinematicsError, solve_along, solve_pose
 from rpr_mechanism.mechanism import (
+    bias,
     consistency_residual,
     gamma,
     joint_accelerations,
+    mass_matrix,
     signed_singularity_measure,
+    singular_combination,
     singularity_distance,
 )
 
@@ -312,10 +315,16 @@ def crossing_state(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """(q, qd, qdd (m,), relative residual) of the motion at s [m], speed v, acceleration a.
 
-    qdd from Eq. (3.11) with x-ddot = x' a + x'' v^2; the residual of Eq. (2.11), r0 + r1 a,
-    divided by the size of its terms, max(|r0|, |r1 a|) [N.m or N].
+    qdd from Eq. (3.11) with x-ddot = x' a + x'' v^2; the residual of Eq. (2.11),
+    c^T (M qdd + B) = r0 + r1 a, divided by the size of its terms: the largest of |r0|,
+    |r1 a| (the planner's scale) and |c| (|M qdd| + |B|) [N.m or N].  The last keeps the
+    ratio meaningful where symmetry makes every term of c^T (M qdd + B) vanish (the
+    3-RPR turning through yaw 0 about its centre: r0 and a are round-off there).
     """
     q, qd, r0, r1, d = _residual_terms(mechanism, path, s, v)
     qdd = joint_accelerations(mechanism, q, qd, d[1] * a + d[2] * v**2)
-    scale = max(abs(r0), abs(r1 * a))
-    return q, qd, qdd, abs(float(consistency_residual(mechanism, q, qd, qdd))) / scale
+    c, _, _ = singular_combination(mechanism, q, qd)
+    inertial, bias_ = mass_matrix(mechanism, q) @ qdd, bias(mechanism, q, qd)
+    size = np.linalg.norm(c) * (np.linalg.norm(inertial) + np.linalg.norm(bias_))
+    scale = max(abs(r0), abs(r1 * a), float(size))
+    return q, qd, qdd, abs(float(c @ (inertial + bias_))) / scale

@@ -36,7 +36,14 @@ node all plan through it): s(t) must stay within [0, L] and never decrease
 on [0, T].  A law that fails is refused in one sentence naming the duration
 and the durations that would work (:func:`working_durations`).
 
-numpy and the standard library only; times in s, lengths in m.
+Every function that takes the model ``p`` takes the hand-derived 2-RPR's
+:class:`~rpr_plant.model.ManipulatorParams` or any :class:`rpr_mechanism.Mechanism`
+(:data:`Model`): the crossings and the consistency condition come from
+:mod:`rpr_control.paths` and the hand-derived model for the first, from
+:mod:`rpr_control.mechanism_paths` (Eq. 2.11) for the second, chosen in one place; the
+rest is the same.
+
+numpy, the standard library and the mechanism engine only; times in s, lengths in m.
 """
 
 from __future__ import annotations
@@ -50,7 +57,8 @@ from functools import lru_cache
 import numpy as np
 from numpy.polynomial import Polynomial
 
-from rpr_control.paths import Crossings, Path, find_crossings, time_derivatives
+from rpr_control import mechanism_paths, paths
+from rpr_control.paths import Crossings, Path, time_derivatives
 from rpr_control.trajectory import (
     THESIS_SEXTIC,
     TIME_LAWS,
@@ -60,6 +68,7 @@ from rpr_control.trajectory import (
     TimeLaw,
     cubic_time_law,
 )
+from rpr_mechanism import Mechanism
 from rpr_plant.model import (
     ManipulatorParams,
     consistency_residual,
@@ -72,11 +81,13 @@ __all__ = [
     "AUTO",
     "CONSISTENT_RESIDUAL",
     "CrossingPlan",
+    "Model",
     "MotionPlan",
     "TimeLawError",
     "check_time_law",
     "consistent_acceleration",
     "crossing_state",
+    "find_crossings",
     "law_crossings",
     "minimum_jerk_time_law",
     "plan_motion",
@@ -144,7 +155,7 @@ class CrossingPlan:
     speed and ``a`` [m/s^2] the path acceleration there: for a consistent
     plan the one Eq. (4.107) requires, for a given time law (cubic,
     thesis_sextic) the law's own; ``a_required`` [m/s^2] the one (4.107)
-    requires at the speed v; ``q``, ``qd``, ``qdd`` (5,) the joint state of
+    requires at the speed v; ``q``, ``qd``, ``qdd`` (5,) (a Mechanism's (m,)) the joint state of
     the motion (s, v, a) [SI]; ``residual`` the residual of (4.107) at the
     planned state (s, s', s'' of the time law at t) relative to the size of
     its terms.
@@ -229,27 +240,78 @@ def _residual_terms(
     return q, qd, float(r0), float(r_unit - r_still)
 
 
-def consistent_acceleration(p: ManipulatorParams, path: Path, s: float, v: float) -> float:
-    """The path acceleration a [m/s^2] at which Eq. (4.107) holds at s [m] with speed v [m/s].
-
-    The residual r0 + r1 a is affine in a, so a = -r0 / r1 (as in Section 4.6).
-    """
+def _hand_consistent_acceleration(p: ManipulatorParams, path: Path, s: float, v: float) -> float:
+    """:func:`consistent_acceleration` of the hand-derived 2-RPR: a = -r0 / r1 (Section 4.6)."""
     _, _, r0, r1 = _residual_terms(p, path, s, v)
     return -r0 / r1
 
 
-def crossing_state(
+def _hand_crossing_state(
     p: ManipulatorParams, path: Path, s: float, v: float, a: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """(q, qd, qdd, relative residual) of the motion at s [m] with speed v and acceleration a.
-
-    qdd from Eq. (4.163); the residual of Eq. (4.107), r0 + r1 a, divided by
-    the size of its terms, max(|r0|, |r1 a|) [N.m].
-    """
+    """:func:`crossing_state` of the hand-derived 2-RPR (qdd from Eq. 4.163) [N.m]."""
     q, qd, r0, r1 = _residual_terms(p, path, s, v)
     qdd = joint_accelerations(p, q, qd, time_derivatives(path, np.array([s, v, a, 0.0]))[2])
     scale = max(abs(r0), abs(r1 * a))
     return q, qd, qdd, abs(float(consistency_residual(p, q, qd, qdd))) / scale
+
+
+Model = ManipulatorParams | Mechanism
+"""What the planner plans with: the hand-derived 2-RPR's parameters, or any mechanism."""
+
+
+@dataclass(frozen=True)
+class _PathFunctions:
+    """The crossings and the consistency condition of one kind of model along a path."""
+
+    find_crossings: Callable[[Model, Path], Crossings]
+    consistent_acceleration: Callable[[Model, Path, float, float], float]
+    crossing_state: Callable[
+        [Model, Path, float, float, float], tuple[np.ndarray, np.ndarray, np.ndarray, float]
+    ]
+
+
+_HAND = _PathFunctions(paths.find_crossings, _hand_consistent_acceleration, _hand_crossing_state)
+_ENGINE = _PathFunctions(
+    mechanism_paths.find_crossings,
+    mechanism_paths.consistent_acceleration,
+    mechanism_paths.crossing_state,
+)
+
+
+def _functions(p: Model) -> _PathFunctions:
+    """The one dispatch on the model: the engine's functions for a Mechanism, else the hand's."""
+    return _ENGINE if isinstance(p, Mechanism) else _HAND
+
+
+def find_crossings(p: Model, path: Path) -> Crossings:
+    """Where ``path`` crosses (or touches) the drive singularity of ``p``.
+
+    :func:`rpr_control.paths.find_crossings` for the hand-derived 2-RPR,
+    :func:`rpr_control.mechanism_paths.find_crossings` for a Mechanism.
+    """
+    return _functions(p).find_crossings(p, path)
+
+
+def consistent_acceleration(p: Model, path: Path, s: float, v: float) -> float:
+    """The path acceleration a [m/s^2] at which Eq. (4.107) holds at s [m] with speed v [m/s].
+
+    The residual r0 + r1 a is affine in a, so a = -r0 / r1 (as in Section 4.6); for a
+    Mechanism, Eq. (2.11) (:func:`rpr_control.mechanism_paths.consistent_acceleration`).
+    """
+    return _functions(p).consistent_acceleration(p, path, s, v)
+
+
+def crossing_state(
+    p: Model, path: Path, s: float, v: float, a: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """(q, qd, qdd, relative residual) of the motion at s [m] with speed v and acceleration a.
+
+    qdd from Eq. (4.163); the residual of Eq. (4.107), r0 + r1 a, divided by
+    the size of its terms, max(|r0|, |r1 a|) [N.m].  For a Mechanism q, qd, qdd are (m,)
+    in its joint order (:func:`rpr_control.mechanism_paths.crossing_state`).
+    """
+    return _functions(p).crossing_state(p, path, s, v, a)
 
 
 # ---------------------------------------------------------------------------
@@ -626,7 +688,7 @@ def _is_monotone(law: TimeLaw, length: float) -> bool:
 
 
 def _planned(
-    p: ManipulatorParams,
+    p: Model,
     path: Path,
     law: TimeLaw,
     conditions: Sequence[tuple[float, float, float, float]],
@@ -642,7 +704,7 @@ def _planned(
 
 
 def plan_time_law(
-    p: ManipulatorParams,
+    p: Model,
     path: Path,
     duration: float,
     crossings: object = AUTO,
@@ -653,7 +715,7 @@ def plan_time_law(
     ``crossings``: one (t [s], v [m/s]) per crossing of the drive singularity
     in path order, or :data:`AUTO` (:func:`reference_crossings`).
     ``found``: the path's crossings if already known
-    (:func:`rpr_control.paths.find_crossings`).  At each crossing a follows
+    (:func:`find_crossings`).  At each crossing a follows
     from Eq. (4.107) (:func:`consistent_acceleration`); the law is the
     ``polynomial`` one if it passes :func:`check_time_law` and meets (4.107)
     at every crossing to ACCEPTED_RESIDUAL (its system is ill-conditioned
@@ -724,7 +786,7 @@ def _passing_time(law: TimeLaw, s: float) -> float:
 
 
 def law_crossings(
-    p: ManipulatorParams, path: Path, law: TimeLaw, found: Crossings | None = None
+    p: Model, path: Path, law: TimeLaw, found: Crossings | None = None
 ) -> tuple[CrossingPlan, ...]:
     """What a given monotone time law does at each crossing of ``path`` (none planned).
 
@@ -753,7 +815,7 @@ def _given_law(trajectory: str, path: Path, duration: float) -> TimeLaw:
 
 @lru_cache(maxsize=128)
 def _plan_motion(
-    p: ManipulatorParams, path: Path, trajectory: str, duration: float, crossings: object
+    p: Model, path: Path, trajectory: str, duration: float, crossings: object
 ) -> MotionPlan:
     """:func:`plan_motion` with hashable arguments, cached: scenarios and runs share plans."""
     if trajectory not in TIME_LAWS:
@@ -853,7 +915,7 @@ def _durations_that_work(
 
 
 def plan_motion(
-    p: ManipulatorParams,
+    p: Model,
     path: Path,
     trajectory: str,
     duration: float,
