@@ -38,11 +38,13 @@ from typing import Any
 import numpy as np
 import yaml
 
-from rpr_control import paths
+from rpr_control import mechanism_paths, paths
 from rpr_control.configuration import crossing_parameters, path_parameters
 from rpr_control.law import ControllerSettings, check_hand_effort_limits
-from rpr_control.planner import AUTO, MotionPlan, plan_motion
+from rpr_control.planner import AUTO, Model, MotionPlan, find_crossings, plan_motion
 from rpr_control.trajectory import TIME_LAWS, DesiredMotion
+from rpr_mechanism import DescriptionError, Mechanism, load_mechanism
+from rpr_mechanism.kinematics import KinematicsError, project_onto_closure
 from rpr_mechanism.yaml_files import RefusedYamlError, load_yaml
 from rpr_plant import ranges
 from rpr_plant.model import (
@@ -55,6 +57,7 @@ from rpr_plant.model import (
 __all__ = [
     "CONFIG_DIR_NAME",
     "LOOP_CLOSURE_TOLERANCE",
+    "MECHANISMS_DIR_NAME",
     "MIN_LEG_LENGTH",
     "SCENARIO_ID_MAX_LENGTH",
     "SCENARIO_ID_PATTERN",
@@ -69,6 +72,8 @@ __all__ = [
     "load_manipulator",
     "load_scenario",
     "load_scenarios",
+    "mechanism_defaults",
+    "mechanism_scenario",
     "node_parameters",
     "read_yaml",
     "recorded_crossing_times",
@@ -77,11 +82,16 @@ __all__ = [
     "ros_parameter_file",
     "run_metadata",
     "scenario_from_dict",
+    "scenario_mechanism",
     "thesis_scenario",
     "with_timing",
 ]
 
 CONFIG_DIR_NAME = "config"
+
+MECHANISMS_DIR_NAME = "mechanisms"
+"""The directory under :func:`config_dir` whose subdirectories a scenario's ``mechanism``
+names (``config/mechanisms/2rpr``, ...)."""
 
 SCENARIO_ID_PATTERN = "[A-Za-z0-9][A-Za-z0-9._-]*"
 """The scenario ids accepted (a regular expression the whole id must match): they name files."""
@@ -93,7 +103,8 @@ its file names stay far below the 255 bytes a file name may have."""
 LOOP_CLOSURE_TOLERANCE = 0.05
 """Largest change of theta2 [rad] and of zeta2 [m] that projecting initial_q
 onto the loop closure may make: beyond it initial_q is not a pose of the
-manipulator (a typo, or another manipulator's pose), not a rounded one."""
+manipulator (a typo, or another manipulator's pose), not a rounded one.  For a
+mechanism's scenario, the largest change of any joint [rad or m]."""
 
 MIN_LEG_LENGTH = 0.01
 """Shortest leg length [m] a scenario's path may reach: 1 cm.  A leg's joint rates grow as
@@ -168,6 +179,14 @@ class Scenario:
     or None to start exactly on the path's first pose; ``crossings`` the
     consistent planner's request (AUTO or one (t [s], v [m/s]) per crossing,
     the t_d / v_d shorthand resolved; empty for the other time laws).
+
+    ``mechanism``: None for the hand-derived 2-RPR (``plant`` below is a
+    ManipulatorParams), else the scenario's :class:`rpr_mechanism.Mechanism`, which
+    is then the plant the methods take (``scenario.mechanism`` for the true plant);
+    ``initial_q`` is then (m,) in its joint order, the path's pose (x, y, theta3)
+    holds its task (:func:`rpr_control.mechanism_paths.task_columns`) and the
+    controller's ``singularity_eps`` / ``blend_width`` are in the unit of its
+    singularity distance (rad, or unitless).
     """
 
     id: str
@@ -179,36 +198,52 @@ class Scenario:
     crossings: str | tuple[tuple[float, float], ...]
     controller: ControllerSettings
     mass_scale: float
+    mechanism: Mechanism | None = None
 
     @property
     def steps(self) -> int:
         """Number of control steps (duration / dt, rounded)."""
         return int(round(self.duration / self.dt))
 
-    def controller_model(self, plant: ManipulatorParams) -> ManipulatorParams:
-        """The controller's own model: the plant's parameters scaled by ``mass_scale``."""
+    def controller_model(self, plant: Model) -> Model:
+        """The controller's own model: the plant's parameters scaled by ``mass_scale``.
+
+        For a mechanism, one model per plant and scale (cached), so that its plans are too.
+        """
+        if self.mechanism is not None:
+            return _scaled_mechanism(plant, self.mass_scale)
         return plant.scaled(self.mass_scale)
 
-    def plan(self, model: ManipulatorParams) -> MotionPlan:
+    def plan(self, model: Model) -> MotionPlan:
         """The desired motion and its crossings, planned with the controller's model (cached)."""
         return plan_motion(model, self.path, self.trajectory, self.duration, self.crossings)
 
-    def motion(self, model: ManipulatorParams) -> DesiredMotion:
+    def motion(self, model: Model) -> DesiredMotion:
         """The desired motion, planned with the controller's model."""
         return self.plan(model).motion
 
-    def start_q(self, plant: ManipulatorParams) -> np.ndarray:
+    def start_q(self, plant: Model) -> np.ndarray:
         """The plant's initial joint values before projection, shape (5,) [rad, m, rad, m, rad].
 
-        initial_q, or the path's first pose by inverse kinematics.
+        initial_q, or the path's first pose by inverse kinematics (a mechanism's: (m,),
+        solved near its home, :func:`rpr_control.mechanism_paths.initial_configuration`).
         """
         if self.initial_q is not None:
             return np.array(self.initial_q)
+        if self.mechanism is not None:
+            return mechanism_paths.initial_configuration(plant, self.path)
         q, _ = inverse_kinematics(plant, self.path.pose(0.0))
         return q
 
-    def initial_state(self, plant: ManipulatorParams) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`start_q` projected onto the loop closure, at rest."""
+    def initial_state(self, plant: Model) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`start_q` projected onto the loop closure, at rest.
+
+        A mechanism's keeps its effector's branch
+        (:func:`rpr_mechanism.kinematics.project_onto_closure`).
+        """
+        if self.mechanism is not None:
+            q = self.start_q(plant)
+            return project_onto_closure(plant, q, np.zeros_like(q))
         return project_onto_loop_closure(plant, self.start_q(plant), np.zeros(5))
 
 
@@ -404,7 +439,7 @@ def _crossing_list(where: str, value: Any) -> str | tuple[tuple[float, float], .
 
 
 def _crossing_request(
-    where: str, data: dict[str, Any], path: paths.Path, plant: ManipulatorParams
+    where: str, data: dict[str, Any], path: paths.Path, plant: Model
 ) -> str | tuple[tuple[float, float], ...]:
     """The consistent planner's request: ``crossings``, else the t_d / v_d shorthand.
 
@@ -420,7 +455,7 @@ def _crossing_request(
             f"{where}: missing key '{missing[0]}' (or crossings): trajectory='consistent' needs "
             "the time and the speed of each crossing, or crossings auto"
         )
-    found = paths.find_crossings(plant, path).s
+    found = find_crossings(plant, path).s
     if len(found) > 1:
         where_s = ", ".join(f"{s:.4f}" for s in found)
         raise ConfigError(
@@ -429,6 +464,85 @@ def _crossing_request(
             "(one per crossing) or crossings: auto"
         )
     return ((float(data["t_d"]), float(data["v_d"])),) if found else ()
+
+
+def _settings(where: str, ctrl: dict[str, Any], unit: str) -> ControllerSettings:
+    """The ControllerSettings of a scenario's ``controller`` mapping (its keys checked).
+
+    ``unit``: ``deg`` -- eps_deg and blend_width_deg, in degrees (the hand-derived 2-RPR
+    and a mechanism with ``singularity_angle``) -- or ``1``: eps and blend_width, the
+    unitless measure of a mechanism without one, eps in (0, 1) and blend_width at most
+    1 - eps.
+    """
+    omega0 = _number(where, "controller.omega0", ctrl["omega0"])
+    if unit == "deg":
+        eps = math.radians(_number(where, "controller.eps_deg", ctrl["eps_deg"]))
+        blend = math.radians(
+            _number(where, "controller.blend_width_deg", ctrl.get("blend_width_deg", 0.0))
+        )
+    else:
+        eps = _number(where, "controller.eps", ctrl["eps"])
+        blend = _number(where, "controller.blend_width", ctrl.get("blend_width", 0.0))
+        if not 0.0 < eps < 1.0 or not 0.0 <= blend <= 1.0 - eps:
+            raise ConfigError(
+                f"{where}: controller.eps={eps!r} and controller.blend_width={blend!r} must "
+                "satisfy 0 < eps < 1 and 0 <= blend_width <= 1 - eps (the unitless distance "
+                "to the drive singularity, in [0, 1])"
+            )
+    limits = ctrl["effort_limits"]
+    return ControllerSettings(
+        controller_type=ctrl["controller_type"],
+        omega0=omega0,
+        c1=ctrl.get("c1"),
+        c2=ctrl.get("c2"),
+        c3=ctrl.get("c3"),
+        singularity_eps=eps,
+        blend_width=blend,
+        switching=ctrl["switching"],
+        saturate=ctrl["saturate"],
+        effort_limits=tuple(limits) if isinstance(limits, list) else limits,
+    )
+
+
+def _check_trajectory(where: str, data: dict[str, Any]) -> None:
+    if data["trajectory"] not in TIME_LAWS:
+        raise ConfigError(
+            f"{where}: trajectory={data['trajectory']!r} is not one of {', '.join(TIME_LAWS)}"
+        )
+
+
+def _timing_keys(where: str, data: dict[str, Any]) -> tuple[float, float, dict[str, Any], float]:
+    """(duration, dt, data with t_d / v_d as numbers, mass_scale), each checked."""
+    duration, dt = _timing(where, data["duration"], data["dt"])
+    for key in ("t_d", "v_d"):
+        if key in data:
+            data = {**data, key: _number(where, key, data[key])}
+    if "t_d" in data and not 0.0 < data["t_d"] < duration:
+        raise ConfigError(
+            f"{where}: t_d={data['t_d']!r} s must lie in (0, duration={duration!r}) s"
+        )
+    mass_scale = _ranged(where, "mass_scale", data["mass_scale"], ranges.MASS_SCALE)
+    return duration, dt, data, mass_scale
+
+
+def _planned_scenario(where: str, data: dict[str, Any], plant: Model, **fields: Any) -> Scenario:
+    """The Scenario of ``fields`` with its crossing request, its time law planned.
+
+    ``plant`` the true model (a ManipulatorParams, or the scenario's mechanism); the plan
+    is made with the controller's (:meth:`Scenario.controller_model`).
+    """
+    consistent = data["trajectory"] == "consistent"
+    scenario = Scenario(
+        trajectory=data["trajectory"],
+        crossings=_crossing_request(where, data, fields["path"], plant) if consistent else (),
+        **fields,
+    )
+    try:
+        scenario.plan(scenario.controller_model(plant))
+    except ValueError as exc:
+        key = ("crossings" if "crossings" in data else "t_d/v_d") if consistent else "trajectory"
+        raise ConfigError(f"{where}: {key}: {exc}") from None
+    return scenario
 
 
 def scenario_from_dict(
@@ -445,13 +559,16 @@ def scenario_from_dict(
     (:func:`rpr_control.paths.check_end_clearance`), and the time law must be
     planned with the controller's model (:func:`rpr_control.planner.plan_motion`:
     a consistent law through every crossing, a given law that stays on the
-    path).  ``where`` names the file in a message.
+    path).  ``where`` names the file in a message.  A mapping with ``mechanism``
+    is a mechanism's scenario (:func:`mechanism_scenario`; ``plant`` is not used).
 
     Raises
     ------
     ConfigError
         The first problem found, in one sentence naming the file, the scenario and the key.
     """
+    if isinstance(data, dict) and "mechanism" in data:
+        return mechanism_scenario(scenario_id, data, where)
     where = f"{where} (scenario {scenario_id})"
     data = check_keys(where, "", data, _TOP_KEYS, _OPTIONAL_TOP_KEYS)
     ctrl = check_keys(
@@ -470,41 +587,15 @@ def scenario_from_dict(
                 f"{where}: initial_q has zeta1={q0[1]!r}, zeta2={q0[3]!r}; "
                 "leg lengths must be > 0 m"
             )
-    if data["trajectory"] not in TIME_LAWS:
-        raise ConfigError(
-            f"{where}: trajectory={data['trajectory']!r} is not one of {', '.join(TIME_LAWS)}"
-        )
+    _check_trajectory(where, data)
     try:
         path = _path(where, data["path"])
-        limits = ctrl["effort_limits"]
-        settings = ControllerSettings(
-            controller_type=ctrl["controller_type"],
-            omega0=_number(where, "controller.omega0", ctrl["omega0"]),
-            c1=ctrl.get("c1"),
-            c2=ctrl.get("c2"),
-            c3=ctrl.get("c3"),
-            singularity_eps=math.radians(_number(where, "controller.eps_deg", ctrl["eps_deg"])),
-            blend_width=math.radians(
-                _number(where, "controller.blend_width_deg", ctrl.get("blend_width_deg", 0.0))
-            ),
-            switching=ctrl["switching"],
-            saturate=ctrl["saturate"],
-            effort_limits=tuple(limits) if isinstance(limits, list) else limits,
-        )
-        check_hand_effort_limits(settings)
+        settings = check_hand_effort_limits(_settings(where, ctrl, "deg"))
     except ValueError as exc:
         if isinstance(exc, ConfigError):
             raise
         raise ConfigError(f"{where}: {exc}") from None
-    duration, dt = _timing(where, data["duration"], data["dt"])
-    for key in ("t_d", "v_d"):
-        if key in data:
-            data = {**data, key: _number(where, key, data[key])}
-    if "t_d" in data and not 0.0 < data["t_d"] < duration:
-        raise ConfigError(
-            f"{where}: t_d={data['t_d']!r} s must lie in (0, duration={duration!r}) s"
-        )
-    mass_scale = _ranged(where, "mass_scale", data["mass_scale"], ranges.MASS_SCALE)
+    duration, dt, data, mass_scale = _timing_keys(where, data)
     if q0 is not None:
         _check_initial_pose(q0, plant, where)
     try:
@@ -512,24 +603,275 @@ def scenario_from_dict(
         paths.check_end_clearance(plant, path, settings.singularity_eps)
     except ValueError as exc:
         raise ConfigError(f"{where}: path: {exc}") from None
-    consistent = data["trajectory"] == "consistent"
-    scenario = Scenario(
+    return _planned_scenario(
+        where,
+        data,
+        plant,
         id=scenario_id,
         duration=duration,
         dt=dt,
         initial_q=q0,
         path=path,
-        trajectory=data["trajectory"],
-        crossings=_crossing_request(where, data, path, plant) if consistent else (),
         controller=settings,
         mass_scale=mass_scale,
     )
+
+
+_MECHANISM_KEYS = {"mechanism", "duration", "dt", "path", "trajectory", "controller", "mass_scale"}
+_MECHANISM_DEFAULTS = {"duration", "dt", "trajectory", "mass_scale", "controller"}
+"""The defaults' keys a mechanism's scenario takes: those that mean the same for any mechanism."""
+_MECHANISM_CONTROLLER_DEFAULTS = {
+    "controller_type",
+    "omega0",
+    "c1",
+    "c2",
+    "c3",
+    "switching",
+    "saturate",
+}
+_POSITION_KEYS: dict[str, set[str]] = {
+    "line": {"x0", "y0", "direction_deg", "length"},
+    "arc": {"center", "radius", "start_deg", "sweep_deg"},
+    "waypoints": {"points"},
+}
+"""path.type -> the keys of a mechanism's path besides ``type`` and the yaw keys."""
+_YAW_ALIASES = {"theta3_deg": "yaw_deg", "theta3_end_deg": "yaw_end_deg"}
+"""The 2-RPR's names of the yaw keys, accepted for any task with yaw."""
+
+
+def mechanism_defaults(defaults: dict[str, Any]) -> dict[str, Any]:
+    """What a scenario naming a mechanism takes from the file's ``defaults``.
+
+    The keys that mean the same for every mechanism: duration, dt, trajectory, mass_scale
+    and the controller's type, gains, switching and saturate.  Its path, initial_q, the
+    crossings' timing, effort_limits and eps are its own (the defaults' are the 2-RPR's).
+    """
+    out = {k: v for k, v in defaults.items() if k in _MECHANISM_DEFAULTS}
+    if isinstance(out.get("controller"), dict):
+        controller = out["controller"]
+        out["controller"] = {
+            k: v for k, v in controller.items() if k in _MECHANISM_CONTROLLER_DEFAULTS
+        }
+    return out
+
+
+@functools.cache
+def _mechanism_at(directory: Path) -> Mechanism:
+    """The mechanism of ``directory`` (resolved), loaded once per process."""
+    return load_mechanism(directory)
+
+
+@functools.lru_cache(maxsize=64)
+def _scaled_mechanism(plant: Mechanism, mass_scale: float) -> Mechanism:
+    """``plant.scaled(mass_scale)``, one object per plant and scale (plans are cached by it)."""
+    return plant.scaled(mass_scale)
+
+
+def scenario_mechanism(where: str, file: str | Path, value: Any) -> Mechanism:
+    """The mechanism a scenario's ``mechanism`` names, loaded and checked (cached).
+
+    ``value``: a directory relative to the scenario file ``file``, or the name of one under
+    ``config/mechanisms/``.  ConfigError naming ``where`` if it is neither, or if the
+    description is refused (:class:`rpr_mechanism.DescriptionError`, its sentence).
+    """
+    shipped = config_dir() / MECHANISMS_DIR_NAME
+    if not isinstance(value, str) or not value:
+        raise ConfigError(
+            f"{where}: mechanism={value!r} must be a directory (relative to the scenario file) "
+            f"or the name of one under {shipped}"
+        )
+    candidates = (Path(file).parent / value, shipped / value)
+    directory = next((c for c in candidates if c.is_dir()), None)
+    if directory is None:
+        known = sorted(d.name for d in shipped.iterdir() if d.is_dir()) if shipped.is_dir() else []
+        raise ConfigError(
+            f"{where}: mechanism={value!r} is neither a directory relative to the scenario file "
+            f"({candidates[0]}) nor a mechanism under {shipped} (known: {', '.join(known)})"
+        )
     try:
-        scenario.plan(scenario.controller_model(plant))
+        return _mechanism_at(directory.resolve())
+    except DescriptionError as exc:
+        raise ConfigError(f"{where}: mechanism={value!r}: {exc}") from None
+
+
+def _task_path(where: str, data: Any, mechanism: Mechanism) -> paths.Path:
+    """The path of a mechanism's scenario: its ``path`` mapping in the task's coordinates.
+
+    Positions as the 2-RPR's (x0, y0 and center [x, y] are the task's two positions, in
+    its order); the yaw as ``yaw_deg`` and optional ``yaw_end_deg`` (``theta3_deg``,
+    ``theta3_end_deg`` accepted), linear in the path length, required for a task with yaw
+    and refused for one without; waypoints [x, y] or [x, y, yaw_deg] as the task has.
+    A line whose yaw changes is the two-point waypoint curve (straight, yaw linear in s).
+    """
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: path must be a mapping")
+    kind = _path_type(data)
+    if kind not in _POSITION_KEYS:
+        raise ConfigError(f"{where}: path.type={kind!r} is not one of {', '.join(_POSITION_KEYS)}")
+    task = f"the task of the mechanism {mechanism.name!r} is ({', '.join(mechanism.task_names)})"
+    has_yaw = "yaw" in mechanism.task_names
+    yaw_keys = [k for k in data if k in _YAW_ALIASES or k in _YAW_ALIASES.values()]
+    if yaw_keys and not has_yaw:
+        raise ConfigError(f"{where}: path.{yaw_keys[0]} gives a yaw, but {task}, without yaw")
+    for alias, key in _YAW_ALIASES.items():
+        if alias in data and key in data:
+            raise ConfigError(f"{where}: path.{alias} and path.{key} name one value; give one")
+    data = {_YAW_ALIASES.get(k, k): v for k, v in data.items()}
+    yaw_required = {"yaw_deg"} if has_yaw and kind != "waypoints" else set()
+    yaw_optional = {"yaw_end_deg"} if has_yaw and kind != "waypoints" else set()
+    data = check_keys(
+        where, "path", data, _POSITION_KEYS[kind] | yaw_required, yaw_optional | {"type"}
+    )
+
+    def angle(key: str, default: float | None = 0.0) -> float | None:
+        if key not in data:
+            return default
+        return math.radians(_number(where, f"path.{key}", data[key]))
+
+    yaw, yaw_end = angle("yaw_deg"), angle("yaw_end_deg", None)
+    if kind == "line":
+        x0, y0 = (_number(where, f"path.{k}", data[k]) for k in ("x0", "y0"))
+        direction = angle("direction_deg")
+        length = _number(where, "path.length", data["length"], positive=True)
+        if yaw_end is None:
+            return paths.LinePath(x0=x0, y0=y0, direction=direction, length=length, theta3=yaw)
+        end = (x0 + length * math.cos(direction), y0 + length * math.sin(direction), yaw_end)
+        return paths.WaypointPath(((x0, y0, yaw), end))
+    if kind == "arc":
+        return paths.ArcPath(
+            center=_pair(where, "path.center", data["center"]),
+            radius=_number(where, "path.radius", data["radius"], positive=True),
+            start=angle("start_deg"),
+            sweep=angle("sweep_deg"),
+            theta3=yaw,
+            theta3_end=yaw_end,
+        )
+    size = 3 if has_yaw else 2
+    form = "[x m, y m, yaw_deg]" if has_yaw else "[x m, y m]"
+    points = data["points"]
+    if not isinstance(points, list) or len(points) < 2:
+        raise ConfigError(f"{where}: path.points={points!r} must list at least two poses {form}")
+    poses = []
+    for i, point in enumerate(points):
+        if not isinstance(point, list) or len(point) != size:
+            raise ConfigError(
+                f"{where}: path.points[{i}]={point!r} must be {size} numbers {form} ({task})"
+            )
+        values = [_number(where, f"path.points[{i}]", v) for v in point]
+        poses.append((values[0], values[1], math.radians(values[2]) if has_yaw else 0.0))
+    return paths.WaypointPath(tuple(poses))
+
+
+def _mechanism_start(
+    where: str, value: Any, mechanism: Mechanism, path: paths.Path
+) -> tuple[float, ...] | None:
+    """A mechanism scenario's initial_q: None (start on the path), or the start (m,).
+
+    ``{joint: value}`` by joint name, the unlisted joints from the path's first pose
+    solved near home; the start must close the loop to within LOOP_CLOSURE_TOLERANCE per
+    joint (:func:`rpr_mechanism.kinematics.project_onto_closure`, the effector's branch
+    kept).
+    """
+    if value is None:
+        return None
+    joints = mechanism.joint_names
+    if not isinstance(value, dict):
+        raise ConfigError(
+            f"{where}: initial_q={value!r} must be a mapping {{joint: value}} of joints of the "
+            f"mechanism {mechanism.name!r} ({', '.join(joints)}; rad or m), or null: start on "
+            "the path's first pose"
+        )
+    unknown = [str(k) for k in value if k not in joints]
+    if unknown:
+        raise ConfigError(
+            f"{where}: initial_q names the joint {unknown[0]!r}, which the mechanism "
+            f"{mechanism.name!r} does not have (its joints: {', '.join(joints)})"
+        )
+    q = mechanism_paths.initial_configuration(mechanism, path)
+    for name, v in value.items():
+        q[mechanism.joint_index(name)] = _number(where, f"initial_q.{name}", v)
+    try:
+        closed, _ = project_onto_closure(mechanism, q, np.zeros_like(q))
+    except KinematicsError:
+        closed = np.full_like(q, np.nan)
+    moved = np.where(np.isfinite(closed), np.abs(closed - q), np.inf)
+    worst = int(np.argmax(moved))
+    if moved[worst] > LOOP_CLOSURE_TOLERANCE:
+        needs = f"it needs {joints[worst]} = {closed[worst]:.4f}, not {q[worst]:.4f}"
+        raise ConfigError(
+            f"{where}: initial_q does not close the loop of the mechanism {mechanism.name!r}: "
+            + (needs if np.isfinite(closed[worst]) else "no closed configuration is near it")
+            + f" (accepted: within {LOOP_CLOSURE_TOLERANCE} rad or m of the closed one)"
+        )
+    return tuple(float(v) for v in q)
+
+
+def mechanism_scenario(scenario_id: str, data: dict[str, Any], where: str) -> Scenario:
+    """Validate a mechanism's merged scenario mapping and build its :class:`Scenario`.
+
+    The keys of :func:`scenario_from_dict` for the mechanism ``mechanism`` names
+    (:func:`scenario_mechanism`), with its path in task coordinates (:func:`_task_path`),
+    ``controller.effort_limits`` one per actuated joint (``name_mot`` order), eps_deg /
+    blend_width_deg with a ``singularity_angle`` else eps / blend_width (unitless), and
+    ``initial_q`` null (the path's first pose, solved near home) or ``{joint: value}``.
+    Checked before anything runs, in this order: the mechanism loads, the keys and values,
+    the workspace (:func:`rpr_control.mechanism_paths.check_workspace`), the end clearance,
+    initial_q, the plan.  ``where`` names the file (and the directory is relative to it).
+
+    Raises
+    ------
+    ConfigError
+        The first problem found, in one sentence naming the file, the scenario and the key.
+    """
+    file = where
+    where = f"{where} (scenario {scenario_id})"
+    optional = {"initial_q", "t_d", "v_d", "crossings"}
+    data = check_keys(where, "", data, _MECHANISM_KEYS, optional)
+    mechanism = scenario_mechanism(where, file, data["mechanism"])
+    unit = "deg" if mechanism_paths.distance_unit(mechanism) == "rad" else "1"
+    eps_keys = ({"eps_deg"}, {"blend_width_deg"}) if unit == "deg" else ({"eps"}, {"blend_width"})
+    ctrl = check_keys(
+        where,
+        "controller",
+        data["controller"],
+        (_CONTROLLER_KEYS - {"eps_deg"}) | eps_keys[0],
+        (_OPTIONAL_CONTROLLER_KEYS - {"blend_width_deg"}) | eps_keys[1],
+    )
+    _check_trajectory(where, data)
+    actuated = mechanism.actuated_names
+    limits = ctrl["effort_limits"]
+    if not isinstance(limits, list) or len(limits) != len(actuated):
+        raise ConfigError(
+            f"{where}: controller.effort_limits={limits!r} must list {len(actuated)} values, "
+            f"one per actuated joint of the mechanism {mechanism.name!r} ({', '.join(actuated)}, "
+            "in name_mot order) [N.m or N]"
+        )
+    path = _task_path(where, data["path"], mechanism)
+    try:
+        settings = _settings(where, ctrl, unit)
     except ValueError as exc:
-        key = ("crossings" if "crossings" in data else "t_d/v_d") if consistent else "trajectory"
-        raise ConfigError(f"{where}: {key}: {exc}") from None
-    return scenario
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(f"{where}: {exc}") from None
+    duration, dt, data, mass_scale = _timing_keys(where, data)
+    try:
+        mechanism_paths.check_workspace(mechanism, path)
+        mechanism_paths.check_end_clearance(mechanism, path, settings.singularity_eps)
+    except ValueError as exc:
+        raise ConfigError(f"{where}: path: {exc}") from None
+    return _planned_scenario(
+        where,
+        data,
+        mechanism,
+        id=scenario_id,
+        duration=duration,
+        dt=dt,
+        initial_q=_mechanism_start(where, data.get("initial_q"), mechanism, path),
+        path=path,
+        controller=settings,
+        mass_scale=mass_scale,
+        mechanism=mechanism,
+    )
 
 
 def _check_initial_pose(q0: tuple[float, ...], plant: ManipulatorParams, where: str) -> None:
@@ -630,7 +972,10 @@ def _scenario_builders(
         check_scenario_id(path, sid)
         if not isinstance(over, dict):
             raise ConfigError(f"{path}: scenario {sid!r} must be a mapping")
-        return scenario_from_dict(sid, _merge(data["defaults"], over), str(path), plant)
+        defaults = data["defaults"]
+        if "mechanism" in over:
+            defaults = mechanism_defaults(defaults)
+        return scenario_from_dict(sid, _merge(defaults, over), str(path), plant)
 
     return {
         sid: functools.partial(build, sid, data["scenarios"][key]) for sid, key in given.items()

@@ -20,6 +20,7 @@ signed measure of |A| is :func:`rpr_mechanism.mechanism.signed_singularity_measu
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -101,7 +102,15 @@ def initial_configuration(mechanism: Mechanism, path: Path) -> np.ndarray:
         One sentence naming the pose, if it cannot be solved (out of reach of the mechanism
         in the modes of ``home``, or at a singularity).
     """
-    return _solved(mechanism, path)[0][0].copy()
+    try:
+        q, _ = solve_pose(mechanism, task_derivatives(mechanism, path, 0.0)[0], mechanism.home)
+    except KinematicsError:
+        raise ValueError(
+            f"the path's first pose {pose_text(mechanism, path, 0.0)} cannot be reached by the "
+            f"mechanism {mechanism.name!r} from its home configuration (Newton's method does "
+            "not converge there: out of reach, or at a singularity)"
+        ) from None
+    return q
 
 
 def solve_path(mechanism: Mechanism, path: Path, s: object) -> np.ndarray:
@@ -122,24 +131,43 @@ def solve_path(mechanism: Mechanism, path: Path, s: object) -> np.ndarray:
     return solve_along(mechanism, poses, start)[0][1:]
 
 
-@lru_cache(maxsize=64)
+@dataclass(frozen=True, eq=False)
+class _Kinematics:
+    """A mechanism as a key of its kinematics: its description (the object) and home.
+
+    The models of one description (:meth:`rpr_mechanism.Mechanism.scaled` and the like share
+    it) have the same configurations along a path, whatever their inertial parameters.
+    """
+
+    mechanism: Mechanism
+
+    def __hash__(self) -> int:
+        return hash((id(self.mechanism.description), self.mechanism.home.tobytes()))
+
+    def __eq__(self, other: object) -> bool:
+        return (
+            isinstance(other, _Kinematics)
+            and other.mechanism.description is self.mechanism.description
+            and np.array_equal(other.mechanism.home, self.mechanism.home)
+        )
+
+
 def _solved(mechanism: Mechanism, path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(q, dq/ds, grid): the configurations and their slopes on ``sample_grid(path)``, cached.
 
     ValueError naming the start's pose if it cannot be solved near ``home``; a later pose
-    that cannot be solved is found by :func:`check_workspace`, not here.
+    that cannot be solved raises KinematicsError (:func:`check_workspace` says where).
     """
+    return _solved_grid(_Kinematics(mechanism), path)
+
+
+@lru_cache(maxsize=64)
+def _solved_grid(key: _Kinematics, path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_solved` for one kinematics (cached across the models of one description)."""
+    mechanism = key.mechanism
     grid = sample_grid(path)
     d = task_derivatives(mechanism, path, grid)
-    try:
-        start, _ = solve_pose(mechanism, d[0, 0], mechanism.home)
-    except KinematicsError:
-        raise ValueError(
-            f"the path's first pose {pose_text(mechanism, path, 0.0)} cannot be reached by the "
-            f"mechanism {mechanism.name!r} from its home configuration (Newton's method does "
-            "not close the loop there: out of reach, or at a singularity)"
-        ) from None
-    q, dq = solve_along(mechanism, d[:, 0], start, d[:, 1])
+    q, dq = solve_along(mechanism, d[:, 0], initial_configuration(mechanism, path), d[:, 1])
     for array in (q, dq, grid):
         array.flags.writeable = False
     return q, dq, grid
