@@ -930,7 +930,8 @@ def plan_motion(
     (:func:`check_time_law`), with what they do at the crossings
     (:func:`law_crossings`; ``crossings`` is not used).  ``duration`` [s].
     Plans are cached (``p``, ``path`` and ``crossings`` hashable; lists of
-    pairs are taken as tuples).
+    pairs are taken as tuples; a Mechanism by identity: the scenarios keep one
+    object per model, :meth:`rpr_analysis.scenarios.Scenario.controller_model`).
 
     Raises
     ------

@@ -319,3 +319,26 @@ def test_a_bad_mechanism_scenario_is_refused_in_one_sentence(case: str, tmp_path
     message = str(error.value)
     assert message.startswith(f"{file} (scenario bad): ") and "\n" not in message
     assert re.search(pattern, message), message
+
+
+def test_a_path_through_a_type_one_singularity_is_refused(mechanisms: dict[str, Mechanism]) -> None:
+    """The 2-RPR's line on which leg 1 passes through its base A (zeta1 = 0, |Gamma| = 0).
+
+    With theta3 = 320 deg, B = A where P = c e^(j theta3) (c = 0.2 m): the line along x through
+    it, offset by 3e-5 m so that the zero falls between samples (the continuation then
+    carries zeta1 through zero and det Gamma changes sign).
+    """
+    theta3 = math.radians(320.0)
+    x, y = 0.2 * math.cos(theta3), 0.2 * math.sin(theta3)
+    line = LinePath(x - 0.10003, y, 0.0, 0.2, theta3)
+    with pytest.raises(ValueError) as error:
+        mp.check_workspace(mechanisms["2rpr"], line)
+    message = str(error.value)
+    assert "\n" not in message
+    assert re.fullmatch(
+        r"the path reaches an inverse-kinematic \(Type I\) singularity of the mechanism "
+        r"'rpr_2rpr' at s = 0\.1001\d+ m of 0\.200000 m, pose \(x, y, yaw\) = \(0\.153\d m, "
+        r"-0\.1286 m, 320\.00 deg\): det Gamma falls to -\d\.\d+ times its value at the start "
+        r"\(it must stay above 1e-06 all along the path\)",
+        message,
+    ), message
