@@ -23,6 +23,13 @@ The keys (SI units; angles named ``*_deg`` in degrees):
 * ``duration``, ``dt``, ``mass_scale`` and ``controller`` (the settings;
   its optional ``blend_width_deg``, 0 if absent, is the band of the blended
   law above ``eps_deg``, :class:`~rpr_control.law.ControllerSettings`).
+
+A scenario with ``mechanism: DIR`` (relative to the file, or a name under
+``config/mechanisms/``) runs that mechanism through the engine
+(:func:`mechanism_scenario`; docs/mechanisms.md, "Scenarios for a mechanism"):
+its path in task coordinates (``yaw_deg`` / ``yaw_end_deg``), ``effort_limits``
+one per actuated joint, ``initial_q`` null or ``{joint: value}``, and only the
+mechanism-independent keys taken from the defaults (:func:`mechanism_defaults`).
 """
 
 from __future__ import annotations
