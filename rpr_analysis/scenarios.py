@@ -215,9 +215,16 @@ class Scenario:
     def controller_model(self, plant: Model) -> Model:
         """The controller's own model: the plant's parameters scaled by ``mass_scale``.
 
-        For a mechanism, one model per plant and scale (cached), so that its plans are too.
+        For a mechanism, one model per plant and scale (cached), so that its plans are too;
+        its plant is a Mechanism of the scenario's description (TypeError otherwise: the
+        hand-derived parameters would plan another manipulator's motion).
         """
         if self.mechanism is not None:
+            if not isinstance(plant, Mechanism):
+                raise TypeError(
+                    f"scenario {self.id} runs the mechanism {self.mechanism.name!r}: its plant is "
+                    f"a Mechanism (scenario.mechanism), not {type(plant).__name__}"
+                )
             return _scaled_mechanism(plant, self.mass_scale)
         return plant.scaled(self.mass_scale)
 

@@ -236,6 +236,8 @@ def test_scenarios_name_a_mechanism_and_start_where_they_say(
     np.testing.assert_allclose(
         on_path, mp.initial_configuration(loaded["arc3"].mechanism, loaded["arc3"].path)
     )
+    with pytest.raises(TypeError, match="its plant is a Mechanism"):
+        loaded["fb"].controller_model(ManipulatorParams())
     three = loaded["line3"].mechanism
     q, _ = loaded["line3"].initial_state(three)
     assert q[three.joint_index("rho1")] == 0.309  # on the effector's branch: kept
