@@ -106,7 +106,8 @@ def initial_configuration(mechanism: Mechanism, path: Path) -> np.ndarray:
         q, _ = solve_pose(mechanism, task_derivatives(mechanism, path, 0.0)[0], mechanism.home)
     except KinematicsError:
         raise ValueError(
-            f"the path's first pose {pose_text(mechanism, path, 0.0)} cannot be reached by the "
+            f"the path's first pose (s = 0 m) {pose_text(mechanism, path, 0.0)} cannot be reached "
+            f"by the "
             f"mechanism {mechanism.name!r} from its home configuration (Newton's method does "
             "not converge there: out of reach, or at a singularity)"
         ) from None
@@ -116,9 +117,11 @@ def initial_configuration(mechanism: Mechanism, path: Path) -> np.ndarray:
 def solve_path(mechanism: Mechanism, path: Path, s: object) -> np.ndarray:
     """The configurations at the samples s (S,) [m] of ``path``, shape (S, m).
 
-    Continued from :func:`initial_configuration` (the path's start prepended:
-    :func:`rpr_mechanism.kinematics.solve_along`), so the working and assembly modes are
-    kept along samples dense enough to follow the path.
+    Each pose is solved from the configuration of the nearest sample of
+    :func:`rpr_control.paths.sample_grid`, itself continued from
+    :func:`initial_configuration` along the grid
+    (:func:`rpr_mechanism.kinematics.solve_along`; cached per path and description), so the
+    working and assembly modes of the start are kept.
 
     Raises
     ------
@@ -126,9 +129,10 @@ def solve_path(mechanism: Mechanism, path: Path, s: object) -> np.ndarray:
         If a pose cannot be solved (:func:`check_workspace` says where).
     """
     s = np.atleast_1d(np.asarray(s, dtype=float))
-    start = initial_configuration(mechanism, path)
-    poses = task_derivatives(mechanism, path, np.concatenate(([0.0], s)))[:, 0]
-    return solve_along(mechanism, poses, start)[0][1:]
+    q, _ = solve_pose(
+        mechanism, task_derivatives(mechanism, path, s)[:, 0], _near(mechanism, path, s)
+    )
+    return q
 
 
 @dataclass(frozen=True, eq=False)
@@ -268,10 +272,10 @@ def check_end_clearance(mechanism: Mechanism, path: Path, eps: float) -> None:
             )
 
 
-def _near(mechanism: Mechanism, path: Path, s: float) -> np.ndarray:
-    """The solved sample's configuration nearest s [m] (the start of a Newton solve at s)."""
+def _near(mechanism: Mechanism, path: Path, s: float | np.ndarray) -> np.ndarray:
+    """The configuration of the solved sample nearest s [m], (m,) or (S, m): a Newton start."""
     q, _, grid = _solved(mechanism, path)
-    return q[int(np.clip(np.rint(s / (grid[1] - grid[0])), 0, len(grid) - 1))]
+    return q[np.clip(np.rint(np.asarray(s) / (grid[1] - grid[0])).astype(int), 0, len(grid) - 1)]
 
 
 def _state(mechanism: Mechanism, path: Path, s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
