@@ -40,6 +40,7 @@ from rpr_mechanism.mechanism import (
 )
 
 __all__ = [
+    "START_CONDITION",
     "TYPE_ONE_RATIO",
     "check_end_clearance",
     "check_workspace",
@@ -53,6 +54,11 @@ __all__ = [
     "task_columns",
     "task_derivatives",
 ]
+
+START_CONDITION = 1e-9
+"""Smallest ratio of the smallest to the largest singular value of Gamma at the path's start
+(the engine's test of ``home``, :func:`rpr_mechanism.load_mechanism`): below it the start is an
+inverse-kinematic (Type I) singularity and det Gamma there no reference for the path's."""
 
 TYPE_ONE_RATIO = 1e-6
 """|det Gamma| at a sample, relative to its value at the path's start, at or below which the
@@ -104,10 +110,10 @@ def initial_configuration(mechanism: Mechanism, path: Path) -> np.ndarray:
     """
     try:
         q, _ = solve_pose(mechanism, task_derivatives(mechanism, path, 0.0)[0], mechanism.home)
-    except KinematicsError:
+    except (KinematicsError, np.linalg.LinAlgError):
         raise ValueError(
-            f"the path's first pose (s = 0 m) {pose_text(mechanism, path, 0.0)} cannot be reached "
-            f"by the "
+            f"the path's first pose, {pose_text(mechanism, path, 0.0)} at s = 0 m, cannot be "
+            f"reached by the "
             f"mechanism {mechanism.name!r} from its home configuration (Newton's method does "
             "not converge there: out of reach, or at a singularity)"
         ) from None
@@ -187,7 +193,7 @@ def _walk(mechanism: Mechanism, path: Path, grid: np.ndarray) -> tuple[np.ndarra
     for index in range(1, len(grid)):
         try:
             q, _ = solve_pose(mechanism, poses[index], solved[-1])
-        except KinematicsError:
+        except (KinematicsError, np.linalg.LinAlgError):
             return np.array(solved), index
         solved.append(q)
     return np.array(solved), None
@@ -198,7 +204,8 @@ def check_workspace(mechanism: Mechanism, path: Path) -> None:
 
     On :func:`rpr_control.paths.sample_grid` (1 mm at most): every pose is solved by
     continuation from :func:`initial_configuration` (the loop closed by Newton's method),
-    and Gamma of Eq. (2.5) stays regular: det Gamma keeps the sign it has at the start and
+    and Gamma of Eq. (2.5) stays regular: regular at the start (START_CONDITION), then det
+    Gamma keeps the sign it has at the start and
     stays above TYPE_ONE_RATIO times its value there.  That ratio is unitless (a change of
     the joints' or the task's units scales det Gamma by one constant all along) and cheap
     (one determinant per sample); a sign change between samples is a Type I singularity
@@ -210,9 +217,20 @@ def check_workspace(mechanism: Mechanism, path: Path) -> None:
         One sentence naming s [m] and the pose where the path leaves the workspace (no
         configuration closes the loop there) or reaches a Type I singularity.
     """
+    singular_values = np.linalg.svd(
+        gamma(mechanism, initial_configuration(mechanism, path)), compute_uv=False
+    )
+    condition = singular_values[-1] / singular_values[0]
+    if not condition > START_CONDITION:
+        raise ValueError(
+            f"the path starts at an inverse-kinematic (Type I) singularity of the mechanism "
+            f"{mechanism.name!r} (s = 0 m, pose {pose_text(mechanism, path, 0.0)}): Gamma is "
+            f"singular there (the ratio of its extreme singular values, {condition:.3g}, is not "
+            f"above {START_CONDITION:g}); start the path away from it"
+        )
     try:
         q, _, grid = _solved(mechanism, path)
-    except KinematicsError:
+    except (KinematicsError, np.linalg.LinAlgError):
         grid = sample_grid(path)
         q, index = _walk(mechanism, path, grid)
         if index is not None:

@@ -326,6 +326,8 @@ def test_a_bad_mechanism_scenario_is_refused_in_one_sentence(case: str, tmp_path
 def test_a_path_through_a_type_one_singularity_is_refused(mechanisms: dict[str, Mechanism]) -> None:
     """The 2-RPR's line on which leg 1 passes through its base A (zeta1 = 0, |Gamma| = 0).
 
+    And a line that starts there (1e-12 m off: exactly there Newton's method does not converge).
+
     With theta3 = 320 deg, B = A where P = c e^(j theta3) (c = 0.2 m): the line along x through
     it, offset by 3e-5 m so that the zero falls between samples (the continuation then
     carries zeta1 through zero and det Gamma changes sign).
@@ -344,3 +346,6 @@ def test_a_path_through_a_type_one_singularity_is_refused(mechanisms: dict[str, 
         r"\(it must stay above 1e-06 all along the path\)",
         message,
     ), message
+    start = LinePath(x - 1e-12, y, math.radians(200.0), 0.2, theta3)  # zeta1 = 1e-12 m
+    with pytest.raises(ValueError, match=r"^the path starts at an inverse-kinematic \(Type I\) "):
+        mp.check_workspace(mechanisms["2rpr"], start)
