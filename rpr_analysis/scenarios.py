@@ -519,6 +519,7 @@ def _settings(where: str, ctrl: dict[str, Any], unit: str) -> ControllerSettings
 
 
 def _check_trajectory(where: str, data: dict[str, Any]) -> None:
+    """ConfigError unless ``trajectory`` is one of :data:`~rpr_control.trajectory.TIME_LAWS`."""
     if data["trajectory"] not in TIME_LAWS:
         raise ConfigError(
             f"{where}: trajectory={data['trajectory']!r} is not one of {', '.join(TIME_LAWS)}"
