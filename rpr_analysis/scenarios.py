@@ -40,7 +40,7 @@ import yaml
 
 from rpr_control import paths
 from rpr_control.configuration import crossing_parameters, path_parameters
-from rpr_control.law import ControllerSettings
+from rpr_control.law import ControllerSettings, check_hand_effort_limits
 from rpr_control.planner import AUTO, MotionPlan, plan_motion
 from rpr_control.trajectory import TIME_LAWS, DesiredMotion
 from rpr_mechanism.yaml_files import RefusedYamlError, load_yaml
@@ -491,6 +491,7 @@ def scenario_from_dict(
             saturate=ctrl["saturate"],
             effort_limits=tuple(limits) if isinstance(limits, list) else limits,
         )
+        check_hand_effort_limits(settings)
     except ValueError as exc:
         if isinstance(exc, ConfigError):
             raise

@@ -29,7 +29,12 @@ from collections.abc import Mapping
 from dataclasses import fields
 from typing import Any
 
-from rpr_control.law import ControllerSettings, SampledController, binomial_gains
+from rpr_control.law import (
+    ControllerSettings,
+    SampledController,
+    binomial_gains,
+    check_hand_effort_limits,
+)
 from rpr_control.paths import (
     PATH_TYPES,
     ArcPath,
@@ -116,7 +121,7 @@ def completed_gains(in_force: Mapping[str, Any], update: Mapping[str, Any]) -> d
 def settings_from_parameters(values: Mapping[str, Any]) -> ControllerSettings:
     """The validated ControllerSettings of the tunable parameter values (ValueError if invalid)."""
     c1, c2, c3 = explicit_gains(values["c1"], values["c2"], values["c3"])
-    return ControllerSettings(
+    settings = ControllerSettings(
         controller_type=values["controller_type"],
         omega0=values["omega0"],
         c1=c1,
@@ -128,6 +133,7 @@ def settings_from_parameters(values: Mapping[str, Any]) -> ControllerSettings:
         saturate=values["saturate"],
         effort_limits=tuple(values["effort_limits"]),
     )
+    return check_hand_effort_limits(settings)
 
 
 def model_from_parameters(values: Mapping[str, Any]) -> ManipulatorParams:

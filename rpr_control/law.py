@@ -88,6 +88,7 @@ __all__ = [
     "StateTerms",
     "binomial_gains",
     "blend_weight",
+    "check_hand_effort_limits",
     "command_acceleration",
     "command_jerk",
     "in_neighbourhood",
@@ -153,8 +154,10 @@ class ControllerSettings:
     thesis' hard switch; at most pi/2 - singularity_eps, so that the band
     ends within the distances there are); ``switching`` False keeps the
     regular law everywhere; ``saturate`` clips the efforts to
-    +-``effort_limits`` [N.m, N, N].  Invalid values raise ValueError with
-    one sentence naming the value and the accepted range.
+    +-``effort_limits``, one per actuated joint [N.m or N] (the hand-derived
+    2-RPR's [T1 N.m, F1 N, F2 N]: :func:`check_hand_effort_limits`).  Invalid
+    values raise ValueError with one sentence naming the value and the
+    accepted range.
     """
 
     controller_type: str = "PD"
@@ -166,7 +169,7 @@ class ControllerSettings:
     blend_width: float = 0.0
     switching: bool = True
     saturate: bool = False
-    effort_limits: tuple[float, float, float] = (250.0, 300.0, 300.0)
+    effort_limits: tuple[float, ...] = (250.0, 300.0, 300.0)
     _law_terms: LawTerms = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -196,10 +199,8 @@ class ControllerSettings:
         if not isinstance(self.switching, bool) or not isinstance(self.saturate, bool):
             raise ValueError("switching and saturate must be booleans")
         limits = tuple(self.effort_limits)
-        if len(limits) != 3:
-            raise ValueError(
-                f"effort_limits={list(limits)!r} must have 3 values [T1 N.m, F1 N, F2 N]"
-            )
+        if not limits:
+            raise ValueError("effort_limits=[] must have one value per actuated joint (>= 1)")
         for value in limits:
             _check_number("effort_limits entry", value, 0.0, 1e9, True, False, "N.m / N")
         object.__setattr__(self, "effort_limits", tuple(float(v) for v in limits))
@@ -243,8 +244,8 @@ class LawTerms:
     """The settings in the form the law uses: numbers for one run, arrays (N,) / (N, 3) for N.
 
     gains (C1, C2, C3) [1/s, 1/s^2, 1/s^3]; singularity_eps and blend_width
-    [rad]; switching, saturate, integrating (PID) flags; effort_limits (3,) or
-    (N, 3) [N.m, N, N].
+    [rad]; switching, saturate, integrating (PID) flags; effort_limits (n,) or
+    (N, n), one per actuated joint (the hand-derived 2-RPR's [N.m, N, N]).
     Built by :meth:`ControllerSettings.law_terms` (validated there) or
     :meth:`stack`.
     """
@@ -270,6 +271,21 @@ class LawTerms:
             np.array([t.effort_limits for t in terms]),
             np.array([t.integrating for t in terms]),
         )
+
+
+def check_hand_effort_limits(settings: ControllerSettings) -> ControllerSettings:
+    """``settings`` if its effort_limits fit the hand-derived 2-RPR (3 values), else ValueError.
+
+    :class:`ControllerSettings` takes one limit per actuated joint of any mechanism; the
+    hand-derived model's callers (the scenarios' hand path, the controller node's
+    parameters) need exactly [T1 N.m, F1 N, F2 N].
+    """
+    if len(settings.effort_limits) != 3:
+        raise ValueError(
+            f"effort_limits={list(settings.effort_limits)!r} must have 3 values "
+            "[T1 N.m, F1 N, F2 N]"
+        )
+    return settings
 
 
 def _per_run(gains: Gains) -> Gains:

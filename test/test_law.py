@@ -23,6 +23,7 @@ from rpr_control.law import (
     ControllerSettings,
     SampledController,
     binomial_gains,
+    check_hand_effort_limits,
     command_acceleration,
     command_jerk,
     modified_equation,
@@ -687,7 +688,11 @@ def test_settings_with_changes_validates_and_copies():
     with pytest.raises(ValueError, match="singularity_eps"):
         s.with_changes(singularity_eps=0.0)
     with pytest.raises(ValueError, match="effort_limits"):
-        s.with_changes(effort_limits=(1.0, 2.0))
+        s.with_changes(effort_limits=())
+    assert s.with_changes(effort_limits=(1.0, 2.0)).effort_limits == (1.0, 2.0)  # a five-bar's
+    with pytest.raises(ValueError, match=r"effort_limits=\[1.0, 2.0\] must have 3 values"):
+        check_hand_effort_limits(s.with_changes(effort_limits=(1.0, 2.0)))
+    assert check_hand_effort_limits(s) is s
 
 
 # ---------------------------------------------------------------------------
