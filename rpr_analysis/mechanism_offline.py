@@ -1,0 +1,355 @@
+"""The offline engine for any mechanism: plant and switching controller in one process, no ROS.
+
+As :mod:`rpr_analysis.offline`, with explicit inputs instead of a scenario: the plant is a
+:class:`~rpr_mechanism.mechanism.Mechanism` with its true parameters, the controller a model
+of the same mechanism (for a model error, ``plant.scaled(mass_scale)``), the law
+:mod:`rpr_control.mechanism_law` on the compiled kernels.  Two samplings
+(:data:`rpr_analysis.offline.SAMPLINGS`):
+
+* ``zoh`` -- the law is evaluated once per step on the state at t_k and its efforts are held
+  over [t_k, t_k + dt] (:meth:`~rpr_mechanism.compiled.CompiledMechanism.rk4_step`: RK4, then
+  the projection onto the loop closure); the PID integral advances by the rectangle rule;
+* ``continuous`` -- the law is re-evaluated at every RK4 stage (the plant's forward dynamics,
+  Eq. 2.7, at each), the PID integral a state of the integrator; the step ends with
+  :func:`rpr_mechanism.kinematics.project_onto_closure`.
+
+Each run yields a :class:`MechanismTimeSeries` with one row per control step t_k = k dt,
+k = 0..K-1, the efforts being those applied over the step that starts at t_k (at the last
+row: what the law asks for there).  N runs of one mechanism run at once with the same code
+(:func:`simulate_batch`: one model, settings and desired motion per run).
+
+Every integrated state is checked: the first that is not finite, or whose loop does not close
+(the projection fails, or |phi| exceeds :data:`rpr_plant.divergence.LOOP_CLOSURE_DRIFT`),
+stops the runs with a :class:`~rpr_analysis.offline.RunFailure` naming the step, the time,
+the state and the likely cause, as does a law whose efforts are not finite; the arithmetic of
+a diverging step raises no RuntimeWarnings.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from rpr_analysis.offline import SAMPLINGS, RunFailure
+from rpr_control.law import REGULAR, ControllerSettings, LawTerms, switching_mode
+from rpr_control.mechanism_law import MechanismController, switching_law
+from rpr_control.trajectory import DesiredMotion
+from rpr_mechanism.compiled import CompiledMechanism, compile_mechanism
+from rpr_mechanism.kinematics import KinematicsError, project_onto_closure
+from rpr_mechanism.mechanism import Mechanism, loop_closure
+from rpr_plant.divergence import LOOP_CLOSURE_DRIFT, divergence_report
+from rpr_plant.dynamics import rk4
+
+__all__ = ["MechanismTimeSeries", "simulate", "simulate_batch"]
+
+
+@dataclass
+class MechanismTimeSeries:
+    """A closed-loop run of a mechanism sampled at the control steps.
+
+    t (K,) [s]; q, qd (K, m) the plant's state, joints in URDF order (``joint_names``) [rad or
+    m, per s]; efforts, demanded (K, n) the applied efforts and those before saturation, in
+    ``actuated_names`` order [N.m or N]; limited (K, n) bool; error (K, n) e = x_d - x in
+    ``task_names`` order [m, rad]; mode (K,) 0 regular / 1 modified / 2 blended; distance
+    (K,) to the singularity [rad or 1].
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    efforts: np.ndarray
+    demanded: np.ndarray
+    limited: np.ndarray
+    error: np.ndarray
+    mode: np.ndarray
+    distance: np.ndarray
+    joint_names: tuple[str, ...]
+    actuated_names: tuple[str, ...]
+    task_names: tuple[str, ...]
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The CSV header: t, each joint, ``<joint>_rate``, ``<actuated>_effort``, ``e_<task>``, mode."""
+        return (
+            "t",
+            *self.joint_names,
+            *(f"{name}_rate" for name in self.joint_names),
+            *(f"{name}_effort" for name in self.actuated_names),
+            *(f"e_{name}" for name in self.task_names),
+            "mode",
+        )
+
+    def write_csv(self, path: Path) -> None:
+        """One row per control step with :attr:`columns` (SI units, the efforts applied)."""
+        with open(path, "w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(self.columns)
+            for k in range(len(self.t)):
+                writer.writerow(
+                    [
+                        repr(float(self.t[k])),
+                        *map(repr, self.q[k].tolist()),
+                        *map(repr, self.qd[k].tolist()),
+                        *map(repr, self.efforts[k].tolist()),
+                        *map(repr, self.error[k].tolist()),
+                        int(self.mode[k]),
+                    ]
+                )
+
+
+class _Recorder:
+    """Collects one row per step into preallocated arrays of shape (steps, *batch, ...)."""
+
+    def __init__(self, rows: int, batch: tuple[int, ...], m: int, n: int) -> None:
+        self.t = np.zeros(rows)
+        self.q, self.qd = np.zeros((rows, *batch, m)), np.zeros((rows, *batch, m))
+        self.efforts, self.demanded = np.zeros((rows, *batch, n)), np.zeros((rows, *batch, n))
+        self.limited = np.zeros((rows, *batch, n), dtype=bool)
+        self.error = np.zeros((rows, *batch, n))
+        self.mode = np.zeros((rows, *batch), dtype=np.int8)
+        self.distance = np.zeros((rows, *batch))
+
+    def add(self, k: int, t: float, q: np.ndarray, qd: np.ndarray, out) -> None:
+        self.t[k], self.q[k], self.qd[k] = t, q, qd
+        self.efforts[k], self.demanded[k], self.limited[k] = out.efforts, out.demanded, out.limited
+        self.error[k], self.mode[k], self.distance[k] = out.error, out.mode, out.distance
+
+    def series(self, mechanism: Mechanism, *run: int) -> MechanismTimeSeries:
+        """The time series of one run (no index: the unbatched run)."""
+        return MechanismTimeSeries(
+            t=self.t.copy(),
+            q=self.q[:, *run],
+            qd=self.qd[:, *run],
+            efforts=self.efforts[:, *run],
+            demanded=self.demanded[:, *run],
+            limited=self.limited[:, *run],
+            error=self.error[:, *run],
+            mode=self.mode[:, *run],
+            distance=self.distance[:, *run],
+            joint_names=mechanism.joint_names,
+            actuated_names=mechanism.actuated_names,
+            task_names=mechanism.task_names,
+        )
+
+
+def _state_text(q: np.ndarray, qd: np.ndarray) -> str:
+    return f"q = [{', '.join(f'{v:.4g}' for v in q)}], qd = [{', '.join(f'{v:.4g}' for v in qd)}]"
+
+
+def _check_states(
+    plant: Mechanism, q: np.ndarray, qd: np.ndarray, efforts: np.ndarray, k: int, dt: float
+) -> None:
+    """RunFailure for the first run whose state q, qd (..., m) of step k is not physical."""
+    finite = np.all(np.isfinite(q), axis=-1) & np.all(np.isfinite(qd), axis=-1)
+    drift = np.max(np.abs(loop_closure(plant, np.where(finite[..., None], q, 0.0))), axis=-1)
+    bad = ~(finite & (drift <= LOOP_CLOSURE_DRIFT))
+    if not bad.any():
+        return
+    run = tuple(int(i) for i in np.argwhere(bad)[0])
+    state = _state_text(q[run], qd[run])
+    if not finite[run]:
+        fault = f"the state is not finite ({state})"
+    else:
+        fault = (
+            f"the loop closure is broken by {float(drift[run]):.3g} > {LOOP_CLOSURE_DRIFT:g} "
+            f"(a state of that size is beyond round-off; {state})"
+        )
+    raise RunFailure(divergence_report(k, dt, fault, efforts[run]), run)
+
+
+def _open_loop(exc: KinematicsError, k: int, dt: float, efforts: np.ndarray) -> RunFailure:
+    """The RunFailure of a step ``k`` whose loop could not be closed (``exc``)."""
+    run = () if efforts.ndim == 1 else None
+    shown = efforts if efforts.ndim == 1 else efforts[np.argmax(np.max(np.abs(efforts), axis=-1))]
+    return RunFailure(divergence_report(k, dt, f"the loop does not close ({exc})", shown), run)
+
+
+def _law_failure(
+    exc: Exception, k: int, dt: float, terms: LawTerms, model: CompiledMechanism, q: np.ndarray
+) -> RunFailure:
+    """The RunFailure of a law that raised ``exc`` at step k on q (..., m), with its likely cause."""
+    message = f"the control law failed at step {k} (t = {k * dt:.6g} s): {exc}"
+    if q.ndim == 1:
+        distance = float(model.singularity_distance(q))
+        eps, width = float(terms.singularity_eps), float(terms.blend_width)
+        if switching_mode(bool(terms.switching), distance, eps, width) != REGULAR:
+            message += (
+                f"; likely cause: the modified law (Eq. 3.41) runs at distance {distance:.3g} "
+                f"from the singularity (singularity_eps = {eps:.3g}), where it does not hold; "
+                "a smaller singularity_eps keeps it near the singularity"
+            )
+        else:
+            message += "; likely cause: the regular law (Eq. 3.18) at the drive singularity"
+    return RunFailure(message, () if q.ndim == 1 else None)
+
+
+def _closed_loop(
+    plant: Mechanism,
+    model: Mechanism,
+    terms: LawTerms,
+    motion: DesiredMotion,
+    q: np.ndarray,
+    qd: np.ndarray,
+    dt: float,
+    steps: int,
+    sampling: str,
+) -> _Recorder:
+    """The closed loop for one run (q (m,)) or N runs at once (q (N, m), stacked inputs)."""
+    m, n = len(plant.joint_names), len(plant.task_names)
+    batch = q.shape[:-1]
+    rec = _Recorder(steps + 1, batch, m, n)
+    true, controller_model = compile_mechanism(plant), compile_mechanism(model)
+    integral = np.zeros(batch + (n,))
+    if sampling == "zoh":
+        controller = MechanismController(terms, controller_model, motion, dt, integral)
+        with np.errstate(all="ignore"):  # every state is checked instead
+            for k in range(steps + 1):
+                t = k * dt
+                try:
+                    out = controller.step(t, q, qd)
+                except np.linalg.LinAlgError as exc:
+                    raise _law_failure(exc, k, dt, terms, controller_model, q) from None
+                rec.add(k, t, q, qd, out)
+                if k < steps:
+                    try:
+                        q, qd = true.rk4_step(q, qd, out.efforts, dt)
+                    except KinematicsError as exc:
+                        raise _open_loop(exc, k + 1, dt, out.efforts) from None
+                    _check_states(plant, q, qd, out.efforts, k + 1, dt)
+        return rec
+
+    integrating = np.asarray(terms.integrating)[..., None]
+
+    def closed_loop(t: float, y: np.ndarray) -> np.ndarray:
+        rates = y[..., m : 2 * m]
+        out = switching_law(terms, controller_model, motion, t, y[..., :m], rates, y[..., 2 * m :])
+        qdd, _ = true.forward_dynamics(y[..., :m], rates, out.efforts)
+        return np.concatenate((rates, qdd, np.where(integrating, out.error, 0.0)), axis=-1)
+
+    with np.errstate(all="ignore"):  # every state is checked instead
+        for k in range(steps + 1):
+            t = k * dt
+            try:
+                out = switching_law(terms, controller_model, motion, t, q, qd, integral)
+                rec.add(k, t, q, qd, out)
+                if k < steps:
+                    y = rk4(closed_loop, t, np.concatenate((q, qd, integral), axis=-1), dt)
+            except np.linalg.LinAlgError as exc:
+                raise _law_failure(exc, k, dt, terms, controller_model, q) from None
+            if k < steps:
+                try:
+                    q, qd = project_onto_closure(plant, y[..., :m], y[..., m : 2 * m])
+                except KinematicsError as exc:
+                    raise _open_loop(exc, k + 1, dt, out.efforts) from None
+                _check_states(plant, q, qd, out.efforts, k + 1, dt)
+                integral = y[..., 2 * m :]
+    return rec
+
+
+def _steps(plant: Mechanism, q0: np.ndarray, duration: float, dt: float, sampling: str) -> int:
+    """The number of control steps (duration / dt, rounded); ValueError naming a bad input."""
+    if sampling not in SAMPLINGS:
+        raise ValueError(f"sampling={sampling!r} is not one of {', '.join(SAMPLINGS)}")
+    if not (np.isfinite(dt) and dt > 0.0):
+        raise ValueError(f"dt={dt!r} must be a finite number > 0 s")
+    if not (np.isfinite(duration) and duration >= dt):
+        raise ValueError(f"duration={duration!r} must be a finite number >= dt = {dt!r} s")
+    m = len(plant.joint_names)
+    if q0.shape[-1] != m:
+        raise ValueError(
+            f"q0 has {q0.shape[-1]} joint values; {plant.name} has {m} "
+            f"({', '.join(plant.joint_names)})"
+        )
+    return int(round(duration / dt))
+
+
+def simulate(
+    plant: Mechanism,
+    model: Mechanism,
+    settings: ControllerSettings,
+    motion: DesiredMotion,
+    q0: np.ndarray,
+    qd0: np.ndarray,
+    duration: float,
+    dt: float,
+    sampling: str = "zoh",
+) -> MechanismTimeSeries:
+    """Run one mechanism closed loop; see the module docstring for the samplings.
+
+    Parameters
+    ----------
+    plant : Mechanism
+        The true mechanism (one parameter set).
+    model : Mechanism
+        The controller's model of it (one parameter set, e.g. ``plant.scaled(0.95)``).
+    settings : ControllerSettings
+        ``effort_limits`` one per actuated joint.
+    motion : DesiredMotion
+        Its pose's columns :func:`rpr_control.mechanism_law.task_columns` are the task's.
+    q0, qd0 : ndarray, shape (m,)
+        The initial state (closed: phi(q0) = 0, Gamma^G qd0 = 0) [rad or m, per s].
+    duration, dt : float
+        The run's length and the control step [s].
+    sampling : {"zoh", "continuous"}
+
+    Returns
+    -------
+    MechanismTimeSeries
+        One row per control step t_k = k dt, k = 0 .. round(duration / dt).
+
+    Raises
+    ------
+    RunFailure
+        A state is not physical, or the law failed.
+    ValueError
+        A sampling, dt, duration or q0 outside the accepted range.
+    """
+    q0, qd0 = np.array(q0, dtype=float), np.array(qd0, dtype=float)
+    steps = _steps(plant, q0, duration, dt, sampling)
+    terms = settings.law_terms()
+    rec = _closed_loop(plant, model, terms, motion, q0, qd0, dt, steps, sampling)
+    return rec.series(plant)
+
+
+def simulate_batch(
+    plant: Mechanism,
+    models: Sequence[Mechanism],
+    settings: Sequence[ControllerSettings],
+    motions: Sequence[DesiredMotion],
+    q0: np.ndarray,
+    qd0: np.ndarray,
+    duration: float,
+    dt: float,
+    sampling: str = "zoh",
+) -> list[MechanismTimeSeries]:
+    """N runs of one mechanism at once, as arrays with a leading batch axis; one series each.
+
+    The same code as :func:`simulate` on stacked states (q0, qd0 (N, m)), controller models
+    (:meth:`Mechanism.stack`), settings (:meth:`LawTerms.stack`) and desired motions
+    (:meth:`DesiredMotion.stack`, one duration); the plant's parameters serve every run.
+    Equals N calls of :func:`simulate` to round-off.  ValueError if the counts differ.
+    """
+    q0, qd0 = np.array(q0, dtype=float), np.array(qd0, dtype=float)
+    counts = {len(models), len(settings), len(motions), len(q0), len(qd0)}
+    if q0.ndim != 2 or len(counts) != 1:
+        raise ValueError(
+            f"a batch needs one model, settings, motion and state per run: {len(models)} "
+            f"models, {len(settings)} settings, {len(motions)} motions, q0 of shape {q0.shape}"
+        )
+    steps = _steps(plant, q0, duration, dt, sampling)
+    rec = _closed_loop(
+        plant,
+        Mechanism.stack(list(models)),
+        LawTerms.stack(settings),
+        DesiredMotion.stack(motions),
+        q0,
+        qd0,
+        dt,
+        steps,
+        sampling,
+    )
+    return [rec.series(plant, i) for i in range(len(q0))]
