@@ -571,8 +571,10 @@ class CompiledMechanism:
                 f"{self._parameters.shape[0]} models for a batch of {count} states: "
                 "give one model or one a state"
             )
+        # Writable copies: a read-only view (what broadcast_to returns) is another numba type
+        # than the warmed-up one and would compile every batch entry again.
         return [
-            np.ascontiguousarray(np.broadcast_to(v, (count, v.shape[-1])), dtype=float)
+            np.array(np.broadcast_to(v, (count, v.shape[-1])), dtype=float, order="C")
             for v in (q, *vectors)
         ]
 
