@@ -73,7 +73,10 @@ class MechanismTimeSeries:
 
     @property
     def columns(self) -> tuple[str, ...]:
-        """The CSV header: t, each joint, ``<joint>_rate``, ``<actuated>_effort``, ``e_<task>``, mode."""
+        """The CSV header: t, joints, ``<joint>_rate``, ``<actuated>_effort``, ``e_<task>``, mode.
+
+        The joints by their URDF names, the efforts those applied over the step.
+        """
         return (
             "t",
             *self.joint_names,
@@ -171,7 +174,7 @@ def _open_loop(exc: KinematicsError, k: int, dt: float, efforts: np.ndarray) -> 
 def _law_failure(
     exc: Exception, k: int, dt: float, terms: LawTerms, model: CompiledMechanism, q: np.ndarray
 ) -> RunFailure:
-    """The RunFailure of a law that raised ``exc`` at step k on q (..., m), with its likely cause."""
+    """RunFailure: the law raised ``exc`` at step k on q (..., m), and its likely cause."""
     message = f"the control law failed at step {k} (t = {k * dt:.6g} s): {exc}"
     if q.ndim == 1:
         distance = float(model.singularity_distance(q))

@@ -27,8 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from rpr_control.law import (
-    ControlOutput,
     ControllerSettings,
+    ControlOutput,
     LawTerms,
     blend_weight,
     command_acceleration,
@@ -82,7 +82,7 @@ def _switched_efforts(
     u_dot: np.ndarray,
     weight: float | np.ndarray,
 ) -> np.ndarray:
-    """w T_mod + (1 - w) T_reg of Eqs. (3.41) and (3.18), w = ``weight``: (..., n).
+    """The efforts w T_mod + (1 - w) T_reg of Eqs. (3.41) and (3.18), w = ``weight``: (..., n).
 
     Each law runs only for the runs that need it: w = 1 gives Eq. (3.41)'s efforts and w = 0
     Eq. (3.18)'s exactly (the hard switch); 0 < w < 1 evaluates both.

@@ -1,5 +1,6 @@
-"""The switching law and the offline engine of any mechanism (rpr_control.mechanism_law,
-rpr_analysis.mechanism_offline) against the hand-derived 2-RPR, and through crossings.
+"""The switching law and offline engine of any mechanism against the hand 2-RPR, and crossings.
+
+rpr_control.mechanism_law and rpr_analysis.mechanism_offline:
 
 - The 2-RPR through the engine (config/mechanisms/2rpr; its q is the hand model's mapped by
   URDF_FROM_HAND) runs Table 1's scenario 5 (a model error of 0.95, a consistent crossing) as
