@@ -19,10 +19,10 @@ row: what the law asks for there).  N runs of one mechanism run at once with the
 (:func:`simulate_batch`: one model, settings and desired motion per run).
 
 Every integrated state is checked: the first that is not finite, or whose loop does not close
-(the projection fails, or |phi| exceeds :data:`rpr_plant.divergence.LOOP_CLOSURE_DRIFT`),
-stops the runs with a :class:`~rpr_analysis.offline.RunFailure` naming the step, the time,
-the state and the likely cause, as does a law whose efforts are not finite; the arithmetic of
-a diverging step raises no RuntimeWarnings.
+(the projection that ends each step does not converge), stops the runs with a
+:class:`~rpr_analysis.offline.RunFailure` naming the step, the time, the state and the likely
+cause, as does a law whose efforts are not finite; the arithmetic of a diverging step raises
+no RuntimeWarnings.
 """
 
 from __future__ import annotations
@@ -40,8 +40,8 @@ from rpr_control.mechanism_law import MechanismController, switching_law
 from rpr_control.trajectory import DesiredMotion
 from rpr_mechanism.compiled import CompiledMechanism, compile_mechanism
 from rpr_mechanism.kinematics import KinematicsError, project_onto_closure
-from rpr_mechanism.mechanism import Mechanism, loop_closure
-from rpr_plant.divergence import LOOP_CLOSURE_DRIFT, divergence_report
+from rpr_mechanism.mechanism import Mechanism
+from rpr_plant.divergence import divergence_report
 from rpr_plant.dynamics import rk4
 
 __all__ = ["MechanismTimeSeries", "simulate", "simulate_batch"]
@@ -143,24 +143,16 @@ def _state_text(q: np.ndarray, qd: np.ndarray) -> str:
     return f"q = [{', '.join(f'{v:.4g}' for v in q)}], qd = [{', '.join(f'{v:.4g}' for v in qd)}]"
 
 
-def _check_states(
-    plant: Mechanism, q: np.ndarray, qd: np.ndarray, efforts: np.ndarray, k: int, dt: float
-) -> None:
-    """RunFailure for the first run whose state q, qd (..., m) of step k is not physical."""
-    finite = np.all(np.isfinite(q), axis=-1) & np.all(np.isfinite(qd), axis=-1)
-    drift = np.max(np.abs(loop_closure(plant, np.where(finite[..., None], q, 0.0))), axis=-1)
-    bad = ~(finite & (drift <= LOOP_CLOSURE_DRIFT))
+def _check_states(q: np.ndarray, qd: np.ndarray, efforts: np.ndarray, k: int, dt: float) -> None:
+    """RunFailure for the first run whose state q, qd (..., m) of step k is not finite.
+
+    The loop of a state is closed by the projection that ends its step (or the step fails).
+    """
+    bad = ~(np.all(np.isfinite(q), axis=-1) & np.all(np.isfinite(qd), axis=-1))
     if not bad.any():
         return
     run = tuple(int(i) for i in np.argwhere(bad)[0])
-    state = _state_text(q[run], qd[run])
-    if not finite[run]:
-        fault = f"the state is not finite ({state})"
-    else:
-        fault = (
-            f"the loop closure is broken by {float(drift[run]):.3g} > {LOOP_CLOSURE_DRIFT:g} "
-            f"(a state of that size is beyond round-off; {state})"
-        )
+    fault = f"the state is not finite ({_state_text(q[run], qd[run])})"
     raise RunFailure(divergence_report(k, dt, fault, efforts[run]), run)
 
 
@@ -222,7 +214,7 @@ def _closed_loop(
                         q, qd = true.rk4_step(q, qd, out.efforts, dt)
                     except KinematicsError as exc:
                         raise _open_loop(exc, k + 1, dt, out.efforts) from None
-                    _check_states(plant, q, qd, out.efforts, k + 1, dt)
+                    _check_states(q, qd, out.efforts, k + 1, dt)
         return rec
 
     integrating = np.asarray(terms.integrating)[..., None]
@@ -248,7 +240,7 @@ def _closed_loop(
                     q, qd = project_onto_closure(plant, y[..., :m], y[..., m : 2 * m])
                 except KinematicsError as exc:
                     raise _open_loop(exc, k + 1, dt, out.efforts) from None
-                _check_states(plant, q, qd, out.efforts, k + 1, dt)
+                _check_states(q, qd, out.efforts, k + 1, dt)
                 integral = y[..., 2 * m :]
     return rec
 

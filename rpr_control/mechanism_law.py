@@ -151,12 +151,14 @@ def switching_law(
     """
     terms = settings if isinstance(settings, LawTerms) else settings.law_terms()
     mechanism = model.mechanism
+    x_d, xd_d, xdd_d, xddd_d = motion.evaluate(t)
     columns = list(task_columns(mechanism))
-    x_d, xd_d, xdd_d, xddd_d = (v[..., columns] for v in motion.evaluate(t))
+    if columns != [0, 1, 2]:  # a planar task of fewer coordinates, or in another order
+        x_d, xd_d, xdd_d, xddd_d = (v[..., columns] for v in (x_d, xd_d, xdd_d, xddd_d))
     q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
     error = x_d - task_pose(mechanism, q)
-    yaw = yaw_columns(mechanism)
-    error[..., yaw] = wrap_angle(error[..., yaw])
+    for i in yaw_columns(mechanism):
+        error[..., i] = wrap_angle(error[..., i])
     velocity_error = xd_d - task_velocity(mechanism, q, qd)
     u = command_acceleration(terms.gains, xdd_d, velocity_error, error, integral_error)
     u_dot = command_jerk(terms.gains, xddd_d, xdd_d, u, velocity_error, error)
