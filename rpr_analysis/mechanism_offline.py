@@ -18,6 +18,17 @@ k = 0..K-1, the efforts being those applied over the step that starts at t_k (at
 row: what the law asks for there).  N runs of one mechanism run at once with the same code
 (:func:`simulate_batch`: one model, settings and desired motion per run).
 
+A :class:`MechanismUncertainty` adds measurement noise and a command delay (``zoh`` only),
+as :class:`rpr_analysis.offline.Uncertainty` does for the hand-derived 2-RPR: the controller
+sees the true state plus seeded Gaussian noise (one standard deviation per joint position and
+per joint rate; each run draws 2 m standard normals a step from its own
+``numpy.random.default_rng(seed)``, so its noise does not depend on the batch), and the
+efforts applied over [t_j, t_j + dt] are those the law made at t_{j-k}, zero before the first
+arrives.  The series keeps the true state, its error and distance those of the true state
+(the mode is the law's, on the measured state), its efforts, demanded and limited the applied
+command's.  A model error is the controller's model itself (``plant.scaled``,
+``plant.with_factors``).
+
 Every integrated state is checked: the first that is not finite, or whose loop does not close
 (the projection that ends each step does not converge), stops the runs with a
 :class:`~rpr_analysis.offline.RunFailure` naming the step, the time, the state and the likely
@@ -29,22 +40,29 @@ from __future__ import annotations
 
 import csv
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from rpr_analysis.offline import SAMPLINGS, RunFailure
-from rpr_control.law import REGULAR, ControllerSettings, LawTerms, switching_mode
-from rpr_control.mechanism_law import MechanismController, switching_law
+from rpr_control.law import (
+    REGULAR,
+    ControllerSettings,
+    ControlOutput,
+    LawTerms,
+    switching_mode,
+    wrap_angle,
+)
+from rpr_control.mechanism_law import MechanismController, switching_law, yaw_columns
 from rpr_control.trajectory import DesiredMotion
 from rpr_mechanism.compiled import CompiledMechanism, compile_mechanism
 from rpr_mechanism.kinematics import KinematicsError, project_onto_closure
-from rpr_mechanism.mechanism import Mechanism
+from rpr_mechanism.mechanism import Mechanism, task_pose
 from rpr_plant.divergence import divergence_report
 from rpr_plant.dynamics import rk4
 
-__all__ = ["MechanismTimeSeries", "simulate", "simulate_batch"]
+__all__ = ["MechanismTimeSeries", "MechanismUncertainty", "simulate", "simulate_batch"]
 
 
 @dataclass
@@ -102,6 +120,98 @@ class MechanismTimeSeries:
                         int(self.mode[k]),
                     ]
                 )
+
+
+@dataclass(frozen=True)
+class MechanismUncertainty:
+    """What one run's loop gets wrong (see the module docstring); the defaults: nothing.
+
+    ``noise_std``: () for no noise, or 2 m standard deviations, of the joint positions in q
+    order [rad or m], then of their rates [per s]; ``noise_seed`` (int >= 0) seeds the run's
+    own generator; ``delay_steps`` (int >= 0) the command delay in control steps.  Invalid
+    values raise ValueError naming the value (the count of ``noise_std`` is checked against
+    the mechanism by :func:`simulate`).
+    """
+
+    noise_std: tuple[float, ...] = ()
+    noise_seed: int = 0
+    delay_steps: int = 0
+
+    def __post_init__(self) -> None:
+        std = tuple(float(v) for v in self.noise_std)
+        if not all(np.isfinite(v) and v >= 0.0 for v in std):
+            raise ValueError(f"noise_std={list(std)!r} must be finite numbers >= 0")
+        object.__setattr__(self, "noise_std", std)
+        for name in ("noise_seed", "delay_steps"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+                raise ValueError(f"{name}={value!r} must be an integer >= 0")
+
+    @property
+    def noisy(self) -> bool:
+        """Whether the measurement has noise."""
+        return any(v > 0.0 for v in self.noise_std)
+
+
+class _Measurement:
+    """The measured states of N runs (or one): the true ones plus each run's seeded noise."""
+
+    def __init__(self, runs: Sequence[MechanismUncertainty], m: int, batch: tuple[int, ...]):
+        self.std = np.array([u.noise_std if u.noisy else (0.0,) * 2 * m for u in runs])
+        self.generators = [np.random.default_rng(u.noise_seed) if u.noisy else None for u in runs]
+        self.active = any(g is not None for g in self.generators)
+        self.shape = batch + (2 * m,)
+
+    def measure(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The next step's (q_m, qd_m) of the states q, qd (..., m)."""
+        if not self.active:
+            return q, qd
+        draws = np.array(
+            [
+                np.zeros(self.std.shape[-1]) if g is None else g.standard_normal(self.std.shape[-1])
+                for g in self.generators
+            ]
+        )
+        noise = (self.std * draws).reshape(self.shape)
+        m = q.shape[-1]
+        return q + noise[..., :m], qd + noise[..., m:]
+
+
+class _CommandDelay:
+    """The command each run applies ``delays`` (*batch) steps after the law made it."""
+
+    def __init__(self, delays: np.ndarray, rows: int, batch: tuple[int, ...], n: int) -> None:
+        self.delays = delays
+        self.made = [np.zeros((rows, *batch, n)) for _ in range(2)]
+        self.made_limited = np.zeros((rows, *batch, n), dtype=bool)
+        self.runs = tuple(np.indices(batch))
+
+    def applied(self, k: int, out: ControlOutput) -> ControlOutput:
+        """``out``, made at step k, with the command applied at step k instead."""
+        self.made[0][k], self.made[1][k], self.made_limited[k] = (
+            out.efforts,
+            out.demanded,
+            out.limited,
+        )
+        source = k - self.delays
+        rows = (np.maximum(source, 0), *self.runs)
+        arrived = (source >= 0)[..., None]
+        return replace(
+            out,
+            efforts=np.where(arrived, self.made[0][rows], 0.0),
+            demanded=np.where(arrived, self.made[1][rows], 0.0),
+            limited=arrived & self.made_limited[rows],
+        )
+
+
+def _true_tracking(
+    out: ControlOutput, plant: Mechanism, true: CompiledMechanism, q: np.ndarray
+) -> ControlOutput:
+    """``out`` (the law on a measured state) with the task error and distance of the true q."""
+    error = out.x_d - task_pose(plant, q)
+    for i in yaw_columns(plant):
+        error[..., i] = wrap_angle(error[..., i])
+    return replace(out, error=error, distance=true.singularity_distance(q))
 
 
 class _Recorder:
@@ -192,8 +302,13 @@ def _closed_loop(
     dt: float,
     steps: int,
     sampling: str,
+    runs: Sequence[MechanismUncertainty],
 ) -> _Recorder:
-    """The closed loop for one run (q (m,)) or N runs at once (q (N, m), stacked inputs)."""
+    """The closed loop for one run (q (m,)) or N runs at once (q (N, m), stacked inputs).
+
+    ``runs``: the uncertainty of each run (one for an unbatched run); noise and delay only
+    with ``zoh`` (the caller checks).
+    """
     m, n = len(plant.joint_names), len(plant.task_names)
     batch = q.shape[:-1]
     rec = _Recorder(steps + 1, batch, m, n)
@@ -201,13 +316,22 @@ def _closed_loop(
     integral = np.zeros(batch + (n,))
     if sampling == "zoh":
         controller = MechanismController(terms, controller_model, motion, dt, integral)
+        sensor = _Measurement(runs, m, batch)
+        delays = np.array([u.delay_steps for u in runs]).reshape(batch)
+        delay = _CommandDelay(delays, steps + 1, batch, n) if delays.any() else None
         with np.errstate(all="ignore"):  # every state is checked instead
             for k in range(steps + 1):
                 t = k * dt
                 try:
-                    out = controller.step(t, q, qd)
+                    if sensor.active:
+                        out = controller.step(t, *sensor.measure(q, qd))
+                        out = _true_tracking(out, plant, true, q)
+                    else:
+                        out = controller.step(t, q, qd)
                 except np.linalg.LinAlgError as exc:
                     raise _law_failure(exc, k, dt, terms, controller_model, q) from None
+                if delay is not None:
+                    out = delay.applied(k, out)
                 rec.add(k, t, q, qd, out)
                 if k < steps:
                     try:
@@ -245,10 +369,28 @@ def _closed_loop(
     return rec
 
 
-def _steps(plant: Mechanism, q0: np.ndarray, duration: float, dt: float, sampling: str) -> int:
+def _steps(
+    plant: Mechanism,
+    q0: np.ndarray,
+    duration: float,
+    dt: float,
+    sampling: str,
+    runs: Sequence[MechanismUncertainty],
+) -> int:
     """The number of control steps (duration / dt, rounded); ValueError naming a bad input."""
     if sampling not in SAMPLINGS:
         raise ValueError(f"sampling={sampling!r} is not one of {', '.join(SAMPLINGS)}")
+    if sampling != "zoh" and any(u.noisy or u.delay_steps for u in runs):
+        raise ValueError(
+            f"sampling={sampling!r} takes no measurement noise or command delay; use zoh"
+        )
+    values = 2 * len(plant.joint_names)
+    for u in runs:
+        if u.noise_std and len(u.noise_std) != values:
+            raise ValueError(
+                f"noise_std has {len(u.noise_std)} values; {plant.name} needs {values}: one per "
+                f"joint ({', '.join(plant.joint_names)}) [rad or m], then one per joint rate"
+            )
     if not (np.isfinite(dt) and dt > 0.0):
         raise ValueError(f"dt={dt!r} must be a finite number > 0 s")
     if not (np.isfinite(duration) and duration >= dt):
@@ -272,6 +414,7 @@ def simulate(
     duration: float,
     dt: float,
     sampling: str = "zoh",
+    uncertainty: MechanismUncertainty | None = None,
 ) -> MechanismTimeSeries:
     """Run one mechanism closed loop; see the module docstring for the samplings.
 
@@ -290,6 +433,8 @@ def simulate(
     duration, dt : float
         The run's length and the control step [s].
     sampling : {"zoh", "continuous"}
+    uncertainty : MechanismUncertainty, optional
+        Measurement noise and command delay (default: none; ``zoh`` only).
 
     Returns
     -------
@@ -301,12 +446,13 @@ def simulate(
     RunFailure
         A state is not physical, or the law failed.
     ValueError
-        A sampling, dt, duration or q0 outside the accepted range.
+        A sampling, dt, duration, q0 or uncertainty outside the accepted range.
     """
     q0, qd0 = np.array(q0, dtype=float), np.array(qd0, dtype=float)
-    steps = _steps(plant, q0, duration, dt, sampling)
+    runs = [MechanismUncertainty() if uncertainty is None else uncertainty]
+    steps = _steps(plant, q0, duration, dt, sampling, runs)
     terms = settings.law_terms()
-    rec = _closed_loop(plant, model, terms, motion, q0, qd0, dt, steps, sampling)
+    rec = _closed_loop(plant, model, terms, motion, q0, qd0, dt, steps, sampling, runs)
     return rec.series(plant)
 
 
@@ -320,22 +466,26 @@ def simulate_batch(
     duration: float,
     dt: float,
     sampling: str = "zoh",
+    uncertainties: Sequence[MechanismUncertainty] | None = None,
 ) -> list[MechanismTimeSeries]:
     """N runs of one mechanism at once, as arrays with a leading batch axis; one series each.
 
     The same code as :func:`simulate` on stacked states (q0, qd0 (N, m)), controller models
     (:meth:`Mechanism.stack`), settings (:meth:`LawTerms.stack`) and desired motions
-    (:meth:`DesiredMotion.stack`, one duration); the plant's parameters serve every run.
+    (:meth:`DesiredMotion.stack`, one duration); the plant's parameters serve every run;
+    ``uncertainties`` one per run (None: none), each run drawing its noise from its own seed.
     Equals N calls of :func:`simulate` to round-off.  ValueError if the counts differ.
     """
     q0, qd0 = np.array(q0, dtype=float), np.array(qd0, dtype=float)
-    counts = {len(models), len(settings), len(motions), len(q0), len(qd0)}
+    runs = [MechanismUncertainty()] * len(q0) if uncertainties is None else list(uncertainties)
+    counts = {len(models), len(settings), len(motions), len(q0), len(qd0), len(runs)}
     if q0.ndim != 2 or len(counts) != 1:
         raise ValueError(
             f"a batch needs one model, settings, motion and state per run: {len(models)} "
-            f"models, {len(settings)} settings, {len(motions)} motions, q0 of shape {q0.shape}"
+            f"models, {len(settings)} settings, {len(motions)} motions, {len(runs)} "
+            f"uncertainties, q0 of shape {q0.shape}"
         )
-    steps = _steps(plant, q0, duration, dt, sampling)
+    steps = _steps(plant, q0, duration, dt, sampling, runs)
     rec = _closed_loop(
         plant,
         Mechanism.stack(list(models)),
@@ -346,5 +496,6 @@ def simulate_batch(
         dt,
         steps,
         sampling,
+        runs,
     )
     return [rec.series(plant, i) for i in range(len(q0))]

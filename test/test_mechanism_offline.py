@@ -358,3 +358,73 @@ def test_a_diverging_run_stops_with_a_run_failure_and_no_warning(
         mechanism_offline.simulate(
             mechanism, mechanism, settings, motion, mechanism.home, np.zeros(4), 1.0, 1e-3, "rk45"
         )
+
+
+def test_measurement_noise_and_a_command_delay(mechanisms: dict[str, engine.Mechanism]) -> None:
+    mechanism = mechanisms["fivebar"]
+    path = crossing_path(mechanism)
+    motion, q0, _ = crossing_motion(mechanism, path, 1.0)
+    settings = ControllerSettings(effort_limits=(1.0, 1.0))
+    std = (1e-6,) * 4 + (1e-5,) * 4
+    noisy = mechanism_offline.MechanismUncertainty(noise_std=std, noise_seed=7)
+    delayed = mechanism_offline.MechanismUncertainty(delay_steps=3)
+    runs = [noisy, delayed, mechanism_offline.MechanismUncertainty()]
+    starts = np.array([q0] * 3)
+    batch = mechanism_offline.simulate_batch(
+        mechanism,
+        [mechanism] * 3,
+        [settings] * 3,
+        [motion] * 3,
+        starts,
+        0 * starts,
+        0.7,
+        1e-3,
+        uncertainties=runs,
+    )
+    alone = [
+        mechanism_offline.simulate(
+            mechanism, mechanism, settings, motion, q0, 0 * q0, 0.7, 1e-3, uncertainty=run
+        )
+        for run in runs
+    ]
+    for ours, theirs in zip(batch, alone):
+        np.testing.assert_allclose(ours.q, theirs.q, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(ours.efforts, theirs.efforts, rtol=0, atol=1e-12)
+    # The noise: reproducible by its seed, felt by the run, the series' error the true state's.
+    again = mechanism_offline.simulate(
+        mechanism, mechanism, settings, motion, q0, 0 * q0, 0.7, 1e-3, uncertainty=noisy
+    )
+    np.testing.assert_array_equal(again.efforts, alone[0].efforts)
+    assert np.max(np.abs(batch[0].efforts - batch[2].efforts)) > 1e-6
+    desired = np.array([motion.evaluate(t)[0][:2] for t in batch[0].t])
+    true_error = desired - engine.task_pose(mechanism, batch[0].q)
+    np.testing.assert_allclose(batch[0].error, true_error, rtol=0, atol=1e-15)
+    # The delay: the efforts applied at step k are those the law made at step k - 3 on the
+    # recorded state of that step, zero before.
+    controller = MechanismController(settings, compile_mechanism(mechanism), motion)
+    delayed_run = alone[1]
+    made = np.array([controller.step(t, q, qd).efforts for t, q, qd in zip(*_rows(delayed_run))])
+    np.testing.assert_array_equal(delayed_run.efforts[:3], 0.0)
+    np.testing.assert_array_equal(delayed_run.efforts[3:], made[:-3])
+    with pytest.raises(ValueError, match="takes no measurement noise or command delay; use zoh"):
+        mechanism_offline.simulate(
+            mechanism, mechanism, settings, motion, q0, 0 * q0, 0.7, 1e-3, "continuous", delayed
+        )
+    with pytest.raises(ValueError, match="noise_std has 2 values; .* needs 8: one per joint"):
+        mechanism_offline.simulate(
+            mechanism,
+            mechanism,
+            settings,
+            motion,
+            q0,
+            0 * q0,
+            0.7,
+            1e-3,
+            uncertainty=mechanism_offline.MechanismUncertainty(noise_std=(1.0, 1.0)),
+        )
+    with pytest.raises(ValueError, match="delay_steps=-1 must be an integer >= 0"):
+        mechanism_offline.MechanismUncertainty(delay_steps=-1)
+
+
+def _rows(series: mechanism_offline.MechanismTimeSeries):
+    return series.t, series.q, series.qd
