@@ -5,7 +5,9 @@ Table 1's scenario 5 (1000 steps of 1 ms, a consistent crossing, the controller'
 the same run through the hand-derived model (rpr_analysis.offline.simulate).  The kernels
 are derived and compiled before the clock starts (the first use of a cache builds them);
 each figure is the fastest of ``--repeats`` runs in this process, with the 1-minute load
-average they ran at.  Prints one JSON object; ``--quick`` times one run of each.
+average they ran at.  Then the whole process of one such zoh run (``--one-run``: imports,
+loading the cached kernels, planning scenario 5, the run), the fastest of ``--repeats``.
+Prints one JSON object; ``--quick`` times one run of each.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -56,6 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5, help="runs timed per figure")
     parser.add_argument("--quick", action="store_true", help="one run of each (smoke test)")
+    parser.add_argument("--one-run", action="store_true", help="one zoh run, no figures")
     args = parser.parse_args(argv)
     plant = load_manipulator()
     scenario = load_scenario("5")
@@ -77,6 +81,8 @@ def main(argv: list[str] | None = None) -> int:
         return lambda: offline.simulate(scenario, plant, sampling)
 
     engine_run("zoh")()  # the first call of each entry loads its machine code
+    if args.one_run:
+        return 0
     steps = int(round(duration / scenario.dt))
     figures = {
         "mechanism_offline_steps": steps,
@@ -86,6 +92,10 @@ def main(argv: list[str] | None = None) -> int:
         "hand_offline_continuous_s": fastest(hand_run("continuous"), repeats),
     }
     figures["mechanism_offline_zoh_step_us"] = 1e6 * figures["mechanism_offline_zoh_s"] / steps
+    command = [sys.executable, __file__, "--one-run"]
+    figures["mechanism_offline_process_s"] = fastest(
+        lambda: subprocess.run(command, check=True), repeats
+    )
     json.dump(
         {
             **{k: round(v, 4) if isinstance(v, float) else v for k, v in figures.items()},
