@@ -7,13 +7,12 @@ rpr_control.mechanism_law and rpr_analysis.mechanism_offline:
   rpr_analysis.offline.simulate does, zoh and continuous: the modes equal, the efforts within
   1e-8 N.m / N, the task errors within 1e-12 m / rad, the states within 1e-11.  Why these
   tolerances: the two models agree to ~1e-13 relative at a state (test_mechanism_engine checks
-  1e-10), the compiled kernels agree with the numpy engine to ~1e-13; the loop contracts the
-  differences (measured over the whole run: states 2e-13, errors 6e-15, efforts 1.5e-10 of a
-  peak of 121 -- the efforts' differences are relative 1e-12, the conditioning of the laws'
-  solves near the crossing).  A run whose motion is inconsistent at the crossing would part
-  there (the regular law's efforts grow as 1 / distance, so state differences of 1e-13 become
-  efforts' differences of 1e-13 / distance^2); scenario 5's is consistent, so the whole run
-  is comparable.
+  1e-10), the compiled kernels agree with the numpy engine to ~1e-13, and the closed loop
+  does not let the differences grow: measured over the whole run, before, in and after the
+  neighbourhood alike, states 2e-13, errors 6e-15, efforts 1.5e-10 of a peak of 121 (the
+  efforts' differences are relative: 1.2e-7 of a peak of 18789 in the inconsistent cubic
+  run, whose regular law's efforts grow as 1 / distance at the crossing).  So the runs stay
+  comparable after the crossing and the whole run is compared, with margins of 50-100.
 - One law evaluation through mechanism_law equals rpr_control.law.switching_law of the hand
   model at random states to 1e-10 (relative to the efforts' size): regular, modified, blended,
   saturated.
