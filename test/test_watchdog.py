@@ -10,7 +10,13 @@ say goodbye.
 * lockstep: the plant detects the silence after ``command_timeout``, reports
   an ERROR diagnostic naming the step, the time and the policy, and exits 3
   promptly: it does not wait for acknowledgements the dead controller's
-  reader will never send, yet a live recorder's bag holds every state.
+  reader will never send, yet a live recorder's bag holds every state and,
+  last, that ERROR diagnostic: the plant waits for the diagnostic's
+  acknowledgement on its own, however long the dead reader holds the rest.
+  The recorder is stopped (SIGSTOP) from before the kill until the ERROR has
+  gone out, so that it cannot have acknowledged the ERROR before the plant
+  decides to exit, the interleaving that once left a bag ending in OK; an
+  in-process test forces it exactly, with acknowledgements faked.
 * realtime: the plant detects it after 20 ms, applies the policy at every
   step (zero efforts, or the last good command) and keeps running; a new
   controller process takes over, the plant reports the resumption and
@@ -40,12 +46,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
-from support import DT_NS, stamp_to_ns
+from support import DT_NS, spin_until, stamp_to_ns
 
 from rpr_analysis.bagio import read_raw_messages
 from rpr_analysis.scenarios import (
@@ -58,7 +65,7 @@ from rpr_interfaces.cdr import stamp_from_cdr
 from rpr_interfaces.contract import ERROR, EVENT_FINISHED, WARN, parse_event
 from rpr_interfaces.node_kit import ParameterError
 from rpr_interfaces.qos import STEP_QOS
-from rpr_interfaces.topics import TOPIC_DIAGNOSTICS, TOPIC_JOINT_STATES
+from rpr_interfaces.topics import TOPIC_DIAGNOSTICS, TOPIC_EFFORT_COMMANDS, TOPIC_JOINT_STATES
 from rpr_plant.plant_node import PlantNode
 from rpr_plant.stepping import FLUSH_TIMEOUT
 
@@ -348,7 +355,19 @@ def test_lockstep_plant_exits_promptly_after_a_dead_controller_and_the_bag_is_co
         system = system_factory(
             False, {"duration": 20.0, "command_timeout": timeout, "required_subscribers": 3}
         )
-        killed_at = system.kill_controller_after(KILL_AFTER_LOCKSTEP)
+        controller = system.start_controller()
+        system.spin_until(
+            lambda: system.observer.newest_state_ns() >= KILL_AFTER_LOCKSTEP * 1e9,
+            f"t = {KILL_AFTER_LOCKSTEP} s on {TOPIC_JOINT_STATES}",
+        )
+        os.kill(recorder.pid, signal.SIGSTOP)  # it acknowledges nothing until SIGCONT
+        try:
+            killed_at = kill(controller)
+            system.spin_until(
+                lambda: timeout_events(system.observer.plant), "the ERROR", plant_may_exit=True
+            )
+        finally:
+            os.kill(recorder.pid, signal.SIGCONT)
         output = system.wait_for_plant()
         exit_after = time.monotonic() - killed_at
         recorder.send_signal(signal.SIGINT)
@@ -378,6 +397,73 @@ def test_lockstep_plant_exits_promptly_after_a_dead_controller_and_the_bag_is_co
         f"\nlockstep: the plant exited {exit_after:.2f} s after the controller's SIGKILL "
         f"(command_timeout {timeout:g} s); the bag holds all {published} states"
     )
+
+
+STALL = 0.2
+"""Wall time [s] a stalled recorder takes to acknowledge the final diagnostic, once waited for."""
+
+
+class SilentController(Node):
+    """A controller that is matched (reads /joint_states, publishes commands) and never answers.
+
+    It collects the plant's diagnostic statuses.
+    """
+
+    def __init__(self, context) -> None:
+        super().__init__("silent_controller", context=context)
+        self.statuses: list[DiagnosticStatus] = []
+        self.create_subscription(JointState, TOPIC_JOINT_STATES, lambda _: None, STEP_QOS)
+        self.create_publisher(JointState, TOPIC_EFFORT_COMMANDS, STEP_QOS)
+        self.create_subscription(DiagnosticArray, TOPIC_DIAGNOSTICS, self._on_status, STEP_QOS)
+
+    def _on_status(self, msg: DiagnosticArray) -> None:
+        self.statuses += [s for s in msg.status if s.name == "plant"]
+
+
+@pytest.mark.timeout(60)
+def test_the_final_error_is_acknowledged_before_exit_while_a_dead_reader_holds_the_states(
+    ros_context, monkeypatch
+):
+    """The flake's interleaving, forced: at the plant's exit flush the ERROR is unacknowledged.
+
+    The controller falls silent, the plant times out and publishes its final ERROR; then
+    its writers' acknowledgements are faked: /joint_states has a dead reader (it never
+    acknowledges: the wait takes its whole bound) and the recorder, stalled, acknowledges
+    /diagnostics only STALL after the wait begins.  The plant must have had that
+    acknowledgement when its flush returns, whatever the dead reader took first.
+    """
+    plant = PlantNode(
+        context=ros_context, parameter_overrides=[Parameter("command_timeout", value=0.2)]
+    )
+    silent = SilentController(ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    for node in (plant, silent):
+        executor.add_node(node)
+    acknowledged: list[bool] = []
+
+    def dead_reader(timeout: Duration) -> bool:
+        time.sleep(timeout.nanoseconds * 1e-9)
+        return False
+
+    def stalled_reader(timeout: Duration) -> bool:
+        granted = timeout.nanoseconds * 1e-9
+        time.sleep(min(granted, STALL))
+        acknowledged.append(granted >= STALL)
+        return acknowledged[-1]
+
+    try:
+        assert plant.run(executor) == 3
+        writers = {p.topic_name: p for p in plant.publishers}
+        monkeypatch.setattr(writers[TOPIC_JOINT_STATES], "wait_for_all_acked", dead_reader)
+        monkeypatch.setattr(writers[TOPIC_DIAGNOSTICS], "wait_for_all_acked", stalled_reader)
+        assert not plant.flush()  # the dead reader's states
+        assert True in acknowledged, "the plant's flush returned before the ERROR was acknowledged"
+        spin_until(executor, lambda: any(s.level == ERROR for s in silent.statuses))
+    finally:
+        executor.shutdown()
+        silent.destroy_node()
+        plant.destroy_node()
+    assert silent.statuses[-1].level == ERROR and "command timeout" in silent.statuses[-1].message
 
 
 @pytest.mark.timeout(90)
