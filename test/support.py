@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -100,6 +101,7 @@ __all__ = [
     "consistent_states",
     "diagnostics_message",
     "effort_command_message",
+    "foreground_sigint",
     "joint_state_message",
     "line_scenario_file",
     "marker_array_message",
@@ -669,3 +671,14 @@ def tmpfs(mount: Path, size: str) -> Iterator[Path]:
         yield mount
     finally:
         subprocess.run(["umount", "-l", str(mount)], check=True)
+
+
+def foreground_sigint() -> None:
+    """``preexec_fn`` of a process that a test stops as a terminal's Ctrl-C would: SIGINT default.
+
+    A job that a non-interactive shell starts in the background (``make test &``, a CI
+    runner) inherits SIGINT ignored, and so does every process it starts; Python then
+    installs no KeyboardInterrupt handler, and a tool that relies on it ignores the test's
+    SIGINT.  A terminal's foreground job has SIGINT at its default.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_DFL)

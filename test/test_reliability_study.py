@@ -26,7 +26,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from support import tmpfs
+from support import foreground_sigint, tmpfs
 
 from rpr_analysis.scenarios import config_dir, read_yaml
 from rpr_analysis.study import load_study, main, run_chunk
@@ -118,13 +118,17 @@ def one_error(capsys: pytest.CaptureFixture[str]) -> str:
 
 
 def rpr_study(*args: str, **kwargs: object) -> subprocess.Popen:
-    """rpr-study in its own session (so that a signal to its group reaches its workers too)."""
+    """rpr-study in its own session (so that a signal to its group reaches its workers too).
+
+    With SIGINT at its default, as in a terminal, even if this test inherited it ignored.
+    """
     return subprocess.Popen(
         [str(BIN / "rpr-study"), *args, "--quiet"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
+        preexec_fn=foreground_sigint,
         **kwargs,
     )
 

@@ -1,7 +1,19 @@
-"""rpr-replay: a recorded run comes back on its topics, complete, in order, with its timing."""
+"""rpr-replay: a recorded run comes back on its topics, complete, in order, with its timing.
+
+The timing is checked in two ways that do not depend on the machine's speed.
+:func:`rpr_analysis.replay.play` runs on a fake clock: each message goes out at
+exactly its absolute time (log time / rate after the start), and a hold-up
+(a sleep that overruns) delays only the messages due meanwhile.  A real
+replay is checked for what a busy machine cannot change: no message is
+published (DDS source timestamp) before its time after the replay's
+``started`` event, so a replay that ignored the timing or the rate would
+end early.  How closely a loaded machine keeps the timing is not a test's
+business (a replay held up catches up, squeezing the gaps between messages).
+"""
 
 from __future__ import annotations
 
+import io
 import shutil
 import signal
 import subprocess
@@ -9,6 +21,7 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
+from types import SimpleNamespace
 from typing import IO
 
 import numpy as np
@@ -21,9 +34,11 @@ from rosbags.interfaces import QosReliability
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
+from rpr_analysis import replay as replay_module
 from rpr_analysis.bagio import RawBag, read_bag, read_messages_with_mcap, read_raw_messages
+from rpr_analysis.cli import Progress
 from rpr_analysis.record import message_class, offered_qos
-from rpr_analysis.replay import ReplayError, make_plan, replay_qos
+from rpr_analysis.replay import ReplayError, make_plan, play, replay_qos
 from rpr_interfaces.cdr import header_stamp, stamp_from_cdr
 from rpr_interfaces.contract import (
     EVENT_FINISHED,
@@ -44,16 +59,15 @@ from rpr_interfaces.topics import (
 )
 
 BIN = Path(sys.prefix) / "bin"
-TOLERANCE = 0.2
-"""Allowed relative error of the median inter-arrival time and of the span."""
+CLOCKS = 2e-3
+"""Allowance [s] between the replay's clock and the DDS source timestamps: the replay schedules
+on the monotonic clock, DDS stamps on the real-time one, which NTP may slew by up to 0.05 %
+(1 ms over a 2 s replay)."""
 
 LISTEN_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10_000
 )
 """The listener's QoS: deep enough that it loses nothing while Python lags behind a fast replay."""
-
-ATTEMPTS = 3
-"""Replays a timing test may take before the timing counts as wrong (see assert_replays_in_time)."""
 
 
 @pytest.fixture(scope="module")
@@ -89,7 +103,10 @@ def recorded(bag) -> dict[str, list[tuple[int, bytes]]]:
 
 
 class Listener(Node):
-    """Subscribes to every topic of the system; keeps (received timestamp [ns], bytes) per topic."""
+    """Subscribes to every topic of the system; keeps (source timestamp [ns], bytes) per topic.
+
+    The source timestamp is the publisher's real-time clock when it published the message.
+    """
 
     def __init__(self, context) -> None:
         super().__init__("replay_listener", context=context)
@@ -99,7 +116,7 @@ class Listener(Node):
                 message_class(msgtype),
                 topic,
                 lambda data, info, topic=topic: self.got[topic].append(
-                    (info["received_timestamp"], data)
+                    (info["source_timestamp"], data)
                 ),
                 LISTEN_QOS,
                 raw=True,
@@ -141,10 +158,13 @@ def spin_until(executor, condition, timeout: float) -> None:
 
 
 def replay(listener, bag: Path, *options: str, expected: dict[str, int], log: Path) -> str:
-    """Run rpr-replay to its end while listening; its stderr once ``expected`` counts arrived."""
+    """Run rpr-replay to its end while listening; its stderr once ``expected`` counts arrived.
+
+    Its events go to ``log`` with the suffix .events.
+    """
     node, executor = listener
-    with open(log, "w") as fh:
-        proc = start_replay(bag, *options, log=fh)
+    with open(log, "w") as fh, open(log.with_suffix(".events"), "w") as events:
+        proc = start_replay(bag, *options, log=fh, events=events)
         try:
             spin_until(executor, lambda: proc.poll() is not None, timeout=40)
             spin_until(
@@ -160,24 +180,7 @@ def replay(listener, bag: Path, *options: str, expected: dict[str, int], log: Pa
     return text
 
 
-def timing(
-    arrivals: list[tuple[int, bytes]], recorded: list[tuple[int, bytes]], rate: float
-) -> tuple[bool, str]:
-    """Whether median gap and first-to-last span of the arrivals are within TOLERANCE of the bag's.
-
-    The bag's gaps are divided by ``rate``.
-    """
-    got = np.diff([ns for ns, _ in arrivals]) * 1e-9
-    want = np.diff([ns for ns, _ in recorded]) * 1e-9 / rate
-    median, span = np.median(got) / np.median(want) - 1, got.sum() / want.sum() - 1
-    return (
-        abs(median) <= TOLERANCE and abs(span) <= TOLERANCE,
-        f"median gap {np.median(got) * 1e3:.4f} ms ({median:+.1%}), "
-        f"span {got.sum():.4f} s ({span:+.1%})",
-    )
-
-
-def assert_replays_in_time(
+def assert_never_early(
     listener,
     bag: Path,
     recorded,
@@ -186,32 +189,95 @@ def assert_replays_in_time(
     check: Callable[[], None],
     log: Path,
 ) -> None:
-    """Replay ``topics`` (None: all); ``check`` what arrived; /joint_states must keep timing / rate.
+    """Replay ``topics`` (None: all); ``check`` what arrived; no /joint_states message was early.
 
-    Other processes hogging the CPU of a busy machine can hold the replay up
-    for milliseconds (it then catches up), which squeezes many gaps to
-    nothing; such a replay is repeated, ATTEMPTS in all, before the timing
-    counts as wrong.
+    Message i, logged ``t_i`` after the bag's first, is due ``t_i / rate`` after the start of
+    the pass, which comes after the ``started`` event; its source timestamp must not be
+    earlier than that event's wall time plus ``t_i / rate`` (less :data:`CLOCKS`).
     """
     node, _ = listener
     topic = TOPIC_JOINT_STATES
     expected = {t: len(recorded[t]) for t in topics or recorded}
     options = ["--rate", str(rate), *(["--topics", *topics] if topics else [])]
-    summaries = []
-    for _ in range(ATTEMPTS):
-        for items in node.got.values():
-            items.clear()
-        replay(listener, bag, *options, expected=expected, log=log)
-        check()
-        ok, summary = timing(node.got[topic], recorded[topic], rate)
-        summaries.append(summary)
-        print(f"{topic} at rate {rate:g}: {summary}")
-        if ok:
-            return
-    pytest.fail(
-        f"{topic} at rate {rate:g} kept the recorded timing in none of {ATTEMPTS} replays: "
-        + "; ".join(summaries)
+    replay(listener, bag, *options, expected=expected, log=log)
+    check()
+    events = [e for e in map(parse_event, log.with_suffix(".events").read_text().splitlines()) if e]
+    started = next(e for e in events if e.kind == EVENT_STARTED).wall_time
+    first = min(ns for topic_items in recorded.values() for ns, _ in topic_items)
+    due = np.array([(ns - first) * 1e-9 / rate for ns, _ in recorded[topic]])
+    published = np.array([ns * 1e-9 for ns, _ in node.got[topic]]) - started
+    print(
+        f"{topic} at rate {rate:g}: published {np.min(published - due) * 1e3:.1f} ms or more "
+        f"after its time ({len(due)} messages, the last due {due[-1]:.3f} s after the start)"
     )
+    assert np.all(published >= due - CLOCKS), (
+        f"{np.sum(published < due - CLOCKS)} of {len(due)} messages on {topic} were published "
+        f"before their time (the earliest {np.max(due - published) * 1e3:.1f} ms early)"
+    )
+
+
+class FakeTime:
+    """``time`` for :func:`~rpr_analysis.replay.play`: a clock that only sleeps advance.
+
+    Sleep number ``held`` (0-based) overruns by ``hold`` [s], as a busy machine holds a
+    process up; ``published`` collects (clock [s], bytes) of each publish.
+    """
+
+    def __init__(self, held: int, hold: float) -> None:
+        self.now, self.sleeps, self.held, self.hold = 100.0, 0, held, hold
+        self.published: list[tuple[float, bytes]] = []
+
+    def perf_counter(self) -> float:
+        return self.now
+
+    def sleep(self, seconds: float) -> None:
+        assert seconds > 0
+        self.now += seconds + (self.hold if self.sleeps == self.held else 0.0)
+        self.sleeps += 1
+
+    def publish(self, data: bytes) -> None:
+        self.published.append((self.now, data))
+
+
+@pytest.mark.parametrize("rate", [1.0, 0.5, 4.0])
+def test_play_publishes_at_the_absolute_times_and_catches_up_after_a_hold_up(
+    recorded, monkeypatch, rate
+):
+    """The bag's /joint_states and /platform/pose on a fake clock, one sleep held up 25.37 ms.
+
+    Each message is due at start + log time / rate (the bag's first log time at 0); the
+    reference is computed here from the log times: a message goes out at its time, or,
+    if the clock has passed it (the hold-up), at once; messages after the hold-up are
+    back on the absolute schedule (a relative one would stay that late).
+    """
+    hold, held = 0.02537, 300  # no multiple of a gap: no message falls due at its end
+    clock = FakeTime(held, hold)
+    monkeypatch.setattr(
+        replay_module, "time", SimpleNamespace(perf_counter=clock.perf_counter, sleep=clock.sleep)
+    )
+    first = min(ns for items in recorded.values() for ns, _ in items)
+    events = sorted(
+        (ns - first, data)
+        for topic in (TOPIC_JOINT_STATES, TOPIC_POSE)
+        for ns, data in recorded[topic]
+    )
+    schedule = [(ns * 1e-9 / rate, clock.publish, data) for ns, data in events]
+    start = clock.now
+    play(schedule, rate, Progress("replay", 1.0, io.StringIO()), 1, False)
+
+    assert [data for _, data in clock.published] == [data for _, data in events]
+    expected, now, sleeps = [], start, 0
+    for ns, _ in events:
+        due = start + ns * 1e-9 / rate
+        if due > now:
+            now = due + (hold if sleeps == held else 0.0)
+            sleeps += 1
+        expected.append(now)
+    got = np.array([t for t, _ in clock.published])
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9)
+    late = got - (start + np.array([ns * 1e-9 / rate for ns, _ in events]))
+    assert np.all(late >= -1e-9) and late.max() == pytest.approx(hold, abs=1e-9)
+    assert late[-1] == pytest.approx(0.0, abs=1e-9)  # back on the absolute schedule
 
 
 @pytest.mark.timeout(90)
@@ -232,7 +298,7 @@ def test_every_message_arrives_in_order_with_its_timing(bag, recorded, listener,
             if topic not in (TOPIC_DIAGNOSTICS, TOPIC_CONTROLLER_MARKERS):
                 assert np.all(np.diff(stamps) > 0), topic
 
-    assert_replays_in_time(listener, bag, recorded, 1.0, None, check, tmp_path / "replay.log")
+    assert_never_early(listener, bag, recorded, 1.0, None, check, tmp_path / "replay.log")
 
 
 @pytest.mark.timeout(90)
@@ -244,9 +310,8 @@ def test_rate_scales_the_timing(bag, recorded, listener, tmp_path):
         assert {t: n for t, n in node.counts().items() if n} == {topic: len(recorded[topic])}
         assert [data for _, data in node.got[topic]] == [data for _, data in recorded[topic]]
 
-    # Slower than recorded: 2 ms gaps, which a replay held up for a moment by a busy machine
-    # still keeps (at rate 5, 0.2 ms gaps were squeezed to nothing under load).
-    assert_replays_in_time(listener, bag, recorded, 0.5, [topic], check, tmp_path / "replay.log")
+    # Slower than recorded: the last state is due 2 s after the start, not 1 s.
+    assert_never_early(listener, bag, recorded, 0.5, [topic], check, tmp_path / "replay.log")
 
 
 @pytest.mark.timeout(60)
