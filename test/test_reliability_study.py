@@ -21,7 +21,7 @@ import socket
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -117,18 +117,27 @@ def one_error(capsys: pytest.CaptureFixture[str]) -> str:
     return err
 
 
-def rpr_study(*args: str, **kwargs: object) -> subprocess.Popen:
+def rpr_study(
+    *args: str, preexec_fn: Callable[[], object] | None = None, **kwargs: object
+) -> subprocess.Popen:
     """rpr-study in its own session (so that a signal to its group reaches its workers too).
 
-    With SIGINT at its default, as in a terminal, even if this test inherited it ignored.
+    With SIGINT at its default, as in a terminal, even if this test inherited it ignored;
+    ``preexec_fn`` runs in the child after that.
     """
+
+    def preexec() -> None:
+        foreground_sigint()
+        if preexec_fn is not None:
+            preexec_fn()
+
     return subprocess.Popen(
         [str(BIN / "rpr-study"), *args, "--quiet"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
-        preexec_fn=foreground_sigint,
+        preexec_fn=preexec,
         **kwargs,
     )
 
