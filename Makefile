@@ -24,11 +24,10 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml | $(PY)
 	$(PY) -m pip install --no-build-isolation -e .
 	touch $(STAMP)
 
-# WORKERS=2: two pytest-xdist workers, each test module whole on one worker (--dist loadfile)
-# so that its module-scoped ROS runs are made once; each worker has its own ROS domain ids
-# (test/conftest.py). Not the default yet: under two workers test_replay's timing test and
-# test_reliability_study's Ctrl-C test fail (they pass one at a time).
-WORKERS ?= 0
+# WORKERS=2 (the default): two pytest-xdist workers, each test module whole on one worker
+# (--dist loadfile) so that its module-scoped ROS runs are made once; each worker has its own
+# ROS domain ids (test/conftest.py). WORKERS=0: one test at a time, in this process.
+WORKERS ?= 2
 test: install
 	$(PY) -m pytest -q $(if $(filter-out 0,$(WORKERS)),-n $(WORKERS) --dist loadfile) test
 
