@@ -27,7 +27,6 @@ from collections.abc import Sequence
 import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
-from rclpy.duration import Duration
 from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -134,20 +133,8 @@ class PlantNode(Node):
         self._publish_diagnostics(report.level, report.message)
 
     def flush(self) -> bool:
-        """Wait until every message is acknowledged, the final diagnostic first; whether all were.
-
-        The final diagnostic (the verdict) is all that live readers lack after a command timeout
-        (no controller reads it): it waits alone, up to FLUSH_TIMEOUT; then the rest (a dead
-        controller's /joint_states), ``session.flush_timeout`` in all.  A wait run out is logged.
-        """
-        log, bound = self.get_logger(), self.session.flush_timeout
-        final_bound = stepping.FLUSH_TIMEOUT
-        writer = next(p for p in self.publishers if p.topic_name == topics.TOPIC_DIAGNOSTICS)
-        if not (final := writer.wait_for_all_acked(Duration(seconds=final_bound))):
-            log.warning(f"the final diagnostic was not acknowledged within {final_bound:g} s")
-        if not (rest := self.outputs.flush(bound)):
-            log.warning(f"not every message was acknowledged within {bound:g} s")
-        return final and rest
+        """Wait (bounded: FLUSH_TIMEOUT, then session.flush_timeout) until all are acknowledged."""
+        return self.outputs.flush(self.session.flush_timeout, stepping.FLUSH_TIMEOUT)
 
     def _check_startup(self) -> None:
         subscribers = self.outputs.states.get_subscription_count()

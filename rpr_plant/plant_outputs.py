@@ -51,7 +51,7 @@ class PlantOutputs:
         markers_every: int,
         markers_eps: float,
     ) -> None:
-        self._settings = settings
+        self._settings, self._logger = settings, node.get_logger()
         self._markers_every, self._markers_eps = markers_every, markers_eps
         self._published: Counter[Publisher] = Counter()
         self._sensor = MeasurementNoise(settings.noise_std, settings.noise_seed)
@@ -105,19 +105,25 @@ class PlantOutputs:
         """Topic -> the number of messages published on it so far."""
         return {publisher.topic_name: count for publisher, count in self._published.items()}
 
-    def flush(self, timeout: float) -> bool:
-        """Wait (``timeout`` [s] in all) until every message is acknowledged; whether all were."""
+    def flush(self, timeout: float, verdict_timeout: float) -> bool:
+        """Wait until every message is acknowledged, the last diagnostic first; whether all were.
+
+        The final diagnostic (the plant's verdict) waits alone, up to ``verdict_timeout`` [s]:
+        after a command timeout it is all that live readers lack, while a dead controller's
+        reader of /joint_states never acknowledges and would spend a shared budget whole.
+        Then the others wait ``timeout`` [s] in all.  A wait run out is logged.
+        """
+        verdict = self._diagnostics.wait_for_all_acked(Duration(seconds=verdict_timeout))
+        if not verdict:
+            self._logger.warning(
+                f"the final diagnostic was not acknowledged within {verdict_timeout:g} s"
+            )
         end = time.monotonic() + timeout
         acked = True
-        for pub in (
-            self._clock,
-            self.states,
-            self._true_states,
-            self._pose,
-            self._diagnostics,
-            self._markers,
-        ):
+        for pub in (self._clock, self.states, self._true_states, self._pose, self._markers):
             if pub is not None:
                 left = max(end - time.monotonic(), 0.0)
                 acked = pub.wait_for_all_acked(Duration(seconds=left)) and acked
-        return acked
+        if not acked:
+            self._logger.warning(f"not every message was acknowledged within {timeout:g} s")
+        return verdict and acked
