@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rpr_mechanism.mechanism import Mechanism, gamma, loop_closure, task_pose
+from rpr_mechanism.mechanism import Mechanism, gamma, joint_velocities, loop_closure, task_pose
 
 __all__ = ["KinematicsError", "project_onto_closure", "solve_along", "solve_pose"]
 
@@ -77,7 +77,6 @@ def solve_pose(
         If Newton's method does not converge.
     """
     x = np.asarray(x, dtype=float)
-    k = len(mechanism.joint_names) - len(mechanism.task_names)
     start = np.broadcast_to(
         np.asarray(near, dtype=float), x.shape[:-1] + (len(mechanism.joint_names),)
     )
@@ -92,9 +91,8 @@ def solve_pose(
         list(range(len(mechanism.joint_names))),
         "the task pose",
     )
-    rates = np.zeros(x.shape) if xd is None else np.asarray(xd, dtype=float)
-    h = np.concatenate((np.zeros(rates.shape[:-1] + (k,)), rates), axis=-1)
-    return q, np.linalg.solve(gamma(mechanism, q), h[..., None])[..., 0]
+    rates = np.zeros(x.shape) if xd is None else xd
+    return q, joint_velocities(mechanism, q, rates)
 
 
 def solve_along(

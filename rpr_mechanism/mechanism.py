@@ -43,6 +43,7 @@ __all__ = [
     "inverse_dynamics",
     "joint_accelerations",
     "joint_jerks",
+    "joint_velocities",
     "load_mechanism",
     "loop_closure",
     "mass_matrix",
@@ -282,6 +283,15 @@ def task_velocity(mechanism: Mechanism, q: np.ndarray, qd: np.ndarray) -> np.nda
     """x-dot = Gamma^P qd of Eq. (2.4) [m/s, rad/s], shape (..., n)."""
     k = len(mechanism.joint_names) - len(mechanism.task_names)
     return np.matvec(gamma(mechanism, q)[..., k:, :], np.asarray(qd, dtype=float))
+
+
+def joint_velocities(mechanism: Mechanism, q: np.ndarray, task_velocity: np.ndarray) -> np.ndarray:
+    """Eq. (2.5): qd = Gamma^-1 [0; x-dot], the rates of a task velocity (..., n), shape (..., m).
+
+    ``task_velocity`` [m/s, rad/s]; the rates [rad/s or m/s] keep the loop closed
+    (Gamma^G qd = 0).
+    """
+    return _solve(gamma(mechanism, q), _lift(mechanism, task_velocity))
 
 
 def joint_accelerations(
