@@ -355,12 +355,13 @@ def format_check(check: PlanCheck) -> str:
         f"predicted efforts under ideal tracking ({switching}; {steps} steps with the modified "
         "law):"
     )
+    digits = ".2f" if sc.mechanism is None else ".4g"  # a mechanism's efforts may be small
     for name, unit, peak, t, limit in zip(
         check.effort_names, check.effort_units, check.peaks, check.peak_times, check.limits
     ):
         verdict = "within" if peak <= limit else "OVER"
         lines.append(
-            f"  peak |{name}| = {peak:.2f} {unit} at t = {t:.3f} s, limit {limit:g} {unit}: "
+            f"  peak |{name}| = {peak:{digits}} {unit} at t = {t:.3f} s, limit {limit:g} {unit}: "
             f"{verdict}"
         )
     if check.ok:

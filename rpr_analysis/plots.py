@@ -25,8 +25,10 @@ from rpr_analysis.metrics import EFFORT_COLUMNS, EFFORT_UNITS, ERROR_COLUMNS, er
 from rpr_analysis.offline import TimeSeries
 from rpr_analysis.scenarios import file_name_part
 from rpr_control.law import BLENDED, MODIFIED
+from rpr_control.mechanism_paths import distance_unit, initial_configuration, task_columns
 from rpr_control.paths import sample_grid
 from rpr_control.trajectory import DesiredMotion
+from rpr_mechanism.mechanism import frame_positions
 from rpr_plant.geometry import platform_polygon_at_pose, singularity_locus
 from rpr_plant.model import ManipulatorParams
 
@@ -67,24 +69,27 @@ def _save(fig: plt.Figure, path: Path) -> Path:
 _SHADES = {MODIFIED: 0.25, BLENDED: 0.1}
 """Mode -> opacity of its shading: the neighbourhood (modified law) and the blending band."""
 _SHADING_NOTE = "shaded: modified law; lightly shaded: blended"
+_QUANTITIES = {"N.m": "torque", "N": "force"}
+"""Effort unit -> the quantity's name, for an axis of several actuators."""
 """What the shading of a run's figures means, for their titles."""
 
 
 def _shade_neighbourhood(
-    ax: plt.Axes, series: TimeSeries, origin: float = 0.0, scale: float = 1.0
+    ax: plt.Axes, t: np.ndarray, modes: np.ndarray, origin: float = 0.0, scale: float = 1.0
 ) -> None:
     """Shade every time span of the modified law, and lightly every span of the blended law.
 
-    The x axis is (t - origin) * scale (default: t [s]).
+    ``t`` (N,) [s] and ``modes`` (N,) the law's mode at each sample; the x axis is
+    (t - origin) * scale (default: t [s]).
     """
     for mode, alpha in _SHADES.items():
-        active = np.asarray(series.mode) == mode
+        active = np.asarray(modes) == mode
         if not active.any():
             continue
         edges = np.flatnonzero(np.diff(np.concatenate(([0], active.astype(np.int8), [0]))))
         for start, stop in zip(edges[0::2], edges[1::2]):
-            t0 = series.t[start]
-            t1 = series.t[min(stop, len(series.t) - 1)]
+            t0 = t[start]
+            t1 = t[min(stop, len(t) - 1)]
             ax.axvspan(
                 (t0 - origin) * scale, (t1 - origin) * scale, color="tab:orange", alpha=alpha, lw=0
             )
@@ -146,7 +151,7 @@ def scenario_figure(
     ]
     limit_index = {"T1": 0, "F1": 1, "F2": 2}
     for ax, curves, ylabel, panel_title in panels:
-        _shade_neighbourhood(ax, series)
+        _shade_neighbourhood(ax, series.t, series.mode)
         for values, label in curves:
             ax.plot(series.t, values, lw=1.0, label=label)
             if limits is not None and label in limit_index:
@@ -184,7 +189,7 @@ def crossing_figure(
     """
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.4), sharex=True)
     for j, (ax, name, unit) in enumerate(zip(axes, EFFORT_COLUMNS, EFFORT_UNITS)):
-        _shade_neighbourhood(ax, runs[-1], t_crossing, 1e3)
+        _shade_neighbourhood(ax, runs[-1].t, runs[-1].mode, t_crossing, 1e3)
         for index, (series, label) in enumerate(zip(runs, labels)):
             near = np.abs(series.t - t_crossing) <= half_width + 1e-12
             ax.plot(
@@ -450,7 +455,11 @@ def _time_law_panels(check: PlanCheck, path: Path) -> Path:
         axes[1].plot([c.t], [c.v], "ko", ms=4)
         axes[2].plot([c.t], [c.a], "ko", ms=4, label="planned" if k == 0 else None)
         axes[2].plot(
-            [c.t], [c.a_required], "rx", ms=8, label="(4.107) requires" if k == 0 else None
+            [c.t],
+            [c.a_required],
+            "rx",
+            ms=8,
+            label=f"{check.condition} requires" if k == 0 else None,
         )
     if crossings:
         axes[2].legend(fontsize=8)
@@ -465,38 +474,88 @@ def _time_law_panels(check: PlanCheck, path: Path) -> Path:
 
 
 def _effort_panels(check: PlanCheck, path: Path) -> Path:
-    """The predicted efforts under ideal tracking, the limits dashed, the modified law shaded."""
+    """The predicted efforts under ideal tracking and the distance to the singularity.
+
+    One panel per effort unit (N.m, N), each actuator by name with its limits dashed, then
+    the distance with eps dashed (in degrees, or unitless for a mechanism without
+    ``singularity_angle``); the modified law shaded.
+    """
     predicted = check.predicted
-    series = TimeSeries(
-        t=predicted.t,
-        q=np.zeros((predicted.t.size, 5)),
-        qd=np.zeros((predicted.t.size, 5)),
-        efforts=predicted.efforts,
-        demanded=predicted.efforts,
-        limited=np.zeros(predicted.efforts.shape, dtype=bool),
-        error=np.zeros((predicted.t.size, 3)),
-        mode=predicted.mode,
-        distance=predicted.distance,
+    names, units = check.effort_names, check.effort_units
+    groups = [[j for j, u in enumerate(units) if u == unit] for unit in dict.fromkeys(units)]
+    fig, axes = plt.subplots(
+        len(groups) + 1, 1, figsize=(7.5, 3.0 * len(groups) + 2.5), sharex=True
     )
-    fig, axes = plt.subplots(2, 1, figsize=(7.5, 6.5), sharex=True)
-    panels = ((axes[0], (0,), "T1 [N.m]"), (axes[1], (1, 2), "force [N]"))
-    for ax, columns, label in panels:
-        _shade_neighbourhood(ax, series)
+    crossing_times = [c.t for c in check.plan.crossings]
+    for ax, columns in zip(axes, groups):
+        unit = units[columns[0]]
+        _shade_neighbourhood(ax, predicted.t, predicted.mode)
         for j in columns:
-            ax.plot(predicted.t, predicted.efforts[:, j], lw=1.0, label=("T1", "F1", "F2")[j])
+            ax.plot(predicted.t, predicted.efforts[:, j], lw=1.0, label=names[j], color=f"C{j}")
             ax.axhline(check.limits[j], color=f"C{j}", ls="--", lw=0.7)
             ax.axhline(-check.limits[j], color=f"C{j}", ls="--", lw=0.7)
-        _mark_crossings(ax, [c.t for c in check.plan.crossings])
-        _robust_limits(ax, predicted.efforts[:, list(columns)].ravel())
-        ax.set_ylabel(label)
+        _mark_crossings(ax, crossing_times)
+        _robust_limits(ax, predicted.efforts[:, columns].ravel())
+        quantity = names[columns[0]] if len(columns) == 1 else _QUANTITIES[unit]
+        ax.set_ylabel(f"{quantity} [{unit}]")
         ax.grid(True, lw=0.3)
         ax.legend(fontsize=8)
-    axes[-1].set_xlabel("t [s]")
+    ax = axes[-1]
+    mechanism = check.scenario.mechanism
+    in_degrees = mechanism is None or distance_unit(mechanism) == "rad"
+    scale = np.degrees(1.0) if in_degrees else 1.0
+    _shade_neighbourhood(ax, predicted.t, predicted.mode)
+    ax.plot(predicted.t, predicted.distance * scale, color="C0", lw=1.0)
+    ax.axhline(check.scenario.controller.singularity_eps * scale, color="r", ls="--", lw=0.7)
+    _mark_crossings(ax, crossing_times)
+    ax.set_ylabel("distance [deg]" if in_degrees else "distance [1]")
+    ax.grid(True, lw=0.3)
+    ax.set_xlabel("t [s]")
     fig.suptitle(
-        f"Scenario {check.scenario.id}: efforts predicted under ideal tracking "
-        f"(dashed: limits; {_SHADING_NOTE})",
+        f"Scenario {check.scenario.id}: efforts predicted under ideal tracking\n"
+        f"(dashed: limits, eps; {_SHADING_NOTE})",
         fontsize=10,
     )
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _task_path_figure(check: PlanCheck, path: Path) -> Path:
+    """A mechanism's path in its task's two position coordinates, its links at the start.
+
+    The links (each joint's parent and child frame origins joined, along the root's axes
+    that the task names), the path, its start, end and crossings.
+    """
+    mechanism = check.scenario.mechanism
+    motion_path = check.scenario.path
+    named = [(i, name) for i, name in zip(task_columns(mechanism), mechanism.task_names)]
+    columns = [i for i, name in named if name != "yaw"]
+    axes_names = [name for _, name in named if name != "yaw"]
+    poses = motion_path.pose(sample_grid(motion_path))[:, columns]
+    fig, ax = plt.subplots(figsize=(7.5, 6.5))
+    ax.plot(poses[:, 0], poses[:, 1], color="C0", lw=1.5, label="path of the effector")
+    origins = frame_positions(mechanism, initial_configuration(mechanism, motion_path))
+    links = list(mechanism.description.links)
+    along = ["xyz".index(name) for name in axes_names]
+    for k, joint in enumerate(mechanism.description.joints):
+        ends = origins[[links.index(joint.parent), links.index(joint.child)]][:, along]
+        label = "links at the start" if k == 0 else None
+        ax.plot(ends[:, 0], ends[:, 1], color="0.6", lw=2.0, label=label)
+    ax.plot(poses[[0, -1], 0], poses[[0, -1], 1], "ko", ms=4, label="start, end")
+    crossings = check.plan.crossings
+    if crossings:
+        xy = motion_path.pose(np.array([c.s for c in crossings]))[:, columns]
+        ax.plot(xy[:, 0], xy[:, 1], "rx", ms=9, mew=2, label="crossings")
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"{axes_names[0]} [m]")
+    ax.set_ylabel(f"{axes_names[1]} [m]")
+    ax.set_title(
+        f"Scenario {check.scenario.id}: the path of {mechanism.name} (grey: its links at the "
+        "start)",
+        fontsize=10,
+    )
+    ax.grid(True, lw=0.3)
+    ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
     return _save(fig, path)
 
@@ -505,14 +564,18 @@ def plan_figures(check: PlanCheck, plant: ManipulatorParams, directory: Path) ->
     """rpr-plan's figures of a check into ``directory``: the paths written.
 
     ``plan-<id>-path.png`` (the path over the workspace with the
-    singularity locus), ``plan-<id>-time-law.png`` (s, speed and
-    acceleration with the crossings marked) and ``plan-<id>-efforts.png``
-    (the predicted efforts against the limits).
+    singularity locus; for a mechanism, the path and its links at the start),
+    ``plan-<id>-time-law.png`` (s, speed and acceleration with the crossings
+    marked) and ``plan-<id>-efforts.png`` (the predicted efforts per actuator
+    against the limits, and the distance to the singularity).
     """
     directory = Path(directory)
     stem = f"plan-{file_name_part(check.scenario.id)}"
+    figure = directory / f"{stem}-path.png"
     return [
-        _path_figure(check, plant, directory / f"{stem}-path.png"),
+        _path_figure(check, plant, figure)
+        if check.scenario.mechanism is None
+        else _task_path_figure(check, figure),
         _time_law_panels(check, directory / f"{stem}-time-law.png"),
         _effort_panels(check, directory / f"{stem}-efforts.png"),
     ]
