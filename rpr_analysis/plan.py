@@ -51,6 +51,7 @@ from rpr_control.mechanism_paths import distance_unit, solve_path, task_columns
 from rpr_control.paths import ArcPath, LinePath, WaypointPath
 from rpr_control.paths import Path as PlatformPath
 from rpr_control.planner import MotionPlan
+from rpr_control.trajectory import DesiredMotion
 from rpr_interfaces.contract import EFFORT_NAMES
 from rpr_mechanism import Mechanism
 from rpr_mechanism.compiled import compile_mechanism
@@ -68,6 +69,7 @@ __all__ = [
     "check_document",
     "check_scenario",
     "describe_path",
+    "describe_task_path",
     "format_check",
     "main",
     "predicted_efforts",
@@ -129,7 +131,7 @@ def predicted_efforts(scenario: Scenario, plant: ManipulatorParams) -> Predicted
         model = scenario.controller_model(scenario.mechanism)
         motion = scenario.motion(model)
         law, law_model = mechanism_law.switching_law, compile_mechanism(model)
-        states = zip(*_ideal_states(model, scenario.plan(model), t))
+        states = zip(*_ideal_states(model, motion, t))
     n = len(terms.effort_limits)
     efforts = np.empty((t.size, n))
     mode = np.empty(t.size, dtype=np.int8)
@@ -145,7 +147,7 @@ def predicted_efforts(scenario: Scenario, plant: ManipulatorParams) -> Predicted
 
 
 def _ideal_states(
-    mechanism: Mechanism, plan: MotionPlan, t: np.ndarray
+    mechanism: Mechanism, motion: DesiredMotion, t: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """(q, qd) (N, m) of the desired motion at the times t (N,) [s]: ideal tracking.
 
@@ -153,10 +155,10 @@ def _ideal_states(
     (:func:`rpr_control.mechanism_paths.solve_path`: the modes of ``home`` kept); qd from
     the desired task velocity by Gamma qd = [0; x-dot] (Eq. 2.5).
     """
-    s = np.array([plan.motion.law.evaluate(float(tk))[0] for tk in t])
+    s = np.array([motion.law.evaluate(float(tk))[0] for tk in t])
     columns = list(task_columns(mechanism))
-    xd = np.array([plan.motion.evaluate(float(tk))[1][columns] for tk in t])
-    q = solve_path(mechanism, plan.motion.path, s)
+    xd = np.array([motion.evaluate(float(tk))[1][columns] for tk in t])
+    q = solve_path(mechanism, motion.path, s)
     return q, joint_velocities(mechanism, q, xd)
 
 
