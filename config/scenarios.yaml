@@ -76,3 +76,104 @@ scenarios:
   # than twice an ordinary one; 8, eps = 1 deg: the largest cut to a quarter).
   "5-blend": {mass_scale: 0.95, controller: {omega0: 30.0, eps_deg: 0.5, blend_width_deg: 1.0}}
   "8-blend": {mass_scale: 0.95, controller: {omega0: 50.0, eps_deg: 1.0, blend_width_deg: 1.0}}
+
+  # The shipped five-bar and 3-RPR (config/mechanisms/; issue 21, item 4): run through
+  # the engine (`mechanism:`, docs/mechanisms.md "Scenarios for a mechanism"), their paths
+  # in task coordinates; each crosses its drive singularity on a line and on an arc
+  # (`crossings: auto`) and keeps away from it on a third path.  How they were chosen and
+  # what they measure: docs/mechanism-scenarios.md.  The five-bar's distance is the distal
+  # links' angle (eps_deg); the 3-RPR has no singularity_angle, so its eps is the unitless
+  # measure of A.
+
+  # Five-bar, a line up through the distal links' alignment (at (0.0123, 0.0835) m).
+  # Crossing: s = 0.015756 m, t = 0.129797 s, v = 0.288285 m/s, a = -0.122263 m/s^2.
+  # Peak |effort| [qa1, qa2] = [0.1451, 0.1081] N.m; error after the neighbourhood 0.032 mm.
+  # Cubic, no switching: [24.51, 22.84] N.m (170-210 times), error 0.12 mm; saturated at
+  # effort_limits: error 0.17 mm.
+  fivebar-line:
+    mechanism: fivebar
+    duration: 0.4
+    dt: 0.001
+    mass_scale: 1.0
+    path: {type: line, x0: 0.015, y0: 0.068, direction_deg: 100.0, length: 0.08}
+    trajectory: consistent
+    crossings: auto
+    controller: {controller_type: PD, omega0: 30.0, eps_deg: 1.0, switching: true,
+                 saturate: false, effort_limits: [0.3, 0.22]}
+  # Five-bar, a counter-clockwise arc from below the singular curve to above it, once.
+  # Crossing: s = 0.051015 m, t = 0.265170 s, v = 0.341086 m/s, a = -2.655754 m/s^2.
+  # Peak |effort| [qa1, qa2] = [0.1347, 0.0924] N.m; error after the neighbourhood 0.043 mm.
+  # Cubic, no switching: [721.7, 606.9] N.m (5400-6600 times), error 3.3 mm; saturated at
+  # effort_limits: error 0.48 mm.
+  fivebar-arc:
+    mechanism: fivebar
+    duration: 0.5
+    dt: 0.001
+    mass_scale: 1.0
+    path: {type: arc, center: [0.0, 0.1], radius: 0.035, start_deg: -120.0, sweep_deg: 150.0}
+    trajectory: consistent
+    crossings: auto
+    controller: {controller_type: PD, omega0: 30.0, eps_deg: 1.0, switching: true,
+                 saturate: false, effort_limits: [0.27, 0.19]}
+  # Five-bar, a horizontal line above the singular curve (distance >= 43.6 deg): the
+  # regular law throughout (the plan is the cubic).
+  # Peak |effort| [qa1, qa2] = [0.0338, 0.0339] N.m; largest error 0.0062 mm.
+  fivebar-no-crossing:
+    mechanism: fivebar
+    duration: 0.4
+    dt: 0.001
+    mass_scale: 1.0
+    path: {type: line, x0: -0.03, y0: 0.12, direction_deg: 0.0, length: 0.06}
+    trajectory: consistent
+    crossings: auto
+    controller: {controller_type: PD, omega0: 30.0, eps_deg: 1.0, switching: true,
+                 saturate: false, effort_limits: [0.07, 0.07]}
+  # 3-RPR, a line on which the platform turns from -9 to 30 deg: it crosses where the
+  # platform is parallel to the base (yaw 0).
+  # Crossing: s = 0.034615 m, t = 0.208293 s, v = 0.385238 m/s, a = -1.415135 m/s^2.
+  # Peak |effort| [rho1, rho2, rho3] = [33.36, 20.32, 22.57] N; error after the
+  # neighbourhood 0.064 mm (yaw 0.056 deg).
+  # Cubic, no switching: [9167, 9297, 7611] N (275-460 times), error 0.042 mm; saturated
+  # at effort_limits: error 4.5 mm.
+  3rpr-line:
+    mechanism: 3rpr
+    duration: 0.6
+    dt: 0.001
+    mass_scale: 1.0
+    path: {type: line, x0: -0.06, y0: 0.03, direction_deg: -30.0, length: 0.15,
+           yaw_deg: -9.0, yaw_end_deg: 30.0}
+    trajectory: consistent
+    crossings: auto
+    controller: {controller_type: PD, omega0: 30.0, eps: 0.02, switching: true,
+                 saturate: false, effort_limits: [67.0, 41.0, 45.0]}
+  # 3-RPR, a counter-clockwise arc, the platform turning from -9 to 30 deg: one crossing.
+  # Crossing: s = 0.036249 m, t = 0.208293 s, v = 0.403420 m/s, a = 0.221939 m/s^2.
+  # Peak |effort| [rho1, rho2, rho3] = [27.14, 10.81, 11.69] N; error after the
+  # neighbourhood 0.044 mm (yaw 0.023 deg).
+  # Cubic, no switching: [5745, 7322, 7451] N (210-680 times), error 0.030 mm; saturated
+  # at effort_limits: error 1.5 mm.
+  3rpr-arc:
+    mechanism: 3rpr
+    duration: 0.6
+    dt: 0.001
+    mass_scale: 1.0
+    path: {type: arc, center: [0.0, 0.02], radius: 0.06, start_deg: -120.0, sweep_deg: 150.0,
+           yaw_deg: -9.0, yaw_end_deg: 30.0}
+    trajectory: consistent
+    crossings: auto
+    controller: {controller_type: PD, omega0: 30.0, eps: 0.02, switching: true,
+                 saturate: false, effort_limits: [54.0, 22.0, 23.0]}
+  # 3-RPR, a line with the platform turning from 20 to 35 deg, away from yaw 0 (distance
+  # >= 0.22): the regular law throughout (the plan is the cubic).
+  # Peak |effort| [rho1, rho2, rho3] = [12.86, 8.21, 12.25] N; largest error 0.0057 mm.
+  3rpr-no-crossing:
+    mechanism: 3rpr
+    duration: 0.6
+    dt: 0.001
+    mass_scale: 1.0
+    path: {type: line, x0: -0.05, y0: 0.0, direction_deg: 30.0, length: 0.1,
+           yaw_deg: 20.0, yaw_end_deg: 35.0}
+    trajectory: consistent
+    crossings: auto
+    controller: {controller_type: PD, omega0: 30.0, eps: 0.02, switching: true,
+                 saturate: false, effort_limits: [26.0, 16.0, 25.0]}
