@@ -223,10 +223,12 @@ def build_parser() -> argparse.ArgumentParser:
 def _singular_point(scenario_ids: list[str]) -> dict[str, Any] | None:
     """The JSON's ``singular_point`` for the bags' scenarios of the shipped file, as rpr-sim's.
 
-    None if no bag's scenario is known there, or its path never crosses.
+    None if no bag's scenario is known there among the hand-derived 2-RPR's (the nodes run
+    only those: a mechanism's scenario of the same id is not the bag's), or its path never
+    crosses.
     """
     try:
-        scenarios = load_scenarios()
+        scenarios = {sid: sc for sid, sc in load_scenarios().items() if sc.mechanism is None}
         known = [s for s in scenario_ids if s in scenarios]
         if not known:
             return None

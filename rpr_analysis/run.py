@@ -134,6 +134,7 @@ __all__ = [
     "check_bag_path",
     "interface_topics",
     "check_complete",
+    "check_node_scenario",
     "check_node_values",
     "check_params_file",
     "check_started_values",
@@ -634,6 +635,21 @@ def check_node_values(parameters: Mapping[str, Mapping[str, object]], extra_para
             raise ConfigError(f"{extra_params}: {node}: {exc}") from None
 
 
+def check_node_scenario(scenario: Scenario) -> None:
+    """ConfigError if the ROS nodes cannot run ``scenario``, in one sentence.
+
+    The nodes run the hand-derived 2-RPR only: a scenario with ``mechanism:`` runs offline
+    (``rpr-sim``, :mod:`rpr_analysis.mechanism_offline`) until issue 22 puts them on the
+    engine.
+    """
+    if scenario.mechanism is not None:
+        raise ConfigError(
+            f"scenario {scenario.id} runs the mechanism {scenario.mechanism.name!r}, and the ROS "
+            "nodes run only the hand-derived 2-RPR until issue 22 (every tool takes any "
+            f"mechanism, the nodes first); run it offline with rpr-sim --scenario {scenario.id}"
+        )
+
+
 def run_timing(scenario: Scenario, extra_params: Path | None) -> tuple[object, object]:
     """(duration, dt) [s] of both nodes: the scenario's, as a --params file overrides them.
 
@@ -1126,7 +1142,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--scenario",
         required=True,
-        help="scenario id of config/scenarios.yaml (1..12, inconsistent, inconsistent-saturated)",
+        help="scenario id of config/scenarios.yaml (1..12, inconsistent, inconsistent-saturated, "
+        "...; not a mechanism's scenario, which rpr-sim runs)",
     )
     parser.add_argument(
         "--bag",
@@ -1240,6 +1257,7 @@ def _run(args: argparse.Namespace, signals: StopSignals) -> int:
         )
     try:
         scenario = load_scenario(args.scenario, args.scenarios_file, warn=lambda m: warn(PROG, m))
+        check_node_scenario(scenario)
         if args.params is not None:
             check_params_file(
                 args.params, node_parameters(scenario, load_manipulator(), args.realtime)

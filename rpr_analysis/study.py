@@ -437,9 +437,10 @@ def _digest(path: Path) -> str:
 def load_study(path: Path) -> Study:
     """Read and validate a study file; StudyError (one sentence) on the first problem.
 
-    The base scenario is loaded and checked as rpr-sim does, every grid
-    point's scenario is built (so a dt that does not fit the duration is
-    found here), and the number of runs is bounded by :data:`MAX_RUNS`.
+    The base scenario is loaded and checked as rpr-sim does (a mechanism's scenario is
+    refused: studies run the hand-derived 2-RPR), every grid point's scenario is built (so
+    a dt that does not fit the duration is found here), and the number of runs is bounded
+    by :data:`MAX_RUNS`.
     """
     path = Path(path)
     try:
@@ -472,6 +473,12 @@ def load_study(path: Path) -> Study:
     if sampling not in SAMPLINGS:
         raise StudyError(f"{path}: sampling={sampling!r} is not one of {', '.join(SAMPLINGS)}")
     base = scenarios[base_id]
+    if base.mechanism is not None:
+        raise StudyError(
+            f"{path}: base={data['base']!r} runs the mechanism {base.mechanism.name!r}, and "
+            "studies run only the hand-derived 2-RPR until issue 22 (every tool takes any "
+            f"mechanism, studies among them); run it with rpr-sim --scenario {base_id}"
+        )
     axes = _axes(path, data["grid"])
     mc = _check_keys(path, "monte_carlo", data["monte_carlo"], _MC_KEYS, _OPTIONAL_MC_KEYS)
     samples = _integer(path, "monte_carlo.samples", mc["samples"], 1)

@@ -8,6 +8,11 @@ Grammar of one axis (``rpr-sim --sweep AXIS [AXIS ...]``):
 with key one of :data:`SWEEP_KEYS`.  The grid is the Cartesian product of
 the axes; every point is the base scenario with those settings, and all of
 them run at once through :func:`rpr_analysis.offline.simulate_batch`.
+
+A mechanism's scenario (``mechanism:``) takes the settings (:func:`sweep_scenario`; the
+angles ``eps_deg`` and ``blend_width_deg`` only when its singularity distance is an angle),
+but a sweep around one is refused until issue 22 (a sweep's figures are the 2-RPR's Tables
+2-9, :func:`rpr_analysis.metrics.compute_metrics`).
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ from typing import Any
 from rpr_analysis.metrics import compute_metrics
 from rpr_analysis.offline import simulate_batch
 from rpr_analysis.scenarios import Scenario
+from rpr_control.mechanism_paths import distance_unit
 from rpr_plant.model import ManipulatorParams
 from rpr_plant.ranges import DT, MASS_SCALE
 
@@ -137,11 +143,18 @@ def parse_grid(axes: Sequence[str]) -> list[dict[str, float]]:
 
 
 def sweep_scenario(base: Scenario, point: dict[str, float]) -> Scenario:
-    """The base scenario with one grid point's settings (:data:`SETTING_KEYS`)."""
+    """The base scenario with one grid point's settings (:data:`SETTING_KEYS`).
+
+    The angles ``eps_deg`` and ``blend_width_deg`` set a scenario whose singularity distance
+    is an angle (the 2-RPR's, a mechanism's with ``singularity_angle``); a mechanism whose
+    distance is unitless keeps its scenario's ``eps`` and ``blend_width`` (``rpr-sim --set``
+    applies one point to every scenario of the file, and those keys are not its).
+    """
+    angles = base.mechanism is None or distance_unit(base.mechanism) == "rad"
     changes: dict[str, Any] = {}
-    if "eps_deg" in point:
+    if "eps_deg" in point and angles:
         changes["singularity_eps"] = math.radians(point["eps_deg"])
-    if "blend_width_deg" in point:
+    if "blend_width_deg" in point and angles:
         changes["blend_width"] = math.radians(point["blend_width_deg"])
     if "omega0" in point:
         changes.update(omega0=point["omega0"], c1=None, c2=None, c3=None)
@@ -158,7 +171,16 @@ def sweep_scenario(base: Scenario, point: dict[str, float]) -> Scenario:
 def run_sweep(
     base: Scenario, grid: list[dict[str, float]], plant: ManipulatorParams, sampling: str = "zoh"
 ) -> list[dict[str, Any]]:
-    """Every grid point's settings and Tables 2-9 figures, in grid order."""
+    """Every grid point's settings and Tables 2-9 figures, in grid order.
+
+    SweepError for a mechanism's base scenario: sweeps run the hand-derived 2-RPR only.
+    """
+    if base.mechanism is not None:
+        raise SweepError(
+            f"the base scenario {base.id} runs the mechanism {base.mechanism.name!r}, and sweeps "
+            "run only the hand-derived 2-RPR until issue 22 (every tool takes any mechanism, "
+            f"sweeps among them); run it alone with rpr-sim --scenario {base.id}"
+        )
     scenarios = [sweep_scenario(base, point) for point in grid]
     series = simulate_batch(scenarios, plant, sampling)
     return [

@@ -206,3 +206,28 @@ def test_bad_bags_give_one_sentence_and_exit_2(tmp_path: Path, make, message) ->
     assert done.returncode == 2, done.stdout
     err = done.stderr.strip()
     assert message in err and "Traceback" not in err and len(err.splitlines()) == 1, err
+
+
+def test_a_bag_named_after_a_mechanism_scenario_is_the_2rpr_it_holds(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # The nodes run only the hand-derived 2-RPR (rpr-run refuses a mechanism's scenario), so
+    # a bag whose scenario id is the shipped five-bar's came from another file: its figures
+    # are the 2-RPR's, and the singular point is that of the next bag (scenario 5), not the
+    # five-bar's path.
+    plant = load_manipulator()
+    scenario = load_scenario("5")
+    series = simulate(scenario, plant, "zoh")
+    custom = {"mode": "lockstep", **recording_metadata(scenario, plant)}
+    bags = [tmp_path / "fivebar-line", tmp_path / "5"]
+    for bag in bags:
+        write_bag(bag, run_messages(series, plant), custom={"scenario": bag.name, **custom})
+    out = tmp_path / "r.json"
+    assert report.main([*map(str, bags), "--json", str(out)]) == 0, capsys.readouterr().err
+    doc = json.loads(out.read_text())
+    assert doc["singular_point"]["a_P"] == pytest.approx(10.7488, abs=1e-4)
+    crossings = [c.t for c in scenario.plan(scenario.controller_model(plant)).crossings]
+    fresh = compute_metrics(series, crossings)
+    assert [entry["id"] for entry in doc["scenarios"]] == ["fivebar-line", "5"]
+    for entry in doc["scenarios"]:
+        _assert_same_metrics(entry, fresh)
