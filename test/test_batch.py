@@ -13,7 +13,7 @@ import pytest
 from rpr_analysis.offline import simulate, simulate_batch
 from rpr_analysis.scenarios import THESIS_SCENARIOS, load_manipulator, load_scenarios
 from rpr_analysis.sim import main
-from rpr_analysis.sweep import SweepError, parse_axis, parse_grid, sweep_scenario
+from rpr_analysis.sweep import SweepError, parse_axis, parse_grid, run_sweep, sweep_scenario
 
 MIXED = [
     "1",
@@ -81,6 +81,27 @@ def test_good_grids() -> None:
     sc = sweep_scenario(load_scenarios()["5"], {"blend_width_deg": 89.0, "eps_deg": 0.5})
     assert sc.controller.blend_width == pytest.approx(math.radians(89.0))  # eps first, then band
     assert sc.id == "5:blend_width_deg=89,eps_deg=0.5"
+
+
+def test_a_mechanism_scenario_takes_the_settings_of_its_unit_and_is_not_swept(capsys) -> None:
+    scenarios = load_scenarios()
+    point = {"eps_deg": 2.0, "blend_width_deg": 1.0, "omega0": 40.0, "mass_scale": 0.9}
+    fivebar = sweep_scenario(scenarios["fivebar-line"], point)  # its distance: an angle
+    assert fivebar.controller.singularity_eps == pytest.approx(math.radians(2.0))
+    assert fivebar.controller.blend_width == pytest.approx(math.radians(1.0))
+    rpr3 = sweep_scenario(scenarios["3rpr-line"], point)  # unitless: its own eps and band
+    assert rpr3.controller.singularity_eps == 0.02 and rpr3.controller.blend_width == 0.0
+    for sc in (fivebar, rpr3):
+        assert sc.controller.gains() == (80.0, 1600.0, 0.0) and sc.mass_scale == 0.9
+    # rpr-sim --set gives every scenario of the file the point: the 3-RPR's must not stop it.
+    assert main(["--scenario", "1", "--set", "eps_deg=1.0", "--quiet"]) == 0
+    capsys.readouterr()
+    refusal = "sweeps run only the hand-derived 2-RPR until issue 22"
+    with pytest.raises(SweepError, match=refusal):
+        run_sweep(scenarios["fivebar-line"], [point], load_manipulator())
+    assert main(["--scenario", "fivebar-line", "--sweep", "omega0=30,40"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert refusal in err and "\n" not in err and "Traceback" not in err, err
 
 
 @pytest.mark.parametrize(

@@ -256,7 +256,7 @@ def test_rpr_run_and_rpr_sim_exit_2_before_starting_anything(
 @pytest.mark.parametrize("case", list(ACCEPTED_NEAR_MISSES))
 def test_near_misses_are_accepted(tmp_path: Path, case: str) -> None:
     assert LOOP_CLOSURE_TOLERANCE == 0.05
-    assert len(load_scenarios(scenario_file(tmp_path, ACCEPTED_NEAR_MISSES[case]))) == 19
+    assert len(load_scenarios(scenario_file(tmp_path, ACCEPTED_NEAR_MISSES[case]))) == 25
 
 
 @pytest.mark.timeout(120)

@@ -244,6 +244,15 @@ def test_user_errors_exit_2_with_one_line(tmp_path: Path) -> None:
         (["--scenario", "13"], "unknown scenario '13'"),
         (["--scenario", "5", "--params", str(tmp_path / "missing.yaml")], "cannot be read"),
         (["--scenario", "5", "--domain-id", "300"], "--domain-id=300"),
+        (
+            ["--scenario", "fivebar-line"],
+            "scenario fivebar-line runs the mechanism 'fivebar', and the ROS nodes run only the "
+            "hand-derived 2-RPR until issue 22",
+        ),
+        (
+            ["--scenario", "3rpr-arc", "--params", str(tmp_path / "missing.yaml")],
+            "run it offline with rpr-sim --scenario 3rpr-arc",
+        ),
     ]
     existing = tmp_path / "exists"
     existing.mkdir()

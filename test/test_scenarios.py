@@ -25,8 +25,10 @@ from rpr_analysis.scenarios import (
 )
 from rpr_control.configuration import crossings_from_parameters, path_from_parameters
 from rpr_control.controller_parameters import PARAMETER_SPECS
+from rpr_control.mechanism_paths import task_columns
 from rpr_control.paths import ArcPath, LinePath, WaypointPath
 from rpr_control.planner import AUTO
+from rpr_mechanism.mechanism import task_pose
 from rpr_plant.model import ManipulatorParams, platform_pose
 
 TABLE_1 = {  # id: (modelling error, controller type, omega0, eps_deg)
@@ -51,13 +53,27 @@ NEW_PATHS = {"arc-two-crossings": 2, "waypoints-rotating": 1, "arc-no-crossing":
 BLENDED = {"5-blend": "5", "8-blend": "8"}
 """The scenarios of issue 15: a Table 1 scenario with the laws blended over 1 deg."""
 
+MECHANISM_SCENARIOS = {
+    "fivebar-line": "fivebar",
+    "fivebar-arc": "fivebar",
+    "fivebar-no-crossing": "fivebar",
+    "3rpr-line": "3rpr",
+    "3rpr-arc": "3rpr",
+    "3rpr-no-crossing": "3rpr",
+}
+"""The scenarios of issue 21 (item 4): the shipped five-bar's and 3-RPR's, by mechanism
+directory (their runs: test_mechanism_scenarios)."""
+
 
 def test_scenarios_are_table_1_plus_the_inconsistent_runs() -> None:
     scenarios = load_scenarios()
     thesis = list(TABLE_1) + ["inconsistent", "inconsistent-saturated"]
-    assert list(scenarios) == thesis + list(NEW_PATHS) + list(BLENDED)
+    assert list(scenarios) == thesis + list(NEW_PATHS) + list(BLENDED) + list(MECHANISM_SCENARIOS)
     assert THESIS_SCENARIOS == tuple(thesis)
     for sid, sc in scenarios.items():
+        assert (sc.mechanism is None) == (sid not in MECHANISM_SCENARIOS), sid
+        if sc.mechanism is not None:
+            continue
         assert thesis_scenario(sc, load_manipulator()) == (sid in thesis), sid
         assert isinstance(sc.path, LinePath) == (sid in thesis or sid in BLENDED), sid
     for sid, (error, kind, omega0, eps_deg) in TABLE_1.items():
@@ -102,6 +118,32 @@ def test_new_paths_start_on_their_first_pose_and_cross_as_planned() -> None:
         assert len(plan.crossings) == count and plan.consistent
 
 
+def test_mechanism_scenarios_run_their_mechanism_from_its_first_pose() -> None:
+    scenarios = load_scenarios()
+    shipped = config_dir() / "mechanisms"
+    for sid, directory in MECHANISM_SCENARIOS.items():
+        sc = scenarios[sid]
+        mechanism = sc.mechanism
+        assert mechanism.description.directory == (shipped / directory).resolve(), sid
+        ctrl = sc.controller
+        assert len(ctrl.effort_limits) == len(mechanism.actuated_names) == len(mechanism.task_names)
+        # The five-bar's distance is the distal links' angle (eps_deg: 1.0); the 3-RPR's the
+        # unitless measure of A (eps: 0.02).
+        eps = math.radians(1.0) if directory == "fivebar" else 0.02
+        assert ctrl.singularity_eps == pytest.approx(eps, rel=1e-15), sid
+        assert ctrl.switching and not ctrl.saturate and ctrl.blend_width == 0.0, sid
+        assert ctrl.controller_type == "PD" and ctrl.omega0 == 30.0 and sc.mass_scale == 1.0
+        assert sc.trajectory == "consistent" and sc.crossings == AUTO and sc.initial_q is None
+        q, qd = sc.initial_state(mechanism)
+        columns = list(task_columns(mechanism))
+        np.testing.assert_allclose(
+            task_pose(mechanism, q), sc.path.pose(0.0)[columns], rtol=0, atol=1e-12, err_msg=sid
+        )
+        assert not qd.any()
+        plan = sc.plan(sc.controller_model(mechanism))
+        assert len(plan.crossings) == (0 if sid.endswith("no-crossing") else 1), sid
+
+
 def test_a_path_of_another_type_replaces_the_defaults_path(tmp_path: Path) -> None:
     def mutate(d):
         d["scenarios"]["1"]["path"] = {"length": 1.2}  # a line: merged over the defaults'
@@ -117,7 +159,10 @@ def test_a_path_of_another_type_replaces_the_defaults_path(tmp_path: Path) -> No
 def test_node_parameters_carry_the_path_and_the_crossings_to_the_controller() -> None:
     plant = load_manipulator()
     declared = {spec.name for spec in PARAMETER_SPECS}
+    # The nodes run the hand-derived 2-RPR only (rpr-run refuses the others until issue 22).
     for sid, sc in load_scenarios().items():
+        if sc.mechanism is not None:
+            continue
         params = node_parameters(sc, plant)
         controller = params["controller"]
         assert set(controller) <= declared, sid

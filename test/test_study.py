@@ -319,6 +319,11 @@ MALFORMED = {
     "effort limits of two": (_change(["success", "effort_limits"], [1.0, 2.0]), "list of 3"),
     "flag not a bool": (_change(["success", "no_saturation"], "yes"), "true or false"),
     "continuous with noise": (_change(["sampling"], "continuous"), "use zoh"),
+    "a mechanism's base": (
+        {**_change(["scenarios_file"], ...), "base": "fivebar-line"},  # the shipped file's
+        "base='fivebar-line' runs the mechanism 'fivebar', and studies run only the "
+        "hand-derived 2-RPR until issue 22",
+    ),
 }
 
 
