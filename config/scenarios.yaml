@@ -83,8 +83,11 @@ scenarios:
   # (`crossings: auto`) and keeps away from it on a third path.  How they were chosen and
   # what they measure: docs/mechanism-scenarios.md.  The five-bar's distance is the distal
   # links' angle (eps_deg); the 3-RPR has no singularity_angle, so its eps is the unitless
-  # measure of A.
-
+  # measure of A.  rpr-sim runs them; rpr-run, rpr-study and sweeps refuse them until
+  # issue 22 (the ROS nodes run the hand-derived 2-RPR).  The figures below: zoh, no model
+  # error (docs/mechanism_scenarios.py): the planned crossing, the peak |effort| per
+  # actuator (name_mot order), the largest position error after the neighbourhood, and
+  # what the cubic time law with switching off needs on the same path.
   # Five-bar, a line up through the distal links' alignment (at (0.0123, 0.0835) m).
   # Crossing: s = 0.015756 m, t = 0.129797 s, v = 0.288285 m/s, a = -0.122263 m/s^2.
   # Peak |effort| [qa1, qa2] = [0.1451, 0.1081] N.m; error after the neighbourhood 0.032 mm.
@@ -117,7 +120,7 @@ scenarios:
                  saturate: false, effort_limits: [0.27, 0.19]}
   # Five-bar, a horizontal line above the singular curve (distance >= 43.6 deg): the
   # regular law throughout (the plan is the cubic).
-  # Peak |effort| [qa1, qa2] = [0.0338, 0.0339] N.m; largest error 0.0062 mm.
+  # Peak |effort| [qa1, qa2] = [0.0339, 0.0339] N.m; largest error 0.0062 mm.
   fivebar-no-crossing:
     mechanism: fivebar
     duration: 0.4
