@@ -4,14 +4,15 @@ Each scenario of config/scenarios.yaml with ``mechanism:`` runs as rpr-sim's off
 runs it: :func:`rpr_analysis.mechanism_offline.simulate`, zoh at dt = 1 ms, the controller's
 model the plant itself (mass_scale 1, no model error), from rest on the path's first pose.
 
-- A crossing scenario (a line and an arc per mechanism, ``crossings: auto``): the plant's
-  signed singularity measure (:func:`rpr_mechanism.mechanism.signed_singularity_measure`, on
-  the run's q) changes sign exactly once, within 2 steps of the planned crossing time; the
-  modified law runs over an interval that holds the crossing; every effort stays below the
-  scenario's ``effort_limits`` (about twice the method's peaks; saturate is off, so nothing
-  clips them); the position error after the neighbourhood, recomputed from the desired
-  motion and the plant's q, stays below 0.5 mm (the designer measured 0.032-0.064 mm) and the
-  yaw error below 0.2 deg (measured 0.056 deg).
+- A crossing scenario (a line and an arc per mechanism, ``crossings: auto``, planned as the
+  minimum-jerk law with a bump, consistent at the crossing): the plant's signed singularity
+  measure (:func:`rpr_mechanism.mechanism.signed_singularity_measure`, on the run's q)
+  changes sign exactly once, within 2 steps of the planned crossing time; the modified law
+  runs over one interval that holds the crossing; every effort stays below the scenario's
+  ``effort_limits`` (about twice the method's peaks; saturate is off, so nothing clips
+  them); the position error after the neighbourhood, recomputed from the desired motion and
+  the plant's q, stays below 0.5 mm (docs/mechanism-scenarios.md: 0.032-0.064 mm) and the
+  yaw error below 0.2 deg (0.056 deg).
 - The same path with the cubic time law and switching off (the regular law everywhere, the
   thesis' inconsistent run): its peak effort per actuator exceeds 100 times the method's (the
   designer measured 169 to 6567 times; docs/mechanism-scenarios.md).  With an exact model and
@@ -112,6 +113,8 @@ def test_a_crossing_scenario_crosses_once_within_its_limits_and_tracks(sid: str)
     plan, series = run_of(sid)
     scenario = shipped()[sid]
     (crossing,) = plan.crossings
+    # crossings: auto plans the minimum-jerk law with a bump (docs/mechanism-scenarios.md).
+    assert plan.kind == "local" and plan.consistent
     (k,) = sign_changes(sid, series)
     assert abs(series.t[k] - crossing.t) <= 2 * scenario.dt, (series.t[k], crossing.t)
     modified = np.flatnonzero(series.mode == 1)
