@@ -26,8 +26,13 @@ __all__ = ["KinematicsError", "project_onto_closure", "solve_along", "solve_pose
 POSITION_TOLERANCE = 1e-13
 """max |residual| [m, rad] at which Newton's method stops."""
 
-CONTINUATION_STEPS = 256
+CONTINUATION_STEPS = 48
 """Poses solved one after the other by :func:`solve_along`; the rest from their interpolation."""
+
+INTERPOLATION_SHARE = 0.5
+"""Largest distance of a pose's solution from its interpolated guess, as a share of the largest
+step between two consecutive continuation poses, beyond which :func:`solve_along` solves every
+pose one after the other (the interpolation may have led Newton's method to another branch)."""
 
 ITERATIONS = 30
 """Newton steps before a state that has not converged is an error."""
@@ -103,7 +108,9 @@ def solve_along(
     At most :data:`CONTINUATION_STEPS` poses are solved one after the other, each from the
     previous solution; every pose is then solved at once from the joint-space interpolation
     of those, so the working and assembly modes of ``start`` are kept along a path whose
-    samples are dense enough.  ``rates`` (S, n): the task rates (default: at rest).
+    samples are dense enough.  A solution farther from its guess than INTERPOLATION_SHARE of
+    the largest continuation step makes every pose be solved one after the other instead.
+    ``rates`` (S, n): the task rates (default: at rest).
 
     Returns q, qd (S, m); raises :class:`KinematicsError` if a pose cannot be solved.
     """
@@ -112,17 +119,33 @@ def solve_along(
     anchors = np.unique(
         np.linspace(0, count - 1, min(count, CONTINUATION_STEPS)).round().astype(int)
     )
-    solved = []
-    near = np.asarray(start, dtype=float)
-    for index in anchors:
-        near, _ = solve_pose(mechanism, poses[index], near)
-        solved.append(near)
-    solved = np.array(solved)
+    solved = _continued(mechanism, poses[anchors], start)
     guess = np.stack(
         [np.interp(np.arange(count), anchors, solved[:, j]) for j in range(solved.shape[1])],
         axis=-1,
     )
-    return solve_pose(mechanism, poses, guess, rates)
+    q, qd = solve_pose(mechanism, poses, guess, rates)
+    largest_step = np.max(np.abs(np.diff(solved, axis=0)), initial=0.0)
+    if np.max(np.abs(q - guess)) <= INTERPOLATION_SHARE * largest_step:
+        return q, qd
+    return solve_pose(mechanism, poses, _continued(mechanism, poses, start), rates)
+
+
+def _continued(mechanism: Mechanism, poses: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """The configurations of ``poses`` (S, n) solved one after the other from ``start``, (S, m).
+
+    Each pose's Newton iteration starts from the previous solution moved along its tangent
+    (the joint rates of the change of pose), which keeps the branch and saves iterations.
+    """
+    solved = []
+    near, previous = np.asarray(start, dtype=float), None
+    for pose in poses:
+        if previous is not None:
+            near = near + joint_velocities(mechanism, near, pose - previous)
+        near, _ = solve_pose(mechanism, pose, near)
+        solved.append(near)
+        previous = pose
+    return np.array(solved)
 
 
 def project_onto_closure(
