@@ -8,6 +8,10 @@ the singularity more than once or never: :func:`format_crossing_tables` and
 of the neighbourhood and the singular point (2-4, 7-9) and one per
 scenario for Tables 5 and 6, and name the runs that never entered a
 neighbourhood.
+
+Every table takes the report columns of its runs (:class:`rpr_analysis.metrics.ReportColumns`;
+default the hand-derived 2-RPR's): a mechanism's tables name its task coordinates and
+actuated joints, with as many columns as it has.
 """
 
 from __future__ import annotations
@@ -18,13 +22,11 @@ from pathlib import Path
 from typing import Any
 
 from rpr_analysis.metrics import (
-    EFFORT_COLUMNS,
-    EFFORT_UNITS,
-    ERROR_COLUMNS,
     ERROR_TABLES,
-    ERROR_UNITS,
+    HAND_COLUMNS,
     NEVER_ENTERED,
     TABLES,
+    ReportColumns,
     entered_neighbourhood,
     reached_crossings,
 )
@@ -42,6 +44,7 @@ __all__ = [
     "markdown_crossing_tables",
     "markdown_side_by_side",
     "markdown_tables",
+    "nearest_text",
     "step_cells",
     "step_rows",
     "table_columns",
@@ -71,11 +74,13 @@ def thesis_tables() -> dict[int, dict[str, list[float]]]:
     return {int(n): {str(k): list(v) for k, v in rows.items()} for n, rows in data.items()}
 
 
-def table_columns(number: int) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """(column names, units) of a table."""
-    return (
-        (ERROR_COLUMNS, ERROR_UNITS) if number in ERROR_TABLES else (EFFORT_COLUMNS, EFFORT_UNITS)
-    )
+def table_columns(
+    number: int, columns: ReportColumns = HAND_COLUMNS
+) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(column names, units) of a table: the errors' or the efforts' of ``columns``."""
+    if number in ERROR_TABLES:
+        return columns.errors, columns.error_units
+    return columns.efforts, columns.effort_units
 
 
 def _fmt(value: float | None, number: int) -> str:
@@ -110,12 +115,15 @@ def _crossing_label(result: dict[str, Any], k: int) -> str:
     return f"#{k + 1}"
 
 
-def crossing_table_rows(number: int, results: Sequence[dict[str, Any]]) -> list[list[str]]:
-    """Rows [id, crossing, value1, value2, value3] of one table, one per crossing of each run.
+def crossing_table_rows(
+    number: int, results: Sequence[dict[str, Any]], columns: ReportColumns = HAND_COLUMNS
+) -> list[list[str]]:
+    """Rows [id, crossing, value per column] of one table, one per crossing of each run.
 
-    Tables 5 and 6 (:data:`RUN_TABLES`): rows [id, value1, value2, value3],
+    Tables 5 and 6 (:data:`RUN_TABLES`): rows [id, value per column],
     one per run; a run with no crossing has no row in the other tables.
     """
+    width = len(table_columns(number, columns)[0])
     key = TABLES[number][0]
     rows = []
     for res in results:
@@ -131,13 +139,13 @@ def crossing_table_rows(number: int, results: Sequence[dict[str, Any]]) -> list[
         for label, values in lines:
             rows.append(
                 [str(res["id"]), *label]
-                + [_fmt(None if values is None else values[j], number) for j in range(3)]
+                + [_fmt(None if values is None else values[j], number) for j in range(width)]
             )
     return rows
 
 
-def _header(number: int, thesis: bool) -> list[str]:
-    names, units = table_columns(number)
+def _header(number: int, thesis: bool, columns: ReportColumns = HAND_COLUMNS) -> list[str]:
+    names, units = table_columns(number, columns)
     head = ["scenario"] if thesis or number in RUN_TABLES else ["scenario", "crossing"]
     for name, unit in zip(names, units):
         head += [f"{name} [{unit}]", "thesis"] if thesis else [f"{name} [{unit}]"]
@@ -166,11 +174,11 @@ def _markdown(title: str, head: list[str], rows: list[list[str]]) -> list[str]:
     ]
 
 
-def step_cells(result: dict[str, Any]) -> list[str]:
+def step_cells(result: dict[str, Any], columns: ReportColumns = HAND_COLUMNS) -> list[str]:
     """``max / ordinary (ratio x)`` per effort of a result; ``-`` where a figure is None."""
     largest, ordinary = result.get("max_effort_step"), result.get("ordinary_effort_step")
     cells = []
-    for j in range(3):
+    for j in range(len(columns.efforts)):
         if largest is None or ordinary is None:
             cells.append("-" if largest is None else f"{largest[j]:.2f} / -")
         else:
@@ -179,13 +187,15 @@ def step_cells(result: dict[str, Any]) -> list[str]:
     return cells
 
 
-def step_rows(results: Sequence[dict[str, Any]]) -> list[list[str]]:
-    """Rows [id, T1, F1, F2] of the effort-step table (:func:`step_cells`), one per run."""
-    return [[str(res["id"]), *step_cells(res)] for res in results]
+def step_rows(
+    results: Sequence[dict[str, Any]], columns: ReportColumns = HAND_COLUMNS
+) -> list[list[str]]:
+    """Rows [id, one cell per effort] of the effort-step table (:func:`step_cells`), one per run."""
+    return [[str(res["id"]), *step_cells(res, columns)] for res in results]
 
 
-def _step_header() -> list[str]:
-    return ["scenario"] + [f"{n} [{u}]" for n, u in zip(EFFORT_COLUMNS, EFFORT_UNITS)]
+def _step_header(columns: ReportColumns = HAND_COLUMNS) -> list[str]:
+    return ["scenario"] + [f"{n} [{u}]" for n, u in zip(columns.efforts, columns.effort_units)]
 
 
 def _tables(
@@ -193,32 +203,42 @@ def _tables(
     title: Callable[[int | None, str], str],
     render: Callable[[str, list[str], list[list[str]]], list[str]],
     thesis: bool,
+    columns: ReportColumns = HAND_COLUMNS,
 ) -> list[str]:
     """Tables 2-9 rendered, the effort steps (:data:`STEP_TITLE`) after Table 8."""
-    rows_of = table_rows if thesis else crossing_table_rows
     out = []
     for number, (_, name) in TABLES.items():
-        rows = rows_of(number, results)
+        rows = (
+            table_rows(number, results) if thesis else crossing_table_rows(number, results, columns)
+        )
         if rows:
-            out += render(title(number, name), _header(number, thesis), rows)
+            out += render(title(number, name), _header(number, thesis, columns), rows)
         if number == 8:
-            out += render(title(None, STEP_TITLE), _step_header(), step_rows(results))
+            out += render(
+                title(None, STEP_TITLE), _step_header(columns), step_rows(results, columns)
+            )
     return out
 
 
-def _nearest(result: dict[str, Any], digits: int) -> str:
-    """Where a run came nearest to its first crossing's singularity, or that it ends before it."""
+def nearest_text(result: dict[str, Any], digits: int) -> str:
+    """Where a run came nearest to its first crossing's singularity, or that it ends before it.
+
+    In degrees (``min_distance_deg``), or unitless (``min_distance``: a mechanism without
+    ``singularity_angle``, whose distance is the unitless measure of A).
+    """
     if result["t_singular"] is None:
         return "it ends before its first crossing"
-    return (
-        f"nearest {result['min_distance_deg']:.{digits}f} deg at t = {result['t_singular']:.3f} s"
-    )
+    if "min_distance" in result:
+        distance = f"{result['min_distance']:.{digits}f} (unitless measure of A)"
+    else:
+        distance = f"{result['min_distance_deg']:.{digits}f} deg"
+    return f"nearest {distance} at t = {result['t_singular']:.3f} s"
 
 
 def _never_entered(results: Sequence[dict[str, Any]]) -> list[str]:
     """One line per run that never ran the modified law."""
     return [
-        f"{res['id']}: {NEVER_ENTERED} ({_nearest(res, 3)})"
+        f"{res['id']}: {NEVER_ENTERED} ({nearest_text(res, 3)})"
         for res in results
         if not entered_neighbourhood(res)
     ]
@@ -268,7 +288,7 @@ def markdown_side_by_side(
         out += _markdown(f"Table {number}: {name}", head, rows)
     head = ["scenario"] + [
         f"{column} [{unit}] {label}"
-        for column, unit in zip(EFFORT_COLUMNS, EFFORT_UNITS)
+        for column, unit in zip(HAND_COLUMNS.efforts, HAND_COLUMNS.effort_units)
         for label in labels
     ]
     rows = []
@@ -290,10 +310,15 @@ def _per(number: int | None, name: str) -> str:
     return f"Table {number}: {name}, per {'run' if number in RUN_TABLES else 'crossing'}"
 
 
-def format_crossing_tables(results: Sequence[dict[str, Any]], label: str = "") -> str:
-    """Plain-text Tables 2-9 per crossing (no thesis values), then the runs that never switched."""
+def format_crossing_tables(
+    results: Sequence[dict[str, Any]], label: str = "", columns: ReportColumns = HAND_COLUMNS
+) -> str:
+    """Plain-text Tables 2-9 per crossing (no thesis values), then the runs that never switched.
+
+    ``columns``: the runs' report columns (one mechanism's, or the hand 2-RPR's).
+    """
     suffix = f" - {label}" if label else ""
-    lines = _tables(results, lambda n, name: _per(n, name) + suffix, _text, thesis=False)
+    lines = _tables(results, lambda n, name: _per(n, name) + suffix, _text, False, columns)
     return "\n".join(lines + _never_entered(results))
 
 
@@ -305,10 +330,15 @@ def markdown_crossing_tables(results: Sequence[dict[str, Any]], label: str = "")
 
 
 def _summary_line(
-    number: int, title: str, ours: list[float], theirs: list[float] | None, prefix: str = ""
+    number: int,
+    title: str,
+    ours: list[float],
+    theirs: list[float] | None,
+    prefix: str = "",
+    columns: ReportColumns = HAND_COLUMNS,
 ) -> str:
     """``T<n> <title>: name value unit (thesis), ...`` for one table."""
-    names, units = table_columns(number)
+    names, units = table_columns(number, columns)
     cells = []
     for j, (name, unit) in enumerate(zip(names, units)):
         cell = f"{name} {_fmt(ours[j], number)} {unit}"
@@ -318,7 +348,9 @@ def _summary_line(
     return f"{prefix}T{number} {title.lower()}: " + ", ".join(cells)
 
 
-def format_summary(result: dict[str, Any], dt: float, thesis: bool = False) -> str:
+def format_summary(
+    result: dict[str, Any], dt: float, thesis: bool = False, columns: ReportColumns = HAND_COLUMNS
+) -> str:
     """One screen for one run: the neighbourhood, then Tables 2-9 as one line each.
 
     The effort steps (largest near a crossing / ordinary) follow Table 8.
@@ -330,11 +362,12 @@ def format_summary(result: dict[str, Any], dt: float, thesis: bool = False) -> s
     says so instead of giving those tables, and its final error is not
     called the steady state after the neighbourhood.  A crossing the run
     does not reach (it stopped or was cut before it) gets one line saying so.
+    ``columns``: the run's report columns (default the hand 2-RPR's).
     """
     lines = []
     entered = entered_neighbourhood(result)
     if not entered:
-        lines.append(f"{NEVER_ENTERED} ({_nearest(result, 3)})")
+        lines.append(f"{NEVER_ENTERED} ({nearest_text(result, 3)})")
     else:
         end = f"{result['t_exit']:.3f}" if result.get("t_exit") is not None else "end"
         onset = "-" if result["t_onset"] is None else f"{result['t_onset']:.3f}"
@@ -343,7 +376,7 @@ def format_summary(result: dict[str, Any], dt: float, thesis: bool = False) -> s
             f"neighbourhood: t = {onset} .. {end} s "
             f"({result['modified_steps']} steps, {result['modified_steps'] * dt * 1e3:.0f} ms"
             + (f"; blended law on {blended} steps around it" if blended else "")
-            + f"); {_nearest(result, 4)}"
+            + f"); {nearest_text(result, 4)}"
         )
     lines += [
         f"crossing {_crossing_label(result, k)}: {NOT_REACHED} (no figures)"
@@ -357,18 +390,20 @@ def format_summary(result: dict[str, Any], dt: float, thesis: bool = False) -> s
         ours = result.get(key)
         theirs = printed.get(number, {}).get(str(result["id"]))
         if number == 5 and not entered:
-            lines.append(_summary_line(number, "final errors", ours, theirs))
+            lines.append(_summary_line(number, "final errors", ours, theirs, "", columns))
         elif crossings > 1 and number not in RUN_TABLES:
             for k, values in enumerate(result[f"{key}_per_crossing"]):
                 if values is not None:
                     prefix = f"crossing {_crossing_label(result, k)}: "
-                    lines.append(_summary_line(number, title, values, None, prefix))
+                    lines.append(_summary_line(number, title, values, None, prefix, columns))
         elif ours is not None:
-            lines.append(_summary_line(number, title, ours, theirs))
+            lines.append(_summary_line(number, title, ours, theirs, "", columns))
         if number == 8 and result.get("ordinary_effort_step") is not None:
             cells = ", ".join(
                 f"{name} {cell} {unit}"
-                for name, unit, cell in zip(EFFORT_COLUMNS, EFFORT_UNITS, step_cells(result))
+                for name, unit, cell in zip(
+                    columns.efforts, columns.effort_units, step_cells(result, columns)
+                )
             )
             lines.append(f"effort steps, largest near a crossing / ordinary: {cells}")
     if thesis and str(result["id"]) in thesis_tables()[2]:
