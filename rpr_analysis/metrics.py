@@ -150,7 +150,8 @@ class ReportColumns:
 
     ``efforts``, ``effort_units`` (n,) [N.m or N]; ``errors``, ``error_units`` (n,) [mm or
     deg] with ``error_scale`` (n,) the factor from SI [m, rad] to them; ``distance_unit``
-    ``deg`` (an angle, reported in degrees) or ``1`` (the unitless measure of A).
+    ``deg`` (an angle, reported in degrees) or ``1`` (the unitless measure of A);
+    ``effort_decimals`` the decimals of an effort in the tables.
     """
 
     efforts: tuple[str, ...]
@@ -159,6 +160,7 @@ class ReportColumns:
     error_units: tuple[str, ...]
     error_scale: tuple[float, ...]
     distance_unit: str = "deg"
+    effort_decimals: int = 2
 
     @property
     def distance_key(self) -> str:
@@ -183,7 +185,7 @@ def mechanism_columns(mechanism: Mechanism) -> ReportColumns:
     Efforts ``<actuated joint>_effort`` in ``name_mot`` order, in N for a prismatic joint
     and N.m otherwise (the joint types of the description); errors ``e_<task coordinate>``
     in mm (positions) and deg (``yaw``); the distance in deg with a ``singularity_angle``,
-    else unitless.
+    else unitless; efforts with 4 decimals (a small mechanism's are fractions of a N.m).
     """
     types = {joint.name: joint.type for joint in mechanism.description.joints}
     angular = [name == "yaw" for name in mechanism.task_names]
@@ -196,6 +198,7 @@ def mechanism_columns(mechanism: Mechanism) -> ReportColumns:
         error_units=tuple("deg" if a else "mm" for a in angular),
         error_scale=tuple(180.0 / math.pi if a else 1e3 for a in angular),
         distance_unit="deg" if distance_unit(mechanism) == "rad" else "1",
+        effort_decimals=4,
     )
 
 

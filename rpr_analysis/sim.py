@@ -6,6 +6,17 @@ others per crossing of the path -- and optionally writes the JSON of the
 architecture, a time series (CSV) and the figures.  A scenario with the
 switching law on whose motion is inconsistent at a crossing is run, with a
 warning (the thesis' Figures 8-14 are deliberately inconsistent runs).
+
+A scenario with ``mechanism:`` runs through the mechanism engine
+(:mod:`rpr_analysis.mechanism_offline`: the plant its mechanism, the controller its model
+scaled by ``mass_scale``), the runs of one mechanism, step and duration as one batch.  Its
+summary and tables name the mechanism's actuated joints (``<joint>_effort``, N.m or N by
+joint type) and task coordinates (``e_<coordinate>``, mm or deg); its JSON entry keys every
+figure by those names (:func:`rpr_analysis.metrics.named_figures`) and adds the mechanism,
+the law's settings and the units.  ``--noise-std`` takes 2 m values for a mechanism of m
+joints (positions, then rates); the options that do not apply to a mechanism yet
+(:data:`HAND_ONLY_OPTIONS`) are refused for one, but for ``--scenario all`` the figures and
+markdown tables cover the hand-derived runs.
 """
 
 from __future__ import annotations
@@ -30,7 +41,18 @@ from rpr_analysis.animate import (
     render,
 )
 from rpr_analysis.cli import atomic_write, fail, interruptible, output_problem, warn
-from rpr_analysis.metrics import compute_metrics
+from rpr_analysis.mechanism_offline import (
+    MechanismTimeSeries,
+    MechanismUncertainty,
+)
+from rpr_analysis.mechanism_offline import simulate as simulate_mechanism
+from rpr_analysis.mechanism_offline import simulate_batch as simulate_mechanism_batch
+from rpr_analysis.metrics import (
+    ReportColumns,
+    compute_metrics,
+    mechanism_columns,
+    named_figures,
+)
 from rpr_analysis.offline import (
     SAMPLINGS,
     RunFailure,
@@ -64,15 +86,21 @@ from rpr_analysis.tables import (
     markdown_tables,
 )
 from rpr_control.law import REGULAR
+from rpr_control.mechanism_paths import distance_unit
 from rpr_control.planner import MotionPlan, plan_motion
 from rpr_control.trajectory import THESIS_CONSISTENT_ACCELERATION, PolynomialTimeLaw
 from rpr_plant.model import MODEL_ERROR_PARAMETERS, ManipulatorParams
 
 __all__ = [
+    "HAND_ONLY_OPTIONS",
     "build_parser",
     "crossings_summary",
+    "law_settings",
     "main",
+    "mechanism_result",
+    "mechanism_summary",
     "run_batches",
+    "run_mechanism_batches",
     "scenario_result",
     "singular_point_line",
     "singular_point_scenario",
@@ -83,21 +111,41 @@ __all__ = [
 
 PROG = "rpr-sim"
 
+HAND_ONLY_OPTIONS: tuple[str, ...] = (
+    "--sweep",
+    "--set",
+    "--model-factors",
+    "--animate",
+    "--plots",
+    "--markdown",
+)
+"""The options that do not apply to a mechanism's scenario yet: refused for one (exit 2)."""
+
 
 def singular_point_summary(plant: ManipulatorParams, scenario: Scenario) -> dict[str, Any] | None:
     """The ``singular_point`` object of the JSON: the first crossing of the scenario's plan.
 
     Planned with the plant's own parameters (the thesis' planner, Section
-    4.6): s [m], t [s], q, qd, qdd [SI], a_P [m/s^2] and the coefficients
-    c2.. of a polynomial time law (None for a piecewise one); None when the
-    path never crosses the drive singularity.
+    4.6; for a mechanism's scenario its mechanism, ``plant`` unused): s [m],
+    t [s], q, qd, qdd [SI], a_P [m/s^2] and the coefficients c2.. of a
+    polynomial time law (None for a piecewise one); None when the path never
+    crosses the drive singularity.  A mechanism's adds ``joints``, the names
+    of q's entries (URDF order).
     """
-    plan = scenario.plan(plant)
+    mechanism = scenario.mechanism
+    if mechanism is None:
+        plan = scenario.plan(plant)
+    else:  # at mass scale 1 the controller's model has the plant's parameters: its plan
+        plan = scenario.plan(
+            scenario.controller_model(mechanism) if scenario.mass_scale == 1.0 else mechanism
+        )
     if not plan.crossings:
         return None
     first = plan.crossings[0]
     law = plan.law
+    joints = {} if mechanism is None else {"joints": list(mechanism.joint_names)}
     return {
+        **joints,
         "s": first.s,
         "t": first.t,
         "q": first.q.tolist(),
@@ -216,6 +264,203 @@ def run_batches(
     return runs
 
 
+def run_mechanism_batches(
+    scenarios: dict[str, Scenario],
+    sampling: str,
+    quiet: bool,
+    uncertainty: MechanismUncertainty | None = None,
+) -> dict[str, MechanismTimeSeries]:
+    """Every mechanism scenario (each with ``uncertainty``) through the mechanism engine.
+
+    The plant is the scenario's mechanism, the controller its model
+    (:meth:`Scenario.controller_model`) and motion; those sharing a mechanism, dt and duration
+    run as one batch (:func:`rpr_analysis.mechanism_offline.simulate_batch`), a group of one
+    as one state (:func:`~rpr_analysis.mechanism_offline.simulate`).  A RunFailure names the
+    scenario it happened in (or those it may have).
+    """
+    groups: dict[tuple[int, float, float], list[str]] = {}
+    for sid, sc in scenarios.items():
+        groups.setdefault((id(sc.mechanism), sc.dt, sc.duration), []).append(sid)
+    runs: dict[str, MechanismTimeSeries] = {}
+    for ids in groups.values():
+        chosen = [scenarios[i] for i in ids]
+        plant, first = chosen[0].mechanism, chosen[0]
+        models = [sc.controller_model(plant) for sc in chosen]
+        motions = [sc.motion(model) for sc, model in zip(chosen, models)]
+        starts = [sc.initial_state(plant) for sc in chosen]
+        t0 = time.perf_counter()
+        try:
+            if len(ids) == 1:
+                (q0, qd0), (model,), (motion,) = starts[0], models, motions
+                series = [
+                    simulate_mechanism(
+                        plant,
+                        model,
+                        first.controller,
+                        motion,
+                        q0,
+                        qd0,
+                        first.duration,
+                        first.dt,
+                        sampling,
+                        uncertainty,
+                    )
+                ]
+            else:
+                series = simulate_mechanism_batch(
+                    plant,
+                    models,
+                    [sc.controller for sc in chosen],
+                    motions,
+                    np.array([q for q, _ in starts]),
+                    np.array([qd for _, qd in starts]),
+                    first.duration,
+                    first.dt,
+                    sampling,
+                    None if uncertainty is None else [uncertainty] * len(ids),
+                )
+        except RunFailure as exc:
+            named = [ids[exc.run[0]]] if exc.run else ids
+            which = (
+                f"scenario {named[0]}"
+                if len(named) == 1
+                else f"one of scenarios {', '.join(named)}"
+            )
+            raise RunFailure(f"{which}: {exc}", exc.run) from None
+        runs.update(zip(ids, series))
+        elapsed = time.perf_counter() - t0
+        if not quiet:
+            what = f"scenario {ids[0]}" if len(ids) == 1 else f"{len(ids)} scenarios as one batch"
+            print(
+                f"ran {what} of the mechanism {plant.name!r} ({sampling}): {elapsed:.2f} s",
+                file=sys.stderr,
+            )
+    return runs
+
+
+def law_settings(scenario: Scenario) -> dict[str, Any]:
+    """The JSON ``law`` of a mechanism's scenario: its controller's settings, by name.
+
+    eps and the blend's width as ``eps_deg`` / ``blend_width_deg`` [deg] for a mechanism
+    with ``singularity_angle``, else ``eps`` / ``blend_width`` (unitless); ``effort_limits``
+    keyed by actuated joint [N.m or N]; the gains c1..c3 None when omega0 sets them.
+    """
+    ctrl, mechanism = scenario.controller, scenario.mechanism
+    if distance_unit(mechanism) == "rad":
+        eps = {
+            "eps_deg": math.degrees(ctrl.singularity_eps),
+            "blend_width_deg": math.degrees(ctrl.blend_width),
+        }
+    else:
+        eps = {"eps": ctrl.singularity_eps, "blend_width": ctrl.blend_width}
+    return {
+        "controller_type": ctrl.controller_type,
+        "omega0": ctrl.omega0,
+        "c1": ctrl.c1,
+        "c2": ctrl.c2,
+        "c3": ctrl.c3,
+        **eps,
+        "switching": ctrl.switching,
+        "saturate": ctrl.saturate,
+        "effort_limits": dict(zip(mechanism.actuated_names, map(float, ctrl.effort_limits))),
+        "mass_scale": scenario.mass_scale,
+    }
+
+
+def mechanism_result(
+    scenario: Scenario, sampling: str, series: MechanismTimeSeries
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(figures, JSON entry) of a mechanism's run.
+
+    The figures as :func:`scenario_result`'s, one value per column of
+    :func:`rpr_analysis.metrics.mechanism_columns` (what the tables take); the JSON entry
+    the same keyed by column name (:func:`rpr_analysis.metrics.named_figures`), with
+    ``mechanism`` (name, directory), ``law`` (:func:`law_settings`), ``dt``, ``duration``
+    and ``units`` (per column, and of the distance).
+    """
+    mechanism = scenario.mechanism
+    columns = mechanism_columns(mechanism)
+    plan = scenario.plan(scenario.controller_model(mechanism))
+    figures = {
+        "id": scenario.id,
+        "sampling": sampling,
+        "trajectory": scenario.trajectory,
+        "crossings": crossings_summary(plan),
+        **compute_metrics(series, [c.t for c in plan.crossings], columns),
+    }
+    units = {
+        **dict(zip(columns.efforts, columns.effort_units)),
+        **dict(zip(columns.errors, columns.error_units)),
+        "distance": columns.distance_unit,
+    }
+    named = named_figures(figures, columns)
+    entry = {
+        "id": scenario.id,
+        "mechanism": {"name": mechanism.name, "directory": str(mechanism.description.directory)},
+        "sampling": sampling,
+        "trajectory": scenario.trajectory,
+        "dt": scenario.dt,
+        "duration": scenario.duration,
+        "law": law_settings(scenario),
+        "units": units,
+        **{k: v for k, v in named.items() if k not in ("id", "sampling", "trajectory")},
+    }
+    return figures, entry
+
+
+def _cells(values: list[float] | None, names: Sequence[str], units: Sequence[str]) -> str:
+    """``name value unit, ...`` of one figure (``-`` for None)."""
+    if values is None:
+        return "-"
+    return ", ".join(f"{n} {v:.4f} {u}" for n, v, u in zip(names, values, units))
+
+
+def mechanism_summary(result: dict[str, Any], scenario: Scenario, columns: ReportColumns) -> str:
+    """The lines of one mechanism run: settings, crossings, error after, peaks, steps.
+
+    ``result`` the figures of :func:`mechanism_result`: each crossing's (s, t, v, a,
+    residual), the largest error after each neighbourhood (Table 4), the peak |effort| of
+    each actuated joint, the steps of the modified and blended laws.
+    """
+    ctrl = scenario.controller
+    eps = (
+        f"eps = {math.degrees(ctrl.singularity_eps):g} deg"
+        if columns.distance_unit == "deg"
+        else f"eps = {ctrl.singularity_eps:g} (unitless)"
+    )
+    lines = [
+        f"scenario {scenario.id} ({scenario.trajectory}, {ctrl.controller_type}, "
+        f"w0 = {ctrl.omega0:g} rad/s, {eps}, mass scale {scenario.mass_scale:g}, "
+        f"{result['sampling']}):"
+    ]
+    crossings = result["crossings"]
+    if not crossings:
+        lines.append("  no crossing of the drive singularity on the path")
+    after = result["max_error_after_per_crossing"]
+    for k, c in enumerate(crossings):
+        lines.append(
+            f"  crossing #{k + 1}: s = {c['s']:.6f} m, t = {c['t']:.6f} s, v = {c['v']:.6f} m/s, "
+            f"a = {c['a']:.6f} m/s^2 (consistency residual {c['residual']:.2g})"
+        )
+        lines.append(
+            "    error after the neighbourhood: "
+            + _cells(after[k] if k < len(after) else None, columns.errors, columns.error_units)
+        )
+    peaks = [abs(v) for v in result["max_effort"]]
+    lines.append(
+        "  "
+        + ", ".join(
+            f"peak |{n}| {v:.4f} {u}"
+            for n, v, u in zip(columns.efforts, peaks, columns.effort_units)
+        )
+    )
+    lines.append(
+        f"  modified-law steps: {result['modified_steps']}, blended: {result['blended_steps']}, "
+        f"saturated: {result['saturated_steps']}"
+    )
+    return "\n".join(lines)
+
+
 def sweep_main(
     args: argparse.Namespace, plant: ManipulatorParams, scenarios: dict[str, Scenario]
 ) -> int:
@@ -317,11 +562,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--noise-std",
-        nargs=10,
+        nargs="+",
         type=float,
         metavar="STD",
         help="measurement noise: standard deviations of theta1 zeta1 theta2 zeta2 theta3 "
-        "[rad, m] then of their rates [per s] (zoh only)",
+        "[rad, m] then of their rates [per s] (zoh only); for a mechanism's scenario 2 m "
+        "values, one per joint position then one per joint rate",
     )
     parser.add_argument(
         "--noise-seed", type=int, default=0, metavar="N", help="seed of the noise (default 0)"
@@ -404,6 +650,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     except ConfigError as exc:
         return fail(PROG, str(exc))
+    sweep_base = (args.scenario or "5") if args.sweep else None
+    if args.scenario is None and sweep_base is None:
+        return fail(PROG, "give --scenario ID|all (or --sweep)")
+    every = args.scenario == "all" and sweep_base is None
+    chosen = list(scenarios) if every else [sweep_base or args.scenario]
+    machines = [sid for sid in chosen if sid in scenarios and scenarios[sid].mechanism is not None]
+    hand = [sid for sid in chosen if sid not in machines]
+    problem = _hand_only_problem(args, scenarios, machines, every)
+    if problem is not None:
+        return fail(PROG, problem)
+    if every and machines:
+        for option, value in (("--plots", args.plots), ("--markdown", args.markdown)):
+            if value is not None:
+                warn(
+                    PROG,
+                    f"{option} covers the runs of the hand-derived 2-RPR only: the "
+                    f"{len(machines)} mechanism scenario(s) ({', '.join(machines)}) are left out",
+                )
     if args.set:
         try:
             point = dict(parse_axis(setting, SETTING_KEYS) for setting in args.set)
@@ -414,28 +678,39 @@ def main(argv: Sequence[str] | None = None) -> int:
         point = {key: values[0] for key, values in point.items()}
         try:
             scenarios = {
-                sid: replace(sweep_scenario(sc, point), id=sid) for sid, sc in scenarios.items()
+                sid: sc if sc.mechanism is not None else replace(sweep_scenario(sc, point), id=sid)
+                for sid, sc in scenarios.items()
             }
         except ValueError as exc:
             return fail(PROG, f"--set {' '.join(args.set)}: {exc}")
-    try:
-        uncertainty = Uncertainty(
-            noise_std=tuple(args.noise_std or (0.0,) * 10),
-            noise_seed=args.noise_seed,
-            delay_steps=args.delay_steps,
-            model_factors=None if args.model_factors is None else tuple(args.model_factors),
-        )
-    except ValueError as exc:
-        return fail(PROG, str(exc))
+    uncertainty = Uncertainty()
+    if hand:
+        try:
+            uncertainty = Uncertainty(
+                noise_std=tuple(args.noise_std or (0.0,) * 10),
+                noise_seed=args.noise_seed,
+                delay_steps=args.delay_steps,
+                model_factors=None if args.model_factors is None else tuple(args.model_factors),
+            )
+        except ValueError as exc:
+            return fail(PROG, str(exc))
+    mechanism_uncertainty = MechanismUncertainty()
+    if machines:
+        problem = _noise_count_problem(args.noise_std, scenarios, machines)
+        if problem is not None:
+            return fail(PROG, problem)
+        try:
+            mechanism_uncertainty = MechanismUncertainty(
+                tuple(args.noise_std or ()), args.noise_seed, args.delay_steps
+            )
+        except ValueError as exc:
+            return fail(PROG, f"--noise-std, --noise-seed or --delay-steps: {exc}")
     if args.sweep:
         if uncertainty != Uncertainty():
             return fail(
                 PROG, "--noise-std, --delay-steps and --model-factors do not apply to a sweep"
             )
         return sweep_main(args, plant, scenarios)
-    if args.scenario is None:
-        return fail(PROG, "give --scenario ID|all (or --sweep)")
-    chosen = list(scenarios) if args.scenario == "all" else [args.scenario]
     for option, value in (("--timeseries", args.timeseries), ("--animate", args.animate)):
         if value is not None and len(chosen) != 1:
             return fail(PROG, f"{option} needs a single --scenario, not 'all'")
@@ -469,38 +744,58 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     for sid in chosen:
         sc = scenarios[sid]
-        warning = inconsistency_warning(sc, plant)
+        warning = inconsistency_warning(sc, plant if sc.mechanism is None else sc.mechanism)
         if warning is not None:
             print(f"{PROG}: warning: {warning}", file=sys.stderr)
-    runs: dict[str, TimeSeries] = {}
+    runs: dict[str, TimeSeries | MechanismTimeSeries] = {}
     started = time.perf_counter()
     try:
-        runs = run_batches(
-            {sid: scenarios[sid] for sid in chosen}, plant, args.sampling, args.quiet, uncertainty
-        )
+        if hand:
+            runs.update(
+                run_batches(
+                    {sid: scenarios[sid] for sid in hand},
+                    plant,
+                    args.sampling,
+                    args.quiet,
+                    uncertainty,
+                )
+            )
+        if machines:
+            runs.update(
+                run_mechanism_batches(
+                    {sid: scenarios[sid] for sid in machines},
+                    args.sampling,
+                    args.quiet,
+                    mechanism_uncertainty,
+                )
+            )
     except RunFailure as exc:
         return fail(PROG, str(exc), 1)
     except (ValueError, ArithmeticError) as exc:
         return fail(PROG, f"the runs could not be completed: {exc}")
-    results = [
-        scenario_result(scenarios[sid], plant, args.sampling, runs[sid], uncertainty)
-        for sid in chosen
-    ]
+    figures: dict[str, dict[str, Any]] = {}
+    entries: dict[str, dict[str, Any]] = {}
+    for sid in hand:
+        figures[sid] = entries[sid] = scenario_result(
+            scenarios[sid], plant, args.sampling, runs[sid], uncertainty
+        )
+    for sid in machines:
+        figures[sid], entries[sid] = mechanism_result(scenarios[sid], args.sampling, runs[sid])
     elapsed = time.perf_counter() - started
-    reference = singular_point_scenario(scenarios, chosen)
+    reference = singular_point_scenario(scenarios, hand or machines)
     try:
         singular = singular_point_summary(plant, reference)
     except ValueError as exc:
         return fail(PROG, f"the planner with the plant's parameters: {exc}")
-    document = {"singular_point": singular, "scenarios": results}
-    thesis = [r for r in results if thesis_scenario(scenarios[r["id"]], plant)]
-    others = [r for r in results if not thesis_scenario(scenarios[r["id"]], plant)]
+    document = {"singular_point": singular, "scenarios": [entries[sid] for sid in chosen]}
+    thesis = [figures[s] for s in hand if thesis_scenario(scenarios[s], plant)]
+    others = [figures[s] for s in hand if not thesis_scenario(scenarios[s], plant)]
 
     try:
         if args.json is not None:
             with atomic_write(args.json) as partial:
                 partial.write_text(json.dumps(document, indent=1) + "\n")
-        if args.markdown is not None:
+        if args.markdown is not None and hand:
             with atomic_write(args.markdown) as partial:
                 partial.write_text(
                     f"# Tables 2-9, `rpr-sim --sampling {args.sampling}` vs the thesis\n\n"
@@ -513,10 +808,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.animate is not None:
             title = f"scenario {chosen[0]}, rpr-sim --sampling {args.sampling}"
             render(runs[chosen[0]], args.animate, plant, args.speed, title)
-        if args.plots is not None:
-            chosen_scenarios = {s: scenarios[s] for s in chosen}
+        if args.plots is not None and hand:
             written = write_figures(
-                plant, chosen_scenarios, runs, args.sampling, args.plots, reference
+                plant,
+                {s: scenarios[s] for s in hand},
+                {s: runs[s] for s in hand},
+                args.sampling,
+                args.plots,
+                reference,
             )
             if not args.quiet:
                 print(f"wrote {len(written)} figures to {args.plots}", file=sys.stderr)
@@ -525,14 +824,92 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     if not args.quiet:
         thesis_point = reference.trajectory == "consistent" and thesis_scenario(reference, plant)
-        near = {sid: int(np.count_nonzero(runs[sid].mode != REGULAR)) for sid in chosen}
+        near = {sid: int(np.count_nonzero(runs[sid].mode != REGULAR)) for sid in hand or machines}
         print(singular_point_line(singular, thesis_point, near))
         print(f"{len(chosen)} run(s) in {elapsed:.2f} s wall time\n")
         if thesis:
             print(format_tables(thesis, args.sampling))
         if others:
             print(format_crossing_tables(others, args.sampling))
+        print(_mechanism_sections(scenarios, machines, figures, args.sampling), end="")
     return 0
+
+
+def _hand_only_problem(
+    args: argparse.Namespace,
+    scenarios: dict[str, Scenario],
+    machines: Sequence[str],
+    every: bool,
+) -> str | None:
+    """The sentence refusing an option of :data:`HAND_ONLY_OPTIONS` for a mechanism, or None.
+
+    With ``--scenario all`` (``every``) ``--plots`` and ``--markdown`` are not refused: they
+    cover the hand-derived runs.
+    """
+    values = dict(
+        zip(
+            HAND_ONLY_OPTIONS,
+            (args.sweep, args.set, args.model_factors, args.animate, args.plots, args.markdown),
+        )
+    )
+    given = [
+        option
+        for option, value in values.items()
+        if value is not None and not (every and option in ("--plots", "--markdown"))
+    ]
+    if not machines or not given:
+        return None
+    sc = scenarios[machines[0]]
+    return (
+        f"{given[0]} does not apply to a mechanism's scenario yet: scenario {sc.id} runs the "
+        f"mechanism {sc.mechanism.name!r} through the engine; run it without {given[0]}"
+    )
+
+
+def _noise_count_problem(
+    noise: Sequence[float] | None, scenarios: dict[str, Scenario], machines: Sequence[str]
+) -> str | None:
+    """The sentence refusing a ``--noise-std`` of another count than 2 m, or None."""
+    for sid in machines:
+        mechanism = scenarios[sid].mechanism
+        m = len(mechanism.joint_names)
+        if noise and len(noise) != 2 * m:
+            return (
+                f"--noise-std has {len(noise)} values; scenario {sid} runs the mechanism "
+                f"{mechanism.name!r} of m = {m} joints ({', '.join(mechanism.joint_names)}), "
+                f"which takes 2 m = {2 * m}: one standard deviation per joint position [rad or "
+                "m], then one per joint rate [per s]"
+            )
+    return None
+
+
+def _mechanism_sections(
+    scenarios: dict[str, Scenario],
+    machines: Sequence[str],
+    figures: dict[str, dict[str, Any]],
+    sampling: str,
+) -> str:
+    """The printed output of the mechanism runs, one section per mechanism.
+
+    Its name and directory, each run's :func:`mechanism_summary`, then Tables 2-9 per
+    crossing in its columns (:func:`rpr_analysis.tables.format_crossing_tables`).
+    """
+    groups: dict[int, list[str]] = {}
+    for sid in machines:
+        groups.setdefault(id(scenarios[sid].mechanism), []).append(sid)
+    out = []
+    for ids in groups.values():
+        mechanism = scenarios[ids[0]].mechanism
+        columns = mechanism_columns(mechanism)
+        out.append(
+            f"Mechanism {mechanism.name!r} ({mechanism.description.directory}), through the "
+            f"engine: {len(ids)} run(s)"
+        )
+        out += [mechanism_summary(figures[sid], scenarios[sid], columns) for sid in ids]
+        out.append("")
+        label = f"{mechanism.name}, {sampling}"
+        out.append(format_crossing_tables([figures[sid] for sid in ids], label, columns))
+    return "\n".join(out) + ("\n" if out else "")
 
 
 def singular_point_scenario(scenarios: dict[str, Scenario], chosen: Sequence[str]) -> Scenario:
@@ -541,11 +918,11 @@ def singular_point_scenario(scenarios: dict[str, Scenario], chosen: Sequence[str
     The first chosen one with the consistent law; else a scenario of the
     file with the consistent law on the first chosen one's path (the
     thesis' singular point for its inconsistent runs, as Figure 8 marks
-    it); else the first chosen one.
+    it, and of the same mechanism); else the first chosen one.
     """
     first = scenarios[chosen[0]]
     candidates = [scenarios[s] for s in chosen] + [
-        sc for sc in scenarios.values() if sc.path == first.path
+        sc for sc in scenarios.values() if sc.path == first.path and sc.mechanism is first.mechanism
     ]
     return next((sc for sc in candidates if sc.trajectory == "consistent"), first)
 

@@ -83,10 +83,10 @@ def table_columns(
     return columns.efforts, columns.effort_units
 
 
-def _fmt(value: float | None, number: int) -> str:
+def _fmt(value: float | None, number: int, columns: ReportColumns = HAND_COLUMNS) -> str:
     if value is None:
         return "-"
-    return f"{value:.4f}" if number in ERROR_TABLES else f"{value:.2f}"
+    return f"{value:.4f}" if number in ERROR_TABLES else f"{value:.{columns.effort_decimals}f}"
 
 
 def table_rows(number: int, results: Sequence[dict[str, Any]]) -> list[list[str]]:
@@ -139,7 +139,10 @@ def crossing_table_rows(
         for label, values in lines:
             rows.append(
                 [str(res["id"]), *label]
-                + [_fmt(None if values is None else values[j], number) for j in range(width)]
+                + [
+                    _fmt(None if values is None else values[j], number, columns)
+                    for j in range(width)
+                ]
             )
     return rows
 
@@ -177,13 +180,14 @@ def _markdown(title: str, head: list[str], rows: list[list[str]]) -> list[str]:
 def step_cells(result: dict[str, Any], columns: ReportColumns = HAND_COLUMNS) -> list[str]:
     """``max / ordinary (ratio x)`` per effort of a result; ``-`` where a figure is None."""
     largest, ordinary = result.get("max_effort_step"), result.get("ordinary_effort_step")
+    d = columns.effort_decimals
     cells = []
     for j in range(len(columns.efforts)):
         if largest is None or ordinary is None:
-            cells.append("-" if largest is None else f"{largest[j]:.2f} / -")
+            cells.append("-" if largest is None else f"{largest[j]:.{d}f} / -")
         else:
             ratio = f" ({largest[j] / ordinary[j]:.1f}x)" if ordinary[j] > 0 else ""
-            cells.append(f"{largest[j]:.2f} / {ordinary[j]:.2f}{ratio}")
+            cells.append(f"{largest[j]:.{d}f} / {ordinary[j]:.{d}f}{ratio}")
     return cells
 
 
@@ -341,7 +345,7 @@ def _summary_line(
     names, units = table_columns(number, columns)
     cells = []
     for j, (name, unit) in enumerate(zip(names, units)):
-        cell = f"{name} {_fmt(ours[j], number)} {unit}"
+        cell = f"{name} {_fmt(ours[j], number, columns)} {unit}"
         if theirs is not None:
             cell += f" ({_fmt(theirs[j], number)})"
         cells.append(cell)
