@@ -90,6 +90,7 @@ from rpr_control.mechanism_paths import distance_unit
 from rpr_control.planner import MotionPlan, plan_motion
 from rpr_control.trajectory import THESIS_CONSISTENT_ACCELERATION, PolynomialTimeLaw
 from rpr_plant.model import MODEL_ERROR_PARAMETERS, ManipulatorParams
+from rpr_plant.sensors import MEASURED_VALUES
 
 __all__ = [
     "HAND_ONLY_OPTIONS",
@@ -683,6 +684,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             }
         except ValueError as exc:
             return fail(PROG, f"--set {' '.join(args.set)}: {exc}")
+    problem = _noise_count_problem(args.noise_std, scenarios, hand + machines)
+    if problem is not None:
+        return fail(PROG, problem)
     uncertainty = Uncertainty()
     if hand:
         try:
@@ -696,9 +700,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             return fail(PROG, str(exc))
     mechanism_uncertainty = MechanismUncertainty()
     if machines:
-        problem = _noise_count_problem(args.noise_std, scenarios, machines)
-        if problem is not None:
-            return fail(PROG, problem)
         try:
             mechanism_uncertainty = MechanismUncertainty(
                 tuple(args.noise_std or ()), args.noise_seed, args.delay_steps
@@ -867,11 +868,23 @@ def _hand_only_problem(
 
 
 def _noise_count_problem(
-    noise: Sequence[float] | None, scenarios: dict[str, Scenario], machines: Sequence[str]
+    noise: Sequence[float] | None, scenarios: dict[str, Scenario], chosen: Sequence[str]
 ) -> str | None:
-    """The sentence refusing a ``--noise-std`` of another count than 2 m, or None."""
-    for sid in machines:
+    """The sentence refusing a ``--noise-std`` of another count than 2 m, or None.
+
+    m = 5 for the hand-derived 2-RPR (:data:`rpr_plant.sensors.MEASURED_VALUES`), else the
+    joints of the scenario's mechanism.
+    """
+    for sid in chosen:
         mechanism = scenarios[sid].mechanism
+        if mechanism is None:
+            if noise and len(noise) != MEASURED_VALUES:
+                return (
+                    f"--noise-std has {len(noise)} values; scenario {sid} runs the hand-derived "
+                    f"2-RPR, which takes {MEASURED_VALUES}: theta1 zeta1 theta2 zeta2 theta3 "
+                    "[rad, m], then their rates [per s]"
+                )
+            continue
         m = len(mechanism.joint_names)
         if noise and len(noise) != 2 * m:
             return (

@@ -21,7 +21,7 @@
   sign once, the position error after the neighbourhood below 0.5 mm, the CSV's columns
   those of issue 21 item 6; the printed summary names the coordinates and actuators.
 - The options that do not apply to a mechanism and a ``--noise-std`` of another count than
-  2 m are one sentence and exit 2; 2 m values run.
+  2 m (10 for the hand-derived 2-RPR) are one sentence and exit 2; 2 m values run.
 
 The mechanisms' kernels are derived and compiled once per test session, in the cache
 test_mechanism_offline and test_compiled_kernels use.
@@ -299,6 +299,17 @@ def test_what_does_not_apply_to_a_mechanism_is_one_sentence_and_exit_2(
     # Only the engine's lines of a first derivation (a cold cache) may precede the error.
     (line,) = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("rpr-sim")]
     assert line.startswith("rpr-sim: error: ") and message in line
+
+
+def test_a_hand_scenario_refuses_a_noise_count_other_than_ten(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    assert main(["--scenario", "5", "--noise-std", "0.001", "0.001"]) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line == (
+        "rpr-sim: error: --noise-std has 2 values; scenario 5 runs the hand-derived 2-RPR, "
+        "which takes 10: theta1 zeta1 theta2 zeta2 theta3 [rad, m], then their rates [per s]"
+    )
 
 
 def test_noise_of_two_m_values_runs_and_changes_the_run(
