@@ -16,7 +16,7 @@ figure by those names (:func:`rpr_analysis.metrics.named_figures`) and adds the 
 the law's settings and the units.  ``--noise-std`` takes 2 m values for a mechanism of m
 joints (positions, then rates); the options that do not apply to a mechanism yet
 (:data:`HAND_ONLY_OPTIONS`) are refused for one, but for ``--scenario all`` the figures and
-markdown tables cover the hand-derived runs.
+markdown tables cover the hand-derived runs; ``--set`` applies to both.
 """
 
 from __future__ import annotations
@@ -114,13 +114,15 @@ PROG = "rpr-sim"
 
 HAND_ONLY_OPTIONS: tuple[str, ...] = (
     "--sweep",
-    "--set",
     "--model-factors",
     "--animate",
     "--plots",
     "--markdown",
 )
-"""The options that do not apply to a mechanism's scenario yet: refused for one (exit 2)."""
+"""The options that do not apply to a mechanism's scenario yet: refused for one (exit 2).
+
+``--set`` applies (omega0, mass_scale, dt; eps_deg and blend_width_deg to a mechanism with
+``singularity_angle``, whose distance is an angle)."""
 
 
 def singular_point_summary(plant: ManipulatorParams, scenario: Scenario) -> dict[str, Any] | None:
@@ -677,10 +679,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         if any(len(values) != 1 for values in point.values()):
             return fail(PROG, f"--set {' '.join(args.set)}: give one value per key")
         point = {key: values[0] for key, values in point.items()}
+        problem = _unitless_eps_problem(point, scenarios, machines)
+        if problem is not None:
+            return fail(PROG, problem)
         try:
             scenarios = {
-                sid: sc if sc.mechanism is not None else replace(sweep_scenario(sc, point), id=sid)
-                for sid, sc in scenarios.items()
+                sid: replace(sweep_scenario(sc, point), id=sid) for sid, sc in scenarios.items()
             }
         except ValueError as exc:
             return fail(PROG, f"--set {' '.join(args.set)}: {exc}")
@@ -850,7 +854,7 @@ def _hand_only_problem(
     values = dict(
         zip(
             HAND_ONLY_OPTIONS,
-            (args.sweep, args.set, args.model_factors, args.animate, args.plots, args.markdown),
+            (args.sweep, args.model_factors, args.animate, args.plots, args.markdown),
         )
     )
     given = [
@@ -865,6 +869,23 @@ def _hand_only_problem(
         f"{given[0]} does not apply to a mechanism's scenario yet: scenario {sc.id} runs the "
         f"mechanism {sc.mechanism.name!r} through the engine; run it without {given[0]}"
     )
+
+
+def _unitless_eps_problem(
+    point: dict[str, float], scenarios: dict[str, Scenario], machines: Sequence[str]
+) -> str | None:
+    """The sentence refusing ``--set eps_deg`` / ``blend_width_deg`` for a unitless distance."""
+    angles = [key for key in ("eps_deg", "blend_width_deg") if key in point]
+    for sid in machines:
+        mechanism = scenarios[sid].mechanism
+        if angles and distance_unit(mechanism) != "rad":
+            return (
+                f"--set {angles[0]}: scenario {sid} runs the mechanism {mechanism.name!r}, which "
+                "has no singularity_angle: its distance to the singularity is the unitless "
+                "measure of A, whose eps and blend_width --set does not take yet (set them in "
+                "the scenario file)"
+            )
+    return None
 
 
 def _noise_count_problem(

@@ -20,6 +20,8 @@
   3-RPR's distance unitless), the signed measure of |A| of the time series' states changes
   sign once, the position error after the neighbourhood below 0.5 mm, the CSV's columns
   those of issue 21 item 6; the printed summary names the coordinates and actuators.
+- ``--set`` changes a mechanism's run (omega0, eps_deg with a singularity_angle) and refuses
+  eps_deg for a unitless distance.
 - The options that do not apply to a mechanism and a ``--noise-std`` of another count than
   2 m (10 for the hand-derived 2-RPR) are one sentence and exit 2; 2 m values run.
 
@@ -279,7 +281,7 @@ def test_a_crossing_scenario_of_a_mechanism_runs_through_rpr_sim(
     "extra, message",
     [
         (["--plots", "plots"], "--plots does not apply to a mechanism's scenario yet"),
-        (["--set", "omega0=40"], "--set does not apply to a mechanism's scenario yet"),
+        (["--sweep", "omega0=20:40:10"], "--sweep does not apply to a mechanism's scenario yet"),
         (
             ["--model-factors", *["1"] * len(MODEL_ERROR_PARAMETERS)],
             "--model-factors does not apply",
@@ -299,6 +301,27 @@ def test_what_does_not_apply_to_a_mechanism_is_one_sentence_and_exit_2(
     # Only the engine's lines of a first derivation (a cold cache) may precede the error.
     (line,) = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("rpr-sim")]
     assert line.startswith("rpr-sim: error: ") and message in line
+
+
+def test_set_changes_a_mechanism_run_and_refuses_eps_deg_for_a_unitless_distance(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    file = str(mechanism_file(tmp_path))
+    laws, steps = [], []
+    for extra in ([], ["--set", "omega0=45", "eps_deg=2"]):
+        out = tmp_path / f"run{len(laws)}.json"
+        argv = ["--scenarios-file", file, "--scenario", "fivebar-line", "--json", str(out)]
+        assert main([*argv, *extra, "--quiet"]) == 0
+        (entry,) = json.loads(out.read_text())["scenarios"]
+        laws.append(entry["law"])
+        steps.append(entry["modified_steps"])
+    assert (laws[0]["omega0"], laws[1]["omega0"]) == (30.0, 45.0)
+    assert laws[1]["eps_deg"] == pytest.approx(2.0) and steps[1] > steps[0]
+    argv = ["--scenarios-file", file, "--scenario", "3rpr-line", "--set", "eps_deg=1"]
+    assert main(argv) == 2
+    (line,) = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("rpr-sim")]
+    assert "--set eps_deg: scenario 3rpr-line runs the mechanism 'three_rpr'" in line
+    assert "no singularity_angle" in line
 
 
 def test_a_hand_scenario_refuses_a_noise_count_other_than_ten(
