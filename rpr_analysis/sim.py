@@ -447,7 +447,7 @@ def mechanism_summary(result: dict[str, Any], scenario: Scenario, columns: Repor
         )
         lines.append(
             "    error after the neighbourhood: "
-            + _cells(after[k] if k < len(after) else None, columns.errors, columns.error_units)
+            + _cells(after[k], columns.errors, columns.error_units)
         )
     peaks = [abs(v) for v in result["max_effort"]]
     lines.append(
@@ -541,7 +541,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=PROG,
         description="Offline closed-loop runs of the 2-RPR switching inverse-dynamics controller "
-        "(no ROS): Tables 2-9 of Özdemir (2008) beside the printed values.",
+        "(no ROS): Tables 2-9 of Özdemir (2008) beside the printed values; a scenario with "
+        "'mechanism:' runs that mechanism through the engine, its tables by joint and task "
+        "coordinate.",
     )
     parser.add_argument(
         "--scenario",

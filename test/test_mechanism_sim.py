@@ -22,6 +22,8 @@
   those of issue 21 item 6; the printed summary names the coordinates and actuators.
 - ``--set`` changes a mechanism's run (omega0, eps_deg with a singularity_angle) and refuses
   eps_deg for a unitless distance.
+- compute_metrics and named_figures on a series made by hand (3 efforts, 2 task
+  coordinates, a unitless distance): the figures at the samples they name, keyed by name.
 - The options that do not apply to a mechanism and a ``--noise-std`` of another count than
   2 m (10 for the hand-derived 2-RPR) are one sentence and exit 2; 2 m values run.
 
@@ -40,8 +42,12 @@ import numpy as np
 import pytest
 import yaml
 
+from rpr_analysis.mechanism_offline import MechanismTimeSeries
+from rpr_analysis.metrics import ReportColumns, compute_metrics, named_figures
 from rpr_analysis.scenarios import load_manipulator, load_scenarios
 from rpr_analysis.sim import main, run_batches, scenario_result
+from rpr_analysis.tables import format_crossing_tables
+from rpr_control.law import MODIFIED
 from rpr_mechanism import load_mechanism
 from rpr_mechanism.mechanism import signed_singularity_measure
 from rpr_plant.model import MODEL_ERROR_PARAMETERS
@@ -346,3 +352,58 @@ def test_noise_of_two_m_values_runs_and_changes_the_run(
         (entry,) = json.loads(out.read_text())["scenarios"]
         results.append(entry["ss_error_after"]["e_x"])
     assert results[0] != results[1] and all(math.isfinite(r) for r in results)
+
+
+def test_the_figures_of_n_columns_by_name_on_a_series_made_by_hand() -> None:
+    """compute_metrics and named_figures on 3 efforts, 2 task coordinates, a unitless distance."""
+    k = np.arange(401)
+    mode = np.where((k >= 100) & (k < 110), MODIFIED, 0).astype(np.int8)
+    efforts = np.column_stack([np.sin(k / 50.0), -2.0 * np.cos(k / 70.0), 0.1 * k])
+    error = np.column_stack([1e-6 * np.cos(k / 30.0), -2e-6 * np.ones(k.size)])
+    distance = np.abs(k - 104.0) / 1000.0
+    series = MechanismTimeSeries(
+        t=k / 1000.0,
+        q=np.zeros((k.size, 4)),
+        qd=np.zeros((k.size, 4)),
+        efforts=efforts,
+        demanded=efforts,
+        limited=np.zeros(efforts.shape, dtype=bool),
+        error=error,
+        mode=mode,
+        distance=distance,
+        joint_names=("a", "b", "c", "d"),
+        actuated_names=("a", "b", "c"),
+        task_names=("x", "y"),
+    )
+    columns = ReportColumns(
+        efforts=("a_effort", "b_effort", "c_effort"),
+        effort_units=("N.m", "N", "N"),
+        errors=("e_x", "e_y"),
+        error_units=("mm", "mm"),
+        error_scale=(1e3, 1e3),
+        distance_unit="1",
+    )
+    result = compute_metrics(series, [0.104], columns)
+    assert (result["t_onset"], result["t_exit"], result["t_singular"]) == (0.1, 0.11, 0.104)
+    assert result["min_distance"] == 0.0 and "min_distance_deg" not in result
+    assert result["modified_steps"] == 10
+    i = int(np.argmax(np.abs(efforts[:, 1])))
+    assert result["max_effort"] == [
+        efforts[np.argmax(np.abs(efforts[:, 0])), 0],
+        efforts[i, 1],
+        40.0,
+    ]
+    np.testing.assert_allclose(result["ss_error_before"], 1e3 * error[99], rtol=1e-15)
+    np.testing.assert_allclose(result["jump_exit"], efforts[110] - efforts[109], rtol=1e-15)
+    named = named_figures(result, columns)
+    assert named["max_effort"] == dict(zip(columns.efforts, result["max_effort"]))
+    assert list(named["ss_error_after"]) == ["e_x", "e_y"]
+    np.testing.assert_allclose(
+        list(named["ss_error_after"].values()), [1e-3 * math.cos(400 / 30.0), -2e-3], rtol=1e-15
+    )
+    assert named["max_error_after_per_crossing"] == [
+        dict(zip(columns.errors, result["max_error_after"]))
+    ]
+    assert named["t_onset_per_crossing"] == [0.1] and named["modified_steps"] == 10
+    lines = format_crossing_tables([{"id": "made", "crossings": [], **result}], "", columns)
+    assert "a_effort [N.m]  b_effort [N]  c_effort [N]" in lines and "e_y [mm]" in lines
