@@ -927,7 +927,7 @@ def _shipped_scenario(scenario_id: str) -> Scenario | None:
     Only that one is built (None if the file lacks it): a tool that runs one scenario checks one.
     """
     builders = _scenario_builders(config_dir() / "scenarios.yaml", ManipulatorParams())
-    return builders[scenario_id]() if scenario_id in builders else None
+    return builders[scenario_id].build() if scenario_id in builders else None
 
 
 def check_scenario_id(where: str | Path, scenario_id: str) -> str:
@@ -959,9 +959,20 @@ def file_name_part(text: str) -> str:
     return re.sub(r"^[.-]", "_", safe) or "_"
 
 
-def _scenario_builders(
-    path: Path | None, plant: ManipulatorParams | None
-) -> dict[str, Callable[[], Scenario]]:
+@dataclass(frozen=True)
+class _Builder:
+    """A scenario of a file not built yet: its ``mechanism`` key (None: the hand path) and how."""
+
+    mechanism: Any
+    build: Callable[[], Scenario]
+
+
+def _mechanism_key(over: Any) -> Any:
+    """A scenario mapping's ``mechanism`` value (None without one, or for a non-mapping)."""
+    return over.get("mechanism") if isinstance(over, dict) else None
+
+
+def _scenario_builders(path: Path | None, plant: ManipulatorParams | None) -> dict[str, _Builder]:
     """The scenarios of a file, in file order: id -> what builds and checks it.
 
     The file as a whole is read and checked here (its YAML, its top-level keys, an id
@@ -993,7 +1004,11 @@ def _scenario_builders(
         return scenario_from_dict(sid, _merge(defaults, over), str(path), plant)
 
     return {
-        sid: functools.partial(build, sid, data["scenarios"][key]) for sid, key in given.items()
+        sid: _Builder(
+            _mechanism_key(data["scenarios"][key]),
+            functools.partial(build, sid, data["scenarios"][key]),
+        )
+        for sid, key in given.items()
     }
 
 
@@ -1016,7 +1031,10 @@ def load_scenarios(
         The id of the scenario asked for, or None: every scenario must be valid.  Given,
         its problem is raised (and an id the file lacks), while a problem of another
         scenario leaves that one out and is passed to ``warn`` (one line each; None:
-        dropped): one broken scenario does not block the others of its file.
+        dropped): one broken scenario does not block the others of its file.  The
+        scenarios of another mechanism than the chosen one's are left out unbuilt (checking
+        a mechanism's path solves hundreds of poses: a tool that runs a hand-path scenario
+        does not pay for the five-bar's).
     warn
         What receives the other scenarios' problems.
 
@@ -1027,15 +1045,15 @@ def load_scenarios(
     """
     builders = _scenario_builders(path, plant)
     if chosen is None:
-        return {sid: build() for sid, build in builders.items()}
+        return {sid: builder.build() for sid, builder in builders.items()}
     if chosen not in builders:
         raise ConfigError(f"unknown scenario {chosen!r}; known: {', '.join(builders)}")
-    built = {chosen: builders[chosen]()}
-    for sid, build in builders.items():
-        if sid == chosen:
+    built = {chosen: builders[chosen].build()}
+    for sid, builder in builders.items():
+        if sid == chosen or builder.mechanism not in (None, builders[chosen].mechanism):
             continue
         try:
-            built[sid] = build()
+            built[sid] = builder.build()
         except ConfigError as exc:
             if warn is not None:
                 warn(str(exc))
