@@ -101,7 +101,8 @@ def test_a_mechanism_scenario_takes_the_settings_of_its_unit_and_is_not_swept(ca
         run_sweep(scenarios["fivebar-line"], [point], load_manipulator())
     assert main(["--scenario", "fivebar-line", "--sweep", "omega0=30,40"]) == 2
     err = capsys.readouterr().err.strip()
-    assert refusal in err and "\n" not in err and "Traceback" not in err, err
+    assert "--sweep does not apply to a mechanism's scenario" in err, err
+    assert "\n" not in err and "Traceback" not in err, err
 
 
 @pytest.mark.parametrize(
