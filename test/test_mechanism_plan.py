@@ -47,8 +47,10 @@ import yaml
 
 from rpr_analysis.plan import EXIT_BAD_INPUT, EXIT_CONSISTENT, EXIT_NOT, check_scenario, main
 from rpr_analysis.scenarios import config_dir, load_manipulator, load_scenarios
+from rpr_mechanism.mechanism import signed_singularity_measure
 
 RPR_PLAN = str(Path(sys.executable).with_name("rpr-plan"))
+RPR_SIM = str(Path(sys.executable).with_name("rpr-sim"))
 MECHANISMS = config_dir() / "mechanisms"
 
 # The five-bar written here [m, kg].
@@ -226,6 +228,52 @@ def test_a_written_fivebar_plans_and_crosses_where_its_geometry_says(
         "plan-tight-path.png",
         "plan-tight-time-law.png",
     ]
+
+
+def test_a_written_fivebar_runs_through_rpr_sim_across_its_singularity(
+    written: dict, tmp_path: Path
+) -> None:
+    """rpr-sim as a process on the same description: it crosses with the predicted efforts.
+
+    The run starts on the path at rest, with the controller's exact model and no noise, so it
+    tracks the plan to well under a millimetre: its peak efforts equal the predicted ones to a
+    few percent (the tracking error of the first milliseconds moves them slightly), the signed
+    measure of A along the recorded states changes sign once, and the columns are named by
+    the description's joints (issue 21 item 6).
+    """
+    limits = [float(v) for v in 2.0 * written["peaks"]]
+    file = scenario_file(written["directory"], {"roomy": fivebar_scenario(limits)})
+    series, result = tmp_path / "run.csv", tmp_path / "run.json"
+    done = subprocess.run(
+        [RPR_SIM, "--scenario", "roomy", "--scenarios-file", str(file), "--quiet"]
+        + ["--timeseries", str(series), "--json", str(result)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    header = series.read_text().splitlines()[0].split(",")
+    joints = ["qa1", "qp1", "qa2", "qp2"]
+    assert header == [
+        "t",
+        *joints,
+        *(f"{j}_rate" for j in joints),
+        "qa1_effort",
+        "qa2_effort",
+        "e_x",
+        "e_y",
+        "mode",
+    ]
+    rows = np.loadtxt(series, delimiter=",", skiprows=1)
+    efforts = rows[:, 9:11]
+    assert np.max(np.abs(efforts), axis=0) == pytest.approx(written["peaks"], rel=0.05)
+    assert np.max(np.abs(rows[20:, 11:13])) < 0.5e-3  # m, after the start's transient
+    mechanism = load_scenarios(file, chosen="roomy")["roomy"].mechanism
+    measure, _ = signed_singularity_measure(mechanism, rows[:, 1:5], rows[:, 5:9])
+    assert np.count_nonzero(np.diff(np.sign(measure)) != 0) == 1
+    (entry,) = json.loads(result.read_text())["scenarios"]
+    (crossing,) = entry["crossings"]
+    assert crossing["s"] == pytest.approx(Y_CROSSING - Y0, abs=1e-9)
 
 
 def test_the_cubic_law_without_switching_predicts_far_larger_efforts(
