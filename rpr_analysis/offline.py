@@ -483,11 +483,19 @@ def simulate_batch(
     ------
     RunFailure
         A run's state is not physical, or a law failed: the message names the scenario first.
+    ValueError
+        Scenarios of different timing, or one with a ``mechanism``.
     """
     runs = [Uncertainty()] * len(scenarios) if uncertainties is None else list(uncertainties)
     if len(runs) != len(scenarios):
         raise ValueError(f"{len(runs)} uncertainties for {len(scenarios)} scenarios")
     _check_sampling(sampling, runs)
+    engine = [s.id for s in scenarios if s.mechanism is not None]
+    if engine:
+        raise ValueError(
+            f"scenario {engine[0]} runs a mechanism through the engine "
+            "(rpr_analysis.mechanism_offline), not the hand-derived 2-RPR"
+        )
     timing = {(s.dt, s.steps) for s in scenarios}
     if len(timing) != 1:
         raise ValueError(

@@ -850,8 +850,8 @@ def _hand_only_problem(
 ) -> str | None:
     """The sentence refusing an option of :data:`HAND_ONLY_OPTIONS` for a mechanism, or None.
 
-    With ``--scenario all`` (``every``) ``--plots`` and ``--markdown`` are not refused: they
-    cover the hand-derived runs.
+    With ``--scenario all`` (``every``) ``--plots`` and ``--markdown`` are not refused (they
+    cover the hand-derived runs), nor ``--animate`` (it needs a single scenario: said later).
     """
     values = dict(
         zip(
@@ -862,7 +862,7 @@ def _hand_only_problem(
     given = [
         option
         for option, value in values.items()
-        if value is not None and not (every and option in ("--plots", "--markdown"))
+        if value is not None and not (every and option in ("--plots", "--markdown", "--animate"))
     ]
     if not machines or not given:
         return None

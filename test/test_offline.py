@@ -26,8 +26,8 @@ TABLE_SCENARIOS = [str(i) for i in range(1, 12)]
 
 @cache
 def all_runs(sampling: str) -> dict:
-    """Every scenario of the file, run as one batch (test_batch checks batch == single)."""
-    scenarios = load_scenarios()
+    """Every hand-path scenario of the file, run as one batch (test_batch: batch == single)."""
+    scenarios = {sid: sc for sid, sc in load_scenarios().items() if sc.mechanism is None}
     return dict(
         zip(scenarios, simulate_batch(list(scenarios.values()), load_manipulator(), sampling))
     )
@@ -222,3 +222,10 @@ def test_the_same_paths_with_the_cubic_law_and_no_switching_blow_up_at_a_crossin
     times = [c.t for c in cubic.plan(plant).crossings]
     assert min(abs(series.t[k] - t) for t in times) <= 0.005  # at a crossing of the cubic
     assert peak[series.t < min(times) - 0.05].max() < 300.0  # and bounded before it
+
+
+def test_a_mechanism_scenario_is_refused_by_the_hand_derived_engine() -> None:
+    """The hand path runs no mechanism's scenario: it names the engine that does."""
+    scenario = load_scenarios(chosen="fivebar-line")["fivebar-line"]
+    with pytest.raises(ValueError, match="scenario fivebar-line runs a mechanism through the"):
+        simulate_batch([scenario], load_manipulator(), "zoh")
