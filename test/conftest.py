@@ -71,6 +71,37 @@ def ros_context(ros_domain: int):
         context.try_shutdown()
 
 
+def session_directory(tmp_path_factory: pytest.TempPathFactory, name: str) -> Path:
+    """A directory ``name`` of this test session, shared by its xdist workers."""
+    root = tmp_path_factory.getbasetemp()
+    if "PYTEST_XDIST_WORKER" in os.environ:
+        root = root.parent  # this session's directory, not a worker's
+    directory = root / name
+    directory.mkdir(exist_ok=True)
+    return directory
+
+
+@pytest.fixture(scope="session", autouse=True)
+def derived_mechanisms(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The session's mechanism cache (``RPR_CACHE_DIR``), the shipped descriptions derived.
+
+    Every tool the tests start reads (or derives into) it, never the user's cache: a test
+    sees the engine as a fresh clone does, and none prints "deriving ..." in the middle of an
+    output it checks, since the shipped mechanisms are derived here first, under a lock (the
+    other worker waits, then finds them; the cache's files are written whole by rename).
+    Modules that time or count derivations set their own cache.
+    """
+    from rpr_mechanism import load_mechanism
+
+    cache = session_directory(tmp_path_factory, "mechanism-cache")
+    os.environ["RPR_CACHE_DIR"] = str(cache)
+    with open(cache / "lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        for description in sorted((config_dir() / "mechanisms").iterdir()):
+            load_mechanism(description)
+    return cache
+
+
 @pytest.fixture(scope="session")
 def scenario_5_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str, str, Path]:
     """One lockstep rpr-run of scenario 5 for the whole session, every xdist worker included.
@@ -81,11 +112,7 @@ def scenario_5_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str,
     """
     from support import run_scenario
 
-    root = tmp_path_factory.getbasetemp()
-    if "PYTEST_XDIST_WORKER" in os.environ:
-        root = root.parent  # this session's directory, not a worker's
-    root = root / "scenario-5-run"
-    root.mkdir(exist_ok=True)
+    root = session_directory(tmp_path_factory, "scenario-5-run")
     with open(root / "lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         made = root / "run.json"
