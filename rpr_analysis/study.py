@@ -5,7 +5,8 @@ A study file (YAML) names a base scenario and how to vary it:
 .. code-block:: yaml
 
     base: "5"                      # scenario id
-    scenarios_file: my.yaml        # optional; relative to the study file (default: the shipped one)
+    scenarios_file: my.yaml        # optional: where base is; relative to the study file
+                                   # (default: the shipped config/scenarios.yaml)
     manipulator_file: arm.yaml     # optional; relative to the study file
     sampling: zoh                  # optional: zoh | continuous
     grid:                          # one axis per key, in this order: a list or "start:stop:step"
@@ -15,18 +16,24 @@ A study file (YAML) names a base scenario and how to vary it:
     monte_carlo:
       samples: 20                  # runs per grid point
       seed: 2026
-      noise: {distribution: gaussian, std: [10 values]}   # optional
-      parameter_error: {distribution: uniform, width: 0.05}  # optional
+      noise: {distribution: gaussian, std: [10 values]}   # optional; std also
+                                   # {positions: 1.0e-4, rates: 1.0e-2} or by name
+                                   # {theta1: 1.0e-4, zeta1_rate: 1.0e-2} (unlisted: 0)
+      parameter_error: {distribution: uniform, width: 0.05}  # optional, or instead
+      model_error: {leg1_cylinder: 0.05, platform: 0.1}      # relative std per URDF body
     success:                       # every criterion given must hold
-      effort_limits: controller    # or [T1 N.m, F1 N, F2 N]
-      error_after_crossing: [2.0, 2.0, 0.5]   # [mm, mm, deg]
+      effort_limits: controller    # or [T1 N.m, F1 N, F2 N], or {theta1: 250, zeta2: 300}
+      error_after_crossing: [2.0, 2.0, 0.5]   # [mm, mm, deg], or {x: 2.0, yaw: 0.5}
       no_saturation: true
       cross_every_singularity: true
 
 Grid keys (:data:`GRID_KEYS`): the controller settings of the sweep
 (:data:`~rpr_analysis.sweep.SWEEP_KEYS`), ``dt`` [s], ``noise_scale`` (the
 noise's standard deviations are ``std`` times it) and ``delay_steps``
-(command delay, whole control steps).  Run ``i`` is grid point ``i //
+(command delay, whole control steps).  Names: the measured values
+:data:`NOISE_NAMES`, the bodies :data:`MODEL_ERROR_BODIES`, the actuated joints
+(:data:`~rpr_interfaces.contract.ACTUATED_JOINT_NAMES`) and the task coordinates
+:data:`TASK_NAMES`; a bound not named is not checked.  Run ``i`` is grid point ``i //
 samples``, sample ``i % samples``; its random draws come from
 ``numpy.random.default_rng([seed, i])`` alone, so a run's figures do not
 depend on how the runs are chunked, on the number of workers or on the
@@ -93,6 +100,7 @@ from rpr_analysis.scenarios import (
     read_yaml,
 )
 from rpr_analysis.sweep import SETTING_KEYS, SweepError, parse_axis, sweep_scenario
+from rpr_interfaces.contract import ACTUATED_JOINT_NAMES, JOINT_NAMES
 from rpr_plant.model import MODEL_ERROR_PARAMETERS, ManipulatorParams, drive_determinant
 from rpr_plant.sensors import MEASURED_VALUES
 
@@ -102,8 +110,13 @@ __all__ = [
     "EFFICIENT_CHUNK_RUNS",
     "GRID_KEYS",
     "MAX_RUNS",
+    "MODEL_ERROR_BODIES",
+    "MODEL_ERROR_STD_LIMIT",
+    "NOISE_GROUPS",
+    "NOISE_NAMES",
     "PARAMETER_ERROR_DISTRIBUTIONS",
     "QUANTILES",
+    "TASK_NAMES",
     "TASK_RUN_STEPS",
     "WORST_RUNS",
     "RunProgress",
@@ -156,10 +169,41 @@ after the last crossing over its bound, a saturated step, a singularity not cros
 QUANTILES: tuple[float, ...] = (0.05, 0.5, 0.95)
 """The quantiles of the summary's metric figures (besides the largest value)."""
 
+NOISE_NAMES: tuple[str, ...] = (*JOINT_NAMES, *(f"{name}_rate" for name in JOINT_NAMES))
+"""The measured values by name, in the order of ``noise.std``'s list: the joints of the wire
+contract (:data:`~rpr_interfaces.contract.JOINT_NAMES`), then their rates (``NAME_rate``)."""
+
+NOISE_GROUPS: dict[str, slice] = {
+    "positions": slice(0, len(JOINT_NAMES)),
+    "rates": slice(len(JOINT_NAMES), 2 * len(JOINT_NAMES)),
+}
+"""``noise.std: {positions: S, rates: R}``: one standard deviation for every joint position
+[rad or m], one for every rate [rad/s or m/s]."""
+
+MODEL_ERROR_BODIES: dict[str, int] = {
+    "leg1_cylinder": 1,
+    "leg1_piston": 2,
+    "leg2_cylinder": 3,
+    "leg2_piston": 4,
+    "platform": 5,
+}
+"""The links with mass of config/mechanisms/2rpr/robot.urdf -> the hand model's body number k:
+``model_error`` on a link scales m_k, I_k and g_k of :data:`MODEL_ERROR_PARAMETERS`
+(Eqs. 4.34-4.38: G1 at g1 from A along leg 1, G2 at g2 before B, G3 at g3 from C, G4 at g4
+before D, G5 at g5 from B; docs/robustness.md)."""
+
+TASK_NAMES: tuple[str, ...] = ("x", "y", "yaw")
+"""The task coordinates of the hand 2-RPR (its robot.yaml's ``task``): x_P, y_P [mm in the
+success bounds] and theta3 [deg]; ``error_after_crossing`` may name them."""
+
+MODEL_ERROR_STD_LIMIT = 0.25
+"""The largest relative standard deviation (excluded) of a normal model factor: the factors
+stay > 0 (4 standard deviations)."""
+
 _TOP_KEYS = {"base", "grid", "monte_carlo", "success"}
 _OPTIONAL_TOP_KEYS = {"scenarios_file", "manipulator_file", "sampling", "chunk_runs"}
 _MC_KEYS = {"samples", "seed"}
-_OPTIONAL_MC_KEYS = {"noise", "parameter_error"}
+_OPTIONAL_MC_KEYS = {"noise", "parameter_error", "model_error"}
 _NOISE_KEYS = {"std"}
 _NOISE_DISTRIBUTIONS = ("gaussian",)
 _PARAMETER_ERROR_KEYS = {"distribution", "width"}
@@ -241,7 +285,10 @@ class Study:
     deviations of the measurement noise at noise_scale 1 (positions [rad, m,
     rad, m, rad] then velocities [rad/s, m/s, ...]), None without noise;
     ``parameter_error``: (distribution, width) of each model factor,
-    None without; ``sim_args``: the rpr-sim options that name the base scenario;
+    None without; ``model_error`` (15,): the relative standard deviation of each normal
+    factor of :data:`~rpr_plant.model.MODEL_ERROR_PARAMETERS` (its body's, by
+    :data:`MODEL_ERROR_BODIES`), None without; ``sim_args``: the rpr-sim options that
+    name the base scenario;
     ``inputs``: (what, path, sha256 of its bytes) of each file the study reads (the
     study file, the scenario file and the manipulator file, the shipped ones included).
     """
@@ -259,6 +306,7 @@ class Study:
     sim_args: tuple[str, ...]
     chunk_runs: int | None = None
     inputs: tuple[tuple[str, str, str], ...] = ()
+    model_error: tuple[float, ...] | None = None
 
     @property
     def points(self) -> list[dict[str, float]]:
@@ -276,7 +324,9 @@ class Study:
 
         ``noise_seed``: the seed of its measurement noise; ``model_factors`` (15,): the factor
         of each of :data:`~rpr_plant.model.MODEL_ERROR_PARAMETERS` (each body's mass, inertia
-        and centre offset) in the controller's model, with a parameter error.
+        and centre offset) in the controller's model, with a parameter error or a model error
+        (``1 + s_j z_j``, z_j standard normal: a model error of s on every body draws the
+        factors of the normal parameter error of width s).
         """
         rng = np.random.default_rng([self.seed, index])
         out: dict[str, Any] = {"noise_seed": int(rng.integers(2**31))}
@@ -287,6 +337,9 @@ class Study:
             else:
                 factors = 1.0 + width * rng.standard_normal(len(MODEL_ERROR_PARAMETERS))
             out["model_factors"] = [float(f) for f in factors]
+        elif self.model_error is not None:
+            z = rng.standard_normal(len(MODEL_ERROR_PARAMETERS))
+            out["model_factors"] = [float(f) for f in 1.0 + np.asarray(self.model_error) * z]
         return out
 
     def run(self, index: int, points: Sequence[dict[str, float]] | None = None) -> RunSpec:
@@ -355,6 +408,92 @@ def _numbers(path: Path, key: str, value: Any, count: int, positive: bool) -> tu
     return tuple(float(v) for v in value)
 
 
+def _by_name(
+    path: Path,
+    key: str,
+    value: Any,
+    names: Sequence[str],
+    what: str,
+    positive: bool,
+    below: float = math.inf,
+) -> dict[str, float]:
+    """``value`` as a mapping of some of ``names`` (``what`` they are) to finite numbers.
+
+    Each > 0 (``positive``) or >= 0, and < ``below``; StudyError naming the key, the value
+    and the accepted names or range otherwise.
+    """
+    if not isinstance(value, dict) or not value:
+        raise StudyError(
+            f"{path}: {key}={value!r} must map one or more of {', '.join(names)} to a number"
+        )
+    bound = "> 0" if positive else ">= 0"
+    if below < math.inf:
+        bound += f" and < {below:g}"
+    out = {}
+    for name, v in value.items():
+        if name not in names:
+            raise StudyError(
+                f"{path}: {key} names {name!r}, which is not {what}; the known ones are "
+                f"{', '.join(names)}"
+            )
+        ok = not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
+        if not ok or (v <= 0 if positive else v < 0) or v >= below:
+            raise StudyError(f"{path}: {key}.{name}={v!r} must be a number {bound}")
+        out[name] = float(v)
+    return out
+
+
+def _per_name(
+    path: Path, key: str, value: Any, names: Sequence[str], what: str, positive: bool
+) -> tuple[float, ...]:
+    """A list of ``len(names)`` numbers, or a mapping by name (unlisted: inf, not checked)."""
+    if not isinstance(value, dict):
+        return _numbers(path, key, value, len(names), positive)
+    given = _by_name(path, key, value, names, what, positive)
+    return tuple(given.get(name, math.inf) for name in names)
+
+
+def _noise_std(path: Path, value: Any) -> tuple[float, ...]:
+    """``noise.std``: 10 numbers, ``{positions: S, rates: R}`` or by :data:`NOISE_NAMES`.
+
+    A value not named is 0; StudyError for an unknown name or groups mixed with names.
+    """
+    key = "monte_carlo.noise.std"
+    if isinstance(value, list):
+        return _numbers(path, key, value, MEASURED_VALUES, False)
+    names = (*NOISE_GROUPS, *NOISE_NAMES)
+    given = _by_name(path, key, value, names, "a measured value of the 2-RPR", positive=False)
+    groups = sorted(set(given) & set(NOISE_GROUPS))
+    if groups and len(groups) != len(given):
+        raise StudyError(
+            f"{path}: {key} gives {' and '.join(groups)} beside values by joint name; give "
+            f"either {' and '.join(NOISE_GROUPS)} or the values by name ({', '.join(NOISE_NAMES)})"
+        )
+    std = [0.0] * MEASURED_VALUES
+    for name, s in given.items():
+        if name in NOISE_GROUPS:
+            rows = NOISE_GROUPS[name]
+            std[rows] = [s] * len(std[rows])
+        else:
+            std[NOISE_NAMES.index(name)] = s
+    return tuple(std)
+
+
+def _model_error(path: Path, value: Any) -> tuple[float, ...]:
+    """``model_error: {LINK: s}`` as the std of each of MODEL_ERROR_PARAMETERS (unlisted: 0)."""
+    given = _by_name(
+        path,
+        "monte_carlo.model_error",
+        value,
+        tuple(MODEL_ERROR_BODIES),
+        "a body (a link with mass) of config/mechanisms/2rpr/robot.urdf",
+        positive=False,
+        below=MODEL_ERROR_STD_LIMIT,
+    )
+    body = {k: link for link, k in MODEL_ERROR_BODIES.items()}
+    return tuple(given.get(body[int(name[1:])], 0.0) for name in MODEL_ERROR_PARAMETERS)
+
+
 def _axes(path: Path, grid: Any) -> tuple[tuple[str, tuple[float, ...]], ...]:
     """The ``grid`` mapping as (key, values) in file order, each axis checked by its range."""
     if not isinstance(grid, dict) or not grid:
@@ -402,13 +541,28 @@ def _success(path: Path, data: Any, base: Scenario) -> SuccessCriterion:
     elif limits is not None:
         if isinstance(limits, str):
             raise StudyError(
-                f"{path}: success.effort_limits={limits!r} must be 'controller' "
-                "or three numbers > 0 [N.m, N, N]"
+                f"{path}: success.effort_limits={limits!r} must be 'controller', "
+                "three numbers > 0 [N.m, N, N] or a mapping by actuated joint "
+                f"({', '.join(ACTUATED_JOINT_NAMES)})"
             )
-        limits = _numbers(path, "success.effort_limits", limits, 3, positive=True)
+        limits = _per_name(
+            path,
+            "success.effort_limits",
+            limits,
+            ACTUATED_JOINT_NAMES,
+            "an actuated joint of the 2-RPR",
+            positive=True,
+        )
     bound = data.get("error_after_crossing")
     if bound is not None:
-        bound = _numbers(path, "success.error_after_crossing", bound, 3, positive=True)
+        bound = _per_name(
+            path,
+            "success.error_after_crossing",
+            bound,
+            TASK_NAMES,
+            "a task coordinate of the 2-RPR",
+            positive=True,
+        )
     flags = {}
     for key in ("no_saturation", "cross_every_singularity"):
         value = data.get(key, False)
@@ -456,6 +610,11 @@ def load_study(path: Path) -> Study:
     ):
         if key in data:
             files[key] = _relative(path, data[key], key)
+            if not files[key].is_file():
+                raise StudyError(
+                    f"{path}: {key}={data[key]!r} names {files[key]}, which is not a file "
+                    "(the name is relative to the study file's directory)"
+                )
             sim_args += [option, str(files[key])]
     manipulator_file = files.get("manipulator_file", config_dir() / "manipulator.yaml")
     scenarios_file = files.get("scenarios_file", config_dir() / "scenarios.yaml")
@@ -491,7 +650,7 @@ def load_study(path: Path) -> Study:
                 f"{path}: monte_carlo.noise.distribution={noise['distribution']!r} is not one of "
                 f"{', '.join(_NOISE_DISTRIBUTIONS)}"
             )
-        noise_std = _numbers(path, "monte_carlo.noise.std", noise["std"], MEASURED_VALUES, False)
+        noise_std = _noise_std(path, noise["std"])
     parameter_error = None
     if "parameter_error" in mc:
         pe = _check_keys(
@@ -503,13 +662,21 @@ def load_study(path: Path) -> Study:
                 f"one of {', '.join(PARAMETER_ERROR_DISTRIBUTIONS)}"
             )
         width = pe["width"]
-        top = 1.0 if pe["distribution"] == "uniform" else 0.25
+        top = 1.0 if pe["distribution"] == "uniform" else MODEL_ERROR_STD_LIMIT
         if isinstance(width, bool) or not isinstance(width, (int, float)) or not 0 <= width < top:
             raise StudyError(
                 f"{path}: monte_carlo.parameter_error.width={width!r} must be in [0, {top:g}) "
                 f"for the {pe['distribution']} distribution (factors stay > 0)"
             )
         parameter_error = (pe["distribution"], float(width))
+    model_error = None
+    if "model_error" in mc:
+        if parameter_error is not None:
+            raise StudyError(
+                f"{path}: monte_carlo gives both parameter_error (one width for every body) and "
+                "model_error (a standard deviation per body); give one of them"
+            )
+        model_error = _model_error(path, mc["model_error"])
     keys = [k for k, _ in axes]
     if "noise_scale" in keys and noise_std is None:
         raise StudyError(f"{path}: grid.noise_scale needs monte_carlo.noise (the std it scales)")
@@ -529,6 +696,7 @@ def load_study(path: Path) -> Study:
         seed=seed,
         noise_std=noise_std,
         parameter_error=parameter_error,
+        model_error=model_error,
         success=success,
         sim_args=("--scenario", base_id, *sim_args),
         chunk_runs=_integer(path, "chunk_runs", data["chunk_runs"], 2)
@@ -753,7 +921,7 @@ def _record_problem(study: Study, points: Sequence[dict[str, float]], record: An
     ):
         return f"run {index} has the grid point, sample or settings of another study"
     draws = record["draws"]
-    factors = study.parameter_error is not None
+    factors = study.parameter_error is not None or study.model_error is not None
     if (
         not isinstance(draws, dict)
         or set(draws) != ({"noise_seed", "model_factors"} if factors else {"noise_seed"})
