@@ -1,13 +1,13 @@
 """Study files: scenarios_file, noise by name, model error per URDF body, success by name.
 
-- An old-format study (test_study.py's tiny study, the shipped eps-omega0-noise.yaml) gives the
-  runs it gave before these keys: its draws equal, bit for bit, those recorded with the code
+- An old-format study (STUDY below, the shipped eps-omega0-noise.yaml) gives the runs it
+  gave before these keys: its draws equal, bit for bit, those recorded with the code
   before them (numpy's PCG64 streams are fixed), its figures to 1e-9 relative; and the same
   study written with the new keys gives the same runs.jsonl byte for byte.
 - ``model_error`` scales the hand model's m_k, I_k, g_k of the body the URDF link is: the hand
   model with the study's factors against the engine (rpr_mechanism) with the same factors on
-  that link, mass matrix and bias at random states to 1e-12 (both are O(1) sums of a few
-  hundred products).
+  that link, the total energy (coordinate-free) at 20 random states to 1e-12 relative (both
+  are O(1) sums of a few hundred products).
 - Every refusal is one ``rpr-study: error:`` line naming the value and the known names.
 - A worst run's rpr-sim command, run from another directory, reproduces its figures (1e-9).
 """
@@ -17,14 +17,15 @@ from __future__ import annotations
 import json
 import math
 import shlex
+import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
-from test_mechanism_engine import HAND_FROM_URDF, URDF_FROM_HAND, random_hand_states
-from test_study import BIN, STUDY, WAIT, write_study
+from support import random_consistent_states
 
 import rpr_mechanism.mechanism as engine
 from rpr_analysis.study import (
@@ -40,33 +41,65 @@ from rpr_mechanism import load_mechanism
 from rpr_plant import model as hand
 
 ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+WAIT = 60.0
+"""Seconds rpr-sim may take on a loaded machine (it normally takes two)."""
+
+STUDY = {
+    "base": "short",  # bench/short_line_scenarios.yaml: 75 steps of 4 ms through one crossing
+    "scenarios_file": "short.yaml",
+    "chunk_runs": 4,
+    "grid": {"eps_deg": [0.5, 1.0], "noise_scale": [0.0, 1.0]},
+    "monte_carlo": {
+        "samples": 2,
+        "seed": 22,
+        "noise": {"std": [2e-4] * 5 + [2e-3] * 5},
+        "parameter_error": {"distribution": "normal", "width": 0.03},
+    },
+    "success": {
+        "effort_limits": "controller",
+        "error_after_crossing": [2.0, 2.0, 0.5],
+        "cross_every_singularity": True,
+    },
+}
+"""A study of the earlier format: 8 runs of 0.3 s."""
 
 OLD_RUNS = {
-    0: (
-        287335975,
-        [0.9999277862440115, 1.0101498357623357, 0.9528689008371944, 0.9647926084577456],
-        [297.98197739011505, 234.69815501247217, 297.47556171566026],
-        [1.8564296510296396, 1.1093409474014493, 0.24123717381081586],
+    1: (
+        2029936861,
+        [0.9747337727058191, 0.9393821280878748, 1.032636673072203, 1.0449627214959152],
+        [299.64645190094905, 237.9506337851227, 297.89378388484505],
+        [1.9698887352221084, 1.286816836254534, 0.48075210266712665],
+        ["effort"],
     ),
-    7: (
-        1533118699,
-        [0.9933084733017434, 0.9814935571208667, 0.9539838346914408, 1.0010397448982833],
-        [298.6576771093457, 235.67429581020153, 295.10369640723866],
-        [1.8517056346761818, 1.3388194755776794, 0.2507510935565272],
+    6: (
+        1606223262,
+        [1.0279260223729045, 0.9992505320725099, 1.004041155639733, 0.9554225367803085],
+        [294.5594207539372, 234.1979435287127, 298.86628957221416],
+        [2.6362263944786912, 1.6989808200268408, 0.25087616089040726],
+        ["effort", "error"],
     ),
 }
-"""Runs of test_study.py's STUDY before these keys: noise seed, the first four model factors,
-peak_effort [N.m, N, N], error_after_crossing [mm, mm, deg] (failures: effort)."""
+"""Runs of STUDY before these keys: noise seed, the first four model factors, peak_effort
+[N.m, N, N], error_after_crossing [mm, mm, deg], failures."""
 
 SHIPPED_LAST_DRAW = (25410014, [1.0173457957200127, 1.018509338195636, 1.00963515181791])
 """eps-omega0-noise.yaml's run 1279 before these keys: noise seed, first three factors."""
 
 
+def write_study(directory: Path, study: dict, name: str = "tiny") -> Path:
+    """The study file ``name``.yaml and the short line's scenario file in ``directory``."""
+    shutil.copy(ROOT / "bench" / "short_line_scenarios.yaml", directory / "short.yaml")
+    path = directory / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(study, sort_keys=False))
+    return path
+
+
 def new_format(study: dict) -> dict:
-    """``study`` (test_study.py's STUDY form) with every value given by name."""
+    """``study`` (of STUDY's form) with every value given by name."""
     out = json.loads(json.dumps(study))
-    out["monte_carlo"]["noise"]["std"] = {"positions": 1e-4, "rates": 1e-3}
-    out["success"]["error_after_crossing"] = {"x": 3.0, "y": 3.0, "yaw": 0.5}
+    out["monte_carlo"]["noise"]["std"] = {"positions": 2e-4, "rates": 2e-3}
+    out["success"]["error_after_crossing"] = {"x": 2.0, "y": 2.0, "yaw": 0.5}
     out["success"]["effort_limits"] = dict(zip(ACTUATED_JOINT_NAMES, (250.0, 300.0, 300.0)))
     return out
 
@@ -74,13 +107,13 @@ def new_format(study: dict) -> dict:
 def test_an_old_format_study_gives_the_runs_it_gave(tmp_path: Path) -> None:
     study = load_study(write_study(tmp_path, STUDY))
     lines = run_chunk(study, range(study.runs))
-    for run, (seed, factors, peak, after) in OLD_RUNS.items():
+    for run, (seed, factors, peak, after, failures) in OLD_RUNS.items():
         record = json.loads(lines[run])
         assert record["draws"]["noise_seed"] == seed
         assert record["draws"]["model_factors"][:4] == factors
         assert record["metrics"]["peak_effort"] == pytest.approx(peak, rel=1e-9)
         assert record["metrics"]["error_after_crossing"] == pytest.approx(after, rel=1e-9)
-        assert record["failures"] == ["effort"]
+        assert record["failures"] == failures
     named = load_study(write_study(tmp_path, new_format(STUDY), "named"))
     assert named.noise_std == study.noise_std and named.success == study.success
     assert run_chunk(named, range(named.runs)) == lines
@@ -91,6 +124,12 @@ def test_an_old_format_study_gives_the_runs_it_gave(tmp_path: Path) -> None:
     assert shipped.sim_args == ("--scenario", "5") and shipped.runs == 1280
     draws = shipped.draws(1279)
     assert (draws["noise_seed"], draws["model_factors"][:3]) == SHIPPED_LAST_DRAW
+
+
+@pytest.mark.parametrize("name", ["eps-omega0-noise.yaml", "per-body-model-error.yaml"])
+def test_every_shipped_study_file_loads(name: str) -> None:
+    study = load_study(ROOT / "config" / "studies" / name)
+    assert study.inputs[1][1] == str(ROOT / "config" / "scenarios.yaml")
 
 
 def test_scenarios_file_is_relative_to_the_study_file(tmp_path: Path) -> None:
@@ -123,7 +162,7 @@ def test_noise_by_joint_name_puts_each_value_in_the_contract_s_order(tmp_path: P
     assert NOISE_NAMES[:5] == ("theta1", "zeta1", "theta2", "zeta2", "theta3")
     study["monte_carlo"]["noise"]["std"] = expected
     listed = load_study(write_study(tmp_path, study, "listed"))
-    assert run_chunk(named, [9, 10]) == run_chunk(listed, [9, 10])
+    assert run_chunk(named, [6, 7]) == run_chunk(listed, [6, 7])
     study["monte_carlo"]["noise"]["std"] = {"rates": 1e-2}
     assert load_study(write_study(tmp_path, study)).noise_std == (0.0,) * 5 + (1e-2,) * 5
 
@@ -157,15 +196,18 @@ def test_model_error_scales_the_body_the_urdf_link_is(
         kinds = {"mass": f"m{k}", "inertia": f"I{k}", "centre": f"g{k}"}
         scaled = scaled.with_factors({kind: factors[n] for kind, n in kinds.items()}, (link,))
     p = hand.ManipulatorParams().with_factors(list(factors.values()))
-    q, qd = random_hand_states(20, seed=5)
-    ti = HAND_FROM_URDF
-    qu, qdu = q @ URDF_FROM_HAND.T, qd @ URDF_FROM_HAND.T
-    np.testing.assert_allclose(
-        engine.mass_matrix(scaled, qu), ti.T @ hand.mass_matrix(p, q) @ ti, atol=1e-12
+    qu, qdu = random_consistent_states(rpr2, 20, seed=5)
+    # the hand model's (theta1, zeta1, theta2, zeta2, theta3) from the URDF's (theta1, zeta1,
+    # theta3 - theta1, theta2, zeta2); the energy is the same in both coordinates
+    q, qd = (
+        np.column_stack([u[:, 0], u[:, 1], u[:, 3], u[:, 4], u[:, 0] + u[:, 2]]) for u in (qu, qdu)
     )
     np.testing.assert_allclose(
-        engine.bias(scaled, qu, qdu), hand.bias_vector(p, q, qd) @ ti, atol=1e-12
+        engine.total_energy(scaled, qu, qdu), hand.total_energy(p, q, qd), rtol=1e-12
     )
+    assert not np.allclose(
+        engine.total_energy(rpr2, qu, qdu), hand.total_energy(p, q, qd), rtol=1e-6
+    )  # the factors change the energy
 
     study["monte_carlo"]["model_error"] = {"leg1_piston": 0.1}
     one = load_study(write_study(tmp_path, study))
