@@ -225,7 +225,8 @@ class SuccessCriterion:
     """What a successful run is; each criterion None / False is not checked.
 
     effort_limits (3,) [N.m, N, N] the largest |effort| allowed; error_bound (3,)
-    [mm, mm, deg] the largest |error| allowed after the last crossing; no_saturation:
+    [mm, mm, deg] the largest |error| allowed after the last crossing (an inf bound, a
+    coordinate a study file's mapping does not name, is never broken); no_saturation:
     no step saturated; cross_every_singularity: the plant crossed every planned crossing.
     """
 
