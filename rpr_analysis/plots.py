@@ -631,7 +631,7 @@ def metric_distribution_figure(
     """Box plots of one metric of a study per grid point, one panel per component.
 
     ``values[j][p]``: component j's values over the runs of grid point p (labelled
-    ``labels[p]``); ``limits``: the success bound of each component, drawn if given.
+    ``labels[p]``); ``limits``: the success bound of each component, drawn if given and finite.
     A panel whose values span more than a factor 20 has a logarithmic axis.
     """
     fig, axes = plt.subplots(
@@ -639,7 +639,7 @@ def metric_distribution_figure(
     )
     for j, (ax, name, unit) in enumerate(zip(np.atleast_1d(axes), names, units)):
         ax.boxplot([v if len(v) else [np.nan] for v in values[j]], whis=(5, 95), showfliers=False)
-        if limits is not None:
+        if limits is not None and np.isfinite(limits[j]):  # an unnamed bound: inf
             ax.axhline(limits[j], color="r", lw=0.8, ls="--", label="success bound")
             ax.legend(fontsize=7)
         spread = [v for per_point in values[j] for v in per_point if v > 0.0]
