@@ -598,9 +598,12 @@ def vector3_cdr(ns: int, v: np.ndarray) -> bytes:
     return encode_stamped_doubles(ns, FRAME_ID, [float(c) for c in v])
 
 
-def marker_array_cdr(ns: int, markers: Sequence[MarkerFields]) -> bytes:
-    """A MarkerArray as published (CDR bytes): the markers stamped ``ns`` [ns] in FRAME_ID."""
-    return encode_marker_array(ns, FRAME_ID, markers)
+def marker_array_cdr(ns: int, markers: Sequence[MarkerFields], frame_id: str = FRAME_ID) -> bytes:
+    """A MarkerArray as published (CDR bytes): the markers stamped ``ns`` [ns] in ``frame_id``.
+
+    The plant's are in its URDF's root link; the controller's in FRAME_ID.
+    """
+    return encode_marker_array(ns, frame_id, markers)
 
 
 def diagnostics_cdr(

@@ -10,7 +10,14 @@ from rclpy.qos import (
     qos_profile_parameter_events,
 )
 
-__all__ = ["LATCHED_QOS", "LATEST_QOS", "PARAMETER_EVENTS_QOS", "READER_QOS", "STEP_QOS"]
+__all__ = [
+    "LATCHED_QOS",
+    "LATEST_QOS",
+    "PARAMETER_EVENTS_QOS",
+    "READER_QOS",
+    "ROBOT_DESCRIPTION_QOS",
+    "STEP_QOS",
+]
 
 STEP_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
@@ -42,6 +49,10 @@ LATCHED_QOS = QoSProfile(
 topic): the desired path on /controller/markers, on a writer of its own, so that the
 desired-pose markers published after it never push it out of the writer's history.  A
 viewer gets it with a transient-local reader (RViz: Durability Policy Transient Local)."""
+
+ROBOT_DESCRIPTION_QOS = LATCHED_QOS
+"""QoS of /robot_description, writer and readers: reliable, transient local, depth 1 (what
+robot_state_publisher offers), the plant publishing it once at start-up."""
 
 READER_QOS = QoSProfile(
     reliability=STEP_QOS.reliability,

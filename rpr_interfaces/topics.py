@@ -4,6 +4,7 @@ from __future__ import annotations
 
 __all__ = [
     "FRAME_ID",
+    "ROBOT_DESCRIPTION_TYPE",
     "PACKAGE",
     "RECORDED_TOPIC_TYPES",
     "TOPIC_CLOCK",
@@ -15,6 +16,7 @@ __all__ = [
     "TOPIC_PARAMETER_EVENTS",
     "TOPIC_PLATFORM_MARKERS",
     "TOPIC_POSE",
+    "TOPIC_ROBOT_DESCRIPTION",
     "TOPIC_SINGULARITY_DISTANCE",
     "TOPIC_TRACKING_ERROR",
     "TOPIC_TRUE_JOINT_STATES",
@@ -25,7 +27,9 @@ PACKAGE = "rpr_singularity_control"
 """The ROS 2 package; also the hardware_id of every diagnostic status."""
 
 FRAME_ID = "base_link"
-"""header.frame_id of every stamped message and marker: the base frame (origin at A, x towards C).
+"""header.frame_id of every stamped message but the plant's markers: the base frame (origin at
+A, x towards C).  The plant's markers are in the root link of its URDF (/robot_description),
+which is ``base_link`` for the shipped 2-RPR.
 
 Foxglove's 3D panel takes its frames from the messages and prefers ``base_link`` as its
 display frame; RViz needs Fixed Frame set to it.  No /tf is published."""
@@ -43,6 +47,12 @@ TOPIC_DIAGNOSTICS = "/diagnostics"
 TOPIC_PLATFORM_MARKERS = "/platform/markers"
 TOPIC_CONTROLLER_MARKERS = "/controller/markers"
 TOPIC_SINGULARITY_DISTANCE = "/controller/singularity_distance"
+TOPIC_ROBOT_DESCRIPTION = "/robot_description"
+"""The URDF text of the plant's mechanism, exactly its file, published once at start-up on a
+transient-local writer (:data:`rpr_interfaces.qos.ROBOT_DESCRIPTION_QOS`), as
+robot_state_publisher does: a viewer or recorder however late gets it."""
+ROBOT_DESCRIPTION_TYPE = "std_msgs/msg/String"
+"""The message type of /robot_description (rosbag2 spelling)."""
 TOPIC_PARAMETER_EVENTS = "/parameter_events"
 """ROS's own topic: every node publishes the parameters it declares and changes there."""
 
@@ -59,7 +69,7 @@ TOPIC_TYPES: dict[str, str] = {
     TOPIC_CONTROLLER_MARKERS: "visualization_msgs/msg/MarkerArray",
     TOPIC_SINGULARITY_DISTANCE: "geometry_msgs/msg/Vector3Stamped",
 }
-"""Every topic of the system and its message type (rosbag2 spelling).
+"""Every per-step topic of the system and its message type (rosbag2 spelling).
 
 /platform/markers (the plant) draws the mechanism and /controller/markers (the controller)
 the desired path and pose; /controller/singularity_distance
@@ -70,5 +80,7 @@ while x < y and blended while y <= x < z."""
 RECORDED_TOPIC_TYPES: dict[str, str] = {
     **TOPIC_TYPES,
     TOPIC_PARAMETER_EVENTS: "rcl_interfaces/msg/ParameterEvent",
+    TOPIC_ROBOT_DESCRIPTION: ROBOT_DESCRIPTION_TYPE,
 }
-"""What the recorder can record: the system's topics and the parameter events."""
+"""What the recorder can record (and rpr-run records): the per-step topics, the parameter
+events and /robot_description."""

@@ -1,8 +1,9 @@
 """Marker descriptions (:mod:`rpr_plant.markers`) as a visualization_msgs/MarkerArray.
 
 The one place that turns the plain-data markers into ROS messages, for the
-nodes that publish them.  Every marker carries the frame
-:data:`rpr_interfaces.topics.FRAME_ID` and the stamp of the state it draws;
+nodes that publish them.  Every marker carries the frame it is given (the plant's: its
+URDF's root link; by default :data:`rpr_interfaces.topics.FRAME_ID`) and the stamp of the
+state it draws;
 neither viewer then needs /tf (Foxglove's 3D panel takes its frames from the
 markers, RViz needs Fixed Frame set to that frame).
 """
@@ -45,8 +46,10 @@ def _marker(description: MarkerDescription, header: Header) -> Marker:
     )
 
 
-def marker_array(markers: Iterable[MarkerDescription], stamp_ns: int) -> MarkerArray:
-    """A MarkerArray of the markers, each stamped ``stamp_ns`` [ns, >= 0] in frame FRAME_ID.
+def marker_array(
+    markers: Iterable[MarkerDescription], stamp_ns: int, frame_id: str = FRAME_ID
+) -> MarkerArray:
+    """A MarkerArray of the markers, each stamped ``stamp_ns`` [ns, >= 0] in frame ``frame_id``.
 
     Markers live until replaced or deleted (lifetime 0).  A stamp below zero
     raises ValueError naming it.
@@ -55,6 +58,6 @@ def marker_array(markers: Iterable[MarkerDescription], stamp_ns: int) -> MarkerA
     if stamp_ns < 0:
         raise ValueError(f"marker stamp {stamp_ns} ns must be >= 0")
     header = Header(
-        stamp=Time(sec=stamp_ns // _NS_PER_S, nanosec=stamp_ns % _NS_PER_S), frame_id=FRAME_ID
+        stamp=Time(sec=stamp_ns // _NS_PER_S, nanosec=stamp_ns % _NS_PER_S), frame_id=frame_id
     )
     return MarkerArray(markers=[_marker(d, header) for d in markers])

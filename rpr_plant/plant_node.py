@@ -41,7 +41,7 @@ from rpr_interfaces.qos import LATEST_QOS
 from rpr_plant import stepping
 from rpr_plant.markers import marker_interval
 from rpr_plant.plant_outputs import PlantOutputs
-from rpr_plant.plant_parameters import MODE_SPEC, parameter_specs, plant_settings
+from rpr_plant.plant_parameters import MODE_SPEC, parameter_specs, plant_description, plant_settings
 
 __all__ = ["PlantNode", "main"]
 
@@ -68,6 +68,7 @@ class PlantNode(Node):
             mode = MODE_SPEC.declare(self)
             values = {spec.name: spec.declare(self) for spec in parameter_specs(mode)}
             self.settings = plant_settings(mode, values)
+            mechanism = plant_description(values["mechanism"])
             forward = values["command_interface"] == FORWARD_COMMAND
             forward_topic = check_command_topic(values["command_topic"])
             command_topic = forward_topic if forward else topics.TOPIC_EFFORT_COMMANDS
@@ -83,6 +84,7 @@ class PlantNode(Node):
         self.outputs = PlantOutputs(
             self,
             self.settings,
+            mechanism,
             values["publish_clock"],
             marker_interval(values["markers_rate"], self.settings.dt),
             values["markers_eps"],
@@ -281,8 +283,8 @@ def main(args: Sequence[str] | None = None) -> int:
         node_name="plant",
         description="Simulated 2-RPR manipulator: integrates the dynamics (RK4) and publishes "
         "/joint_states (measured), /plant/true_joint_states (with measurement noise), "
-        "/platform/pose, /clock, /diagnostics and /platform/markers; takes efforts on "
-        "/effort_commands, or as ros2_control forward commands on command_topic.",
+        "/platform/pose, /clock, /diagnostics, /platform/markers and /robot_description; takes "
+        "efforts on /effort_commands, or as ros2_control forward commands on command_topic.",
         epilog=help_epilog(
             [MODE_SPEC, *parameter_specs()],
             "For the plant, exit code 0 is a complete run and 3 a start-up or command timeout "

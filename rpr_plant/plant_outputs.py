@@ -1,12 +1,14 @@
 """What the plant node publishes: its writers and the messages of one state (CDR bytes).
 
 Apart from :mod:`rpr_plant.plant_node` so that the node only wires things
-up.  A state goes out on /joint_states first (the controller starts on it) as
-measured (:mod:`rpr_plant.sensors`: the next draw of the noise, each state
-published once in step order), then the true state on
-/plant/true_joint_states when the measurement is noisy, /clock (if
+up.  At start-up the URDF of the plant's mechanism goes out once on
+/robot_description (transient local: every reader, however late, gets it),
+exactly as its file holds it.  A state goes out on /joint_states first (the
+controller starts on it) as measured (:mod:`rpr_plant.sensors`: the next
+draw of the noise, each state published once in step order), then the true
+state on /plant/true_joint_states when the measurement is noisy, /clock (if
 published), the platform's true pose and, every ``markers_every`` steps, the
-mechanism's markers.
+mechanism's markers, in the frame of the URDF's root link.
 """
 
 from __future__ import annotations
@@ -21,14 +23,16 @@ from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from rpr_interfaces import cdr, topics
 from rpr_interfaces.contract import PLANT_STATUS
-from rpr_interfaces.qos import STEP_QOS
+from rpr_interfaces.qos import ROBOT_DESCRIPTION_QOS, STEP_QOS
 from rpr_plant.dynamics import generalised_efforts
 from rpr_plant.markers import plant_markers
 from rpr_plant.model import platform_pose
+from rpr_plant.plant_parameters import PlantMechanism
 from rpr_plant.sensors import MeasurementNoise
 from rpr_plant.stepping import PlantSettings, State
 
@@ -36,10 +40,11 @@ __all__ = ["PlantOutputs"]
 
 
 class PlantOutputs:
-    """The plant's writers on ``node``.
+    """The plant's writers on ``node``; publishes ``mechanism``'s URDF on /robot_description.
 
     ``publish_clock``: whether /clock is published; ``markers_every``: the
-    markers every that many steps (0: none), red below ``markers_eps`` [rad].
+    markers every that many steps (0: none), red below ``markers_eps`` [rad], in the frame
+    of the URDF's root link.
     :attr:`sent` counts the messages published so far on each topic.
     """
 
@@ -47,12 +52,14 @@ class PlantOutputs:
         self,
         node: Node,
         settings: PlantSettings,
+        mechanism: PlantMechanism,
         publish_clock: bool,
         markers_every: int,
         markers_eps: float,
     ) -> None:
         self._settings, self._logger = settings, node.get_logger()
         self._markers_every, self._markers_eps = markers_every, markers_eps
+        self._frame_id = mechanism.description.root
         self._published: Counter[Publisher] = Counter()
         self._sensor = MeasurementNoise(settings.noise_std, settings.noise_seed)
         self.states = node.create_publisher(JointState, topics.TOPIC_JOINT_STATES, STEP_QOS)
@@ -73,6 +80,10 @@ class PlantOutputs:
             if markers_every
             else None
         )
+        self._description = node.create_publisher(
+            String, topics.TOPIC_ROBOT_DESCRIPTION, ROBOT_DESCRIPTION_QOS
+        )
+        self._publish(self._description, String(data=mechanism.urdf))
 
     def state(self, ns: int, state: State) -> None:
         """Publish ``state``, stamped ``ns`` [ns]: /joint_states first, then the rest."""
@@ -87,7 +98,7 @@ class PlantOutputs:
         self._publish(self._pose, cdr.pose_cdr(ns, platform_pose(params, state.q)))
         if self._markers is not None and state.step % self._markers_every == 0:
             markers = plant_markers(params, state.q, self._markers_eps)
-            self._publish(self._markers, cdr.marker_array_cdr(ns, markers))
+            self._publish(self._markers, cdr.marker_array_cdr(ns, markers, self._frame_id))
 
     def diagnose(self, ns: int, level: bytes, message: str, values: dict) -> None:
         """Publish the plant's diagnostic status stamped ``ns`` [ns]."""
@@ -95,8 +106,8 @@ class PlantOutputs:
             self._diagnostics, cdr.diagnostics_cdr(ns, PLANT_STATUS, level, message, values)
         )
 
-    def _publish(self, publisher: Publisher, data: bytes) -> None:
-        """Publish the CDR bytes ``data`` and count them (:attr:`sent`)."""
+    def _publish(self, publisher: Publisher, data: bytes | String) -> None:
+        """Publish ``data`` (CDR bytes or a message) and count it (:attr:`sent`)."""
         publisher.publish(data)
         self._published[publisher] += 1
 
@@ -120,7 +131,8 @@ class PlantOutputs:
             )
         end = time.monotonic() + timeout
         acked = True
-        for pub in (self._clock, self.states, self._true_states, self._pose, self._markers):
+        writers = (self._clock, self.states, self._true_states, self._pose, self._markers)
+        for pub in (*writers, self._description):
             if pub is not None:
                 left = max(end - time.monotonic(), 0.0)
                 acked = pub.wait_for_all_acked(Duration(seconds=left)) and acked

@@ -11,11 +11,14 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import fields
-from typing import Any
+from pathlib import Path
+from typing import Any, NamedTuple
 
 from rpr_interfaces import realtime
 from rpr_interfaces.command_interface import COMMAND_INTERFACES, TOPIC_FORWARD_COMMANDS
 from rpr_interfaces.parameter_spec import ParameterSpec
+from rpr_mechanism import Description, load_description
+from rpr_mechanism.directories import mechanism_directory, robot_description, shipped_mechanisms
 from rpr_plant.markers import DEFAULT_MARKERS_RATE, MAX_MARKERS_RATE
 from rpr_plant.model import ManipulatorParams
 from rpr_plant.ranges import DT, DURATION
@@ -27,10 +30,13 @@ __all__ = [
     "DEFAULT_CPU_WAKEUP_LATENCY_US",
     "DEFAULT_INITIAL_Q",
     "DEFAULT_MARKERS_EPS",
+    "DEFAULT_MECHANISM",
     "DEFAULT_REALTIME_PRIORITY",
     "MAX_NOISE_SEED",
     "MODE_SPEC",
+    "PlantMechanism",
     "parameter_specs",
+    "plant_description",
     "plant_settings",
 ]
 
@@ -44,6 +50,8 @@ DEFAULT_MARKERS_EPS = math.radians(0.5)
 """Default markers_eps [rad]: the controller's default singularity_eps, 0.5 deg."""
 DEFAULT_CPU_WAKEUP_LATENCY_US = 0
 """Default CPU wake-up latency request [us] (see :mod:`rpr_interfaces.realtime`): idle CPUs poll."""
+DEFAULT_MECHANISM = "2rpr"
+"""The description the plant's model is: the shipped 2-RPR's (``config/mechanisms/2rpr``)."""
 MAX_NOISE_SEED = 2**63 - 1
 """Largest noise_seed: a ROS integer parameter is 64-bit signed."""
 
@@ -61,6 +69,14 @@ def parameter_specs(mode: str = MODES[0]) -> list[ParameterSpec]:
     """Every parameter of the plant after ``mode``, in declaration order, for that mode."""
     defaults = ManipulatorParams()
     return [
+        ParameterSpec(
+            "mechanism",
+            DEFAULT_MECHANISM,
+            "the mechanism's description (robot.urdf + robot.yaml), published on "
+            "/robot_description, whose root link is the frame of the markers: a directory "
+            "relative to the working directory, or the name of one under config/mechanisms",
+            constraints="a description of the 2-RPR (the plant simulates the hand-derived 2-RPR)",
+        ),
         ParameterSpec("dt", 1e-3, "integration and control step [s]", DT.low, DT.high),
         ParameterSpec(
             "duration", 1.0, "simulated duration of the run [s]", DURATION.low, DURATION.high
@@ -193,3 +209,47 @@ def plant_settings(mode: str, values: Mapping[str, Any]) -> PlantSettings:
         noise_seed=values["noise_seed"],
         manipulator={f.name: values[f"manipulator.{f.name}"] for f in fields(ManipulatorParams)},
     )
+
+
+class PlantMechanism(NamedTuple):
+    """The description the plant runs and its URDF text, exactly as robot.urdf holds it."""
+
+    description: Description
+    urdf: str
+
+
+def _structure(description: Description) -> tuple:
+    """What the plant's model fixes: open-tree joints and types, actuators, loops, task."""
+    joints = tuple((j.name, j.type) for j in description.moving_joints)
+    return joints, description.actuated, description.closure_types, description.task
+
+
+def _structure_text(description: Description) -> str:
+    """:func:`_structure` in words, for the refusal."""
+    joints, actuated, loops, task = _structure(description)
+    return (
+        f"joints {', '.join(f'{name} ({kind})' for name, kind in joints)}, actuated "
+        f"{', '.join(actuated)}, loops {', '.join(loops)}, task {', '.join(task)}"
+    )
+
+
+def plant_description(value: str, base: str | Path | None = None) -> PlantMechanism:
+    """The description ``mechanism`` names (relative to ``base``, default the cwd), its URDF.
+
+    Resolved by :func:`rpr_mechanism.directories.mechanism_directory`.  ValueError (a
+    :class:`~rpr_mechanism.DescriptionError`, one sentence) if it names no usable
+    description, or one whose open-tree joints, actuated joints, loop types or task differ
+    from the shipped 2-RPR's: the plant's model is the hand-derived 2-RPR.
+    """
+    directory = mechanism_directory(
+        value, Path.cwd() if base is None else base, "the working directory"
+    )
+    description = load_description(directory)
+    reference = load_description(shipped_mechanisms() / DEFAULT_MECHANISM)
+    if _structure(description) != _structure(reference):
+        raise ValueError(
+            f"mechanism={value!r} ({directory}) is not a description of the 2-RPR, the one "
+            f"mechanism the plant simulates: it has {_structure_text(description)} where the "
+            f"2-RPR has {_structure_text(reference)}"
+        )
+    return PlantMechanism(description, robot_description(directory))
