@@ -53,7 +53,9 @@ it, :func:`parameter_event_log_time`); :meth:`RecordedRun.in_force` gives a
 parameter's value at every step of the series.
 
 :func:`read_raw_messages` hands over every message undecoded instead (CDR
-bytes, log time, type and offered QoS of its topic), for ``rpr-replay``.
+bytes, log time, type and offered QoS of its topic), for ``rpr-replay``;
+:func:`robot_description` the URDF text the plant published on
+/robot_description (the recorder logs it at :data:`ROBOT_DESCRIPTION_LOG_TIME`).
 """
 
 from __future__ import annotations
@@ -109,6 +111,7 @@ from rpr_interfaces.topics import (
     TOPIC_JOINT_STATES,
     TOPIC_PARAMETER_EVENTS,
     TOPIC_POSE,
+    TOPIC_ROBOT_DESCRIPTION,
     TOPIC_TRACKING_ERROR,
     TOPIC_TRUE_JOINT_STATES,
     TOPIC_TYPES,
@@ -118,6 +121,7 @@ from rpr_plant.model import singularity_distance
 
 __all__ = [
     "EARLY_CUSTOM_DATA",
+    "ROBOT_DESCRIPTION_LOG_TIME",
     "SERIES_TOPICS",
     "TRUTH_TOPICS",
     "BagError",
@@ -130,6 +134,7 @@ __all__ = [
     "read_bag",
     "read_messages_with_mcap",
     "read_raw_messages",
+    "robot_description",
 ]
 
 SERIES_TOPICS: dict[str, str] = {
@@ -151,6 +156,9 @@ TRUTH_TOPICS: dict[str, str] = {
 EARLY_CUSTOM_DATA = "rpr_custom_data"
 """Name of the MCAP metadata record, right after the header, that holds the recorder's
 custom_data: a file cut short (no summary, so no rosbag2 record) still tells what run it is."""
+
+ROBOT_DESCRIPTION_LOG_TIME = 0
+"""Log time [ns] the recorder gives /robot_description, which has no stamp: the run's start."""
 
 PARAMETER_VALUE_FIELDS: dict[int, str] = {
     1: "bool_value",
@@ -970,3 +978,32 @@ def read_raw_messages(path: str | Path) -> RawBag:
     bag = _raw_directory(directory) if directory is not None else _raw_mcap(mcap)
     bag.messages.sort(key=lambda m: m.log_time_ns)
     return bag
+
+
+def robot_description(path: str | Path) -> str:
+    """The URDF text a bag's /robot_description holds (its first message, in log-time order).
+
+    Raises
+    ------
+    BagError
+        The bag cannot be read (:func:`read_raw_messages`), holds no /robot_description
+        message, or its message is not a readable std_msgs/msg/String.
+    """
+    messages = [m for m in read_raw_messages(path).messages if m.topic == TOPIC_ROBOT_DESCRIPTION]
+    if not messages:
+        raise BagError(
+            f"{path}: the bag has no {TOPIC_ROBOT_DESCRIPTION} message (it was recorded "
+            "without that topic, or before the plant published it)"
+        )
+    first = messages[0]
+    if first.msgtype != RECORDED_TOPIC_TYPES[TOPIC_ROBOT_DESCRIPTION]:
+        raise BagError(
+            f"{path}: {TOPIC_ROBOT_DESCRIPTION} has type {first.msgtype}, "
+            f"expected {RECORDED_TOPIC_TYPES[TOPIC_ROBOT_DESCRIPTION]}"
+        )
+    try:
+        return get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(first.data, first.msgtype).data
+    except (SerdeError, ValueError, IndexError, struct.error) as exc:
+        raise BagError(
+            f"{path}: the {TOPIC_ROBOT_DESCRIPTION} message cannot be deserialised ({exc})"
+        ) from None

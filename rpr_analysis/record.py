@@ -21,7 +21,9 @@ The forward commands
 after the newest log time written so far, just after the state it answers
 in lockstep, so their log times increase strictly and a reader ordering by
 log time keeps their order of arrival (by which the bag reader pairs them
-with the states).
+with the states).  /robot_description (published once, at start-up, on a
+transient-local writer, which a reader however late still gets) carries no
+stamp either: it is logged at 0, the start of the run.
 
 Events on standard output (:mod:`rpr_interfaces.contract`): ``started``
 (``bag``, ``topics``), one ``matched`` per topic when its first publisher is
@@ -84,7 +86,11 @@ from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, W
 from rosbags.rosbag2.storage_mcap import McapWriter, write_record, write_string, write_uint32
 from rosbags.typesys import Stores, get_typestore
 
-from rpr_analysis.bagio import EARLY_CUSTOM_DATA, parameter_event_log_time
+from rpr_analysis.bagio import (
+    EARLY_CUSTOM_DATA,
+    ROBOT_DESCRIPTION_LOG_TIME,
+    parameter_event_log_time,
+)
 from rpr_analysis.cli import default_bag_path
 from rpr_analysis.record_parameters import PARAMETER_SPECS, RECORDABLE_TOPICS
 from rpr_interfaces.cdr import header_stamp
@@ -98,10 +104,11 @@ from rpr_interfaces.contract import (
     EXIT_OK,
 )
 from rpr_interfaces.node_kit import emit_event, help_epilog, node_main
-from rpr_interfaces.qos import PARAMETER_EVENTS_QOS, READER_QOS, STEP_QOS
+from rpr_interfaces.qos import PARAMETER_EVENTS_QOS, READER_QOS, ROBOT_DESCRIPTION_QOS, STEP_QOS
 from rpr_interfaces.topics import (
     TOPIC_EFFORT_COMMANDS,
     TOPIC_PARAMETER_EVENTS,
+    TOPIC_ROBOT_DESCRIPTION,
 )
 
 __all__ = [
@@ -137,6 +144,14 @@ FLUSH_QUIET = 0.1
 
 FLUSH_LIMIT = 10.0
 """... or, at the latest, after this long [s]."""
+
+_TOPIC_QOS: dict[str, tuple[QoSProfile, QoSProfile]] = {
+    TOPIC_PARAMETER_EVENTS: (PARAMETER_EVENTS_QOS, PARAMETER_EVENTS_QOS),
+    TOPIC_ROBOT_DESCRIPTION: (ROBOT_DESCRIPTION_QOS, ROBOT_DESCRIPTION_QOS),
+}
+"""(offered QoS written into the bag, reader QoS) of the topics whose writers are not the
+per-step ones (:data:`~rpr_interfaces.qos.STEP_QOS`, read with
+:data:`~rpr_interfaces.qos.READER_QOS`)."""
 
 CHUNK_BYTES = 64 * 1024
 """An MCAP chunk is closed and written once it holds this many bytes (uncompressed) ..."""
@@ -415,13 +430,13 @@ class RecorderNode(Node):
         typestore = get_typestore(Stores.ROS2_JAZZY)
         self._unmatched: dict[str, Subscription] = {}
         for topic in topics:
-            events = topic == TOPIC_PARAMETER_EVENTS
+            offered, reader = _TOPIC_QOS.get(topic, (STEP_QOS, READER_QOS))
             connection = self.writer.add_connection(
                 topic,
                 RECORDABLE_TOPICS[topic],
                 typestore=typestore,
                 serialization_format="cdr",
-                offered_qos_profiles=[offered_qos(PARAMETER_EVENTS_QOS if events else STEP_QOS)],
+                offered_qos_profiles=[offered_qos(offered)],
             )
             self._unmatched[topic] = self.create_subscription(
                 message_class(RECORDABLE_TOPICS[topic]),
@@ -430,9 +445,10 @@ class RecorderNode(Node):
                     self._on_message,
                     topic,
                     connection,
-                    RECORDABLE_TOPICS[topic] != FORWARD_COMMAND_TYPE,
+                    RECORDABLE_TOPICS[topic] != FORWARD_COMMAND_TYPE
+                    and topic != TOPIC_ROBOT_DESCRIPTION,
                 ),
-                PARAMETER_EVENTS_QOS if events else READER_QOS,
+                reader,
                 raw=True,
             )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -484,13 +500,15 @@ class RecorderNode(Node):
         return list(self._unmatched)
 
     def _on_message(self, topic: str, connection: Connection, stamped: bool, data: bytes) -> None:
-        """Write one message, logged at its stamp (``stamped``) or 1 ns after the newest one."""
+        """Write one message, logged at its stamp (``stamped``) or as the module docstring says."""
         if self.failure is not None:
             return
         if topic == TOPIC_PARAMETER_EVENTS:
             log_ns = parameter_event_log_time(self._newest_command_ns)
         elif stamped:
             log_ns = header_stamp(data, connection.msgtype)
+        elif topic == TOPIC_ROBOT_DESCRIPTION:
+            log_ns = ROBOT_DESCRIPTION_LOG_TIME
         else:  # a forward command: just after the state it answers
             log_ns = self._newest_ns + 1
         self._newest_ns = max(self._newest_ns, log_ns)
