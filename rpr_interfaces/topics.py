@@ -4,9 +4,9 @@ from __future__ import annotations
 
 __all__ = [
     "FRAME_ID",
-    "ROBOT_DESCRIPTION_TYPE",
     "PACKAGE",
     "RECORDED_TOPIC_TYPES",
+    "ROBOT_DESCRIPTION_TYPE",
     "TOPIC_CLOCK",
     "TOPIC_CONTROLLER_MARKERS",
     "TOPIC_DESIRED_POSE",

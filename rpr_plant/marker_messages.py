@@ -1,11 +1,11 @@
 """Marker descriptions (:mod:`rpr_plant.markers`) as a visualization_msgs/MarkerArray.
 
 The one place that turns the plain-data markers into ROS messages, for the
-nodes that publish them.  Every marker carries the frame it is given (the plant's: its
-URDF's root link; by default :data:`rpr_interfaces.topics.FRAME_ID`) and the stamp of the
-state it draws;
-neither viewer then needs /tf (Foxglove's 3D panel takes its frames from the
-markers, RViz needs Fixed Frame set to that frame).
+nodes that publish them.  Every marker carries the frame it is given (the
+plant's: its URDF's root link; by default :data:`rpr_interfaces.topics.FRAME_ID`)
+and the stamp of the state it draws; neither viewer then needs /tf (Foxglove's
+3D panel takes its frames from the markers, RViz needs Fixed Frame set to that
+frame).
 """
 
 from __future__ import annotations
