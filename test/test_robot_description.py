@@ -18,10 +18,12 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from rosbags.interfaces import QosDurability, QosReliability
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -35,6 +37,7 @@ from rpr_analysis.bagio import (
     robot_description,
 )
 from rpr_analysis.record import RecorderNode
+from rpr_interfaces.cdr import marker_array_cdr
 from rpr_interfaces.node_kit import ParameterError
 from rpr_interfaces.qos import ROBOT_DESCRIPTION_QOS, STEP_QOS
 from rpr_interfaces.topics import (
@@ -45,8 +48,11 @@ from rpr_interfaces.topics import (
     TOPIC_ROBOT_DESCRIPTION,
 )
 from rpr_mechanism import DescriptionError
+from rpr_plant.marker_messages import marker_array
+from rpr_plant.markers import plant_markers
+from rpr_plant.model import ManipulatorParams, project_onto_loop_closure
 from rpr_plant.plant_node import PlantNode
-from rpr_plant.plant_parameters import plant_description
+from rpr_plant.plant_parameters import DEFAULT_INITIAL_Q, plant_description
 
 ROOT = Path(__file__).resolve().parents[1]
 MECHANISMS = ROOT / "config" / "mechanisms"
@@ -237,3 +243,15 @@ def test_plant_description_resolves_like_a_scenario(tmp_path):
     assert shipped.description.directory == (MECHANISMS / "2rpr").resolve()
     with pytest.raises(DescriptionError, match=r"mechanism='' must be a directory"):
         plant_description("", base=tmp_path)
+
+
+@pytest.mark.parametrize("frame", [ROOT_NAME, "a", "base_link_of_a_longer_name"])
+def test_both_marker_encoders_put_the_frame_they_are_given(frame):
+    """The nodes' CDR markers against the rclpy messages, in a frame other than base_link."""
+    p = ManipulatorParams()
+    q, _ = project_onto_loop_closure(p, np.array(DEFAULT_INITIAL_Q), np.zeros(5))
+    descriptions = plant_markers(p, q, 0.01)
+    back = deserialize_message(marker_array_cdr(7, descriptions, frame), MarkerArray)
+    sent = marker_array(descriptions, 7, frame)
+    assert {m.header.frame_id for m in back.markers} == {frame}
+    assert [m.header for m in back.markers] == [m.header for m in sent.markers]
