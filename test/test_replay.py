@@ -49,12 +49,14 @@ from rpr_interfaces.contract import (
 )
 from rpr_interfaces.qos import STEP_QOS
 from rpr_interfaces.topics import (
+    ROBOT_DESCRIPTION_TYPE,
     TOPIC_CLOCK,
     TOPIC_CONTROLLER_MARKERS,
     TOPIC_DIAGNOSTICS,
     TOPIC_EFFORT_COMMANDS,
     TOPIC_JOINT_STATES,
     TOPIC_POSE,
+    TOPIC_ROBOT_DESCRIPTION,
     TOPIC_TYPES,
 )
 
@@ -63,6 +65,9 @@ CLOCKS = 2e-3
 """Allowance [s] between the replay's clock and the DDS source timestamps: the replay schedules
 on the monotonic clock, DDS stamps on the real-time one, which NTP may slew by up to 0.05 %
 (1 ms over a 2 s replay)."""
+
+LISTENED = {**TOPIC_TYPES, TOPIC_ROBOT_DESCRIPTION: ROBOT_DESCRIPTION_TYPE}
+"""The topics of rpr-run's bag that the listener takes: the per-step ones and the URDF."""
 
 LISTEN_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10_000
@@ -110,8 +115,8 @@ class Listener(Node):
 
     def __init__(self, context) -> None:
         super().__init__("replay_listener", context=context)
-        self.got: dict[str, list[tuple[int, bytes]]] = {topic: [] for topic in TOPIC_TYPES}
-        for topic, msgtype in TOPIC_TYPES.items():
+        self.got: dict[str, list[tuple[int, bytes]]] = {topic: [] for topic in LISTENED}
+        for topic, msgtype in LISTENED.items():
             self.create_subscription(
                 message_class(msgtype),
                 topic,
@@ -289,6 +294,8 @@ def test_every_message_arrives_in_order_with_its_timing(bag, recorded, listener,
         assert got == {topic: len(items) for topic, items in recorded.items()}
         for topic, items in recorded.items():
             assert [data for _, data in node.got[topic]] == [data for _, data in items], topic
+            if topic not in TOPIC_TYPES:  # /robot_description: no stamp
+                continue
             stamps = np.array(
                 [header_stamp(data, TOPIC_TYPES[topic]) for _, data in node.got[topic]]
             )
