@@ -15,7 +15,6 @@ from __future__ import annotations
 import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -165,7 +164,6 @@ def test_a_late_subscriber_and_the_recorder_get_the_urdf(ros_context, tmp_path):
     recorder = None
     try:
         assert plant.outputs.sent == {TOPIC_ROBOT_DESCRIPTION: 1}  # published, nobody listening
-        time.sleep(0.2)
         late.create_subscription(String, TOPIC_ROBOT_DESCRIPTION, got.append, ROBOT_DESCRIPTION_QOS)
         recorder = RecorderNode(
             context=ros_context,
