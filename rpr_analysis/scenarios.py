@@ -51,6 +51,7 @@ from rpr_control.law import ControllerSettings, check_hand_effort_limits
 from rpr_control.planner import AUTO, Model, MotionPlan, find_crossings, plan_motion
 from rpr_control.trajectory import TIME_LAWS, DesiredMotion
 from rpr_mechanism import DescriptionError, Mechanism, load_mechanism
+from rpr_mechanism.directories import mechanism_directory
 from rpr_mechanism.kinematics import KinematicsError, project_onto_closure
 from rpr_mechanism.yaml_files import RefusedYamlError, load_yaml
 from rpr_plant import ranges
@@ -64,7 +65,6 @@ from rpr_plant.model import (
 __all__ = [
     "CONFIG_DIR_NAME",
     "LOOP_CLOSURE_TOLERANCE",
-    "MECHANISMS_DIR_NAME",
     "MIN_LEG_LENGTH",
     "SCENARIO_ID_MAX_LENGTH",
     "SCENARIO_ID_PATTERN",
@@ -96,9 +96,6 @@ __all__ = [
 
 CONFIG_DIR_NAME = "config"
 
-MECHANISMS_DIR_NAME = "mechanisms"
-"""The directory under :func:`config_dir` whose subdirectories a scenario's ``mechanism``
-names (``config/mechanisms/2rpr``, ...)."""
 
 SCENARIO_ID_PATTERN = "[A-Za-z0-9][A-Za-z0-9._-]*"
 """The scenario ids accepted (a regular expression the whole id must match): they name files."""
@@ -689,22 +686,8 @@ def scenario_mechanism(where: str, file: str | Path, value: Any) -> Mechanism:
     ``config/mechanisms/``.  ConfigError naming ``where`` if it is neither, or if the
     description is refused (:class:`rpr_mechanism.DescriptionError`, its sentence).
     """
-    shipped = config_dir() / MECHANISMS_DIR_NAME
-    if not isinstance(value, str) or not value:
-        raise ConfigError(
-            f"{where}: mechanism={value!r} must be a directory (relative to the scenario file) "
-            f"or the name of one under {shipped}"
-        )
-    candidates = (Path(file).parent / value, shipped / value)
-    directory = next((c for c in candidates if c.is_dir()), None)
-    if directory is None:
-        known = sorted(d.name for d in shipped.iterdir() if d.is_dir()) if shipped.is_dir() else []
-        raise ConfigError(
-            f"{where}: mechanism={value!r} is neither a directory relative to the scenario file "
-            f"({candidates[0]}) nor a mechanism under {shipped} (known: {', '.join(known)})"
-        )
     try:
-        return _mechanism_at(directory.resolve())
+        return _mechanism_at(mechanism_directory(value, Path(file).parent, "the scenario file"))
     except DescriptionError as exc:
         raise ConfigError(f"{where}: mechanism={value!r}: {exc}") from None
 
