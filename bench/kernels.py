@@ -344,9 +344,11 @@ def measure(
 BACKENDS = ("numpy_engine", "numba", "jax", "hand_derived", "pinocchio")
 
 
-def time_backend(backend: str, quick: bool, repeats: int) -> dict[str, dict[str, float]]:
-    """The figures of one backend on every mechanism it serves (mechanism -> figures)."""
-    names, sizes = (("fivebar",), (5,)) if quick else (SHIPPED, (500, 1950))
+def time_backend(
+    backend: str, quick: bool, repeats: int, names: tuple[str, ...] = SHIPPED
+) -> dict[str, dict[str, float]]:
+    """The figures of one backend on the mechanisms ``names`` it serves (mechanism -> figures)."""
+    names, sizes = (("fivebar",), (5,)) if quick else (names, (500, 1950))
     budget = 0.001 if quick else 0.05
     if backend == "jax" and not quick:  # longer loops hung in block_until_ready on this host
         repeats, budget = min(repeats, 3), 0.01
@@ -386,14 +388,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="one mechanism, few loops")
     parser.add_argument("--repeats", type=int, default=7, help="timed loops; the minimum counts")
     parser.add_argument("--backend", choices=BACKENDS, help="time this backend alone")
+    parser.add_argument(
+        "--mechanism", choices=SHIPPED, action="append", help="time this mechanism (repeatable)"
+    )
     args = parser.parse_args(argv)
     repeats = 1 if args.quick else args.repeats
+    names = tuple(args.mechanism or SHIPPED)
     if args.backend is not None:
-        print(json.dumps(time_backend(args.backend, args.quick, repeats)))
+        print(json.dumps(time_backend(args.backend, args.quick, repeats, names)))
         return 0
     results: dict[str, object] = {"load_average": list(os.getloadavg()), "cpus": os.cpu_count()}
     for backend in BACKENDS:
         command = [sys.executable, __file__, "--backend", backend, "--repeats", str(repeats)]
+        command += [f"--mechanism={name}" for name in names]
         done = subprocess.run(
             command + (["--quick"] if args.quick else []), capture_output=True, text=True
         )

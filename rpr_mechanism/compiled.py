@@ -40,7 +40,7 @@ from rpr_mechanism.mechanism import ROW_TIE, Mechanism
 
 __all__ = ["COMPILED_VERSION", "CompiledMechanism", "compile_mechanism", "compiled_path"]
 
-COMPILED_VERSION = "3"
+COMPILED_VERSION = "4"
 """This module's version: part of every compiled module's key, raised when the algorithms change."""
 
 _ALGORITHMS = '''
@@ -48,10 +48,21 @@ TOLERANCE = {tolerance!r}
 ITERATIONS = {iterations!r}
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def matrix(work, at, rows, cols):
+    """The (rows, cols) view of work[at:]."""
+    return work[at : at + rows * cols].reshape((rows, cols))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def vector(work, at, size):
+    """The (size,) view of work[at:]."""
+    return work[at : at + size]
+
+
 @njit(cache=True, error_model="numpy")
-def solve(a, b):
-    """x of a x = b by Gaussian elimination with partial pivoting (a and b overwritten)."""
-    n = b.shape[0]
+def solve(a, b, n):
+    """b <- x of a x = b (n unknowns): Gaussian elimination, partial pivoting (a overwritten)."""
     for c in range(n):
         p = c
         for r in range(c + 1, n):
@@ -66,41 +77,80 @@ def solve(a, b):
             for j in range(c + 1, n):
                 a[r, j] -= f * a[c, j]
             b[r] -= f * b[c]
-    x = np.empty(n)
     for r in range(n - 1, -1, -1):
         s = b[r]
         for j in range(r + 1, n):
-            s -= a[r, j] * x[j]
-        x[r] = s / a[r, r]
-    return x
+            s -= a[r, j] * b[j]
+        b[r] = s / a[r, r]
 
 
 @njit(cache=True, error_model="numpy")
-def matvec(a, x):
-    out = np.zeros(a.shape[0])
+def solve_saddle(a, b):
+    """b <- x of a x = b for a = [[M, -Gamma^G^T], [Gamma^G, 0]] (M + K unknowns; a overwritten).
+
+    Gaussian elimination without pivoting: the first M pivots are those of the mass matrix
+    (symmetric positive definite), the last K those of Gamma^G M^-1 Gamma^G^T (positive definite
+    while the closure rows are independent), so none is zero.
+    """
+    for c in range(M + K):
+        inverse = 1.0 / a[c, c]
+        for r in range(c + 1, M + K):
+            f = a[r, c] * inverse
+            for j in range(c + 1, M + K):
+                a[r, j] -= f * a[c, j]
+            b[r] -= f * b[c]
+    for r in range(M + K - 1, -1, -1):
+        s = b[r]
+        for j in range(r + 1, M + K):
+            s -= a[r, j] * b[j]
+        b[r] = s / a[r, r]
+
+
+@njit(cache=True, error_model="numpy")
+def matvec(a, x, out):
+    """out <- a x."""
     for i in range(a.shape[0]):
+        s = 0.0
         for j in range(a.shape[1]):
-            out[i] += a[i, j] * x[j]
-    return out
+            s += a[i, j] * x[j]
+        out[i] = s
 
 
 @njit(cache=True, error_model="numpy")
-def eigen(a):
-    """Eigenvalues (ascending) and eigenvectors (columns) of the symmetric a, cyclic Jacobi."""
-    n = a.shape[0]
-    a = a.copy()
-    v = np.eye(n)
+def gram(a, b, out):
+    """out <- a b^T."""
+    for i in range(a.shape[0]):
+        for j in range(b.shape[0]):
+            s = 0.0
+            for k in range(a.shape[1]):
+                s += a[i, k] * b[j, k]
+            out[i, j] = s
+
+
+@njit(cache=True, error_model="numpy")
+def eigen(matrix_in, work):
+    """Eigenvalues (ascending) and eigenvectors (columns) of the symmetric (K, K) matrix_in.
+
+    Cyclic Jacobi rotations on a copy; the results are views of ``work``.
+    """
+    a = matrix(work, AT_EIGEN_A, K, K)
+    v = matrix(work, AT_EIGEN_V, K, K)
+    values = vector(work, AT_EIGEN_VALUES, K)
+    for i in range(K):
+        for j in range(K):
+            a[i, j] = matrix_in[i, j]
+            v[i, j] = 1.0 if i == j else 0.0
     for _ in range(50):
         off, total = 0.0, 0.0
-        for i in range(n):
-            for j in range(n):
+        for i in range(K):
+            for j in range(K):
                 total += a[i, j] * a[i, j]
                 if i != j:
                     off += a[i, j] * a[i, j]
         if off <= 1e-30 * total:
             break
-        for p in range(n):
-            for r in range(p + 1, n):
+        for p in range(K):
+            for r in range(p + 1, K):
                 if a[p, r] == 0.0:
                     continue
                 theta = (a[r, r] - a[p, p]) / (2.0 * a[p, r])
@@ -109,62 +159,37 @@ def eigen(a):
                     t = -t
                 c = 1.0 / np.sqrt(t * t + 1.0)
                 s = t * c
-                for k in range(n):
+                for k in range(K):
                     akp, akr = a[k, p], a[k, r]
                     a[k, p], a[k, r] = c * akp - s * akr, s * akp + c * akr
-                for k in range(n):
+                for k in range(K):
                     apk, ark = a[p, k], a[r, k]
                     a[p, k], a[r, k] = c * apk - s * ark, s * apk + c * ark
-                for k in range(n):
+                for k in range(K):
                     vkp, vkr = v[k, p], v[k, r]
                     v[k, p], v[k, r] = c * vkp - s * vkr, s * vkp + c * vkr
-    values = np.empty(n)
-    for i in range(n):
+    for i in range(K):
         values[i] = a[i, i]
-    order = np.argsort(values)
-    vectors = np.empty((n, n))
-    for j in range(n):
-        vectors[:, j] = v[:, order[j]]
-    return values[order], vectors
+    for i in range(1, K):  # insertion sort, stable: the columns follow their values
+        j = i
+        while j > 0 and values[j] < values[j - 1]:
+            values[j], values[j - 1] = values[j - 1], values[j]
+            for k in range(K):
+                v[k, j], v[k, j - 1] = v[k, j - 1], v[k, j]
+            j -= 1
+    return values, v
 
 
 @njit(cache=True, error_model="numpy")
-def gamma_matrix(q):
-    out = np.empty(M * M)
-    gamma(q, out)
-    return out.reshape((M, M))
-
-
-@njit(cache=True, error_model="numpy")
-def gamma_dot_matrix(q, qd):
-    out = np.empty(M * M)
-    gamma_dot(q, qd, out)
-    return out.reshape((M, M))
-
-
-@njit(cache=True, error_model="numpy")
-def mass_matrix(q, par):
-    out = np.empty(M * M)
-    mass(q, par, out)
-    return out.reshape((M, M))
-
-
-@njit(cache=True, error_model="numpy")
-def bias_vector(q, qd, par):
-    out = np.empty(M)
-    bias(q, qd, par, out)
-    return out
-
-
-@njit(cache=True, error_model="numpy")
-def forward_one(q, qd, efforts, par):
+def forward_into(q, qd, efforts, par, work, qdd, lam):
     """qdd (M,) and lambda (K,) of [[M, -Gamma^G^T], [Gamma^G, 0]] [qdd; lambda] = rhs."""
-    g = gamma_matrix(q)
-    gd = gamma_dot_matrix(q, qd)
-    mm = mass_matrix(q, par)
-    b = bias_vector(q, qd, par)
-    system = np.zeros((M + K, M + K))
-    rhs = np.zeros(M + K)
+    g = matrix(work, AT_GAMMA, M, M)
+    gd = matrix(work, AT_GAMMA_DOT, M, M)
+    mm = matrix(work, AT_MASS, M, M)
+    b = vector(work, AT_BIAS, M)
+    system = matrix(work, AT_SYSTEM, M + K, M + K)
+    rhs = vector(work, AT_RHS, M + K)
+    dynamics(q, qd, par, g, gd, mm, b)
     for i in range(M):
         for j in range(M):
             system[i, j] = mm[i, j]
@@ -177,30 +202,37 @@ def forward_one(q, qd, efforts, par):
             system[M + r, j] = g[r, j]
             system[j, M + r] = -g[r, j]
             s += gd[r, j] * qd[j]
+        for j in range(K):
+            system[M + r, M + j] = 0.0
         rhs[M + r] = -s
-    x = solve(system, rhs)
-    return x[:M].copy(), x[M:].copy()
+    solve_saddle(system, rhs)
+    for i in range(M):
+        qdd[i] = rhs[i]
+    for r in range(K):
+        lam[r] = rhs[M + r]
 
 
 @njit(cache=True, error_model="numpy")
-def project(q, qd):
+def project(q, qd, work):
     """phi(q) = 0 by Newton on the off-branch joints, then their rates; in place; converged?"""
-    r = np.empty(K)
-    jac = np.empty((K, K))
+    phi = vector(work, AT_PHI, K)
+    g = matrix(work, AT_GAMMA, M, M)
+    jac = matrix(work, AT_JACOBIAN, K, K)
+    step = vector(work, AT_STEP, K)
     converged = False
     for _ in range(ITERATIONS):
-        closure(q, r)
+        closure_gamma(q, phi, g)
         worst = 0.0
         for i in range(K):
-            worst = max(worst, abs(r[i]))
+            worst = max(worst, abs(phi[i]))
         if worst < TOLERANCE:
             converged = True
             break
-        g = gamma_matrix(q)
         for i in range(K):
+            step[i] = phi[i]
             for j in range(K):
                 jac[i, j] = g[i, OFF[j]]
-        step = solve(jac, r.copy())
+        solve(jac, step, K)
         finite = True
         for j in range(K):
             q[OFF[j]] -= step[j]
@@ -209,72 +241,108 @@ def project(q, qd):
             break
     if not converged:
         return False
-    g = gamma_matrix(q)
-    rhs = np.zeros(K)
-    for i in range(K):
+    for i in range(K):  # g is Gamma at the converged q
+        s = 0.0
         for j in ON:
-            rhs[i] -= g[i, j] * qd[j]
+            s -= g[i, j] * qd[j]
+        step[i] = s
         for j in range(K):
             jac[i, j] = g[i, OFF[j]]
-    rates = solve(jac, rhs)
+    solve(jac, step, K)
     for j in range(K):
-        qd[OFF[j]] = rates[j]
+        qd[OFF[j]] = step[j]
     return True
 
 
 @njit(cache=True, error_model="numpy")
-def rk4_one(q, qd, efforts, par, dt):
+def rk4_into(q, qd, efforts, par, dt, work, q_next, qd_next):
     """One RK4 step of [q, qd]' = [qd, qdd] with the efforts held, then :func:`project`."""
-    a1 = forward_one(q, qd, efforts, par)[0]
-    q2, v2 = q + 0.5 * dt * qd, qd + 0.5 * dt * a1
-    a2 = forward_one(q2, v2, efforts, par)[0]
-    q3, v3 = q + 0.5 * dt * v2, qd + 0.5 * dt * a2
-    a3 = forward_one(q3, v3, efforts, par)[0]
-    q4, v4 = q + dt * v3, qd + dt * a3
-    a4 = forward_one(q4, v4, efforts, par)[0]
-    q_next = q + (dt / 6.0) * (qd + 2.0 * v2 + 2.0 * v3 + v4)
-    qd_next = qd + (dt / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-    ok = project(q_next, qd_next)
-    return q_next, qd_next, ok
-
-
-@njit(cache=True, error_model="numpy")
-def lifted_solve(g, rhs, task_vector):
-    """Gamma^-1 ([0; task_vector] - rhs) (Eqs. 3.11, 2.14)."""
-    b = -rhs
-    for i in range(N):
-        b[K + i] += task_vector[i]
-    return solve(g.copy(), b)
-
-
-@njit(cache=True, error_model="numpy")
-def actuation_transpose(g):
-    """A^T = [Gamma^G^T  Z^T] of Eq. (2.8)."""
-    a_t = np.zeros((M, M))
+    acc = vector(work, AT_ACC, M)
+    lam = vector(work, AT_LAM, K)
+    qs = vector(work, AT_STAGE_Q, M)
+    vs = vector(work, AT_STAGE_QD, M)
+    sq = vector(work, AT_SUM_Q, M)
+    sv = vector(work, AT_SUM_QD, M)
+    forward_into(q, qd, efforts, par, work, acc, lam)
     for i in range(M):
+        sq[i], sv[i] = qd[i], acc[i]
+        qs[i], vs[i] = q[i] + 0.5 * dt * qd[i], qd[i] + 0.5 * dt * acc[i]
+    forward_into(qs, vs, efforts, par, work, acc, lam)
+    for i in range(M):
+        sq[i] += 2.0 * vs[i]
+        sv[i] += 2.0 * acc[i]
+        qs[i], vs[i] = q[i] + 0.5 * dt * vs[i], qd[i] + 0.5 * dt * acc[i]
+    forward_into(qs, vs, efforts, par, work, acc, lam)
+    for i in range(M):
+        sq[i] += 2.0 * vs[i]
+        sv[i] += 2.0 * acc[i]
+        qs[i], vs[i] = q[i] + dt * vs[i], qd[i] + dt * acc[i]
+    forward_into(qs, vs, efforts, par, work, acc, lam)
+    for i in range(M):
+        sq[i] += vs[i]
+        sv[i] += acc[i]
+        q_next[i] = q[i] + (dt / 6.0) * sq[i]
+        qd_next[i] = qd[i] + (dt / 6.0) * sv[i]
+    return project(q_next, qd_next, work)
+
+
+@njit(cache=True, error_model="numpy")
+def lifted_solve(g, task_vector, square, x):
+    """x <- Gamma^-1 ([0; task_vector] - x) (Eqs. 3.11, 2.14); square: Gamma's copy."""
+    for i in range(M):
+        x[i] = -x[i]
+        for j in range(M):
+            square[i, j] = g[i, j]
+    for i in range(N):
+        x[K + i] += task_vector[i]
+    solve(square, x, M)
+
+
+@njit(cache=True, error_model="numpy")
+def actuated_efforts(g, rows, s, replaced, value, work, out):
+    """out <- the last N entries of mu of A^T mu = rows (Eq. 2.8, A^T = [Gamma^G^T  Z^T]).
+
+    The rows of the unactuated joints hold Gamma^G^T's alone: K equations in mu's first K
+    entries (the row of joint ``s``, if s >= 0, replaced by ``replaced`` (K,) = ``value``, as
+    Eq. (2.15) does); each actuated row then gives its effort.
+    """
+    jac = matrix(work, AT_JACOBIAN, K, K)
+    lam = vector(work, AT_LAM, K)
+    for i in range(K):
+        j = UNACTUATED[i]
         for r in range(K):
-            a_t[i, r] = g[r, i]
+            jac[i, r] = replaced[r] if j == s else g[r, j]
+        lam[i] = value if j == s else rows[j]
+    solve(jac, lam, K)
     for a in range(N):
-        a_t[ACTUATED[a], K + a] = 1.0
-    return a_t
+        t = rows[ACTUATED[a]]
+        for r in range(K):
+            t -= g[r, ACTUATED[a]] * lam[r]
+        out[a] = t
 
 
 @njit(cache=True, error_model="numpy")
-def regular_one(q, qd, u, par):
-    """Eq. (3.18) as Eq. (3.11) and Eq. (2.8) solved for mu: the efforts (N,)."""
-    g = gamma_matrix(q)
-    qdd = lifted_solve(g, matvec(gamma_dot_matrix(q, qd), qd), u)
-    rows = matvec(mass_matrix(q, par), qdd) + bias_vector(q, qd, par)
-    return solve(actuation_transpose(g), rows)[K:].copy()
+def regular_into(q, qd, u, par, work, out):
+    """Eq. (3.18) as Eq. (3.11) and Eq. (2.8) solved for mu: out <- the efforts (N,)."""
+    g = matrix(work, AT_GAMMA, M, M)
+    gd = matrix(work, AT_GAMMA_DOT, M, M)
+    mm = matrix(work, AT_MASS, M, M)
+    b = vector(work, AT_BIAS, M)
+    square = matrix(work, AT_SQUARE, M, M)
+    qdd = vector(work, AT_ACC, M)
+    rows = vector(work, AT_ROWS, M)
+    dynamics(q, qd, par, g, gd, mm, b)
+    matvec(gd, qd, qdd)
+    lifted_solve(g, u, square, qdd)
+    matvec(mm, qdd, rows)
+    for i in range(M):
+        rows[i] += b[i]
+    actuated_efforts(g, rows, -1, rows, 0.0, work, out)
 
 
 @njit(cache=True, error_model="numpy")
-def unit_rows(g, gd):
+def unit_rows(g, gd, unit, unit_dot, norms, norm_rates):
     """The unactuated rows of Gamma^G^T scaled to unit length, their rates, norms and rates."""
-    unit = np.empty((K, K))
-    unit_dot = np.empty((K, K))
-    norms = np.empty(K)
-    norm_rates = np.empty(K)
     for r in range(K):
         s, sd = 0.0, 0.0
         for j in range(K):
@@ -288,111 +356,167 @@ def unit_rows(g, gd):
                 gd[j, UNACTUATED[r]] / norms[r]
                 - g[j, UNACTUATED[r]] * norm_rates[r] / norms[r] ** 2
             )
-    return unit, unit_dot, norms, norm_rates
 
 
 @njit(cache=True, error_model="numpy")
-def gram(a, b):
-    """a b^T."""
-    out = np.zeros((a.shape[0], b.shape[0]))
-    for i in range(a.shape[0]):
-        for j in range(b.shape[0]):
-            for k in range(a.shape[1]):
-                out[i, j] += a[i, k] * b[j, k]
-    return out
-
-
-@njit(cache=True, error_model="numpy")
-def combination(g, gd):
-    """c, c-dot (M,) and s of Eq. (2.9) (rpr_mechanism.mechanism.singular_combination)."""
-    unit, unit_dot, norms, norm_rates = unit_rows(g, gd)
-    values, vectors = eigen(gram(unit, unit))
-    gram_dot = gram(unit_dot, unit)
-    gram_dot = gram_dot + gram_dot.T
-    v = vectors[:, 0].copy()
-    pulled = matvec(gram_dot, v)
-    v_dot = np.zeros(K)
+def combination(g, gd, work, c, c_dot):
+    """c, c-dot (M,) of Eq. (2.9) (rpr_mechanism.mechanism.singular_combination); returns s."""
+    unit = matrix(work, AT_UNIT, K, K)
+    unit_dot = matrix(work, AT_UNIT_DOT, K, K)
+    norms = vector(work, AT_NORMS, K)
+    norm_rates = vector(work, AT_NORM_RATES, K)
+    products = matrix(work, AT_GRAM, K, K)
+    products_dot = matrix(work, AT_GRAM_DOT, K, K)
+    v_dot = vector(work, AT_V_DOT, K)
+    unit_rows(g, gd, unit, unit_dot, norms, norm_rates)
+    gram(unit, unit, products)
+    values, vectors = eigen(products, work)
+    gram(unit_dot, unit, products_dot)
+    for i in range(K):
+        for j in range(i, K):
+            both = products_dot[i, j] + products_dot[j, i]
+            products_dot[i, j], products_dot[j, i] = both, both
+    for i in range(K):
+        v_dot[i] = 0.0
     for j in range(1, K):
         coefficient = 0.0
         for i in range(K):
-            coefficient += vectors[i, j] * pulled[i]
+            pulled = 0.0
+            for k in range(K):
+                pulled += products_dot[i, k] * vectors[k, 0]
+            coefficient += vectors[i, j] * pulled
         coefficient /= values[j] - values[0]
         for i in range(K):
             v_dot[i] -= vectors[i, j] * coefficient
     biggest = 0.0
     for r in range(K):
-        biggest = max(biggest, abs(v[r]))
+        biggest = max(biggest, abs(vectors[r, 0]))
     choice = -1
-    if PREFERRED >= 0 and abs(v[PREFERRED]) >= (1.0 - ROW_TIE) * biggest:
+    if PREFERRED >= 0 and abs(vectors[PREFERRED, 0]) >= (1.0 - ROW_TIE) * biggest:
         choice = PREFERRED
     else:
         for r in range(K):
-            if choice < 0 and abs(v[r]) >= (1.0 - ROW_TIE) * biggest:
+            if choice < 0 and abs(vectors[r, 0]) >= (1.0 - ROW_TIE) * biggest:
                 choice = r
-    w = v / norms
-    w_dot = v_dot / norms - v * norm_rates / norms**2
-    ws, ws_dot = w[choice], w_dot[choice]
-    c = np.zeros(M)
-    c_dot = np.zeros(M)
+    ws = vectors[choice, 0] / norms[choice]
+    ws_dot = (
+        v_dot[choice] / norms[choice] - vectors[choice, 0] * norm_rates[choice] / norms[choice] ** 2
+    )
+    for i in range(M):
+        c[i], c_dot[i] = 0.0, 0.0
     for r in range(K):
-        c[UNACTUATED[r]] = w[r] / ws
-        c_dot[UNACTUATED[r]] = (w_dot[r] * ws - w[r] * ws_dot) / ws**2
-    return c, c_dot, UNACTUATED[choice]
+        w = vectors[r, 0] / norms[r]
+        w_dot = v_dot[r] / norms[r] - vectors[r, 0] * norm_rates[r] / norms[r] ** 2
+        c[UNACTUATED[r]] = w / ws
+        c_dot[UNACTUATED[r]] = (w_dot * ws - w * ws_dot) / ws**2
+    return UNACTUATED[choice]
+
+
+@njit(cache=True, error_model="numpy")
+def modified_into(q, qd, u, u_dot, par, work, out):
+    """Eq. (3.41) as Eqs. (3.11), (2.14) and Eq. (2.15) solved for mu: out <- the efforts (N,)."""
+    g = matrix(work, AT_GAMMA, M, M)
+    gd = matrix(work, AT_GAMMA_DOT, M, M)
+    mm = matrix(work, AT_MASS, M, M)
+    b = vector(work, AT_BIAS, M)
+    square = matrix(work, AT_SQUARE, M, M)
+    qdd = vector(work, AT_ACC, M)
+    rows = vector(work, AT_ROWS, M)
+    extra = vector(work, AT_GAMMA_DDOT_QD, M)
+    mass_rate = matrix(work, AT_MASS_DOT, M, M)
+    bias_rate = vector(work, AT_BIAS_DOT, M)
+    qddd = vector(work, AT_JERK, M)
+    rates = vector(work, AT_RATES, M)
+    replaced = vector(work, AT_REPLACED, M)
+    c = vector(work, AT_C, M)
+    c_dot = vector(work, AT_C_DOT, M)
+    dynamics(q, qd, par, g, gd, mm, b)
+    matvec(gd, qd, qdd)
+    lifted_solve(g, u, square, qdd)
+    dynamics_rates(q, qd, qdd, par, extra, mass_rate, bias_rate)
+    matvec(gd, qdd, qddd)
+    for i in range(M):
+        qddd[i] = 2.0 * qddd[i] + extra[i]
+    lifted_solve(g, u_dot, square, qddd)
+    s = combination(g, gd, work, c, c_dot)
+    matvec(mm, qdd, rows)
+    matvec(mm, qddd, rates)
+    matvec(mass_rate, qdd, replaced)
+    for i in range(M):
+        rows[i] += b[i]
+        rates[i] = rates[i] + replaced[i] + bias_rate[i]
+    for j in range(K):  # (A^T-dot c + A^T c-dot)'s first K entries; the others are zero
+        t = 0.0
+        for i in range(M):
+            t += g[j, i] * c_dot[i]
+        for i in range(M):
+            t += gd[j, i] * c[i]
+        replaced[j] = t
+    value = 0.0
+    for i in range(M):
+        value += c[i] * rates[i] + c_dot[i] * rows[i]
+    actuated_efforts(g, rows, s, replaced, value, work, out)
+
+
+@njit(cache=True, error_model="numpy")
+def distance_into(q, work):
+    """The singularity distance (rpr_mechanism.mechanism.singularity_distance)."""
+    if HAS_LINES:
+        points = vector(work, AT_POINTS, 3 * LINKS)
+        frame_positions(q, points)
+        a, b, c, d = 3 * LINES[0], 3 * LINES[1], 3 * LINES[2], 3 * LINES[3]
+        u0, u1, u2 = points[b] - points[a], points[b + 1] - points[a + 1], points[b + 2]
+        v0, v1, v2 = points[d] - points[c], points[d + 1] - points[c + 1], points[d + 2]
+        u2 -= points[a + 2]
+        v2 -= points[c + 2]
+        cross = np.sqrt(
+            (u1 * v2 - u2 * v1) ** 2 + (u2 * v0 - u0 * v2) ** 2 + (u0 * v1 - u1 * v0) ** 2
+        )
+        angle = np.arctan2(cross, u0 * v0 + u1 * v1 + u2 * v2)
+        return min(angle, np.pi - angle)
+    g = matrix(work, AT_GAMMA, M, M)
+    unit = matrix(work, AT_UNIT, K, K)
+    unit_dot = matrix(work, AT_UNIT_DOT, K, K)
+    norms = vector(work, AT_NORMS, K)
+    norm_rates = vector(work, AT_NORM_RATES, K)
+    products = matrix(work, AT_GRAM, K, K)
+    closure_gamma(q, vector(work, AT_PHI, K), g)
+    unit_rows(g, g, unit, unit_dot, norms, norm_rates)
+    gram(unit, unit, products)
+    return np.sqrt(max(eigen(products, work)[0][0], 0.0))
+
+
+@njit(cache=True, error_model="numpy")
+def forward_one(q, qd, efforts, par):
+    work, qdd, lam = np.empty(WORK), np.empty(M), np.empty(K)
+    forward_into(q, qd, efforts, par, work, qdd, lam)
+    return qdd, lam
+
+
+@njit(cache=True, error_model="numpy")
+def rk4_one(q, qd, efforts, par, dt):
+    work, q_next, qd_next = np.empty(WORK), np.empty(M), np.empty(M)
+    ok = rk4_into(q, qd, efforts, par, dt, work, q_next, qd_next)
+    return q_next, qd_next, ok
+
+
+@njit(cache=True, error_model="numpy")
+def regular_one(q, qd, u, par):
+    work, out = np.empty(WORK), np.empty(N)
+    regular_into(q, qd, u, par, work, out)
+    return out
 
 
 @njit(cache=True, error_model="numpy")
 def modified_one(q, qd, u, u_dot, par):
-    """Eq. (3.41) as Eqs. (3.11), (2.14) and Eq. (2.15) solved for mu: the efforts (N,)."""
-    g = gamma_matrix(q)
-    gd = gamma_dot_matrix(q, qd)
-    qdd = lifted_solve(g, matvec(gd, qd), u)
-    jerk_bias = 2.0 * matvec(gd, qdd)
-    extra = np.empty(M)
-    gamma_ddot_qd(q, qd, qdd, extra)
-    qddd = lifted_solve(g, jerk_bias + extra, u_dot)
-    c, c_dot, s = combination(g, gd)
-    a_t = actuation_transpose(g)
-    mm = mass_matrix(q, par)
-    rows = matvec(mm, qdd) + bias_vector(q, qd, par)
-    mass_rate = np.empty(M * M)
-    mass_dot(q, qd, par, mass_rate)
-    bias_rate = np.empty(M)
-    bias_dot(q, qd, qdd, par, bias_rate)
-    rates = matvec(mm, qddd) + matvec(mass_rate.reshape((M, M)), qdd) + bias_rate
-    replaced = np.zeros(M)
-    for j in range(M):
-        for i in range(M):
-            replaced[j] += a_t[i, j] * c_dot[i]
-        if j < K:
-            for i in range(M):
-                replaced[j] += gd[j, i] * c[i]
-    value = 0.0
-    for i in range(M):
-        value += c[i] * rates[i] + c_dot[i] * rows[i]
-    for j in range(M):
-        a_t[s, j] = replaced[j]
-    rows[s] = value
-    return solve(a_t, rows)[K:].copy()
+    work, out = np.empty(WORK), np.empty(N)
+    modified_into(q, qd, u, u_dot, par, work, out)
+    return out
 
 
 @njit(cache=True, error_model="numpy")
 def distance_one(q):
-    """The singularity distance (rpr_mechanism.mechanism.singularity_distance)."""
-    if HAS_LINES:
-        points = np.empty(3 * LINKS)
-        frame_positions(q, points)
-        u = points[3 * LINES[1] : 3 * LINES[1] + 3] - points[3 * LINES[0] : 3 * LINES[0] + 3]
-        v = points[3 * LINES[3] : 3 * LINES[3] + 3] - points[3 * LINES[2] : 3 * LINES[2] + 3]
-        cross = np.sqrt(
-            (u[1] * v[2] - u[2] * v[1]) ** 2
-            + (u[2] * v[0] - u[0] * v[2]) ** 2
-            + (u[0] * v[1] - u[1] * v[0]) ** 2
-        )
-        angle = np.arctan2(cross, u[0] * v[0] + u[1] * v[1] + u[2] * v[2])
-        return min(angle, np.pi - angle)
-    g = gamma_matrix(q)
-    unit = unit_rows(g, g)[0]
-    return np.sqrt(max(eigen(gram(unit, unit))[0][0], 0.0))
+    return distance_into(q, np.empty(WORK))
 
 
 @njit(cache=True, error_model="numpy")
@@ -402,32 +526,37 @@ def row(par, i):
 
 @njit(cache=True, error_model="numpy")
 def forward_batch(q, qd, efforts, par, qdd, lam):
+    work = np.empty(WORK)
     for i in range(q.shape[0]):
-        qdd[i], lam[i] = forward_one(q[i], qd[i], efforts[i], row(par, i))
+        forward_into(q[i], qd[i], efforts[i], row(par, i), work, qdd[i], lam[i])
 
 
 @njit(cache=True, error_model="numpy")
 def rk4_batch(q, qd, efforts, par, dt, q_next, qd_next, ok):
+    work = np.empty(WORK)
     for i in range(q.shape[0]):
-        q_next[i], qd_next[i], ok[i] = rk4_one(q[i], qd[i], efforts[i], row(par, i), dt)
+        ok[i] = rk4_into(q[i], qd[i], efforts[i], row(par, i), dt, work, q_next[i], qd_next[i])
 
 
 @njit(cache=True, error_model="numpy")
 def regular_batch(q, qd, u, par, out):
+    work = np.empty(WORK)
     for i in range(q.shape[0]):
-        out[i] = regular_one(q[i], qd[i], u[i], row(par, i))
+        regular_into(q[i], qd[i], u[i], row(par, i), work, out[i])
 
 
 @njit(cache=True, error_model="numpy")
 def modified_batch(q, qd, u, u_dot, par, out):
+    work = np.empty(WORK)
     for i in range(q.shape[0]):
-        out[i] = modified_one(q[i], qd[i], u[i], u_dot[i], row(par, i))
+        modified_into(q[i], qd[i], u[i], u_dot[i], row(par, i), work, out[i])
 
 
 @njit(cache=True, error_model="numpy")
 def distance_batch(q, out):
+    work = np.empty(WORK)
     for i in range(q.shape[0]):
-        out[i] = distance_one(q[i])
+        out[i] = distance_into(q[i], work)
 '''
 
 
@@ -439,13 +568,64 @@ def compiled_path(mechanism: Mechanism) -> Path:
     return cache_directory() / "compiled" / f"{stem}.py"
 
 
+def _work_layout(m: int, k: int, links: int) -> list[str]:
+    """The offsets of the named work arrays in one flat work vector (``AT_*``, ``WORK``)."""
+    sizes = {
+        "GAMMA": m * m,
+        "GAMMA_DOT": m * m,
+        "MASS": m * m,
+        "BIAS": m,
+        "SYSTEM": (m + k) ** 2,
+        "RHS": m + k,
+        "ACC": m,
+        "LAM": k,
+        "STAGE_Q": m,
+        "STAGE_QD": m,
+        "SUM_Q": m,
+        "SUM_QD": m,
+        "PHI": k,
+        "JACOBIAN": k * k,
+        "STEP": k,
+        "SQUARE": m * m,
+        "ROWS": m,
+        "GAMMA_DDOT_QD": m,
+        "MASS_DOT": m * m,
+        "BIAS_DOT": m,
+        "JERK": m,
+        "RATES": m,
+        "REPLACED": m,
+        "C": m,
+        "C_DOT": m,
+        "UNIT": k * k,
+        "UNIT_DOT": k * k,
+        "NORMS": k,
+        "NORM_RATES": k,
+        "GRAM": k * k,
+        "GRAM_DOT": k * k,
+        "V_DOT": k,
+        "EIGEN_A": k * k,
+        "EIGEN_V": k * k,
+        "EIGEN_VALUES": k,
+        "POINTS": 3 * links,
+    }
+    lines, at = [], 0
+    for name, size in sizes.items():
+        lines.append(f"AT_{name} = {at}")
+        at += size
+    return [*lines, f"WORK = {at}"]
+
+
 def _header(mechanism: Mechanism) -> str:
     key = f"{mechanism.description.digest}-v{ENGINE_VERSION}-c{COMPILED_VERSION}"
     return f"# rpr_mechanism compiled kernels {key}"
 
 
 def _source(mechanism: Mechanism) -> str:
-    from rpr_mechanism.derivation import KERNELS, array_kernel_source  # sympy: only to build
+    from rpr_mechanism.derivation import (  # sympy: only to build
+        FUSED_KERNELS,
+        KERNELS,
+        array_kernel_source,
+    )
 
     kernels = array_kernel_source(mechanism.tree, mechanism.home, _header(mechanism))
     lines = mechanism.description.singularity_angle
@@ -466,9 +646,13 @@ def _source(mechanism: Mechanism) -> str:
         f"ON, OFF = np.array({list(on)}), np.array({list(off)})",
         f"PREFERRED, ROW_TIE = {preferred}, {ROW_TIE!r}",
         f"HAS_LINES, LINES = {lines is not None}, np.array({ends})",
+        *_work_layout(m, m - n, len(links)),
         "",
     ]
-    jitted = [f'{name} = njit(cache=True, error_model="numpy")({name})' for name in KERNELS]
+    jitted = [
+        f'{name} = njit(cache=True, error_model="numpy")({name})'
+        for name in [*KERNELS, *FUSED_KERNELS]
+    ]
     algorithms = _ALGORITHMS.format(tolerance=POSITION_TOLERANCE, iterations=ITERATIONS)
     return "\n".join([kernels, *constants, *jitted, algorithms])
 

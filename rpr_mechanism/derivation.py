@@ -27,7 +27,14 @@ from sympy.printing.pycode import PythonCodePrinter
 from rpr_mechanism.errors import DescriptionError
 from rpr_mechanism.planar import PlanarTree
 
-__all__ = ["BODY_PARAMETERS", "KERNELS", "array_kernel_source", "closure_rows", "kernel_source"]
+__all__ = [
+    "BODY_PARAMETERS",
+    "FUSED_KERNELS",
+    "KERNELS",
+    "array_kernel_source",
+    "closure_rows",
+    "kernel_source",
+]
 
 BODY_PARAMETERS = ("mass", "centre_u", "centre_v", "inertia")
 """A body's four inertial parameters, in the parameter vector's order [kg, m, m, kg m^2]."""
@@ -46,6 +53,17 @@ KERNELS = {  # the order of rpr_mechanism.kernels.KERNEL_NAMES
     "frame_positions": ("q",),
 }
 """Each generated kernel and the vectors it takes."""
+
+FUSED_KERNELS = {
+    "closure_gamma": (("q",), ("closure", "gamma")),
+    "dynamics": (("q", "qd", "par"), ("gamma", "gamma_dot", "mass", "bias")),
+    "dynamics_rates": (("q", "qd", "qdd", "par"), ("gamma_ddot_qd", "mass_dot", "bias_dot")),
+}
+"""The compiled module's kernels of several outputs, one elimination of common subexpressions
+(the sines and cosines computed once): each name's vectors, then the kernels it evaluates."""
+
+_MATRICES = ("gamma", "gamma_dot", "mass", "mass_dot")
+"""The kernels whose outputs are (m, m) matrices (written ``out[i, j]`` by fused kernels)."""
 
 CONSTANT_TOLERANCE = 1e-13
 """Constants of the description smaller than this are exact zeros (rounding of rpy rotations)."""
@@ -199,9 +217,15 @@ def array_kernel_source(tree: PlanarTree, home: np.ndarray, header: str) -> str:
 
     Each kernel ``name(q, [qd, qdd,] [par,] out)`` reads the components of its vectors (1-D
     float arrays) and writes its outputs' entries into ``out`` (1-D, row-major for matrices);
-    ``cos`` and ``sin`` are :mod:`math`'s, imported by the module.  ``header`` is the first line.
+    each of :data:`FUSED_KERNELS` ``name(vectors..., outputs...)`` writes its kernels' outputs,
+    (m, m) arrays for matrices and 1-D ones for vectors.  ``cos`` and ``sin`` are :mod:`math`'s,
+    imported by the module.  ``header`` is the first line.
     """
-    return _module(_outputs(tree, home), header, array_style=True)
+    derived = _outputs(tree, home)
+    lines = [_module(derived, header, array_style=True)]
+    for name, (arguments, kernels) in FUSED_KERNELS.items():
+        lines += _fused_function(name, arguments, kernels, *derived)
+    return "\n".join(lines) + "\n"
 
 
 def _outputs(tree: PlanarTree, home: np.ndarray) -> tuple[dict, dict[str, list[sp.Expr]]]:
@@ -286,6 +310,28 @@ def _function(
         lines += [f"    out[{i}] = {printer.doprint(e)}" for i, e in enumerate(reduced)]
     else:
         lines.append(f"    return ({', '.join(printer.doprint(e) for e in reduced)},)")
+    lines.append("")
+    return lines
+
+
+def _fused_function(
+    name: str, arguments: tuple[str, ...], kernels: tuple[str, ...], vectors: dict, outputs: dict
+) -> list[str]:
+    printer = _Printer()
+    m = len(vectors["q"])
+    lines = [f"def {name}({', '.join(arguments + kernels)}):"]
+    for argument in arguments:
+        lines += [f"    {s} = {argument}[{i}]" for i, s in enumerate(vectors[argument])]
+    expressions = [sp.sympify(e) for kernel in kernels for e in outputs[kernel]]
+    replacements, reduced = sp.cse(expressions, symbols=sp.numbered_symbols("x"))
+    for symbol, expression in replacements:
+        lines.append(f"    {symbol} = {printer.doprint(expression)}")
+    done = 0
+    for kernel in kernels:
+        for i in range(len(outputs[kernel])):
+            where = f"{i // m}, {i % m}" if kernel in _MATRICES else f"{i}"
+            lines.append(f"    {kernel}[{where}] = {printer.doprint(reduced[done + i])}")
+        done += len(outputs[kernel])
     lines.append("")
     return lines
 
