@@ -189,7 +189,7 @@ def forward_into(q, qd, efforts, par, work, qdd, lam):
     b = vector(work, AT_BIAS, M)
     system = matrix(work, AT_SYSTEM, M + K, M + K)
     rhs = vector(work, AT_RHS, M + K)
-    dynamics(q, qd, par, g, gd, mm, b)
+    forward_terms(q, qd, par, g, gd, mm, b)
     for i in range(M):
         for j in range(M):
             system[i, j] = mm[i, j]
@@ -462,13 +462,9 @@ def modified_into(q, qd, u, u_dot, par, work, out):
 def distance_into(q, work):
     """The singularity distance (rpr_mechanism.mechanism.singularity_distance)."""
     if HAS_LINES:
-        points = vector(work, AT_POINTS, 3 * LINKS)
-        frame_positions(q, points)
-        a, b, c, d = 3 * LINES[0], 3 * LINES[1], 3 * LINES[2], 3 * LINES[3]
-        u0, u1, u2 = points[b] - points[a], points[b + 1] - points[a + 1], points[b + 2]
-        v0, v1, v2 = points[d] - points[c], points[d + 1] - points[c + 1], points[d + 2]
-        u2 -= points[a + 2]
-        v2 -= points[c + 2]
+        lines = vector(work, AT_LINES, 6)
+        singularity_lines(q, lines)
+        u0, u1, u2, v0, v1, v2 = lines[0], lines[1], lines[2], lines[3], lines[4], lines[5]
         cross = np.sqrt(
             (u1 * v2 - u2 * v1) ** 2 + (u2 * v0 - u0 * v2) ** 2 + (u0 * v1 - u1 * v0) ** 2
         )
@@ -568,7 +564,7 @@ def compiled_path(mechanism: Mechanism) -> Path:
     return cache_directory() / "compiled" / f"{stem}.py"
 
 
-def _work_layout(m: int, k: int, links: int) -> list[str]:
+def _work_layout(m: int, k: int) -> list[str]:
     """The offsets of the named work arrays in one flat work vector (``AT_*``, ``WORK``)."""
     sizes = {
         "GAMMA": m * m,
@@ -606,7 +602,7 @@ def _work_layout(m: int, k: int, links: int) -> list[str]:
         "EIGEN_A": k * k,
         "EIGEN_V": k * k,
         "EIGEN_VALUES": k,
-        "POINTS": 3 * links,
+        "LINES": 6,
     }
     lines, at = [], 0
     for name, size in sizes.items():
@@ -628,9 +624,6 @@ def _source(mechanism: Mechanism) -> str:
     )
 
     kernels = array_kernel_source(mechanism.tree, mechanism.home, _header(mechanism))
-    lines = mechanism.description.singularity_angle
-    links = list(mechanism.description.links)
-    ends = [links.index(f) for pair in lines for f in pair] if lines is not None else [0] * 4
     preferred = (
         -1 if mechanism.singular_row is None else mechanism.unactuated.index(mechanism.singular_row)
     )
@@ -640,13 +633,13 @@ def _source(mechanism: Mechanism) -> str:
         "import numpy as np",
         "from numba import njit",
         "",
-        f"M, K, N, LINKS = {m}, {m - n}, {n}, {len(links)}",
+        f"M, K, N = {m}, {m - n}, {n}",
         f"ACTUATED = np.array({list(mechanism.actuated)})",
         f"UNACTUATED = np.array({list(mechanism.unactuated)})",
         f"ON, OFF = np.array({list(on)}), np.array({list(off)})",
         f"PREFERRED, ROW_TIE = {preferred}, {ROW_TIE!r}",
-        f"HAS_LINES, LINES = {lines is not None}, np.array({ends})",
-        *_work_layout(m, m - n, len(links)),
+        f"HAS_LINES = {mechanism.description.singularity_angle is not None}",
+        *_work_layout(m, m - n),
         "",
     ]
     jitted = [

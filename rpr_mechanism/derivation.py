@@ -56,14 +56,19 @@ KERNELS = {  # the order of rpr_mechanism.kernels.KERNEL_NAMES
 
 FUSED_KERNELS = {
     "closure_gamma": (("q",), ("closure", "gamma")),
+    "forward_terms": (("q", "qd", "par"), ("gamma_closure", "gamma_dot_closure", "mass", "bias")),
     "dynamics": (("q", "qd", "par"), ("gamma", "gamma_dot", "mass", "bias")),
     "dynamics_rates": (("q", "qd", "qdd", "par"), ("gamma_ddot_qd", "mass_dot", "bias_dot")),
+    "singularity_lines": (("q",), ("singularity_lines",)),
 }
 """The compiled module's kernels of several outputs, one elimination of common subexpressions
-(the sines and cosines computed once): each name's vectors, then the kernels it evaluates."""
+(the sines and cosines computed once): each name's vectors, then the kernels it evaluates.
+``gamma_closure`` and ``gamma_dot_closure`` are the first k rows (Gamma^G) of Gamma and Gamma-dot;
+``singularity_lines`` the two lines of ``singularity_angle``, f2 - f1 and f4 - f3 (6,) [m],
+zeros without it."""
 
-_MATRICES = ("gamma", "gamma_dot", "mass", "mass_dot")
-"""The kernels whose outputs are (m, m) matrices (written ``out[i, j]`` by fused kernels)."""
+_MATRICES = ("gamma", "gamma_dot", "gamma_closure", "gamma_dot_closure", "mass", "mass_dot")
+"""The kernels whose outputs are matrices of m columns (written ``out[i, j]`` by fused kernels)."""
 
 CONSTANT_TOLERANCE = 1e-13
 """Constants of the description smaller than this are exact zeros (rounding of rpy rotations)."""
@@ -257,11 +262,21 @@ def _outputs(tree: PlanarTree, home: np.ndarray) -> tuple[dict, dict[str, list[s
         point = u * _constants(tree.basis[0]) + v * _constants(tree.basis[1])
         point += tree.frames[name].normal_offset * _constants(tree.normal)
         positions += list(point)
+    lines = [sp.Integer(0)] * 6
+    if tree.description.singularity_angle is not None:
+        at = {name: 3 * i for i, name in enumerate(tree.description.links)}
+        lines = [
+            positions[at[end] + c] - positions[at[start] + c]
+            for start, end in tree.description.singularity_angle
+            for c in range(3)
+        ]
     outputs = {
         "closure": list(phi),
         "task": task,
         "gamma": list(gamma),
         "gamma_dot": list(gamma_dot),
+        "gamma_closure": list(gamma[: len(phi), :]),
+        "gamma_dot_closure": list(gamma_dot[: len(phi), :]),
         "gamma_ddot_qd": list(gamma_ddot_qd),
         "mass": list(mass),
         "mass_dot": list(mass_dot),
@@ -269,6 +284,7 @@ def _outputs(tree: PlanarTree, home: np.ndarray) -> tuple[dict, dict[str, list[s
         "bias_dot": list(bias_dot),
         "potential": [potential],
         "frame_positions": positions,
+        "singularity_lines": lines,
     }
     return {"q": q, "qd": qd, "qdd": qdd, "par": par}, outputs
 
