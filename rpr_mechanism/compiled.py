@@ -483,39 +483,6 @@ def distance_into(q, work):
 
 
 @njit(cache=True, error_model="numpy")
-def forward_one(q, qd, efforts, par):
-    work, qdd, lam = np.empty(WORK), np.empty(M), np.empty(K)
-    forward_into(q, qd, efforts, par, work, qdd, lam)
-    return qdd, lam
-
-
-@njit(cache=True, error_model="numpy")
-def rk4_one(q, qd, efforts, par, dt):
-    work, q_next, qd_next = np.empty(WORK), np.empty(M), np.empty(M)
-    ok = rk4_into(q, qd, efforts, par, dt, work, q_next, qd_next)
-    return q_next, qd_next, ok
-
-
-@njit(cache=True, error_model="numpy")
-def regular_one(q, qd, u, par):
-    work, out = np.empty(WORK), np.empty(N)
-    regular_into(q, qd, u, par, work, out)
-    return out
-
-
-@njit(cache=True, error_model="numpy")
-def modified_one(q, qd, u, u_dot, par):
-    work, out = np.empty(WORK), np.empty(N)
-    modified_into(q, qd, u, u_dot, par, work, out)
-    return out
-
-
-@njit(cache=True, error_model="numpy")
-def distance_one(q):
-    return distance_into(q, np.empty(WORK))
-
-
-@njit(cache=True, error_model="numpy")
 def row(par, i):
     return par[i] if par.shape[0] > 1 else par[0]
 
@@ -663,11 +630,12 @@ def _warm_up(module: ModuleType, mechanism: Mechanism) -> None:
     m, n = len(mechanism.joint_names), len(mechanism.task_names)
     q, qd, tasks = mechanism.home.copy(), np.zeros(m), np.zeros(n)
     par = np.ascontiguousarray(np.atleast_2d(mechanism.parameters)[0])
-    module.forward_one(q, qd, tasks, par)
-    module.rk4_one(q, qd, tasks, par, 1e-3)
-    module.regular_one(q, qd, tasks, par)
-    module.modified_one(q, qd, tasks, tasks, par)
-    module.distance_one(q)
+    work = np.empty(module.WORK)
+    module.forward_into(q, qd, tasks, par, work, np.empty(m), np.empty(m - n))
+    module.rk4_into(q, qd, tasks, par, 1e-3, work, np.empty(m), np.empty(m))
+    module.regular_into(q, qd, tasks, par, work, np.empty(n))
+    module.modified_into(q, qd, tasks, tasks, par, work, np.empty(n))
+    module.distance_into(q, work)
     qs, qds, ts, pars = q[None], qd[None], tasks[None], par[None]
     module.forward_batch(qs, qds, ts, pars, np.empty((1, m)), np.empty((1, m - n)))
     module.rk4_batch(
@@ -736,6 +704,10 @@ class CompiledMechanism:
         m = len(mechanism.joint_names)
         self._sizes = (m, len(mechanism.task_names))
 
+    def _work(self) -> np.ndarray:
+        """A work vector for one state (a new one a call: the methods may run in threads)."""
+        return np.empty(self._module.WORK)
+
     def _one_parameters(self) -> np.ndarray:
         if self._parameters.shape[0] != 1:
             raise ValueError("one state needs one model: the mechanism carries a stack of them")
@@ -759,11 +731,15 @@ class CompiledMechanism:
         self, q: np.ndarray, qd: np.ndarray, efforts: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """Eq. (2.7) with Gamma^G qdd = -Gamma-dot^G qd: qdd (..., m), lambda (..., k)."""
-        q, qd, efforts = (np.asarray(v, dtype=float) for v in (q, qd, efforts))
-        if q.ndim == 1:
-            return self._module.forward_one(q, qd, efforts, self._one_parameters())
-        q, qd, efforts = self._batch(q, qd, efforts)
+        q, qd, efforts = (np.ascontiguousarray(v, dtype=float) for v in (q, qd, efforts))
         m, n = self._sizes
+        if q.ndim == 1:
+            qdd, lam = np.empty(m), np.empty(m - n)
+            self._module.forward_into(
+                q, qd, efforts, self._one_parameters(), self._work(), qdd, lam
+            )
+            return qdd, lam
+        q, qd, efforts = self._batch(q, qd, efforts)
         qdd, lam = np.empty((len(q), m)), np.empty((len(q), m - n))
         self._module.forward_batch(q, qd, efforts, self._parameters, qdd, lam)
         return qdd, lam
@@ -776,12 +752,12 @@ class CompiledMechanism:
         Returns the new (q, qd), (..., m) each.  Raises :class:`KinematicsError` when the loop
         of a state does not close (as :func:`rpr_mechanism.kinematics.project_onto_closure`).
         """
-        q, qd, efforts = (np.asarray(v, dtype=float) for v in (q, qd, efforts))
+        q, qd, efforts = (np.ascontiguousarray(v, dtype=float) for v in (q, qd, efforts))
         if q.ndim == 1:
-            q_next, qd_next, ok = self._module.rk4_one(
-                q, qd, efforts, self._one_parameters(), float(dt)
+            q_next, qd_next = np.empty_like(q), np.empty_like(q)
+            failed = not self._module.rk4_into(
+                q, qd, efforts, self._one_parameters(), float(dt), self._work(), q_next, qd_next
             )
-            failed = not ok
         else:
             q, qd, efforts = self._batch(q, qd, efforts)
             q_next, qd_next = np.empty_like(q), np.empty_like(q)
@@ -797,9 +773,11 @@ class CompiledMechanism:
 
     def regular_law_efforts(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Eq. (3.18): T = M*^P u + B*, (..., n) in ``name_mot`` order."""
-        q, qd, u = (np.asarray(v, dtype=float) for v in (q, qd, u))
+        q, qd, u = (np.ascontiguousarray(v, dtype=float) for v in (q, qd, u))
         if q.ndim == 1:
-            return self._module.regular_one(q, qd, u, self._one_parameters())
+            out = np.empty(self._sizes[1])
+            self._module.regular_into(q, qd, u, self._one_parameters(), self._work(), out)
+            return out
         q, qd, u = self._batch(q, qd, u)
         out = np.empty((len(q), self._sizes[1]))
         self._module.regular_batch(q, qd, u, self._parameters, out)
@@ -809,9 +787,11 @@ class CompiledMechanism:
         self, q: np.ndarray, qd: np.ndarray, u: np.ndarray, u_dot: np.ndarray
     ) -> np.ndarray:
         """Eq. (3.41): T = N*^P u-dot + M*^P u + B*, (..., n) in ``name_mot`` order."""
-        q, qd, u, u_dot = (np.asarray(v, dtype=float) for v in (q, qd, u, u_dot))
+        q, qd, u, u_dot = (np.ascontiguousarray(v, dtype=float) for v in (q, qd, u, u_dot))
         if q.ndim == 1:
-            return self._module.modified_one(q, qd, u, u_dot, self._one_parameters())
+            out = np.empty(self._sizes[1])
+            self._module.modified_into(q, qd, u, u_dot, self._one_parameters(), self._work(), out)
+            return out
         q, qd, u, u_dot = self._batch(q, qd, u, u_dot)
         out = np.empty((len(q), self._sizes[1]))
         self._module.modified_batch(q, qd, u, u_dot, self._parameters, out)
@@ -819,10 +799,9 @@ class CompiledMechanism:
 
     def singularity_distance(self, q: np.ndarray) -> float | np.ndarray:
         """The distance to the drive singularity [rad or 1], a float or (N,)."""
-        q = np.asarray(q, dtype=float)
+        q = np.ascontiguousarray(q, dtype=float)
         if q.ndim == 1:
-            return self._module.distance_one(q)
-        q = np.ascontiguousarray(q)
+            return self._module.distance_into(q, self._work())
         out = np.empty(len(q))
         self._module.distance_batch(q, out)
         return out

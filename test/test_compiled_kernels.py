@@ -174,7 +174,7 @@ def test_machine_code_that_does_not_load_is_built_again(
     a_cache_copy(cache, tmp_path / "cache")
     monkeypatch.setenv("RPR_CACHE_DIR", str(tmp_path / "cache"))
     path = compiled_path(shipped)
-    damaged = list((path.parent / "__pycache__").glob(f"{path.stem}.forward_one-*.nbc"))
+    damaged = list((path.parent / "__pycache__").glob(f"{path.stem}.forward_into-*.nbc"))
     assert damaged
     for file in damaged:
         file.write_bytes(b"not numba's")
