@@ -7,19 +7,24 @@ modified law's efforts (Eq. 3.41) and the singularity distance, each for one sta
 (m,)) and for a batch (N, m), the batch a loop over runs in compiled code.  They compute what
 :mod:`rpr_mechanism.mechanism` and :func:`rpr_mechanism.kinematics.project_onto_closure`
 compute (the numpy reference of the tests), with these differences of method, equal to
-rounding: the linear solves (m + k unknowns at most) by Gaussian elimination with partial
-pivoting, the eigenvectors of Eq. (2.9)'s Gram matrix by cyclic Jacobi rotations, and the
-unitless singularity distance as the square root of that matrix's smallest eigenvalue.
+rounding: the saddle system of the forward dynamics by Gaussian elimination without pivoting
+(its pivots are never zero, see ``solve_saddle``), the other linear solves with partial
+pivoting, A^T mu = rows (Eq. 2.8) through the K unactuated rows (K x K) and the actuated rows,
+the eigenvectors of Eq. (2.9)'s Gram matrix by cyclic Jacobi rotations, and the unitless
+singularity distance as the square root of that matrix's smallest eigenvalue.
 
 The kernels are written as arrays in, arrays out
-(:func:`rpr_mechanism.derivation.array_kernel_source`) and joined with the algorithms and the
-mechanism's indices into one Python module per description, in ``compiled/`` of
-:func:`rpr_mechanism.kernels.cache_directory`; numba keeps its machine code beside it
-(``__pycache__``).  The module's name and first line carry the description's SHA-256, the
-engine's and this module's versions, so a changed description builds anew; a module or a
-machine-code file that does not load is built again rather than trusted.  The first use of a
-description builds it (a progress line on stderr); a process builds or loads each description
-once.
+(:func:`rpr_mechanism.derivation.array_kernel_source`, the kernels that serve one algorithm
+fused into one function so that their sines and cosines are computed once) and joined with
+the algorithms and the mechanism's indices into one Python module per description, in
+``compiled/`` of :func:`rpr_mechanism.kernels.cache_directory`; numba keeps its machine code
+beside it (``__pycache__``).  Every intermediate of an algorithm lives in one flat work vector
+(``WORK`` floats, the views ``AT_*`` of it): a batch allocates it once, a call for one state
+once, so no run of a batch touches the heap.  The module's name and first line carry the
+description's SHA-256, the engine's and this module's versions, so a changed description
+builds anew; a module or a machine-code file that does not load is built again rather than
+trusted.  The first use of a description builds it (a progress line on stderr); a process
+builds or loads each description once.
 """
 
 from __future__ import annotations
