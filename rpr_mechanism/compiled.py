@@ -18,13 +18,13 @@ The kernels are written as arrays in, arrays out
 fused into one function so that their sines and cosines are computed once) and joined with
 the algorithms and the mechanism's indices into one Python module per description, in
 ``compiled/`` of :func:`rpr_mechanism.kernels.cache_directory`; numba keeps its machine code
-beside it (``__pycache__``).  Every intermediate of an algorithm lives in one flat work vector
-(``WORK`` floats, the views ``AT_*`` of it): a batch allocates it once, a call for one state
-once, so no run of a batch touches the heap.  The module's name and first line carry the
-description's SHA-256, the engine's and this module's versions, so a changed description
-builds anew; a module or a machine-code file that does not load is built again rather than
-trusted.  The first use of a description builds it (a progress line on stderr); a process
-builds or loads each description once.
+beside it (``__pycache__``).  Every intermediate of an algorithm lives in one work matrix
+(shape ``WORK``; the rows ``AT_*`` of each, views taken by slicing): a batch allocates it
+once, a call for one state once, so no run of a batch touches the heap.  The module's name
+and first line carry the description's SHA-256, the engine's and this module's versions, so
+a changed description builds anew; a module or a machine-code file that does not load is
+built again rather than trusted.  The first use of a description builds it (a progress line
+on stderr); a process builds or loads each description once.
 """
 
 from __future__ import annotations
@@ -48,6 +48,38 @@ __all__ = ["COMPILED_VERSION", "CompiledMechanism", "compile_mechanism", "compil
 COMPILED_VERSION = "4"
 """This module's version: part of every compiled module's key, raised when the algorithms change."""
 
+_SOLVE = '''
+@njit(cache=True, error_model="numpy", inline="always")
+def {name}(a, b):
+    """b <- x of a x = b ({size} unknowns): Gaussian elimination, partial pivoting (a overwritten).
+
+    The size a constant of the module, so that the compiler unrolls the loops.
+    """
+    for c in range({size}):
+        p = c
+        for r in range(c + 1, {size}):
+            if abs(a[r, c]) > abs(a[p, c]):
+                p = r
+        if p != c:
+            for j in range(c, {size}):
+                a[c, j], a[p, j] = a[p, j], a[c, j]
+            b[c], b[p] = b[p], b[c]
+        inverse = 1.0 / a[c, c]
+        for r in range(c + 1, {size}):
+            f = a[r, c] * inverse
+            for j in range(c + 1, {size}):
+                a[r, j] -= f * a[c, j]
+            b[r] -= f * b[c]
+    for r in range({size} - 1, -1, -1):
+        s = b[r]
+        for j in range(r + 1, {size}):
+            s -= a[r, j] * b[j]
+        b[r] = s / a[r, r]
+'''
+"""Gaussian elimination for one size: ``solve_joints`` (M unknowns), ``solve_closure`` (K)."""
+
+_SOLVES = (("solve_joints", "M"), ("solve_closure", "K"))
+
 _ALGORITHMS = '''
 TOLERANCE = {tolerance!r}
 ITERATIONS = {iterations!r}
@@ -55,41 +87,17 @@ ITERATIONS = {iterations!r}
 
 @njit(cache=True, error_model="numpy", inline="always")
 def matrix(work, at, rows, cols):
-    """The (rows, cols) view of work[at:]."""
-    return work[at : at + rows * cols].reshape((rows, cols))
+    """The (rows, cols) view of work's rows from ``at`` (a slice: no reshape, no heap)."""
+    return work[at : at + rows, :cols]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def vector(work, at, size):
-    """The (size,) view of work[at:]."""
-    return work[at : at + size]
+    """The (size,) view of work's row ``at``."""
+    return work[at, :size]
 
 
-@njit(cache=True, error_model="numpy")
-def solve(a, b, n):
-    """b <- x of a x = b (n unknowns): Gaussian elimination, partial pivoting (a overwritten)."""
-    for c in range(n):
-        p = c
-        for r in range(c + 1, n):
-            if abs(a[r, c]) > abs(a[p, c]):
-                p = r
-        if p != c:
-            for j in range(c, n):
-                a[c, j], a[p, j] = a[p, j], a[c, j]
-            b[c], b[p] = b[p], b[c]
-        for r in range(c + 1, n):
-            f = a[r, c] / a[c, c]
-            for j in range(c + 1, n):
-                a[r, j] -= f * a[c, j]
-            b[r] -= f * b[c]
-    for r in range(n - 1, -1, -1):
-        s = b[r]
-        for j in range(r + 1, n):
-            s -= a[r, j] * b[j]
-        b[r] = s / a[r, r]
-
-
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def solve_saddle(a, b):
     """b <- x of a x = b for a = [[M, -Gamma^G^T], [Gamma^G, 0]] (M + K unknowns; a overwritten).
 
@@ -111,23 +119,23 @@ def solve_saddle(a, b):
         b[r] = s / a[r, r]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def matvec(a, x, out):
-    """out <- a x."""
-    for i in range(a.shape[0]):
+    """out <- a x, a (M, M)."""
+    for i in range(M):
         s = 0.0
-        for j in range(a.shape[1]):
+        for j in range(M):
             s += a[i, j] * x[j]
         out[i] = s
 
 
 @njit(cache=True, error_model="numpy")
 def gram(a, b, out):
-    """out <- a b^T."""
-    for i in range(a.shape[0]):
-        for j in range(b.shape[0]):
+    """out <- a b^T, a and b (K, K)."""
+    for i in range(K):
+        for j in range(K):
             s = 0.0
-            for k in range(a.shape[1]):
+            for k in range(K):
                 s += a[i, k] * b[j, k]
             out[i, j] = s
 
@@ -237,7 +245,7 @@ def project(q, qd, work):
             step[i] = phi[i]
             for j in range(K):
                 jac[i, j] = g[i, OFF[j]]
-        solve(jac, step, K)
+        solve_closure(jac, step)
         finite = True
         for j in range(K):
             q[OFF[j]] -= step[j]
@@ -253,7 +261,7 @@ def project(q, qd, work):
         step[i] = s
         for j in range(K):
             jac[i, j] = g[i, OFF[j]]
-    solve(jac, step, K)
+    solve_closure(jac, step)
     for j in range(K):
         qd[OFF[j]] = step[j]
     return True
@@ -291,7 +299,7 @@ def rk4_into(q, qd, efforts, par, dt, work, q_next, qd_next):
     return project(q_next, qd_next, work)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def lifted_solve(g, task_vector, square, x):
     """x <- Gamma^-1 ([0; task_vector] - x) (Eqs. 3.11, 2.14); square: Gamma's copy."""
     for i in range(M):
@@ -300,10 +308,10 @@ def lifted_solve(g, task_vector, square, x):
             square[i, j] = g[i, j]
     for i in range(N):
         x[K + i] += task_vector[i]
-    solve(square, x, M)
+    solve_joints(square, x)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def actuated_efforts(g, rows, s, replaced, value, work, out):
     """out <- the last N entries of mu of A^T mu = rows (Eq. 2.8, A^T = [Gamma^G^T  Z^T]).
 
@@ -318,7 +326,7 @@ def actuated_efforts(g, rows, s, replaced, value, work, out):
         for r in range(K):
             jac[i, r] = replaced[r] if j == s else g[r, j]
         lam[i] = value if j == s else rows[j]
-    solve(jac, lam, K)
+    solve_closure(jac, lam)
     for a in range(N):
         t = rows[ACTUATED[a]]
         for r in range(K):
@@ -537,50 +545,54 @@ def compiled_path(mechanism: Mechanism) -> Path:
 
 
 def _work_layout(m: int, k: int) -> list[str]:
-    """The offsets of the named work arrays in one flat work vector (``AT_*``, ``WORK``)."""
-    sizes = {
-        "GAMMA": m * m,
-        "GAMMA_DOT": m * m,
-        "MASS": m * m,
-        "BIAS": m,
-        "SYSTEM": (m + k) ** 2,
-        "RHS": m + k,
-        "ACC": m,
-        "LAM": k,
-        "STAGE_Q": m,
-        "STAGE_QD": m,
-        "SUM_Q": m,
-        "SUM_QD": m,
-        "PHI": k,
-        "JACOBIAN": k * k,
-        "STEP": k,
-        "SQUARE": m * m,
-        "ROWS": m,
-        "GAMMA_DDOT_QD": m,
-        "MASS_DOT": m * m,
-        "BIAS_DOT": m,
-        "JERK": m,
-        "RATES": m,
-        "REPLACED": m,
-        "C": m,
-        "C_DOT": m,
-        "UNIT": k * k,
-        "UNIT_DOT": k * k,
-        "NORMS": k,
-        "NORM_RATES": k,
-        "GRAM": k * k,
-        "GRAM_DOT": k * k,
-        "V_DOT": k,
-        "EIGEN_A": k * k,
-        "EIGEN_V": k * k,
-        "EIGEN_VALUES": k,
-        "LINES": 6,
+    """The named work arrays as rows of one work matrix: first rows ``AT_*``, shape ``WORK``.
+
+    A matrix of r rows takes r rows, a vector one; the work matrix has M + K columns (at least
+    6), enough for every one.
+    """
+    rows = {
+        "GAMMA": m,
+        "GAMMA_DOT": m,
+        "MASS": m,
+        "BIAS": 1,
+        "SYSTEM": m + k,
+        "RHS": 1,
+        "ACC": 1,
+        "LAM": 1,
+        "STAGE_Q": 1,
+        "STAGE_QD": 1,
+        "SUM_Q": 1,
+        "SUM_QD": 1,
+        "PHI": 1,
+        "JACOBIAN": k,
+        "STEP": 1,
+        "SQUARE": m,
+        "ROWS": 1,
+        "GAMMA_DDOT_QD": 1,
+        "MASS_DOT": m,
+        "BIAS_DOT": 1,
+        "JERK": 1,
+        "RATES": 1,
+        "REPLACED": 1,
+        "C": 1,
+        "C_DOT": 1,
+        "UNIT": k,
+        "UNIT_DOT": k,
+        "NORMS": 1,
+        "NORM_RATES": 1,
+        "GRAM": k,
+        "GRAM_DOT": k,
+        "V_DOT": 1,
+        "EIGEN_A": k,
+        "EIGEN_V": k,
+        "EIGEN_VALUES": 1,
+        "LINES": 1,
     }
     lines, at = [], 0
-    for name, size in sizes.items():
+    for name, count in rows.items():
         lines.append(f"AT_{name} = {at}")
-        at += size
-    return [*lines, f"WORK = {at}"]
+        at += count
+    return [*lines, f"WORK = ({at}, {max(m + k, 6)})"]
 
 
 def _header(mechanism: Mechanism) -> str:
@@ -618,8 +630,9 @@ def _source(mechanism: Mechanism) -> str:
         f'{name} = njit(cache=True, error_model="numpy")({name})'
         for name in [*KERNELS, *FUSED_KERNELS]
     ]
+    solves = [_SOLVE.format(name=name, size=size) for name, size in _SOLVES]
     algorithms = _ALGORITHMS.format(tolerance=POSITION_TOLERANCE, iterations=ITERATIONS)
-    return "\n".join([kernels, *constants, *jitted, algorithms])
+    return "\n".join([kernels, *constants, *jitted, *solves, algorithms])
 
 
 def _import(path: Path) -> ModuleType:
@@ -710,7 +723,7 @@ class CompiledMechanism:
         self._sizes = (m, len(mechanism.task_names))
 
     def _work(self) -> np.ndarray:
-        """A work vector for one state (a new one a call: the methods may run in threads)."""
+        """A work matrix for one state (a new one a call: the methods may run in threads)."""
         return np.empty(self._module.WORK)
 
     def _one_parameters(self) -> np.ndarray:
