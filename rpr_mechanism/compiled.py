@@ -195,25 +195,22 @@ def eigen(matrix_in, work):
 
 @njit(cache=True, error_model="numpy")
 def forward_into(q, qd, efforts, par, work, qdd, lam):
-    """qdd (M,) and lambda (K,) of [[M, -Gamma^G^T], [Gamma^G, 0]] [qdd; lambda] = rhs."""
-    g = matrix(work, AT_GAMMA, M, M)
-    gd = matrix(work, AT_GAMMA_DOT, M, M)
-    mm = matrix(work, AT_MASS, M, M)
-    b = vector(work, AT_BIAS, M)
+    """qdd (M,) and lambda (K,) of [[M, -Gamma^G^T], [Gamma^G, 0]] [qdd; lambda] = rhs.
+
+    The kernels write M, Gamma^G and B into their places in the system and its right side.
+    """
     system = matrix(work, AT_SYSTEM, M + K, M + K)
     rhs = vector(work, AT_RHS, M + K)
-    forward_terms(q, qd, par, g, gd, mm, b)
+    gd = matrix(work, AT_GAMMA_DOT, M, M)
+    forward_terms(q, qd, par, matrix(work, AT_SYSTEM + M, K, M), gd, system, rhs)
     for i in range(M):
-        for j in range(M):
-            system[i, j] = mm[i, j]
-        rhs[i] = -b[i]
+        rhs[i] = -rhs[i]
     for a in range(N):
         rhs[ACTUATED[a]] += efforts[a]
     for r in range(K):
         s = 0.0
         for j in range(M):
-            system[M + r, j] = g[r, j]
-            system[j, M + r] = -g[r, j]
+            system[j, M + r] = -system[M + r, j]
             s += gd[r, j] * qd[j]
         for j in range(K):
             system[M + r, M + j] = 0.0
