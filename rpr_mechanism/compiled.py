@@ -735,10 +735,13 @@ class CompiledMechanism:
                 f"{self._parameters.shape[0]} models for a batch of {count} states: "
                 "give one model or one a state"
             )
-        # Writable copies: a read-only view (what broadcast_to returns) is another numba type
-        # than the warmed-up one and would compile every batch entry again.
+        # Writable C-contiguous float arrays, used as they are when they are that already
+        # (the kernels only read them): a read-only view (what broadcast_to returns) is another
+        # numba type than the warmed-up one and would compile every batch entry again.
         return [
-            np.array(np.broadcast_to(v, (count, v.shape[-1])), dtype=float, order="C")
+            v
+            if v.shape == (count, v.shape[-1]) and v.flags.c_contiguous and v.flags.writeable
+            else np.array(np.broadcast_to(v, (count, v.shape[-1])), dtype=float, order="C")
             for v in (q, *vectors)
         ]
 
