@@ -34,6 +34,7 @@ import os
 import re
 import sys
 import tempfile
+import threading
 from pathlib import Path
 from types import ModuleType
 
@@ -718,10 +719,15 @@ class CompiledMechanism:
         self._parameters = np.ascontiguousarray(np.atleast_2d(mechanism.parameters), dtype=float)
         m = len(mechanism.joint_names)
         self._sizes = (m, len(mechanism.task_names))
+        self._threads = threading.local()
 
     def _work(self) -> np.ndarray:
-        """A work matrix for one state (a new one a call: the methods may run in threads)."""
-        return np.empty(self._module.WORK)
+        """The work matrix of one-state calls: one per thread, allocated at its first call."""
+        try:
+            return self._threads.work
+        except AttributeError:
+            self._threads.work = np.empty(self._module.WORK)
+            return self._threads.work
 
     def _one_parameters(self) -> np.ndarray:
         if self._parameters.shape[0] != 1:
