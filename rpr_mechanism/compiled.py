@@ -298,15 +298,21 @@ def rk4_into(q, qd, efforts, par, dt, work, q_next, qd_next):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def lifted_solve(g, task_vector, square, x):
-    """x <- Gamma^-1 ([0; task_vector] - x) (Eqs. 3.11, 2.14); square: Gamma's copy."""
+def lifted_solve(square, task_vector, x):
+    """x <- Gamma^-1 ([0; task_vector] - x) (Eqs. 3.11, 2.14); square: Gamma, overwritten."""
     for i in range(M):
         x[i] = -x[i]
-        for j in range(M):
-            square[i, j] = g[i, j]
     for i in range(N):
         x[K + i] += task_vector[i]
     solve_joints(square, x)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def copy_matrix(a, out):
+    """out <- a, (M, M)."""
+    for i in range(M):
+        for j in range(M):
+            out[i, j] = a[i, j]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -334,17 +340,18 @@ def actuated_efforts(g, rows, s, replaced, value, work, out):
 
 @njit(cache=True, error_model="numpy")
 def regular_into(q, qd, u, par, work, out):
-    """Eq. (3.18) as Eq. (3.11) and Eq. (2.8) solved for mu: out <- the efforts (N,)."""
-    g = matrix(work, AT_GAMMA, M, M)
-    gd = matrix(work, AT_GAMMA_DOT, M, M)
+    """Eq. (3.18) as Eq. (3.11) and Eq. (2.8) solved for mu: out <- the efforts (N,).
+
+    The kernel writes Gamma into the matrix that the solve overwrites, Gamma^G's rows apart.
+    """
+    g = matrix(work, AT_GAMMA, K, M)
     mm = matrix(work, AT_MASS, M, M)
     b = vector(work, AT_BIAS, M)
     square = matrix(work, AT_SQUARE, M, M)
     qdd = vector(work, AT_ACC, M)
     rows = vector(work, AT_ROWS, M)
-    dynamics(q, qd, par, g, gd, mm, b)
-    matvec(gd, qd, qdd)
-    lifted_solve(g, u, square, qdd)
+    regular_terms(q, qd, par, square, g, qdd, mm, b)
+    lifted_solve(square, u, qdd)
     matvec(mm, qdd, rows)
     for i in range(M):
         rows[i] += b[i]
@@ -443,12 +450,14 @@ def modified_into(q, qd, u, u_dot, par, work, out):
     c_dot = vector(work, AT_C_DOT, M)
     dynamics(q, qd, par, g, gd, mm, b)
     matvec(gd, qd, qdd)
-    lifted_solve(g, u, square, qdd)
+    copy_matrix(g, square)
+    lifted_solve(square, u, qdd)
     dynamics_rates(q, qd, qdd, par, extra, mass_rate, bias_rate)
     matvec(gd, qdd, qddd)
     for i in range(M):
         qddd[i] = 2.0 * qddd[i] + extra[i]
-    lifted_solve(g, u_dot, square, qddd)
+    copy_matrix(g, square)
+    lifted_solve(square, u_dot, qddd)
     s = combination(g, gd, work, c, c_dot)
     matvec(mm, qdd, rows)
     matvec(mm, qddd, rates)

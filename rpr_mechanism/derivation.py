@@ -57,13 +57,18 @@ KERNELS = {  # the order of rpr_mechanism.kernels.KERNEL_NAMES
 FUSED_KERNELS = {
     "closure_gamma": (("q",), ("closure", "gamma")),
     "forward_terms": (("q", "qd", "par"), ("gamma_closure", "gamma_dot_closure", "mass", "bias")),
+    "regular_terms": (
+        ("q", "qd", "par"),
+        ("gamma", "gamma_closure", "gamma_dot_qd", "mass", "bias"),
+    ),
     "dynamics": (("q", "qd", "par"), ("gamma", "gamma_dot", "mass", "bias")),
     "dynamics_rates": (("q", "qd", "qdd", "par"), ("gamma_ddot_qd", "mass_dot", "bias_dot")),
     "singularity_lines": (("q",), ("singularity_lines",)),
 }
 """The compiled module's kernels of several outputs, one elimination of common subexpressions
 (the sines and cosines computed once): each name's vectors, then the kernels it evaluates.
-``gamma_closure`` and ``gamma_dot_closure`` are the first k rows (Gamma^G) of Gamma and Gamma-dot;
+``gamma_closure`` and ``gamma_dot_closure`` are the first k rows (Gamma^G) of Gamma and Gamma-dot,
+``gamma_dot_qd`` Gamma-dot qd (m,);
 ``singularity_lines`` the two lines of ``singularity_angle``, f2 - f1 and f4 - f3 (6,) [m],
 zeros without it."""
 
@@ -277,6 +282,7 @@ def _outputs(tree: PlanarTree, home: np.ndarray) -> tuple[dict, dict[str, list[s
         "gamma_dot": list(gamma_dot),
         "gamma_closure": list(gamma[: len(phi), :]),
         "gamma_dot_closure": list(gamma_dot[: len(phi), :]),
+        "gamma_dot_qd": list(gamma_dot * sp.Matrix(qd)),
         "gamma_ddot_qd": list(gamma_ddot_qd),
         "mass": list(mass),
         "mass_dot": list(mass_dot),
