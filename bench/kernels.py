@@ -9,7 +9,7 @@ batch; skipped when jax is not installed), the hand-derived 2-RPR (rpr_plant, rp
 Pinocchio's constrained forward dynamics (one state).  Each figure is the minimum over
 ``--repeats`` timed loops of about 50 ms (the machine is shared; JAX: at most 3 of 10 ms,
 docs/performance.md says why).  Prints one JSON object; ``--quick`` times
-few loops of one mechanism (smoke test).
+few loops of one mechanism (smoke test), ``--mechanism NAME`` (repeatable) the named ones only.
 """
 
 from __future__ import annotations

@@ -12,7 +12,8 @@ The expressions are written out as one Python function per kernel (common subexp
 eliminated) whose arguments are the components of the vectors and the trigonometric
 functions to use: Python floats with :mod:`math` for one state, arrays with numpy for a batch
 (see :mod:`rpr_mechanism.kernels`).  :func:`kernel_source` returns that module's text;
-:func:`array_kernel_source` the same kernels reading and writing arrays, for numba
+:func:`array_kernel_source` the same kernels reading and writing arrays, with the kernels of
+:data:`FUSED_KERNELS` (several outputs, one elimination), for numba
 (:mod:`rpr_mechanism.compiled`).
 """
 
