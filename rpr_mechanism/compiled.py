@@ -608,11 +608,7 @@ def _header(mechanism: Mechanism) -> str:
 
 
 def _source(mechanism: Mechanism) -> str:
-    from rpr_mechanism.derivation import (  # sympy: only to build
-        FUSED_KERNELS,
-        KERNELS,
-        array_kernel_source,
-    )
+    from rpr_mechanism.derivation import FUSED_KERNELS, array_kernel_source  # sympy: to build
 
     kernels = array_kernel_source(mechanism.tree, mechanism.home, _header(mechanism))
     preferred = (
@@ -633,10 +629,7 @@ def _source(mechanism: Mechanism) -> str:
         *_work_layout(m, m - n),
         "",
     ]
-    jitted = [
-        f'{name} = njit(cache=True, error_model="numpy")({name})'
-        for name in [*KERNELS, *FUSED_KERNELS]
-    ]
+    jitted = [f'{name} = njit(cache=True, error_model="numpy")({name})' for name in FUSED_KERNELS]
     solves = [_SOLVE.format(name=name, size=size) for name, size in _SOLVES]
     algorithms = _ALGORITHMS.format(tolerance=POSITION_TOLERANCE, iterations=ITERATIONS)
     return "\n".join([kernels, *constants, *jitted, *solves, algorithms])
