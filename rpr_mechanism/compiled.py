@@ -20,7 +20,7 @@ the algorithms and the mechanism's indices into one Python module per descriptio
 ``compiled/`` of :func:`rpr_mechanism.kernels.cache_directory`; numba keeps its machine code
 beside it (``__pycache__``).  Every intermediate of an algorithm lives in one work matrix
 (shape ``WORK``; the rows ``AT_*`` of each, views taken by slicing): a batch allocates it
-once, a call for one state once, so no run of a batch touches the heap.  The module's name
+once, one-state calls use one per thread, so no run of a batch touches the heap.  The module's name
 and first line carry the description's SHA-256, the engine's and this module's versions, so
 a changed description builds anew; a module or a machine-code file that does not load is
 built again rather than trusted.  The first use of a description builds it (a progress line

@@ -67,10 +67,9 @@ FUSED_KERNELS = {
 }
 """The compiled module's kernels of several outputs, one elimination of common subexpressions
 (the sines and cosines computed once): each name's vectors, then the kernels it evaluates.
-``gamma_closure`` and ``gamma_dot_closure`` are the first k rows (Gamma^G) of Gamma and Gamma-dot,
-``gamma_dot_qd`` Gamma-dot qd (m,);
-``singularity_lines`` the two lines of ``singularity_angle``, f2 - f1 and f4 - f3 (6,) [m],
-zeros without it."""
+``gamma_closure`` and ``gamma_dot_closure`` are the first k rows (Gamma^G) of Gamma and
+Gamma-dot, ``gamma_dot_qd`` Gamma-dot qd (m,), ``singularity_lines`` the two lines of
+``singularity_angle``, f2 - f1 and f4 - f3 (6,) [m] (zeros without it)."""
 
 _MATRICES = ("gamma", "gamma_dot", "gamma_closure", "gamma_dot_closure", "mass", "mass_dot")
 """The kernels whose outputs are matrices of m columns (written ``out[i, j]`` by fused kernels)."""
