@@ -7,19 +7,24 @@ modified law's efforts (Eq. 3.41) and the singularity distance, each for one sta
 (m,)) and for a batch (N, m), the batch a loop over runs in compiled code.  They compute what
 :mod:`rpr_mechanism.mechanism` and :func:`rpr_mechanism.kinematics.project_onto_closure`
 compute (the numpy reference of the tests), with these differences of method, equal to
-rounding: the linear solves (m + k unknowns at most) by Gaussian elimination with partial
-pivoting, the eigenvectors of Eq. (2.9)'s Gram matrix by cyclic Jacobi rotations, and the
-unitless singularity distance as the square root of that matrix's smallest eigenvalue.
+rounding: the saddle system of the forward dynamics by Gaussian elimination without pivoting
+(its pivots are never zero, see ``solve_saddle``), the other linear solves with partial
+pivoting, A^T mu = rows (Eq. 2.8) through the K unactuated rows (K x K) and the actuated rows,
+the eigenvectors of Eq. (2.9)'s Gram matrix by cyclic Jacobi rotations, and the unitless
+singularity distance as the square root of that matrix's smallest eigenvalue.
 
 The kernels are written as arrays in, arrays out
-(:func:`rpr_mechanism.derivation.array_kernel_source`) and joined with the algorithms and the
-mechanism's indices into one Python module per description, in ``compiled/`` of
-:func:`rpr_mechanism.kernels.cache_directory`; numba keeps its machine code beside it
-(``__pycache__``).  The module's name and first line carry the description's SHA-256, the
-engine's and this module's versions, so a changed description builds anew; a module or a
-machine-code file that does not load is built again rather than trusted.  The first use of a
-description builds it (a progress line on stderr); a process builds or loads each description
-once.
+(:func:`rpr_mechanism.derivation.array_kernel_source`, the kernels that serve one algorithm
+fused into one function so that their sines and cosines are computed once) and joined with
+the algorithms and the mechanism's indices into one Python module per description, in
+``compiled/`` of :func:`rpr_mechanism.kernels.cache_directory`; numba keeps its machine code
+beside it (``__pycache__``).  Every intermediate of an algorithm lives in one work matrix
+(shape ``WORK``; the rows ``AT_*`` of each, views taken by slicing): a batch allocates it
+once, one-state calls use one per thread, so no run of a batch touches the heap.  The module's name
+and first line carry the description's SHA-256, the engine's and this module's versions, so
+a changed description builds anew; a module or a machine-code file that does not load is
+built again rather than trusted.  The first use of a description builds it (a progress line
+on stderr); a process builds or loads each description once.
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ import os
 import re
 import sys
 import tempfile
+import threading
 from pathlib import Path
 from types import ModuleType
 
@@ -40,67 +46,125 @@ from rpr_mechanism.mechanism import ROW_TIE, Mechanism
 
 __all__ = ["COMPILED_VERSION", "CompiledMechanism", "compile_mechanism", "compiled_path"]
 
-COMPILED_VERSION = "3"
+COMPILED_VERSION = "4"
 """This module's version: part of every compiled module's key, raised when the algorithms change."""
+
+_SOLVE = '''
+@njit(cache=True, error_model="numpy", inline="always")
+def {name}(a, b):
+    """b <- x of a x = b ({size} unknowns): Gaussian elimination, partial pivoting (a overwritten).
+
+    The size a constant of the module, so that the compiler unrolls the loops.
+    """
+    for c in range({size}):
+        p = c
+        for r in range(c + 1, {size}):
+            if abs(a[r, c]) > abs(a[p, c]):
+                p = r
+        if p != c:
+            for j in range(c, {size}):
+                a[c, j], a[p, j] = a[p, j], a[c, j]
+            b[c], b[p] = b[p], b[c]
+        inverse = 1.0 / a[c, c]
+        for r in range(c + 1, {size}):
+            f = a[r, c] * inverse
+            for j in range(c + 1, {size}):
+                a[r, j] -= f * a[c, j]
+            b[r] -= f * b[c]
+    for r in range({size} - 1, -1, -1):
+        s = b[r]
+        for j in range(r + 1, {size}):
+            s -= a[r, j] * b[j]
+        b[r] = s / a[r, r]
+'''
+"""Gaussian elimination for one size: ``solve_joints`` (M unknowns), ``solve_closure`` (K)."""
+
+_SOLVES = (("solve_joints", "M"), ("solve_closure", "K"))
 
 _ALGORITHMS = '''
 TOLERANCE = {tolerance!r}
 ITERATIONS = {iterations!r}
 
 
-@njit(cache=True, error_model="numpy")
-def solve(a, b):
-    """x of a x = b by Gaussian elimination with partial pivoting (a and b overwritten)."""
-    n = b.shape[0]
-    for c in range(n):
-        p = c
-        for r in range(c + 1, n):
-            if abs(a[r, c]) > abs(a[p, c]):
-                p = r
-        if p != c:
-            for j in range(c, n):
-                a[c, j], a[p, j] = a[p, j], a[c, j]
-            b[c], b[p] = b[p], b[c]
-        for r in range(c + 1, n):
-            f = a[r, c] / a[c, c]
-            for j in range(c + 1, n):
+@njit(cache=True, error_model="numpy", inline="always")
+def matrix(work, at, rows, cols):
+    """The (rows, cols) view of work's rows from ``at`` (a slice: no reshape, no heap)."""
+    return work[at : at + rows, :cols]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def vector(work, at, size):
+    """The (size,) view of work's row ``at``."""
+    return work[at, :size]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def solve_saddle(a, b):
+    """b <- x of a x = b for a = [[M, -Gamma^G^T], [Gamma^G, 0]] (M + K unknowns; a overwritten).
+
+    Gaussian elimination without pivoting: the first M pivots are those of the mass matrix
+    (symmetric positive definite), the last K those of Gamma^G M^-1 Gamma^G^T (positive definite
+    while the closure rows are independent), so none is zero.
+    """
+    for c in range(M + K):
+        inverse = 1.0 / a[c, c]
+        for r in range(c + 1, M + K):
+            f = a[r, c] * inverse
+            for j in range(c + 1, M + K):
                 a[r, j] -= f * a[c, j]
             b[r] -= f * b[c]
-    x = np.empty(n)
-    for r in range(n - 1, -1, -1):
+    for r in range(M + K - 1, -1, -1):
         s = b[r]
-        for j in range(r + 1, n):
-            s -= a[r, j] * x[j]
-        x[r] = s / a[r, r]
-    return x
+        for j in range(r + 1, M + K):
+            s -= a[r, j] * b[j]
+        b[r] = s / a[r, r]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def matvec(a, x, out):
+    """out <- a x, a (M, M)."""
+    for i in range(M):
+        s = 0.0
+        for j in range(M):
+            s += a[i, j] * x[j]
+        out[i] = s
 
 
 @njit(cache=True, error_model="numpy")
-def matvec(a, x):
-    out = np.zeros(a.shape[0])
-    for i in range(a.shape[0]):
-        for j in range(a.shape[1]):
-            out[i] += a[i, j] * x[j]
-    return out
+def gram(a, b, out):
+    """out <- a b^T, a and b (K, K)."""
+    for i in range(K):
+        for j in range(K):
+            s = 0.0
+            for k in range(K):
+                s += a[i, k] * b[j, k]
+            out[i, j] = s
 
 
 @njit(cache=True, error_model="numpy")
-def eigen(a):
-    """Eigenvalues (ascending) and eigenvectors (columns) of the symmetric a, cyclic Jacobi."""
-    n = a.shape[0]
-    a = a.copy()
-    v = np.eye(n)
+def eigen(matrix_in, work):
+    """Eigenvalues (ascending) and eigenvectors (columns) of the symmetric (K, K) matrix_in.
+
+    Cyclic Jacobi rotations on a copy; the results are views of ``work``.
+    """
+    a = matrix(work, AT_EIGEN_A, K, K)
+    v = matrix(work, AT_EIGEN_V, K, K)
+    values = vector(work, AT_EIGEN_VALUES, K)
+    for i in range(K):
+        for j in range(K):
+            a[i, j] = matrix_in[i, j]
+            v[i, j] = 1.0 if i == j else 0.0
     for _ in range(50):
         off, total = 0.0, 0.0
-        for i in range(n):
-            for j in range(n):
+        for i in range(K):
+            for j in range(K):
                 total += a[i, j] * a[i, j]
                 if i != j:
                     off += a[i, j] * a[i, j]
         if off <= 1e-30 * total:
             break
-        for p in range(n):
-            for r in range(p + 1, n):
+        for p in range(K):
+            for r in range(p + 1, K):
                 if a[p, r] == 0.0:
                     continue
                 theta = (a[r, r] - a[p, p]) / (2.0 * a[p, r])
@@ -109,98 +173,77 @@ def eigen(a):
                     t = -t
                 c = 1.0 / np.sqrt(t * t + 1.0)
                 s = t * c
-                for k in range(n):
+                for k in range(K):
                     akp, akr = a[k, p], a[k, r]
                     a[k, p], a[k, r] = c * akp - s * akr, s * akp + c * akr
-                for k in range(n):
+                for k in range(K):
                     apk, ark = a[p, k], a[r, k]
                     a[p, k], a[r, k] = c * apk - s * ark, s * apk + c * ark
-                for k in range(n):
+                for k in range(K):
                     vkp, vkr = v[k, p], v[k, r]
                     v[k, p], v[k, r] = c * vkp - s * vkr, s * vkp + c * vkr
-    values = np.empty(n)
-    for i in range(n):
+    for i in range(K):
         values[i] = a[i, i]
-    order = np.argsort(values)
-    vectors = np.empty((n, n))
-    for j in range(n):
-        vectors[:, j] = v[:, order[j]]
-    return values[order], vectors
+    for i in range(1, K):  # insertion sort, stable: the columns follow their values
+        j = i
+        while j > 0 and values[j] < values[j - 1]:
+            values[j], values[j - 1] = values[j - 1], values[j]
+            for k in range(K):
+                v[k, j], v[k, j - 1] = v[k, j - 1], v[k, j]
+            j -= 1
+    return values, v
 
 
 @njit(cache=True, error_model="numpy")
-def gamma_matrix(q):
-    out = np.empty(M * M)
-    gamma(q, out)
-    return out.reshape((M, M))
+def forward_into(q, qd, efforts, par, work, qdd, lam):
+    """qdd (M,) and lambda (K,) of [[M, -Gamma^G^T], [Gamma^G, 0]] [qdd; lambda] = rhs.
 
-
-@njit(cache=True, error_model="numpy")
-def gamma_dot_matrix(q, qd):
-    out = np.empty(M * M)
-    gamma_dot(q, qd, out)
-    return out.reshape((M, M))
-
-
-@njit(cache=True, error_model="numpy")
-def mass_matrix(q, par):
-    out = np.empty(M * M)
-    mass(q, par, out)
-    return out.reshape((M, M))
-
-
-@njit(cache=True, error_model="numpy")
-def bias_vector(q, qd, par):
-    out = np.empty(M)
-    bias(q, qd, par, out)
-    return out
-
-
-@njit(cache=True, error_model="numpy")
-def forward_one(q, qd, efforts, par):
-    """qdd (M,) and lambda (K,) of [[M, -Gamma^G^T], [Gamma^G, 0]] [qdd; lambda] = rhs."""
-    g = gamma_matrix(q)
-    gd = gamma_dot_matrix(q, qd)
-    mm = mass_matrix(q, par)
-    b = bias_vector(q, qd, par)
-    system = np.zeros((M + K, M + K))
-    rhs = np.zeros(M + K)
+    The kernels write M, Gamma^G and B into their places in the system and its right side.
+    """
+    system = matrix(work, AT_SYSTEM, M + K, M + K)
+    rhs = vector(work, AT_RHS, M + K)
+    gd = matrix(work, AT_GAMMA_DOT, M, M)
+    forward_terms(q, qd, par, matrix(work, AT_SYSTEM + M, K, M), gd, system, rhs)
     for i in range(M):
-        for j in range(M):
-            system[i, j] = mm[i, j]
-        rhs[i] = -b[i]
+        rhs[i] = -rhs[i]
     for a in range(N):
         rhs[ACTUATED[a]] += efforts[a]
     for r in range(K):
         s = 0.0
         for j in range(M):
-            system[M + r, j] = g[r, j]
-            system[j, M + r] = -g[r, j]
+            system[j, M + r] = -system[M + r, j]
             s += gd[r, j] * qd[j]
+        for j in range(K):
+            system[M + r, M + j] = 0.0
         rhs[M + r] = -s
-    x = solve(system, rhs)
-    return x[:M].copy(), x[M:].copy()
+    solve_saddle(system, rhs)
+    for i in range(M):
+        qdd[i] = rhs[i]
+    for r in range(K):
+        lam[r] = rhs[M + r]
 
 
 @njit(cache=True, error_model="numpy")
-def project(q, qd):
+def project(q, qd, work):
     """phi(q) = 0 by Newton on the off-branch joints, then their rates; in place; converged?"""
-    r = np.empty(K)
-    jac = np.empty((K, K))
+    phi = vector(work, AT_PHI, K)
+    g = matrix(work, AT_GAMMA, M, M)
+    jac = matrix(work, AT_JACOBIAN, K, K)
+    step = vector(work, AT_STEP, K)
     converged = False
     for _ in range(ITERATIONS):
-        closure(q, r)
+        closure_gamma(q, phi, g)
         worst = 0.0
         for i in range(K):
-            worst = max(worst, abs(r[i]))
+            worst = max(worst, abs(phi[i]))
         if worst < TOLERANCE:
             converged = True
             break
-        g = gamma_matrix(q)
         for i in range(K):
+            step[i] = phi[i]
             for j in range(K):
                 jac[i, j] = g[i, OFF[j]]
-        step = solve(jac, r.copy())
+        solve_closure(jac, step)
         finite = True
         for j in range(K):
             q[OFF[j]] -= step[j]
@@ -209,72 +252,115 @@ def project(q, qd):
             break
     if not converged:
         return False
-    g = gamma_matrix(q)
-    rhs = np.zeros(K)
-    for i in range(K):
+    for i in range(K):  # g is Gamma at the converged q
+        s = 0.0
         for j in ON:
-            rhs[i] -= g[i, j] * qd[j]
+            s -= g[i, j] * qd[j]
+        step[i] = s
         for j in range(K):
             jac[i, j] = g[i, OFF[j]]
-    rates = solve(jac, rhs)
+    solve_closure(jac, step)
     for j in range(K):
-        qd[OFF[j]] = rates[j]
+        qd[OFF[j]] = step[j]
     return True
 
 
 @njit(cache=True, error_model="numpy")
-def rk4_one(q, qd, efforts, par, dt):
+def rk4_into(q, qd, efforts, par, dt, work, q_next, qd_next):
     """One RK4 step of [q, qd]' = [qd, qdd] with the efforts held, then :func:`project`."""
-    a1 = forward_one(q, qd, efforts, par)[0]
-    q2, v2 = q + 0.5 * dt * qd, qd + 0.5 * dt * a1
-    a2 = forward_one(q2, v2, efforts, par)[0]
-    q3, v3 = q + 0.5 * dt * v2, qd + 0.5 * dt * a2
-    a3 = forward_one(q3, v3, efforts, par)[0]
-    q4, v4 = q + dt * v3, qd + dt * a3
-    a4 = forward_one(q4, v4, efforts, par)[0]
-    q_next = q + (dt / 6.0) * (qd + 2.0 * v2 + 2.0 * v3 + v4)
-    qd_next = qd + (dt / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-    ok = project(q_next, qd_next)
-    return q_next, qd_next, ok
-
-
-@njit(cache=True, error_model="numpy")
-def lifted_solve(g, rhs, task_vector):
-    """Gamma^-1 ([0; task_vector] - rhs) (Eqs. 3.11, 2.14)."""
-    b = -rhs
-    for i in range(N):
-        b[K + i] += task_vector[i]
-    return solve(g.copy(), b)
-
-
-@njit(cache=True, error_model="numpy")
-def actuation_transpose(g):
-    """A^T = [Gamma^G^T  Z^T] of Eq. (2.8)."""
-    a_t = np.zeros((M, M))
+    acc = vector(work, AT_ACC, M)
+    lam = vector(work, AT_LAM, K)
+    qs = vector(work, AT_STAGE_Q, M)
+    vs = vector(work, AT_STAGE_QD, M)
+    sq = vector(work, AT_SUM_Q, M)
+    sv = vector(work, AT_SUM_QD, M)
+    forward_into(q, qd, efforts, par, work, acc, lam)
     for i in range(M):
+        sq[i], sv[i] = qd[i], acc[i]
+        qs[i], vs[i] = q[i] + 0.5 * dt * qd[i], qd[i] + 0.5 * dt * acc[i]
+    forward_into(qs, vs, efforts, par, work, acc, lam)
+    for i in range(M):
+        sq[i] += 2.0 * vs[i]
+        sv[i] += 2.0 * acc[i]
+        qs[i], vs[i] = q[i] + 0.5 * dt * vs[i], qd[i] + 0.5 * dt * acc[i]
+    forward_into(qs, vs, efforts, par, work, acc, lam)
+    for i in range(M):
+        sq[i] += 2.0 * vs[i]
+        sv[i] += 2.0 * acc[i]
+        qs[i], vs[i] = q[i] + dt * vs[i], qd[i] + dt * acc[i]
+    forward_into(qs, vs, efforts, par, work, acc, lam)
+    for i in range(M):
+        sq[i] += vs[i]
+        sv[i] += acc[i]
+        q_next[i] = q[i] + (dt / 6.0) * sq[i]
+        qd_next[i] = qd[i] + (dt / 6.0) * sv[i]
+    return project(q_next, qd_next, work)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def lifted_solve(square, task_vector, x):
+    """x <- Gamma^-1 ([0; task_vector] - x) (Eqs. 3.11, 2.14); square: Gamma, overwritten."""
+    for i in range(M):
+        x[i] = -x[i]
+    for i in range(N):
+        x[K + i] += task_vector[i]
+    solve_joints(square, x)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def copy_matrix(a, out):
+    """out <- a, (M, M)."""
+    for i in range(M):
+        for j in range(M):
+            out[i, j] = a[i, j]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def actuated_efforts(g, rows, s, replaced, value, work, out):
+    """out <- the last N entries of mu of A^T mu = rows (Eq. 2.8, A^T = [Gamma^G^T  Z^T]).
+
+    The rows of the unactuated joints hold Gamma^G^T's alone: K equations in mu's first K
+    entries (the row of joint ``s``, if s >= 0, replaced by ``replaced`` (K,) = ``value``, as
+    Eq. (2.15) does); each actuated row then gives its effort.
+    """
+    jac = matrix(work, AT_JACOBIAN, K, K)
+    lam = vector(work, AT_LAM, K)
+    for i in range(K):
+        j = UNACTUATED[i]
         for r in range(K):
-            a_t[i, r] = g[r, i]
+            jac[i, r] = replaced[r] if j == s else g[r, j]
+        lam[i] = value if j == s else rows[j]
+    solve_closure(jac, lam)
     for a in range(N):
-        a_t[ACTUATED[a], K + a] = 1.0
-    return a_t
+        t = rows[ACTUATED[a]]
+        for r in range(K):
+            t -= g[r, ACTUATED[a]] * lam[r]
+        out[a] = t
 
 
 @njit(cache=True, error_model="numpy")
-def regular_one(q, qd, u, par):
-    """Eq. (3.18) as Eq. (3.11) and Eq. (2.8) solved for mu: the efforts (N,)."""
-    g = gamma_matrix(q)
-    qdd = lifted_solve(g, matvec(gamma_dot_matrix(q, qd), qd), u)
-    rows = matvec(mass_matrix(q, par), qdd) + bias_vector(q, qd, par)
-    return solve(actuation_transpose(g), rows)[K:].copy()
+def regular_into(q, qd, u, par, work, out):
+    """Eq. (3.18) as Eq. (3.11) and Eq. (2.8) solved for mu: out <- the efforts (N,).
+
+    The kernel writes Gamma into the matrix that the solve overwrites, Gamma^G's rows apart.
+    """
+    g = matrix(work, AT_GAMMA, K, M)
+    mm = matrix(work, AT_MASS, M, M)
+    b = vector(work, AT_BIAS, M)
+    square = matrix(work, AT_SQUARE, M, M)
+    qdd = vector(work, AT_ACC, M)
+    rows = vector(work, AT_ROWS, M)
+    regular_terms(q, qd, par, square, g, qdd, mm, b)
+    lifted_solve(square, u, qdd)
+    matvec(mm, qdd, rows)
+    for i in range(M):
+        rows[i] += b[i]
+    actuated_efforts(g, rows, -1, rows, 0.0, work, out)
 
 
 @njit(cache=True, error_model="numpy")
-def unit_rows(g, gd):
+def unit_rows(g, gd, unit, unit_dot, norms, norm_rates):
     """The unactuated rows of Gamma^G^T scaled to unit length, their rates, norms and rates."""
-    unit = np.empty((K, K))
-    unit_dot = np.empty((K, K))
-    norms = np.empty(K)
-    norm_rates = np.empty(K)
     for r in range(K):
         s, sd = 0.0, 0.0
         for j in range(K):
@@ -288,111 +374,132 @@ def unit_rows(g, gd):
                 gd[j, UNACTUATED[r]] / norms[r]
                 - g[j, UNACTUATED[r]] * norm_rates[r] / norms[r] ** 2
             )
-    return unit, unit_dot, norms, norm_rates
 
 
 @njit(cache=True, error_model="numpy")
-def gram(a, b):
-    """a b^T."""
-    out = np.zeros((a.shape[0], b.shape[0]))
-    for i in range(a.shape[0]):
-        for j in range(b.shape[0]):
-            for k in range(a.shape[1]):
-                out[i, j] += a[i, k] * b[j, k]
-    return out
-
-
-@njit(cache=True, error_model="numpy")
-def combination(g, gd):
-    """c, c-dot (M,) and s of Eq. (2.9) (rpr_mechanism.mechanism.singular_combination)."""
-    unit, unit_dot, norms, norm_rates = unit_rows(g, gd)
-    values, vectors = eigen(gram(unit, unit))
-    gram_dot = gram(unit_dot, unit)
-    gram_dot = gram_dot + gram_dot.T
-    v = vectors[:, 0].copy()
-    pulled = matvec(gram_dot, v)
-    v_dot = np.zeros(K)
+def combination(g, gd, work, c, c_dot):
+    """c, c-dot (M,) of Eq. (2.9) (rpr_mechanism.mechanism.singular_combination); returns s."""
+    unit = matrix(work, AT_UNIT, K, K)
+    unit_dot = matrix(work, AT_UNIT_DOT, K, K)
+    norms = vector(work, AT_NORMS, K)
+    norm_rates = vector(work, AT_NORM_RATES, K)
+    products = matrix(work, AT_GRAM, K, K)
+    products_dot = matrix(work, AT_GRAM_DOT, K, K)
+    v_dot = vector(work, AT_V_DOT, K)
+    unit_rows(g, gd, unit, unit_dot, norms, norm_rates)
+    gram(unit, unit, products)
+    values, vectors = eigen(products, work)
+    gram(unit_dot, unit, products_dot)
+    for i in range(K):
+        for j in range(i, K):
+            both = products_dot[i, j] + products_dot[j, i]
+            products_dot[i, j], products_dot[j, i] = both, both
+    for i in range(K):
+        v_dot[i] = 0.0
     for j in range(1, K):
         coefficient = 0.0
         for i in range(K):
-            coefficient += vectors[i, j] * pulled[i]
+            pulled = 0.0
+            for k in range(K):
+                pulled += products_dot[i, k] * vectors[k, 0]
+            coefficient += vectors[i, j] * pulled
         coefficient /= values[j] - values[0]
         for i in range(K):
             v_dot[i] -= vectors[i, j] * coefficient
     biggest = 0.0
     for r in range(K):
-        biggest = max(biggest, abs(v[r]))
+        biggest = max(biggest, abs(vectors[r, 0]))
     choice = -1
-    if PREFERRED >= 0 and abs(v[PREFERRED]) >= (1.0 - ROW_TIE) * biggest:
+    if PREFERRED >= 0 and abs(vectors[PREFERRED, 0]) >= (1.0 - ROW_TIE) * biggest:
         choice = PREFERRED
     else:
         for r in range(K):
-            if choice < 0 and abs(v[r]) >= (1.0 - ROW_TIE) * biggest:
+            if choice < 0 and abs(vectors[r, 0]) >= (1.0 - ROW_TIE) * biggest:
                 choice = r
-    w = v / norms
-    w_dot = v_dot / norms - v * norm_rates / norms**2
-    ws, ws_dot = w[choice], w_dot[choice]
-    c = np.zeros(M)
-    c_dot = np.zeros(M)
+    ws = vectors[choice, 0] / norms[choice]
+    ws_dot = (
+        v_dot[choice] / norms[choice] - vectors[choice, 0] * norm_rates[choice] / norms[choice] ** 2
+    )
+    for i in range(M):
+        c[i], c_dot[i] = 0.0, 0.0
     for r in range(K):
-        c[UNACTUATED[r]] = w[r] / ws
-        c_dot[UNACTUATED[r]] = (w_dot[r] * ws - w[r] * ws_dot) / ws**2
-    return c, c_dot, UNACTUATED[choice]
+        w = vectors[r, 0] / norms[r]
+        w_dot = v_dot[r] / norms[r] - vectors[r, 0] * norm_rates[r] / norms[r] ** 2
+        c[UNACTUATED[r]] = w / ws
+        c_dot[UNACTUATED[r]] = (w_dot * ws - w * ws_dot) / ws**2
+    return UNACTUATED[choice]
 
 
 @njit(cache=True, error_model="numpy")
-def modified_one(q, qd, u, u_dot, par):
-    """Eq. (3.41) as Eqs. (3.11), (2.14) and Eq. (2.15) solved for mu: the efforts (N,)."""
-    g = gamma_matrix(q)
-    gd = gamma_dot_matrix(q, qd)
-    qdd = lifted_solve(g, matvec(gd, qd), u)
-    jerk_bias = 2.0 * matvec(gd, qdd)
-    extra = np.empty(M)
-    gamma_ddot_qd(q, qd, qdd, extra)
-    qddd = lifted_solve(g, jerk_bias + extra, u_dot)
-    c, c_dot, s = combination(g, gd)
-    a_t = actuation_transpose(g)
-    mm = mass_matrix(q, par)
-    rows = matvec(mm, qdd) + bias_vector(q, qd, par)
-    mass_rate = np.empty(M * M)
-    mass_dot(q, qd, par, mass_rate)
-    bias_rate = np.empty(M)
-    bias_dot(q, qd, qdd, par, bias_rate)
-    rates = matvec(mm, qddd) + matvec(mass_rate.reshape((M, M)), qdd) + bias_rate
-    replaced = np.zeros(M)
-    for j in range(M):
+def modified_into(q, qd, u, u_dot, par, work, out):
+    """Eq. (3.41) as Eqs. (3.11), (2.14) and Eq. (2.15) solved for mu: out <- the efforts (N,)."""
+    g = matrix(work, AT_GAMMA, M, M)
+    gd = matrix(work, AT_GAMMA_DOT, M, M)
+    mm = matrix(work, AT_MASS, M, M)
+    b = vector(work, AT_BIAS, M)
+    square = matrix(work, AT_SQUARE, M, M)
+    qdd = vector(work, AT_ACC, M)
+    rows = vector(work, AT_ROWS, M)
+    extra = vector(work, AT_GAMMA_DDOT_QD, M)
+    mass_rate = matrix(work, AT_MASS_DOT, M, M)
+    bias_rate = vector(work, AT_BIAS_DOT, M)
+    qddd = vector(work, AT_JERK, M)
+    rates = vector(work, AT_RATES, M)
+    replaced = vector(work, AT_REPLACED, M)
+    c = vector(work, AT_C, M)
+    c_dot = vector(work, AT_C_DOT, M)
+    dynamics(q, qd, par, g, gd, mm, b)
+    matvec(gd, qd, qdd)
+    copy_matrix(g, square)
+    lifted_solve(square, u, qdd)
+    dynamics_rates(q, qd, qdd, par, extra, mass_rate, bias_rate)
+    matvec(gd, qdd, qddd)
+    for i in range(M):
+        qddd[i] = 2.0 * qddd[i] + extra[i]
+    copy_matrix(g, square)
+    lifted_solve(square, u_dot, qddd)
+    s = combination(g, gd, work, c, c_dot)
+    matvec(mm, qdd, rows)
+    matvec(mm, qddd, rates)
+    matvec(mass_rate, qdd, replaced)
+    for i in range(M):
+        rows[i] += b[i]
+        rates[i] = rates[i] + replaced[i] + bias_rate[i]
+    for j in range(K):  # (A^T-dot c + A^T c-dot)'s first K entries; the others are zero
+        t = 0.0
         for i in range(M):
-            replaced[j] += a_t[i, j] * c_dot[i]
-        if j < K:
-            for i in range(M):
-                replaced[j] += gd[j, i] * c[i]
+            t += g[j, i] * c_dot[i]
+        for i in range(M):
+            t += gd[j, i] * c[i]
+        replaced[j] = t
     value = 0.0
     for i in range(M):
         value += c[i] * rates[i] + c_dot[i] * rows[i]
-    for j in range(M):
-        a_t[s, j] = replaced[j]
-    rows[s] = value
-    return solve(a_t, rows)[K:].copy()
+    actuated_efforts(g, rows, s, replaced, value, work, out)
 
 
 @njit(cache=True, error_model="numpy")
-def distance_one(q):
+def distance_into(q, work):
     """The singularity distance (rpr_mechanism.mechanism.singularity_distance)."""
     if HAS_LINES:
-        points = np.empty(3 * LINKS)
-        frame_positions(q, points)
-        u = points[3 * LINES[1] : 3 * LINES[1] + 3] - points[3 * LINES[0] : 3 * LINES[0] + 3]
-        v = points[3 * LINES[3] : 3 * LINES[3] + 3] - points[3 * LINES[2] : 3 * LINES[2] + 3]
+        lines = vector(work, AT_LINES, 6)
+        singularity_lines(q, lines)
+        u0, u1, u2, v0, v1, v2 = lines[0], lines[1], lines[2], lines[3], lines[4], lines[5]
         cross = np.sqrt(
-            (u[1] * v[2] - u[2] * v[1]) ** 2
-            + (u[2] * v[0] - u[0] * v[2]) ** 2
-            + (u[0] * v[1] - u[1] * v[0]) ** 2
+            (u1 * v2 - u2 * v1) ** 2 + (u2 * v0 - u0 * v2) ** 2 + (u0 * v1 - u1 * v0) ** 2
         )
-        angle = np.arctan2(cross, u[0] * v[0] + u[1] * v[1] + u[2] * v[2])
+        angle = np.arctan2(cross, u0 * v0 + u1 * v1 + u2 * v2)
         return min(angle, np.pi - angle)
-    g = gamma_matrix(q)
-    unit = unit_rows(g, g)[0]
-    return np.sqrt(max(eigen(gram(unit, unit))[0][0], 0.0))
+    g = matrix(work, AT_GAMMA, M, M)
+    unit = matrix(work, AT_UNIT, K, K)
+    unit_dot = matrix(work, AT_UNIT_DOT, K, K)
+    norms = vector(work, AT_NORMS, K)
+    norm_rates = vector(work, AT_NORM_RATES, K)
+    products = matrix(work, AT_GRAM, K, K)
+    closure_gamma(q, vector(work, AT_PHI, K), g)
+    unit_rows(g, g, unit, unit_dot, norms, norm_rates)
+    gram(unit, unit, products)
+    return np.sqrt(max(eigen(products, work)[0][0], 0.0))
 
 
 @njit(cache=True, error_model="numpy")
@@ -402,32 +509,37 @@ def row(par, i):
 
 @njit(cache=True, error_model="numpy")
 def forward_batch(q, qd, efforts, par, qdd, lam):
+    work = np.empty(WORK)
     for i in range(q.shape[0]):
-        qdd[i], lam[i] = forward_one(q[i], qd[i], efforts[i], row(par, i))
+        forward_into(q[i], qd[i], efforts[i], row(par, i), work, qdd[i], lam[i])
 
 
 @njit(cache=True, error_model="numpy")
 def rk4_batch(q, qd, efforts, par, dt, q_next, qd_next, ok):
+    work = np.empty(WORK)
     for i in range(q.shape[0]):
-        q_next[i], qd_next[i], ok[i] = rk4_one(q[i], qd[i], efforts[i], row(par, i), dt)
+        ok[i] = rk4_into(q[i], qd[i], efforts[i], row(par, i), dt, work, q_next[i], qd_next[i])
 
 
 @njit(cache=True, error_model="numpy")
 def regular_batch(q, qd, u, par, out):
+    work = np.empty(WORK)
     for i in range(q.shape[0]):
-        out[i] = regular_one(q[i], qd[i], u[i], row(par, i))
+        regular_into(q[i], qd[i], u[i], row(par, i), work, out[i])
 
 
 @njit(cache=True, error_model="numpy")
 def modified_batch(q, qd, u, u_dot, par, out):
+    work = np.empty(WORK)
     for i in range(q.shape[0]):
-        out[i] = modified_one(q[i], qd[i], u[i], u_dot[i], row(par, i))
+        modified_into(q[i], qd[i], u[i], u_dot[i], row(par, i), work, out[i])
 
 
 @njit(cache=True, error_model="numpy")
 def distance_batch(q, out):
+    work = np.empty(WORK)
     for i in range(q.shape[0]):
-        out[i] = distance_one(q[i])
+        out[i] = distance_into(q[i], work)
 '''
 
 
@@ -439,18 +551,66 @@ def compiled_path(mechanism: Mechanism) -> Path:
     return cache_directory() / "compiled" / f"{stem}.py"
 
 
+def _work_layout(m: int, k: int) -> list[str]:
+    """The named work arrays as rows of one work matrix: first rows ``AT_*``, shape ``WORK``.
+
+    A matrix of r rows takes r rows, a vector one; the work matrix has M + K columns (at least
+    6), enough for every one.
+    """
+    rows = {
+        "GAMMA": m,
+        "GAMMA_DOT": m,
+        "MASS": m,
+        "BIAS": 1,
+        "SYSTEM": m + k,
+        "RHS": 1,
+        "ACC": 1,
+        "LAM": 1,
+        "STAGE_Q": 1,
+        "STAGE_QD": 1,
+        "SUM_Q": 1,
+        "SUM_QD": 1,
+        "PHI": 1,
+        "JACOBIAN": k,
+        "STEP": 1,
+        "SQUARE": m,
+        "ROWS": 1,
+        "GAMMA_DDOT_QD": 1,
+        "MASS_DOT": m,
+        "BIAS_DOT": 1,
+        "JERK": 1,
+        "RATES": 1,
+        "REPLACED": 1,
+        "C": 1,
+        "C_DOT": 1,
+        "UNIT": k,
+        "UNIT_DOT": k,
+        "NORMS": 1,
+        "NORM_RATES": 1,
+        "GRAM": k,
+        "GRAM_DOT": k,
+        "V_DOT": 1,
+        "EIGEN_A": k,
+        "EIGEN_V": k,
+        "EIGEN_VALUES": 1,
+        "LINES": 1,
+    }
+    lines, at = [], 0
+    for name, count in rows.items():
+        lines.append(f"AT_{name} = {at}")
+        at += count
+    return [*lines, f"WORK = ({at}, {max(m + k, 6)})"]
+
+
 def _header(mechanism: Mechanism) -> str:
     key = f"{mechanism.description.digest}-v{ENGINE_VERSION}-c{COMPILED_VERSION}"
     return f"# rpr_mechanism compiled kernels {key}"
 
 
 def _source(mechanism: Mechanism) -> str:
-    from rpr_mechanism.derivation import KERNELS, array_kernel_source  # sympy: only to build
+    from rpr_mechanism.derivation import FUSED_KERNELS, array_kernel_source  # sympy: to build
 
     kernels = array_kernel_source(mechanism.tree, mechanism.home, _header(mechanism))
-    lines = mechanism.description.singularity_angle
-    links = list(mechanism.description.links)
-    ends = [links.index(f) for pair in lines for f in pair] if lines is not None else [0] * 4
     preferred = (
         -1 if mechanism.singular_row is None else mechanism.unactuated.index(mechanism.singular_row)
     )
@@ -460,17 +620,19 @@ def _source(mechanism: Mechanism) -> str:
         "import numpy as np",
         "from numba import njit",
         "",
-        f"M, K, N, LINKS = {m}, {m - n}, {n}, {len(links)}",
+        f"M, K, N = {m}, {m - n}, {n}",
         f"ACTUATED = np.array({list(mechanism.actuated)})",
         f"UNACTUATED = np.array({list(mechanism.unactuated)})",
         f"ON, OFF = np.array({list(on)}), np.array({list(off)})",
         f"PREFERRED, ROW_TIE = {preferred}, {ROW_TIE!r}",
-        f"HAS_LINES, LINES = {lines is not None}, np.array({ends})",
+        f"HAS_LINES = {mechanism.description.singularity_angle is not None}",
+        *_work_layout(m, m - n),
         "",
     ]
-    jitted = [f'{name} = njit(cache=True, error_model="numpy")({name})' for name in KERNELS]
+    jitted = [f'{name} = njit(cache=True, error_model="numpy")({name})' for name in FUSED_KERNELS]
+    solves = [_SOLVE.format(name=name, size=size) for name, size in _SOLVES]
     algorithms = _ALGORITHMS.format(tolerance=POSITION_TOLERANCE, iterations=ITERATIONS)
-    return "\n".join([kernels, *constants, *jitted, algorithms])
+    return "\n".join([kernels, *constants, *jitted, *solves, algorithms])
 
 
 def _import(path: Path) -> ModuleType:
@@ -486,11 +648,12 @@ def _warm_up(module: ModuleType, mechanism: Mechanism) -> None:
     m, n = len(mechanism.joint_names), len(mechanism.task_names)
     q, qd, tasks = mechanism.home.copy(), np.zeros(m), np.zeros(n)
     par = np.ascontiguousarray(np.atleast_2d(mechanism.parameters)[0])
-    module.forward_one(q, qd, tasks, par)
-    module.rk4_one(q, qd, tasks, par, 1e-3)
-    module.regular_one(q, qd, tasks, par)
-    module.modified_one(q, qd, tasks, tasks, par)
-    module.distance_one(q)
+    work = np.empty(module.WORK)
+    module.forward_into(q, qd, tasks, par, work, np.empty(m), np.empty(m - n))
+    module.rk4_into(q, qd, tasks, par, 1e-3, work, np.empty(m), np.empty(m))
+    module.regular_into(q, qd, tasks, par, work, np.empty(n))
+    module.modified_into(q, qd, tasks, tasks, par, work, np.empty(n))
+    module.distance_into(q, work)
     qs, qds, ts, pars = q[None], qd[None], tasks[None], par[None]
     module.forward_batch(qs, qds, ts, pars, np.empty((1, m)), np.empty((1, m - n)))
     module.rk4_batch(
@@ -558,6 +721,15 @@ class CompiledMechanism:
         self._parameters = np.ascontiguousarray(np.atleast_2d(mechanism.parameters), dtype=float)
         m = len(mechanism.joint_names)
         self._sizes = (m, len(mechanism.task_names))
+        self._threads = threading.local()
+
+    def _work(self) -> np.ndarray:
+        """The work matrix of one-state calls: one per thread, allocated at its first call."""
+        try:
+            return self._threads.work
+        except AttributeError:
+            self._threads.work = np.empty(self._module.WORK)
+            return self._threads.work
 
     def _one_parameters(self) -> np.ndarray:
         if self._parameters.shape[0] != 1:
@@ -571,10 +743,13 @@ class CompiledMechanism:
                 f"{self._parameters.shape[0]} models for a batch of {count} states: "
                 "give one model or one a state"
             )
-        # Writable copies: a read-only view (what broadcast_to returns) is another numba type
-        # than the warmed-up one and would compile every batch entry again.
+        # Writable C-contiguous float arrays, used as they are when they are that already
+        # (the kernels only read them): a read-only view (what broadcast_to returns) is another
+        # numba type than the warmed-up one and would compile every batch entry again.
         return [
-            np.array(np.broadcast_to(v, (count, v.shape[-1])), dtype=float, order="C")
+            v
+            if v.shape == (count, v.shape[-1]) and v.flags.c_contiguous and v.flags.writeable
+            else np.array(np.broadcast_to(v, (count, v.shape[-1])), dtype=float, order="C")
             for v in (q, *vectors)
         ]
 
@@ -582,11 +757,15 @@ class CompiledMechanism:
         self, q: np.ndarray, qd: np.ndarray, efforts: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """Eq. (2.7) with Gamma^G qdd = -Gamma-dot^G qd: qdd (..., m), lambda (..., k)."""
-        q, qd, efforts = (np.asarray(v, dtype=float) for v in (q, qd, efforts))
-        if q.ndim == 1:
-            return self._module.forward_one(q, qd, efforts, self._one_parameters())
-        q, qd, efforts = self._batch(q, qd, efforts)
+        q, qd, efforts = (np.ascontiguousarray(v, dtype=float) for v in (q, qd, efforts))
         m, n = self._sizes
+        if q.ndim == 1:
+            qdd, lam = np.empty(m), np.empty(m - n)
+            self._module.forward_into(
+                q, qd, efforts, self._one_parameters(), self._work(), qdd, lam
+            )
+            return qdd, lam
+        q, qd, efforts = self._batch(q, qd, efforts)
         qdd, lam = np.empty((len(q), m)), np.empty((len(q), m - n))
         self._module.forward_batch(q, qd, efforts, self._parameters, qdd, lam)
         return qdd, lam
@@ -599,12 +778,12 @@ class CompiledMechanism:
         Returns the new (q, qd), (..., m) each.  Raises :class:`KinematicsError` when the loop
         of a state does not close (as :func:`rpr_mechanism.kinematics.project_onto_closure`).
         """
-        q, qd, efforts = (np.asarray(v, dtype=float) for v in (q, qd, efforts))
+        q, qd, efforts = (np.ascontiguousarray(v, dtype=float) for v in (q, qd, efforts))
         if q.ndim == 1:
-            q_next, qd_next, ok = self._module.rk4_one(
-                q, qd, efforts, self._one_parameters(), float(dt)
+            q_next, qd_next = np.empty_like(q), np.empty_like(q)
+            failed = not self._module.rk4_into(
+                q, qd, efforts, self._one_parameters(), float(dt), self._work(), q_next, qd_next
             )
-            failed = not ok
         else:
             q, qd, efforts = self._batch(q, qd, efforts)
             q_next, qd_next = np.empty_like(q), np.empty_like(q)
@@ -620,9 +799,11 @@ class CompiledMechanism:
 
     def regular_law_efforts(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Eq. (3.18): T = M*^P u + B*, (..., n) in ``name_mot`` order."""
-        q, qd, u = (np.asarray(v, dtype=float) for v in (q, qd, u))
+        q, qd, u = (np.ascontiguousarray(v, dtype=float) for v in (q, qd, u))
         if q.ndim == 1:
-            return self._module.regular_one(q, qd, u, self._one_parameters())
+            out = np.empty(self._sizes[1])
+            self._module.regular_into(q, qd, u, self._one_parameters(), self._work(), out)
+            return out
         q, qd, u = self._batch(q, qd, u)
         out = np.empty((len(q), self._sizes[1]))
         self._module.regular_batch(q, qd, u, self._parameters, out)
@@ -632,9 +813,11 @@ class CompiledMechanism:
         self, q: np.ndarray, qd: np.ndarray, u: np.ndarray, u_dot: np.ndarray
     ) -> np.ndarray:
         """Eq. (3.41): T = N*^P u-dot + M*^P u + B*, (..., n) in ``name_mot`` order."""
-        q, qd, u, u_dot = (np.asarray(v, dtype=float) for v in (q, qd, u, u_dot))
+        q, qd, u, u_dot = (np.ascontiguousarray(v, dtype=float) for v in (q, qd, u, u_dot))
         if q.ndim == 1:
-            return self._module.modified_one(q, qd, u, u_dot, self._one_parameters())
+            out = np.empty(self._sizes[1])
+            self._module.modified_into(q, qd, u, u_dot, self._one_parameters(), self._work(), out)
+            return out
         q, qd, u, u_dot = self._batch(q, qd, u, u_dot)
         out = np.empty((len(q), self._sizes[1]))
         self._module.modified_batch(q, qd, u, u_dot, self._parameters, out)
@@ -642,10 +825,9 @@ class CompiledMechanism:
 
     def singularity_distance(self, q: np.ndarray) -> float | np.ndarray:
         """The distance to the drive singularity [rad or 1], a float or (N,)."""
-        q = np.asarray(q, dtype=float)
+        q = np.ascontiguousarray(q, dtype=float)
         if q.ndim == 1:
-            return self._module.distance_one(q)
-        q = np.ascontiguousarray(q)
+            return self._module.distance_into(q, self._work())
         out = np.empty(len(q))
         self._module.distance_batch(q, out)
         return out
