@@ -17,7 +17,23 @@ simulated time by 1/fps (real-time playback), except within ``slow_window``
 time (0.1 plays those 2 x 50 ms ten times slower).  A crossing is an instant
 where sin(theta3 - theta2) changes sign between two samples (linearly
 interpolated; a sample where it is exactly zero counts too).  Each frame
-shows the sample nearest to its time.  An animation has at most
+shows the sample nearest to its time.
+
+Any mechanism.  Given a :class:`~rpr_mechanism.mechanism.Mechanism` instead of the
+hand-derived parameters, :func:`animate` draws a
+:class:`~rpr_analysis.mechanism_offline.MechanismTimeSeries` from the frames of its
+description (:func:`rpr_mechanism.mechanism.frame_positions`), in the URDF's root frame
+projected onto the plane's basis (:attr:`rpr_mechanism.planar.PlanarTree.basis`): each link
+as the outline (convex hull) of its joint origins -- its parent joint's and those of the
+joints and frames on it, a segment for two -- each prismatic joint as a barrel (thick, from
+the joint's origin on its parent) and a rod (thin, ending at the child's origin), each of
+:data:`BARREL_FRACTION` of the joint's shortest stroke in the run; the closure frames
+(hollow), the effector and its desired path (x_d = x + e on the task's position
+coordinates).  The links that carry the effector or a closure frame are coloured by the
+distance to the singularity: red within ``eps`` (the controller's, in the distance's unit),
+running to green at 10 eps.  A
+crossing is then a sign change of the signed measure of |A|
+(:func:`rpr_mechanism.mechanism.signed_singularity_measure`).  An animation has at most
 :data:`MAX_FRAMES` frames (each is held in memory until the file is
 written); :func:`check_frames` refuses more, naming a speed that fits.
 """
@@ -37,19 +53,26 @@ from typing import TYPE_CHECKING, TextIO
 import numpy as np
 
 from rpr_analysis.cli import ProgressLine, atomic_write
+from rpr_analysis.mechanism_offline import MechanismTimeSeries
+from rpr_analysis.metrics import mechanism_columns
 from rpr_analysis.offline import TimeSeries
 from rpr_interfaces.contract import MODE_NAMES
+from rpr_mechanism.mechanism import Mechanism, frame_positions, signed_singularity_measure
 from rpr_plant.geometry import mechanism_points, singularity_locus
 from rpr_plant.model import ManipulatorParams, platform_pose
 
 if TYPE_CHECKING:
     from matplotlib.artist import Artist
     from matplotlib.axes import Axes
+    from matplotlib.colors import Colormap, Normalize
+    from matplotlib.figure import Figure
+    from matplotlib.text import Text
 
 __all__ = [
     "FORMATS",
     "MAX_FRAMES",
     "SLOW_WINDOW",
+    "BARREL_FRACTION",
     "AnimationError",
     "RenderedAnimation",
     "add_animation_arguments",
@@ -71,12 +94,17 @@ SLOW_WINDOW = 0.05
 MAX_FRAMES = 3000
 """The most frames an animation has: a minute of playback at 50 frames per second."""
 
+BARREL_FRACTION = 0.6
+"""Length of a prismatic joint's barrel and of its rod, as a fraction of its shortest stroke."""
+
 _FIGURE_SIZE = (10.0, 4.5)
 """Inches; at _DPI, 800 x 360 pixels."""
 _DPI = 80
 _MARGIN = 0.1
 """Space [m] around the mechanism's extent in the drawing."""
 _EFFORT_LABELS = ("T1 [N.m]", "F1 [N]", "F2 [N]")
+_COLOUR_RANGE = 10.0
+"""A mechanism's effector link is green at this many eps from the singularity."""
 
 
 class AnimationError(ValueError):
@@ -92,15 +120,22 @@ class RenderedAnimation:
     size: int
 
 
-def crossing_times(series: TimeSeries) -> np.ndarray:
+def crossing_times(
+    series: TimeSeries | MechanismTimeSeries, mechanism: Mechanism | None = None
+) -> np.ndarray:
     """The times [s] at which the run crosses a drive singularity, shape (n,), ascending.
 
-    Where sin(theta3 - theta2) (the sign of |A|, Eq. 4.104) changes sign
-    between two samples, linearly interpolated between them; a sample where
-    it is exactly zero is a crossing at its time.
+    Where the sign of |A| changes between two samples, linearly interpolated between them; a
+    sample where it is exactly zero is a crossing at its time.  The sign: sin(theta3 -
+    theta2) (Eq. 4.104) for the hand-derived 2-RPR (``mechanism`` None), the signed measure
+    det(D^-1 G) of :func:`rpr_mechanism.mechanism.signed_singularity_measure` for a
+    mechanism's run.
     """
     t = np.asarray(series.t, dtype=float)
-    s = np.sin(series.q[:, 4] - series.q[:, 2])
+    if mechanism is None:
+        s = np.sin(series.q[:, 4] - series.q[:, 2])
+    else:
+        s = signed_singularity_measure(mechanism, series.q, series.qd)[0]
     change = np.flatnonzero(s[:-1] * s[1:] < 0.0)
     at_change = t[change] + (t[change + 1] - t[change]) * s[change] / (s[change] - s[change + 1])
     return np.sort(np.concatenate((at_change, t[s == 0.0])))
@@ -252,6 +287,56 @@ def _extent(points: list[np.ndarray]) -> tuple[tuple[float, float], tuple[float,
     return (float(low[0]), float(high[0])), (float(low[1]), float(high[1]))
 
 
+def _two_panels(title: str) -> tuple[Figure, Axes, Axes]:
+    """The figure: the mechanism on the left, the efforts on the right (:func:`_set_margins`)."""
+    fig, (ax_mech, ax_effort) = _pyplot().subplots(
+        1, 2, figsize=_FIGURE_SIZE, dpi=_DPI, gridspec_kw={"width_ratios": [1.15, 1.0]}
+    )
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return fig, ax_mech, ax_effort
+
+
+def _set_margins(fig: Figure) -> None:
+    """Fixed margins rather than tight_layout: a layout engine would draw every frame twice."""
+    fig.subplots_adjust(left=0.06, right=0.98, bottom=0.2, top=0.86, wspace=0.25)
+
+
+def _legend_and_colour_bar(
+    fig: Figure, ax: Axes, norm: Normalize, colours: Colormap, label: str
+) -> Text:
+    """The mechanism panel's legend below it and colour bar beside it; its (empty) title."""
+    from matplotlib.cm import ScalarMappable
+
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=4, fontsize=7, frameon=False)
+    fig.colorbar(ScalarMappable(norm, colours), ax=ax, fraction=0.05, pad=0.02, label=label)
+    return ax.set_title(" ", fontsize=9)
+
+
+def _draw_efforts(
+    ax: Axes, series: TimeSeries | MechanismTimeSeries, labels: tuple[str, ...]
+) -> Artist:
+    """Every effort over the whole run (one label each), the modified law shaded; the cursor."""
+    t = series.t
+    for k, label in enumerate(labels):
+        ax.plot(t, series.efforts[:, k], lw=1.0, label=label)
+    ax.fill_between(
+        t,
+        0,
+        1,
+        where=np.asarray(series.mode) == 1,
+        transform=ax.get_xaxis_transform(),
+        color="tab:orange",
+        alpha=0.25,
+        lw=0,
+    )
+    ax.set(xlim=(t[0], t[-1]), xlabel="t [s]")
+    ax.set_title("efforts (modified law shaded)", fontsize=9)
+    ax.legend(loc="upper left", fontsize=7)
+    ax.grid(alpha=0.3)
+    return ax.axvline(t[0], color="k", lw=0.8)
+
+
 class _Scene:
     """The figure of one run and its moving artists; ``update(n)`` poses them for frame n."""
 
@@ -271,21 +356,13 @@ class _Scene:
         self.distance_deg = np.degrees(np.asarray(series.distance, dtype=float)[samples])
         from matplotlib.colors import Normalize
 
-        plt = _pyplot()
-        self.colours, self.norm = plt.get_cmap("RdYlGn"), Normalize(0.0, distance_range_deg)
-        self.fig, (self.ax_mech, ax_effort) = plt.subplots(
-            1, 2, figsize=_FIGURE_SIZE, dpi=_DPI, gridspec_kw={"width_ratios": [1.15, 1.0]}
-        )
-        if title:
-            self.fig.suptitle(title, fontsize=10)
+        self.colours, self.norm = _pyplot().get_cmap("RdYlGn"), Normalize(0.0, distance_range_deg)
+        self.fig, self.ax_mech, ax_effort = _two_panels(title)
         self._draw_mechanism_axes()
-        self._draw_effort_axes(ax_effort)
-        # Fixed margins rather than tight_layout: a layout engine would draw every frame twice.
-        self.fig.subplots_adjust(left=0.06, right=0.98, bottom=0.2, top=0.86, wspace=0.25)
+        self.cursor = _draw_efforts(ax_effort, series, _EFFORT_LABELS)
+        _set_margins(self.fig)
 
     def _draw_mechanism_axes(self) -> None:
-        from matplotlib.cm import ScalarMappable
-
         ax, m = self.ax_mech, self.mechanism
         xlim, ylim = _extent(
             [m.cylinder1, m.piston1, m.cylinder2, m.piston2, m.platform, self.desired]
@@ -301,37 +378,9 @@ class _Scene:
         (self.joints,) = ax.plot([], [], "o", color="0.1", ms=5)
         (self.point_p,) = ax.plot([], [], "o", color="tab:orange", ms=5, label="P")
         (self.desired_p,) = ax.plot([], [], "x", color="tab:green", ms=7, label="desired P")
-        ax.legend(
-            loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=4, fontsize=7, frameon=False
+        self.title = _legend_and_colour_bar(
+            self.fig, ax, self.norm, self.colours, "distance to singularity [deg]"
         )
-        self.fig.colorbar(
-            ScalarMappable(self.norm, self.colours),
-            ax=ax,
-            fraction=0.05,
-            pad=0.02,
-            label="distance to singularity [deg]",
-        )
-        self.title = ax.set_title(" ", fontsize=9)
-
-    def _draw_effort_axes(self, ax: Axes) -> None:
-        t = self.series.t
-        for k, label in enumerate(_EFFORT_LABELS):
-            ax.plot(t, self.series.efforts[:, k], lw=1.0, label=label)
-        ax.fill_between(
-            t,
-            0,
-            1,
-            where=np.asarray(self.series.mode) == 1,
-            transform=ax.get_xaxis_transform(),
-            color="tab:orange",
-            alpha=0.25,
-            lw=0,
-        )
-        self.cursor = ax.axvline(t[0], color="k", lw=0.8)
-        ax.set(xlim=(t[0], t[-1]), xlabel="t [s]")
-        ax.set_title("efforts (modified law shaded)", fontsize=9)
-        ax.legend(loc="upper left", fontsize=7)
-        ax.grid(alpha=0.3)
 
     @property
     def moving(self) -> list[Artist]:
@@ -369,8 +418,193 @@ class _Scene:
         self.title.set_text(f"t = {t:.3f} s   {self.distance_deg[n]:.2f} deg   {law}")
 
 
+def _outline(points: np.ndarray) -> list[int]:
+    """Indices of the convex hull of points (k, 2), closed; two for collinear, none for one."""
+    order = sorted(range(len(points)), key=lambda i: (points[i, 0], points[i, 1]))
+    scale = max(float(np.ptp(points, axis=0).max()) if len(points) else 0.0, 1e-12)
+
+    def chain(indices: list[int]) -> list[int]:
+        kept: list[int] = []
+        for i in indices:
+            while len(kept) >= 2:
+                a, b = points[kept[-2]], points[kept[-1]]
+                if float(np.cross(b - a, points[i] - a)) > 1e-9 * scale**2:
+                    break
+                kept.pop()
+            kept.append(i)
+        return kept
+
+    hull = chain(order)[:-1] + chain(order[::-1])[:-1]
+    if len(hull) < 2 or np.ptp(points[hull], axis=0).max() <= 1e-9 * scale:
+        return []
+    return hull + hull[:1] if len(hull) > 2 else hull
+
+
+def _plane_label(row: np.ndarray) -> str:
+    """An in-plane axis (3,) of the root frame as an axis label: ``x [m]`` or its components."""
+    for k, name in enumerate("xyz"):
+        if abs(abs(row[k]) - 1.0) < 1e-9:
+            return f"{'-' if row[k] < 0 else ''}{name} [m]"
+    return f"({', '.join(f'{c:.3g}' for c in row)}) of the root frame [m]"
+
+
+class _MechanismScene:
+    """The figure of a mechanism's run (see the module docstring); ``update(n)`` poses frame n."""
+
+    def __init__(
+        self,
+        series: MechanismTimeSeries,
+        mechanism: Mechanism,
+        samples: np.ndarray,
+        eps: float,
+        title: str,
+    ) -> None:
+        self.series, self.samples = series, samples
+        description, basis = mechanism.description, mechanism.tree.basis
+        links = list(description.links)
+        q = np.asarray(series.q, dtype=float)
+        shown = q[samples]
+        frames = frame_positions(mechanism, shown) @ basis.T
+        anchors = [frames]
+        self.barrels, self.rods = [], []
+        for joint in (j for j in description.joints if j.type == "prismatic"):
+            at_zero = shown.copy()
+            at_zero[:, mechanism.joint_index(joint.name)] = 0.0
+            fixed = frame_positions(mechanism, at_zero)[:, links.index(joint.child)] @ basis.T
+            anchors.append(fixed[:, None, :])
+            child = frames[:, links.index(joint.child)]
+            stroke = np.linalg.norm(child - fixed, axis=-1, keepdims=True)
+            unit = np.divide(child - fixed, stroke, out=np.zeros_like(fixed), where=stroke > 0.0)
+            length = BARREL_FRACTION * float(stroke.min())
+            self.barrels.append(np.stack((fixed, fixed + length * unit), axis=1))
+            self.rods.append(np.stack((child - length * unit, child), axis=1))
+        self.anchors = np.concatenate(anchors, axis=1)
+        attached: dict[str, list[int]] = {link: [links.index(link)] for link in links}
+        prismatic = iter(range(len(links), self.anchors.shape[1]))
+        for joint in description.joints:
+            point = next(prismatic) if joint.type == "prismatic" else links.index(joint.child)
+            attached[joint.parent].append(point)
+        self.outlines = {
+            link: [points[i] for i in _outline(self.anchors[0, points])]
+            for link, points in attached.items()
+        }
+        self.outlines = {link: points for link, points in self.outlines.items() if points}
+        self.closures = [links.index(f) for pair in description.closed_loop for f in pair]
+        self.effector = links.index(description.effector)
+        closing = {self.effector, *self.closures}
+        self.coloured = {
+            link for link, points in attached.items() if closing.intersection(points[1:])
+        }
+        everything = frame_positions(mechanism, q)
+        offset = np.zeros_like(everything[:, 0])
+        for k, name in enumerate(mechanism.task_names):
+            if name in "xyz":
+                offset[:, "xyz".index(name)] = np.asarray(series.error)[:, k]
+        self.desired = (everything[:, self.effector] + offset) @ basis.T
+        columns = mechanism_columns(mechanism)
+        self.in_degrees = columns.distance_unit == "deg"
+        self.distance = np.asarray(series.distance, dtype=float)[samples]
+        self.eps = eps
+        from matplotlib.colors import Normalize
+
+        self.colours = _pyplot().get_cmap("RdYlGn")
+        scale = math.degrees(1.0) if self.in_degrees else 1.0
+        self.norm = Normalize(0.0, _COLOUR_RANGE * eps * scale)
+        self.fig, ax, ax_effort = _two_panels(title)
+        self._draw_mechanism_axes(ax, basis, scale)
+        labels = tuple(
+            f"{name} [{unit}]" for name, unit in zip(mechanism.actuated_names, columns.effort_units)
+        )
+        self.cursor = _draw_efforts(ax_effort, series, labels)
+        _set_margins(self.fig)
+
+    def _draw_mechanism_axes(self, ax: Axes, basis: np.ndarray, scale: float) -> None:
+        xlim, ylim = _extent([self.anchors, *self.barrels, *self.rods, self.desired])
+        ax.set(
+            xlim=xlim,
+            ylim=ylim,
+            aspect="equal",
+            xlabel=_plane_label(basis[0]),
+            ylabel=_plane_label(basis[1]),
+        )
+        ax.plot(*self.desired.T, "--", color="tab:green", lw=1.0, label="desired path")
+        self.barrel_lines = [
+            ax.plot([], [], color="0.6", lw=7, solid_capstyle="butt")[0] for _ in self.barrels
+        ]
+        self.rod_lines = [
+            ax.plot([], [], color="0.25", lw=3, solid_capstyle="butt")[0] for _ in self.rods
+        ]
+        self.link_lines = {
+            link: ax.plot(
+                [],
+                [],
+                color="0.35",
+                lw=4 if link in self.coloured else 3,
+                solid_joinstyle="round",
+                solid_capstyle="round",
+            )[0]
+            for link in self.outlines
+        }
+        (self.joints,) = ax.plot([], [], "o", color="0.1", ms=4)
+        (self.closure_points,) = ax.plot(
+            [], [], "o", mfc="none", mec="tab:blue", ms=8, label="closure"
+        )
+        (self.effector_point,) = ax.plot([], [], "o", color="tab:orange", ms=5, label="effector")
+        (self.desired_point,) = ax.plot(
+            [], [], "x", color="tab:green", ms=7, label="desired effector"
+        )
+        unit = "deg" if self.in_degrees else "1"
+        self.scale = scale
+        self.title = _legend_and_colour_bar(
+            self.fig, ax, self.norm, self.colours, f"distance to singularity [{unit}]"
+        )
+
+    @property
+    def moving(self) -> list[Artist]:
+        """The artists that change from frame to frame, in drawing order."""
+        return [
+            *self.barrel_lines,
+            *self.rod_lines,
+            *self.link_lines.values(),
+            self.joints,
+            self.closure_points,
+            self.effector_point,
+            self.desired_point,
+            self.cursor,
+            self.title,
+        ]
+
+    def update(self, n: int) -> None:
+        """Pose the moving artists for frame n."""
+        sample, points = self.samples[n], self.anchors[n]
+        for line, segment in zip(
+            self.barrel_lines + self.rod_lines, self.barrels + self.rods, strict=True
+        ):
+            line.set_data(segment[n, :, 0], segment[n, :, 1])
+        distance = self.distance[n]
+        colour = self.colours(0.0 if distance <= self.eps else self.norm(distance * self.scale))
+        for link, line in self.link_lines.items():
+            outline = points[self.outlines[link]]
+            line.set_data(outline[:, 0], outline[:, 1])
+            if link in self.coloured:
+                line.set_color(colour)
+        self.joints.set_data(points[:, 0], points[:, 1])
+        closures = points[self.closures]
+        self.closure_points.set_data(closures[:, 0], closures[:, 1])
+        self.effector_point.set_data(points[self.effector, 0:1], points[self.effector, 1:2])
+        self.desired_point.set_data(self.desired[sample, 0:1], self.desired[sample, 1:2])
+        t = self.series.t[sample]
+        self.cursor.set_xdata([t, t])
+        law = f"{MODE_NAMES[int(self.series.mode[sample])]} law"
+        shown = f"{distance * self.scale:.2f} deg" if self.in_degrees else f"{distance:.4f}"
+        self.title.set_text(f"t = {t:.3f} s   distance {shown}   {law}")
+
+
 def _write_gif(
-    scene: _Scene, path: Path, fps: float, progress: Callable[[int, int], None] | None
+    scene: _Scene | _MechanismScene,
+    path: Path,
+    fps: float,
+    progress: Callable[[int, int], None] | None,
 ) -> None:
     """Render the frames by blitting (the still parts drawn once) and save them with Pillow."""
     from PIL import Image
@@ -399,7 +633,10 @@ def _write_gif(
 
 
 def _write_movie(
-    scene: _Scene, path: Path, fps: float, progress: Callable[[int, int], None] | None
+    scene: _Scene | _MechanismScene,
+    path: Path,
+    fps: float,
+    progress: Callable[[int, int], None] | None,
 ) -> None:
     """Render the frames through matplotlib's ffmpeg writer (each frame a full draw)."""
     from matplotlib import animation
@@ -415,14 +652,15 @@ def _write_movie(
 
 
 def animate(
-    series: TimeSeries,
+    series: TimeSeries | MechanismTimeSeries,
     path: str | Path,
-    params: ManipulatorParams | None = None,
+    params: ManipulatorParams | Mechanism | None = None,
     *,
     speed: float = 1.0,
     fps: float = 50.0,
     slow_window: float = SLOW_WINDOW,
     distance_range_deg: float = 10.0,
+    eps: float | None = None,
     title: str = "",
     progress: Callable[[int, int], None] | None = None,
 ) -> RenderedAnimation:
@@ -432,11 +670,13 @@ def animate(
     ----------
     series
         The run: q for the mechanism, error for the desired path (x_d = x + e),
-        distance for the platform's colour, efforts, mode.
+        distance for the platform's colour, efforts, mode; a
+        :class:`~rpr_analysis.mechanism_offline.MechanismTimeSeries` for a Mechanism.
     path
         The file to write; its suffix picks the format (:data:`FORMATS`).
     params
-        The manipulator drawn (default: the thesis' parameters).
+        The manipulator drawn: the hand-derived 2-RPR's parameters (default: the thesis'),
+        or the Mechanism that ran ``series``.
     speed
         Playback speed within ``slow_window`` [s] of each crossing, a fraction
         of real time in (0, 1]; 1 plays the whole run in real time.
@@ -446,8 +686,11 @@ def animate(
     slow_window
         Half-width [s of simulated time] of the span played at ``speed``.
     distance_range_deg
-        The distance to the singularity [deg] at and beyond which the
-        platform is drawn green; it runs to red at 0.
+        The hand-derived 2-RPR's: the distance to the singularity [deg] at and beyond which
+        the platform is drawn green; it runs to red at 0.
+    eps
+        A Mechanism's: the controller's singularity threshold, in the unit of the run's
+        distance (rad, or unitless); the effector's link is red within it.
     title
         A title over the figure.
     progress
@@ -461,23 +704,31 @@ def animate(
     Raises
     ------
     AnimationError
-        A suffix other than :data:`FORMATS`, an .mp4 without ffmpeg, or a value out of range.
+        A suffix other than :data:`FORMATS`, an .mp4 without ffmpeg, a value out of range,
+        or a Mechanism without a finite ``eps`` > 0.
     """
     path = Path(path)
     check_request(path, speed, fps, slow_window, distance_range_deg)
     if len(series.t) < 2:
         raise AnimationError(f"a run of {len(series.t)} sample(s) cannot be animated (need >= 2)")
+    machine = params if isinstance(params, Mechanism) else None
+    if machine is not None and not (eps is not None and 0.0 < eps < math.inf):
+        raise AnimationError(f"eps={eps!r} must be finite and > 0 to draw a mechanism")
     t = np.asarray(series.t, dtype=float)
-    crossings = crossing_times(series)
+    crossings = crossing_times(series, machine)
     check_frames(t[0], t[-1], crossings, speed, fps, slow_window)
     times = frame_times(t[0], t[-1], crossings, fps, speed, slow_window)
-    scene = _Scene(
-        series,
-        ManipulatorParams() if params is None else params,
-        _nearest_samples(t, times),
-        distance_range_deg,
-        title,
-    )
+    samples = _nearest_samples(t, times)
+    if machine is not None:
+        scene: _Scene | _MechanismScene = _MechanismScene(series, machine, samples, eps, title)
+    else:
+        scene = _Scene(
+            series,
+            ManipulatorParams() if params is None else params,
+            samples,
+            distance_range_deg,
+            title,
+        )
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
         with atomic_write(path) as partial:
@@ -529,17 +780,18 @@ def add_animation_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def render(
-    series: TimeSeries,
+    series: TimeSeries | MechanismTimeSeries,
     path: Path,
-    params: ManipulatorParams,
+    params: ManipulatorParams | Mechanism,
     speed: float,
     title: str,
     stream: TextIO | None = None,
+    eps: float | None = None,
 ) -> RenderedAnimation:
     """:func:`animate` for a tool: a progress line on ``stream``, then what was written.
 
-    The last line reads ``wrote FILE: N frames, S MB in T s``; ``stream``
-    defaults to the standard error of the moment.
+    ``params`` and ``eps`` as for :func:`animate`.  The last line reads ``wrote FILE: N
+    frames, S MB in T s``; ``stream`` defaults to the standard error of the moment.
     """
     stream = sys.stderr if stream is None else stream
     started = time.perf_counter()
@@ -548,6 +800,7 @@ def render(
         path,
         params,
         speed=speed,
+        eps=eps,
         title=title,
         progress=progress_printer(str(path), stream),
     )
