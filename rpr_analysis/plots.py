@@ -4,7 +4,8 @@ One figure per run with the thesis' four panels: errors in x_P and y_P,
 error in theta3, motor torque T1, actuator forces F1 and F2.  The
 neighbourhood of the singularity (modified law active) is shaded, the band
 of the blended law above it lightly, and the saturation limits are drawn
-where they apply.  The same functions serve
+where they apply; :func:`mechanism_figure` draws a mechanism's run in the same way, its
+errors, efforts and distance by name.  The same functions serve
 ``rpr-sim`` and ``rpr-report``.  :func:`plan_figures` draws ``rpr-plan``'s
 check of a scenario: the path over the workspace with the singularity
 locus, the time law with its crossings, the predicted efforts.
@@ -21,14 +22,21 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from rpr_analysis.cli import atomic_write
-from rpr_analysis.metrics import EFFORT_COLUMNS, EFFORT_UNITS, ERROR_COLUMNS, error_report_units
+from rpr_analysis.mechanism_offline import MechanismTimeSeries
+from rpr_analysis.metrics import (
+    EFFORT_COLUMNS,
+    EFFORT_UNITS,
+    ERROR_COLUMNS,
+    error_report_units,
+    mechanism_columns,
+)
 from rpr_analysis.offline import TimeSeries
 from rpr_analysis.scenarios import file_name_part
 from rpr_control.law import BLENDED, MODIFIED
 from rpr_control.mechanism_paths import distance_unit, initial_configuration, task_columns
 from rpr_control.paths import sample_grid
 from rpr_control.trajectory import DesiredMotion
-from rpr_mechanism.mechanism import frame_positions
+from rpr_mechanism.mechanism import Mechanism, frame_positions
 from rpr_plant.geometry import platform_polygon_at_pose, singularity_locus
 from rpr_plant.model import ManipulatorParams
 
@@ -37,6 +45,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "crossing_figure",
+    "mechanism_figure",
     "overlay_figure",
     "metric_distribution_figure",
     "plan_figures",
@@ -116,6 +125,40 @@ def _robust_limits(ax: plt.Axes, values: np.ndarray) -> None:
         )
 
 
+def _run_panel(
+    ax: plt.Axes,
+    series: TimeSeries | MechanismTimeSeries,
+    curves: Sequence[tuple[np.ndarray, str]],
+    ylabel: str,
+    title: str,
+    limits: dict[str, np.ndarray],
+) -> None:
+    """One panel of a run figure: its curves (values (K,), label) over t, the law's spans shaded.
+
+    ``limits`` maps a curve's label to its saturation limit (K,) [the curve's unit], drawn
+    as +-limit where given (NaN: saturation off).
+    """
+    _shade_neighbourhood(ax, series.t, series.mode)
+    for values, label in curves:
+        ax.plot(series.t, values, lw=1.0, label=label)
+        if label in limits:
+            for sign in (1.0, -1.0):
+                ax.plot(
+                    series.t,
+                    sign * limits[label],
+                    color="k",
+                    ls="--",
+                    lw=0.7,
+                    drawstyle="steps-post",
+                )
+    _robust_limits(ax, np.concatenate([v for v, _ in curves]))
+    ax.set_title(title, fontsize=10)
+    ax.set_ylabel(ylabel)
+    ax.grid(True, lw=0.3)
+    if len(curves) > 1:
+        ax.legend(fontsize=8)
+
+
 def scenario_figure(
     series: TimeSeries,
     title: str,
@@ -149,25 +192,76 @@ def scenario_figure(
             "Actuator forces F1 and F2",
         ),
     ]
-    limit_index = {"T1": 0, "F1": 1, "F2": 2}
+    by_label = (
+        {} if limits is None else {"T1": limits[:, 0], "F1": limits[:, 1], "F2": limits[:, 2]}
+    )
     for ax, curves, ylabel, panel_title in panels:
-        _shade_neighbourhood(ax, series.t, series.mode)
-        for values, label in curves:
-            ax.plot(series.t, values, lw=1.0, label=label)
-            if limits is not None and label in limit_index:
-                lim = limits[:, limit_index[label]]
-                for sign in (1.0, -1.0):
-                    ax.plot(
-                        series.t, sign * lim, color="k", ls="--", lw=0.7, drawstyle="steps-post"
-                    )
-        _robust_limits(ax, np.concatenate([v for v, _ in curves]))
-        ax.set_title(panel_title, fontsize=10)
-        ax.set_ylabel(ylabel)
-        ax.grid(True, lw=0.3)
-        if len(curves) > 1:
-            ax.legend(fontsize=8)
+        _run_panel(ax, series, curves, ylabel, panel_title, by_label)
     for ax in axes[1]:
         ax.set_xlabel("t [s]")
+    fig.suptitle(f"{title}   ({_SHADING_NOTE})", fontsize=11)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def mechanism_figure(
+    series: MechanismTimeSeries,
+    mechanism: Mechanism,
+    title: str,
+    path: Path,
+    eps: float,
+    effort_limits: Sequence[float] | np.ndarray | None = None,
+) -> Path:
+    """Write the run figure of a mechanism's run as PNG; returns the path.
+
+    The hand-derived 2-RPR's four panels (:func:`scenario_figure`) by name: one panel per
+    unit of the errors (``e_<task coordinate>`` in mm or deg), one per unit of the efforts
+    (``<actuated joint>`` in N.m or N), and the distance to the singularity (deg, or the
+    unitless measure) with ``eps`` (the controller's threshold, in the distance's SI unit:
+    rad or 1) marked; two panels a row, the law's spans shaded in each.  ``effort_limits``
+    (n,) [N.m or N] in ``name_mot`` order draws the saturation limits when given.
+    """
+    columns = mechanism_columns(mechanism)
+    panels: list[tuple[list[tuple[np.ndarray, str]], str, str]] = []
+    for unit in dict.fromkeys(columns.error_units):
+        curves = [
+            (series.error[:, k] * columns.error_scale[k], name)
+            for k, name in enumerate(mechanism.task_names)
+            if columns.error_units[k] == unit
+        ]
+        panels.append((curves, f"error [{unit}]", f"Errors in {', '.join(c[1] for c in curves)}"))
+    for unit in dict.fromkeys(columns.effort_units):
+        curves = [
+            (series.efforts[:, k], name)
+            for k, name in enumerate(mechanism.actuated_names)
+            if columns.effort_units[k] == unit
+        ]
+        names = ", ".join(c[1] for c in curves)
+        panels.append((curves, f"effort [{unit}]", f"Efforts of {names}"))
+    scale = 180.0 / np.pi if columns.distance_unit == "deg" else 1.0
+    panels.append(
+        (
+            [(np.asarray(series.distance) * scale, "distance")],
+            f"distance [{columns.distance_unit}]",
+            "Distance to the singularity",
+        )
+    )
+    limits = {}
+    if effort_limits is not None:
+        values = np.broadcast_to(np.asarray(effort_limits, dtype=np.float64), series.efforts.shape)
+        limits = {name: values[:, k] for k, name in enumerate(mechanism.actuated_names)}
+    rows = (len(panels) + 1) // 2
+    fig, axes = plt.subplots(rows, 2, figsize=(11, 3.5 * rows), sharex=True, squeeze=False)
+    for ax, (curves, ylabel, panel_title) in zip(axes.flat, panels):
+        _run_panel(ax, series, curves, ylabel, panel_title, limits)
+    distance_ax = axes.flat[len(panels) - 1]
+    distance_ax.axhline(eps * scale, color="tab:red", ls=":", lw=1.0, label="eps")
+    distance_ax.legend(fontsize=8)
+    for ax in axes.flat[len(panels) :]:
+        ax.remove()
+    for ax in axes.flat[max(len(panels) - 2, 0) : len(panels)]:
+        ax.set_xlabel("t [s]")
+        ax.xaxis.set_tick_params(labelbottom=True)
     fig.suptitle(f"{title}   ({_SHADING_NOTE})", fontsize=11)
     fig.tight_layout()
     return _save(fig, path)

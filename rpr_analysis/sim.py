@@ -15,8 +15,10 @@ joint type) and task coordinates (``e_<coordinate>``, mm or deg); its JSON entry
 figure by those names (:func:`rpr_analysis.metrics.named_figures`) and adds the mechanism,
 the law's settings and the units.  ``--noise-std`` takes 2 m values for a mechanism of m
 joints (positions, then rates); the options that do not apply to a mechanism yet
-(:data:`HAND_ONLY_OPTIONS`) are refused for one, but for ``--scenario all`` the figures and
-markdown tables cover the hand-derived runs; ``--set`` applies to both.
+(:data:`HAND_ONLY_OPTIONS`) are refused for one, but for ``--scenario all`` the markdown
+tables cover the hand-derived runs; ``--set``, ``--animate`` and ``--plots`` apply to both
+(:func:`rpr_analysis.animate.animate` and :func:`rpr_analysis.plots.mechanism_figure` draw
+a mechanism from its description).
 """
 
 from __future__ import annotations
@@ -108,6 +110,7 @@ __all__ = [
     "singular_point_summary",
     "sweep_main",
     "write_figures",
+    "write_mechanism_figures",
 ]
 
 PROG = "rpr-sim"
@@ -115,8 +118,6 @@ PROG = "rpr-sim"
 HAND_ONLY_OPTIONS: tuple[str, ...] = (
     "--sweep",
     "--model-factors",
-    "--animate",
-    "--plots",
     "--markdown",
 )
 """The options that do not apply to a mechanism's scenario yet: refused for one (exit 2).
@@ -236,6 +237,41 @@ def write_figures(
     order = ("cubic", "consistent", "thesis_sextic")  # the colours of Figures 8 and 15
     motions = {law: plans[law].motion for law in order if law in plans}
     written.append(time_law_figure(motions, crossings, directory / "time-laws.png"))
+    return written
+
+
+def write_mechanism_figures(
+    scenarios: dict[str, Scenario],
+    runs: dict[str, MechanismTimeSeries],
+    sampling: str,
+    directory: Path,
+) -> list[Path]:
+    """One run figure per mechanism run (:func:`rpr_analysis.plots.mechanism_figure`).
+
+    Named as the hand-derived runs' (``scenario-<id>.png``); its title the scenario's
+    mechanism, path, law and settings.
+    """
+    from rpr_analysis.plots import mechanism_figure  # matplotlib: only to plot
+
+    written = []
+    for sid, series in runs.items():
+        sc = scenarios[sid]
+        ctrl = sc.controller
+        eps = (
+            f"{math.degrees(ctrl.singularity_eps):g} deg"
+            if distance_unit(sc.mechanism) == "rad"
+            else f"{ctrl.singularity_eps:g}"
+        )
+        title = (
+            f"Scenario {sid} ({sc.mechanism.name}, {sc.trajectory}, {ctrl.controller_type}, "
+            f"w0 = {ctrl.omega0:g} rad/s, eps = {eps}, "
+            f"mass scale {sc.mass_scale:g}, {sampling})"
+        )
+        figure = directory / f"scenario-{file_name_part(sid)}.png"
+        limits = ctrl.effort_limits if ctrl.saturate else None
+        written.append(
+            mechanism_figure(series, sc.mechanism, title, figure, ctrl.singularity_eps, limits)
+        )
     return written
 
 
@@ -666,13 +702,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     if problem is not None:
         return fail(PROG, problem)
     if every and machines:
-        for option, value in (("--plots", args.plots), ("--markdown", args.markdown)):
-            if value is not None:
-                warn(
-                    PROG,
-                    f"{option} covers the runs of the hand-derived 2-RPR only: the "
-                    f"{len(machines)} mechanism scenario(s) ({', '.join(machines)}) are left out",
-                )
+        if args.markdown is not None:
+            warn(
+                PROG,
+                "--markdown covers the runs of the hand-derived 2-RPR only: the "
+                f"{len(machines)} mechanism scenario(s) ({', '.join(machines)}) are left out",
+            )
     if args.set:
         try:
             point = dict(parse_axis(setting, SETTING_KEYS) for setting in args.set)
@@ -742,7 +777,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return fail(PROG, problem)
     if args.animate is not None:
         sc = scenarios[chosen[0]]
-        planned = [c.t for c in sc.plan(sc.controller_model(plant)).crossings]
+        drawn = plant if sc.mechanism is None else sc.mechanism
+        planned = [c.t for c in sc.plan(sc.controller_model(drawn)).crossings]
         try:
             check_request(args.animate, args.speed)
             check_frames(0.0, sc.steps * sc.dt, planned, args.speed)
@@ -814,7 +850,17 @@ def main(argv: Sequence[str] | None = None) -> int:
                 runs[chosen[0]].write_csv(partial)
         if args.animate is not None:
             title = f"scenario {chosen[0]}, rpr-sim --sampling {args.sampling}"
-            render(runs[chosen[0]], args.animate, plant, args.speed, title)
+            eps = scenarios[chosen[0]].controller.singularity_eps
+            render(runs[chosen[0]], args.animate, drawn, args.speed, title, eps=eps)
+        if args.plots is not None and machines:
+            written = write_mechanism_figures(
+                {s: scenarios[s] for s in machines},
+                {s: runs[s] for s in machines},
+                args.sampling,
+                args.plots,
+            )
+            if not args.quiet:
+                print(f"wrote {len(written)} figures to {args.plots}", file=sys.stderr)
         if args.plots is not None and hand:
             written = write_figures(
                 plant,
@@ -850,19 +896,14 @@ def _hand_only_problem(
 ) -> str | None:
     """The sentence refusing an option of :data:`HAND_ONLY_OPTIONS` for a mechanism, or None.
 
-    With ``--scenario all`` (``every``) ``--plots`` and ``--markdown`` are not refused (they
-    cover the hand-derived runs), nor ``--animate`` (it needs a single scenario: said later).
+    With ``--scenario all`` (``every``) ``--markdown`` is not refused (it covers the
+    hand-derived runs).
     """
-    values = dict(
-        zip(
-            HAND_ONLY_OPTIONS,
-            (args.sweep, args.model_factors, args.animate, args.plots, args.markdown),
-        )
-    )
+    values = dict(zip(HAND_ONLY_OPTIONS, (args.sweep, args.model_factors, args.markdown)))
     given = [
         option
         for option, value in values.items()
-        if value is not None and not (every and option in ("--plots", "--markdown", "--animate"))
+        if value is not None and not (every and option == "--markdown")
     ]
     if not machines or not given:
         return None
