@@ -427,8 +427,11 @@ def _outline(points: np.ndarray) -> list[int]:
         kept: list[int] = []
         for i in indices:
             while len(kept) >= 2:
-                a, b = points[kept[-2]], points[kept[-1]]
-                if float(np.cross(b - a, points[i] - a)) > 1e-9 * scale**2:
+                (ux, uy), (vx, vy) = (
+                    points[kept[-1]] - points[kept[-2]],
+                    points[i] - points[kept[-2]],
+                )
+                if ux * vy - uy * vx > 1e-9 * scale**2:
                     break
                 kept.pop()
             kept.append(i)

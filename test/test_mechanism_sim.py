@@ -286,7 +286,7 @@ def test_a_crossing_scenario_of_a_mechanism_runs_through_rpr_sim(
 @pytest.mark.parametrize(
     "extra, message",
     [
-        (["--plots", "plots"], "--plots does not apply to a mechanism's scenario yet"),
+        (["--markdown", "t.md"], "--markdown does not apply to a mechanism's scenario yet"),
         (["--sweep", "omega0=20:40:10"], "--sweep does not apply to a mechanism's scenario yet"),
         (
             ["--model-factors", *["1"] * len(MODEL_ERROR_PARAMETERS)],
