@@ -9,8 +9,9 @@ drawing them:
   one crossing more than w = 50 ms from its ends;
 * the links' colour: the distance colour is red (RdYlGn at 0, (165, 0, 38)) within eps,
   i.e. where the law is the modified one (the CSV's mode; no blend, no noise); a frame at
-  such a sample holds a link's worth of red pixels more (a line of 3-4 px over at least
-  10 px of link, tolerance 40 per channel for the GIF's palette) than the first frame, whose
+  such a sample holds links' worth of red pixels more (lines 4 px wide over at least 50 px
+  of link; measured: about 430 for the five-bar's two distal links, 960 for the 3-RPR's
+  platform; tolerance 40 per channel for the GIF's palette) than the first frame, whose
   sample is far from the singularity, and the first and the crossing frame differ in the
   mechanism's panel (the links moved);
 * the run figure is a PNG named as the 2-RPR's (``scenario-<id>.png``) that is not blank.
@@ -84,7 +85,7 @@ def test_a_mechanism_animates_with_the_frames_of_the_playback_clock(
     inside = [n for n, k in enumerate(nearest) if mode[k] == 1]
     assert inside and mode[nearest[0]] == 0
     first, singular = gif[0], gif[inside[len(inside) // 2]]
-    assert red_pixels(singular) - red_pixels(first) >= 30
+    assert red_pixels(singular) - red_pixels(first) >= 200
     half = first.shape[1] // 2
     assert np.count_nonzero(np.any(first[:, :half] != singular[:, :half], axis=-1)) >= 30
 
