@@ -501,7 +501,7 @@ class _MechanismScene:
         everything = frame_positions(mechanism, q)
         offset = np.zeros_like(everything[:, 0])
         for k, name in enumerate(mechanism.task_names):
-            if name in "xyz":
+            if name in ("x", "y", "z"):
                 offset[:, "xyz".index(name)] = np.asarray(series.error)[:, k]
         self.desired = (everything[:, self.effector] + offset) @ basis.T
         columns = mechanism_columns(mechanism)
@@ -511,17 +511,17 @@ class _MechanismScene:
         from matplotlib.colors import Normalize
 
         self.colours = _pyplot().get_cmap("RdYlGn")
-        scale = math.degrees(1.0) if self.in_degrees else 1.0
-        self.norm = Normalize(0.0, _COLOUR_RANGE * eps * scale)
+        self.scale = math.degrees(1.0) if self.in_degrees else 1.0
+        self.norm = Normalize(0.0, _COLOUR_RANGE * eps * self.scale)
         self.fig, ax, ax_effort = _two_panels(title)
-        self._draw_mechanism_axes(ax, basis, scale)
+        self._draw_mechanism_axes(ax, basis)
         labels = tuple(
             f"{name} [{unit}]" for name, unit in zip(mechanism.actuated_names, columns.effort_units)
         )
         self.cursor = _draw_efforts(ax_effort, series, labels)
         _set_margins(self.fig)
 
-    def _draw_mechanism_axes(self, ax: Axes, basis: np.ndarray, scale: float) -> None:
+    def _draw_mechanism_axes(self, ax: Axes, basis: np.ndarray) -> None:
         xlim, ylim = _extent([self.anchors, *self.barrels, *self.rods, self.desired])
         ax.set(
             xlim=xlim,
@@ -557,7 +557,6 @@ class _MechanismScene:
             [], [], "x", color="tab:green", ms=7, label="desired effector"
         )
         unit = "deg" if self.in_degrees else "1"
-        self.scale = scale
         self.title = _legend_and_colour_bar(
             self.fig, ax, self.norm, self.colours, f"distance to singularity [{unit}]"
         )
