@@ -89,7 +89,7 @@ from rpr_analysis.tables import (
 )
 from rpr_control.law import REGULAR
 from rpr_control.mechanism_paths import distance_unit
-from rpr_control.planner import MotionPlan, plan_motion
+from rpr_control.planner import Model, MotionPlan, plan_motion
 from rpr_control.trajectory import THESIS_CONSISTENT_ACCELERATION, PolynomialTimeLaw
 from rpr_plant.model import MODEL_ERROR_PARAMETERS, ManipulatorParams
 from rpr_plant.sensors import MEASURED_VALUES
@@ -111,6 +111,7 @@ __all__ = [
     "sweep_main",
     "write_figures",
     "write_mechanism_figures",
+    "write_time_laws",
 ]
 
 PROG = "rpr-sim"
@@ -212,7 +213,7 @@ def write_figures(
     the plant's parameters, and the thesis' cubic and sextic; its crossings
     marked.
     """
-    from rpr_analysis.plots import scenario_figure, time_law_figure  # matplotlib: only to plot
+    from rpr_analysis.plots import scenario_figure  # matplotlib: only to plot
 
     written = []
     for sid, series in runs.items():
@@ -227,6 +228,19 @@ def write_figures(
         )
         figure = directory / f"scenario-{file_name_part(sid)}.png"
         written.append(scenario_figure(series, title, figure, limits))
+    written.append(write_time_laws(plant, reference, directory))
+    return written
+
+
+def write_time_laws(plant: Model, reference: Scenario, directory: Path) -> Path:
+    """The time-law figure (Figures 8 and 15) of the path of ``reference``: ``time-laws.png``.
+
+    Its own law, as planned with ``plant`` (the hand-derived parameters, or a mechanism's
+    scenario's Mechanism), and the thesis' cubic and sextic where they fit the path; its
+    crossings marked.
+    """
+    from rpr_analysis.plots import time_law_figure  # matplotlib: only to plot
+
     plans = {reference.trajectory: reference.plan(plant)}
     for law in ("cubic", "thesis_sextic"):
         try:
@@ -236,8 +250,7 @@ def write_figures(
     crossings = [(c.t, c.s) for c in plans[reference.trajectory].crossings]
     order = ("cubic", "consistent", "thesis_sextic")  # the colours of Figures 8 and 15
     motions = {law: plans[law].motion for law in order if law in plans}
-    written.append(time_law_figure(motions, crossings, directory / "time-laws.png"))
-    return written
+    return time_law_figure(motions, crossings, directory / "time-laws.png")
 
 
 def write_mechanism_figures(
@@ -249,7 +262,8 @@ def write_mechanism_figures(
     """One run figure per mechanism run (:func:`rpr_analysis.plots.mechanism_figure`).
 
     Named as the hand-derived runs' (``scenario-<id>.png``); its title the scenario's
-    mechanism, path, law and settings.
+    mechanism, path, law and settings.  Without hand-derived runs, ``rpr-sim`` adds
+    :func:`write_time_laws` of the reference scenario.
     """
     from rpr_analysis.plots import mechanism_figure  # matplotlib: only to plot
 
@@ -859,6 +873,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.sampling,
                 args.plots,
             )
+            if not hand:
+                model = reference.controller_model(reference.mechanism)
+                written.append(write_time_laws(model, reference, args.plots))
             if not args.quiet:
                 print(f"wrote {len(written)} figures to {args.plots}", file=sys.stderr)
         if args.plots is not None and hand:

@@ -14,7 +14,8 @@ drawing them:
   platform; tolerance 40 per channel for the GIF's palette) than the first frame, whose
   sample is far from the singularity, and the first and the crossing frame differ in the
   mechanism's panel (the links moved);
-* the run figure is a PNG named as the 2-RPR's (``scenario-<id>.png``) that is not blank.
+* the run figure and the time laws are PNGs named as the 2-RPR's (``scenario-<id>.png``,
+  ``time-laws.png``), not blank (over 5000 dark pixels: curves, axes, text).
 """
 
 from __future__ import annotations
@@ -94,10 +95,11 @@ def test_a_mechanism_animates_with_the_frames_of_the_playback_clock(
 def test_a_mechanism_plots_its_run_figure_named_as_the_2rpr(
     drawn: dict[str, Path], sid: str
 ) -> None:
-    (figure,) = sorted((drawn[sid] / "plots").iterdir())
-    assert figure.name == f"scenario-{sid}.png"
-    with Image.open(figure) as image:
-        assert image.format == "PNG"
-        pixels = np.asarray(image.convert("L"))
-    assert pixels.shape[0] > 500 and pixels.shape[1] > 1000
-    assert np.count_nonzero(pixels < 128) > 5000
+    written = sorted((drawn[sid] / "plots").iterdir())
+    assert [f.name for f in written] == [f"scenario-{sid}.png", "time-laws.png"]
+    for figure in written:
+        with Image.open(figure) as image:
+            assert image.format == "PNG"
+            pixels = np.asarray(image.convert("L"))
+        assert pixels.shape[0] > 400 and pixels.shape[1] > 700
+        assert np.count_nonzero(pixels < 128) > 5000
