@@ -9,9 +9,9 @@ drawing them:
   one crossing more than w = 50 ms from its ends;
 * the links' colour: the distance colour is red (RdYlGn at 0, (165, 0, 38)) within eps,
   i.e. where the law is the modified one (the CSV's mode; no blend, no noise); a frame at
-  such a sample holds links' worth of red pixels more (lines 4 px wide over at least 50 px
-  of link; measured: about 430 for the five-bar's two distal links, 960 for the 3-RPR's
-  platform; tolerance 40 per channel for the GIF's palette) than the first frame, whose
+  such a sample holds links' worth of red pixels more (200: lines 4 px wide over 50 px of
+  link, a fraction of the coloured links' length at this size; tolerance 40 per channel for
+  the GIF's palette) than the first frame, whose
   sample is far from the singularity, and the first and the crossing frame differ in the
   mechanism's panel (the links moved);
 * the run figure and the time laws are PNGs named as the 2-RPR's (``scenario-<id>.png``,
