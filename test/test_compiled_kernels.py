@@ -35,8 +35,9 @@ STEP = 1e-3
 
 
 @pytest.fixture(scope="module")
-def cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return tmp_path_factory.getbasetemp() / "compiled-kernels-cache"
+def cache(derived_mechanisms: Path) -> Path:
+    """The session's mechanism cache (test/conftest.py): its kernels compiled once a session."""
+    return derived_mechanisms
 
 
 @pytest.fixture(autouse=True)
