@@ -80,6 +80,7 @@ from rpr_analysis.sweep import (
     parse_grid,
     run_sweep,
     sweep_scenario,
+    unit_problem,
 )
 from rpr_analysis.tables import (
     format_crossing_tables,
@@ -117,14 +118,14 @@ __all__ = [
 PROG = "rpr-sim"
 
 HAND_ONLY_OPTIONS: tuple[str, ...] = (
-    "--sweep",
     "--model-factors",
     "--markdown",
 )
 """The options that do not apply to a mechanism's scenario yet: refused for one (exit 2).
 
-``--set`` applies (omega0, mass_scale, dt; eps_deg and blend_width_deg to a mechanism with
-``singularity_angle``, whose distance is an angle)."""
+``--set`` and ``--sweep`` apply (omega0, mass_scale; eps_deg and blend_width_deg to a
+mechanism with ``singularity_angle``, whose distance is an angle, eps and blend_width to one
+without; ``--set`` also dt)."""
 
 
 def singular_point_summary(plant: ManipulatorParams, scenario: Scenario) -> dict[str, Any] | None:
@@ -517,14 +518,29 @@ def mechanism_summary(result: dict[str, Any], scenario: Scenario, columns: Repor
 def sweep_main(
     args: argparse.Namespace, plant: ManipulatorParams, scenarios: dict[str, Scenario]
 ) -> int:
-    """``--sweep``: the grid around the base scenario, JSON, trade-off figures, a table."""
+    """``--sweep``: the grid around the base scenario, JSON, trade-off figures, a table.
+
+    A mechanism's base scenario runs through the mechanism engine
+    (:func:`rpr_analysis.sweep.run_sweep`): its JSON adds the mechanism's name and the units
+    of its named figures, its table the peak |effort| of each actuated joint, the largest
+    error after the neighbourhood of each task coordinate and the modified-law steps; the
+    trade-off figures (``--plots``) are the 2-RPR's.
+    """
     base_id = args.scenario or "5"
     if base_id not in scenarios:
         return fail(
             PROG, f"unknown base scenario {base_id!r} for the sweep; known: {', '.join(scenarios)}"
         )
+    base = scenarios[base_id]
     if args.timeseries is not None or args.markdown is not None:
         return fail(PROG, "--timeseries and --markdown do not apply to a sweep")
+    if base.mechanism is not None and args.plots is not None:
+        return fail(
+            PROG,
+            f"--plots of a sweep draws the 2-RPR's trade-offs only: scenario {base_id} runs the "
+            f"mechanism {base.mechanism.name!r}; sweep it without --plots (its figures are in "
+            "--json)",
+        )
     problem = output_problem([("--json", args.json)], [("--plots", args.plots)])
     if problem is not None:
         return fail(PROG, problem)
@@ -534,7 +550,9 @@ def sweep_main(
         return fail(PROG, str(exc))
     t0 = time.perf_counter()
     try:
-        results = run_sweep(scenarios[base_id], grid, plant, args.sampling)
+        results = run_sweep(base, grid, plant, args.sampling)
+    except SweepError as exc:
+        return fail(PROG, str(exc))
     except RunFailure as exc:
         return fail(PROG, str(exc), 1)
     except (ValueError, ArithmeticError) as exc:
@@ -551,6 +569,7 @@ def sweep_main(
                                 "axes": list(args.sweep),
                                 "sampling": args.sampling,
                                 "runs": len(results),
+                                **_sweep_mechanism(base),
                             },
                             "runs": results,
                         },
@@ -568,6 +587,9 @@ def sweep_main(
     if not args.quiet:
         print(f"{len(results)} runs around scenario {base_id} in {elapsed:.2f} s ({args.sampling})")
         keys = list(grid[0])
+        if base.mechanism is not None:
+            print(_mechanism_sweep_table(results, keys, mechanism_columns(base.mechanism)))
+            return 0
         print(
             "  ".join(f"{k:>10}" for k in keys)
             + "  jump onset T1  jump exit T1  peak T1   final x_P [mm]  max step F2 [N]"
@@ -584,6 +606,58 @@ def sweep_main(
         if written:
             print(f"wrote {len(written)} figures to {args.plots}", file=sys.stderr)
     return 0
+
+
+def _sweep_mechanism(base: Scenario) -> dict[str, Any]:
+    """The JSON header's ``mechanism`` and ``units`` of a mechanism's sweep ({} for the 2-RPR)."""
+    if base.mechanism is None:
+        return {}
+    columns = mechanism_columns(base.mechanism)
+    return {
+        "mechanism": base.mechanism.name,
+        "units": {
+            **dict(zip(columns.efforts, columns.effort_units)),
+            **dict(zip(columns.errors, columns.error_units)),
+            "distance": columns.distance_unit,
+        },
+    }
+
+
+def _mechanism_sweep_table(
+    results: list[dict[str, Any]], keys: Sequence[str], columns: ReportColumns
+) -> str:
+    """The table of a mechanism's sweep: the settings, peak |effort|, error after, steps.
+
+    One row per run; the peak |effort| of each actuated joint, the largest error after the
+    neighbourhood (Table 4, ``-`` if the run never leaves it) of each task coordinate in its
+    report unit, and the steps of the modified law.
+    """
+    heads = [
+        *(f"{k:>10}" for k in keys),
+        *(f"peak |{n}| [{u}]" for n, u in zip(columns.efforts, columns.effort_units)),
+        *(f"{n} after [{u}]" for n, u in zip(columns.errors, columns.error_units)),
+        "modified steps",
+    ]
+    lines = ["  ".join(heads)]
+    for r in results:
+        after = r["max_error_after"]
+        cells = [
+            *(f"{r[k]:10g}" for k in keys),
+            *(abs(r["max_effort"][n]) for n in columns.efforts),
+            *(float("nan") if after is None else after[n] for n in columns.errors),
+            r["modified_steps"],
+        ]
+        lines.append(
+            "  ".join(
+                c
+                if isinstance(c, str)
+                else f"{c:>{len(h)}.4f}"
+                if isinstance(c, float)
+                else f"{c:>{len(h)}d}"
+                for c, h in zip(cells, heads)
+            )
+        )
+    return "\n".join(lines)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -730,7 +804,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if any(len(values) != 1 for values in point.values()):
             return fail(PROG, f"--set {' '.join(args.set)}: give one value per key")
         point = {key: values[0] for key, values in point.items()}
-        problem = _unitless_eps_problem(point, scenarios, machines)
+        problem = _set_unit_problem(point, scenarios, [sid for sid in chosen if sid in scenarios])
         if problem is not None:
             return fail(PROG, problem)
         try:
@@ -762,7 +836,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         except ValueError as exc:
             return fail(PROG, f"--noise-std, --noise-seed or --delay-steps: {exc}")
     if args.sweep:
-        if uncertainty != Uncertainty():
+        if uncertainty != Uncertainty() or mechanism_uncertainty != MechanismUncertainty():
             return fail(
                 PROG, "--noise-std, --delay-steps and --model-factors do not apply to a sweep"
             )
@@ -916,7 +990,7 @@ def _hand_only_problem(
     With ``--scenario all`` (``every``) ``--markdown`` is not refused (it covers the
     hand-derived runs).
     """
-    values = dict(zip(HAND_ONLY_OPTIONS, (args.sweep, args.model_factors, args.markdown)))
+    values = dict(zip(HAND_ONLY_OPTIONS, (args.model_factors, args.markdown)))
     given = [
         option
         for option, value in values.items()
@@ -931,20 +1005,19 @@ def _hand_only_problem(
     )
 
 
-def _unitless_eps_problem(
-    point: dict[str, float], scenarios: dict[str, Scenario], machines: Sequence[str]
+def _set_unit_problem(
+    point: dict[str, float], scenarios: dict[str, Scenario], chosen: Sequence[str]
 ) -> str | None:
-    """The sentence refusing ``--set eps_deg`` / ``blend_width_deg`` for a unitless distance."""
-    angles = [key for key in ("eps_deg", "blend_width_deg") if key in point]
-    for sid in machines:
-        mechanism = scenarios[sid].mechanism
-        if angles and distance_unit(mechanism) != "rad":
-            return (
-                f"--set {angles[0]}: scenario {sid} runs the mechanism {mechanism.name!r}, which "
-                "has no singularity_angle: its distance to the singularity is the unitless "
-                "measure of A, whose eps and blend_width --set does not take yet (set them in "
-                "the scenario file)"
-            )
+    """The sentence refusing a ``--set`` key of the neighbourhood in the other unit, or None.
+
+    ``eps_deg`` / ``blend_width_deg`` for a ``chosen`` scenario whose distance is unitless,
+    ``eps`` / ``blend_width`` for one whose distance is an angle
+    (:func:`rpr_analysis.sweep.unit_problem`).
+    """
+    for sid in chosen:
+        problem = unit_problem(scenarios[sid], list(point))
+        if problem is not None:
+            return f"--set {problem}"
     return None
 
 

@@ -9,10 +9,13 @@ with key one of :data:`SWEEP_KEYS`.  The grid is the Cartesian product of
 the axes; every point is the base scenario with those settings, and all of
 them run at once through :func:`rpr_analysis.offline.simulate_batch`.
 
-A mechanism's scenario (``mechanism:``) takes the settings (:func:`sweep_scenario`; the
-angles ``eps_deg`` and ``blend_width_deg`` only when its singularity distance is an angle),
-but a sweep around one is refused until issue 22 (a sweep's figures are the 2-RPR's Tables
-2-9, :func:`rpr_analysis.metrics.compute_metrics`).
+A mechanism's scenario (``mechanism:``) is swept through the mechanism engine
+(:func:`rpr_analysis.mechanism_offline.simulate_batch`, one batch, one controller model
+``plant.scaled(mass_scale)`` per run), its figures keyed by actuated joint and task
+coordinate (:func:`rpr_analysis.metrics.named_figures`).  The neighbourhood's keys follow the
+unit of the singularity distance: ``eps_deg`` / ``blend_width_deg`` for the 2-RPR and a
+mechanism with ``singularity_angle``, ``eps`` / ``blend_width`` for a unitless one
+(:func:`unit_problem`).
 """
 
 from __future__ import annotations
@@ -23,7 +26,10 @@ from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
 
-from rpr_analysis.metrics import compute_metrics
+import numpy as np
+
+from rpr_analysis.mechanism_offline import simulate_batch as simulate_mechanism_batch
+from rpr_analysis.metrics import compute_metrics, mechanism_columns, named_figures
 from rpr_analysis.offline import simulate_batch
 from rpr_analysis.scenarios import Scenario
 from rpr_control.mechanism_paths import distance_unit
@@ -39,6 +45,7 @@ __all__ = [
     "parse_grid",
     "run_sweep",
     "sweep_scenario",
+    "unit_problem",
 ]
 
 SWEEP_KEYS: dict[str, tuple[str, float, float, bool, bool]] = {
@@ -47,6 +54,14 @@ SWEEP_KEYS: dict[str, tuple[str, float, float, bool, bool]] = {
         "width of the band of the blended law above eps [deg]",
         0.0,
         90.0,
+        True,
+        False,
+    ),
+    "eps": ("unitless neighbourhood half-width (no singularity_angle)", 0.0, 1.0, False, False),
+    "blend_width": (
+        "unitless width of the band of the blended law above eps (no singularity_angle)",
+        0.0,
+        1.0,
         True,
         False,
     ),
@@ -61,8 +76,12 @@ SWEEP_KEYS: dict[str, tuple[str, float, float, bool, bool]] = {
 }
 """key -> (meaning, lower bound, upper bound, whether the lower / the upper bound is accepted):
 the ranges that scenario files and the controller accept (ControllerSettings: omega0 in
-(0, 1e4], singularity_eps in (0, 90) deg, blend_width >= 0 (0: the hard switch); the
-controller's model.mass_scale in :data:`rpr_plant.ranges.MASS_SCALE`)."""
+(0, 1e4], singularity_eps in (0, 90) deg, blend_width >= 0 (0: the hard switch); a unitless
+distance's eps in (0, 1), blend_width at most 1 - eps; the controller's model.mass_scale in
+:data:`rpr_plant.ranges.MASS_SCALE`)."""
+
+_UNIT_KEYS = {"deg": ("eps_deg", "blend_width_deg"), "1": ("eps", "blend_width")}
+"""The neighbourhood's keys of each unit of the singularity distance."""
 
 SETTING_KEYS: dict[str, tuple[str, float, float, bool, bool]] = {
     **SWEEP_KEYS,
@@ -142,23 +161,60 @@ def parse_grid(axes: Sequence[str]) -> list[dict[str, float]]:
     return grid
 
 
+def _unit(scenario: Scenario) -> str:
+    """The unit of the scenario's singularity distance: ``deg`` (an angle) or ``1``."""
+    angle = scenario.mechanism is None or distance_unit(scenario.mechanism) == "rad"
+    return "deg" if angle else "1"
+
+
+def unit_problem(scenario: Scenario, keys: Sequence[str]) -> str | None:
+    """The sentence refusing a neighbourhood key of the other unit than the scenario's, or None.
+
+    ``eps_deg`` / ``blend_width_deg`` set an angle (the 2-RPR's, a mechanism's with
+    ``singularity_angle``), ``eps`` / ``blend_width`` a unitless distance (the measure of A).
+    """
+    unit = _unit(scenario)
+    ours, (other,) = _UNIT_KEYS[unit], [k for u, k in _UNIT_KEYS.items() if u != unit]
+    wrong = [key for key in keys if key in other]
+    if not wrong:
+        return None
+    right = ours[other.index(wrong[0])]
+    what = (
+        "the hand-derived 2-RPR"
+        if scenario.mechanism is None
+        else f"the mechanism {scenario.mechanism.name!r}"
+    )
+    distance = "an angle" if unit == "deg" else "the unitless measure of A (no singularity_angle)"
+    return (
+        f"{wrong[0]}: scenario {scenario.id} runs {what}, whose distance to the singularity is "
+        f"{distance}: give {right} instead"
+    )
+
+
 def sweep_scenario(base: Scenario, point: dict[str, float]) -> Scenario:
     """The base scenario with one grid point's settings (:data:`SETTING_KEYS`).
 
-    The angles ``eps_deg`` and ``blend_width_deg`` set a scenario whose singularity distance
-    is an angle (the 2-RPR's, a mechanism's with ``singularity_angle``); a mechanism whose
-    distance is unitless keeps its scenario's ``eps`` and ``blend_width`` (``rpr-sim --set``
-    applies one point to every scenario of the file, and those keys are not its).
+    ``eps_deg`` and ``blend_width_deg`` set a scenario whose singularity distance is an angle
+    (the 2-RPR's, a mechanism's with ``singularity_angle``), ``eps`` and ``blend_width`` one
+    whose distance is unitless; a scenario keeps its own under the keys of the other unit
+    (``rpr-sim --set`` applies one point to every scenario of the file, and those keys are not
+    its).
     """
-    angles = base.mechanism is None or distance_unit(base.mechanism) == "rad"
+    eps_key, width_key = _UNIT_KEYS[_unit(base)]
+    scale = math.radians if eps_key == "eps_deg" else float
     changes: dict[str, Any] = {}
-    if "eps_deg" in point and angles:
-        changes["singularity_eps"] = math.radians(point["eps_deg"])
-    if "blend_width_deg" in point and angles:
-        changes["blend_width"] = math.radians(point["blend_width_deg"])
+    if eps_key in point:
+        changes["singularity_eps"] = scale(point[eps_key])
+    if width_key in point:
+        changes["blend_width"] = scale(point[width_key])
     if "omega0" in point:
         changes.update(omega0=point["omega0"], c1=None, c2=None, c3=None)
     controller = base.controller.with_changes(**changes)
+    if eps_key == "eps" and controller.singularity_eps + controller.blend_width > 1.0:
+        raise SweepError(
+            f"eps={controller.singularity_eps:g} and blend_width={controller.blend_width:g} must "
+            "satisfy eps + blend_width <= 1 (the unitless distance is at most 1)"
+        )
     return replace(
         base,
         id=f"{base.id}:" + ",".join(f"{k}={v:g}" for k, v in point.items()),
@@ -168,19 +224,49 @@ def sweep_scenario(base: Scenario, point: dict[str, float]) -> Scenario:
     )
 
 
+def _mechanism_sweep(
+    base: Scenario, grid: list[dict[str, float]], sampling: str
+) -> list[dict[str, Any]]:
+    """The grid around a mechanism's scenario as one batch of the mechanism engine."""
+    plant = base.mechanism
+    scenarios = [sweep_scenario(base, point) for point in grid]
+    models = [sc.controller_model(plant) for sc in scenarios]
+    starts = [sc.initial_state(plant) for sc in scenarios]
+    series = simulate_mechanism_batch(
+        plant,
+        models,
+        [sc.controller for sc in scenarios],
+        [sc.motion(model) for sc, model in zip(scenarios, models)],
+        np.array([q for q, _ in starts]),
+        np.array([qd for _, qd in starts]),
+        base.duration,
+        base.dt,
+        sampling,
+    )
+    columns = mechanism_columns(plant)
+    results = []
+    for point, sc, model, s in zip(grid, scenarios, models, series):
+        crossings = [c.t for c in sc.plan(model).crossings]
+        figures = named_figures(compute_metrics(s, crossings, columns), columns)
+        results.append({**point, "id": sc.id, **figures})
+    return results
+
+
 def run_sweep(
     base: Scenario, grid: list[dict[str, float]], plant: ManipulatorParams, sampling: str = "zoh"
 ) -> list[dict[str, Any]]:
     """Every grid point's settings and Tables 2-9 figures, in grid order.
 
-    SweepError for a mechanism's base scenario: sweeps run the hand-derived 2-RPR only.
+    The 2-RPR's through :func:`rpr_analysis.offline.simulate_batch` on ``plant``; a
+    mechanism's base scenario through the mechanism engine on its mechanism (``plant``
+    unused), every figure keyed by its column's name (:func:`~rpr_analysis.metrics.named_figures`).
+    SweepError for a key of the other unit of the distance (:func:`unit_problem`).
     """
+    problem = unit_problem(base, [key for point in grid[:1] for key in point])
+    if problem is not None:
+        raise SweepError(f"sweep axis {problem}")
     if base.mechanism is not None:
-        raise SweepError(
-            f"the base scenario {base.id} runs the mechanism {base.mechanism.name!r}, and sweeps "
-            "run only the hand-derived 2-RPR until issue 22 (every tool takes any mechanism, "
-            f"sweeps among them); run it alone with rpr-sim --scenario {base.id}"
-        )
+        return _mechanism_sweep(base, grid, sampling)
     scenarios = [sweep_scenario(base, point) for point in grid]
     series = simulate_batch(scenarios, plant, sampling)
     return [
