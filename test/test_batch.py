@@ -83,7 +83,7 @@ def test_good_grids() -> None:
     assert sc.id == "5:blend_width_deg=89,eps_deg=0.5"
 
 
-def test_a_mechanism_scenario_takes_the_settings_of_its_unit_and_is_not_swept(capsys) -> None:
+def test_a_mechanism_scenario_takes_the_settings_of_its_unit(capsys) -> None:
     scenarios = load_scenarios()
     point = {"eps_deg": 2.0, "blend_width_deg": 1.0, "omega0": 40.0, "mass_scale": 0.9}
     fivebar = sweep_scenario(scenarios["fivebar-line"], point)  # its distance: an angle
@@ -96,13 +96,9 @@ def test_a_mechanism_scenario_takes_the_settings_of_its_unit_and_is_not_swept(ca
     # rpr-sim --set gives every scenario of the file the point: the 3-RPR's must not stop it.
     assert main(["--scenario", "1", "--set", "eps_deg=1.0", "--quiet"]) == 0
     capsys.readouterr()
-    refusal = "sweeps run only the hand-derived 2-RPR until issue 22"
-    with pytest.raises(SweepError, match=refusal):
-        run_sweep(scenarios["fivebar-line"], [point], load_manipulator())
-    assert main(["--scenario", "fivebar-line", "--sweep", "omega0=30,40"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "--sweep does not apply to a mechanism's scenario" in err, err
-    assert "\n" not in err and "Traceback" not in err, err
+    # A sweep takes the keys of its base's unit only (test_mechanism_sweep runs them).
+    with pytest.raises(SweepError, match="give eps instead"):
+        run_sweep(scenarios["3rpr-line"], [point], load_manipulator())
 
 
 @pytest.mark.parametrize(

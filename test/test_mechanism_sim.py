@@ -288,7 +288,6 @@ def test_a_crossing_scenario_of_a_mechanism_runs_through_rpr_sim(
     "extra, message",
     [
         (["--markdown", "t.md"], "--markdown does not apply to a mechanism's scenario yet"),
-        (["--sweep", "omega0=20:40:10"], "--sweep does not apply to a mechanism's scenario yet"),
         (
             ["--model-factors", *["1"] * len(MODEL_ERROR_PARAMETERS)],
             "--model-factors does not apply",
