@@ -16,7 +16,8 @@ figure by those names (:func:`rpr_analysis.metrics.named_figures`) and adds the 
 the law's settings and the units.  ``--noise-std`` takes 2 m values for a mechanism of m
 joints (positions, then rates); the options that do not apply to a mechanism yet
 (:data:`HAND_ONLY_OPTIONS`) are refused for one, but for ``--scenario all`` the markdown
-tables cover the hand-derived runs; ``--set``, ``--animate`` and ``--plots`` apply to both
+tables cover the hand-derived runs; ``--set``, ``--sweep`` (:func:`sweep_main`; a sweep's
+``--plots`` the 2-RPR's only), ``--animate`` and ``--plots`` apply to both
 (:func:`rpr_analysis.animate.animate` and :func:`rpr_analysis.plots.mechanism_figure` draw
 a mechanism from its description).
 """
@@ -642,21 +643,12 @@ def _mechanism_sweep_table(
     for r in results:
         after = r["max_error_after"]
         cells = [
-            *(f"{r[k]:10g}" for k in keys),
-            *(abs(r["max_effort"][n]) for n in columns.efforts),
-            *(float("nan") if after is None else after[n] for n in columns.errors),
-            r["modified_steps"],
+            *(f"{r[k]:g}" for k in keys),
+            *(f"{abs(r['max_effort'][n]):.4f}" for n in columns.efforts),
+            *("-" if after is None else f"{after[n]:.4f}" for n in columns.errors),
+            str(r["modified_steps"]),
         ]
-        lines.append(
-            "  ".join(
-                c
-                if isinstance(c, str)
-                else f"{c:>{len(h)}.4f}"
-                if isinstance(c, float)
-                else f"{c:>{len(h)}d}"
-                for c, h in zip(cells, heads)
-            )
-        )
+        lines.append("  ".join(c.rjust(len(h)) for c, h in zip(cells, heads)))
     return "\n".join(lines)
 
 
