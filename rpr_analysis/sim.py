@@ -76,6 +76,7 @@ from rpr_analysis.scenarios import (
 from rpr_analysis.sweep import (
     SETTING_KEYS,
     SWEEP_KEYS,
+    UNITLESS_KEYS,
     SweepError,
     parse_axis,
     parse_grid,
@@ -790,7 +791,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
     if args.set:
         try:
-            point = dict(parse_axis(setting, SETTING_KEYS) for setting in args.set)
+            point = dict(
+                parse_axis(setting, {**SETTING_KEYS, **UNITLESS_KEYS}) for setting in args.set
+            )
         except SweepError as exc:
             return fail(PROG, str(exc).replace("sweep axis", "--set"))
         if any(len(values) != 1 for values in point.values()):

@@ -41,6 +41,7 @@ __all__ = [
     "SETTING_KEYS",
     "SWEEP_KEYS",
     "SweepError",
+    "UNITLESS_KEYS",
     "parse_axis",
     "parse_grid",
     "run_sweep",
@@ -57,14 +58,6 @@ SWEEP_KEYS: dict[str, tuple[str, float, float, bool, bool]] = {
         True,
         False,
     ),
-    "eps": ("unitless neighbourhood half-width (no singularity_angle)", 0.0, 1.0, False, False),
-    "blend_width": (
-        "unitless width of the band of the blended law above eps (no singularity_angle)",
-        0.0,
-        1.0,
-        True,
-        False,
-    ),
     "omega0": ("binomial gain parameter [rad/s]", 0.0, 1e4, False, True),
     "mass_scale": (
         "controller model masses / true masses",
@@ -76,9 +69,23 @@ SWEEP_KEYS: dict[str, tuple[str, float, float, bool, bool]] = {
 }
 """key -> (meaning, lower bound, upper bound, whether the lower / the upper bound is accepted):
 the ranges that scenario files and the controller accept (ControllerSettings: omega0 in
-(0, 1e4], singularity_eps in (0, 90) deg, blend_width >= 0 (0: the hard switch); a unitless
-distance's eps in (0, 1), blend_width at most 1 - eps; the controller's model.mass_scale in
-:data:`rpr_plant.ranges.MASS_SCALE`)."""
+(0, 1e4], singularity_eps in (0, 90) deg, blend_width >= 0 (0: the hard switch); the
+controller's model.mass_scale in :data:`rpr_plant.ranges.MASS_SCALE`)."""
+
+UNITLESS_KEYS: dict[str, tuple[str, float, float, bool, bool]] = {
+    "eps": ("unitless neighbourhood half-width (no singularity_angle)", 0.0, 1.0, False, False),
+    "blend_width": (
+        "unitless width of the band of the blended law above eps (no singularity_angle)",
+        0.0,
+        1.0,
+        True,
+        False,
+    ),
+}
+"""The neighbourhood's keys of a mechanism whose singularity distance is unitless (no
+``singularity_angle``), as :data:`SWEEP_KEYS`: eps in (0, 1), blend_width at most 1 - eps (the
+ranges of its scenario file).  A sweep (:func:`parse_grid`) and ``rpr-sim --set`` take them; a
+study's grid (the 2-RPR's) does not."""
 
 _UNIT_KEYS = {"deg": ("eps_deg", "blend_width_deg"), "1": ("eps", "blend_width")}
 """The neighbourhood's keys of each unit of the singularity distance."""
@@ -150,8 +157,11 @@ def parse_axis(
 
 
 def parse_grid(axes: Sequence[str]) -> list[dict[str, float]]:
-    """The Cartesian product of the axes: one {key: value} per run."""
-    parsed = [parse_axis(a) for a in axes]
+    """The Cartesian product of the axes: one {key: value} per run.
+
+    The keys of :data:`SWEEP_KEYS` and :data:`UNITLESS_KEYS`.
+    """
+    parsed = [parse_axis(a, {**SWEEP_KEYS, **UNITLESS_KEYS}) for a in axes]
     keys = [k for k, _ in parsed]
     if len(set(keys)) != len(keys):
         raise SweepError(f"sweep keys {keys} name an axis twice")
@@ -192,7 +202,7 @@ def unit_problem(scenario: Scenario, keys: Sequence[str]) -> str | None:
 
 
 def sweep_scenario(base: Scenario, point: dict[str, float]) -> Scenario:
-    """The base scenario with one grid point's settings (:data:`SETTING_KEYS`).
+    """The base scenario with one grid point's settings (:data:`SETTING_KEYS`, :data:`UNITLESS_KEYS`).
 
     ``eps_deg`` and ``blend_width_deg`` set a scenario whose singularity distance is an angle
     (the 2-RPR's, a mechanism's with ``singularity_angle``), ``eps`` and ``blend_width`` one
