@@ -202,13 +202,13 @@ def unit_problem(scenario: Scenario, keys: Sequence[str]) -> str | None:
 
 
 def sweep_scenario(base: Scenario, point: dict[str, float]) -> Scenario:
-    """The base scenario with one grid point's settings (:data:`SETTING_KEYS`, :data:`UNITLESS_KEYS`).
+    """The base scenario with one grid point's settings.
 
-    ``eps_deg`` and ``blend_width_deg`` set a scenario whose singularity distance is an angle
-    (the 2-RPR's, a mechanism's with ``singularity_angle``), ``eps`` and ``blend_width`` one
-    whose distance is unitless; a scenario keeps its own under the keys of the other unit
-    (``rpr-sim --set`` applies one point to every scenario of the file, and those keys are not
-    its).
+    The keys of :data:`SETTING_KEYS` and :data:`UNITLESS_KEYS`: ``eps_deg`` and
+    ``blend_width_deg`` set a scenario whose singularity distance is an angle (the 2-RPR's, a
+    mechanism's with ``singularity_angle``), ``eps`` and ``blend_width`` one whose distance is
+    unitless; a scenario keeps its own under the keys of the other unit (``rpr-sim --set``
+    applies one point to every scenario of the file, and those keys are not its).
     """
     eps_key, width_key = _UNIT_KEYS[_unit(base)]
     scale = math.radians if eps_key == "eps_deg" else float
