@@ -29,6 +29,7 @@ import rpr_mechanism.mechanism as engine
 from rpr_mechanism import load_mechanism
 from rpr_mechanism.compiled import compile_mechanism
 from rpr_mechanism.kinematics import project_onto_closure
+from rpr_plant.model import HAND_FROM_URDF
 
 __all__ = ["main"]
 
@@ -36,18 +37,6 @@ MECHANISMS = Path(__file__).resolve().parents[1] / "config" / "mechanisms"
 SHIPPED = ("2rpr", "fivebar", "3rpr")
 ALGORITHMS = ("forward_dynamics", "rk4_step", "regular_law", "modified_law", "distance")
 STEP = 1e-3
-HAND_FROM_URDF = np.linalg.inv(
-    np.array(
-        [
-            [1, 0, 0, 0, 0],
-            [0, 1, 0, 0, 0],
-            [-1, 0, 0, 0, 1],
-            [0, 0, 1, 0, 0],
-            [0, 0, 0, 1, 0],
-        ],
-        dtype=float,
-    )
-)
 
 
 def best_time(fn: Callable[[], object], repeats: int, budget: float) -> float:

@@ -21,27 +21,15 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-import numpy as np
-
 from rpr_analysis import mechanism_offline, offline
 from rpr_analysis.scenarios import load_manipulator, load_scenario
 from rpr_mechanism import load_mechanism
 from rpr_mechanism.compiled import compile_mechanism
+from rpr_plant.model import URDF_FROM_HAND
 
 __all__ = ["main"]
 
 MECHANISM = Path(__file__).resolve().parents[1] / "config" / "mechanisms" / "2rpr"
-URDF_FROM_HAND = np.array(
-    [
-        [1, 0, 0, 0, 0],
-        [0, 1, 0, 0, 0],
-        [-1, 0, 0, 0, 1],
-        [0, 0, 1, 0, 0],
-        [0, 0, 0, 1, 0],
-    ],
-    dtype=float,
-)
-"""The 2-RPR's URDF joints (theta1, zeta1, theta3 - theta1, theta2, zeta2) from the hand q."""
 
 
 def fastest(run: Callable[[], object], repeats: int) -> float:

@@ -70,8 +70,10 @@ from rpr_plant.ranges import MASS_SCALE
 
 __all__ = [
     "ACTUATED_JOINTS",
+    "HAND_FROM_URDF",
     "MODEL_ERROR_PARAMETERS",
     "PARAMETER_NAMES",
+    "URDF_FROM_HAND",
     "Configuration",
     "JointVector",
     "Manipulator",
@@ -117,6 +119,24 @@ __all__ = [
 
 ACTUATED_JOINTS: tuple[int, ...] = (0, 1, 3)
 """Indices of theta1, zeta1 and zeta2 in ``q``: the rows of Z (Eq. 4.86)."""
+
+URDF_FROM_HAND = np.array(
+    [
+        [1, 0, 0, 0, 0],
+        [0, 1, 0, 0, 0],
+        [-1, 0, 0, 0, 1],
+        [0, 0, 1, 0, 0],
+        [0, 0, 0, 1, 0],
+    ],
+    dtype=float,
+)
+"""The joints of config/mechanisms/2rpr (theta1, zeta1, theta3 - theta1, theta2, zeta2, URDF
+order and values) from this model's q: q_urdf = URDF_FROM_HAND @ q (rates alike)."""
+URDF_FROM_HAND.flags.writeable = False
+
+HAND_FROM_URDF = np.linalg.inv(URDF_FROM_HAND)
+"""This model's q from the joints of config/mechanisms/2rpr: the inverse of URDF_FROM_HAND."""
+HAND_FROM_URDF.flags.writeable = False
 
 JointVector: TypeAlias = np.ndarray | Sequence[float] | Components
 """A joint (or pose) vector (..., n): an array, a sequence of floats, or its components."""

@@ -29,20 +29,10 @@ from rpr_control import law as hand_law
 from rpr_mechanism import DescriptionError, load_mechanism
 from rpr_plant import model as hand
 from rpr_plant.dynamics import forward_dynamics as hand_forward_dynamics
+from rpr_plant.model import HAND_FROM_URDF, URDF_FROM_HAND
 
 MECHANISMS = Path(__file__).resolve().parents[1] / "config" / "mechanisms"
 SHIPPED = ("2rpr", "fivebar", "3rpr")
-URDF_FROM_HAND = np.array(
-    [
-        [1, 0, 0, 0, 0],
-        [0, 1, 0, 0, 0],
-        [-1, 0, 0, 0, 1],
-        [0, 0, 1, 0, 0],
-        [0, 0, 0, 1, 0],
-    ],
-    dtype=float,
-)
-HAND_FROM_URDF = np.linalg.inv(URDF_FROM_HAND)
 
 
 @pytest.fixture(autouse=True)

@@ -41,19 +41,9 @@ from rpr_control import planner
 from rpr_control.paths import ArcPath, LinePath, WaypointPath, find_crossings
 from rpr_mechanism import Mechanism, load_mechanism
 from rpr_mechanism.mechanism import loop_closure, singularity_distance
-from rpr_plant.model import ManipulatorParams
+from rpr_plant.model import URDF_FROM_HAND, ManipulatorParams
 
 MECHANISMS = Path(__file__).resolve().parents[1] / "config" / "mechanisms"
-URDF_FROM_HAND = np.array(
-    [
-        [1, 0, 0, 0, 0],
-        [0, 1, 0, 0, 0],
-        [-1, 0, 0, 0, 1],
-        [0, 0, 1, 0, 0],
-        [0, 0, 0, 1, 0],
-    ],
-    dtype=float,
-)
 THESIS_LINE = LinePath(0.8, 0.916, math.radians(200.0), 1.5, math.radians(320.0))
 FIVEBAR_CROSSING_Y = math.sqrt(0.09**2 - (0.09 - 0.059) ** 2)
 
