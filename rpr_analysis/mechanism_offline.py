@@ -38,14 +38,13 @@ no RuntimeWarnings.
 
 from __future__ import annotations
 
-import csv
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from rpr_analysis.offline import SAMPLINGS, RunFailure
+from rpr_analysis.offline import SAMPLINGS, RunFailure, write_series_csv
 from rpr_control.law import (
     REGULAR,
     ControllerSettings,
@@ -106,20 +105,7 @@ class MechanismTimeSeries:
 
     def write_csv(self, path: Path) -> None:
         """One row per control step with :attr:`columns` (SI units, the efforts applied)."""
-        with open(path, "w", newline="") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(self.columns)
-            for k in range(len(self.t)):
-                writer.writerow(
-                    [
-                        repr(float(self.t[k])),
-                        *map(repr, self.q[k].tolist()),
-                        *map(repr, self.qd[k].tolist()),
-                        *map(repr, self.efforts[k].tolist()),
-                        *map(repr, self.error[k].tolist()),
-                        int(self.mode[k]),
-                    ]
-                )
+        write_series_csv(path, self.columns, self)
 
 
 @dataclass(frozen=True)

@@ -81,6 +81,7 @@ __all__ = [
     "controller_model",
     "simulate",
     "simulate_batch",
+    "write_series_csv",
 ]
 
 SAMPLINGS: tuple[str, ...] = ("zoh", "continuous")
@@ -130,20 +131,29 @@ class TimeSeries:
 
     def write_csv(self, path: Path) -> None:
         """One row per control step with :data:`CSV_COLUMNS` (SI units)."""
-        with open(path, "w", newline="") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(CSV_COLUMNS)
-            for k in range(len(self.t)):
-                writer.writerow(
-                    [
-                        repr(float(self.t[k])),
-                        *map(repr, self.q[k].tolist()),
-                        *map(repr, self.qd[k].tolist()),
-                        *map(repr, self.efforts[k].tolist()),
-                        *map(repr, self.error[k].tolist()),
-                        int(self.mode[k]),
-                    ]
-                )
+        write_series_csv(path, CSV_COLUMNS, self)
+
+
+def write_series_csv(path: Path, columns: Sequence[str], series: TimeSeries) -> None:
+    """``columns``, then per control step t, q, qd, the efforts, the error and the mode.
+
+    ``series``: a :class:`TimeSeries`, or any series with those arrays (a mechanism's); every
+    number written as Python's repr (round-trip exact).
+    """
+    with open(path, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(columns)
+        for k in range(len(series.t)):
+            writer.writerow(
+                [
+                    repr(float(series.t[k])),
+                    *map(repr, series.q[k].tolist()),
+                    *map(repr, series.qd[k].tolist()),
+                    *map(repr, series.efforts[k].tolist()),
+                    *map(repr, series.error[k].tolist()),
+                    int(series.mode[k]),
+                ]
+            )
 
 
 @dataclass(frozen=True)
