@@ -29,6 +29,7 @@ on stderr); a process builds or loads each description once.
 
 from __future__ import annotations
 
+import fcntl
 import importlib.util
 import os
 import re
@@ -837,9 +838,14 @@ def compile_mechanism(mechanism: Mechanism) -> CompiledMechanism:
     """The compiled algorithms of ``mechanism`` (its parameters), built at the first use.
 
     The module of the description is loaded once per process; another model of the same
-    mechanism (:meth:`Mechanism.scaled`, :meth:`Mechanism.stack`) reuses it.
+    mechanism (:meth:`Mechanism.scaled`, :meth:`Mechanism.stack`) reuses it.  Processes
+    sharing a cache build a description's kernels one at a time (a lock file beside them):
+    the ones that wait load what the first built.
     """
     path = compiled_path(mechanism)
     if path not in _MODULES:
-        _MODULES[path] = _load(mechanism)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path.with_suffix(".lock"), "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)  # one process builds; the others wait, then load
+            _MODULES[path] = _load(mechanism)
     return CompiledMechanism(mechanism, _MODULES[path])
