@@ -11,7 +11,7 @@
 - The cache: a changed description builds its module again; a module that does not carry its
   key, or machine code that does not load, is built again rather than trusted.
 
-Each mechanism is compiled once per test session, into a temporary cache directory.
+Each mechanism is compiled once per test session, into its cache (test/conftest.py).
 """
 
 from __future__ import annotations
@@ -32,17 +32,6 @@ MECHANISMS = Path(__file__).resolve().parents[1] / "config" / "mechanisms"
 SHIPPED = ("2rpr", "fivebar", "3rpr")
 TOLERANCE = 1e-10
 STEP = 1e-3
-
-
-@pytest.fixture(scope="module")
-def cache(derived_mechanisms: Path) -> Path:
-    """The session's mechanism cache (test/conftest.py): its kernels compiled once a session."""
-    return derived_mechanisms
-
-
-@pytest.fixture(autouse=True)
-def private_cache(cache: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv("RPR_CACHE_DIR", str(cache))
 
 
 def reference_step(mechanism: engine.Mechanism, q, qd, efforts):
@@ -137,7 +126,10 @@ def a_cache_copy(source: Path, target: Path) -> None:
 
 
 def test_a_built_cache_is_trusted_and_a_changed_description_builds_again(
-    cache: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture
+    derived_mechanisms: Path,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capfd: pytest.CaptureFixture,
 ) -> None:
     """A copy of a built cache loads without building; a heavier five-bar builds anew.
 
@@ -147,7 +139,7 @@ def test_a_built_cache_is_trusted_and_a_changed_description_builds_again(
     """
     shipped = load_mechanism(MECHANISMS / "fivebar")
     compile_mechanism(shipped)
-    a_cache_copy(cache, tmp_path / "cache")
+    a_cache_copy(derived_mechanisms, tmp_path / "cache")
     monkeypatch.setenv("RPR_CACHE_DIR", str(tmp_path / "cache"))
     assert not built_again(shipped, capfd)
     heavier = load_mechanism(fivebar_copy(tmp_path / "fivebar", mass="0.75"))
@@ -168,11 +160,14 @@ def test_a_built_cache_is_trusted_and_a_changed_description_builds_again(
 
 
 def test_machine_code_that_does_not_load_is_built_again(
-    cache: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture
+    derived_mechanisms: Path,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capfd: pytest.CaptureFixture,
 ) -> None:
     shipped = load_mechanism(MECHANISMS / "fivebar")
     compile_mechanism(shipped)
-    a_cache_copy(cache, tmp_path / "cache")
+    a_cache_copy(derived_mechanisms, tmp_path / "cache")
     monkeypatch.setenv("RPR_CACHE_DIR", str(tmp_path / "cache"))
     path = compiled_path(shipped)
     damaged = list((path.parent / "__pycache__").glob(f"{path.stem}.forward_into-*.nbc"))

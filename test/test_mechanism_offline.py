@@ -26,7 +26,7 @@ rpr_control.mechanism_law and rpr_analysis.mechanism_offline:
 - N runs at once (three models, settings and motions) equal the runs one at a time to 1e-12;
   the CSV carries the mechanism's names; a diverging run stops with a RunFailure, no warning.
 
-Each mechanism is compiled once per test session, in the cache test_compiled_kernels uses.
+Each mechanism is compiled once per test session, in its cache (test/conftest.py).
 """
 
 from __future__ import annotations
@@ -54,39 +54,17 @@ from rpr_mechanism import load_mechanism
 from rpr_mechanism.compiled import compile_mechanism
 from rpr_mechanism.kinematics import solve_along, solve_pose
 from rpr_plant import model as hand
+from rpr_plant.model import URDF_FROM_HAND
 
 MECHANISMS = Path(__file__).resolve().parents[1] / "config" / "mechanisms"
-URDF_FROM_HAND = np.array(
-    [
-        [1, 0, 0, 0, 0],
-        [0, 1, 0, 0, 0],
-        [-1, 0, 0, 0, 1],
-        [0, 0, 1, 0, 0],
-        [0, 0, 0, 1, 0],
-    ],
-    dtype=float,
-)
-
-
-@pytest.fixture(scope="session")
-def cache(derived_mechanisms: Path) -> Path:
-    """The session's mechanism cache (test/conftest.py): its kernels compiled once a session."""
-    return derived_mechanisms
-
-
-@pytest.fixture(autouse=True)
-def private_cache(cache: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv("RPR_CACHE_DIR", str(cache))
 
 
 @pytest.fixture(scope="module")
-def mechanisms(cache: Path) -> dict[str, engine.Mechanism]:
-    """The shipped mechanisms, derived and compiled once."""
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setenv("RPR_CACHE_DIR", str(cache))
-        loaded = {name: load_mechanism(MECHANISMS / name) for name in ("2rpr", "fivebar", "3rpr")}
-        for mechanism in loaded.values():
-            compile_mechanism(mechanism)
+def mechanisms() -> dict[str, engine.Mechanism]:
+    """The shipped mechanisms, compiled once a session (in test/conftest.py's cache)."""
+    loaded = {name: load_mechanism(MECHANISMS / name) for name in ("2rpr", "fivebar", "3rpr")}
+    for mechanism in loaded.values():
+        compile_mechanism(mechanism)
     return loaded
 
 

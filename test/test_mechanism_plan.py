@@ -28,7 +28,7 @@ The references:
 rpr-sim does not run a mechanism's scenario yet (rpr_analysis.sim is the hand-derived
 2-RPR's): the other half of "through rpr-plan and rpr-sim" waits for it.
 
-Each mechanism is compiled once per test session, in the cache test_compiled_kernels uses.
+Each mechanism is compiled once per test session, in its cache (test/conftest.py).
 """
 
 from __future__ import annotations
@@ -57,17 +57,6 @@ MECHANISMS = config_dir() / "mechanisms"
 D, L1, L2, M1, M2 = 0.2, 0.15, 0.12, 0.3, 0.15
 Y0, LENGTH, DURATION = 0.12, 0.10, 0.3
 Y_CROSSING = math.sqrt(L1**2 - (L2 - D / 2) ** 2)
-
-
-@pytest.fixture(scope="module")
-def cache(derived_mechanisms: Path) -> Path:
-    """The session's mechanism cache (test/conftest.py): its kernels compiled once a session."""
-    return derived_mechanisms
-
-
-@pytest.fixture(autouse=True)
-def private_cache(cache: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv("RPR_CACHE_DIR", str(cache))
 
 
 def rod(name: str, length: float, mass: float) -> str:
@@ -156,15 +145,12 @@ def fivebar_scenario(limits: list[float], **changes: object) -> dict:
 
 
 @pytest.fixture(scope="module")
-def written(tmp_path_factory: pytest.TempPathFactory, cache: Path) -> dict:
+def written(tmp_path_factory: pytest.TempPathFactory) -> dict:
     """The written five-bar's directory and its consistent plan's predicted peaks [N.m]."""
     directory = tmp_path_factory.mktemp("written")
     write_fivebar(directory / "written")
     file = scenario_file(directory, {"probe": fivebar_scenario([1e3, 1e3])})
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setenv("RPR_CACHE_DIR", str(cache))
-        scenario = load_scenarios(file)["probe"]
-        check = check_scenario(scenario, load_manipulator())
+    check = check_scenario(load_scenarios(file)["probe"], load_manipulator())
     return {"directory": directory, "peaks": check.peaks}
 
 

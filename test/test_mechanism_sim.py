@@ -110,17 +110,6 @@ THREE_RPR_LINE = {
 }
 
 
-@pytest.fixture(scope="session")
-def cache(derived_mechanisms: Path) -> Path:
-    """The session's mechanism cache (test/conftest.py): its kernels compiled once a session."""
-    return derived_mechanisms
-
-
-@pytest.fixture(autouse=True)
-def private_cache(cache: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv("RPR_CACHE_DIR", str(cache))
-
-
 def table_1_file(directory: Path) -> Path:
     """Table 1's scenarios 1..12 as config/scenarios.yaml has them, with ``mechanism: 2rpr``."""
     theta1, zeta1, theta2, zeta2, theta3 = HAND_START
